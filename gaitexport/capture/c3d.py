@@ -1,0 +1,185 @@
+"""C3D files (the `c3d` package): markers in metres, events, anthropometrics.
+
+Conventions of the format that matter here:
+
+* a point whose residual (4th column) is negative was not seen in that frame: it becomes NaN,
+  never a point at the origin;
+* ``POINT:UNITS`` gives the unit of the coordinates (mm, cm or m);
+* ``EVENT:TIMES`` holds (minutes, seconds) pairs. Vicon, and so biomechZoo, write absolute times
+  that include the first frame's offset; frame ``f`` (1-based, ``TRIAL``/header numbering) is at
+  ``(f - 1) / rate``, so the trial's first sample is at ``(first_frame - 1) / rate``;
+* ``PROCESSING`` holds the anthropometrics a Vicon session measured, in millimetres and kilograms.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import c3d as c3dlib
+import numpy as np
+
+from ..errors import CaptureError
+from ..units import MM, unit_scale
+from .trial import Event
+
+__all__ = ["MarkerTrial", "read_c3d"]
+
+_EVENT_KINDS = {"foot strike": "foot_strike", "foot off": "foot_off"}
+_PROCESSING = {
+    # PROCESSING parameter -> (anthropometrics key, scale to SI)
+    "HEIGHT": ("height", MM),
+    "BODYMASS": ("mass", 1.0),
+    "LLEGLENGTH": ("leg_length_left", MM),
+    "RLEGLENGTH": ("leg_length_right", MM),
+    "LKNEEWIDTH": ("knee_width_left", MM),
+    "RKNEEWIDTH": ("knee_width_right", MM),
+    "LANKLEWIDTH": ("ankle_width_left", MM),
+    "RANKLEWIDTH": ("ankle_width_right", MM),
+    "MARKERDIAMETER": ("marker_diameter", MM),
+    "INTERASISDISTANCE": ("inter_asis_distance", MM),
+}
+
+
+@dataclass
+class MarkerTrial:
+    """The markers of a C3D file.
+
+    Parameters
+    ----------
+    source : Path
+    subject : str
+        ``SUBJECTS:NAMES`` when present, else the file's stem.
+    rate : float
+        Frames per second.
+    first_frame : int
+        1-based number of the first frame.
+    markers : dict of str to (n_frames, 3) float arrays
+        Marker label -> positions, metres, the file's axes; NaN where not seen.
+    events : list of Event
+        Times in seconds from the first frame.
+    anthropometrics : dict of str to float
+        SI values from ``PROCESSING`` (see ``_PROCESSING``).
+    """
+
+    source: Path
+    subject: str
+    rate: float
+    first_frame: int
+    markers: dict[str, np.ndarray]
+    events: list[Event] = field(default_factory=list)
+    anthropometrics: dict[str, float] = field(default_factory=dict)
+
+
+def _strings(reader: c3dlib.Reader, name: str) -> list[str]:
+    param = reader.get(name)
+    if param is None:
+        return []
+    try:
+        return [s.strip() for s in param.string_array]
+    except (ValueError, TypeError):
+        return []
+
+
+def _point_labels(reader: c3dlib.Reader) -> list[str]:
+    """``POINT:LABELS`` continued by ``LABELS2``, ``LABELS3``... (255 labels each), ``POINT:USED`` long."""
+    labels = _strings(reader, "POINT:LABELS")
+    block = 2
+    while len(labels) < reader.point_used and reader.get(f"POINT:LABELS{block}") is not None:
+        labels += _strings(reader, f"POINT:LABELS{block}")
+        block += 1
+    return labels[: reader.point_used]
+
+
+def _events(reader: c3dlib.Reader, start_time: float, duration: float) -> list[Event]:
+    used = reader.get("EVENT:USED")
+    times = reader.get("EVENT:TIMES")
+    if used is None or times is None or used.int16_value <= 0:
+        return []
+    pairs = np.asarray(times.float_array, dtype=float).reshape(-1, 2)[: used.int16_value]
+    labels = _strings(reader, "EVENT:LABELS")
+    contexts = _strings(reader, "EVENT:CONTEXTS")
+    events = []
+    for (minutes, seconds), label, context in zip(pairs, labels, contexts):
+        kind = _EVENT_KINDS.get(label.lower())
+        side = context.lower()
+        time = float(60.0 * minutes + seconds - start_time)
+        # Files cut from a longer capture keep events outside their frames: drop those.
+        if kind is None or side not in ("left", "right") or not 0.0 <= time <= duration:
+            continue
+        events.append(Event(side, kind, time))
+    return sorted(events, key=lambda e: e.time)
+
+
+def _anthropometrics(reader: c3dlib.Reader) -> dict[str, float]:
+    values = {}
+    for name, (key, scale) in _PROCESSING.items():
+        param = reader.get(f"PROCESSING:{name}")
+        if param is None:
+            continue
+        try:
+            value = float(param.float_value)
+        except (ValueError, TypeError, struct.error):
+            continue
+        if np.isfinite(value) and value > 0:
+            values[key] = value * scale
+    return values
+
+
+def read_c3d(path: str | Path) -> MarkerTrial:
+    """Read the markers, events and anthropometrics of a C3D file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    MarkerTrial
+
+    Raises
+    ------
+    CaptureError
+        Not a C3D file, truncated, no 3-D points, unknown units, or no marker ever seen.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            reader = c3dlib.Reader(handle)
+            labels = _point_labels(reader)
+            if reader.point_used == 0 or not labels:
+                raise CaptureError(path, "POINT:USED", "the file has no 3-D points", "export the markers with the trial")
+            units_param = reader.get("POINT:UNITS")
+            units = units_param.string_value.strip() if units_param is not None else "mm"
+            scale = unit_scale(units)
+            if scale is None:
+                raise CaptureError(path, "POINT:UNITS", f"unknown unit {units!r}", "use mm, cm or m")
+            frames = [points[:, :4] for _, points, _ in reader.read_frames()]
+            rate = float(reader.point_rate)
+            first_frame = int(reader.first_frame)
+            subject = next((s for s in _strings(reader, "SUBJECTS:NAMES") if s), path.stem)
+            events = _events(reader, (first_frame - 1) / rate, (len(frames) - 1) / rate)
+            anthropometrics = _anthropometrics(reader)
+    except CaptureError:
+        raise
+    except FileNotFoundError:
+        raise CaptureError(path, "-", "no such file", "check the path") from None
+    except (ValueError, struct.error, EOFError, IndexError, KeyError, OSError, AssertionError) as exc:
+        raise CaptureError(
+            path, "header", f"not a readable C3D file ({type(exc).__name__}: {exc})", "re-export the trial as C3D"
+        ) from None
+    if not frames:
+        raise CaptureError(path, "POINT:FRAMES", "the file has no frames", "export the whole trial")
+    if len({len(frame) for frame in frames}) != 1 or len(frames[0]) < len(labels):
+        raise CaptureError(path, "POINT:DATA", "frames of unequal size (truncated file)", "re-export the trial")
+    data = np.stack(frames)[:, : len(labels)].astype(float)
+    xyz = data[..., :3] * scale
+    xyz[data[..., 3] < 0] = np.nan
+    xyz[~np.isfinite(xyz)] = np.nan
+    if np.isnan(xyz).all():
+        raise CaptureError(path, "POINT:DATA", "no marker is seen in any frame", "check the labelling of the trial")
+    markers = {}
+    for index, label in enumerate(labels):
+        markers.setdefault(label, xyz[:, index])
+    return MarkerTrial(path, subject, rate, first_frame, markers, events, anthropometrics)

@@ -1,0 +1,92 @@
+"""The format-neutral record every capture reader produces: joint centres over time.
+
+C3D markers, BVH joints and OpenSim joint angles all end up as a :class:`Trial`; gait cycles and
+poulaines are extracted from it without knowing where it came from.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Event", "Trial", "JOINTS", "file_sha256"]
+
+JOINTS = ("pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")
+"""Keys of :attr:`Trial.joints`. ``pelvis`` is the pelvis centre, mid-point of the hip centres."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """A gait event of the file.
+
+    Parameters
+    ----------
+    side : {"left", "right"}
+    kind : {"foot_strike", "foot_off"}
+    time : float
+        Seconds from the trial's first sample.
+    """
+
+    side: str
+    kind: str
+    time: float
+
+
+@dataclass
+class Trial:
+    """Joint centres of one capture.
+
+    Parameters
+    ----------
+    source : Path
+        The file it was read from.
+    subject : str
+    rate : float
+        Samples per second.
+    joints : dict of str to (n_frames, 3) float arrays
+        Every key of :data:`JOINTS`, metres, in the file's axes (NaN where unseen).
+    methods : dict of str to str
+        How each joint centre was obtained ("file LHJC", "Harrington 2007 regression", ...).
+    events : list of Event
+        The file's gait events (empty when it has none).
+    anthropometrics : dict of str to float
+        What the file states: ``height`` (m), ``mass`` (kg), ``leg_length_left`` /
+        ``leg_length_right`` (m), ...
+    up : (3,) float array or None
+        The file's vertical axis when the format fixes it; None to detect it.
+    forward : (3,) float array or None
+        The walking direction when the format fixes it; None to detect it.
+    periodic : bool
+        True when the samples are exactly one gait cycle that wraps around (OpenSim cycles).
+    first_frame : int
+        Frame number of the first sample in the file's own numbering.
+    """
+
+    source: Path
+    subject: str
+    rate: float
+    joints: dict[str, np.ndarray]
+    methods: dict[str, str] = field(default_factory=dict)
+    events: list[Event] = field(default_factory=list)
+    anthropometrics: dict[str, float] = field(default_factory=dict)
+    up: np.ndarray | None = None
+    forward: np.ndarray | None = None
+    periodic: bool = False
+    first_frame: int = 0
+
+    @property
+    def n_frames(self) -> int:
+        """Number of samples."""
+        return len(self.joints["pelvis"])
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, hexadecimal."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

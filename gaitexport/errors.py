@@ -1,0 +1,77 @@
+"""One exception hierarchy for everything gaitexport reports to a user.
+
+Every user-facing error names the file, the field and the way out, so that the command
+line can print one line::
+
+    gaitexport: error: <file>: <field>: <what went wrong>; <what to do>
+
+Anything that is not a :class:`GaitExportError` is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "GaitExportError",
+    "InputError",
+    "CaptureError",
+    "SkeletonError",
+    "HypothesisError",
+    "SolveError",
+    "ExportError",
+    "DatabaseError",
+]
+
+
+class GaitExportError(Exception):
+    """A problem the user can fix: bad input, an impossible hypothesis, an unwritable output.
+
+    Parameters
+    ----------
+    source : str
+        The file (or command-line option) the problem is in; ``"-"`` when there is none.
+    field : str
+        The field, label, parameter or JSON path that is wrong.
+    problem : str
+        What went wrong, in the user's terms.
+    remedy : str
+        What to do instead.
+    """
+
+    def __init__(self, source: str, field: str, problem: str, remedy: str) -> None:
+        self.source = str(source)
+        self.field = str(field)
+        self.problem = problem
+        self.remedy = remedy
+        super().__init__(self.one_line())
+
+    def one_line(self) -> str:
+        """The error as the single line the command line prints (without the prefix)."""
+        return f"{self.source}: {self.field}: {self.problem}; {self.remedy}"
+
+
+class InputError(GaitExportError):
+    """A file or option that cannot be read or does not hold what it should."""
+
+
+class CaptureError(InputError):
+    """A motion capture (C3D, BVH, .mot) that gives no usable gait cycle."""
+
+
+class DatabaseError(InputError):
+    """A walk database that is corrupt, of another version or fails its schema."""
+
+
+class SkeletonError(InputError):
+    """A target skeleton that cannot be built (missing bones, impossible lengths)."""
+
+
+class HypothesisError(GaitExportError):
+    """A locomotor hypothesis the skeleton cannot honour (unreachable step, stance too deep)."""
+
+
+class SolveError(GaitExportError):
+    """The inverse kinematics could not meet its tolerance."""
+
+
+class ExportError(GaitExportError):
+    """An asset that cannot be written."""

@@ -1,0 +1,306 @@
+"""The 11-DOF kinematic chain of the lower body (Pronost et al. 2005, §2.2, Fig. 3).
+
+::
+
+                 z (up)
+                 |   x (walking direction)
+                 |  /
+        y <------O            O: pelvis centre, root; 3 rotations (tilt, list, rotation)
+      (left)    / \\
+      hip_l  o-----o  hip_r   hips at +/- hip_spacing / 2 on y; 3 rotations each
+             |     |          (flexion, adduction, rotation)
+             |     |  femur
+      knee_l o     o  knee_r  knees: 1 rotation each (flexion)
+             |     |  tibia
+     ankle_l *     *  ankle_r ankles: the effectors (no foot)
+
+Angle conventions (the paper's, DESIGN.md §2), all radians:
+
+* hip flexion: angle between the vertical and the femur in the sagittal plane, positive when the
+  knee comes forward (flexion);
+* knee angle: angle between the prolongation of the femur and the tibia, negative in flexion;
+* adduction positive when the knee moves toward the midline, rotation positive inward, for both
+  sides (axes of the left side mirrored);
+* pelvis tilt, list and rotation exactly as OpenSim's Gait2392 (body-fixed tilt, then list, then
+  rotation), so that OpenSim ``.mot`` coordinates drive this chain unchanged.
+
+Gait2392's axes (X forward, Y up, Z right) map to the internal frame (x forward, y left, z up) as
+X -> x, Y -> z, Z -> -y. At zero angles both legs hang straight down.
+
+The degrees of freedom, in this order (the order of OpenSim's coordinate columns)::
+
+    pelvis_tilt pelvis_list pelvis_rotation
+    hip_flexion_r hip_adduction_r hip_rotation_r knee_angle_r
+    hip_flexion_l hip_adduction_l hip_rotation_l knee_angle_l
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import SkeletonError
+
+__all__ = [
+    "DOF_NAMES",
+    "N_DOF",
+    "DEFAULT_LIMITS_DEG",
+    "Skeleton",
+    "ChainPositions",
+    "forward_kinematics",
+    "axis_rotation",
+    "sagittal_angles",
+]
+
+DOF_NAMES: tuple[str, ...] = (
+    "pelvis_tilt",
+    "pelvis_list",
+    "pelvis_rotation",
+    "hip_flexion_r",
+    "hip_adduction_r",
+    "hip_rotation_r",
+    "knee_angle_r",
+    "hip_flexion_l",
+    "hip_adduction_l",
+    "hip_rotation_l",
+    "knee_angle_l",
+)
+"""Names of the 11 degrees of freedom, in the column order of every angle array."""
+
+N_DOF = len(DOF_NAMES)
+
+_X = np.array([1.0, 0.0, 0.0])
+_Y = np.array([0.0, 1.0, 0.0])
+_Z = np.array([0.0, 0.0, 1.0])
+
+DOF_AXES: dict[str, np.ndarray] = {
+    "pelvis_tilt": -_Y,
+    "pelvis_list": _X,
+    "pelvis_rotation": _Z,
+    "hip_flexion_r": -_Y,
+    "hip_adduction_r": _X,
+    "hip_rotation_r": _Z,
+    "knee_angle_r": -_Y,
+    "hip_flexion_l": -_Y,
+    "hip_adduction_l": -_X,
+    "hip_rotation_l": -_Z,
+    "knee_angle_l": -_Y,
+}
+"""Rotation axis of each DOF in its parent's frame (internal axes), unit vectors."""
+
+DEFAULT_LIMITS_DEG: dict[str, tuple[float, float]] = {
+    # Pelvis: wide bounds around its excursion in gait (under +/-10 deg, Perry 1992).
+    "pelvis_tilt": (-30.0, 30.0),
+    "pelvis_list": (-20.0, 20.0),
+    "pelvis_rotation": (-30.0, 30.0),
+    # Hip: OpenSim Gait2392 coordinate ranges (Delp et al. 1990).
+    "hip_flexion_r": (-30.0, 120.0),
+    "hip_adduction_r": (-50.0, 30.0),
+    "hip_rotation_r": (-40.0, 40.0),
+    # Knee: 0-140 deg of flexion, no hyperextension (AAOS, Greene & Heckman 1994).
+    "knee_angle_r": (-140.0, 0.0),
+    "hip_flexion_l": (-30.0, 120.0),
+    "hip_adduction_l": (-50.0, 30.0),
+    "hip_rotation_l": (-40.0, 40.0),
+    "knee_angle_l": (-140.0, 0.0),
+}
+"""Default joint limits, degrees (lower, upper) per DOF; overridable per skeleton."""
+
+
+def _default_limits() -> np.ndarray:
+    return np.deg2rad(np.array([DEFAULT_LIMITS_DEG[name] for name in DOF_NAMES]))
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """A target skeleton of the 11-DOF chain.
+
+    Parameters
+    ----------
+    femur_left, femur_right, tibia_left, tibia_right : float
+        Segment lengths, metres: hip centre to knee centre, knee centre to ankle centre.
+    hip_spacing : float
+        Distance between the two hip joint centres, metres.
+    rest_hip, rest_knee : float
+        Reference stance (ankle under the pelvis centre in support), radians, paper
+        conventions: hip flexion positive, knee flexion negative.
+    limits : (11, 2) float ndarray, radians
+        Lower and upper bound of each DOF in :data:`DOF_NAMES` order.
+    name : str
+        What the skeleton is ("Lucy (A.L. 288-1)", a subject id, ...).
+    """
+
+    femur_left: float
+    femur_right: float
+    tibia_left: float
+    tibia_right: float
+    hip_spacing: float
+    rest_hip: float = math.radians(10.0)
+    rest_knee: float = math.radians(-22.0)
+    limits: np.ndarray = field(default_factory=_default_limits)
+    name: str = "skeleton"
+
+    def __post_init__(self) -> None:
+        lengths = {
+            "femur_left": self.femur_left,
+            "femur_right": self.femur_right,
+            "tibia_left": self.tibia_left,
+            "tibia_right": self.tibia_right,
+            "hip_spacing": self.hip_spacing,
+        }
+        for key, value in lengths.items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise SkeletonError(
+                    self.name, key, f"{value!r} m is not a positive length", "give a length > 0"
+                )
+        limits = np.asarray(self.limits, dtype=float)
+        if limits.shape != (N_DOF, 2) or not np.all(limits[:, 0] < limits[:, 1]):
+            raise SkeletonError(
+                self.name,
+                "limits",
+                f"expected ({N_DOF}, 2) increasing bounds, got shape {limits.shape}",
+                "give a lower and an upper bound per DOF",
+            )
+        object.__setattr__(self, "limits", limits)
+
+    @classmethod
+    def symmetric(cls, femur: float, tibia: float, hip_spacing: float, **kwargs) -> Skeleton:
+        """A skeleton with equal sides (lengths in metres)."""
+        return cls(femur, femur, tibia, tibia, hip_spacing, **kwargs)
+
+    @property
+    def leg_left(self) -> float:
+        """Left leg length, femur + tibia, metres."""
+        return self.femur_left + self.tibia_left
+
+    @property
+    def leg_right(self) -> float:
+        """Right leg length, femur + tibia, metres."""
+        return self.femur_right + self.tibia_right
+
+    @property
+    def leg_length(self) -> float:
+        """Mean leg length of both sides, metres (the scale of the morphological scaling)."""
+        return 0.5 * (self.leg_left + self.leg_right)
+
+    def rest_angles(self) -> np.ndarray:
+        """The reference stance as an (11,) float array of DOF angles, radians."""
+        angles = np.zeros(N_DOF)
+        for side in ("r", "l"):
+            angles[DOF_NAMES.index(f"hip_flexion_{side}")] = self.rest_hip
+            angles[DOF_NAMES.index(f"knee_angle_{side}")] = self.rest_knee
+        return angles
+
+    def with_rest(self, hip: float, knee: float) -> Skeleton:
+        """A copy with another reference stance (radians)."""
+        return replace(self, rest_hip=hip, rest_knee=knee)
+
+
+class ChainPositions(NamedTuple):
+    """Joint centres of the chain relative to the pelvis centre, internal axes.
+
+    Every field is an (n_frames, 3) float array, metres, in the non-rotating pelvis-centred frame.
+    """
+
+    hip_right: np.ndarray
+    knee_right: np.ndarray
+    ankle_right: np.ndarray
+    hip_left: np.ndarray
+    knee_left: np.ndarray
+    ankle_left: np.ndarray
+
+
+def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices about a fixed unit axis (Rodrigues' formula), vectorized.
+
+    Parameters
+    ----------
+    axis : (3,) float array
+        Unit rotation axis.
+    angles : (n,) float array, radians
+
+    Returns
+    -------
+    (n, 3, 3) float array
+        One rotation matrix per angle.
+    """
+    angles = np.asarray(angles, dtype=float)
+    kx, ky, kz = axis
+    skew = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
+    sin = np.sin(angles)[:, None, None]
+    cos = np.cos(angles)[:, None, None]
+    return np.eye(3) + sin * skew + (1.0 - cos) * (skew @ skew)
+
+
+def _dof_rotation(name: str, angles: np.ndarray) -> np.ndarray:
+    return axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+
+
+def forward_kinematics(skeleton: Skeleton, angles: np.ndarray) -> ChainPositions:
+    """Joint centres of the chain for a sequence of poses.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    angles : (n_frames, 11) or (11,) float array, radians
+        DOF angles in :data:`DOF_NAMES` order.
+
+    Returns
+    -------
+    ChainPositions
+        Hips, knees and ankles, each (n_frames, 3), metres, relative to the pelvis centre in the
+        non-rotating internal frame (x forward, y left, z up).
+    """
+    angles = np.atleast_2d(np.asarray(angles, dtype=float))
+    if angles.shape[1] != N_DOF:
+        raise ValueError(f"expected angles of shape (n_frames, {N_DOF}), got {angles.shape}")
+    pelvis = (
+        _dof_rotation("pelvis_tilt", angles)
+        @ _dof_rotation("pelvis_list", angles)
+        @ _dof_rotation("pelvis_rotation", angles)
+    )
+    out = {}
+    for side, sign, femur, tibia in (
+        ("r", -1.0, skeleton.femur_right, skeleton.tibia_right),
+        ("l", 1.0, skeleton.femur_left, skeleton.tibia_left),
+    ):
+        hip_offset = np.array([0.0, sign * 0.5 * skeleton.hip_spacing, 0.0])
+        thigh = (
+            pelvis
+            @ _dof_rotation(f"hip_flexion_{side}", angles)
+            @ _dof_rotation(f"hip_adduction_{side}", angles)
+            @ _dof_rotation(f"hip_rotation_{side}", angles)
+        )
+        shank = thigh @ _dof_rotation(f"knee_angle_{side}", angles)
+        hip = pelvis @ hip_offset
+        knee = hip + thigh @ np.array([0.0, 0.0, -femur])
+        ankle = knee + shank @ np.array([0.0, 0.0, -tibia])
+        name = "right" if side == "r" else "left"
+        out[f"hip_{name}"], out[f"knee_{name}"], out[f"ankle_{name}"] = hip, knee, ankle
+    return ChainPositions(**out)
+
+
+def sagittal_angles(
+    hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hip and knee angles of the paper's Fig. 5 from joint centres, in the sagittal (x, z) plane.
+
+    Parameters
+    ----------
+    hip, knee, ankle : (..., 3) float arrays, metres
+        Joint centres in a frame with x forward and z up.
+
+    Returns
+    -------
+    hip_angle, knee_angle : (...) float arrays, radians
+        Hip: femur against the vertical, positive when the knee is forward of the hip.
+        Knee: tibia against the prolongation of the femur, negative in flexion.
+    """
+    femur = knee - hip
+    tibia = ankle - knee
+    femur_angle = np.arctan2(femur[..., 0], -femur[..., 2])
+    tibia_angle = np.arctan2(tibia[..., 0], -tibia[..., 2])
+    return femur_angle, tibia_angle - femur_angle

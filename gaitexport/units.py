@@ -1,0 +1,88 @@
+"""Units, the internal frame and named tolerances.
+
+Inside gaitexport everything is SI: metres, seconds, radians. The command line speaks the
+paper's units, centimetres and degrees; conversions happen only at that boundary, through the
+helpers here.
+
+The internal frame of a poulaine (Pronost et al. 2005, Fig. 5): origin at the pelvis centre (the
+mid-point of the hip joint centres), x along the walking direction, z up, y to the left
+(right-handed). It translates with the pelvis and does not rotate with it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "CM",
+    "MM",
+    "LENGTH_UNITS",
+    "GRAVITY",
+    "FIT_TOLERANCE",
+    "cm_to_m",
+    "m_to_cm",
+    "deg_to_rad",
+    "rad_to_deg",
+    "unit_scale",
+]
+
+CM = 0.01
+"""One centimetre in metres."""
+MM = 0.001
+"""One millimetre in metres."""
+
+LENGTH_UNITS: dict[str, float] = {
+    "m": 1.0,
+    "metre": 1.0,
+    "meter": 1.0,
+    "metres": 1.0,
+    "meters": 1.0,
+    "cm": CM,
+    "centimetre": CM,
+    "centimeter": CM,
+    "mm": MM,
+    "millimetre": MM,
+    "millimeter": MM,
+    "in": 0.0254,
+    "inch": 0.0254,
+}
+"""Length unit names (lower case) and their size in metres."""
+
+GRAVITY = 9.80665
+"""Standard gravity, m/s^2 (for Froude numbers)."""
+
+FIT_TOLERANCE = 1e-12
+"""Relative tolerance under which a least-squares residual counts as exact."""
+
+
+def unit_scale(name: str) -> float | None:
+    """Size of a length unit in metres, or None when the name is unknown.
+
+    Parameters
+    ----------
+    name : str
+        A unit name such as ``"mm"``, ``"cm"``, ``"m"`` (case and surrounding blanks ignored).
+    """
+    return LENGTH_UNITS.get(name.strip().lower())
+
+
+def cm_to_m(value: float) -> float:
+    """Centimetres to metres."""
+    return float(value) * CM
+
+
+def m_to_cm(value: float | np.ndarray) -> float | np.ndarray:
+    """Metres to centimetres (scalars or arrays)."""
+    return np.asarray(value) / CM if isinstance(value, np.ndarray) else float(value) / CM
+
+
+def deg_to_rad(value: float | np.ndarray) -> float | np.ndarray:
+    """Degrees to radians (scalars or arrays)."""
+    return np.deg2rad(value) if isinstance(value, np.ndarray) else math.radians(value)
+
+
+def rad_to_deg(value: float | np.ndarray) -> float | np.ndarray:
+    """Radians to degrees (scalars or arrays)."""
+    return np.rad2deg(value) if isinstance(value, np.ndarray) else math.degrees(value)
