@@ -1,0 +1,403 @@
+"""Gait cycles and their poulaines from a trial's joint centres.
+
+Steps, per trial:
+
+1. Fill gaps up to ``max_gap`` seconds (cubic spline through the seen samples); longer gaps stay
+   NaN and every cycle touching one is rejected with the reason.
+2. The vertical: the lab axis along which the pelvis centre stands above the ankles.
+3. The walking direction: the pelvis's horizontal travel over the trial; on a treadmill (the pelvis
+   travels at under 0.15 m/s) the horizontal axis along which the ankles move most relative to
+   the pelvis, pointing the way they move during the (longer) support phase's opposite.
+4. Per side, the ankle relative to the pelvis centre: its forward coordinate rises during swing
+   from its minimum (point 4, near foot off) to its maximum (point 2, near foot strike). Point 1,
+   the start of a cycle (paper §3.2), is the highest ankle position of each swing; a cycle runs
+   from one point 1 to the next of the same side.
+5. Per cycle: the frame (x along the pelvis's travel over the cycle, z up, y left), the turn
+   check (heading change between the cycle's first and last frames, measured on the line of the
+   hip centres, which is at the same phase of the gait at both ends), the poulaine, the speed,
+   the events and the reference stance.
+
+The file's gait events (``EVENT`` group) are attached to the cycles they fall in; without them,
+foot strike and foot off are estimated at points 2 and 4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.signal import find_peaks
+
+from ..skeleton import sagittal_angles
+from .trial import Trial
+
+__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG"]
+
+MAX_GAP_S = 0.1
+"""Longest gap filled by interpolation, seconds; cycles touching a longer one are rejected."""
+MAX_HEADING_CHANGE_DEG = 10.0
+"""Largest change of walking direction over a cycle for it to count as straight walking."""
+TREADMILL_SPEED = 0.15
+"""Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
+
+
+@dataclass
+class Rejection:
+    """A gait cycle (or a whole file) left out of the database, and why."""
+
+    source: Path
+    reason: str
+    side: str | None = None
+    frames: tuple[int, int] | None = None
+
+
+@dataclass
+class Cycle:
+    """One gait cycle of one side: the poulaine and what was measured with it.
+
+    Attributes
+    ----------
+    source : Path
+    subject : str
+    side : {"left", "right"}
+    frames : (int, int)
+        First and last sample of the cycle in the file's frame numbering.
+    time : (n_samples,) float array, seconds from point 1
+    poulaine : (n_samples, 3) float array, metres
+        Ankle centre relative to the pelvis centre, x forward, y left, z up. The last sample is
+        the next cycle's point 1.
+    points : (4,) int array
+        Sample indices of the characteristic points 1-4 (point 1 is 0).
+    hip_knee_ankle : (3, 3) float array, metres
+        Hip, knee and ankle centres of this side at point 3, same frame.
+    speed : float
+        Walking speed, m/s.
+    femur, tibia : float
+        This side's segment lengths over the trial (median), metres.
+    foot_strike, foot_off : float
+        Phases in [0, 1) of the cycle.
+    events_from_file : bool
+        Whether foot strike and foot off came from the file (else points 2 and 4).
+    treadmill : bool
+    heading_change : float
+        Change of walking direction over the cycle, radians.
+    filled_gaps : int
+        Number of gaps filled by interpolation within the cycle.
+    methods : dict of str to str
+        How the joint centres were found.
+    """
+
+    source: Path
+    subject: str
+    side: str
+    frames: tuple[int, int]
+    time: np.ndarray
+    poulaine: np.ndarray
+    points: np.ndarray
+    hip_knee_ankle: np.ndarray
+    speed: float
+    femur: float
+    tibia: float
+    foot_strike: float
+    foot_off: float
+    events_from_file: bool
+    treadmill: bool
+    heading_change: float
+    filled_gaps: int = 0
+    methods: dict[str, str] = field(default_factory=dict)
+    anthropometrics: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        """Cycle duration, seconds."""
+        return float(self.time[-1])
+
+    @property
+    def stance_angles(self) -> tuple[float, float]:
+        """Hip and knee angles at the reference stance (point 3), radians, paper conventions."""
+        hip, knee, ankle = self.hip_knee_ankle
+        hip_angle, knee_angle = sagittal_angles(hip, knee, ankle)
+        return float(hip_angle), float(knee_angle)
+
+
+def _nan_runs(missing: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in a boolean array."""
+    edges = np.flatnonzero(np.diff(np.r_[0, missing.astype(np.int8), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def fill_gaps(samples: np.ndarray, max_samples: int) -> tuple[np.ndarray, int]:
+    """Fill the interior NaN runs of at most ``max_samples`` samples by a cubic spline.
+
+    Parameters
+    ----------
+    samples : (n_frames, 3) float array
+    max_samples : int
+
+    Returns
+    -------
+    filled : (n_frames, 3) float array
+        A copy; longer runs and runs at either end stay NaN.
+    n_filled : int
+        Number of runs filled.
+    """
+    missing = ~np.isfinite(samples).all(axis=1)
+    runs = [(a, b) for a, b in _nan_runs(missing) if a > 0 and b < len(samples) and b - a <= max_samples]
+    filled = samples.copy()
+    if not runs or (~missing).sum() < 4:
+        return filled, 0
+    seen = np.flatnonzero(~missing)
+    spline = CubicSpline(seen, samples[seen], axis=0)
+    for a, b in runs:
+        filled[a:b] = spline(np.arange(a, b))
+    return filled, len(runs)
+
+
+def _unit(vector: np.ndarray) -> np.ndarray:
+    return vector / np.linalg.norm(vector, axis=-1, keepdims=True)
+
+
+def _up_axis(trial: Trial) -> np.ndarray:
+    if trial.up is not None:
+        return _unit(np.asarray(trial.up, dtype=float))
+    ankles = 0.5 * (trial.joints["ankle_left"] + trial.joints["ankle_right"])
+    mean = np.nanmean(trial.joints["pelvis"] - ankles, axis=0)
+    axis = int(np.argmax(np.abs(mean)))
+    up = np.zeros(3)
+    up[axis] = np.sign(mean[axis])
+    return up
+
+
+def _horizontal(vectors: np.ndarray, up: np.ndarray) -> np.ndarray:
+    return vectors - np.sum(vectors * up, axis=-1, keepdims=True) * up
+
+
+def _forward_axis(trial: Trial, joints: dict[str, np.ndarray], up: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Walking direction of the trial (unit, horizontal) and whether it is a treadmill trial."""
+    pelvis = joints["pelvis"]
+    seen = np.flatnonzero(np.isfinite(pelvis).all(axis=1))
+    travel = _horizontal(pelvis[seen[-1]] - pelvis[seen[0]], up) if len(seen) > 1 else np.zeros(3)
+    duration = (seen[-1] - seen[0]) / trial.rate if len(seen) > 1 else 0.0
+    treadmill = duration == 0.0 or np.linalg.norm(travel) / duration < TREADMILL_SPEED
+    if trial.forward is not None:
+        return _unit(np.asarray(trial.forward, dtype=float)), treadmill
+    if not treadmill:
+        return _unit(travel), False
+    relative = np.concatenate([_horizontal(joints[f"ankle_{s}"] - pelvis, up) for s in ("left", "right")])
+    relative = relative[np.isfinite(relative).all(axis=1)]
+    relative -= relative.mean(axis=0)
+    _, _, axes = np.linalg.svd(relative, full_matrices=False)
+    axis = _unit(_horizontal(axes[0], up))
+    # The ankle drifts backward during the support phase, which is the longer phase: the median
+    # of its velocity along the walking direction is negative.
+    velocity = np.diff(relative @ axis)
+    return (axis if np.median(velocity) < 0 else -axis), True
+
+
+def _interpolate_nans(values: np.ndarray) -> np.ndarray:
+    seen = np.isfinite(values)
+    if seen.sum() < 2:
+        return np.zeros_like(values)
+    index = np.arange(len(values))
+    return np.interp(index, index[seen], values[seen])
+
+
+def _swing_peaks(x: np.ndarray, z: np.ndarray, rate: float) -> list[int]:
+    """Sample indices of point 1 (highest ankle) of every swing.
+
+    A swing runs from a minimum of the ankle's forward coordinate to the next maximum. A swing cut
+    by the start or the end of the seen samples counts when its highest point lies inside them (a
+    true maximum, at least a few samples from the edge), since point 1 is defined by height alone.
+    """
+    seen = np.flatnonzero(np.isfinite(x) & np.isfinite(z))
+    if len(seen) < 4 or np.ptp(x[seen]) < 0.05:
+        return []
+    first, last = int(seen[0]), int(seen[-1])
+    x_detect = _interpolate_nans(x)
+    z_detect = _interpolate_nans(z)
+    options = {"prominence": 0.3 * np.ptp(x[seen]), "distance": max(1, int(0.25 * rate))}
+    maxima, _ = find_peaks(x_detect[first : last + 1], **options)
+    minima, _ = find_peaks(-x_detect[first : last + 1], **options)
+    maxima, minima = maxima + first, minima + first
+    swings = [(low, maxima[maxima > low][0]) for low in minima if (maxima > low).any()]
+    if len(maxima) and (not len(minima) or maxima[0] < minima[0]):
+        swings.insert(0, (first, maxima[0]))
+    if len(minima) and (not len(maxima) or minima[-1] > maxima[-1]):
+        swings.append((minima[-1], last))
+    margin = max(2, int(0.02 * rate))
+    peaks = []
+    for low, high in swings:
+        top = int(low + np.argmax(z_detect[low : high + 1]))
+        if first + margin <= top <= last - margin:
+            peaks.append(top)
+    return peaks
+
+
+def _gap_reason(joints: dict[str, np.ndarray], a: int, b: int, rate: float, first_frame: int) -> str | None:
+    worst = None
+    for name, samples in joints.items():
+        for start, stop in _nan_runs(~np.isfinite(samples[a : b + 1]).all(axis=1)):
+            if worst is None or stop - start > worst[1] - worst[0]:
+                worst = (start + a, stop + a, name)
+    if worst is None:
+        return None
+    start, stop, name = worst
+    return (
+        f"{name} missing for {(stop - start) / rate:.2f} s (frames {first_frame + start}-"
+        f"{first_frame + stop - 1}), longer than the {MAX_GAP_S:.2f} s that are filled"
+    )
+
+
+def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray) -> float:
+    lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
+    first, last = _unit(lines)
+    return float(np.arccos(np.clip(first @ last, -1.0, 1.0)))
+
+
+def _points(x: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+    """Sample indices of the four characteristic points of a cycle starting at point 1."""
+    p2 = int(np.argmax(x))
+    p4 = int(np.argmin(x))
+    if not 0 < p2 < p4 < len(x) - 1:
+        return None
+    p3 = p2 + int(np.argmin(np.abs(x[p2 : p4 + 1])))
+    return np.array([0, p2, p3, p4])
+
+
+def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | None, float | None]:
+    phases = {}
+    for event in trial.events:
+        if event.side == side and t0 <= event.time < t1 and event.kind not in phases:
+            phases[event.kind] = (event.time - t0) / (t1 - t0)
+    return phases.get("foot_strike"), phases.get("foot_off")
+
+
+def _periodic_copy(trial: Trial) -> dict[str, np.ndarray]:
+    """The joints of a one-cycle periodic trial laid out twice, so that a cycle can start anywhere."""
+    joints = {}
+    for name, samples in trial.joints.items():
+        closed = np.allclose(samples[0], samples[-1], atol=1e-3)
+        body = samples[:-1] if closed else samples
+        joints[name] = np.concatenate([body, body, body[:1]])
+    return joints
+
+
+def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:
+    femur = np.linalg.norm(joints[f"hip_{side}"] - joints[f"knee_{side}"], axis=1)
+    tibia = np.linalg.norm(joints[f"knee_{side}"] - joints[f"ankle_{side}"], axis=1)
+    return float(np.nanmedian(femur)), float(np.nanmedian(tibia))
+
+
+def extract_cycles(
+    trial: Trial, max_gap: float = MAX_GAP_S, max_heading_change: float = np.radians(MAX_HEADING_CHANGE_DEG)
+) -> tuple[list[Cycle], list[Rejection]]:
+    """Every complete gait cycle of a trial, per side, and the cycles rejected with their reason.
+
+    Parameters
+    ----------
+    trial : Trial
+    max_gap : float
+        Longest gap to fill, seconds.
+    max_heading_change : float
+        Largest change of walking direction over a cycle, radians.
+
+    Returns
+    -------
+    cycles : list of Cycle
+    rejections : list of Rejection
+    """
+    joints = _periodic_copy(trial) if trial.periodic else trial.joints
+    filled = {}
+    n_filled = {}
+    for name, samples in joints.items():
+        filled[name], n_filled[name] = fill_gaps(samples, int(round(max_gap * trial.rate)))
+    up = _up_axis(trial)
+    forward, treadmill = _forward_axis(trial, filled, up)
+    cycles: list[Cycle] = []
+    rejections: list[Rejection] = []
+    for side in ("left", "right"):
+        relative = filled[f"ankle_{side}"] - filled["pelvis"]
+        starts = _swing_peaks(relative @ forward, relative @ up, trial.rate)
+        if trial.periodic:
+            starts = starts[:2]
+        femur, tibia = _segment_lengths(filled, side)
+        for a, b in zip(starts[:-1], starts[1:]):
+            frames = (trial.first_frame + a % trial.n_frames, trial.first_frame + b % trial.n_frames)
+            reason = _gap_reason(filled, a, b, trial.rate, trial.first_frame)
+            heading = _heading_change(filled, a, b, up) if reason is None else 0.0
+            if reason is None and heading > max_heading_change:
+                reason = (
+                    f"turning: the walking direction changes by {np.degrees(heading):.1f} deg over the "
+                    f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)"
+                )
+            if reason is None:
+                cycle, reason = _make_cycle(trial, filled, side, a, b, up, forward, treadmill, heading)
+            if reason is not None:
+                rejections.append(Rejection(trial.source, reason, side, frames))
+                continue
+            cycle.femur, cycle.tibia = femur, tibia
+            cycle.frames = frames
+            cycle.filled_gaps = sum(
+                1 for name in joints for s, e in _nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))
+            )
+            cycles.append(cycle)
+    return cycles, rejections
+
+
+def _make_cycle(
+    trial: Trial,
+    joints: dict[str, np.ndarray],
+    side: str,
+    a: int,
+    b: int,
+    up: np.ndarray,
+    forward: np.ndarray,
+    treadmill: bool,
+    heading: float,
+) -> tuple[Cycle | None, str | None]:
+    pelvis = joints["pelvis"]
+    if not treadmill:
+        forward = _unit(_horizontal(pelvis[b] - pelvis[a], up))
+    left = np.cross(up, forward)
+    to_frame = np.stack([forward, left, up])
+    span = slice(a, b + 1)
+    poulaine = (joints[f"ankle_{side}"][span] - pelvis[span]) @ to_frame.T
+    points = _points(poulaine[:, 0], poulaine[:, 2])
+    if points is None:
+        return None, "not a gait cycle: the ankle's forward extremes are out of order"
+    time = np.arange(b - a + 1) / trial.rate
+    duration = time[-1]
+    p2, p3, p4 = points[1:]
+    if treadmill:
+        speed = (poulaine[p2, 0] - poulaine[p4, 0]) / (time[p4] - time[p2])
+    else:
+        speed = np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)) / duration
+    t0 = (a % trial.n_frames) / trial.rate
+    strike, off = (None, None) if trial.periodic else _events_of(trial, side, t0, t0 + duration)
+    from_file = strike is not None and off is not None
+    if not from_file:
+        strike, off = time[p2] / duration, time[p4] / duration
+    at_p3 = np.stack([joints[f"{j}_{side}"][a + p3] - pelvis[a + p3] for j in ("hip", "knee", "ankle")])
+    cycle = Cycle(
+        source=trial.source,
+        subject=trial.subject,
+        side=side,
+        frames=(a, b),
+        time=time,
+        poulaine=poulaine,
+        points=points,
+        hip_knee_ankle=at_p3 @ to_frame.T,
+        speed=float(speed),
+        femur=0.0,
+        tibia=0.0,
+        foot_strike=float(strike),
+        foot_off=float(off),
+        events_from_file=from_file,
+        treadmill=treadmill,
+        heading_change=heading,
+        methods=dict(trial.methods),
+        anthropometrics=dict(trial.anthropometrics),
+    )
+    return cycle, None
