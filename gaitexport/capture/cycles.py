@@ -30,6 +30,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
+from ..poulaine import characteristic_points
 from ..skeleton import sagittal_angles
 from .trial import Trial
 
@@ -256,16 +257,6 @@ def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarra
     return float(np.arccos(np.clip(first @ last, -1.0, 1.0)))
 
 
-def _points(x: np.ndarray, z: np.ndarray) -> np.ndarray | None:
-    """Sample indices of the four characteristic points of a cycle starting at point 1."""
-    p2 = int(np.argmax(x))
-    p4 = int(np.argmin(x))
-    if not 0 < p2 < p4 < len(x) - 1:
-        return None
-    p3 = p2 + int(np.argmin(np.abs(x[p2 : p4 + 1])))
-    return np.array([0, p2, p3, p4])
-
-
 def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | None, float | None]:
     phases = {}
     for event in trial.events:
@@ -275,13 +266,12 @@ def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | N
 
 
 def _periodic_copy(trial: Trial) -> dict[str, np.ndarray]:
-    """The joints of a one-cycle periodic trial laid out twice, so that a cycle can start anywhere."""
-    joints = {}
-    for name, samples in trial.joints.items():
-        closed = np.allclose(samples[0], samples[-1], atol=1e-3)
-        body = samples[:-1] if closed else samples
-        joints[name] = np.concatenate([body, body, body[:1]])
-    return joints
+    """The joints of a one-cycle periodic trial laid out twice, so that a cycle can start anywhere.
+
+    The last sample of a periodic trial is the first instant of the next cycle (OpenSim cycle
+    tables run from foot strike to foot strike inclusive): it is dropped before tiling.
+    """
+    return {name: np.concatenate([s[:-1], s[:-1], s[:1]]) for name, s in trial.joints.items()}
 
 
 def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:
@@ -364,7 +354,7 @@ def _make_cycle(
     to_frame = np.stack([forward, left, up])
     span = slice(a, b + 1)
     poulaine = (joints[f"ankle_{side}"][span] - pelvis[span]) @ to_frame.T
-    points = _points(poulaine[:, 0], poulaine[:, 2])
+    points = characteristic_points(poulaine)
     if points is None:
         return None, "not a gait cycle: the ankle's forward extremes are out of order"
     time = np.arange(b - a + 1) / trial.rate

@@ -60,7 +60,8 @@ class Trial:
     forward : (3,) float array or None
         The walking direction when the format fixes it; None to detect it.
     periodic : bool
-        True when the samples are exactly one gait cycle that wraps around (OpenSim cycles).
+        True when the samples are exactly one gait cycle that wraps around, the last sample being
+        the first instant of the next cycle (OpenSim cycle tables).
     first_frame : int
         Frame number of the first sample in the file's own numbering.
     """

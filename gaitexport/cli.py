@@ -1,0 +1,210 @@
+"""The ``gaitexport`` command line.
+
+Units are converted here and only here: the command line speaks centimetres and degrees, the
+library metres and radians. A user's mistake (a :class:`GaitExportError`) prints one line on
+stderr and exits 2; anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TextIO
+
+from . import __version__
+from .errors import GaitExportError
+
+__all__ = ["main"]
+
+PAPER_ASP_ERROR_PCT = 1.36
+
+
+def _error(message: str, stream: TextIO | None = None) -> int:
+    print(f"gaitexport: error: {message}", file=stream or sys.stderr)
+    return 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so that main() returns the exit code."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _parser() -> _Parser:
+    parser = _Parser(
+        prog="gaitexport",
+        description="Plausible bipedal walks for any skeleton from a database of real motion capture.",
+    )
+    parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    db = commands.add_parser("db", help="build and inspect walk databases").add_subparsers(
+        dest="db_command", required=True, parser_class=_Parser
+    )
+    build = db.add_parser("build", help="build a walk database from captures (.c3d, .bvh, .mot)")
+    build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively)")
+    build.add_argument("-o", "--output", type=Path, required=True, help="database file to write (.json)")
+    build.add_argument("--name", help="the database's name (default: the output's stem)")
+    build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")
+    build.add_argument("--osim", type=Path, help="OpenSim model for .mot files (default: the .osim beside them)")
+    build.add_argument("--bvh-unit", type=float, help="metres per BVH unit (default: inferred from leg length)")
+    build.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
+    info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
+    info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
+    info.add_argument("--json", action="store_true", help="print JSON for other tools")
+    return parser
+
+
+def _progress(stream: TextIO) -> callable:
+    def show(done: int, total: int, path: Path) -> None:
+        if stream.isatty():
+            filled = int(30 * done / total)
+            stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {done}/{total} {path.name[:40]:<40}")
+            if done == total:
+                stream.write("\n")
+            stream.flush()
+
+    return show
+
+
+def _db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .capture.labels import load_label_map
+    from .database import build_database, write_database
+
+    label_map = load_label_map(args.labels) if args.labels else None
+    if args.bvh_unit is not None and not args.bvh_unit > 0:
+        raise GaitExportError("--bvh-unit", "value", f"{args.bvh_unit} is not positive", "give metres per unit > 0")
+    document, reports = build_database(
+        args.paths,
+        name=args.name or args.output.stem,
+        label_map=label_map,
+        osim=args.osim,
+        bvh_unit=args.bvh_unit,
+        progress=_progress(err),
+    )
+    for rejection in document["rejected"]:
+        if rejection["side"] is not None:
+            where = f"{rejection['side']} cycle, frames {rejection['frames'][0]}-{rejection['frames'][1]}"
+            print(f"gaitexport: warning: {rejection['source']}: {where}: {rejection['reason']}", file=err)
+    for report in reports:
+        if report.error:
+            print(f"gaitexport: warning: {report.error}", file=err)
+    if not document["walks"]:
+        return _error(f"{args.output}: walks: no walk could be built from {len(reports)} file(s); "
+                      "see the warnings above, and give walking trials", err)
+    path = write_database(document, args.output)
+    if not args.quiet:
+        for report in reports:
+            status = report.error.split(": ", 1)[-1] if report.error else (
+                f"{report.walks} walk(s), {report.rejected} cycle(s) rejected")
+            print(f"  {report.source}: {status} [{report.licence}]", file=out)
+        subjects = len({w["subject"] for w in document["walks"]})
+        print(f"{path}: {len(document['walks'])} walks from {subjects} subjects, "
+              f"{len(document['rejected'])} rejected; id {document['id'][:16]}", file=out)
+    return 0
+
+
+def _walk_row(walk: dict) -> dict:
+    p = walk["parameters"]
+    rms = walk["fit_rms_m"]
+    return {
+        "id": walk["id"],
+        "subject": walk["subject"],
+        "side": walk["side"],
+        "stance_class": walk["stance_class"],
+        "leg_length_cm": p["leg_length_m"] * 100,
+        "step_cm": p["step_m"] * 100,
+        "spacing_cm": p["spacing_m"] * 100,
+        "stance_height_cm": p["stance_height_m"] * 100,
+        "hip_deg": p["hip_rad"] * 180 / 3.141592653589793,
+        "knee_deg": p["knee_rad"] * 180 / 3.141592653589793,
+        "speed_m_s": p["speed_m_s"],
+        "fit_rms_cm": {axis: rms[axis] * 100 for axis in ("x", "y", "z", "mean")},
+        "source": walk["provenance"]["source"],
+    }
+
+
+def _db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .database import load_database
+
+    database = load_database(args.database)
+    document = database.document
+    rows = [_walk_row(walk) for walk in document["walks"]]
+    asp = document["average_speed_profile"]
+    asp_error = asp["fits"][asp["basis"]]["error_pct"]
+    if args.json:
+        summary = {
+            "id": document["id"],
+            "name": document["name"],
+            "walks": rows,
+            "rejected": [{"source": r["source"], "reason": r["reason"]} for r in document["rejected"]],
+            "asp_error_pct": asp_error,
+            "asp_basis": asp["basis"],
+            "asp_error_pct_by_basis": {b: f["error_pct"] for b, f in asp["fits"].items()},
+        }
+        json.dump(summary, out, indent=1)
+        out.write("\n")
+        return 0
+    header = (f"{'walk':<22} {'subject':<12} {'side':<5} {'stance':<12} {'leg':>6} {'step':>6} {'spacing':>7} "
+              f"{'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'fit rms':>7}")
+    print(f"database {document['name']} ({database.path}), id {document['id']}", file=out)
+    print(header, file=out)
+    print(f"{'':<22} {'':<12} {'':<5} {'':<12} {'cm':>6} {'cm':>6} {'cm':>7} {'cm':>6} {'deg':>6} {'deg':>6} "
+          f"{'m/s':>5} {'cm':>7}", file=out)
+    for r in rows:
+        print(f"{r['id']:<22} {r['subject'][:12]:<12} {r['side']:<5} {r['stance_class']:<12} {r['leg_length_cm']:6.1f} "
+              f"{r['step_cm']:6.1f} {r['spacing_cm']:7.1f} {r['stance_height_cm']:6.1f} {r['hip_deg']:6.1f} "
+              f"{r['knee_deg']:6.1f} {r['speed_m_s']:5.2f} {r['fit_rms_cm']['mean']:7.2f}", file=out)
+    n = len(rows)
+    mean_rms = {axis: sum(r["fit_rms_cm"][axis] for r in rows) / n for axis in ("x", "y", "z", "mean")}
+    print(f"{n} walks from {len({r['subject'] for r in rows})} subjects; {len(document['rejected'])} rejected "
+          f"cycles or files", file=out)
+    print(f"fit RMS (cm): x {mean_rms['x']:.2f}, y {mean_rms['y']:.2f}, z {mean_rms['z']:.2f}, "
+          f"mean {mean_rms['mean']:.2f}", file=out)
+    fits = ", ".join(f"{b} {f['error_pct']:.2f} %" for b, f in asp["fits"].items())
+    print(f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}",
+          file=out)
+    return 0
+
+
+_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info}
+
+
+def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+    out, err : text streams, optional
+        Where to print (default: stdout, stderr).
+
+    Returns
+    -------
+    int
+        0 on success, 2 on a user's error.
+    """
+    out = out or sys.stdout
+    err = err or sys.stderr
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        parser.print_usage(err)
+        return _error(str(exc), err)
+    except SystemExit as exc:  # --help and --version
+        return int(exc.code or 0)
+    try:
+        return _COMMANDS[(args.command, args.db_command)](args, out, err)
+    except GaitExportError as exc:
+        return _error(exc.one_line(), err)
+    except KeyboardInterrupt:
+        return _error("interrupted; nothing was written", err)

@@ -1,0 +1,485 @@
+"""The walk database (the paper's D): build from captures, save, load, check.
+
+A database is one JSON file, validated against ``schemas/database.schema.json``. Per walk (one
+gait cycle of one side) it holds the Hermite model normalised by the leg length (as the paper
+does), the measured poulaine resampled on 101 phases with its times, the walk's parameters, its
+speed profile, the fit RMS and its provenance (source file and SHA-256, subject, side, frames,
+licence). Per rejected cycle or file it holds the reason. The average speed profile of all
+walks closes the file.
+
+The database's ``id`` is the SHA-256 of its canonical JSON (sorted keys, no blanks) without the
+``id`` and ``generator`` fields: the same captures give the same id, and assets cite it. Floats
+are rounded to 10 significant digits before hashing and writing, so that the id does not depend
+on the last bits of a floating-point library.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .capture.bvh import bvh_trial
+from .capture.c3d import read_c3d
+from .capture.cycles import Cycle, Rejection, extract_cycles
+from .capture.joints import joint_centres
+from .capture.labels import LabelMap, builtin_maps
+from .capture.opensim import mot_trial, read_osim_skeleton
+from .capture.trial import Trial, file_sha256
+from .errors import DatabaseError, GaitExportError, InputError
+from .files import atomic_write_text
+from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
+from .resources import DEFAULT_DATABASE, load_schema
+from .speed import AverageSpeedProfile, average_speed_profile
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "CAPTURE_SUFFIXES",
+    "STANCE_CLASSES",
+    "Walk",
+    "Database",
+    "SourceReport",
+    "stance_class",
+    "build_database",
+    "database_id",
+    "write_database",
+    "load_database",
+]
+
+FORMAT = "gaitexport-walk-database"
+VERSION = 1
+CAPTURE_SUFFIXES = (".c3d", ".bvh", ".mot")
+STANCE_CLASSES: dict[str, tuple[float, float]] = {
+    # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
+    "normal": (10.0, -22.0),
+    "intermediate": (28.0, -50.0),
+    "bent": (37.0, -80.0),
+}
+_SIGNIFICANT = 10
+
+
+def stance_class(hip: float, knee: float) -> str:
+    """The paper's stance class nearest to reference-stance angles (radians).
+
+    The distance is Euclidean in (hip, knee) degrees to the typical values of §3.1.
+    """
+    point = np.degrees([hip, knee])
+    return min(STANCE_CLASSES, key=lambda name: float(np.linalg.norm(point - STANCE_CLASSES[name])))
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One walk of a database, as arrays (SI units).
+
+    Attributes
+    ----------
+    id, subject, side, source : str
+    leg_length : float
+        Femur + tibia of that side, metres: the scale of the normalised model.
+    loop : HermiteLoop
+        The model normalised by the leg length (points and tangents divided by it).
+    step, spacing, stance_height : float
+        Metres (paper §3.3).
+    hip, knee : float
+        Reference-stance angles, radians.
+    duration, speed : float
+        Seconds, m/s.
+    time : (PHASE_SAMPLES,) float array, seconds
+    poulaine : (PHASE_SAMPLES, 3) float array, metres
+        The measured poulaine, resampled.
+    record : dict
+        The walk as stored.
+    """
+
+    id: str
+    subject: str
+    side: str
+    source: str
+    leg_length: float
+    loop: HermiteLoop
+    step: float
+    spacing: float
+    stance_height: float
+    hip: float
+    knee: float
+    duration: float
+    speed: float
+    time: np.ndarray
+    poulaine: np.ndarray
+    record: dict[str, Any]
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any]) -> Walk:
+        """A walk from its stored JSON record."""
+        model = record["model"]
+        parameters = record["parameters"]
+        return cls(
+            id=record["id"],
+            subject=record["subject"],
+            side=record["side"],
+            source=record["provenance"]["source"],
+            leg_length=parameters["leg_length_m"],
+            loop=HermiteLoop(model["points"], model["tangents"], model["phases"]),
+            step=parameters["step_m"],
+            spacing=parameters["spacing_m"],
+            stance_height=parameters["stance_height_m"],
+            hip=parameters["hip_rad"],
+            knee=parameters["knee_rad"],
+            duration=parameters["duration_s"],
+            speed=parameters["speed_m_s"],
+            time=np.asarray(record["measured"]["time_s"]),
+            poulaine=np.asarray(record["measured"]["poulaine_m"]),
+            record=record,
+        )
+
+
+@dataclass(frozen=True)
+class Database:
+    """A loaded walk database."""
+
+    path: Path
+    document: dict[str, Any]
+    walks: list[Walk]
+    speed_profile: AverageSpeedProfile
+
+    @property
+    def id(self) -> str:
+        """The content hash that assets cite."""
+        return self.document["id"]
+
+    @property
+    def name(self) -> str:
+        """The database's name."""
+        return self.document["name"]
+
+
+@dataclass
+class SourceReport:
+    """What became of one input file in a build."""
+
+    source: str
+    sha256: str
+    licence: str
+    walks: int
+    rejected: int
+    error: str | None = None
+
+
+def _rounded(value: Any) -> Any:
+    if isinstance(value, float | np.floating):
+        return float(f"{float(value):.{_SIGNIFICANT}g}")
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return _rounded(value.tolist())
+    if isinstance(value, dict):
+        return {key: _rounded(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(item) for item in value]
+    return value
+
+
+def _canonical(document: dict[str, Any]) -> bytes:
+    content = {key: value for key, value in document.items() if key not in ("id", "generator")}
+    return json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
+
+
+def database_id(document: dict[str, Any]) -> str:
+    """The content hash of a database document (see the module docstring)."""
+    return hashlib.sha256(_canonical(document)).hexdigest()
+
+
+_LICENCES = (
+    ("Apache-2.0", ("apache license", "version 2.0")),
+    ("MIT", ("permission is hereby granted, free of charge",)),
+    ("BSD-3-Clause", ("redistribution and use in source and binary forms", "neither the name")),
+    ("CC-BY-4.0", ("creative commons", "attribution 4.0")),
+    ("CC-BY-3.0", ("creative commons", "ccby 3.0")),
+)
+
+
+def _identify_licence(text: str) -> str | None:
+    lowered = " ".join(text.lower().split())
+    for spdx, needles in _LICENCES:
+        if all(needle in lowered for needle in needles):
+            return spdx
+    return None
+
+
+def find_licence(path: Path, root: Path) -> str:
+    """The licence of a capture: the nearest LICENSE file between its folder and the build root.
+
+    Returns an SPDX identifier, ``"see <file>"`` for a licence file that is not recognised, or
+    ``"unstated"``.
+    """
+    folder = path.parent.resolve()
+    root = root.resolve()
+    while True:
+        for name in ("LICENSE", "LICENSE.txt", "LICENSE.md", "LICENCE", "LICENCE.txt", "COPYING"):
+            candidate = folder / name
+            if candidate.is_file():
+                text = candidate.read_text(encoding="utf-8", errors="replace")
+                return _identify_licence(text) or f"see {candidate.relative_to(root) if candidate.is_relative_to(root) else candidate.name}"
+        if folder == root or folder.parent == folder or not folder.is_relative_to(root):
+            return "unstated"
+        folder = folder.parent
+
+
+def capture_files(paths: Iterable[str | Path]) -> list[Path]:
+    """The capture files named by ``paths`` (files, or folders searched recursively), sorted.
+
+    Raises
+    ------
+    InputError
+        A path that does not exist.
+    """
+    found: list[Path] = []
+    for raw in paths:
+        path = Path(raw)
+        if path.is_dir():
+            found.extend(p for p in sorted(path.rglob("*")) if p.suffix.lower() in CAPTURE_SUFFIXES and p.is_file())
+        elif path.is_file():
+            found.append(path)
+        else:
+            raise InputError(path, "-", "no such file or folder", "give capture files or folders that exist")
+    return sorted(dict.fromkeys(found), key=lambda p: str(p))
+
+
+def _build_root(paths: list[str | Path]) -> Path:
+    """The folder that source names are relative to: the common folder of the inputs."""
+    bases = [Path(p).resolve() if Path(p).is_dir() else Path(p).resolve().parent for p in paths]
+    return Path(os.path.commonpath([str(b) for b in bases]))
+
+
+def _trial(
+    path: Path, label_map: LabelMap, osim: Path | None, bvh_unit: float | None, root: Path
+) -> tuple[Trial, dict[str, Any]]:
+    """The trial of a capture file and what its provenance adds (the model of a .mot)."""
+    suffix = path.suffix.lower()
+    if suffix == ".c3d":
+        return joint_centres(read_c3d(path), label_map), {}
+    if suffix == ".bvh":
+        return bvh_trial(path, label_map, bvh_unit), {}
+    if suffix == ".mot":
+        model = osim or next(iter(sorted(path.parent.glob("*.osim"))), None)
+        if model is None:
+            raise InputError(path, "model", "no OpenSim model (.osim) beside the .mot file",
+                             "put the model in the same folder or pass --osim FILE")
+        text = model.read_text(encoding="utf-8", errors="replace")
+        model_info = {
+            "source": model.resolve().relative_to(root).as_posix() if model.resolve().is_relative_to(root) else model.name,
+            "sha256": file_sha256(model),
+            "licence": _identify_licence(text) or find_licence(model, root),
+        }
+        return mot_trial(path, read_osim_skeleton(model)), {"model": model_info}
+    raise InputError(path, "-", f"unknown capture format {suffix!r}", "give .c3d, .bvh or .mot files")
+
+
+def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict[str, Any]:
+    loop = fit_loop(cycle.poulaine, cycle.time, cycle.points)
+    rms = fit_rms(loop, cycle.poulaine, cycle.time)
+    leg = cycle.femur + cycle.tibia
+    hip, knee = cycle.stance_angles
+    phases = np.linspace(0.0, 1.0, PHASE_SAMPLES)
+    measured = np.stack([np.interp(phases, cycle.time / cycle.duration, axis) for axis in cycle.poulaine.T], axis=1)
+    p2, p3, p4 = loop.points[1:]
+    stated = cycle.anthropometrics.get(f"leg_length_{cycle.side}")
+    return {
+        "id": walk_id,
+        "subject": cycle.subject,
+        "side": cycle.side,
+        "stance_class": stance_class(hip, knee),
+        "parameters": {
+            "leg_length_m": leg,
+            "femur_m": cycle.femur,
+            "tibia_m": cycle.tibia,
+            "leg_length_stated_m": stated,
+            "step_m": p2[0] - p4[0],
+            "spacing_m": 2.0 * abs(p3[1]),
+            "stance_height_m": -p3[2],
+            "hip_rad": hip,
+            "knee_rad": knee,
+            "duration_s": cycle.duration,
+            "speed_m_s": cycle.speed,
+            "cadence_steps_min": 120.0 / cycle.duration,
+            "foot_strike_phase": cycle.foot_strike,
+            "foot_off_phase": cycle.foot_off,
+            "events_from_file": cycle.events_from_file,
+            "treadmill": cycle.treadmill,
+            "heading_change_rad": cycle.heading_change,
+        },
+        "model": {
+            "points": loop.points / leg,
+            "tangents": loop.tangents / leg,
+            "phases": loop.phases,
+        },
+        "fit_rms_m": {"x": rms[0], "y": rms[1], "z": rms[2], "mean": float(rms.mean())},
+        "measured": {"time_s": phases * cycle.duration, "poulaine_m": measured},
+        "speed_profile": speed_profile(cycle.poulaine, cycle.time),
+        "provenance": {**provenance, "frames": list(cycle.frames), "filled_gaps": cycle.filled_gaps,
+                       "joint_centres": cycle.methods},
+    }
+
+
+def _rejection_record(rejection: Rejection, source: str) -> dict[str, Any]:
+    return {
+        "source": source,
+        "side": rejection.side,
+        "frames": list(rejection.frames) if rejection.frames else None,
+        "reason": rejection.reason,
+    }
+
+
+def build_database(
+    paths: Iterable[str | Path],
+    name: str = "walks",
+    label_map: LabelMap | None = None,
+    osim: str | Path | None = None,
+    bvh_unit: float | None = None,
+    progress: Callable[[int, int, Path], None] | None = None,
+) -> tuple[dict[str, Any], list[SourceReport]]:
+    """Build a database document from capture files and folders.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        Files (.c3d, .bvh, .mot) or folders searched recursively.
+    name : str
+    label_map : LabelMap, optional
+        User labels; merged before the built-in maps.
+    osim : str or Path, optional
+        OpenSim model for .mot files (default: the .osim beside each .mot).
+    bvh_unit : float, optional
+        Metres per BVH unit (default: inferred).
+    progress : callable, optional
+        Called as ``progress(done, total, path)`` after each file.
+
+    Returns
+    -------
+    document : dict
+        The database (not yet written); ``document["walks"]`` may be empty.
+    reports : list of SourceReport
+        One per file: its walks and rejections, or the error that stopped it.
+    """
+    paths = list(paths)
+    files = capture_files(paths)
+    root = _build_root(paths)
+    labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
+    walks, rejected, reports = [], [], []
+    for done, path in enumerate(files, start=1):
+        source = path.resolve().relative_to(root).as_posix() if path.resolve().is_relative_to(root) else path.name
+        sha = file_sha256(path)
+        licence = find_licence(path, root)
+        try:
+            trial, extra = _trial(path, labels, Path(osim) if osim else None, bvh_unit, root)
+            cycles, rejections = extract_cycles(trial)
+            if not cycles and not rejections:
+                raise InputError(path, "cycles", "no complete gait cycle (point 1 to point 1) in the trial",
+                                 "give walking trials of at least one full stride per side")
+        except GaitExportError as error:
+            reports.append(SourceReport(source, sha, licence, 0, 0, error.one_line()))
+            rejected.append({"source": source, "side": None, "frames": None, "reason": f"{error.field}: {error.problem}"})
+        else:
+            provenance = {"source": source, "sha256": sha, "licence": licence, **extra}
+            for cycle in cycles:
+                walk_id = f"{Path(source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}"
+                walks.append(_walk_record(cycle, walk_id, provenance))
+            rejected.extend(_rejection_record(r, source) for r in rejections)
+            reports.append(SourceReport(source, sha, licence, len(cycles), len(rejections)))
+        if progress:
+            progress(done, len(files), path)
+    document = _assemble(name, walks, rejected, reports)
+    return document, reports
+
+
+def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport]) -> dict[str, Any]:
+    document: dict[str, Any] = {
+        "format": FORMAT,
+        "version": VERSION,
+        "generator": f"gaitexport {__version__}",
+        "name": name,
+        "units": "SI: metres, seconds, radians; model points and tangents divided by the walk's leg length",
+        "walks": walks,
+        "rejected": rejected,
+        "sources": [
+            {"source": r.source, "sha256": r.sha256, "licence": r.licence, "walks": r.walks,
+             "rejected_cycles": r.rejected, "error": r.error}
+            for r in reports
+        ],
+    }
+    if walks:
+        fits = average_speed_profile(np.array([w["speed_profile"] for w in walks]))
+        best = min(fits.values(), key=lambda fit: fit.error_pct)
+        document["average_speed_profile"] = {
+            "samples": best.samples,
+            "basis": best.basis,
+            "fits": {
+                basis: {"coefficients": fit.coefficients, "error_pct": fit.error_pct, "domain": [0.0, 1.0]}
+                for basis, fit in fits.items()
+            },
+        }
+    document = _rounded(document)
+    document["id"] = database_id(document)
+    return document
+
+
+def _validate(document: Any, source: str) -> None:
+    import jsonschema  # deferred: only loading and writing a database need it
+
+    validator = jsonschema.Draft202012Validator(load_schema("database"))
+    error = next(iter(sorted(validator.iter_errors(document), key=lambda e: list(e.absolute_path))), None)
+    if error is not None:
+        pointer = "/" + "/".join(str(part) for part in error.absolute_path)
+        raise DatabaseError(source, pointer, error.message, "rebuild it with 'gaitexport db build'")
+
+
+def write_database(document: dict[str, Any], path: str | Path) -> Path:
+    """Validate a database document against its schema and write it atomically."""
+    _validate(document, str(path))
+    return atomic_write_text(path, json.dumps(document, indent=1, sort_keys=True, allow_nan=False) + "\n")
+
+
+def load_database(path: str | Path | None = None) -> Database:
+    """Load and check a database (the embedded default when ``path`` is None).
+
+    Raises
+    ------
+    DatabaseError
+        Missing, not JSON, another format or version, failing its schema, or whose content does
+        not match its id (corrupt or edited).
+    """
+    path = Path(path) if path is not None else DEFAULT_DATABASE
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatabaseError(path, "-", "no such file", "give a database built by 'gaitexport db build'") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatabaseError(path, "-", f"not valid JSON ({exc})", "rebuild it with 'gaitexport db build'") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
+    if document.get("version") != VERSION:
+        raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
+                            "rebuild the database with this version of gaitexport")
+    _validate(document, str(path))
+    if database_id(document) != document["id"]:
+        raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
+                            "rebuild it with 'gaitexport db build'")
+    asp = document["average_speed_profile"]
+    return Database(
+        path=path,
+        document=document,
+        walks=[Walk.from_record(record) for record in document["walks"]],
+        speed_profile=AverageSpeedProfile(
+            asp["basis"], np.asarray(asp["fits"][asp["basis"]]["coefficients"]), np.asarray(asp["samples"])
+        ),
+    )

@@ -1,0 +1,202 @@
+"""The poulaine's generic model: four characteristic points and four cubic Hermite segments.
+
+Pronost et al. 2005, §3.2. A cycle starts at point 1 and the points are, on the curve:
+
+1. the ankle's highest position (greatest z);
+2. the leg's maximum extension (greatest x);
+3. the ankle under the pelvis centre in support (x closest to 0 between points 2 and 4);
+4. the leg's maximum inflection (smallest x).
+
+The curve is parameterised by the phase of the cycle, ``phase = t / duration`` in [0, 1]. Each
+point ``j`` has a position ``P_j``, a phase ``phi_j`` and a tangent ``d_j = dC/dphase`` (metres
+per cycle). Segment ``i`` joins ``P_i`` to ``P_{i+1}`` (``P_5 = P_1`` at phase 1) as a cubic
+Hermite (Coons) curve in ``u = (phase - phi_i) / (phi_{i+1} - phi_i)`` with end tangents
+``(phi_{i+1} - phi_i) d``: the loop is C1 in phase at every point, and the tangents are the
+least-squares best fit to the measured curve (a linear problem, solved exactly with
+``scipy.linalg.lstsq``; the paper iterated to a threshold).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lstsq
+
+__all__ = ["HermiteLoop", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
+
+PHASE_SAMPLES = 101
+"""Samples of a cycle on the uniform phase grid ``linspace(0, 1, PHASE_SAMPLES)``."""
+
+
+def _basis(u: np.ndarray) -> np.ndarray:
+    """Cubic Hermite basis (h00, h10, h01, h11) at parameters u, shape (n, 4)."""
+    u2, u3 = u * u, u * u * u
+    return np.stack([2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2], axis=1)
+
+
+def _basis_derivative(u: np.ndarray) -> np.ndarray:
+    u2 = u * u
+    return np.stack([6 * u2 - 6 * u, 3 * u2 - 4 * u + 1, -6 * u2 + 6 * u, 3 * u2 - 2 * u], axis=1)
+
+
+@dataclass(frozen=True)
+class HermiteLoop:
+    """A closed poulaine model.
+
+    Parameters
+    ----------
+    points : (4, 3) float array, metres
+        Characteristic points 1-4 (x forward, y left, z up, pelvis-centred).
+    tangents : (4, 3) float array, metres per cycle
+        dC/dphase at each point.
+    phases : (4,) float array
+        Phases of the points in [0, 1); ``phases[0] == 0``.
+    """
+
+    points: np.ndarray
+    tangents: np.ndarray
+    phases: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points", np.asarray(self.points, dtype=float).reshape(4, 3))
+        object.__setattr__(self, "tangents", np.asarray(self.tangents, dtype=float).reshape(4, 3))
+        phases = np.asarray(self.phases, dtype=float).reshape(4)
+        if not (phases[0] == 0.0 and np.all(np.diff(np.r_[phases, 1.0]) > 0)):
+            raise ValueError(f"phases must start at 0 and increase below 1, got {phases}")
+        object.__setattr__(self, "phases", phases)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(5,) phases of the segment ends: the four points and 1."""
+        return np.r_[self.phases, 1.0]
+
+    def _locate(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        phase = np.mod(np.asarray(phase, dtype=float), 1.0 + 1e-12)
+        segment = np.clip(np.searchsorted(self.bounds, phase, side="right") - 1, 0, 3)
+        width = np.diff(self.bounds)[segment]
+        return segment, (phase - self.bounds[segment]) / width, width
+
+    def _controls(self, segment: np.ndarray, width: np.ndarray) -> np.ndarray:
+        following = (segment + 1) % 4
+        return np.stack(
+            [
+                self.points[segment],
+                width[:, None] * self.tangents[segment],
+                self.points[following],
+                width[:, None] * self.tangents[following],
+            ],
+            axis=1,
+        )
+
+    def evaluate(self, phase: np.ndarray) -> np.ndarray:
+        """Positions at the given phases: (n,) -> (n, 3) float array, metres."""
+        segment, u, width = self._locate(np.atleast_1d(phase))
+        return np.einsum("nk,nkd->nd", _basis(u), self._controls(segment, width))
+
+    def derivative(self, phase: np.ndarray) -> np.ndarray:
+        """dC/dphase at the given phases: (n,) -> (n, 3) float array, metres per cycle."""
+        segment, u, width = self._locate(np.atleast_1d(phase))
+        return np.einsum("nk,nkd->nd", _basis_derivative(u), self._controls(segment, width)) / width[:, None]
+
+    def segment_controls(self) -> np.ndarray:
+        """(4, 4, 3) float array: per segment P_a, m_a, P_b, m_b, the Coons form in u in [0, 1]."""
+        segment = np.arange(4)
+        return self._controls(segment, np.diff(self.bounds))
+
+    def arc_length(self, samples: int = 4000) -> float:
+        """Length of the closed curve, metres (polyline on a fine phase grid)."""
+        curve = self.evaluate(np.linspace(0.0, 1.0, samples + 1))
+        return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+
+
+def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:
+    """Sample indices of the four characteristic points of a cycle that starts at point 1.
+
+    Read in the loop's order: point 2 is the greatest x of the cycle, point 4 the smallest x after
+    point 2 (in crouch gait the highest ankle position, point 1, is also near the most backward
+    one, so a minimum over the whole cycle could fall on point 1 itself), point 3 the x closest
+    to 0 between them.
+
+    Parameters
+    ----------
+    poulaine : (n_samples, 3) float array, metres
+
+    Returns
+    -------
+    (4,) int array, or None when the points cannot be ordered 1 < 2 < 3 < 4 < end.
+    """
+    x = poulaine[:, 0]
+    if len(x) < 8:
+        return None
+    p2 = 1 + int(np.argmax(x[1:-2]))
+    p4 = p2 + int(np.argmin(x[p2:-1]))
+    if not 0 < p2 < p4 < len(x) - 1:
+        return None
+    p3 = p2 + int(np.argmin(np.abs(x[p2 : p4 + 1])))
+    return np.array([0, p2, p3, p4])
+
+
+def fit_loop(poulaine: np.ndarray, time: np.ndarray, points: np.ndarray) -> HermiteLoop:
+    """Fit the Hermite loop to a measured cycle.
+
+    Parameters
+    ----------
+    poulaine : (n_samples, 3) float array, metres
+        The cycle from point 1 to the next point 1 (both ends included).
+    time : (n_samples,) float array, seconds from point 1
+    points : (4,) int array
+        Sample indices of the characteristic points (``points[0] == 0``).
+
+    Returns
+    -------
+    HermiteLoop
+        Points at the measured positions (point 1: the mean of the cycle's two ends, which splits
+        the cycle's small non-closure), tangents by least squares over every sample.
+    """
+    phase = time / time[-1]
+    positions = poulaine[points].copy()
+    positions[0] = 0.5 * (poulaine[0] + poulaine[-1])
+    phases = phase[points]
+    bounds = np.r_[phases, 1.0]
+    segment = np.clip(np.searchsorted(bounds, phase, side="right") - 1, 0, 3)
+    width = np.diff(bounds)[segment]
+    basis = _basis((phase - bounds[segment]) / width)
+    following = (segment + 1) % 4
+    design = np.zeros((len(phase), 4))
+    np.add.at(design, (np.arange(len(phase)), segment), basis[:, 1] * width)
+    np.add.at(design, (np.arange(len(phase)), following), basis[:, 3] * width)
+    fixed = basis[:, :1] * positions[segment] + basis[:, 2:3] * positions[following]
+    tangents, *_ = lstsq(design, poulaine - fixed)
+    return HermiteLoop(positions, tangents, phases)
+
+
+def fit_rms(loop: HermiteLoop, poulaine: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """RMS distance per axis between a model and the measured cycle (paper eq. 2).
+
+    Returns
+    -------
+    (3,) float array, metres: x, y, z.
+    """
+    model = loop.evaluate(time / time[-1])
+    return np.sqrt(np.mean((model - poulaine) ** 2, axis=0))
+
+
+def speed_profile(poulaine: np.ndarray, time: np.ndarray, samples: int = PHASE_SAMPLES) -> np.ndarray:
+    """The ankle's speed along the poulaine, normalised by cycle time and distance (paper §3.2).
+
+    Parameters
+    ----------
+    poulaine : (n_samples, 3) float array, metres
+    time : (n_samples,) float array, seconds
+
+    Returns
+    -------
+    (samples,) float array, dimensionless
+        ``|v| * duration / path length`` on the uniform phase grid: its mean over the cycle is 1,
+        and its integral over phase is the fraction of the path covered.
+    """
+    velocity = np.gradient(poulaine, time, axis=0)
+    path = np.linalg.norm(np.diff(poulaine, axis=0), axis=1).sum()
+    normalised = np.linalg.norm(velocity, axis=1) * time[-1] / path
+    return np.interp(np.linspace(0.0, 1.0, samples), time / time[-1], normalised)
