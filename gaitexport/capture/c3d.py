@@ -14,6 +14,7 @@ Conventions of the format that matter here:
 from __future__ import annotations
 
 import struct
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -145,7 +146,8 @@ def read_c3d(path: str | Path) -> MarkerTrial:
     """
     path = Path(path)
     try:
-        with open(path, "rb") as handle:
+        with open(path, "rb") as handle, warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # c3d warns about files without analog data
             reader = c3dlib.Reader(handle)
             labels = _point_labels(reader)
             if reader.point_used == 0 or not labels:
@@ -156,6 +158,7 @@ def read_c3d(path: str | Path) -> MarkerTrial:
             if scale is None:
                 raise CaptureError(path, "POINT:UNITS", f"unknown unit {units!r}", "use mm, cm or m")
             frames = [points[:, :4] for _, points, _ in reader.read_frames()]
+            expected = int(reader.last_frame) - int(reader.first_frame) + 1
             rate = float(reader.point_rate)
             first_frame = int(reader.first_frame)
             subject = next((s for s in _strings(reader, "SUBJECTS:NAMES") if s), path.stem)
@@ -171,6 +174,9 @@ def read_c3d(path: str | Path) -> MarkerTrial:
         ) from None
     if not frames:
         raise CaptureError(path, "POINT:FRAMES", "the file has no frames", "export the whole trial")
+    if len(frames) < expected:
+        raise CaptureError(path, "POINT:DATA", f"truncated: {len(frames)} of {expected} frames",
+                           "copy or export the file again")
     if len({len(frame) for frame in frames}) != 1 or len(frames[0]) < len(labels):
         raise CaptureError(path, "POINT:DATA", "frames of unequal size (truncated file)", "re-export the trial")
     data = np.stack(frames)[:, : len(labels)].astype(float)

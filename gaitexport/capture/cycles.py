@@ -181,20 +181,27 @@ def _forward_axis(trial: Trial, joints: dict[str, np.ndarray], up: np.ndarray) -
     seen = np.flatnonzero(np.isfinite(pelvis).all(axis=1))
     travel = _horizontal(pelvis[seen[-1]] - pelvis[seen[0]], up) if len(seen) > 1 else np.zeros(3)
     duration = (seen[-1] - seen[0]) / trial.rate if len(seen) > 1 else 0.0
-    treadmill = duration == 0.0 or np.linalg.norm(travel) / duration < TREADMILL_SPEED
+    treadmill = bool(duration == 0.0 or np.linalg.norm(travel) / duration < TREADMILL_SPEED)
     if trial.forward is not None:
         return _unit(np.asarray(trial.forward, dtype=float)), treadmill
     if not treadmill:
         return _unit(travel), False
-    relative = np.concatenate([_horizontal(joints[f"ankle_{s}"] - pelvis, up) for s in ("left", "right")])
+    return _treadmill_axis(joints, up, {side: slice(None) for side in ("left", "right")}), True
+
+
+def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[str, slice]) -> np.ndarray:
+    """The horizontal axis along which both ankles move most relative to the pelvis, over the given
+    sample spans, pointing forward: the ankle drifts backward during the support phase, the longer
+    phase, so the median of its velocity along the walking direction is negative. Over whole cycles
+    of both sides the left-right mirror cancels the lateral part of the motion."""
+    relative = np.concatenate(
+        [_horizontal(joints[f"ankle_{s}"][spans[s]] - joints["pelvis"][spans[s]], up) for s in ("left", "right")]
+    )
     relative = relative[np.isfinite(relative).all(axis=1)]
-    relative -= relative.mean(axis=0)
-    _, _, axes = np.linalg.svd(relative, full_matrices=False)
+    _, _, axes = np.linalg.svd(relative - relative.mean(axis=0), full_matrices=False)
     axis = _unit(_horizontal(axes[0], up))
-    # The ankle drifts backward during the support phase, which is the longer phase: the median
-    # of its velocity along the walking direction is negative.
     velocity = np.diff(relative @ axis)
-    return (axis if np.median(velocity) < 0 else -axis), True
+    return axis if np.median(velocity) < 0 else -axis
 
 
 def _interpolate_nans(values: np.ndarray) -> np.ndarray:
@@ -234,6 +241,20 @@ def _swing_peaks(x: np.ndarray, z: np.ndarray, rate: float) -> list[int]:
         if first + margin <= top <= last - margin:
             peaks.append(top)
     return peaks
+
+
+def _cycle_starts(
+    trial: Trial, joints: dict[str, np.ndarray], side: str, forward: np.ndarray, up: np.ndarray
+) -> list[int]:
+    """Samples of point 1 of one side; for a periodic trial, the first complete cycle only."""
+    relative = joints[f"ankle_{side}"] - joints["pelvis"]
+    starts = _swing_peaks(relative @ forward, relative @ up, trial.rate)
+    return starts[:2] if trial.periodic else starts
+
+
+def _joints_of(side: str) -> tuple[str, ...]:
+    """The joints a cycle of one side uses: the pelvis and both hips (frame, heading), its knee and ankle."""
+    return ("pelvis", "hip_left", "hip_right", f"knee_{side}", f"ankle_{side}")
 
 
 def _gap_reason(joints: dict[str, np.ndarray], a: int, b: int, rate: float, first_frame: int) -> str | None:
@@ -305,17 +326,19 @@ def extract_cycles(
         filled[name], n_filled[name] = fill_gaps(samples, int(round(max_gap * trial.rate)))
     up = _up_axis(trial)
     forward, treadmill = _forward_axis(trial, filled, up)
+    starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
+    if treadmill and trial.forward is None and all(len(v) > 1 for v in starts.values()):
+        # Second pass: the walking direction over whole cycles only.
+        forward = _treadmill_axis(filled, up, {side: slice(v[0], v[-1] + 1) for side, v in starts.items()})
+        starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
     for side in ("left", "right"):
-        relative = filled[f"ankle_{side}"] - filled["pelvis"]
-        starts = _swing_peaks(relative @ forward, relative @ up, trial.rate)
-        if trial.periodic:
-            starts = starts[:2]
         femur, tibia = _segment_lengths(filled, side)
-        for a, b in zip(starts[:-1], starts[1:]):
+        for a, b in zip(starts[side][:-1], starts[side][1:]):
             frames = (trial.first_frame + a % trial.n_frames, trial.first_frame + b % trial.n_frames)
-            reason = _gap_reason(filled, a, b, trial.rate, trial.first_frame)
+            needed = {name: filled[name] for name in _joints_of(side)}
+            reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
             heading = _heading_change(filled, a, b, up) if reason is None else 0.0
             if reason is None and heading > max_heading_change:
                 reason = (
@@ -330,7 +353,7 @@ def extract_cycles(
             cycle.femur, cycle.tibia = femur, tibia
             cycle.frames = frames
             cycle.filled_gaps = sum(
-                1 for name in joints for s, e in _nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))
+                len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in _joints_of(side)
             )
             cycles.append(cycle)
     return cycles, rejections

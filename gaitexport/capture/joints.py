@@ -116,7 +116,7 @@ def _distal_centre(
         marks.trial,
         f"{joint}_centre_{side}",
         [f"a {joint} centre", f"both {'epicondyles' if joint == 'knee' else 'malleoli'}",
-         f"a lateral marker with PROCESSING {width_key.upper()}"],
+         f"a lateral marker with PROCESSING:{side[0].upper()}{joint.upper()}WIDTH"],
     )
 
 
