@@ -143,16 +143,14 @@ def test_fill_gaps_leaves_ends_and_long_runs():
 
 
 def test_treadmill_walking_direction_from_the_feet(tmp_path):
-    """The pelvis stays put: the direction is the feet's main axis of motion. The walker's legs differ
-    by 1 cm, which biases that axis by about 0.25 deg: the poulaine is within 2 mm of the truth."""
+    """The pelvis stays put: the direction comes from the feet, averaged over both sides, which
+    cancels the walker's 1 cm leg-length asymmetry."""
     w = walker.walk(speed=0.0)
     cycles, _ = cycles_of(walker.write_c3d(tmp_path / "treadmill.c3d", walker.markers(w, "model")))
     assert cycles and all(c.treadmill for c in cycles)
     for cycle in cycles:
         truth = walker.truth_cycle(w, cycle.side, cycle.frames[0] - 101, cycle.frames[1] - 101)
-        np.testing.assert_allclose(cycle.poulaine, truth, atol=2 * MM)
-        heading_error = np.arctan2(np.cross(cycle.poulaine[:, :2], truth[:, :2]), np.sum(cycle.poulaine[:, :2] * truth[:, :2], axis=1))
-        assert np.abs(np.degrees(np.median(heading_error))) < 0.5
+        np.testing.assert_allclose(cycle.poulaine, truth, atol=0.5 * MM)
 
 
 def test_turning_cycles_are_rejected_with_the_heading_change(tmp_path):

@@ -190,18 +190,24 @@ def _forward_axis(trial: Trial, joints: dict[str, np.ndarray], up: np.ndarray) -
 
 
 def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[str, slice]) -> np.ndarray:
-    """The horizontal axis along which both ankles move most relative to the pelvis, over the given
-    sample spans, pointing forward: the ankle drifts backward during the support phase, the longer
-    phase, so the median of its velocity along the walking direction is negative. Over whole cycles
-    of both sides the left-right mirror cancels the lateral part of the motion."""
-    relative = np.concatenate(
-        [_horizontal(joints[f"ankle_{s}"][spans[s]] - joints["pelvis"][spans[s]], up) for s in ("left", "right")]
-    )
-    relative = relative[np.isfinite(relative).all(axis=1)]
-    _, _, axes = np.linalg.svd(relative - relative.mean(axis=0), full_matrices=False)
-    axis = _unit(_horizontal(axes[0], up))
-    velocity = np.diff(relative @ axis)
-    return axis if np.median(velocity) < 0 else -axis
+    """The walking direction on a treadmill, from the feet.
+
+    Per side, the horizontal axis along which the ankle moves most relative to the pelvis over the
+    given samples (principal axis); the two sides' axes are averaged, which cancels their mirrored
+    lateral tilt whatever their lengths or number of samples. The axis points forward: the ankle
+    drifts backward during the support phase, the longer phase, so the median of its velocity
+    along the walking direction is negative.
+    """
+    axes, velocities = [], []
+    for side in ("left", "right"):
+        relative = _horizontal(joints[f"ankle_{side}"][spans[side]] - joints["pelvis"][spans[side]], up)
+        relative = relative[np.isfinite(relative).all(axis=1)]
+        _, _, principal = np.linalg.svd(relative - relative.mean(axis=0), full_matrices=False)
+        axis = _unit(_horizontal(principal[0], up))
+        axes.append(axis if not axes or axis @ axes[0] > 0 else -axis)
+        velocities.append(np.diff(relative @ axes[0]))
+    axis = _unit(axes[0] + axes[1])
+    return axis if np.median(np.concatenate(velocities)) < 0 else -axis
 
 
 def _interpolate_nans(values: np.ndarray) -> np.ndarray:
