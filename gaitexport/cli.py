@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -62,7 +62,7 @@ def _parser() -> _Parser:
     return parser
 
 
-def _progress(stream: TextIO) -> callable:
+def _progress(stream: TextIO) -> Callable[[int, int, Path], None]:
     def show(done: int, total: int, path: Path) -> None:
         if stream.isatty():
             filled = int(30 * done / total)
@@ -208,3 +208,8 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
         return _error(exc.one_line(), err)
     except KeyboardInterrupt:
         return _error("interrupted; nothing was written", err)
+    except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

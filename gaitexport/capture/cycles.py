@@ -293,12 +293,13 @@ def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | N
 
 
 def _periodic_copy(trial: Trial) -> dict[str, np.ndarray]:
-    """The joints of a one-cycle periodic trial laid out twice, so that a cycle can start anywhere.
+    """The joints of a one-cycle periodic trial laid out three times, so that a whole cycle can start
+    anywhere, even on the first sample (which the edge margin of the swing detection excludes).
 
     The last sample of a periodic trial is the first instant of the next cycle (OpenSim cycle
     tables run from foot strike to foot strike inclusive): it is dropped before tiling.
     """
-    return {name: np.concatenate([s[:-1], s[:-1], s[:1]]) for name, s in trial.joints.items()}
+    return {name: np.concatenate([s[:-1]] * 3 + [s[:1]]) for name, s in trial.joints.items()}
 
 
 def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:

@@ -1,0 +1,160 @@
+"""Building, writing, loading and checking walk databases; the db commands."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+import walker
+from gaitexport.cli import main
+from gaitexport.database import build_database, load_database, stance_class, write_database
+from gaitexport.errors import DatabaseError, InputError
+
+
+@pytest.fixture(scope="module")
+def captures(tmp_path_factory):
+    """A folder of walker captures in three formats, with a licence file, plus a broken file."""
+    root = tmp_path_factory.mktemp("captures")
+    lab = root / "lab"
+    lab.mkdir()
+    (lab / "LICENSE").write_text("MIT License\n\nPermission is hereby granted, free of charge, to any person\n")
+    w = walker.walk()
+    walker.write_c3d(lab / "anatomical.c3d", walker.markers(w, "anatomical"), subject="S1")
+    walker.write_c3d(lab / "pig.c3d", walker.markers(w, "plug-in-gait"), processing=walker.pig_processing(),
+                     subject="S2")
+    walker.write_bvh(root / "walker.bvh", w)
+    walker.write_osim(root / "walker.osim")
+    walker.write_mot(root / "walker.mot")
+    (root / "broken.c3d").write_bytes(b"not a c3d")
+    return root
+
+
+def run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    code = main(argv, out=out, err=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_build_gives_every_walk_with_provenance(captures):
+    document, reports = build_database([captures], name="walker")
+    by_source = {r.source: r for r in reports}
+    assert by_source["lab/anatomical.c3d"].walks >= 4 and by_source["lab/anatomical.c3d"].licence == "MIT"
+    assert by_source["walker.mot"].walks == 2 and by_source["walker.bvh"].walks >= 4
+    assert by_source["broken.c3d"].walks == 0 and "not a readable C3D" in by_source["broken.c3d"].error
+    walk = next(w for w in document["walks"] if w["provenance"]["source"] == "lab/pig.c3d")
+    assert walk["subject"] == "S2" and len(walk["provenance"]["sha256"]) == 64
+    assert walk["parameters"]["leg_length_stated_m"] == pytest.approx(0.870 if walk["side"] == "left" else 0.880)
+    leg = walk["parameters"]["leg_length_m"]
+    side = walk["side"]
+    assert leg == pytest.approx(getattr(walker.SKELETON, f"leg_{side}"), abs=1e-3)
+    # The model is stored normalised by the leg length; the measured poulaine in metres.
+    points = np.array(walk["model"]["points"]) * leg
+    measured = np.array(walk["measured"]["poulaine_m"])
+    np.testing.assert_allclose(points[1], measured[np.argmax(measured[1:-2, 0]) + 1], atol=0.02)
+    assert walk["fit_rms_m"]["mean"] < 0.008
+    mot_walk = next(w for w in document["walks"] if w["provenance"]["source"] == "walker.mot")
+    assert mot_walk["provenance"]["model"]["source"] == "walker.osim"
+    assert any(r["source"] == "broken.c3d" for r in document["rejected"])
+
+
+def test_written_database_validates_and_reloads(captures, tmp_path):
+    document, _ = build_database([captures], name="walker")
+    path = write_database(document, tmp_path / "db.json")
+    database = load_database(path)
+    assert database.id == document["id"] and len(database.walks) == len(document["walks"])
+    walk = database.walks[0]
+    np.testing.assert_allclose(walk.loop.evaluate(walk.loop.phases) * walk.leg_length,
+                               np.array(walk.record["model"]["points"]) * walk.leg_length, atol=1e-12)
+    assert database.speed_profile.distance(np.array([1.0]))[0] == pytest.approx(1.0)
+
+
+def test_building_twice_gives_the_same_id(captures):
+    first, _ = build_database([captures], name="walker")
+    second, _ = build_database([captures], name="walker")
+    assert first["id"] == second["id"] and first == second
+
+
+def test_corrupt_edited_or_foreign_databases_are_refused(captures, tmp_path):
+    document, _ = build_database([captures], name="walker")
+    path = write_database(document, tmp_path / "db.json")
+    edited = json.loads(path.read_text())
+    edited["walks"][0]["parameters"]["step_m"] += 0.01
+    (tmp_path / "edited.json").write_text(json.dumps(edited))
+    with pytest.raises(DatabaseError, match="id: the content does not match its hash"):
+        load_database(tmp_path / "edited.json")
+    edited["version"] = 2
+    (tmp_path / "v2.json").write_text(json.dumps(edited))
+    with pytest.raises(DatabaseError, match="version: version 2, this gaitexport reads 1"):
+        load_database(tmp_path / "v2.json")
+    (tmp_path / "cut.json").write_text(path.read_text()[:1000])
+    with pytest.raises(DatabaseError, match="not valid JSON"):
+        load_database(tmp_path / "cut.json")
+    broken = json.loads(path.read_text())
+    broken["walks"][0]["parameters"]["femur_m"] = -3
+    (tmp_path / "schema.json").write_text(json.dumps(broken))
+    with pytest.raises(DatabaseError, match=r"/walks/0/parameters/femur_m: -3 is less than or equal to the minimum of 0"):
+        load_database(tmp_path / "schema.json")
+
+
+def test_stance_classes_from_the_papers_typical_angles():
+    assert stance_class(np.radians(9), np.radians(-20)) == "normal"
+    assert stance_class(np.radians(29), np.radians(-52)) == "intermediate"
+    assert stance_class(np.radians(36), np.radians(-82)) == "bent"
+
+
+def test_db_build_and_info_commands(captures, tmp_path):
+    output = tmp_path / "walker_db.json"
+    code, out, err = run(["db", "build", str(captures), "-o", str(output)])
+    assert code == 0, err
+    assert "broken.c3d" in err and "lab/anatomical.c3d" in out and "walks from" in out
+    code, out, err = run(["db", "info", str(output), "--json"])
+    summary = json.loads(out)
+    assert code == 0 and summary["id"] == json.loads(output.read_text())["id"]
+    row = summary["walks"][0]
+    assert set(row) >= {"id", "subject", "side", "stance_class", "leg_length_cm", "step_cm", "spacing_cm",
+                        "stance_height_cm", "hip_deg", "knee_deg", "speed_m_s", "fit_rms_cm", "source"}
+    assert set(row["fit_rms_cm"]) == {"x", "y", "z", "mean"} and summary["asp_error_pct"] > 0
+    assert {"source", "reason"} <= set(summary["rejected"][0])
+    code, out, _ = run(["db", "info", str(output)])
+    assert code == 0 and "fit RMS (cm)" in out and "paper: < 1.36 %" in out
+
+
+def test_db_build_with_nothing_usable_writes_nothing(tmp_path):
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "bad.c3d").write_bytes(b"junk")
+    output = tmp_path / "db.json"
+    code, out, err = run(["db", "build", str(tmp_path / "in"), "-o", str(output)])
+    assert code == 2 and not output.exists()
+    assert err.strip().splitlines()[-1].startswith("gaitexport: error: ")
+    assert "no walk could be built" in err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["db", "build", "/no/such/folder", "-o", "x.json"], "/no/such/folder: -: no such file or folder"),
+        (["db", "info", "/no/such/db.json"], "/no/such/db.json: -: no such file"),
+        (["db", "frobnicate"], "invalid choice"),
+    ],
+)
+def test_user_errors_are_one_line_and_exit_2(argv, message, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(argv)
+    lines = [line for line in err.splitlines() if line.startswith("gaitexport: error:")]
+    assert code == 2 and len(lines) == 1 and message in lines[0]
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_unwritable_output_folder(captures, tmp_path):
+    code, _, err = run(["db", "build", str(captures), "-o", str(tmp_path / "missing" / "db.json")])
+    assert code == 2 and "cannot write in" in err and "choose a folder that exists" in err
+
+
+def test_capture_files_rejects_missing_paths(tmp_path):
+    from gaitexport.database import capture_files
+
+    with pytest.raises(InputError):
+        capture_files([tmp_path / "nothing"])

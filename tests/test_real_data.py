@@ -1,0 +1,162 @@
+"""The real captures of ../shared/data: cycles per file, each quirk of its README, the default database.
+
+Skipped, with the reason, when ../shared/data is not beside the repository; the synthetic walker
+covers the same code paths (test_capture, test_formats, test_database).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.c3d import read_c3d
+from gaitexport.capture.cycles import extract_cycles
+from gaitexport.capture.joints import joint_centres
+from gaitexport.capture.labels import builtin_maps
+from gaitexport.cli import main
+from gaitexport.database import build_database, load_database
+from gaitexport.resources import DATA_DIR, DEFAULT_DATABASE
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")
+
+# (walks, rejected cycles) per file; None: the file gives no cycle at all (static trials).
+EXPECTED = {
+    "biomechzoo/HC002D/Straight/HC002D06.c3d": (3, 0),
+    "biomechzoo/HC003B/Straight/HC003B08.c3d": (3, 0),
+    "biomechzoo/HC021A/Straight/HC21A06.c3d": (1, 0),
+    "biomechzoo/HC030A/Straight/HC030A05.c3d": (2, 0),
+    "biomechzoo/HC030A/Turn/HC030A22.c3d": (2, 5),
+    "biomechzoo/HC031A/Straight/HC031A06.c3d": (4, 0),
+    "biomechzoo/HC032A/Straight/HC032A03.c3d": (2, 0),
+    "biomechzoo/HC033A/Straight/HC033A10.c3d": (3, 0),
+    "biomechzoo/HC034A/Straight/HC034A07.c3d": (2, 0),
+    "biomechzoo/HC036A/Straight/HC036A10.c3d": (3, 0),
+    "biomechzoo/HC036A/Turn/HC036A23.c3d": (0, 2),
+    "biomechzoo/HC038A/Straight/HC038A11.c3d": (2, 0),
+    "biomechzoo/HC039A/Straight/HC039A17.c3d": (2, 0),
+    "biomechzoo/HC040A/Straight/HC040A14.c3d": (2, 0),
+    "biomechzoo/HC042A/Straight/HC042A13.c3d": (2, 0),
+    "gaitalytics/test_small.c3d": (5, 0),
+    "gaitalytics/treadmill_events.c3d": (19, 0),
+    "opensim-core/walking2.c3d": (1, 0),
+    "opensim-core/walking5.c3d": (2, 0),
+    "opensim-models/crouch1.mot": (2, 0),
+    "opensim-models/crouch2.mot": (2, 0),
+    "opensim-models/crouch3.mot": (2, 0),
+    "opensim-models/crouch4.mot": (2, 0),
+    "opensim-models/normal.mot": (2, 0),
+}
+
+
+@pytest.fixture(scope="module")
+def everything():
+    return build_database([DATA], name="all")
+
+
+def cycles(relative: str):
+    return extract_cycles(joint_centres(read_c3d(DATA / relative), builtin_maps()))
+
+
+def test_cycles_per_file(everything):
+    _, reports = everything
+    got = {r.source: (r.walks, r.rejected) for r in reports if r.error is None}
+    assert got == EXPECTED
+    statics = [r for r in reports if "/Static/" in r.source]
+    assert len(statics) == 9 and all("no complete gait cycle" in r.error for r in statics)
+
+
+def test_biomechzoo_event_times_are_absolute():
+    """HC002D06 starts at frame 125 (1.24 s); its left foot strike is stored as 2.28 s."""
+    trial = read_c3d(DATA / "biomechzoo/HC002D/Straight/HC002D06.c3d")
+    strike = next(e for e in trial.events if e.side == "left" and e.kind == "foot_strike")
+    assert trial.first_frame == 125 and strike.time == pytest.approx(2.28 - 1.24, abs=1e-6)
+    found, _ = cycles("biomechzoo/HC002D/Straight/HC002D06.c3d")
+    left = next(c for c in found if c.side == "left" and c.events_from_file)
+    # The foot strikes near the leg's maximum extension (point 2), not 1.24 s away from it.
+    assert abs(left.foot_strike - left.time[left.points[1]] / left.duration) < 0.1
+
+
+def test_events_outside_the_trial_are_dropped():
+    """HC040A14 keeps events of the longer capture it was cut from (1.04 s to 5.91 s)."""
+    trial = read_c3d(DATA / "biomechzoo/HC040A/Straight/HC040A14.c3d")
+    duration = (len(trial.markers["LAJC"]) - 1) / trial.rate
+    assert trial.events and all(0 <= e.time <= duration for e in trial.events)
+
+
+def test_treadmill_direction_from_the_feet():
+    found, _ = cycles("gaitalytics/treadmill_events.c3d")
+    assert len(found) == 19 and all(c.treadmill for c in found)
+    # Adult treadmill walking: speed from the support phase near 0.9 m/s, steps forward of the pelvis.
+    speeds = np.array([c.speed for c in found])
+    assert 0.8 < np.median(speeds) < 1.1
+    assert all(c.poulaine[c.points[1], 0] > 0.2 and c.poulaine[c.points[3], 0] < -0.2 for c in found)
+
+
+def test_opensim_walks_have_long_gaps_and_no_events():
+    for name, count in (("walking2", 1), ("walking5", 2)):
+        trial = read_c3d(DATA / f"opensim-core/{name}.c3d")
+        assert not trial.events
+        seen = np.isfinite(trial.markers["LAJC"]).all(axis=1)
+        assert 0.25 < seen.mean() < 0.5  # markers seen in about a third of the frames
+        found, _ = cycles(f"opensim-core/{name}.c3d")
+        assert len(found) == count and not any(c.events_from_file for c in found)
+
+
+def test_unseen_markers_are_missing_not_at_the_origin():
+    trial = read_c3d(DATA / "opensim-core/walking2.c3d")
+    lasi = trial.markers["LASI"]
+    assert np.isnan(lasi[0]).all()
+    assert not np.any(np.all(lasi == 0.0, axis=1))
+
+
+def test_turning_trial_keeps_only_straight_cycles(everything):
+    document, _ = everything
+    turning = [r for r in document["rejected"] if r["source"] == "biomechzoo/HC030A/Turn/HC030A22.c3d"]
+    assert len(turning) == 5 and all(r["reason"].startswith("turning:") for r in turning)
+
+
+def test_anthropometrics_from_processing_reported_beside_measured_lengths():
+    found, _ = cycles("gaitalytics/treadmill_events.c3d")
+    cycle = found[0]
+    assert cycle.anthropometrics["height"] == pytest.approx(1.72, abs=0.001)
+    assert cycle.anthropometrics["mass"] == pytest.approx(55.3, abs=0.05)
+    assert cycle.anthropometrics["leg_length_left"] == pytest.approx(0.899, abs=0.001)
+    assert 0.80 < cycle.femur + cycle.tibia < cycle.anthropometrics["leg_length_left"]
+
+
+def default_sources() -> list[str]:
+    lines = (DATA_DIR / "default_database.sources").read_text().splitlines()
+    return [str(DATA / line) for line in lines if line and not line.startswith("#")]
+
+
+def test_default_database_rebuilds_to_the_shipped_file(tmp_path):
+    output = tmp_path / "default_database.json"
+    assert main(["db", "build", *default_sources(), "--name", "default", "-o", str(output), "-q"]) == 0
+    assert output.read_text() == DEFAULT_DATABASE.read_text()
+
+
+def test_default_database_content():
+    database = load_database()
+    walks = database.walks
+    assert len(walks) >= 40 and len({w.subject for w in walks}) >= 15
+    classes = {w.record["stance_class"] for w in walks}
+    assert {"normal", "intermediate"} <= classes
+    assert min(w.knee for w in walks) < np.radians(-55)  # crouch gait: knee bent beyond 55 deg
+    fit = np.array([[w.record["fit_rms_m"][a] for a in "xyz"] for w in walks])
+    assert fit.mean() < 0.008  # the issue's target: mean fit RMS <= 0.8 cm
+    asp = database.document["average_speed_profile"]
+    assert asp["fits"][asp["basis"]]["error_pct"] < 1.36  # the paper's figure
+    licences = {w.record["provenance"]["licence"] for w in walks}
+    assert licences == {"Apache-2.0", "MIT", "unstated"}
+    mot = [w for w in walks if w.source.endswith(".mot")]
+    assert mot and all(w.record["provenance"]["model"]["licence"] == "CC-BY-3.0" for w in mot)
+
+
+def test_default_database_is_json_with_no_absolute_paths():
+    text = DEFAULT_DATABASE.read_text()
+    assert str(DATA) not in text and "/work/" not in text
+    json.loads(text)
