@@ -108,6 +108,7 @@ def _db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         subjects = len({w["subject"] for w in document["walks"]})
         print(f"{path}: {len(document['walks'])} walks from {subjects} subjects, "
               f"{len(document['rejected'])} rejected; id {document['id'][:16]}", file=out)
+        print(_asp_line(document), file=out)
     return 0
 
 
@@ -120,6 +121,7 @@ def _walk_row(walk: dict) -> dict:
         "side": walk["side"],
         "stance_class": walk["stance_class"],
         "leg_length_cm": p["leg_length_m"] * 100,
+        "leg_length_stated_cm": None if p["leg_length_stated_m"] is None else p["leg_length_stated_m"] * 100,
         "step_cm": p["step_m"] * 100,
         "spacing_cm": p["spacing_m"] * 100,
         "stance_height_cm": p["stance_height_m"] * 100,
@@ -152,15 +154,16 @@ def _db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         json.dump(summary, out, indent=1)
         out.write("\n")
         return 0
-    header = (f"{'walk':<22} {'subject':<12} {'side':<5} {'stance':<12} {'leg':>6} {'step':>6} {'spacing':>7} "
-              f"{'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'fit rms':>7}")
+    header = (f"{'walk':<22} {'subject':<12} {'side':<5} {'stance':<12} {'leg':>6} {'stated':>6} {'step':>6} "
+              f"{'spacing':>7} {'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'fit rms':>7}")
     print(f"database {document['name']} ({database.path}), id {document['id']}", file=out)
     print(header, file=out)
-    print(f"{'':<22} {'':<12} {'':<5} {'':<12} {'cm':>6} {'cm':>6} {'cm':>7} {'cm':>6} {'deg':>6} {'deg':>6} "
-          f"{'m/s':>5} {'cm':>7}", file=out)
+    print(f"{'':<22} {'':<12} {'':<5} {'':<12} {'cm':>6} {'cm':>6} {'cm':>6} {'cm':>7} {'cm':>6} {'deg':>6} "
+          f"{'deg':>6} {'m/s':>5} {'cm':>7}", file=out)
     for r in rows:
+        stated = "-" if r["leg_length_stated_cm"] is None else f"{r['leg_length_stated_cm']:.1f}"
         print(f"{r['id']:<22} {r['subject'][:12]:<12} {r['side']:<5} {r['stance_class']:<12} {r['leg_length_cm']:6.1f} "
-              f"{r['step_cm']:6.1f} {r['spacing_cm']:7.1f} {r['stance_height_cm']:6.1f} {r['hip_deg']:6.1f} "
+              f"{stated:>6} {r['step_cm']:6.1f} {r['spacing_cm']:7.1f} {r['stance_height_cm']:6.1f} {r['hip_deg']:6.1f} "
               f"{r['knee_deg']:6.1f} {r['speed_m_s']:5.2f} {r['fit_rms_cm']['mean']:7.2f}", file=out)
     n = len(rows)
     mean_rms = {axis: sum(r["fit_rms_cm"][axis] for r in rows) / n for axis in ("x", "y", "z", "mean")}
@@ -168,10 +171,14 @@ def _db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
           f"cycles or files", file=out)
     print(f"fit RMS (cm): x {mean_rms['x']:.2f}, y {mean_rms['y']:.2f}, z {mean_rms['z']:.2f}, "
           f"mean {mean_rms['mean']:.2f}", file=out)
-    fits = ", ".join(f"{b} {f['error_pct']:.2f} %" for b, f in asp["fits"].items())
-    print(f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}",
-          file=out)
+    print(_asp_line(document), file=out)
     return 0
+
+
+def _asp_line(document: dict) -> str:
+    asp = document["average_speed_profile"]
+    fits = ", ".join(f"{basis} {fit['error_pct']:.2f} %" for basis, fit in asp["fits"].items())
+    return f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}"
 
 
 _COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info}

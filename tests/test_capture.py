@@ -218,3 +218,22 @@ def test_all_markers_unseen(tmp_path, straight_walk):
     marks = {k: np.full_like(v, np.nan) for k, v in walker.markers(straight_walk, "model").items()}
     with pytest.raises(CaptureError, match="no marker is seen in any frame"):
         read_c3d(walker.write_c3d(tmp_path / "blind.c3d", marks))
+
+
+def test_ankle_never_seen_names_the_joint(tmp_path, straight_walk):
+    marks = walker.markers(straight_walk, "model")
+    marks["RAJC"] = np.full_like(marks["RAJC"], np.nan)
+    with pytest.raises(CaptureError, match=r"ankle_right: never seen in the trial \(file RAJC\)"):
+        joint_centres(read_c3d(walker.write_c3d(tmp_path / "blind_ankle.c3d", marks)), LABELS)
+
+
+def test_c3d_without_points(tmp_path, straight_walk):
+    """A header and POINT:USED of zero points (c3d.Writer cannot write one: patch a valid file)."""
+    path = walker.write_c3d(tmp_path / "one.c3d", {"LHEE": walker.markers(straight_walk, "model")["LAJC"]})
+    data = bytearray(path.read_bytes())
+    data[2:4] = (0).to_bytes(2, "little")  # header word 2: number of 3-D points
+    empty = tmp_path / "empty.c3d"
+    empty.write_bytes(bytes(data))
+    with pytest.raises(CaptureError) as error:
+        read_c3d(empty)
+    assert error.value.field in ("POINT:USED", "header") and "\n" not in error.value.one_line()

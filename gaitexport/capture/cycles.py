@@ -357,8 +357,7 @@ def extract_cycles(
             if reason is not None:
                 rejections.append(Rejection(trial.source, reason, side, frames))
                 continue
-            cycle.femur, cycle.tibia = femur, tibia
-            cycle.frames = frames
+            cycle.femur, cycle.tibia, cycle.frames = femur, tibia, frames
             cycle.filled_gaps = sum(
                 len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in _joints_of(side)
             )
@@ -404,7 +403,7 @@ def _make_cycle(
         source=trial.source,
         subject=trial.subject,
         side=side,
-        frames=(a, b),
+        frames=(trial.first_frame + a, trial.first_frame + b),
         time=time,
         poulaine=poulaine,
         points=points,

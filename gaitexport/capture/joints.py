@@ -171,6 +171,10 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
         joints["pelvis"], methods["pelvis"] = marks.get("pelvis_centre"), f"file {marks.label('pelvis_centre')}"
     else:
         joints["pelvis"], methods["pelvis"] = 0.5 * (hip_left + hip_right), "mid-point of the regressed hip centres"
+    for name, samples in joints.items():
+        if not np.isfinite(samples).all(axis=1).any():
+            raise CaptureError(trial.source, name, f"never seen in the trial ({methods[name]})",
+                               "check the markers it is made from are labelled and visible")
     return Trial(
         source=trial.source,
         subject=trial.subject,
