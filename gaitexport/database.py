@@ -34,7 +34,7 @@ from .capture.labels import LabelMap, builtin_maps
 from .capture.opensim import mot_trial, read_osim_skeleton
 from .capture.trial import Trial, file_sha256
 from .errors import DatabaseError, GaitExportError, InputError
-from .files import atomic_write_text
+from .files import atomic_write_text, read_json
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE, load_schema
 from .speed import AverageSpeedProfile, average_speed_profile
@@ -375,7 +375,8 @@ def build_database(
     files = capture_files(paths)
     root = _build_root(paths)
     labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
-    walks, rejected, reports = [], [], []
+    kept: list[tuple[Cycle, str, dict[str, Any]]] = []
+    rejected, reports = [], []
     for done, path in enumerate(files, start=1):
         source = path.resolve().relative_to(root).as_posix() if path.resolve().is_relative_to(root) else path.name
         sha = file_sha256(path)
@@ -391,15 +392,28 @@ def build_database(
             rejected.append({"source": source, "side": None, "frames": None, "reason": f"{error.field}: {error.problem}"})
         else:
             provenance = {"source": source, "sha256": sha, "licence": licence, **extra}
-            for cycle in cycles:
-                walk_id = f"{Path(source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}"
-                walks.append(_walk_record(cycle, walk_id, provenance))
+            kept.extend((cycle, f"{Path(source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance)
+                        for cycle in cycles)
             rejected.extend(_rejection_record(r, source) for r in rejections)
             reports.append(SourceReport(source, sha, licence, len(cycles), len(rejections)))
         if progress:
             progress(done, len(files), path)
+    _subject_lengths([cycle for cycle, _, _ in kept])
+    walks = [_walk_record(cycle, walk_id, provenance) for cycle, walk_id, provenance in kept]
     document = _assemble(name, walks, rejected, reports)
     return document, reports
+
+
+def _subject_lengths(cycles: list[Cycle]) -> None:
+    """Give every cycle its subject's femur and tibia (per side): the median over the subject's trials."""
+    groups: dict[tuple[str, str], list[Cycle]] = {}
+    for cycle in cycles:
+        groups.setdefault((cycle.subject, cycle.side), []).append(cycle)
+    for group in groups.values():
+        by_trial = {cycle.source: (cycle.femur, cycle.tibia) for cycle in group}
+        femur, tibia = np.median(np.array(list(by_trial.values())), axis=0)
+        for cycle in group:
+            cycle.femur, cycle.tibia = float(femur), float(tibia)
 
 
 def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport]) -> dict[str, Any]:
@@ -459,12 +473,7 @@ def load_database(path: str | Path | None = None) -> Database:
         not match its id (corrupt or edited).
     """
     path = Path(path) if path is not None else DEFAULT_DATABASE
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatabaseError(path, "-", "no such file", "give a database built by 'gaitexport db build'") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatabaseError(path, "-", f"not valid JSON ({exc})", "rebuild it with 'gaitexport db build'") from None
+    document = read_json(path, "a database built by 'gaitexport db build'", DatabaseError)
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
     if document.get("version") != VERSION:

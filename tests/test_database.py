@@ -158,3 +158,17 @@ def test_capture_files_rejects_missing_paths(tmp_path):
 
     with pytest.raises(InputError):
         capture_files([tmp_path / "nothing"])
+
+
+def test_segment_lengths_are_per_subject_across_trials(tmp_path):
+    """Two trials of one subject whose markers differ in scale by 4 %: both trials' walks get the
+    median (here the mean) of the two measured legs."""
+    w = walker.walk()
+    marks = walker.markers(w, "model")
+    walker.write_c3d(tmp_path / "a.c3d", marks, subject="S9")
+    walker.write_c3d(tmp_path / "b.c3d", {k: v * 1.04 for k, v in marks.items()}, subject="S9")
+    document, _ = build_database([tmp_path], name="s9")
+    for side in ("left", "right"):
+        legs = {w["parameters"]["leg_length_m"] for w in document["walks"] if w["side"] == side}
+        assert len(legs) == 1
+        assert legs.pop() == pytest.approx(1.02 * getattr(walker.SKELETON, f"leg_{side}"), abs=1e-4)

@@ -14,11 +14,11 @@ first label that a file has wins.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
+from ..files import read_json
 from ..resources import DATA_DIR
 
 __all__ = ["LabelMap", "SIDES", "SIDED_LANDMARKS", "builtin_maps", "load_label_map", "resolve"]
@@ -86,12 +86,7 @@ def load_label_map(path: str | Path) -> LabelMap:
         When the file is missing, is not JSON or names an unknown landmark.
     """
     path = Path(path)
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "-", "no such file", "give the path of a label map JSON file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(path, "-", f"not valid JSON ({exc})", "fix the label map's syntax") from None
+    document = read_json(path, "a label map JSON file")
     if not isinstance(document, dict) or not isinstance(document.get("landmarks"), dict):
         raise InputError(path, "landmarks", "missing or not an object", 'write {"landmarks": {...}}')
     return _expand(str(document.get("name", path.stem)), document["landmarks"], str(path))
