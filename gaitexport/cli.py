@@ -59,6 +59,16 @@ def _parser() -> _Parser:
     info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
     info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
     info.add_argument("--json", action="store_true", help="print JSON for other tools")
+    measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
+    measure.add_argument("input", nargs="?", type=Path, help="a .glb/.gltf scene, one mesh file, or a descriptor .json")
+    measure.add_argument("--mesh", action="append", default=[], metavar="ROLE=PATH",
+                         help="a bone's mesh file (roles: pelvis, femur_l, femur_r, tibia_l, tibia_r); repeatable")
+    measure.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply files (default m)")
+    measure.add_argument("--up", help="the scene's up axis (x, y, z, -x...; default y for glTF, z otherwise)")
+    measure.add_argument("--forward", help="the scene's forward axis (default z for glTF, -y otherwise)")
+    measure.add_argument("--name", default="", help="the skeleton's name (default: the input's stem)")
+    measure.add_argument("--json", action="store_true", help="print JSON for other tools")
+    measure.add_argument("-o", "--output", type=Path, help="write the skeleton as a descriptor (.json, centimetres)")
     return parser
 
 
@@ -181,7 +191,50 @@ def _asp_line(document: dict) -> str:
     return f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}"
 
 
-_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info}
+def _mesh_roles(values: list[str]) -> dict[str, Path]:
+    roles = {}
+    for value in values:
+        role, equals, path = value.partition("=")
+        if not equals or not role or not path:
+            raise GaitExportError("--mesh", value, "is not ROLE=PATH", "write e.g. --mesh femur_l=left_femur.stl")
+        roles[role] = Path(path)
+    return roles
+
+
+def _measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .descriptor import write_descriptor
+    from .measure import load_target
+
+    target, warnings = load_target(args.input, _mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
+    for warning in warnings:
+        print(f"gaitexport: warning: {warning}", file=err)
+    if args.output is not None:
+        write_descriptor(target, args.output)
+    summary = target.summary()
+    if args.json:
+        json.dump(summary, out, indent=1)
+        out.write("\n")
+    else:
+        _print_target(summary, out)
+        if args.output is not None:
+            print(f"written: {args.output}", file=out)
+    return 0
+
+
+def _print_target(summary: dict, out: TextIO) -> None:
+    femur, tibia, stance = summary["femur_cm"], summary["tibia_cm"], summary["rest_stance_deg"]
+    print(f"{summary['name']} (from {summary['source']})", file=out)
+    print(f"  femur        left {femur['left']:6.2f} cm   right {femur['right']:6.2f} cm", file=out)
+    print(f"  tibia        left {tibia['left']:6.2f} cm   right {tibia['right']:6.2f} cm", file=out)
+    print(f"  hip spacing  {summary['hip_spacing_cm']:6.2f} cm", file=out)
+    print(f"  rest stance  hip {stance['hip']:6.2f} deg   knee {stance['knee']:6.2f} deg", file=out)
+    for default in summary["defaults"]:
+        print(f"  default: {default}", file=out)
+    if summary["notes"]:
+        print(f"  notes: {summary['notes']}", file=out)
+
+
+_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure}
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
@@ -210,7 +263,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
     try:
-        return _COMMANDS[(args.command, args.db_command)](args, out, err)
+        return _COMMANDS[(args.command, getattr(args, "db_command", None))](args, out, err)
     except GaitExportError as exc:
         return _error(exc.one_line(), err)
     except KeyboardInterrupt:

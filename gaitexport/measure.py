@@ -1,0 +1,442 @@
+"""Target skeletons measured from bone meshes (trimesh).
+
+Input: a glTF scene (.glb/.gltf, metres, +Y up, +Z forward) or mesh files (.obj/.stl/.ply, one
+bone per file, in the unit given; +Z up and -Y forward by default, Blender's convention), with
+the bones found by node, mesh or file name (``gaitexport/data/bones.json``: ``femur_l``,
+``LeftThigh``, ``tibia.R``...). One side may be given alone: it is mirrored.
+
+Landmarks are measured on the surface, in each bone's own frame (its principal axis from the
+area-weighted triangle centroids, oriented proximally: toward the pelvis or the femur when the
+scene has them, else upward):
+
+* femoral head centre: a least-squares sphere fitted to the proximal 18 % of the femur, trimmed
+  iteratively of the points off the sphere (the neck, the greater trochanter);
+* knee centre: the mid-point of the centres of two spheres fitted to the distal condyles (the
+  distal 12 %, split along its medio-lateral spread);
+* tibial plateau and distal centres: the centre of the bone's cross-section at its proximal and
+  distal extremes (the centroid of the end 4 %, placed at the extreme along the axis).
+
+Femur length: head centre to knee centre; tibia length: plateau to distal centre. Hip spacing:
+the distance between the two femoral heads in an assembled scene; with one femur and the pelvis,
+twice the head's distance to the pelvis's mid-sagittal plane; else the descriptor's default
+proportion. The rest stance, when the scene is assembled (each tibia's plateau near its femur's
+knee): hip angle = femur against the vertical, knee angle = tibia against the prolongation of
+the femur, in the sagittal plane of the scene's up and forward axes (paper Fig. 5).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import lstsq
+
+from .capture.trial import file_sha256
+from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
+from .errors import InputError, SkeletonError
+from .files import read_json
+from .resources import DATA_DIR
+from .skeleton import Skeleton
+from .units import CM, unit_scale
+
+__all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
+
+SCENE_SUFFIXES = (".glb", ".gltf")
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
+AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
+FEMUR_RANGE_M = (0.05, 0.80)
+"""Plausible femur lengths, metres: outside, the mesh's unit is probably wrong (a warning)."""
+
+
+@dataclass
+class Bone:
+    """One bone of the input.
+
+    Attributes
+    ----------
+    name : str
+        Node, mesh or file name.
+    kind : {"pelvis", "femur", "tibia"}
+    side : {"left", "right"} or None
+    vertices : (n, 3) float array, metres, scene axes
+    faces : (m, 3) int array
+    source : str
+        The file it came from.
+    """
+
+    name: str
+    kind: str
+    side: str | None
+    vertices: np.ndarray
+    faces: np.ndarray
+    source: str = "-"
+
+
+def _tokens(name: str) -> list[str]:
+    spaced = re.sub(r"([a-z0-9])([A-Z])", r"\1 \2", name)
+    return [t for t in re.split(r"[^A-Za-z0-9]+", spaced.lower()) if t]
+
+
+@lru_cache(maxsize=1)
+def _bone_words() -> dict:
+    return read_json(DATA_DIR / "bones.json", "the bone name map")
+
+
+def identify(name: str) -> tuple[str | None, str | None]:
+    """The bone kind and side a name designates, or None for what it does not say."""
+    words = _bone_words()
+    tokens = _tokens(name)
+    joined = "".join(tokens)
+    kind = next((k for k, options in words["bones"].items()
+                 if any(t.startswith(o) for t in tokens for o in options) or any(len(o) >= 5 and o in joined for o in options)),
+                None)
+    side = next((s for s, options in words["sides"].items() if any(t in options for t in tokens)), None)
+    if side is None:
+        side = next((s for s, options in words["sides"].items()
+                     if any(t.startswith(o) and len(o) > 1 for t in tokens for o in options)), None)
+    return kind, side
+
+
+def _check_vertices(source: str, name: str, vertices: np.ndarray, faces: np.ndarray) -> None:
+    if len(vertices) == 0 or len(faces) == 0:
+        raise SkeletonError(source, name, "the file holds no vertices or faces (not a mesh, or an empty one)",
+                            "export the bone's surface as .glb, .obj, .stl or .ply")
+    if not np.isfinite(vertices).all():
+        raise SkeletonError(source, name, "the mesh has non-finite vertex coordinates", "repair the mesh")
+
+
+def _load(path: Path, force: str):
+    import trimesh  # deferred: heavy, and only measuring needs it
+
+    if not path.is_file():
+        raise InputError(path, "-", "no such file", "check the path")
+    if path.stat().st_size == 0:
+        raise SkeletonError(path, "-", "the file is empty", "export the bones again")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return trimesh.load(path, force=force, process=False)
+    except Exception as exc:  # trimesh raises many kinds for unreadable files
+        raise SkeletonError(path, "-", f"not a readable mesh ({type(exc).__name__}: {str(exc)[:80]})",
+                            "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
+
+
+def _scene_bones(path: Path) -> list[Bone]:
+    scene = _load(path, "scene")
+    bones, seen = [], []
+    for node in scene.graph.nodes_geometry:
+        transform, geometry_name = scene.graph[node]
+        geometry = scene.geometry[geometry_name]
+        seen.append(node)
+        kind, side = identify(node)
+        if kind is None:
+            kind, side = identify(geometry_name)
+        if kind is None or not hasattr(geometry, "faces"):
+            continue
+        vertices = np.asarray(geometry.vertices, dtype=float)
+        _check_vertices(str(path), node, vertices, np.asarray(geometry.faces))
+        vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
+        bones.append(Bone(node, kind, side, vertices, np.asarray(geometry.faces), str(path)))
+    if not bones:
+        names = ", ".join(seen) or "none"
+        raise SkeletonError(path, "nodes", f"no pelvis, femur or tibia among the nodes ({names})",
+                            "name the nodes femur_l, tibia_r, pelvis... or pass --mesh femur_l=PATH")
+    return bones
+
+
+def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | None = None,
+               units: str = "m") -> tuple[list[Bone], str]:
+    """The bones of a scene file and/or of single-bone mesh files.
+
+    Parameters
+    ----------
+    scene : str or Path, optional
+        A .glb/.gltf scene (metres), or one mesh file named after its bone.
+    meshes : dict, optional
+        Role (``femur_l``, ``tibia_r``, ``pelvis``...) -> mesh file.
+    units : {"m", "cm", "mm"}
+        Unit of the mesh files (a glTF scene is always metres).
+
+    Returns
+    -------
+    bones : list of Bone
+    source : str
+        The input, as the provenance names it.
+    """
+    scale = unit_scale(units)
+    if scale is None or scale not in (1.0, CM, 1e-3):
+        raise InputError("--units", units, "is not a length unit gaitexport reads", "use m, cm or mm")
+    bones: list[Bone] = []
+    sources = []
+    roles = dict(meshes or {})
+    if scene is not None:
+        scene = Path(scene)
+        sources.append(str(scene))
+        if scene.suffix.lower() in SCENE_SUFFIXES:
+            bones.extend(_scene_bones(scene))
+        elif scene.suffix.lower() in MESH_SUFFIXES:
+            roles[scene.stem] = scene
+        else:
+            raise InputError(scene, "-", f"unknown mesh format {scene.suffix!r}",
+                             "give .glb/.gltf, .obj, .stl or .ply files")
+    for role, mesh_path in roles.items():
+        mesh_path = Path(mesh_path)
+        kind, side = identify(role)
+        if kind is None:
+            raise InputError(mesh_path, role, "does not name a pelvis, femur or tibia", "use femur_l=PATH, tibia_r=PATH...")
+        mesh = _load(mesh_path, "mesh")
+        vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=float)
+        faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
+        _check_vertices(str(mesh_path), role, vertices, faces)
+        bones.append(Bone(role, kind, side, vertices * scale, faces, str(mesh_path)))
+        if str(mesh_path) not in sources:
+            sources.append(str(mesh_path))
+    return bones, ", ".join(sources)
+
+
+def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares sphere through points (algebraic fit: |p|^2 = 2 c.p + r^2 - |c|^2).
+
+    Returns
+    -------
+    centre : (3,) float array
+    radius : float
+    """
+    design = np.c_[2.0 * points, np.ones(len(points))]
+    solution, *_ = lstsq(design, np.sum(points * points, axis=1))
+    centre = solution[:3]
+    return centre, float(math.sqrt(max(solution[3] + centre @ centre, 0.0)))
+
+
+def robust_sphere(points: np.ndarray, keep: float = 0.7, rounds: int = 20) -> tuple[np.ndarray, float]:
+    """A sphere fitted to the largest spherical patch of a point set.
+
+    Least-trimmed-squares concentration steps: refit on the ``keep`` fraction of points nearest
+    the last sphere until the kept set no longer changes; then a last fit on every point within
+    three median residuals of it (so that the whole patch, not just 70 % of it, defines the sphere).
+    """
+    centre, radius = fit_sphere(points)
+    count = max(10, int(keep * len(points)))
+    kept = None
+    for _ in range(rounds):
+        residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+        chosen = np.argsort(residual, kind="stable")[:count]
+        if kept is not None and np.array_equal(np.sort(chosen), kept):
+            break
+        kept = np.sort(chosen)
+        centre, radius = fit_sphere(points[kept])
+    residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+    inliers = residual <= 3.0 * np.median(residual[kept]) + 1e-12
+    return fit_sphere(points[inliers]) if inliers.sum() >= 10 else (centre, radius)
+
+
+@dataclass
+class _Frame:
+    """A bone's principal axis, oriented proximally, and its vertices' coordinates along it."""
+
+    centroid: np.ndarray
+    axis: np.ndarray
+    along: np.ndarray
+
+    @property
+    def length(self) -> float:
+        return float(self.along.max() - self.along.min())
+
+
+def _principal_frame(bone: Bone, proximal_hint: np.ndarray) -> _Frame:
+    triangles = bone.vertices[bone.faces]
+    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    centres = triangles.mean(axis=1)
+    if areas.sum() <= 0:
+        raise SkeletonError(bone.source, bone.name, "a zero-length bone: its mesh has no area",
+                            "export the bone's surface")
+    centroid = (areas[:, None] * centres).sum(axis=0) / areas.sum()
+    covariance = ((centres - centroid).T * areas) @ (centres - centroid) / areas.sum()
+    axis = np.linalg.eigh(covariance)[1][:, -1]
+    if axis @ (proximal_hint - centroid) < 0:
+        axis = -axis
+    along = (bone.vertices - centroid) @ axis
+    frame = _Frame(centroid, axis, along)
+    if frame.length < 1e-6:
+        raise SkeletonError(bone.source, bone.name, "a zero-length bone", "check the mesh and its units")
+    return frame
+
+
+def _region(bone: Bone, frame: _Frame, fraction: float, proximal: bool) -> np.ndarray:
+    limit = frame.along.max() - fraction * frame.length if proximal else frame.along.min() + fraction * frame.length
+    mask = frame.along >= limit if proximal else frame.along <= limit
+    return bone.vertices[mask]
+
+
+def _femur_landmarks(bone: Bone, frame: _Frame) -> dict[str, np.ndarray]:
+    head, _ = robust_sphere(_region(bone, frame, 0.18, proximal=True))
+    distal = _region(bone, frame, 0.12, proximal=False)
+    across = distal - distal.mean(axis=0)
+    across -= np.outer(across @ frame.axis, frame.axis)
+    spread = np.linalg.eigh(across.T @ across)[1][:, -1]
+    side = across @ spread > 0
+    if side.sum() < 10 or (~side).sum() < 10:
+        raise SkeletonError(bone.source, f"{bone.name}/condyles", "cannot find two distal condyles",
+                            "give a complete femur")
+    centres = [robust_sphere(distal[mask])[0] for mask in (side, ~side)]
+    return {"hip": head, "knee": 0.5 * (centres[0] + centres[1]), "condyle_a": centres[0], "condyle_b": centres[1]}
+
+
+def _end_centre(bone: Bone, frame: _Frame, proximal: bool) -> np.ndarray:
+    region = _region(bone, frame, 0.04, proximal)
+    extreme = frame.along.max() if proximal else frame.along.min()
+    centre = region.mean(axis=0)
+    return centre + (extreme - (centre - frame.centroid) @ frame.axis) * frame.axis
+
+
+def _tibia_landmarks(bone: Bone, frame: _Frame) -> dict[str, np.ndarray]:
+    return {"plateau": _end_centre(bone, frame, True), "distal": _end_centre(bone, frame, False)}
+
+
+def _by_kind(bones: list[Bone]) -> dict[tuple[str, str | None], Bone]:
+    found: dict[tuple[str, str | None], Bone] = {}
+    for bone in bones:
+        key = (bone.kind, None if bone.kind == "pelvis" else bone.side)
+        if key in found and bone.kind == "pelvis":  # hip bones and sacrum: one pelvis
+            other = found[key]
+            faces = np.vstack([other.faces, bone.faces + len(other.vertices)])
+            found[key] = Bone("pelvis", "pelvis", None, np.vstack([other.vertices, bone.vertices]), faces, other.source)
+        elif key in found:
+            raise SkeletonError(bone.source, bone.name, f"a second {bone.kind} {bone.side or ''} (also {found[key].name})",
+                                "give one bone per side, named with its side")
+        else:
+            found[key] = bone
+    return found
+
+
+def _sagittal(vector: np.ndarray, up: np.ndarray, forward: np.ndarray) -> float:
+    return math.atan2(float(vector @ forward), float(-(vector @ up)))
+
+
+def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray, name: str = "",
+            sha256: str | None = None) -> tuple[Target, list[str]]:
+    """Measure a target skeleton from its bones.
+
+    Parameters
+    ----------
+    bones : list of Bone
+    source : str
+    up, forward : (3,) float arrays
+        The scene's vertical and walking direction.
+    name : str
+        The skeleton's name (default: the source's stem).
+
+    Returns
+    -------
+    target : Target
+    warnings : list of str
+        Implausible lengths (probably a wrong unit).
+
+    Raises
+    ------
+    SkeletonError
+        No femur or no tibia, or a bone the landmarks cannot be found on.
+    """
+    found = _by_kind(bones)
+    sides = [s for s in ("left", "right") if ("femur", s) in found and ("tibia", s) in found]
+    if not sides:
+        seen = ", ".join(f"{b.kind} {b.side or '(no side)'} ({b.name})" for b in bones)
+        raise SkeletonError(source, "bones", f"needs a femur and a tibia of one side with its side in the name; found {seen}",
+                            "name them femur_l / tibia_l (or _r), or pass --mesh femur_l=PATH --mesh tibia_l=PATH")
+    pelvis = found.get(("pelvis", None))
+    landmarks: dict[str, np.ndarray] = {}
+    lengths: dict[str, tuple[float, float]] = {}
+    stance: list[tuple[float, float]] = []
+    for side in sides:
+        femur_bone, tibia_bone = found[("femur", side)], found[("tibia", side)]
+        hint = pelvis.vertices.mean(axis=0) if pelvis is not None else femur_bone.vertices.mean(axis=0) + up
+        femur = _femur_landmarks(femur_bone, _principal_frame(femur_bone, hint))
+        tibia = _tibia_landmarks(tibia_bone, _principal_frame(tibia_bone, femur["knee"]))
+        for key, point in {**femur, **tibia}.items():
+            landmarks[f"{key}_{side}"] = point
+        femur_length = float(np.linalg.norm(femur["hip"] - femur["knee"]))
+        tibia_length = float(np.linalg.norm(tibia["plateau"] - tibia["distal"]))
+        lengths[side] = (femur_length, tibia_length)
+        if np.linalg.norm(tibia["plateau"] - femur["knee"]) < 0.25 * tibia_length:  # assembled
+            hip = _sagittal(femur["knee"] - femur["hip"], up, forward)
+            stance.append((hip, _sagittal(tibia["distal"] - tibia["plateau"], up, forward) - hip))
+    for side in ("left", "right"):
+        lengths.setdefault(side, lengths[sides[0]])
+    notes = []
+    messages = [f"{source}: femur_{s}: measures {lengths[s][0] / CM:.1f} cm, outside 5-80 cm; check the mesh's "
+                f"unit (--units)" for s in sides if not FEMUR_RANGE_M[0] <= lengths[s][0] <= FEMUR_RANGE_M[1]]
+    defaults = []
+    if len(sides) == 1:
+        notes.append(f"the {sides[0]} side was measured and mirrored")
+    hip_spacing = _hip_spacing(landmarks, sides, pelvis)
+    if hip_spacing is None:
+        leg = np.mean([sum(lengths[s]) for s in ("left", "right")])
+        hip_spacing = HIP_SPACING_RATIO * leg
+        defaults.append(f"hip_spacing = {HIP_SPACING_RATIO} x leg length (no pelvis or second femur)")
+    if stance:
+        rest_hip, rest_knee = np.mean(stance, axis=0)
+    else:
+        rest_hip, rest_knee = (math.radians(a) for a in DEFAULT_REST_DEG)
+        defaults.append("rest_stance = the paper's normal stance, 10 / -22 deg (bones not assembled)")
+    skeleton = Skeleton(lengths["left"][0], lengths["right"][0], lengths["left"][1], lengths["right"][1],
+                        hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(",")[0]).stem)
+    notes.append("measured by gaitexport measure from bone meshes")
+    return Target(skeleton, source, sha256, defaults, landmarks, "; ".join(notes)), messages
+
+
+def _hip_spacing(landmarks: dict[str, np.ndarray], sides: list[str], pelvis: Bone | None) -> float | None:
+    if len(sides) == 2:
+        return float(np.linalg.norm(landmarks["hip_left"] - landmarks["hip_right"]))
+    if pelvis is None:
+        return None
+    head = landmarks[f"hip_{sides[0]}"]
+    centre = pelvis.vertices.mean(axis=0)
+    axes = np.linalg.eigh(np.cov((pelvis.vertices - centre).T))[1]
+    lateral = axes[:, int(np.argmax(np.abs(axes.T @ (head - centre))))]
+    return float(2.0 * abs((head - centre) @ lateral))
+
+
+def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
+                  up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
+    """Load and measure (the ``gaitexport measure`` job): see :func:`load_bones` and :func:`measure`.
+
+    ``up``/``forward`` name axes (``"y"``, ``"-z"``...); the defaults are glTF's (+Y, +Z) for a glTF
+    scene and +Z, -Y for mesh files.
+    """
+    bones, source = load_bones(scene, meshes, units)
+    gltf = scene is not None and Path(scene).suffix.lower() in SCENE_SUFFIXES
+    up_name = up or ("y" if gltf else "z")
+    forward_name = forward or ("z" if gltf else "-y")
+    for option, value in (("--up", up_name), ("--forward", forward_name)):
+        if value not in AXES:
+            raise InputError(option, value, "is not an axis", f"use one of {', '.join(AXES)}")
+    up_axis, forward_axis = np.array(AXES[up_name], float), np.array(AXES[forward_name], float)
+    if abs(up_axis @ forward_axis) > 0:
+        raise InputError("--forward", forward_name, f"is not perpendicular to the up axis {up_name}", "give a horizontal axis")
+    sha = file_sha256(scene) if scene is not None and Path(scene).is_file() else None
+    return measure(bones, source, up_axis, forward_axis, name, sha)
+
+
+def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
+                up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
+    """The target skeleton of an input: a descriptor (.json), a mesh scene or mesh files.
+
+    Returns
+    -------
+    target : Target
+    warnings : list of str
+    """
+    from .descriptor import load_descriptor
+
+    if path is not None and Path(path).suffix.lower() == ".json":
+        if meshes:
+            raise InputError("--mesh", ",".join(meshes), "cannot be combined with a descriptor", "give one or the other")
+        return load_descriptor(path), []
+    if path is None and not meshes:
+        raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
+    return measure_files(path, meshes, units, up, forward, name)
