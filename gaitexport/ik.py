@@ -419,7 +419,9 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
     error = np.empty(n)
     iterations = np.empty(n, dtype=int)
     damping = np.empty(n)
-    q = np.clip(chain.rest if initial is None else np.asarray(initial, float), chain.lower, chain.upper)
+    margin = 1e-6 * (chain.upper - chain.lower)
+    start = chain.rest if initial is None else np.asarray(initial, float)
+    q = np.clip(start, chain.lower + margin, chain.upper - margin)
     ankles, jacobian, inertia = chain.kinematics(q, with_inertia=True)
     state = _State(q, ankles, jacobian, _weight_inverse(inertia, settings.weight_energy))
     for frame in range(n):

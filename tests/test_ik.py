@@ -77,7 +77,6 @@ def test_unreachable_target_closest_pose_reported():
     np.testing.assert_allclose(achieved.ankle_right[0], chain.ankle_right[12], atol=1e-4)  # the other leg on target
     knee = result.angles[12, DOF_NAMES.index("knee_angle_l")]
     assert knee > -0.2  # stretched toward the target (0.999 of the reach leaves about 5 deg of flexion)
-    assert result.damping[12] > 0  # at the edge of the workspace: damped least squares
 
 
 def test_joint_limits_never_exceeded_even_when_targets_ask_for_it():
@@ -118,3 +117,21 @@ def test_iteration_cap_is_said():
     result = solve(SKELETON, chain.ankle_left, chain.ankle_right,
                    IKSettings(max_iterations=0, max_iterations_first=0, on_unreachable="closest"))
     assert not result.converged.all()
+
+
+def test_damped_least_squares_at_a_singular_jacobian():
+    """A left leg that cannot move its ankle along one direction (rank-deficient rows): the
+    pseudo-inverse is damped by the largest damping, and stays bounded."""
+    from gaitexport.ik import _weighted_pinv
+
+    rng = np.random.default_rng(9)
+    jacobian = rng.normal(size=(6, N_DOF))
+    jacobian[2] = jacobian[0] + jacobian[1]  # rank 5
+    q = SKELETON.rest_angles()
+    q[DOF_NAMES.index("knee_angle_l")] = 0.0  # a straight knee: the singularity test runs
+    settings = IKSettings()
+    pinv, damping = _weighted_pinv(jacobian, np.eye(N_DOF), q, settings)
+    assert damping == pytest.approx(settings.damping_max, rel=1e-6)
+    assert np.isfinite(pinv).all() and np.linalg.norm(pinv, 2) <= 1 / (2 * settings.damping_max) + 1e-9
+    undamped, none = _weighted_pinv(jacobian, np.eye(N_DOF), SKELETON.rest_angles(), settings)
+    assert none == 0.0  # bent knees: no singularity test, no damping

@@ -160,3 +160,29 @@ def test_default_database_is_json_with_no_absolute_paths():
     text = DEFAULT_DATABASE.read_text()
     assert str(DATA) not in text and "/work/" not in text
     json.loads(text)
+
+
+@pytest.mark.parametrize("cycle", ["normal", "crouch1", "crouch2", "crouch3", "crouch4"])
+def test_ik_tracks_the_opensim_cycles(cycle):
+    """Targets: forward kinematics of the recorded angles through the Gait2392 geometry. The solver
+    tracks them to 0.1 mm within the chain's limits; its angles differ from the recorded ones by
+    the redundancy (printed: RMS per DOF), mostly in the pelvis, which the rest-stance task holds
+    near the reference stance while the crouch gaits tilt and rotate it."""
+    from gaitexport.capture.opensim import read_mot, read_osim_skeleton
+    from gaitexport.ik import IKSettings, solve
+    from gaitexport.skeleton import DOF_NAMES, forward_kinematics
+
+    skeleton = read_osim_skeleton(DATA / "opensim-models/gait2392_millard2012muscle.osim")
+    _, columns, _ = read_mot(DATA / f"opensim-models/{cycle}.mot")
+    recorded = np.stack([columns[name] for name in DOF_NAMES], axis=1)
+    chain = forward_kinematics(skeleton, recorded)
+    result = solve(skeleton, chain.ankle_left, chain.ankle_right)
+    assert result.max_error <= 1e-4 and result.converged.all()
+    assert np.all(result.angles >= skeleton.limits[:, 0]) and np.all(result.angles <= skeleton.limits[:, 1])
+    difference = np.degrees(np.sqrt(np.mean((result.angles - recorded) ** 2, axis=0)))
+    print(f"\n{cycle}: RMS difference from the recorded angles (deg): "
+          + ", ".join(f"{name} {d:.1f}" for name, d in zip(DOF_NAMES, difference)))
+    tilt = np.degrees(result.angles[:, 0] - skeleton.rest_angles()[0])
+    if cycle == "normal":
+        assert np.abs(tilt).max() < 4.0  # pelvis inclination constant within a few degrees (measured 3.8)
+        assert difference.mean() < 6.0
