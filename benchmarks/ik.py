@@ -44,7 +44,7 @@ def with_least_squares(left, right):
     q = skeleton.rest_angles()
     errors = []
     for target in np.concatenate([left, right], axis=1):
-        def residual(angles):
+        def residual(angles, target=target):
             chain = forward_kinematics(skeleton, angles)
             return np.concatenate([chain.ankle_left[0], chain.ankle_right[0]]) - target
 
@@ -72,7 +72,8 @@ def main() -> None:
     for tolerance in sorted({TOLERANCE, min(TOLERANCE, max(theirs_error, 1e-9))}, reverse=True):
         settings = IKSettings(tolerance=tolerance)
         result = solve(walker.SKELETON, left, right, settings)
-        rows.append((tolerance, result.max_error, median_time(lambda: solve(walker.SKELETON, left, right, settings), 15)))
+        elapsed = median_time(lambda settings=settings: solve(walker.SKELETON, left, right, settings), 15)
+        rows.append((tolerance, result.max_error, elapsed))
     print(f"machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}, "
           f"numpy {np.__version__}")
     print(f"one {FRAMES}-frame cycle, both legs")

@@ -59,6 +59,13 @@ def _parser() -> _Parser:
     info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
     info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
     info.add_argument("--json", action="store_true", help="print JSON for other tools")
+    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
+    validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
+    validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
+    validate.add_argument("--blend", type=int, default=1, help="walks blended per axis (default 1: the nearest)")
+    validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
+                          help="how the average speed profile places the ankle (default segments)")
+    validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
     measure.add_argument("input", nargs="?", type=Path, help="a .glb/.gltf scene, one mesh file, or a descriptor .json")
     measure.add_argument("--mesh", action="append", default=[], metavar="ROLE=PATH",
@@ -191,6 +198,43 @@ def _asp_line(document: dict) -> str:
     return f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}"
 
 
+def _validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .database import load_database
+    from .validate import PAPER, validate
+
+    if args.blend < 1:
+        raise GaitExportError("--blend", str(args.blend), "is not a number of walks", "give 1 or more")
+    database = load_database(args.db)
+    validation = validate(database, args.loso, args.placement, args.blend)
+    table = validation.table()
+    example = validation.example()
+    axes = ("x", "y", "z")
+    if args.json:
+        json.dump({"mode": validation.mode, "database": database.id, "walks": len(validation.walks),
+                   "mean_cm": table["mean_cm"]["mean"], "per_axis_cm": {a: table["mean_cm"][a] for a in axes},
+                   "sd_cm": table["sd_cm"]["mean"], "sd_per_axis_cm": {a: table["sd_cm"][a] for a in axes},
+                   "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, (example.rms * 100).tolist())),
+                               "mean_cm": example.mean * 100},
+                   "blend": args.blend, "placement": args.placement}, out, indent=1)
+        out.write("\n")
+        return 0
+    print(f"{validation.mode} validation of database {database.name} ({len(validation.walks)} walks; "
+          f"blend {args.blend}, placement {args.placement}); RMS error (cm), paper eq. 2", file=out)
+    header = f"{'':<28} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
+    rows = [
+        (f"example walk {example.walk}", [*(example.rms * 100), example.mean * 100]),
+        ("  paper's example", [PAPER["example_cm"][k] for k in (*axes, "mean")]),
+        ("mean over the database", [table["mean_cm"][k] for k in (*axes, "mean")]),
+        ("  paper", [PAPER["mean_cm"][k] for k in (*axes, "mean")]),
+        ("SD over the database", [table["sd_cm"][k] for k in (*axes, "mean")]),
+        ("  paper", [PAPER["sd_cm"][k] for k in (*axes, "mean")]),
+    ]
+    print(header, file=out)
+    for label, values in rows:
+        print(f"{label:<28} " + " ".join(f"{v:7.2f}" for v in values), file=out)
+    return 0
+
+
 def _mesh_roles(values: list[str]) -> dict[str, Path]:
     roles = {}
     for value in values:
@@ -234,7 +278,8 @@ def _print_target(summary: dict, out: TextIO) -> None:
         print(f"  notes: {summary['notes']}", file=out)
 
 
-_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure}
+_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure,
+             ("validate", None): _validate}
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:

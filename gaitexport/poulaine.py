@@ -104,6 +104,17 @@ class HermiteLoop:
         segment = np.arange(4)
         return self._controls(segment, np.diff(self.bounds))
 
+    def extent(self, axis: int) -> tuple[float, float]:
+        """Exact minimum and maximum of one coordinate over the loop (extrema of each cubic), metres."""
+        values = []
+        for p0, m0, p1, m1 in self.segment_controls()[:, :, axis]:
+            # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form; extrema where x'(u) = 0.
+            a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
+            roots = np.roots([3 * a, 2 * b, c]) if abs(a) > 1e-15 or abs(b) > 1e-15 else np.array([])
+            u = np.r_[0.0, 1.0, [r.real for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and 0 < r.real < 1]]
+            values.extend(a * u**3 + b * u**2 + c * u + p0)
+        return float(min(values)), float(max(values))
+
     def arc_length(self, samples: int = 4000) -> float:
         """Length of the closed curve, metres (polyline on a fine phase grid)."""
         curve = self.evaluate(np.linspace(0.0, 1.0, samples + 1))

@@ -28,7 +28,7 @@ EXPECTED = {
     "biomechzoo/HC002D/Straight/HC002D06.c3d": (3, 0),
     "biomechzoo/HC003B/Straight/HC003B08.c3d": (3, 0),
     "biomechzoo/HC021A/Straight/HC21A06.c3d": (1, 0),
-    "biomechzoo/HC030A/Straight/HC030A05.c3d": (2, 0),
+    "biomechzoo/HC030A/Straight/HC030A05.c3d": (1, 0),
     "biomechzoo/HC030A/Turn/HC030A22.c3d": (2, 5),
     "biomechzoo/HC031A/Straight/HC031A06.c3d": (4, 0),
     "biomechzoo/HC032A/Straight/HC032A03.c3d": (2, 0),
@@ -169,7 +169,7 @@ def test_ik_tracks_the_opensim_cycles(cycle):
     the redundancy (printed: RMS per DOF), mostly in the pelvis, which the rest-stance task holds
     near the reference stance while the crouch gaits tilt and rotate it."""
     from gaitexport.capture.opensim import read_mot, read_osim_skeleton
-    from gaitexport.ik import IKSettings, solve
+    from gaitexport.ik import solve
     from gaitexport.skeleton import DOF_NAMES, forward_kinematics
 
     skeleton = read_osim_skeleton(DATA / "opensim-models/gait2392_millard2012muscle.osim")

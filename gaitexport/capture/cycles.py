@@ -40,6 +40,8 @@ MAX_GAP_S = 0.1
 """Longest gap filled by interpolation, seconds; cycles touching a longer one are rejected."""
 MAX_HEADING_CHANGE_DEG = 10.0
 """Largest change of walking direction over a cycle for it to count as straight walking."""
+EDGE_PEAK = 0.01
+"""Height (m) by which point 1 of a swing cut by the data's edge must stand above the rest of it."""
 TREADMILL_SPEED = 0.15
 """Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
 
@@ -235,17 +237,22 @@ def _swing_peaks(x: np.ndarray, z: np.ndarray, rate: float) -> list[int]:
     maxima, _ = find_peaks(x_detect[first : last + 1], **options)
     minima, _ = find_peaks(-x_detect[first : last + 1], **options)
     maxima, minima = maxima + first, minima + first
-    swings = [(low, maxima[maxima > low][0]) for low in minima if (maxima > low).any()]
+    swings = [(low, maxima[maxima > low][0], False) for low in minima if (maxima > low).any()]
     if len(maxima) and (not len(minima) or maxima[0] < minima[0]):
-        swings.insert(0, (first, maxima[0]))
+        swings.insert(0, (first, maxima[0], True))
     if len(minima) and (not len(maxima) or minima[-1] > maxima[-1]):
-        swings.append((minima[-1], last))
+        swings.append((minima[-1], last, True))
     margin = max(2, int(0.02 * rate))
     peaks = []
-    for low, high in swings:
-        top = int(low + np.argmax(z_detect[low : high + 1]))
-        if first + margin <= top <= last - margin:
-            peaks.append(top)
+    for low, high, cut in swings:
+        window = z_detect[low : high + 1]
+        top = int(np.argmax(window))
+        # A swing cut by the data's edge counts only with a real peak in it: 1 cm above the
+        # lowest point on either side (not the small rise some ankles make before heel strike).
+        if cut and min(window[top] - window[: top + 1].min(), window[top] - window[top:].min()) < EDGE_PEAK:
+            continue
+        if first + margin <= low + top <= last - margin:
+            peaks.append(low + top)
     return peaks
 
 

@@ -1,0 +1,369 @@
+"""Retargeting by multidimensional interpolation in the walk database (paper §3, §3.3).
+
+1. Morphological scaling: every walk's model, stored divided by its leg length, is multiplied by
+   the target's leg length (femur + tibia); its step, spacing and stance height scale alike.
+2. Per-axis selection: the x components (points and tangents) come from the walk closest in
+   step length, y from the walk closest in foot spacing, z from the walk closest in stance
+   height, all in the scaled space. Right-side walks are mirrored (y -> -y) into the left
+   side's template. The loop takes the x walk's phases; each axis keeps its tangents per unit
+   phase, so that the loop is C1 in phase at the characteristic points.
+3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
+   the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
+   (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
+4. Space constraint: the ankle stays within 0.999 (femur + tibia) of the hip at every point of
+   the curve (a 4,000-phase grid), the hip being where the pelvis can put it within its list
+   and rotation limits (as in real gait, where the pelvis drops and turns toward the swinging
+   leg: measured walks reach up to 3 % beyond a fixed hip); an unreachable hypothesis is an
+   error that names the largest feasible value for this skeleton.
+5. Timing: the cycle's duration comes from the speed hypothesis, a cadence or a Froude number
+   through the x walk's ratio of stride to step (``speed x duration / step``); without any, by
+   dynamic similarity with the x walk (equal Froude number ``v^2 / (g leg)``). The average speed
+   profile places the ankle along the curve: the fraction of the path covered at time ``t`` is
+   the ASP's integral at ``t / duration``, turned into a phase through the curve's arc length.
+6. The other side: mirrored in y and half a cycle later; with support longer than half a
+   cycle, both feet are in support during the double-support phases, which are reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .database import Database, Walk
+from .errors import HypothesisError
+from .poulaine import HermiteLoop
+from .skeleton import Skeleton
+from .speed import AverageSpeedProfile
+from .units import CM, GRAVITY
+
+__all__ = ["Hypotheses", "Retargeted", "retarget", "stance_height_of", "REACH_FRACTION"]
+
+REACH_FRACTION = 0.999
+"""The ankle must stay within this fraction of femur + tibia from the hip."""
+_GRID = 4000
+_MIRROR = np.array([1.0, -1.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Hypotheses:
+    """Locomotor hypotheses, SI units.
+
+    Attributes
+    ----------
+    step : float
+        Step length: the ankle's x extent over the cycle, metres.
+    spacing : float
+        Foot spacing: twice the ankle's lateral distance from the walking axis in support, metres.
+    stance_height : float or None
+        Pelvis-to-ankle height at the reference stance, metres (None: the target's rest stance).
+    speed : float or None
+        Walking speed, m/s.
+    cadence : float or None
+        Steps per minute (used when no speed is given).
+    froude : float or None
+        ``v^2 / (g leg)`` (used when neither speed nor cadence is given).
+    """
+
+    step: float
+    spacing: float
+    stance_height: float | None = None
+    speed: float | None = None
+    cadence: float | None = None
+    froude: float | None = None
+
+    def check(self) -> None:
+        """Raise HypothesisError for values that cannot describe a walk."""
+        for name in ("step", "spacing", "stance_height", "speed", "cadence", "froude"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if not (math.isfinite(value) and (value > 0 or (name == "spacing" and value == 0))):
+                unit = {"speed": " m/s", "cadence": " steps/min", "froude": ""}.get(name, " cm")
+                shown = value / CM if unit == " cm" else value
+                raise HypothesisError(f"--{name.replace('_', '-')}", name, f"{shown:g}{unit} is not a positive value",
+                                      f"give a {name.replace('_', ' ')} greater than 0")
+
+
+@dataclass
+class Retargeted:
+    """A retargeted walk.
+
+    Attributes
+    ----------
+    loop_left, loop_right : HermiteLoop
+        The poulaines, metres, pelvis-centred frame (right = left mirrored, half a cycle later).
+    duration : float
+        Cycle duration, seconds.
+    speed : float
+        Walking speed, m/s.
+    hypotheses : Hypotheses
+        As applied (stance height and speed resolved).
+    chosen : dict
+        Per axis, the walk chosen: ``{"x": {"walk", "subject", "stance_class", "distance_m"}, ...}``.
+    corrections : dict
+        ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
+    reach_margin : float
+        Smallest distance between the ankle and the edge of its reach (0.999 (femur + tibia)
+        from the hip) over the curve, metres.
+    double_support : list of (float, float)
+        Phase intervals (of the left cycle) with both feet in support.
+    timing : str
+        How the duration was set.
+    speed_profile : AverageSpeedProfile
+    """
+
+    loop_left: HermiteLoop
+    loop_right: HermiteLoop
+    duration: float
+    speed: float
+    hypotheses: Hypotheses
+    chosen: dict[str, dict[str, Any]]
+    corrections: dict[str, float]
+    reach_margin: float
+    double_support: list[tuple[float, float]]
+    timing: str
+    speed_profile: AverageSpeedProfile
+    placement: str = "segments"
+    _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
+
+    def phases_at(self, time: np.ndarray) -> np.ndarray:
+        """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
+
+        ``placement == "cycle"`` (the paper): the fraction of the whole path covered at time ``t``
+        is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment
+        between characteristic points, which the ankle passes at the x walk's phases (so that it
+        is at point 2 when that walk was, and so on)."""
+        if self._arc is None:
+            self._arc = _arc_table(self.loop_left)
+        phase_grid, distance = self._arc
+        cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
+        covered = self.speed_profile.distance(within)
+        if self.placement == "segments":
+            bounds = self.loop_left.bounds
+            segment = np.clip(np.searchsorted(bounds, within, side="right") - 1, 0, 3)
+            start, stop = self.speed_profile.distance(bounds[:-1]), self.speed_profile.distance(bounds[1:])
+            fraction = (covered - start[segment]) / (stop[segment] - start[segment])
+            arc_start = np.interp(bounds[:-1], phase_grid, distance)
+            arc_stop = np.interp(bounds[1:], phase_grid, distance)
+            covered = arc_start[segment] + fraction * (arc_stop[segment] - arc_start[segment])
+        return cycles + np.interp(covered, distance, phase_grid)
+
+    def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
+        time = np.asarray(time, float)
+        left = self.loop_left.evaluate(np.mod(self.phases_at(time), 1.0))
+        right_phase = np.mod(self.phases_at(time + 0.5 * self.duration), 1.0)
+        return left, self.loop_right.evaluate(right_phase)
+
+    def sample(self, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One cycle at ``fps`` frames per second: times (n,), left and right ankles (n, 3)."""
+        frames = max(8, int(round(self.duration * fps)))
+        time = np.arange(frames) * (self.duration / frames)
+        return (time, *self.ankles_at(time))
+
+
+def stance_height_of(skeleton: Skeleton) -> float:
+    """Pelvis-to-ankle height of the skeleton's rest stance (sagittal plane, mean of the sides), metres."""
+    femur = 0.5 * (skeleton.femur_left + skeleton.femur_right)
+    tibia = 0.5 * (skeleton.tibia_left + skeleton.tibia_right)
+    return femur * math.cos(skeleton.rest_hip) + tibia * math.cos(skeleton.rest_hip + skeleton.rest_knee)
+
+
+def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
+    phase = np.linspace(0.0, 1.0, _GRID + 1)
+    points = loop.evaluate(phase)
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    return phase, length / length[-1]
+
+
+def _template(walk: Walk, leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """A walk's points and tangents scaled to the leg, as a left-side template."""
+    sign = _MIRROR if walk.side == "right" else np.ones(3)
+    return walk.loop.points * leg * sign, walk.loop.tangents * leg * sign
+
+
+def _choose(values: np.ndarray, wanted: float, blend: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and weights of the walks for one axis.
+
+    ``blend == 1``: the nearest walk (the paper). ``blend == k > 1``: the k nearest, weighted by a
+    normalised Gaussian radial basis function of the distance whose width is the k-th distance
+    (a kernel blend in the spirit of Rose et al. 1998's verbs and adverbs)."""
+    distance = np.abs(values - wanted)
+    order = np.argsort(distance, kind="stable")[:blend]
+    if blend == 1:
+        return order, np.ones(1)
+    width = max(float(distance[order[-1]]), 1e-9)
+    weights = np.exp(-((distance[order] / width) ** 2))
+    return order, weights / weights.sum()
+
+
+def _assemble(walks: list[Walk], chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
+    points = np.zeros((4, 3))
+    tangents = np.zeros((4, 3))
+    for axis, name in enumerate("xyz"):
+        for index, weight in zip(*chosen[name]):
+            p, t = _template(walks[index], leg)
+            points[:, axis] += weight * p[:, axis]
+            tangents[:, axis] += weight * t[:, axis]
+    indices, weights = chosen["x"]
+    phases = sum(w * walks[i].loop.phases for i, w in zip(indices, weights))
+    return HermiteLoop(points, tangents, phases)
+
+
+def _corrected(loop: HermiteLoop, step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
+    points, tangents = loop.points.copy(), loop.tangents.copy()
+    low, high = loop.extent(0)
+    extent = high - low
+    if extent <= 0:
+        raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
+    scale = step / extent
+    points[:, 0] *= scale
+    tangents[:, 0] *= scale
+    spacing_shift = 0.5 * spacing - points[2, 1]
+    stance_shift = -height - points[2, 2]
+    points[:, 1] += spacing_shift
+    points[:, 2] += stance_shift
+    corrections = {"step_scale": scale, "spacing_shift_m": spacing_shift, "stance_shift_m": stance_shift}
+    return HermiteLoop(points, tangents, loop.phases), corrections
+
+
+def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
+    """Where the pelvis can put the left hip within its list and rotation limits: (steps^2, 3), m.
+    (Tilt turns about the line of the hips and does not move them.)"""
+    lists = np.linspace(*skeleton.limits[1], steps)
+    rotations = np.linspace(*skeleton.limits[2], steps)
+    lst, rot = np.meshgrid(lists, rotations, indexing="ij")
+    half = 0.5 * skeleton.hip_spacing
+    # R_list(about x) @ R_rotation(about z) applied to (0, half, 0).
+    y0, x0 = half * np.cos(rot), -half * np.sin(rot)
+    return np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
+
+
+def _reach_margin(loop: HermiteLoop, skeleton: Skeleton) -> float:
+    """Smallest (reach - distance to the nearest reachable hip position) over the curve, metres."""
+    curve = loop.evaluate(np.linspace(0.0, 1.0, _GRID + 1))
+    hips = _hip_positions(skeleton)
+    reach = REACH_FRACTION * min(skeleton.leg_left, skeleton.leg_right)
+    nearest = np.min(np.linalg.norm(curve[:, None, :] - hips[None, :, :], axis=2), axis=1)
+    return float(reach - nearest.max())
+
+
+def _largest_feasible(make, low: float, high: float) -> float | None:
+    """Largest value in [low, high] for which ``make(value)`` has a non-negative reach margin."""
+    if make(low) < 0:
+        return None
+    for _ in range(50):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if make(middle) >= 0 else (low, middle)
+    return low
+
+
+def _duration(hypotheses: Hypotheses, walk: Walk, leg: float) -> tuple[float, float, str]:
+    stride_per_step = walk.speed * walk.duration / walk.step
+    if hypotheses.speed is not None:
+        speed = hypotheses.speed
+        how = "speed hypothesis"
+    elif hypotheses.cadence is not None:
+        duration = 120.0 / hypotheses.cadence
+        return duration, stride_per_step * hypotheses.step / duration, "cadence hypothesis"
+    elif hypotheses.froude is not None:
+        speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
+        how = "Froude number hypothesis"
+    else:
+        speed = walk.speed * math.sqrt(leg / walk.leg_length)
+        how = f"dynamic similarity with walk {walk.id} (equal Froude number {walk.speed**2 / (GRAVITY * walk.leg_length):.3f})"
+    return stride_per_step * hypotheses.step / speed, speed, how
+
+
+def _double_support(walk: Walk) -> list[tuple[float, float]]:
+    strike, off = walk.record["parameters"]["foot_strike_phase"], walk.record["parameters"]["foot_off_phase"]
+
+    def support(shift: float) -> np.ndarray:
+        phase = np.mod(np.linspace(0.0, 1.0, 1000, endpoint=False) - shift, 1.0)
+        return (phase >= strike) & (phase < off) if strike < off else (phase >= strike) | (phase < off)
+
+    both = support(0.0) & support(0.5)
+    edges = np.flatnonzero(np.diff(np.r_[0, both.astype(int), 0]))
+    return [(a / 1000, b / 1000) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
+             walks: list[Walk] | None = None, speed_profile: AverageSpeedProfile | None = None,
+             placement: str = "segments", check_reach: bool = True, blend: int = 1) -> Retargeted:
+    """A new walk for ``skeleton`` under ``hypotheses``.
+
+    Parameters
+    ----------
+    database : Database
+    skeleton : Skeleton
+    hypotheses : Hypotheses
+    walks, speed_profile : optional
+        A subset of the database's walks and its ASP (leave-one-subject-out validation).
+    placement : {"segments", "cycle"}
+        How the ASP places the ankle along the curve (see :meth:`Retargeted.phases_at`).
+    check_reach : bool
+        Apply the space constraint (the validation, which compares curves, does not).
+    blend : int
+        Walks blended per axis: 1 is the paper's nearest walk; k > 1 a radial-basis blend of
+        the k nearest.
+
+    Raises
+    ------
+    HypothesisError
+        Hypotheses that are not positive, or that put the ankle beyond the leg's reach (the
+        message names the largest feasible value).
+    """
+    hypotheses.check()
+    walks = walks if walks is not None else database.walks
+    profile = speed_profile if speed_profile is not None else database.speed_profile
+    leg = skeleton.leg_length
+    if hypotheses.stance_height is None:
+        hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
+    scale = np.array([leg / w.leg_length for w in walks])
+    steps = np.array([w.step for w in walks]) * scale
+    spacings = np.array([w.spacing for w in walks]) * scale
+    heights = np.array([w.stance_height for w in walks]) * scale
+    chosen_index, chosen = {}, {}
+    for axis, values, wanted in (("x", steps, hypotheses.step), ("y", spacings, hypotheses.spacing),
+                                 ("z", heights, hypotheses.stance_height)):
+        indices, weights = _choose(values, wanted, blend)
+        chosen_index[axis] = (indices, weights)
+        walk = walks[indices[0]]
+        chosen[axis] = {"walk": walk.id, "subject": walk.subject, "side": walk.side,
+                        "stance_class": walk.record["stance_class"],
+                        "distance_m": float(abs(values[indices[0]] - wanted)), "value_m": float(values[indices[0]])}
+        if blend > 1:
+            chosen[axis]["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
+    raw = _assemble(walks, chosen_index, leg)
+
+    def margin(step: float, height: float) -> float:
+        return _reach_margin(_corrected(raw, step, hypotheses.spacing, height)[0], skeleton)
+
+    loop, corrections = _corrected(raw, hypotheses.step, hypotheses.spacing, hypotheses.stance_height)
+    reach_margin = _reach_margin(loop, skeleton)
+    if reach_margin < 0 and check_reach:
+        _unreachable(margin, hypotheses, skeleton)
+    x_walk = walks[chosen_index["x"][0][0]]
+    duration, speed, timing = _duration(hypotheses, x_walk, leg)
+    hypotheses = replace(hypotheses, speed=speed)
+    right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
+    return Retargeted(loop, right, duration, speed, hypotheses, chosen, corrections, reach_margin,
+                      _double_support(x_walk), timing, profile, placement)
+
+
+def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
+    leg = skeleton.leg_length
+    step = _largest_feasible(lambda s: margin(s, hypotheses.stance_height), 0.01 * leg, hypotheses.step)
+    if step is not None:
+        raise HypothesisError(
+            "--step", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
+            f"({REACH_FRACTION} x (femur + tibia) from the hip)",
+            f"the largest feasible step with this stance and spacing is {step / CM:.1f} cm")
+    height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
+    advice = (f"the highest feasible stance is {height / CM:.1f} cm" if height is not None
+              else "lower the stance or narrow the spacing")
+    raise HypothesisError("--stance", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
+                          "beyond the leg's reach at every step length", advice)

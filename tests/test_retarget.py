@@ -1,0 +1,150 @@
+"""Retargeting (per-axis selection, exact corrections, reach, timing, other side) and validation."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+from gaitexport.cli import main
+from gaitexport.database import load_database
+from gaitexport.descriptor import load_descriptor
+from gaitexport.errors import HypothesisError
+from gaitexport.retarget import REACH_FRACTION, Hypotheses, retarget, stance_height_of
+from gaitexport.units import GRAVITY
+from gaitexport.validate import validate
+
+from test_target import FIXTURES
+
+DATABASE = load_database()  # the embedded default: shipped with the package, no ../shared needed
+LUCY = load_descriptor(FIXTURES / "lucy.json").skeleton
+
+
+def lucy(**kwargs) -> Hypotheses:
+    return Hypotheses(step=kwargs.pop("step", 0.35), spacing=kwargs.pop("spacing", 0.04), **kwargs)
+
+
+def test_corrections_are_exact():
+    result = retarget(DATABASE, LUCY, lucy())
+    p = result.loop_left.points
+    low, high = result.loop_left.extent(0)
+    assert high - low == pytest.approx(0.35, abs=1e-9)  # step: the curve's x extent
+    assert 2 * abs(p[2, 1]) == pytest.approx(0.04, abs=1e-9)  # spacing at point 3
+    assert -p[2, 2] == pytest.approx(stance_height_of(LUCY), abs=1e-9)  # the rest stance's height
+    curve = result.loop_left.evaluate(np.linspace(0, 1, 200001))
+    assert np.ptp(curve[:, 0]) == pytest.approx(0.35, abs=1e-8)  # the exact extent, checked densely
+
+
+def test_loop_is_c1_at_the_characteristic_points():
+    loop = retarget(DATABASE, LUCY, lucy()).loop_left
+    for phase in loop.phases[1:]:
+        before, after = loop.derivative(np.array([phase - 1e-8])), loop.derivative(np.array([phase + 1e-8]))
+        np.testing.assert_allclose(before, after, atol=1e-5)
+
+
+def test_per_axis_choice_is_the_nearest_in_the_scaled_database():
+    result = retarget(DATABASE, LUCY, lucy())
+    leg = LUCY.leg_length
+    for axis, attribute, wanted in (("x", "step", 0.35), ("y", "spacing", 0.04), ("z", "stance_height", stance_height_of(LUCY))):
+        scaled = np.array([getattr(w, attribute) * leg / w.leg_length for w in DATABASE.walks])
+        best = DATABASE.walks[int(np.argmin(np.abs(scaled - wanted)))]
+        assert result.chosen[axis]["walk"] == best.id
+        assert result.chosen[axis]["distance_m"] == pytest.approx(np.min(np.abs(scaled - wanted)), abs=1e-12)
+
+
+def test_other_side_mirrored_half_a_cycle_later():
+    result = retarget(DATABASE, LUCY, lucy())
+    time = np.linspace(0.0, result.duration, 50, endpoint=False)
+    left, right = result.ankles_at(time)
+    later, _ = result.ankles_at(time + 0.5 * result.duration)
+    np.testing.assert_allclose(right, later * [1, -1, 1], atol=1e-12)
+    assert result.double_support and all(0 <= a < b <= 1 for a, b in result.double_support)
+
+
+def test_timing_by_speed_cadence_froude_or_dynamic_similarity():
+    by_speed = retarget(DATABASE, LUCY, lucy(speed=0.8))
+    walk = next(w for w in DATABASE.walks if w.id == by_speed.chosen["x"]["walk"])
+    assert by_speed.duration == pytest.approx(walk.speed * walk.duration / walk.step * 0.35 / 0.8, rel=1e-12)
+    assert retarget(DATABASE, LUCY, lucy(cadence=120.0)).duration == pytest.approx(1.0)
+    similar = retarget(DATABASE, LUCY, lucy())
+    froude = walk.speed**2 / (GRAVITY * walk.leg_length)
+    assert similar.speed**2 / (GRAVITY * LUCY.leg_length) == pytest.approx(froude, rel=1e-12)
+    assert "dynamic similarity" in similar.timing
+    assert retarget(DATABASE, LUCY, lucy(froude=froude)).duration == pytest.approx(similar.duration, rel=1e-12)
+
+
+def test_asp_places_the_ankle_at_the_points_at_their_phases():
+    result = retarget(DATABASE, LUCY, lucy())
+    times = result.loop_left.phases * result.duration
+    np.testing.assert_allclose(result.phases_at(times), result.loop_left.phases, atol=1e-9)
+
+
+def test_unreachable_step_names_the_largest_feasible():
+    with pytest.raises(HypothesisError) as error:
+        retarget(DATABASE, LUCY, lucy(step=0.90))
+    line = error.value.one_line()
+    assert line.startswith("--step: step: 90.0 cm takes the ankle beyond the leg's reach")
+    largest = float(line.split("largest feasible step with this stance and spacing is ")[1].split(" cm")[0]) / 100
+    assert retarget(DATABASE, LUCY, lucy(step=largest - 0.001)).reach_margin >= 0
+    with pytest.raises(HypothesisError):
+        retarget(DATABASE, LUCY, lucy(step=largest + 0.002))
+
+
+def test_stance_deeper_than_the_legs():
+    with pytest.raises(HypothesisError, match="stance_height"):
+        retarget(DATABASE, LUCY, lucy(stance_height=LUCY.leg_length * 1.1))  # beyond even a dropped hip
+
+
+@pytest.mark.parametrize("field, value", [("step", 0.0), ("step", -0.3), ("spacing", -0.01), ("speed", 0.0)])
+def test_non_positive_hypotheses(field, value):
+    kwargs = {"step": 0.35, "spacing": 0.04, field: value}
+    with pytest.raises(HypothesisError, match="is not a positive value"):
+        retarget(DATABASE, LUCY, Hypotheses(**kwargs))
+
+
+def test_reach_margin_is_reported_and_honoured():
+    result = retarget(DATABASE, LUCY, lucy())
+    curve = result.loop_left.evaluate(np.linspace(0, 1, 4001))
+    hip = np.array([0.0, LUCY.hip_spacing / 2, 0.0])
+    assert result.reach_margin >= 0
+    # The fixed hip bounds the margin from below: the pelvis can only bring the hip nearer.
+    assert result.reach_margin >= REACH_FRACTION * LUCY.leg_length - np.linalg.norm(curve - hip, axis=1).max() - 1e-12
+
+
+def test_self_coherent_validation_beats_the_paper():
+    """Paper: mean 1.73 cm (x 2.74, y 1.22, z 1.24). Target: mean <= 1.0 cm on the default database."""
+    table = validate(DATABASE).table()
+    assert table["mean_cm"]["mean"] <= 1.0
+    for axis, paper in (("x", 2.74), ("y", 1.22), ("z", 1.24)):
+        assert table["mean_cm"][axis] < paper
+
+
+def test_leave_one_subject_out_validation():
+    """The target is 2.0 cm; measured 3.00 (nearest walk) and 2.32 (blend of 6): a regression bound."""
+    nearest = validate(DATABASE, leave_one_subject_out=True).table()["mean_cm"]["mean"]
+    blended = validate(DATABASE, leave_one_subject_out=True, blend=6).table()["mean_cm"]["mean"]
+    assert nearest <= 3.1 and blended <= 2.4 and blended < nearest
+
+
+def test_paper_placement_is_worse_than_segments():
+    cycle = validate(DATABASE, placement="cycle").table()["mean_cm"]["mean"]
+    segments = validate(DATABASE).table()["mean_cm"]["mean"]
+    assert segments < cycle < 1.73
+
+
+def test_validate_command_json():
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["validate", "--json"], out=out, err=err) == 0
+    summary = json.loads(out.getvalue())
+    assert summary["walks"] == len(DATABASE.walks) and summary["mean_cm"] <= 1.0
+    assert set(summary["per_axis_cm"]) == {"x", "y", "z"} and summary["sd_cm"] > 0
+
+
+def test_validate_command_table():
+    out = io.StringIO()
+    assert main(["validate"], out=out, err=io.StringIO()) == 0
+    text = out.getvalue()
+    assert "paper's example               3.65    0.70    1.48    1.94" in text
+    assert "  paper                         2.74    1.22    1.24    1.73" in text
