@@ -8,7 +8,9 @@ stderr and exits 2; anything else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -36,6 +38,36 @@ class _Parser(argparse.ArgumentParser):
 
 class _UsageError(Exception):
     pass
+
+
+SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce")
+
+
+def _job_parser() -> _Parser:
+    parser = _Parser(
+        prog="gaitexport",
+        description="Generate a plausible walk for a skeleton and write it as assets. "
+        f"Other commands: {', '.join(SUBCOMMANDS)} (gaitexport COMMAND --help).",
+    )
+    parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
+    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                        help="a bone scene (.glb/.gltf), a skeleton descriptor (.json), or bone mesh files")
+    parser.add_argument("--step", type=float, help="step length, cm (default: from the database for this leg)")
+    parser.add_argument("--spacing", type=float, help="foot spacing, cm (default: from the database for this leg)")
+    stance = parser.add_mutually_exclusive_group()
+    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
+    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    parser.add_argument("--speed", type=float, help="walking speed, m/s (default: dynamic similarity)")
+    parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
+    parser.add_argument("-o", "--output", type=Path, help="output path prefix (default: INPUT's stem + _walk)")
+    parser.add_argument("--format", default="usda,glb", help="comma-separated: usda,usdc,usdz,glb,gltf,mot,csv,png")
+    parser.add_argument("--fps", type=float, default=24.0, help="frames per second of the assets (default 24)")
+    parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
+    parser.add_argument("--blend", type=int, default=1, help="walks blended per axis (default 1: the nearest)")
+    parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    return parser
 
 
 def _parser() -> _Parser:
@@ -66,6 +98,13 @@ def _parser() -> _Parser:
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
+    inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
+    inspect.add_argument("asset", type=Path)
+    reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
+    reproduce.add_argument("asset", type=Path)
+    reproduce.add_argument("-o", "--output", type=Path, required=True, help="output path prefix")
+    reproduce.add_argument("--db", type=Path, help="the database the asset cites (default: the embedded one)")
+    reproduce.add_argument("--format", default="usda,glb", help="formats to write (default usda,glb)")
     measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
     measure.add_argument("input", nargs="?", type=Path, help="a .glb/.gltf scene, one mesh file, or a descriptor .json")
     measure.add_argument("--mesh", action="append", default=[], metavar="ROLE=PATH",
@@ -235,6 +274,173 @@ def _validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def _target_of(inputs: list[Path], units: str):
+    from .measure import MESH_SUFFIXES, load_target
+
+    if len(inputs) == 1:
+        return load_target(inputs[0], None, units)
+    if not all(p.suffix.lower() in MESH_SUFFIXES for p in inputs):
+        raise GaitExportError(", ".join(map(str, inputs)), "INPUT", "several inputs must all be bone mesh files",
+                              "give one scene or descriptor, or .obj/.stl/.ply files named after their bones")
+    return load_target(None, {p.stem: p for p in inputs}, units)
+
+
+def _stance(text: str) -> tuple[float, float]:
+    hip, slash, knee = text.partition("/")
+    try:
+        return math.radians(float(hip)), math.radians(float(knee))
+    except ValueError:
+        raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
+
+
+def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
+    chosen = {axis: {k: v for k, v in c.items() if k != "blend"} for axis, c in record["chosen"].items()}
+    return {
+        "outputs": [str(p) for p in outputs],
+        "ik_max_error_mm": record["metrics"]["ik_max_error_mm"],
+        "reach_margin_cm": record["metrics"]["reach_margin_cm"],
+        "chosen": chosen,
+        "corrections": record["corrections"],
+        "database": {"id": record["database"]["id"], "name": record["database"]["name"],
+                     "walks": record["database"]["walks"]},
+        "target": {**walk.target.summary(), "landmarks": None},
+        "hypotheses": record["hypotheses"],
+        "timing": record["timing"],
+        "notes": notes,
+    }
+
+
+def _print_report(report: dict, out: TextIO) -> None:
+    target, h = report["target"], report["hypotheses"]
+    print(f"target   {target['name']} from {target['source']}: femur {target['femur_cm']['left']:.2f}/"
+          f"{target['femur_cm']['right']:.2f} cm, tibia {target['tibia_cm']['left']:.2f}/{target['tibia_cm']['right']:.2f} cm, "
+          f"hip spacing {target['hip_spacing_cm']:.2f} cm, rest stance {target['rest_stance_deg']['hip']:.2f} / "
+          f"{target['rest_stance_deg']['knee']:.2f} deg", file=out)
+    for default in target["defaults"]:
+        print(f"         default: {default}", file=out)
+    print(f"database {report['database']['name']} ({report['database']['walks']} walks), id {report['database']['id'][:16]}",
+          file=out)
+    print(f"walk     step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, stance height "
+          f"{h['stance_height_cm']:.1f} cm, speed {h['speed_m_s']:.2f} m/s, cycle {report['timing']['duration_s']:.3f} s "
+          f"({report['timing']['how']})", file=out)
+    for note in report["notes"]:
+        print(f"         {note}", file=out)
+    for axis, c in report["chosen"].items():
+        print(f"chosen   {axis}: {c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
+              f"{100 * c['distance_m']:.2f} cm from the hypothesis", file=out)
+    k = report["corrections"]
+    print(f"corrected step x{k['step_scale']:.4f}, spacing {100 * k['spacing_shift_m']:+.2f} cm, "
+          f"stance {100 * k['stance_shift_m']:+.2f} cm", file=out)
+    print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
+          file=out)
+    for path in report["outputs"]:
+        print(f"wrote    {path}", file=out)
+
+
+def _job(argv: Sequence[str], out: TextIO, err: TextIO) -> int:
+    from .archive import record_of
+    from .database import load_database
+    from .export import check_output, write_assets
+    from .ik import IKSettings
+    from .motion import generate
+    from .retarget import Hypotheses, default_step_spacing
+
+    parser = _job_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        parser.print_usage(err)
+        return _error(str(exc), err)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    formats = [f.strip().lower() for f in args.format.split(",") if f.strip()]
+    first = args.inputs[0]
+    prefix = args.output or Path(f"{first.stem}_walk")
+    if prefix.suffix.lower().lstrip(".") in formats:
+        prefix = prefix.with_suffix("")
+    check_output(prefix, formats)
+    for option, value in (("--fps", args.fps), ("--cycles", args.cycles), ("--blend", args.blend)):
+        if not value > 0:
+            raise GaitExportError(option, str(value), "is not positive", f"give {option} greater than 0")
+    target, warnings = _target_of(args.inputs, args.units)
+    for warning in warnings:
+        print(f"gaitexport: warning: {warning}", file=err)
+    if args.stance:
+        hip, knee = _stance(args.stance)
+        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(hip, knee))
+    database = load_database(args.db)
+    notes = []
+    step, spacing = default_step_spacing(database, target.skeleton)
+    if args.step is None or args.spacing is None:
+        notes.append(f"default {'step ' if args.step is None else ''}{'spacing ' if args.spacing is None else ''}"
+                     "from the database's median per leg length")
+    hypotheses = Hypotheses(
+        step=step if args.step is None else args.step * 0.01,
+        spacing=spacing if args.spacing is None else args.spacing * 0.01,
+        stance_height=None if args.stance_height is None else args.stance_height * 0.01,
+        speed=args.speed,
+    )
+    walk = generate(database, target, hypotheses, fps=args.fps, cycles=args.cycles, settings=IKSettings(),
+                    blend=args.blend)
+    record = record_of(walk, database)
+    outputs = write_assets(walk, record, prefix, formats)
+    report = _report(walk, record, outputs, notes)
+    if args.json:
+        json.dump(report, out, indent=1)
+        out.write("\n")
+    elif not args.quiet:
+        _print_report(report, out)
+    return 0
+
+
+def _inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .archive import read_asset
+
+    record, angles = read_asset(args.asset)
+    json.dump(record, out, indent=1, sort_keys=True)
+    out.write("\n")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    import numpy as np
+
+    from .archive import read_asset, record_of
+    from .database import load_database
+    from .descriptor import target_from_document
+    from .errors import DatabaseError
+    from .export import write_assets
+    from .ik import IKSettings
+    from .motion import generate
+    from .retarget import Hypotheses
+
+    record, archived = read_asset(args.asset)
+    database = load_database(args.db)
+    if database.id != record["database"]["id"]:
+        raise DatabaseError(args.db or "the embedded database", "id", f"is {database.id[:16]}, the asset cites "
+                            f"{record['database']['id'][:16]}", "give the asset's database with --db")
+    t = record["target"]
+    target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
+    h = record["hypotheses"]
+    hypotheses = Hypotheses(step=h["step_cm"] * 0.01, spacing=h["spacing_cm"] * 0.01,
+                            stance_height=h["stance_height_cm"] * 0.01, speed=h["speed_m_s"],
+                            cadence=h["cadence_steps_min"], froude=h["froude"])
+    settings = IKSettings(**record["solver"])
+    blend = len(record["chosen"]["x"].get("blend", [None]))
+    walk = generate(database, target, hypotheses, fps=record["timing"]["fps"], cycles=record["timing"]["cycles"],
+                    settings=settings, blend=blend)
+    difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else float("inf")
+    if difference > 1e-6:
+        raise GaitExportError(args.asset, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",
+                              "check the gaitexport version and the database the asset cites")
+    outputs = write_assets(walk, record_of(walk, database), args.output, [f.strip() for f in args.format.split(",")])
+    print(f"reproduced {args.asset}: joint angles equal to the archived ones within {difference:.2g} rad "
+          f"(tolerance 1e-6)", file=out)
+    for path in outputs:
+        print(f"wrote    {path}", file=out)
+    return 0
+
+
 def _mesh_roles(values: list[str]) -> dict[str, Path]:
     roles = {}
     for value in values:
@@ -279,7 +485,7 @@ def _print_target(summary: dict, out: TextIO) -> None:
 
 
 _COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure,
-             ("validate", None): _validate}
+             ("validate", None): _validate, ("inspect", None): _inspect, ("reproduce", None): _reproduce}
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
@@ -299,6 +505,14 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     """
     out = out or sys.stdout
     err = err or sys.stderr
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version"):
+        try:
+            return _job(argv, out, err)
+        except GaitExportError as exc:
+            return _error(exc.one_line(), err)
+        except KeyboardInterrupt:
+            return _error("interrupted; nothing was written", err)
     parser = _parser()
     try:
         args = parser.parse_args(argv)

@@ -367,3 +367,11 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
               else "lower the stance or narrow the spacing")
     raise HypothesisError("--stance", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
                           "beyond the leg's reach at every step length", advice)
+
+
+def default_step_spacing(database: Database, skeleton: Skeleton) -> tuple[float, float]:
+    """Step and spacing for a skeleton when the user gives none: the database's median step and
+    spacing per unit of leg length, times the skeleton's leg (metres)."""
+    steps = [w.step / w.leg_length for w in database.walks]
+    spacings = [w.spacing / w.leg_length for w in database.walks]
+    return float(np.median(steps)) * skeleton.leg_length, float(np.median(spacings)) * skeleton.leg_length

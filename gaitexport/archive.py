@@ -1,0 +1,132 @@
+"""The hypothesis record embedded in every asset: how it was made, so that it can be reproduced.
+
+The record (``schemas/hypothesis.schema.json``) holds the gaitexport version; the target
+skeleton (its values, its source file and that file's SHA-256); the hypotheses with their units;
+the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
+the timing; the solver settings; and the metrics (IK maximum error, reach margin). It holds no
+timestamp: the same inputs give byte-identical assets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any
+
+from . import __version__
+from .database import Database
+from .descriptor import descriptor_from_target, validate_document
+from .motion import Walk
+from .units import CM
+
+__all__ = ["record_of", "check_record", "FORMAT"]
+
+FORMAT = "gaitexport-hypothesis"
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float):
+        return float(f"{value:.12g}")
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item"):
+        return _clean(value.item())
+    return value
+
+
+def record_of(walk: Walk, database: Database) -> dict[str, Any]:
+    """The hypothesis record of a walk (JSON-ready, validated against its schema)."""
+    h = walk.hypotheses
+    result = walk.retargeted
+    skeleton = walk.target.skeleton
+    record = {
+        "format": FORMAT,
+        "version": 1,
+        "gaitexport": __version__,
+        "target": {
+            "descriptor": descriptor_from_target(walk.target),
+            "source": walk.target.source,
+            "source_sha256": walk.target.source_sha256,
+            "defaults": list(walk.target.defaults),
+        },
+        "hypotheses": {
+            "step_cm": h.step / CM,
+            "spacing_cm": h.spacing / CM,
+            "stance_height_cm": h.stance_height / CM,
+            "rest_stance_deg": {"hip": math.degrees(skeleton.rest_hip), "knee": math.degrees(skeleton.rest_knee)},
+            "speed_m_s": h.speed,
+            "cadence_steps_min": h.cadence,
+            "froude": h.froude,
+        },
+        "database": {"id": database.id, "name": database.name, "walks": len(database.walks)},
+        "chosen": result.chosen,
+        "corrections": result.corrections,
+        "timing": {"duration_s": result.duration, "how": result.timing, "placement": result.placement,
+                   "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
+                   "frames": len(walk.time)},
+        "solver": dataclasses.asdict(walk.ik.settings),
+        "metrics": {"ik_max_error_mm": walk.ik.max_error * 1000, "reach_margin_cm": result.reach_margin / CM,
+                    "double_support": [list(pair) for pair in result.double_support]},
+    }
+    record = _clean(record)
+    check_record(record, "record")
+    return record
+
+
+def check_record(record: Any, source: str) -> None:
+    """Validate a record against ``schemas/hypothesis.schema.json`` (raises SkeletonError-like errors)."""
+    validate_document(record, source, schema="hypothesis")
+
+
+def dumps(record: dict[str, Any]) -> str:
+    """The record as canonical JSON (sorted keys), as stored in assets."""
+    return json.dumps(record, sort_keys=True, separators=(",", ":"))
+
+
+def read_asset(path) -> tuple[dict[str, Any], "np.ndarray"]:
+    """The record and the joint angles ((n_frames, 11), radians) archived in a USD or glTF asset.
+
+    Raises
+    ------
+    InputError
+        Not a gaitexport asset, or unreadable.
+    """
+    from pathlib import Path
+
+    import numpy as np
+
+    from .errors import InputError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "-", "no such file", "give a .usda/.usdc/.usdz/.gltf/.glb asset made by gaitexport")
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".usda", ".usdc", ".usdz"):
+            from pxr import Usd
+
+            stage = Usd.Stage.Open(str(path))
+            prim = stage.GetDefaultPrim() if stage else None
+            text = prim.GetAttribute("gaitexport:record").Get() if prim else None
+            angles = prim.GetAttribute("gaitexport:joint_angles").Get() if prim else None
+            if text is None or angles is None:
+                raise InputError(path, "gaitexport:record", "no hypothesis record in the asset", "give an asset made by gaitexport")
+            record, angles = json.loads(text), np.array(angles, float).reshape(-1, 11)
+        elif suffix in (".gltf", ".glb"):
+            import pygltflib
+
+            extras = pygltflib.GLTF2().load(str(path)).nodes[0].extras or {}
+            if "gaitexport:record" not in extras:
+                raise InputError(path, "nodes/0/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
+            record, angles = extras["gaitexport:record"], np.array(extras["gaitexport:joint_angles"], float)
+        else:
+            raise InputError(path, "-", f"unknown asset format {suffix!r}", "give a USD or glTF asset")
+    except InputError:
+        raise
+    except Exception as exc:  # the formats' libraries raise many kinds for damaged files
+        raise InputError(path, "-", f"cannot read the asset ({type(exc).__name__})", "give an intact asset") from None
+    check_record(record, str(path))
+    return record, angles

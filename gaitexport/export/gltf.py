@@ -1,0 +1,229 @@
+"""glTF 2.0 assets (.gltf, .glb) of a walk (pygltflib).
+
+glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) maps to
+(X, Y, Z) = (y, z, x); positions and rotations are converted here, and quaternions written
+[x, y, z, w]. Scene roots:
+
+* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL, ... R); its extras hold the
+  hypothesis record and the joint angles (radians) (Blender imports node extras as custom
+  properties);
+* ``Bones``: the generated bone shapes, one skinned mesh, each vertex bound to one joint
+  (weight 1), a scene root as glTF requires;
+* ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
+  LINE_STRIP meshes, and two target nodes that travel the exact Hermite loops by CUBICSPLINE
+  animation (keys at the characteristic points, tangents scaled by the key interval).
+
+Animation: LINEAR samplers for every joint's rotation and the root's translation, at the
+walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is one file.
+"""
+
+from __future__ import annotations
+
+import base64
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..errors import ExportError
+from ..files import atomic_write_bytes
+from ..motion import Walk
+from .rig import JOINTS, joint_local_transforms, rest_local_transforms, segment_shapes
+
+__all__ = ["write_gltf", "GLTF_SUFFIXES", "TO_GLTF"]
+
+GLTF_SUFFIXES = (".gltf", ".glb")
+TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+"""Internal (x forward, y left, z up) -> glTF (X, Y, Z) = (y, z, x)."""
+_CURVE_SAMPLES = 200
+
+
+class _Buffer:
+    """Accessors packed into one binary buffer (4-byte aligned)."""
+
+    def __init__(self, gltf) -> None:
+        self.gltf = gltf
+        self.data = bytearray()
+
+    def add(self, array: np.ndarray, kind: str, target: int | None = None, bounds: bool = False,
+            component: int | None = None) -> int:
+        import pygltflib as g
+
+        array = np.ascontiguousarray(array)
+        component = component or (g.FLOAT if array.dtype == np.float32 else g.UNSIGNED_SHORT)
+        while len(self.data) % 4:
+            self.data.append(0)
+        offset = len(self.data)
+        self.data += array.tobytes()
+        view = g.BufferView(buffer=0, byteOffset=offset, byteLength=array.nbytes, target=target)
+        self.gltf.bufferViews.append(view)
+        accessor = g.Accessor(bufferView=len(self.gltf.bufferViews) - 1, componentType=component,
+                              count=len(array), type=kind)
+        if bounds:
+            flat = array.reshape(len(array), -1)
+            accessor.min, accessor.max = flat.min(axis=0).tolist(), flat.max(axis=0).tolist()
+        self.gltf.accessors.append(accessor)
+        return len(self.gltf.accessors) - 1
+
+
+def _quaternions(rotations: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) internal rotations -> (..., 4) glTF quaternions [x, y, z, w], normalised, float32."""
+    converted = TO_GLTF @ rotations @ TO_GLTF.T
+    quaternions = Rotation.from_matrix(converted.reshape(-1, 3, 3)).as_quat()
+    quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
+    return quaternions.reshape(*rotations.shape[:-2], 4).astype(np.float32)
+
+
+def _positions(points: np.ndarray) -> np.ndarray:
+    return (np.asarray(points) @ TO_GLTF.T).astype(np.float32)
+
+
+def _rig_nodes(gltf, walk: Walk, record: dict[str, Any]) -> list[int]:
+    import pygltflib as g
+
+    rest = rest_local_transforms(walk)
+    first = len(gltf.nodes)
+    extras = {"gaitexport:record": record, "gaitexport:joint_angles": walk.angles.tolist()}
+    gltf.nodes.append(g.Node(name="Walk", children=[first + 1], extras=extras))
+    for index, joint in enumerate(JOINTS):
+        node = g.Node(name=joint.rsplit("/", 1)[-1], translation=_positions(rest[index, :3, 3]).tolist(),
+                      rotation=_quaternions(rest[index, :3, :3]).tolist())
+        gltf.nodes.append(node)
+    joint_nodes = [first + 1 + k for k in range(len(JOINTS))]
+    for index, joint in enumerate(JOINTS):
+        children = [joint_nodes[k] for k, other in enumerate(JOINTS) if other.rsplit("/", 1)[0] == joint and "/" in other]
+        if children:
+            gltf.nodes[joint_nodes[index]].children = children
+    return joint_nodes
+
+
+def _bind_world(walk: Walk) -> np.ndarray:
+    rest = rest_local_transforms(walk)
+    world = []
+    for index, joint in enumerate(JOINTS):
+        parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
+        world.append(rest[index] if parent is None else world[parent] @ rest[index])
+    change = np.eye(4)
+    change[:3, :3] = TO_GLTF
+    return np.array([change @ m @ change.T for m in world])
+
+
+def _bones(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int]) -> int:
+    import pygltflib as g
+
+    world = _bind_world(walk)
+    positions, joints, faces = [], [], []
+    for _, joint, vertices, shape_faces in segment_shapes(walk):
+        index = JOINTS.index(joint)
+        local = vertices @ TO_GLTF.T
+        placed = local @ world[index][:3, :3].T + world[index][:3, 3]
+        faces.append(shape_faces + sum(len(p) for p in positions))
+        positions.append(placed)
+        joints.append(np.full(len(placed), index))
+    positions = np.vstack(positions).astype(np.float32)
+    joint_ids = np.zeros((len(positions), 4), np.uint16)
+    joint_ids[:, 0] = np.concatenate(joints)
+    weights = np.zeros((len(positions), 4), np.float32)
+    weights[:, 0] = 1.0
+    indices = np.vstack(faces).astype(np.uint16).ravel()
+    attributes = g.Attributes(
+        POSITION=buffer.add(positions, "VEC3", g.ARRAY_BUFFER, bounds=True),
+        JOINTS_0=buffer.add(joint_ids, "VEC4", g.ARRAY_BUFFER, component=g.UNSIGNED_SHORT),
+        WEIGHTS_0=buffer.add(weights, "VEC4", g.ARRAY_BUFFER),
+    )
+    primitive = g.Primitive(attributes=attributes, indices=buffer.add(indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER,
+                                                                      component=g.UNSIGNED_SHORT), mode=g.TRIANGLES)
+    gltf.meshes.append(g.Mesh(name="Bones", primitives=[primitive]))
+    inverse = np.linalg.inv(world).astype(np.float32)
+    # Column-major MAT4: numpy's row-major bytes of the transpose.
+    ibm = buffer.add(np.ascontiguousarray(inverse.transpose(0, 2, 1)), "MAT4")
+    gltf.skins.append(g.Skin(name="Skeleton", joints=joint_nodes, skeleton=joint_nodes[0], inverseBindMatrices=ibm))
+    gltf.nodes.append(g.Node(name="Bones", mesh=len(gltf.meshes) - 1, skin=len(gltf.skins) - 1))
+    return len(gltf.nodes) - 1
+
+
+def _poulaines(gltf, buffer: _Buffer, walk: Walk) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
+    import pygltflib as g
+
+    group = g.Node(name="Poulaines", children=[])
+    gltf.nodes.append(group)
+    group_index = len(gltf.nodes) - 1
+    targets = []
+    phase = np.linspace(0.0, 1.0, _CURVE_SAMPLES + 1)
+    for side, loop in (("Left", walk.retargeted.loop_left), ("Right", walk.retargeted.loop_right)):
+        points = _positions(loop.evaluate(phase))
+        primitive = g.Primitive(attributes=g.Attributes(POSITION=buffer.add(points, "VEC3", g.ARRAY_BUFFER, bounds=True)),
+                                mode=g.LINE_STRIP)
+        gltf.meshes.append(g.Mesh(name=f"Poulaine{side}", primitives=[primitive]))
+        gltf.nodes.append(g.Node(name=f"Poulaine{side}", mesh=len(gltf.meshes) - 1))
+        group.children.append(len(gltf.nodes) - 1)
+        gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=_positions(loop.points[0]).tolist()))
+        group.children.append(len(gltf.nodes) - 1)
+        duration = walk.retargeted.duration
+        times = np.r_[loop.phases, 1.0] * duration
+        values = np.vstack([loop.points, loop.points[:1]])
+        tangents = np.vstack([loop.tangents, loop.tangents[:1]]) / duration  # dC/dt
+        keys = np.stack([_positions(tangents), _positions(values), _positions(tangents)], axis=1)
+        targets.append((len(gltf.nodes) - 1, times.astype(np.float32), keys.reshape(-1, 3)))
+    return group_index, targets
+
+
+def _animation(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int], group: int, targets) -> None:
+    import pygltflib as g
+
+    translations, rotations = joint_local_transforms(walk)
+    time = buffer.add(walk.time.astype(np.float32), "SCALAR", bounds=True)
+    samplers, channels = [], []
+
+    def channel(node: int, path: str, input_accessor: int, output: np.ndarray, kind: str, interpolation: str) -> None:
+        samplers.append(g.AnimationSampler(input=input_accessor, output=buffer.add(output, kind),
+                                           interpolation=interpolation))
+        channels.append(g.AnimationChannel(sampler=len(samplers) - 1,
+                                           target=g.AnimationChannelTarget(node=node, path=path)))
+
+    channel(joint_nodes[0], "translation", time, _positions(translations[:, 0]), "VEC3", g.ANIM_LINEAR)
+    channel(group, "translation", time, _positions(walk.root), "VEC3", g.ANIM_LINEAR)
+    for index, node in enumerate(joint_nodes):
+        channel(node, "rotation", time, _quaternions(rotations[:, index]), "VEC4", g.ANIM_LINEAR)
+    for node, times, keys in targets:
+        key_times = buffer.add(times, "SCALAR", bounds=True)
+        channel(node, "translation", key_times, keys.astype(np.float32), "VEC3", g.ANIM_CUBICSPLINE)
+    gltf.animations.append(g.Animation(name="Walk", samplers=samplers, channels=channels))
+
+
+def build_gltf(walk: Walk, record: dict[str, Any]):
+    """The walk as a pygltflib document (buffer not yet attached) and its binary data."""
+    import pygltflib as g
+
+    gltf = g.GLTF2(asset=g.Asset(version="2.0", generator=f"gaitexport {record['gaitexport']}"))
+    buffer = _Buffer(gltf)
+    joint_nodes = _rig_nodes(gltf, walk, record)
+    bones = _bones(gltf, buffer, walk, joint_nodes)
+    group, targets = _poulaines(gltf, buffer, walk)
+    _animation(gltf, buffer, walk, joint_nodes, group, targets)
+    gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, group]))
+    gltf.scene = 0
+    while len(buffer.data) % 4:
+        buffer.data.append(0)
+    return gltf, bytes(buffer.data)
+
+
+def write_gltf(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
+    """Write the walk as .gltf (one file, data URI) or .glb, atomically."""
+    import pygltflib as g
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in GLTF_SUFFIXES:
+        raise ExportError(path, "-", f"not a glTF extension {suffix!r}", "use .gltf or .glb")
+    gltf, data = build_gltf(walk, record)
+    if suffix == ".glb":
+        gltf.buffers.append(g.Buffer(byteLength=len(data)))
+        gltf.set_binary_blob(data)
+        payload = b"".join(gltf.save_to_bytes())
+    else:
+        uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode("ascii")
+        gltf.buffers.append(g.Buffer(byteLength=len(data), uri=uri))
+        payload = gltf.gltf_to_json().encode("utf-8")
+    return atomic_write_bytes(path, payload)

@@ -1,0 +1,118 @@
+"""The rig of the assets: the chain's joints as a hierarchy with joint-local transforms.
+
+Joints (parents before children)::
+
+    Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
+            Pelvis/HipR, Pelvis/HipR/KneeR, Pelvis/HipR/KneeR/AnkleR
+
+Local transforms, internal axes (x forward, y left, z up), metres:
+
+* Pelvis: translation = the pelvis centre in the world (the root motion), rotation = pelvis
+  tilt, list and rotation;
+* Hip: translation (0, +/- hip spacing / 2, 0) in the pelvis, rotation = flexion, adduction,
+  rotation;
+* Knee: translation (0, 0, -femur) in the thigh, rotation = knee flexion;
+* Ankle: translation (0, 0, -tibia) in the shank, no rotation (the effector).
+
+The rest pose is the reference stance standing on the ground.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..motion import Walk
+from ..skeleton import DOF_AXES, DOF_NAMES, axis_rotation
+
+__all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "segment_shapes"]
+
+JOINTS = [
+    "Pelvis",
+    "Pelvis/HipL", "Pelvis/HipL/KneeL", "Pelvis/HipL/KneeL/AnkleL",
+    "Pelvis/HipR", "Pelvis/HipR/KneeR", "Pelvis/HipR/KneeR/AnkleR",
+]
+
+
+def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
+    result = np.tile(np.eye(3), (len(angles), 1, 1))
+    for name in names:
+        result = result @ axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+    return result
+
+
+def _local(angles: np.ndarray, root: np.ndarray, walk: Walk) -> tuple[np.ndarray, np.ndarray]:
+    skeleton = walk.target.skeleton
+    n = len(angles)
+    translations = np.zeros((n, len(JOINTS), 3))
+    rotations = np.tile(np.eye(3), (n, len(JOINTS), 1, 1))
+    translations[:, 0] = root
+    rotations[:, 0] = _rotation(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
+    for offset, s, sign, femur, tibia in ((1, "l", 1.0, skeleton.femur_left, skeleton.tibia_left),
+                                          (4, "r", -1.0, skeleton.femur_right, skeleton.tibia_right)):
+        translations[:, offset] = [0.0, sign * 0.5 * skeleton.hip_spacing, 0.0]
+        rotations[:, offset] = _rotation(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
+        translations[:, offset + 1] = [0.0, 0.0, -femur]
+        rotations[:, offset + 1] = _rotation(angles, [f"knee_angle_{s}"])
+        translations[:, offset + 2] = [0.0, 0.0, -tibia]
+    return translations, rotations
+
+
+def joint_local_transforms(walk: Walk) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame and joint: translations (n_frames, 7, 3), metres, and rotations (n_frames, 7, 3, 3)."""
+    return _local(walk.angles, walk.root, walk)
+
+
+def rest_local_transforms(walk: Walk) -> np.ndarray:
+    """(7, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
+    rest = walk.target.skeleton.rest_angles()[None, :]
+    translations, rotations = _local(rest, walk.rest_root()[None, :], walk)
+    matrices = np.tile(np.eye(4), (len(JOINTS), 1, 1))
+    matrices[:, :3, :3], matrices[:, :3, 3] = rotations[0], translations[0]
+    return matrices
+
+
+def world_transforms(translations: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint-local -> world: positions (n, 7, 3) and rotations (n, 7, 3, 3)."""
+    positions = np.zeros_like(translations)
+    world = np.zeros_like(rotations)
+    for index, joint in enumerate(JOINTS):
+        if "/" not in joint:
+            positions[:, index], world[:, index] = translations[:, index], rotations[:, index]
+            continue
+        parent = JOINTS.index(joint.rsplit("/", 1)[0])
+        positions[:, index] = positions[:, parent] + np.einsum("nij,nj->ni", world[:, parent], translations[:, index])
+        world[:, index] = world[:, parent] @ rotations[:, index]
+    return positions, world
+
+
+def _cylinder(length: float, radius: float, sections: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """A closed cylinder from z = 0 down to z = -length: vertices (2 s + 2, 3), faces (4 s, 3)."""
+    angle = 2 * np.pi * np.arange(sections) / sections
+    ring = np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(sections)], axis=1)
+    vertices = np.vstack([ring, ring - [0, 0, length], [[0, 0, 0], [0, 0, -length]]])
+    faces = []
+    for k in range(sections):
+        a, b = k, (k + 1) % sections
+        faces += [[a, b, sections + b], [a, sections + b, sections + a],
+                  [2 * sections, b, a], [2 * sections + 1, sections + a, sections + b]]
+    return vertices, np.array(faces)
+
+
+def _box(extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * extent / 2
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return corners, faces
+
+
+def segment_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """Generated bone shapes: (name, joint, vertices in the joint's frame (m), faces)."""
+    skeleton = walk.target.skeleton
+    leg = skeleton.leg_length
+    radius = 0.025 * leg
+    shapes = [("Pelvis", "Pelvis", *_box(np.array([0.2, 1.4, 0.25]) * skeleton.hip_spacing))]
+    for side, s, femur, tibia in (("L", "l", skeleton.femur_left, skeleton.tibia_left),
+                                  ("R", "r", skeleton.femur_right, skeleton.tibia_right)):
+        shapes.append((f"Femur{side}", f"Pelvis/Hip{side}", *_cylinder(femur, radius)))
+        shapes.append((f"Tibia{side}", f"Pelvis/Hip{side}/Knee{side}", *_cylinder(tibia, 0.8 * radius)))
+    return shapes

@@ -1,0 +1,205 @@
+"""UsdSkel assets (.usda, .usdc, .usdz) of a walk.
+
+Layout::
+
+    /Walk                 SkelRoot; gaitexport:* attributes (the hypothesis record)
+      Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL, ... R
+        Animation         translations, rotations, scales at every frame
+      Bones/*             generated bone shapes, each rigidly bound to its joint
+      Poulaines           Xform following the pelvis centre (translates, does not rotate)
+        LeftHermite, RightHermite    HermiteCurves: the exact model, one 2-point curve per segment
+        LeftBezier, RightBezier      BasisCurves (cubic Bezier): the same curves, displayable
+        LeftPoints, RightPoints      the characteristic points 1-4
+
+Stage: Z up (the internal frame: x forward, y left, z up), metres, ``timeCodesPerSecond`` =
+``framesPerSecond`` = the walk's frame rate. The full record is in the root layer's
+``customLayerData["gaitexport:record"]`` (JSON). Quaternions are converted here only
+(``Gf.Quatf(real, i, j, k)``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..errors import ExportError
+from ..motion import Walk
+from .rig import JOINTS, joint_local_transforms, rest_local_transforms, segment_shapes
+
+__all__ = ["write_usd", "USD_SUFFIXES"]
+
+USD_SUFFIXES = (".usda", ".usdc", ".usdz")
+
+
+def _matrix(transform: np.ndarray):
+    from pxr import Gf
+
+    return Gf.Matrix4d(np.asarray(transform, float).T.tolist())  # USD: row vectors, translation last row
+
+
+def _quaternions(rotations: np.ndarray):
+    from pxr import Gf, Vt
+
+    xyzw = Rotation.from_matrix(rotations).as_quat()
+    return Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in xyzw])
+
+
+def _skeleton(stage, walk: Walk):
+    from pxr import UsdSkel, Vt
+
+    skeleton = UsdSkel.Skeleton.Define(stage, "/Walk/Skeleton")
+    UsdSkel.BindingAPI.Apply(skeleton.GetPrim())
+    skeleton.CreateJointsAttr(Vt.TokenArray(JOINTS))
+    rest_local = rest_local_transforms(walk)
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in rest_local]))
+    world = []
+    for index, joint in enumerate(JOINTS):
+        parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
+        world.append(rest_local[index] if parent is None else world[parent] @ rest_local[index])
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in world]))
+    animation = UsdSkel.Animation.Define(stage, "/Walk/Skeleton/Animation")
+    animation.CreateJointsAttr(Vt.TokenArray(JOINTS))
+    translations, rotations = joint_local_transforms(walk)
+    translation_attr = animation.CreateTranslationsAttr()
+    rotation_attr = animation.CreateRotationsAttr()
+    scale_attr = animation.CreateScalesAttr()
+    ones = Vt.Vec3hArray([(1.0, 1.0, 1.0)] * len(JOINTS))
+    for frame in range(len(walk.time)):
+        translation_attr.Set(Vt.Vec3fArray(translations[frame].tolist()), frame)
+        rotation_attr.Set(_quaternions(rotations[frame]), frame)
+        scale_attr.Set(ones, frame)
+    UsdSkel.BindingAPI(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([animation.GetPath()])
+    return skeleton, world
+
+
+def _bones(stage, walk: Walk, skeleton, world: list[np.ndarray]) -> None:
+    from pxr import UsdGeom, UsdSkel, Vt
+
+    for name, joint, vertices, faces in segment_shapes(walk):
+        mesh = UsdGeom.Mesh.Define(stage, f"/Walk/Bones/{name}")
+        placed = vertices @ world[JOINTS.index(joint)][:3, :3].T + world[JOINTS.index(joint)][:3, 3]
+        mesh.CreatePointsAttr(Vt.Vec3fArray(placed.tolist()))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(faces)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray(faces.ravel().tolist()))
+        mesh.CreateExtentAttr(Vt.Vec3fArray([placed.min(axis=0).tolist(), placed.max(axis=0).tolist()]))
+        binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
+        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([JOINTS.index(joint)]))
+        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+        binding.CreateGeomBindTransformAttr(_matrix(np.eye(4)))
+
+
+def _poulaines(stage, walk: Walk) -> None:
+    from pxr import Gf, UsdGeom, Vt
+
+    group = UsdGeom.Xform.Define(stage, "/Walk/Poulaines")
+    translate = group.AddTranslateOp()
+    for frame, position in enumerate(walk.root):
+        translate.Set(Gf.Vec3d(*position.tolist()), frame)
+    for side, loop in (("Left", walk.retargeted.loop_left), ("Right", walk.retargeted.loop_right)):
+        controls = loop.segment_controls()  # (4 segments, [P_a, m_a, P_b, m_b], 3)
+        hermite = UsdGeom.HermiteCurves.Define(stage, f"/Walk/Poulaines/{side}Hermite")
+        hermite.CreateCurveVertexCountsAttr(Vt.IntArray([2] * 4))
+        hermite.CreatePointsAttr(Vt.Vec3fArray(controls[:, [0, 2]].reshape(-1, 3).tolist()))
+        hermite.CreateTangentsAttr(Vt.Vec3fArray(controls[:, [1, 3]].reshape(-1, 3).tolist()))
+        hermite.CreateWidthsAttr(Vt.FloatArray([0.004]))
+        hermite.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+        bezier = UsdGeom.BasisCurves.Define(stage, f"/Walk/Poulaines/{side}Bezier")
+        points = [controls[0, 0]]
+        for p0, m0, p1, m1 in controls:
+            points += [p0 + m0 / 3.0, p1 - m1 / 3.0, p1]
+        bezier.CreateTypeAttr(UsdGeom.Tokens.cubic)
+        bezier.CreateBasisAttr(UsdGeom.Tokens.bezier)
+        bezier.CreateWrapAttr(UsdGeom.Tokens.nonperiodic)
+        bezier.CreateCurveVertexCountsAttr(Vt.IntArray([len(points)]))
+        bezier.CreatePointsAttr(Vt.Vec3fArray(np.array(points).tolist()))
+        bezier.CreateWidthsAttr(Vt.FloatArray([0.004]))
+        bezier.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+        marks = UsdGeom.Points.Define(stage, f"/Walk/Poulaines/{side}Points")
+        marks.CreatePointsAttr(Vt.Vec3fArray(loop.points.tolist()))
+        marks.CreateWidthsAttr(Vt.FloatArray([0.012] * 4))
+        for prim in (hermite, bezier, marks):
+            extent = prim.ComputeExtent(prim.GetPointsAttr().Get(), prim.GetWidthsAttr().Get())
+            prim.CreateExtentAttr(extent)
+
+
+def _record_attributes(prim, record: dict[str, Any], walk: Walk) -> None:
+    """The record as gaitexport:* attributes, and the joint angles (n_frames x 11, radians, row-major)."""
+    from pxr import Sdf, Vt
+
+    angles = Vt.DoubleArray(walk.angles.ravel().tolist())
+    h, chosen, metrics = record["hypotheses"], record["chosen"], record["metrics"]
+    values = {
+        "gaitexport:version": (Sdf.ValueTypeNames.String, record["gaitexport"]),
+        "gaitexport:step_cm": (Sdf.ValueTypeNames.Double, h["step_cm"]),
+        "gaitexport:spacing_cm": (Sdf.ValueTypeNames.Double, h["spacing_cm"]),
+        "gaitexport:stance_height_cm": (Sdf.ValueTypeNames.Double, h["stance_height_cm"]),
+        "gaitexport:speed_m_s": (Sdf.ValueTypeNames.Double, h["speed_m_s"]),
+        "gaitexport:database_id": (Sdf.ValueTypeNames.String, record["database"]["id"]),
+        "gaitexport:target_source": (Sdf.ValueTypeNames.String, record["target"]["source"]),
+        "gaitexport:target_sha256": (Sdf.ValueTypeNames.String, record["target"]["source_sha256"] or ""),
+        "gaitexport:chosen_x": (Sdf.ValueTypeNames.String, chosen["x"]["walk"]),
+        "gaitexport:chosen_y": (Sdf.ValueTypeNames.String, chosen["y"]["walk"]),
+        "gaitexport:chosen_z": (Sdf.ValueTypeNames.String, chosen["z"]["walk"]),
+        "gaitexport:ik_max_error_mm": (Sdf.ValueTypeNames.Double, metrics["ik_max_error_mm"]),
+        "gaitexport:reach_margin_cm": (Sdf.ValueTypeNames.Double, metrics["reach_margin_cm"]),
+        "gaitexport:record": (Sdf.ValueTypeNames.String, json.dumps(record, sort_keys=True)),
+    }
+    values["gaitexport:joint_angles"] = (Sdf.ValueTypeNames.DoubleArray, angles)
+    for name, (kind, value) in values.items():
+        prim.CreateAttribute(name, kind, custom=True).Set(value)
+
+
+def build_stage(walk: Walk, record: dict[str, Any]):
+    """The walk as an in-memory USD stage."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(walk.fps)
+    stage.SetFramesPerSecond(walk.fps)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(len(walk.time) - 1)
+    root = UsdSkel.Root.Define(stage, "/Walk")
+    stage.SetDefaultPrim(root.GetPrim())
+    skeleton, world = _skeleton(stage, walk)
+    _bones(stage, walk, skeleton, world)
+    _poulaines(stage, walk)
+    _record_attributes(root.GetPrim(), record, walk)
+    stage.GetRootLayer().customLayerData = {"gaitexport:record": json.dumps(record, sort_keys=True)}
+    return stage
+
+
+def write_usd(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
+    """Write the walk as .usda, .usdc or .usdz (by extension), atomically."""
+    from pxr import UsdUtils
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in USD_SUFFIXES:
+        raise ExportError(path, "-", f"not a USD extension {suffix!r}", "use .usda, .usdc or .usdz")
+    stage = build_stage(walk, record)
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        with tempfile.TemporaryDirectory(dir=folder, prefix=f".{path.name}.") as scratch:
+            layer_path = Path(scratch) / ("walk.usdc" if suffix == ".usdz" else f"walk{suffix}")
+            if not stage.GetRootLayer().Export(str(layer_path)):
+                raise ExportError(path, "-", "USD could not write the layer", "check the folder is writable")
+            if suffix == ".usdz":
+                package = Path(scratch) / "walk.usdz"
+                if not UsdUtils.CreateNewUsdzPackage(str(layer_path), str(package)):
+                    raise ExportError(path, "-", "USD could not package the .usdz", "write .usdc instead")
+                layer_path = package
+            os.chmod(layer_path, 0o644)
+            os.replace(layer_path, path)
+    except OSError as exc:
+        raise ExportError(path, "-", f"cannot write ({exc.strerror})", "choose a folder that exists and is writable") from None
+    return path
+
