@@ -121,7 +121,7 @@ def read_asset(path) -> tuple[dict[str, Any], "np.ndarray"]:
             extras = pygltflib.GLTF2().load(str(path)).nodes[0].extras or {}
             if "gaitexport:record" not in extras:
                 raise InputError(path, "nodes/0/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
-            record, angles = extras["gaitexport:record"], np.array(extras["gaitexport:joint_angles"], float)
+            record, angles = json.loads(extras["gaitexport:record"]), np.array(extras["gaitexport:joint_angles"], float)
         else:
             raise InputError(path, "-", f"unknown asset format {suffix!r}", "give a USD or glTF asset")
     except InputError:

@@ -5,7 +5,8 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
 [x, y, z, w]. Scene roots:
 
 * ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL, ... R); its extras hold the
-  hypothesis record and the joint angles (radians) (Blender imports node extras as custom
+  hypothesis record (exact, as JSON text: pygltflib drops empty lists and nulls), a readable
+  summary of it, and the joint angles in radians (Blender imports node extras as custom
   properties);
 * ``Bones``: the generated bone shapes, one skinned mesh, each vertex bound to one joint
   (weight 1), a scene root as glTF requires;
@@ -20,6 +21,7 @@ walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is on
 from __future__ import annotations
 
 import base64
+import json
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +86,14 @@ def _rig_nodes(gltf, walk: Walk, record: dict[str, Any]) -> list[int]:
 
     rest = rest_local_transforms(walk)
     first = len(gltf.nodes)
-    extras = {"gaitexport:record": record, "gaitexport:joint_angles": walk.angles.tolist()}
+    h = record["hypotheses"]
+    summary = {"step_cm": h["step_cm"], "spacing_cm": h["spacing_cm"], "stance_height_cm": h["stance_height_cm"],
+               "speed_m_s": h["speed_m_s"], "database_id": record["database"]["id"],
+               "chosen": {axis: c["walk"] for axis, c in record["chosen"].items()}, "target": record["target"]["source"]}
+    # The exact record as JSON text (pygltflib drops empty lists and nulls from extras), a readable
+    # summary for DCC custom properties, and the joint angles.
+    extras = {"gaitexport": summary, "gaitexport:record": json.dumps(record, sort_keys=True),
+              "gaitexport:joint_angles": walk.angles.tolist()}
     gltf.nodes.append(g.Node(name="Walk", children=[first + 1], extras=extras))
     for index, joint in enumerate(JOINTS):
         node = g.Node(name=joint.rsplit("/", 1)[-1], translation=_positions(rest[index, :3, 3]).tolist(),

@@ -1,0 +1,228 @@
+"""Assets: USD (validators, AnimQuery, USD's transforms vs FK), glTF (Khronos validator, decoded
+accessors), .mot round trip, the archived record, determinism, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.archive import read_asset, record_of
+from gaitexport.capture.opensim import read_mot
+from gaitexport.database import load_database
+from gaitexport.export import write_assets
+from gaitexport.export.gltf import TO_GLTF
+from gaitexport.measure import measure_files
+from gaitexport.motion import generate
+from gaitexport.retarget import Hypotheses
+from gaitexport.skeleton import DOF_NAMES
+
+from test_target import FIXTURES
+
+ROOT = Path(__file__).resolve().parents[1]
+DATABASE = load_database()
+
+
+@pytest.fixture(scope="module")
+def lucy_walk():
+    target, _ = measure_files(FIXTURES / "lucy.glb")
+    walk = generate(DATABASE, target, Hypotheses(step=0.35, spacing=0.04), cycles=2)
+    return walk, record_of(walk, DATABASE)
+
+
+@pytest.fixture(scope="module")
+def assets(lucy_walk, tmp_path_factory):
+    walk, record = lucy_walk
+    folder = tmp_path_factory.mktemp("assets")
+    paths = write_assets(walk, record, folder / "lucy", ["usda", "usdc", "usdz", "glb", "gltf", "mot", "csv", "png"])
+    return {p.name: p for p in paths}
+
+
+@pytest.mark.parametrize("name", ["lucy.usda", "lucy.usdc", "lucy.usdz"])
+def test_usd_passes_every_registered_validator(assets, name):
+    from pxr import Usd, UsdValidation
+
+    stage = Usd.Stage.Open(str(assets[name]))
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    assert len(validators) > 10
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    assert [e.GetMessage() for e in errors] == []
+
+
+def test_usd_stage_metadata(assets, lucy_walk):
+    from pxr import Usd, UsdGeom
+
+    walk, _ = lucy_walk
+    stage = Usd.Stage.Open(str(assets["lucy.usda"]))
+    assert UsdGeom.GetStageUpAxis(stage) == "Z" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 24.0
+    assert stage.GetStartTimeCode() == 0 and stage.GetEndTimeCode() == len(walk.time) - 1
+    assert stage.GetDefaultPrim().GetPath() == "/Walk"
+
+
+def test_usd_anim_query_and_ankles_match_forward_kinematics(assets, lucy_walk):
+    from pxr import Usd, UsdSkel
+
+    walk, _ = lucy_walk
+    stage = Usd.Stage.Open(str(assets["lucy.usdc"]))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
+    chain = walk.chain
+    for frame in range(len(walk.time)):
+        assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == 7
+        transforms = query.ComputeJointSkelTransforms(frame)
+        np.testing.assert_allclose(np.array(transforms[3].ExtractTranslation()), walk.root[frame] + chain.ankle_left[frame], atol=1e-5)
+        np.testing.assert_allclose(np.array(transforms[6].ExtractTranslation()), walk.root[frame] + chain.ankle_right[frame], atol=1e-5)
+
+
+def test_usd_poulaines_hermite_and_bezier_are_the_model(assets, lucy_walk):
+    from pxr import Usd
+
+    walk, _ = lucy_walk
+    stage = Usd.Stage.Open(str(assets["lucy.usda"]))
+    hermite = stage.GetPrimAtPath("/Walk/Poulaines/LeftHermite")
+    points = np.array(hermite.GetAttribute("points").Get())
+    tangents = np.array(hermite.GetAttribute("tangents").Get())
+    controls = walk.retargeted.loop_left.segment_controls()
+    np.testing.assert_allclose(points, controls[:, [0, 2]].reshape(-1, 3), atol=1e-6)
+    np.testing.assert_allclose(tangents, controls[:, [1, 3]].reshape(-1, 3), atol=1e-6)
+    bezier = np.array(stage.GetPrimAtPath("/Walk/Poulaines/LeftBezier").GetAttribute("points").Get())
+    u = 0.37  # a point of segment 2 evaluated in Bezier form equals the Hermite model
+    b0, b1, b2, b3 = bezier[3:7]
+    value = (1 - u) ** 3 * b0 + 3 * (1 - u) ** 2 * u * b1 + 3 * (1 - u) * u**2 * b2 + u**3 * b3
+    phase = walk.retargeted.loop_left.bounds[1] + u * np.diff(walk.retargeted.loop_left.bounds)[1]
+    np.testing.assert_allclose(value, walk.retargeted.loop_left.evaluate(np.array([phase]))[0], atol=1e-6)
+
+
+def test_usd_record_as_attributes_and_layer_data(assets, lucy_walk):
+    from pxr import Usd
+
+    _, record = lucy_walk
+    stage = Usd.Stage.Open(str(assets["lucy.usda"]))
+    prim = stage.GetDefaultPrim()
+    assert prim.GetAttribute("gaitexport:step_cm").Get() == pytest.approx(35.0)
+    assert prim.GetAttribute("gaitexport:database_id").Get() == DATABASE.id
+    assert json.loads(stage.GetRootLayer().customLayerData["gaitexport:record"]) == record
+
+
+def _validator_dir() -> Path | None:
+    for candidate in (os.environ.get("GLTF_VALIDATOR_DIR"), ROOT / ".ci" / "node" / "node_modules"):
+        if candidate and (Path(candidate) / "gltf-validator").is_dir():
+            return Path(candidate)
+    return None
+
+
+@pytest.mark.parametrize("name", ["lucy.glb", "lucy.gltf"])
+def test_gltf_khronos_validator_zero_errors_zero_warnings(assets, name):
+    modules = _validator_dir()
+    if modules is None or shutil.which("node") is None:
+        pytest.skip("the Khronos glTF-Validator (npm gltf-validator) is not installed: bash .ci/run installs it")
+    run = subprocess.run(["node", str(ROOT / "tests" / "gltf_validate.js"), str(assets[name])], capture_output=True,
+                         text=True, env={**os.environ, "NODE_PATH": str(modules)}, timeout=120)
+    assert run.returncode == 0, run.stderr
+    issues = json.loads(run.stdout)
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"]
+
+
+def _accessor(gltf, index: int) -> np.ndarray:
+    import pygltflib
+
+    accessor = gltf.accessors[index]
+    view = gltf.bufferViews[accessor.bufferView]
+    data = gltf.binary_blob()
+    dtype = {pygltflib.FLOAT: np.float32, pygltflib.UNSIGNED_SHORT: np.uint16}[accessor.componentType]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}[accessor.type]
+    return np.frombuffer(data[view.byteOffset:view.byteOffset + view.byteLength], dtype).reshape(accessor.count, width)
+
+
+def test_gltf_accessors_decode_to_the_solvers_values(assets, lucy_walk):
+    import pygltflib
+    from scipy.spatial.transform import Rotation
+
+    from gaitexport.export.rig import joint_local_transforms
+
+    walk, record = lucy_walk
+    gltf = pygltflib.GLTF2().load(str(assets["lucy.glb"]))
+    animation = gltf.animations[0]
+    _, rotations = joint_local_transforms(walk)
+    knee = next(i for i, n in enumerate(gltf.nodes) if n.name == "KneeL")
+    channel = next(c for c in animation.channels if c.target.node == knee and c.target.path == "rotation")
+    sampler = animation.samplers[channel.sampler]
+    times = _accessor(gltf, sampler.input)[:, 0]
+    quaternions = _accessor(gltf, sampler.output)
+    np.testing.assert_allclose(times, walk.time, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, atol=1e-6)
+    expected = Rotation.from_matrix(TO_GLTF @ rotations[:, 2] @ TO_GLTF.T)
+    angle = (Rotation.from_quat(quaternions.astype(float)).inv() * expected).magnitude()
+    assert angle.max() < 1e-5  # radians, q and -q alike
+    root = next(c for c in animation.channels if c.target.node == 1 and c.target.path == "translation")
+    np.testing.assert_allclose(_accessor(gltf, animation.samplers[root.sampler].output), walk.root @ TO_GLTF.T, atol=1e-5)
+    assert json.loads(gltf.nodes[0].extras["gaitexport:record"]) == record
+    assert gltf.nodes[0].extras["gaitexport"]["step_cm"] == pytest.approx(35.0)
+    skin = gltf.skins[0]
+    bones = next(i for i, n in enumerate(gltf.nodes) if n.skin is not None)
+    assert bones in gltf.scenes[0].nodes and skin.skeleton == skin.joints[0]
+
+
+def test_mot_round_trip(assets, lucy_walk):
+    walk, _ = lucy_walk
+    time, columns, name = read_mot(assets["lucy.mot"])
+    assert name == "lucy"
+    np.testing.assert_allclose(time, walk.time, atol=1e-8)
+    for index, dof in enumerate(DOF_NAMES):
+        np.testing.assert_allclose(columns[dof], walk.angles[:, index], atol=1e-7)  # read back in radians
+    header = assets["lucy.mot"].read_text().splitlines()[:6]
+    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=15", "inDegrees=yes", "endheader"]
+
+
+def test_csv_has_units_in_headers(assets, lucy_walk):
+    walk, _ = lucy_walk
+    lines = assets["lucy.csv"].read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[:2] == ["time_s", "pelvis_tilt_deg"] and "ankle_right_z_m" in header
+    assert len(lines) == len(walk.time) + 1
+
+
+def test_pngs_written(assets):
+    for name in ("lucy_angles.png", "lucy_poulaines.png"):
+        assert assets[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_same_inputs_give_byte_identical_assets(lucy_walk, tmp_path):
+    walk, record = lucy_walk
+    formats = ["usda", "usdc", "glb", "gltf", "mot", "csv", "png"]
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    first = write_assets(walk, record, tmp_path / "a" / "walk", formats)
+    again = generate(DATABASE, walk.target, Hypotheses(step=0.35, spacing=0.04), cycles=2)
+    second = write_assets(again, record_of(again, DATABASE), tmp_path / "b" / "walk", formats)
+    for a, b in zip(first, second):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+@pytest.mark.parametrize("name", ["lucy.usda", "lucy.glb"])
+def test_record_reads_back_and_validates(assets, lucy_walk, name):
+    walk, record = lucy_walk
+    archived, angles = read_asset(assets[name])
+    assert archived == record
+    np.testing.assert_allclose(angles, walk.angles, atol=1e-12)
+    assert archived["target"]["source_sha256"] == walk.target.source_sha256
+    assert archived["database"]["id"] == DATABASE.id
+
+
+def test_failed_write_leaves_nothing(lucy_walk, tmp_path, monkeypatch):
+    import gaitexport.export as export
+
+    walk, record = lucy_walk
+
+    def broken(*_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(export.FORMATS, "csv", broken)
+    with pytest.raises(KeyboardInterrupt):
+        write_assets(walk, record, tmp_path / "lucy", ["usda", "glb", "csv"])
+    assert list(tmp_path.iterdir()) == []
