@@ -1,0 +1,164 @@
+"""The main command end to end (`gaitexport lucy.glb --step 35 --spacing 4`), inspect, reproduce,
+and every kind of bad input: one line, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.archive import read_asset
+from gaitexport.cli import main
+from gaitexport.skeleton import DOF_NAMES
+
+from test_target import FIXTURES
+
+
+def run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    return main(argv, out=out, err=err), out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def lucy(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("lucy")
+    code, out, err = run([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "-o", str(folder / "lucy_walk"),
+                          "--format", "usda,glb,mot,png", "--json"])
+    assert code == 0, err
+    return folder, json.loads(out)
+
+
+def test_lucy_end_to_end_report(lucy):
+    folder, report = lucy
+    assert {Path(p).name for p in report["outputs"]} == {"lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot",
+                                                         "lucy_walk_angles.png", "lucy_walk_poulaines.png"}
+    assert all(Path(p).is_file() for p in report["outputs"])
+    assert report["ik_max_error_mm"] <= 0.1 and report["reach_margin_cm"] > 0
+    assert set(report["chosen"]) == {"x", "y", "z"} and report["database"]["walks"] >= 40
+    assert report["target"]["femur_cm"]["left"] == pytest.approx(26.50, abs=0.3)
+    assert report["hypotheses"]["step_cm"] == 35.0 and report["hypotheses"]["spacing_cm"] == 4.0
+
+
+def test_lucy_walk_is_plausible(lucy):
+    """As in the paper: hip flexion-extension and knee flexion dominate; the pelvis inclination is
+    constant within a few degrees of the reference."""
+    folder, _ = lucy
+    _, angles = read_asset(folder / "lucy_walk.usda")
+    ranges = np.degrees(np.ptp(angles, axis=0))
+    by_name = dict(zip(DOF_NAMES, ranges))
+    dominant = min(by_name["hip_flexion_r"], by_name["hip_flexion_l"], by_name["knee_angle_r"], by_name["knee_angle_l"])
+    others = max(v for k, v in by_name.items() if not k.startswith(("hip_flexion", "knee_angle")))
+    assert dominant > 2 * others
+    assert by_name["pelvis_tilt"] < 8.0
+
+
+def test_human_readable_report(tmp_path):
+    code, out, err = run([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-o", str(tmp_path / "w")])
+    assert code == 0, err
+    for start in ("target   Lucy (A.L. 288-1)", "database default", "chosen   x:", "chosen   y:", "chosen   z:",
+                  "corrected step", "solved   IK max error", "wrote    "):
+        assert start in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["w.glb", "w.usda"]
+
+
+def test_defaults_from_the_database_are_said(tmp_path):
+    code, out, _ = run([str(FIXTURES / "lucy.json"), "-o", str(tmp_path / "w"), "--format", "mot"])
+    assert code == 0 and "default step spacing from the database's median per leg length" in out
+
+
+def test_quiet_prints_nothing(tmp_path):
+    code, out, err = run([str(FIXTURES / "child.json"), "--step", "25", "--spacing", "5", "-q", "-o", str(tmp_path / "c")])
+    assert code == 0 and out == "" and err == ""
+
+
+def test_stance_option_and_cycles(tmp_path):
+    code, out, err = run([str(FIXTURES / "man2.json"), "--step", "70", "--spacing", "10", "--stance", "25/-45",
+                          "--cycles", "2", "--fps", "30", "--json", "-o", str(tmp_path / "m"), "--format", "usda"])
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["hypotheses"]["rest_stance_deg"] == {"hip": pytest.approx(25.0), "knee": pytest.approx(-45.0)}
+    assert report["timing"]["cycles"] == 2 and report["timing"]["fps"] == 30
+
+
+def test_inspect_prints_the_record(lucy):
+    folder, report = lucy
+    code, out, _ = run(["inspect", str(folder / "lucy_walk.glb")])
+    record = json.loads(out)
+    assert code == 0 and record["hypotheses"]["step_cm"] == 35.0 and record["database"]["id"] == report["database"]["id"]
+
+
+def test_reproduce_checks_the_angles(lucy, tmp_path):
+    folder, _ = lucy
+    code, out, err = run(["reproduce", str(folder / "lucy_walk.usda"), "-o", str(tmp_path / "again")])
+    assert code == 0, err
+    assert "joint angles equal to the archived ones" in out
+    assert (tmp_path / "again.usda").is_file()
+
+
+def test_reproduce_with_another_database_is_refused(lucy, tmp_path):
+    folder, _ = lucy
+    other = tmp_path / "other.json"
+    document = json.loads((Path(__file__).resolve().parents[1] / "gaitexport/data/default_database.json").read_text())
+    document["walks"] = document["walks"][:10]
+    from gaitexport.database import database_id, write_database
+
+    document["id"] = database_id(document)
+    write_database(document, other)
+    code, _, err = run(["reproduce", str(folder / "lucy_walk.usda"), "-o", str(tmp_path / "x"), "--db", str(other)])
+    assert code == 2 and "the asset cites" in err and not (tmp_path / "x.usda").exists()
+
+
+def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
+    junk = tmp_path / "junk.glb"
+    junk.write_bytes(b"not a scene at all" * 20)
+    import trimesh
+
+    cube = tmp_path / "cube.glb"
+    cube.write_bytes(trimesh.Scene({"Cube": trimesh.creation.box()}).export(file_type="glb"))
+    invalid = tmp_path / "bad.json"
+    invalid.write_text(json.dumps({"name": "x", "units": "cm", "femur": -3, "tibia": 27}))
+    corrupt = tmp_path / "corrupt_db.json"
+    corrupt.write_text("{\"format\": \"gaitexport-walk-database\", \"version\": 1, ")
+    foreign = tmp_path / "v2_db.json"
+    document = json.loads((Path(__file__).resolve().parents[1] / "gaitexport/data/default_database.json").read_text())
+    document["version"] = 2
+    foreign.write_text(json.dumps(document))
+    lucy = str(FIXTURES / "lucy.json")
+    out = str(tmp_path / "out" / "walk")
+    return {
+        "missing file": ([str(tmp_path / "absent.glb"), "--step", "35", "--spacing", "4", "-o", out], "no such file"),
+        "unreadable mesh": ([str(junk), "--step", "35", "--spacing", "4", "-o", out], "not a readable mesh"),
+        "no bones": ([str(cube), "--step", "35", "--spacing", "4", "-o", out], "no pelvis, femur or tibia"),
+        "invalid descriptor": ([str(invalid), "--step", "35", "--spacing", "4", "-o", out], "/femur: -3 is not greater than 0"),
+        "zero step": ([lucy, "--step", "0", "--spacing", "4", "-o", out], "--step: step: 0 cm is not a positive value"),
+        "negative spacing": ([lucy, "--step", "35", "--spacing", "-4", "-o", out], "--spacing: spacing: -4 cm is not a positive"),
+        "unreachable step": ([lucy, "--step", "95", "--spacing", "4", "-o", out], "the largest feasible step"),
+        "stance too deep": ([lucy, "--step", "35", "--spacing", "4", "--stance-height", "70", "-o", out], "stance"),
+        "unwritable folder": ([lucy, "--step", "35", "--spacing", "4", "-o", str(tmp_path / "nowhere" / "walk")],
+                              "the output folder does not exist or cannot be written"),
+        "unknown format": ([lucy, "--step", "35", "--spacing", "4", "--format", "fbx", "-o", out], "--format: fbx: unknown format"),
+        "corrupt database": ([lucy, "--step", "35", "--spacing", "4", "--db", str(corrupt), "-o", out], "not valid JSON"),
+        "database of another version": ([lucy, "--step", "35", "--spacing", "4", "--db", str(foreign), "-o", out],
+                                        "version 2, this gaitexport reads 1"),
+        "bad stance": ([lucy, "--stance", "upright", "-o", out], "--stance: upright: is not HIP/KNEE in degrees"),
+        "bad number": ([lucy, "--step", "far"], "argument --step: invalid float value"),
+    }
+
+
+CASES = ["missing file", "unreadable mesh", "no bones", "invalid descriptor", "zero step", "negative spacing",
+         "unreachable step", "stance too deep", "unwritable folder", "unknown format", "corrupt database",
+         "database of another version", "bad stance", "bad number"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_input_one_line_exit_2_nothing_written(tmp_path, case):
+    (tmp_path / "out").mkdir()
+    argv, message = bad_cases(tmp_path)[case]
+    code, out, err = run(argv)
+    lines = [line for line in err.splitlines() if line.startswith("gaitexport: error: ")]
+    assert code == 2 and len(lines) == 1 and message in lines[0], err
+    assert "Traceback" not in err
+    assert list((tmp_path / "out").iterdir()) == []
