@@ -25,19 +25,20 @@ from typing import Any
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from . import __version__
-from .capture.bvh import bvh_trial
-from .capture.c3d import read_c3d
-from .capture.cycles import Cycle, Rejection, extract_cycles
-from .capture.joints import joint_centres
-from .capture.labels import LabelMap, builtin_maps
-from .capture.opensim import mot_trial, read_osim_skeleton
-from .capture.trial import Trial, file_sha256
+from .capture.trial import file_sha256
 from .errors import DatabaseError, GaitExportError, InputError
 from .files import atomic_write_text, read_json
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE, load_schema
 from .speed import AverageSpeedProfile, average_speed_profile
+
+if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
+    from .capture.cycles import Cycle, Rejection
+    from .capture.labels import LabelMap
+    from .capture.trial import Trial
 
 __all__ = [
     "FORMAT",
@@ -265,6 +266,11 @@ def _trial(
     path: Path, label_map: LabelMap, osim: Path | None, bvh_unit: float | None, root: Path
 ) -> tuple[Trial, dict[str, Any]]:
     """The trial of a capture file and what its provenance adds (the model of a .mot)."""
+    from .capture.bvh import bvh_trial
+    from .capture.c3d import read_c3d
+    from .capture.joints import joint_centres
+    from .capture.opensim import mot_trial, read_osim_skeleton
+
     suffix = path.suffix.lower()
     if suffix == ".c3d":
         return joint_centres(read_c3d(path), label_map), {}
@@ -371,6 +377,9 @@ def build_database(
     reports : list of SourceReport
         One per file: its walks and rejections, or the error that stopped it.
     """
+    from .capture.cycles import extract_cycles
+    from .capture.labels import builtin_maps
+
     paths = list(paths)
     files = capture_files(paths)
     root = _build_root(paths)
@@ -479,8 +488,10 @@ def load_database(path: str | Path | None = None) -> Database:
     if document.get("version") != VERSION:
         raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
                             "rebuild the database with this version of gaitexport")
-    _validate(document, str(path))
-    if database_id(document) != document["id"]:
+    # A database is validated against its schema when written; its hash then proves the content
+    # unchanged. Only a file whose hash disagrees is validated again, for a precise message.
+    if not isinstance(document.get("id"), str) or database_id(document) != document["id"]:
+        _validate(document, str(path))
         raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
                             "rebuild it with 'gaitexport db build'")
     asp = document["average_speed_profile"]

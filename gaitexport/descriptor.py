@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .capture.trial import file_sha256
 from .errors import HypothesisError, SkeletonError
@@ -161,6 +160,8 @@ def rest_angles_from_height(femur: float, tibia: float, height: float, source: s
             source, "rest_stance/stance_height", f"{height / CM:.2f} cm is outside the reachable "
             f"{lowest / CM:.2f}-{leg / CM:.2f} cm for this leg", "give a height shorter than femur + tibia"
         )
+    from scipy.optimize import brentq  # deferred: scipy.optimize is slow to import
+
     hip = brentq(lambda h: height_of(h) - height, 0.0, top, xtol=1e-14)
     return hip, knee_of(hip)
 

@@ -34,7 +34,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import lstsq
 
 from .capture.trial import file_sha256
 from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
@@ -126,22 +125,33 @@ def _load(path: Path, force: str):
                             "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
 
 
+def _gltf_meshes(path: Path) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """(node name, mesh name, world vertices (n, 3), triangles (m, 3)) of a glTF scene's mesh
+    nodes, read with pygltflib (lighter than trimesh at start-up)."""
+    from .gltf_read import scene_meshes
+
+    try:
+        return scene_meshes(path)
+    except Exception as exc:  # damaged or foreign files raise many kinds
+        raise SkeletonError(path, "-", f"not a readable mesh ({type(exc).__name__}: {str(exc)[:80]})",
+                            "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
+
+
 def _scene_bones(path: Path) -> list[Bone]:
-    scene = _load(path, "scene")
+    if not path.is_file():
+        raise InputError(path, "-", "no such file", "check the path")
+    if path.stat().st_size == 0:
+        raise SkeletonError(path, "-", "the file is empty", "export the bones again")
     bones, seen = [], []
-    for node in scene.graph.nodes_geometry:
-        transform, geometry_name = scene.graph[node]
-        geometry = scene.geometry[geometry_name]
+    for node, mesh_name, vertices, faces in _gltf_meshes(path):
         seen.append(node)
         kind, side = identify(node)
         if kind is None:
-            kind, side = identify(geometry_name)
-        if kind is None or not hasattr(geometry, "faces"):
+            kind, side = identify(mesh_name)
+        if kind is None:
             continue
-        vertices = np.asarray(geometry.vertices, dtype=float)
-        _check_vertices(str(path), node, vertices, np.asarray(geometry.faces))
-        vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
-        bones.append(Bone(node, kind, side, vertices, np.asarray(geometry.faces), str(path)))
+        _check_vertices(str(path), node, vertices, faces)
+        bones.append(Bone(node, kind, side, vertices, faces, str(path)))
     if not bones:
         names = ", ".join(seen) or "none"
         raise SkeletonError(path, "nodes", f"no pelvis, femur or tibia among the nodes ({names})",
@@ -208,7 +218,7 @@ def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     radius : float
     """
     design = np.c_[2.0 * points, np.ones(len(points))]
-    solution, *_ = lstsq(design, np.sum(points * points, axis=1))
+    solution, *_ = np.linalg.lstsq(design, np.sum(points * points, axis=1), rcond=None)
     centre = solution[:3]
     return centre, float(math.sqrt(max(solution[3] + centre @ centre, 0.0)))
 

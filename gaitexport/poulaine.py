@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lstsq
 
 __all__ = ["HermiteLoop", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
 
@@ -178,6 +177,8 @@ def fit_loop(poulaine: np.ndarray, time: np.ndarray, points: np.ndarray) -> Herm
     np.add.at(design, (np.arange(len(phase)), segment), basis[:, 1] * width)
     np.add.at(design, (np.arange(len(phase)), following), basis[:, 3] * width)
     fixed = basis[:, :1] * positions[segment] + basis[:, 2:3] * positions[following]
+    from scipy.linalg import lstsq  # deferred: only building a database fits
+
     tangents, *_ = lstsq(design, poulaine - fixed)
     return HermiteLoop(positions, tangents, phases)
 

@@ -179,8 +179,6 @@ def build_stage(walk: Walk, record: dict[str, Any]):
 
 def write_usd(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
     """Write the walk as .usda, .usdc or .usdz (by extension), atomically."""
-    from pxr import UsdUtils
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in USD_SUFFIXES:
@@ -193,6 +191,8 @@ def write_usd(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
             if not stage.GetRootLayer().Export(str(layer_path)):
                 raise ExportError(path, "-", "USD could not write the layer", "check the folder is writable")
             if suffix == ".usdz":
+                from pxr import UsdUtils  # deferred: slow to import, needed for packages only
+
                 package = Path(scratch) / "walk.usdz"
                 if not UsdUtils.CreateNewUsdzPackage(str(layer_path), str(package)):
                     raise ExportError(path, "-", "USD could not package the .usdz", "write .usdc instead")
