@@ -40,7 +40,7 @@ class _UsageError(Exception):
     pass
 
 
-SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce")
+SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
 
 
 def _job_parser() -> _Parser:
@@ -98,6 +98,19 @@ def _parser() -> _Parser:
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
+    sweep = commands.add_parser("sweep", help="run a grid of step x spacing hypotheses in parallel")
+    sweep.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="bone scene, descriptor or bone files")
+    sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
+    sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
+    stance = sweep.add_mutually_exclusive_group()
+    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees (default: the target's)")
+    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    sweep.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
+    sweep.add_argument("-o", "--output", type=Path, help="output prefix for .csv and .png (default: INPUT's stem + _sweep)")
+    sweep.add_argument("--jobs", type=int, help="parallel processes (default: the number of cores)")
+    sweep.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    sweep.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
     inspect.add_argument("asset", type=Path)
     reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
@@ -393,6 +406,44 @@ def _job(argv: Sequence[str], out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .database import load_database
+    from .export import check_output
+    from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
+
+    steps, spacings = parse_range(args.step, "--step"), parse_range(args.spacing, "--spacing")
+    prefix = args.output or Path(f"{args.inputs[0].stem}_sweep")
+    check_output(prefix, [])
+    if args.jobs is not None and args.jobs < 1:
+        raise GaitExportError("--jobs", str(args.jobs), "is not positive", "give 1 or more")
+    target, warnings = _target_of(args.inputs, args.units)
+    for warning in warnings:
+        print(f"gaitexport: warning: {warning}", file=err)
+    if args.stance:
+        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(*_stance(args.stance)))
+    load_database(args.db)  # a bad database is the user's error here, not the workers'
+    stance_height = None if args.stance_height is None else args.stance_height * 0.01
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and err.isatty():
+            err.write(f"\r{done}/{total} hypotheses")
+            err.write("\n" if done == total else "")
+            err.flush()
+
+    outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, args.fps, stance_height,
+                         args.jobs, progress)
+    table = write_sweep_csv(outcomes, prefix.with_name(prefix.name + ".csv"))
+    plot = write_sweep_png(outcomes, target.skeleton.name, prefix.with_name(prefix.name + ".png"))
+    if not args.quiet:
+        feasible = sum(o.feasible for o in outcomes)
+        print(f"{len(outcomes)} hypotheses for {target.skeleton.name}: {feasible} feasible", file=out)
+        for o in outcomes:
+            status = "feasible" if o.feasible else f"infeasible: {o.reason}"
+            print(f"  step {o.step_cm:5.1f} cm, spacing {o.spacing_cm:4.1f} cm: {status}", file=out)
+        print(f"wrote    {table}\nwrote    {plot}", file=out)
+    return 0
+
+
 def _inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .archive import read_asset
 
@@ -485,7 +536,8 @@ def _print_target(summary: dict, out: TextIO) -> None:
 
 
 _COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure,
-             ("validate", None): _validate, ("inspect", None): _inspect, ("reproduce", None): _reproduce}
+             ("validate", None): _validate, ("inspect", None): _inspect, ("reproduce", None): _reproduce,
+             ("sweep", None): _sweep}
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:

@@ -35,7 +35,7 @@ Targets beyond the leg's reach are an error naming the frame and the shortfall, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -373,6 +373,27 @@ def _within_reach(chain: _Chain, q: np.ndarray, target: np.ndarray) -> np.ndarra
     return hips + offset * scale[:, None]
 
 
+def _retry(chain: _Chain, state: _State, target: np.ndarray, settings: IKSettings, error: np.ndarray,
+           iterations: np.ndarray, damping: np.ndarray, frame: int) -> _State:
+    """A frame the warm start did not solve: once more from the reference stance; then, near the
+    edge of the workspace (where the pelvis must move and its inertia weighting and damping slow
+    that down), with the primary task alone and the unweighted pseudo-inverse."""
+    attempts = [
+        (_State(chain.rest.copy(), *chain.kinematics(chain.rest)[:2], state.weight_inverse), settings),
+        (_State(state.q.copy(), state.ankles, state.jacobian, np.eye(N_DOF)),
+         replace(settings, weight_stance=0.0, weight_limits=0.0, weight_energy=0.0)),
+    ]
+    for candidate, attempt_settings in attempts:
+        result = _solve_frame(chain, candidate, target, attempt_settings, settings.max_iterations_first)
+        iterations[frame] += result[1]
+        if result[0] < error[frame]:
+            state = candidate
+            error[frame], damping[frame] = result[0], result[2]
+        if error[frame] < settings.tolerance:
+            break
+    return state
+
+
 def _check_reach(chain: _Chain, q: np.ndarray, targets: np.ndarray, frame: int, settings: IKSettings) -> None:
     """Raise when a target lies beyond its leg's reach from the hip (at the pose reached)."""
     if settings.on_unreachable == "closest":
@@ -433,13 +454,8 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
             state.weight_inverse = _weight_inverse(inertia, settings.weight_energy)
         cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
         error[frame], iterations[frame], damping[frame] = _solve_frame(chain, state, target, settings, cap)
-        if error[frame] >= settings.tolerance:  # the warm start failed: once more from the reference stance
-            retry = _State(chain.rest.copy(), *chain.kinematics(chain.rest)[:2], state.weight_inverse)
-            result = _solve_frame(chain, retry, target, settings, settings.max_iterations_first)
-            if result[0] < error[frame]:
-                state = retry
-                error[frame], damping[frame] = result[0], result[2]
-                iterations[frame] += result[1]
+        if error[frame] >= settings.tolerance:
+            state = _retry(chain, state, target, settings, error, iterations, damping, frame)
         if error[frame] >= settings.tolerance:
             _check_reach(chain, state.q, targets[frame], frame, settings)
         angles[frame] = state.q

@@ -10,11 +10,11 @@
 3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
    the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
    (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
-4. Space constraint: the ankle stays within 0.999 (femur + tibia) of the hip at every point of
-   the curve (a 4,000-phase grid), the hip being where the pelvis can put it within its list
-   and rotation limits (as in real gait, where the pelvis drops and turns toward the swinging
-   leg: measured walks reach up to 3 % beyond a fixed hip); an unreachable hypothesis is an
-   error that names the largest feasible value for this skeleton.
+4. Space constraint: at every instant of the timed cycle (400 of them), one pelvis orientation
+   within its list and rotation limits must put both ankles within 0.999 (femur + tibia) of
+   their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
+   reach up to 3 % beyond a fixed hip; both legs share the pelvis); an unreachable hypothesis
+   is an error that names the largest feasible value for this skeleton.
 5. Timing: the cycle's duration comes from the speed hypothesis, a cadence or a Froude number
    through the x walk's ratio of stride to step (``speed x duration / step``); without any, by
    dynamic similarity with the x walk (equal Froude number ``v^2 / (g leg)``). The average speed
@@ -242,13 +242,18 @@ def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
     return np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
 
 
-def _reach_margin(loop: HermiteLoop, skeleton: Skeleton) -> float:
-    """Smallest (reach - distance to the nearest reachable hip position) over the curve, metres."""
-    curve = loop.evaluate(np.linspace(0.0, 1.0, _GRID + 1))
-    hips = _hip_positions(skeleton)
-    reach = REACH_FRACTION * min(skeleton.leg_left, skeleton.leg_right)
-    nearest = np.min(np.linalg.norm(curve[:, None, :] - hips[None, :, :], axis=2), axis=1)
-    return float(reach - nearest.max())
+def _reach_margin(walk: Retargeted, skeleton: Skeleton, samples: int = 400) -> float:
+    """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
+    (within its list and rotation limits) for both ankles at once; for that orientation, the
+    smaller of the two legs' margins (0.999 (femur + tibia) minus the hip-ankle distance)."""
+    time = np.linspace(0.0, walk.duration, samples, endpoint=False)
+    left, right = walk.ankles_at(time)
+    hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
+    reach_left = REACH_FRACTION * skeleton.leg_left
+    reach_right = REACH_FRACTION * skeleton.leg_right
+    margin_left = reach_left - np.linalg.norm(left[:, None, :] - hips[None, :, :], axis=2)
+    margin_right = reach_right - np.linalg.norm(right[:, None, :] + hips[None, :, :], axis=2)
+    return float(np.min(np.max(np.minimum(margin_left, margin_right), axis=1)))
 
 
 def _largest_feasible(make, low: float, high: float) -> float | None:
@@ -338,20 +343,21 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         if blend > 1:
             chosen[axis]["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
     raw = _assemble(walks, chosen_index, leg)
-
-    def margin(step: float, height: float) -> float:
-        return _reach_margin(_corrected(raw, step, hypotheses.spacing, height)[0], skeleton)
-
-    loop, corrections = _corrected(raw, hypotheses.step, hypotheses.spacing, hypotheses.stance_height)
-    reach_margin = _reach_margin(loop, skeleton)
-    if reach_margin < 0 and check_reach:
-        _unreachable(margin, hypotheses, skeleton)
     x_walk = walks[chosen_index["x"][0][0]]
-    duration, speed, timing = _duration(hypotheses, x_walk, leg)
-    hypotheses = replace(hypotheses, speed=speed)
-    right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
-    return Retargeted(loop, right, duration, speed, hypotheses, chosen, corrections, reach_margin,
-                      _double_support(x_walk), timing, profile, placement)
+
+    def build(step: float, height: float) -> Retargeted:
+        loop, corrections = _corrected(raw, step, hypotheses.spacing, height)
+        duration, speed, timing = _duration(replace(hypotheses, step=step), x_walk, leg)
+        right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
+        result = Retargeted(loop, right, duration, speed, replace(hypotheses, step=step, stance_height=height,
+                            speed=speed), chosen, corrections, 0.0, _double_support(x_walk), timing, profile, placement)
+        result.reach_margin = _reach_margin(result, skeleton)
+        return result
+
+    result = build(hypotheses.step, hypotheses.stance_height)
+    if result.reach_margin < 0 and check_reach:
+        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
+    return result
 
 
 def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
@@ -361,9 +367,9 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
         raise HypothesisError(
             "--step", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
             f"({REACH_FRACTION} x (femur + tibia) from the hip)",
-            f"the largest feasible step with this stance and spacing is {step / CM:.1f} cm")
+            f"the largest feasible step with this stance and spacing is {math.floor(step / CM * 10) / 10:.1f} cm")
     height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
-    advice = (f"the highest feasible stance is {height / CM:.1f} cm" if height is not None
+    advice = (f"the highest feasible stance is {math.floor(height / CM * 10) / 10:.1f} cm" if height is not None
               else "lower the stance or narrow the spacing")
     raise HypothesisError("--stance", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
                           "beyond the leg's reach at every step length", advice)

@@ -162,3 +162,31 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, case):
     assert code == 2 and len(lines) == 1 and message in lines[0], err
     assert "Traceback" not in err
     assert list((tmp_path / "out").iterdir()) == []
+
+
+def test_sweep_grid_csv_and_plot(tmp_path):
+    code, out, err = run(["sweep", str(FIXTURES / "lucy.glb"), "--step", "30:90:30", "--spacing", "2,8",
+                          "-o", str(tmp_path / "lucy_sweep"), "--jobs", "2"])
+    assert code == 0, err
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "lucy_sweep.csv").open()))
+    assert [(float(r["step_cm"]), float(r["spacing_cm"])) for r in rows] == [(30, 2), (30, 8), (60, 2), (60, 8), (90, 2), (90, 8)]
+    feasible = {float(r["step_cm"]): r["feasible"] == "True" for r in rows}
+    assert feasible[30] and not feasible[90]
+    infeasible = next(r for r in rows if r["feasible"] == "False")
+    assert "beyond the leg's reach" in infeasible["reason"] and "largest feasible step" in infeasible["reason"]
+    ok = next(r for r in rows if r["feasible"] == "True")
+    assert float(ok["ik_max_error_mm"]) <= 0.1 and ok["chosen_x"] and float(ok["range_knee_angle_r_deg"]) > 10
+    assert (tmp_path / "lucy_sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert "6 hypotheses for lucy" in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--step", "30:20:5", "--spacing", "4"], "--step: 30:20:5: is not START:STOP:STEP"),
+    (["--step", "30", "--spacing", "x"], "--spacing: x: is not START:STOP:STEP"),
+    (["--step", "30", "--spacing", "4", "--jobs", "0"], "--jobs: 0: is not positive"),
+])
+def test_sweep_bad_options(tmp_path, argv, message):
+    code, _, err = run(["sweep", str(FIXTURES / "lucy.json"), *argv, "-o", str(tmp_path / "s")])
+    assert code == 2 and message in err and not list(tmp_path.iterdir())

@@ -1,0 +1,167 @@
+"""A grid of locomotor hypotheses for one skeleton, run in parallel processes.
+
+Each hypothesis (step x spacing) is retargeted and solved like the main command, without writing
+assets; its outcome is feasible or not (and why), the walks chosen, the angle ranges and the IK
+error. The outcomes go to a CSV and a comparison plot: an anthropologist's question is which
+hypotheses are plausible for a skeleton.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .database import Database, load_database
+from .descriptor import Target
+from .errors import GaitExportError
+from .files import atomic_write_bytes, atomic_write_text
+from .motion import generate
+from .retarget import Hypotheses
+from .skeleton import DOF_NAMES
+
+__all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
+
+
+def parse_range(text: str, option: str) -> list[float]:
+    """``"30:45:5"`` (start:stop:step, inclusive), ``"30,35"`` or ``"35"`` -> values.
+
+    Raises
+    ------
+    GaitExportError
+        Text that is none of these forms.
+    """
+    try:
+        if ":" in text:
+            start, stop, step = (float(v) for v in text.split(":"))
+            if step <= 0 or stop < start:
+                raise ValueError
+            count = int(np.floor((stop - start) / step + 1e-9)) + 1
+            return [round(start + k * step, 9) for k in range(count)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise GaitExportError(option, text, "is not START:STOP:STEP, a list or a number",
+                              f"write e.g. {option} 30:45:5") from None
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one hypothesis gave."""
+
+    step_cm: float
+    spacing_cm: float
+    feasible: bool
+    reason: str
+    chosen: dict[str, str]
+    ranges_deg: dict[str, float]
+    ik_max_error_mm: float
+    reach_margin_cm: float
+    hip_flexion_deg: list[float]
+    knee_angle_deg: list[float]
+
+    def row(self) -> dict[str, Any]:
+        """The outcome as one CSV row."""
+        row = {"step_cm": self.step_cm, "spacing_cm": self.spacing_cm, "feasible": self.feasible,
+               "reason": self.reason, "chosen_x": self.chosen.get("x", ""), "chosen_y": self.chosen.get("y", ""),
+               "chosen_z": self.chosen.get("z", ""), "ik_max_error_mm": self.ik_max_error_mm,
+               "reach_margin_cm": self.reach_margin_cm}
+        row.update({f"range_{name}_deg": self.ranges_deg.get(name, float("nan")) for name in DOF_NAMES})
+        return row
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init(database_path: str | None, target: Target, fps: float, stance_height: float | None) -> None:
+    _WORKER.update(database=load_database(database_path), target=target, fps=fps, stance_height=stance_height)
+
+
+def _one(step_cm: float, spacing_cm: float) -> Outcome:
+    database: Database = _WORKER["database"]
+    hypotheses = Hypotheses(step=step_cm / 100, spacing=spacing_cm / 100, stance_height=_WORKER["stance_height"])
+    try:
+        walk = generate(database, _WORKER["target"], hypotheses, fps=_WORKER["fps"])
+    except GaitExportError as error:
+        return Outcome(step_cm, spacing_cm, False, f"{error.problem}; {error.remedy}", {}, {}, float("nan"),
+                       float("nan"), [], [])
+    ranges = dict(zip(DOF_NAMES, np.degrees(np.ptp(walk.angles, axis=0)).tolist()))
+    chosen = {axis: c["walk"] for axis, c in walk.retargeted.chosen.items()}
+    hip = np.degrees(walk.angles[:, DOF_NAMES.index("hip_flexion_r")]).tolist()
+    knee = np.degrees(walk.angles[:, DOF_NAMES.index("knee_angle_r")]).tolist()
+    return Outcome(step_cm, spacing_cm, True, "", chosen, ranges, walk.ik.max_error * 1000,
+                   walk.retargeted.reach_margin * 100, hip, knee)
+
+
+def run_sweep(target: Target, steps_cm: list[float], spacings_cm: list[float], database_path: str | None = None,
+              fps: float = 24.0, stance_height: float | None = None, jobs: int | None = None,
+              progress=None) -> list[Outcome]:
+    """Every (step, spacing) hypothesis, in parallel processes (``jobs``, default: the cores)."""
+    grid = [(s, w) for s in steps_cm for w in spacings_cm]
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(grid)))
+    outcomes: list[Outcome] = []
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_init,
+                             initargs=(database_path, target, fps, stance_height)) as pool:
+        for done, outcome in enumerate(pool.map(_one, *zip(*grid)), start=1):
+            outcomes.append(outcome)
+            if progress:
+                progress(done, len(grid))
+    return outcomes
+
+
+def write_sweep_csv(outcomes: list[Outcome], path: str | Path) -> Path:
+    """The outcomes as CSV, atomically."""
+    buffer = io.StringIO()
+    rows = [o.row() for o in outcomes]
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return atomic_write_text(path, buffer.getvalue())
+
+
+def write_sweep_png(outcomes: list[Outcome], name: str, path: str | Path) -> Path:
+    """The grid (peak knee flexion, infeasible hypotheses crossed out) and the hip and knee
+    flexion curves of every feasible hypothesis, overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = sorted({o.step_cm for o in outcomes})
+    spacings = sorted({o.spacing_cm for o in outcomes})
+    grid = np.full((len(spacings), len(steps)), np.nan)
+    figure, (heat, hips, knees) = plt.subplots(1, 3, figsize=(14, 4.2))
+    for o in outcomes:
+        i, j = spacings.index(o.spacing_cm), steps.index(o.step_cm)
+        if o.feasible:
+            grid[i, j] = -min(o.knee_angle_deg)
+            cycle = np.linspace(0, 100, len(o.hip_flexion_deg))
+            hips.plot(cycle, o.hip_flexion_deg, lw=0.8, label=f"{o.step_cm:g}/{o.spacing_cm:g}")
+            knees.plot(cycle, o.knee_angle_deg, lw=0.8)
+        else:
+            heat.plot(j, i, "kx", markersize=12)
+    image = heat.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
+    figure.colorbar(image, ax=heat, label="peak knee flexion (deg)")
+    heat.set_xticks(range(len(steps)), [f"{s:g}" for s in steps])
+    heat.set_yticks(range(len(spacings)), [f"{s:g}" for s in spacings])
+    heat.set_xlabel("step (cm)")
+    heat.set_ylabel("spacing (cm)")
+    heat.set_title(f"{name}: hypotheses (x: infeasible)")
+    hips.set_title("hip flexion (right)")
+    knees.set_title("knee angle (right)")
+    for axis in (hips, knees):
+        axis.set_xlabel("cycle (%)")
+        axis.set_ylabel("deg")
+    if len(outcomes) <= 20:
+        hips.legend(fontsize=6, title="step/spacing")
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
+    plt.close(figure)
+    return atomic_write_bytes(path, buffer.getvalue())
