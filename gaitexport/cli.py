@@ -540,6 +540,21 @@ _COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", N
              ("sweep", None): _sweep}
 
 
+def _guarded(job: Callable[[], int], err: TextIO) -> int:
+    """Run a command: a user's error is one line and exit 2; anything else keeps its traceback."""
+    try:
+        return job()
+    except GaitExportError as exc:
+        return _error(exc.one_line(), err)
+    except KeyboardInterrupt:
+        return _error("interrupted; nothing was written", err)
+    except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
     """Run the command line.
 
@@ -559,12 +574,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     err = err or sys.stderr
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version"):
-        try:
-            return _job(argv, out, err)
-        except GaitExportError as exc:
-            return _error(exc.one_line(), err)
-        except KeyboardInterrupt:
-            return _error("interrupted; nothing was written", err)
+        return _guarded(lambda: _job(argv, out, err), err)
     parser = _parser()
     try:
         args = parser.parse_args(argv)
@@ -573,14 +583,4 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
         return _error(str(exc), err)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
-    try:
-        return _COMMANDS[(args.command, getattr(args, "db_command", None))](args, out, err)
-    except GaitExportError as exc:
-        return _error(exc.one_line(), err)
-    except KeyboardInterrupt:
-        return _error("interrupted; nothing was written", err)
-    except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    return _guarded(lambda: _COMMANDS[(args.command, getattr(args, "db_command", None))](args, out, err), err)
