@@ -66,6 +66,9 @@ class Target:
     landmarks : dict of str to (3,) float arrays, metres
         Measured landmark positions, when measured from meshes.
     notes : str
+    bone_meshes : dict of str to (str, (n, 3) float array, (m, 3) int array)
+        Measured bones by asset name (``FemurL``, ``TibiaR``, ``Pelvis``): the joint they are bound
+        to and their vertices in that joint's frame at the rest pose (metres), and their faces.
     """
 
     skeleton: Skeleton
@@ -74,6 +77,7 @@ class Target:
     defaults: list[str] = field(default_factory=list)
     landmarks: dict[str, np.ndarray] = field(default_factory=dict)
     notes: str = ""
+    bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""

@@ -396,7 +396,56 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
     skeleton = Skeleton(lengths["left"][0], lengths["right"][0], lengths["left"][1], lengths["right"][1],
                         hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(",")[0]).stem)
     notes.append("measured by gaitexport measure from bone meshes")
-    return Target(skeleton, source, sha256, defaults, landmarks, "; ".join(notes)), messages
+    meshes = _bone_meshes(found, landmarks, sides, up, forward)
+    return Target(skeleton, source, sha256, defaults, landmarks, "; ".join(notes), meshes), messages
+
+
+def _frame(origin: np.ndarray, along: np.ndarray, lateral: np.ndarray, left: np.ndarray) -> np.ndarray:
+    """4x4 bone frame: z along ``along``, y the part of ``lateral`` across it, pointing left."""
+    z = along / np.linalg.norm(along)
+    y = lateral - (lateral @ z) * z
+    y /= np.linalg.norm(y)
+    if y @ left < 0:
+        y = -y
+    frame = np.eye(4)
+    frame[:3, :3] = np.stack([np.cross(y, z), y, z], axis=1)
+    frame[:3, 3] = origin
+    return frame
+
+
+def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str], up: np.ndarray,
+                 forward: np.ndarray) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """The measured bones in their joints' frames (the assets' rest pose), internal axes.
+
+    Femur: origin at the femoral head centre, z from the knee centre to it, y along the condyles'
+    axis; tibia: origin at the plateau centre, z from the distal centre to it, y the femur's;
+    pelvis: centred between the hip centres, the scene's axes. A side measured alone is mirrored."""
+    to_internal = np.stack([forward, np.cross(up, forward), up])  # rows: x forward, y left, z up
+    left = np.array([0.0, 1.0, 0.0])
+    point = {k: to_internal @ v for k, v in landmarks.items()}
+    meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
+    for side in sides:
+        s = side[0].upper()
+        femur = _frame(point[f"hip_{side}"], point[f"hip_{side}"] - point[f"knee_{side}"],
+                       point[f"condyle_b_{side}"] - point[f"condyle_a_{side}"], left)
+        tibia = _frame(point[f"plateau_{side}"], point[f"plateau_{side}"] - point[f"distal_{side}"], femur[:3, 1], left)
+        for name, joint, bone, frame in ((f"Femur{s}", f"Pelvis/Hip{s}", found[("femur", side)], femur),
+                                         (f"Tibia{s}", f"Pelvis/Hip{s}/Knee{s}", found[("tibia", side)], tibia)):
+            vertices = (bone.vertices @ to_internal.T - frame[:3, 3]) @ frame[:3, :3]
+            meshes[name] = (joint, vertices, bone.faces)
+    if len(sides) == 1:
+        s, o = sides[0][0].upper(), "R" if sides[0] == "left" else "L"
+        for kind in ("Femur", "Tibia"):
+            joint, vertices, faces = meshes[f"{kind}{s}"]
+            mirrored_joint = joint.replace(f"Hip{s}", f"Hip{o}").replace(f"Knee{s}", f"Knee{o}")
+            meshes[f"{kind}{o}"] = (mirrored_joint, vertices * [1.0, -1.0, 1.0], faces[:, ::-1].copy())
+    pelvis = found.get(("pelvis", None))
+    if pelvis is not None:
+        hips = [point[f"hip_{side}"] for side in sides]
+        centre = np.mean(hips, axis=0) if len(hips) == 2 else None
+        if centre is not None:
+            meshes["Pelvis"] = ("Pelvis", pelvis.vertices @ to_internal.T - centre, pelvis.faces)
+    return meshes
 
 
 def _hip_spacing(landmarks: dict[str, np.ndarray], sides: list[str], pelvis: Bone | None) -> float | None:

@@ -226,3 +226,35 @@ def test_failed_write_leaves_nothing(lucy_walk, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         write_assets(walk, record, tmp_path / "lucy", ["usda", "glb", "csv"])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
+    """Lucy was measured from meshes: the assets carry her own bones, each placed so that its
+    landmarks sit on its joints at the rest pose (the femoral head, refitted on the asset's
+    points, is at the hip joint within a millimetre)."""
+    from pxr import Usd, UsdSkel
+
+    from gaitexport.measure import load_bones, robust_sphere
+
+    walk, _ = lucy_walk
+    stage = Usd.Stage.Open(str(assets["lucy.usda"]))
+    bones, _ = load_bones(FIXTURES / "lucy.glb")
+    femur = next(b for b in bones if b.kind == "femur" and b.side == "left")
+    points = np.array(stage.GetPrimAtPath("/Walk/Bones/FemurL").GetAttribute("points").Get(), float)
+    assert len(points) == len(femur.vertices)
+    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton"))
+    hip = np.array(skeleton.GetBindTransformsAttr().Get()[1].ExtractTranslation())
+    head, _ = robust_sphere(points[points[:, 2] > points[:, 2].max() - 0.05])
+    np.testing.assert_allclose(head, hip, atol=1e-3)
+    binding = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Walk/Bones/FemurL"))
+    assert list(binding.GetJointIndicesPrimvar().Get()) == [1]
+
+
+def test_descriptor_targets_get_generated_bones(tmp_path):
+    from gaitexport.descriptor import load_descriptor
+    from pxr import Usd
+
+    walk = generate(DATABASE, load_descriptor(FIXTURES / "lucy.json"), Hypotheses(step=0.35, spacing=0.04))
+    paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "d", ["usda"])
+    stage = Usd.Stage.Open(str(paths[0]))
+    assert len(stage.GetPrimAtPath("/Walk/Bones/FemurL").GetAttribute("points").Get()) == 26  # a 12-sided cylinder

@@ -135,14 +135,16 @@ def _bones(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int]) -> int:
     joint_ids[:, 0] = np.concatenate(joints)
     weights = np.zeros((len(positions), 4), np.float32)
     weights[:, 0] = 1.0
-    indices = np.vstack(faces).astype(np.uint16).ravel()
+    wide = len(positions) > 65535
+    indices = np.vstack(faces).astype(np.uint32 if wide else np.uint16).ravel()
     attributes = g.Attributes(
         POSITION=buffer.add(positions, "VEC3", g.ARRAY_BUFFER, bounds=True),
         JOINTS_0=buffer.add(joint_ids, "VEC4", g.ARRAY_BUFFER, component=g.UNSIGNED_SHORT),
         WEIGHTS_0=buffer.add(weights, "VEC4", g.ARRAY_BUFFER),
     )
-    primitive = g.Primitive(attributes=attributes, indices=buffer.add(indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER,
-                                                                      component=g.UNSIGNED_SHORT), mode=g.TRIANGLES)
+    primitive = g.Primitive(attributes=attributes, indices=buffer.add(
+        indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER, component=g.UNSIGNED_INT if wide else g.UNSIGNED_SHORT),
+        mode=g.TRIANGLES)
     gltf.meshes.append(g.Mesh(name="Bones", primitives=[primitive]))
     inverse = np.linalg.inv(world).astype(np.float32)
     # Column-major MAT4: numpy's row-major bytes of the transpose.

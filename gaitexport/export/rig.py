@@ -106,7 +106,16 @@ def _box(extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def segment_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """Generated bone shapes: (name, joint, vertices in the joint's frame (m), faces)."""
+    """The bone shapes: (name, joint, vertices in the joint's frame (m), faces): the input's own
+    bones when the target was measured from meshes, generated shapes for the others."""
+    measured = walk.target.bone_meshes
+    generated = _generated_shapes(walk)
+    return [(name, *measured[name]) if name in measured else (name, joint, vertices, faces)
+            for name, joint, vertices, faces in generated]
+
+
+def _generated_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """A box for the pelvis and cylinders for the femora and tibiae."""
     skeleton = walk.target.skeleton
     leg = skeleton.leg_length
     radius = 0.025 * leg
