@@ -86,7 +86,7 @@ def dumps(record: dict[str, Any]) -> str:
     return json.dumps(record, sort_keys=True, separators=(",", ":"))
 
 
-def read_asset(path) -> tuple[dict[str, Any], "np.ndarray"]:
+def read_asset(path) -> tuple[dict[str, Any], Any]:
     """The record and the joint angles ((n_frames, 11), radians) archived in a USD or glTF asset.
 
     Raises

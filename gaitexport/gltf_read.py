@@ -31,7 +31,7 @@ def _node_matrix(node) -> np.ndarray:
 
 def _buffers(gltf, path: Path) -> list[bytes]:
     data = []
-    for index, buffer in enumerate(gltf.buffers):
+    for buffer in gltf.buffers:
         if buffer.uri is None:
             data.append(gltf.binary_blob() or b"")
         elif buffer.uri.startswith("data:"):

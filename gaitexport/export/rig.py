@@ -120,8 +120,8 @@ def _generated_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray
     leg = skeleton.leg_length
     radius = 0.025 * leg
     shapes = [("Pelvis", "Pelvis", *_box(np.array([0.2, 1.4, 0.25]) * skeleton.hip_spacing))]
-    for side, s, femur, tibia in (("L", "l", skeleton.femur_left, skeleton.tibia_left),
-                                  ("R", "r", skeleton.femur_right, skeleton.tibia_right)):
+    for side, femur, tibia in (("L", skeleton.femur_left, skeleton.tibia_left),
+                               ("R", skeleton.femur_right, skeleton.tibia_right)):
         shapes.append((f"Femur{side}", f"Pelvis/Hip{side}", *_cylinder(femur, radius)))
         shapes.append((f"Tibia{side}", f"Pelvis/Hip{side}/Knee{side}", *_cylinder(tibia, 0.8 * radius)))
     return shapes
