@@ -360,16 +360,25 @@ def extract_cycles(
                     f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)"
                 )
             if reason is None:
-                cycle, reason = _make_cycle(trial, filled, side, a, b, up, forward, treadmill, heading)
+                gaps = sum(len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in needed)
+                measured = _Measured(frames, femur, tibia, heading, gaps)
+                cycle, reason = _make_cycle(trial, filled, side, a, b, up, forward, treadmill, measured)
             if reason is not None:
                 rejections.append(Rejection(trial.source, reason, side, frames))
                 continue
-            cycle.femur, cycle.tibia, cycle.frames = femur, tibia, frames
-            cycle.filled_gaps = sum(
-                len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in _joints_of(side)
-            )
             cycles.append(cycle)
     return cycles, rejections
+
+
+@dataclass(frozen=True)
+class _Measured:
+    """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps."""
+
+    frames: tuple[int, int]
+    femur: float
+    tibia: float
+    heading: float
+    gaps: int
 
 
 def _make_cycle(
@@ -381,7 +390,7 @@ def _make_cycle(
     up: np.ndarray,
     forward: np.ndarray,
     treadmill: bool,
-    heading: float,
+    measured: _Measured,
 ) -> tuple[Cycle | None, str | None]:
     pelvis = joints["pelvis"]
     if not treadmill:
@@ -410,19 +419,20 @@ def _make_cycle(
         source=trial.source,
         subject=trial.subject,
         side=side,
-        frames=(trial.first_frame + a, trial.first_frame + b),
+        frames=measured.frames,
         time=time,
         poulaine=poulaine,
         points=points,
         hip_knee_ankle=at_p3 @ to_frame.T,
         speed=float(speed),
-        femur=0.0,
-        tibia=0.0,
+        femur=measured.femur,
+        tibia=measured.tibia,
         foot_strike=float(strike),
         foot_off=float(off),
         events_from_file=from_file,
         treadmill=treadmill,
-        heading_change=heading,
+        heading_change=measured.heading,
+        filled_gaps=measured.gaps,
         methods=dict(trial.methods),
         anthropometrics=dict(trial.anthropometrics),
     )
