@@ -1,32 +1,26 @@
-"""The ``gaitexport`` command line.
+"""The ``gaitexport`` command line: argument parsing and dispatch (the commands are in
+:mod:`gaitexport.commands`).
 
-Units are converted here and only here: the command line speaks centimetres and degrees, the
-library metres and radians. A user's mistake (a :class:`GaitExportError`) prints one line on
-stderr and exits 2; anything else is a bug and keeps its traceback.
+A user's mistake (a :class:`GaitExportError`) prints one line on stderr and exits 2; anything
+else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
-import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from . import __version__
+from . import __version__, commands
 from .errors import GaitExportError
 
 __all__ = ["main"]
 
-PAPER_ASP_ERROR_PCT = 1.36
-
 
 def _error(message: str, stream: TextIO | None = None) -> int:
-    print(f"gaitexport: error: {message}", file=stream or sys.stderr)
-    return 2
+    return commands.error_line(message, stream or sys.stderr)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,7 +67,9 @@ def _job_parser() -> _Parser:
 def _parser() -> _Parser:
     parser = _Parser(
         prog="gaitexport",
-        description="Plausible bipedal walks for any skeleton from a database of real motion capture.",
+        description="Plausible bipedal walks for any skeleton from a database of real motion capture. "
+        "The main job: gaitexport INPUT [--step CM] [--spacing CM] [options] "
+        "(gaitexport INPUT --help lists them); the commands below do the rest.",
     )
     parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -131,413 +127,10 @@ def _parser() -> _Parser:
     return parser
 
 
-def _progress(stream: TextIO) -> Callable[[int, int, Path], None]:
-    def show(done: int, total: int, path: Path) -> None:
-        if stream.isatty():
-            filled = int(30 * done / total)
-            stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {done}/{total} {path.name[:40]:<40}")
-            if done == total:
-                stream.write("\n")
-            stream.flush()
-
-    return show
-
-
-def _db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .capture.labels import load_label_map
-    from .database import build_database, write_database
-
-    label_map = load_label_map(args.labels) if args.labels else None
-    if args.bvh_unit is not None and not args.bvh_unit > 0:
-        raise GaitExportError("--bvh-unit", "value", f"{args.bvh_unit} is not positive", "give metres per unit > 0")
-    document, reports = build_database(
-        args.paths,
-        name=args.name or args.output.stem,
-        label_map=label_map,
-        osim=args.osim,
-        bvh_unit=args.bvh_unit,
-        progress=_progress(err),
-    )
-    for rejection in document["rejected"]:
-        if rejection["side"] is not None:
-            where = f"{rejection['side']} cycle, frames {rejection['frames'][0]}-{rejection['frames'][1]}"
-            print(f"gaitexport: warning: {rejection['source']}: {where}: {rejection['reason']}", file=err)
-    for report in reports:
-        if report.error:
-            print(f"gaitexport: warning: {report.error}", file=err)
-    if not document["walks"]:
-        return _error(f"{args.output}: walks: no walk could be built from {len(reports)} file(s); "
-                      "see the warnings above, and give walking trials", err)
-    path = write_database(document, args.output)
-    if not args.quiet:
-        for report in reports:
-            status = report.error.split(": ", 1)[-1] if report.error else (
-                f"{report.walks} walk(s), {report.rejected} cycle(s) rejected")
-            print(f"  {report.source}: {status} [{report.licence}]", file=out)
-        subjects = len({w["subject"] for w in document["walks"]})
-        print(f"{path}: {len(document['walks'])} walks from {subjects} subjects, "
-              f"{len(document['rejected'])} rejected; id {document['id'][:16]}", file=out)
-        print(_asp_line(document), file=out)
-    return 0
-
-
-def _walk_row(walk: dict) -> dict:
-    p = walk["parameters"]
-    rms = walk["fit_rms_m"]
-    return {
-        "id": walk["id"],
-        "subject": walk["subject"],
-        "side": walk["side"],
-        "stance_class": walk["stance_class"],
-        "leg_length_cm": p["leg_length_m"] * 100,
-        "leg_length_stated_cm": None if p["leg_length_stated_m"] is None else p["leg_length_stated_m"] * 100,
-        "step_cm": p["step_m"] * 100,
-        "spacing_cm": p["spacing_m"] * 100,
-        "stance_height_cm": p["stance_height_m"] * 100,
-        "hip_deg": math.degrees(p["hip_rad"]),
-        "knee_deg": math.degrees(p["knee_rad"]),
-        "speed_m_s": p["speed_m_s"],
-        "fit_rms_cm": {axis: rms[axis] * 100 for axis in ("x", "y", "z", "mean")},
-        "source": walk["provenance"]["source"],
-    }
-
-
-def _db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database
-
-    database = load_database(args.database)
-    document = database.document
-    rows = [_walk_row(walk) for walk in document["walks"]]
-    asp = document["average_speed_profile"]
-    asp_error = asp["fits"][asp["basis"]]["error_pct"]
-    if args.json:
-        summary = {
-            "id": document["id"],
-            "name": document["name"],
-            "walks": rows,
-            "rejected": [{"source": r["source"], "reason": r["reason"]} for r in document["rejected"]],
-            "asp_error_pct": asp_error,
-            "asp_basis": asp["basis"],
-            "asp_error_pct_by_basis": {b: f["error_pct"] for b, f in asp["fits"].items()},
-        }
-        json.dump(summary, out, indent=1)
-        out.write("\n")
-        return 0
-    header = (f"{'walk':<22} {'subject':<12} {'side':<5} {'stance':<12} {'leg':>6} {'stated':>6} {'step':>6} "
-              f"{'spacing':>7} {'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'fit rms':>7}")
-    print(f"database {document['name']} ({database.path}), id {document['id']}", file=out)
-    print(header, file=out)
-    print(f"{'':<22} {'':<12} {'':<5} {'':<12} {'cm':>6} {'cm':>6} {'cm':>6} {'cm':>7} {'cm':>6} {'deg':>6} "
-          f"{'deg':>6} {'m/s':>5} {'cm':>7}", file=out)
-    for r in rows:
-        stated = "-" if r["leg_length_stated_cm"] is None else f"{r['leg_length_stated_cm']:.1f}"
-        print(f"{r['id']:<22} {r['subject'][:12]:<12} {r['side']:<5} {r['stance_class']:<12} {r['leg_length_cm']:6.1f} "
-              f"{stated:>6} {r['step_cm']:6.1f} {r['spacing_cm']:7.1f} {r['stance_height_cm']:6.1f} {r['hip_deg']:6.1f} "
-              f"{r['knee_deg']:6.1f} {r['speed_m_s']:5.2f} {r['fit_rms_cm']['mean']:7.2f}", file=out)
-    n = len(rows)
-    mean_rms = {axis: sum(r["fit_rms_cm"][axis] for r in rows) / n for axis in ("x", "y", "z", "mean")}
-    print(f"{n} walks from {len({r['subject'] for r in rows})} subjects; {len(document['rejected'])} rejected "
-          f"cycles or files", file=out)
-    print(f"fit RMS (cm): x {mean_rms['x']:.2f}, y {mean_rms['y']:.2f}, z {mean_rms['z']:.2f}, "
-          f"mean {mean_rms['mean']:.2f}", file=out)
-    print(_asp_line(document), file=out)
-    return 0
-
-
-def _asp_line(document: dict) -> str:
-    asp = document["average_speed_profile"]
-    fits = ", ".join(f"{basis} {fit['error_pct']:.2f} %" for basis, fit in asp["fits"].items())
-    return f"average speed profile error: {fits} (paper: < {PAPER_ASP_ERROR_PCT} %); timing uses {asp['basis']}"
-
-
-def _validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database
-    from .validate import PAPER, validate
-
-    if args.blend < 1:
-        raise GaitExportError("--blend", str(args.blend), "is not a number of walks", "give 1 or more")
-    database = load_database(args.db)
-    validation = validate(database, args.loso, args.placement, args.blend)
-    table = validation.table()
-    example = validation.example()
-    axes = ("x", "y", "z")
-    if args.json:
-        json.dump({"mode": validation.mode, "database": database.id, "walks": len(validation.walks),
-                   "mean_cm": table["mean_cm"]["mean"], "per_axis_cm": {a: table["mean_cm"][a] for a in axes},
-                   "sd_cm": table["sd_cm"]["mean"], "sd_per_axis_cm": {a: table["sd_cm"][a] for a in axes},
-                   "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, (example.rms * 100).tolist())),
-                               "mean_cm": example.mean * 100},
-                   "blend": args.blend, "placement": args.placement}, out, indent=1)
-        out.write("\n")
-        return 0
-    print(f"{validation.mode} validation of database {database.name} ({len(validation.walks)} walks; "
-          f"blend {args.blend}, placement {args.placement}); RMS error (cm), paper eq. 2", file=out)
-    header = f"{'':<28} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
-    rows = [
-        (f"example walk {example.walk}", [*(example.rms * 100), example.mean * 100]),
-        ("  paper's example", [PAPER["example_cm"][k] for k in (*axes, "mean")]),
-        ("mean over the database", [table["mean_cm"][k] for k in (*axes, "mean")]),
-        ("  paper", [PAPER["mean_cm"][k] for k in (*axes, "mean")]),
-        ("SD over the database", [table["sd_cm"][k] for k in (*axes, "mean")]),
-        ("  paper", [PAPER["sd_cm"][k] for k in (*axes, "mean")]),
-    ]
-    print(header, file=out)
-    for label, values in rows:
-        print(f"{label:<28} " + " ".join(f"{v:7.2f}" for v in values), file=out)
-    return 0
-
-
-def _target_of(inputs: list[Path], units: str):
-    from .measure import MESH_SUFFIXES, load_target
-
-    if len(inputs) == 1:
-        return load_target(inputs[0], None, units)
-    if not all(p.suffix.lower() in MESH_SUFFIXES for p in inputs):
-        raise GaitExportError(", ".join(map(str, inputs)), "INPUT", "several inputs must all be bone mesh files",
-                              "give one scene or descriptor, or .obj/.stl/.ply files named after their bones")
-    return load_target(None, {p.stem: p for p in inputs}, units)
-
-
-def _stance(text: str) -> tuple[float, float]:
-    hip, slash, knee = text.partition("/")
-    try:
-        return math.radians(float(hip)), math.radians(float(knee))
-    except ValueError:
-        raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
-
-
-def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
-    chosen = {axis: {k: v for k, v in c.items() if k != "blend"} for axis, c in record["chosen"].items()}
-    return {
-        "outputs": [str(p) for p in outputs],
-        "ik_max_error_mm": record["metrics"]["ik_max_error_mm"],
-        "reach_margin_cm": record["metrics"]["reach_margin_cm"],
-        "chosen": chosen,
-        "corrections": record["corrections"],
-        "database": {"id": record["database"]["id"], "name": record["database"]["name"],
-                     "walks": record["database"]["walks"]},
-        "target": {**walk.target.summary(), "landmarks": None},
-        "hypotheses": record["hypotheses"],
-        "timing": record["timing"],
-        "notes": notes,
-    }
-
-
-def _print_report(report: dict, out: TextIO) -> None:
-    target, h = report["target"], report["hypotheses"]
-    print(f"target   {target['name']} from {target['source']}: femur {target['femur_cm']['left']:.2f}/"
-          f"{target['femur_cm']['right']:.2f} cm, tibia {target['tibia_cm']['left']:.2f}/{target['tibia_cm']['right']:.2f} cm, "
-          f"hip spacing {target['hip_spacing_cm']:.2f} cm, rest stance {target['rest_stance_deg']['hip']:.2f} / "
-          f"{target['rest_stance_deg']['knee']:.2f} deg", file=out)
-    for default in target["defaults"]:
-        print(f"         default: {default}", file=out)
-    print(f"database {report['database']['name']} ({report['database']['walks']} walks), id {report['database']['id'][:16]}",
-          file=out)
-    print(f"walk     step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, stance height "
-          f"{h['stance_height_cm']:.1f} cm, speed {h['speed_m_s']:.2f} m/s, cycle {report['timing']['duration_s']:.3f} s "
-          f"({report['timing']['how']})", file=out)
-    for note in report["notes"]:
-        print(f"         {note}", file=out)
-    for axis, c in report["chosen"].items():
-        print(f"chosen   {axis}: {c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
-              f"{100 * c['distance_m']:.2f} cm from the hypothesis", file=out)
-    k = report["corrections"]
-    print(f"corrected step x{k['step_scale']:.4f}, spacing {100 * k['spacing_shift_m']:+.2f} cm, "
-          f"stance {100 * k['stance_shift_m']:+.2f} cm", file=out)
-    print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
-          file=out)
-    for path in report["outputs"]:
-        print(f"wrote    {path}", file=out)
-
-
-def _job(argv: Sequence[str], out: TextIO, err: TextIO) -> int:
-    from .archive import record_of
-    from .database import load_database
-    from .export import check_output, write_assets
-    from .ik import IKSettings
-    from .motion import generate
-    from .retarget import Hypotheses, default_step_spacing
-
-    parser = _job_parser()
-    try:
-        args = parser.parse_args(argv)
-    except _UsageError as exc:
-        parser.print_usage(err)
-        return _error(str(exc), err)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    formats = [f.strip().lower() for f in args.format.split(",") if f.strip()]
-    first = args.inputs[0]
-    prefix = args.output or Path(f"{first.stem}_walk")
-    if prefix.suffix.lower().lstrip(".") in formats:
-        prefix = prefix.with_suffix("")
-    check_output(prefix, formats)
-    for option, value in (("--fps", args.fps), ("--cycles", args.cycles), ("--blend", args.blend)):
-        if not value > 0:
-            raise GaitExportError(option, str(value), "is not positive", f"give {option} greater than 0")
-    target, warnings = _target_of(args.inputs, args.units)
-    for warning in warnings:
-        print(f"gaitexport: warning: {warning}", file=err)
-    if args.stance:
-        hip, knee = _stance(args.stance)
-        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(hip, knee))
-    database = load_database(args.db)
-    notes = []
-    step, spacing = default_step_spacing(database, target.skeleton)
-    if args.step is None or args.spacing is None:
-        notes.append(f"default {'step ' if args.step is None else ''}{'spacing ' if args.spacing is None else ''}"
-                     "from the database's median per leg length")
-    hypotheses = Hypotheses(
-        step=step if args.step is None else args.step * 0.01,
-        spacing=spacing if args.spacing is None else args.spacing * 0.01,
-        stance_height=None if args.stance_height is None else args.stance_height * 0.01,
-        speed=args.speed,
-    )
-    walk = generate(database, target, hypotheses, fps=args.fps, cycles=args.cycles, settings=IKSettings(),
-                    blend=args.blend)
-    record = record_of(walk, database)
-    outputs = write_assets(walk, record, prefix, formats)
-    report = _report(walk, record, outputs, notes)
-    if args.json:
-        json.dump(report, out, indent=1)
-        out.write("\n")
-    elif not args.quiet:
-        _print_report(report, out)
-    return 0
-
-
-def _sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database
-    from .export import check_output
-    from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
-
-    steps, spacings = parse_range(args.step, "--step"), parse_range(args.spacing, "--spacing")
-    prefix = args.output or Path(f"{args.inputs[0].stem}_sweep")
-    check_output(prefix, [])
-    if args.jobs is not None and args.jobs < 1:
-        raise GaitExportError("--jobs", str(args.jobs), "is not positive", "give 1 or more")
-    target, warnings = _target_of(args.inputs, args.units)
-    for warning in warnings:
-        print(f"gaitexport: warning: {warning}", file=err)
-    if args.stance:
-        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(*_stance(args.stance)))
-    load_database(args.db)  # a bad database is the user's error here, not the workers'
-    stance_height = None if args.stance_height is None else args.stance_height * 0.01
-
-    def progress(done: int, total: int) -> None:
-        if not args.quiet and err.isatty():
-            err.write(f"\r{done}/{total} hypotheses")
-            err.write("\n" if done == total else "")
-            err.flush()
-
-    outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, args.fps, stance_height,
-                         args.jobs, progress)
-    table = write_sweep_csv(outcomes, prefix.with_name(prefix.name + ".csv"))
-    plot = write_sweep_png(outcomes, target.skeleton.name, prefix.with_name(prefix.name + ".png"))
-    if not args.quiet:
-        feasible = sum(o.feasible for o in outcomes)
-        print(f"{len(outcomes)} hypotheses for {target.skeleton.name}: {feasible} feasible", file=out)
-        for o in outcomes:
-            status = "feasible" if o.feasible else f"infeasible: {o.reason}"
-            print(f"  step {o.step_cm:5.1f} cm, spacing {o.spacing_cm:4.1f} cm: {status}", file=out)
-        print(f"wrote    {table}\nwrote    {plot}", file=out)
-    return 0
-
-
-def _inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .archive import read_asset
-
-    record, angles = read_asset(args.asset)
-    json.dump(record, out, indent=1, sort_keys=True)
-    out.write("\n")
-    return 0
-
-
-def _reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    import numpy as np
-
-    from .archive import read_asset, record_of
-    from .database import load_database
-    from .descriptor import target_from_document
-    from .errors import DatabaseError
-    from .export import write_assets
-    from .ik import IKSettings
-    from .motion import generate
-    from .retarget import Hypotheses
-
-    record, archived = read_asset(args.asset)
-    database = load_database(args.db)
-    if database.id != record["database"]["id"]:
-        raise DatabaseError(args.db or "the embedded database", "id", f"is {database.id[:16]}, the asset cites "
-                            f"{record['database']['id'][:16]}", "give the asset's database with --db")
-    t = record["target"]
-    target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
-    h = record["hypotheses"]
-    hypotheses = Hypotheses(step=h["step_cm"] * 0.01, spacing=h["spacing_cm"] * 0.01,
-                            stance_height=h["stance_height_cm"] * 0.01, speed=h["speed_m_s"],
-                            cadence=h["cadence_steps_min"], froude=h["froude"])
-    settings = IKSettings(**record["solver"])
-    blend = len(record["chosen"]["x"].get("blend", [None]))
-    walk = generate(database, target, hypotheses, fps=record["timing"]["fps"], cycles=record["timing"]["cycles"],
-                    settings=settings, blend=blend)
-    difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else float("inf")
-    if difference > 1e-6:
-        raise GaitExportError(args.asset, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",
-                              "check the gaitexport version and the database the asset cites")
-    outputs = write_assets(walk, record_of(walk, database), args.output, [f.strip() for f in args.format.split(",")])
-    print(f"reproduced {args.asset}: joint angles equal to the archived ones within {difference:.2g} rad "
-          f"(tolerance 1e-6)", file=out)
-    for path in outputs:
-        print(f"wrote    {path}", file=out)
-    return 0
-
-
-def _mesh_roles(values: list[str]) -> dict[str, Path]:
-    roles = {}
-    for value in values:
-        role, equals, path = value.partition("=")
-        if not equals or not role or not path:
-            raise GaitExportError("--mesh", value, "is not ROLE=PATH", "write e.g. --mesh femur_l=left_femur.stl")
-        roles[role] = Path(path)
-    return roles
-
-
-def _measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .descriptor import write_descriptor
-    from .measure import load_target
-
-    target, warnings = load_target(args.input, _mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
-    for warning in warnings:
-        print(f"gaitexport: warning: {warning}", file=err)
-    if args.output is not None:
-        write_descriptor(target, args.output)
-    summary = target.summary()
-    if args.json:
-        json.dump(summary, out, indent=1)
-        out.write("\n")
-    else:
-        _print_target(summary, out)
-        if args.output is not None:
-            print(f"written: {args.output}", file=out)
-    return 0
-
-
-def _print_target(summary: dict, out: TextIO) -> None:
-    femur, tibia, stance = summary["femur_cm"], summary["tibia_cm"], summary["rest_stance_deg"]
-    print(f"{summary['name']} (from {summary['source']})", file=out)
-    print(f"  femur        left {femur['left']:6.2f} cm   right {femur['right']:6.2f} cm", file=out)
-    print(f"  tibia        left {tibia['left']:6.2f} cm   right {tibia['right']:6.2f} cm", file=out)
-    print(f"  hip spacing  {summary['hip_spacing_cm']:6.2f} cm", file=out)
-    print(f"  rest stance  hip {stance['hip']:6.2f} deg   knee {stance['knee']:6.2f} deg", file=out)
-    for default in summary["defaults"]:
-        print(f"  default: {default}", file=out)
-    if summary["notes"]:
-        print(f"  notes: {summary['notes']}", file=out)
-
-
-_COMMANDS = {("db", "build"): _db_build, ("db", "info"): _db_info, ("measure", None): _measure,
-             ("validate", None): _validate, ("inspect", None): _inspect, ("reproduce", None): _reproduce,
-             ("sweep", None): _sweep}
+_COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_info,
+             ("measure", None): commands.measure, ("validate", None): commands.validate,
+             ("inspect", None): commands.inspect, ("reproduce", None): commands.reproduce,
+             ("sweep", None): commands.sweep}
 
 
 def _guarded(job: Callable[[], int], err: TextIO) -> int:
@@ -574,7 +167,15 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     err = err or sys.stderr
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version"):
-        return _guarded(lambda: _job(argv, out, err), err)
+        parser = _job_parser()
+        try:
+            args = parser.parse_args(argv)
+        except _UsageError as exc:
+            parser.print_usage(err)
+            return _error(str(exc), err)
+        except SystemExit as exc:  # --help and --version
+            return int(exc.code or 0)
+        return _guarded(lambda: commands.walk(args, out, err), err)
     parser = _parser()
     try:
         args = parser.parse_args(argv)
