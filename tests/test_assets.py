@@ -258,3 +258,30 @@ def test_descriptor_targets_get_generated_bones(tmp_path):
     paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "d", ["usda"])
     stage = Usd.Stage.Open(str(paths[0]))
     assert len(stage.GetPrimAtPath("/Walk/Bones/FemurL").GetAttribute("points").Get()) == 26  # a 12-sided cylinder
+
+
+def test_gltf_cubicspline_targets_travel_the_hermite_loops(assets, lucy_walk):
+    """glTF's CUBICSPLINE interpolation (spec: p(t) = (2s^3-3s^2+1) v_k + (s^3-2s^2+s) dt b_k
+    + (-2s^3+3s^2) v_k+1 + (s^3-s^2) dt a_k+1) of each target equals its Hermite loop, the right
+    one half a cycle later."""
+    import pygltflib
+
+    walk, _ = lucy_walk
+    gltf = pygltflib.GLTF2().load(str(assets["lucy.glb"]))
+    animation = gltf.animations[0]
+    duration = walk.retargeted.duration
+    for side, loop, offset in (("Left", walk.retargeted.loop_left, 0.0), ("Right", walk.retargeted.loop_right, 0.5)):
+        node = next(i for i, n in enumerate(gltf.nodes) if n.name == f"Ankle{side}Target")
+        channel = next(c for c in animation.channels if c.target.node == node)
+        sampler = animation.samplers[channel.sampler]
+        assert sampler.interpolation == "CUBICSPLINE"
+        times = _accessor(gltf, sampler.input)[:, 0].astype(float)
+        keys = _accessor(gltf, sampler.output).astype(float).reshape(-1, 3, 3)
+        for t in np.linspace(0.0, duration, 37)[1:-1]:
+            k = int(np.searchsorted(times, t, side="right") - 1)
+            dt = times[k + 1] - times[k]
+            s = (t - times[k]) / dt
+            value = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * dt * keys[k, 2]
+                     + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * dt * keys[k + 1, 0])
+            expected = loop.evaluate(np.array([(t / duration + offset) % 1.0]))[0] @ TO_GLTF.T
+            np.testing.assert_allclose(value, expected, atol=2e-5)

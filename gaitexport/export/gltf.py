@@ -12,7 +12,8 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
   (weight 1), a scene root as glTF requires;
 * ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
   LINE_STRIP meshes, and two target nodes that travel the exact Hermite loops by CUBICSPLINE
-  animation (keys at the characteristic points, tangents scaled by the key interval).
+  animation, the right one half a cycle after the left (keys at the characteristic points and
+  the cycle's ends, tangents scaled by the key interval).
 
 Animation: LINEAR samplers for every joint's rotation and the root's translation, at the
 walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is one file.
@@ -154,6 +155,20 @@ def _bones(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int]) -> int:
     return len(gltf.nodes) - 1
 
 
+def _spline_keys(loop, duration: float, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """CUBICSPLINE keys of a target travelling a Hermite loop in ``duration``, at loop phase
+    ``(t / duration + offset) mod 1``: keys at the characteristic points, and at the cycle's ends
+    (where the loop is split exactly, by its value and derivative there). Returns the key times
+    (k,) and the [in-tangent, value, out-tangent] triples (3 k, 3), glTF axes, dC/dt."""
+    phases = np.unique(np.r_[np.mod(loop.phases - offset, 1.0), 0.0])
+    times = np.r_[phases, 1.0] * duration
+    loop_phases = np.mod(np.r_[phases, 1.0] + offset, 1.0)
+    values = loop.evaluate(loop_phases)
+    tangents = loop.derivative(loop_phases) / duration
+    keys = np.stack([_positions(tangents), _positions(values), _positions(tangents)], axis=1)
+    return times.astype(np.float32), keys.reshape(-1, 3)
+
+
 def _poulaines(gltf, buffer: _Buffer, walk: Walk) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
     import pygltflib as g
 
@@ -171,12 +186,8 @@ def _poulaines(gltf, buffer: _Buffer, walk: Walk) -> tuple[int, list[tuple[int, 
         group.children.append(len(gltf.nodes) - 1)
         gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=_positions(loop.points[0]).tolist()))
         group.children.append(len(gltf.nodes) - 1)
-        duration = walk.retargeted.duration
-        times = np.r_[loop.phases, 1.0] * duration
-        values = np.vstack([loop.points, loop.points[:1]])
-        tangents = np.vstack([loop.tangents, loop.tangents[:1]]) / duration  # dC/dt
-        keys = np.stack([_positions(tangents), _positions(values), _positions(tangents)], axis=1)
-        targets.append((len(gltf.nodes) - 1, times.astype(np.float32), keys.reshape(-1, 3)))
+        times, keys = _spline_keys(loop, walk.retargeted.duration, offset=0.0 if side == "Left" else 0.5)
+        targets.append((len(gltf.nodes) - 1, times, keys))
     return group_index, targets
 
 
