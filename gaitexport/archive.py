@@ -81,11 +81,6 @@ def check_record(record: Any, source: str) -> None:
     validate_document(record, source, schema="hypothesis")
 
 
-def dumps(record: dict[str, Any]) -> str:
-    """The record as canonical JSON (sorted keys), as stored in assets."""
-    return json.dumps(record, sort_keys=True, separators=(",", ":"))
-
-
 def read_asset(path) -> tuple[dict[str, Any], Any]:
     """The record and the joint angles ((n_frames, 11), radians) archived in a USD or glTF asset.
 

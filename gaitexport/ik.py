@@ -56,9 +56,6 @@ trunk, from the greater trochanter to the glenohumeral joint)."""
 HAT_TO_LEG = 0.59
 """HAT length / leg length: 0.288 / 0.491 of stature in Winter's segment proportions (Fig. 4.1)."""
 _AXIAL_GYRATION = 0.1
-_PELVIS_DOFS = slice(0, 3)
-_HIP_DOFS = {"r": [3, 4, 5], "l": [7, 8, 9]}
-_KNEE_DOF = {"r": 6, "l": 10}
 _STANCE_DOFS = np.array([0, 1, 2, 3, 4, 5, 7, 8, 9])
 
 

@@ -109,7 +109,8 @@ def _check_vertices(source: str, name: str, vertices: np.ndarray, faces: np.ndar
         raise SkeletonError(source, name, "the mesh has non-finite vertex coordinates", "repair the mesh")
 
 
-def _load(path: Path, force: str):
+def _load(path: Path):
+    """One bone mesh file with trimesh (raw data: faces with NaN vertices are kept, to be reported)."""
     import trimesh  # deferred: heavy, and only measuring needs it
 
     if not path.is_file():
@@ -119,7 +120,7 @@ def _load(path: Path, force: str):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return trimesh.load(path, force=force, process=False)
+            return trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds for unreadable files
         raise SkeletonError(path, "-", f"not a readable mesh ({type(exc).__name__}: {str(exc)[:80]})",
                             "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
@@ -199,7 +200,7 @@ def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | 
         kind, side = identify(role)
         if kind is None:
             raise InputError(mesh_path, role, "does not name a pelvis, femur or tibia", "use femur_l=PATH, tibia_r=PATH...")
-        mesh = _load(mesh_path, "mesh")
+        mesh = _load(mesh_path)
         vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=float)
         faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
         _check_vertices(str(mesh_path), role, vertices, faces)

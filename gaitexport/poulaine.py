@@ -114,11 +114,6 @@ class HermiteLoop:
             values.extend(a * u**3 + b * u**2 + c * u + p0)
         return float(min(values)), float(max(values))
 
-    def arc_length(self, samples: int = 4000) -> float:
-        """Length of the closed curve, metres (polyline on a fine phase grid)."""
-        curve = self.evaluate(np.linspace(0.0, 1.0, samples + 1))
-        return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
-
 
 def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:
     """Sample indices of the four characteristic points of a cycle that starts at point 1.

@@ -158,12 +158,6 @@ class Retargeted:
         right_phase = np.mod(self.phases_at(time + 0.5 * self.duration), 1.0)
         return left, self.loop_right.evaluate(right_phase)
 
-    def sample(self, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One cycle at ``fps`` frames per second: times (n,), left and right ankles (n, 3)."""
-        frames = max(8, int(round(self.duration * fps)))
-        time = np.arange(frames) * (self.duration / frames)
-        return (time, *self.ankles_at(time))
-
 
 def stance_height_of(skeleton: Skeleton) -> float:
     """Pelvis-to-ankle height of the skeleton's rest stance (sagittal plane, mean of the sides), metres."""

@@ -334,10 +334,7 @@ def extract_cycles(
     rejections : list of Rejection
     """
     joints = _periodic_copy(trial) if trial.periodic else trial.joints
-    filled = {}
-    n_filled = {}
-    for name, samples in joints.items():
-        filled[name], n_filled[name] = fill_gaps(samples, int(round(max_gap * trial.rate)))
+    filled = {name: fill_gaps(samples, int(round(max_gap * trial.rate)))[0] for name, samples in joints.items()}
     up = _up_axis(trial)
     forward, treadmill = _forward_axis(trial, filled, up)
     starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}

@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import ExportError
 from ..files import atomic_write_bytes
 from ..motion import Walk
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, segment_shapes
+from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_gltf", "GLTF_SUFFIXES", "TO_GLTF"]
 
@@ -109,14 +109,10 @@ def _rig_nodes(gltf, walk: Walk, record: dict[str, Any]) -> list[int]:
 
 
 def _bind_world(walk: Walk) -> np.ndarray:
-    rest = rest_local_transforms(walk)
-    world = []
-    for index, joint in enumerate(JOINTS):
-        parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
-        world.append(rest[index] if parent is None else world[parent] @ rest[index])
+    """(7, 4, 4) rest-pose world transforms of the joints in glTF axes."""
     change = np.eye(4)
     change[:3, :3] = TO_GLTF
-    return np.array([change @ m @ change.T for m in world])
+    return change @ rest_world_transforms(walk) @ change.T
 
 
 def _bones(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int]) -> int:

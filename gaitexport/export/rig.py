@@ -24,7 +24,7 @@ import numpy as np
 from ..motion import Walk
 from ..skeleton import DOF_AXES, DOF_NAMES, axis_rotation
 
-__all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "segment_shapes"]
+__all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes"]
 
 JOINTS = [
     "Pelvis",
@@ -71,18 +71,14 @@ def rest_local_transforms(walk: Walk) -> np.ndarray:
     return matrices
 
 
-def world_transforms(translations: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Joint-local -> world: positions (n, 7, 3) and rotations (n, 7, 3, 3)."""
-    positions = np.zeros_like(translations)
-    world = np.zeros_like(rotations)
-    for index, joint in enumerate(JOINTS):
-        if "/" not in joint:
-            positions[:, index], world[:, index] = translations[:, index], rotations[:, index]
-            continue
-        parent = JOINTS.index(joint.rsplit("/", 1)[0])
-        positions[:, index] = positions[:, parent] + np.einsum("nij,nj->ni", world[:, parent], translations[:, index])
-        world[:, index] = world[:, parent] @ rotations[:, index]
-    return positions, world
+def rest_world_transforms(walk: Walk) -> np.ndarray:
+    """(7, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
+    local = rest_local_transforms(walk)
+    world = np.empty_like(local)
+    for index, joint in enumerate(JOINTS):  # parents come before children
+        parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
+        world[index] = local[index] if parent is None else world[parent] @ local[index]
+    return world
 
 
 def _cylinder(length: float, radius: float, sections: int = 12) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError
 from ..motion import Walk
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, segment_shapes
+from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_usd", "USD_SUFFIXES"]
 
@@ -56,12 +56,8 @@ def _skeleton(stage, walk: Walk):
     skeleton = UsdSkel.Skeleton.Define(stage, "/Walk/Skeleton")
     UsdSkel.BindingAPI.Apply(skeleton.GetPrim())
     skeleton.CreateJointsAttr(Vt.TokenArray(JOINTS))
-    rest_local = rest_local_transforms(walk)
-    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in rest_local]))
-    world = []
-    for index, joint in enumerate(JOINTS):
-        parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
-        world.append(rest_local[index] if parent is None else world[parent] @ rest_local[index])
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in rest_local_transforms(walk)]))
+    world = rest_world_transforms(walk)
     skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in world]))
     animation = UsdSkel.Animation.Define(stage, "/Walk/Skeleton/Animation")
     animation.CreateJointsAttr(Vt.TokenArray(JOINTS))
@@ -78,7 +74,7 @@ def _skeleton(stage, walk: Walk):
     return skeleton, world
 
 
-def _bones(stage, walk: Walk, skeleton, world: list[np.ndarray]) -> None:
+def _bones(stage, walk: Walk, skeleton, world: np.ndarray) -> None:
     from pxr import UsdGeom, UsdSkel, Vt
 
     for name, joint, vertices, faces in segment_shapes(walk):
