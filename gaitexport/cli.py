@@ -166,17 +166,8 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     out = out or sys.stdout
     err = err or sys.stderr
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version"):
-        parser = _job_parser()
-        try:
-            args = parser.parse_args(argv)
-        except _UsageError as exc:
-            parser.print_usage(err)
-            return _error(str(exc), err)
-        except SystemExit as exc:  # --help and --version
-            return int(exc.code or 0)
-        return _guarded(lambda: commands.walk(args, out, err), err)
-    parser = _parser()
+    main_job = bool(argv) and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")
+    parser = _job_parser() if main_job else _parser()
     try:
         args = parser.parse_args(argv)
     except _UsageError as exc:
@@ -184,4 +175,5 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
         return _error(str(exc), err)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
-    return _guarded(lambda: _COMMANDS[(args.command, getattr(args, "db_command", None))](args, out, err), err)
+    command = commands.walk if main_job else _COMMANDS[(args.command, getattr(args, "db_command", None))]
+    return _guarded(lambda: command(args, out, err), err)

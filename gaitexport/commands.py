@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
 from .errors import GaitExportError
+from .units import cm_to_m, deg_to_rad, m_to_cm, rad_to_deg
 
 __all__ = ["db_build", "db_info", "measure", "validate", "walk", "sweep", "inspect", "reproduce", "error_line"]
 
@@ -88,15 +88,15 @@ def _walk_row(walk: dict) -> dict:
         "subject": walk["subject"],
         "side": walk["side"],
         "stance_class": walk["stance_class"],
-        "leg_length_cm": p["leg_length_m"] * 100,
-        "leg_length_stated_cm": None if p["leg_length_stated_m"] is None else p["leg_length_stated_m"] * 100,
-        "step_cm": p["step_m"] * 100,
-        "spacing_cm": p["spacing_m"] * 100,
-        "stance_height_cm": p["stance_height_m"] * 100,
-        "hip_deg": math.degrees(p["hip_rad"]),
-        "knee_deg": math.degrees(p["knee_rad"]),
+        "leg_length_cm": m_to_cm(p["leg_length_m"]),
+        "leg_length_stated_cm": None if p["leg_length_stated_m"] is None else m_to_cm(p["leg_length_stated_m"]),
+        "step_cm": m_to_cm(p["step_m"]),
+        "spacing_cm": m_to_cm(p["spacing_m"]),
+        "stance_height_cm": m_to_cm(p["stance_height_m"]),
+        "hip_deg": rad_to_deg(p["hip_rad"]),
+        "knee_deg": rad_to_deg(p["knee_rad"]),
         "speed_m_s": p["speed_m_s"],
-        "fit_rms_cm": {axis: rms[axis] * 100 for axis in ("x", "y", "z", "mean")},
+        "fit_rms_cm": {axis: m_to_cm(rms[axis]) for axis in ("x", "y", "z", "mean")},
         "source": walk["provenance"]["source"],
     }
 
@@ -164,8 +164,8 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         json.dump({"mode": validation.mode, "database": database.id, "walks": len(validation.walks),
                    "mean_cm": table["mean_cm"]["mean"], "per_axis_cm": {a: table["mean_cm"][a] for a in axes},
                    "sd_cm": table["sd_cm"]["mean"], "sd_per_axis_cm": {a: table["sd_cm"][a] for a in axes},
-                   "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, (example.rms * 100).tolist())),
-                               "mean_cm": example.mean * 100},
+                   "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, m_to_cm(example.rms).tolist())),
+                               "mean_cm": m_to_cm(example.mean)},
                    "blend": args.blend, "placement": args.placement}, out, indent=1)
         out.write("\n")
         return 0
@@ -173,7 +173,7 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
           f"blend {args.blend}, placement {args.placement}); RMS error (cm), paper eq. 2", file=out)
     header = f"{'':<28} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
     rows = [
-        (f"example walk {example.walk}", [*(example.rms * 100), example.mean * 100]),
+        (f"example walk {example.walk}", [*m_to_cm(example.rms), m_to_cm(example.mean)]),
         ("  paper's example", [PAPER["example_cm"][k] for k in (*axes, "mean")]),
         ("mean over the database", [table["mean_cm"][k] for k in (*axes, "mean")]),
         ("  paper", [PAPER["mean_cm"][k] for k in (*axes, "mean")]),
@@ -197,12 +197,21 @@ def _target_of(inputs: list[Path], units: str):
     return load_target(None, {p.stem: p for p in inputs}, units)
 
 
-def _stance(text: str) -> tuple[float, float]:
-    hip, slash, knee = text.partition("/")
+def _with_stance(target, text: str | None):
+    """The target with the rest stance of a ``--stance HIP/KNEE`` option (degrees), if given."""
+    if text is None:
+        return target
+    hip, _, knee = text.partition("/")
     try:
-        return math.radians(float(hip)), math.radians(float(knee))
+        angles = deg_to_rad(float(hip)), deg_to_rad(float(knee))
     except ValueError:
         raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
+    return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles))
+
+
+def _metres(centimetres: float | None) -> float | None:
+    """An optional length option, cm -> m."""
+    return None if centimetres is None else cm_to_m(centimetres)
 
 
 def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
@@ -239,10 +248,10 @@ def _print_report(report: dict, out: TextIO) -> None:
         print(f"         {note}", file=out)
     for axis, c in report["chosen"].items():
         print(f"chosen   {axis}: {c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
-              f"{100 * c['distance_m']:.2f} cm from the hypothesis", file=out)
+              f"{m_to_cm(c['distance_m']):.2f} cm from the hypothesis", file=out)
     k = report["corrections"]
-    print(f"corrected step x{k['step_scale']:.4f}, spacing {100 * k['spacing_shift_m']:+.2f} cm, "
-          f"stance {100 * k['stance_shift_m']:+.2f} cm", file=out)
+    print(f"corrected step x{k['step_scale']:.4f}, spacing {m_to_cm(k['spacing_shift_m']):+.2f} cm, "
+          f"stance {m_to_cm(k['stance_shift_m']):+.2f} cm", file=out)
     print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
           file=out)
     for path in report["outputs"]:
@@ -270,9 +279,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     target, warnings = _target_of(args.inputs, args.units)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
-    if args.stance:
-        hip, knee = _stance(args.stance)
-        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(hip, knee))
+    target = _with_stance(target, args.stance)
     database = load_database(args.db)
     notes = []
     step, spacing = default_step_spacing(database, target.skeleton)
@@ -280,9 +287,9 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         notes.append(f"default {'step ' if args.step is None else ''}{'spacing ' if args.spacing is None else ''}"
                      "from the database's median per leg length")
     hypotheses = Hypotheses(
-        step=step if args.step is None else args.step * 0.01,
-        spacing=spacing if args.spacing is None else args.spacing * 0.01,
-        stance_height=None if args.stance_height is None else args.stance_height * 0.01,
+        step=step if args.step is None else cm_to_m(args.step),
+        spacing=spacing if args.spacing is None else cm_to_m(args.spacing),
+        stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
     walk = generate(database, target, hypotheses, fps=args.fps, cycles=args.cycles, settings=IKSettings(),
@@ -311,10 +318,9 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     target, warnings = _target_of(args.inputs, args.units)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
-    if args.stance:
-        target = dataclasses.replace(target, skeleton=target.skeleton.with_rest(*_stance(args.stance)))
+    target = _with_stance(target, args.stance)
     load_database(args.db)  # a bad database is the user's error here, not the workers'
-    stance_height = None if args.stance_height is None else args.stance_height * 0.01
+    stance_height = _metres(args.stance_height)
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and err.isatty():
@@ -365,8 +371,8 @@ def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     t = record["target"]
     target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
     h = record["hypotheses"]
-    hypotheses = Hypotheses(step=h["step_cm"] * 0.01, spacing=h["spacing_cm"] * 0.01,
-                            stance_height=h["stance_height_cm"] * 0.01, speed=h["speed_m_s"],
+    hypotheses = Hypotheses(step=cm_to_m(h["step_cm"]), spacing=cm_to_m(h["spacing_cm"]),
+                            stance_height=cm_to_m(h["stance_height_cm"]), speed=h["speed_m_s"],
                             cadence=h["cadence_steps_min"], froude=h["froude"])
     settings = IKSettings(**record["solver"])
     blend = len(record["chosen"]["x"].get("blend", [None]))

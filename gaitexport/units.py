@@ -20,7 +20,6 @@ __all__ = [
     "MM",
     "LENGTH_UNITS",
     "GRAVITY",
-    "FIT_TOLERANCE",
     "cm_to_m",
     "m_to_cm",
     "deg_to_rad",
@@ -52,9 +51,6 @@ LENGTH_UNITS: dict[str, float] = {
 
 GRAVITY = 9.80665
 """Standard gravity, m/s^2 (for Froude numbers)."""
-
-FIT_TOLERANCE = 1e-12
-"""Relative tolerance under which a least-squares residual counts as exact."""
 
 
 def unit_scale(name: str) -> float | None:
