@@ -36,7 +36,7 @@ from .resources import DEFAULT_DATABASE, load_schema
 from .speed import AverageSpeedProfile, average_speed_profile
 
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
-    from .capture.cycles import Cycle, Rejection
+    from .capture.cycles import Cycle
     from .capture.labels import LabelMap
     from .capture.trial import Trial
 
@@ -337,13 +337,10 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict
     }
 
 
-def _rejection_record(rejection: Rejection, source: str) -> dict[str, Any]:
-    return {
-        "source": source,
-        "side": rejection.side,
-        "frames": list(rejection.frames) if rejection.frames else None,
-        "reason": rejection.reason,
-    }
+def _rejection_record(source: str, reason: str, side: str | None = None,
+                      frames: tuple[int, int] | None = None) -> dict[str, Any]:
+    """A rejected cycle (side and frames given) or file, as stored."""
+    return {"source": source, "side": side, "frames": list(frames) if frames else None, "reason": reason}
 
 
 def build_database(
@@ -398,12 +395,12 @@ def build_database(
                                  "give walking trials of at least one full stride per side")
         except GaitExportError as error:
             reports.append(SourceReport(source, sha, licence, 0, 0, error.one_line()))
-            rejected.append({"source": source, "side": None, "frames": None, "reason": f"{error.field}: {error.problem}"})
+            rejected.append(_rejection_record(source, f"{error.field}: {error.problem}"))
         else:
             provenance = {"source": source, "sha256": sha, "licence": licence, **extra}
             kept.extend((cycle, f"{Path(source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance)
                         for cycle in cycles)
-            rejected.extend(_rejection_record(r, source) for r in rejections)
+            rejected.extend(_rejection_record(source, r.reason, r.side, r.frames) for r in rejections)
             reports.append(SourceReport(source, sha, licence, len(cycles), len(rejections)))
         if progress:
             progress(done, len(files), path)

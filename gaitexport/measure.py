@@ -40,7 +40,7 @@ from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .errors import InputError, SkeletonError
 from .files import read_json
 from .resources import DATA_DIR
-from .skeleton import Skeleton
+from .skeleton import Skeleton, sagittal_angles
 from .units import CM, unit_scale
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
@@ -325,8 +325,9 @@ def _by_kind(bones: list[Bone]) -> dict[tuple[str, str | None], Bone]:
     return found
 
 
-def _sagittal(vector: np.ndarray, up: np.ndarray, forward: np.ndarray) -> float:
-    return math.atan2(float(vector @ forward), float(-(vector @ up)))
+def _to_internal(up: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """3x3 rotation from the scene's axes to the internal ones (rows: x forward, y left, z up)."""
+    return np.stack([forward, np.cross(up, forward), up])
 
 
 def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray, name: str = "",
@@ -374,8 +375,11 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
         tibia_length = float(np.linalg.norm(tibia["plateau"] - tibia["distal"]))
         lengths[side] = (femur_length, tibia_length)
         if np.linalg.norm(tibia["plateau"] - femur["knee"]) < 0.25 * tibia_length:  # assembled
-            hip = _sagittal(femur["knee"] - femur["hip"], up, forward)
-            stance.append((hip, _sagittal(tibia["distal"] - tibia["plateau"], up, forward) - hip))
+            # The tibia's own axis (plateau to distal centre) from the knee, in the internal axes.
+            to_internal = _to_internal(up, forward)
+            hip, knee = (to_internal @ femur["hip"], to_internal @ femur["knee"])
+            ankle = knee + to_internal @ (tibia["distal"] - tibia["plateau"])
+            stance.append(tuple(float(a) for a in sagittal_angles(hip, knee, ankle)))
     for side in ("left", "right"):
         lengths.setdefault(side, lengths[sides[0]])
     notes = []
@@ -421,7 +425,7 @@ def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str]
     Femur: origin at the femoral head centre, z from the knee centre to it, y along the condyles'
     axis; tibia: origin at the plateau centre, z from the distal centre to it, y the femur's;
     pelvis: centred between the hip centres, the scene's axes. A side measured alone is mirrored."""
-    to_internal = np.stack([forward, np.cross(up, forward), up])  # rows: x forward, y left, z up
+    to_internal = _to_internal(up, forward)
     left = np.array([0.0, 1.0, 0.0])
     point = {k: to_internal @ v for k, v in landmarks.items()}
     meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
