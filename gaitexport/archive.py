@@ -17,7 +17,7 @@ from typing import Any
 from . import __version__
 from .database import Database
 from .descriptor import descriptor_from_target, validate_document
-from .motion import Walk
+from .motion import Motion
 from .units import CM
 
 __all__ = ["record_of", "check_record", "FORMAT"]
@@ -37,7 +37,7 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def record_of(walk: Walk, database: Database) -> dict[str, Any]:
+def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     """The hypothesis record of a walk (JSON-ready, validated against its schema)."""
     h = walk.hypotheses
     result = walk.retargeted

@@ -19,7 +19,7 @@ from .ik import IKResult, IKSettings, solve
 from .retarget import Hypotheses, Retargeted, retarget
 from .skeleton import ChainPositions, forward_kinematics
 
-__all__ = ["Walk", "generate", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
+__all__ = ["Motion", "generate", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
 
 ANKLE_HEIGHT_RATIO = 0.079
 """Ankle height above the ground / leg length (Winter 2009, Fig. 4.1: 0.039 / 0.491 of stature)."""
@@ -29,8 +29,8 @@ stage's own rate)."""
 
 
 @dataclass
-class Walk:
-    """A generated walk.
+class Motion:
+    """A generated walk: the motion of the target skeleton.
 
     Attributes
     ----------
@@ -75,7 +75,7 @@ class Walk:
 
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: float = DEFAULT_FPS,
-             cycles: int = 1, settings: IKSettings | None = None, blend: int = 1) -> Walk:
+             cycles: int = 1, settings: IKSettings | None = None, blend: int = 1) -> Motion:
     """Retarget, time, solve and place a walk.
 
     Parameters
@@ -100,7 +100,7 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: fl
     time = np.arange(frames_per_cycle * cycles + 1) / fps  # the last frame closes the last cycle
     left, right = result.ankles_at(time)
     ik = solve(target.skeleton, left, right, settings)
-    walk = Walk(target, result.hypotheses, result, fps, cycles, time, ik.angles, np.zeros((len(time), 3)), ik)
+    walk = Motion(target, result.hypotheses, result, fps, cycles, time, ik.angles, np.zeros((len(time), 3)), ik)
     chain = walk.chain
     lowest = np.minimum(chain.ankle_left[:, 2], chain.ankle_right[:, 2])
     walk.root = np.stack([result.speed * time, np.zeros_like(time), walk.ankle_height - lowest], axis=1)

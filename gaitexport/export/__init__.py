@@ -13,38 +13,38 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ExportError
-from ..motion import Walk
+from ..motion import Motion
 
 __all__ = ["FORMATS", "DEFAULT_FORMATS", "write_assets"]
 
 DEFAULT_FORMATS = ("usda", "glb")
 
 
-def _usd(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
+def _usd(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
     from .usd import write_usd
 
     return [write_usd(walk, record, stem)]
 
 
-def _gltf(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
+def _gltf(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
     from .gltf import write_gltf
 
     return [write_gltf(walk, record, stem)]
 
 
-def _mot(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
+def _mot(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
     from .tables import write_mot
 
     return [write_mot(walk, stem)]
 
 
-def _csv(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
+def _csv(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
     from .tables import write_csv
 
     return [write_csv(walk, stem)]
 
 
-def _png(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
+def _png(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
     from .plots import write_angles_png, write_poulaines_png
 
     base = stem.with_suffix("")
@@ -52,7 +52,7 @@ def _png(walk: Walk, record: dict[str, Any], stem: Path) -> list[Path]:
             write_poulaines_png([walk], [walk.target.skeleton.name], base.with_name(base.name + "_poulaines.png"))]
 
 
-FORMATS: dict[str, Callable[[Walk, dict[str, Any], Path], list[Path]]] = {
+FORMATS: dict[str, Callable[[Motion, dict[str, Any], Path], list[Path]]] = {
     "usda": _usd, "usdc": _usd, "usdz": _usd, "glb": _gltf, "gltf": _gltf, "mot": _mot, "csv": _csv, "png": _png,
 }
 """Format name (the file extension) -> writer."""
@@ -69,7 +69,7 @@ def check_output(prefix: Path, formats: list[str]) -> None:
                           "create it, or give -o in a writable folder")
 
 
-def write_assets(walk: Walk, record: dict[str, Any], prefix: Path, formats: list[str]) -> list[Path]:
+def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: list[str]) -> list[Path]:
     """Write every asset, all or none: into a scratch folder beside them, then moved into place."""
     check_output(prefix, formats)
     folder = prefix.parent if str(prefix.parent) else Path(".")

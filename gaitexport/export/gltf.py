@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError
 from ..files import atomic_write_bytes
-from ..motion import Walk
+from ..motion import Motion
 from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_gltf", "GLTF_SUFFIXES", "TO_GLTF"]
@@ -82,7 +82,7 @@ def _positions(points: np.ndarray) -> np.ndarray:
     return (np.asarray(points) @ TO_GLTF.T).astype(np.float32)
 
 
-def _rig_nodes(gltf, walk: Walk, record: dict[str, Any]) -> list[int]:
+def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
     import pygltflib as g
 
     rest = rest_local_transforms(walk)
@@ -108,14 +108,14 @@ def _rig_nodes(gltf, walk: Walk, record: dict[str, Any]) -> list[int]:
     return joint_nodes
 
 
-def _bind_world(walk: Walk) -> np.ndarray:
+def _bind_world(walk: Motion) -> np.ndarray:
     """(7, 4, 4) rest-pose world transforms of the joints in glTF axes."""
     change = np.eye(4)
     change[:3, :3] = TO_GLTF
     return change @ rest_world_transforms(walk) @ change.T
 
 
-def _bones(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int]) -> int:
+def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
     import pygltflib as g
 
     world = _bind_world(walk)
@@ -165,7 +165,7 @@ def _spline_keys(loop, duration: float, offset: float) -> tuple[np.ndarray, np.n
     return times.astype(np.float32), keys.reshape(-1, 3)
 
 
-def _poulaines(gltf, buffer: _Buffer, walk: Walk) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
+def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
     import pygltflib as g
 
     group = g.Node(name="Poulaines", children=[])
@@ -187,7 +187,7 @@ def _poulaines(gltf, buffer: _Buffer, walk: Walk) -> tuple[int, list[tuple[int, 
     return group_index, targets
 
 
-def _animation(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int], group: int, targets) -> None:
+def _animation(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int], group: int, targets) -> None:
     import pygltflib as g
 
     translations, rotations = joint_local_transforms(walk)
@@ -210,7 +210,7 @@ def _animation(gltf, buffer: _Buffer, walk: Walk, joint_nodes: list[int], group:
     gltf.animations.append(g.Animation(name="Walk", samplers=samplers, channels=channels))
 
 
-def build_gltf(walk: Walk, record: dict[str, Any]):
+def build_gltf(walk: Motion, record: dict[str, Any]):
     """The walk as a pygltflib document (buffer not yet attached) and its binary data."""
     import pygltflib as g
 
@@ -227,7 +227,7 @@ def build_gltf(walk: Walk, record: dict[str, Any]):
     return gltf, bytes(buffer.data)
 
 
-def write_gltf(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
+def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
     """Write the walk as .gltf (one file, data URI) or .glb, atomically."""
     import pygltflib as g
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import atomic_write_bytes
-from ..motion import Walk
+from ..motion import Motion
 from ..skeleton import DOF_NAMES
 
 __all__ = ["write_angles_png", "write_poulaines_png"]
@@ -36,7 +36,7 @@ def _save(figure, path: Path) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
-def write_angles_png(walks: Sequence[Walk], labels: Sequence[str], path: str | Path) -> Path:
+def write_angles_png(walks: Sequence[Motion], labels: Sequence[str], path: str | Path) -> Path:
     """The 11 angles over the (first) cycle, in percent of the cycle, degrees."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, 3, figsize=(13, 4))
@@ -58,7 +58,7 @@ def write_angles_png(walks: Sequence[Walk], labels: Sequence[str], path: str | P
     return _save(figure, Path(path))
 
 
-def write_poulaines_png(walks: Sequence[Walk], labels: Sequence[str], path: str | Path) -> Path:
+def write_poulaines_png(walks: Sequence[Motion], labels: Sequence[str], path: str | Path) -> Path:
     """Both poulaines in the (y, z), (x, z) and (x, y) planes, centimetres, with points 1-4."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, 3, figsize=(13, 4.5))

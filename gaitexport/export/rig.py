@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..motion import Walk
+from ..motion import Motion
 from ..skeleton import DOF_AXES, DOF_NAMES, axis_rotation
 
 __all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes"]
@@ -40,7 +40,7 @@ def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
     return result
 
 
-def _local(angles: np.ndarray, root: np.ndarray, walk: Walk) -> tuple[np.ndarray, np.ndarray]:
+def _local(angles: np.ndarray, root: np.ndarray, walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     skeleton = walk.target.skeleton
     n = len(angles)
     translations = np.zeros((n, len(JOINTS), 3))
@@ -57,12 +57,12 @@ def _local(angles: np.ndarray, root: np.ndarray, walk: Walk) -> tuple[np.ndarray
     return translations, rotations
 
 
-def joint_local_transforms(walk: Walk) -> tuple[np.ndarray, np.ndarray]:
+def joint_local_transforms(walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     """Per frame and joint: translations (n_frames, 7, 3), metres, and rotations (n_frames, 7, 3, 3)."""
     return _local(walk.angles, walk.root, walk)
 
 
-def rest_local_transforms(walk: Walk) -> np.ndarray:
+def rest_local_transforms(walk: Motion) -> np.ndarray:
     """(7, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
     rest = walk.target.skeleton.rest_angles()[None, :]
     translations, rotations = _local(rest, walk.rest_root()[None, :], walk)
@@ -71,7 +71,7 @@ def rest_local_transforms(walk: Walk) -> np.ndarray:
     return matrices
 
 
-def rest_world_transforms(walk: Walk) -> np.ndarray:
+def rest_world_transforms(walk: Motion) -> np.ndarray:
     """(7, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
     local = rest_local_transforms(walk)
     world = np.empty_like(local)
@@ -101,7 +101,7 @@ def _box(extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return corners, faces
 
 
-def segment_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+def segment_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
     """The bone shapes: (name, joint, vertices in the joint's frame (m), faces): the input's own
     bones when the target was measured from meshes, generated shapes for the others."""
     measured = walk.target.bone_meshes
@@ -110,7 +110,7 @@ def segment_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
             for name, joint, vertices, faces in generated]
 
 
-def _generated_shapes(walk: Walk) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
     """A box for the pelvis and cylinders for the femora and tibiae."""
     skeleton = walk.target.skeleton
     leg = skeleton.leg_length

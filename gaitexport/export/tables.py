@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import atomic_write_text
-from ..motion import Walk
+from ..motion import Motion
 from ..skeleton import DOF_NAMES
 
 __all__ = ["write_mot", "write_csv"]
@@ -25,7 +25,7 @@ def _number(value: float) -> str:
     return f"{value:.8f}".rstrip("0").rstrip(".") if abs(value) > 0 else "0"
 
 
-def write_mot(walk: Walk, path: str | Path) -> Path:
+def write_mot(walk: Motion, path: str | Path) -> Path:
     """Write the joint angles as an OpenSim .mot file, atomically."""
     path = Path(path)
     translations = np.stack([walk.root[:, 0], walk.root[:, 2], -walk.root[:, 1]], axis=1)
@@ -39,7 +39,7 @@ def write_mot(walk: Walk, path: str | Path) -> Path:
     return atomic_write_text(path, out.getvalue())
 
 
-def write_csv(walk: Walk, path: str | Path) -> Path:
+def write_csv(walk: Motion, path: str | Path) -> Path:
     """Write time, angles, root and ankles as CSV (units in the headers), atomically."""
     chain = walk.chain
     columns = {"time_s": walk.time}

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError
-from ..motion import Walk
+from ..motion import Motion
 from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_usd", "USD_SUFFIXES"]
@@ -50,7 +50,7 @@ def _quaternions(rotations: np.ndarray):
     return Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in xyzw])
 
 
-def _skeleton(stage, walk: Walk):
+def _skeleton(stage, walk: Motion):
     from pxr import UsdSkel, Vt
 
     skeleton = UsdSkel.Skeleton.Define(stage, "/Walk/Skeleton")
@@ -74,7 +74,7 @@ def _skeleton(stage, walk: Walk):
     return skeleton, world
 
 
-def _bones(stage, walk: Walk, skeleton, world: np.ndarray) -> None:
+def _bones(stage, walk: Motion, skeleton, world: np.ndarray) -> None:
     from pxr import UsdGeom, UsdSkel, Vt
 
     for name, joint, vertices, faces in segment_shapes(walk):
@@ -91,7 +91,7 @@ def _bones(stage, walk: Walk, skeleton, world: np.ndarray) -> None:
         binding.CreateGeomBindTransformAttr(_matrix(np.eye(4)))
 
 
-def _poulaines(stage, walk: Walk) -> None:
+def _poulaines(stage, walk: Motion) -> None:
     from pxr import Gf, UsdGeom, Vt
 
     group = UsdGeom.Xform.Define(stage, "/Walk/Poulaines")
@@ -125,7 +125,7 @@ def _poulaines(stage, walk: Walk) -> None:
             prim.CreateExtentAttr(extent)
 
 
-def _record_attributes(prim, record: dict[str, Any], walk: Walk) -> None:
+def _record_attributes(prim, record: dict[str, Any], walk: Motion) -> None:
     """The record as gaitexport:* attributes, and the joint angles (n_frames x 11, radians, row-major)."""
     from pxr import Sdf, Vt
 
@@ -152,7 +152,7 @@ def _record_attributes(prim, record: dict[str, Any], walk: Walk) -> None:
         prim.CreateAttribute(name, kind, custom=True).Set(value)
 
 
-def build_stage(walk: Walk, record: dict[str, Any]):
+def build_stage(walk: Motion, record: dict[str, Any]):
     """The walk as an in-memory USD stage."""
     from pxr import Usd, UsdGeom, UsdSkel
 
@@ -173,7 +173,7 @@ def build_stage(walk: Walk, record: dict[str, Any]):
     return stage
 
 
-def write_usd(walk: Walk, record: dict[str, Any], path: str | Path) -> Path:
+def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
     """Write the walk as .usda, .usdc or .usdz (by extension), atomically."""
     path = Path(path)
     suffix = path.suffix.lower()
