@@ -162,20 +162,25 @@ def test_default_database_is_json_with_no_absolute_paths():
     json.loads(text)
 
 
-@pytest.mark.parametrize("cycle", ["normal", "crouch1", "crouch2", "crouch3", "crouch4"])
-def test_ik_tracks_the_opensim_cycles(cycle):
-    """Targets: forward kinematics of the recorded angles through the Gait2392 geometry. The solver
-    tracks them to 0.1 mm within the chain's limits; its angles differ from the recorded ones by
-    the redundancy (printed: RMS per DOF), mostly in the pelvis, which the rest-stance task holds
-    near the reference stance while the crouch gaits tilt and rotate it."""
+def _opensim_cycle(cycle):
     from gaitexport.capture.opensim import read_mot, read_osim_skeleton
-    from gaitexport.ik import solve
     from gaitexport.skeleton import DOF_NAMES, forward_kinematics
 
     skeleton = read_osim_skeleton(DATA / "opensim-models/gait2392_millard2012muscle.osim")
     _, columns, _ = read_mot(DATA / f"opensim-models/{cycle}.mot")
     recorded = np.stack([columns[name] for name in DOF_NAMES], axis=1)
-    chain = forward_kinematics(skeleton, recorded)
+    return skeleton, recorded, forward_kinematics(skeleton, recorded)
+
+
+@pytest.mark.parametrize("cycle", ["normal", "crouch1", "crouch2", "crouch3", "crouch4"])
+def test_ik_tracks_the_opensim_cycles(cycle):
+    """Targets: forward kinematics of the recorded angles through the Gait2392 geometry. The solver
+    tracks them to 0.1 mm within the chain's limits; its angles differ from the recorded ones by
+    the redundancy (printed: RMS per DOF)."""
+    from gaitexport.ik import solve
+    from gaitexport.skeleton import DOF_NAMES
+
+    skeleton, recorded, chain = _opensim_cycle(cycle)
     result = solve(skeleton, chain.ankle_left, chain.ankle_right)
     assert result.max_error <= 1e-4 and result.converged.all()
     assert np.all(result.angles >= skeleton.limits[:, 0]) and np.all(result.angles <= skeleton.limits[:, 1])
@@ -186,3 +191,28 @@ def test_ik_tracks_the_opensim_cycles(cycle):
     if cycle == "normal":
         assert np.abs(tilt).max() < 4.0  # pelvis inclination constant within a few degrees (measured 3.8)
         assert difference.mean() < 6.0
+
+
+def test_which_task_drives_the_difference_from_the_recorded_angles():
+    """Each task switched off in turn (RMS difference from the recorded angles, degrees, printed).
+    Measured: on the normal cycle the rest-stance task brings the angles closer to the recorded
+    ones (3.8 against 5.1 without it); on the crouch cycles it holds the pelvis away from their
+    tilted pelvis (crouch 1: 9.7 against 7.4, crouch 3: 9.9 against 8.4), but most of the
+    difference remains without any task: the redundancy itself."""
+    from gaitexport.ik import IKSettings, solve
+
+    settings = {"default": IKSettings(), "no stance": IKSettings(weight_stance=0.0),
+                "no energy": IKSettings(weight_energy=0.0), "no limits": IKSettings(weight_limits=0.0)}
+    table = {}
+    for cycle in ("normal", "crouch1", "crouch3"):
+        skeleton, recorded, chain = _opensim_cycle(cycle)
+        for label, options in settings.items():
+            angles = solve(skeleton, chain.ankle_left, chain.ankle_right, options).angles
+            difference = np.degrees(np.sqrt(np.mean((angles - recorded) ** 2, axis=0)))
+            table[cycle, label] = (difference[:3].mean(), difference.mean())
+        print(f"\n{cycle}: " + " | ".join(f"{label}: pelvis {table[cycle, label][0]:.1f}, all {table[cycle, label][1]:.1f}"
+                                       for label in settings))
+    assert table["normal", "default"][1] < table["normal", "no stance"][1]
+    for cycle in ("crouch1", "crouch3"):
+        assert table[cycle, "no stance"][0] < table[cycle, "default"][0]
+        assert table[cycle, "no stance"][0] > 0.5 * table[cycle, "default"][0]  # most of it is redundancy
