@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -105,9 +106,8 @@ class Retargeted:
         Per axis, the walk chosen: ``{"x": {"walk", "subject", "stance_class", "distance_m"}, ...}``.
     corrections : dict
         ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
-    reach_margin : float
-        Smallest distance between the ankle and the edge of its reach (0.999 (femur + tibia)
-        from the hip) over the curve, metres.
+    skeleton : Skeleton
+        The target it was made for.
     double_support : list of (float, float)
         Phase intervals (of the left cycle) with both feet in support.
     timing : str
@@ -122,12 +122,19 @@ class Retargeted:
     hypotheses: Hypotheses
     chosen: dict[str, dict[str, Any]]
     corrections: dict[str, float]
-    reach_margin: float
+    skeleton: Skeleton
     double_support: list[tuple[float, float]]
     timing: str
     speed_profile: AverageSpeedProfile
     placement: str = "segments"
     _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
+
+    @cached_property
+    def reach_margin(self) -> float:
+        """Smallest distance between an ankle and the edge of its reach (0.999 (femur + tibia) from
+        its hip, the pelvis placed at best within its limits) over the cycle, metres (computed on
+        first use: the validation, which compares curves, never needs it)."""
+        return _reach_margin(self, self.skeleton)
 
     def phases_at(self, time: np.ndarray) -> np.ndarray:
         """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
@@ -344,12 +351,12 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         duration, speed, timing = _duration(replace(hypotheses, step=step), x_walk, leg)
         right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
         result = Retargeted(loop, right, duration, speed, replace(hypotheses, step=step, stance_height=height,
-                            speed=speed), chosen, corrections, 0.0, _double_support(x_walk), timing, profile, placement)
-        result.reach_margin = _reach_margin(result, skeleton)
+                            speed=speed), chosen, corrections, skeleton, _double_support(x_walk), timing, profile,
+                            placement)
         return result
 
     result = build(hypotheses.step, hypotheses.stance_height)
-    if result.reach_margin < 0 and check_reach:
+    if check_reach and result.reach_margin < 0:
         _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
     return result
 
