@@ -24,10 +24,10 @@ from scipy.optimize import least_squares
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # the source tree, and the walker of the tests
-import walker  # noqa: E402
-
 from gaitexport.ik import IKSettings, solve  # noqa: E402
 from gaitexport.skeleton import forward_kinematics  # noqa: E402
+
+import walker  # noqa: E402
 
 FRAMES = 100
 TOLERANCE = 1e-4

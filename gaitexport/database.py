@@ -20,12 +20,11 @@ import json
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 from . import __version__
 from .capture.trial import file_sha256
@@ -217,23 +216,30 @@ def _identify_licence(text: str) -> str | None:
     return None
 
 
+_LICENCE_FILES = ("LICENSE", "LICENSE.txt", "LICENSE.md", "LICENCE", "LICENCE.txt", "COPYING")
+
+
+@lru_cache(maxsize=None)
+def _folder_licence(folder: Path, root: Path) -> str:
+    """The licence that applies in a folder (resolved paths), looked up once per folder."""
+    for name in _LICENCE_FILES:
+        candidate = folder / name
+        if candidate.is_file():
+            text = candidate.read_text(encoding="utf-8", errors="replace")
+            shown = candidate.relative_to(root) if candidate.is_relative_to(root) else candidate.name
+            return _identify_licence(text) or f"see {shown}"
+    if folder == root or folder.parent == folder or not folder.is_relative_to(root):
+        return "unstated"
+    return _folder_licence(folder.parent, root)
+
+
 def find_licence(path: Path, root: Path) -> str:
     """The licence of a capture: the nearest LICENSE file between its folder and the build root.
 
     Returns an SPDX identifier, ``"see <file>"`` for a licence file that is not recognised, or
     ``"unstated"``.
     """
-    folder = path.parent.resolve()
-    root = root.resolve()
-    while True:
-        for name in ("LICENSE", "LICENSE.txt", "LICENSE.md", "LICENCE", "LICENCE.txt", "COPYING"):
-            candidate = folder / name
-            if candidate.is_file():
-                text = candidate.read_text(encoding="utf-8", errors="replace")
-                return _identify_licence(text) or f"see {candidate.relative_to(root) if candidate.is_relative_to(root) else candidate.name}"
-        if folder == root or folder.parent == folder or not folder.is_relative_to(root):
-            return "unstated"
-        folder = folder.parent
+    return _folder_licence(path.parent.resolve(), root.resolve())
 
 
 def capture_files(paths: Iterable[str | Path]) -> list[Path]:
@@ -378,6 +384,7 @@ def build_database(
     from .capture.labels import builtin_maps
 
     paths = list(paths)
+    _folder_licence.cache_clear()  # one lookup per folder and build: a LICENSE may change between builds
     files = capture_files(paths)
     root = _build_root(paths)
     labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()

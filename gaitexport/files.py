@@ -9,7 +9,6 @@ import json
 import os
 import tempfile
 from pathlib import Path
-
 from typing import Any
 
 from .errors import ExportError, InputError

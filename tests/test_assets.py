@@ -251,8 +251,9 @@ def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
 
 
 def test_descriptor_targets_get_generated_bones(tmp_path):
-    from gaitexport.descriptor import load_descriptor
     from pxr import Usd
+
+    from gaitexport.descriptor import load_descriptor
 
     walk = generate(DATABASE, load_descriptor(FIXTURES / "lucy.json"), Hypotheses(step=0.35, spacing=0.04))
     paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "d", ["usda"])

@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import walker
 from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.cycles import extract_cycles, fill_gaps
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps, load_label_map
 from gaitexport.errors import CaptureError, InputError
+
+import walker
 
 MM = 1e-3
 LABELS = builtin_maps()

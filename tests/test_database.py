@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
-import walker
 from gaitexport.cli import main
 from gaitexport.database import build_database, load_database, stance_class, write_database
 from gaitexport.errors import DatabaseError, InputError
+
+import walker
 
 
 @pytest.fixture(scope="module")

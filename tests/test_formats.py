@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import walker
 from gaitexport.capture.bvh import CMU_UNIT, bvh_trial, read_bvh
 from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.capture.opensim import mot_trial, read_mot, read_osim_skeleton
 from gaitexport.errors import CaptureError
+
+import walker
 
 MM = 1e-3
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import walker
 from gaitexport.errors import SolveError
 from gaitexport.ik import IKSettings, solve
 from gaitexport.skeleton import DOF_NAMES, N_DOF, Skeleton, forward_kinematics
+
+import walker
 
 SKELETON = walker.SKELETON
 TILT = DOF_NAMES.index("pelvis_tilt")
