@@ -375,9 +375,8 @@ def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                             stance_height=cm_to_m(h["stance_height_cm"]), speed=h["speed_m_s"],
                             cadence=h["cadence_steps_min"], froude=h["froude"])
     settings = IKSettings(**record["solver"])
-    blend = len(record["chosen"]["x"].get("blend", [None]))
     walk = generate(database, target, hypotheses, fps=record["timing"]["fps"], cycles=record["timing"]["cycles"],
-                    settings=settings, blend=blend)
+                    settings=settings, **record["retargeting"])
     difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else float("inf")
     if difference > 1e-6:
         raise GaitExportError(args.asset, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",

@@ -75,7 +75,8 @@ class Motion:
 
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: float = DEFAULT_FPS,
-             cycles: int = 1, settings: IKSettings | None = None, blend: int = 1) -> Motion:
+             cycles: int = 1, settings: IKSettings | None = None, blend: int = 1,
+             placement: str = "segments") -> Motion:
     """Retarget, time, solve and place a walk.
 
     Parameters
@@ -90,12 +91,14 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: fl
     settings : IKSettings, optional
     blend : int
         Walks blended per axis (1: the paper's nearest walk).
+    placement : {"segments", "cycle"}
+        How the average speed profile places the ankle along the curve.
 
     Raises
     ------
     HypothesisError, SolveError
     """
-    result = retarget(database, target.skeleton, hypotheses, blend=blend)
+    result = retarget(database, target.skeleton, hypotheses, blend=blend, placement=placement)
     frames_per_cycle = max(8, int(round(result.duration * fps)))
     time = np.arange(frames_per_cycle * cycles + 1) / fps  # the last frame closes the last cycle
     left, right = result.ankles_at(time)

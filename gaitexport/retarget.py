@@ -113,6 +113,10 @@ class Retargeted:
     timing : str
         How the duration was set.
     speed_profile : AverageSpeedProfile
+    placement : {"segments", "cycle"}
+        How the ASP places the ankle (:meth:`phases_at`).
+    blend : int
+        Walks blended per axis (1: the paper's nearest walk).
     """
 
     loop_left: HermiteLoop
@@ -127,6 +131,7 @@ class Retargeted:
     timing: str
     speed_profile: AverageSpeedProfile
     placement: str = "segments"
+    blend: int = 1
     _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
 
     @cached_property
@@ -352,7 +357,7 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
         result = Retargeted(loop, right, duration, speed, replace(hypotheses, step=step, stance_height=height,
                             speed=speed), chosen, corrections, skeleton, _double_support(x_walk), timing, profile,
-                            placement)
+                            placement, blend)
         return result
 
     result = build(hypotheses.step, hypotheses.stance_height)

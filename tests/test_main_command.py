@@ -190,3 +190,16 @@ def test_sweep_grid_csv_and_plot(tmp_path):
 def test_sweep_bad_options(tmp_path, argv, message):
     code, _, err = run(["sweep", str(FIXTURES / "lucy.json"), *argv, "-o", str(tmp_path / "s")])
     assert code == 2 and message in err and not list(tmp_path.iterdir())
+
+
+def test_reproduce_a_blended_walk_from_its_record(tmp_path):
+    """The retargeting settings travel in the record: a walk blended from 3 walks per axis reruns
+    to the same angles."""
+    code, _, err = run([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "--blend", "3",
+                        "-o", str(tmp_path / "blended"), "--format", "glb"])
+    assert code == 0, err
+    record, _ = read_asset(tmp_path / "blended.glb")
+    assert record["retargeting"] == {"blend": 3, "placement": "segments"}
+    assert len(record["chosen"]["x"]["blend"]) == 3
+    code, out, err = run(["reproduce", str(tmp_path / "blended.glb"), "-o", str(tmp_path / "again"), "--format", "glb"])
+    assert code == 0 and "joint angles equal to the archived ones" in out, err
