@@ -25,7 +25,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         When the folder does not exist or cannot be written.
     """
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
     try:
         handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:

@@ -6,7 +6,6 @@ The writers are the only places that reorder quaternions or cast to float32.
 from __future__ import annotations
 
 import os
-import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -63,7 +62,7 @@ def check_output(prefix: Path, formats: list[str]) -> None:
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
         raise ExportError("--format", ",".join(unknown), "unknown format", f"use some of {','.join(FORMATS)}")
-    folder = prefix.parent if str(prefix.parent) else Path(".")
+    folder = prefix.parent
     if not folder.is_dir() or not os.access(folder, os.W_OK):
         raise ExportError(folder, "-", "the output folder does not exist or cannot be written",
                           "create it, or give -o in a writable folder")
@@ -72,7 +71,7 @@ def check_output(prefix: Path, formats: list[str]) -> None:
 def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: list[str]) -> list[Path]:
     """Write every asset, all or none: into a scratch folder beside them, then moved into place."""
     check_output(prefix, formats)
-    folder = prefix.parent if str(prefix.parent) else Path(".")
+    folder = prefix.parent
     with tempfile.TemporaryDirectory(dir=folder, prefix=f".{prefix.name}.") as scratch:
         staged: list[Path] = []
         for name in formats:
@@ -84,5 +83,4 @@ def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: li
         except OSError as exc:
             raise ExportError(folder, "-", f"cannot move the assets into place ({exc.strerror})",
                               "check the folder's permissions") from None
-    shutil.rmtree(scratch, ignore_errors=True)
     return final

@@ -180,7 +180,7 @@ def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
     if suffix not in USD_SUFFIXES:
         raise ExportError(path, "-", f"not a USD extension {suffix!r}", "use .usda, .usdc or .usdz")
     stage = build_stage(walk, record)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
     try:
         with tempfile.TemporaryDirectory(dir=folder, prefix=f".{path.name}.") as scratch:
             layer_path = Path(scratch) / ("walk.usdc" if suffix == ".usdz" else f"walk{suffix}")
