@@ -139,7 +139,7 @@ class Retargeted:
         """Smallest distance between an ankle and the edge of its reach (0.999 (femur + tibia) from
         its hip, the pelvis placed at best within its limits) over the cycle, metres (computed on
         first use: the validation, which compares curves, never needs it)."""
-        return _reach_margin(self, self.skeleton)
+        return _reach_margin(self)
 
     def phases_at(self, time: np.ndarray) -> np.ndarray:
         """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
@@ -248,10 +248,11 @@ def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
     return np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
 
 
-def _reach_margin(walk: Retargeted, skeleton: Skeleton, samples: int = 400) -> float:
+def _reach_margin(walk: Retargeted, samples: int = 400) -> float:
     """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
     (within its list and rotation limits) for both ankles at once; for that orientation, the
     smaller of the two legs' margins (0.999 (femur + tibia) minus the hip-ankle distance)."""
+    skeleton = walk.skeleton
     time = np.linspace(0.0, walk.duration, samples, endpoint=False)
     left, right = walk.ankles_at(time)
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
