@@ -37,6 +37,19 @@ class _UsageError(Exception):
 SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
 
 
+def _target_options(parser: argparse.ArgumentParser) -> None:
+    """The options the main job and the sweep share: the skeleton, its stance, the database."""
+    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                        help="a bone scene (.glb/.gltf), a skeleton descriptor (.json), or bone mesh files")
+    stance = parser.add_mutually_exclusive_group()
+    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
+    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
+    parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
+    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
 def _job_parser() -> _Parser:
     parser = _Parser(
         prog="gaitexport",
@@ -44,23 +57,15 @@ def _job_parser() -> _Parser:
         f"Other commands: {', '.join(SUBCOMMANDS)} (gaitexport COMMAND --help).",
     )
     parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
-    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
-                        help="a bone scene (.glb/.gltf), a skeleton descriptor (.json), or bone mesh files")
+    _target_options(parser)
     parser.add_argument("--step", type=float, help="step length, cm (default: from the database for this leg)")
     parser.add_argument("--spacing", type=float, help="foot spacing, cm (default: from the database for this leg)")
-    stance = parser.add_mutually_exclusive_group()
-    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
-    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
     parser.add_argument("--speed", type=float, help="walking speed, m/s (default: dynamic similarity)")
-    parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
     parser.add_argument("-o", "--output", type=Path, help="output path prefix (default: INPUT's stem + _walk)")
     parser.add_argument("--format", default="usda,glb", help="comma-separated: usda,usdc,usdz,glb,gltf,mot,csv,png")
-    parser.add_argument("--fps", type=float, default=24.0, help="frames per second of the assets (default 24)")
     parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
     parser.add_argument("--blend", type=int, default=1, help="walks blended per axis (default 1: the nearest)")
-    parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
-    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -95,18 +100,11 @@ def _parser() -> _Parser:
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     sweep = commands.add_parser("sweep", help="run a grid of step x spacing hypotheses in parallel")
-    sweep.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="bone scene, descriptor or bone files")
+    _target_options(sweep)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
-    stance = sweep.add_mutually_exclusive_group()
-    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees (default: the target's)")
-    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
-    sweep.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
     sweep.add_argument("-o", "--output", type=Path, help="output prefix for .csv and .png (default: INPUT's stem + _sweep)")
     sweep.add_argument("--jobs", type=int, help="parallel processes (default: the number of cores)")
-    sweep.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
-    sweep.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
-    sweep.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
     inspect.add_argument("asset", type=Path)
     reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
