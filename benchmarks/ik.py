@@ -78,8 +78,9 @@ def main() -> None:
           f"numpy {np.__version__}")
     print(f"one {FRAMES}-frame cycle, both legs")
     for tolerance, error, elapsed in rows:
+        target = "   (target <= 20 ms)" if tolerance == TOLERANCE else ""
         print(f"gaitexport.ik.solve (tolerance {tolerance * 1000:.2g} mm): {elapsed * 1000:8.1f} ms   "
-              f"max error {error * 1000:.2g} mm   (target <= 20 ms)")
+              f"max error {error * 1000:.2g} mm{target}")
     print(f"least_squares per frame (defaults):   {theirs_time * 1000:8.1f} ms   max error {theirs_error * 1000:.2g} mm")
     comparable = next(elapsed for tolerance, error, elapsed in reversed(rows) if error <= max(theirs_error, TOLERANCE))
     print(f"ratio: {theirs_time / comparable:.1f}")

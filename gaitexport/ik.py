@@ -7,6 +7,15 @@ the solver iterates the paper's equation (1)::
 
 until both ankles are within ``tolerance`` (0.1 mm) of their targets, or an iteration cap (then
 the frame is flagged as not converged). ``J`` is the analytic 6 x 11 Jacobian of the two ankles.
+A frame's first step asks for ``dX`` less the second-order part of the ankles' motion that the
+Jacobian will not predict, extrapolated from the previous two frames' first steps, where it is
+measured: along a gait cycle one step then usually lands within tolerance (1.1 iterations per
+frame instead of 1.8). Convergence is always tested on the true error.
+
+Speed (``benchmarks/ik.py``): one pose at a time, the matrices are 3 x 3 to 11 x 11, where numpy's
+per-call overhead costs more than the arithmetic. The chain's rotations, joint centres and
+Jacobian are therefore computed in plain floats; numpy does the matrix products and the
+inertia; LAPACK is called directly for the small symmetric systems.
 
 * Minimum rotational kinetic energy: ``J+`` is the pseudo-inverse weighted by the joint-space
   inertia ``M`` of the chain, ``J+ = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1`` with
@@ -35,9 +44,11 @@ Targets beyond the leg's reach are an error naming the frame and the shortfall, 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.linalg.lapack import dposv, dsyev
 
 from .errors import SolveError
 from .skeleton import DOF_AXES, DOF_NAMES, N_DOF, Skeleton
@@ -153,15 +164,34 @@ class IKResult:
         }
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (numpy's is slow for a few rows)."""
-    return a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]
+_PARENT = (-1, 0, 1, 2, 3, 4, 5, 2, 7, 8, 9)
+"""The DOF whose frame each DOF's frame turns from (-1: the world): pelvis, then each leg."""
+_CENTRES = ("pelvis", "hip_left", "knee_left", "ankle_left", "hip_right", "knee_right", "ankle_right")
+_PIVOT = (0, 0, 0, 4, 4, 4, 5, 1, 1, 1, 2)
+"""The joint centre (index into :data:`_CENTRES`) each DOF's axis passes through."""
+_ANKLES = [3, 6]
+_MOVES = ((0, 3, (0, 1, 2, 7, 8, 9, 10)), (3, 6, (0, 1, 2, 3, 4, 5, 6)))
+"""(first Jacobian row, ankle centre, the DOFs that move it) of the left, then the right ankle."""
+_LONG_AXES = (9, 5, 10, 6)
+"""The DOFs whose frames' z axes are the left and right thighs', then the shanks' (knee to hip, ankle to knee)."""
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
-_LEG_ORDER = np.array([7, 3, 8, 4, 9, 5, 10, 6])
-# Jacobian layout: rows 0-2 the left ankle, 3-5 the right; (axis index, ankle row) of each entry.
-_J_DOFS = np.array([0, 1, 2, 0, 1, 2, 7, 8, 9, 10, 3, 4, 5, 6])
-_J_ANKLE = np.array([0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1])
+def _turn(frame: tuple, axis: int, angle: float) -> tuple:
+    """``frame @ R(e_axis, angle)`` for a rotation stored as a row-major 9-tuple.
+
+    At this size (3 x 3, one pose at a time) plain floats beat numpy's per-call overhead several
+    times over, and a turn about a coordinate axis mixes only two columns."""
+    c, s = math.cos(angle), math.sin(angle)
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = frame
+    if axis == 0:
+        return (m0, c * m1 + s * m2, c * m2 - s * m1, m3, c * m4 + s * m5, c * m5 - s * m4,
+                m6, c * m7 + s * m8, c * m8 - s * m7)
+    if axis == 1:
+        return (c * m0 - s * m2, m1, s * m0 + c * m2, c * m3 - s * m5, m4, s * m3 + c * m5,
+                c * m6 - s * m8, m7, s * m6 + c * m8)
+    return (c * m0 + s * m1, c * m1 - s * m0, m2, c * m3 + s * m4, c * m4 - s * m3, m5,
+            c * m6 + s * m7, c * m7 - s * m6, m8)
 
 
 class _Chain:
@@ -169,96 +199,108 @@ class _Chain:
 
     def __init__(self, skeleton: Skeleton) -> None:
         self.skeleton = skeleton
-        self.axes = np.array([DOF_AXES[name] for name in DOF_NAMES])
-        self.skew = np.array([[[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]] for a in self.axes], dtype=float)
-        self.skew2 = self.skew @ self.skew
-        self._eye9 = np.tile(np.eye(3).ravel(), (N_DOF, 1))
-        self._skew9, self._skew2_9 = self.skew.reshape(N_DOF, 9), self.skew2.reshape(N_DOF, 9)
-        self._parents = np.empty((N_DOF, 3, 3))
-        self._parents[0] = np.eye(3)
-        # Legs stacked as [left, right].
-        self.hip_offsets = np.array([[0.0, 0.5 * skeleton.hip_spacing, 0.0], [0.0, -0.5 * skeleton.hip_spacing, 0.0]])
+        axes = np.array([DOF_AXES[name] for name in DOF_NAMES])
+        self._axis = tuple(int(np.flatnonzero(axis)[0]) for axis in axes)  # DOF_AXES: signed unit axes
+        self._sign = tuple(float(axis[k]) for axis, k in zip(axes, self._axis))
+        half = 0.5 * skeleton.hip_spacing
+        # (thigh DOF, knee DOF, hip offset on the pelvis's y, femur, tibia) of the left, then the right leg
+        self._legs = ((9, 10, half, skeleton.femur_left, skeleton.tibia_left),
+                      (5, 6, -half, skeleton.femur_right, skeleton.tibia_right))
         self.femurs = np.array([skeleton.femur_left, skeleton.femur_right])
         self.tibias = np.array([skeleton.tibia_left, skeleton.tibia_right])
         self.lower, self.upper = skeleton.limits[:, 0], skeleton.limits[:, 1]
         self.rest = skeleton.rest_angles()
-        self._j_rows = (3 * _J_ANKLE[None, :] + np.arange(3)[:, None]).ravel()
-        self._j_cols = np.tile(_J_DOFS, (3, 1)).ravel()
+        self.quarter_span_squared, self.limit_sum = 0.25 * (self.upper - self.lower) ** 2, self.upper + self.lower
+        margin = 1e-6 * (self.upper - self.lower)
+        self.inside_lower, self.inside_upper = self.lower + margin, self.upper - margin  # steps are clipped to these
+        self.stance_mask = np.isin(np.arange(N_DOF), _STANCE_DOFS).astype(float)
         self._segments = _segment_table(skeleton)
 
-    def rotations(self, q: np.ndarray) -> np.ndarray:
-        """(11, 3, 3) rotation of each DOF (Rodrigues' formula on flattened matrices: fast at this size)."""
-        flat = self._eye9 + np.sin(q)[:, None] * self._skew9 + (1.0 - np.cos(q))[:, None] * self._skew2_9
-        return flat.reshape(N_DOF, 3, 3)
+    def _frames(self, q: np.ndarray) -> tuple[list, list, list]:
+        """Each DOF's frame (9-tuples), world axis (3-tuples), and the joint centres (3-tuples) in
+        :data:`_CENTRES` order."""
+        frames, axes = [], []
+        for j, angle in enumerate(q.tolist()):
+            parent = _IDENTITY if j == 0 else frames[_PARENT[j]]
+            k, sign = self._axis[j], self._sign[j]
+            frames.append(_turn(parent, k, sign * angle))
+            axes.append((sign * parent[k], sign * parent[3 + k], sign * parent[6 + k]))
+        centres = [(0.0, 0.0, 0.0)]
+        for thigh, shank, offset, femur, tibia in self._legs:
+            pelvis, t, s = frames[2], frames[thigh], frames[shank]
+            hip = (offset * pelvis[1], offset * pelvis[4], offset * pelvis[7])
+            knee = (hip[0] - femur * t[2], hip[1] - femur * t[5], hip[2] - femur * t[8])
+            centres += [hip, knee, (knee[0] - tibia * s[2], knee[1] - tibia * s[5], knee[2] - tibia * s[8])]
+        return frames, axes, centres
 
-    def pose(self, q: np.ndarray):
-        """World joint axes (11, 3), pivots (11, 3), ankles (2, 3), hips, knees (2, 3), thigh and shank axes (2, 3)."""
-        r = self.rotations(q)
-        legs = r[_LEG_ORDER].reshape(4, 2, 3, 3)  # [flexion, adduction, rotation, knee] x [left, right]
-        p01 = r[0] @ r[1]
-        pelvis = p01 @ r[2]
-        flexed = pelvis @ legs[0]
-        abducted = flexed @ legs[1]
-        thigh = abducted @ legs[2]
-        shank = thigh @ legs[3]
-        hips = self.hip_offsets @ pelvis.T
-        knees = hips - self.femurs[:, None] * thigh[:, :, 2]
-        ankles = knees - self.tibias[:, None] * shank[:, :, 2]
-        parents = self._parents
-        parents[1], parents[2], parents[3], parents[7] = r[0], p01, pelvis, pelvis
-        parents[4:7] = flexed[1], abducted[1], thigh[1]
-        parents[8:11] = flexed[0], abducted[0], thigh[0]
-        axes = np.einsum("jab,jb->ja", parents, self.axes)
-        pivots = np.zeros((N_DOF, 3))
-        pivots[3:6], pivots[6] = hips[1], knees[1]
-        pivots[7:10], pivots[10] = hips[0], knees[0]
-        return axes, pivots, ankles, hips, knees, thigh[:, :, 2], shank[:, :, 2]
+    def hips(self, q: np.ndarray) -> np.ndarray:
+        """The hips (2, 3) [left, right], metres, at pose ``q`` (11,) radians."""
+        centres = self._frames(q)[2]
+        return np.array([centres[1], centres[4]])
 
-    def kinematics(self, q: np.ndarray, with_inertia: bool = False):
-        """Ankles (2, 3) [left, right], Jacobian (6, 11), and optionally the inertia (11, 11)."""
-        axes, pivots, ankles, hips, knees, thigh_axes, shank_axes = self.pose(q)
-        entries = _cross(axes[_J_DOFS], ankles[_J_ANKLE] - pivots[_J_DOFS])
-        jacobian = np.zeros((6, N_DOF))
-        jacobian[self._j_rows, self._j_cols] = entries.T.ravel()
-        if not with_inertia:
-            return ankles, jacobian, None
-        return ankles, jacobian, self._inertia(axes, pivots, hips, knees, ankles, thigh_axes, shank_axes)
+    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ankles (6,) [left x y z, right x y z], metres, and their analytic Jacobian (6, 11), metres
+        per radian.
 
-    def _inertia(self, axes, pivots, hips, knees, ankles, thigh_axes, shank_axes) -> np.ndarray:
-        """Joint-space inertia of the chain and the upper body it carries (per unit body mass)."""
+        Column ``j`` of the Jacobian, for each ankle that DOF ``j`` moves, is the cross product of
+        its world axis with the lever from its pivot to the ankle. It is built from scalars: for
+        one 6 x 11 matrix, numpy's per-call overhead would cost twice the arithmetic."""
+        frames, axes, centres = self._frames(q)
+        rows = [[0.0] * N_DOF for _ in range(6)]
+        for first_row, ankle, dofs in _MOVES:
+            ax, ay, az = centres[ankle]
+            for j in dofs:
+                px, py, pz = centres[_PIVOT[j]]
+                lx, ly, lz = ax - px, ay - py, az - pz
+                ux, uy, uz = axes[j]
+                rows[first_row][j] = uy * lz - uz * ly
+                rows[first_row + 1][j] = uz * lx - ux * lz
+                rows[first_row + 2][j] = ux * ly - uy * lx
+        return np.array(centres[_ANKLES[0]] + centres[_ANKLES[1]]), np.array(rows)
+
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia (11, 11) of the chain and the upper body it carries, per unit body
+        mass (m^2): ``sum_k m_k Jv_k^T Jv_k + Jw_k^T I_k Jw_k`` over the segments ``k``."""
+        frames, axes, centres = self._frames(q)
         table = self._segments
-        trunk_axis = axes[2] / np.linalg.norm(axes[2])  # the pelvis's own z: its last DOF's axis
-        centres = np.concatenate([
-            (table.hat_height * trunk_axis)[None, :],
-            hips - table.thigh_com[:, None] * thigh_axes,
-            knees - table.shank_com[:, None] * shank_axes,
-            ankles,
-        ])
-        directions = np.concatenate([trunk_axis[None, :], thigh_axes, shank_axes, shank_axes])
-        linear = np.zeros((7, N_DOF, 3))
-        angular = np.zeros((7, N_DOF, 3))
+        vectors = np.array(axes + centres + [frames[j][2::3] for j in _LONG_AXES])
+        axes, centres = vectors[:N_DOF], vectors[N_DOF:N_DOF + len(_CENTRES)]
+        directions = vectors[table.direction_rows]
+        masses_centres = centres[table.proximal] - table.proximal_to_centre * directions
         segment, dof = table.pairs
-        linear[segment, dof] = _cross(axes[dof], centres[segment] - pivots[dof])
-        angular[segment, dof] = axes[dof]
-        along = directions[:, :, None] * directions[:, None, :]
-        tensors = table.masses[:, None, None] * (
-            table.transverse[:, None, None] ** 2 * (np.eye(3) - along) + table.axial[:, None, None] ** 2 * along)
-        return (np.einsum("k,kia,kja->ij", table.masses, linear, linear)
-                + np.einsum("kia,kab,kjb->ij", angular, tensors, angular))
+        pair_axes = axes[dof]
+        lever = masses_centres[segment] - centres[table.pair_pivots]
+        linear = np.zeros((7, N_DOF, 3))  # velocity of each segment's centre of mass per unit DOF rate
+        angular = np.zeros((7, N_DOF, 3))  # its angular velocity per unit DOF rate
+        linear[segment, dof] = table.root_masses * (
+            pair_axes[:, [1, 2, 0]] * lever[:, [2, 0, 1]] - pair_axes[:, [2, 0, 1]] * lever[:, [1, 2, 0]])
+        angular[segment, dof] = pair_axes
+        tensors = table.isotropic + table.anisotropic * (directions[:, :, None] * directions[:, None, :])
+        return _by_dof(linear) @ _by_dof(linear).T + _by_dof(angular @ tensors) @ _by_dof(angular).T
+
+
+def _by_dof(per_segment: np.ndarray) -> np.ndarray:
+    """(segments, 11, 3) -> (11, 3 segments): one row per DOF, for sums over segments as a matmul."""
+    return per_segment.transpose(1, 0, 2).reshape(N_DOF, -1)
 
 
 @dataclass(frozen=True)
 class _SegmentTable:
     """Inertial parameters of the chain's segments, per unit body mass, in the order
-    HAT (on the pelvis), left thigh, right thigh, left shank, right shank, left foot, right foot."""
+    HAT (on the pelvis), left thigh, right thigh, left shank, right shank, left foot, right foot.
 
-    masses: np.ndarray
-    transverse: np.ndarray
-    axial: np.ndarray
-    thigh_com: np.ndarray
-    shank_com: np.ndarray
-    hat_height: float
-    pairs: tuple[np.ndarray, np.ndarray]
+    A segment's inertia tensor about its centre of mass, of unit axis ``d``, is
+    ``m (r_t^2 (I - d d^T) + r_a^2 d d^T) = isotropic + anisotropic d d^T`` (transverse and
+    axial radii of gyration ``r_t``, ``r_a``)."""
+
+    isotropic: np.ndarray  # (7, 3, 3) m r_t^2 I, m^2
+    anisotropic: np.ndarray  # (7, 1, 1) m (r_a^2 - r_t^2), m^2
+    proximal: np.ndarray  # (7,) the joint centre (index into _CENTRES) each segment hangs from
+    proximal_to_centre: np.ndarray  # (7, 1) from it to the centre of mass, down the segment's axis, m
+    direction_rows: np.ndarray  # (7,) the row of the segment's long axis among the inertia's vectors
+    pairs: tuple[np.ndarray, np.ndarray]  # (segment, DOF) index pairs: which DOFs move each segment
+    pair_pivots: np.ndarray  # the joint centre each pair's DOF turns about
+    root_masses: np.ndarray  # (pairs, 1) square root of each pair's segment mass fraction
 
 
 def _segment_table(skeleton: Skeleton) -> _SegmentTable:
@@ -270,14 +312,22 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
     m_shank, com_shank, gyration_shank = WINTER["shank"]
     m_foot = WINTER["foot"][0]
     pelvis, left_hip, right_hip = [0, 1, 2], [0, 1, 2, 7, 8, 9], [0, 1, 2, 3, 4, 5]
+    masses = np.array([m_hat, m_thigh, m_thigh, m_shank, m_shank, m_foot, m_foot])
+    transverse = np.r_[gyration_hat * hat_length, gyration_thigh * femurs, gyration_shank * tibias, 0.0, 0.0]
+    axial = np.r_[gyration_hat * hat_length, _AXIAL_GYRATION * femurs, _AXIAL_GYRATION * tibias, 0.0, 0.0]
+    segment, dof = _pairs([pelvis, left_hip, right_hip, left_hip + [10], right_hip + [6], left_hip + [10],
+                           right_hip + [6]])
     return _SegmentTable(
-        masses=np.array([m_hat, m_thigh, m_thigh, m_shank, m_shank, m_foot, m_foot]),
-        transverse=np.r_[gyration_hat * hat_length, gyration_thigh * femurs, gyration_shank * tibias, 0.0, 0.0],
-        axial=np.r_[gyration_hat * hat_length, _AXIAL_GYRATION * femurs, _AXIAL_GYRATION * tibias, 0.0, 0.0],
-        thigh_com=com_thigh * femurs,
-        shank_com=com_shank * tibias,
-        hat_height=com_hat * hat_length,
-        pairs=_pairs([pelvis, left_hip, right_hip, left_hip + [10], right_hip + [6], left_hip + [10], right_hip + [6]]),
+        isotropic=(masses * transverse**2)[:, None, None] * np.eye(3),
+        anisotropic=(masses * (axial**2 - transverse**2))[:, None, None],
+        proximal=np.array([_CENTRES.index(name) for name in (
+            "pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")]),
+        # the HAT's centre of mass is above the pelvis centre, up its axis; the feet's at the ankles
+        proximal_to_centre=np.r_[-com_hat * hat_length, com_thigh * femurs, com_shank * tibias, 0.0, 0.0][:, None],
+        direction_rows=np.array([2, 18, 19, 20, 21, 20, 21]),  # pelvis z, then _LONG_AXES: thighs, shanks (twice)
+        pairs=(segment, dof),
+        pair_pivots=np.array(_PIVOT)[dof],
+        root_masses=np.sqrt(masses)[segment][:, None],
     )
 
 
@@ -287,82 +337,118 @@ def _pairs(dofs_per_segment: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     return np.array(segments), np.array([d for dofs in dofs_per_segment for d in dofs])
 
 
-def _limit_gradient(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    span = upper - lower
-    return span**2 * (2.0 * q - upper - lower) / (4.0 * (upper - q) ** 2 * (q - lower) ** 2)
+def _limit_gradient(chain: _Chain, q: np.ndarray) -> np.ndarray:
+    """Gradient of ``sum((max - min)^2 / (4 (max - q)(q - min)))``, (11,) per radian."""
+    return chain.quarter_span_squared * (2.0 * q - chain.limit_sum) / ((chain.upper - q) * (q - chain.lower)) ** 2
 
 
-def _weighted_pinv(jacobian: np.ndarray, weight_inverse: np.ndarray, q: np.ndarray,
-                   settings: IKSettings) -> tuple[np.ndarray, float]:
-    """``W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1`` and the damping ``lambda`` used.
+def _weighted_pinv_solve(jacobian: np.ndarray, weight_inverse: np.ndarray, q: np.ndarray,
+                         settings: IKSettings, rhs: np.ndarray) -> tuple[np.ndarray, float]:
+    """``W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1 rhs`` (``rhs``: (6, k)) and the damping ``lambda`` used.
 
     This chain is singular only when a knee is (nearly) straight: the smallest singular value of
-    ``J W^-1/2`` is computed, and damping applied, only then."""
+    ``J W^-1/2`` is computed, and damping applied, only then. LAPACK is called directly (``dsyev``
+    for the eigenvalues, ``dposv``, Cholesky, for the 6 x 6 system): at this size numpy's wrappers
+    cost several times the arithmetic."""
     weighted = jacobian @ weight_inverse
     gram = weighted @ jacobian.T
     damping = 0.0
     if min(abs(q[6]), abs(q[10])) < settings.straight_knee:
-        smallest = float(np.sqrt(max(np.linalg.eigvalsh(gram)[0], 0.0)))
+        eigenvalues = dsyev(gram, compute_v=0)[0]
+        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0))
         if smallest < settings.damping_threshold:
             damping = settings.damping_max * float(np.sqrt(1.0 - (smallest / settings.damping_threshold) ** 2))
             gram = gram + damping**2 * np.eye(6)
-    return weighted.T @ np.linalg.inv(gram), damping
+    _, solution, info = dposv(gram, rhs)
+    if info != 0:  # singular and undamped (a knee exactly straight, bent less than straight_knee)
+        solution = np.linalg.pinv(gram) @ rhs
+    return weighted.T @ solution, damping
 
 
 def _bounded(step: np.ndarray, largest: float) -> np.ndarray:
     """The step scaled down so that no DOF moves by more than ``largest`` radians."""
-    biggest = float(np.max(np.abs(step)))
+    biggest = max(map(abs, step.tolist()))
     return step if biggest <= largest else step * (largest / biggest)
 
 
+def _larger_norm(offset: np.ndarray) -> float:
+    """The larger of the two ankles' distances in a (6,) [left xyz, right xyz] offset, metres."""
+    x0, y0, z0, x1, y1, z1 = offset.tolist()
+    return math.sqrt(max(x0 * x0 + y0 * y0 + z0 * z0, x1 * x1 + y1 * y1 + z1 * z1))
+
+
 def _weight_inverse(inertia: np.ndarray, weight: float) -> np.ndarray:
-    scale = np.mean(np.diag(inertia))
-    return np.linalg.inv((1.0 - weight) * scale * np.eye(N_DOF) + weight * inertia) * scale
+    """``W^-1`` for ``W = ((1 - w) s I + w M) / s``, ``s`` the mean of ``diag M`` (SPD: by Cholesky)."""
+    scale = float(np.trace(inertia)) / N_DOF
+    weight_matrix = (1.0 - weight) * np.eye(N_DOF) + (weight / scale) * inertia
+    _, inverse, info = dposv(weight_matrix, np.eye(N_DOF))
+    return inverse if info == 0 else np.linalg.inv(weight_matrix)
 
 
 @dataclass
 class _State:
-    """The pose being solved and its kinematics, carried from frame to frame (the warm start)."""
+    """The pose being solved and its kinematics, carried from frame to frame (the warm start).
+
+    ``bend`` is the part of the ankles' displacement in the last frame's first step that the
+    Jacobian did not predict (its second-order part, (6,) metres); ``expected_bend``, the next
+    frame's, extrapolated linearly from the last two frames'."""
 
     q: np.ndarray
     ankles: np.ndarray
     jacobian: np.ndarray
     weight_inverse: np.ndarray
+    bend: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    expected_bend: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    def learn_bend(self, bend: np.ndarray) -> None:
+        self.bend, self.expected_bend = bend, 2.0 * bend - self.bend
+
+    def forget_bend(self) -> None:
+        self.bend, self.expected_bend = np.zeros(6), np.zeros(6)
 
 
 def _secondary(chain: _Chain, q: np.ndarray, settings: IKSettings) -> np.ndarray:
-    delta = -settings.weight_limits * _limit_gradient(q, chain.lower, chain.upper)
-    delta[_STANCE_DOFS] += settings.weight_stance * (chain.rest[_STANCE_DOFS] - q[_STANCE_DOFS])
-    return delta
+    """``delta`` of equation (1): the weighted sum of the secondary tasks' descent directions, (11,)."""
+    delta = -settings.weight_limits * _limit_gradient(chain, q)
+    return delta + settings.weight_stance * chain.stance_mask * (chain.rest - q)
 
 
 def _solve_frame(chain: _Chain, state: _State, target: np.ndarray, settings: IKSettings, cap: int):
-    """Iterate equation (1) from ``state`` until the ankles are within tolerance; returns
-    (error, iterations, damping) and leaves the solution and its kinematics in ``state``."""
-    margin = 1e-6 * (chain.upper - chain.lower)
-    lower, upper = chain.lower + margin, chain.upper - margin
+    """Iterate equation (1) from ``state`` toward ``target`` ((6,) metres, [left, right]) until the
+    ankles are within tolerance; returns (error, iterations, damping) and leaves the solution and
+    its kinematics in ``state``.
+
+    The first step asks for the offset less the second-order part expected of it (extrapolated
+    from the previous frames' first steps): along a smooth trajectory one step then usually
+    lands within tolerance. The test of convergence is always on the true error."""
     largest_damping = 0.0
     for iteration in range(cap + 1):
         offset = target - state.ankles
-        error = float(np.sqrt(np.max(np.sum(offset * offset, axis=1))))
+        error = _larger_norm(offset)
         if error < settings.tolerance or iteration == cap:
             return error, iteration, largest_damping
-        pinv, damping = _weighted_pinv(state.jacobian, state.weight_inverse, state.q, settings)
-        largest_damping = max(largest_damping, damping)
-        primary = pinv @ (offset.reshape(6) * min(1.0, settings.max_task_step / error))
+        asked = offset
+        if iteration == 0 and _larger_norm(state.expected_bend) < 0.5 * error:
+            asked = offset - state.expected_bend
         delta = _secondary(chain, state.q, settings)
-        secondary = settings.null_gain * (delta - pinv @ (state.jacobian @ delta))
-        step = _bounded(primary, settings.max_joint_step) + _bounded(secondary, settings.max_null_step)
-        state.q = np.clip(state.q + step, lower, upper)
-        state.ankles, state.jacobian, _ = chain.kinematics(state.q)
+        rhs = np.array([asked * min(1.0, settings.max_task_step / _larger_norm(asked)), state.jacobian @ delta]).T
+        moves, damping = _weighted_pinv_solve(state.jacobian, state.weight_inverse, state.q, settings, rhs)
+        largest_damping = max(largest_damping, damping)
+        secondary = settings.null_gain * (delta - moves[:, 1])
+        step = _bounded(moves[:, 0], settings.max_joint_step) + _bounded(secondary, settings.max_null_step)
+        q = np.minimum(np.maximum(state.q + step, chain.inside_lower), chain.inside_upper)
+        ankles, jacobian = chain.kinematics(q)
+        if iteration == 0:
+            state.learn_bend(ankles - state.ankles - state.jacobian @ (q - state.q))
+        state.q, state.ankles, state.jacobian = q, ankles, jacobian
     return error, cap, largest_damping
 
 
 def _within_reach(chain: _Chain, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Targets beyond a leg's reach from its hip (at pose ``q``) pulled in along the hip-target line
+    """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at pose ``q``) pulled in along the hip-target line
     to 0.999 of the reach: the closest pose then stretches that leg toward its target and keeps
     the other on its own."""
-    _, _, _, hips, _, _, _ = chain.pose(q)
+    hips = chain.hips(q)
     reach = 0.999 * (chain.femurs + chain.tibias)
     offset = target - hips
     distance = np.linalg.norm(offset, axis=1)
@@ -376,7 +462,7 @@ def _retry(chain: _Chain, state: _State, target: np.ndarray, settings: IKSetting
     edge of the workspace (where the pelvis must move and its inertia weighting and damping slow
     that down), with the primary task alone and the unweighted pseudo-inverse."""
     attempts = [
-        (_State(chain.rest.copy(), *chain.kinematics(chain.rest)[:2], state.weight_inverse), settings),
+        (_State(chain.rest.copy(), *chain.kinematics(chain.rest), state.weight_inverse), settings),
         (_State(state.q.copy(), state.ankles, state.jacobian, np.eye(N_DOF)),
          replace(settings, weight_stance=0.0, weight_limits=0.0, weight_energy=0.0)),
     ]
@@ -395,7 +481,7 @@ def _check_reach(chain: _Chain, q: np.ndarray, targets: np.ndarray, frame: int, 
     """Raise when a target lies beyond its leg's reach from the hip (at the pose reached)."""
     if settings.on_unreachable == "closest":
         return
-    _, _, _, hips, _, _, _ = chain.pose(q)
+    hips = chain.hips(q)
     for row, name in ((0, "left"), (1, "right")):
         reach = chain.femurs[row] + chain.tibias[row]
         distance = float(np.linalg.norm(targets[row] - hips[row]))
@@ -431,33 +517,32 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
     """
     settings = settings or IKSettings()
     chain = _Chain(skeleton)
-    targets = np.stack([np.asarray(ankle_left, float), np.asarray(ankle_right, float)], axis=1)
+    targets = np.concatenate([np.asarray(ankle_left, float), np.asarray(ankle_right, float)], axis=1)  # (n, 6)
     n = len(targets)
     angles = np.empty((n, N_DOF))
     error = np.empty(n)
     iterations = np.empty(n, dtype=int)
     damping = np.empty(n)
-    margin = 1e-6 * (chain.upper - chain.lower)
     start = chain.rest if initial is None else np.asarray(initial, float)
-    q = np.clip(start, chain.lower + margin, chain.upper - margin)
-    ankles, jacobian, inertia = chain.kinematics(q, with_inertia=True)
-    state = _State(q, ankles, jacobian, _weight_inverse(inertia, settings.weight_energy))
+    q = np.clip(start, chain.inside_lower, chain.inside_upper)
+    state = _State(q, *chain.kinematics(q), _weight_inverse(chain.inertia(q), settings.weight_energy))
     for frame in range(n):
         target = targets[frame]
         if settings.on_unreachable == "closest":
-            target = _within_reach(chain, state.q, target)
+            target = _within_reach(chain, state.q, target.reshape(2, 3)).ravel()
         if frame and frame % settings.inertia_every == 0:
-            state.ankles, state.jacobian, inertia = chain.kinematics(state.q, with_inertia=True)
-            state.weight_inverse = _weight_inverse(inertia, settings.weight_energy)
+            state.weight_inverse = _weight_inverse(chain.inertia(state.q), settings.weight_energy)
         cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
         error[frame], iterations[frame], damping[frame] = _solve_frame(chain, state, target, settings, cap)
+        if frame == 0:  # its first step came from the reference stance: nothing to extrapolate from
+            state.forget_bend()
         if error[frame] >= settings.tolerance:
             state = _retry(chain, state, target, settings, error, iterations, damping, frame)
         if error[frame] >= settings.tolerance:
-            _check_reach(chain, state.q, targets[frame], frame, settings)
+            _check_reach(chain, state.q, targets[frame].reshape(2, 3), frame, settings)
         angles[frame] = state.q
-        offset = targets[frame] - state.ankles
-        error[frame] = float(np.sqrt(np.max(np.sum(offset * offset, axis=1))))
+        if settings.on_unreachable == "closest":  # solved for a target pulled within reach: the true error
+            error[frame] = _larger_norm(targets[frame] - state.ankles)
     converged = error < settings.tolerance
     if not converged.all() and settings.on_unreachable != "closest":
         frames = np.flatnonzero(~converged)

@@ -123,7 +123,7 @@ def test_iteration_cap_is_said():
 def test_damped_least_squares_at_a_singular_jacobian():
     """A left leg that cannot move its ankle along one direction (rank-deficient rows): the
     pseudo-inverse is damped by the largest damping, and stays bounded."""
-    from gaitexport.ik import _weighted_pinv
+    from gaitexport.ik import _weighted_pinv_solve
 
     rng = np.random.default_rng(9)
     jacobian = rng.normal(size=(6, N_DOF))
@@ -131,8 +131,60 @@ def test_damped_least_squares_at_a_singular_jacobian():
     q = SKELETON.rest_angles()
     q[DOF_NAMES.index("knee_angle_l")] = 0.0  # a straight knee: the singularity test runs
     settings = IKSettings()
-    pinv, damping = _weighted_pinv(jacobian, np.eye(N_DOF), q, settings)
+    pinv, damping = _weighted_pinv_solve(jacobian, np.eye(N_DOF), q, settings, np.eye(6))
     assert damping == pytest.approx(settings.damping_max, rel=1e-6)
     assert np.isfinite(pinv).all() and np.linalg.norm(pinv, 2) <= 1 / (2 * settings.damping_max) + 1e-9
-    undamped, none = _weighted_pinv(jacobian, np.eye(N_DOF), SKELETON.rest_angles(), settings)
+    undamped, none = _weighted_pinv_solve(jacobian, np.eye(N_DOF), SKELETON.rest_angles(), settings, np.eye(6))
     assert none == 0.0  # bent knees: no singularity test, no damping
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_analytic_jacobian_equals_finite_differences_of_the_forward_kinematics(seed):
+    """The solver's scalar kinematics against the vectorized forward kinematics of the skeleton
+    module: ankles to 1e-12 m, Jacobian to central differences within 1e-7 m/rad (step 1e-6 rad)."""
+    from gaitexport.ik import _Chain
+
+    skeleton = Skeleton(0.41, 0.43, 0.39, 0.40, 0.19)  # asymmetric: each leg's lengths are its own
+    chain = _Chain(skeleton)
+    q = np.random.default_rng(seed).uniform(-0.6, 0.6, N_DOF)
+    ankles, jacobian = chain.kinematics(q)
+
+    def ankles_at(angles):
+        positions = forward_kinematics(skeleton, angles)
+        return np.concatenate([positions.ankle_left[0], positions.ankle_right[0]])
+
+    assert np.abs(ankles - ankles_at(q)).max() < 1e-12
+    step = 1e-6
+    numeric = np.stack([(ankles_at(q + step * e) - ankles_at(q - step * e)) / (2 * step) for e in np.eye(N_DOF)],
+                       axis=1)
+    assert np.abs(jacobian - numeric).max() < 1e-7
+
+
+def test_inertia_is_the_kinetic_energy_of_the_segments():
+    """``q'^T M q' / 2`` against the kinetic energy summed from the segments' centre-of-mass
+    velocities, by finite differences of their positions (thigh and shank only, one leg
+    moving), within 1e-6 relative; and M is symmetric positive definite."""
+    from gaitexport.ik import WINTER, _Chain
+
+    chain = _Chain(SKELETON)
+    q = SKELETON.rest_angles() + np.radians([0, 0, 0, 20, 5, 3, -30, 0, 0, 0, 0])
+    inertia = chain.inertia(q)
+    assert np.allclose(inertia, inertia.T, atol=1e-15) and np.linalg.eigvalsh(inertia)[0] > 0
+    rate = np.zeros(N_DOF)
+    rate[DOF_NAMES.index("knee_angle_r")] = 1.0  # only the right shank (and foot) move, about the knee
+    m_shank, com_shank, gyration_shank = WINTER["shank"]
+    tibia = SKELETON.tibia_right
+    # a shank turning at 1 rad/s about the knee: (m (c^2 + r^2) + m_foot) tibia^2 / 2, the foot a point mass
+    expected = 0.5 * (m_shank * ((com_shank * tibia) ** 2 + (gyration_shank * tibia) ** 2)
+                      + WINTER["foot"][0] * tibia**2)
+    assert 0.5 * rate @ inertia @ rate == pytest.approx(expected, rel=1e-6)
+
+
+def test_one_step_per_frame_along_a_smooth_cycle():
+    """The first step's extrapolated second-order correction: along the walker's 100-frame cycle,
+    at most 1.2 iterations per frame on average (1.8 without it), every frame within tolerance."""
+    phase = np.linspace(0.0, 1.0, 100, endpoint=False)
+    chain = forward_kinematics(SKELETON, walker.walker_angles(phase))
+    result = solve(SKELETON, chain.ankle_left, chain.ankle_right)
+    assert result.converged.all() and result.max_error < 1e-4
+    assert result.iterations[1:].mean() <= 1.2

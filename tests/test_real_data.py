@@ -196,8 +196,8 @@ def test_ik_tracks_the_opensim_cycles(cycle):
 def test_which_task_drives_the_difference_from_the_recorded_angles():
     """Each task switched off in turn (RMS difference from the recorded angles, degrees, printed).
     Measured: on the normal cycle the rest-stance task brings the angles closer to the recorded
-    ones (3.8 against 5.1 without it); on the crouch cycles it holds the pelvis away from their
-    tilted pelvis (crouch 1: 9.7 against 7.4, crouch 3: 9.9 against 8.4), but most of the
+    ones (3.8 against 5.0 without it); on the crouch cycles it holds the pelvis away from their
+    tilted pelvis (crouch 1: 9.7 against 7.6, crouch 3: 9.8 against 8.4), but most of the
     difference remains without any task: the redundancy itself."""
     from gaitexport.ik import IKSettings, solve
 
