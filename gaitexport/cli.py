@@ -15,6 +15,7 @@ from typing import TextIO
 
 from . import __version__, commands
 from .errors import GaitExportError
+from .retarget import DEFAULT_BLEND
 
 __all__ = ["main"]
 
@@ -64,7 +65,8 @@ def _job_parser() -> _Parser:
     parser.add_argument("-o", "--output", type=Path, help="output path prefix (default: INPUT's stem + _walk)")
     parser.add_argument("--format", default="usda,glb", help="comma-separated: usda,usdc,usdz,glb,gltf,mot,csv,png")
     parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
-    parser.add_argument("--blend", type=int, default=1, help="walks blended per axis (default 1: the nearest)")
+    parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
+                        help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     return parser
 
@@ -95,7 +97,8 @@ def _parser() -> _Parser:
     validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
     validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
     validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
-    validate.add_argument("--blend", type=int, default=1, help="walks blended per axis (default 1: the nearest)")
+    validate.add_argument("--blend", type=int, default=DEFAULT_BLEND,
+                          help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")

@@ -215,7 +215,11 @@ def _metres(centimetres: float | None) -> float | None:
 
 
 def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
-    chosen = {axis: {k: v for k, v in c.items() if k != "blend"} for axis, c in record["chosen"].items()}
+    chosen = {}
+    for axis, c in record["chosen"].items():
+        chosen[axis] = {k: v for k, v in c.items() if k != "blend"}
+        if "blend" in c:  # the full list is in the record; the report says how many and the nearest's weight
+            chosen[axis].update(blended_walks=len(c["blend"]), weight=c["blend"][0]["weight"])
     return {
         "outputs": [str(p) for p in outputs],
         "ik_max_error_mm": record["metrics"]["ik_max_error_mm"],
@@ -247,8 +251,10 @@ def _print_report(report: dict, out: TextIO) -> None:
     for note in report["notes"]:
         print(f"         {note}", file=out)
     for axis, c in report["chosen"].items():
-        print(f"chosen   {axis}: {c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
-              f"{m_to_cm(c['distance_m']):.2f} cm from the hypothesis", file=out)
+        blend = f"blend of {c['blended_walks']} walks, nearest " if "blended_walks" in c else ""
+        weight = f", weight {c['weight']:.3f}" if "weight" in c else ""
+        print(f"chosen   {axis}: {blend}{c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
+              f"{m_to_cm(c['distance_m']):.2f} cm from the hypothesis{weight}", file=out)
     k = report["corrections"]
     print(f"corrected step x{k['step_scale']:.4f}, spacing {m_to_cm(k['spacing_shift_m']):+.2f} cm, "
           f"stance {m_to_cm(k['stance_shift_m']):+.2f} cm", file=out)

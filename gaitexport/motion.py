@@ -16,7 +16,7 @@ import numpy as np
 from .database import Database
 from .descriptor import Target
 from .ik import IKResult, IKSettings, solve
-from .retarget import Hypotheses, Retargeted, retarget
+from .retarget import DEFAULT_BLEND, Hypotheses, Retargeted, retarget
 from .skeleton import ChainPositions, forward_kinematics
 
 __all__ = ["Motion", "generate", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
@@ -75,7 +75,7 @@ class Motion:
 
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: float = DEFAULT_FPS,
-             cycles: int = 1, settings: IKSettings | None = None, blend: int = 1,
+             cycles: int = 1, settings: IKSettings | None = None, blend: int = DEFAULT_BLEND,
              placement: str = "segments") -> Motion:
     """Retarget, time, solve and place a walk.
 
@@ -90,7 +90,7 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: fl
         Gait cycles to generate (the motion repeats, the root advances).
     settings : IKSettings, optional
     blend : int
-        Walks blended per axis (1: the paper's nearest walk).
+        Walks blended per axis (1: the paper's nearest walk; default :data:`~gaitexport.retarget.DEFAULT_BLEND`).
     placement : {"segments", "cycle"}
         How the average speed profile places the ankle along the curve.
 

@@ -4,9 +4,12 @@
    the target's leg length (femur + tibia); its step, spacing and stance height scale alike.
 2. Per-axis selection: the x components (points and tangents) come from the walk closest in
    step length, y from the walk closest in foot spacing, z from the walk closest in stance
-   height, all in the scaled space. Right-side walks are mirrored (y -> -y) into the left
-   side's template. The loop takes the x walk's phases; each axis keeps its tangents per unit
-   phase, so that the loop is C1 in phase at the characteristic points.
+   height, all in the scaled space (the paper, ``blend=1``); by default each axis blends the 40
+   walks nearest in its parameter instead, by inverse-distance weights that reproduce a walk
+   whose parameter equals the hypothesis (:func:`_choose`). Right-side walks are mirrored
+   (y -> -y) into the left side's template. The loop takes the x walk's (or blend's) phases;
+   each axis keeps its tangents per unit phase, so that the loop is C1 in phase at the
+   characteristic points.
 3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
    the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
    (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
@@ -40,10 +43,16 @@ from .skeleton import Skeleton
 from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
 
-__all__ = ["Hypotheses", "Retargeted", "retarget", "stance_height_of", "REACH_FRACTION"]
+__all__ = ["Hypotheses", "Retargeted", "retarget", "stance_height_of", "REACH_FRACTION", "DEFAULT_BLEND"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
+DEFAULT_BLEND = 40
+"""Walks blended per axis by default. Measured by ``gaitexport validate`` on the default database
+(mean RMS, self-coherent / leave one subject out): nearest walk 0.76 / 2.99 cm; inverse-distance
+blends of 10, 20, 40 and all 66 walks 0.76 / 2.25, 2.17, 2.13, 2.13 cm."""
+_SHEPARD_POWER = 0.5
+_EXACT = 1e-12
 _GRID = 4000
 _MIRROR = np.array([1.0, -1.0, 1.0])
 
@@ -131,7 +140,7 @@ class Retargeted:
     timing: str
     speed_profile: AverageSpeedProfile
     placement: str = "segments"
-    blend: int = 1
+    blend: int = DEFAULT_BLEND
     _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
 
     @cached_property
@@ -194,15 +203,19 @@ def _template(walk: Walk, leg: float) -> tuple[np.ndarray, np.ndarray]:
 def _choose(values: np.ndarray, wanted: float, blend: int) -> tuple[np.ndarray, np.ndarray]:
     """Indices and weights of the walks for one axis.
 
-    ``blend == 1``: the nearest walk (the paper). ``blend == k > 1``: the k nearest, weighted by a
-    normalised Gaussian radial basis function of the distance whose width is the k-th distance
-    (a kernel blend in the spirit of Rose et al. 1998's verbs and adverbs)."""
+    ``blend == 1``: the nearest walk (the paper). ``blend == k > 1``: the k nearest, weighted by
+    the inverse square root of their distance (Shepard's interpolation, normalised; in the spirit
+    of Rose et al. 1998's verbs and adverbs, whose radial bases also interpolate their examples):
+    a walk whose parameter equals the hypothesis is reproduced as it is, and the farther a walk
+    the less it weighs, slowly, so that a walk's idiosyncrasies average out."""
     distance = np.abs(values - wanted)
     order = np.argsort(distance, kind="stable")[:blend]
     if blend == 1:
         return order, np.ones(1)
-    width = max(float(distance[order[-1]]), 1e-9)
-    weights = np.exp(-((distance[order] / width) ** 2))
+    nearest = distance[order]
+    if nearest[0] <= _EXACT * max(abs(wanted), 1.0):
+        return order[:1], np.ones(1)
+    weights = nearest**-_SHEPARD_POWER
     return order, weights / weights.sum()
 
 
@@ -304,7 +317,7 @@ def _double_support(walk: Walk) -> list[tuple[float, float]]:
 
 def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
              walks: list[Walk] | None = None, speed_profile: AverageSpeedProfile | None = None,
-             placement: str = "segments", check_reach: bool = True, blend: int = 1) -> Retargeted:
+             placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND) -> Retargeted:
     """A new walk for ``skeleton`` under ``hypotheses``.
 
     Parameters
@@ -319,8 +332,8 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     check_reach : bool
         Apply the space constraint (the validation, which compares curves, does not).
     blend : int
-        Walks blended per axis: 1 is the paper's nearest walk; k > 1 a radial-basis blend of
-        the k nearest.
+        Walks blended per axis: 1 is the paper's nearest walk; k > 1 an inverse-distance blend of
+        the k nearest (default :data:`DEFAULT_BLEND`).
 
     Raises
     ------
@@ -331,16 +344,28 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     hypotheses.check()
     walks = walks if walks is not None else database.walks
     profile = speed_profile if speed_profile is not None else database.speed_profile
-    leg = skeleton.leg_length
     if hypotheses.stance_height is None:
         hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
+
+    def build(step: float, height: float) -> Retargeted:
+        return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend)
+
+    result = build(hypotheses.step, hypotheses.stance_height)
+    if check_reach and result.reach_margin < 0:
+        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
+    return result
+
+
+def _build(walks: list[Walk], skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
+           placement: str, blend: int) -> Retargeted:
+    """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
+    leg = skeleton.leg_length
     scale = np.array([leg / w.leg_length for w in walks])
-    steps = np.array([w.step for w in walks]) * scale
-    spacings = np.array([w.spacing for w in walks]) * scale
-    heights = np.array([w.stance_height for w in walks]) * scale
     chosen_index, chosen = {}, {}
-    for axis, values, wanted in (("x", steps, hypotheses.step), ("y", spacings, hypotheses.spacing),
-                                 ("z", heights, hypotheses.stance_height)):
+    for axis, values, wanted in (("x", [w.step for w in walks], hypotheses.step),
+                                 ("y", [w.spacing for w in walks], hypotheses.spacing),
+                                 ("z", [w.stance_height for w in walks], hypotheses.stance_height)):
+        values = np.array(values) * scale
         indices, weights = _choose(values, wanted, blend)
         chosen_index[axis] = (indices, weights)
         walk = walks[indices[0]]
@@ -349,22 +374,13 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
                         "distance_m": float(abs(values[indices[0]] - wanted)), "value_m": float(values[indices[0]])}
         if blend > 1:
             chosen[axis]["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
-    raw = _assemble(walks, chosen_index, leg)
     x_walk = walks[chosen_index["x"][0][0]]
-
-    def build(step: float, height: float) -> Retargeted:
-        loop, corrections = _corrected(raw, step, hypotheses.spacing, height)
-        duration, speed, timing = _duration(replace(hypotheses, step=step), x_walk, leg)
-        right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
-        result = Retargeted(loop, right, duration, speed, replace(hypotheses, step=step, stance_height=height,
-                            speed=speed), chosen, corrections, skeleton, _double_support(x_walk), timing, profile,
-                            placement, blend)
-        return result
-
-    result = build(hypotheses.step, hypotheses.stance_height)
-    if check_reach and result.reach_margin < 0:
-        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
-    return result
+    loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
+                                   hypotheses.stance_height)
+    duration, speed, timing = _duration(hypotheses, x_walk, leg)
+    right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
+    return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
+                      _double_support(x_walk), timing, profile, placement, blend)
 
 
 def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .database import Database, Walk
 from .descriptor import HIP_SPACING_RATIO
-from .retarget import Hypotheses, retarget
+from .retarget import DEFAULT_BLEND, Hypotheses, retarget
 from .skeleton import Skeleton
 from .speed import average_speed_profile
 
@@ -101,7 +101,7 @@ def _error(database: Database, walk: Walk, pool: list[Walk] | None, profile, pla
 
 
 def validate(database: Database, leave_one_subject_out: bool = False, placement: str = "segments",
-             blend: int = 1) -> Validation:
+             blend: int = DEFAULT_BLEND) -> Validation:
     """Reconstruct every walk of the database and measure the error.
 
     Parameters
@@ -112,7 +112,8 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
     placement : {"segments", "cycle"}
         How the average speed profile places the ankle (:meth:`Retargeted.phases_at`).
     blend : int
-        Walks blended per axis (1: the paper's nearest walk).
+        Walks blended per axis (1: the paper's nearest walk; default
+        :data:`~gaitexport.retarget.DEFAULT_BLEND`).
     """
     errors = []
     if not leave_one_subject_out:

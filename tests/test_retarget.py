@@ -12,7 +12,7 @@ from gaitexport.cli import main
 from gaitexport.database import load_database
 from gaitexport.descriptor import load_descriptor
 from gaitexport.errors import HypothesisError
-from gaitexport.retarget import REACH_FRACTION, Hypotheses, retarget, stance_height_of
+from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, retarget, stance_height_of
 from gaitexport.units import GRAVITY
 from gaitexport.validate import validate
 
@@ -122,10 +122,22 @@ def test_self_coherent_validation_beats_the_paper():
 
 
 def test_leave_one_subject_out_validation():
-    """The target is 2.0 cm; measured 3.00 (nearest walk) and 2.32 (blend of 6): a regression bound."""
-    nearest = validate(DATABASE, leave_one_subject_out=True).table()["mean_cm"]["mean"]
-    blended = validate(DATABASE, leave_one_subject_out=True, blend=6).table()["mean_cm"]["mean"]
-    assert nearest <= 3.1 and blended <= 2.4 and blended < nearest
+    """The target is 2.0 cm, not met: measured 2.13 with the default blend, 2.99 with the nearest
+    walk. The bounds hold them against regression (0.05 cm above what they measure)."""
+    default = validate(DATABASE, leave_one_subject_out=True).table()["mean_cm"]["mean"]
+    nearest = validate(DATABASE, leave_one_subject_out=True, blend=1).table()["mean_cm"]["mean"]
+    assert default <= 2.18 and nearest <= 3.04
+
+
+def test_default_blend_validates_better_than_the_nearest_walk():
+    """The issue's rule for the default: whichever validates better. The inverse-distance blend
+    reproduces a walk it is given as it is (self-coherent: equal to the nearest walk, 0.76 cm,
+    within 1e-3) and rebuilds unseen subjects better (2.13 against 2.99 cm)."""
+    blended, nearest = validate(DATABASE).table(), validate(DATABASE, blend=1).table()
+    assert blended["mean_cm"]["mean"] == pytest.approx(nearest["mean_cm"]["mean"], abs=1e-3)
+    unseen = {blend: validate(DATABASE, leave_one_subject_out=True, blend=blend).table()["mean_cm"]["mean"]
+              for blend in (1, 10, DEFAULT_BLEND)}
+    assert unseen[DEFAULT_BLEND] < unseen[10] < unseen[1] - 0.5
 
 
 def test_paper_placement_is_worse_than_segments():
