@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import dposv, dsyev
@@ -175,6 +176,7 @@ _MOVES = ((0, 3, (0, 1, 2, 7, 8, 9, 10)), (3, 6, (0, 1, 2, 3, 4, 5, 6)))
 _LONG_AXES = (9, 5, 10, 6)
 """The DOFs whose frames' z axes are the left and right thighs', then the shanks' (knee to hip, ankle to knee)."""
 _IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])  # (a x b)_i = a_next b_after - a_after b_next
 
 
 def _turn(frame: tuple, axis: int, angle: float) -> tuple:
@@ -192,6 +194,15 @@ def _turn(frame: tuple, axis: int, angle: float) -> tuple:
                 c * m6 - s * m8, m7, s * m6 + c * m8)
     return (c * m0 + s * m1, c * m1 - s * m0, m2, c * m3 + s * m4, c * m4 - s * m3, m5,
             c * m6 + s * m7, c * m7 - s * m6, m8)
+
+
+class _Pose(NamedTuple):
+    """The chain at one pose, in plain floats: each DOF's frame (row-major 9-tuples), its world
+    axis (3-tuples, unit), and the joint centres (3-tuples, metres) in :data:`_CENTRES` order."""
+
+    frames: list
+    axes: list
+    centres: list
 
 
 class _Chain:
@@ -216,9 +227,8 @@ class _Chain:
         self.stance_mask = np.isin(np.arange(N_DOF), _STANCE_DOFS).astype(float)
         self._segments = _segment_table(skeleton)
 
-    def _frames(self, q: np.ndarray) -> tuple[list, list, list]:
-        """Each DOF's frame (9-tuples), world axis (3-tuples), and the joint centres (3-tuples) in
-        :data:`_CENTRES` order."""
+    def pose(self, q: np.ndarray) -> _Pose:
+        """The chain at the angles ``q`` (11,), radians."""
         frames, axes = [], []
         for j, angle in enumerate(q.tolist()):
             parent = _IDENTITY if j == 0 else frames[_PARENT[j]]
@@ -231,21 +241,24 @@ class _Chain:
             hip = (offset * pelvis[1], offset * pelvis[4], offset * pelvis[7])
             knee = (hip[0] - femur * t[2], hip[1] - femur * t[5], hip[2] - femur * t[8])
             centres += [hip, knee, (knee[0] - tibia * s[2], knee[1] - tibia * s[5], knee[2] - tibia * s[8])]
-        return frames, axes, centres
+        return _Pose(frames, axes, centres)
 
-    def hips(self, q: np.ndarray) -> np.ndarray:
-        """The hips (2, 3) [left, right], metres, at pose ``q`` (11,) radians."""
-        centres = self._frames(q)[2]
-        return np.array([centres[1], centres[4]])
+    @staticmethod
+    def hips(pose: _Pose) -> np.ndarray:
+        """The hips (2, 3) [left, right], metres."""
+        return np.array([pose.centres[1], pose.centres[4]])
 
-    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    @staticmethod
+    def kinematics(pose: _Pose) -> tuple[np.ndarray, np.ndarray]:
         """Ankles (6,) [left x y z, right x y z], metres, and their analytic Jacobian (6, 11), metres
         per radian.
 
         Column ``j`` of the Jacobian, for each ankle that DOF ``j`` moves, is the cross product of
-        its world axis with the lever from its pivot to the ankle. It is built from scalars: for
-        one 6 x 11 matrix, numpy's per-call overhead would cost twice the arithmetic."""
-        frames, axes, centres = self._frames(q)
+        its world axis with the lever from its pivot to the ankle. The 14 products are computed in
+        plain floats: vectorized with numpy (the axes and levers selected by one product, crossed
+        by one contraction with the Levi-Civita symbol) they cost 25 µs more per call, which
+        takes the 100-frame benchmark from 17 to 20 ms."""
+        centres, axes = pose.centres, pose.axes
         rows = [[0.0] * N_DOF for _ in range(6)]
         for first_row, ankle, dofs in _MOVES:
             ax, ay, az = centres[ankle]
@@ -258,30 +271,27 @@ class _Chain:
                 rows[first_row + 2][j] = ux * ly - uy * lx
         return np.array(centres[_ANKLES[0]] + centres[_ANKLES[1]]), np.array(rows)
 
-    def inertia(self, q: np.ndarray) -> np.ndarray:
+    def inertia(self, pose: _Pose) -> np.ndarray:
         """Joint-space inertia (11, 11) of the chain and the upper body it carries, per unit body
         mass (m^2): ``sum_k m_k Jv_k^T Jv_k + Jw_k^T I_k Jw_k`` over the segments ``k``."""
-        frames, axes, centres = self._frames(q)
         table = self._segments
-        vectors = np.array(axes + centres + [frames[j][2::3] for j in _LONG_AXES])
+        vectors = np.array(pose.axes + pose.centres + [pose.frames[j][2::3] for j in _LONG_AXES])
         axes, centres = vectors[:N_DOF], vectors[N_DOF:N_DOF + len(_CENTRES)]
         directions = vectors[table.direction_rows]
         masses_centres = centres[table.proximal] - table.proximal_to_centre * directions
         segment, dof = table.pairs
         pair_axes = axes[dof]
         lever = masses_centres[segment] - centres[table.pair_pivots]
-        linear = np.zeros((7, N_DOF, 3))  # velocity of each segment's centre of mass per unit DOF rate
-        angular = np.zeros((7, N_DOF, 3))  # its angular velocity per unit DOF rate
-        linear[segment, dof] = table.root_masses * (
-            pair_axes[:, [1, 2, 0]] * lever[:, [2, 0, 1]] - pair_axes[:, [2, 0, 1]] * lever[:, [1, 2, 0]])
-        angular[segment, dof] = pair_axes
-        tensors = table.isotropic + table.anisotropic * (directions[:, :, None] * directions[:, None, :])
-        return _by_dof(linear) @ _by_dof(linear).T + _by_dof(angular @ tensors) @ _by_dof(angular).T
-
-
-def _by_dof(per_segment: np.ndarray) -> np.ndarray:
-    """(segments, 11, 3) -> (11, 3 segments): one row per DOF, for sums over segments as a matmul."""
-    return per_segment.transpose(1, 0, 2).reshape(N_DOF, -1)
+        # One row per DOF, three columns per segment: the velocity of the segment's centre of mass
+        # and its angular velocity per unit DOF rate, times the square roots of m and m r_t^2; and
+        # one column per segment: the angular velocity along the segment's axis.
+        linear, angular = np.zeros((2, N_DOF, 3 * len(table.isotropic)))
+        linear.flat[table.pair_cells] = (table.root_masses * (
+            pair_axes[:, _NEXT] * lever[:, _AFTER] - pair_axes[:, _AFTER] * lever[:, _NEXT])).ravel()
+        angular.flat[table.pair_cells] = (table.root_isotropic * pair_axes).ravel()
+        along = np.zeros((N_DOF, len(table.isotropic)))
+        along.flat[table.pair_segment_cells] = np.einsum("pa,pa->p", pair_axes, directions[segment])
+        return linear @ linear.T + angular @ angular.T + (along * table.anisotropic) @ along.T
 
 
 @dataclass(frozen=True)
@@ -290,17 +300,20 @@ class _SegmentTable:
     HAT (on the pelvis), left thigh, right thigh, left shank, right shank, left foot, right foot.
 
     A segment's inertia tensor about its centre of mass, of unit axis ``d``, is
-    ``m (r_t^2 (I - d d^T) + r_a^2 d d^T) = isotropic + anisotropic d d^T`` (transverse and
+    ``m (r_t^2 (I - d d^T) + r_a^2 d d^T) = isotropic I + anisotropic d d^T`` (transverse and
     axial radii of gyration ``r_t``, ``r_a``)."""
 
-    isotropic: np.ndarray  # (7, 3, 3) m r_t^2 I, m^2
-    anisotropic: np.ndarray  # (7, 1, 1) m (r_a^2 - r_t^2), m^2
+    isotropic: np.ndarray  # (7,) m r_t^2, m^2
+    anisotropic: np.ndarray  # (7,) m (r_a^2 - r_t^2), m^2
     proximal: np.ndarray  # (7,) the joint centre (index into _CENTRES) each segment hangs from
     proximal_to_centre: np.ndarray  # (7, 1) from it to the centre of mass, down the segment's axis, m
     direction_rows: np.ndarray  # (7,) the row of the segment's long axis among the inertia's vectors
     pairs: tuple[np.ndarray, np.ndarray]  # (segment, DOF) index pairs: which DOFs move each segment
     pair_pivots: np.ndarray  # the joint centre each pair's DOF turns about
+    pair_cells: np.ndarray  # (pairs x 3,) flat cells (DOF row, segment's 3 columns) of each pair
     root_masses: np.ndarray  # (pairs, 1) square root of each pair's segment mass fraction
+    root_isotropic: np.ndarray  # (pairs, 1) square root of each pair's segment m r_t^2
+    pair_segment_cells: np.ndarray  # (pairs,) flat cells (DOF row, segment column) of each pair
 
 
 def _segment_table(skeleton: Skeleton) -> _SegmentTable:
@@ -318,8 +331,8 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
     segment, dof = _pairs([pelvis, left_hip, right_hip, left_hip + [10], right_hip + [6], left_hip + [10],
                            right_hip + [6]])
     return _SegmentTable(
-        isotropic=(masses * transverse**2)[:, None, None] * np.eye(3),
-        anisotropic=(masses * (axial**2 - transverse**2))[:, None, None],
+        isotropic=masses * transverse**2,
+        anisotropic=masses * (axial**2 - transverse**2),
         proximal=np.array([_CENTRES.index(name) for name in (
             "pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")]),
         # the HAT's centre of mass is above the pelvis centre, up its axis; the feet's at the ankles
@@ -327,7 +340,10 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
         direction_rows=np.array([2, 18, 19, 20, 21, 20, 21]),  # pelvis z, then _LONG_AXES: thighs, shanks (twice)
         pairs=(segment, dof),
         pair_pivots=np.array(_PIVOT)[dof],
+        pair_cells=((dof * len(masses) + segment)[:, None] * 3 + np.arange(3)).ravel(),
         root_masses=np.sqrt(masses)[segment][:, None],
+        root_isotropic=np.sqrt(masses * transverse**2)[segment][:, None],
+        pair_segment_cells=dof * len(masses) + segment,
     )
 
 
@@ -394,11 +410,17 @@ class _State:
     frame's, extrapolated linearly from the last two frames'."""
 
     q: np.ndarray
+    pose: _Pose
     ankles: np.ndarray
     jacobian: np.ndarray
     weight_inverse: np.ndarray
     bend: np.ndarray = field(default_factory=lambda: np.zeros(6))
     expected_bend: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    @classmethod
+    def at(cls, chain: _Chain, q: np.ndarray, weight_inverse: np.ndarray) -> _State:
+        pose = chain.pose(q)
+        return cls(q, pose, *chain.kinematics(pose), weight_inverse)
 
     def learn_bend(self, bend: np.ndarray) -> None:
         self.bend, self.expected_bend = bend, 2.0 * bend - self.bend
@@ -437,18 +459,19 @@ def _solve_frame(chain: _Chain, state: _State, target: np.ndarray, settings: IKS
         secondary = settings.null_gain * (delta - moves[:, 1])
         step = _bounded(moves[:, 0], settings.max_joint_step) + _bounded(secondary, settings.max_null_step)
         q = np.minimum(np.maximum(state.q + step, chain.inside_lower), chain.inside_upper)
-        ankles, jacobian = chain.kinematics(q)
+        pose = chain.pose(q)
+        ankles, jacobian = chain.kinematics(pose)
         if iteration == 0:
             state.learn_bend(ankles - state.ankles - state.jacobian @ (q - state.q))
-        state.q, state.ankles, state.jacobian = q, ankles, jacobian
+        state.q, state.pose, state.ankles, state.jacobian = q, pose, ankles, jacobian
     return error, cap, largest_damping
 
 
-def _within_reach(chain: _Chain, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at pose ``q``) pulled in along the hip-target line
+def _within_reach(chain: _Chain, pose: _Pose, target: np.ndarray) -> np.ndarray:
+    """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at ``pose``) pulled in along the hip-target line
     to 0.999 of the reach: the closest pose then stretches that leg toward its target and keeps
     the other on its own."""
-    hips = chain.hips(q)
+    hips = chain.hips(pose)
     reach = 0.999 * (chain.femurs + chain.tibias)
     offset = target - hips
     distance = np.linalg.norm(offset, axis=1)
@@ -462,8 +485,8 @@ def _retry(chain: _Chain, state: _State, target: np.ndarray, settings: IKSetting
     edge of the workspace (where the pelvis must move and its inertia weighting and damping slow
     that down), with the primary task alone and the unweighted pseudo-inverse."""
     attempts = [
-        (_State(chain.rest.copy(), *chain.kinematics(chain.rest), state.weight_inverse), settings),
-        (_State(state.q.copy(), state.ankles, state.jacobian, np.eye(N_DOF)),
+        (_State.at(chain, chain.rest.copy(), state.weight_inverse), settings),
+        (_State(state.q.copy(), state.pose, state.ankles, state.jacobian, np.eye(N_DOF)),
          replace(settings, weight_stance=0.0, weight_limits=0.0, weight_energy=0.0)),
     ]
     for candidate, attempt_settings in attempts:
@@ -477,11 +500,11 @@ def _retry(chain: _Chain, state: _State, target: np.ndarray, settings: IKSetting
     return state
 
 
-def _check_reach(chain: _Chain, q: np.ndarray, targets: np.ndarray, frame: int, settings: IKSettings) -> None:
+def _check_reach(chain: _Chain, pose: _Pose, targets: np.ndarray, frame: int, settings: IKSettings) -> None:
     """Raise when a target lies beyond its leg's reach from the hip (at the pose reached)."""
     if settings.on_unreachable == "closest":
         return
-    hips = chain.hips(q)
+    hips = chain.hips(pose)
     for row, name in ((0, "left"), (1, "right")):
         reach = chain.femurs[row] + chain.tibias[row]
         distance = float(np.linalg.norm(targets[row] - hips[row]))
@@ -525,13 +548,14 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
     damping = np.empty(n)
     start = chain.rest if initial is None else np.asarray(initial, float)
     q = np.clip(start, chain.inside_lower, chain.inside_upper)
-    state = _State(q, *chain.kinematics(q), _weight_inverse(chain.inertia(q), settings.weight_energy))
+    state = _State.at(chain, q, np.eye(N_DOF))
+    state.weight_inverse = _weight_inverse(chain.inertia(state.pose), settings.weight_energy)
     for frame in range(n):
         target = targets[frame]
         if settings.on_unreachable == "closest":
-            target = _within_reach(chain, state.q, target.reshape(2, 3)).ravel()
+            target = _within_reach(chain, state.pose, target.reshape(2, 3)).ravel()
         if frame and frame % settings.inertia_every == 0:
-            state.weight_inverse = _weight_inverse(chain.inertia(state.q), settings.weight_energy)
+            state.weight_inverse = _weight_inverse(chain.inertia(state.pose), settings.weight_energy)
         cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
         error[frame], iterations[frame], damping[frame] = _solve_frame(chain, state, target, settings, cap)
         if frame == 0:  # its first step came from the reference stance: nothing to extrapolate from
@@ -539,7 +563,7 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
         if error[frame] >= settings.tolerance:
             state = _retry(chain, state, target, settings, error, iterations, damping, frame)
         if error[frame] >= settings.tolerance:
-            _check_reach(chain, state.q, targets[frame].reshape(2, 3), frame, settings)
+            _check_reach(chain, state.pose, targets[frame].reshape(2, 3), frame, settings)
         angles[frame] = state.q
         if settings.on_unreachable == "closest":  # solved for a target pulled within reach: the true error
             error[frame] = _larger_norm(targets[frame] - state.ankles)

@@ -147,7 +147,7 @@ def test_analytic_jacobian_equals_finite_differences_of_the_forward_kinematics(s
     skeleton = Skeleton(0.41, 0.43, 0.39, 0.40, 0.19)  # asymmetric: each leg's lengths are its own
     chain = _Chain(skeleton)
     q = np.random.default_rng(seed).uniform(-0.6, 0.6, N_DOF)
-    ankles, jacobian = chain.kinematics(q)
+    ankles, jacobian = chain.kinematics(chain.pose(q))
 
     def ankles_at(angles):
         positions = forward_kinematics(skeleton, angles)
@@ -168,7 +168,7 @@ def test_inertia_is_the_kinetic_energy_of_the_segments():
 
     chain = _Chain(SKELETON)
     q = SKELETON.rest_angles() + np.radians([0, 0, 0, 20, 5, 3, -30, 0, 0, 0, 0])
-    inertia = chain.inertia(q)
+    inertia = chain.inertia(chain.pose(q))
     assert np.allclose(inertia, inertia.T, atol=1e-15) and np.linalg.eigvalsh(inertia)[0] > 0
     rate = np.zeros(N_DOF)
     rate[DOF_NAMES.index("knee_angle_r")] = 1.0  # only the right shank (and foot) move, about the knee
