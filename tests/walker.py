@@ -124,7 +124,9 @@ def markers(w: Walk, protocol: str) -> dict[str, np.ndarray]:
 
     ``"model"``: the joint centres as Plug-in Gait model outputs (LHJC, LKJC, LAJC);
     ``"anatomical"``: ASIS/PSIS, epicondyles, malleoli (gaitalytics names);
-    ``"plug-in-gait"``: ASIS, SACR, LKNE and LANK with PROCESSING widths.
+    ``"plug-in-gait"``: ASIS, SACR, LKNE and LANK with PROCESSING widths, and the model's pelvis
+    origin ``PELO`` at the mid-point of the ASIS (where Plug-in Gait puts it, in front of and
+    above the hips: the pelvis centre must not be taken from it).
     """
     out: dict[str, np.ndarray] = {}
     sides = {"L": "left", "R": "right"}
@@ -159,6 +161,7 @@ def markers(w: Walk, protocol: str) -> dict[str, np.ndarray]:
         out[f"{s}HEE"] = ankle - 0.05 * np.array(FORWARD) - 0.04 * UP
     if protocol == "plug-in-gait":
         out["SACR"] = 0.5 * (pelvis_marker["PSI_L"] + pelvis_marker["PSI_R"])
+        out["PELO"] = 0.5 * (pelvis_marker["ASI_L"] + pelvis_marker["ASI_R"])
     return out
 
 

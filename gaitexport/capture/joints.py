@@ -8,8 +8,9 @@ For each side, in order of preference:
   mid-point of the epicondyles; else the lateral knee marker moved medially by half the knee
   width plus the marker radius (``PROCESSING`` widths, Plug-in Gait's convention);
 * ankle: likewise with ``LAJC`` / ``LTIO``, the malleoli, or the ankle marker and ankle width;
-* pelvis centre: the mid-point of the file's hip centres; else Plug-in Gait's pelvis origin
-  ``PELO`` (which is that mid-point); else the mid-point of the regressed hip centres.
+* pelvis centre: the mid-point of the hip centres, as in the chain (never Plug-in Gait's pelvis
+  origin ``PELO``, which is the mid-point of the ASIS markers, several centimetres in front of
+  the hips: Vicon's Plug-in Gait output specification).
 """
 
 from __future__ import annotations
@@ -165,12 +166,9 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
         for joint in ("knee", "ankle"):
             centre, how = _distal_centre(marks, joint, side, lambda s=medial_sign: s * lateral_axis)
             joints[f"{joint}_{side}"], methods[f"{joint}_{side}"] = centre, how
-    if hip_how.startswith("file"):
-        joints["pelvis"], methods["pelvis"] = 0.5 * (hip_left + hip_right), "mid-point of the hip centres"
-    elif marks.has("pelvis_centre"):
-        joints["pelvis"], methods["pelvis"] = marks.get("pelvis_centre"), f"file {marks.label('pelvis_centre')}"
-    else:
-        joints["pelvis"], methods["pelvis"] = 0.5 * (hip_left + hip_right), "mid-point of the regressed hip centres"
+    joints["pelvis"] = 0.5 * (hip_left + hip_right)
+    methods["pelvis"] = "mid-point of the hip centres" if hip_how.startswith("file") else \
+        "mid-point of the regressed hip centres"
     for name, samples in joints.items():
         if not np.isfinite(samples).all(axis=1).any():
             raise CaptureError(trial.source, name, f"never seen in the trial ({methods[name]})",

@@ -39,7 +39,7 @@ SIDED_LANDMARKS = (
     "heel",
     "toe",
 )
-UNSIDED_LANDMARKS = ("pelvis_centre", "sacrum")
+UNSIDED_LANDMARKS = ("sacrum",)
 _PLACEHOLDERS = {"left": {"S": "L", "side": "Left"}, "right": {"S": "R", "side": "Right"}}
 
 
