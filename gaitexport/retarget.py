@@ -222,9 +222,10 @@ def _choose(values: np.ndarray, wanted: float, blend: int) -> tuple[np.ndarray, 
 def _assemble(walks: list[Walk], chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
     points = np.zeros((4, 3))
     tangents = np.zeros((4, 3))
+    templates = {index: _template(walks[index], leg) for name in "xyz" for index in chosen[name][0]}
     for axis, name in enumerate("xyz"):
         for index, weight in zip(*chosen[name]):
-            p, t = _template(walks[index], leg)
+            p, t = templates[index]
             points[:, axis] += weight * p[:, axis]
             tangents[:, axis] += weight * t[:, axis]
     indices, weights = chosen["x"]
