@@ -32,16 +32,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .database import Database, Walk
 from .errors import HypothesisError
 from .poulaine import HermiteLoop
 from .skeleton import Skeleton
 from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
+
+if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
+    from .database import Database, Walk
 
 __all__ = ["Hypotheses", "Retargeted", "retarget", "stance_height_of", "REACH_FRACTION", "DEFAULT_BLEND"]
 
