@@ -449,11 +449,12 @@ def _solve_frame(chain: _Chain, state: _State, target: np.ndarray, settings: IKS
         error = _larger_norm(offset)
         if error < settings.tolerance or iteration == cap:
             return error, iteration, largest_damping
-        asked = offset
+        asked, size = offset, error
         if iteration == 0 and _larger_norm(state.expected_bend) < 0.5 * error:
             asked = offset - state.expected_bend
+            size = _larger_norm(asked)
         delta = _secondary(chain, state.q, settings)
-        rhs = np.array([asked * min(1.0, settings.max_task_step / _larger_norm(asked)), state.jacobian @ delta]).T
+        rhs = np.array([asked * min(1.0, settings.max_task_step / size), state.jacobian @ delta]).T
         moves, damping = _weighted_pinv_solve(state.jacobian, state.weight_inverse, state.q, settings, rhs)
         largest_damping = max(largest_damping, damping)
         secondary = settings.null_gain * (delta - moves[:, 1])

@@ -167,8 +167,8 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
             centre, how = _distal_centre(marks, joint, side, lambda s=medial_sign: s * lateral_axis)
             joints[f"{joint}_{side}"], methods[f"{joint}_{side}"] = centre, how
     joints["pelvis"] = 0.5 * (hip_left + hip_right)
-    methods["pelvis"] = "mid-point of the hip centres" if hip_how.startswith("file") else \
-        "mid-point of the regressed hip centres"
+    regressed = "" if hip_how.startswith("file") else "regressed "
+    methods["pelvis"] = f"mid-point of the {regressed}hip centres"
     for name, samples in joints.items():
         if not np.isfinite(samples).all(axis=1).any():
             raise CaptureError(trial.source, name, f"never seen in the trial ({methods[name]})",
