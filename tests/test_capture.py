@@ -162,6 +162,21 @@ def test_turning_cycles_are_rejected_with_the_heading_change(tmp_path):
         assert r.reason.startswith("turning: the walking direction changes by 22.")
 
 
+@pytest.mark.parametrize("turn_deg, kept", [(25.0, True), (40.0, False)])
+def test_cycles_whose_pelvis_does_not_face_the_walking_direction_are_rejected(tmp_path, turn_deg, kept):
+    """The walker's pelvis rotation (amplitude 4.6 deg) turned by a constant: kept within the
+    chain's limits (30 deg), rejected beyond them with the range of the turn."""
+    w = walker.walk(duration=3.6, pelvis_turn=np.radians(turn_deg))
+    cycles, rejected = cycles_of(walker.write_c3d(tmp_path / "turned.c3d", walker.markers(w, "model")))
+    if kept:
+        assert cycles and not rejected
+        return
+    assert not cycles and len(rejected) >= 4
+    for r in rejected:
+        assert r.reason.startswith("pelvis not facing the walking direction: turned 35 to 45 deg from it")
+        assert r.reason.endswith("(the chain's pelvis rotation limits are -30 to 30 deg)")
+
+
 def test_missing_landmarks_listed_with_labels_seen(tmp_path, straight_walk):
     marks = walker.markers(straight_walk, "model")
     del marks["LAJC"]

@@ -47,7 +47,7 @@ EXPECTED = {
     "opensim-models/crouch1.mot": (2, 0),
     "opensim-models/crouch2.mot": (2, 0),
     "opensim-models/crouch3.mot": (2, 0),
-    "opensim-models/crouch4.mot": (2, 0),
+    "opensim-models/crouch4.mot": (0, 2),
     "opensim-models/normal.mot": (2, 0),
 }
 

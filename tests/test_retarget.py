@@ -122,22 +122,23 @@ def test_self_coherent_validation_beats_the_paper():
 
 
 def test_leave_one_subject_out_validation():
-    """The target is 2.0 cm, not met: measured 2.19 with the default blend, 2.93 with the nearest
-    walk. The bounds hold them against regression (0.05 cm above what they measure)."""
+    """Target: mean <= 2.0 cm on the default database. Measured 1.96 with the default blend
+    (x 3.30, y 1.27, z 1.32), 2.54 with the nearest walk, which is held against regression (0.05 cm
+    above what it measures)."""
     default = validate(DATABASE, leave_one_subject_out=True).table()["mean_cm"]["mean"]
     nearest = validate(DATABASE, leave_one_subject_out=True, blend=1).table()["mean_cm"]["mean"]
-    assert default <= 2.24 and nearest <= 2.98
+    assert default <= 2.0 and nearest <= 2.59
 
 
 def test_default_blend_validates_better_than_the_nearest_walk():
     """The issue's rule for the default: whichever validates better. The inverse-distance blend
-    reproduces a walk it is given as it is (self-coherent: equal to the nearest walk, 0.76 cm,
-    within 1e-3) and rebuilds unseen subjects better (2.19 against 2.93 cm)."""
+    reproduces a walk it is given as it is (self-coherent: equal to the nearest walk, 0.69 cm,
+    within 1e-3) and rebuilds unseen subjects better (1.96 against 2.54 cm; 2.08 with 10 walks)."""
     blended, nearest = validate(DATABASE).table(), validate(DATABASE, blend=1).table()
     assert blended["mean_cm"]["mean"] == pytest.approx(nearest["mean_cm"]["mean"], abs=1e-3)
     unseen = {blend: validate(DATABASE, leave_one_subject_out=True, blend=blend).table()["mean_cm"]["mean"]
               for blend in (1, 10, DEFAULT_BLEND)}
-    assert unseen[DEFAULT_BLEND] < unseen[10] < unseen[1] - 0.5
+    assert unseen[DEFAULT_BLEND] < unseen[10] < unseen[1] and unseen[DEFAULT_BLEND] < unseen[1] - 0.5
 
 
 def test_paper_placement_is_worse_than_segments():

@@ -78,7 +78,8 @@ class Walk:
         return self.lab(getattr(self.chain, name))
 
 
-def walk(duration: float = 3.6, phase0: float = 0.3, speed: float = SPEED, turn_rate: float = 0.0) -> Walk:
+def walk(duration: float = 3.6, phase0: float = 0.3, speed: float = SPEED, turn_rate: float = 0.0,
+         pelvis_turn: float = 0.0) -> Walk:
     """Sample the walker.
 
     Parameters
@@ -87,10 +88,12 @@ def walk(duration: float = 3.6, phase0: float = 0.3, speed: float = SPEED, turn_
     phase0 : float, the right leg's phase at t = 0
     speed : float, m/s along -Y (0: a treadmill)
     turn_rate : float, rad/s of heading change (0: straight)
+    pelvis_turn : float, rad added to the pelvis rotation throughout (0: the pelvis faces the way)
     """
     time = np.arange(int(round(duration * RATE))) / RATE
     phase = (phase0 + time / CYCLE_S) % 1.0
     angles = walker_angles(phase)
+    angles[:, DOF_NAMES.index("pelvis_rotation")] += pelvis_turn
     chain = forward_kinematics(SKELETON, angles)
     sway = 0.015 * np.sin(2 * np.pi * phase)[:, None] * LEFT + 0.02 * np.sin(4 * np.pi * phase)[:, None] * UP
     pelvis = np.array([0.5, 3.0, 0.95]) + speed * time[:, None] * FORWARD + sway

@@ -14,8 +14,10 @@ Steps, per trial:
    from one point 1 to the next of the same side.
 5. Per cycle: the frame (x along the pelvis's travel over the cycle, z up, y left), the turn
    check (heading change between the cycle's first and last frames, measured on the line of the
-   hip centres, which is at the same phase of the gait at both ends), the poulaine, the speed,
-   the events and the reference stance.
+   hip centres, which is at the same phase of the gait at both ends), the facing check (the
+   paper's x axis is both the direction of travel and the normal of the pelvis's frontal plane:
+   the line of the hips may turn from the frame's y axis only within the chain's pelvis rotation
+   limits), the poulaine, the speed, the events and the reference stance.
 
 The file's gait events (``EVENT`` group) are attached to the cycles they fall in; without them,
 foot strike and foot off are estimated at points 2 and 4.
@@ -31,7 +33,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
 from ..poulaine import characteristic_points
-from ..skeleton import sagittal_angles
+from ..skeleton import DEFAULT_LIMITS_DEG, sagittal_angles
 from .trial import Trial
 
 __all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG"]
@@ -378,6 +380,23 @@ class _Measured:
     gaps: int
 
 
+def _facing_reason(joints: dict[str, np.ndarray], span: slice, to_frame: np.ndarray) -> str | None:
+    """Why a cycle's pelvis does not face its walking direction, or None.
+
+    The pelvis rotation (the chain's ``pelvis_rotation``: the turn about z from the frame's y axis
+    to the line of the hips, right hip to left) must stay within the chain's limits at every frame.
+    Beyond them, the paper's x axis (the direction of travel, and the normal of the frontal plane)
+    has two values, and the chain cannot take the pelvis there.
+    """
+    line = (joints["hip_left"][span] - joints["hip_right"][span]) @ to_frame.T
+    rotation = np.degrees(np.arctan2(-line[:, 0], line[:, 1]))
+    low, high = DEFAULT_LIMITS_DEG["pelvis_rotation"]
+    if low <= rotation.min() and rotation.max() <= high:
+        return None
+    return (f"pelvis not facing the walking direction: turned {rotation.min():.0f} to {rotation.max():.0f} deg "
+            f"from it over the cycle (the chain's pelvis rotation limits are {low:.0f} to {high:.0f} deg)")
+
+
 def _make_cycle(
     trial: Trial,
     joints: dict[str, np.ndarray],
@@ -395,6 +414,9 @@ def _make_cycle(
     left = np.cross(up, forward)
     to_frame = np.stack([forward, left, up])
     span = slice(a, b + 1)
+    reason = _facing_reason(joints, span, to_frame)
+    if reason is not None:
+        return None, reason
     poulaine = (joints[f"ankle_{side}"][span] - pelvis[span]) @ to_frame.T
     points = characteristic_points(poulaine)
     if points is None:
