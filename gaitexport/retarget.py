@@ -51,8 +51,8 @@ REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
 DEFAULT_BLEND = 40
 """Walks blended per axis by default. Measured by ``gaitexport validate`` on the default database
-(mean RMS, self-coherent / leave one subject out): nearest walk 0.76 / 2.93 cm; inverse-distance
-blends of 10, 20, 40 and all 66 walks 0.76 / 2.36, 2.25, 2.19, 2.19 cm."""
+(mean RMS, self-coherent / leave one subject out): nearest walk 0.69 / 2.54 cm; inverse-distance
+blends of 10, 20, 40 and every walk of the pool 0.69 / 2.08, 2.00, 1.96, 1.96 cm."""
 _SHEPARD_POWER = 0.5
 _EXACT = 1e-12
 _GRID = 4000
