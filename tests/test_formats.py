@@ -79,6 +79,9 @@ def test_mot_walker_cycle_through_the_chain(tmp_path):
         np.testing.assert_allclose(cycle.poulaine[:-1], expected, atol=1e-9)
         np.testing.assert_allclose(cycle.poulaine[-1], cycle.poulaine[0], atol=1e-9)  # one period
         assert cycle.duration == pytest.approx(walker.CYCLE_S, abs=1e-6)
+        # The table's 51 rows are 50 samples of the period and a repeat of the first: a cycle ends
+        # on the row it started from (rows after the first tile counted modulo 50, not 51).
+        assert cycle.frames[0] == start and cycle.frames[1] == start
 
 
 def test_mot_degrees_converted_and_header_checked(tmp_path):

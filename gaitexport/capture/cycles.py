@@ -344,12 +344,14 @@ def extract_cycles(
         # Second pass: the walking direction over whole cycles only.
         forward = _treadmill_axis(filled, up, {side: slice(v[0], v[-1] + 1) for side, v in starts.items()})
         starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
+    # A periodic table's last row repeats its first: the tiled copy repeats every n_frames - 1 rows.
+    period = trial.n_frames - 1 if trial.periodic else trial.n_frames
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
     for side in ("left", "right"):
         femur, tibia = _segment_lengths(filled, side)
         for a, b in zip(starts[side][:-1], starts[side][1:]):
-            frames = (trial.first_frame + a % trial.n_frames, trial.first_frame + b % trial.n_frames)
+            frames = (trial.first_frame + a % period, trial.first_frame + b % period)
             needed = {name: filled[name] for name in _joints_of(side)}
             reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
             heading = _heading_change(filled, a, b, up) if reason is None else 0.0
@@ -428,7 +430,7 @@ def _make_cycle(
         speed = (poulaine[p2, 0] - poulaine[p4, 0]) / (time[p4] - time[p2])
     else:
         speed = np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)) / duration
-    t0 = (a % trial.n_frames) / trial.rate
+    t0 = a / trial.rate
     strike, off = (None, None) if trial.periodic else _events_of(trial, side, t0, t0 + duration)
     from_file = strike is not None and off is not None
     if not from_file:
