@@ -301,14 +301,17 @@ def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | N
     return phases.get("foot_strike"), phases.get("foot_off")
 
 
-def _periodic_copy(trial: Trial) -> dict[str, np.ndarray]:
+def _periodic_copy(trial: Trial) -> tuple[dict[str, np.ndarray], int]:
     """The joints of a one-cycle periodic trial laid out three times, so that a whole cycle can start
-    anywhere, even on the first sample (which the edge margin of the swing detection excludes).
+    anywhere, even on the first sample (which the edge margin of the swing detection excludes),
+    and the period of that copy in samples.
 
     The last sample of a periodic trial is the first instant of the next cycle (OpenSim cycle
-    tables run from foot strike to foot strike inclusive): it is dropped before tiling.
+    tables run from foot strike to foot strike inclusive): it is dropped before tiling, so the copy
+    repeats every ``n_frames - 1`` samples.
     """
-    return {name: np.concatenate([s[:-1]] * 3 + [s[:1]]) for name, s in trial.joints.items()}
+    joints = {name: np.concatenate([s[:-1]] * 3 + [s[:1]]) for name, s in trial.joints.items()}
+    return joints, trial.n_frames - 1
 
 
 def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:
@@ -335,7 +338,7 @@ def extract_cycles(
     cycles : list of Cycle
     rejections : list of Rejection
     """
-    joints = _periodic_copy(trial) if trial.periodic else trial.joints
+    joints, period = _periodic_copy(trial) if trial.periodic else (trial.joints, trial.n_frames)
     filled = {name: fill_gaps(samples, int(round(max_gap * trial.rate)))[0] for name, samples in joints.items()}
     up = _up_axis(trial)
     forward, treadmill = _forward_axis(trial, filled, up)
@@ -344,8 +347,6 @@ def extract_cycles(
         # Second pass: the walking direction over whole cycles only.
         forward = _treadmill_axis(filled, up, {side: slice(v[0], v[-1] + 1) for side, v in starts.items()})
         starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
-    # A periodic table's last row repeats its first: the tiled copy repeats every n_frames - 1 rows.
-    period = trial.n_frames - 1 if trial.periodic else trial.n_frames
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
     for side in ("left", "right"):
