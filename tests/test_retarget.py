@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 
@@ -19,6 +20,12 @@ from gaitexport.validate import validate
 from test_target import FIXTURES
 
 DATABASE = load_database()  # the embedded default: shipped with the package, no ../shared needed
+
+
+@functools.cache
+def _validation(leave_one_subject_out: bool = False, blend: int = DEFAULT_BLEND, placement: str = "segments") -> dict:
+    """The validation table of the default database, computed once per setting for all the tests."""
+    return validate(DATABASE, leave_one_subject_out=leave_one_subject_out, blend=blend, placement=placement).table()
 LUCY = load_descriptor(FIXTURES / "lucy.json").skeleton
 
 
@@ -115,7 +122,7 @@ def test_reach_margin_is_reported_and_honoured():
 
 def test_self_coherent_validation_beats_the_paper():
     """Paper: mean 1.73 cm (x 2.74, y 1.22, z 1.24). Target: mean <= 1.0 cm on the default database."""
-    table = validate(DATABASE).table()
+    table = _validation()
     assert table["mean_cm"]["mean"] <= 1.0
     for axis, paper in (("x", 2.74), ("y", 1.22), ("z", 1.24)):
         assert table["mean_cm"][axis] < paper
@@ -125,8 +132,8 @@ def test_leave_one_subject_out_validation():
     """Target: mean <= 2.0 cm on the default database. Measured 1.96 with the default blend
     (x 3.30, y 1.27, z 1.32), 2.54 with the nearest walk, which is held against regression (0.05 cm
     above what it measures)."""
-    default = validate(DATABASE, leave_one_subject_out=True).table()["mean_cm"]["mean"]
-    nearest = validate(DATABASE, leave_one_subject_out=True, blend=1).table()["mean_cm"]["mean"]
+    default = _validation(leave_one_subject_out=True)["mean_cm"]["mean"]
+    nearest = _validation(leave_one_subject_out=True, blend=1)["mean_cm"]["mean"]
     assert default <= 2.0 and nearest <= 2.59
 
 
@@ -134,16 +141,16 @@ def test_default_blend_validates_better_than_the_nearest_walk():
     """The issue's rule for the default: whichever validates better. The inverse-distance blend
     reproduces a walk it is given as it is (self-coherent: equal to the nearest walk, 0.69 cm,
     within 1e-3) and rebuilds unseen subjects better (1.96 against 2.54 cm; 2.08 with 10 walks)."""
-    blended, nearest = validate(DATABASE).table(), validate(DATABASE, blend=1).table()
+    blended, nearest = _validation(), _validation(blend=1)
     assert blended["mean_cm"]["mean"] == pytest.approx(nearest["mean_cm"]["mean"], abs=1e-3)
-    unseen = {blend: validate(DATABASE, leave_one_subject_out=True, blend=blend).table()["mean_cm"]["mean"]
+    unseen = {blend: _validation(leave_one_subject_out=True, blend=blend)["mean_cm"]["mean"]
               for blend in (1, 10, DEFAULT_BLEND)}
     assert unseen[DEFAULT_BLEND] < unseen[10] < unseen[1] and unseen[DEFAULT_BLEND] < unseen[1] - 0.5
 
 
 def test_paper_placement_is_worse_than_segments():
-    cycle = validate(DATABASE, placement="cycle").table()["mean_cm"]["mean"]
-    segments = validate(DATABASE).table()["mean_cm"]["mean"]
+    cycle = _validation(placement="cycle")["mean_cm"]["mean"]
+    segments = _validation()["mean_cm"]["mean"]
     assert segments < cycle < 1.73
 
 
