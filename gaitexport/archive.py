@@ -16,7 +16,9 @@ from typing import Any
 
 from . import __version__
 from .database import Database
-from .descriptor import descriptor_from_target, validate_document
+from .descriptor import descriptor_from_target
+from .errors import InputError
+from .schema import check_document
 from .motion import Motion
 from .units import CM
 
@@ -78,8 +80,14 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
 
 
 def check_record(record: Any, source: str) -> None:
-    """Validate a record against ``schemas/hypothesis.schema.json`` (raises SkeletonError-like errors)."""
-    validate_document(record, source, schema="hypothesis")
+    """Validate a record against ``schemas/hypothesis.schema.json``.
+
+    Raises
+    ------
+    InputError
+        The first error, with its JSON path.
+    """
+    check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited")
 
 
 def read_asset(path) -> tuple[dict[str, Any], Any]:
@@ -93,8 +101,6 @@ def read_asset(path) -> tuple[dict[str, Any], Any]:
     from pathlib import Path
 
     import numpy as np
-
-    from .errors import InputError
 
     path = Path(path)
     if not path.is_file():

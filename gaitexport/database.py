@@ -7,10 +7,19 @@ speed profile, the fit RMS and its provenance (source file and SHA-256, subject,
 licence). Per rejected cycle or file it holds the reason. The average speed profile of all
 walks closes the file.
 
-The database's ``id`` is the SHA-256 of its canonical JSON (sorted keys, no blanks) without the
-``id`` and ``generator`` fields: the same captures give the same id, and assets cite it. Floats
-are rounded to 10 significant digits before hashing and writing, so that the id does not depend
-on the last bits of a floating-point library.
+The database's ``id`` is the SHA-256 of its canonical content: every field but ``id`` and
+``generator``, as JSON with sorted keys, no blanks, ASCII escapes and Python's shortest
+round-trip numbers, after every float is rounded to a stated resolution of its unit (see
+:data:`RESOLUTION_DIGITS`: 1e-7 m, 1e-8 s and rad, ...). The resolution is far coarser than the
+differences between processors' floating-point kernels (at most about 1e-14 m on these
+computations) and far finer than anything a capture measures, so the same captures give the same
+id on any machine, and assets cite it.
+
+The file is that canonical content with ``id`` and ``generator`` put first::
+
+    {"id":"<64 hex digits>","generator":"gaitexport 0.1.0",<the canonical content without its brace>
+
+so that loading hashes the file's bytes once, without serialising anything again.
 """
 
 from __future__ import annotations
@@ -18,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -29,9 +39,10 @@ import numpy as np
 from . import __version__
 from .capture.trial import file_sha256
 from .errors import DatabaseError, GaitExportError, InputError
-from .files import atomic_write_text, read_json
+from .files import atomic_write_bytes, parse_json, read_regular_bytes
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
-from .resources import DEFAULT_DATABASE, load_schema
+from .resources import DEFAULT_DATABASE
+from .schema import check_document
 from .speed import AverageSpeedProfile, average_speed_profile
 
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
@@ -55,7 +66,9 @@ __all__ = [
 ]
 
 FORMAT = "gaitexport-walk-database"
-VERSION = 1
+VERSION = 2
+"""Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed floats
+rounded to 10 significant digits, which the last bits of a kernel could change)."""
 CAPTURE_SUFFIXES = (".c3d", ".bvh", ".mot")
 STANCE_CLASSES: dict[str, tuple[float, float]] = {
     # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
@@ -63,7 +76,22 @@ STANCE_CLASSES: dict[str, tuple[float, float]] = {
     "intermediate": (28.0, -50.0),
     "bent": (37.0, -80.0),
 }
-_SIGNIFICANT = 10
+RESOLUTION_DIGITS: tuple[tuple[str, int], ...] = (
+    ("_m_s", 7),    # speeds: 1e-7 m/s
+    ("_m", 7),      # lengths: 1e-7 m (0.1 micrometre)
+    ("_s", 8),      # times: 1e-8 s
+    ("_rad", 8),    # angles: 1e-8 rad
+    ("_phase", 8),  # phases of the cycle: 1e-8
+    ("_pct", 6),    # percentages: 1e-6 %
+    ("_min", 5),    # cadences: 1e-5 steps/min
+)
+"""Decimal digits kept per unit, by the suffix of the nearest key that names a unit (``step_m``,
+``fit_rms_m`` -> ``x``, ``measured`` -> ``time_s``). Floats under no such key are normalised
+values (model points and tangents over the leg length, speed profiles, phases): 1e-7."""
+NORMALISED_DIGITS = 7
+_MAX_DATABASE_BYTES = 4 << 30
+"""The largest database file read (4 GiB: 100 times the default database is 86 MB)."""
+_HEAD = re.compile(rb'\A\{"id":"([0-9a-f]{64})","generator":"([^"\\]{0,200})",')
 
 
 def stance_class(hip: float, knee: float) -> str:
@@ -173,30 +201,45 @@ class SourceReport:
     error: str | None = None
 
 
-def _rounded(value: Any) -> Any:
-    if isinstance(value, float | np.floating):
-        return float(f"{float(value):.{_SIGNIFICANT}g}")
-    if isinstance(value, np.bool_):
+def _digits(key: str, inherited: int) -> int:
+    """Decimal digits for the floats under ``key`` (see :data:`RESOLUTION_DIGITS`)."""
+    return next((digits for suffix, digits in RESOLUTION_DIGITS if key.endswith(suffix)), inherited)
+
+
+def _rounded(value: Any, digits: int = NORMALISED_DIGITS) -> Any:
+    """``value`` with every float rounded to ``digits`` decimals (by its unit's key), JSON types only."""
+    if isinstance(value, bool | np.bool_):
         return bool(value)
-    if isinstance(value, np.integer):
+    if isinstance(value, int | np.integer):
         return int(value)
+    if isinstance(value, float | np.floating):
+        return round(float(value), digits) + 0.0  # + 0.0: -0.0 becomes 0.0
     if isinstance(value, np.ndarray):
-        return _rounded(value.tolist())
+        return _rounded(value.tolist(), digits)
     if isinstance(value, dict):
-        return {key: _rounded(item) for key, item in value.items()}
+        return {key: _rounded(item, _digits(key, digits)) for key, item in value.items()}
     if isinstance(value, list | tuple):
-        return [_rounded(item) for item in value]
+        return [_rounded(item, digits) for item in value]
     return value
 
 
 def _canonical(document: dict[str, Any]) -> bytes:
+    """The canonical content of a document: rounded, without ``id`` and ``generator``."""
     content = {key: value for key, value in document.items() if key not in ("id", "generator")}
-    return json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
+    return json.dumps(_rounded(content), sort_keys=True, separators=(",", ":"), allow_nan=False).encode("ascii")
 
 
 def database_id(document: dict[str, Any]) -> str:
     """The content hash of a database document (see the module docstring)."""
     return hashlib.sha256(_canonical(document)).hexdigest()
+
+
+def database_bytes(document: dict[str, Any]) -> bytes:
+    """The file of a database document: its id and generator, then its canonical content."""
+    content = _canonical(document)
+    head = json.dumps({"id": hashlib.sha256(content).hexdigest(), "generator": document.get("generator", "")},
+                      separators=(",", ":")).encode("ascii")
+    return head[:-1] + b"," + content[1:] + b"\n"
 
 
 _LICENCES = (
@@ -461,23 +504,37 @@ def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport
 
 
 def _validate(document: Any, source: str) -> None:
-    import jsonschema  # deferred: only loading and writing a database need it
-
-    validator = jsonschema.Draft202012Validator(load_schema("database"))
-    error = next(iter(sorted(validator.iter_errors(document), key=lambda e: list(e.absolute_path))), None)
-    if error is not None:
-        pointer = "/" + "/".join(str(part) for part in error.absolute_path)
-        raise DatabaseError(source, pointer, error.message, "rebuild it with 'gaitexport db build'")
+    check_document(document, "database", source, DatabaseError, "rebuild it with 'gaitexport db build'")
 
 
 def write_database(document: dict[str, Any], path: str | Path) -> Path:
-    """Validate a database document against its schema and write it atomically."""
+    """Validate a database document against its schema and write it atomically (see the module
+    docstring for the layout)."""
     _validate(document, str(path))
-    return atomic_write_text(path, json.dumps(document, indent=1, sort_keys=True, allow_nan=False) + "\n")
+    return atomic_write_bytes(path, database_bytes(document))
+
+
+def _parse(path: Path, data: bytes) -> dict[str, Any]:
+    """The document of a database file's bytes, its hash checked on the bytes as written."""
+    head = _HEAD.match(data)
+    document = parse_json(data, path, "a database built by 'gaitexport db build'", DatabaseError)
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
+    if document.get("version") != VERSION:
+        raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
+                            "rebuild the database with this version of gaitexport")
+    _validate(document, str(path))
+    content = b"{" + data[head.end():].rstrip(b"\n") if head else b""
+    if head is None or hashlib.sha256(content).hexdigest() != document["id"]:
+        raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
+                            "rebuild it with 'gaitexport db build'")
+    return document
 
 
 def load_database(path: str | Path | None = None) -> Database:
     """Load and check a database (the embedded default when ``path`` is None).
+
+    The file is checked against its schema on every load, and its bytes against its id.
 
     Raises
     ------
@@ -486,18 +543,8 @@ def load_database(path: str | Path | None = None) -> Database:
         not match its id (corrupt or edited).
     """
     path = Path(path) if path is not None else DEFAULT_DATABASE
-    document = read_json(path, "a database built by 'gaitexport db build'", DatabaseError)
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
-    if document.get("version") != VERSION:
-        raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
-                            "rebuild the database with this version of gaitexport")
-    # A database is validated against its schema when written; its hash then proves the content
-    # unchanged. Only a file whose hash disagrees is validated again, for a precise message.
-    if not isinstance(document.get("id"), str) or database_id(document) != document["id"]:
-        _validate(document, str(path))
-        raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
-                            "rebuild it with 'gaitexport db build'")
+    data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
+    document = _parse(path, data)
     asp = document["average_speed_profile"]
     return Database(
         path=path,

@@ -30,7 +30,7 @@ import numpy as np
 from .capture.trial import file_sha256
 from .errors import HypothesisError, SkeletonError
 from .files import atomic_write_text, read_json
-from .resources import load_schema
+from .schema import check_document
 from .skeleton import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from .units import CM
 
@@ -96,24 +96,6 @@ class Target:
         }
 
 
-def _best_error(error: Any) -> Any:
-    """The most specific error under a oneOf/anyOf: the branch that matches the value's type."""
-    while error.context:
-        candidates = [e for e in error.context if e.validator != "type"] or list(error.context)
-        error = max(candidates, key=lambda e: len(e.absolute_path))
-    return error
-
-
-def _message(error: Any) -> str:
-    if error.validator == "exclusiveMinimum":
-        return f"{error.instance!r} is not greater than {error.validator_value!r}"
-    if error.validator == "minimum":
-        return f"{error.instance!r} is less than {error.validator_value!r}"
-    if error.validator == "maximum":
-        return f"{error.instance!r} is more than {error.validator_value!r}"
-    return error.message
-
-
 def validate_document(document: Any, source: str, schema: str = "skeleton") -> None:
     """Check a document against a shipped schema.
 
@@ -122,14 +104,7 @@ def validate_document(document: Any, source: str, schema: str = "skeleton") -> N
     SkeletonError
         The first error, with its JSON path (``/femur``) and a remedy.
     """
-    import jsonschema  # deferred: only reading and writing descriptors need it
-
-    validator = jsonschema.Draft202012Validator(load_schema(schema))
-    errors = sorted(validator.iter_errors(document), key=lambda e: list(map(str, e.absolute_path)))
-    if errors:
-        error = _best_error(errors[0])
-        pointer = "/" + "/".join(str(part) for part in error.absolute_path)
-        raise SkeletonError(source, pointer, _message(error), f"fix it (see schemas/{schema}.schema.json)")
+    check_document(document, schema, source, SkeletonError)
 
 
 def _sided(value: Any) -> tuple[float, float]:

@@ -54,7 +54,10 @@ DEFAULT_BLEND = 40
 (mean RMS, self-coherent / leave one subject out): nearest walk 0.69 / 2.54 cm; inverse-distance
 blends of 10, 20, 40 and every walk of the pool 0.69 / 2.08, 2.00, 1.96, 1.96 cm."""
 _SHEPARD_POWER = 0.5
-_EXACT = 1e-12
+_EXACT = 1e-6
+"""A walk whose parameter is within this (relative, or metres below 1 m) of the hypothesis is
+reproduced as it is: ten times the resolution lengths are stored at (1e-7 m), so that a leg
+length and its femur and tibia, each rounded, still match their own walk."""
 _GRID = 4000
 _MIRROR = np.array([1.0, -1.0, 1.0])
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 
@@ -9,7 +10,14 @@ import numpy as np
 import pytest
 
 from gaitexport.cli import main
-from gaitexport.database import build_database, load_database, stance_class, write_database
+from gaitexport.database import (
+    build_database,
+    database_bytes,
+    database_id,
+    load_database,
+    stance_class,
+    write_database,
+)
 from gaitexport.errors import DatabaseError, InputError
 
 import walker
@@ -86,18 +94,69 @@ def test_corrupt_edited_or_foreign_databases_are_refused(captures, tmp_path):
     (tmp_path / "edited.json").write_text(json.dumps(edited))
     with pytest.raises(DatabaseError, match="id: the content does not match its hash"):
         load_database(tmp_path / "edited.json")
-    edited["version"] = 2
-    (tmp_path / "v2.json").write_text(json.dumps(edited))
-    with pytest.raises(DatabaseError, match="version: version 2, this gaitexport reads 1"):
-        load_database(tmp_path / "v2.json")
+    edited["version"] = 3
+    (tmp_path / "v3.json").write_text(json.dumps(edited))
+    with pytest.raises(DatabaseError, match="version: version 3, this gaitexport reads 2"):
+        load_database(tmp_path / "v3.json")
     (tmp_path / "cut.json").write_text(path.read_text()[:1000])
     with pytest.raises(DatabaseError, match="not valid JSON"):
         load_database(tmp_path / "cut.json")
     broken = json.loads(path.read_text())
     broken["walks"][0]["parameters"]["femur_m"] = -3
     (tmp_path / "schema.json").write_text(json.dumps(broken))
-    with pytest.raises(DatabaseError, match=r"/walks/0/parameters/femur_m: -3 is less than or equal to the minimum of 0"):
+    with pytest.raises(DatabaseError, match=r"/walks/0/parameters/femur_m: -3 is not greater than 0"):
         load_database(tmp_path / "schema.json")
+
+
+def test_edited_database_with_a_recomputed_hash_is_checked_against_its_schema(captures, tmp_path):
+    document, _ = build_database([captures], name="walker")
+    del document["walks"][0]["model"]
+    document["walks"][1]["measured"]["poulaine_m"] = [[0.0, 0.0]]
+    (tmp_path / "forged.json").write_bytes(database_bytes(document))  # the id matches the edited content
+    with pytest.raises(DatabaseError, match=r"forged.json: /walks/0: \"model\" is a required property"):
+        load_database(tmp_path / "forged.json")
+
+
+def _perturbed(value, rng, relative=1e-9):
+    """``value`` with every float multiplied by 1 +/- ``relative`` (random signs); also the count."""
+    if isinstance(value, float):
+        return value * (1.0 + rng.choice([-relative, relative])), 1
+    if isinstance(value, dict | list):
+        items = [(key, _perturbed(item, rng, relative)) for key, item in
+                 (value.items() if isinstance(value, dict) else enumerate(value))]
+        count = sum(c for _, (_, c) in items)
+        if isinstance(value, dict):
+            return {key: v for key, (v, _) in items}, count
+        return [v for _, (v, _) in items], count
+    return value, 0
+
+
+def test_database_id_ignores_differences_below_the_stated_resolutions(captures):
+    """Floats that differ by 1e-9 relative (more than kernels differ between processors) give the same id."""
+    document, _ = build_database([captures], name="walker")
+    perturbed, floats = _perturbed(document, np.random.default_rng(0))
+    assert floats > 5_000
+    assert perturbed != document and database_id(perturbed) == document["id"]
+    assert database_bytes(perturbed) == database_bytes(document)
+    document["walks"][0]["parameters"]["step_m"] += 1e-6  # ten times the resolution of lengths
+    assert database_id(document) != perturbed["id"]
+
+
+def test_default_database_id_ignores_differences_below_the_stated_resolutions():
+    document = load_database().document
+    perturbed, floats = _perturbed(document, np.random.default_rng(1))
+    assert floats > 30_000
+    assert database_id(perturbed) == document["id"]
+
+
+def test_database_file_is_its_canonical_content_after_id_and_generator(captures, tmp_path):
+    document, _ = build_database([captures], name="walker")
+    data = write_database(document, tmp_path / "db.json").read_bytes()
+    head = b'{"id":"' + document["id"].encode() + b'","generator":"' + document["generator"].encode() + b'",'
+    assert data.startswith(head) and data.endswith(b"}\n")
+    content = b"{" + data[len(head):-1]
+    assert hashlib.sha256(content).hexdigest() == document["id"]
+    assert json.loads(data) == json.loads(content) | {"id": document["id"], "generator": document["generator"]}
 
 
 def test_stance_classes_from_the_papers_typical_angles():

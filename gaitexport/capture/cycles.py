@@ -25,6 +25,8 @@ foot strike and foot off are estimated at points 2 and 4.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -290,7 +292,9 @@ def _gap_reason(joints: dict[str, np.ndarray], a: int, b: int, rate: float, firs
 def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray) -> float:
     lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
     first, last = _unit(lines)
-    return float(np.arccos(np.clip(first @ last, -1.0, 1.0)))
+    # atan2 of sine and cosine, not arccos of the cosine: arccos near 1 turns the last bit of a
+    # dot product into 1e-8 rad, which differs between processors' kernels.
+    return math.atan2(math.hypot(*np.cross(first, last)), math.fsum(first * last))
 
 
 def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | None, float | None]:
