@@ -9,12 +9,14 @@ The rest pose of the rigs is the reference stance, standing at that height.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .database import Database
 from .descriptor import Target
+from .errors import HypothesisError, SolveError
 from .ik import IKResult, IKSettings, solve
 from .retarget import DEFAULT_BLEND, Hypotheses, Retargeted, retarget
 from .skeleton import ChainPositions, forward_kinematics
@@ -26,6 +28,13 @@ ANKLE_HEIGHT_RATIO = 0.079
 DEFAULT_FPS = 24.0
 """Frames per second of the assets: what DCC tools play by default (Blender ignores a USD
 stage's own rate)."""
+FPS_RANGE = (1.0, 1000.0)
+"""Frame rates accepted, frames per second."""
+CYCLES_RANGE = (1, 100)
+"""Gait cycles accepted in one walk."""
+MIN_FRAMES_PER_CYCLE = 16
+"""The fewest frames that sample a cycle: at 16, a frame falls every 6 % of the cycle, about a
+third of the double-support phases and the knee's swing peak."""
 
 
 @dataclass
@@ -74,6 +83,16 @@ class Motion:
         return np.array([0.0, 0.0, self.ankle_height - lowest])
 
 
+def _check_sampling(fps: float, cycles: int) -> None:
+    """Raise HypothesisError for a frame rate or a cycle count outside :data:`FPS_RANGE`, :data:`CYCLES_RANGE`."""
+    if not (math.isfinite(fps) and FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
+        raise HypothesisError("-", "fps", f"{fps:g} frames per second is outside {FPS_RANGE[0]:g}-{FPS_RANGE[1]:g}",
+                              "give a frame rate within it (DCC tools play 24)")
+    if not (isinstance(cycles, int) and CYCLES_RANGE[0] <= cycles <= CYCLES_RANGE[1]):
+        raise HypothesisError("-", "cycles", f"{cycles} cycles is outside {CYCLES_RANGE[0]}-{CYCLES_RANGE[1]}",
+                              "give a number of cycles within it")
+
+
 def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: float = DEFAULT_FPS,
              cycles: int = 1, settings: IKSettings | None = None, blend: int = DEFAULT_BLEND,
              placement: str = "segments") -> Motion:
@@ -98,11 +117,19 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses, fps: fl
     ------
     HypothesisError, SolveError
     """
+    _check_sampling(fps, cycles)
     result = retarget(database, target.skeleton, hypotheses, blend=blend, placement=placement)
-    frames_per_cycle = max(8, int(round(result.duration * fps)))
+    frames_per_cycle = int(round(result.duration * fps))
+    if frames_per_cycle < MIN_FRAMES_PER_CYCLE:
+        raise HypothesisError("-", "fps", f"at {fps:g} fps the {result.duration:.3f} s cycle has {frames_per_cycle} "
+                              f"frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
+                              f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / result.duration)} fps")
     time = np.arange(frames_per_cycle * cycles + 1) / fps  # the last frame closes the last cycle
     left, right = result.ankles_at(time)
     ik = solve(target.skeleton, left, right, settings)
+    if not np.isfinite(ik.angles).all():
+        raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
+                         "check the hypotheses; this is a bug if they are plausible")
     walk = Motion(target, result.hypotheses, result, fps, cycles, time, ik.angles, np.zeros((len(time), 3)), ik)
     chain = walk.chain
     lowest = np.minimum(chain.ankle_left[:, 2], chain.ankle_right[:, 2])

@@ -59,6 +59,13 @@ _EXACT = 1e-6
 reproduced as it is: ten times the resolution lengths are stored at (1e-7 m), so that a leg
 length and its femur and tibia, each rounded, still match their own walk."""
 _GRID = 4000
+MIN_STEP_RATIO = 0.05
+"""The shortest step, as a fraction of the leg length (femur + tibia): shorter is shuffling in place."""
+MAX_FROUDE = 1.0
+"""The largest Froude number ``v^2 / (g leg)`` of a walk: beyond 1, gravity cannot hold the body on
+its arc over the stance leg (the inverted pendulum's limit; Alexander 1989)."""
+RUNNING_FROUDE = 0.5
+"""Above this Froude number humans choose to run (walk-run transition near 0.5; Alexander 1989)."""
 _MIRROR = np.array([1.0, -1.0, 1.0])
 
 
@@ -348,6 +355,10 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         message names the largest feasible value).
     """
     hypotheses.check()
+    if hypotheses.step < MIN_STEP_RATIO * skeleton.leg_length:
+        raise HypothesisError("-", "step", f"{hypotheses.step / CM:.2f} cm is shorter than {MIN_STEP_RATIO:.0%} of "
+                              f"the leg ({MIN_STEP_RATIO * skeleton.leg_length / CM:.1f} cm), the shortest step of a walk",
+                              "give a longer step")
     walks = walks if walks is not None else database.walks
     profile = speed_profile if speed_profile is not None else database.speed_profile
     if hypotheses.stance_height is None:
@@ -357,9 +368,24 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend)
 
     result = build(hypotheses.step, hypotheses.stance_height)
+    _check_froude(result.speed, skeleton.leg_length)
     if check_reach and result.reach_margin < 0:
         _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
     return result
+
+
+def froude_number(speed: float, leg: float) -> float:
+    """``v^2 / (g leg)`` of a walk at ``speed`` (m/s) on legs of ``leg`` (femur + tibia, metres)."""
+    return speed**2 / (GRAVITY * leg)
+
+
+def _check_froude(speed: float, leg: float) -> None:
+    """Raise HypothesisError for a speed no walk can reach on this leg (Froude number beyond 1)."""
+    froude = froude_number(speed, leg)
+    if not froude <= MAX_FROUDE:
+        raise HypothesisError("-", "speed", f"{speed:.2f} m/s on a {leg / CM:.1f} cm leg is a Froude number of "
+                              f"{froude:.2f}, beyond walking (at most {MAX_FROUDE:g}; humans run above {RUNNING_FROUDE:g})",
+                              f"give a speed of at most {math.sqrt(MAX_FROUDE * GRAVITY * leg):.2f} m/s")
 
 
 def _build(walks: list[Walk], skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,

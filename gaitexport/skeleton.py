@@ -165,6 +165,25 @@ class Skeleton:
                 "give a lower and an upper bound per DOF",
             )
         object.__setattr__(self, "limits", limits)
+        if not (math.isfinite(self.rest_hip) and math.isfinite(self.rest_knee)):
+            raise SkeletonError(self.name, "rest_stance", "the reference stance's angles are not finite",
+                                "give finite hip and knee angles")
+
+    def check_rest(self) -> None:
+        """Raise SkeletonError for a reference stance that leaves the joint limits.
+
+        Applied to the stances users give; a captured walk's own stance may pass a limit by a
+        fraction of a degree (a knee hyperextended by 0.06 deg) and is kept as measured.
+        """
+        for name, angle, dofs in (("hip", self.rest_hip, ("hip_flexion_l", "hip_flexion_r")),
+                                  ("knee", self.rest_knee, ("knee_angle_l", "knee_angle_r"))):
+            low = max(self.limits[DOF_NAMES.index(dof), 0] for dof in dofs)
+            high = min(self.limits[DOF_NAMES.index(dof), 1] for dof in dofs)
+            if not (math.isfinite(angle) and low <= angle <= high):
+                raise SkeletonError(
+                    self.name, "rest_stance", f"the {name} angle {math.degrees(angle):g} deg is outside the chain's "
+                    f"limits for it ({math.degrees(low):g} to {math.degrees(high):g} deg; hip flexion positive, knee "
+                    "flexion negative)", f"give a {name} angle within them")
 
     @classmethod
     def symmetric(cls, femur: float, tibia: float, hip_spacing: float, **kwargs) -> Skeleton:
@@ -195,8 +214,16 @@ class Skeleton:
         return angles
 
     def with_rest(self, hip: float, knee: float) -> Skeleton:
-        """A copy with another reference stance (radians)."""
-        return replace(self, rest_hip=hip, rest_knee=knee)
+        """A copy with another reference stance (radians), checked against the joint limits.
+
+        Raises
+        ------
+        SkeletonError
+            Angles that are not finite or leave the limits.
+        """
+        skeleton = replace(self, rest_hip=hip, rest_knee=knee)
+        skeleton.check_rest()
+        return skeleton
 
 
 class ChainPositions(NamedTuple):
