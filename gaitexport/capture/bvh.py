@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import CaptureError
 from .labels import LabelMap, resolve
+from .source_file import MAX_RATE, MIN_RATE, read_capture_text
 from .trial import JOINTS, Trial
 
 __all__ = ["BvhJoint", "read_bvh", "bvh_trial", "CMU_UNIT"]
@@ -29,6 +30,10 @@ CMU_UNIT = 0.056444
 """Metres per unit of the CMU motion capture database's BVH conversion."""
 _CANDIDATE_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "CMU": CMU_UNIT}
 _AXES = {"X": np.array([1.0, 0, 0]), "Y": np.array([0, 1.0, 0]), "Z": np.array([0, 0, 1.0])}
+_CHANNELS = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
+_MAX_JOINTS = 10_000
+_MAX_VALUES = 10_000_000
+"""Most frame values, and most (frame, joint) samples, read from one file (about 1 GB of work arrays)."""
 
 
 @dataclass
@@ -52,6 +57,127 @@ def _rotation(axis: str, degrees: np.ndarray) -> np.ndarray:
     return out
 
 
+def _hierarchy_tokens(lines: list[str]) -> list[tuple[int, str]]:
+    """(1-based line number, word) of every word before the ``MOTION`` line."""
+    return [(number, word) for number, line in enumerate(lines, 1) for word in line.split()]
+
+
+def _numbers(path: Path, line: int, words: list[str], what: str) -> np.ndarray:
+    """Finite floats of ``words``, or a CaptureError naming the line."""
+    try:
+        values = np.array([float(w) for w in words])
+    except ValueError as exc:
+        raise CaptureError(path, f"line {line}", f"{what}: {exc}", "re-export the BVH file") from None
+    if not np.all(np.isfinite(values)):
+        raise CaptureError(path, f"line {line}", f"{what}: a value is not finite", "re-export the BVH file")
+    return values
+
+
+def _parse_hierarchy(path: Path, tokens: list[tuple[int, str]]) -> list[BvhJoint]:
+    """Joints, End Sites included (with an empty name), parents before children.
+
+    Iterative (no recursion, so any nesting depth); every brace, OFFSET and CHANNELS is checked
+    against the joint it belongs to.
+    """
+    joints: list[BvhJoint] = []
+    stack: list[int] = []
+    pending: int | None = None  # a joint named but whose "{" is still to come
+    i = 1
+
+    def fail(problem: str) -> CaptureError:
+        line = tokens[min(i, len(tokens) - 1)][0]
+        return CaptureError(path, f"line {line}", problem, "re-export the BVH file")
+
+    while i < len(tokens):
+        line, word = tokens[i]
+        if word in ("ROOT", "JOINT", "End"):
+            if pending is not None or i + 1 >= len(tokens) or (word == "ROOT") != (not stack):
+                raise fail(f"{word} out of place")
+            name = "" if word == "End" else tokens[i + 1][1]
+            joints.append(BvhJoint(name, stack[-1] if stack else -1, np.zeros(3)))
+            if len(joints) > _MAX_JOINTS:
+                raise fail(f"more than {_MAX_JOINTS} joints")
+            pending, i = len(joints) - 1, i + 2
+        elif word == "{":
+            if pending is None:
+                raise fail("'{' without a joint")
+            stack.append(pending)
+            pending, i = None, i + 1
+        elif word == "}":
+            if not stack or pending is not None:
+                raise fail("unbalanced '}'")
+            stack.pop()
+            i += 1
+        elif word == "OFFSET" and stack and pending is None:
+            words = [w for _, w in tokens[i + 1 : i + 4]]
+            if len(words) != 3:
+                raise fail("OFFSET needs 3 values")
+            joints[stack[-1]].offset = _numbers(path, line, words, "OFFSET")
+            i += 4
+        elif word == "CHANNELS" and stack and pending is None:
+            joints[stack[-1]].channels = _channels(path, line, [w for _, w in tokens[i + 1 : i + 8]])
+            i += 2 + len(joints[stack[-1]].channels)
+        else:
+            raise fail(f"unexpected {word[:40]!r}")
+    if stack or pending is not None or not joints:
+        raise fail("the hierarchy ends before its last '}' (truncated or unbalanced braces)")
+    return joints
+
+
+def _channels(path: Path, line: int, words: list[str]) -> list[str]:
+    """The channel names following ``CHANNELS``: a count (0 to 6), then that many known names."""
+    count = words[0] if words else ""
+    if not count.isdigit() or int(count) > 6 or len(words) < 1 + int(count):
+        raise CaptureError(path, f"line {line}", f"CHANNELS count {count[:20]!r} (0 to 6 expected)",
+                           "re-export the BVH file")
+    names = words[1 : 1 + int(count)]
+    unknown = [n for n in names if n.lower() not in _CHANNELS]
+    if unknown:
+        raise CaptureError(path, f"line {line}", f"unknown channel {unknown[0][:40]!r}",
+                           "use Xposition..Zposition and Xrotation..Zrotation")
+    return names
+
+
+def _header_value(path: Path, rows: list[tuple[int, str]], index: int, key: str) -> str:
+    """The text after ``key`` on the ``index``-th non-blank line after ``MOTION``."""
+    if index >= len(rows) or not rows[index][1].startswith(key):
+        line = rows[index][0] if index < len(rows) else "end"
+        raise CaptureError(path, f"line {line}", f"{key!r} missing after MOTION", "re-export the BVH file")
+    return rows[index][1][len(key) :].strip()
+
+
+def _parse_motion(path: Path, lines: list[str], start: int, n_channels: int) -> tuple[np.ndarray, float]:
+    """(n_frames, n_channels) values and the frame time of the lines after ``MOTION`` (index ``start``)."""
+    rows = [(number, line.strip()) for number, line in enumerate(lines[start + 1 :], start + 2) if line.strip()]
+    frames_text = _header_value(path, rows, 0, "Frames:")
+    time_text = _header_value(path, rows, 1, "Frame Time:")
+    if not frames_text.isdigit():
+        raise CaptureError(path, f"line {rows[0][0]}", f"Frames: {frames_text[:40]!r} is not a count",
+                           "re-export the BVH file")
+    try:
+        frame_time = float(time_text)
+    except ValueError:
+        frame_time = float("nan")
+    if not 1.0 / MAX_RATE <= frame_time <= 1.0 / MIN_RATE:
+        raise CaptureError(path, f"line {rows[1][0]}", f"Frame Time: {time_text[:40]!r} s",
+                           f"give a frame time between {1 / MAX_RATE:g} and {1 / MIN_RATE:g} s")
+    n_frames, rows = int(frames_text), rows[2:]
+    if n_frames != len(rows):
+        raise CaptureError(path, "Frames:", f"{n_frames} declared but {len(rows)} frame lines follow",
+                           "re-export the BVH file (truncated?)")
+    if n_channels == 0 or n_frames * n_channels > _MAX_VALUES:
+        raise CaptureError(path, "MOTION", f"{n_frames} frames of {n_channels} channels",
+                           f"give 1 to {_MAX_VALUES} values")
+    motion = np.empty((n_frames, n_channels))
+    for k, (number, line) in enumerate(rows):
+        words = line.split()
+        if len(words) != n_channels:
+            raise CaptureError(path, f"line {number}", f"{len(words)} values, the hierarchy has {n_channels} channels",
+                               "re-export the BVH file")
+        motion[k] = _numbers(path, number, words, "frame values")
+    return motion, frame_time
+
+
 def read_bvh(path: str | Path) -> tuple[list[BvhJoint], np.ndarray, float]:
     """Parse a BVH file.
 
@@ -60,58 +186,31 @@ def read_bvh(path: str | Path) -> tuple[list[BvhJoint], np.ndarray, float]:
     joints : list of BvhJoint
         Parents before children; End Sites are left out.
     motion : (n_frames, n_channels) float array
-        The channel values, file units and degrees.
+        The channel values, file units and degrees (all finite).
     frame_time : float
-        Seconds per frame.
+        Seconds per frame, between ``1 / MAX_RATE`` and ``1 / MIN_RATE``.
 
     Raises
     ------
     CaptureError
-        Not a BVH file, or a hierarchy or motion section that does not parse.
+        Not a regular UTF-8 BVH file, or a hierarchy or motion section that does not parse (the
+        message gives the line): unknown channels, unbalanced braces, a frame count other than the
+        number of frame lines, lines of the wrong length, values that are not finite numbers.
     """
     path = Path(path)
-    try:
-        tokens = path.read_text(encoding="utf-8").split()
-    except FileNotFoundError:
-        raise CaptureError(path, "-", "no such file", "check the path") from None
-    except UnicodeDecodeError:
-        raise CaptureError(path, "-", "not a text file", "give a BVH file") from None
-    if not tokens or tokens[0] != "HIERARCHY":
+    lines = read_capture_text(path, "a BVH file").splitlines()
+    motion_line = next((k for k, line in enumerate(lines) if line.strip() == "MOTION"), len(lines))
+    tokens = _hierarchy_tokens(lines[:motion_line])
+    if not tokens or tokens[0][1] != "HIERARCHY":
         raise CaptureError(path, "HIERARCHY", "missing: not a BVH file", "give a BVH file")
-    joints: list[BvhJoint] = []
-    stack: list[int] = []
-    i = 1
-    try:
-        while tokens[i] != "MOTION":
-            word = tokens[i]
-            if word in ("ROOT", "JOINT"):
-                joints.append(BvhJoint(tokens[i + 1], stack[-1] if stack else -1, np.zeros(3)))
-                i += 2
-            elif word == "End":
-                joints.append(BvhJoint("", stack[-1], np.zeros(3)))
-                i += 2
-            elif word == "{":
-                stack.append(len(joints) - 1)
-                i += 1
-            elif word == "}":
-                stack.pop()
-                i += 1
-            elif word == "OFFSET":
-                joints[stack[-1]].offset = np.array([float(v) for v in tokens[i + 1 : i + 4]])
-                i += 4
-            elif word == "CHANNELS":
-                count = int(tokens[i + 1])
-                joints[stack[-1]].channels = tokens[i + 2 : i + 2 + count]
-                i += 2 + count
-            else:
-                raise ValueError(f"unexpected {word!r}")
-        n_frames = int(tokens[i + 2])
-        frame_time = float(tokens[i + 5])
-        n_channels = sum(len(j.channels) for j in joints)
-        values = np.array(tokens[i + 6 :], dtype=float)
-        motion = values[: n_frames * n_channels].reshape(n_frames, n_channels)
-    except (IndexError, ValueError) as exc:
-        raise CaptureError(path, "HIERARCHY/MOTION", f"does not parse ({exc})", "re-export the BVH file") from None
+    joints = _parse_hierarchy(path, tokens)
+    if motion_line == len(lines):
+        raise CaptureError(path, "MOTION", "missing (truncated file)", "re-export the BVH file")
+    n_channels = sum(len(j.channels) for j in joints)
+    motion, frame_time = _parse_motion(path, lines, motion_line, n_channels)
+    if len(motion) * len(joints) > _MAX_VALUES:
+        raise CaptureError(path, "MOTION", f"{len(motion)} frames of {len(joints)} joints",
+                           f"give at most {_MAX_VALUES} joint samples")
     # Drop End Sites, remapping parents.
     keep = [k for k, j in enumerate(joints) if j.name]
     index = {old: new for new, old in enumerate(keep)}
@@ -167,8 +266,8 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
     """
     path = Path(path)
     joints, motion, frame_time = read_bvh(path)
-    if frame_time <= 0 or len(motion) < 4:
-        raise CaptureError(path, "MOTION", "fewer than 4 frames or a non-positive frame time", "export the walk")
+    if len(motion) < 4:
+        raise CaptureError(path, "MOTION", f"{len(motion)} frames, fewer than 4", "export the walk")
     found = resolve([j.name for j in joints], label_map)
     needed = [f"{j}_centre_{s}" for s in ("left", "right") for j in ("hip", "knee", "ankle")]
     missing = [key for key in needed if key not in found]
@@ -176,11 +275,18 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
         names = ", ".join(j.name for j in joints)
         raise CaptureError(path, "HIERARCHY", f"no joint for {', '.join(missing)}; joints seen: {names}",
                            "add a label map with --labels FILE naming this rig's joints")
-    positions = bvh_positions(joints, motion)
-    by_name = {j.name: k for k, j in enumerate(joints)}
-    centres = {key: positions[:, by_name[found[key]]] for key in needed}
+    with np.errstate(all="ignore"):
+        positions = bvh_positions(joints, motion)
+        by_name = {j.name: k for k, j in enumerate(joints)}
+        centres = {key: positions[:, by_name[found[key]]] for key in needed}
+        leg = float(np.median(np.linalg.norm(centres["hip_centre_left"] - centres["ankle_centre_left"], axis=1)))
+    if not all(np.isfinite(c).all() for c in centres.values()):
+        raise CaptureError(path, "MOTION", "the joint positions overflow (offsets or positions too large)",
+                           "re-export the BVH file")
     if unit is None:
-        leg = np.median(np.linalg.norm(centres["hip_centre_left"] - centres["ankle_centre_left"], axis=1))
+        if not leg > 0:
+            raise CaptureError(path, "HIERARCHY", "the hip and ankle coincide: the unit cannot be inferred",
+                               "give the unit (metres per file unit)")
         unit = min(_CANDIDATE_UNITS.values(), key=lambda u: abs(np.log(leg * u / 0.85)))
     result = {}
     for side in ("left", "right"):

@@ -8,7 +8,12 @@ Conventions of the format that matter here:
 * ``EVENT:TIMES`` holds (minutes, seconds) pairs. Vicon, and so biomechZoo, write absolute times
   that include the first frame's offset; frame ``f`` (1-based, ``TRIAL``/header numbering) is at
   ``(f - 1) / rate``, so the trial's first sample is at ``(first_frame - 1) / rate``;
-* ``PROCESSING`` holds the anthropometrics a Vicon session measured, in millimetres and kilograms.
+* ``PROCESSING`` holds the anthropometrics a Vicon session measured, in millimetres and kilograms;
+* strings are padded with blanks, and by some writers with NULs: both are stripped.
+
+The file is untrusted: the counts of its header are checked against its size before any frame is
+read, and whatever the ``c3d`` package raises on a corrupt parameter section becomes a
+:class:`CaptureError`.
 """
 
 from __future__ import annotations
@@ -23,9 +28,16 @@ import numpy as np
 
 from ..errors import CaptureError
 from ..units import MM, unit_scale
+from .source_file import MAX_BINARY_BYTES, MAX_RATE, MIN_RATE, open_capture
 from .trial import Event
 
 __all__ = ["MarkerTrial", "read_c3d"]
+
+_PADDING = " \t\r\n\x00"
+# What the c3d package raises on corrupt bytes (an UnboundLocalError, a NameError, on a truncated
+# parameter section; an OverflowError on absurd dimensions; ...).
+_LIBRARY_ERRORS = (ValueError, TypeError, AttributeError, NameError, ArithmeticError, LookupError,
+                   struct.error, EOFError, OSError, AssertionError, MemoryError)
 
 _EVENT_KINDS = {"foot strike": "foot_strike", "foot off": "foot_off"}
 _PROCESSING = {
@@ -78,8 +90,8 @@ def _strings(reader: c3dlib.Reader, name: str) -> list[str]:
     if param is None:
         return []
     try:
-        return [s.strip() for s in param.string_array]
-    except (ValueError, TypeError):
+        return [s.strip(_PADDING) for s in param.string_array]
+    except _LIBRARY_ERRORS:
         return []
 
 
@@ -121,11 +133,64 @@ def _anthropometrics(reader: c3dlib.Reader) -> dict[str, float]:
             continue
         try:
             value = float(param.float_value)
-        except (ValueError, TypeError, struct.error):
+        except _LIBRARY_ERRORS:
             continue
         if np.isfinite(value) and value > 0:
             values[key] = value * scale
     return values
+
+
+def _check_header(reader: c3dlib.Reader, path: Path, size: int) -> tuple[float, int]:
+    """The point rate and the number of frames, once the file is known to hold every declared frame.
+
+    Raises
+    ------
+    CaptureError
+        A rate that is not finite or outside [MIN_RATE, MAX_RATE], a scale that is not finite, no
+        frame, or more frames of points and analog samples than the file's bytes can hold.
+    """
+    rate = float(reader.point_rate)
+    if not MIN_RATE <= rate <= MAX_RATE:
+        raise CaptureError(path, "POINT:RATE", f"{rate!r} frames per second",
+                           f"give a rate between {MIN_RATE:g} and {MAX_RATE:g}")
+    scale = float(reader.point_scale)
+    if not np.isfinite(scale):
+        raise CaptureError(path, "POINT:SCALE", f"{scale!r} is not a number", "re-export the trial as C3D")
+    n_frames = int(reader.last_frame) - int(reader.first_frame) + 1
+    if n_frames <= 0:
+        raise CaptureError(path, "POINT:FRAMES", "the file has no frames", "export the whole trial")
+    word = 4 if scale < 0 else 2
+    analog_words = int(reader.analog_used) * int(reader.analog_per_frame)
+    if analog_words < 0:
+        raise CaptureError(path, "ANALOG:RATE", f"{analog_words} analog samples per frame",
+                           "re-export the trial as C3D")
+    frame_bytes = word * (4 * int(reader.point_used) + analog_words)
+    data_start = (int(reader.header.data_block) - 1) * 512
+    if data_start < 512 or data_start + n_frames * frame_bytes > size:
+        raise CaptureError(path, "POINT:FRAMES",
+                           f"truncated: {n_frames} frames of {frame_bytes} bytes from byte {data_start} "
+                           f"need {data_start + n_frames * frame_bytes} bytes, the file has {size}",
+                           "copy or export the file again")
+    return rate, n_frames
+
+
+def _read_points(reader: c3dlib.Reader, path: Path, size: int) -> tuple[list[str], np.ndarray, float, str]:
+    """Labels, (n_frames, n_labels, 4) point data (file units), rate and units."""
+    labels = _point_labels(reader)
+    if reader.point_used <= 0 or not labels:
+        raise CaptureError(path, "POINT:USED", "the file has no 3-D points", "export the markers with the trial")
+    units_param = reader.get("POINT:UNITS")
+    units = units_param.string_value.strip(_PADDING) if units_param is not None else "mm"
+    if unit_scale(units) is None:
+        raise CaptureError(path, "POINT:UNITS", f"unknown unit {units!r}", "use mm, cm or m")
+    rate, n_frames = _check_header(reader, path, size)
+    frames = [points[:, :4] for _, points, _ in reader.read_frames()]
+    if len(frames) < n_frames:
+        raise CaptureError(path, "POINT:DATA", f"truncated: {len(frames)} of {n_frames} frames",
+                           "copy or export the file again")
+    if len({len(frame) for frame in frames}) != 1 or len(frames[0]) < len(labels):
+        raise CaptureError(path, "POINT:DATA", "frames of unequal size (truncated file)", "re-export the trial")
+    return labels, np.stack(frames)[:, : len(labels)].astype(float), rate, units
 
 
 def read_c3d(path: str | Path) -> MarkerTrial:
@@ -142,45 +207,28 @@ def read_c3d(path: str | Path) -> MarkerTrial:
     Raises
     ------
     CaptureError
-        Not a C3D file, truncated, no 3-D points, unknown units, or no marker ever seen.
+        Not a regular C3D file, truncated, no 3-D points, unknown units, an absurd rate, or no
+        marker ever seen.
     """
     path = Path(path)
+    handle, size = open_capture(path, "a C3D file", MAX_BINARY_BYTES)
     try:
-        with open(path, "rb") as handle, warnings.catch_warnings():
+        with handle, warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # c3d warns about files without analog data
             reader = c3dlib.Reader(handle)
-            labels = _point_labels(reader)
-            if reader.point_used == 0 or not labels:
-                raise CaptureError(path, "POINT:USED", "the file has no 3-D points", "export the markers with the trial")
-            units_param = reader.get("POINT:UNITS")
-            units = units_param.string_value.strip() if units_param is not None else "mm"
-            scale = unit_scale(units)
-            if scale is None:
-                raise CaptureError(path, "POINT:UNITS", f"unknown unit {units!r}", "use mm, cm or m")
-            frames = [points[:, :4] for _, points, _ in reader.read_frames()]
-            expected = int(reader.last_frame) - int(reader.first_frame) + 1
-            rate = float(reader.point_rate)
+            labels, data, rate, units = _read_points(reader, path, size)
             first_frame = int(reader.first_frame)
             subject = next((s for s in _strings(reader, "SUBJECTS:NAMES") if s), path.stem)
-            events = _events(reader, (first_frame - 1) / rate, (len(frames) - 1) / rate)
+            events = _events(reader, (first_frame - 1) / rate, (len(data) - 1) / rate)
             anthropometrics = _anthropometrics(reader)
     except CaptureError:
         raise
-    except FileNotFoundError:
-        raise CaptureError(path, "-", "no such file", "check the path") from None
-    except (ValueError, struct.error, EOFError, IndexError, KeyError, OSError, AssertionError) as exc:
+    except _LIBRARY_ERRORS as exc:
         raise CaptureError(
             path, "header", f"not a readable C3D file ({type(exc).__name__}: {exc})", "re-export the trial as C3D"
         ) from None
-    if not frames:
-        raise CaptureError(path, "POINT:FRAMES", "the file has no frames", "export the whole trial")
-    if len(frames) < expected:
-        raise CaptureError(path, "POINT:DATA", f"truncated: {len(frames)} of {expected} frames",
-                           "copy or export the file again")
-    if len({len(frame) for frame in frames}) != 1 or len(frames[0]) < len(labels):
-        raise CaptureError(path, "POINT:DATA", "frames of unequal size (truncated file)", "re-export the trial")
-    data = np.stack(frames)[:, : len(labels)].astype(float)
-    xyz = data[..., :3] * scale
+    with np.errstate(all="ignore"):
+        xyz = data[..., :3] * unit_scale(units)
     xyz[data[..., 3] < 0] = np.nan
     xyz[~np.isfinite(xyz)] = np.nan
     if np.isnan(xyz).all():

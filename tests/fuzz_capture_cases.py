@@ -1,0 +1,167 @@
+"""Seeded mutations of capture files, and the reader pipelines the fuzz tests drive.
+
+Every mutation takes the file's bytes and a ``numpy.random.Generator`` and returns new bytes, so a
+case is fully determined by (source file, mutation, seed).
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import struct
+import warnings
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from gaitexport.capture.bvh import bvh_trial
+from gaitexport.capture.c3d import read_c3d
+from gaitexport.capture.cycles import extract_cycles
+from gaitexport.capture.joints import joint_centres
+from gaitexport.capture.labels import builtin_maps
+from gaitexport.capture.opensim import mot_trial, read_osim_skeleton
+from gaitexport.errors import GaitExportError
+
+LABELS = builtin_maps()
+HOSTILE_NUMBERS = ["nan", "inf", "-inf", "1e300", "-1e300", "0", "-1", "1e-300", "abc", "1e999", "99999999999999999999"]
+_NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
+def bit_flips(data: bytes, rng: np.random.Generator) -> bytes:
+    """Flip 1 to 16 random bits."""
+    out = bytearray(data)
+    for position in rng.integers(0, len(out) * 8, size=int(rng.integers(1, 17))):
+        out[position // 8] ^= 1 << (position % 8)
+    return bytes(out)
+
+
+def truncation(data: bytes, rng: np.random.Generator) -> bytes:
+    """Cut the file at a random byte."""
+    return data[: int(rng.integers(0, len(data)))]
+
+
+def random_span(data: bytes, rng: np.random.Generator) -> bytes:
+    """Overwrite 1 to 64 consecutive bytes with random ones."""
+    out = bytearray(data)
+    start = int(rng.integers(0, len(out)))
+    length = min(int(rng.integers(1, 65)), len(out) - start)
+    out[start : start + length] = rng.integers(0, 256, size=length, dtype=np.uint8).tobytes()
+    return bytes(out)
+
+
+def hostile_number(data: bytes, rng: np.random.Generator) -> bytes:
+    """Replace 1 to 3 numbers of a text file by NaN, inf, huge, zero, negative or a word."""
+    matches = list(_NUMBER.finditer(data))
+    if not matches:
+        return data
+    out = data
+    for index in sorted(rng.choice(len(matches), size=min(3, len(matches)), replace=False), reverse=True):
+        match = matches[int(index)]
+        word = HOSTILE_NUMBERS[int(rng.integers(len(HOSTILE_NUMBERS)))].encode()
+        out = out[: match.start()] + word + out[match.end() :]
+    return out
+
+
+def line_edit(data: bytes, rng: np.random.Generator) -> bytes:
+    """Delete, duplicate or cut short a random line of a text file."""
+    lines = data.split(b"\n")
+    k = int(rng.integers(len(lines)))
+    action = int(rng.integers(3))
+    if action == 0:
+        del lines[k]
+    elif action == 1:
+        lines.insert(k, lines[k])
+    else:
+        lines[k] = lines[k][: len(lines[k]) // 2]
+    return b"\n".join(lines)
+
+
+def c3d_header_field(data: bytes, rng: np.random.Generator) -> bytes:
+    """Set a C3D header word (points, analog, first/last frame, data block, rate, scale) to a hostile value."""
+    out = bytearray(data)
+    word = int(rng.choice([1, 2, 3, 4, 5, 8, 9]))  # 16-bit words; 7-8 scale (float), 10-11 rate (float)
+    if word in (7, 8) and rng.random() < 0.5 or word == 9 and rng.random() < 0.7:
+        offset = 6 * 2 if word != 9 else 10 * 2
+        value = float(rng.choice([0.0, -1.0, np.nan, np.inf, 1e30, -1e30, 1e-30]))
+        out[offset : offset + 4] = struct.pack("<f", value)
+    else:
+        offset = (word) * 2
+        out[offset : offset + 2] = struct.pack("<H", int(rng.choice([0, 1, 0x7FFF, 0xFFFF, 0x8000])))
+    return bytes(out)
+
+
+def c3d_parameter_bytes(data: bytes, rng: np.random.Generator) -> bytes:
+    """Scribble over the parameter section (the blocks before the data)."""
+    out = bytearray(data)
+    data_block = struct.unpack("<H", data[16:18])[0] if len(data) >= 18 else 2
+    end = min(len(out), max(520, (data_block - 1) * 512))
+    for _ in range(int(rng.integers(1, 9))):
+        position = int(rng.integers(512, end)) if end > 512 else int(rng.integers(0, len(out)))
+        out[position] = int(rng.integers(256))
+    return bytes(out)
+
+
+BINARY_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
+    bit_flips, truncation, random_span, c3d_header_field, c3d_parameter_bytes,
+]
+TEXT_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
+    bit_flips, truncation, random_span, hostile_number, line_edit,
+]
+
+
+class Hang(Exception):
+    """A case that ran past its time bound."""
+
+
+@contextmanager
+def time_bound(seconds: float):
+    """Raise :class:`Hang` in the main thread when the block runs longer than ``seconds``."""
+    def expire(signum, frame):
+        raise Hang(f"ran longer than {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def c3d_pipeline(path: Path, companion: Path | None = None) -> None:
+    extract_cycles(joint_centres(read_c3d(path), LABELS))
+
+
+def bvh_pipeline(path: Path, companion: Path | None = None) -> None:
+    extract_cycles(bvh_trial(path, LABELS))
+
+
+def mot_pipeline(path: Path, companion: Path | None = None) -> None:
+    """``companion``: the (valid) .osim model."""
+    extract_cycles(mot_trial(path, read_osim_skeleton(companion)))
+
+
+def osim_pipeline(path: Path, companion: Path | None = None) -> None:
+    """``companion``: the (valid) .mot cycle."""
+    extract_cycles(mot_trial(companion, read_osim_skeleton(path)))
+
+
+def run_case(pipeline: Callable[[Path, Path | None], None], path: Path, companion: Path | None = None,
+             seconds: float = 5.0) -> str | None:
+    """Run one case; None when it succeeded or ended in a GaitExportError, else what went wrong.
+
+    Warnings are errors: a raw numpy warning on stderr is a failure of the reader.
+    """
+    try:
+        with time_bound(seconds), warnings.catch_warnings():
+            warnings.simplefilter("error")
+            pipeline(path, companion)
+    except GaitExportError as exc:
+        if "\n" in str(exc):
+            return f"multi-line message: {exc!r}"
+        return None
+    except Exception as exc:  # noqa: BLE001 - any other exception is the finding
+        return f"{type(exc).__name__}: {exc}"
+    return None
