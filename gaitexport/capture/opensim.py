@@ -17,15 +17,41 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CaptureError
+from ..errors import CaptureError, SkeletonError
 from ..skeleton import DOF_NAMES, Skeleton, forward_kinematics
+from .source_file import MAX_RATE, MIN_RATE, read_capture_text
 from .trial import Trial
 
 __all__ = ["read_mot", "read_osim_skeleton", "mot_trial"]
 
+_MAX_SAMPLES = 1_000_000
+"""Most samples of a resampled .mot cycle (2.8 hours at 100 Hz)."""
+_MAX_COORDINATE = 1e3
+"""Largest absolute value (metres, or unitless axis components) read from a model's joints."""
+
+
+def _table(path: Path, lines: list[str], first: int, names: list[str]) -> np.ndarray:
+    """(n_rows, n_columns) floats of the non-blank lines from index ``first``; errors name line and column."""
+    rows = [(number, line.split()) for number, line in enumerate(lines[first:], first + 1) if line.strip()]
+    table = np.empty((len(rows), len(names)))
+    for k, (number, words) in enumerate(rows):
+        if len(words) != len(names):
+            raise CaptureError(path, f"line {number}", f"{len(words)} values for {len(names)} columns",
+                               "re-export the table")
+        for column, word in enumerate(words):
+            try:
+                table[k, column] = float(word)
+            except ValueError:
+                raise CaptureError(path, f"line {number}, column {names[column][:40]}",
+                                   f"{word[:40]!r} is not a number", "fix or re-export the table") from None
+    return table
+
 
 def read_mot(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
     """Read an OpenSim .mot/.sto table.
+
+    ``nRows`` is not trusted (OpenSim's own crouch files declare 120 rows and hold 101); a
+    ``nColumns`` other than the number of column names is refused.
 
     Returns
     -------
@@ -38,29 +64,25 @@ def read_mot(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
     Raises
     ------
     CaptureError
-        No ``endheader``, no ``time`` column, ragged rows or non-numeric values.
+        Not a regular UTF-8 file, no ``endheader``, no ``time`` column, a wrong ``nColumns``,
+        ragged rows or non-numeric values (the line and column are named).
     """
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except FileNotFoundError:
-        raise CaptureError(path, "-", "no such file", "check the path") from None
-    except UnicodeDecodeError:
-        raise CaptureError(path, "-", "not a text file", "give an OpenSim .mot file") from None
-    try:
-        end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
-    except StopIteration:
-        raise CaptureError(path, "endheader", "missing", "give an OpenSim .mot file with its header") from None
+    lines = read_capture_text(path, "an OpenSim .mot file").splitlines()
+    end = next((i for i, line in enumerate(lines) if line.strip().lower() == "endheader"), None)
+    if end is None:
+        raise CaptureError(path, "endheader", "missing", "give an OpenSim .mot file with its header")
     header = {k.strip().lower(): v.strip() for k, _, v in (ln.partition("=") for ln in lines[:end]) if v}
-    names = lines[end + 1].split()
+    names = lines[end + 1].split() if end + 1 < len(lines) else []
     if "time" not in names:
         raise CaptureError(path, "time", "no time column", "export the table with its time column")
-    try:
-        table = np.array([[float(v) for v in line.split()] for line in lines[end + 2 :] if line.strip()])
-    except ValueError as exc:
-        raise CaptureError(path, "data", f"non-numeric value ({exc})", "fix or re-export the table") from None
-    if table.ndim != 2 or table.shape[1] != len(names) or len(table) < 4:
-        raise CaptureError(path, "data", "rows of unequal length or fewer than 4 rows", "re-export the table")
+    declared = header.get("ncolumns", str(len(names)))
+    if declared != str(len(names)):
+        raise CaptureError(path, "nColumns", f"{declared[:40]!r} declared, {len(names)} column names",
+                           "fix the header or re-export the table")
+    table = _table(path, lines, end + 2, names)
+    if len(table) < 4:
+        raise CaptureError(path, "data", f"{len(table)} rows, fewer than 4", "re-export the table")
     in_degrees = header.get("indegrees", "no").lower() == "yes"
     columns = {name: table[:, i] for i, name in enumerate(names)}
     if in_degrees:
@@ -69,30 +91,77 @@ def read_mot(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
     return columns["time"], columns, lines[0].strip()
 
 
-def _offset_translation(joint: ElementTree.Element, frame_socket: str) -> np.ndarray:
+def _numbers(element: ElementTree.Element | None, tag: str, default: str | None, where: str,
+             source: Path) -> np.ndarray:
+    """The finite floats of ``element``'s child ``tag`` (``default`` when absent; an error when None)."""
+    text = element.findtext(tag) if element is not None else None
+    if text is None:
+        if default is None:
+            raise CaptureError(source, f"{where}/{tag}", "missing", "give a complete OpenSim model")
+        text = default
+    try:
+        values = np.array(text.split(), dtype=float)
+    except ValueError:
+        raise CaptureError(source, f"{where}/{tag}", f"{text.strip()[:40]!r} is not a list of numbers",
+                           "fix the model") from None
+    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > _MAX_COORDINATE):
+        raise CaptureError(source, f"{where}/{tag}", f"a value is not finite or beyond {_MAX_COORDINATE:g}",
+                           "fix the model")
+    return values
+
+
+def _vector(element: ElementTree.Element | None, tag: str, where: str, source: Path) -> np.ndarray:
+    values = _numbers(element, tag, "0 0 0", where, source)
+    if values.shape != (3,):
+        raise CaptureError(source, f"{where}/{tag}", f"{len(values)} values, 3 expected", "fix the model")
+    return values
+
+
+def _offset_translation(joint: ElementTree.Element, frame_socket: str, source: Path) -> np.ndarray:
     frame_name = joint.findtext(frame_socket, default="").strip()
     for frame in joint.iter("PhysicalOffsetFrame"):
         if frame.get("name") == frame_name:
-            return np.array([float(v) for v in frame.findtext("translation", "0 0 0").split()])
+            return _vector(frame, "translation", f"{joint.get('name')}/{frame_name}", source)
     return np.zeros(3)
 
 
-def _knee_translation_at_zero(joint: ElementTree.Element) -> np.ndarray:
+def _knee_translation_at_zero(joint: ElementTree.Element, source: Path) -> np.ndarray:
     """Translation of a CustomJoint's child at zero coordinates (splines evaluated at 0)."""
     translation = np.zeros(3)
     for axis in joint.iter("TransformAxis"):
         if not axis.get("name", "").startswith("translation"):
             continue
-        direction = np.array([float(v) for v in axis.findtext("axis", "0 0 0").split()])
+        where = f"{joint.get('name')}/TransformAxis[{axis.get('name')}]"
+        direction = _vector(axis, "axis", where, source)
         spline = axis.find(".//SimmSpline")
         constant = axis.find(".//Constant")
         if spline is not None:
-            knots = np.array(spline.findtext("x").split(), dtype=float)
-            values = np.array(spline.findtext("y").split(), dtype=float)
+            knots = _numbers(spline, "x", None, f"{where}/SimmSpline", source)
+            values = _numbers(spline, "y", None, f"{where}/SimmSpline", source)
+            if len(knots) == 0 or len(knots) != len(values) or np.any(np.diff(knots) <= 0):
+                raise CaptureError(source, f"{where}/SimmSpline",
+                                   f"{len(knots)} increasing knots x expected with as many values y, got {len(values)}",
+                                   "fix the model")
             translation += direction * float(np.interp(0.0, knots, values))
         elif constant is not None:
-            translation += direction * float(constant.findtext("value", "0"))
+            value = _numbers(constant, "value", "0", f"{where}/Constant", source)
+            if value.shape != (1,):
+                raise CaptureError(source, f"{where}/Constant/value", f"{len(value)} values, 1 expected",
+                                   "fix the model")
+            translation += direction * float(value[0])
     return translation
+
+
+def _parse_xml(path: Path) -> ElementTree.Element:
+    """The root of an .osim file, refusing document type declarations (and so every entity bomb)."""
+    text = read_capture_text(path, "an OpenSim model (.osim)")
+    if "<!DOCTYPE" in text or "<!ENTITY" in text:
+        raise CaptureError(path, "DOCTYPE", "document type and entity declarations are not allowed",
+                           "give the .osim file as OpenSim writes it")
+    try:
+        return ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        raise CaptureError(path, "-", f"not a readable OpenSim model ({exc})", "give the .osim file") from None
 
 
 def read_osim_skeleton(path: str | Path) -> Skeleton:
@@ -101,32 +170,62 @@ def read_osim_skeleton(path: str | Path) -> Skeleton:
     Raises
     ------
     CaptureError
-        Not XML, or without the hip, knee and ankle joints of both sides.
+        Not a regular UTF-8 XML file, a document type declaration, without the hip, knee and
+        ankle joints of both sides, or values of those joints that are missing, not numbers or
+        not finite (the element is named).
     """
     path = Path(path)
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, FileNotFoundError, OSError) as exc:
-        raise CaptureError(path, "-", f"not a readable OpenSim model ({exc})", "give the .osim file") from None
+    root = _parse_xml(path)
     joints = {j.get("name"): j for j in root.iter() if j.get("name") and j.find("socket_parent_frame") is not None}
     needed = [f"{j}_{s}" for j in ("hip", "knee", "ankle") for s in ("r", "l")]
     missing = [name for name in needed if name not in joints]
     if missing:
         raise CaptureError(path, "JointSet", f"no joint {', '.join(missing)}", "use a Gait2392-like model")
-    hips = {s: _offset_translation(joints[f"hip_{s}"], "socket_parent_frame") for s in ("r", "l")}
-    femur = {s: float(np.linalg.norm(_knee_translation_at_zero(joints[f"knee_{s}"])
-                                     + _offset_translation(joints[f"knee_{s}"], "socket_parent_frame")))
+    hips = {s: _offset_translation(joints[f"hip_{s}"], "socket_parent_frame", path) for s in ("r", "l")}
+    femur = {s: float(np.linalg.norm(_knee_translation_at_zero(joints[f"knee_{s}"], path)
+                                     + _offset_translation(joints[f"knee_{s}"], "socket_parent_frame", path)))
              for s in ("r", "l")}
-    tibia = {s: float(np.linalg.norm(_offset_translation(joints[f"ankle_{s}"], "socket_parent_frame")))
+    tibia = {s: float(np.linalg.norm(_offset_translation(joints[f"ankle_{s}"], "socket_parent_frame", path)))
              for s in ("r", "l")}
-    return Skeleton(
-        femur_left=femur["l"],
-        femur_right=femur["r"],
-        tibia_left=tibia["l"],
-        tibia_right=tibia["r"],
-        hip_spacing=float(np.linalg.norm(hips["r"] - hips["l"])),
-        name=root.find("Model").get("name", path.stem) if root.find("Model") is not None else path.stem,
-    )
+    model = root.find("Model")
+    name = model.get("name", path.stem) if model is not None else path.stem
+    try:
+        return Skeleton(
+            femur_left=femur["l"],
+            femur_right=femur["r"],
+            tibia_left=tibia["l"],
+            tibia_right=tibia["r"],
+            hip_spacing=float(np.linalg.norm(hips["r"] - hips["l"])),
+            name=name,
+        )
+    except SkeletonError as exc:
+        raise CaptureError(path, f"JointSet ({exc.field})", exc.problem, "fix the model's joint offsets") from None
+
+
+def _time_steps(path: Path, time: np.ndarray) -> tuple[np.ndarray, float]:
+    """The steps of a finite, strictly increasing time column and its rate, with a bounded resampling.
+
+    Raises
+    ------
+    CaptureError
+        A time that is not finite or not strictly increasing, a rate outside [MIN_RATE, MAX_RATE],
+        or a span that resampling at the median step would turn into more than _MAX_SAMPLES samples.
+    """
+    if not np.all(np.isfinite(time)):
+        raise CaptureError(path, "time", "a time is not finite", "fix the time column")
+    with np.errstate(all="ignore"):
+        steps = np.diff(time)
+    if not np.all(np.isfinite(steps)) or np.any(steps <= 0):
+        raise CaptureError(path, "time", "not strictly increasing", "fix the time column")
+    step = float(np.median(steps))
+    span = float(time[-1] - time[0])
+    if not 1.0 / MAX_RATE <= step <= 1.0 / MIN_RATE:
+        raise CaptureError(path, "time", f"a median step of {step:g} s",
+                           f"give steps between {1 / MAX_RATE:g} and {1 / MIN_RATE:g} s")
+    if span / step > _MAX_SAMPLES:
+        raise CaptureError(path, "time", f"{span:g} s at steps of {step:g} s would be {span / step:.3g} samples",
+                           f"give at most {_MAX_SAMPLES} samples")
+    return steps, 1.0 / step
 
 
 def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = None) -> Trial:
@@ -151,10 +250,10 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
     if missing:
         raise CaptureError(mot_path, "columns", f"no {', '.join(missing)}", "export all 11 chain coordinates")
     angles = np.stack([columns[name] for name in DOF_NAMES], axis=1)
-    steps = np.diff(time)
-    if np.any(steps <= 0):
-        raise CaptureError(mot_path, "time", "not strictly increasing", "fix the time column")
-    rate = 1.0 / float(np.median(steps))
+    if not np.all(np.isfinite(angles)):
+        bad = next(name for k, name in enumerate(DOF_NAMES) if not np.isfinite(angles[:, k]).all())
+        raise CaptureError(mot_path, bad, "a value is not finite", "fix or re-export the table")
+    steps, rate = _time_steps(mot_path, time)
     if not np.allclose(steps, 1.0 / rate, rtol=1e-3):
         uniform = np.arange(time[0], time[-1] + 0.5 / rate, 1.0 / rate)
         angles = np.stack([np.interp(uniform, time, a) for a in angles.T], axis=1)
