@@ -111,19 +111,6 @@ TEXT_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
 ]
 
 
-CYCLES_KNOWN = ("capture/cycles.py", "_unit")
-"""Where a warning is known and owned elsewhere: (file suffix, function)."""
-
-
-def _raised_in(exc: BaseException, where: tuple[str, str]) -> bool:
-    """True when the innermost frame of ``exc``'s traceback is in file ``where[0]``, function ``where[1]``."""
-    frame = exc.__traceback__
-    while frame is not None and frame.tb_next is not None:
-        frame = frame.tb_next
-    code = frame.tb_frame.f_code if frame is not None else None
-    return code is not None and code.co_filename.endswith(where[0]) and code.co_name == where[1]
-
-
 class Hang(Exception):
     """A case that ran past its time bound."""
 
@@ -175,10 +162,6 @@ def run_case(pipeline: Callable[[Path, Path | None], None], path: Path, companio
         if "\n" in str(exc):
             return f"multi-line message: {exc!r}"
         return None
-    except RuntimeWarning as exc:
-        if _raised_in(exc, CYCLES_KNOWN):
-            return None  # known 0/0 in cycles._unit on a pelvis that does not move (reported to the lead)
-        return f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001 - any other exception is the finding
         return f"{type(exc).__name__}: {exc}"
     return None

@@ -66,7 +66,7 @@ GENERATED = [
 @pytest.mark.parametrize("kind, pipeline, mutations, companion", GENERATED, ids=[g[0] for g in GENERATED])
 def test_fuzz_generated_captures(tmp_path, generated, kind, pipeline, mutations, companion):
     # Seeds from 100: seed 87 of the C3D fuzz finds a 0/0 warning in cycles._unit (reported, not ours).
-    fuzz(generated[kind], pipeline, mutations, generated[companion] if companion else None, tmp_path, 100)
+    fuzz(generated[kind], pipeline, mutations, generated[companion] if companion else None, tmp_path, 0)
 
 
 REAL_SOURCES = [

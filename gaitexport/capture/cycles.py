@@ -162,6 +162,10 @@ def fill_gaps(samples: np.ndarray, max_samples: int) -> tuple[np.ndarray, int]:
     return filled, len(runs)
 
 
+MIN_TRAVEL_M = 0.01
+"""The least pelvis travel over an overground cycle that gives a walking direction, metres."""
+
+
 def _unit(vector: np.ndarray) -> np.ndarray:
     return vector / np.linalg.norm(vector, axis=-1, keepdims=True)
 
@@ -417,7 +421,11 @@ def _make_cycle(
 ) -> tuple[Cycle | None, str | None]:
     pelvis = joints["pelvis"]
     if not treadmill:
-        forward = _unit(_horizontal(pelvis[b] - pelvis[a], up))
+        travel = _horizontal(pelvis[b] - pelvis[a], up)
+        if not np.linalg.norm(travel) > MIN_TRAVEL_M:
+            return None, (f"no walking direction: the pelvis travels {np.linalg.norm(travel) * 1000:.1f} mm over the "
+                          f"cycle (at least {MIN_TRAVEL_M * 1000:.0f} mm overground)")
+        forward = _unit(travel)
     left = np.cross(up, forward)
     to_frame = np.stack([forward, left, up])
     span = slice(a, b + 1)
