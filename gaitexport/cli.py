@@ -8,7 +8,10 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
@@ -28,11 +31,16 @@ class _Parser(argparse.ArgumentParser):
     """argparse that raises instead of exiting, so that main() returns the exit code."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise _UsageError(f"{self.prog}: {message}")
+        command = self.prog.removeprefix("gaitexport").strip()  # "db build": which command's usage
+        raise _UsageError(f"{command}: {message}" if command else message)
 
 
 class _UsageError(Exception):
     pass
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the writes in progress clean up."""
 
 
 SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
@@ -62,7 +70,7 @@ def _job_parser() -> _Parser:
     parser.add_argument("--step", type=float, help="step length, cm (default: from the database for this leg)")
     parser.add_argument("--spacing", type=float, help="foot spacing, cm (default: from the database for this leg)")
     parser.add_argument("--speed", type=float, help="walking speed, m/s (default: dynamic similarity)")
-    parser.add_argument("-o", "--output", type=Path, help="output path prefix (default: INPUT's stem + _walk)")
+    parser.add_argument("-o", "--output", help="output path prefix, or folder/ (default: INPUT's stem + _walk)")
     parser.add_argument("--format", default="usda,glb", help="comma-separated: usda,usdc,usdz,glb,gltf,mot,csv,png")
     parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
     parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
@@ -106,13 +114,13 @@ def _parser() -> _Parser:
     _target_options(sweep)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
-    sweep.add_argument("-o", "--output", type=Path, help="output prefix for .csv and .png (default: INPUT's stem + _sweep)")
+    sweep.add_argument("-o", "--output", help="output prefix for .csv and .png (default: INPUT's stem + _sweep)")
     sweep.add_argument("--jobs", type=int, help="parallel processes (default: the number of cores)")
     inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
     inspect.add_argument("asset", type=Path)
     reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
     reproduce.add_argument("asset", type=Path)
-    reproduce.add_argument("-o", "--output", type=Path, required=True, help="output path prefix")
+    reproduce.add_argument("-o", "--output", required=True, help="output path prefix, or folder/")
     reproduce.add_argument("--db", type=Path, help="the database the asset cites (default: the embedded one)")
     reproduce.add_argument("--format", default="usda,glb", help="formats to write (default usda,glb)")
     measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
@@ -134,19 +142,48 @@ _COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_inf
              ("sweep", None): commands.sweep}
 
 
+EXIT_INTERRUPTED = 130
+"""Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
+EXIT_TERMINATED = 143
+"""Exit code after SIGTERM (128 + SIGTERM), as shells report it."""
+
+
 def _guarded(job: Callable[[], int], err: TextIO) -> int:
-    """Run a command: a user's error is one line and exit 2; anything else keeps its traceback."""
+    """Run a command: a user's error is one line and exit 2; Ctrl-C and SIGTERM one line and exit 130
+    and 143, after the writes in progress were undone; anything else keeps its traceback."""
+    restore_sigterm = _install_sigterm_handler()
     try:
         return job()
     except GaitExportError as exc:
         return _error(exc.one_line(), err)
     except KeyboardInterrupt:
-        return _error("interrupted; nothing was written", err)
+        _error("interrupted; nothing was written", err)
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        _error("terminated (SIGTERM); nothing was written", err)
+        return EXIT_TERMINATED
     except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        restore_sigterm()
+
+
+def _install_sigterm_handler() -> Callable[[], None]:
+    """Make SIGTERM raise :class:`_Terminated` in this process; the function that puts the previous
+    handler back. A worker process forked meanwhile still dies of SIGTERM."""
+    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
+        return lambda: None
+    owner = os.getpid()
+
+    def terminate(signum: int, frame: object) -> None:
+        if os.getpid() != owner:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
+        raise _Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
@@ -162,7 +199,7 @@ def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: Text
     Returns
     -------
     int
-        0 on success, 2 on a user's error.
+        0 on success, 2 on a user's error, 130 after Ctrl-C, 143 after SIGTERM (nothing written then).
     """
     out = out or sys.stdout
     err = err or sys.stderr

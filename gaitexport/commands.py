@@ -268,16 +268,14 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """The main job: measure or read the target, retarget, solve, write the assets, report."""
     from .archive import record_of
     from .database import load_database
-    from .export import check_output, write_assets
+    from .export import check_output, output_prefix, write_assets
     from .ik import IKSettings
     from .motion import generate
     from .retarget import Hypotheses, default_step_spacing
 
     formats = [f.strip().lower() for f in args.format.split(",") if f.strip()]
     first = args.inputs[0]
-    prefix = args.output or Path(f"{first.stem}_walk")
-    if prefix.suffix.lower().lstrip(".") in formats:
-        prefix = prefix.with_suffix("")
+    prefix = output_prefix(args.output, f"{first.stem}_walk", formats)
     check_output(prefix, formats)
     for option, value in (("--fps", args.fps), ("--cycles", args.cycles), ("--blend", args.blend)):
         if not value > 0:
@@ -313,11 +311,12 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
-    from .export import check_output
+    from .export import check_output, output_prefix
+    from .files import write_set
     from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
 
     steps, spacings = parse_range(args.step, "--step"), parse_range(args.spacing, "--spacing")
-    prefix = args.output or Path(f"{args.inputs[0].stem}_sweep")
+    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png"])
     check_output(prefix, [])
     if args.jobs is not None and args.jobs < 1:
         raise GaitExportError("--jobs", str(args.jobs), "is not positive", "give 1 or more")
@@ -336,8 +335,9 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, args.fps, stance_height,
                          args.jobs, progress)
-    table = write_sweep_csv(outcomes, prefix.with_name(prefix.name + ".csv"))
-    plot = write_sweep_png(outcomes, target.skeleton.name, prefix.with_name(prefix.name + ".png"))
+    table, plot = write_set(prefix.parent, prefix.name, lambda new: [
+        write_sweep_csv(outcomes, new / f"{prefix.name}.csv"),
+        write_sweep_png(outcomes, target.skeleton.name, new / f"{prefix.name}.png")])
     if not args.quiet:
         feasible = sum(o.feasible for o in outcomes)
         print(f"{len(outcomes)} hypotheses for {target.skeleton.name}: {feasible} feasible", file=out)
@@ -364,7 +364,7 @@ def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .descriptor import target_from_document
     from .errors import DatabaseError
-    from .export import write_assets
+    from .export import output_prefix, write_assets
     from .ik import IKSettings
     from .motion import generate
     from .retarget import Hypotheses
@@ -387,7 +387,8 @@ def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if difference > 1e-6:
         raise GaitExportError(args.asset, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",
                               "check the gaitexport version and the database the asset cites")
-    outputs = write_assets(walk, record_of(walk, database), args.output, [f.strip() for f in args.format.split(",")])
+    formats = [f.strip() for f in args.format.split(",")]
+    outputs = write_assets(walk, record_of(walk, database), output_prefix(args.output, args.asset.stem, formats), formats)
     print(f"reproduced {args.asset}: joint angles equal to the archived ones within {difference:.2g} rad "
           f"(tolerance 1e-6)", file=out)
     for path in outputs:

@@ -30,7 +30,7 @@ class GaitExportError(Exception):
     source : str
         The file (or command-line option) the problem is in; ``"-"`` when there is none.
     field : str
-        The field, label, parameter or JSON path that is wrong.
+        The field, label, parameter or JSON path that is wrong; ``"-"`` when there is none.
     problem : str
         What went wrong, in the user's terms.
     remedy : str
@@ -45,8 +45,12 @@ class GaitExportError(Exception):
         super().__init__(self.one_line())
 
     def one_line(self) -> str:
-        """The error as the single line the command line prints (without the prefix)."""
-        return f"{self.source}: {self.field}: {self.problem}; {self.remedy}"
+        """The error as the single line the command line prints (without the prefix).
+
+        ``source: field: problem; remedy``, without the source or the field when it is ``"-"`` or empty.
+        """
+        places = [part for part in (self.source, self.field) if part not in ("-", "")]
+        return ": ".join([*places, f"{self.problem}; {self.remedy}"])
 
 
 class InputError(GaitExportError):

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -173,6 +175,27 @@ def build_stage(walk: Motion, record: dict[str, Any]):
     return stage
 
 
+_ZIP_EPOCH = (0, (1 << 5) | 1)
+"""MS-DOS time and date of 1980-01-01 00:00:00, the earliest a zip entry can carry."""
+
+
+def _fix_zip_times(package: Path) -> None:
+    """Set every entry's time in a zip file to 1980-01-01, in place, so that the same layers give the
+    same bytes (USD stamps the packaging time). Sizes, offsets and the 64-byte alignment of the
+    entries' data that a .usdz needs are unchanged."""
+    with zipfile.ZipFile(package) as archive:
+        entries = archive.infolist()
+        central = archive.start_dir
+    data = bytearray(package.read_bytes())
+    for entry in entries:  # local header: signature, version, flags, method, time, date
+        struct.pack_into("<HH", data, entry.header_offset + 10, *_ZIP_EPOCH)
+    for _ in entries:  # central directory record: ... method, time, date at 12; name, extra, comment lengths at 28
+        struct.pack_into("<HH", data, central + 12, *_ZIP_EPOCH)
+        name, extra, comment = struct.unpack_from("<HHH", data, central + 28)
+        central += 46 + name + extra + comment
+    package.write_bytes(bytes(data))
+
+
 def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
     """Write the walk as .usda, .usdc or .usdz (by extension), atomically."""
     path = Path(path)
@@ -192,6 +215,7 @@ def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
                 package = Path(scratch) / "walk.usdz"
                 if not UsdUtils.CreateNewUsdzPackage(str(layer_path), str(package)):
                     raise ExportError(path, "-", "USD could not package the .usdz", "write .usdc instead")
+                _fix_zip_times(package)
                 layer_path = package
             os.chmod(layer_path, 0o644)
             os.replace(layer_path, path)
