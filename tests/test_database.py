@@ -136,8 +136,8 @@ def test_db_build_with_nothing_usable_writes_nothing(tmp_path):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["db", "build", "/no/such/folder", "-o", "x.json"], "/no/such/folder: -: no such file or folder"),
-        (["db", "info", "/no/such/db.json"], "/no/such/db.json: -: no such file"),
+        (["db", "build", "/no/such/folder", "-o", "x.json"], "error: /no/such/folder: no such file or folder"),
+        (["db", "info", "/no/such/db.json"], "error: /no/such/db.json: no such file"),
         (["db", "frobnicate"], "invalid choice"),
     ],
 )

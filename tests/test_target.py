@@ -99,7 +99,7 @@ def test_stance_deeper_or_taller_than_the_legs(tmp_path):
 def test_descriptor_not_json(tmp_path):
     path = tmp_path / "x.json"
     path.write_text("{femur: 3")
-    with pytest.raises(SkeletonError, match="x.json: -: not valid JSON"):
+    with pytest.raises(SkeletonError, match="x.json: not valid JSON"):
         load_descriptor(path)
 
 
