@@ -8,8 +8,8 @@ exactly what it held before.
 
 Scratch files and folders are named ``.<name>.gaitexport-<pid>-<random>.tmp``. One left behind by a
 killed process (``kill -9``) is swept by the next write in the same folder once its process is gone:
-a scratch folder whose commit was cut short is rolled back from its journal (the list of the
-set's names) before it is removed.
+a scratch folder whose commit was cut short is rolled back from its journal (the set's names, and
+whether each replaced a file) before it is removed.
 """
 
 from __future__ import annotations
@@ -249,7 +249,7 @@ def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
     journal = scratch / _JOURNAL
     try:
         with journal.open("w", encoding="utf-8") as stream:
-            stream.write("".join(f"{name}\n" for name in names))
+            stream.write("".join(f"{'+' if os.path.lexists(folder / n) else '-'}{n}\n" for n in names))
             stream.flush()
             os.fsync(stream.fileno())
         (scratch / _OLD).mkdir()
@@ -285,6 +285,9 @@ def _restoration(unrestored: list[str], scratch: Path) -> str:
 def _rollback(scratch: Path, folder: Path) -> list[str]:
     """Undo an interrupted commit from its journal: every previous file back, every new one out.
 
+    The journal has a line per file of the set: ``+name`` when a previous file was there, ``-name``
+    when none was. Running it again after a partial undo finishes the undo.
+
     Returns
     -------
     list of str
@@ -297,16 +300,17 @@ def _rollback(scratch: Path, folder: Path) -> list[str]:
         return []
     except (OSError, UnicodeDecodeError):
         return [_JOURNAL]
-    names = text.split("\n")[:-1]  # a name cut short by a kill has no newline: never moved
+    lines = text.split("\n")[:-1]  # a line cut short by a kill has no newline: its file was never moved
     unrestored = []
-    for name in names:
+    for line in lines:
+        had_previous, name = line[:1] == "+", line[1:]
         if not name or "/" in name or os.sep in name or name in (".", ".."):
             continue
         previous, staged, final = scratch / _OLD / name, scratch / _NEW / name, folder / name
         try:
-            if os.path.lexists(previous):
+            if had_previous and os.path.lexists(previous):
                 os.replace(previous, final)
-            elif not os.path.lexists(staged):
+            elif not had_previous and not os.path.lexists(staged):  # moved in where there was none
                 final.unlink(missing_ok=True)
         except OSError:
             unrestored.append(name)
