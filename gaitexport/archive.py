@@ -18,8 +18,8 @@ from . import __version__
 from .database import Database
 from .descriptor import descriptor_from_target
 from .errors import InputError
-from .schema import check_document
 from .motion import Motion
+from .schema import check_document
 from .units import CM
 
 __all__ = ["record_of", "check_record", "FORMAT"]

@@ -39,11 +39,12 @@ import numpy as np
 from . import __version__
 from .capture.trial import file_sha256
 from .errors import DatabaseError, GaitExportError, InputError
-from .files import atomic_write_bytes, parse_json, read_regular_bytes
+from .files import parse_json, read_regular_bytes
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
 from .schema import check_document
 from .speed import AverageSpeedProfile, average_speed_profile
+from .writing import atomic_write_bytes
 
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
     from .capture.cycles import Cycle

@@ -29,10 +29,11 @@ import numpy as np
 
 from .capture.trial import file_sha256
 from .errors import HypothesisError, SkeletonError
-from .files import atomic_write_text, read_json
+from .files import read_json
 from .schema import check_document
 from .skeleton import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from .units import CM
+from .writing import atomic_write_text
 
 __all__ = [
     "HIP_SPACING_RATIO",

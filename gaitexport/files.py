@@ -1,6 +1,5 @@
-"""Reading JSON inputs, and atomic writes: a temporary file in the destination's folder, then a rename.
-
-An error or an interrupt never leaves a partial file where the output should be.
+"""Reading input files that may be hostile: regular files only, bounded in size, never blocking;
+JSON parsed strictly. (Writing is in :mod:`gaitexport.writing`.)
 """
 
 from __future__ import annotations
@@ -9,51 +8,12 @@ import json
 import math
 import os
 import stat
-import tempfile
 from pathlib import Path
 from typing import Any
 
-from .errors import ExportError, InputError
+from .errors import InputError
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "read_json", "read_regular_bytes", "parse_json"]
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically.
-
-    Raises
-    ------
-    ExportError
-        When the folder does not exist or cannot be written.
-    """
-    path = Path(path)
-    folder = path.parent
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise ExportError(path, "-", f"cannot write in {folder} ({exc.strerror})",
-                          "choose a folder that exists and is writable") from None
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except OSError as exc:
-        Path(temporary).unlink(missing_ok=True)
-        raise ExportError(path, "-", f"cannot write ({exc.strerror})", "choose another output path") from None
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+__all__ = ["read_json", "read_regular_bytes", "parse_json"]
 
 
 def read_json(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = 64 << 20) -> Any:

@@ -21,10 +21,10 @@ import numpy as np
 from .database import Database, load_database
 from .descriptor import Target
 from .errors import GaitExportError
-from .files import atomic_write_bytes, atomic_write_text
 from .motion import generate
 from .retarget import Hypotheses
 from .skeleton import DOF_NAMES
+from .writing import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
 

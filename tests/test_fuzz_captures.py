@@ -11,15 +11,16 @@ import struct
 import time
 from pathlib import Path
 
+import fuzz_capture_cases as F
 import numpy as np
 import pytest
 
-import fuzz_capture_cases as F
-import walker
 from gaitexport.capture.bvh import bvh_trial, read_bvh
 from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.opensim import mot_trial, read_mot, read_osim_skeleton
 from gaitexport.errors import CaptureError
+
+import walker
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 REAL = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")

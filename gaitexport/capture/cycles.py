@@ -26,7 +26,6 @@ foot strike and foot off are estimated at points 2 and 4.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from pathlib import Path
 

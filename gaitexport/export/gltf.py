@@ -30,8 +30,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError
-from ..files import atomic_write_bytes
 from ..motion import Motion
+from ..writing import atomic_write_bytes
 from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_gltf", "GLTF_SUFFIXES", "TO_GLTF"]

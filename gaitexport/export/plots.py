@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write_bytes
 from ..motion import Motion
 from ..skeleton import DOF_NAMES
+from ..writing import atomic_write_bytes
 
 __all__ = ["write_angles_png", "write_poulaines_png"]
 

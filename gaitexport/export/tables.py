@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_write_text
 from ..motion import Motion
 from ..skeleton import DOF_NAMES
+from ..writing import atomic_write_text
 
 __all__ = ["write_mot", "write_csv"]
 
