@@ -39,6 +39,7 @@ from .capture.trial import file_sha256
 from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .errors import InputError, SkeletonError
 from .files import read_json
+from .gltf_read import read_regular_file, scene_meshes
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
 from .units import CM, unit_scale
@@ -102,49 +103,120 @@ def identify(name: str) -> tuple[str | None, str | None]:
 
 
 def _check_vertices(source: str, name: str, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Refuse an empty mesh, non-finite coordinates and faces that are not triangles of its vertices.
+
+    ``vertices`` (n, 3) float, ``faces`` (m, 3) int.
+    """
     if len(vertices) == 0 or len(faces) == 0:
         raise SkeletonError(source, name, "the file holds no vertices or faces (not a mesh, or an empty one)",
                             "export the bone's surface as .glb, .obj, .stl or .ply")
     if not np.isfinite(vertices).all():
         raise SkeletonError(source, name, "the mesh has non-finite vertex coordinates", "repair the mesh")
+    if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
+        raise SkeletonError(source, name, f"the faces are not triangles (array of shape {faces.shape})", "repair the mesh")
+    outside = faces[(faces < 0) | (faces >= len(vertices))]
+    if outside.size:
+        raise SkeletonError(source, name, f"face index {int(outside[0])} outside the {len(vertices)} vertices",
+                            "repair the mesh")
+
+
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+_PLY_HEADER_BYTES = 65536
+"""Longest PLY header read, bytes."""
+
+
+def _too_short(path: Path, field: str, declared: str, needed: int, held: int) -> SkeletonError:
+    return SkeletonError(path, field, f"declares {declared}, which need at least {needed} bytes; the file holds {held}",
+                         "the file is truncated or its header corrupt: export the bone again")
+
+
+def _check_stl(path: Path, data: bytes) -> None:
+    """A binary STL's triangle count against its size (84-byte header, 50 bytes a triangle)."""
+    if data.lstrip()[:5].lower() == b"solid" or len(data) < 84:
+        return  # ASCII (or too short to be binary: trimesh reports it)
+    count = int.from_bytes(data[80:84], "little")
+    if 84 + 50 * count != len(data):
+        raise _too_short(path, "STL header triangle count", f"{count} triangles", 84 + 50 * count, len(data))
+
+
+def _ply_row_bytes(path: Path, line: str, binary: bool) -> int:
+    """The fewest bytes one row of an element takes for one PLY property line."""
+    words = line.split()
+    types = words[2:4] if len(words) == 5 and words[1] == "list" else words[1:2]
+    if len(words) not in (3, 5) or any(t not in _PLY_SIZES for t in types):
+        raise SkeletonError(path, "PLY header", f"unreadable property line {line[:60]!r}", "export the bone again")
+    return _PLY_SIZES[types[0]] if binary else 2  # a list's count, or one value; ASCII: a digit and a space
+
+
+def _check_ply(path: Path, data: bytes) -> None:
+    """A PLY header's element counts against the bytes after it."""
+    end = data.find(b"end_header", 0, _PLY_HEADER_BYTES)
+    if not data.startswith(b"ply") or end < 0:
+        raise SkeletonError(path, "PLY header", f"no 'ply' ... 'end_header' header in the first {_PLY_HEADER_BYTES} bytes",
+                            "export the bone again")
+    lines = data[:end].decode("ascii", errors="replace").splitlines()
+    binary = any(line.split()[:2] in (["format", "binary_little_endian"], ["format", "binary_big_endian"])
+                 for line in lines if line.strip())
+    needed, declared, count = 0, [], 0
+    for line in lines:
+        words = line.split()
+        if words[:1] == ["element"]:
+            if len(words) != 3 or not words[2].isdigit():
+                raise SkeletonError(path, "PLY header", f"unreadable element line {line[:60]!r}", "export the bone again")
+            count = int(words[2])
+            declared.append(f"{count} {words[1]}")
+        elif words[:1] == ["property"]:
+            needed += count * _ply_row_bytes(path, line, binary)
+    held = len(data) - end - len(b"end_header")
+    if needed > held + 1:
+        raise _too_short(path, "PLY header element counts", " and ".join(declared), needed, held)
+
+
+def _check_off(path: Path, data: bytes) -> None:
+    """An OFF header's vertex and face counts against the file's size."""
+    text = re.sub(rb"#[^\n]*", b"", data)
+    header = re.match(rb"\s*[A-Z]*OFF\s+(\d+)\s+(\d+)", text)
+    if header is None:
+        raise SkeletonError(path, "OFF header", "no 'OFF' line followed by the vertex and face counts",
+                            "export the bone again")
+    vertices, faces = int(header.group(1)), int(header.group(2))
+    needed = 6 * vertices + 8 * faces  # "x y z" and "3 i j k" lines, one digit each at the least
+    if needed > len(text):
+        raise _too_short(path, "OFF header counts", f"{vertices} vertices and {faces} faces", needed, len(text))
+
+
+_HEADER_CHECKS = {".stl": _check_stl, ".ply": _check_ply, ".off": _check_off}
 
 
 def _load(path: Path):
-    """One bone mesh file with trimesh (raw data: faces with NaN vertices are kept, to be reported)."""
+    """One bone mesh file with trimesh (raw data: faces with NaN vertices are kept, to be reported).
+
+    The file is read here, checked to be a regular file and its declared counts checked against
+    its size; trimesh parses the bytes in memory (so that it opens no other file: no .mtl, no texture).
+    """
+    import io
+
     import trimesh  # deferred: heavy, and only measuring needs it
 
-    if not path.is_file():
-        raise InputError(path, "-", "no such file", "check the path")
-    if path.stat().st_size == 0:
+    data = read_regular_file(path)
+    if not data:
         raise SkeletonError(path, "-", "the file is empty", "export the bones again")
+    suffix = path.suffix.lower()
+    _HEADER_CHECKS.get(suffix, lambda *_: None)(path, data)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            return trimesh.load(path, force="mesh", process=False)
+            return trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds for unreadable files
         raise SkeletonError(path, "-", f"not a readable mesh ({type(exc).__name__}: {str(exc)[:80]})",
                             "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
 
 
-def _gltf_meshes(path: Path) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """(node name, mesh name, world vertices (n, 3), triangles (m, 3)) of a glTF scene's mesh
-    nodes, read with pygltflib (lighter than trimesh at start-up)."""
-    from .gltf_read import scene_meshes
-
-    try:
-        return scene_meshes(path)
-    except Exception as exc:  # damaged or foreign files raise many kinds
-        raise SkeletonError(path, "-", f"not a readable mesh ({type(exc).__name__}: {str(exc)[:80]})",
-                            "give a .glb/.gltf scene or .obj/.stl/.ply bones") from None
-
-
 def _scene_bones(path: Path) -> list[Bone]:
-    if not path.is_file():
-        raise InputError(path, "-", "no such file", "check the path")
-    if path.stat().st_size == 0:
-        raise SkeletonError(path, "-", "the file is empty", "export the bones again")
+    """The bones among a glTF scene's mesh nodes, found by node name, else by mesh name."""
     bones, seen = [], []
-    for node, mesh_name, vertices, faces in _gltf_meshes(path):
+    for node, mesh_name, vertices, faces in scene_meshes(path):
         seen.append(node)
         kind, side = identify(node)
         if kind is None:
