@@ -133,11 +133,14 @@ def _too_short(path: Path, field: str, declared: str, needed: int, held: int) ->
 
 def _check_stl(path: Path, data: bytes) -> None:
     """A binary STL's triangle count against its size (84-byte header, 50 bytes a triangle)."""
-    if data.lstrip()[:5].lower() == b"solid" or len(data) < 84:
-        return  # ASCII (or too short to be binary: trimesh reports it)
-    count = int.from_bytes(data[80:84], "little")
+    if data.lstrip()[:5].lower() == b"solid":
+        return  # ASCII: trimesh parses the text
+    count = int.from_bytes(data[80:84], "little") if len(data) >= 84 else 0
     if 84 + 50 * count != len(data):
-        raise _too_short(path, "STL header triangle count", f"{count} triangles", 84 + 50 * count, len(data))
+        raise SkeletonError(path, "STL header triangle count",
+                            f"the file holds no vertices or faces: not ASCII (no 'solid'), and not binary (it declares "
+                            f"{count} triangles, {84 + 50 * count} bytes, for {len(data)} bytes)",
+                            "the file is truncated or not an STL: export the bone again")
 
 
 def _ply_row_bytes(path: Path, line: str, binary: bool) -> int:
