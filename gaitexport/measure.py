@@ -49,6 +49,8 @@ __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCEN
 SCENE_SUFFIXES = (".glb", ".gltf")
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
 AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
+MAX_COORDINATE = 1e6
+"""Largest vertex coordinate read, in the file's unit (a kilometre in millimetres): beyond, no bone."""
 FEMUR_RANGE_M = (0.05, 0.80)
 """Plausible femur lengths, metres: outside, the mesh's unit is probably wrong (a warning)."""
 
@@ -103,7 +105,7 @@ def identify(name: str) -> tuple[str | None, str | None]:
 
 
 def _check_vertices(source: str, name: str, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Refuse an empty mesh, non-finite coordinates and faces that are not triangles of its vertices.
+    """Refuse an empty mesh, non-finite or far-away coordinates, and faces that are not triangles of its vertices.
 
     ``vertices`` (n, 3) float, ``faces`` (m, 3) int.
     """
@@ -112,6 +114,9 @@ def _check_vertices(source: str, name: str, vertices: np.ndarray, faces: np.ndar
                             "export the bone's surface as .glb, .obj, .stl or .ply")
     if not np.isfinite(vertices).all():
         raise SkeletonError(source, name, "the mesh has non-finite vertex coordinates", "repair the mesh")
+    if np.abs(vertices).max() > MAX_COORDINATE:
+        raise SkeletonError(source, name, f"a vertex lies {np.abs(vertices).max():.3g} units from the origin, beyond the "
+                            f"{MAX_COORDINATE:g} a bone's mesh can", "check the mesh's unit and placement")
     if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
         raise SkeletonError(source, name, f"the faces are not triangles (array of shape {faces.shape})", "repair the mesh")
     outside = faces[(faces < 0) | (faces >= len(vertices))]
@@ -189,7 +194,20 @@ def _check_off(path: Path, data: bytes) -> None:
         raise _too_short(path, "OFF header counts", f"{vertices} vertices and {faces} faces", needed, len(text))
 
 
-_HEADER_CHECKS = {".stl": _check_stl, ".ply": _check_ply, ".off": _check_off}
+def _check_text(path: Path, data: bytes) -> None:
+    """A text mesh format is UTF-8 (trimesh would guess the encoding with a package it may not have)."""
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SkeletonError(path, "-", f"not UTF-8 text (byte {exc.start})", "save the mesh as UTF-8 text") from None
+
+
+def _check_off_text(path: Path, data: bytes) -> None:
+    _check_text(path, data)
+    _check_off(path, data)
+
+
+_HEADER_CHECKS = {".stl": _check_stl, ".ply": _check_ply, ".off": _check_off_text, ".obj": _check_text}
 
 
 def _load(path: Path):
