@@ -16,10 +16,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from fuzz_meshes_cases import (FIXTURES, HOSTILE_URIS, flip_bits, glb_parts, huge_word, lucy_gltf, lucy_leg_meshes,
-                               make_glb, mutate_json, obj_text, off_text, ply_bytes, replace_number, run_measure,
-                               truncate)
+from fuzz_meshes_cases import (
+    FIXTURES,
+    HOSTILE_URIS,
+    flip_bits,
+    glb_parts,
+    huge_word,
+    lucy_gltf,
+    lucy_leg_meshes,
+    make_glb,
+    mutate_json,
+    obj_text,
+    off_text,
+    ply_bytes,
+    replace_number,
+    run_measure,
+    truncate,
+)
 
 SECONDS_PER_CASE = 5.0
 MESH_AXES = ["--up", "y", "--forward", "z"]
