@@ -148,6 +148,21 @@ EXIT_TERMINATED = 143
 """Exit code after SIGTERM (128 + SIGTERM), as shells report it."""
 
 
+FIELD_OPTIONS: dict[str, str] = {
+    "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
+    "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
+    "jobs": "--jobs", "bvh_unit": "--bvh-unit", "output": "-o",
+}
+"""The library's field names -> the command line's options: an error about a field that no file holds
+(its source is ``"-"``) is printed under the option that sets it."""
+
+
+def _message(error: GaitExportError) -> str:
+    """The one line of a user's error, naming the option that sets its field when no file holds it."""
+    option = FIELD_OPTIONS.get(error.field) if error.source in ("-", "") else None
+    return f"{option}: {error.problem}; {error.remedy}" if option else error.one_line()
+
+
 def _guarded(job: Callable[[], int], err: TextIO) -> int:
     """Run a command: a user's error is one line and exit 2; Ctrl-C and SIGTERM one line and exit 130
     and 143, after the writes in progress were undone; anything else keeps its traceback."""
@@ -155,7 +170,7 @@ def _guarded(job: Callable[[], int], err: TextIO) -> int:
     try:
         return job()
     except GaitExportError as exc:
-        return _error(exc.one_line(), err)
+        return _error(_message(exc), err)
     except KeyboardInterrupt:
         _error("interrupted; nothing was written", err)
         return EXIT_INTERRUPTED

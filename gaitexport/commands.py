@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
@@ -153,8 +154,6 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .validate import PAPER, validate
 
-    if args.blend < 1:
-        raise GaitExportError("--blend", str(args.blend), "is not a number of walks", "give 1 or more")
     database = load_database(args.db)
     validation = validate(database, args.loso, args.placement, args.blend)
     table = validation.table()
@@ -204,6 +203,8 @@ def _with_stance(target, text: str | None):
     hip, _, knee = text.partition("/")
     try:
         angles = deg_to_rad(float(hip)), deg_to_rad(float(knee))
+        if not all(map(math.isfinite, angles)):
+            raise ValueError
     except ValueError:
         raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
     return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles))
@@ -277,9 +278,6 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     first = args.inputs[0]
     prefix = output_prefix(args.output, f"{first.stem}_walk", formats)
     check_output(prefix, formats)
-    for option, value in (("--fps", args.fps), ("--cycles", args.cycles), ("--blend", args.blend)):
-        if not value > 0:
-            raise GaitExportError(option, str(value), "is not positive", f"give {option} greater than 0")
     target, warnings = _target_of(args.inputs, args.units)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
@@ -315,7 +313,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
     from .writing import write_set
 
-    steps, spacings = parse_range(args.step, "--step"), parse_range(args.spacing, "--spacing")
+    steps, spacings = parse_range(args.step, "step"), parse_range(args.spacing, "spacing")
     prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png"])
     check_output(prefix, [])
     if args.jobs is not None and args.jobs < 1:

@@ -9,11 +9,11 @@ import math
 import os
 import stat
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from .errors import InputError
 
-__all__ = ["read_json", "read_regular_bytes", "parse_json"]
+__all__ = ["MAX_FILE_BYTES", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json"]
 
 
 def read_json(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = 64 << 20) -> Any:
@@ -38,38 +38,99 @@ def read_json(path: str | Path, what: str, error: type[InputError] = InputError,
     return parse_json(read_regular_bytes(path, what, error, max_bytes), path, what, error)
 
 
-def read_regular_bytes(path: str | Path, what: str, error: type[InputError] = InputError,
-                       max_bytes: int = 1 << 30) -> bytes:
-    """The bytes of a regular file, at most ``max_bytes``: never a device, a FIFO or a folder.
+MAX_FILE_BYTES = 1 << 30
+"""The largest input file read unless a reader says less (1 GiB)."""
 
-    The file is opened without blocking (a FIFO cannot hang the reader) and checked to be a
-    regular file on the opened descriptor, so that nothing else is read.
+
+def open_regular(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = MAX_FILE_BYTES,
+                 source: str | Path | None = None, field: str = "-",
+                 longer_ok: bool = False) -> tuple[BinaryIO, int]:
+    """Open a regular file for binary reading, never a folder, a device or a FIFO, and never blocking.
+
+    The file is opened non-blocking (a FIFO without a writer cannot hang the open) and checked with
+    ``fstat`` on the open descriptor (so that the check and the read are about the same file).
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What the file should be, for the messages ("a C3D file").
+    error : subclass of InputError
+        The error to raise.
+    max_bytes : int
+        Files larger than this are refused, unless ``longer_ok`` (the caller then reads at most that).
+    source, field : optional
+        The file and field to name in an error when ``path`` is a file another one refers to (a
+        glTF buffer): the message then names ``path`` too.
+
+    Returns
+    -------
+    handle : binary file object, blocking, at offset 0
+    size : int
+        The file's size, bytes.
 
     Raises
     ------
     InputError (or ``error``)
-        Missing, not a regular file, larger than ``max_bytes``, or unreadable.
+        Missing, not a regular file, unreadable, or larger than ``max_bytes``.
     """
     path = Path(path)
+    named = "" if source is None else f"{str(path)!r} "
+    source = path if source is None else source
     try:
-        descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
     except FileNotFoundError:
-        raise error(path, "-", "no such file", f"give the path of {what}") from None
-    except IsADirectoryError:
-        raise error(path, "-", "is a folder", f"give the path of {what}") from None
+        raise error(source, field, f"{named}no such file".strip(), f"give the path of {what}") from None
     except OSError as exc:
-        raise error(path, "-", f"cannot be opened ({exc.strerror})", f"give the path of {what}") from None
-    with os.fdopen(descriptor, "rb") as stream:
-        status = os.fstat(stream.fileno())
+        raise error(source, field, f"{named}cannot be opened ({exc.strerror})", f"give the path of {what}") from None
+    try:
+        status = os.fstat(descriptor)
         if not stat.S_ISREG(status.st_mode):
-            raise error(path, "-", "is not a regular file (a folder, device or pipe)", f"give the path of {what}")
-        if status.st_size > max_bytes:
-            raise error(path, "-", f"is {status.st_size} bytes, more than the {max_bytes} read",
-                        f"give the path of {what}")
-        data = stream.read(max_bytes + 1)
+            kind = "a folder" if stat.S_ISDIR(status.st_mode) else "not a regular file (a device, pipe or socket)"
+            raise error(source, field, f"{named}is {kind}", f"give the path of {what}")
+        if status.st_size > max_bytes and not longer_ok:
+            raise error(source, field, f"{named}holds {status.st_size} bytes, more than the {max_bytes} read",
+                        f"give {what} of a sensible size")
+        os.set_blocking(descriptor, True)
+        return os.fdopen(descriptor, "rb"), status.st_size
+    except BaseException:
+        os.close(descriptor)
+        raise
+
+
+def read_regular_bytes(path: str | Path, what: str, error: type[InputError] = InputError,
+                       max_bytes: int = MAX_FILE_BYTES, source: str | Path | None = None, field: str = "-",
+                       longer_ok: bool = False) -> bytes:
+    """The bytes of a regular file, at most ``max_bytes`` (see :func:`open_regular`).
+
+    ``longer_ok``: the first ``max_bytes`` bytes of a bigger file instead of an error.
+    """
+    handle, _ = open_regular(path, what, error, max_bytes, source, field, longer_ok)
+    with handle:
+        data = handle.read(max_bytes + 1)
     if len(data) > max_bytes:
-        raise error(path, "-", f"holds more than the {max_bytes} bytes read", f"give the path of {what}")
+        if longer_ok:
+            return data[:max_bytes]
+        raise error(path if source is None else source, field, f"holds more than the {max_bytes} bytes read",
+                    f"give {what} of a sensible size")
     return data
+
+
+def read_regular_text(path: str | Path, what: str, error: type[InputError] = InputError,
+                      max_bytes: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file (see :func:`open_regular`).
+
+    Raises
+    ------
+    InputError (or ``error``)
+        As :func:`open_regular`, or bytes that are not UTF-8 (the offset of the first bad one is given).
+    """
+    data = read_regular_bytes(path, what, error, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(path, "-", f"not UTF-8 text (byte {exc.start} is 0x{data[exc.start]:02x})",
+                    f"give {what}") from None
 
 
 def _no_constant(name: str) -> float:

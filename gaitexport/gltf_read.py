@@ -17,19 +17,17 @@ import binascii
 import json
 import os
 import re
-import stat
 import struct
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 
-from .errors import InputError, SkeletonError
+from .errors import SkeletonError
+from .files import MAX_FILE_BYTES, read_regular_bytes
 
-__all__ = ["scene_meshes", "read_regular_file", "MAX_FILE_BYTES"]
+__all__ = ["scene_meshes"]
 
-MAX_FILE_BYTES = 1 << 30
-"""Largest scene, buffer or mesh file read, bytes (1 GiB: bone meshes are a few MB)."""
 MAX_JSON_DEPTH = 64
 """Deepest JSON nesting accepted (a glTF document needs about 6 levels)."""
 
@@ -38,50 +36,6 @@ _GLB_MAGIC, _GLB_JSON, _GLB_BIN = b"glTF", 0x4E4F534A, 0x004E4942
 _REMEDY = "export the scene again as glTF 2.0 (.glb), or give the bones as .obj/.stl/.ply files"
 _ESCAPE = re.compile(rb"\\.", re.DOTALL)
 """A backslash escape: removed before the quotes are counted (an escaped quote does not end a string)."""
-
-
-def read_regular_file(path: Path, limit: int = MAX_FILE_BYTES, source: str | Path | None = None,
-                      field: str = "-", longer_ok: bool = False) -> bytes:
-    """The bytes of a regular file, at most ``limit`` of them, without ever blocking.
-
-    Parameters
-    ----------
-    path : Path
-        The file; it must be a regular file (not a folder, device, FIFO or socket).
-    limit : int
-        Most bytes read: a bigger file is refused unread unless ``longer_ok``.
-    source, field : str, optional
-        The file and field to name in an error (default: ``path`` itself).
-    longer_ok : bool
-        Read the first ``limit`` bytes of a bigger file instead of refusing it.
-
-    Raises
-    ------
-    InputError
-        Missing, not a regular file, too big or unreadable.
-    """
-    source = path if source is None else source
-    try:
-        kind = os.stat(path).st_mode
-    except FileNotFoundError:
-        raise InputError(source, field, f"no such file {str(path)!r}", "check the path") from None
-    except OSError as exc:
-        raise InputError(source, field, f"cannot read {str(path)!r} ({exc.strerror})", "check the path") from None
-    if not stat.S_ISREG(kind):
-        what = "a folder" if stat.S_ISDIR(kind) else "not a regular file (a device, FIFO or socket)"
-        raise InputError(source, field, f"{str(path)!r} is {what}", "give the path of a mesh file")
-    try:
-        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    except OSError as exc:
-        raise InputError(source, field, f"cannot open {str(path)!r} ({exc.strerror})", "check its permissions") from None
-    with os.fdopen(descriptor, "rb") as handle:
-        status = os.fstat(handle.fileno())
-        if not stat.S_ISREG(status.st_mode):  # replaced between the two looks
-            raise InputError(source, field, f"{str(path)!r} is not a regular file", "give the path of a mesh file")
-        if status.st_size > limit and not longer_ok:
-            raise InputError(source, field, f"{str(path)!r} holds {status.st_size} bytes, more than the {limit} read",
-                             "give a smaller file")
-        return handle.read(limit + 1)[:limit]
 
 
 def _fail(source: Path, pointer: str, problem: str) -> SkeletonError:
@@ -239,8 +193,8 @@ def _buffers(source: Path, document: dict, binary: bytes | None, file_size: int)
         else:
             if length > MAX_FILE_BYTES:
                 raise _fail(source, f"{pointer}/byteLength", f"declares {length} bytes, more than the {MAX_FILE_BYTES} read")
-            content = read_regular_file(_relative_file(source, uri, f"{pointer}/uri"), length, source,
-                                        f"{pointer}/uri", longer_ok=True)
+            content = read_regular_bytes(_relative_file(source, uri, f"{pointer}/uri"), "a glTF buffer",
+                                         SkeletonError, length, source, f"{pointer}/uri", longer_ok=True)
         if len(content) < length:
             raise _fail(source, f"{pointer}/byteLength", f"declares {length} bytes, the data holds {len(content)}")
         data.append(content[:length])
@@ -426,10 +380,7 @@ def _mesh(scene: _Scene, mesh_index: int, world: np.ndarray) -> tuple[np.ndarray
 
 def _load_document(path: Path) -> tuple[dict, bytes | None, int]:
     """The JSON document, the GLB binary chunk (or None) and the file's size."""
-    try:
-        data = read_regular_file(path)
-    except InputError as exc:
-        raise SkeletonError(exc.source, exc.field, exc.problem, exc.remedy) from None
+    data = read_regular_bytes(path, "a glTF scene (.glb/.gltf)", SkeletonError, MAX_FILE_BYTES)
     if not data:
         raise _fail(path, "-", "the file is empty")
     if data[:4] == _GLB_MAGIC:

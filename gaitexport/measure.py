@@ -38,8 +38,8 @@ import numpy as np
 from .capture.trial import file_sha256
 from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .errors import InputError, SkeletonError
-from .files import read_json
-from .gltf_read import read_regular_file, scene_meshes
+from .files import read_json, read_regular_bytes
+from .gltf_read import scene_meshes
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
 from .units import CM, unit_scale
@@ -220,7 +220,7 @@ def _load(path: Path):
 
     import trimesh  # deferred: heavy, and only measuring needs it
 
-    data = read_regular_file(path)
+    data = read_regular_bytes(path, "a bone mesh file", SkeletonError)
     if not data:
         raise SkeletonError(path, "-", "the file is empty", "export the bones again")
     suffix = path.suffix.lower()

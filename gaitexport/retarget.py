@@ -105,7 +105,7 @@ class Hypotheses:
             if not (math.isfinite(value) and (value > 0 or (name == "spacing" and value == 0))):
                 unit = {"speed": " m/s", "cadence": " steps/min", "froude": ""}.get(name, " cm")
                 shown = value / CM if unit == " cm" else value
-                raise HypothesisError(f"--{name.replace('_', '-')}", name, f"{shown:g}{unit} is not a positive value",
+                raise HypothesisError("-", name, f"{shown:g}{unit} is not a positive value",
                                       f"give a {name.replace('_', ' ')} greater than 0")
 
 
@@ -355,6 +355,7 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         message names the largest feasible value).
     """
     hypotheses.check()
+    check_blend(blend)
     if hypotheses.step < MIN_STEP_RATIO * skeleton.leg_length:
         raise HypothesisError("-", "step", f"{hypotheses.step / CM:.2f} cm is shorter than {MIN_STEP_RATIO:.0%} of "
                               f"the leg ({MIN_STEP_RATIO * skeleton.leg_length / CM:.1f} cm), the shortest step of a walk",
@@ -372,6 +373,12 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     if check_reach and result.reach_margin < 0:
         _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
     return result
+
+
+def check_blend(blend: int) -> None:
+    """Raise HypothesisError for a number of walks to blend that is not a whole number of 1 or more."""
+    if not (isinstance(blend, int) and blend >= 1):
+        raise HypothesisError("-", "blend", f"{blend} is not a number of walks", "give 1 or more")
 
 
 def froude_number(speed: float, leg: float) -> float:
@@ -420,13 +427,13 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
     step = _largest_feasible(lambda s: margin(s, hypotheses.stance_height), 0.01 * leg, hypotheses.step)
     if step is not None:
         raise HypothesisError(
-            "--step", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
+            "-", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
             f"({REACH_FRACTION} x (femur + tibia) from the hip)",
             f"the largest feasible step with this stance and spacing is {math.floor(step / CM * 10) / 10:.1f} cm")
     height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
     advice = (f"the highest feasible stance is {math.floor(height / CM * 10) / 10:.1f} cm" if height is not None
               else "lower the stance or narrow the spacing")
-    raise HypothesisError("--stance", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
+    raise HypothesisError("-", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
                           "beyond the leg's reach at every step length", advice)
 
 

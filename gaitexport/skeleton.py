@@ -181,7 +181,7 @@ class Skeleton:
             high = min(self.limits[DOF_NAMES.index(dof), 1] for dof in dofs)
             if not (math.isfinite(angle) and low <= angle <= high):
                 raise SkeletonError(
-                    self.name, "rest_stance", f"the {name} angle {math.degrees(angle):g} deg is outside the chain's "
+                    "-", "rest_stance", f"the {name} angle {math.degrees(angle):g} deg is outside the chain's "
                     f"limits for it ({math.degrees(low):g} to {math.degrees(high):g} deg; hip flexion positive, knee "
                     "flexion negative)", f"give a {name} angle within them")
 

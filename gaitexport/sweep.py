@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ import numpy as np
 
 from .database import Database, load_database
 from .descriptor import Target
-from .errors import GaitExportError
+from .errors import GaitExportError, HypothesisError
 from .motion import generate
 from .retarget import Hypotheses
 from .skeleton import DOF_NAMES
@@ -29,25 +30,36 @@ from .writing import atomic_write_bytes, atomic_write_text
 __all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
 
 
-def parse_range(text: str, option: str) -> list[float]:
-    """``"30:45:5"`` (start:stop:step, inclusive), ``"30,35"`` or ``"35"`` -> values.
+MAX_RANGE_VALUES = 1_000_000
+"""The most values one range of a sweep may hold."""
+
+
+def parse_range(text: str, field: str) -> list[float]:
+    """``"30:45:5"`` (start:stop:increment, inclusive), ``"30,35"`` or ``"35"`` -> values (finite).
 
     Raises
     ------
-    GaitExportError
-        Text that is none of these forms.
+    HypothesisError
+        Text that is none of these forms, values that are not finite, an increment that is not
+        positive, or more than :data:`MAX_RANGE_VALUES` values; the field names what the range is of.
     """
     try:
         if ":" in text:
-            start, stop, step = (float(v) for v in text.split(":"))
-            if step <= 0 or stop < start:
+            start, stop, increment = (float(v) for v in text.split(":"))
+            if not all(map(math.isfinite, (start, stop, increment))) or increment <= 0 or stop < start:
                 raise ValueError
-            count = int(np.floor((stop - start) / step + 1e-9)) + 1
-            return [round(start + k * step, 9) for k in range(count)]
-        return [float(v) for v in text.split(",")]
+            count = math.floor((stop - start) / increment + 1e-9) + 1
+            if count > MAX_RANGE_VALUES:
+                raise HypothesisError("-", field, f"{text} holds {count:.3g} values, more than {MAX_RANGE_VALUES}",
+                                      "give a larger increment or a shorter range")
+            return [round(start + k * increment, 9) for k in range(count)]
+        values = [float(v) for v in text.split(",")]
+        if len(values) > MAX_RANGE_VALUES or not all(map(math.isfinite, values)):
+            raise ValueError
+        return values
     except ValueError:
-        raise GaitExportError(option, text, "is not START:STOP:STEP, a list or a number",
-                              f"write e.g. {option} 30:45:5") from None
+        raise HypothesisError("-", field, f"{text} is not START:STOP:INCREMENT (finite, increment > 0), a list or a "
+                              "number", "write e.g. 30:45:5") from None
 
 
 @dataclass(frozen=True)

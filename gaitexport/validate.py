@@ -18,7 +18,7 @@ import numpy as np
 
 from .database import Database, Walk
 from .descriptor import HIP_SPACING_RATIO
-from .retarget import DEFAULT_BLEND, Hypotheses, retarget
+from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget
 from .skeleton import Skeleton
 from .speed import average_speed_profile
 
@@ -115,6 +115,7 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
         Walks blended per axis (1: the paper's nearest walk; default
         :data:`~gaitexport.retarget.DEFAULT_BLEND`).
     """
+    check_blend(blend)
     errors = []
     if not leave_one_subject_out:
         for walk in database.walks:

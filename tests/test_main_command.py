@@ -133,24 +133,37 @@ def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "unreadable mesh": ([str(junk), "--step", "35", "--spacing", "4", "-o", out], "not a readable mesh"),
         "no bones": ([str(cube), "--step", "35", "--spacing", "4", "-o", out], "no pelvis, femur or tibia"),
         "invalid descriptor": ([str(invalid), "--step", "35", "--spacing", "4", "-o", out], "/femur: -3 is not greater than 0"),
-        "zero step": ([lucy, "--step", "0", "--spacing", "4", "-o", out], "--step: step: 0 cm is not a positive value"),
-        "negative spacing": ([lucy, "--step", "35", "--spacing", "-4", "-o", out], "--spacing: spacing: -4 cm is not a positive"),
+        "zero step": ([lucy, "--step", "0", "--spacing", "4", "-o", out], "--step: 0 cm is not a positive value"),
+        "negative spacing": ([lucy, "--step", "35", "--spacing", "-4", "-o", out], "--spacing: -4 cm is not a positive"),
         "unreachable step": ([lucy, "--step", "95", "--spacing", "4", "-o", out], "the largest feasible step"),
-        "stance too deep": ([lucy, "--step", "35", "--spacing", "4", "--stance-height", "70", "-o", out], "stance"),
+        "stance too deep": ([lucy, "--step", "35", "--spacing", "4", "--stance-height", "70", "-o", out],
+                            "--stance-height: 70.0 cm leaves the ankle beyond the leg's reach"),
         "unwritable folder": ([lucy, "--step", "35", "--spacing", "4", "-o", str(junk / "walk")],
                               "the output folder cannot be created or written"),
-        "unknown format": ([lucy, "--step", "35", "--spacing", "4", "--format", "fbx", "-o", out], "--format: fbx: unknown format"),
+        "unknown format": ([lucy, "--step", "35", "--spacing", "4", "--format", "fbx", "-o", out], "--format: unknown format fbx"),
         "corrupt database": ([lucy, "--step", "35", "--spacing", "4", "--db", str(corrupt), "-o", out], "not valid JSON"),
         "database of another version": ([lucy, "--step", "35", "--spacing", "4", "--db", str(foreign), "-o", out],
                                         "version 3, this gaitexport reads 2"),
         "bad stance": ([lucy, "--stance", "upright", "-o", out], "--stance: upright: is not HIP/KNEE in degrees"),
         "bad number": ([lucy, "--step", "far"], "argument --step: invalid float value"),
+        "fps too low for the cycle": ([lucy, "--fps", "1", "-o", out], "--fps: at 1 fps the 0."),
+        "fps out of range": ([lucy, "--fps", "1e7", "-o", out], "--fps: 1e+07 frames per second is outside 1-1000"),
+        "fps not a number": ([lucy, "--fps", "nan", "-o", out], "--fps: nan frames per second is outside 1-1000"),
+        "too many cycles": ([lucy, "--cycles", "1000", "-o", out], "--cycles: 1000 cycles is outside 1-100"),
+        "speed beyond walking": ([lucy, "--speed", "5", "-o", out], "--speed: 5.00 m/s on a 53.8 cm leg is a Froude "
+                                 "number of 4.74, beyond walking"),
+        "knee bent backwards": ([lucy, "--stance", "10/40", "-o", out], "--stance: the knee angle 40 deg is outside"),
+        "stance not finite": ([lucy, "--stance", "nan/nan", "-o", out], "--stance: nan/nan: is not HIP/KNEE in degrees"),
+        "hip beyond its limit": ([lucy, "--stance", "130/-140", "-o", out], "--stance: the hip angle 130 deg is outside"),
+        "step too short": ([lucy, "--step", "1", "--spacing", "4", "-o", out], "--step: 1.00 cm is shorter than 5% of"),
     }
 
 
 CASES = ["missing file", "unreadable mesh", "no bones", "invalid descriptor", "zero step", "negative spacing",
          "unreachable step", "stance too deep", "unwritable folder", "unknown format", "corrupt database",
-         "database of another version", "bad stance", "bad number"]
+         "database of another version", "bad stance", "bad number", "fps too low for the cycle", "fps out of range",
+         "fps not a number", "too many cycles", "speed beyond walking", "knee bent backwards", "stance not finite",
+         "hip beyond its limit", "step too short"]
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -183,8 +196,12 @@ def test_sweep_grid_csv_and_plot(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--step", "30:20:5", "--spacing", "4"], "--step: 30:20:5: is not START:STOP:STEP"),
-    (["--step", "30", "--spacing", "x"], "--spacing: x: is not START:STOP:STEP"),
+    (["--step", "30:20:5", "--spacing", "4"], "--step: 30:20:5 is not START:STOP:INCREMENT"),
+    (["--step", "30", "--spacing", "x"], "--spacing: x is not START:STOP:INCREMENT"),
+    (["--step", "30:40:1e-300", "--spacing", "4"], "--step: 30:40:1e-300 holds 1e+301 values, more than 1000000"),
+    (["--step", "nan:40:1", "--spacing", "4"], "--step: nan:40:1 is not START:STOP:INCREMENT (finite"),
+    (["--step", "30", "--spacing", "inf"], "--spacing: inf is not START:STOP:INCREMENT (finite"),
+    (["--step", "30:40:0", "--spacing", "4"], "--step: 30:40:0 is not START:STOP:INCREMENT"),
     (["--step", "30", "--spacing", "4", "--jobs", "0"], "--jobs: 0: is not positive"),
 ])
 def test_sweep_bad_options(tmp_path, argv, message):

@@ -92,7 +92,7 @@ def test_unreachable_step_names_the_largest_feasible():
     with pytest.raises(HypothesisError) as error:
         retarget(DATABASE, LUCY, lucy(step=0.90))
     line = error.value.one_line()
-    assert line.startswith("--step: step: 90.0 cm takes the ankle beyond the leg's reach")
+    assert error.value.field == "step" and line.startswith("step: 90.0 cm takes the ankle beyond the leg's reach")
     largest = float(line.split("largest feasible step with this stance and spacing is ")[1].split(" cm")[0]) / 100
     assert retarget(DATABASE, LUCY, lucy(step=largest - 0.001)).reach_margin >= 0
     with pytest.raises(HypothesisError):

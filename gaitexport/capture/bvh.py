@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureError
+from ..files import read_regular_text
 from .labels import LabelMap, resolve
-from .source_file import MAX_RATE, MIN_RATE, read_capture_text
-from .trial import JOINTS, Trial
+from .trial import JOINTS, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
 __all__ = ["BvhJoint", "read_bvh", "bvh_trial", "CMU_UNIT"]
 
@@ -198,7 +198,7 @@ def read_bvh(path: str | Path) -> tuple[list[BvhJoint], np.ndarray, float]:
         number of frame lines, lines of the wrong length, values that are not finite numbers.
     """
     path = Path(path)
-    lines = read_capture_text(path, "a BVH file").splitlines()
+    lines = read_regular_text(path, "a BVH file", CaptureError, MAX_TEXT_BYTES).splitlines()
     motion_line = next((k for k, line in enumerate(lines) if line.strip() == "MOTION"), len(lines))
     tokens = _hierarchy_tokens(lines[:motion_line])
     if not tokens or tokens[0][1] != "HIERARCHY":

@@ -27,9 +27,9 @@ import c3d as c3dlib
 import numpy as np
 
 from ..errors import CaptureError
+from ..files import open_regular
 from ..units import MM, unit_scale
-from .source_file import MAX_BINARY_BYTES, MAX_RATE, MIN_RATE, open_capture
-from .trial import Event
+from .trial import MAX_RATE, MIN_RATE, Event
 
 __all__ = ["MarkerTrial", "read_c3d"]
 
@@ -211,7 +211,7 @@ def read_c3d(path: str | Path) -> MarkerTrial:
         marker ever seen.
     """
     path = Path(path)
-    handle, size = open_capture(path, "a C3D file", MAX_BINARY_BYTES)
+    handle, size = open_regular(path, "a C3D file", CaptureError)
     try:
         with handle, warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # c3d warns about files without analog data

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureError, SkeletonError
+from ..files import read_regular_text
 from ..skeleton import DOF_NAMES, Skeleton, forward_kinematics
-from .source_file import MAX_RATE, MIN_RATE, read_capture_text
-from .trial import Trial
+from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
 __all__ = ["read_mot", "read_osim_skeleton", "mot_trial"]
 
@@ -68,7 +68,7 @@ def read_mot(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
         ragged rows or non-numeric values (the line and column are named).
     """
     path = Path(path)
-    lines = read_capture_text(path, "an OpenSim .mot file").splitlines()
+    lines = read_regular_text(path, "an OpenSim .mot file", CaptureError, MAX_TEXT_BYTES).splitlines()
     end = next((i for i, line in enumerate(lines) if line.strip().lower() == "endheader"), None)
     if end is None:
         raise CaptureError(path, "endheader", "missing", "give an OpenSim .mot file with its header")
@@ -154,7 +154,7 @@ def _knee_translation_at_zero(joint: ElementTree.Element, source: Path) -> np.nd
 
 def _parse_xml(path: Path) -> ElementTree.Element:
     """The root of an .osim file, refusing document type declarations (and so every entity bomb)."""
-    text = read_capture_text(path, "an OpenSim model (.osim)")
+    text = read_regular_text(path, "an OpenSim model (.osim)", CaptureError, MAX_TEXT_BYTES)
     if "<!DOCTYPE" in text or "<!ENTITY" in text:
         raise CaptureError(path, "DOCTYPE", "document type and entity declarations are not allowed",
                            "give the .osim file as OpenSim writes it")

@@ -14,6 +14,13 @@ import numpy as np
 
 __all__ = ["Event", "Trial", "JOINTS", "file_sha256"]
 
+MIN_RATE = 1.0
+"""Slowest sampling of a capture accepted, samples per second."""
+MAX_RATE = 100_000.0
+"""Fastest sampling of a capture accepted, samples per second."""
+MAX_TEXT_BYTES = 256 << 20
+"""Largest text capture (BVH, .mot/.sto, .osim, .asf/.amc) read, bytes."""
+
 JOINTS = ("pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")
 """Keys of :attr:`Trial.joints`. ``pelvis`` is the pelvis centre, mid-point of the hip centres."""
 

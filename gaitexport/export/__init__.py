@@ -90,7 +90,7 @@ def check_output(prefix: Path, formats: list[str]) -> None:
     """
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
-        raise ExportError("--format", ",".join(unknown), "unknown format", f"use some of {','.join(FORMATS)}")
+        raise ExportError("-", "format", f"unknown format {','.join(unknown)}", f"use some of {','.join(FORMATS)}")
     folder = Path(prefix).parent
     existing = folder
     while not os.path.lexists(existing) and existing != existing.parent:
