@@ -1,0 +1,143 @@
+"""The HDM05 sneaking walks (Acclaim ASF + AMC): the reader, its outside check and its robustness."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.asf import asf_trial, read_amc, read_asf, skeleton_of
+from gaitexport.capture.labels import builtin_maps
+from gaitexport.errors import CaptureError
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+SNEAK = DATA / "hdm05-sneak"
+real_data = pytest.mark.skipif(not SNEAK.is_dir(), reason=f"the HDM05 sneaking walks are not at {SNEAK}")
+CLIPS = sorted(p for p in SNEAK.glob("*") if p.suffix.lower() == ".amc") if SNEAK.is_dir() else []
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between rows of two (n, 3) arrays, degrees (atan2 of cross and dot)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.sum(a * b, axis=1)))
+
+
+@real_data
+def test_thirteen_clips_of_four_actors_one_in_capitals() -> None:
+    assert len(CLIPS) == 13
+    assert any(p.suffix == ".AMC" for p in CLIPS)
+    assert sorted({skeleton_of(p).name for p in CLIPS}) == ["HDM_bd.asf", "HDM_bk.asf", "HDM_dg.asf", "HDM_mm.asf"]
+
+
+@real_data
+def test_units_give_the_femur_in_centimetres() -> None:
+    skeleton = read_asf(SNEAK / "HDM_bd.asf")
+    femur = skeleton.bones[skeleton.index("lfemur")]
+    assert femur.length == pytest.approx(7.34031 / 0.45 * 0.0254, abs=1e-9)  # 41.43 cm
+    trial = asf_trial(CLIPS[0], builtin_maps())
+    lengths = np.linalg.norm(trial.joints["hip_left"] - trial.joints["knee_left"], axis=1)
+    np.testing.assert_allclose(lengths, 0.41433, atol=5e-5)
+    assert trial.rate == 120.0 and trial.subject == "HDM_bd" and trial.n_frames == 232
+    # Y up: the pelvis stands 0.80-0.95 m above the ankles' lowest point.
+    height = np.median(trial.joints["pelvis"][:, 1]) - trial.joints["ankle_left"][:, 1].min()
+    assert 0.70 < height < 0.85
+
+
+def _stance(ankle: np.ndarray, rate: float) -> np.ndarray:
+    """Frames where the ankle moves at under 0.25 m/s over the ground (X-Z plane)."""
+    return np.linalg.norm(np.gradient(ankle[:, [0, 2]], axis=0), axis=1) * rate < 0.25
+
+
+@real_data
+@pytest.mark.parametrize("clip", CLIPS, ids=[p.stem[:24] for p in CLIPS])
+def test_knee_flexion_in_stance_is_the_published_one(clip: Path) -> None:
+    """DESIGN.md §7's outside check: median knee flexion in stance 35-63 deg per clip, never under 19."""
+    joints = asf_trial(clip, builtin_maps()).joints
+    flexion = []
+    for side in ("left", "right"):
+        knee = _angle(joints[f"knee_{side}"] - joints[f"hip_{side}"], joints[f"ankle_{side}"] - joints[f"knee_{side}"])
+        flexion.append(knee[_stance(joints[f"ankle_{side}"], 120.0)])
+    flexion = np.concatenate(flexion)
+    assert len(flexion) > 100
+    assert 34.0 <= np.median(flexion) <= 64.0
+    assert flexion.min() >= 18.5
+
+
+def _copy_pair(tmp_path: Path, asf_text: str, amc_text: str) -> Path:
+    (tmp_path / "HDM_xx.asf").write_text(asf_text, encoding="latin-1")
+    amc = tmp_path / "HDM_xx_walk_120.amc"
+    amc.write_text(amc_text, encoding="latin-1")
+    return amc
+
+
+@real_data
+@pytest.mark.parametrize(
+    ("break_asf", "break_amc", "says"),
+    [
+        (lambda s: s, lambda s: s.replace("ltibia 75.1288", "ltibia 75.1288 3"), "line"),
+        (lambda s: s, lambda s: s.replace("ltibia 75.1288", "ltibia abc"), "non-numeric"),
+        (lambda s: s, lambda s: s.replace("lfemur -24.5309 1.87449 -6.55342\n", "", 1), "has no lfemur"),
+        (lambda s: s, lambda s: s.replace("\n2\n", "\n5\n", 1), "frame 5 after frame 1"),
+        (lambda s: s, lambda s: s.split("\n1\n")[0], "no frame"),
+        (lambda s: s.replace("lfemur ltibia", "lfemur lshin"), lambda s: s, "unknown or repeated bone"),
+        (lambda s: s.replace("length 0.45", "length -1"), lambda s: s, "non-positive length unit"),
+        (lambda s: s.replace("axis 0 0 20  XYZ", "axis 0 0 20  XYW"), lambda s: s, "permutation"),
+        (lambda s: s.replace("name ltibia", "name lfemur"), lambda s: s, "named twice"),
+        (lambda s: s.replace("name ltibia", "name ltib"), lambda s: s, "unknown or repeated"),
+    ],
+)
+def test_a_broken_pair_ends_in_one_line_naming_the_file(
+    tmp_path: Path, break_asf, break_amc, says: str
+) -> None:
+    asf = (SNEAK / "HDM_bd.asf").read_text(encoding="latin-1")
+    amc = CLIPS[0].read_text(encoding="latin-1")
+    path = _copy_pair(tmp_path, break_asf(asf), break_amc(amc))
+    with pytest.raises(CaptureError) as error:
+        asf_trial(path, builtin_maps())
+    message = str(error.value)
+    assert "\n" not in message and says in message and "HDM_xx" in message
+
+
+def test_a_motion_without_its_skeleton_says_where_to_put_it(tmp_path: Path) -> None:
+    amc = tmp_path / "walk.amc"
+    amc.write_text(":FULLY-SPECIFIED\n:DEGREES\n1\nroot 0 0 0 0 0 0\n", encoding="ascii")
+    with pytest.raises(CaptureError, match="no Acclaim .asf skeleton"):
+        asf_trial(amc, builtin_maps())
+
+
+@real_data
+def test_fuzzed_pairs_end_in_a_trial_or_one_line(tmp_path: Path) -> None:
+    """Seeded: 60 mutations (a byte changed, a line dropped or cut, a token doubled) of the ASF or the
+    first 40 frames of an AMC; each reads or raises a CaptureError."""
+    rng = np.random.default_rng(20250615)
+    asf = (SNEAK / "HDM_bd.asf").read_bytes()
+    amc = b"\n".join(CLIPS[0].read_bytes().split(b"\n")[: 3 + 40 * 30])
+    outcomes = {"read": 0, "error": 0}
+    for _ in range(60):
+        texts = [asf, amc]
+        target = int(rng.integers(2))
+        lines = texts[target].split(b"\n")
+        k = int(rng.integers(len(lines)))
+        kind = int(rng.integers(4))
+        if kind == 0:
+            line = bytearray(lines[k] or b" ")
+            line[int(rng.integers(len(line)))] = int(rng.integers(256))
+            lines[k] = bytes(line)
+        elif kind == 1:
+            del lines[k]
+        elif kind == 2:
+            lines[k] = lines[k][: int(rng.integers(len(lines[k]) + 1))]
+        else:
+            lines[k] = lines[k] + b" " + lines[k].split(b" ")[-1]
+        texts[target] = b"\n".join(lines)
+        (tmp_path / "HDM_xx.asf").write_bytes(texts[0])
+        (tmp_path / "HDM_xx_walk_120.amc").write_bytes(texts[1])
+        try:
+            trial = asf_trial(tmp_path / "HDM_xx_walk_120.amc", builtin_maps())
+        except CaptureError as error:
+            assert "\n" not in str(error)
+            outcomes["error"] += 1
+        else:
+            assert trial.n_frames >= 4
+            outcomes["read"] += 1
+    assert outcomes["read"] > 10 and outcomes["error"] > 5
