@@ -141,3 +141,41 @@ def test_fuzzed_pairs_end_in_a_trial_or_one_line(tmp_path: Path) -> None:
             assert trial.n_frames >= 4
             outcomes["read"] += 1
     assert outcomes["read"] > 10 and outcomes["error"] > 5
+
+
+def _sneak_cycles():
+    from gaitexport.capture.cycles import extract_cycles
+
+    found, rejected = [], []
+    for clip in CLIPS:
+        cycles, rejections = extract_cycles(asf_trial(clip, builtin_maps()))
+        found.extend(cycles)
+        rejected.extend(rejections)
+    return found, rejected
+
+
+@real_data
+def test_two_step_clips_give_rotated_ankle_loops() -> None:
+    """One swing per foot per clip: a cycle is the ankle's one full loop, begun at point 1, kept when it
+    is open by at most 3.5 cm and its pelvis path turns by at most 10 deg."""
+    from gaitexport.capture.cycles import MAX_LOOP_GAP
+
+    found, rejected = _sneak_cycles()
+    assert len(found) == 6
+    assert sorted({c.subject for c in found}) == ["HDM_bk", "HDM_dg", "HDM_mm"]
+    assert len({c.source for c in found}) == 4
+    opened = [r for r in rejected if "is open by" in r.reason]
+    turning = [r for r in rejected if r.reason.startswith("turning")]
+    assert len(opened) == 12 and len(turning) == 8 and len(found) + len(rejected) == 26
+    for cycle in found:
+        # The poulaine ends where it starts (the opening spread over the joined part) and has no jump.
+        assert np.linalg.norm(cycle.poulaine[-1] - cycle.poulaine[0]) < 1e-9
+        assert np.abs(np.diff(cycle.poulaine, axis=0)).max() < 0.02
+        assert cycle.points[0] == 0 and not cycle.events_from_file
+        assert 1.7 < cycle.duration < 2.6 and 0.4 < cycle.speed < 1.0
+        hip, knee = np.degrees(cycle.stance_angles)
+        # Bent stance at point 3 (paper's conventions: hip flexed, knee negative).
+        assert 15 < hip < 40 and -70 < knee < -30
+        assert np.degrees(cycle.heading_change) < 10
+    assert MAX_LOOP_GAP == 0.035
+    assert all(type(r.frames[0]) is int for r in rejected)

@@ -44,6 +44,10 @@ MAX_HEADING_CHANGE_DEG = 10.0
 """Largest change of walking direction over a cycle for it to count as straight walking."""
 EDGE_PEAK = 0.01
 """Height (m) by which point 1 of a swing cut by the data's edge must stand above the rest of it."""
+HEADING_WINDOW_S = 0.1
+"""Span (s) over which the pelvis's travel gives its direction at a cycle's ends."""
+MAX_LOOP_GAP = 0.035
+"""Largest opening (m) of an ankle loop taken as a cycle (see :func:`_loop_cycle_joints`)."""
 TREADMILL_SPEED = 0.15
 """Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
 
@@ -267,6 +271,49 @@ def _cycle_starts(
     return starts[:2] if trial.periodic else starts
 
 
+def _loop_span(relative: np.ndarray, forward: np.ndarray, start: int, rate: float) -> tuple[int, int, float] | None:
+    """The one full period of an ankle's loop around a lone point 1, and how open it is.
+
+    Parameters
+    ----------
+    relative : (n_frames, 3) float array
+        The ankle relative to the pelvis centre, metres (gaps filled; NaN outside the seen samples).
+    forward : (3,) float array
+        The walking direction.
+    start : int
+        The side's only point 1.
+    rate : float
+
+    Returns
+    -------
+    (a, b, gap) or None
+        ``a < start < b``: the span whose ends are closest (``gap``, metres, the distance between the
+        ankle's positions relative to the pelvis at ``a`` and ``b``) among the spans holding exactly
+        one maximum and one minimum of the ankle's forward coordinate (points 2 and 4) and whose ends
+        move the same way along it (both in swing or both in support). None when no span holds both.
+    """
+    seen = np.flatnonzero(np.isfinite(relative).all(axis=1))
+    if len(seen) < 4:
+        return None
+    first, last = int(seen[0]), int(seen[-1])
+    x = relative[first : last + 1] @ forward
+    options = {"prominence": 0.3 * np.ptp(x), "distance": max(1, int(0.25 * rate))}
+    turns = np.sort(np.concatenate([find_peaks(x, **options)[0], find_peaks(-x, **options)[0]])) + first
+    moving = np.sign(np.gradient(x))
+    a = np.arange(first, start)
+    b = np.arange(start + 1, last + 1)
+    turns_before = np.searchsorted(turns, a, side="right")
+    turns_until = np.searchsorted(turns, b, side="left")
+    holds_two = (turns_until[None, :] - turns_before[:, None]) == 2
+    same_way = moving[a - first][:, None] == moving[b - first][None, :]
+    gaps = np.linalg.norm(relative[b][None, :, :] - relative[a][:, None, :], axis=2)
+    gaps = np.where(holds_two & same_way, gaps, np.inf)
+    if not np.isfinite(gaps).any():
+        return None
+    i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+    return int(a[i]), int(b[j]), float(gaps[i, j])
+
+
 def _joints_of(side: str) -> tuple[str, ...]:
     """The joints a cycle of one side uses: the pelvis and both hips (frame, heading), its knee and ankle."""
     return ("pelvis", "hip_left", "hip_right", f"knee_{side}", f"ankle_{side}")
@@ -287,10 +334,37 @@ def _gap_reason(joints: dict[str, np.ndarray], a: int, b: int, rate: float, firs
     )
 
 
-def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray) -> float:
-    lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
-    first, last = _unit(lines)
-    return float(np.arccos(np.clip(first @ last, -1.0, 1.0)))
+def _angle_between(first: np.ndarray, last: np.ndarray, up: np.ndarray) -> float:
+    """Unsigned angle between two horizontal vectors, radians, as atan2 of their cross and dot products
+    (exact near 0, where the arccos of a dot product is not)."""
+    return float(abs(np.arctan2(np.cross(first, last) @ up, first @ last)))
+
+
+def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray, rate: float,
+                    treadmill: bool) -> float:
+    """Change of walking direction over the cycle ``a``-``b``, radians.
+
+    Overground, from the pelvis's path over the ground, not from its axial rotation (which swings by
+    several degrees each step): the direction of its travel over :data:`HEADING_WINDOW_S` from
+    point 1 at the start against the same from point 1 at the end, the same phase of the gait, so
+    that the side-to-side sway cancels. The windows are taken before point 1 when the samples end
+    too soon after it, and inside the cycle (after its start, before its end) when neither fits.
+    On a treadmill (the pelvis does not travel) the line of the hip centres at both ends is
+    compared instead.
+    """
+    if treadmill:
+        lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
+        return _angle_between(lines[0], lines[1], up)
+    pelvis = joints["pelvis"]
+    window = max(1, min(int(round(HEADING_WINDOW_S * rate)), (b - a) // 2))
+    if b + window < len(pelvis) and np.isfinite(pelvis[b + window]).all():
+        steps = [(a, a + window), (b, b + window)]
+    elif a - window >= 0 and np.isfinite(pelvis[a - window]).all():
+        steps = [(a - window, a), (b - window, b)]
+    else:
+        steps = [(a, a + window), (b - window, b)]
+    first, last = (_horizontal(pelvis[j] - pelvis[i], up) for i, j in steps)
+    return _angle_between(first, last, up)
 
 
 def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | None, float | None]:
@@ -351,20 +425,31 @@ def extract_cycles(
     rejections: list[Rejection] = []
     for side in ("left", "right"):
         femur, tibia = _segment_lengths(filled, side)
-        for a, b in zip(starts[side][:-1], starts[side][1:]):
-            frames = (trial.first_frame + a % period, trial.first_frame + b % period)
-            needed = {name: filled[name] for name in _joints_of(side)}
+        spans = [(filled, joints, a, b, (trial.first_frame + a % period, trial.first_frame + b % period), None)
+                 for a, b in zip(starts[side][:-1], starts[side][1:])]
+        if len(starts[side]) == 1 and not trial.periodic and all(len(v) < 2 for v in starts.values()):
+            loop = _loop_cycle_joints(filled, joints, side, forward, starts[side][0], trial.rate)
+            if isinstance(loop, str):
+                frame = trial.first_frame + int(starts[side][0])
+                rejections.append(Rejection(trial.source, loop, side, (frame, frame)))
+            else:
+                frame = trial.first_frame + int(starts[side][0])
+                heading = _heading_change(filled, loop[2], loop[3], up, trial.rate, treadmill)
+                spans.append((loop[0], loop[1], 0, len(loop[0]["pelvis"]) - 1, (frame, frame), heading))
+        for copy, raw, a, b, frames, loop_heading in spans:
+            needed = {name: copy[name] for name in _joints_of(side)}
             reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
-            heading = _heading_change(filled, a, b, up) if reason is None else 0.0
+            heading = loop_heading if loop_heading is not None else (
+                _heading_change(copy, a, b, up, trial.rate, treadmill) if reason is None else 0.0)
             if reason is None and heading > max_heading_change:
                 reason = (
                     f"turning: the walking direction changes by {np.degrees(heading):.1f} deg over the "
                     f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)"
                 )
             if reason is None:
-                gaps = sum(len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in needed)
-                measured = _Measured(frames, femur, tibia, heading, gaps)
-                cycle, reason = _make_cycle(trial, filled, side, a, b, up, forward, treadmill, measured)
+                gaps = sum(len(_nan_runs(~np.isfinite(raw[name][a : b + 1]).all(axis=1))) for name in needed)
+                measured = _Measured(frames, femur, tibia, heading, gaps, loop_heading is None and not trial.periodic)
+                cycle, reason = _make_cycle(trial, copy, side, a, b, up, forward, treadmill, measured)
             if reason is not None:
                 rejections.append(Rejection(trial.source, reason, side, frames))
                 continue
@@ -372,15 +457,72 @@ def extract_cycles(
     return cycles, rejections
 
 
+def _loop_cycle_joints(
+    filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str, forward: np.ndarray, start: int,
+    rate: float,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int] | str:
+    """The joints of one side's only full ankle loop, rotated to run from point 1 to point 1; or why not.
+
+    A clip that holds one swing of a foot (the HDM05 two-step clips: one point 1 per side) holds
+    about one period of its ankle's loop relative to the pelvis: the span ``a``-``b`` of
+    :func:`_loop_span`. Its samples are laid out from point 1 to ``b``, then from ``a + 1`` to
+    point 1, the second part moved by the pelvis's travel over the loop (so that the pelvis's path
+    continues) and, for this side's knee and ankle, by the loop's opening, tapered linearly to zero
+    at the closing point 1 (so that the poulaine is continuous at the join and ends where it
+    starts).
+
+    Decision, by measurement: the 57 cycles that the point-1-to-point-1 rule keeps in the default
+    database's captures are themselves open by 1.65 cm (median), 3.43 cm (90th percentile) and
+    4.54 cm (worst) between their first and last samples; the 26 loops of the 13 HDM05 clips
+    (walks that start and stop within the clip) are open by 0.4 to 6.4 cm. A loop open by at most
+    :data:`MAX_LOOP_GAP` (3.5 cm, the 90th percentile of the kept cycles) is as closed as the
+    cycles kept today and is bridged as above; a wider one is rejected with its opening.
+
+    Returns
+    -------
+    (filled, raw, a, b)
+        The rotated copies (dicts of str to (n_samples, 3) float arrays, gaps filled and as read:
+        the cycle is all of their samples) and the loop's span in the trial's samples (its heading
+        change is measured there).
+    str
+        The rejection reason.
+    """
+    relative = filled[f"ankle_{side}"] - filled["pelvis"]
+    span = _loop_span(relative, forward, start, rate)
+    if span is None:
+        return "one swing only, and no full period of the ankle's loop around it (points 2 and 4) in the samples"
+    a, b, gap = span
+    if gap > MAX_LOOP_GAP:
+        return (f"one swing only, and the ankle's loop around it is open by {100 * gap:.1f} cm (at most "
+                f"{100 * MAX_LOOP_GAP:.1f} cm bridged)")
+    order = np.r_[start : b + 1, a + 1 : start + 1]
+    second = np.arange(len(order)) > b - start
+    travel = filled["pelvis"][b] - filled["pelvis"][a]
+    opening = relative[b] - relative[a]
+    taper = np.where(second, (len(order) - 1 - np.arange(len(order))) / max(1, len(order) - 1 - (b - start)), 0.0)
+    copies = []
+    for joints in (filled, raw):
+        copy = {}
+        for name, samples in joints.items():
+            moved = samples[order] + second[:, None] * travel
+            if name in (f"knee_{side}", f"ankle_{side}"):
+                moved = moved + taper[:, None] * opening
+            copy[name] = moved
+        copies.append(copy)
+    return copies[0], copies[1], a, b
+
+
 @dataclass(frozen=True)
 class _Measured:
-    """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps."""
+    """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps,
+    and whether the file's events apply (not to periodic trials nor to rotated ankle loops)."""
 
     frames: tuple[int, int]
     femur: float
     tibia: float
     heading: float
     gaps: int
+    file_events: bool = True
 
 
 def _facing_reason(joints: dict[str, np.ndarray], span: slice, to_frame: np.ndarray) -> str | None:
@@ -432,7 +574,7 @@ def _make_cycle(
     else:
         speed = np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)) / duration
     t0 = a / trial.rate
-    strike, off = (None, None) if trial.periodic else _events_of(trial, side, t0, t0 + duration)
+    strike, off = _events_of(trial, side, t0, t0 + duration) if measured.file_events else (None, None)
     from_file = strike is not None and off is not None
     if not from_file:
         strike, off = time[p2] / duration, time[p4] / duration
