@@ -156,7 +156,8 @@ def _sneak_cycles():
 
 @real_data
 def test_two_step_clips_give_rotated_ankle_loops() -> None:
-    """One swing per foot per clip: a cycle is the ankle's one full loop, begun at point 1, kept when it
+    """One swing per foot per clip (bk 004 and 005: none of the left, whose swing peak is cut by the clip
+    edge, so 24 loops in all): a cycle is the ankle's one full loop, begun at point 1, kept when it
     is open by at most 3.5 cm and its pelvis path turns by at most 10 deg."""
     from gaitexport.capture.cycles import MAX_LOOP_GAP
 
@@ -166,7 +167,7 @@ def test_two_step_clips_give_rotated_ankle_loops() -> None:
     assert len({c.source for c in found}) == 4
     opened = [r for r in rejected if "is open by" in r.reason]
     turning = [r for r in rejected if r.reason.startswith("turning")]
-    assert len(opened) == 12 and len(turning) == 8 and len(found) + len(rejected) == 26
+    assert len(opened) == 12 and len(turning) == 6 and len(found) + len(rejected) == 24
     for cycle in found:
         # The poulaine ends where it starts (the opening spread over the joined part) and has no jump.
         assert np.linalg.norm(cycle.poulaine[-1] - cycle.poulaine[0]) < 1e-9
