@@ -157,17 +157,18 @@ def _sneak_cycles():
 @real_data
 def test_two_step_clips_give_rotated_ankle_loops() -> None:
     """One swing per foot per clip (bk 004 and 005: none of the left, whose swing peak is cut by the clip
-    edge, so 24 loops in all): a cycle is the ankle's one full loop, begun at point 1, kept when it
-    is open by at most 3.5 cm and its pelvis path turns by at most 10 deg."""
-    from gaitexport.capture.cycles import MAX_LOOP_GAP
+    edge, so 24 loops in all): a cycle is the ankle's one full loop, begun at point 1, kept when the
+    part missing is bridged (at most 50 ms) or its opening spread (at most 3.5 cm), and its pelvis
+    path turns by at most 10 deg."""
+    from gaitexport.capture.cycles import MAX_BRIDGE_S, MAX_LOOP_GAP
 
     found, rejected = _sneak_cycles()
-    assert len(found) == 6
-    assert sorted({c.subject for c in found}) == ["HDM_bk", "HDM_dg", "HDM_mm"]
-    assert len({c.source for c in found}) == 4
+    assert len(found) == 11
+    assert sorted({c.subject for c in found}) == ["HDM_bd", "HDM_bk", "HDM_dg", "HDM_mm"]
+    assert len({c.source for c in found}) == 8
     opened = [r for r in rejected if "is open by" in r.reason]
     turning = [r for r in rejected if r.reason.startswith("turning")]
-    assert len(opened) == 12 and len(turning) == 6 and len(found) + len(rejected) == 24
+    assert len(opened) == 5 and len(turning) == 8 and len(found) + len(rejected) == 24
     for cycle in found:
         # The poulaine ends where it starts (the opening spread over the joined part) and has no jump.
         assert np.linalg.norm(cycle.poulaine[-1] - cycle.poulaine[0]) < 1e-9
@@ -178,5 +179,6 @@ def test_two_step_clips_give_rotated_ankle_loops() -> None:
         # Bent stance at point 3 (paper's conventions: hip flexed, knee negative).
         assert 15 < hip < 40 and -70 < knee < -30
         assert np.degrees(cycle.heading_change) < 10
-    assert MAX_LOOP_GAP == 0.035
+    assert MAX_LOOP_GAP == 0.035 and MAX_BRIDGE_S == 0.05
+    assert sum(c.filled_gaps > 0 for c in found) == 10  # bridged; one (bk 004 right) spread
     assert all(type(r.frames[0]) is int for r in rejected)

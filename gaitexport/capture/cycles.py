@@ -47,7 +47,9 @@ EDGE_PEAK = 0.01
 HEADING_WINDOW_S = 0.1
 """Span (s) over which the pelvis's travel gives its direction at a cycle's ends."""
 MAX_LOOP_GAP = 0.035
-"""Largest opening (m) of an ankle loop taken as a cycle (see :func:`_loop_cycle_joints`)."""
+"""Largest opening (m) of an ankle loop spread over it (see :func:`_loop_cycle_joints`)."""
+MAX_BRIDGE_S = 0.05
+"""Longest part (s) missing from an ankle loop that is bridged (see :func:`_loop_cycle_joints`)."""
 TREADMILL_SPEED = 0.15
 """Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
 
@@ -465,25 +467,34 @@ def _loop_cycle_joints(
 
     A clip that holds one swing of a foot (the HDM05 two-step clips: one point 1 per side) holds
     about one period of its ankle's loop relative to the pelvis: the span ``a``-``b`` of
-    :func:`_loop_span`. Its samples are laid out from point 1 to ``b``, then from ``a + 1`` to
-    point 1, the second part moved by the pelvis's travel over the loop (so that the pelvis's path
-    continues) and, for this side's knee and ankle, by the loop's opening, tapered linearly to zero
-    at the closing point 1 (so that the poulaine is continuous at the join and ends where it
-    starts).
+    :func:`_loop_span`, open by ``gap``. Its samples are laid out from point 1 to ``b``, then from
+    ``a`` to point 1, the second part moved by the pelvis's travel (so that its path continues).
+    The opening is closed one of two ways:
+
+    - bridged: when the ankle, at its speed relative to the pelvis at the loop's ends, covers the
+      gap in at most :data:`MAX_BRIDGE_S`, that many samples are missing at the clip's edges and
+      are put in (cubic Hermite curves of every joint from ``b`` to ``a``, with their velocities;
+      the pelvis's travel over them is added to the second part); they count as a filled gap;
+    - spread: otherwise, when the gap is at most :data:`MAX_LOOP_GAP`, the second part of this
+      side's knee and ankle is moved by the opening tapered linearly to zero at the closing point 1
+      (the loop is a drifting one: a walk that starts or stops, not a missing piece);
+    - else the loop is rejected with its opening.
 
     Decision, by measurement: the 57 cycles that the point-1-to-point-1 rule keeps in the default
     database's captures are themselves open by 1.65 cm (median), 3.43 cm (90th percentile) and
-    4.54 cm (worst) between their first and last samples; the 26 loops of the 13 HDM05 clips
-    (walks that start and stop within the clip) are open by 0.4 to 6.4 cm. A loop open by at most
-    :data:`MAX_LOOP_GAP` (3.5 cm, the 90th percentile of the kept cycles) is as closed as the
-    cycles kept today and is bridged as above; a wider one is rejected with its opening.
+    4.54 cm (worst) between their first and last samples: :data:`MAX_LOOP_GAP` is 3.5 cm. The 24
+    loops of the 13 HDM05 clips are open by 0.4 to 6.4 cm; the 11 left loops (the clip starts and
+    ends in the left foot's swing) miss 2 to 44 ms of swing (1 to 5 samples at 120 Hz, at most 2 %
+    of the cycle): bridged. The right loops (both ends in the right foot's support, slow) are
+    28 to 182 ms apart, a walk's start and stop rather than missing samples: bridged only up to
+    :data:`MAX_BRIDGE_S`, else spread when within :data:`MAX_LOOP_GAP`.
 
     Returns
     -------
     (filled, raw, a, b)
-        The rotated copies (dicts of str to (n_samples, 3) float arrays, gaps filled and as read:
-        the cycle is all of their samples) and the loop's span in the trial's samples (its heading
-        change is measured there).
+        The rotated copies (dicts of str to (n_samples, 3) float arrays, gaps filled and as read,
+        NaN where bridged: the cycle is all of their samples) and the loop's span in the trial's
+        samples (its heading change is measured there).
     str
         The rejection reason.
     """
@@ -492,13 +503,44 @@ def _loop_cycle_joints(
     if span is None:
         return "one swing only, and no full period of the ankle's loop around it (points 2 and 4) in the samples"
     a, b, gap = span
-    if gap > MAX_LOOP_GAP:
-        return (f"one swing only, and the ankle's loop around it is open by {100 * gap:.1f} cm (at most "
-                f"{100 * MAX_LOOP_GAP:.1f} cm bridged)")
+    step = 0.5 * (np.linalg.norm(relative[b] - relative[b - 1]) + np.linalg.norm(relative[a + 1] - relative[a]))
+    missing = int(round(gap / step)) if step > 0 else len(relative)
+    if missing <= MAX_BRIDGE_S * rate:
+        return (*_bridged(filled, raw, start, a, b, missing), a, b)
+    if gap <= MAX_LOOP_GAP:
+        return (*_spread(filled, raw, side, start, a, b), a, b)
+    return (f"one swing only, and the ankle's loop around it is open by {100 * gap:.1f} cm, "
+            f"{1000 * missing / rate:.0f} ms at its speed (at most {100 * MAX_LOOP_GAP:.1f} cm "
+            f"or {1000 * MAX_BRIDGE_S:.0f} ms closed)")
+
+
+def _bridged(filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], start: int, a: int, b: int,
+             missing: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The loop laid out point 1 .. b, ``missing`` Hermite samples, a .. point 1 (a + 1 when none is missing)."""
+    first, second = np.arange(start, b + 1), np.arange(a + (missing == 0), start + 1)
+    pelvis = filled["pelvis"]
+    pace = 0.5 * (pelvis[b] - pelvis[b - 1] + pelvis[a + 1] - pelvis[a])
+    shift = pelvis[b] - pelvis[a] + (missing if missing else 1) * pace - (pace if missing == 0 else 0)
+    u = (np.arange(1, missing + 1) / (missing + 1))[:, None]
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    out_filled, out_raw = {}, {}
+    for name, samples in filled.items():
+        p0, v0 = samples[b], (samples[b] - samples[b - 1]) * (missing + 1)
+        p1, v1 = samples[a] + shift, (samples[a + 1] - samples[a]) * (missing + 1)
+        bridge = h00 * p0 + h10 * v0 + h01 * p1 + h11 * v1
+        out_filled[name] = np.concatenate([samples[first], bridge, samples[second] + shift])
+        out_raw[name] = np.concatenate([raw[name][first], np.full((missing, 3), np.nan), raw[name][second] + shift])
+    return out_filled, out_raw
+
+
+def _spread(filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str, start: int, a: int,
+            b: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The loop laid out point 1 .. b, a + 1 .. point 1, its opening spread over the second part of this
+    side's knee and ankle."""
     order = np.r_[start : b + 1, a + 1 : start + 1]
     second = np.arange(len(order)) > b - start
     travel = filled["pelvis"][b] - filled["pelvis"][a]
-    opening = relative[b] - relative[a]
+    opening = (filled[f"ankle_{side}"][b] - filled["pelvis"][b]) - (filled[f"ankle_{side}"][a] - filled["pelvis"][a])
     taper = np.where(second, (len(order) - 1 - np.arange(len(order))) / max(1, len(order) - 1 - (b - start)), 0.0)
     copies = []
     for joints in (filled, raw):
@@ -509,7 +551,7 @@ def _loop_cycle_joints(
                 moved = moved + taper[:, None] * opening
             copy[name] = moved
         copies.append(copy)
-    return copies[0], copies[1], a, b
+    return copies[0], copies[1]
 
 
 @dataclass(frozen=True)
