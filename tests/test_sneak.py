@@ -182,3 +182,27 @@ def test_two_step_clips_give_rotated_ankle_loops() -> None:
     assert MAX_LOOP_GAP == 0.035 and MAX_BRIDGE_S == 0.05
     assert sum(c.filled_gaps > 0 for c in found) == 10  # bridged; one (bk 004 right) spread
     assert all(type(r.frames[0]) is int for r in rejected)
+
+
+@real_data
+def test_a_left_femur_longer_by_15_percent_is_warned_of_and_recorded(tmp_path: Path) -> None:
+    """HDM_mm's femurs (1.5 % apart) made 52 vs 45 cm apart: the cycles say so, the symmetric ones do not."""
+    from gaitexport.capture.cycles import extract_cycles
+
+    clip = next(p for p in CLIPS if "_012_" in p.name)
+    symmetric, _ = extract_cycles(asf_trial(clip, builtin_maps()))
+    assert symmetric and all(c.warnings == [] for c in symmetric)
+    assert symmetric[0].asymmetry["femur"] == pytest.approx(0.0152, abs=1e-3)
+    text = (SNEAK / "HDM_mm.asf").read_text(encoding="latin-1")
+    skeleton = read_asf(SNEAK / "HDM_mm.asf")
+    right = skeleton.bones[skeleton.index("rfemur")].length
+    block = text[text.index("name lfemur") :]
+    old = block[block.index("length") : block.index("\n", block.index("length"))]
+    new_length = right * 52 / 45 / 0.0254 * 0.45
+    (tmp_path / "HDM_mm.asf").write_text(text.replace(old, f"length {new_length:.6f}", 1), encoding="latin-1")
+    (tmp_path / clip.name).write_bytes(clip.read_bytes())
+    found, _ = extract_cycles(asf_trial(tmp_path / clip.name, builtin_maps()))
+    assert found
+    for cycle in found:
+        assert cycle.asymmetry["femur"] == pytest.approx(52 / 45 - 1, abs=2e-3)
+        assert len(cycle.warnings) == 1 and "femurs differ by 16 %" in cycle.warnings[0]

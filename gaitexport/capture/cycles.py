@@ -36,7 +36,7 @@ from ..poulaine import characteristic_points
 from ..skeleton import DEFAULT_LIMITS_DEG, sagittal_angles
 from .trial import Trial
 
-__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG"]
+__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY"]
 
 MAX_GAP_S = 0.1
 """Longest gap filled by interpolation, seconds; cycles touching a longer one are rejected."""
@@ -46,6 +46,8 @@ EDGE_PEAK = 0.01
 """Height (m) by which point 1 of a swing cut by the data's edge must stand above the rest of it."""
 HEADING_WINDOW_S = 0.1
 """Span (s) over which the pelvis's travel gives its direction at a cycle's ends."""
+MAX_ASYMMETRY = 0.10
+"""Relative left-right difference of a segment's length over which the cycles carry a warning."""
 MAX_LOOP_GAP = 0.035
 """Largest opening (m) of an ankle loop spread over it (see :func:`_loop_cycle_joints`)."""
 MAX_BRIDGE_S = 0.05
@@ -95,9 +97,14 @@ class Cycle:
     heading_change : float
         Change of walking direction over the cycle, radians.
     filled_gaps : int
-        Number of gaps filled by interpolation within the cycle.
+        Number of gaps filled by interpolation within the cycle (per joint, bridged loops included).
     methods : dict of str to str
         How the joint centres were found.
+    asymmetry : dict of str to float
+        ``femur`` and ``tibia``: the difference between the trial's left and right segment lengths
+        over the shorter one (0.156 for 52 vs 45 cm).
+    warnings : list of str
+        What the cycle was kept despite (a left-right asymmetry over :data:`MAX_ASYMMETRY`).
     """
 
     source: Path
@@ -119,6 +126,8 @@ class Cycle:
     filled_gaps: int = 0
     methods: dict[str, str] = field(default_factory=dict)
     anthropometrics: dict[str, float] = field(default_factory=dict)
+    asymmetry: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def duration(self) -> float:
@@ -425,8 +434,10 @@ def extract_cycles(
         starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
+    lengths = {side: _segment_lengths(filled, side) for side in ("left", "right")}
+    asymmetry, warnings = _asymmetry(lengths)
     for side in ("left", "right"):
-        femur, tibia = _segment_lengths(filled, side)
+        femur, tibia = lengths[side]
         spans = [(filled, joints, a, b, (trial.first_frame + a % period, trial.first_frame + b % period), None)
                  for a, b in zip(starts[side][:-1], starts[side][1:])]
         if len(starts[side]) == 1 and not trial.periodic and all(len(v) < 2 for v in starts.values()):
@@ -455,8 +466,30 @@ def extract_cycles(
             if reason is not None:
                 rejections.append(Rejection(trial.source, reason, side, frames))
                 continue
+            cycle.asymmetry, cycle.warnings = dict(asymmetry), list(warnings)
             cycles.append(cycle)
     return cycles, rejections
+
+
+def _asymmetry(lengths: dict[str, tuple[float, float]]) -> tuple[dict[str, float], list[str]]:
+    """Relative left-right differences of the femur and tibia (over the shorter side) and a warning for
+    each over :data:`MAX_ASYMMETRY`.
+
+    Parameters
+    ----------
+    lengths : dict of side to (femur, tibia), metres
+    """
+    asymmetry, warnings = {}, []
+    for k, segment in enumerate(("femur", "tibia")):
+        left, right = lengths["left"][k], lengths["right"][k]
+        shorter = min(left, right)
+        asymmetry[segment] = float(abs(left - right) / shorter) if np.isfinite(shorter) and shorter > 0 else 0.0
+        if asymmetry[segment] > MAX_ASYMMETRY:
+            warnings.append(
+                f"left and right {segment}s differ by {100 * asymmetry[segment]:.0f} % ({100 * left:.1f} vs "
+                f"{100 * right:.1f} cm; over {100 * MAX_ASYMMETRY:.0f} %): check the joint centres and the labels"
+            )
+    return asymmetry, warnings
 
 
 def _loop_cycle_joints(
