@@ -206,3 +206,44 @@ def test_a_left_femur_longer_by_15_percent_is_warned_of_and_recorded(tmp_path: P
     for cycle in found:
         assert cycle.asymmetry["femur"] == pytest.approx(52 / 45 - 1, abs=2e-3)
         assert len(cycle.warnings) == 1 and "femurs differ by 16 %" in cycle.warnings[0]
+
+
+PREDICT = DATA / "predictcpgait"
+
+
+@pytest.mark.skipif(not PREDICT.is_dir(), reason=f"the predictcpgait data are not at {PREDICT}")
+@pytest.mark.parametrize("leg", ["r", "l"])
+def test_predictcpgait_pelvis_axes_of_the_converted_cycles_are_the_mat_files(leg: str) -> None:
+    """The converted .mot's pelvis_tilt/list/rotation are the .mat's lower_torso_RZ/RX/RY exactly, as the
+    authors' extractExperimentalData.m names them (jointi.pelvis.list = 1, rot = 2, tilt = 3); the tilt
+    (RZ) has the largest second harmonic (it rises twice per cycle), the rotation (RY) the largest first;
+    the durations are the script's contact times (timeICoff - timeICon)."""
+    import re
+
+    from scipy.io import loadmat
+
+    from gaitexport.capture.opensim import read_mot
+
+    q = loadmat(PREDICT / f"ExperimentalData_{leg}.mat", squeeze_me=True, struct_as_record=False)
+    qs = q["ExperimentalData"].Q.subject1.Qs
+    names = list(qs.colheaders)
+    script = (PREDICT / "extractExperimentalData.m").read_text(encoding="latin-1")
+    block = script[script.index(f"strcmp(leg,'r')") :]
+    block = block if leg == "r" else block[block.index("else") :]
+    on, off = (np.array(re.search(rf"{key}\.subject1 =\s*\[([^\]]*)\]", block).group(1).split(","), dtype=float)
+               for key in ("timeICon", "timeICoff"))
+    files = sorted((PREDICT / "cycles_gait2392").glob(f"cp_child1_{leg}_cycle*.mot"))
+    assert len(files) == qs.all.shape[2] == len(on)
+    shares = []
+    for k, path in enumerate(files):
+        time, columns, _ = read_mot(path)
+        for mot_name, mat_name in (("pelvis_tilt", "lower_torso_RZ"), ("pelvis_list", "lower_torso_RX"),
+                                   ("pelvis_rotation", "lower_torso_RY")):
+            np.testing.assert_allclose(np.degrees(columns[mot_name]), qs.all[:, names.index(mat_name), k], atol=1e-4)
+        assert time[-1] == pytest.approx(off[k] - on[k], abs=1e-3)
+        spectrum = {n: np.abs(np.fft.rfft(qs.all[:99, names.index(n), k]))[1:4] for n in
+                    ("lower_torso_RX", "lower_torso_RY", "lower_torso_RZ")}
+        shares.append({n: s / s.sum() for n, s in spectrum.items()})
+    mean = {n: np.mean([s[n] for s in shares], axis=0) for n in shares[0]}
+    assert max(mean, key=lambda n: mean[n][1]) == "lower_torso_RZ"
+    assert max(mean, key=lambda n: mean[n][0]) == "lower_torso_RY"
