@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.capture.asf import asf_trial, read_amc, read_asf, skeleton_of
+from gaitexport.capture.asf import asf_trial, read_asf, skeleton_of
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.errors import CaptureError
 
@@ -228,7 +228,7 @@ def test_predictcpgait_pelvis_axes_of_the_converted_cycles_are_the_mat_files(leg
     qs = q["ExperimentalData"].Q.subject1.Qs
     names = list(qs.colheaders)
     script = (PREDICT / "extractExperimentalData.m").read_text(encoding="latin-1")
-    block = script[script.index(f"strcmp(leg,'r')") :]
+    block = script[script.index("strcmp(leg,'r')") :]
     block = block if leg == "r" else block[block.index("else") :]
     on, off = (np.array(re.search(rf"{key}\.subject1 =\s*\[([^\]]*)\]", block).group(1).split(","), dtype=float)
                for key in ("timeICon", "timeICoff"))

@@ -11,10 +11,14 @@ Steps, per trial:
 4. Per side, the ankle relative to the pelvis centre: its forward coordinate rises during swing
    from its minimum (point 4, near foot off) to its maximum (point 2, near foot strike). Point 1,
    the start of a cycle (paper §3.2), is the highest ankle position of each swing; a cycle runs
-   from one point 1 to the next of the same side.
+   from one point 1 to the next of the same side. In a trial where no side has two points 1 (the
+   HDM05 two-step clips: one swing per foot), a side's cycle is the one full period of its ankle's
+   loop relative to the pelvis, wherever it starts, rotated to begin at point 1, its small missing
+   part bridged or its opening spread, or rejected (:func:`_loop_cycle_joints`).
 5. Per cycle: the frame (x along the pelvis's travel over the cycle, z up, y left), the turn
-   check (heading change between the cycle's first and last frames, measured on the line of the
-   hip centres, which is at the same phase of the gait at both ends), the facing check (the
+   check (heading change of the pelvis's path over the ground between the cycle's ends, at the
+   same phase of the gait; the line of the hips on a treadmill: :func:`_heading_change`), the
+   left-right segment asymmetry (recorded, warned of over 10 %), the facing check (the
    paper's x axis is both the direction of travel and the normal of the pelvis's frontal plane:
    the line of the hips may turn from the frame's y axis only within the chain's pelvis rotation
    limits), the poulaine, the speed, the events and the reference stance.
