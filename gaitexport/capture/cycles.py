@@ -11,10 +11,14 @@ Steps, per trial:
 4. Per side, the ankle relative to the pelvis centre: its forward coordinate rises during swing
    from its minimum (point 4, near foot off) to its maximum (point 2, near foot strike). Point 1,
    the start of a cycle (paper §3.2), is the highest ankle position of each swing; a cycle runs
-   from one point 1 to the next of the same side.
+   from one point 1 to the next of the same side. In a trial where no side has two points 1 (the
+   HDM05 two-step clips: one swing per foot), a side's cycle is the one full period of its ankle's
+   loop relative to the pelvis, wherever it starts, rotated to begin at point 1, its small missing
+   part bridged or its opening spread, or rejected (:func:`_loop_cycle_joints`).
 5. Per cycle: the frame (x along the pelvis's travel over the cycle, z up, y left), the turn
-   check (heading change between the cycle's first and last frames, measured on the line of the
-   hip centres, which is at the same phase of the gait at both ends), the facing check (the
+   check (heading change of the pelvis's path over the ground between the cycle's ends, at the
+   same phase of the gait; the line of the hips on a treadmill: :func:`_heading_change`), the
+   left-right segment asymmetry (recorded, warned of over 10 %), the facing check (the
    paper's x axis is both the direction of travel and the normal of the pelvis's frontal plane:
    the line of the hips may turn from the frame's y axis only within the chain's pelvis rotation
    limits), the poulaine, the speed, the events and the reference stance.
@@ -25,7 +29,6 @@ foot strike and foot off are estimated at points 2 and 4.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +40,7 @@ from ..poulaine import characteristic_points
 from ..skeleton import DEFAULT_LIMITS_DEG, sagittal_angles
 from .trial import Trial
 
-__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG"]
+__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY"]
 
 MAX_GAP_S = 0.1
 """Longest gap filled by interpolation, seconds; cycles touching a longer one are rejected."""
@@ -45,6 +48,14 @@ MAX_HEADING_CHANGE_DEG = 10.0
 """Largest change of walking direction over a cycle for it to count as straight walking."""
 EDGE_PEAK = 0.01
 """Height (m) by which point 1 of a swing cut by the data's edge must stand above the rest of it."""
+HEADING_WINDOW_S = 0.1
+"""Span (s) over which the pelvis's travel gives its direction at a cycle's ends."""
+MAX_ASYMMETRY = 0.10
+"""Relative left-right difference of a segment's length over which the cycles carry a warning."""
+MAX_LOOP_GAP = 0.035
+"""Largest opening (m) of an ankle loop spread over it (see :func:`_loop_cycle_joints`)."""
+MAX_BRIDGE_S = 0.05
+"""Longest part (s) missing from an ankle loop that is bridged (see :func:`_loop_cycle_joints`)."""
 TREADMILL_SPEED = 0.15
 """Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
 
@@ -90,9 +101,14 @@ class Cycle:
     heading_change : float
         Change of walking direction over the cycle, radians.
     filled_gaps : int
-        Number of gaps filled by interpolation within the cycle.
+        Number of gaps filled by interpolation within the cycle (per joint, bridged loops included).
     methods : dict of str to str
         How the joint centres were found.
+    asymmetry : dict of str to float
+        ``femur`` and ``tibia``: the difference between the trial's left and right segment lengths
+        over the shorter one (0.156 for 52 vs 45 cm).
+    warnings : list of str
+        What the cycle was kept despite (a left-right asymmetry over :data:`MAX_ASYMMETRY`).
     """
 
     source: Path
@@ -114,6 +130,8 @@ class Cycle:
     filled_gaps: int = 0
     methods: dict[str, str] = field(default_factory=dict)
     anthropometrics: dict[str, float] = field(default_factory=dict)
+    asymmetry: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def duration(self) -> float:
@@ -272,6 +290,49 @@ def _cycle_starts(
     return starts[:2] if trial.periodic else starts
 
 
+def _loop_span(relative: np.ndarray, forward: np.ndarray, start: int, rate: float) -> tuple[int, int, float] | None:
+    """The one full period of an ankle's loop around a lone point 1, and how open it is.
+
+    Parameters
+    ----------
+    relative : (n_frames, 3) float array
+        The ankle relative to the pelvis centre, metres (gaps filled; NaN outside the seen samples).
+    forward : (3,) float array
+        The walking direction.
+    start : int
+        The side's only point 1.
+    rate : float
+
+    Returns
+    -------
+    (a, b, gap) or None
+        ``a < start < b``: the span whose ends are closest (``gap``, metres, the distance between the
+        ankle's positions relative to the pelvis at ``a`` and ``b``) among the spans holding exactly
+        one maximum and one minimum of the ankle's forward coordinate (points 2 and 4) and whose ends
+        move the same way along it (both in swing or both in support). None when no span holds both.
+    """
+    seen = np.flatnonzero(np.isfinite(relative).all(axis=1))
+    if len(seen) < 4:
+        return None
+    first, last = int(seen[0]), int(seen[-1])
+    x = relative[first : last + 1] @ forward
+    options = {"prominence": 0.3 * np.ptp(x), "distance": max(1, int(0.25 * rate))}
+    turns = np.sort(np.concatenate([find_peaks(x, **options)[0], find_peaks(-x, **options)[0]])) + first
+    moving = np.sign(np.gradient(x))
+    a = np.arange(first, start)
+    b = np.arange(start + 1, last + 1)
+    turns_before = np.searchsorted(turns, a, side="right")
+    turns_until = np.searchsorted(turns, b, side="left")
+    holds_two = (turns_until[None, :] - turns_before[:, None]) == 2
+    same_way = moving[a - first][:, None] == moving[b - first][None, :]
+    gaps = np.linalg.norm(relative[b][None, :, :] - relative[a][:, None, :], axis=2)
+    gaps = np.where(holds_two & same_way, gaps, np.inf)
+    if not np.isfinite(gaps).any():
+        return None
+    i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+    return int(a[i]), int(b[j]), float(gaps[i, j])
+
+
 def _joints_of(side: str) -> tuple[str, ...]:
     """The joints a cycle of one side uses: the pelvis and both hips (frame, heading), its knee and ankle."""
     return ("pelvis", "hip_left", "hip_right", f"knee_{side}", f"ankle_{side}")
@@ -292,12 +353,37 @@ def _gap_reason(joints: dict[str, np.ndarray], a: int, b: int, rate: float, firs
     )
 
 
-def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray) -> float:
-    lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
-    first, last = _unit(lines)
-    # atan2 of sine and cosine, not arccos of the cosine: arccos near 1 turns the last bit of a
-    # dot product into 1e-8 rad, which differs between processors' kernels.
-    return math.atan2(math.hypot(*np.cross(first, last)), math.fsum(first * last))
+def _angle_between(first: np.ndarray, last: np.ndarray, up: np.ndarray) -> float:
+    """Unsigned angle between two horizontal vectors, radians, as atan2 of their cross and dot products
+    (exact near 0, where the arccos of a dot product is not)."""
+    return float(abs(np.arctan2(np.cross(first, last) @ up, first @ last)))
+
+
+def _heading_change(joints: dict[str, np.ndarray], a: int, b: int, up: np.ndarray, rate: float,
+                    treadmill: bool) -> float:
+    """Change of walking direction over the cycle ``a``-``b``, radians.
+
+    Overground, from the pelvis's path over the ground, not from its axial rotation (which swings by
+    several degrees each step): the direction of its travel over :data:`HEADING_WINDOW_S` from
+    point 1 at the start against the same from point 1 at the end, the same phase of the gait, so
+    that the side-to-side sway cancels. The windows are taken before point 1 when the samples end
+    too soon after it, and inside the cycle (after its start, before its end) when neither fits.
+    On a treadmill (the pelvis does not travel) the line of the hip centres at both ends is
+    compared instead.
+    """
+    if treadmill:
+        lines = _horizontal(joints["hip_left"][[a, b]] - joints["hip_right"][[a, b]], up)
+        return _angle_between(lines[0], lines[1], up)
+    pelvis = joints["pelvis"]
+    window = max(1, min(int(round(HEADING_WINDOW_S * rate)), (b - a) // 2))
+    if b + window < len(pelvis) and np.isfinite(pelvis[b + window]).all():
+        steps = [(a, a + window), (b, b + window)]
+    elif a - window >= 0 and np.isfinite(pelvis[a - window]).all():
+        steps = [(a - window, a), (b - window, b)]
+    else:
+        steps = [(a, a + window), (b - window, b)]
+    first, last = (_horizontal(pelvis[j] - pelvis[i], up) for i, j in steps)
+    return _angle_between(first, last, up)
 
 
 def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | None, float | None]:
@@ -356,38 +442,170 @@ def extract_cycles(
         starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
+    lengths = {side: _segment_lengths(filled, side) for side in ("left", "right")}
+    asymmetry, warnings = _asymmetry(lengths)
     for side in ("left", "right"):
-        femur, tibia = _segment_lengths(filled, side)
-        for a, b in zip(starts[side][:-1], starts[side][1:]):
-            frames = (trial.first_frame + a % period, trial.first_frame + b % period)
-            needed = {name: filled[name] for name in _joints_of(side)}
+        femur, tibia = lengths[side]
+        spans = [(filled, joints, a, b, (trial.first_frame + a % period, trial.first_frame + b % period), None)
+                 for a, b in zip(starts[side][:-1], starts[side][1:])]
+        if len(starts[side]) == 1 and not trial.periodic and all(len(v) < 2 for v in starts.values()):
+            loop = _loop_cycle_joints(filled, joints, side, forward, starts[side][0], trial.rate)
+            if isinstance(loop, str):
+                frame = trial.first_frame + int(starts[side][0])
+                rejections.append(Rejection(trial.source, loop, side, (frame, frame)))
+            else:
+                frame = trial.first_frame + int(starts[side][0])
+                heading = _heading_change(filled, loop[2], loop[3], up, trial.rate, treadmill)
+                spans.append((loop[0], loop[1], 0, len(loop[0]["pelvis"]) - 1, (frame, frame), heading))
+        for copy, raw, a, b, frames, loop_heading in spans:
+            needed = {name: copy[name] for name in _joints_of(side)}
             reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
-            heading = _heading_change(filled, a, b, up) if reason is None else 0.0
+            heading = loop_heading if loop_heading is not None else (
+                _heading_change(copy, a, b, up, trial.rate, treadmill) if reason is None else 0.0)
             if reason is None and heading > max_heading_change:
                 reason = (
                     f"turning: the walking direction changes by {np.degrees(heading):.1f} deg over the "
                     f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)"
                 )
             if reason is None:
-                gaps = sum(len(_nan_runs(~np.isfinite(joints[name][a : b + 1]).all(axis=1))) for name in needed)
-                measured = _Measured(frames, femur, tibia, heading, gaps)
-                cycle, reason = _make_cycle(trial, filled, side, a, b, up, forward, treadmill, measured)
+                gaps = sum(len(_nan_runs(~np.isfinite(raw[name][a : b + 1]).all(axis=1))) for name in needed)
+                measured = _Measured(frames, femur, tibia, heading, gaps, loop_heading is None and not trial.periodic)
+                cycle, reason = _make_cycle(trial, copy, side, a, b, up, forward, treadmill, measured)
             if reason is not None:
                 rejections.append(Rejection(trial.source, reason, side, frames))
                 continue
+            cycle.asymmetry, cycle.warnings = dict(asymmetry), list(warnings)
             cycles.append(cycle)
     return cycles, rejections
 
 
+def _asymmetry(lengths: dict[str, tuple[float, float]]) -> tuple[dict[str, float], list[str]]:
+    """Relative left-right differences of the femur and tibia (over the shorter side) and a warning for
+    each over :data:`MAX_ASYMMETRY`.
+
+    Parameters
+    ----------
+    lengths : dict of side to (femur, tibia), metres
+    """
+    asymmetry, warnings = {}, []
+    for k, segment in enumerate(("femur", "tibia")):
+        left, right = lengths["left"][k], lengths["right"][k]
+        shorter = min(left, right)
+        asymmetry[segment] = float(abs(left - right) / shorter) if np.isfinite(shorter) and shorter > 0 else 0.0
+        if asymmetry[segment] > MAX_ASYMMETRY:
+            warnings.append(
+                f"left and right {segment}s differ by {100 * asymmetry[segment]:.0f} % ({100 * left:.1f} vs "
+                f"{100 * right:.1f} cm; over {100 * MAX_ASYMMETRY:.0f} %): check the joint centres and the labels"
+            )
+    return asymmetry, warnings
+
+
+def _loop_cycle_joints(
+    filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str, forward: np.ndarray, start: int,
+    rate: float,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int] | str:
+    """The joints of one side's only full ankle loop, rotated to run from point 1 to point 1; or why not.
+
+    A clip that holds one swing of a foot (the HDM05 two-step clips: one point 1 per side) holds
+    about one period of its ankle's loop relative to the pelvis: the span ``a``-``b`` of
+    :func:`_loop_span`, open by ``gap``. Its samples are laid out from point 1 to ``b``, then from
+    ``a`` to point 1, the second part moved by the pelvis's travel (so that its path continues).
+    The opening is closed one of two ways:
+
+    - bridged: when the ankle, at its speed relative to the pelvis at the loop's ends, covers the
+      gap in at most :data:`MAX_BRIDGE_S`, that many samples are missing at the clip's edges and
+      are put in (cubic Hermite curves of every joint from ``b`` to ``a``, with their velocities;
+      the pelvis's travel over them is added to the second part); they count as a filled gap;
+    - spread: otherwise, when the gap is at most :data:`MAX_LOOP_GAP`, the second part of this
+      side's knee and ankle is moved by the opening tapered linearly to zero at the closing point 1
+      (the loop is a drifting one: a walk that starts or stops, not a missing piece);
+    - else the loop is rejected with its opening.
+
+    Decision, by measurement: the 57 cycles that the point-1-to-point-1 rule keeps in the default
+    database's captures are themselves open by 1.65 cm (median), 3.43 cm (90th percentile) and
+    4.54 cm (worst) between their first and last samples: :data:`MAX_LOOP_GAP` is 3.5 cm. The 24
+    loops of the 13 HDM05 clips are open by 0.4 to 6.4 cm; the 11 left loops (the clip starts and
+    ends in the left foot's swing) miss 2 to 44 ms of swing (1 to 5 samples at 120 Hz, at most 2 %
+    of the cycle): bridged. The right loops (both ends in the right foot's support, slow) are
+    28 to 182 ms apart, a walk's start and stop rather than missing samples: bridged only up to
+    :data:`MAX_BRIDGE_S`, else spread when within :data:`MAX_LOOP_GAP`.
+
+    Returns
+    -------
+    (filled, raw, a, b)
+        The rotated copies (dicts of str to (n_samples, 3) float arrays, gaps filled and as read,
+        NaN where bridged: the cycle is all of their samples) and the loop's span in the trial's
+        samples (its heading change is measured there).
+    str
+        The rejection reason.
+    """
+    relative = filled[f"ankle_{side}"] - filled["pelvis"]
+    span = _loop_span(relative, forward, start, rate)
+    if span is None:
+        return "one swing only, and no full period of the ankle's loop around it (points 2 and 4) in the samples"
+    a, b, gap = span
+    step = 0.5 * (np.linalg.norm(relative[b] - relative[b - 1]) + np.linalg.norm(relative[a + 1] - relative[a]))
+    missing = int(round(gap / step)) if step > 0 else len(relative)
+    if missing <= MAX_BRIDGE_S * rate:
+        return (*_bridged(filled, raw, start, a, b, missing), a, b)
+    if gap <= MAX_LOOP_GAP:
+        return (*_spread(filled, raw, side, start, a, b), a, b)
+    return (f"one swing only, and the ankle's loop around it is open by {100 * gap:.1f} cm, "
+            f"{1000 * missing / rate:.0f} ms at its speed (at most {100 * MAX_LOOP_GAP:.1f} cm "
+            f"or {1000 * MAX_BRIDGE_S:.0f} ms closed)")
+
+
+def _bridged(filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], start: int, a: int, b: int,
+             missing: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The loop laid out point 1 .. b, ``missing`` Hermite samples, a .. point 1 (a + 1 when none is missing)."""
+    first, second = np.arange(start, b + 1), np.arange(a + (missing == 0), start + 1)
+    pelvis = filled["pelvis"]
+    pace = 0.5 * (pelvis[b] - pelvis[b - 1] + pelvis[a + 1] - pelvis[a])
+    shift = pelvis[b] - pelvis[a] + (missing if missing else 1) * pace - (pace if missing == 0 else 0)
+    u = (np.arange(1, missing + 1) / (missing + 1))[:, None]
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    out_filled, out_raw = {}, {}
+    for name, samples in filled.items():
+        p0, v0 = samples[b], (samples[b] - samples[b - 1]) * (missing + 1)
+        p1, v1 = samples[a] + shift, (samples[a + 1] - samples[a]) * (missing + 1)
+        bridge = h00 * p0 + h10 * v0 + h01 * p1 + h11 * v1
+        out_filled[name] = np.concatenate([samples[first], bridge, samples[second] + shift])
+        out_raw[name] = np.concatenate([raw[name][first], np.full((missing, 3), np.nan), raw[name][second] + shift])
+    return out_filled, out_raw
+
+
+def _spread(filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str, start: int, a: int,
+            b: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The loop laid out point 1 .. b, a + 1 .. point 1, its opening spread over the second part of this
+    side's knee and ankle."""
+    order = np.r_[start : b + 1, a + 1 : start + 1]
+    second = np.arange(len(order)) > b - start
+    travel = filled["pelvis"][b] - filled["pelvis"][a]
+    opening = (filled[f"ankle_{side}"][b] - filled["pelvis"][b]) - (filled[f"ankle_{side}"][a] - filled["pelvis"][a])
+    taper = np.where(second, (len(order) - 1 - np.arange(len(order))) / max(1, len(order) - 1 - (b - start)), 0.0)
+    copies = []
+    for joints in (filled, raw):
+        copy = {}
+        for name, samples in joints.items():
+            moved = samples[order] + second[:, None] * travel
+            if name in (f"knee_{side}", f"ankle_{side}"):
+                moved = moved + taper[:, None] * opening
+            copy[name] = moved
+        copies.append(copy)
+    return copies[0], copies[1]
+
+
 @dataclass(frozen=True)
 class _Measured:
-    """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps."""
+    """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps,
+    and whether the file's events apply (not to periodic trials nor to rotated ankle loops)."""
 
     frames: tuple[int, int]
     femur: float
     tibia: float
     heading: float
     gaps: int
+    file_events: bool = True
 
 
 def _facing_reason(joints: dict[str, np.ndarray], span: slice, to_frame: np.ndarray) -> str | None:
@@ -443,7 +661,7 @@ def _make_cycle(
     else:
         speed = np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)) / duration
     t0 = a / trial.rate
-    strike, off = (None, None) if trial.periodic else _events_of(trial, side, t0, t0 + duration)
+    strike, off = _events_of(trial, side, t0, t0 + duration) if measured.file_events else (None, None)
     from_file = strike is not None and off is not None
     if not from_file:
         strike, off = time[p2] / duration, time[p4] / duration
