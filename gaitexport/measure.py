@@ -39,6 +39,7 @@ from .capture.trial import file_sha256
 from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .errors import InputError, SkeletonError
 from .files import read_json
+from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
 from .units import CM, unit_scale
@@ -46,7 +47,7 @@ from .units import CM, unit_scale
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 
 SCENE_SUFFIXES = (".glb", ".gltf")
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".vtp")
 AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
 FEMUR_RANGE_M = (0.05, 0.80)
 """Plausible femur lengths, metres: outside, the mesh's unit is probably wrong (a warning)."""
@@ -210,105 +211,6 @@ def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | 
     return bones, ", ".join(sources)
 
 
-def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Least-squares sphere through points (algebraic fit: |p|^2 = 2 c.p + r^2 - |c|^2).
-
-    Returns
-    -------
-    centre : (3,) float array
-    radius : float
-    """
-    design = np.c_[2.0 * points, np.ones(len(points))]
-    solution, *_ = np.linalg.lstsq(design, np.sum(points * points, axis=1), rcond=None)
-    centre = solution[:3]
-    return centre, float(math.sqrt(max(solution[3] + centre @ centre, 0.0)))
-
-
-def robust_sphere(points: np.ndarray, keep: float = 0.7, rounds: int = 20) -> tuple[np.ndarray, float]:
-    """A sphere fitted to the largest spherical patch of a point set.
-
-    Least-trimmed-squares concentration steps: refit on the ``keep`` fraction of points nearest
-    the last sphere until the kept set no longer changes; then a last fit on every point within
-    three median residuals of it (so that the whole patch, not just 70 % of it, defines the sphere).
-    """
-    centre, radius = fit_sphere(points)
-    count = max(10, int(keep * len(points)))
-    kept = None
-    for _ in range(rounds):
-        residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
-        chosen = np.argsort(residual, kind="stable")[:count]
-        if kept is not None and np.array_equal(np.sort(chosen), kept):
-            break
-        kept = np.sort(chosen)
-        centre, radius = fit_sphere(points[kept])
-    residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
-    inliers = residual <= 3.0 * np.median(residual[kept]) + 1e-12
-    return fit_sphere(points[inliers]) if inliers.sum() >= 10 else (centre, radius)
-
-
-@dataclass
-class _Frame:
-    """A bone's principal axis, oriented proximally, and its vertices' coordinates along it."""
-
-    centroid: np.ndarray
-    axis: np.ndarray
-    along: np.ndarray
-
-    @property
-    def length(self) -> float:
-        return float(self.along.max() - self.along.min())
-
-
-def _principal_frame(bone: Bone, proximal_hint: np.ndarray) -> _Frame:
-    triangles = bone.vertices[bone.faces]
-    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
-    centres = triangles.mean(axis=1)
-    if areas.sum() <= 0:
-        raise SkeletonError(bone.source, bone.name, "a zero-length bone: its mesh has no area",
-                            "export the bone's surface")
-    centroid = (areas[:, None] * centres).sum(axis=0) / areas.sum()
-    covariance = ((centres - centroid).T * areas) @ (centres - centroid) / areas.sum()
-    axis = np.linalg.eigh(covariance)[1][:, -1]
-    if axis @ (proximal_hint - centroid) < 0:
-        axis = -axis
-    along = (bone.vertices - centroid) @ axis
-    frame = _Frame(centroid, axis, along)
-    if frame.length < 1e-6:
-        raise SkeletonError(bone.source, bone.name, "a zero-length bone", "check the mesh and its units")
-    return frame
-
-
-def _region(bone: Bone, frame: _Frame, fraction: float, proximal: bool) -> np.ndarray:
-    limit = frame.along.max() - fraction * frame.length if proximal else frame.along.min() + fraction * frame.length
-    mask = frame.along >= limit if proximal else frame.along <= limit
-    return bone.vertices[mask]
-
-
-def _femur_landmarks(bone: Bone, frame: _Frame) -> dict[str, np.ndarray]:
-    head, _ = robust_sphere(_region(bone, frame, 0.18, proximal=True))
-    distal = _region(bone, frame, 0.12, proximal=False)
-    across = distal - distal.mean(axis=0)
-    across -= np.outer(across @ frame.axis, frame.axis)
-    spread = np.linalg.eigh(across.T @ across)[1][:, -1]
-    side = across @ spread > 0
-    if side.sum() < 10 or (~side).sum() < 10:
-        raise SkeletonError(bone.source, f"{bone.name}/condyles", "cannot find two distal condyles",
-                            "give a complete femur")
-    centres = [robust_sphere(distal[mask])[0] for mask in (side, ~side)]
-    return {"hip": head, "knee": 0.5 * (centres[0] + centres[1]), "condyle_a": centres[0], "condyle_b": centres[1]}
-
-
-def _end_centre(bone: Bone, frame: _Frame, proximal: bool) -> np.ndarray:
-    region = _region(bone, frame, 0.04, proximal)
-    extreme = frame.along.max() if proximal else frame.along.min()
-    centre = region.mean(axis=0)
-    return centre + (extreme - (centre - frame.centroid) @ frame.axis) * frame.axis
-
-
-def _tibia_landmarks(bone: Bone, frame: _Frame) -> dict[str, np.ndarray]:
-    return {"plateau": _end_centre(bone, frame, True), "distal": _end_centre(bone, frame, False)}
-
-
 def _by_kind(bones: list[Bone]) -> dict[tuple[str, str | None], Bone]:
     found: dict[tuple[str, str | None], Bone] = {}
     for bone in bones:
@@ -330,9 +232,30 @@ def _to_internal(up: np.ndarray, forward: np.ndarray) -> np.ndarray:
     return np.stack([forward, np.cross(up, forward), up])
 
 
+def _leg(femur_bone: Bone, tibia_bone: Bone, pelvis: Bone | None, up: np.ndarray, forward: np.ndarray,
+         lateral: np.ndarray) -> tuple[dict[str, np.ndarray], bool, list[str]]:
+    """One leg's landmarks (scene axes), whether its tibia stands under its femur, and the warnings."""
+    hint = pelvis.vertices.mean(axis=0) if pelvis is not None else femur_bone.vertices.mean(axis=0) + up
+    femur_frame = principal_frame(femur_bone.vertices, femur_bone.faces, hint, femur_bone.source, femur_bone.name)
+    femur, notes = femur_landmarks(femur_bone.vertices, femur_frame, forward, femur_bone.name)
+    tibia_frame = principal_frame(tibia_bone.vertices, tibia_bone.faces, femur["knee"], tibia_bone.source,
+                                  tibia_bone.name)
+    assembled = _under(tibia_bone, tibia_frame, femur["knee"])
+    tibia, tibia_notes = tibia_landmarks(tibia_bone.vertices, tibia_frame, lateral, femur["knee"] if assembled else None,
+                                         tibia_bone.name)
+    return {**femur, **{k: v for k, v in tibia.items() if k != "knee"}, "tibia_knee": tibia["knee"]}, assembled, \
+        notes + tibia_notes
+
+
+def _under(tibia: Bone, frame: Frame, knee: np.ndarray) -> bool:
+    """Whether the femur's knee centre sits on the tibia's proximal end (within 15 % of its length)."""
+    top = tibia.vertices[frame.along >= frame.along.max() - 0.04 * frame.length].mean(axis=0)
+    return bool(np.linalg.norm(knee - top) < 0.15 * frame.length)
+
+
 def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray, name: str = "",
             sha256: str | None = None) -> tuple[Target, list[str]]:
-    """Measure a target skeleton from its bones.
+    """Measure a target skeleton from its bones (the landmarks: :mod:`gaitexport.landmarks`).
 
     Parameters
     ----------
@@ -346,8 +269,11 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
     Returns
     -------
     target : Target
+        Femur: hip centre to knee centre; tibia: knee centre to ankle centre (the tibia's knee
+        centre is the femur's when the bones are assembled).
     warnings : list of str
-        Implausible lengths (probably a wrong unit).
+        Implausible lengths (probably a wrong unit); landmarks that could not be measured and what
+        was assumed instead.
 
     Raises
     ------
@@ -361,37 +287,35 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
         raise SkeletonError(source, "bones", f"needs a femur and a tibia of one side with its side in the name; found {seen}",
                             "name them femur_l / tibia_l (or _r), or pass --mesh femur_l=PATH --mesh tibia_l=PATH")
     pelvis = found.get(("pelvis", None))
+    to_internal = _to_internal(up, forward)
+    left = np.cross(up, forward)
     landmarks: dict[str, np.ndarray] = {}
     lengths: dict[str, tuple[float, float]] = {}
     stance: list[tuple[float, float]] = []
+    assumed: list[str] = []
     for side in sides:
-        femur_bone, tibia_bone = found[("femur", side)], found[("tibia", side)]
-        hint = pelvis.vertices.mean(axis=0) if pelvis is not None else femur_bone.vertices.mean(axis=0) + up
-        femur = _femur_landmarks(femur_bone, _principal_frame(femur_bone, hint))
-        tibia = _tibia_landmarks(tibia_bone, _principal_frame(tibia_bone, femur["knee"]))
-        for key, point in {**femur, **tibia}.items():
-            landmarks[f"{key}_{side}"] = point
-        femur_length = float(np.linalg.norm(femur["hip"] - femur["knee"]))
-        tibia_length = float(np.linalg.norm(tibia["plateau"] - tibia["distal"]))
-        lengths[side] = (femur_length, tibia_length)
-        if np.linalg.norm(tibia["plateau"] - femur["knee"]) < 0.25 * tibia_length:  # assembled
-            # The tibia's own axis (plateau to distal centre) from the knee, in the internal axes.
-            to_internal = _to_internal(up, forward)
-            hip, knee = (to_internal @ femur["hip"], to_internal @ femur["knee"])
-            ankle = knee + to_internal @ (tibia["distal"] - tibia["plateau"])
-            stance.append(tuple(float(a) for a in sagittal_angles(hip, knee, ankle)))
+        leg, assembled, notes = _leg(found[("femur", side)], found[("tibia", side)], pelvis, up, forward,
+                                     left if side == "left" else -left)
+        assumed += notes
+        landmarks.update({f"{key}_{side}": point for key, point in leg.items()})
+        lengths[side] = (float(np.linalg.norm(leg["hip"] - leg["knee"])),
+                         float(np.linalg.norm(leg["tibia_knee"] - leg["ankle"])))
+        if assembled:
+            angles = sagittal_angles(to_internal @ leg["hip"], to_internal @ leg["knee"], to_internal @ leg["ankle"])
+            stance.append(tuple(float(a) for a in angles))
     for side in ("left", "right"):
         lengths.setdefault(side, lengths[sides[0]])
     notes = []
     messages = [f"{source}: femur_{s}: measures {lengths[s][0] / CM:.1f} cm, outside 5-80 cm; check the mesh's "
                 f"unit (--units)" for s in sides if not FEMUR_RANGE_M[0] <= lengths[s][0] <= FEMUR_RANGE_M[1]]
-    defaults = []
+    messages += [f"{source}: {note}" for note in assumed]
+    defaults = list(assumed)
     if len(sides) == 1:
         notes.append(f"the {sides[0]} side was measured and mirrored")
     hip_spacing = _hip_spacing(landmarks, sides, pelvis)
     if hip_spacing is None:
-        leg = np.mean([sum(lengths[s]) for s in ("left", "right")])
-        hip_spacing = HIP_SPACING_RATIO * leg
+        leg_length = np.mean([sum(lengths[s]) for s in ("left", "right")])
+        hip_spacing = HIP_SPACING_RATIO * leg_length
         defaults.append(f"hip_spacing = {HIP_SPACING_RATIO} x leg length (no pelvis or second femur)")
     if stance:
         rest_hip, rest_knee = np.mean(stance, axis=0)
@@ -423,7 +347,7 @@ def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str]
     """The measured bones in their joints' frames (the assets' rest pose), internal axes.
 
     Femur: origin at the femoral head centre, z from the knee centre to it, y along the condyles'
-    axis; tibia: origin at the plateau centre, z from the distal centre to it, y the femur's;
+    axis; tibia: origin at the knee centre, z from the ankle centre to it, y the femur's;
     pelvis: centred between the hip centres, the scene's axes. A side measured alone is mirrored."""
     to_internal = _to_internal(up, forward)
     left = np.array([0.0, 1.0, 0.0])
@@ -433,7 +357,8 @@ def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str]
         s = side[0].upper()
         femur = _frame(point[f"hip_{side}"], point[f"hip_{side}"] - point[f"knee_{side}"],
                        point[f"condyle_b_{side}"] - point[f"condyle_a_{side}"], left)
-        tibia = _frame(point[f"plateau_{side}"], point[f"plateau_{side}"] - point[f"distal_{side}"], femur[:3, 1], left)
+        tibia = _frame(point[f"tibia_knee_{side}"], point[f"tibia_knee_{side}"] - point[f"ankle_{side}"], femur[:3, 1],
+                       left)
         for name, joint, bone, frame in ((f"Femur{s}", f"Pelvis/Hip{s}", found[("femur", side)], femur),
                                          (f"Tibia{s}", f"Pelvis/Hip{s}/Knee{s}", found[("tibia", side)], tibia)):
             vertices = (bone.vertices @ to_internal.T - frame[:3, 3]) @ frame[:3, :3]
@@ -465,17 +390,44 @@ def _hip_spacing(landmarks: dict[str, np.ndarray], sides: list[str], pelvis: Bon
     return float(2.0 * abs((head - centre) @ lateral))
 
 
+def _vtp_bones(roles: dict[str, str | Path], units: str) -> list[Bone]:
+    """Bones of OpenSim .vtp mesh files (read by :func:`gaitexport.vtp.read_vtp`), one per role."""
+    from .vtp import read_vtp
+
+    scale = unit_scale(units)
+    if scale is None or scale not in (1.0, CM, 1e-3):
+        raise InputError("--units", units, "is not a length unit gaitexport reads", "use m, cm or mm")
+    bones = []
+    for role, mesh_path in roles.items():
+        kind, side = identify(role)
+        if kind is None:
+            raise InputError(mesh_path, role, "does not name a pelvis, femur or tibia", "use femur_l=PATH, tibia_r=PATH...")
+        vertices, faces = read_vtp(mesh_path)
+        _check_vertices(str(mesh_path), role, vertices, faces)
+        bones.append(Bone(role, kind, side, vertices * scale, faces, str(mesh_path)))
+    return bones
+
+
 def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
                   up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
     """Load and measure (the ``gaitexport measure`` job): see :func:`load_bones` and :func:`measure`.
 
     ``up``/``forward`` name axes (``"y"``, ``"-z"``...); the defaults are glTF's (+Y, +Z) for a glTF
-    scene and +Z, -Y for mesh files.
+    scene, OpenSim's (+Y, +X) for .vtp files only, and +Z, -Y for other mesh files.
     """
-    bones, source = load_bones(scene, meshes, units)
+    roles = dict(meshes or {})
+    if scene is not None and Path(scene).suffix.lower() == ".vtp":
+        roles[Path(scene).stem] = scene
+    vtp = {role: path for role, path in roles.items() if Path(path).suffix.lower() == ".vtp"}
+    others = {role: path for role, path in roles.items() if role not in vtp}
+    rest_scene = None if scene is not None and Path(scene).suffix.lower() == ".vtp" else scene
+    bones, source = load_bones(rest_scene, others, units) if rest_scene is not None or others else ([], "")
+    bones += _vtp_bones(vtp, units)
+    source = ", ".join([source] * bool(source) + [str(p) for p in vtp.values()])
     gltf = scene is not None and Path(scene).suffix.lower() in SCENE_SUFFIXES
-    up_name = up or ("y" if gltf else "z")
-    forward_name = forward or ("z" if gltf else "-y")
+    opensim = bool(vtp) and not others and rest_scene is None
+    up_name = up or ("y" if gltf or opensim else "z")
+    forward_name = forward or ("z" if gltf else "x" if opensim else "-y")
     for option, value in (("--up", up_name), ("--forward", forward_name)):
         if value not in AXES:
             raise InputError(option, value, "is not an axis", f"use one of {', '.join(AXES)}")
@@ -488,7 +440,7 @@ def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None
 
 def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
                 up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
-    """The target skeleton of an input: a descriptor (.json), a mesh scene or mesh files.
+    """The target skeleton of an input: a descriptor (.json), an OpenSim model (.osim), a mesh scene or mesh files.
 
     Returns
     -------
@@ -497,6 +449,12 @@ def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = 
     """
     from .descriptor import load_descriptor
 
+    if path is not None and Path(path).suffix.lower() == ".osim":
+        from .osim_target import target_from_osim
+
+        if meshes:
+            raise InputError("--mesh", ",".join(meshes), "cannot be combined with an OpenSim model", "give one or the other")
+        return target_from_osim(path, name)
     if path is not None and Path(path).suffix.lower() == ".json":
         if meshes:
             raise InputError("--mesh", ",".join(meshes), "cannot be combined with a descriptor", "give one or the other")

@@ -1,0 +1,280 @@
+"""Joint centres on bone surfaces: the femoral head, the knee's flexion axis, the malleoli.
+
+Every landmark is found in the bone's own frame (:func:`principal_frame`: the principal axis of
+the area-weighted triangle centroids, oriented proximally), with sizes in fractions of the bone's
+length, so that a 26 cm and a 45 cm femur, a 132-vertex and a 10^5-vertex mesh are measured alike.
+
+* Hip: the femoral head is the largest ball-shaped patch of the proximal 30 %: a sphere found by
+  RANSAC (4-point fits; radius 3-9 % of the bone's length; inliers within 0.4 % of it; the
+  inliers must surround their centre, so that a patch of a large sphere across the neck and the
+  greater trochanter is refused), then refitted on all its inliers.
+* Knee: the midpoint of two spheres fitted to the posterior surfaces of the condyles (the distal
+  12 %, split medio-laterally, 2.5 % of the length or more behind the lowest point: the trochlea
+  in front and the flatter distal surfaces are left out); their centres lie on the flexion axis,
+  where the models' knee joint centre is.
+* Ankle: the midpoint of the malleoli's distal tips (the lowest points of the medial and lateral
+  halves of the distal 8 % of the tibia with its fibula); the lateral tip must reach below the
+  medial one, else the fibula is absent and the centre is estimated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SkeletonError
+
+__all__ = ["fit_sphere", "robust_sphere", "ball_sphere", "Frame", "principal_frame", "region", "femur_landmarks",
+           "tibia_landmarks", "ANKLE_BELOW_MEDIAL_TIP", "KNEE_ABOVE_PLATEAU"]
+
+ANKLE_BELOW_MEDIAL_TIP = 0.015
+"""Without the fibula: the ankle centre below the medial malleolus's tip, x the tibia's length
+(Rajagopal 2016: 5.6 mm for a 37.6 cm tibia)."""
+KNEE_ABOVE_PLATEAU = 0.038
+"""Without the femur in place: the knee centre above the tibia's proximal end, x the tibia's length
+(Rajagopal 2016: 14.3 mm for a 37.6 cm tibia)."""
+POSTERIOR_CONDYLE = 0.025
+"""The condyle surfaces fitted lie this far (x the femur's length) or more behind the lowest point:
+the posterior condyles, whose centres of curvature are on the flexion axis (Rajagopal 2016: the
+knee centre within 3 mm; with the distal surfaces too, 5.5 mm anterior)."""
+HEAD_REGION, CONDYLE_REGION, MALLEOLUS_REGION = 0.30, 0.12, 0.08
+_RANSAC_TRIALS, _RANSAC_POINTS, _SEED = 2000, 2000, 0
+
+
+def fit_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares sphere through points (algebraic fit: |p|^2 = 2 c.p + r^2 - |c|^2).
+
+    Parameters
+    ----------
+    points : (n, 3) float array, n >= 4
+
+    Returns
+    -------
+    centre : (3,) float array
+    radius : float
+    """
+    design = np.c_[2.0 * points, np.ones(len(points))]
+    solution, *_ = np.linalg.lstsq(design, np.sum(points * points, axis=1), rcond=None)
+    centre = solution[:3]
+    return centre, float(math.sqrt(max(solution[3] + centre @ centre, 0.0)))
+
+
+def robust_sphere(points: np.ndarray, keep: float = 0.7, rounds: int = 20) -> tuple[np.ndarray, float]:
+    """A sphere fitted to the largest spherical patch of a point set.
+
+    Least-trimmed-squares concentration steps: refit on the ``keep`` fraction of points nearest
+    the last sphere until the kept set no longer changes; then a last fit on every point within
+    three median residuals of it.
+    """
+    centre, radius = fit_sphere(points)
+    count = max(10, int(keep * len(points)))
+    kept = None
+    for _ in range(rounds):
+        residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+        chosen = np.argsort(residual, kind="stable")[:count]
+        if kept is not None and np.array_equal(np.sort(chosen), kept):
+            break
+        kept = np.sort(chosen)
+        centre, radius = fit_sphere(points[kept])
+    residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+    inliers = residual <= 3.0 * np.median(residual[kept]) + 1e-12
+    return fit_sphere(points[inliers]) if inliers.sum() >= 10 else (centre, radius)
+
+
+def _surrounds(points: np.ndarray, centre: np.ndarray) -> bool:
+    """Whether points surround a centre: their mean direction from it is short (a ball, not a cap)."""
+    directions = points - centre
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True) + 1e-15
+    return bool(np.linalg.norm(directions.mean(axis=0)) < 0.5)
+
+
+def ball_sphere(points: np.ndarray, length: float) -> tuple[np.ndarray, float, int] | None:
+    """The largest ball-shaped patch of a point set (RANSAC, seeded: the same points, the same ball).
+
+    Parameters
+    ----------
+    points : (n, 3) float array, metres
+    length : float
+        The bone's length, metres: the radius is searched in 3-9 % of it, inliers within 0.4 %.
+
+    Returns
+    -------
+    (centre (3,), radius, number of inliers), or None when no ball is found.
+    """
+    rng = np.random.default_rng(_SEED)
+    sample = points if len(points) <= _RANSAC_POINTS else points[rng.choice(len(points), _RANSAC_POINTS, replace=False)]
+    if len(sample) < 8:
+        return None
+    tolerance, best, best_count = 0.004 * length, None, 0
+    for _ in range(_RANSAC_TRIALS):
+        centre, radius = fit_sphere(sample[rng.choice(len(sample), 4, replace=False)])
+        if not 0.03 * length < radius < 0.09 * length:
+            continue
+        inliers = np.abs(np.linalg.norm(sample - centre, axis=1) - radius) < tolerance
+        count = int(inliers.sum())
+        if count > best_count and count >= 8 and _surrounds(sample[inliers], centre):
+            best, best_count = (centre, radius), count
+    if best is None:
+        return None
+    inliers = np.abs(np.linalg.norm(points - best[0], axis=1) - best[1]) < tolerance
+    centre, radius = fit_sphere(points[inliers])
+    return centre, radius, int(inliers.sum())
+
+
+@dataclass
+class Frame:
+    """A bone's principal axis, oriented proximally, and its vertices' coordinates along it.
+
+    Attributes
+    ----------
+    centroid : (3,) float array, metres
+    axis : (3,) unit float array
+    along : (n,) float array, metres
+    """
+
+    centroid: np.ndarray
+    axis: np.ndarray
+    along: np.ndarray
+
+    @property
+    def length(self) -> float:
+        """Extent of the bone along its axis, metres."""
+        return float(self.along.max() - self.along.min())
+
+
+def principal_frame(vertices: np.ndarray, faces: np.ndarray, proximal_hint: np.ndarray, source: str,
+                    name: str) -> Frame:
+    """The bone's frame from its surface (area-weighted, so that the mesh's density does not count)."""
+    triangles = vertices[faces]
+    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    centres = triangles.mean(axis=1)
+    if not areas.sum() > 0:
+        raise SkeletonError(source, name, "a zero-length bone: its mesh has no area", "export the bone's surface")
+    centroid = (areas[:, None] * centres).sum(axis=0) / areas.sum()
+    covariance = ((centres - centroid).T * areas) @ (centres - centroid) / areas.sum()
+    axis = np.linalg.eigh(covariance)[1][:, -1]
+    if axis @ (proximal_hint - centroid) < 0:
+        axis = -axis
+    frame = Frame(centroid, axis, (vertices - centroid) @ axis)
+    if frame.length < 1e-6:
+        raise SkeletonError(source, name, "a zero-length bone", "check the mesh and its units")
+    return frame
+
+
+def region(vertices: np.ndarray, frame: Frame, fraction: float, proximal: bool) -> np.ndarray:
+    """(k, 3) vertices of the proximal or distal ``fraction`` of the bone's length."""
+    if proximal:
+        return vertices[frame.along >= frame.along.max() - fraction * frame.length]
+    return vertices[frame.along <= frame.along.min() + fraction * frame.length]
+
+
+def _across(points: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(3,) unit direction of the largest spread of points across an axis."""
+    spread = points - points.mean(axis=0)
+    spread -= np.outer(spread @ axis, axis)
+    return np.linalg.eigh(spread.T @ spread)[1][:, -1]
+
+
+def _lowest(points: np.ndarray, axis: np.ndarray, tolerance: float) -> np.ndarray:
+    """(3,) mean of the points within ``tolerance`` of the lowest along an axis (the distal tip)."""
+    along = points @ axis
+    return points[along <= along.min() + tolerance].mean(axis=0)
+
+
+def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, label: str) -> tuple[dict, list[str]]:
+    """Hip and knee centres of a femur.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float array, metres
+    frame : Frame
+    forward : (3,) float array
+        The scene's walking direction (which side of the condyles is posterior).
+    label : str
+        The bone, as warnings name it.
+
+    Returns
+    -------
+    landmarks : dict of str to (3,) float arrays
+        ``hip``, ``knee``, ``condyle_a``, ``condyle_b``.
+    warnings : list of str
+        What could not be measured and what was assumed instead.
+    """
+    notes = []
+    length = frame.length
+    proximal = region(vertices, frame, HEAD_REGION, proximal=True)
+    ball = ball_sphere(proximal, length)
+    if ball is None:
+        head, _ = fit_sphere(proximal)
+        notes.append(f"{label}: no femoral head found (no ball-shaped patch in the proximal 30 %); the hip centre "
+                     "is assumed at the centre of the sphere fitted to the whole proximal end")
+    else:
+        head, _, count = ball
+        if count < 12:
+            notes.append(f"{label}: the femoral head holds only {count} vertices; its centre is uncertain")
+    distal = region(vertices, frame, CONDYLE_REGION, proximal=False)
+    medial_lateral = _across(distal, frame.axis)
+    posterior = np.cross(frame.axis, medial_lateral)
+    posterior *= -1.0 if posterior @ forward > 0 else 1.0
+    depth = (distal - _lowest(distal, frame.axis, 0.005 * length)) @ posterior
+    half = (distal - distal.mean(axis=0)) @ medial_lateral > 0
+    condyles = [distal[(depth >= POSTERIOR_CONDYLE * length) & side] for side in (half, ~half)]
+    if min(len(c) for c in condyles) < 6:  # a coarse mesh: the distal surfaces too
+        condyles = [distal[(depth >= 0.0) & side] for side in (half, ~half)]
+    if min(len(c) for c in condyles) < 4:
+        centre = distal.mean(axis=0)
+        knee = centre + (frame.along.min() + 0.05 * length - (centre - frame.centroid) @ frame.axis) * frame.axis
+        notes.append(f"{label}: the condyles are too coarse to fit (fewer than 4 vertices each); the knee centre is "
+                     "assumed on the distal end's centre line, 5 % of the femur above its lowest point")
+        return {"hip": head, "knee": knee, "condyle_a": knee - 0.04 * medial_lateral * length,
+                "condyle_b": knee + 0.04 * medial_lateral * length}, notes
+    centres = [fit_sphere(c)[0] for c in condyles]
+    return {"hip": head, "knee": 0.5 * (centres[0] + centres[1]), "condyle_a": centres[0], "condyle_b": centres[1]}, notes
+
+
+def tibia_landmarks(vertices: np.ndarray, frame: Frame, lateral: np.ndarray, knee: np.ndarray | None,
+                    label: str) -> tuple[dict, list[str]]:
+    """Knee and ankle centres of a tibia (with its fibula when the mesh holds it).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float array, metres
+    frame : Frame
+    lateral : (3,) float array
+        The scene's lateral direction for this leg.
+    knee : (3,) float array or None
+        The femur's knee centre when the bones are assembled (the tibia's upper end is that point).
+    label : str
+
+    Returns
+    -------
+    landmarks : dict of str to (3,) float arrays
+        ``knee``, ``ankle``, ``malleolus_medial``, ``malleolus_lateral``.
+    warnings : list of str
+    """
+    notes = []
+    length = frame.length
+    if knee is None:
+        top = region(vertices, frame, 0.04, proximal=True).mean(axis=0)
+        knee = top + (frame.along.max() + KNEE_ABOVE_PLATEAU * length - (top - frame.centroid) @ frame.axis) * frame.axis
+        notes.append(f"{label}: not in place under its femur; the knee centre is assumed "
+                     f"{KNEE_ABOVE_PLATEAU * 100:.1f} % of the tibia above its proximal end's centre")
+    distal = region(vertices, frame, MALLEOLUS_REGION, proximal=False)
+    medial_lateral = _across(distal, frame.axis)
+    medial_lateral *= 1.0 if medial_lateral @ lateral > 0 else -1.0
+    outer = (distal - distal.mean(axis=0)) @ medial_lateral > 0
+    tolerance = 0.002 * length
+    medial = _lowest(distal[~outer], frame.axis, tolerance)
+    if outer.sum() and (distal[outer] @ frame.axis).min() <= medial @ frame.axis:
+        fibular = _lowest(distal[outer], frame.axis, tolerance)
+        return {"knee": knee, "ankle": 0.5 * (medial + fibular), "malleolus_medial": medial,
+                "malleolus_lateral": fibular}, notes
+    centre = distal.mean(axis=0)
+    height = (medial - frame.centroid) @ frame.axis - ANKLE_BELOW_MEDIAL_TIP * length
+    ankle = centre + (height - (centre - frame.centroid) @ frame.axis) * frame.axis
+    notes.append(f"{label}: no lateral malleolus (no fibula in the mesh, or a fibula that does not reach below the "
+                 f"medial malleolus); the ankle centre is estimated on the distal tibia's centre line, "
+                 f"{ANKLE_BELOW_MEDIAL_TIP * 100:.1f} % of the tibia below the medial malleolus's tip")
+    return {"knee": knee, "ankle": ankle, "malleolus_medial": medial, "malleolus_lateral": ankle}, notes
