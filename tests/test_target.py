@@ -161,9 +161,12 @@ def test_loose_bones_take_the_default_stance(tmp_path):
     tibia.apply_translation([0, 0, -800])  # 80 cm away from the knee
     moved = tmp_path / "tibia_l.stl"
     moved.write_bytes(tibia.export(file_type="stl"))
-    target, _ = measure_files(None, {"femur_l": MAN2["femur_l"], "tibia_l": moved}, units="mm")
+    target, warnings = measure_files(None, {"femur_l": MAN2["femur_l"], "tibia_l": moved}, units="mm")
     assert any("bones not assembled" in d for d in target.defaults)
-    assert target.skeleton.tibia_left * 100 == pytest.approx(46.6, abs=0.3)
+    assert any("tibia_l: not in place under its femur; the knee centre is assumed 3.8 % of the tibia" in w
+               for w in warnings)
+    # The knee centre estimated from the plateau (Rajagopal's proportion): 0.6 cm off on this procedural tibia.
+    assert target.skeleton.tibia_left * 100 == pytest.approx(46.6, abs=1.0)
 
 
 def test_measurement_is_robust_to_surface_noise(tmp_path):
@@ -190,11 +193,19 @@ def test_robust_sphere_ignores_outliers():
     assert radius == pytest.approx(0.02, abs=1e-4)
 
 
+@pytest.mark.skipif(not make_fixtures.RAJAGOPAL.is_file(), reason=f"the Rajagopal model is not at {make_fixtures.RAJAGOPAL}")
 def test_fixture_script_rebuilds_what_is_committed(tmp_path):
     regenerated = make_fixtures.write_lucy(tmp_path / "lucy.glb")
-    a, b = measure_files(regenerated)[0].summary(), measure_files(FIXTURES / "lucy.glb")[0].summary()
-    for key in ("femur_cm", "tibia_cm", "rest_stance_deg"):
-        assert a[key] == pytest.approx(b[key], abs=1e-9)
+    assert regenerated.read_bytes() == (FIXTURES / "lucy.glb").read_bytes()
+    assert len(regenerated.read_bytes()) < 300_000
+
+
+def test_synthetic_lucy_is_exact(tmp_path):
+    """The procedural bones (spheres and cylinders): lengths to 0.01 cm; the angles to 0.3 deg (the
+    flat distal end's 24-gon, split in two unequal halves, puts the ankle 1 mm off the axis)."""
+    s = measure_files(make_fixtures.write_synthetic_lucy(tmp_path / "synthetic.glb"))[0].skeleton
+    assert (s.femur_left * 100, s.tibia_right * 100, s.hip_spacing * 100) == pytest.approx((26.50, 27.29, 11.0), abs=0.01)
+    assert (math.degrees(s.rest_hip), math.degrees(s.rest_knee)) == pytest.approx((17.14, -31.62), abs=0.3)
 
 
 # --- bad meshes: one line, exit 2, nothing written -----------------------------------------------
@@ -244,7 +255,7 @@ def test_bad_meshes_one_line_exit_2_nothing_written(tmp_path, case):
 def test_measure_writes_a_descriptor_that_reads_back(tmp_path):
     output = tmp_path / "lucy.json"
     code, out, err = run(["measure", str(FIXTURES / "lucy.glb"), "--name", "Lucy (A.L. 288-1)", "-o", str(output)])
-    assert code == 0 and f"written: {output}" in out and "femur        left  26.50 cm" in out
+    assert code == 0 and f"written: {output}" in out and "femur        left  26.47 cm" in out
     again = load_descriptor(output)
     original = measure_files(FIXTURES / "lucy.glb")[0].skeleton
     assert again.skeleton.femur_left == pytest.approx(original.femur_left, abs=1e-8)
