@@ -6,8 +6,9 @@ length, so that a 26 cm and a 45 cm femur, a 132-vertex and a 10^5-vertex mesh a
 
 * Hip: the femoral head is the largest ball-shaped patch of the proximal 30 %: a sphere found by
   RANSAC (4-point fits; radius 3-9 % of the bone's length; inliers within 0.4 % of it; the
-  inliers must surround their centre, so that a patch of a large sphere across the neck and the
-  greater trochanter is refused), then refitted on all its inliers.
+  inliers must surround their centre, so that a patch of a sphere across the neck and the
+  greater trochanter is refused; the ball must not stand out of the bone's proximal end, and its
+  centre must be medial of the proximal end's centroid), then refitted on all its inliers.
 * Knee: the midpoint of two spheres fitted to the posterior surfaces of the condyles (the distal
   12 %, split medio-laterally, 2.5 % of the length or more behind the lowest point: the trochlea
   in front and the flatter distal surfaces are left out); their centres lie on the flexion axis,
@@ -39,6 +40,8 @@ POSTERIOR_CONDYLE = 0.025
 """The condyle surfaces fitted lie this far (x the femur's length) or more behind the lowest point:
 the posterior condyles, whose centres of curvature are on the flexion axis (Rajagopal 2016: the
 knee centre within 3 mm; with the distal surfaces too, 5.5 mm anterior)."""
+HEAD_SHARE = 0.3
+"""Fewest vertices of the proximal 30 % on the femoral head before a warning (Rajagopal: 42 and 50 %)."""
 HEAD_REGION, CONDYLE_REGION, MALLEOLUS_REGION = 0.30, 0.12, 0.08
 _RANSAC_TRIALS, _RANSAC_POINTS, _SEED = 2000, 2000, 0
 
@@ -84,13 +87,18 @@ def robust_sphere(points: np.ndarray, keep: float = 0.7, rounds: int = 20) -> tu
 
 
 def _surrounds(points: np.ndarray, centre: np.ndarray) -> bool:
-    """Whether points surround a centre: their mean direction from it is short (a ball, not a cap)."""
+    """Whether points surround a centre, as a femoral head does (about two thirds of a sphere):
+    their mean direction from it is short (< 0.25: a cap of less than about 120 deg is refused) and
+    they spread in all three dimensions (each eigenvalue of the directions' second moment > 0.2,
+    1/3 for a whole sphere). On the Rajagopal femora: 0.11-0.14 and 0.26-0.28."""
     directions = points - centre
     directions /= np.linalg.norm(directions, axis=1, keepdims=True) + 1e-15
-    return bool(np.linalg.norm(directions.mean(axis=0)) < 0.5)
+    spread = np.linalg.eigvalsh(directions.T @ directions / len(directions))
+    return bool(np.linalg.norm(directions.mean(axis=0)) < 0.25 and spread[0] > 0.2)
 
 
-def ball_sphere(points: np.ndarray, length: float) -> tuple[np.ndarray, float, int] | None:
+def ball_sphere(points: np.ndarray, length: float, axis: np.ndarray,
+                medial: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, float, int] | None:
     """The largest ball-shaped patch of a point set (RANSAC, seeded: the same points, the same ball).
 
     Parameters
@@ -98,6 +106,14 @@ def ball_sphere(points: np.ndarray, length: float) -> tuple[np.ndarray, float, i
     points : (n, 3) float array, metres
     length : float
         The bone's length, metres: the radius is searched in 3-9 % of it, inliers within 0.4 %.
+    axis : (3,) unit float array
+        The bone's proximal direction: the ball must not reach beyond the points' proximal end by
+        more than 1 % of the length (a head is the end of the bone; a ball standing out of a cut
+        femur is no head).
+    medial : ((3,) float array, (3,) unit float array), optional
+        A point of the bone's axis and the direction across it toward the body's midline: the
+        ball's centre must lie 2 % of the length or more on that side of the axis (the head, not
+        the greater trochanter).
 
     Returns
     -------
@@ -108,9 +124,12 @@ def ball_sphere(points: np.ndarray, length: float) -> tuple[np.ndarray, float, i
     if len(sample) < 8:
         return None
     tolerance, best, best_count = 0.004 * length, None, 0
+    top = float((points @ axis).max()) + 0.01 * length
     for _ in range(_RANSAC_TRIALS):
         centre, radius = fit_sphere(sample[rng.choice(len(sample), 4, replace=False)])
-        if not 0.03 * length < radius < 0.09 * length:
+        if not 0.03 * length < radius < 0.09 * length or centre @ axis + radius > top:
+            continue
+        if medial is not None and (centre - medial[0]) @ medial[1] < 0.02 * length:
             continue
         inliers = np.abs(np.linalg.norm(sample - centre, axis=1) - radius) < tolerance
         count = int(inliers.sum())
@@ -183,7 +202,8 @@ def _lowest(points: np.ndarray, axis: np.ndarray, tolerance: float) -> np.ndarra
     return points[along <= along.min() + tolerance].mean(axis=0)
 
 
-def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, label: str) -> tuple[dict, list[str]]:
+def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, lateral: np.ndarray,
+                    label: str) -> tuple[dict, list[str]]:
     """Hip and knee centres of a femur.
 
     Parameters
@@ -192,6 +212,8 @@ def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, lab
     frame : Frame
     forward : (3,) float array
         The scene's walking direction (which side of the condyles is posterior).
+    lateral : (3,) float array
+        The scene's lateral direction for this leg (the head is on the other side).
     label : str
         The bone, as warnings name it.
 
@@ -205,15 +227,19 @@ def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, lab
     notes = []
     length = frame.length
     proximal = region(vertices, frame, HEAD_REGION, proximal=True)
-    ball = ball_sphere(proximal, length)
+    medial = -(lateral - (lateral @ frame.axis) * frame.axis)
+    ball = ball_sphere(proximal, length, frame.axis, (frame.centroid, medial / (np.linalg.norm(medial) + 1e-15)))
     if ball is None:
         head, _ = fit_sphere(proximal)
         notes.append(f"{label}: no femoral head found (no ball-shaped patch in the proximal 30 %); the hip centre "
                      "is assumed at the centre of the sphere fitted to the whole proximal end")
     else:
         head, _, count = ball
-        if count < 12:
-            notes.append(f"{label}: the femoral head holds only {count} vertices; its centre is uncertain")
+        share = count / len(proximal)
+        if count < 12 or share < HEAD_SHARE:
+            notes.append(f"{label}: the ball taken for the femoral head holds only {count} vertices "
+                         f"({share:.0%} of the proximal 30 %); it may be a damaged head or the greater trochanter: "
+                         "its centre is assumed to be the hip centre")
     distal = region(vertices, frame, CONDYLE_REGION, proximal=False)
     medial_lateral = _across(distal, frame.axis)
     posterior = np.cross(frame.axis, medial_lateral)

@@ -237,10 +237,13 @@ def _leg(femur_bone: Bone, tibia_bone: Bone, pelvis: Bone | None, up: np.ndarray
     """One leg's landmarks (scene axes), whether its tibia stands under its femur, and the warnings."""
     hint = pelvis.vertices.mean(axis=0) if pelvis is not None else femur_bone.vertices.mean(axis=0) + up
     femur_frame = principal_frame(femur_bone.vertices, femur_bone.faces, hint, femur_bone.source, femur_bone.name)
-    femur, notes = femur_landmarks(femur_bone.vertices, femur_frame, forward, femur_bone.name)
+    femur, notes = femur_landmarks(femur_bone.vertices, femur_frame, forward, lateral, femur_bone.name)
     tibia_frame = principal_frame(tibia_bone.vertices, tibia_bone.faces, femur["knee"], tibia_bone.source,
                                   tibia_bone.name)
-    assembled = _under(tibia_bone, tibia_frame, femur["knee"])
+    assembled = _under(tibia_bone, tibia_frame, femur["knee"]) and tibia_frame.axis @ (femur["hip"] - femur["knee"]) > 0
+    if not assembled:  # a loose tibia: its proximal end is the upper one
+        tibia_frame = principal_frame(tibia_bone.vertices, tibia_bone.faces, tibia_bone.vertices.mean(axis=0) + up,
+                                      tibia_bone.source, tibia_bone.name)
     tibia, tibia_notes = tibia_landmarks(tibia_bone.vertices, tibia_frame, lateral, femur["knee"] if assembled else None,
                                          tibia_bone.name)
     return {**femur, **{k: v for k, v in tibia.items() if k != "knee"}, "tibia_knee": tibia["knee"]}, assembled, \
