@@ -234,7 +234,8 @@ def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
     points, is at the hip joint within a millimetre)."""
     from pxr import Usd, UsdSkel
 
-    from gaitexport.measure import load_bones, robust_sphere
+    from gaitexport.landmarks import ball_sphere
+    from gaitexport.measure import load_bones
 
     walk, _ = lucy_walk
     stage = Usd.Stage.Open(str(assets["lucy.usda"]))
@@ -244,7 +245,8 @@ def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
     assert len(points) == len(femur.vertices)
     skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton"))
     hip = np.array(skeleton.GetBindTransformsAttr().Get()[1].ExtractTranslation())
-    head, _ = robust_sphere(points[points[:, 2] > points[:, 2].max() - 0.05])
+    length = points[:, 2].max() - points[:, 2].min()
+    head = ball_sphere(points[points[:, 2] > points[:, 2].max() - 0.3 * length], length, np.array([0.0, 0.0, 1.0]))[0]
     np.testing.assert_allclose(head, hip, atol=1e-3)
     binding = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Walk/Bones/FemurL"))
     assert list(binding.GetJointIndicesPrimvar().Get()) == [1]
