@@ -1,27 +1,24 @@
 """Target skeletons measured from bone meshes (trimesh).
 
 Input: a glTF scene (.glb/.gltf, metres, +Y up, +Z forward) or mesh files (.obj/.stl/.ply, one
-bone per file, in the unit given; +Z up and -Y forward by default, Blender's convention), with
+bone per file, in the unit given; +Z up and -Y forward by default, Blender's convention; OpenSim's
+.vtp: +Y up, +X forward), with
 the bones found by node, mesh or file name (``gaitexport/data/bones.json``: ``femur_l``,
 ``LeftThigh``, ``tibia.R``...). One side may be given alone: it is mirrored.
 
-Landmarks are measured on the surface, in each bone's own frame (its principal axis from the
-area-weighted triangle centroids, oriented proximally: toward the pelvis or the femur when the
-scene has them, else upward):
+Landmarks are the joint centres, measured on the surface in each bone's own frame (oriented
+proximally: toward the pelvis or the femur when the scene has them, else upward), by
+:mod:`gaitexport.landmarks`: the femoral head's centre (a RANSAC ball), the knee centre on the
+posterior condyles' flexion axis (one point, the femur's lower end and the tibia's upper end), the
+ankle centre between the malleoli's tips (the fibula's, when the tibia mesh holds it).
 
-* femoral head centre: a least-squares sphere fitted to the proximal 18 % of the femur, trimmed
-  iteratively of the points off the sphere (the neck, the greater trochanter);
-* knee centre: the mid-point of the centres of two spheres fitted to the distal condyles (the
-  distal 12 %, split along its medio-lateral spread);
-* tibial plateau and distal centres: the centre of the bone's cross-section at its proximal and
-  distal extremes (the centroid of the end 4 %, placed at the extreme along the axis).
-
-Femur length: head centre to knee centre; tibia length: plateau to distal centre. Hip spacing:
+Femur length: hip centre to knee centre; tibia length: knee centre to ankle centre. Hip spacing:
 the distance between the two femoral heads in an assembled scene; with one femur and the pelvis,
 twice the head's distance to the pelvis's mid-sagittal plane; else the descriptor's default
-proportion. The rest stance, when the scene is assembled (each tibia's plateau near its femur's
-knee): hip angle = femur against the vertical, knee angle = tibia against the prolongation of
-the femur, in the sagittal plane of the scene's up and forward axes (paper Fig. 5).
+proportion. The rest stance, when the scene is assembled (each tibia under its femur's knee):
+hip angle = femur against the vertical, knee angle = tibia against the prolongation of the
+femur, in the sagittal plane of the scene's up and forward axes (paper Fig. 5). OpenSim models
+(.osim) are read by :mod:`gaitexport.osim_target`, .vtp meshes by :mod:`gaitexport.vtp`.
 """
 
 from __future__ import annotations

@@ -44,8 +44,11 @@ _TRANSLATIONS = ("translation1", "translation2", "translation3")
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` radians about a unit ``axis`` (Rodrigues)."""
-    x, y, z = axis / np.linalg.norm(axis)
+    """(3, 3) rotation by ``angle`` radians about an ``axis`` (Rodrigues; a zero axis raises ValueError)."""
+    norm = float(np.linalg.norm(axis))
+    if not norm > 0:
+        raise ValueError("a rotation axis of zero length")
+    x, y, z = axis / norm
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
 
@@ -186,6 +189,8 @@ def _custom_transform(source: str, joint: ElementTree.Element, coordinates: dict
         if name in _ROTATIONS:
             rotation = rotation @ _rotation(direction, value)
         else:
+            if not np.linalg.norm(direction) > 0:
+                raise ValueError("a translation axis of zero length")
             translation = translation + value * direction / np.linalg.norm(direction)
     return _transform(rotation, translation)
 
@@ -244,7 +249,13 @@ def read_osim_model(path: str | Path) -> OsimModel:
                                      for mesh in body.iter("Mesh")]
               for body in model.iterfind("BodySet/objects/Body")}
     result = OsimModel(model.get("name", path.stem), source, file_sha256(path), joints, meshes=meshes)
-    result.body_poses = _poses(source, joints)
+    try:
+        result.body_poses = _poses(source, joints)
+    except (ValueError, IndexError, ZeroDivisionError, np.linalg.LinAlgError) as exc:  # malformed numbers
+        raise SkeletonError(source, "JointSet", f"cannot be posed ({type(exc).__name__}: {str(exc)[:80]})",
+                            _REMEDY) from None
+    if not all(np.isfinite(pose).all() for pose in result.body_poses.values()):
+        raise SkeletonError(source, "JointSet", "a non-finite value in the joint frames", _REMEDY)
     return result
 
 
@@ -336,7 +347,7 @@ def target_from_osim(path: str | Path, name: str = ""):
 
     model = read_osim_model(path)
     landmarks, lengths, bodies = {}, {}, {}
-    for side, letter in (("left", "l"), ("right", "r")):
+    for side in ("left", "right"):
         hip, knee, ankle = _leg_joints(model, side)
         centres = [model.joint_centre(j.name) for j in (hip, knee, ankle)]
         lateral = np.array([0.0, 0.0, 1.0 if side == "right" else -1.0])

@@ -351,3 +351,21 @@ def test_measure_vtp_files_in_opensim_axes():
     femur = float(re.search(r'"right": ([0-9.]+)', out[out.index("femur_cm"):]).group(1))
     assert femur == pytest.approx(TRUTH_CM["femur"], abs=1.0)
     assert "no lateral malleolus" in err and "not in place under its femur" in err
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: "<OpenSimDocument><Model", "not valid XML"),
+    (lambda t: "<Something/>", "not an OpenSim model"),
+    (lambda t: t.replace('name="walker_knee_r"', 'name="walker_knee_r_"').replace("/bodyset/tibia_r<", "/bodyset/nothing<"),
+     "no knee, ankle joint on the right side"),
+    (lambda t: t.replace("<x> 0 0.174533", "<x> zero 0.174533", 1), "cannot be posed"),
+    (lambda t: t.replace("<axis>0 0 1</axis>", "<axis>0 0 0</axis>", 1), "a rotation axis of zero length"),
+    (lambda t: t.replace("-0.056276 -0.078490000000000004 0.077259999999999995", "1 2", 1), "is not three"),
+])
+@needs_model
+def test_bad_osim_one_line_exit_2(tmp_path, edit, message):
+    path = tmp_path / "bad.osim"
+    path.write_text(edit(RAJAGOPAL.read_text()))
+    code, _, err = run(["measure", str(path)])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and message in lines[0], err
