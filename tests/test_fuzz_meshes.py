@@ -257,12 +257,17 @@ def test_accessor_component_type_not_allowed_refused(case_folder):
 
 def test_face_index_past_vertex_count_refused(case_folder):
     document, binary = glb_parts((FIXTURES / "lucy.glb").read_bytes())
-    view = document["bufferViews"][document["accessors"][0]["bufferView"]]
-    start = view.get("byteOffset", 0)
-    binary = binary[:start] + struct.pack("<I", 56) + binary[start + 4:]  # the pelvis box has 56 vertices
+    primitive = document["meshes"][0]["primitives"][0]
+    indices, positions = document["accessors"][primitive["indices"]], primitive["attributes"]["POSITION"]
+    count = document["accessors"][positions]["count"]
+    start = document["bufferViews"][indices["bufferView"]].get("byteOffset", 0) + indices.get("byteOffset", 0)
+    packed = struct.pack({5125: "<I", 5123: "<H"}[indices["componentType"]], count)  # one past the last vertex
+    binary = binary[:start] + packed + binary[start + len(packed):]
     (case_folder / "face.glb").write_bytes(make_glb(document, binary))
     outcome = run_measure([str(case_folder / "face.glb")])
-    assert outcome.code == 2 and "/accessors/0: face index 56 past the 56 vertices of /accessors/1" in outcome.err
+    assert outcome.code == 2, outcome
+    assert (f"/accessors/{primitive['indices']}: face index {count} past the {count} vertices of "
+            f"/accessors/{positions}") in outcome.err
     femur, _ = lucy_leg_meshes().values()
     vertices, faces = femur
     faces = faces.copy()
