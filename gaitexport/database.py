@@ -37,9 +37,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import __version__
-from .capture.trial import file_sha256
+from .capture import ReadOptions, capture_suffixes, read_trial
+from .capture.trial import MAX_TEXT_BYTES
 from .errors import DatabaseError, GaitExportError, InputError
-from .files import parse_json, read_regular_bytes
+from .files import file_sha256, parse_json, read_regular_bytes, read_regular_text
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
 from .schema import check_document
@@ -49,12 +50,10 @@ from .writing import atomic_write_bytes
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
     from .capture.cycles import Cycle
     from .capture.labels import LabelMap
-    from .capture.trial import Trial
 
 __all__ = [
     "FORMAT",
     "VERSION",
-    "CAPTURE_SUFFIXES",
     "STANCE_CLASSES",
     "Walk",
     "Database",
@@ -70,7 +69,6 @@ FORMAT = "gaitexport-walk-database"
 VERSION = 2
 """Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed floats
 rounded to 10 significant digits, which the last bits of a kernel could change)."""
-CAPTURE_SUFFIXES = (".c3d", ".bvh", ".mot")
 STANCE_CLASSES: dict[str, tuple[float, float]] = {
     # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
     "normal": (10.0, -22.0),
@@ -298,7 +296,7 @@ def capture_files(paths: Iterable[str | Path]) -> list[Path]:
     for raw in paths:
         path = Path(raw)
         if path.is_dir():
-            found.extend(p for p in sorted(path.rglob("*")) if p.suffix.lower() in CAPTURE_SUFFIXES and p.is_file())
+            found.extend(p for p in sorted(path.rglob("*")) if p.suffix.lower() in capture_suffixes() and p.is_file())
         elif path.is_file():
             found.append(path)
         else:
@@ -312,33 +310,22 @@ def _build_root(paths: list[str | Path]) -> Path:
     return Path(os.path.commonpath([str(b) for b in bases]))
 
 
-def _trial(
-    path: Path, label_map: LabelMap, osim: Path | None, bvh_unit: float | None, root: Path
-) -> tuple[Trial, dict[str, Any]]:
-    """The trial of a capture file and what its provenance adds (the model of a .mot)."""
-    from .capture.bvh import bvh_trial
-    from .capture.c3d import read_c3d
-    from .capture.joints import joint_centres
-    from .capture.opensim import mot_trial, read_osim_skeleton
+def _describer(root: Path) -> Callable[[Path], dict[str, Any]]:
+    """``describe(path)`` of a companion file (an OpenSim model, an Acclaim skeleton) for the record:
+    its name under the build root, SHA-256 and licence (its own text's, else its folder's)."""
 
-    suffix = path.suffix.lower()
-    if suffix == ".c3d":
-        return joint_centres(read_c3d(path), label_map), {}
-    if suffix == ".bvh":
-        return bvh_trial(path, label_map, bvh_unit), {}
-    if suffix == ".mot":
-        model = osim or next(iter(sorted(path.parent.glob("*.osim"))), None)
-        if model is None:
-            raise InputError(path, "model", "no OpenSim model (.osim) beside the .mot file",
-                             "put the model in the same folder or pass --osim FILE")
-        text = model.read_text(encoding="utf-8", errors="replace")
-        model_info = {
-            "source": model.resolve().relative_to(root).as_posix() if model.resolve().is_relative_to(root) else model.name,
-            "sha256": file_sha256(model),
-            "licence": _identify_licence(text) or find_licence(model, root),
-        }
-        return mot_trial(path, read_osim_skeleton(model)), {"model": model_info}
-    raise InputError(path, "-", f"unknown capture format {suffix!r}", "give .c3d, .bvh or .mot files")
+    def describe(path: Path) -> dict[str, Any]:
+        text = read_regular_text(path, "a companion file of a capture", InputError, MAX_TEXT_BYTES)
+        return {"source": _source_name(path, root), "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+                "licence": _identify_licence(text) or find_licence(path, root)}
+
+    return describe
+
+
+def _source_name(path: Path, root: Path) -> str:
+    """A file's name as the database records it: relative to the build root, else its bare name."""
+    resolved = path.resolve()
+    return resolved.relative_to(root).as_posix() if resolved.is_relative_to(root) else path.name
 
 
 def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict[str, Any]:
@@ -434,12 +421,14 @@ def build_database(
     labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
     kept: list[tuple[Cycle, str, dict[str, Any]]] = []
     rejected, reports = [], []
+    options = ReadOptions(labels, Path(osim) if osim else None, bvh_unit, _describer(root))
     for done, path in enumerate(files, start=1):
-        source = path.resolve().relative_to(root).as_posix() if path.resolve().is_relative_to(root) else path.name
-        sha = file_sha256(path)
+        source = _source_name(path, root)
         licence = find_licence(path, root)
+        sha = ""
         try:
-            trial, extra = _trial(path, labels, Path(osim) if osim else None, bvh_unit, root)
+            sha = file_sha256(path)
+            trial, extra = read_trial(path, options)
             cycles, rejections = extract_cycles(trial)
             if not cycles and not rejections:
                 raise InputError(path, "cycles", "no complete gait cycle (point 1 to point 1) in the trial",

@@ -27,9 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from .capture.trial import file_sha256
 from .errors import HypothesisError, SkeletonError
-from .files import read_json
+from .files import file_sha256, read_json
 from .schema import check_document
 from .skeleton import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from .units import CM

@@ -4,6 +4,7 @@ JSON parsed strictly. (Writing is in :mod:`gaitexport.writing`.)
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -13,7 +14,7 @@ from typing import Any, BinaryIO
 
 from .errors import InputError
 
-__all__ = ["MAX_FILE_BYTES", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json"]
+__all__ = ["MAX_FILE_BYTES", "file_sha256", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json"]
 
 
 def read_json(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = 64 << 20) -> Any:
@@ -131,6 +132,16 @@ def read_regular_text(path: str | Path, what: str, error: type[InputError] = Inp
     except UnicodeDecodeError as exc:
         raise error(path, "-", f"not UTF-8 text (byte {exc.start} is 0x{data[exc.start]:02x})",
                     f"give {what}") from None
+
+
+def file_sha256(path: str | Path, error: type[InputError] = InputError) -> str:
+    """SHA-256 of a regular file's bytes, hexadecimal, read in blocks (see :func:`open_regular`)."""
+    handle, _ = open_regular(path, "a file", error, longer_ok=True)
+    digest = hashlib.sha256()
+    with handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _no_constant(name: str) -> float:

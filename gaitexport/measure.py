@@ -32,10 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .capture.trial import file_sha256
 from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .errors import InputError, SkeletonError
-from .files import read_json, read_regular_bytes
+from .files import file_sha256, read_json, read_regular_bytes
 from .gltf_read import scene_meshes
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
 from .resources import DATA_DIR

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .capture.trial import file_sha256
 from .errors import SkeletonError
+from .files import file_sha256
 
 __all__ = ["OsimModel", "read_osim_model", "MAX_OSIM_BYTES"]
 

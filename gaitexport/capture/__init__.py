@@ -1,0 +1,76 @@
+"""Capture readers: each format turns its files into a :class:`~gaitexport.capture.trial.Trial` of
+joint centres, behind one table keyed by file suffix.
+
+A reader is a module of this package with a function ``read_trial(path, options) -> (Trial,
+provenance)``, where ``provenance`` holds what the walk's record adds about companion files (the
+OpenSim model of a ``.mot``, the skeleton of an ``.amc``), described by ``options.describe``.
+Adding a format is one module and one row of :data:`READERS`; the modules are imported only when
+a file of theirs is read (their libraries are heavy).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from ..errors import InputError
+
+if TYPE_CHECKING:
+    from .labels import LabelMap
+    from .trial import Trial
+
+__all__ = ["READERS", "ReadOptions", "read_trial", "capture_suffixes"]
+
+READERS: dict[str, tuple[str, str]] = {
+    ".c3d": ("c3d", "C3D markers and model outputs (Vicon, Qualisys, biomechZoo...)"),
+    ".bvh": ("bvh", "BVH skeleton motion (CMU, Mixamo...)"),
+    ".mot": ("opensim", "OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them"),
+    ".amc": ("asf", "Acclaim motion (CMU, HDM05), with its .asf skeleton beside it"),
+}
+"""File suffix (lower case) -> (module of this package, what the format is)."""
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """What a reader may need besides the file.
+
+    Attributes
+    ----------
+    label_map : LabelMap
+        Marker and joint names (the user's first, then the built-in maps).
+    osim : Path or None
+        OpenSim model for ``.mot`` files (None: the ``.osim`` beside each file).
+    bvh_unit : float or None
+        Metres per BVH unit (None: inferred from the leg's length).
+    describe : callable
+        ``describe(path) -> {"source", "sha256", "licence"}`` of a companion file, for the record.
+    """
+
+    label_map: LabelMap
+    osim: Path | None = None
+    bvh_unit: float | None = None
+    describe: Callable[[Path], dict[str, Any]] = lambda path: {"source": path.name}
+
+
+def capture_suffixes() -> tuple[str, ...]:
+    """The suffixes of the capture files a folder is searched for."""
+    return tuple(READERS)
+
+
+def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:
+    """The trial of one capture file, by its suffix, and what its provenance adds.
+
+    Raises
+    ------
+    InputError
+        An unknown suffix; the readers raise their own errors (one line each) for bad files.
+    """
+    entry = READERS.get(path.suffix.lower())
+    if entry is None:
+        raise InputError(path, "-", f"unknown capture format {path.suffix!r}",
+                         f"give {', '.join(READERS)} files")
+    module = importlib.import_module(f".{entry[0]}", __name__)
+    return module.read_trial(path, options)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,7 +34,10 @@ from ..errors import CaptureError
 from .labels import LabelMap, resolve
 from .trial import JOINTS, Trial
 
-__all__ = ["AsfBone", "AsfSkeleton", "read_asf", "read_amc", "asf_positions", "asf_trial", "skeleton_of",
+if TYPE_CHECKING:
+    from . import ReadOptions
+
+__all__ = ["read_trial", "AsfBone", "AsfSkeleton", "read_asf", "read_amc", "asf_positions", "asf_trial", "skeleton_of",
            "AMC_RATE", "MAX_FILE_BYTES"]
 
 INCH = 0.0254
@@ -478,3 +482,9 @@ def asf_trial(path: str | Path, label_map: LabelMap, skeleton: str | Path | None
         anthropometrics={"asf_length_unit": bones.length_unit},
     )
 
+
+def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:
+    """The joint centres of an Acclaim ``.amc`` motion with the ``.asf`` skeleton beside it (the
+    reader of the capture table, :mod:`gaitexport.capture`)."""
+    skeleton = skeleton_of(path)
+    return asf_trial(path, options.label_map, skeleton), {"skeleton": options.describe(skeleton)}

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,7 +25,10 @@ from ..files import read_regular_text
 from .labels import LabelMap, resolve
 from .trial import JOINTS, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
-__all__ = ["BvhJoint", "read_bvh", "bvh_trial", "CMU_UNIT"]
+if TYPE_CHECKING:
+    from . import ReadOptions
+
+__all__ = ["read_trial", "BvhJoint", "read_bvh", "bvh_trial", "CMU_UNIT"]
 
 CMU_UNIT = 0.056444
 """Metres per unit of the CMU motion capture database's BVH conversion."""
@@ -303,3 +307,8 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
         methods=methods,
         anthropometrics={"bvh_unit": unit},
     )
+
+
+def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:
+    """The joint centres of a BVH file (the reader of the capture table, :mod:`gaitexport.capture`)."""
+    return bvh_trial(path, options.label_map, options.bvh_unit), {}

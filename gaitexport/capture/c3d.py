@@ -22,6 +22,7 @@ import struct
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import c3d as c3dlib
 import numpy as np
@@ -31,7 +32,11 @@ from ..files import open_regular
 from ..units import MM, unit_scale
 from .trial import MAX_RATE, MIN_RATE, Event
 
-__all__ = ["MarkerTrial", "read_c3d"]
+if TYPE_CHECKING:
+    from . import ReadOptions
+    from .trial import Trial
+
+__all__ = ["read_trial", "MarkerTrial", "read_c3d"]
 
 _PADDING = " \t\r\n\x00"
 # What the c3d package raises on corrupt bytes (an UnboundLocalError, a NameError, on a truncated
@@ -237,3 +242,10 @@ def read_c3d(path: str | Path) -> MarkerTrial:
     for index, label in enumerate(labels):
         markers.setdefault(label, xyz[:, index])
     return MarkerTrial(path, subject, rate, first_frame, markers, events, anthropometrics)
+
+
+def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:
+    """The joint centres of a C3D file (the reader of the capture table, :mod:`gaitexport.capture`)."""
+    from .joints import joint_centres
+
+    return joint_centres(read_c3d(path), options.label_map), {}

@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import CaptureError, SkeletonError
+from ..errors import CaptureError, InputError, SkeletonError
 from ..files import read_regular_text
 from ..skeleton import DOF_NAMES, Skeleton, forward_kinematics
 from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
-__all__ = ["read_mot", "read_osim_skeleton", "mot_trial"]
+if TYPE_CHECKING:
+    from . import ReadOptions
+
+__all__ = ["read_trial", "read_mot", "read_osim_skeleton", "mot_trial"]
 
 _MAX_SAMPLES = 1_000_000
 """Most samples of a resampled .mot cycle (2.8 hours at 100 Hz)."""
@@ -274,3 +278,18 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
         periodic=True,
     )
 
+
+def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:
+    """The joint centres of a ``.mot`` cycle through its OpenSim model: ``options.osim``, else the
+    ``.osim`` beside the file (the reader of the capture table, :mod:`gaitexport.capture`).
+
+    Raises
+    ------
+    InputError
+        No model given and none beside the file.
+    """
+    model = options.osim or next(iter(sorted(path.parent.glob("*.osim"))), None)
+    if model is None:
+        raise InputError(path, "model", "no OpenSim model (.osim) beside the .mot file",
+                         "put the model in the same folder or pass --osim FILE")
+    return mot_trial(path, read_osim_skeleton(model)), {"model": options.describe(model)}

@@ -6,13 +6,12 @@ poulaines are extracted from it without knowing where it came from.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Event", "Trial", "JOINTS", "file_sha256"]
+__all__ = ["Event", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
 
 MIN_RATE = 1.0
 """Slowest sampling of a capture accepted, samples per second."""
@@ -89,12 +88,3 @@ class Trial:
     def n_frames(self) -> int:
         """Number of samples."""
         return len(self.joints["pelvis"])
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes, hexadecimal."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
