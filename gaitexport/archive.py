@@ -10,7 +10,6 @@ timestamp: the same inputs give byte-identical assets.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from typing import Any
 
@@ -88,47 +87,3 @@ def check_record(record: Any, source: str) -> None:
         The first error, with its JSON path.
     """
     check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited")
-
-
-def read_asset(path) -> tuple[dict[str, Any], Any]:
-    """The record and the joint angles ((n_frames, 11), radians) archived in a USD or glTF asset.
-
-    Raises
-    ------
-    InputError
-        Not a gaitexport asset, or unreadable.
-    """
-    from pathlib import Path
-
-    import numpy as np
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "-", "no such file", "give a .usda/.usdc/.usdz/.gltf/.glb asset made by gaitexport")
-    suffix = path.suffix.lower()
-    try:
-        if suffix in (".usda", ".usdc", ".usdz"):
-            from pxr import Usd
-
-            stage = Usd.Stage.Open(str(path))
-            prim = stage.GetDefaultPrim() if stage else None
-            text = prim.GetAttribute("gaitexport:record").Get() if prim else None
-            angles = prim.GetAttribute("gaitexport:joint_angles").Get() if prim else None
-            if text is None or angles is None:
-                raise InputError(path, "gaitexport:record", "no hypothesis record in the asset", "give an asset made by gaitexport")
-            record, angles = json.loads(text), np.array(angles, float).reshape(-1, 11)
-        elif suffix in (".gltf", ".glb"):
-            import pygltflib
-
-            extras = pygltflib.GLTF2().load(str(path)).nodes[0].extras or {}
-            if "gaitexport:record" not in extras:
-                raise InputError(path, "nodes/0/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
-            record, angles = json.loads(extras["gaitexport:record"]), np.array(extras["gaitexport:joint_angles"], float)
-        else:
-            raise InputError(path, "-", f"unknown asset format {suffix!r}", "give a USD or glTF asset")
-    except InputError:
-        raise
-    except Exception as exc:  # the formats' libraries raise many kinds for damaged files
-        raise InputError(path, "-", f"cannot read the asset ({type(exc).__name__})", "give an intact asset") from None
-    check_record(record, str(path))
-    return record, angles

@@ -98,6 +98,8 @@ def _parser() -> _Parser:
     build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")
     build.add_argument("--osim", type=Path, help="OpenSim model for .mot files (default: the .osim beside them)")
     build.add_argument("--bvh-unit", type=float, help="metres per BVH unit (default: inferred from leg length)")
+    build.add_argument("--strict", action="store_true",
+                       help="fail, writing nothing, when any file cannot be read (default: list it as rejected)")
     build.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
     info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
     info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")

@@ -62,9 +62,11 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if rejection["side"] is not None:
             where = f"{rejection['side']} cycle, frames {rejection['frames'][0]}-{rejection['frames'][1]}"
             print(f"gaitexport: warning: {rejection['source']}: {where}: {rejection['reason']}", file=err)
-    for report in reports:
-        if report.error:
-            print(f"gaitexport: warning: {report.error}", file=err)
+    failed = [report for report in reports if report.error]
+    if args.strict and failed:
+        return error_line(f"{failed[0].error} (--strict: {len(failed)} file(s) failed, nothing written)", err)
+    for report in failed:
+        print(f"gaitexport: warning: {report.error}", file=err)
     if not document["walks"]:
         return error_line(f"{args.output}: walks: no walk could be built from {len(reports)} file(s); "
                       "see the warnings above, and give walking trials", err)
@@ -347,9 +349,9 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .archive import read_asset
+    from .export import read_record
 
-    record, angles = read_asset(args.asset)
+    record, _ = read_record(args.asset)
     json.dump(record, out, indent=1, sort_keys=True)
     out.write("\n")
     return 0
@@ -358,16 +360,16 @@ def inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     import numpy as np
 
-    from .archive import read_asset, record_of
+    from .archive import record_of
     from .database import load_database
     from .descriptor import target_from_document
     from .errors import DatabaseError
-    from .export import output_prefix, write_assets
+    from .export import output_prefix, read_record, write_assets
     from .ik import IKSettings
     from .motion import generate
     from .retarget import Hypotheses
 
-    record, archived = read_asset(args.asset)
+    record, archived = read_record(args.asset)
     database = load_database(args.db)
     if database.id != record["database"]["id"]:
         raise DatabaseError(args.db or "the embedded database", "id", f"is {database.id[:16]}, the asset cites "

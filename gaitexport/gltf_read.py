@@ -26,7 +26,7 @@ import numpy as np
 from .errors import SkeletonError
 from .files import MAX_FILE_BYTES, read_regular_bytes
 
-__all__ = ["scene_meshes"]
+__all__ = ["scene_meshes", "load_document"]
 
 MAX_JSON_DEPTH = 64
 """Deepest JSON nesting accepted (a glTF document needs about 6 levels)."""
@@ -432,3 +432,15 @@ def scene_meshes(path: str | Path) -> list[tuple[str, str, np.ndarray, np.ndarra
                 mesh_name = _member(path, scene.meshes[mesh_index], "name", f"/meshes/{mesh_index}", str) or ""
                 meshes.append((name, mesh_name, *read))
     return sorted(meshes, key=lambda m: m[0])
+
+
+def load_document(path: str | Path) -> dict:
+    """The JSON document of a glTF file (.gltf, or the JSON chunk of a .glb), its container and
+    nesting checked; no buffer or image is read.
+
+    Raises
+    ------
+    SkeletonError
+        Not a regular file, too big, not glTF, or JSON that is not valid or nested too deep.
+    """
+    return _load_document(Path(path))[0]

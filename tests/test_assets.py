@@ -3,6 +3,7 @@ accessors), .mot round trip, the archived record, determinism, atomic writes."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -12,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.archive import read_asset, record_of
+from gaitexport.archive import record_of
 from gaitexport.capture.opensim import read_mot
 from gaitexport.database import load_database
-from gaitexport.export import write_assets
+from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
 from gaitexport.measure import measure_files
 from gaitexport.motion import generate
@@ -207,7 +208,7 @@ def test_same_inputs_give_byte_identical_assets(lucy_walk, tmp_path):
 @pytest.mark.parametrize("name", ["lucy.usda", "lucy.glb"])
 def test_record_reads_back_and_validates(assets, lucy_walk, name):
     walk, record = lucy_walk
-    archived, angles = read_asset(assets[name])
+    archived, angles = read_record(assets[name])
     assert archived == record
     np.testing.assert_allclose(angles, walk.angles, atol=1e-12)
     assert archived["target"]["source_sha256"] == walk.target.source_sha256
@@ -222,7 +223,7 @@ def test_failed_write_leaves_nothing(lucy_walk, tmp_path, monkeypatch):
     def broken(*_):
         raise KeyboardInterrupt
 
-    monkeypatch.setitem(export.FORMATS, "csv", broken)
+    monkeypatch.setitem(export.FORMATS, "csv", dataclasses.replace(export.FORMATS["csv"], write=broken))
     with pytest.raises(KeyboardInterrupt):
         write_assets(walk, record, tmp_path / "lucy", ["usda", "glb", "csv"])
     assert list(tmp_path.iterdir()) == []

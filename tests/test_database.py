@@ -232,3 +232,17 @@ def test_segment_lengths_are_per_subject_across_trials(tmp_path):
         legs = {w["parameters"]["leg_length_m"] for w in document["walks"] if w["side"] == side}
         assert len(legs) == 1
         assert legs.pop() == pytest.approx(1.02 * getattr(walker.SKELETON, f"leg_{side}"), abs=1e-4)
+
+
+def test_db_build_keeps_the_good_files_and_strict_refuses_the_bad_one(captures, tmp_path):
+    output = tmp_path / "db.json"
+    code, _, err = run(["db", "build", str(captures), "-o", str(output), "-q"])
+    document = json.loads(output.read_text())
+    assert code == 0 and len(document["walks"]) >= 4
+    broken = [r for r in document["rejected"] if r["source"] == "broken.c3d"]
+    assert len(broken) == 1 and broken[0]["side"] is None and "not a readable C3D" in broken[0]["reason"]
+    strict = tmp_path / "strict.json"
+    code, _, err = run(["db", "build", str(captures), "-o", str(strict), "--strict"])
+    lines = [line for line in err.splitlines() if line.startswith("gaitexport: error: ")]
+    assert code == 2 and not strict.exists() and len(lines) == 1
+    assert "broken.c3d" in lines[0] and "--strict: 1 file(s) failed, nothing written" in lines[0]

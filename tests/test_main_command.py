@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.archive import read_asset
 from gaitexport.cli import main
+from gaitexport.export import read_record
 from gaitexport.skeleton import DOF_NAMES
 
 from test_target import FIXTURES
@@ -46,7 +46,7 @@ def test_lucy_walk_is_plausible(lucy):
     """As in the paper: hip flexion-extension and knee flexion dominate; the pelvis inclination is
     constant within a few degrees of the reference."""
     folder, _ = lucy
-    _, angles = read_asset(folder / "lucy_walk.usda")
+    _, angles = read_record(folder / "lucy_walk.usda")
     ranges = np.degrees(np.ptp(angles, axis=0))
     by_name = dict(zip(DOF_NAMES, ranges))
     dominant = min(by_name["hip_flexion_r"], by_name["hip_flexion_l"], by_name["knee_angle_r"], by_name["knee_angle_l"])
@@ -215,7 +215,7 @@ def test_reproduce_a_blended_walk_from_its_record(tmp_path):
     code, _, err = run([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "--blend", "3",
                         "-o", str(tmp_path / "blended"), "--format", "glb"])
     assert code == 0, err
-    record, _ = read_asset(tmp_path / "blended.glb")
+    record, _ = read_record(tmp_path / "blended.glb")
     assert record["retargeting"] == {"blend": 3, "placement": "segments"}
     assert len(record["chosen"]["x"]["blend"]) == 3
     code, out, err = run(["reproduce", str(tmp_path / "blended.glb"), "-o", str(tmp_path / "again"), "--format", "glb"])

@@ -3,6 +3,7 @@ SIGTERM and Ctrl-C, byte-identical assets in every format, ``-o`` resolution, on
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import os
 import signal
@@ -50,7 +51,8 @@ def fake_writers(monkeypatch) -> None:
         return write
 
     for name in EVERY_FORMAT:
-        monkeypatch.setitem(FORMATS, name, writer(["_angles.png", "_poulaines.png"] if name == "png" else [f".{name}"]))
+        written = writer(["_angles.png", "_poulaines.png"] if name == "png" else [f".{name}"])
+        monkeypatch.setitem(FORMATS, name, dataclasses.replace(FORMATS[name], write=written))
 
 
 def prepared(folder: Path) -> Path:
@@ -119,7 +121,7 @@ def test_an_interrupt_while_staging_leaves_nothing_and_removes_the_folder_it_mad
     def interrupted(*_):
         raise KeyboardInterrupt
 
-    monkeypatch.setitem(FORMATS, "csv", interrupted)
+    monkeypatch.setitem(FORMATS, "csv", dataclasses.replace(FORMATS["csv"], write=interrupted))
     with pytest.raises(KeyboardInterrupt):
         write_assets(None, {}, tmp_path / "made" / "here" / "lucy", EVERY_FORMAT)
     assert list(tmp_path.iterdir()) == []
@@ -137,6 +139,7 @@ def test_a_folder_where_an_asset_goes_is_refused_untouched(tmp_path, monkeypatch
 KILLED_WRITER = """
 import os, sys
 from pathlib import Path
+import dataclasses
 import gaitexport.export as export
 import gaitexport.writing as files
 
@@ -144,7 +147,7 @@ def write(walk, record, stem):
     return [files.atomic_write_bytes(stem, b"new")]
 
 for name in export.FORMATS:
-    export.FORMATS[name] = write
+    export.FORMATS[name] = dataclasses.replace(export.FORMATS[name], write=write)
 real, calls, die_at = os.replace, [0], int(sys.argv[2])
 
 def replace(source, target):
@@ -173,7 +176,7 @@ def test_a_kill_mid_commit_is_rolled_back_by_the_next_run(tmp_path, die_at):
 
 
 SLOW_MAIN = """
-import sys, time
+import dataclasses, sys, time
 from pathlib import Path
 import gaitexport.export as export
 from gaitexport.cli import main
@@ -181,12 +184,12 @@ from gaitexport.cli import main
 original = export.FORMATS["csv"]
 
 def slow(walk, record, stem):
-    written = original(walk, record, stem)
+    written = original.write(walk, record, stem)
     Path(sys.argv[1]).write_text("staged")
     time.sleep(60)
     return written
 
-export.FORMATS["csv"] = slow
+export.FORMATS["csv"] = dataclasses.replace(original, write=slow)
 sys.exit(main(sys.argv[2:]))
 """
 

@@ -1,60 +1,101 @@
-"""Writers of a walk's assets, one module per format, behind a table keyed by format name.
+"""Writers of a walk's assets, one module per format, behind a table keyed by format name
+(:data:`FORMATS`), and the readers of the record the assets carry.
 
 The writers are the only places that reorder quaternions or cast to float32.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import ExportError
+import numpy as np
+
+from ..errors import ExportError, InputError
 from ..motion import Motion
+from ..skeleton import N_DOF
 from ..writing import write_set
 
-__all__ = ["FORMATS", "DEFAULT_FORMATS", "write_assets", "output_prefix", "check_output"]
+__all__ = ["AssetFormat", "FORMATS", "DEFAULT_FORMATS", "write_assets", "read_record", "output_prefix", "check_output"]
 
 DEFAULT_FORMATS = ("usda", "glb")
 
 
-def _usd(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
-    from .usd import write_usd
+@dataclass(frozen=True)
+class AssetFormat:
+    """One row of :data:`FORMATS`: how a format is written and, when it carries the record, read back.
 
-    return [write_usd(walk, record, stem)]
+    Attributes
+    ----------
+    description : str
+        What the format is, for the command line's help.
+    write : callable
+        ``write(walk, record, path) -> list of Path``: the files written for ``path`` (its stem
+        names them; the figures are two files).
+    read_record : callable or None
+        ``read_record(path) -> (record, angles)``: the hypothesis record (a dict, not yet checked)
+        and the joint angles ((n_frames, 11) float, radians) an asset of this format carries.
+    """
 
-
-def _gltf(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
-    from .gltf import write_gltf
-
-    return [write_gltf(walk, record, stem)]
-
-
-def _mot(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
-    from .tables import write_mot
-
-    return [write_mot(walk, stem)]
-
-
-def _csv(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
-    from .tables import write_csv
-
-    return [write_csv(walk, stem)]
+    description: str
+    write: Callable[[Motion, dict[str, Any], Path], list[Path]]
+    read_record: Callable[[Path], tuple[dict[str, Any], np.ndarray]] | None = None
 
 
-def _png(walk: Motion, record: dict[str, Any], stem: Path) -> list[Path]:
-    from .plots import write_angles_png, write_poulaines_png
+def _deferred(module: str, function: str) -> Callable[..., Any]:
+    """``module.function`` of this package, imported on the first call (the writers' libraries are heavy)."""
 
-    base = stem.with_suffix("")
-    return [write_angles_png([walk], [walk.target.skeleton.name], base.with_name(base.name + "_angles.png")),
-            write_poulaines_png([walk], [walk.target.skeleton.name], base.with_name(base.name + "_poulaines.png"))]
+    def call(*args: Any) -> Any:
+        return getattr(importlib.import_module(f".{module}", __name__), function)(*args)
+
+    call.__qualname__ = call.__name__ = f"{module}.{function}"
+    return call
 
 
-FORMATS: dict[str, Callable[[Motion, dict[str, Any], Path], list[Path]]] = {
-    "usda": _usd, "usdc": _usd, "usdz": _usd, "glb": _gltf, "gltf": _gltf, "mot": _mot, "csv": _csv, "png": _png,
+FORMATS: dict[str, AssetFormat] = {
+    "usda": AssetFormat("UsdSkel, text", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
+    "usdc": AssetFormat("UsdSkel, binary", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
+    "usdz": AssetFormat("UsdSkel, packaged", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
+    "glb": AssetFormat("glTF 2.0, binary", _deferred("gltf", "write_gltf"), _deferred("gltf", "read_record")),
+    "gltf": AssetFormat("glTF 2.0, one JSON file", _deferred("gltf", "write_gltf"), _deferred("gltf", "read_record")),
+    "mot": AssetFormat("OpenSim coordinates, degrees", _deferred("tables", "write_mot")),
+    "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
+    "png": AssetFormat("figures of the angles and the poulaines", _deferred("plots", "write_png")),
 }
-"""Format name (the file extension) -> writer."""
+"""Format name (the file extension) -> its writer and record reader. Adding a format: a module in
+this package with a ``write_<name>(walk, record, path) -> list[Path]`` function (and, if its files
+carry the record, ``read_record(path)``), and one row here."""
+
+
+def read_record(path: str | Path) -> tuple[dict[str, Any], np.ndarray]:
+    """The hypothesis record and joint angles ((n_frames, 11), radians) of an asset, by its extension,
+    the record checked against ``schemas/hypothesis.schema.json``.
+
+    Raises
+    ------
+    InputError
+        Not a format that carries a record, not a gaitexport asset, damaged, or a record that fails
+        its schema.
+    """
+    from ..archive import check_record
+
+    path = Path(path)
+    entry = FORMATS.get(path.suffix.lower().lstrip("."))
+    if entry is None or entry.read_record is None:
+        readable = ", ".join(f".{name}" for name, row in FORMATS.items() if row.read_record)
+        raise InputError(path, "-", f"not an asset that carries a record ({path.suffix or 'no extension'})",
+                         f"give a {readable} asset made by gaitexport")
+    record, angles = entry.read_record(path)
+    check_record(record, str(path))
+    angles = np.asarray(angles, dtype=float)
+    if angles.ndim != 2 or angles.shape[1] != N_DOF or len(angles) != record["timing"]["frames"]:
+        raise InputError(path, "gaitexport:joint_angles", f"{angles.shape} angles for {record['timing']['frames']} "
+                         f"frames of {N_DOF} DOFs", "give an asset made by gaitexport, unedited")
+    return record, angles
 
 
 def output_prefix(requested: str | Path | None, default_name: str, formats: list[str]) -> Path:
@@ -116,7 +157,7 @@ def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: li
     def stage(scratch: Path) -> list[Path]:
         staged: list[Path] = []
         for name in formats:
-            staged += FORMATS[name](walk, record, scratch / f"{prefix.name}.{name}")
+            staged += FORMATS[name].write(walk, record, scratch / f"{prefix.name}.{name}")
         return staged
 
     return write_set(prefix.parent, prefix.name, stage)

@@ -29,12 +29,13 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import ExportError
+from ..errors import ExportError, InputError
+from ..files import parse_json
 from ..motion import Motion
 from ..writing import atomic_write_bytes
 from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
-__all__ = ["write_gltf", "GLTF_SUFFIXES", "TO_GLTF"]
+__all__ = ["write_gltf", "read_record", "GLTF_SUFFIXES", "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -227,8 +228,8 @@ def build_gltf(walk: Motion, record: dict[str, Any]):
     return gltf, bytes(buffer.data)
 
 
-def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
-    """Write the walk as .gltf (one file, data URI) or .glb, atomically."""
+def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
+    """Write the walk as .gltf (one file, data URI) or .glb, atomically; the file written."""
     import pygltflib as g
 
     path = Path(path)
@@ -244,4 +245,30 @@ def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
         uri = "data:application/octet-stream;base64," + base64.b64encode(data).decode("ascii")
         gltf.buffers.append(g.Buffer(byteLength=len(data), uri=uri))
         payload = gltf.gltf_to_json().encode("utf-8")
-    return atomic_write_bytes(path, payload)
+    return [atomic_write_bytes(path, payload)]
+
+
+def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
+    """The record and joint angles ((n_frames, 11), radians) in the extras of a glTF asset's first node.
+
+    The file is read by :mod:`gaitexport.gltf_read` (its container and JSON checked; no buffer read).
+
+    Raises
+    ------
+    InputError
+        Not readable as glTF, or without a record.
+    """
+    from ..gltf_read import load_document
+
+    document = load_document(path)
+    nodes = document.get("nodes")
+    extras = nodes[0].get("extras") if isinstance(nodes, list) and nodes and isinstance(nodes[0], dict) else None
+    if not isinstance(extras, dict) or not isinstance(extras.get("gaitexport:record"), str):
+        raise InputError(path, "/nodes/0/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
+    angles = extras.get("gaitexport:joint_angles")
+    try:
+        angles = np.asarray(angles, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(path, "/nodes/0/extras/gaitexport:joint_angles", "not a table of numbers",
+                         "give an asset made by gaitexport, unedited") from None
+    return parse_json(extras["gaitexport:record"], path, "a hypothesis record", InputError), angles

@@ -14,7 +14,7 @@ from ..motion import Motion
 from ..skeleton import DOF_NAMES
 from ..writing import atomic_write_bytes
 
-__all__ = ["write_angles_png", "write_poulaines_png"]
+__all__ = ["write_png", "write_angles_png", "write_poulaines_png"]
 
 _PANELS = [("pelvis", ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]),
            ("hips", ["hip_flexion_", "hip_adduction_", "hip_rotation_"]), ("knees", ["knee_angle_"])]
@@ -82,3 +82,11 @@ def write_poulaines_png(walks: Sequence[Motion], labels: Sequence[str], path: st
     axes[2].legend(fontsize=7)
     figure.tight_layout()
     return _save(figure, Path(path))
+
+
+def write_png(walk: Motion, record: dict, path: str | Path) -> list[Path]:
+    """The walk's two figures, ``<stem>_angles.png`` and ``<stem>_poulaines.png``; the files written."""
+    base = Path(path).with_suffix("")
+    name = walk.target.skeleton.name
+    return [write_angles_png([walk], [name], base.with_name(base.name + "_angles.png")),
+            write_poulaines_png([walk], [name], base.with_name(base.name + "_poulaines.png"))]

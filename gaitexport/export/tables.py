@@ -25,8 +25,8 @@ def _number(value: float) -> str:
     return f"{value:.8f}".rstrip("0").rstrip(".") if abs(value) > 0 else "0"
 
 
-def write_mot(walk: Motion, path: str | Path) -> Path:
-    """Write the joint angles as an OpenSim .mot file, atomically."""
+def write_mot(walk: Motion, record: dict, path: str | Path) -> list[Path]:
+    """Write the joint angles as an OpenSim .mot file, atomically; the file written."""
     path = Path(path)
     translations = np.stack([walk.root[:, 0], walk.root[:, 2], -walk.root[:, 1]], axis=1)
     table = np.column_stack([walk.time, np.degrees(walk.angles), translations])
@@ -36,11 +36,11 @@ def write_mot(walk: Motion, path: str | Path) -> Path:
     out.write("\t".join(names) + "\n")
     for row in table:
         out.write("\t".join(_number(v) for v in row) + "\n")
-    return atomic_write_text(path, out.getvalue())
+    return [atomic_write_text(path, out.getvalue())]
 
 
-def write_csv(walk: Motion, path: str | Path) -> Path:
-    """Write time, angles, root and ankles as CSV (units in the headers), atomically."""
+def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
+    """Write time, angles, root and ankles as CSV (units in the headers), atomically; the file written."""
     chain = walk.chain
     columns = {"time_s": walk.time}
     for index, name in enumerate(DOF_NAMES):
@@ -53,4 +53,4 @@ def write_csv(walk: Motion, path: str | Path) -> Path:
             columns[f"ankle_{side}_{name}_m"] = ankle[:, axis]
     lines = [",".join(columns)]
     lines += [",".join(_number(columns[key][k]) for key in columns) for k in range(len(walk.time))]
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    return [atomic_write_text(path, "\n".join(lines) + "\n")]

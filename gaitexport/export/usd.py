@@ -30,11 +30,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import ExportError
+from ..errors import ExportError, InputError
+from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
+from ..skeleton import N_DOF
 from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
-__all__ = ["write_usd", "USD_SUFFIXES"]
+__all__ = ["write_usd", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
+
+MAX_ASSET_BYTES = 1 << 30
+"""The largest asset whose record is read, bytes."""
 
 USD_SUFFIXES = (".usda", ".usdc", ".usdz")
 
@@ -196,8 +201,8 @@ def _fix_zip_times(package: Path) -> None:
     package.write_bytes(bytes(data))
 
 
-def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
-    """Write the walk as .usda, .usdc or .usdz (by extension), atomically."""
+def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
+    """Write the walk as .usda, .usdc or .usdz (by extension), atomically; the file written."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in USD_SUFFIXES:
@@ -221,5 +226,34 @@ def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> Path:
             os.replace(layer_path, path)
     except OSError as exc:
         raise ExportError(path, "-", f"cannot write ({exc.strerror})", "choose a folder that exists and is writable") from None
-    return path
+    return [path]
+
+
+def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
+    """The record (JSON of ``gaitexport:record``) and joint angles ((n_frames, 11), radians) of a USD asset.
+
+    Only the asset's own root layer is opened (no sublayer, reference or payload it names is
+    read), after the file is checked to be a regular file of bounded size.
+
+    Raises
+    ------
+    InputError
+        Not readable as USD, or without a record.
+    """
+    from pxr import Sdf, Tf
+
+    read_regular_bytes(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(str(path))
+    except Tf.ErrorException as exc:
+        problem = str(exc).strip().splitlines()[-1][:100] if str(exc).strip() else "unreadable"
+        raise InputError(path, "-", f"not a readable USD layer ({problem})", "give an intact asset") from None
+    prim = layer.GetPrimAtPath(Sdf.Path.absoluteRootPath.AppendChild(layer.defaultPrim)) if (
+        layer is not None and Sdf.Path.IsValidIdentifier(layer.defaultPrim)) else None
+    text = prim.attributes.get("gaitexport:record") if prim else None
+    angles = prim.attributes.get("gaitexport:joint_angles") if prim else None
+    if text is None or angles is None or not isinstance(text.default, str) or angles.default is None:
+        raise InputError(path, "gaitexport:record", "no hypothesis record in the asset", "give an asset made by gaitexport")
+    record = parse_json(text.default, path, "a hypothesis record", InputError)
+    return record, np.asarray(angles.default, dtype=float).reshape(-1, N_DOF)
 
