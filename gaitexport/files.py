@@ -155,9 +155,16 @@ def _finite(text: str) -> float:
     return value
 
 
+def _bounded_int(text: str) -> int:
+    value = int(text)
+    if abs(value) >= 1 << 63:
+        raise ValueError(f"{text[:20]}... is beyond the 64-bit integers")
+    return value
+
+
 def parse_json(data: bytes | str, source: str | Path, what: str, error: type[InputError] = InputError) -> Any:
     """Parse JSON strictly: UTF-8, finite numbers only (no ``NaN``, ``Infinity`` or ``1e999``),
-    nesting bounded by the interpreter's recursion limit.
+    integers within 64 bits, nesting bounded by the interpreter's recursion limit.
 
     Raises
     ------
@@ -166,7 +173,7 @@ def parse_json(data: bytes | str, source: str | Path, what: str, error: type[Inp
     """
     try:
         text = data.decode("utf-8") if isinstance(data, bytes) else data
-        return json.loads(text, parse_constant=_no_constant, parse_float=_finite)
+        return json.loads(text, parse_constant=_no_constant, parse_float=_finite, parse_int=_bounded_int)
     except UnicodeDecodeError as exc:
         raise error(source, "-", f"not UTF-8 text (byte {exc.start})", f"give {what}") from None
     except json.JSONDecodeError as exc:

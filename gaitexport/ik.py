@@ -354,7 +354,9 @@ def _pairs(dofs_per_segment: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _limit_gradient(chain: _Chain, q: np.ndarray) -> np.ndarray:
-    """Gradient of ``sum((max - min)^2 / (4 (max - q)(q - min)))``, (11,) per radian."""
+    """Gradient of ``sum((max - min)^2 / (4 (max - q)(q - min)))``, (11,) per radian, at ``q`` kept
+    within the limits' inner margins (it is infinite at the limits themselves)."""
+    q = np.minimum(np.maximum(q, chain.inside_lower), chain.inside_upper)
     return chain.quarter_span_squared * (2.0 * q - chain.limit_sum) / ((chain.upper - q) * (q - chain.lower)) ** 2
 
 

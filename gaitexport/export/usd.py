@@ -242,18 +242,38 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     """
     from pxr import Sdf, Tf
 
-    read_regular_bytes(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
+    data = read_regular_bytes(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
+    if path.suffix.lower() == ".usda":
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(path, "-", f"not UTF-8 text (byte {exc.start})", "give an intact asset") from None
     try:
-        layer = Sdf.Layer.OpenAsAnonymous(str(path))
-    except Tf.ErrorException as exc:
-        problem = str(exc).strip().splitlines()[-1][:100] if str(exc).strip() else "unreadable"
-        raise InputError(path, "-", f"not a readable USD layer ({problem})", "give an intact asset") from None
-    prim = layer.GetPrimAtPath(Sdf.Path.absoluteRootPath.AppendChild(layer.defaultPrim)) if (
-        layer is not None and Sdf.Path.IsValidIdentifier(layer.defaultPrim)) else None
-    text = prim.attributes.get("gaitexport:record") if prim else None
-    angles = prim.attributes.get("gaitexport:joint_angles") if prim else None
-    if text is None or angles is None or not isinstance(text.default, str) or angles.default is None:
+        text, angles = _record_values(Sdf.Layer.OpenAsAnonymous(str(path)))
+    except (Tf.ErrorException, UnicodeDecodeError, ValueError, TypeError, RuntimeError):
+        # a damaged layer: pxr's messages may hold the file's undecodable bytes, so none is shown
+        raise InputError(path, "-", "not a readable USD layer", "give an intact asset") from None
+    if text is None or angles is None:
         raise InputError(path, "gaitexport:record", "no hypothesis record in the asset", "give an asset made by gaitexport")
-    record = parse_json(text.default, path, "a hypothesis record", InputError)
-    return record, np.asarray(angles.default, dtype=float).reshape(-1, N_DOF)
+    try:
+        angles = np.asarray(angles, dtype=float).reshape(-1, N_DOF)
+    except ValueError:
+        raise InputError(path, "gaitexport:joint_angles", f"{np.size(angles)} values are not rows of {N_DOF} "
+                         "angles", "give an asset made by gaitexport, unedited") from None
+    return parse_json(text, path, "a hypothesis record", InputError), angles
+
+
+def _record_values(layer: Any) -> tuple[str | None, Any]:
+    """The record's JSON and the joint angles' values in a layer's default prim (None where absent)."""
+    from pxr import Sdf
+
+    if layer is None or not Sdf.Path.IsValidIdentifier(layer.defaultPrim):
+        return None, None
+    prim = layer.GetPrimAtPath(Sdf.Path.absoluteRootPath.AppendChild(layer.defaultPrim))
+    if prim is None:
+        return None, None
+    text, angles = (prim.attributes.get(name) for name in ("gaitexport:record", "gaitexport:joint_angles"))
+    text = text.default if text is not None else None
+    angles = angles.default if angles is not None else None
+    return (text if isinstance(text, str) else None), (list(angles) if angles is not None else None)
 
