@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from gaitexport.database import load_database  # noqa: E402
 from gaitexport.measure import measure_files  # noqa: E402
-from gaitexport.motion import generate  # noqa: E402
+from gaitexport.pipeline import generate  # noqa: E402
 from gaitexport.retarget import Hypotheses  # noqa: E402
 
 

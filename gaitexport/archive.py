@@ -5,23 +5,22 @@ skeleton (its values, its source file and that file's SHA-256); the hypotheses w
 the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
 the timing; the solver settings; and the metrics (IK maximum error, reach margin). It holds no
 timestamp: the same inputs give byte-identical assets.
+
+This module is the record's schema, building and reading only: it imports nothing above the
+ground floor (errors, schema, units); :mod:`gaitexport.pipeline` gives it the parts.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
 from . import __version__
-from .database import Database
-from .descriptor import descriptor_from_target
 from .errors import InputError
-from .motion import Motion
 from .schema import check_document
 from .units import CM
 
-__all__ = ["record_of", "check_record", "FORMAT"]
+__all__ = ["build_record", "record_hypotheses", "check_record", "FORMAT"]
 
 FORMAT = "gaitexport-hypothesis"
 
@@ -38,44 +37,61 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def record_of(walk: Motion, database: Database) -> dict[str, Any]:
-    """The hypothesis record of a walk (JSON-ready, validated against its schema)."""
-    h = walk.hypotheses
-    result = walk.retargeted
-    skeleton = walk.target.skeleton
+def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: dict[str, Any],
+                 retargeting: dict[str, Any], chosen: dict[str, Any], corrections: dict[str, Any],
+                 timing: dict[str, Any], solver: dict[str, Any], metrics: dict[str, Any]) -> dict[str, Any]:
+    """The hypothesis record from its parts (see the module docstring), JSON-ready: numpy values made
+    plain, floats to 12 significant digits, validated against its schema.
+
+    Parameters
+    ----------
+    target : dict
+        ``descriptor`` (the skeleton as a descriptor document), ``source``, ``source_sha256``, ``defaults``.
+    hypotheses : dict
+        SI values: ``step``, ``spacing``, ``stance_height`` (m), ``rest_hip``, ``rest_knee`` (rad),
+        ``speed`` (m/s), ``cadence`` (steps/min) and ``froude``, the last two possibly None.
+    database, retargeting, chosen, corrections, timing, solver, metrics : dict
+        As the schema names them.
+
+    Raises
+    ------
+    InputError
+        A part that fails the schema (a bug of the caller).
+    """
     record = {
         "format": FORMAT,
         "version": 1,
         "gaitexport": __version__,
-        "target": {
-            "descriptor": descriptor_from_target(walk.target),
-            "source": walk.target.source,
-            "source_sha256": walk.target.source_sha256,
-            "defaults": list(walk.target.defaults),
-        },
+        "target": target,
         "hypotheses": {
-            "step_cm": h.step / CM,
-            "spacing_cm": h.spacing / CM,
-            "stance_height_cm": h.stance_height / CM,
-            "rest_stance_deg": {"hip": math.degrees(skeleton.rest_hip), "knee": math.degrees(skeleton.rest_knee)},
-            "speed_m_s": h.speed,
-            "cadence_steps_min": h.cadence,
-            "froude": h.froude,
+            "step_cm": hypotheses["step"] / CM,
+            "spacing_cm": hypotheses["spacing"] / CM,
+            "stance_height_cm": hypotheses["stance_height"] / CM,
+            "rest_stance_deg": {"hip": math.degrees(hypotheses["rest_hip"]),
+                                "knee": math.degrees(hypotheses["rest_knee"])},
+            "speed_m_s": hypotheses["speed"],
+            "cadence_steps_min": hypotheses["cadence"],
+            "froude": hypotheses["froude"],
         },
-        "database": {"id": database.id, "name": database.name, "walks": len(database.walks)},
-        "retargeting": {"blend": result.blend, "placement": result.placement},
-        "chosen": result.chosen,
-        "corrections": result.corrections,
-        "timing": {"duration_s": result.duration, "how": result.timing,
-                   "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
-                   "frames": len(walk.time)},
-        "solver": dataclasses.asdict(walk.ik.settings),
-        "metrics": {"ik_max_error_mm": walk.ik.max_error * 1000, "reach_margin_cm": result.reach_margin / CM,
-                    "double_support": [list(pair) for pair in result.double_support]},
+        "database": database,
+        "retargeting": retargeting,
+        "chosen": chosen,
+        "corrections": corrections,
+        "timing": timing,
+        "solver": solver,
+        "metrics": metrics,
     }
     record = _clean(record)
     check_record(record, "record")
     return record
+
+
+def record_hypotheses(record: dict[str, Any]) -> dict[str, Any]:
+    """The hypotheses of a checked record in SI units (the inverse of :func:`build_record`'s):
+    ``step``, ``spacing``, ``stance_height`` (m), ``speed`` (m/s), ``cadence``, ``froude``."""
+    h = record["hypotheses"]
+    return {"step": h["step_cm"] * CM, "spacing": h["spacing_cm"] * CM, "stance_height": h["stance_height_cm"] * CM,
+            "speed": h["speed_m_s"], "cadence": h["cadence_steps_min"], "froude": h["froude"]}
 
 
 def check_record(record: Any, source: str) -> None:

@@ -268,22 +268,16 @@ def _print_report(report: dict, out: TextIO) -> None:
 
 
 def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """The main job: measure or read the target, retarget, solve, write the assets, report."""
-    from .archive import record_of
+    """The main job: measure or read the target, run the pipeline, write the assets, report."""
     from .database import load_database
-    from .export import check_output, output_prefix, write_assets
-    from .ik import IKSettings
-    from .motion import generate
+    from .export import check_output, output_prefix
+    from .pipeline import RunSettings, run
     from .retarget import Hypotheses, default_step_spacing
 
-    formats = [f.strip().lower() for f in args.format.split(",") if f.strip()]
-    first = args.inputs[0]
-    prefix = output_prefix(args.output, f"{first.stem}_walk", formats)
+    formats = _formats(args.format)
+    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_walk", formats)
     check_output(prefix, formats)
-    target, warnings = _target_of(args.inputs, args.units)
-    for warning in warnings:
-        print(f"gaitexport: warning: {warning}", file=err)
-    target = _with_stance(target, args.stance)
+    target = _target(args, err)
     database = load_database(args.db)
     notes = []
     step, spacing = default_step_spacing(database, target.skeleton)
@@ -296,11 +290,9 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
-    walk = generate(database, target, hypotheses, fps=args.fps, cycles=args.cycles, settings=IKSettings(),
-                    blend=args.blend)
-    record = record_of(walk, database)
-    outputs = write_assets(walk, record, prefix, formats)
-    report = _report(walk, record, outputs, notes)
+    done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend),
+               prefix, formats)
+    report = _report(done.walk, done.record, done.outputs, notes)
     if args.json:
         json.dump(report, out, indent=1)
         out.write("\n")
@@ -309,22 +301,36 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database
-    from .export import check_output, output_prefix
-    from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
-    from .writing import write_set
+def _formats(text: str) -> list[str]:
+    """The formats of a ``--format`` option, lower case, each once."""
+    return list(dict.fromkeys(f.strip().lower() for f in text.split(",") if f.strip()))
 
-    steps, spacings = parse_range(args.step, "step"), parse_range(args.spacing, "spacing")
-    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png"])
-    check_output(prefix, [])
-    if args.jobs is not None and args.jobs < 1:
-        raise GaitExportError("--jobs", str(args.jobs), "is not positive", "give 1 or more")
+
+def _target(args: argparse.Namespace, err: TextIO):
+    """The target of the inputs with the ``--stance`` option applied; its warnings printed."""
     target, warnings = _target_of(args.inputs, args.units)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
-    target = _with_stance(target, args.stance)
+    return _with_stance(target, args.stance)
+
+
+def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .database import load_database
+    from .export import check_output, output_prefix
+    from .pipeline import RunSettings
+    from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
+    from .writing import write_set
+
+    steps = [cm_to_m(value) for value in parse_range(args.step, "step")]
+    spacings = [cm_to_m(value) for value in parse_range(args.spacing, "spacing")]
+    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png"])
+    check_output(prefix, [])
+    if args.jobs is not None and args.jobs < 1:
+        raise GaitExportError("-", "jobs", f"{args.jobs} is not positive", "give 1 or more")
+    target = _target(args, err)
     load_database(args.db)  # a bad database is the user's error here, not the workers'
+    settings = RunSettings(fps=args.fps)
+    settings.check()
     stance_height = _metres(args.stance_height)
 
     def progress(done: int, total: int) -> None:
@@ -333,7 +339,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             err.write("\n" if done == total else "")
             err.flush()
 
-    outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, args.fps, stance_height,
+    outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, settings, stance_height,
                          args.jobs, progress)
     table, plot = write_set(prefix.parent, prefix.name, lambda new: [
         write_sweep_csv(outcomes, new / f"{prefix.name}.csv"),
@@ -358,39 +364,17 @@ def inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    import numpy as np
-
-    from .archive import record_of
     from .database import load_database
-    from .descriptor import target_from_document
-    from .errors import DatabaseError
     from .export import output_prefix, read_record, write_assets
-    from .ik import IKSettings
-    from .motion import generate
-    from .retarget import Hypotheses
+    from .pipeline import REPRODUCE_TOLERANCE, record_of, rerun
 
     record, archived = read_record(args.asset)
     database = load_database(args.db)
-    if database.id != record["database"]["id"]:
-        raise DatabaseError(args.db or "the embedded database", "id", f"is {database.id[:16]}, the asset cites "
-                            f"{record['database']['id'][:16]}", "give the asset's database with --db")
-    t = record["target"]
-    target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
-    h = record["hypotheses"]
-    hypotheses = Hypotheses(step=cm_to_m(h["step_cm"]), spacing=cm_to_m(h["spacing_cm"]),
-                            stance_height=cm_to_m(h["stance_height_cm"]), speed=h["speed_m_s"],
-                            cadence=h["cadence_steps_min"], froude=h["froude"])
-    settings = IKSettings(**record["solver"])
-    walk = generate(database, target, hypotheses, fps=record["timing"]["fps"], cycles=record["timing"]["cycles"],
-                    settings=settings, **record["retargeting"])
-    difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else float("inf")
-    if difference > 1e-6:
-        raise GaitExportError(args.asset, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",
-                              "check the gaitexport version and the database the asset cites")
-    formats = [f.strip() for f in args.format.split(",")]
+    walk, difference = rerun(record, archived, database, args.asset)
+    formats = _formats(args.format)
     outputs = write_assets(walk, record_of(walk, database), output_prefix(args.output, args.asset.stem, formats), formats)
     print(f"reproduced {args.asset}: joint angles equal to the archived ones within {difference:.2g} rad "
-          f"(tolerance 1e-6)", file=out)
+          f"(tolerance {REPRODUCE_TOLERANCE:g})", file=out)
     for path in outputs:
         print(f"wrote    {path}", file=out)
     return 0

@@ -22,9 +22,10 @@ import numpy as np
 from .database import Database, load_database
 from .descriptor import Target
 from .errors import GaitExportError, HypothesisError
-from .motion import generate
+from .pipeline import RunSettings, generate
 from .retarget import Hypotheses
 from .skeleton import DOF_NAMES
+from .units import MM, m_to_cm
 from .writing import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
@@ -64,25 +65,52 @@ def parse_range(text: str, field: str) -> list[float]:
 
 @dataclass(frozen=True)
 class Outcome:
-    """What one hypothesis gave."""
+    """What one hypothesis gave (SI units; the table converts).
 
-    step_cm: float
-    spacing_cm: float
+    Attributes
+    ----------
+    step, spacing : float
+        The hypothesis, metres.
+    feasible : bool
+    reason : str
+        Why not, when not.
+    chosen : dict of str to str
+        The nearest walk per axis.
+    ranges_deg : dict of str to float
+        Each DOF's range over the cycle, degrees.
+    ik_max_error, reach_margin : float
+        Metres (NaN when infeasible).
+    hip_flexion_deg, knee_angle_deg : list of float
+        The right side's curves over the cycle, degrees.
+    """
+
+    step: float
+    spacing: float
     feasible: bool
     reason: str
     chosen: dict[str, str]
     ranges_deg: dict[str, float]
-    ik_max_error_mm: float
-    reach_margin_cm: float
+    ik_max_error: float
+    reach_margin: float
     hip_flexion_deg: list[float]
     knee_angle_deg: list[float]
+
+    @property
+    def step_cm(self) -> float:
+        """The step, centimetres (the table's unit)."""
+        return m_to_cm(self.step)
+
+    @property
+    def spacing_cm(self) -> float:
+        """The spacing, centimetres (the table's unit)."""
+        return m_to_cm(self.spacing)
 
     def row(self) -> dict[str, Any]:
         """The outcome as one CSV row."""
         row = {"step_cm": self.step_cm, "spacing_cm": self.spacing_cm, "feasible": self.feasible,
                "reason": self.reason, "chosen_x": self.chosen.get("x", ""), "chosen_y": self.chosen.get("y", ""),
-               "chosen_z": self.chosen.get("z", ""), "ik_max_error_mm": self.ik_max_error_mm,
-               "reach_margin_cm": self.reach_margin_cm}
+               "chosen_z": self.chosen.get("z", ""), "ik_max_error_mm": self.ik_max_error / MM,
+               "reach_margin_cm": m_to_cm(self.reach_margin)}
         row.update({f"range_{name}_deg": self.ranges_deg.get(name, float("nan")) for name in DOF_NAMES})
         return row
 
@@ -90,35 +118,34 @@ class Outcome:
 _WORKER: dict[str, Any] = {}
 
 
-def _init(database_path: str | None, target: Target, fps: float, stance_height: float | None) -> None:
-    _WORKER.update(database=load_database(database_path), target=target, fps=fps, stance_height=stance_height)
+def _init(database_path: str | None, target: Target, settings: RunSettings, stance_height: float | None) -> None:
+    _WORKER.update(database=load_database(database_path), target=target, settings=settings,
+                   stance_height=stance_height)
 
 
-def _one(step_cm: float, spacing_cm: float) -> Outcome:
+def _one(step: float, spacing: float) -> Outcome:
     database: Database = _WORKER["database"]
-    hypotheses = Hypotheses(step=step_cm / 100, spacing=spacing_cm / 100, stance_height=_WORKER["stance_height"])
+    hypotheses = Hypotheses(step=step, spacing=spacing, stance_height=_WORKER["stance_height"])
     try:
-        walk = generate(database, _WORKER["target"], hypotheses, fps=_WORKER["fps"])
+        walk = generate(database, _WORKER["target"], hypotheses, _WORKER["settings"])
     except GaitExportError as error:
-        return Outcome(step_cm, spacing_cm, False, f"{error.problem}; {error.remedy}", {}, {}, float("nan"),
-                       float("nan"), [], [])
+        return Outcome(step, spacing, False, f"{error.problem}; {error.remedy}", {}, {}, math.nan, math.nan, [], [])
     ranges = dict(zip(DOF_NAMES, np.degrees(np.ptp(walk.angles, axis=0)).tolist()))
     chosen = {axis: c["walk"] for axis, c in walk.retargeted.chosen.items()}
     hip = np.degrees(walk.angles[:, DOF_NAMES.index("hip_flexion_r")]).tolist()
     knee = np.degrees(walk.angles[:, DOF_NAMES.index("knee_angle_r")]).tolist()
-    return Outcome(step_cm, spacing_cm, True, "", chosen, ranges, walk.ik.max_error * 1000,
-                   walk.retargeted.reach_margin * 100, hip, knee)
+    return Outcome(step, spacing, True, "", chosen, ranges, walk.ik.max_error, walk.retargeted.reach_margin, hip, knee)
 
 
-def run_sweep(target: Target, steps_cm: list[float], spacings_cm: list[float], database_path: str | None = None,
-              fps: float = 24.0, stance_height: float | None = None, jobs: int | None = None,
+def run_sweep(target: Target, steps: list[float], spacings: list[float], database_path: str | None = None,
+              settings: RunSettings | None = None, stance_height: float | None = None, jobs: int | None = None,
               progress=None) -> list[Outcome]:
-    """Every (step, spacing) hypothesis, in parallel processes (``jobs``, default: the cores)."""
-    grid = [(s, w) for s in steps_cm for w in spacings_cm]
+    """Every (step, spacing) hypothesis (metres), in parallel processes (``jobs``, default: the cores)."""
+    grid = [(s, w) for s in steps for w in spacings]
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(grid)))
     outcomes: list[Outcome] = []
     with ProcessPoolExecutor(max_workers=jobs, initializer=_init,
-                             initargs=(database_path, target, fps, stance_height)) as pool:
+                             initargs=(database_path, target, settings or RunSettings(), stance_height)) as pool:
         for done, outcome in enumerate(pool.map(_one, *zip(*grid)), start=1):
             outcomes.append(outcome)
             if progress:

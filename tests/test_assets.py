@@ -13,13 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.archive import record_of
 from gaitexport.capture.opensim import read_mot
 from gaitexport.database import load_database
 from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
 from gaitexport.measure import measure_files
-from gaitexport.motion import generate
+from gaitexport.pipeline import RunSettings, generate, record_of
 from gaitexport.retarget import Hypotheses
 from gaitexport.skeleton import DOF_NAMES
 
@@ -32,7 +31,7 @@ DATABASE = load_database()
 @pytest.fixture(scope="module")
 def lucy_walk():
     target, _ = measure_files(FIXTURES / "lucy.glb")
-    walk = generate(DATABASE, target, Hypotheses(step=0.35, spacing=0.04), cycles=2)
+    walk = generate(DATABASE, target, Hypotheses(step=0.35, spacing=0.04), RunSettings(cycles=2))
     return walk, record_of(walk, DATABASE)
 
 
@@ -199,7 +198,7 @@ def test_same_inputs_give_byte_identical_assets(lucy_walk, tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     first = write_assets(walk, record, tmp_path / "a" / "walk", formats)
-    again = generate(DATABASE, walk.target, Hypotheses(step=0.35, spacing=0.04), cycles=2)
+    again = generate(DATABASE, walk.target, Hypotheses(step=0.35, spacing=0.04), RunSettings(cycles=2))
     second = write_assets(again, record_of(again, DATABASE), tmp_path / "b" / "walk", formats)
     for a, b in zip(first, second):
         assert a.read_bytes() == b.read_bytes(), a.name

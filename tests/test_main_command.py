@@ -202,7 +202,7 @@ def test_sweep_grid_csv_and_plot(tmp_path):
     (["--step", "nan:40:1", "--spacing", "4"], "--step: nan:40:1 is not START:STOP:INCREMENT (finite"),
     (["--step", "30", "--spacing", "inf"], "--spacing: inf is not START:STOP:INCREMENT (finite"),
     (["--step", "30:40:0", "--spacing", "4"], "--step: 30:40:0 is not START:STOP:INCREMENT"),
-    (["--step", "30", "--spacing", "4", "--jobs", "0"], "--jobs: 0: is not positive"),
+    (["--step", "30", "--spacing", "4", "--jobs", "0"], "--jobs: 0 is not positive"),
 ])
 def test_sweep_bad_options(tmp_path, argv, message):
     code, _, err = run(["sweep", str(FIXTURES / "lucy.json"), *argv, "-o", str(tmp_path / "s")])

@@ -16,13 +16,12 @@ from pathlib import Path
 import pytest
 
 import gaitexport.writing as files
-from gaitexport.archive import record_of
 from gaitexport.cli import main
 from gaitexport.database import load_database
 from gaitexport.errors import ExportError, InputError
 from gaitexport.export import FORMATS, output_prefix, write_assets
 from gaitexport.measure import measure_files
-from gaitexport.motion import generate
+from gaitexport.pipeline import generate, record_of
 from gaitexport.retarget import Hypotheses
 from gaitexport.writing import SCRATCH_NAME, sweep_stale_scratch
 

@@ -1,0 +1,196 @@
+"""One run of the method: hypotheses (SI) -> retarget -> timing -> inverse kinematics -> the record
+-> the writers.
+
+The main command, ``reproduce`` and ``sweep`` all run through here; units are SI (the command line
+converts its centimetres and degrees before calling). A run is set by :class:`RunSettings` (frame
+rate, cycles, blending, the solver); :func:`generate` makes the walk, :func:`record_of` its
+record, :func:`run` both and the assets, :func:`rerun` a walk again from the record an asset
+carries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .archive import build_record, record_hypotheses
+from .descriptor import Target, descriptor_from_target, target_from_document
+from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
+from .ik import IKSettings, solve
+from .motion import DEFAULT_FPS, Motion, root_trajectory
+from .retarget import DEFAULT_BLEND, Hypotheses, retarget
+from .units import CM, MM
+
+if TYPE_CHECKING:
+    from .database import Database
+
+__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "FPS_RANGE", "CYCLES_RANGE",
+           "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
+
+FPS_RANGE = (1.0, 1000.0)
+"""Frame rates accepted, frames per second."""
+CYCLES_RANGE = (1, 100)
+"""Gait cycles accepted in one walk."""
+MIN_FRAMES_PER_CYCLE = 16
+"""The fewest frames that sample a cycle: at 16, a frame falls every 6 % of the cycle, about a
+third of the double-support phases and the knee's swing peak."""
+REPRODUCE_TOLERANCE = 1e-6
+"""Largest difference, radians, between a rerun's joint angles and an asset's archived ones."""
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How a walk is made, besides its hypotheses.
+
+    Attributes
+    ----------
+    fps : float
+        Frames per second of the assets.
+    cycles : int
+        Gait cycles (the motion repeats, the root advances).
+    blend : int
+        Walks blended per axis (1: the paper's nearest walk).
+    placement : {"segments", "cycle"}
+        How the average speed profile places the ankle along the curve.
+    solver : IKSettings
+    """
+
+    fps: float = DEFAULT_FPS
+    cycles: int = 1
+    blend: int = DEFAULT_BLEND
+    placement: str = "segments"
+    solver: IKSettings = field(default_factory=IKSettings)
+
+    def check(self) -> None:
+        """Raise HypothesisError for a frame rate or a cycle count outside :data:`FPS_RANGE`, :data:`CYCLES_RANGE`."""
+        if not (math.isfinite(self.fps) and FPS_RANGE[0] <= self.fps <= FPS_RANGE[1]):
+            raise HypothesisError("-", "fps", f"{self.fps:g} frames per second is outside "
+                                  f"{FPS_RANGE[0]:g}-{FPS_RANGE[1]:g}", "give a frame rate within it (DCC tools play 24)")
+        if not (isinstance(self.cycles, int) and CYCLES_RANGE[0] <= self.cycles <= CYCLES_RANGE[1]):
+            raise HypothesisError("-", "cycles", f"{self.cycles} cycles is outside {CYCLES_RANGE[0]}-{CYCLES_RANGE[1]}",
+                                  "give a number of cycles within it")
+
+
+@dataclass(frozen=True)
+class Run:
+    """What a run made: the walk, its record and the assets written (none when none were asked)."""
+
+    walk: Motion
+    record: dict[str, Any]
+    outputs: list[Path]
+
+
+def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
+    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle.
+
+    Raises
+    ------
+    HypothesisError
+        Fewer than :data:`MIN_FRAMES_PER_CYCLE` frames per cycle.
+    """
+    frames_per_cycle = int(round(duration * settings.fps))
+    if frames_per_cycle < MIN_FRAMES_PER_CYCLE:
+        raise HypothesisError("-", "fps", f"at {settings.fps:g} fps the {duration:.3f} s cycle has "
+                              f"{frames_per_cycle} frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
+                              f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
+    return np.arange(frames_per_cycle * settings.cycles + 1) / settings.fps
+
+
+def generate(database: Database, target: Target, hypotheses: Hypotheses,
+             settings: RunSettings | None = None) -> Motion:
+    """Retarget, time, solve and place a walk (SI units throughout).
+
+    Raises
+    ------
+    HypothesisError, SolveError
+    """
+    settings = settings or RunSettings()
+    settings.check()
+    result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
+    time = _frame_times(result.duration, settings)
+    left, right = result.ankles_at(time)
+    ik = solve(target.skeleton, left, right, settings.solver)
+    if not np.isfinite(ik.angles).all():
+        raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
+                         "check the hypotheses; this is a bug if they are plausible")
+    walk = Motion(target, result.hypotheses, result, settings.fps, settings.cycles, time, ik.angles,
+                  np.zeros((len(time), 3)), ik)
+    walk.root = root_trajectory(walk)
+    return walk
+
+
+def record_of(walk: Motion, database: Database) -> dict[str, Any]:
+    """The hypothesis record of a walk (:func:`gaitexport.archive.build_record`)."""
+    h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
+    return build_record(
+        target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
+                "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults)},
+        hypotheses={"step": h.step, "spacing": h.spacing, "stance_height": h.stance_height,
+                    "rest_hip": skeleton.rest_hip, "rest_knee": skeleton.rest_knee, "speed": h.speed,
+                    "cadence": h.cadence, "froude": h.froude},
+        database={"id": database.id, "name": database.name, "walks": len(database.walks)},
+        retargeting={"blend": result.blend, "placement": result.placement},
+        chosen=result.chosen,
+        corrections=result.corrections,
+        timing={"duration_s": result.duration, "how": result.timing, "speed_profile_basis": result.speed_profile.basis,
+                "fps": walk.fps, "cycles": walk.cycles, "frames": len(walk.time)},
+        solver=dataclasses.asdict(walk.ik.settings),
+        metrics={"ik_max_error_mm": walk.ik.max_error / MM, "reach_margin_cm": result.reach_margin / CM,
+                 "double_support": [list(pair) for pair in result.double_support]},
+    )
+
+
+def run(database: Database, target: Target, hypotheses: Hypotheses, settings: RunSettings | None = None,
+        prefix: Path | None = None, formats: list[str] | None = None) -> Run:
+    """One whole run: the walk, its record and, when ``prefix`` and ``formats`` are given, its assets
+    (all or none; :func:`gaitexport.export.write_assets`)."""
+    from .export import write_assets  # deferred: the writers' libraries load only when assets are written
+
+    walk = generate(database, target, hypotheses, settings)
+    record = record_of(walk, database)
+    outputs = write_assets(walk, record, prefix, formats) if prefix is not None and formats else []
+    return Run(walk, record, outputs)
+
+
+def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, source: str | Path) -> tuple[Motion, float]:
+    """The walk an asset's record describes, made again and compared with its archived angles.
+
+    Parameters
+    ----------
+    record : dict
+        A checked record (:func:`gaitexport.export.read_record`).
+    archived : (n_frames, 11) float array, radians
+    database : Database
+        The database the record cites (its id is checked).
+    source : str or Path
+        The asset, for the messages.
+
+    Returns
+    -------
+    walk : Motion
+    difference : float
+        The largest difference from the archived angles, radians (at most :data:`REPRODUCE_TOLERANCE`).
+
+    Raises
+    ------
+    GaitExportError
+        Another database, or angles that differ beyond the tolerance.
+    """
+    if database.id != record["database"]["id"]:
+        raise DatabaseError(database.path, "id", f"is {database.id[:16]}, the asset cites "
+                            f"{record['database']['id'][:16]}", "give the database the asset cites")
+    t, timing = record["target"], record["timing"]
+    target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
+    settings = RunSettings(fps=timing["fps"], cycles=timing["cycles"], solver=IKSettings(**record["solver"]),
+                           **record["retargeting"])
+    walk = generate(database, target, Hypotheses(**record_hypotheses(record)), settings)
+    difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else math.inf
+    if not difference <= REPRODUCE_TOLERANCE:
+        raise GaitExportError(source, "joint angles", f"the rerun differs from the archive by {difference:.3g} rad",
+                              "check the gaitexport version and the database the asset cites")
+    return walk, difference
