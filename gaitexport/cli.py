@@ -17,7 +17,9 @@ from pathlib import Path
 from typing import TextIO
 
 from . import __version__, commands
+from .capture import READERS
 from .errors import GaitExportError
+from .export import DEFAULT_FORMATS, FORMATS
 from .retarget import DEFAULT_BLEND
 
 __all__ = ["main"]
@@ -59,6 +61,12 @@ def _target_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
 
+def _formats_help() -> str:
+    """The ``--format`` help: the formats of the writers' table, and the default."""
+    listed = "; ".join(f"{name} ({row.description})" for name, row in FORMATS.items())
+    return f"comma-separated formats to write, of: {listed} (default {','.join(DEFAULT_FORMATS)})"
+
+
 def _job_parser() -> _Parser:
     parser = _Parser(
         prog="gaitexport",
@@ -71,7 +79,7 @@ def _job_parser() -> _Parser:
     parser.add_argument("--spacing", type=float, help="foot spacing, cm (default: from the database for this leg)")
     parser.add_argument("--speed", type=float, help="walking speed, m/s (default: dynamic similarity)")
     parser.add_argument("-o", "--output", help="output path prefix, or folder/ (default: INPUT's stem + _walk)")
-    parser.add_argument("--format", default="usda,glb", help="comma-separated: usda,usdc,usdz,glb,gltf,mot,csv,png")
+    parser.add_argument("--format", default=",".join(DEFAULT_FORMATS), help=_formats_help())
     parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
     parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
                         help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
@@ -91,8 +99,9 @@ def _parser() -> _Parser:
     db = commands.add_parser("db", help="build and inspect walk databases").add_subparsers(
         dest="db_command", required=True, parser_class=_Parser
     )
-    build = db.add_parser("build", help="build a walk database from captures (.c3d, .bvh, .mot)")
-    build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively)")
+    build = db.add_parser("build", help=f"build a walk database from captures ({', '.join(READERS)})")
+    build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively): "
+                       + "; ".join(f"{suffix} {description}" for suffix, (_, description) in READERS.items()))
     build.add_argument("-o", "--output", type=Path, required=True, help="database file to write (.json)")
     build.add_argument("--name", help="the database's name (default: the output's stem)")
     build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")
@@ -124,7 +133,7 @@ def _parser() -> _Parser:
     reproduce.add_argument("asset", type=Path)
     reproduce.add_argument("-o", "--output", required=True, help="output path prefix, or folder/")
     reproduce.add_argument("--db", type=Path, help="the database the asset cites (default: the embedded one)")
-    reproduce.add_argument("--format", default="usda,glb", help="formats to write (default usda,glb)")
+    reproduce.add_argument("--format", default=",".join(DEFAULT_FORMATS), help=_formats_help())
     measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
     measure.add_argument("input", nargs="?", type=Path, help="a .glb/.gltf scene, one mesh file, or a descriptor .json")
     measure.add_argument("--mesh", action="append", default=[], metavar="ROLE=PATH",
@@ -153,7 +162,8 @@ EXIT_TERMINATED = 143
 FIELD_OPTIONS: dict[str, str] = {
     "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
     "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
-    "jobs": "--jobs", "bvh_unit": "--bvh-unit", "output": "-o",
+    "jobs": "--jobs", "bvh_unit": "--bvh-unit", "output": "-o", "units": "--units",
+    "up": "--up", "forward": "--forward", "meshes": "--mesh",
 }
 """The library's field names -> the command line's options: an error about a field that no file holds
 (its source is ``"-"``) is printed under the option that sets it."""

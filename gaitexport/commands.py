@@ -188,14 +188,15 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def _target_of(inputs: list[Path], units: str):
-    from .measure import MESH_SUFFIXES, load_target
+    from .measure import MESH_SUFFIXES
+    from .targets import TargetOptions, load_target
 
     if len(inputs) == 1:
-        return load_target(inputs[0], None, units)
+        return load_target(inputs[0], TargetOptions(units=units))
     if not all(p.suffix.lower() in MESH_SUFFIXES for p in inputs):
         raise GaitExportError(", ".join(map(str, inputs)), "INPUT", "several inputs must all be bone mesh files",
                               "give one scene or descriptor, or .obj/.stl/.ply files named after their bones")
-    return load_target(None, {p.stem: p for p in inputs}, units)
+    return load_target(None, TargetOptions(meshes={p.stem: p for p in inputs}, units=units))
 
 
 def _with_stance(target, text: str | None):
@@ -392,9 +393,10 @@ def _mesh_roles(values: list[str]) -> dict[str, Path]:
 
 def measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .descriptor import write_descriptor
-    from .measure import load_target
+    from .targets import TargetOptions, load_target
 
-    target, warnings = load_target(args.input, _mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
+    options = TargetOptions(_mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
+    target, warnings = load_target(args.input, options)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
     if args.output is not None:

@@ -18,7 +18,8 @@ twice the head's distance to the pelvis's mid-sagittal plane; else the descripto
 proportion. The rest stance, when the scene is assembled (each tibia under its femur's knee):
 hip angle = femur against the vertical, knee angle = tibia against the prolongation of the
 femur, in the sagittal plane of the scene's up and forward axes (paper Fig. 5). OpenSim models
-(.osim) are read by :mod:`gaitexport.osim_target`, .vtp meshes by :mod:`gaitexport.vtp`.
+(.osim) are read by :mod:`gaitexport.osim_target`, .vtp meshes by :mod:`gaitexport.vtp`; which
+input goes where is :mod:`gaitexport.targets`.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from .gltf_read import scene_meshes
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
-from .units import CM, unit_scale
+from .units import CM, MM, unit_scale
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 
@@ -269,9 +270,7 @@ def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | 
     source : str
         The input, as the provenance names it.
     """
-    scale = unit_scale(units)
-    if scale is None or scale not in (1.0, CM, 1e-3):
-        raise InputError("--units", units, "is not a length unit gaitexport reads", "use m, cm or mm")
+    scale = _mesh_unit(units)
     bones: list[Bone] = []
     sources = []
     roles = dict(meshes or {})
@@ -482,13 +481,25 @@ def _hip_spacing(landmarks: dict[str, np.ndarray], sides: list[str], pelvis: Bon
     return float(2.0 * abs((head - centre) @ lateral))
 
 
+def _mesh_unit(units: str) -> float:
+    """Metres per unit of mesh files: ``m``, ``cm`` or ``mm``.
+
+    Raises
+    ------
+    InputError
+        Another unit.
+    """
+    scale = unit_scale(units)
+    if scale not in (1.0, CM, MM):
+        raise InputError("-", "units", f"{units!r} is not a length unit gaitexport reads", "use m, cm or mm")
+    return scale
+
+
 def _vtp_bones(roles: dict[str, str | Path], units: str) -> list[Bone]:
     """Bones of OpenSim .vtp mesh files (read by :func:`gaitexport.vtp.read_vtp`), one per role."""
     from .vtp import read_vtp
 
-    scale = unit_scale(units)
-    if scale is None or scale not in (1.0, CM, 1e-3):
-        raise InputError("--units", units, "is not a length unit gaitexport reads", "use m, cm or mm")
+    scale = _mesh_unit(units)
     bones = []
     for role, mesh_path in roles.items():
         kind, side = identify(role)
@@ -520,37 +531,12 @@ def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None
     opensim = bool(vtp) and not others and rest_scene is None
     up_name = up or ("y" if gltf or opensim else "z")
     forward_name = forward or ("z" if gltf else "x" if opensim else "-y")
-    for option, value in (("--up", up_name), ("--forward", forward_name)):
+    for field, value in (("up", up_name), ("forward", forward_name)):
         if value not in AXES:
-            raise InputError(option, value, "is not an axis", f"use one of {', '.join(AXES)}")
+            raise InputError("-", field, f"{value!r} is not an axis", f"use one of {', '.join(AXES)}")
     up_axis, forward_axis = np.array(AXES[up_name], float), np.array(AXES[forward_name], float)
     if abs(up_axis @ forward_axis) > 0:
-        raise InputError("--forward", forward_name, f"is not perpendicular to the up axis {up_name}", "give a horizontal axis")
+        raise InputError("-", "forward", f"{forward_name!r} is not perpendicular to the up axis {up_name}",
+                         "give a horizontal axis")
     sha = file_sha256(scene) if scene is not None and Path(scene).is_file() else None
     return measure(bones, source, up_axis, forward_axis, name, sha)
-
-
-def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
-                up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
-    """The target skeleton of an input: a descriptor (.json), an OpenSim model (.osim), a mesh scene or mesh files.
-
-    Returns
-    -------
-    target : Target
-    warnings : list of str
-    """
-    from .descriptor import load_descriptor
-
-    if path is not None and Path(path).suffix.lower() == ".osim":
-        from .osim_target import target_from_osim
-
-        if meshes:
-            raise InputError("--mesh", ",".join(meshes), "cannot be combined with an OpenSim model", "give one or the other")
-        return target_from_osim(path, name)
-    if path is not None and Path(path).suffix.lower() == ".json":
-        if meshes:
-            raise InputError("--mesh", ",".join(meshes), "cannot be combined with a descriptor", "give one or the other")
-        return load_descriptor(path), []
-    if path is None and not meshes:
-        raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
-    return measure_files(path, meshes, units, up, forward, name)

@@ -21,9 +21,10 @@ import trimesh
 from gaitexport.capture.opensim import read_osim_skeleton
 from gaitexport.cli import main
 from gaitexport.errors import SkeletonError
-from gaitexport.measure import Bone, load_target, measure, measure_files
+from gaitexport.measure import Bone, measure, measure_files
 from gaitexport.osim_target import read_osim_model, target_from_osim
 from gaitexport.skeleton import sagittal_angles
+from gaitexport.targets import load_target
 from gaitexport.vtp import read_vtp
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"

@@ -280,7 +280,7 @@ def test_measure_a_descriptor_prints_it():
 
 
 def test_unknown_axis_option():
-    with pytest.raises(InputError, match="--up: w: is not an axis"):
+    with pytest.raises(InputError, match="up: 'w' is not an axis"):
         measure_files(FIXTURES / "lucy.glb", up="w")
 
 

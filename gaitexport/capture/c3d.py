@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import struct
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,7 +29,7 @@ import numpy as np
 from ..errors import CaptureError
 from ..files import open_regular
 from ..units import MM, unit_scale
-from .trial import MAX_RATE, MIN_RATE, Event
+from .trial import MAX_RATE, MIN_RATE, Event, MarkerTrial
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -58,36 +57,6 @@ _PROCESSING = {
     "MARKERDIAMETER": ("marker_diameter", MM),
     "INTERASISDISTANCE": ("inter_asis_distance", MM),
 }
-
-
-@dataclass
-class MarkerTrial:
-    """The markers of a C3D file.
-
-    Parameters
-    ----------
-    source : Path
-    subject : str
-        ``SUBJECTS:NAMES`` when present, else the file's stem.
-    rate : float
-        Frames per second.
-    first_frame : int
-        1-based number of the first frame.
-    markers : dict of str to (n_frames, 3) float arrays
-        Marker label -> positions, metres, the file's axes; NaN where not seen.
-    events : list of Event
-        Times in seconds from the first frame.
-    anthropometrics : dict of str to float
-        SI values from ``PROCESSING`` (see ``_PROCESSING``).
-    """
-
-    source: Path
-    subject: str
-    rate: float
-    first_frame: int
-    markers: dict[str, np.ndarray]
-    events: list[Event] = field(default_factory=list)
-    anthropometrics: dict[str, float] = field(default_factory=dict)
 
 
 def _strings(reader: c3dlib.Reader, name: str) -> list[str]:

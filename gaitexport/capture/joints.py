@@ -20,9 +20,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import CaptureError
-from .c3d import MarkerTrial
 from .labels import LabelMap, resolve
-from .trial import JOINTS, Trial
+from .trial import JOINTS, MarkerTrial, Trial
 
 __all__ = ["joint_centres", "harrington_hip_centres"]
 

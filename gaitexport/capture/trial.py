@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Event", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
+__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
 
 MIN_RATE = 1.0
 """Slowest sampling of a capture accepted, samples per second."""
@@ -88,3 +88,33 @@ class Trial:
     def n_frames(self) -> int:
         """Number of samples."""
         return len(self.joints["pelvis"])
+
+
+@dataclass
+class MarkerTrial:
+    """The markers of a C3D file.
+
+    Parameters
+    ----------
+    source : Path
+    subject : str
+        ``SUBJECTS:NAMES`` when present, else the file's stem.
+    rate : float
+        Frames per second.
+    first_frame : int
+        1-based number of the first frame.
+    markers : dict of str to (n_frames, 3) float arrays
+        Marker label -> positions, metres, the file's axes; NaN where not seen.
+    events : list of Event
+        Times in seconds from the first frame.
+    anthropometrics : dict of str to float
+        SI values from ``PROCESSING`` (see ``_PROCESSING``).
+    """
+
+    source: Path
+    subject: str
+    rate: float
+    first_frame: int
+    markers: dict[str, np.ndarray]
+    events: list[Event] = field(default_factory=list)
+    anthropometrics: dict[str, float] = field(default_factory=dict)

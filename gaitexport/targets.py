@@ -1,0 +1,109 @@
+"""Target skeletons from their inputs, behind one table keyed by file suffix: bone scenes and
+mesh files are measured (:mod:`gaitexport.measure`), OpenSim models read for their joints
+(:mod:`gaitexport.osim_target`), descriptors validated (:mod:`gaitexport.descriptor`).
+
+A reader is ``read(path, options) -> (Target, warnings)``; adding an input kind is one module and
+one row of :data:`TARGET_READERS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .descriptor import Target
+from .errors import InputError
+
+__all__ = ["TargetOptions", "TARGET_READERS", "load_target"]
+
+
+@dataclass(frozen=True)
+class TargetOptions:
+    """What the readers of target inputs may need besides the file.
+
+    Attributes
+    ----------
+    meshes : dict of str to Path
+        Role (``femur_l``, ``tibia_r``, ``pelvis``...) -> mesh file, given beside or instead of a file.
+    units : {"m", "cm", "mm"}
+        Unit of mesh files.
+    up, forward : str or None
+        The scene's axes (``x``, ``-y``...; None: the format's convention).
+    name : str
+        The skeleton's name (empty: the input's stem).
+    """
+
+    meshes: dict[str, Path] = field(default_factory=dict)
+    units: str = "m"
+    up: str | None = None
+    forward: str | None = None
+    name: str = ""
+
+
+def _alone(path: Path, options: TargetOptions, what: str) -> None:
+    """Raise InputError when mesh files are given beside an input that is a whole skeleton."""
+    if options.meshes:
+        raise InputError("-", "meshes", f"{', '.join(options.meshes)} cannot be combined with {what}",
+                         "give one or the other")
+
+
+def _descriptor(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    from .descriptor import load_descriptor
+
+    _alone(path, options, "a descriptor")
+    return load_descriptor(path), []
+
+
+def _osim(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    from .osim_target import target_from_osim
+
+    _alone(path, options, "an OpenSim model")
+    return target_from_osim(path, options.name)
+
+
+def _measured(path: Path | None, options: TargetOptions) -> tuple[Target, list[str]]:
+    from .measure import measure_files
+
+    return measure_files(path, options.meshes, options.units, options.up, options.forward, options.name)
+
+
+TARGET_READERS: dict[str, tuple[Callable[[Path, TargetOptions], tuple[Target, list[str]]], str]] = {
+    ".json": (_descriptor, "a skeleton descriptor (schemas/skeleton.schema.json)"),
+    ".osim": (_osim, "an OpenSim model: its joint centres, and its bone meshes when found"),
+    ".glb": (_measured, "a bone scene (glTF): joint centres measured on the bones"),
+    ".gltf": (_measured, "a bone scene (glTF): joint centres measured on the bones"),
+    ".obj": (_measured, "one bone's mesh, named after its bone"),
+    ".stl": (_measured, "one bone's mesh, named after its bone"),
+    ".ply": (_measured, "one bone's mesh, named after its bone"),
+    ".off": (_measured, "one bone's mesh, named after its bone"),
+    ".vtp": (_measured, "one bone's mesh (OpenSim's VTK PolyData), named after its bone"),
+}
+"""Input suffix (lower case) -> (reader, what the input is)."""
+
+
+def load_target(path: str | Path | None, options: TargetOptions | None = None) -> tuple[Target, list[str]]:
+    """The target skeleton of an input, by its suffix, or of mesh files alone (``path`` None).
+
+    Returns
+    -------
+    target : Target
+    warnings : list of str
+        What was assumed or could not be measured.
+
+    Raises
+    ------
+    InputError
+        An unknown suffix, nothing given, or what the readers raise.
+    """
+    options = options or TargetOptions()
+    if path is None:
+        if not options.meshes:
+            raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
+        return _measured(None, options)
+    path = Path(path)
+    entry = TARGET_READERS.get(path.suffix.lower())
+    if entry is None:
+        raise InputError(path, "-", f"unknown input format {path.suffix!r}",
+                         f"give one of {', '.join(TARGET_READERS)}")
+    return entry[0](path, options)
