@@ -22,7 +22,7 @@ from gaitexport.pipeline import RunSettings, generate, record_of
 from gaitexport.retarget import Hypotheses
 from gaitexport.skeleton import DOF_NAMES
 
-from test_target import FIXTURES
+from paths import FIXTURES
 
 ROOT = Path(__file__).resolve().parents[1]
 DATABASE = load_database()

@@ -10,7 +10,6 @@ from __future__ import annotations
 import io
 import math
 import re
-import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -27,11 +26,10 @@ from gaitexport.skeleton import sagittal_angles
 from gaitexport.targets import load_target
 from gaitexport.vtp import read_vtp
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
-sys.path.insert(0, str(FIXTURES))
-import make_fixtures  # noqa: E402
+import make_fixtures
+from paths import DATA as SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim-models"
+DATA = SHARED_DATA / "opensim-models"
 RAJAGOPAL = DATA / "rajagopal" / "Rajagopal2016.osim"
 GAIT2392 = DATA / "gait2392_millard2012muscle.osim"
 needs_model = pytest.mark.skipif(not RAJAGOPAL.is_file(), reason=f"the Rajagopal model is not at {RAJAGOPAL}")

@@ -11,7 +11,6 @@ import struct
 import time
 from pathlib import Path
 
-import fuzz_capture_cases as F
 import numpy as np
 import pytest
 
@@ -20,9 +19,10 @@ from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.opensim import mot_trial, read_mot, read_osim_skeleton
 from gaitexport.errors import CaptureError
 
+import fuzz_capture_cases as F
 import walker
+from paths import DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 REAL = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")
 CASES_PER_SOURCE = 60
 SECONDS_PER_CASE = 5.0

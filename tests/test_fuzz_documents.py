@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzzing import BYTE_MUTATIONS, json_text, mutate_json, run_cli
 
 from gaitexport.database import build_database, database_bytes
 from gaitexport.writing import atomic_write_bytes
 
 import walker
-from test_target import FIXTURES
+from fuzzing import BYTE_MUTATIONS, json_text, mutate_json, run_cli
+from paths import FIXTURES
 
 CASES = 60
 """Cases per source and kind of mutation."""

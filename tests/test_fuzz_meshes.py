@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from fuzz_meshes_cases import (
     FIXTURES,
     HOSTILE_URIS,

@@ -14,7 +14,7 @@ from gaitexport.cli import main
 from gaitexport.export import read_record
 from gaitexport.skeleton import DOF_NAMES
 
-from test_target import FIXTURES
+from paths import FIXTURES
 
 
 def run(argv):

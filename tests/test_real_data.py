@@ -7,7 +7,6 @@ covers the same code paths (test_capture, test_formats, test_database).
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +19,8 @@ from gaitexport.cli import main
 from gaitexport.database import build_database, load_database
 from gaitexport.resources import DATA_DIR, DEFAULT_DATABASE
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from paths import DATA
+
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")
 
 # (walks, rejected cycles) per file; None: the file gives no cycle at all (static trials).

@@ -17,7 +17,7 @@ from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, retar
 from gaitexport.units import GRAVITY
 from gaitexport.validate import validate
 
-from test_target import FIXTURES
+from paths import FIXTURES
 
 DATABASE = load_database()  # the embedded default: shipped with the package, no ../shared needed
 

@@ -11,7 +11,8 @@ from gaitexport.capture.asf import asf_trial, read_asf, skeleton_of
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.errors import CaptureError
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from paths import DATA
+
 SNEAK = DATA / "hdm05-sneak"
 real_data = pytest.mark.skipif(not SNEAK.is_dir(), reason=f"the HDM05 sneaking walks are not at {SNEAK}")
 CLIPS = sorted(p for p in SNEAK.glob("*") if p.suffix.lower() == ".amc") if SNEAK.is_dir() else []

@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,8 @@ from gaitexport.descriptor import load_descriptor, rest_angles_from_height
 from gaitexport.errors import HypothesisError, InputError, SkeletonError
 from gaitexport.measure import identify, load_bones, measure_files, robust_sphere
 
-FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
-sys.path.insert(0, str(FIXTURES))
-import make_fixtures  # noqa: E402
+import make_fixtures
+from paths import FIXTURES
 
 MAN2 = {name: FIXTURES / "man2" / f"{name}.stl" for name in ("pelvis", "femur_l", "femur_r", "tibia_l", "tibia_r")}
 

@@ -25,7 +25,7 @@ from gaitexport.pipeline import generate, record_of
 from gaitexport.retarget import Hypotheses
 from gaitexport.writing import SCRATCH_NAME, sweep_stale_scratch
 
-from test_target import FIXTURES
+from paths import FIXTURES
 
 ROOT = Path(__file__).resolve().parents[1]
 EVERY_FORMAT = ["usda", "usdc", "usdz", "glb", "gltf", "mot", "csv", "png"]
