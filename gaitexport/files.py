@@ -9,12 +9,13 @@ import json
 import math
 import os
 import stat
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 from typing import Any, BinaryIO
 
 from .errors import InputError
 
-__all__ = ["MAX_FILE_BYTES", "file_sha256", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json"]
+__all__ = ["MAX_FILE_BYTES", "file_sha256", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json", "read_xml"]
 
 
 def read_json(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = 64 << 20) -> Any:
@@ -183,3 +184,22 @@ def parse_json(data: bytes | str, source: str | Path, what: str, error: type[Inp
         raise error(source, "-", f"not valid JSON ({exc})", f"give {what}") from None
     except RecursionError:
         raise error(source, "-", "not valid JSON (nested too deep)", f"give {what}") from None
+
+
+def read_xml(path: str | Path, what: str, error: type[InputError] = InputError,
+             max_bytes: int = MAX_FILE_BYTES) -> ElementTree.Element:
+    """The root element of an XML file (a regular file, see :func:`open_regular`), refusing document
+    type and entity declarations — and so every entity bomb: OpenSim models and VTK files use none.
+
+    Raises
+    ------
+    InputError (or ``error``)
+        As :func:`read_regular_text`, a declaration, or XML that does not parse.
+    """
+    text = read_regular_text(path, what, error, max_bytes)
+    if "<!DOCTYPE" in text or "<!ENTITY" in text:
+        raise error(path, "DOCTYPE", "document type and entity declarations are not allowed", f"give {what}")
+    try:
+        return ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        raise error(path, "-", f"not valid XML ({exc})", f"give {what}") from None

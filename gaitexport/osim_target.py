@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SkeletonError
-from .files import file_sha256
+from .files import file_sha256, read_xml
 
 __all__ = ["OsimModel", "read_osim_model", "MAX_OSIM_BYTES"]
 
@@ -210,17 +210,7 @@ def _joint_transform(source: str, joint: _Joint) -> np.ndarray:
 
 
 def _parse(path: Path) -> ElementTree.Element:
-    if not path.is_file():
-        raise SkeletonError(path, "-", "no such file", "check the path")
-    if path.stat().st_size > MAX_OSIM_BYTES:
-        raise SkeletonError(path, "-", f"larger than {MAX_OSIM_BYTES // 2**20} MiB", _REMEDY)
-    text = path.read_bytes()
-    if b"<!DOCTYPE" in text or b"<!ENTITY" in text:
-        raise SkeletonError(path, "-", "has a document type declaration (not an OpenSim model)", _REMEDY)
-    try:
-        root = ElementTree.fromstring(text)
-    except ElementTree.ParseError as exc:
-        raise SkeletonError(path, "-", f"not valid XML ({exc})", _REMEDY) from None
+    root = read_xml(path, "an OpenSim model (.osim)", SkeletonError, MAX_OSIM_BYTES)
     model = root.find("Model")
     if root.tag != "OpenSimDocument" or model is None:
         raise SkeletonError(path, "-", "not an OpenSim model (no OpenSimDocument/Model)", _REMEDY)

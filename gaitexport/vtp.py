@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SkeletonError
+from .files import read_xml
 
 __all__ = ["read_vtp", "MAX_BYTES", "MAX_POINTS"]
 
@@ -57,17 +58,7 @@ def _triangles(path: Path, connectivity: np.ndarray, offsets: np.ndarray, n_poin
 
 
 def _piece(path: Path) -> ElementTree.Element:
-    size = path.stat().st_size
-    if size > MAX_BYTES:
-        raise SkeletonError(path, "-", f"{size / 2**20:.0f} MiB is more than the {MAX_BYTES // 2**20} MiB read",
-                            "decimate the mesh")
-    text = path.read_bytes()
-    if b"<!DOCTYPE" in text or b"<!ENTITY" in text:
-        raise SkeletonError(path, "-", "has a document type declaration (not a VTK file)", _REMEDY)
-    try:
-        root = ElementTree.fromstring(text)
-    except ElementTree.ParseError as exc:
-        raise SkeletonError(path, "-", f"not valid XML ({exc})", _REMEDY) from None
+    root = read_xml(path, "an OpenSim bone mesh (.vtp, VTK PolyData)", SkeletonError, MAX_BYTES)
     if root.tag != "VTKFile" or root.get("type") != "PolyData":
         raise SkeletonError(path, "-", "not a VTK PolyData file", _REMEDY)
     pieces = root.findall("PolyData/Piece")

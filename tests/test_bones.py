@@ -328,7 +328,7 @@ def test_vtp_errors_are_one_line(tmp_path, change, message):
 
 @pytest.mark.parametrize("text, message", [
     ("<VTKFile type='PolyData'><PolyData>", "not valid XML"),
-    ("<!DOCTYPE x [<!ENTITY a 'b'>]><VTKFile/>", "document type declaration"),
+    ("<!DOCTYPE x [<!ENTITY a 'b'>]><VTKFile/>", "document type and entity declarations are not allowed"),
     ("<VTKFile type='UnstructuredGrid'/>", "not a VTK PolyData file"),
     ("<VTKFile type='PolyData'><PolyData/></VTKFile>", "0 pieces"),
 ])

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import CaptureError
 from .labels import LabelMap, resolve
-from .trial import JOINTS, Trial
+from .trial import JOINTS, Trial, axis_rotations
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -92,22 +92,11 @@ class AsfSkeleton:
         return next(k for k, bone in enumerate(self.bones) if bone.name == name)
 
 
-def _rotation(axis: str, angle: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotations about one lab axis (``X``, ``Y``, ``Z``) by angles in radians."""
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros((len(angle), 3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = 3 - i - j
-    out[:, k, k] = 1.0
-    out[:, i, i], out[:, i, j], out[:, j, i], out[:, j, j] = c, -s, s, c
-    return out
-
-
 def _composed(order: str, angles: np.ndarray) -> np.ndarray:
     """(n, 3, 3) rotation of ``angles`` (n, len(order)) radians applied in ``order`` (first one first)."""
     out = np.tile(np.eye(3), (len(angles), 1, 1))
     for column, axis in enumerate(order):
-        out = _rotation(axis, angles[:, column]) @ out
+        out = axis_rotations(axis, angles[:, column]) @ out
     return out
 
 

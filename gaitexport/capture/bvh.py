@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import CaptureError
 from ..files import read_regular_text
 from .labels import LabelMap, resolve
-from .trial import JOINTS, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
+from .trial import JOINTS, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, axis_rotations
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -48,17 +48,6 @@ class BvhJoint:
     parent: int
     offset: np.ndarray
     channels: list[str] = field(default_factory=list)
-
-
-def _rotation(axis: str, degrees: np.ndarray) -> np.ndarray:
-    angle = np.radians(degrees)
-    c, s = np.cos(angle), np.sin(angle)
-    out = np.zeros((len(angle), 3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = 3 - i - j
-    out[:, k, k] = 1.0
-    out[:, i, i], out[:, i, j], out[:, j, i], out[:, j, j] = c, -s, s, c
-    return out
 
 
 def _hierarchy_tokens(lines: list[str]) -> list[tuple[int, str]]:
@@ -242,7 +231,7 @@ def bvh_positions(joints: list[BvhJoint], motion: np.ndarray) -> np.ndarray:
             if channel.endswith("position"):
                 local_t = local_t + values[:, None] * _AXES[channel[0].upper()]
             else:
-                local_r = local_r @ _rotation(channel[0].upper(), values)
+                local_r = local_r @ axis_rotations(channel[0].upper(), np.radians(values))
         if joint.parent < 0:
             positions[:, k], rotations[:, k] = local_t, local_r
         else:

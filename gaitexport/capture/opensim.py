@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import CaptureError, InputError, SkeletonError
-from ..files import read_regular_text
+from ..files import read_regular_text, read_xml
 from ..skeleton import DOF_NAMES, Skeleton, forward_kinematics
 from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
@@ -156,18 +156,6 @@ def _knee_translation_at_zero(joint: ElementTree.Element, source: Path) -> np.nd
     return translation
 
 
-def _parse_xml(path: Path) -> ElementTree.Element:
-    """The root of an .osim file, refusing document type declarations (and so every entity bomb)."""
-    text = read_regular_text(path, "an OpenSim model (.osim)", CaptureError, MAX_TEXT_BYTES)
-    if "<!DOCTYPE" in text or "<!ENTITY" in text:
-        raise CaptureError(path, "DOCTYPE", "document type and entity declarations are not allowed",
-                           "give the .osim file as OpenSim writes it")
-    try:
-        return ElementTree.fromstring(text)
-    except ElementTree.ParseError as exc:
-        raise CaptureError(path, "-", f"not a readable OpenSim model ({exc})", "give the .osim file") from None
-
-
 def read_osim_skeleton(path: str | Path) -> Skeleton:
     """The chain's geometry from an OpenSim model (Gait2392-like joint names).
 
@@ -179,7 +167,7 @@ def read_osim_skeleton(path: str | Path) -> Skeleton:
         not finite (the element is named).
     """
     path = Path(path)
-    root = _parse_xml(path)
+    root = read_xml(path, "an OpenSim model (.osim)", CaptureError, MAX_TEXT_BYTES)
     joints = {j.get("name"): j for j in root.iter() if j.get("name") and j.find("socket_parent_frame") is not None}
     needed = [f"{j}_{s}" for j in ("hip", "knee", "ankle") for s in ("r", "l")]
     missing = [name for name in needed if name not in joints]
