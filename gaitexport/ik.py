@@ -51,8 +51,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dposv, dsyev
 
-from .errors import SolveError
+from .errors import InputError, SolveError
+from .retarget import REACH_FRACTION
 from .skeleton import DOF_AXES, DOF_NAMES, N_DOF, Skeleton
+from .units import MM, m_to_cm
 
 __all__ = ["IKSettings", "IKResult", "solve", "WINTER"]
 
@@ -68,7 +70,38 @@ trunk, from the greater trochanter to the glenohumeral joint)."""
 HAT_TO_LEG = 0.59
 """HAT length / leg length: 0.288 / 0.491 of stature in Winter's segment proportions (Fig. 4.1)."""
 _AXIAL_GYRATION = 0.1
-_STANCE_DOFS = np.array([0, 1, 2, 3, 4, 5, 7, 8, 9])
+LIMIT_INSIDE = 1e-6
+"""Fraction of each DOF's range by which the solver's steps stay inside its limits (the limit
+task's gradient is infinite at the limits themselves)."""
+REACH_SLACK = 1e-9
+"""Relative slack of the reach test: a target farther from the hip than the leg's length by less
+than this fraction of it (rounding) counts as reachable."""
+
+_SIDES = ("left", "right")
+_PELVIS_CHAIN = ("pelvis_tilt", "pelvis_list", "pelvis_rotation")
+"""The pelvis's DOFs, from the world inward: each turns from the frame of the one before it."""
+
+
+def _leg_chain(side: str) -> tuple[str, ...]:
+    """The DOFs of one leg ("left", "right"), from the pelvis outward: the hip's three, the knee."""
+    s = side[0]
+    return (f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}", f"knee_angle_{s}")
+
+
+def _dofs(names: tuple[str, ...]) -> tuple[int, ...]:
+    """The column indices of DOFs named in :data:`gaitexport.skeleton.DOF_NAMES`."""
+    return tuple(DOF_NAMES.index(name) for name in names)
+
+
+_PELVIS = _dofs(_PELVIS_CHAIN)
+_LEGS = {side: _dofs(_leg_chain(side)) for side in _SIDES}
+"""Per side, the DOFs (hip flexion, adduction, rotation, knee) from the pelvis outward."""
+_HIPS = {side: dofs[:-1] for side, dofs in _LEGS.items()}
+_KNEES = {side: dofs[-1] for side, dofs in _LEGS.items()}
+_THIGHS = {side: dofs[-2] for side, dofs in _LEGS.items()}
+"""Per side, the DOF whose frame is the thigh's (the hip's last rotation)."""
+_STANCE_DOFS = np.array(_PELVIS + _HIPS["left"] + _HIPS["right"])
+"""The DOFs the reference-stance task pulls toward their rest angles: the pelvis's and the hips'."""
 
 
 @dataclass(frozen=True)
@@ -165,16 +198,36 @@ class IKResult:
         }
 
 
-_PARENT = (-1, 0, 1, 2, 3, 4, 5, 2, 7, 8, 9)
-"""The DOF whose frame each DOF's frame turns from (-1: the world): pelvis, then each leg."""
 _CENTRES = ("pelvis", "hip_left", "knee_left", "ankle_left", "hip_right", "knee_right", "ankle_right")
-_PIVOT = (0, 0, 0, 4, 4, 4, 5, 1, 1, 1, 2)
-"""The joint centre (index into :data:`_CENTRES`) each DOF's axis passes through."""
-_ANKLES = [3, 6]
-_MOVES = ((0, 3, (0, 1, 2, 7, 8, 9, 10)), (3, 6, (0, 1, 2, 3, 4, 5, 6)))
+"""The joint centres, in the order :meth:`_Chain.pose` computes them."""
+
+
+def _links() -> tuple[tuple[int, int], ...]:
+    """(DOF, the DOF whose frame it turns from, -1 for the world) from the pelvis outward: every
+    DOF after its parent, whatever their order in :data:`DOF_NAMES`."""
+    chains = [_PELVIS, _PELVIS[-1:] + _LEGS["left"], _PELVIS[-1:] + _LEGS["right"]]
+    links = [(_PELVIS[0], -1)] + [(dof, parent) for chain in chains for parent, dof in zip(chain, chain[1:])]
+    return tuple(links)
+
+
+def _pivots() -> tuple[int, ...]:
+    """The joint centre (index into :data:`_CENTRES`) each DOF's axis passes through, in
+    :data:`DOF_NAMES` order: the pelvis centre for the pelvis, the hip for the hip, the knee for the knee."""
+    pivot = dict.fromkeys(_PELVIS, _CENTRES.index("pelvis"))
+    for side in _SIDES:
+        pivot.update(dict.fromkeys(_HIPS[side], _CENTRES.index(f"hip_{side}")))
+        pivot[_KNEES[side]] = _CENTRES.index(f"knee_{side}")
+    return tuple(pivot[j] for j in range(N_DOF))
+
+
+_LINKS = _links()
+_PIVOT = _pivots()
+_ANKLES = tuple(_CENTRES.index(f"ankle_{side}") for side in _SIDES)
+_MOVES = tuple((3 * row, _ANKLES[row], _PELVIS + _LEGS[side]) for row, side in enumerate(_SIDES))
 """(first Jacobian row, ankle centre, the DOFs that move it) of the left, then the right ankle."""
-_LONG_AXES = (9, 5, 10, 6)
+_LONG_AXES = (_THIGHS["left"], _THIGHS["right"], _KNEES["left"], _KNEES["right"])
 """The DOFs whose frames' z axes are the left and right thighs', then the shanks' (knee to hip, ankle to knee)."""
+_HIP_CENTRES = tuple(_CENTRES.index(f"hip_{side}") for side in _SIDES)
 _IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 _NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])  # (a x b)_i = a_next b_after - a_after b_next
 
@@ -215,29 +268,31 @@ class _Chain:
         self._sign = tuple(float(axis[k]) for axis, k in zip(axes, self._axis))
         half = 0.5 * skeleton.hip_spacing
         # (thigh DOF, knee DOF, hip offset on the pelvis's y, femur, tibia) of the left, then the right leg
-        self._legs = ((9, 10, half, skeleton.femur_left, skeleton.tibia_left),
-                      (5, 6, -half, skeleton.femur_right, skeleton.tibia_right))
+        self._legs = ((_THIGHS["left"], _KNEES["left"], half, skeleton.femur_left, skeleton.tibia_left),
+                      (_THIGHS["right"], _KNEES["right"], -half, skeleton.femur_right, skeleton.tibia_right))
         self.femurs = np.array([skeleton.femur_left, skeleton.femur_right])
         self.tibias = np.array([skeleton.tibia_left, skeleton.tibia_right])
         self.lower, self.upper = skeleton.limits[:, 0], skeleton.limits[:, 1]
         self.rest = skeleton.rest_angles()
         self.quarter_span_squared, self.limit_sum = 0.25 * (self.upper - self.lower) ** 2, self.upper + self.lower
-        margin = 1e-6 * (self.upper - self.lower)
+        margin = LIMIT_INSIDE * (self.upper - self.lower)
         self.inside_lower, self.inside_upper = self.lower + margin, self.upper - margin  # steps are clipped to these
         self.stance_mask = np.isin(np.arange(N_DOF), _STANCE_DOFS).astype(float)
         self._segments = _segment_table(skeleton)
 
     def pose(self, q: np.ndarray) -> _Pose:
         """The chain at the angles ``q`` (11,), radians."""
-        frames, axes = [], []
-        for j, angle in enumerate(q.tolist()):
-            parent = _IDENTITY if j == 0 else frames[_PARENT[j]]
+        angles = q.tolist()
+        frames, axes = [_IDENTITY] * N_DOF, [(0.0, 0.0, 0.0)] * N_DOF
+        for j, parent_dof in _LINKS:
+            parent = _IDENTITY if parent_dof < 0 else frames[parent_dof]
             k, sign = self._axis[j], self._sign[j]
-            frames.append(_turn(parent, k, sign * angle))
-            axes.append((sign * parent[k], sign * parent[3 + k], sign * parent[6 + k]))
+            frames[j] = _turn(parent, k, sign * angles[j])
+            axes[j] = (sign * parent[k], sign * parent[3 + k], sign * parent[6 + k])
         centres = [(0.0, 0.0, 0.0)]
+        pelvis = frames[_PELVIS[-1]]
         for thigh, shank, offset, femur, tibia in self._legs:
-            pelvis, t, s = frames[2], frames[thigh], frames[shank]
+            t, s = frames[thigh], frames[shank]
             hip = (offset * pelvis[1], offset * pelvis[4], offset * pelvis[7])
             knee = (hip[0] - femur * t[2], hip[1] - femur * t[5], hip[2] - femur * t[8])
             centres += [hip, knee, (knee[0] - tibia * s[2], knee[1] - tibia * s[5], knee[2] - tibia * s[8])]
@@ -246,7 +301,7 @@ class _Chain:
     @staticmethod
     def hips(pose: _Pose) -> np.ndarray:
         """The hips (2, 3) [left, right], metres."""
-        return np.array([pose.centres[1], pose.centres[4]])
+        return np.array([pose.centres[_HIP_CENTRES[0]], pose.centres[_HIP_CENTRES[1]]])
 
     @staticmethod
     def kinematics(pose: _Pose) -> tuple[np.ndarray, np.ndarray]:
@@ -324,12 +379,14 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
     m_thigh, com_thigh, gyration_thigh = WINTER["thigh"]
     m_shank, com_shank, gyration_shank = WINTER["shank"]
     m_foot = WINTER["foot"][0]
-    pelvis, left_hip, right_hip = [0, 1, 2], [0, 1, 2, 7, 8, 9], [0, 1, 2, 3, 4, 5]
+    pelvis = list(_PELVIS)
+    left_hip, right_hip = pelvis + list(_HIPS["left"]), pelvis + list(_HIPS["right"])
+    left_knee, right_knee = [_KNEES["left"]], [_KNEES["right"]]
     masses = np.array([m_hat, m_thigh, m_thigh, m_shank, m_shank, m_foot, m_foot])
     transverse = np.r_[gyration_hat * hat_length, gyration_thigh * femurs, gyration_shank * tibias, 0.0, 0.0]
     axial = np.r_[gyration_hat * hat_length, _AXIAL_GYRATION * femurs, _AXIAL_GYRATION * tibias, 0.0, 0.0]
-    segment, dof = _pairs([pelvis, left_hip, right_hip, left_hip + [10], right_hip + [6], left_hip + [10],
-                           right_hip + [6]])
+    segment, dof = _pairs([pelvis, left_hip, right_hip, left_hip + left_knee, right_hip + right_knee,
+                           left_hip + left_knee, right_hip + right_knee])
     return _SegmentTable(
         isotropic=masses * transverse**2,
         anisotropic=masses * (axial**2 - transverse**2),
@@ -337,7 +394,7 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
             "pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")]),
         # the HAT's centre of mass is above the pelvis centre, up its axis; the feet's at the ankles
         proximal_to_centre=np.r_[-com_hat * hat_length, com_thigh * femurs, com_shank * tibias, 0.0, 0.0][:, None],
-        direction_rows=np.array([2, 18, 19, 20, 21, 20, 21]),  # pelvis z, then _LONG_AXES: thighs, shanks (twice)
+        direction_rows=_direction_rows(),
         pairs=(segment, dof),
         pair_pivots=np.array(_PIVOT)[dof],
         pair_cells=((dof * len(masses) + segment)[:, None] * 3 + np.arange(3)).ravel(),
@@ -345,6 +402,15 @@ def _segment_table(skeleton: Skeleton) -> _SegmentTable:
         root_isotropic=np.sqrt(masses * transverse**2)[segment][:, None],
         pair_segment_cells=dof * len(masses) + segment,
     )
+
+
+def _direction_rows() -> np.ndarray:
+    """The row of each segment's long axis among the vectors :meth:`_Chain.inertia` stacks (the
+    DOFs' axes, the joint centres, the frames' z axes of :data:`_LONG_AXES`): the pelvis's z
+    (the axis of its last DOF) for the HAT, then the thighs', the shanks', the shanks' for the feet."""
+    long_axes = N_DOF + len(_CENTRES)  # the first row of _LONG_AXES: left thigh, right thigh, left shank, right shank
+    thighs, shanks = [long_axes, long_axes + 1], [long_axes + 2, long_axes + 3]
+    return np.array([_PELVIS[-1], *thighs, *shanks, *shanks])
 
 
 def _pairs(dofs_per_segment: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -371,7 +437,7 @@ def _weighted_pinv_solve(jacobian: np.ndarray, weight_inverse: np.ndarray, q: np
     weighted = jacobian @ weight_inverse
     gram = weighted @ jacobian.T
     damping = 0.0
-    if min(abs(q[6]), abs(q[10])) < settings.straight_knee:
+    if min(abs(q[_KNEES["right"]]), abs(q[_KNEES["left"]])) < settings.straight_knee:
         eigenvalues = dsyev(gram, compute_v=0)[0]
         smallest = math.sqrt(max(float(eigenvalues[0]), 0.0))
         if smallest < settings.damping_threshold:
@@ -472,10 +538,10 @@ def _solve_frame(chain: _Chain, state: _State, target: np.ndarray, settings: IKS
 
 def _within_reach(chain: _Chain, pose: _Pose, target: np.ndarray) -> np.ndarray:
     """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at ``pose``) pulled in along the hip-target line
-    to 0.999 of the reach: the closest pose then stretches that leg toward its target and keeps
+    to :data:`gaitexport.retarget.REACH_FRACTION` of the reach: the closest pose then stretches that leg toward its target and keeps
     the other on its own."""
     hips = chain.hips(pose)
-    reach = 0.999 * (chain.femurs + chain.tibias)
+    reach = REACH_FRACTION * (chain.femurs + chain.tibias)
     offset = target - hips
     distance = np.linalg.norm(offset, axis=1)
     scale = np.minimum(1.0, reach / distance)
@@ -511,10 +577,10 @@ def _check_reach(chain: _Chain, pose: _Pose, targets: np.ndarray, frame: int, se
     for row, name in ((0, "left"), (1, "right")):
         reach = chain.femurs[row] + chain.tibias[row]
         distance = float(np.linalg.norm(targets[row] - hips[row]))
-        if distance > reach * (1.0 + 1e-9):
+        if distance > reach * (1.0 + REACH_SLACK):
             raise SolveError(
-                "ik", f"frame {frame}", f"the {name} ankle target is {100 * (distance - reach):.2f} cm beyond the "
-                f"leg's reach (femur + tibia = {100 * reach:.2f} cm from the hip)",
+                "ik", f"frame {frame}", f"the {name} ankle target is {m_to_cm(distance - reach):.2f} cm beyond the "
+                f"leg's reach (femur + tibia = {m_to_cm(reach):.2f} cm from the hip)",
                 "shorten the step or the stance height, or ask for the closest reachable pose")
 
 
@@ -575,8 +641,8 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
         frames = np.flatnonzero(~converged)
         raise SolveError(
             "ik", f"frames {frames[0]}-{frames[-1]}" if len(frames) > 1 else f"frame {frames[0]}",
-            f"{len(frames)} frame(s) did not reach {settings.tolerance * 1000:.2f} mm in {settings.max_iterations} "
-            f"iterations (largest error {error.max() * 1000:.2f} mm)",
+            f"{len(frames)} frame(s) did not reach {settings.tolerance / MM:.2f} mm in {settings.max_iterations} "
+            f"iterations (largest error {error.max() / MM:.2f} mm)",
             "lower the kinetic-energy weight or raise the iteration cap, or ask for the closest reachable pose")
     span = chain.upper - chain.lower
     near = np.minimum(angles - chain.lower, chain.upper - angles) < settings.limit_margin * span
