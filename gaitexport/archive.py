@@ -9,7 +9,6 @@ timestamp: the same inputs give byte-identical assets.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -69,7 +68,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         "timing": {"duration_s": result.duration, "how": result.timing,
                    "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
                    "frames": len(walk.time)},
-        "solver": dataclasses.asdict(walk.ik.settings),
+        "solver": walk.ik.settings.to_record(),
         "metrics": {"ik_max_error_mm": walk.ik.max_error * 1000, "reach_margin_cm": result.reach_margin / CM,
                     "double_support": [list(pair) for pair in result.double_support]},
     }

@@ -380,7 +380,7 @@ def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     hypotheses = Hypotheses(step=cm_to_m(h["step_cm"]), spacing=cm_to_m(h["spacing_cm"]),
                             stance_height=cm_to_m(h["stance_height_cm"]), speed=h["speed_m_s"],
                             cadence=h["cadence_steps_min"], froude=h["froude"])
-    settings = IKSettings(**record["solver"])
+    settings = IKSettings.from_record(record["solver"], str(args.asset))
     walk = generate(database, target, hypotheses, fps=record["timing"]["fps"], cycles=record["timing"]["cycles"],
                     settings=settings, **record["retargeting"])
     difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else float("inf")

@@ -45,8 +45,8 @@ Targets beyond the leg's reach are an error naming the frame and the shortfall, 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import NamedTuple
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import dposv, dsyev
@@ -56,7 +56,8 @@ from .retarget import REACH_FRACTION
 from .skeleton import DOF_AXES, DOF_NAMES, N_DOF, Skeleton
 from .units import MM, m_to_cm
 
-__all__ = ["IKSettings", "IKResult", "solve", "WINTER"]
+__all__ = ["IKSettings", "IKResult", "solve", "WINTER", "SETTING_BOUNDS", "UNREACHABLE_CHOICES", "LIMIT_INSIDE",
+           "REACH_SLACK"]
 
 WINTER = {
     # segment: (mass fraction of body mass, centre of mass from proximal / length, radius of gyration / length)
@@ -152,6 +153,84 @@ class IKSettings:
     straight_knee: float = 0.2
     inertia_every: int = 5
     on_unreachable: str = "error"
+
+    def to_record(self) -> dict[str, Any]:
+        """The settings as the record's ``solver`` section: field name to value, SI units."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_record(cls, record: Any, source: str = "-") -> IKSettings:
+        """Settings from a record's ``solver`` section, every field given and within
+        :data:`SETTING_BOUNDS` (the bounds of ``schemas/hypothesis.schema.json``).
+
+        Parameters
+        ----------
+        record : dict
+            Field name to value, as :meth:`to_record` writes it.
+        source : str
+            The file the section came from, for errors.
+
+        Raises
+        ------
+        InputError
+            Not a mapping, an unknown or missing field, or a value of the wrong type or out of
+            its bounds (the error names the field).
+        """
+        if not isinstance(record, dict):
+            raise InputError(source, "/solver", f"is a {type(record).__name__}, not an object",
+                             "give the solver settings as an object of named values")
+        known = [f.name for f in fields(cls)]
+        for name in record:
+            if name not in known:
+                raise InputError(source, f"/solver/{name}", "is not a solver setting",
+                                 f"give only {', '.join(known)}")
+        for f in fields(cls):
+            if f.name not in record:
+                raise InputError(source, f"/solver/{f.name}", "is missing", "give every solver setting")
+            _check_setting(f.name, f.type, record[f.name], source)
+        return cls(**record)
+
+
+SETTING_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    "tolerance": (1e-9, 0.01, False),
+    "max_iterations": (1, 1000, False),
+    "max_iterations_first": (1, 10000, False),
+    "null_gain": (0, 10, False),
+    "weight_limits": (0, 1000, False),
+    "weight_energy": (0, 1, False),
+    "weight_stance": (0, 1000, False),
+    "damping_threshold": (0, 1, False),
+    "damping_max": (0, 1, False),
+    "limit_margin": (0, 0.5, False),
+    "max_task_step": (0, 1, True),
+    "max_joint_step": (0, 3.15, True),
+    "max_null_step": (0, 1, True),
+    "straight_knee": (0, 3.15, False),
+    "inertia_every": (1, 1000, False),
+}
+"""(lowest, highest, whether the lowest is excluded) of each numeric :class:`IKSettings` field
+that a record may hold: those of the ``solver`` section of ``schemas/hypothesis.schema.json``."""
+UNREACHABLE_CHOICES = ("error", "closest")
+"""The values of :attr:`IKSettings.on_unreachable`."""
+
+
+def _check_setting(name: str, kind: str, value: Any, source: str) -> None:
+    """Raise InputError naming ``/solver/<name>`` when ``value`` is not of the field's type
+    (``kind``: "int", "float" or "str", as annotated) or out of its bounds."""
+    if kind == "str":
+        if value not in UNREACHABLE_CHOICES:
+            raise InputError(source, f"/solver/{name}", f"{value!r} is not one of {', '.join(UNREACHABLE_CHOICES)}",
+                             f"give {' or '.join(UNREACHABLE_CHOICES)}")
+        return
+    integer = kind == "int"
+    types = (int,) if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, types) or not math.isfinite(value):
+        raise InputError(source, f"/solver/{name}", f"{value!r} is not {'an integer' if integer else 'a number'}",
+                         f"give a finite {'integer' if integer else 'number'}")
+    lowest, highest, excluded = SETTING_BOUNDS[name]
+    if value < lowest or (excluded and value == lowest) or value > highest:
+        raise InputError(source, f"/solver/{name}", f"{value!r} is outside {'(' if excluded else '['}{lowest:g}, "
+                         f"{highest:g}]", "give a value within those bounds")
 
 
 @dataclass

@@ -188,3 +188,119 @@ def test_one_step_per_frame_along_a_smooth_cycle():
     result = solve(SKELETON, chain.ankle_left, chain.ankle_right)
     assert result.converged.all() and result.max_error < 1e-4
     assert result.iterations[1:].mean() <= 1.2
+
+
+def test_joint_tables_follow_the_dof_names():
+    """Every index the solver uses is the column of the DOF it names."""
+    from gaitexport import ik
+
+    index = DOF_NAMES.index
+    assert ik._PELVIS == tuple(index(n) for n in ("pelvis_tilt", "pelvis_list", "pelvis_rotation"))
+    for side, s in (("left", "l"), ("right", "r")):
+        assert ik._LEGS[side] == tuple(index(f"{n}_{s}") for n in ("hip_flexion", "hip_adduction", "hip_rotation",
+                                                                  "knee_angle"))
+        assert ik._KNEES[side] == index(f"knee_angle_{s}") and ik._THIGHS[side] == index(f"hip_rotation_{s}")
+    assert sorted(DOF_NAMES[j] for j in ik._STANCE_DOFS) == sorted(n for n in DOF_NAMES if not n.startswith("knee"))
+    parents = {DOF_NAMES[j]: DOF_NAMES[p] if p >= 0 else None for j, p in ik._LINKS}
+    assert parents == {"pelvis_tilt": None, "pelvis_list": "pelvis_tilt", "pelvis_rotation": "pelvis_list",
+                       **{f"hip_flexion_{s}": "pelvis_rotation" for s in "lr"},
+                       **{f"hip_adduction_{s}": f"hip_flexion_{s}" for s in "lr"},
+                       **{f"hip_rotation_{s}": f"hip_adduction_{s}" for s in "lr"},
+                       **{f"knee_angle_{s}": f"hip_rotation_{s}" for s in "lr"}}
+    done = set()
+    for j, parent in ik._LINKS:  # each frame after the one it turns from
+        assert parent < 0 or parent in done
+        done.add(j)
+    pivots = {DOF_NAMES[j]: ik._CENTRES[c] for j, c in enumerate(ik._PIVOT)}
+    assert all(pivots[n] == ("pelvis" if n.startswith("pelvis") else
+                             f"{n.split('_')[0]}_{'left' if n.endswith('_l') else 'right'}") for n in DOF_NAMES)
+    assert [(row, ik._CENTRES[c], {DOF_NAMES[j] for j in dofs}) for row, c, dofs in ik._MOVES] == [
+        (0, "ankle_left", {n for n in DOF_NAMES if not n.endswith("_r")}),
+        (3, "ankle_right", {n for n in DOF_NAMES if not n.endswith("_l")})]
+    assert [DOF_NAMES[j] for j in ik._LONG_AXES] == ["hip_rotation_l", "hip_rotation_r", "knee_angle_l", "knee_angle_r"]
+    first_long = N_DOF + len(ik._CENTRES)
+    assert ik._direction_rows().tolist() == [index("pelvis_rotation"), first_long, first_long + 1,
+                                             first_long + 2, first_long + 3, first_long + 2, first_long + 3]
+
+
+_PERMUTED_SOLVE = """
+import sys
+import numpy as np
+from gaitexport import skeleton
+skeleton.DOF_NAMES = tuple(skeleton.DOF_NAMES[j] for j in {order})
+from gaitexport.ik import solve
+targets = np.load(sys.argv[1])
+result = solve(skeleton.Skeleton(0.41, 0.43, 0.39, 0.40, 0.19), targets[:, :3], targets[:, 3:])
+np.save(sys.argv[1], result.angles)
+"""
+
+
+def test_a_chain_with_its_dofs_reordered_solves_the_same_motion(tmp_path):
+    """The solver run (in a fresh interpreter) with DOF_NAMES permuted: the same angles, permuted,
+    within 1e-9 rad (only the order of sums in the matrix products differs)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    skeleton = Skeleton(0.41, 0.43, 0.39, 0.40, 0.19)
+    chain = forward_kinematics(skeleton, random_motion(40, 13))
+    reference = solve(skeleton, chain.ankle_left, chain.ankle_right)
+    order = np.random.default_rng(13).permutation(N_DOF)
+    path = tmp_path / "targets.npy"
+    np.save(path, np.concatenate([chain.ankle_left, chain.ankle_right], axis=1))
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-c", _PERMUTED_SOLVE.format(order=order.tolist()), str(path)], check=True,
+                   cwd=root, env={"PYTHONPATH": str(root)}, timeout=120)
+    permuted = np.load(path)
+    np.testing.assert_allclose(permuted, reference.angles[:, order], rtol=0, atol=1e-9)
+
+
+def test_settings_record_round_trips_and_matches_the_schema_bounds():
+    import json
+    from dataclasses import fields
+    from pathlib import Path
+
+    from gaitexport.ik import SETTING_BOUNDS, UNREACHABLE_CHOICES
+
+    settings = IKSettings(tolerance=2e-5, inertia_every=3, on_unreachable="closest")
+    assert IKSettings.from_record(settings.to_record()) == settings
+    schema = json.loads((Path(__file__).resolve().parents[1] / "schemas/hypothesis.schema.json").read_text())
+    section = schema["properties"]["solver"]
+    assert sorted(section["required"]) == sorted(f.name for f in fields(IKSettings)) == sorted(settings.to_record())
+    for name, (lowest, highest, excluded) in SETTING_BOUNDS.items():
+        bounds = section["properties"][name]
+        assert bounds.get("exclusiveMinimum" if excluded else "minimum") == lowest and bounds["maximum"] == highest
+        assert bounds["type"] == ("integer" if isinstance(getattr(settings, name), int) else "number")
+    assert tuple(section["properties"]["on_unreachable"]["enum"]) == UNREACHABLE_CHOICES
+    assert set(SETTING_BOUNDS) | {"on_unreachable"} == set(section["properties"])
+
+
+@pytest.mark.parametrize("change, field, words", [
+    ({"colour": 1}, "/solver/colour", "is not a solver setting"),
+    ({"tolerance": None}, "/solver/tolerance", "None is not a number"),
+    ({"tolerance": 0.0}, "/solver/tolerance", "0.0 is outside [1e-09, 0.01]"),
+    ({"max_task_step": 0}, "/solver/max_task_step", "0 is outside (0, 1]"),
+    ({"max_joint_step": 3.2}, "/solver/max_joint_step", "3.2 is outside (0, 3.15]"),
+    ({"weight_energy": float("nan")}, "/solver/weight_energy", "nan is not a number"),
+    ({"inertia_every": 2.0}, "/solver/inertia_every", "2.0 is not an integer"),
+    ({"max_iterations": True}, "/solver/max_iterations", "True is not an integer"),
+    ({"max_iterations": 1001}, "/solver/max_iterations", "1001 is outside [1, 1000]"),
+    ({"on_unreachable": "nearest"}, "/solver/on_unreachable", "'nearest' is not one of error, closest"),
+])
+def test_settings_record_refused_naming_the_field(change, field, words):
+    from gaitexport.errors import InputError
+
+    with pytest.raises(InputError) as error:
+        IKSettings.from_record({**IKSettings().to_record(), **change}, "walk.usda")
+    assert error.value.source == "walk.usda" and error.value.field == field and words in error.value.problem
+
+
+def test_settings_record_missing_a_field_or_not_an_object_refused():
+    from gaitexport.errors import InputError
+
+    record = IKSettings().to_record()
+    del record["null_gain"]
+    with pytest.raises(InputError, match="/solver/null_gain: is missing"):
+        IKSettings.from_record(record)
+    with pytest.raises(InputError, match="/solver: is a list, not an object"):
+        IKSettings.from_record([])
