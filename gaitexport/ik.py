@@ -45,6 +45,7 @@ Targets beyond the leg's reach are an error naming the frame and the shortfall, 
 from __future__ import annotations
 
 import math
+import reprlib
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
@@ -214,22 +215,31 @@ UNREACHABLE_CHOICES = ("error", "closest")
 """The values of :attr:`IKSettings.on_unreachable`."""
 
 
+def _shown(value: Any) -> str:
+    """A value for an error message, of bounded length (an integer past 64 bits by its size)."""
+    if isinstance(value, int) and abs(value).bit_length() > 64:
+        return f"an integer of {abs(value).bit_length()} bits"
+    return reprlib.repr(value)
+
+
 def _check_setting(name: str, kind: str, value: Any, source: str) -> None:
     """Raise InputError naming ``/solver/<name>`` when ``value`` is not of the field's type
     (``kind``: "int", "float" or "str", as annotated) or out of its bounds."""
     if kind == "str":
         if value not in UNREACHABLE_CHOICES:
-            raise InputError(source, f"/solver/{name}", f"{value!r} is not one of {', '.join(UNREACHABLE_CHOICES)}",
+            raise InputError(source, f"/solver/{name}",
+                             f"{_shown(value)} is not one of {', '.join(UNREACHABLE_CHOICES)}",
                              f"give {' or '.join(UNREACHABLE_CHOICES)}")
         return
     integer = kind == "int"
     types = (int,) if integer else (int, float)
-    if isinstance(value, bool) or not isinstance(value, types) or not math.isfinite(value):
-        raise InputError(source, f"/solver/{name}", f"{value!r} is not {'an integer' if integer else 'a number'}",
+    finite = not isinstance(value, float) or math.isfinite(value)
+    if isinstance(value, bool) or not isinstance(value, types) or not finite:
+        raise InputError(source, f"/solver/{name}", f"{_shown(value)} is not {'an integer' if integer else 'a number'}",
                          f"give a finite {'integer' if integer else 'number'}")
     lowest, highest, excluded = SETTING_BOUNDS[name]
     if value < lowest or (excluded and value == lowest) or value > highest:
-        raise InputError(source, f"/solver/{name}", f"{value!r} is outside {'(' if excluded else '['}{lowest:g}, "
+        raise InputError(source, f"/solver/{name}", f"{_shown(value)} is outside {'(' if excluded else '['}{lowest:g}, "
                          f"{highest:g}]", "give a value within those bounds")
 
 
@@ -616,9 +626,9 @@ def _solve_frame(chain: _Chain, state: _State, target: np.ndarray, settings: IKS
 
 
 def _within_reach(chain: _Chain, pose: _Pose, target: np.ndarray) -> np.ndarray:
-    """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at ``pose``) pulled in along the hip-target line
-    to :data:`gaitexport.retarget.REACH_FRACTION` of the reach: the closest pose then stretches that leg toward its target and keeps
-    the other on its own."""
+    """Targets ((2, 3) metres, [left, right]) beyond a leg's reach from its hip (at ``pose``)
+    pulled in along the hip-target line to :data:`gaitexport.retarget.REACH_FRACTION` of the
+    reach: the closest pose then stretches that leg toward its target and keeps the other on its own."""
     hips = chain.hips(pose)
     reach = REACH_FRACTION * (chain.femurs + chain.tibias)
     offset = target - hips

@@ -285,6 +285,8 @@ def test_settings_record_round_trips_and_matches_the_schema_bounds():
     ({"inertia_every": 2.0}, "/solver/inertia_every", "2.0 is not an integer"),
     ({"max_iterations": True}, "/solver/max_iterations", "True is not an integer"),
     ({"max_iterations": 1001}, "/solver/max_iterations", "1001 is outside [1, 1000]"),
+    ({"null_gain": 10**5000}, "/solver/null_gain", "an integer of 16610 bits is outside [0, 10]"),  # past float's range
+    ({"on_unreachable": "x" * 10**6}, "/solver/on_unreachable", "'xxxxxxxxxxxx...xxxxxxxxxxxxx' is not one of"),
     ({"on_unreachable": "nearest"}, "/solver/on_unreachable", "'nearest' is not one of error, closest"),
 ])
 def test_settings_record_refused_naming_the_field(change, field, words):
