@@ -10,7 +10,6 @@ carries.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,7 +138,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         corrections=result.corrections,
         timing={"duration_s": result.duration, "how": result.timing, "speed_profile_basis": result.speed_profile.basis,
                 "fps": walk.fps, "cycles": walk.cycles, "frames": len(walk.time)},
-        solver=dataclasses.asdict(walk.ik.settings),
+        solver=walk.ik.settings.to_record(),
         metrics={"ik_max_error_mm": walk.ik.max_error / MM, "reach_margin_cm": result.reach_margin / CM,
                  "double_support": [list(pair) for pair in result.double_support]},
     )
@@ -186,7 +185,7 @@ def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, sour
                             f"{record['database']['id'][:16]}", "give the database the asset cites")
     t, timing = record["target"], record["timing"]
     target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
-    settings = RunSettings(fps=timing["fps"], cycles=timing["cycles"], solver=IKSettings(**record["solver"]),
+    settings = RunSettings(fps=timing["fps"], cycles=timing["cycles"], solver=IKSettings.from_record(record["solver"], str(source)),
                            **record["retargeting"])
     walk = generate(database, target, Hypotheses(**record_hypotheses(record)), settings)
     difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else math.inf
