@@ -21,6 +21,7 @@ from .capture import READERS
 from .errors import GaitExportError
 from .export import DEFAULT_FORMATS, FORMATS
 from .retarget import DEFAULT_BLEND
+from .targets import TARGET_READERS
 
 __all__ = ["main"]
 
@@ -51,7 +52,7 @@ SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
 def _target_options(parser: argparse.ArgumentParser) -> None:
     """The options the main job and the sweep share: the skeleton, its stance, the database."""
     parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
-                        help="a bone scene (.glb/.gltf), a skeleton descriptor (.json), or bone mesh files")
+                        help=_inputs_help())
     stance = parser.add_mutually_exclusive_group()
     stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
     stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
@@ -59,6 +60,15 @@ def _target_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
     parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+
+def _inputs_help() -> str:
+    """The INPUT help: the target readers' table, suffixes of one kind together."""
+    kinds: dict[str, list[str]] = {}
+    for suffix, (_, what) in TARGET_READERS.items():
+        kinds.setdefault(what, []).append(suffix)
+    listed = "; ".join(f"{'/'.join(suffixes)}: {what}" for what, suffixes in kinds.items())
+    return f"the target, {listed} (several mesh files may be given, one per bone)"
 
 
 def _formats_help() -> str:
@@ -87,12 +97,20 @@ def _job_parser() -> _Parser:
     return parser
 
 
+def _main_job_options() -> str:
+    """The main job's options as its own help prints them, for the top-level help."""
+    text = _job_parser().format_help()
+    return "the main job, " + text[text.index("usage: ") + len("usage: "):]
+
+
 def _parser() -> _Parser:
     parser = _Parser(
         prog="gaitexport",
         description="Plausible bipedal walks for any skeleton from a database of real motion capture. "
-        "The main job: gaitexport INPUT [--step CM] [--spacing CM] [options] "
-        "(gaitexport INPUT --help lists them); the commands below do the rest.",
+        "The main job: gaitexport INPUT [--step CM] [--spacing CM] [options], whose options follow the "
+        "commands; the commands do the rest (gaitexport COMMAND --help).",
+        epilog=_main_job_options(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -77,7 +77,7 @@ TARGET_READERS: dict[str, tuple[Callable[[Path, TargetOptions], tuple[Target, li
     ".stl": (_measured, "one bone's mesh, named after its bone"),
     ".ply": (_measured, "one bone's mesh, named after its bone"),
     ".off": (_measured, "one bone's mesh, named after its bone"),
-    ".vtp": (_measured, "one bone's mesh (OpenSim's VTK PolyData), named after its bone"),
+    ".vtp": (_measured, "one bone's mesh, named after its bone"),
 }
 """Input suffix (lower case) -> (reader, what the input is)."""
 
