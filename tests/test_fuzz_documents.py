@@ -17,7 +17,7 @@ from gaitexport.writing import atomic_write_bytes
 
 import walker
 from fuzzing import BYTE_MUTATIONS, json_text, mutate_json, run_cli
-from paths import FIXTURES
+from paths import DATA, FIXTURES
 
 CASES = 60
 """Cases per source and kind of mutation."""
@@ -138,3 +138,23 @@ def test_an_asset_whose_usd_names_other_layers_reads_none_of_them(sources, tmp_p
     case.write_text(edited)
     outcome = run_cli(["inspect", str(case)], seconds=10)
     assert outcome.problem() is None and outcome.code == 0 and '"gaitexport-hypothesis"' in outcome.out
+
+
+RAJAGOPAL = DATA / "opensim-models" / "rajagopal"
+
+
+@pytest.mark.skipif(not RAJAGOPAL.is_dir(), reason=f"the Rajagopal model is not at {RAJAGOPAL}")
+@pytest.mark.parametrize("kind", ["osim", "vtp"])
+def test_model_and_bone_mutations_end_in_success_or_one_line(tmp_path, kind):
+    """An OpenSim model read as a target, and an OpenSim bone mesh, mutated byte by byte."""
+    source = RAJAGOPAL / ("Rajagopal2016.osim" if kind == "osim" else "Geometry/r_femur.vtp")
+    data = source.read_bytes()
+    cases = []
+    for seed in range(CASES // 2):
+        mutation = BYTE_MUTATIONS[seed % len(BYTE_MUTATIONS)]
+        folder = tmp_path / str(seed)
+        folder.mkdir()
+        case = folder / ("model.osim" if kind == "osim" else "femur_r.vtp")
+        case.write_bytes(mutation(data, np.random.default_rng(seed)))
+        cases.append((f"{kind} {mutation.__name__} seed {seed}", ["measure", str(case)]))
+    _check(cases)
