@@ -55,6 +55,7 @@ def _target_options(parser: argparse.ArgumentParser) -> None:
     stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
     parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
     parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
+    parser.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
     parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
@@ -133,6 +134,7 @@ def _parser() -> _Parser:
     measure.add_argument("--up", help="the scene's up axis (x, y, z, -x...; default y for glTF, z otherwise)")
     measure.add_argument("--forward", help="the scene's forward axis (default z for glTF, -y otherwise)")
     measure.add_argument("--name", default="", help="the skeleton's name (default: the input's stem)")
+    measure.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
     measure.add_argument("--json", action="store_true", help="print JSON for other tools")
     measure.add_argument("-o", "--output", type=Path, help="write the skeleton as a descriptor (.json, centimetres)")
     return parser

@@ -187,11 +187,11 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def _target_of(inputs: list[Path], units: str):
+def _target_of(inputs: list[Path], units: str, joints: Path | None = None):
     from .measure import MESH_SUFFIXES, load_target
 
     if len(inputs) == 1:
-        return load_target(inputs[0], None, units)
+        return load_target(inputs[0], None, units, joints=joints)
     if not all(p.suffix.lower() in MESH_SUFFIXES for p in inputs):
         raise GaitExportError(", ".join(map(str, inputs)), "INPUT", "several inputs must all be bone mesh files",
                               "give one scene or descriptor, or .obj/.stl/.ply files named after their bones")
@@ -280,7 +280,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     first = args.inputs[0]
     prefix = output_prefix(args.output, f"{first.stem}_walk", formats)
     check_output(prefix, formats)
-    target, warnings = _target_of(args.inputs, args.units)
+    target, warnings = _target_of(args.inputs, args.units, args.joints)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
     target = _with_stance(target, args.stance)
@@ -320,7 +320,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     check_output(prefix, [])
     if args.jobs is not None and args.jobs < 1:
         raise GaitExportError("--jobs", str(args.jobs), "is not positive", "give 1 or more")
-    target, warnings = _target_of(args.inputs, args.units)
+    target, warnings = _target_of(args.inputs, args.units, args.joints)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
     target = _with_stance(target, args.stance)
@@ -410,7 +410,8 @@ def measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .descriptor import write_descriptor
     from .measure import load_target
 
-    target, warnings = load_target(args.input, _mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
+    target, warnings = load_target(args.input, _mesh_roles(args.mesh), args.units, args.up, args.forward, args.name,
+                                   args.joints)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
     if args.output is not None:

@@ -69,6 +69,9 @@ class Target:
     bone_meshes : dict of str to (str, (n, 3) float array, (m, 3) int array)
         Measured bones by asset name (``FemurL``, ``TibiaR``, ``Pelvis``): the joint they are bound
         to and their vertices in that joint's frame at the rest pose (metres), and their faces.
+    rig : gaitexport.character.Rig or None
+        The user's rigged character the target was read from (its file, joints, the legs' mapping
+        and bind transforms): the assets then animate that character's own joints.
     """
 
     skeleton: Skeleton
@@ -78,6 +81,7 @@ class Target:
     landmarks: dict[str, np.ndarray] = field(default_factory=dict)
     notes: str = ""
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    rig: Any = None
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""

@@ -26,7 +26,7 @@ import numpy as np
 from .errors import SkeletonError
 from .files import MAX_FILE_BYTES, read_regular_bytes
 
-__all__ = ["scene_meshes", "load_document"]
+__all__ = ["scene_meshes", "load_document", "read_skins"]
 
 MAX_JSON_DEPTH = 64
 """Deepest JSON nesting accepted (a glTF document needs about 6 levels)."""
@@ -444,3 +444,90 @@ def load_document(path: str | Path) -> dict:
         Not a regular file, too big, not glTF, or JSON that is not valid or nested too deep.
     """
     return _load_document(Path(path))[0]
+
+
+def _matrices(scene: _Scene, index: int, pointer_to: str) -> np.ndarray:
+    """Float MAT4 accessor ``index`` as (count, 4, 4) matrices (column-vector convention), finite.
+
+    A MAT4 of floats is 16 tightly packed floats per element (glTF forbids a byteStride outside
+    vertex attributes), so it is read as a SCALAR float accessor of 16 x count values.
+    """
+    pointer = f"/accessors/{index}"
+    accessor = scene.accessors[index]
+    if accessor.get("type") != "MAT4":
+        raise _fail(scene.source, f"{pointer}/type", f"is {str(accessor.get('type'))[:20]!r}, not 'MAT4' "
+                    f"({pointer_to} needs it)")
+    count = _count(scene.source, accessor, "count", pointer, 1)
+    view_index = _index(scene.source, accessor, "bufferView", pointer, scene.views, "bufferViews")
+    if view_index is not None and "byteStride" in scene.views[view_index]:
+        raise _fail(scene.source, f"/bufferViews/{view_index}/byteStride", f"is set on the matrices of {pointer_to}")
+    flat = dict(accessor, type="SCALAR", count=16 * count)
+    scene.accessors[index] = flat
+    try:
+        values = scene.accessor(index, {_FLOAT: np.float32}, "SCALAR", pointer_to)
+    finally:
+        scene.accessors[index] = accessor
+    matrices = values.astype(float).reshape(count, 4, 4).transpose(0, 2, 1)  # column-major
+    if not np.isfinite(matrices).all():
+        raise _fail(scene.source, pointer, f"holds a non-finite number ({pointer_to})")
+    return matrices
+
+
+def _skin_joints(scene: _Scene, position: int) -> list[int]:
+    """The joint node indices of skin ``position``: in range and distinct."""
+    pointer = f"/skins/{position}"
+    joints = _member(scene.source, scene.document["skins"][position], "joints", pointer, list, [])
+    if not joints:
+        raise _fail(scene.source, f"{pointer}/joints", "is missing or empty")
+    for k, joint in enumerate(joints):
+        if not isinstance(joint, int) or isinstance(joint, bool) or not 0 <= joint < len(scene.nodes):
+            raise _fail(scene.source, f"{pointer}/joints/{k}",
+                        f"{str(joint)[:20]!r} is not a node index (the file has {len(scene.nodes)} nodes)")
+    if len(set(joints)) < len(joints):
+        raise _fail(scene.source, f"{pointer}/joints", "names a node twice")
+    return joints
+
+
+def read_skins(path: str | Path) -> dict:
+    """The skins of a glTF scene, with what a writer needs to re-emit the scene, read defensively
+    (the rules of :func:`scene_meshes`).
+
+    Returns
+    -------
+    dict
+        ``document``: the JSON document; ``buffers``: list of bytes (each its byteLength);
+        ``local``: (n_nodes, 4, 4) float, each node's local transform; ``parents``: list of int
+        (-1 for a root); ``roots``: the default scene's root nodes; ``skins``: list of
+        ``(joint node indices, inverse bind matrices (n_joints, 4, 4) float or None)``.
+
+    Raises
+    ------
+    SkeletonError
+        Anything unreadable or out of range, naming the JSON field.
+    """
+    path = Path(path)
+    document, binary, size = _load_document(path)
+    _check_images(path, document)
+    scene = _Scene(path, document, [])
+    children = _children(scene)
+    roots = _roots(scene, children)
+    scene.buffers = _buffers(path, document, binary, size)
+    with np.errstate(all="ignore"):
+        local = np.array([_node_matrix(scene, index) for index in range(len(scene.nodes))]).reshape(-1, 4, 4)
+    parents = [-1] * len(scene.nodes)
+    for index, kids in enumerate(children):
+        for child in kids:
+            parents[child] = index
+    skins = []
+    for position, skin in enumerate(_objects(path, document, "skins")):
+        joints = _skin_joints(scene, position)
+        ibm_index = _index(path, skin, "inverseBindMatrices", f"/skins/{position}", scene.accessors, "accessors")
+        ibm = None
+        if ibm_index is not None:
+            ibm = _matrices(scene, ibm_index, f"/skins/{position}/inverseBindMatrices")
+            if len(ibm) < len(joints):
+                raise _fail(path, f"/accessors/{ibm_index}/count", f"{len(ibm)} matrices for {len(joints)} joints")
+            ibm = ibm[:len(joints)]
+        skins.append((joints, ibm))
+    return {"document": document, "buffers": scene.buffers, "local": local, "parents": parents, "roots": roots,
+            "skins": skins}

@@ -531,8 +531,11 @@ def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None
 
 
 def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = None, units: str = "m",
-                up: str | None = None, forward: str | None = None, name: str = "") -> tuple[Target, list[str]]:
-    """The target skeleton of an input: a descriptor (.json), an OpenSim model (.osim), a mesh scene or mesh files.
+                up: str | None = None, forward: str | None = None, name: str = "",
+                joints: str | Path | None = None) -> tuple[Target, list[str]]:
+    """The target skeleton of an input: a descriptor (.json), an OpenSim model (.osim), a rigged character
+    (a glTF skin or a UsdSkel Skeleton: :mod:`gaitexport.character`; ``joints`` its optional joint map),
+    a mesh scene or mesh files.
 
     Returns
     -------
@@ -553,4 +556,9 @@ def load_target(path: str | Path | None, meshes: dict[str, str | Path] | None = 
         return load_descriptor(path), []
     if path is None and not meshes:
         raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
+    from .character import rig_or_none
+
+    rig = None if meshes else rig_or_none(path, joints, name)
+    if rig is not None:
+        return rig
     return measure_files(path, meshes, units, up, forward, name)
