@@ -56,12 +56,27 @@ def _deferred(module: str, function: str) -> Callable[..., Any]:
     return call
 
 
+def _character_or(write: Callable[..., Any], kind: str) -> Callable[..., Any]:
+    """``write``, or, when the walk's target is a rigged character of this ``kind`` ("gltf" or "usd"),
+    the writer of the walk on that character (:mod:`gaitexport.export.character`)."""
+
+    def call(walk: Motion, record: dict[str, Any], path: Path) -> list[Path]:
+        rig = getattr(walk.target, "rig", None)
+        if rig is not None and rig.kind == kind:
+            return _deferred("character", "write_character")(walk, record, path)
+        return write(walk, record, path)
+
+    call.__qualname__ = call.__name__ = write.__name__
+    return call
+
+
 FORMATS: dict[str, AssetFormat] = {
-    "usda": AssetFormat("UsdSkel, text", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
-    "usdc": AssetFormat("UsdSkel, binary", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
-    "usdz": AssetFormat("UsdSkel, packaged", _deferred("usd", "write_usd"), _deferred("usd", "read_record")),
-    "glb": AssetFormat("glTF 2.0, binary", _deferred("gltf", "write_gltf"), _deferred("gltf", "read_record")),
-    "gltf": AssetFormat("glTF 2.0, one JSON file", _deferred("gltf", "write_gltf"), _deferred("gltf", "read_record")),
+    "usda": AssetFormat("UsdSkel, text", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
+    "usdc": AssetFormat("UsdSkel, binary", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
+    "usdz": AssetFormat("UsdSkel, packaged", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
+    "glb": AssetFormat("glTF 2.0, binary", _character_or(_deferred("gltf", "write_gltf"), "gltf"), _deferred("gltf", "read_record")),
+    "gltf": AssetFormat("glTF 2.0, one JSON file", _character_or(_deferred("gltf", "write_gltf"), "gltf"),
+                        _deferred("gltf", "read_record")),
     "mot": AssetFormat("OpenSim coordinates, degrees", _deferred("tables", "write_mot")),
     "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
     "png": AssetFormat("figures of the angles and the poulaines", _deferred("plots", "write_png")),
