@@ -430,6 +430,8 @@ def usd_skeletons(stage) -> list[tuple[Any, tuple[str, ...], tuple[int, ...], np
         if not valid or len(bind) != len(joints) or not np.isfinite(bind).all():
             continue
         parents = tuple(int(p) for p in topology.GetParentIndices())
+        if np.any(np.abs(np.linalg.det(bind)) < 1e-12):
+            continue
         if len(rest) != len(joints) or not np.isfinite(rest).all():
             rest = np.array([bind[j] if p < 0 else np.linalg.inv(bind[p]) @ bind[j] for j, p in enumerate(parents)])
         found.append((prim, joints, parents, bind, rest))
