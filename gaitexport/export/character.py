@@ -257,7 +257,7 @@ def _walk_side(walk: Motion, locals_: dict[int, np.ndarray], scene: dict):
     or the character's)."""
     import pygltflib as g
 
-    from .gltf import _Buffer, _poulaines, _positions, _spline_keys  # noqa: F401  (_spline_keys: used by _poulaines)
+    from .gltf import _Buffer, _positions, _poulaines
 
     side = g.GLTF2()
     buffer = _Buffer(side)
