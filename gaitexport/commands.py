@@ -187,12 +187,12 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def _target_of(inputs: list[Path], units: str):
+def _target_of(inputs: list[Path], units: str, joints: Path | None = None):
     from .measure import MESH_SUFFIXES
     from .targets import TargetOptions, load_target
 
     if len(inputs) == 1:
-        return load_target(inputs[0], TargetOptions(units=units))
+        return load_target(inputs[0], TargetOptions(units=units, joints=joints))
     if not all(p.suffix.lower() in MESH_SUFFIXES for p in inputs):
         raise GaitExportError(", ".join(map(str, inputs)), "INPUT", "several inputs must all be bone mesh files",
                               "give one scene or descriptor, or .obj/.stl/.ply files named after their bones")
@@ -309,7 +309,7 @@ def _formats(text: str) -> list[str]:
 
 def _target(args: argparse.Namespace, err: TextIO):
     """The target of the inputs with the ``--stance`` option applied; its warnings printed."""
-    target, warnings = _target_of(args.inputs, args.units)
+    target, warnings = _target_of(args.inputs, args.units, args.joints)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)
     return _with_stance(target, args.stance)
@@ -395,7 +395,7 @@ def measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .descriptor import write_descriptor
     from .targets import TargetOptions, load_target
 
-    options = TargetOptions(_mesh_roles(args.mesh), args.units, args.up, args.forward, args.name)
+    options = TargetOptions(_mesh_roles(args.mesh), args.units, args.up, args.forward, args.name, args.joints)
     target, warnings = load_target(args.input, options)
     for warning in warnings:
         print(f"gaitexport: warning: {warning}", file=err)

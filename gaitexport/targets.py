@@ -1,6 +1,7 @@
 """Target skeletons from their inputs, behind one table keyed by file suffix: bone scenes and
-mesh files are measured (:mod:`gaitexport.measure`), OpenSim models read for their joints
-(:mod:`gaitexport.osim_target`), descriptors validated (:mod:`gaitexport.descriptor`).
+mesh files are measured (:mod:`gaitexport.measure`), rigged characters read from their bind pose
+(:mod:`gaitexport.character`), OpenSim models read for their joints (:mod:`gaitexport.osim_target`),
+descriptors validated (:mod:`gaitexport.descriptor`).
 
 A reader is ``read(path, options) -> (Target, warnings)``; adding an input kind is one module and
 one row of :data:`TARGET_READERS`.
@@ -32,6 +33,8 @@ class TargetOptions:
         The scene's axes (``x``, ``-y``...; None: the format's convention).
     name : str
         The skeleton's name (empty: the input's stem).
+    joints : Path or None
+        A rigged character's joint map (JSON: role -> joint name), when its names are not known.
     """
 
     meshes: dict[str, Path] = field(default_factory=dict)
@@ -39,6 +42,7 @@ class TargetOptions:
     up: str | None = None
     forward: str | None = None
     name: str = ""
+    joints: Path | None = None
 
 
 def _alone(path: Path, options: TargetOptions, what: str) -> None:
@@ -65,14 +69,36 @@ def _osim(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
 def _measured(path: Path | None, options: TargetOptions) -> tuple[Target, list[str]]:
     from .measure import measure_files
 
+    if options.joints is not None:
+        raise InputError("-", "joints", "a joint map applies to a rigged character only",
+                         "give a .glb/.gltf with a skin or a UsdSkel .usda/.usdc")
     return measure_files(path, options.meshes, options.units, options.up, options.forward, options.name)
+
+
+def _scene(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    """A glTF file: a rigged character when it holds a skin with legs, else a bone scene."""
+    from .character import rig_or_none
+
+    found = None if options.meshes else rig_or_none(path, options.joints, options.name)
+    return found if found is not None else _measured(path, options)
+
+
+def _rig(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    from .character import rig_target
+
+    _alone(path, options, "a rigged character")
+    return rig_target(path, options.joints, options.name)
 
 
 TARGET_READERS: dict[str, tuple[Callable[[Path, TargetOptions], tuple[Target, list[str]]], str]] = {
     ".json": (_descriptor, "a skeleton descriptor (schemas/skeleton.schema.json)"),
     ".osim": (_osim, "an OpenSim model: its joint centres, and its bone meshes when found"),
-    ".glb": (_measured, "a bone scene (glTF): joint centres measured on the bones"),
-    ".gltf": (_measured, "a bone scene (glTF): joint centres measured on the bones"),
+    ".glb": (_scene, "a rigged character (a skin) or a bone scene (glTF)"),
+    ".gltf": (_scene, "a rigged character (a skin) or a bone scene (glTF)"),
+    ".usda": (_rig, "a rigged character (a UsdSkel Skeleton)"),
+    ".usdc": (_rig, "a rigged character (a UsdSkel Skeleton)"),
+    ".usdz": (_rig, "a rigged character (a UsdSkel Skeleton)"),
+    ".usd": (_rig, "a rigged character (a UsdSkel Skeleton)"),
     ".obj": (_measured, "one bone's mesh, named after its bone"),
     ".stl": (_measured, "one bone's mesh, named after its bone"),
     ".ply": (_measured, "one bone's mesh, named after its bone"),
