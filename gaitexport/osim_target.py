@@ -281,9 +281,12 @@ def _leg_joints(model: OsimModel, side: str) -> tuple[_Joint, _Joint, _Joint]:
 
 
 def _mesh_path(folder: Path, mesh_file: str) -> Path | None:
-    """A mesh file the model names, in its folder or its Geometry/ folder (nowhere else)."""
+    """A mesh file the model names, in its folder or its Geometry/ folder (nowhere else: only its
+    name is used, and a link that leads out of the model's folder is not followed)."""
     name = Path(mesh_file.replace("\\", "/")).name
-    return next((p for p in (folder / "Geometry" / name, folder / name) if name and p.is_file()), None)
+    inside = folder.resolve()
+    return next((p for p in (folder / "Geometry" / name, folder / name)
+                 if name and p.is_file() and p.resolve().is_relative_to(inside)), None)
 
 
 def _placed_bones(model: OsimModel, bodies: dict[tuple[str, str | None], str]) -> tuple[list, list[str]]:
