@@ -182,9 +182,11 @@ def write_c3d(
     processing: dict[str, float] | None = None,
     subject: str = "WALKER",
     rate: float = RATE,
+    event_contexts: bool = True,
 ) -> Path:
     """Write markers (metres, NaN = unseen) to a C3D file; event times are relative to the first frame
-    and written as absolute times, as Vicon and biomechZoo do."""
+    and written as absolute times, as Vicon and biomechZoo do (``event_contexts=False``: no
+    EVENT:CONTEXTS parameter, the side only in the labels)."""
     scale = {"mm": 1000.0, "cm": 100.0, "m": 1.0}.get(units, 1000.0)
     labels = list(marker_data)
     data = np.stack([marker_data[k] for k in labels], axis=1)
@@ -202,7 +204,8 @@ def write_c3d(
     if events:
         group = writer.add_group(20, "EVENT", "events")
         group.add("USED", "", 2, "<H", len(events))
-        _strings(group, "CONTEXTS", [e[0] for e in events])
+        if event_contexts:
+            _strings(group, "CONTEXTS", [e[0] for e in events])
         _strings(group, "LABELS", [e[1] for e in events])
         start = (first_frame - 1) / rate
         group.add_array("TIMES", "", np.array([[0.0, start + e[2]] for e in events], np.float32))

@@ -44,7 +44,13 @@ _PADDING = " \t\r\n\x00"
 _LIBRARY_ERRORS = (ValueError, TypeError, AttributeError, NameError, ArithmeticError, LookupError,
                    struct.error, EOFError, OSError, AssertionError, MemoryError)
 
-_EVENT_KINDS = {"foot strike": "foot_strike", "foot off": "foot_off"}
+_EVENT_KINDS = {
+    # Event labels (lower case, words separated by one blank) -> kind.
+    "foot strike": "foot_strike", "heel strike": "foot_strike", "initial contact": "foot_strike",
+    "hs": "foot_strike", "fs": "foot_strike", "ic": "foot_strike",
+    "foot off": "foot_off", "toe off": "foot_off", "to": "foot_off", "fo": "foot_off",
+}
+_EVENT_SIDES = {"l": "left", "left": "left", "r": "right", "right": "right"}
 _PROCESSING = {
     # PROCESSING parameter -> (anthropometrics key, scale to SI)
     "HEIGHT": ("height", MM),
@@ -116,18 +122,38 @@ def _events(reader: c3dlib.Reader, start_time: float, duration: float) -> list[E
     if used is None or times is None or used.int16_value <= 0:
         return []
     pairs = np.asarray(times.float_array, dtype=float).reshape(-1, 2)[: used.int16_value]
-    labels = _strings(reader, "EVENT:LABELS")
-    contexts = _strings(reader, "EVENT:CONTEXTS")
+    padding = [""] * len(pairs)  # a missing or short LABELS or CONTEXTS parameter
+    labels = (_strings(reader, "EVENT:LABELS") + padding)[: len(pairs)]
+    contexts = (_strings(reader, "EVENT:CONTEXTS") + padding)[: len(pairs)]
     events = []
     for (minutes, seconds), label, context in zip(pairs, labels, contexts):
-        kind = _EVENT_KINDS.get(label.lower())
-        side = context.lower()
+        side, kind = _side_and_kind(label, context)
         time = float(60.0 * minutes + seconds - start_time)
         # Files cut from a longer capture keep events outside their frames: drop those.
-        if kind is None or side not in ("left", "right") or not 0.0 <= time <= duration:
+        if kind is None or side is None or not 0.0 <= time <= duration:
             continue
         events.append(Event(side, kind, time))
     return sorted(events, key=lambda e: e.time)
+
+
+def _side_and_kind(label: str, context: str) -> tuple[str | None, str | None]:
+    """The side and kind of an event from its label and context; None for what they do not say.
+
+    The side is the context's (``Left``, ``Right``), else the label's: a leading ``Left``/``Right``
+    word (``Left Foot Strike``) or ``L``/``R`` letter (``LHS``, ``RTO``, ``L_FS``). The kind is the
+    rest of the label: Foot Strike, Heel Strike, Initial Contact, HS, FS, IC -> ``foot_strike``;
+    Foot Off, Toe Off, TO, FO -> ``foot_off``.
+    """
+    text = " ".join(label.lower().replace("_", " ").replace("-", " ").split())
+    side = context.strip().lower() if context.strip().lower() in ("left", "right") else None
+    first, _, rest = text.partition(" ")
+    if text in _EVENT_KINDS:
+        return side, _EVENT_KINDS[text]
+    if first in ("left", "right") and rest in _EVENT_KINDS:
+        return side or first, _EVENT_KINDS[rest]
+    if text[:1] in ("l", "r") and text[1:].strip() in _EVENT_KINDS:
+        return side or _EVENT_SIDES[text[:1]], _EVENT_KINDS[text[1:].strip()]
+    return side, None
 
 
 def _anthropometrics(reader: c3dlib.Reader) -> dict[str, float]:
