@@ -66,7 +66,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         "retargeting": {"blend": result.blend, "placement": result.placement},
         "chosen": result.chosen,
         "corrections": result.corrections,
-        "timing": {"duration_s": result.duration, "how": result.timing,
+        "timing": {"duration_s": result.duration, "how": result.timing, "speed_donors": result.speed_donors,
                    "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
                    "frames": len(walk.time)},
         "solver": dataclasses.asdict(walk.ik.settings),

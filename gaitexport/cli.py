@@ -107,6 +107,7 @@ def _parser() -> _Parser:
     validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
     validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
     validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
+    validate.add_argument("--lowo", action="store_true", help="rebuild each walk without it (its other cycles stay)")
     validate.add_argument("--blend", type=int, default=DEFAULT_BLEND,
                           help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",

@@ -58,6 +58,12 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         bvh_unit=args.bvh_unit,
         progress=_progress(err),
     )
+    warned = {}
+    for walk in document["walks"]:
+        for warning in walk["warnings"]:
+            warned.setdefault((walk["provenance"]["source"], warning), []).append(walk["id"])
+    for (source, warning), walks in warned.items():
+        print(f"gaitexport: warning: {source}: {len(walks)} walk(s) kept: {warning}", file=err)
     for rejection in document["rejected"]:
         if rejection["side"] is not None:
             where = f"{rejection['side']} cycle, frames {rejection['frames'][0]}-{rejection['frames'][1]}"
@@ -79,8 +85,21 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         subjects = len({w["subject"] for w in document["walks"]})
         print(f"{path}: {len(document['walks'])} walks from {subjects} subjects, "
               f"{len(document['rejected'])} rejected; id {document['id'][:16]}", file=out)
+        print(_class_line(document["walks"]), file=out)
         print(_asp_line(document), file=out)
     return 0
+
+
+def _class_line(walks: list[dict]) -> str:
+    """Walks and subjects per stance class, and how many have measured timing."""
+    from .database import STANCE_CLASSES
+
+    parts = []
+    for name in STANCE_CLASSES:
+        members = [w for w in walks if w["stance_class"] == name]
+        timed = sum(w["timing"]["how"] == "measured" for w in members)
+        parts.append(f"{name} {len(members)} ({len({w['subject'] for w in members})} subjects, {timed} timed)")
+    return "stance classes (measured reference-stance angles): " + ", ".join(parts)
 
 
 def _walk_row(walk: dict) -> dict:
@@ -99,13 +118,16 @@ def _walk_row(walk: dict) -> dict:
         "hip_deg": rad_to_deg(p["hip_rad"]),
         "knee_deg": rad_to_deg(p["knee_rad"]),
         "speed_m_s": p["speed_m_s"],
+        "timing": walk["timing"]["how"],
+        "asymmetry_pct": {segment: 100.0 * value for segment, value in walk["asymmetry"].items()},
+        "warnings": walk["warnings"],
         "fit_rms_cm": {axis: m_to_cm(rms[axis]) for axis in ("x", "y", "z", "mean")},
         "source": walk["provenance"]["source"],
     }
 
 
 def db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database
+    from .database import STANCE_CLASSES, load_database
 
     database = load_database(args.database)
     document = database.document
@@ -121,25 +143,27 @@ def db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             "asp_error_pct": asp_error,
             "asp_basis": asp["basis"],
             "asp_error_pct_by_basis": {b: f["error_pct"] for b, f in asp["fits"].items()},
+            "stance_classes": {name: sum(r["stance_class"] == name for r in rows) for name in STANCE_CLASSES},
         }
         json.dump(summary, out, indent=1)
         out.write("\n")
         return 0
     header = (f"{'walk':<22} {'subject':<12} {'side':<5} {'stance':<12} {'leg':>6} {'stated':>6} {'step':>6} "
-              f"{'spacing':>7} {'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'fit rms':>7}")
+              f"{'spacing':>7} {'height':>6} {'hip':>6} {'knee':>6} {'speed':>5} {'timing':>8} {'fit rms':>7}")
     print(f"database {document['name']} ({database.path}), id {document['id']}", file=out)
     print(header, file=out)
     print(f"{'':<22} {'':<12} {'':<5} {'':<12} {'cm':>6} {'cm':>6} {'cm':>6} {'cm':>7} {'cm':>6} {'deg':>6} "
-          f"{'deg':>6} {'m/s':>5} {'cm':>7}", file=out)
+          f"{'deg':>6} {'m/s':>5} {'':>8} {'cm':>7}", file=out)
     for r in rows:
         stated = "-" if r["leg_length_stated_cm"] is None else f"{r['leg_length_stated_cm']:.1f}"
         print(f"{r['id']:<22} {r['subject'][:12]:<12} {r['side']:<5} {r['stance_class']:<12} {r['leg_length_cm']:6.1f} "
               f"{stated:>6} {r['step_cm']:6.1f} {r['spacing_cm']:7.1f} {r['stance_height_cm']:6.1f} {r['hip_deg']:6.1f} "
-              f"{r['knee_deg']:6.1f} {r['speed_m_s']:5.2f} {r['fit_rms_cm']['mean']:7.2f}", file=out)
+              f"{r['knee_deg']:6.1f} {r['speed_m_s']:5.2f} {r['timing']:>8} {r['fit_rms_cm']['mean']:7.2f}", file=out)
     n = len(rows)
     mean_rms = {axis: sum(r["fit_rms_cm"][axis] for r in rows) / n for axis in ("x", "y", "z", "mean")}
     print(f"{n} walks from {len({r['subject'] for r in rows})} subjects; {len(document['rejected'])} rejected "
           f"cycles or files", file=out)
+    print(_class_line(document["walks"]), file=out)
     print(f"fit RMS (cm): x {mean_rms['x']:.2f}, y {mean_rms['y']:.2f}, z {mean_rms['z']:.2f}, "
           f"mean {mean_rms['mean']:.2f}", file=out)
     print(_asp_line(document), file=out)
@@ -154,10 +178,11 @@ def _asp_line(document: dict) -> str:
 
 def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
+    from .retarget import BANDWIDTHS
     from .validate import PAPER, validate
 
     database = load_database(args.db)
-    validation = validate(database, args.loso, args.placement, args.blend)
+    validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo)
     table = validation.table()
     example = validation.example()
     axes = ("x", "y", "z")
@@ -167,12 +192,23 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                    "sd_cm": table["sd_cm"]["mean"], "sd_per_axis_cm": {a: table["sd_cm"][a] for a in axes},
                    "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, m_to_cm(example.rms).tolist())),
                                "mean_cm": m_to_cm(example.mean)},
-                   "blend": args.blend, "placement": args.placement}, out, indent=1)
+                   "blend": args.blend, "placement": args.placement, "bandwidths_leg": BANDWIDTHS,
+                   "worst_cm": table["worst_cm"]["mean"], "worst_walk": table["worst_walk"],
+                   "by_class": {name: {"mean_cm": c["mean_cm"]["mean"], "sd_cm": c["sd_cm"]["mean"], "walks": c["walks"],
+                                       "worst_cm": c["worst_cm"]["mean"], "worst_walk": c["worst_walk"],
+                                       "per_axis_cm": {a: c["mean_cm"][a] for a in axes},
+                                       "sd_per_axis_cm": {a: c["sd_cm"][a] for a in axes}}
+                                for name, c in table["by_class"].items()},
+                   "speed": validation.speeds(),
+                   "per_walk": [{"walk": w.walk, "subject": w.subject, "stance_class": w.stance_class,
+                                 "per_axis_cm": dict(zip(axes, m_to_cm(w.rms).tolist())), "mean_cm": m_to_cm(w.mean),
+                                 "speed_generated_m_s": w.speed_generated, "speed_measured_m_s": w.speed_measured}
+                                for w in validation.walks]}, out, indent=1)
         out.write("\n")
         return 0
     print(f"{validation.mode} validation of database {database.name} ({len(validation.walks)} walks; "
           f"blend {args.blend}, placement {args.placement}); RMS error (cm), paper eq. 2", file=out)
-    header = f"{'':<28} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
+    header = f"{'':<36} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
     rows = [
         (f"example walk {example.walk}", [*m_to_cm(example.rms), m_to_cm(example.mean)]),
         ("  paper's example", [PAPER["example_cm"][k] for k in (*axes, "mean")]),
@@ -181,10 +217,30 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         ("SD over the database", [table["sd_cm"][k] for k in (*axes, "mean")]),
         ("  paper", [PAPER["sd_cm"][k] for k in (*axes, "mean")]),
     ]
+    for name, c in table["by_class"].items():
+        rows += [(f"{name} ({c['walks']} walks): mean", [c["mean_cm"][k] for k in (*axes, "mean")]),
+                 ("  SD", [c["sd_cm"][k] for k in (*axes, "mean")]),
+                 (f"  worst {c['worst_walk'][:28]}", [c["worst_cm"][k] for k in (*axes, "mean")])]
     print(header, file=out)
     for label, values in rows:
-        print(f"{label:<28} " + " ".join(f"{v:7.2f}" for v in values), file=out)
+        print(f"{label:<36} " + " ".join(f"{v:7.2f}" for v in values), file=out)
+    _print_validation_walks(validation, out)
     return 0
+
+
+def _print_validation_walks(validation, out: TextIO) -> None:
+    """Per walk: the RMS per axis, and the default speed generated against the measured one."""
+    speeds = validation.speeds()
+    print(f"\n{'walk':<40} {'stance':<12} {'x':>6} {'y':>6} {'z':>6} {'mean':>6} {'speed generated':>15} "
+          f"{'measured':>8} m/s", file=out)
+    for w in validation.walks:
+        measured = "nominal" if w.speed_measured is None else f"{w.speed_measured:.2f}"
+        print(f"{w.walk[:40]:<40} {w.stance_class:<12} " + " ".join(f"{v:6.2f}" for v in (*m_to_cm(w.rms), m_to_cm(w.mean)))
+              + f" {w.speed_generated:15.2f} {measured:>8}", file=out)
+    if speeds["walks"]:
+        print(f"speed over {speeds['walks']} walks with measured timing: generated - measured "
+              f"{speeds['mean_error_m_s']:+.3f} m/s on average (mean absolute {speeds['mean_abs_error_m_s']:.3f}; "
+              f"ratio {speeds['mean_ratio']:.3f})", file=out)
 
 
 def _target_of(inputs: list[Path], units: str):
@@ -221,7 +277,7 @@ def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
     chosen = {}
     for axis, c in record["chosen"].items():
         chosen[axis] = {k: v for k, v in c.items() if k != "blend"}
-        if "blend" in c:  # the full list is in the record; the report says how many and the nearest's weight
+        if "blend" in c:  # the record keeps the blend too; the report says how many and the nearest's weight
             chosen[axis].update(blended_walks=len(c["blend"]), weight=c["blend"][0]["weight"])
     return {
         "outputs": [str(p) for p in outputs],
@@ -232,7 +288,7 @@ def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
         "database": {"id": record["database"]["id"], "name": record["database"]["name"],
                      "walks": record["database"]["walks"]},
         "target": {**walk.target.summary(), "landmarks": None},
-        "hypotheses": record["hypotheses"],
+        "hypotheses": {**record["hypotheses"], "speed_from": [d["walk"] for d in record["timing"]["speed_donors"]]},
         "timing": record["timing"],
         "notes": notes,
     }
@@ -254,10 +310,17 @@ def _print_report(report: dict, out: TextIO) -> None:
     for note in report["notes"]:
         print(f"         {note}", file=out)
     for axis, c in report["chosen"].items():
-        blend = f"blend of {c['blended_walks']} walks, nearest " if "blended_walks" in c else ""
+        blend = f"blend of {c['blended_walks']} walks ({c['effective_donors']:.1f} effective), nearest " \
+            if "blended_walks" in c else ""
         weight = f", weight {c['weight']:.3f}" if "weight" in c else ""
         print(f"chosen   {axis}: {blend}{c['walk']} (subject {c['subject']}, {c['stance_class']} stance), "
               f"{m_to_cm(c['distance_m']):.2f} cm from the hypothesis{weight}", file=out)
+        if "blended_walks" in c:
+            classes = {}
+            for donor in c["donors"]:
+                classes[donor["stance_class"]] = classes.get(donor["stance_class"], 0.0) + donor["weight"]
+            print("           weight by stance class: " + ", ".join(f"{name} {weight:.2f}" for name, weight in classes.items()),
+                  file=out)
     k = report["corrections"]
     print(f"corrected step x{k['step_scale']:.4f}, spacing {m_to_cm(k['spacing_shift_m']):+.2f} cm, "
           f"stance {m_to_cm(k['stance_shift_m']):+.2f} cm", file=out)

@@ -3,9 +3,10 @@
 A database is one JSON file, validated against ``schemas/database.schema.json``. Per walk (one
 gait cycle of one side) it holds the Hermite model normalised by the leg length (as the paper
 does), the measured poulaine resampled on 101 phases with its times, the walk's parameters, its
-speed profile, the fit RMS and its provenance (source file and SHA-256, subject, side, frames,
-licence). Per rejected cycle or file it holds the reason. The average speed profile of all
-walks closes the file.
+speed profile, how its timing is known (``measured`` or ``nominal``: time-normalised), its
+left-right asymmetry and warnings, the fit RMS and its provenance (source file and SHA-256,
+subject, side, frames, licence). Per rejected cycle or file it holds the reason. The average speed
+profile of the walks with measured timing closes the file.
 
 The database's ``id`` is the SHA-256 of its canonical content: every field but ``id`` and
 ``generator``, as JSON with sorted keys, no blanks, ASCII escapes and Python's shortest
@@ -60,15 +61,17 @@ __all__ = [
     "SourceReport",
     "stance_class",
     "build_database",
+    "timed_profiles",
     "database_id",
     "write_database",
     "load_database",
 ]
 
 FORMAT = "gaitexport-walk-database"
-VERSION = 2
-"""Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed floats
-rounded to 10 significant digits, which the last bits of a kernel could change)."""
+VERSION = 3
+"""Version 3: each walk states its timing (measured or nominal), its left-right asymmetry and its
+warnings. Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed
+floats rounded to 10 significant digits, which the last bits of a kernel could change)."""
 STANCE_CLASSES: dict[str, tuple[float, float]] = {
     # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
     "normal": (10.0, -22.0),
@@ -119,6 +122,8 @@ class Walk:
         Reference-stance angles, radians.
     duration, speed : float
         Seconds, m/s.
+    timing : {"measured", "nominal"}
+        How the duration and speed are known.
     time : (PHASE_SAMPLES,) float array, seconds
     poulaine : (PHASE_SAMPLES, 3) float array, metres
         The measured poulaine, resampled.
@@ -139,6 +144,7 @@ class Walk:
     knee: float
     duration: float
     speed: float
+    timing: str
     time: np.ndarray
     poulaine: np.ndarray
     record: dict[str, Any]
@@ -162,6 +168,7 @@ class Walk:
             knee=parameters["knee_rad"],
             duration=parameters["duration_s"],
             speed=parameters["speed_m_s"],
+            timing=record["timing"]["how"],
             time=np.asarray(record["measured"]["time_s"]),
             poulaine=np.asarray(record["measured"]["poulaine_m"]),
             record=record,
@@ -275,13 +282,25 @@ def _folder_licence(folder: Path, root: Path) -> str:
     return _folder_licence(folder.parent, root)
 
 
+_PUBLISHED_LICENCES = (
+    # HDM05 (Mueller et al. 2007) publishes its licence on its web page and in its documentation, not
+    # in its files, which it names HDM_<actor>_<motion>...: Creative Commons BY-SA 3.0 Unported.
+    (re.compile(r"HDM_[a-z]{2}(_[^/]*)?\.(amc|asf)", re.IGNORECASE), "CC-BY-SA-3.0"),
+)
+"""Collections whose licence is published outside their files, by their files' names."""
+
+
 def find_licence(path: Path, root: Path) -> str:
-    """The licence of a capture: the nearest LICENSE file between its folder and the build root.
+    """The licence of a capture: the nearest LICENSE file between its folder and the build root, else
+    the published licence of a collection named in :data:`_PUBLISHED_LICENCES`.
 
     Returns an SPDX identifier, ``"see <file>"`` for a licence file that is not recognised, or
     ``"unstated"``.
     """
-    return _folder_licence(path.parent.resolve(), root.resolve())
+    found = _folder_licence(path.parent.resolve(), root.resolve())
+    if found != "unstated":
+        return found
+    return next((spdx for pattern, spdx in _PUBLISHED_LICENCES if pattern.fullmatch(path.name)), found)
 
 
 def capture_files(paths: Iterable[str | Path]) -> list[Path]:
@@ -342,6 +361,9 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict
         "subject": cycle.subject,
         "side": cycle.side,
         "stance_class": stance_class(hip, knee),
+        "timing": dict(cycle.timing),
+        "asymmetry": {segment: cycle.asymmetry.get(segment, 0.0) for segment in ("femur", "tibia")},
+        "warnings": list(cycle.warnings),
         "parameters": {
             "leg_length_m": leg,
             "femur_m": cycle.femur,
@@ -462,6 +484,13 @@ def _subject_lengths(cycles: list[Cycle]) -> None:
             cycle.femur, cycle.tibia = float(femur), float(tibia)
 
 
+def timed_profiles(records: list[dict[str, Any]]) -> np.ndarray:
+    """The speed profiles of the walks with measured timing, (n, PHASE_SAMPLES): what the average speed
+    profile is made of (nominal walks give shape, never timing); every walk's when none is measured."""
+    timed = [r["speed_profile"] for r in records if r["timing"]["how"] == "measured"]
+    return np.array(timed or [r["speed_profile"] for r in records])
+
+
 def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport]) -> dict[str, Any]:
     document: dict[str, Any] = {
         "format": FORMAT,
@@ -478,7 +507,7 @@ def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport
         ],
     }
     if walks:
-        fits = average_speed_profile(np.array([w["speed_profile"] for w in walks]))
+        fits = average_speed_profile(timed_profiles(walks))
         best = min(fits.values(), key=lambda fit: fit.error_pct)
         document["average_speed_profile"] = {
             "samples": best.samples,

@@ -207,3 +207,26 @@ def speed_profile(poulaine: np.ndarray, time: np.ndarray, samples: int = PHASE_S
     path = np.linalg.norm(np.diff(poulaine, axis=0), axis=1).sum()
     normalised = np.linalg.norm(velocity, axis=1) * time[-1] / path
     return np.interp(np.linspace(0.0, 1.0, samples), time / time[-1], normalised)
+
+
+def swing_lift(heights: np.ndarray, phase: np.ndarray, foot_off: float, foot_strike: float) -> float:
+    """How high the ankle lifts in swing: its largest minus its smallest height between foot off and
+    foot strike (the swing wraps through phase 0, point 1, for cycles that start there), metres.
+
+    Parameters
+    ----------
+    heights : (n,) float array, metres
+    phase : (n,) float array in [0, 1]
+        The samples' phases.
+    foot_off, foot_strike : float
+        Phases of points 4 and 2 (or the events).
+    """
+    swing = (phase >= foot_off) | (phase <= foot_strike) if foot_strike < foot_off else (
+        (phase >= foot_off) & (phase <= foot_strike))
+    return float(np.ptp(heights[swing]))
+
+
+def loop_swing_lift(loop: HermiteLoop, samples: int = 2001) -> float:
+    """:func:`swing_lift` of a model, its swing from point 4 through point 1 to point 2, metres."""
+    phase = np.linspace(0.0, 1.0, samples)
+    return swing_lift(loop.evaluate(phase)[:, 2], phase, loop.phases[3], loop.phases[1])

@@ -2,14 +2,14 @@
 
 1. Morphological scaling: every walk's model, stored divided by its leg length, is multiplied by
    the target's leg length (femur + tibia); its step, spacing and stance height scale alike.
-2. Per-axis selection: the x components (points and tangents) come from the walk closest in
-   step length, y from the walk closest in foot spacing, z from the walk closest in stance
-   height, all in the scaled space (the paper, ``blend=1``); by default each axis blends the 40
-   walks nearest in its parameter instead, by inverse-distance weights that reproduce a walk
-   whose parameter equals the hypothesis (:func:`_choose`). Right-side walks are mirrored
-   (y -> -y) into the left side's template. The loop takes the x walk's (or blend's) phases;
-   each axis keeps its tangents per unit phase, so that the loop is C1 in phase at the
-   characteristic points.
+2. Per-axis selection, each axis in its own parameter: x from the walks nearest in step length, y
+   in foot spacing, z in stance height, all over the leg length. ``blend=1`` takes the nearest
+   walk (the paper); by default each axis blends its nearest walks by a Gaussian kernel in that
+   parameter (:func:`_choose`, bandwidths :data:`BANDWIDTHS` chosen by leave-one-subject-out), so
+   that a bent stance takes its z axis from bent walks whatever their step. Right-side walks are
+   mirrored (y -> -y) into the left side's template. The loop takes the x blend's phases; each
+   axis keeps its tangents per unit phase, so that the loop is C1 in phase at the characteristic
+   points.
 3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
    the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
    (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
@@ -18,11 +18,13 @@
    their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
    reach up to 3 % beyond a fixed hip; both legs share the pelvis); an unreachable hypothesis
    is an error that names the largest feasible value for this skeleton.
-5. Timing: the cycle's duration comes from the speed hypothesis, a cadence or a Froude number
-   through the x walk's ratio of stride to step (``speed x duration / step``); without any, by
-   dynamic similarity with the x walk (equal Froude number ``v^2 / (g leg)``). The average speed
-   profile places the ankle along the curve: the fraction of the path covered at time ``t`` is
-   the ASP's integral at ``t / duration``, turned into a phase through the curve's arc length.
+5. Timing, from the walks whose timing is measured only (nominal, time-normalised walks give
+   shape, never timing): the cycle's duration is the distance travelled per cycle over the speed,
+   the distance per cycle being the step times the stride-per-step ratio of the measured walks
+   nearest in step; the speed is the hypothesis's, or a cadence's or a Froude number's, else by
+   dynamic similarity, stance-matched (:func:`default_duration`). The average speed profile places
+   the ankle along the curve: the fraction of the path covered at time ``t`` is the ASP's integral
+   at ``t / duration``, turned into a phase through the curve's arc length.
 6. The other side: mirrored in y and half a cycle later; with support longer than half a
    cycle, both feet are in support during the double-support phases, which are reported.
 """
@@ -45,7 +47,8 @@ from .units import CM, GRAVITY
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
     from .database import Database, Walk
 
-__all__ = ["Hypotheses", "Retargeted", "retarget", "stance_height_of", "REACH_FRACTION", "DEFAULT_BLEND"]
+__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "default_duration", "measured_walks", "stance_height_of",
+           "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
@@ -53,7 +56,15 @@ DEFAULT_BLEND = 40
 """Walks blended per axis by default. Measured by ``gaitexport validate`` on the default database
 (mean RMS, self-coherent / leave one subject out): nearest walk 0.69 / 2.54 cm; inverse-distance
 blends of 10, 20, 40 and every walk of the pool 0.69 / 2.08, 2.00, 1.96, 1.96 cm."""
-_SHEPARD_POWER = 0.5
+BANDWIDTHS = {"x": 0.05, "y": 0.2, "z": 0.05}
+"""Kernel bandwidths per axis (standard deviations, leg lengths) of the blend in each axis's own
+parameter: step, spacing and stance height over the leg length. Chosen by leave-one-subject-out
+on the default database (:func:`gaitexport.validate.bandwidth_search`)."""
+PHASE_AXIS = "x"
+PARAMETERS = {"x": "step", "y": "spacing", "z": "stance_height"}
+"""The parameter that each axis's walks are chosen by (paper §3.3)."""
+_SMALLEST_WEIGHT = 1e-4
+"""Donors weighing less than this fraction of the nearest walk are left out."""
 _EXACT = 1e-6
 """A walk whose parameter is within this (relative, or metres below 1 m) of the hypothesis is
 reproduced as it is: ten times the resolution lengths are stored at (1e-7 m), so that a leg
@@ -124,7 +135,10 @@ class Retargeted:
     hypotheses : Hypotheses
         As applied (stance height and speed resolved).
     chosen : dict
-        Per axis, the walk chosen: ``{"x": {"walk", "subject", "stance_class", "distance_m"}, ...}``.
+        Per axis, the nearest walk (``walk``, ``subject``, ``side``, ``stance_class``,
+        ``distance_m``, ``value_m``), the ``blend`` (walk, weight), the ``donors`` (walk,
+        subject, stance class, weight; heaviest first, weights summing to 1) and
+        ``effective_donors`` (1 / sum of squared weights).
     corrections : dict
         ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
     skeleton : Skeleton
@@ -138,6 +152,9 @@ class Retargeted:
         How the ASP places the ankle (:meth:`phases_at`).
     blend : int
         Walks blended per axis (1: the paper's nearest walk).
+    speed_donors : list of dict
+        The walks with measured timing the speed came from (``walk``, ``subject``,
+        ``stance_class``, ``weight``; the stride per step's when a speed or cadence was given).
     """
 
     loop_left: HermiteLoop
@@ -153,6 +170,7 @@ class Retargeted:
     speed_profile: AverageSpeedProfile
     placement: str = "segments"
     blend: int = DEFAULT_BLEND
+    speed_donors: list[dict[str, Any]] = field(default_factory=list)
     _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
 
     @cached_property
@@ -212,14 +230,23 @@ def _template(walk: Walk, leg: float) -> tuple[np.ndarray, np.ndarray]:
     return walk.loop.points * leg * sign, walk.loop.tangents * leg * sign
 
 
-def _choose(values: np.ndarray, wanted: float, blend: int) -> tuple[np.ndarray, np.ndarray]:
-    """Indices and weights of the walks for one axis.
+def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and weights of the walks for one axis, in its own parameter.
 
-    ``blend == 1``: the nearest walk (the paper). ``blend == k > 1``: the k nearest, weighted by
-    the inverse square root of their distance (Shepard's interpolation, normalised; in the spirit
-    of Rose et al. 1998's verbs and adverbs, whose radial bases also interpolate their examples):
-    a walk whose parameter equals the hypothesis is reproduced as it is, and the farther a walk
-    the less it weighs, slowly, so that a walk's idiosyncrasies average out."""
+    Parameters
+    ----------
+    values : (n_walks,) float array
+        The walks' parameter on this axis over their leg length (step, spacing or stance height).
+    wanted : float
+        The hypothesis's, over the target's leg length.
+    blend : int
+        1: the nearest walk (the paper). k > 1: the k nearest, weighted by a Gaussian kernel of
+        ``bandwidth`` (leg lengths) in that parameter, relative to the nearest (so that a hypothesis
+        beyond every walk takes the nearest ones rather than none); a walk whose parameter equals
+        the hypothesis is reproduced as it is.
+    bandwidth : float
+        The kernel's standard deviation, leg lengths (:data:`BANDWIDTHS`).
+    """
     distance = np.abs(values - wanted)
     order = np.argsort(distance, kind="stable")[:blend]
     if blend == 1:
@@ -227,8 +254,18 @@ def _choose(values: np.ndarray, wanted: float, blend: int) -> tuple[np.ndarray, 
     nearest = distance[order]
     if nearest[0] <= _EXACT * max(abs(wanted), 1.0):
         return order[:1], np.ones(1)
-    weights = nearest**-_SHEPARD_POWER
-    return order, weights / weights.sum()
+    weights = np.exp(-0.5 * (nearest**2 - nearest[0] ** 2) / bandwidth**2)
+    keep = weights >= _SMALLEST_WEIGHT * weights[0]
+    return order[keep], weights[keep] / weights[keep].sum()
+
+
+def donors_of(walks: list[Walk], indices: np.ndarray, weights: np.ndarray) -> dict[str, Any]:
+    """The donors of an axis as the record states them: ``donors`` (walk, subject, stance class,
+    weight; heaviest first) and ``effective_donors`` (1 / sum of squared weights)."""
+    order = np.argsort(-weights, kind="stable")
+    donors = [{"walk": walks[indices[k]].id, "subject": walks[indices[k]].subject,
+               "stance_class": walks[indices[k]].record["stance_class"], "weight": float(weights[k])} for k in order]
+    return {"donors": donors, "effective_donors": float(1.0 / np.sum(weights**2))}
 
 
 def _assemble(walks: list[Walk], chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
@@ -240,7 +277,7 @@ def _assemble(walks: list[Walk], chosen: dict[str, tuple[np.ndarray, np.ndarray]
             p, t = templates[index]
             points[:, axis] += weight * p[:, axis]
             tangents[:, axis] += weight * t[:, axis]
-    indices, weights = chosen["x"]
+    indices, weights = chosen[PHASE_AXIS]
     phases = sum(w * walks[i].loop.phases for i, w in zip(indices, weights))
     return HermiteLoop(points, tangents, phases)
 
@@ -299,21 +336,98 @@ def _largest_feasible(make, low: float, high: float) -> float | None:
     return low
 
 
-def _duration(hypotheses: Hypotheses, walk: Walk, leg: float) -> tuple[float, float, str]:
-    stride_per_step = walk.speed * walk.duration / walk.step
-    if hypotheses.speed is not None:
-        speed = hypotheses.speed
-        how = "speed hypothesis"
-    elif hypotheses.cadence is not None:
+@dataclass(frozen=True)
+class Timing:
+    """How a retargeted walk's duration and speed were set.
+
+    Attributes
+    ----------
+    how : str
+        In words, naming the walks the speed came from.
+    donors : list of dict
+        The walks with measured timing that gave the speed (``walk``, ``subject``, ``stance_class``,
+        ``weight``), or that gave the stride per step when the speed or cadence was given.
+    froude : float
+        The speed's Froude number ``v^2 / (g leg)``.
+    """
+
+    how: str
+    donors: list[dict[str, Any]]
+    froude: float
+
+
+def measured_walks(walks: list[Walk]) -> list[Walk]:
+    """The walks whose timing is measured (nominal walks give shape, never timing)."""
+    return [w for w in walks if w.timing == "measured"]
+
+
+def _stride_per_step(walks: list[Walk], step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
+    """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
+    kernel), and those walks."""
+    timed = measured_walks(walks)
+    indices, weights = _axis_choice(timed, "x", step, leg, blend)
+    ratio = float(sum(w * timed[i].speed * timed[i].duration / timed[i].step for i, w in zip(indices, weights)))
+    return ratio, donors_of(timed, indices, weights)["donors"]
+
+
+def default_duration(walks: list[Walk], leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
+    """The cycle duration of a target given no speed, cadence nor Froude number: dynamic similarity.
+
+    Dynamically similar walks (equal Froude numbers) have equal dimensionless cycle durations
+    ``T sqrt(g / leg)``; that of the target is the kernel-weighted mean over the walks with measured
+    timing, stance-matched (the z axis's weights: stance height over leg length, bandwidth
+    :data:`BANDWIDTHS` ``["z"]``). The speed follows from the step: distance per cycle over this
+    duration, so that a shorter step than the donors' walks slower rather than faster in cadence.
+
+    Parameters
+    ----------
+    walks : list of Walk
+    leg, stance_height : float
+        The target's femur + tibia and stance height, metres.
+    blend : int
+        Walks blended (1: the nearest in stance only).
+
+    Returns
+    -------
+    Timing
+        ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
+        Froude number of the resulting speed.
+    """
+    timed = measured_walks(walks)
+    if not timed:
+        raise HypothesisError("database", "timing", "no walk with measured timing",
+                              "give --speed, or a database with overground or treadmill walks")
+    indices, weights = _axis_choice(timed, "z", stance_height, leg, blend)
+    tau = float(sum(w * timed[i].duration * math.sqrt(GRAVITY / timed[i].leg_length) for i, w in zip(indices, weights)))
+    donors = donors_of(timed, indices, weights)
+    named = ", ".join(f"{d['walk']} {d['weight']:.2f}" for d in donors["donors"][:5])
+    more = len(donors["donors"]) - 5
+    how = (f"dynamic similarity, stance-matched: cycle duration {tau:.3f} sqrt(leg / g), the weighted mean of "
+           f"{len(donors['donors'])} walks with measured timing ({named}{f' and {more} more' if more > 0 else ''}; "
+           f"{donors['effective_donors']:.1f} effective)")
+    return Timing(how, donors["donors"], tau)
+
+
+def _duration(walks: list[Walk], hypotheses: Hypotheses, leg: float, blend: int) -> tuple[float, float, Timing]:
+    """Duration (s), speed (m/s) and how: speed = distance travelled per cycle / duration."""
+    stride_per_step, stride_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
+    stride = stride_per_step * hypotheses.step
+    if hypotheses.cadence is not None and hypotheses.speed is None:
         duration = 120.0 / hypotheses.cadence
-        return duration, stride_per_step * hypotheses.step / duration, "cadence hypothesis"
+        timing = Timing("cadence hypothesis; stride from the measured walks nearest in step", stride_donors,
+                        froude_number(stride / duration, leg))
+        return duration, stride / duration, timing
+    if hypotheses.speed is not None:
+        speed, timing = hypotheses.speed, Timing("speed hypothesis", stride_donors, froude_number(hypotheses.speed, leg))
     elif hypotheses.froude is not None:
         speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
-        how = "Froude number hypothesis"
+        timing = Timing("Froude number hypothesis", stride_donors, hypotheses.froude)
     else:
-        speed = walk.speed * math.sqrt(leg / walk.leg_length)
-        how = f"dynamic similarity with walk {walk.id} (equal Froude number {walk.speed**2 / (GRAVITY * walk.leg_length):.3f})"
-    return stride_per_step * hypotheses.step / speed, speed, how
+        similar = default_duration(walks, leg, hypotheses.stance_height, blend)
+        duration = similar.froude * math.sqrt(leg / GRAVITY)
+        speed = stride / duration
+        return duration, speed, replace(similar, froude=froude_number(speed, leg))
+    return stride / speed, speed, timing
 
 
 def _double_support(walk: Walk) -> list[tuple[float, float]]:
@@ -330,7 +444,8 @@ def _double_support(walk: Walk) -> list[tuple[float, float]]:
 
 def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
              walks: list[Walk] | None = None, speed_profile: AverageSpeedProfile | None = None,
-             placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND) -> Retargeted:
+             placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND,
+             bandwidths: dict[str, float] | None = None) -> Retargeted:
     """A new walk for ``skeleton`` under ``hypotheses``.
 
     Parameters
@@ -345,8 +460,11 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     check_reach : bool
         Apply the space constraint (the validation, which compares curves, does not).
     blend : int
-        Walks blended per axis: 1 is the paper's nearest walk; k > 1 an inverse-distance blend of
-        the k nearest (default :data:`DEFAULT_BLEND`).
+        Walks blended per axis: 1 is the paper's nearest walk; k > 1 a kernel blend of the k nearest
+        in the axis's parameter (default :data:`DEFAULT_BLEND`).
+    bandwidths : dict of axis to float, optional
+        Kernel bandwidths (leg lengths) replacing :data:`BANDWIDTHS` for some axes (their choice by
+        leave-one-subject-out: :func:`gaitexport.validate.bandwidth_search`).
 
     Raises
     ------
@@ -366,7 +484,8 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
 
     def build(step: float, height: float) -> Retargeted:
-        return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend)
+        return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend,
+                      {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
     _check_froude(result.speed, skeleton.leg_length)
@@ -395,31 +514,48 @@ def _check_froude(speed: float, leg: float) -> None:
                               f"give a speed of at most {math.sqrt(MAX_FROUDE * GRAVITY * leg):.2f} m/s")
 
 
+def _ratios(walks: list[Walk], parameter: str) -> np.ndarray:
+    """(n_walks,) the walks' parameter over their leg length."""
+    return np.array([getattr(w, parameter) / w.leg_length for w in walks])
+
+
+def _axis_choice(walks: list[Walk], axis: str, wanted: float, leg: float, blend: int,
+                 bandwidth: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and weights of an axis's walks for a hypothesis value (metres) on a leg (metres), with the
+    axis's bandwidth (leg lengths; default :data:`BANDWIDTHS`)."""
+    return _choose(_ratios(walks, PARAMETERS[axis]), wanted / leg, blend,
+                   BANDWIDTHS[axis] if bandwidth is None else bandwidth)
+
+
+def _chosen_record(walks: list[Walk], indices: np.ndarray, weights: np.ndarray, wanted: float, leg: float,
+                   parameter: str, blend: int) -> dict[str, Any]:
+    """An axis's record: the nearest walk (the paper's choice), its distance, and every donor."""
+    walk = walks[indices[0]]
+    value = getattr(walk, parameter) * leg / walk.leg_length
+    chosen = {"walk": walk.id, "subject": walk.subject, "side": walk.side, "stance_class": walk.record["stance_class"],
+              "distance_m": float(abs(value - wanted)), "value_m": float(value)}
+    if blend > 1:
+        chosen["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
+    return {**chosen, **donors_of(walks, indices, weights)}
+
+
 def _build(walks: list[Walk], skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
-           placement: str, blend: int) -> Retargeted:
+           placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length
-    scale = np.array([leg / w.leg_length for w in walks])
     chosen_index, chosen = {}, {}
-    for axis, values, wanted in (("x", [w.step for w in walks], hypotheses.step),
-                                 ("y", [w.spacing for w in walks], hypotheses.spacing),
-                                 ("z", [w.stance_height for w in walks], hypotheses.stance_height)):
-        values = np.array(values) * scale
-        indices, weights = _choose(values, wanted, blend)
+    for axis, parameter in PARAMETERS.items():
+        wanted = getattr(hypotheses, parameter)
+        indices, weights = _axis_choice(walks, axis, wanted, leg, blend, bandwidths[axis])
         chosen_index[axis] = (indices, weights)
-        walk = walks[indices[0]]
-        chosen[axis] = {"walk": walk.id, "subject": walk.subject, "side": walk.side,
-                        "stance_class": walk.record["stance_class"],
-                        "distance_m": float(abs(values[indices[0]] - wanted)), "value_m": float(values[indices[0]])}
-        if blend > 1:
-            chosen[axis]["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
+        chosen[axis] = _chosen_record(walks, indices, weights, wanted, leg, parameter, blend)
     x_walk = walks[chosen_index["x"][0][0]]
     loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
                                    hypotheses.stance_height)
-    duration, speed, timing = _duration(hypotheses, x_walk, leg)
+    duration, speed, timing = _duration(walks, hypotheses, leg, blend)
     right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
-                      _double_support(x_walk), timing, profile, placement, blend)
+                      _double_support(x_walk), timing.how, profile, placement, blend, speed_donors=timing.donors)
 
 
 def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
@@ -438,8 +574,9 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
 
 
 def default_step_spacing(database: Database, skeleton: Skeleton) -> tuple[float, float]:
-    """Step and spacing for a skeleton when the user gives none: the database's median step and
-    spacing per unit of leg length, times the skeleton's leg (metres)."""
+    """Step and spacing for a skeleton when the user gives none: the mean step and spacing per unit
+    of leg length over the database's walks, times the skeleton's leg (metres). (The mean, not the
+    median: a median is one walk's own value, which the blend reproduces alone.)"""
     steps = [w.step / w.leg_length for w in database.walks]
     spacings = [w.spacing / w.leg_length for w in database.walks]
-    return float(np.median(steps)) * skeleton.leg_length, float(np.median(spacings)) * skeleton.leg_length
+    return float(np.mean(steps)) * skeleton.leg_length, float(np.mean(spacings)) * skeleton.leg_length

@@ -94,10 +94,10 @@ def test_corrupt_edited_or_foreign_databases_are_refused(captures, tmp_path):
     (tmp_path / "edited.json").write_text(json.dumps(edited))
     with pytest.raises(DatabaseError, match="id: the content does not match its hash"):
         load_database(tmp_path / "edited.json")
-    edited["version"] = 3
-    (tmp_path / "v3.json").write_text(json.dumps(edited))
-    with pytest.raises(DatabaseError, match="version: version 3, this gaitexport reads 2"):
-        load_database(tmp_path / "v3.json")
+    edited["version"] = 4
+    (tmp_path / "v4.json").write_text(json.dumps(edited))
+    with pytest.raises(DatabaseError, match="version: version 4, this gaitexport reads 3"):
+        load_database(tmp_path / "v4.json")
     (tmp_path / "cut.json").write_text(path.read_text()[:1000])
     with pytest.raises(DatabaseError, match="not valid JSON"):
         load_database(tmp_path / "cut.json")

@@ -58,7 +58,7 @@ EXPECTED = {
     "opensim-core/walking2.c3d": (1, 0),
     "opensim-core/walking5.c3d": (2, 0),
     "opensim-models/crouch1.mot": (2, 0),
-    "opensim-models/crouch2.mot": (2, 0),
+    "opensim-models/crouch2.mot": (1, 1),  # its left ankle's table is open by 5.3 cm
     "opensim-models/crouch3.mot": (2, 0),
     "opensim-models/crouch4.mot": (0, 2),
     "opensim-models/normal.mot": (2, 0),
@@ -148,7 +148,8 @@ def default_sources() -> list[str]:
 
 def test_default_database_rebuilds_to_the_shipped_file(tmp_path):
     output = tmp_path / "default_database.json"
-    assert main(["db", "build", *default_sources(), "--name", "default", "-o", str(output), "-q"]) == 0
+    model = str(DATA / "opensim-models" / "gait2392_millard2012muscle.osim")
+    assert main(["db", "build", *default_sources(), "--osim", model, "--name", "default", "-o", str(output), "-q"]) == 0
     assert output.read_text() == DEFAULT_DATABASE.read_text()
 
 
@@ -164,7 +165,9 @@ def test_default_database_content():
     asp = database.document["average_speed_profile"]
     assert asp["fits"][asp["basis"]]["error_pct"] < 1.36  # the paper's figure
     licences = {w.record["provenance"]["licence"] for w in walks}
-    assert licences == {"Apache-2.0", "MIT", "unstated"}
+    assert licences == {"Apache-2.0", "MIT", "unstated", "CC-BY-SA-3.0"}
+    assert all(w.record["provenance"]["licence"] == "CC-BY-SA-3.0" for w in walks if "/HDM_" in w.source)
+    assert all(w.record["provenance"]["licence"] == "MIT" for w in walks if w.source.startswith("predictcpgait/"))
     mot = [w for w in walks if w.source.endswith(".mot")]
     assert mot and all(w.record["provenance"]["model"]["licence"] == "CC-BY-3.0" for w in mot)
 

@@ -100,6 +100,9 @@ class Cycle:
     treadmill : bool
     heading_change : float
         Change of walking direction over the cycle, radians.
+    timing : dict of str to str
+        ``how``: ``"measured"`` or ``"nominal"``; ``speed_from``: what the speed was measured from
+        (:func:`_speed`).
     filled_gaps : int
         Number of gaps filled by interpolation within the cycle (per joint, bridged loops included).
     methods : dict of str to str
@@ -127,6 +130,7 @@ class Cycle:
     events_from_file: bool
     treadmill: bool
     heading_change: float
+    timing: dict[str, str] = field(default_factory=dict)
     filled_gaps: int = 0
     methods: dict[str, str] = field(default_factory=dict)
     anthropometrics: dict[str, float] = field(default_factory=dict)
@@ -394,17 +398,35 @@ def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | N
     return phases.get("foot_strike"), phases.get("foot_off")
 
 
-def _periodic_copy(trial: Trial) -> tuple[dict[str, np.ndarray], int]:
+def _periodic_copy(trial: Trial) -> tuple[dict[str, np.ndarray], int, dict[str, float]]:
     """The joints of a one-cycle periodic trial laid out three times, so that a whole cycle can start
     anywhere, even on the first sample (which the edge margin of the swing detection excludes),
-    and the period of that copy in samples.
+    the period of that copy in samples, and the opening of each side's ankle (metres).
 
     The last sample of a periodic trial is the first instant of the next cycle (OpenSim cycle
     tables run from foot strike to foot strike inclusive): it is dropped before tiling, so the copy
-    repeats every ``n_frames - 1`` samples.
+    repeats every ``n_frames - 1`` samples. Each repetition is moved by the pelvis's travel over the
+    cycle (zero for a table without the pelvis's translation), so that the path continues.
+
+    The table's angles need not close (a cycle cut from foot strike to foot strike of one side:
+    the other joints' angles at its ends differ): each joint's opening relative to the pelvis (its
+    offset from the pelvis at the last sample minus at the first) is spread linearly over the table,
+    as a drifting loop's is (:func:`_loop_cycle_joints`), so that the tiled path has no jump; the
+    ankles' openings are returned, and a side whose ankle is open by more than
+    :data:`MAX_LOOP_GAP` is rejected by the caller.
     """
-    joints = {name: np.concatenate([s[:-1]] * 3 + [s[:1]]) for name, s in trial.joints.items()}
-    return joints, trial.n_frames - 1
+    pelvis = trial.joints["pelvis"]
+    travel = pelvis[-1] - pelvis[0]
+    ramp = np.linspace(0.0, 1.0, trial.n_frames)[:, None]
+    closed, openings = {}, {}
+    for name, samples in trial.joints.items():
+        offset = samples - pelvis
+        opening = offset[-1] - offset[0]
+        closed[name] = samples - ramp * opening
+        openings[name] = float(np.linalg.norm(opening))
+    joints = {name: np.concatenate([s[:-1] + k * travel for k in range(3)] + [s[:1] + 3 * travel])
+              for name, s in closed.items()}
+    return joints, trial.n_frames - 1, {side: openings[f"ankle_{side}"] for side in ("left", "right")}
 
 
 def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:
@@ -431,7 +453,7 @@ def extract_cycles(
     cycles : list of Cycle
     rejections : list of Rejection
     """
-    joints, period = _periodic_copy(trial) if trial.periodic else (trial.joints, trial.n_frames)
+    joints, period, openings = _periodic_copy(trial) if trial.periodic else (trial.joints, trial.n_frames, {})
     filled = {name: fill_gaps(samples, int(round(max_gap * trial.rate)))[0] for name, samples in joints.items()}
     up = _up_axis(trial)
     forward, treadmill = _forward_axis(trial, filled, up)
@@ -460,6 +482,9 @@ def extract_cycles(
         for copy, raw, a, b, frames, loop_heading in spans:
             needed = {name: copy[name] for name in _joints_of(side)}
             reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
+            if reason is None and openings.get(side, 0.0) > MAX_LOOP_GAP:
+                reason = (f"the cycle table does not close: the ankle's last sample is {100 * openings[side]:.1f} cm "
+                          f"from its first (relative to the pelvis; at most {100 * MAX_LOOP_GAP:.1f} cm spread)")
             heading = loop_heading if loop_heading is not None else (
                 _heading_change(copy, a, b, up, trial.rate, treadmill) if reason is None else 0.0)
             if reason is None and heading > max_heading_change:
@@ -625,6 +650,30 @@ def _facing_reason(joints: dict[str, np.ndarray], span: slice, to_frame: np.ndar
             f"from it over the cycle (the chain's pelvis rotation limits are {low:.0f} to {high:.0f} deg)")
 
 
+NOMINAL = "a time-normalised cycle table without the pelvis's translation: duration and speed are nominal"
+"""What a nominal walk's ``speed_from`` says."""
+
+
+def _speed(poulaine: np.ndarray, time: np.ndarray, points: np.ndarray, travel: float, treadmill: bool,
+           periodic: bool) -> tuple[float, dict[str, str]]:
+    """The walking speed of a cycle (distance travelled per cycle over its duration, m/s) and how it is known.
+
+    Overground (the pelvis travels: markers, or the recorded root translation of a skeleton capture
+    or a cycle table), the pelvis's horizontal travel over the cycle. On a treadmill, the belt's
+    speed from the stance foot: the ankle's backward speed relative to the pelvis from point 2 to
+    point 4 (support). A periodic table whose pelvis does not travel is
+    time-normalised: its speed (computed as on a treadmill) is nominal.
+    """
+    duration = time[-1]
+    if not treadmill:
+        return float(travel / duration), {"how": "measured", "speed_from": "the pelvis's travel over the cycle"}
+    p2, p4 = points[1], points[3]
+    belt = (poulaine[p2, 0] - poulaine[p4, 0]) / (time[p4] - time[p2])
+    if periodic:
+        return float(belt), {"how": "nominal", "speed_from": NOMINAL}
+    return float(belt), {"how": "measured", "speed_from": "the belt's speed under the stance foot (points 2 to 4)"}
+
+
 def _make_cycle(
     trial: Trial,
     joints: dict[str, np.ndarray],
@@ -656,10 +705,8 @@ def _make_cycle(
     time = np.arange(b - a + 1) / trial.rate
     duration = time[-1]
     p2, p3, p4 = points[1:]
-    if treadmill:
-        speed = (poulaine[p2, 0] - poulaine[p4, 0]) / (time[p4] - time[p2])
-    else:
-        speed = np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)) / duration
+    speed, timing = _speed(poulaine, time, points, np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)),
+                           treadmill, trial.periodic)
     t0 = a / trial.rate
     strike, off = _events_of(trial, side, t0, t0 + duration) if measured.file_events else (None, None)
     from_file = strike is not None and off is not None
@@ -683,6 +730,7 @@ def _make_cycle(
         events_from_file=from_file,
         treadmill=treadmill,
         heading_change=measured.heading,
+        timing=timing,
         filled_gaps=measured.gaps,
         methods=dict(trial.methods),
         anthropometrics=dict(trial.anthropometrics),

@@ -8,10 +8,19 @@ trajectories of the walk. The segment lengths come from the model: hip centres f
 position in the femur at zero knee angle (Gait2392's knee translates along splines of the knee
 angle: they are evaluated at 0 by linear interpolation of their knots), tibia length from the
 ``ankle`` joints' parent offsets in the tibia.
+
+Timing: a table with the pelvis's recorded translation (``pelvis_tx``, ``pelvis_tz``) moves the
+pelvis over the ground, so that its speed is measured (distance travelled over the cycle's
+duration); a table without it (the OpenSim tutorial cycles, time-normalised to 1.000 s) keeps the
+pelvis in place, and its timing is nominal (:mod:`gaitexport.capture.cycles`).
+
+Subject: a file's stem without a trailing ``_<side>_cycle<N>`` or ``_cycle<N>`` (the predictcpgait
+files ``cp_child1_l_cycle1.mot`` ... are the cycles of one child, ``cp_child1``).
 """
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -30,6 +39,8 @@ __all__ = ["read_trial", "read_mot", "read_osim_skeleton", "mot_trial"]
 
 _MAX_SAMPLES = 1_000_000
 """Most samples of a resampled .mot cycle (2.8 hours at 100 Hz)."""
+_CYCLE_SUFFIX = re.compile(r"(_(l|r|left|right))?_cycle\d+$", re.IGNORECASE)
+"""The part of a cycle table's stem that numbers the cycle, not the person."""
 _MAX_COORDINATE = 1e3
 """Largest absolute value (metres, or unitless axis components) read from a model's joints."""
 
@@ -232,6 +243,26 @@ def _time_steps(path: Path, time: np.ndarray) -> tuple[np.ndarray, float]:
     return steps, 1.0 / step
 
 
+def subject_of(path: Path) -> str:
+    """The subject of a cycle table: its stem without the cycle's number (``cp_child1_l_cycle1`` ->
+    ``cp_child1``)."""
+    return _CYCLE_SUFFIX.sub("", path.stem) or path.stem
+
+
+def _root_travel(columns: dict[str, np.ndarray], n_rows: int) -> np.ndarray:
+    """The pelvis's recorded horizontal translation from the first row, internal axes: (n_rows, 3), metres.
+
+    Zero without ``pelvis_tx`` (a time-normalised table whose pelvis stays in place); OpenSim's z
+    (right) is the internal -y.
+    """
+    travel = np.zeros((n_rows, 3))
+    if "pelvis_tx" in columns:
+        travel[:, 0] = columns["pelvis_tx"] - columns["pelvis_tx"][0]
+        if "pelvis_tz" in columns:
+            travel[:, 1] = -(columns["pelvis_tz"] - columns["pelvis_tz"][0])
+    return travel
+
+
 def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = None) -> Trial:
     """Joint centres of an OpenSim joint-angle cycle, by forward kinematics through the chain.
 
@@ -241,12 +272,14 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
     skeleton : Skeleton
         The model's geometry (:func:`read_osim_skeleton`).
     subject : str, optional
-        Defaults to the file's stem.
+        Defaults to :func:`subject_of` the file.
 
     Returns
     -------
     Trial
-        Periodic (one cycle), in the internal axes (x forward, z up), pelvis centre at the origin.
+        Periodic (one cycle), in the internal axes (x forward, y left, z up), the pelvis centre at
+        the origin at the first sample and moved by the table's ``pelvis_tx`` (forward) and
+        ``pelvis_tz`` (right in OpenSim's axes) when it has them.
     """
     mot_path = Path(mot_path)
     time, columns, _ = read_mot(mot_path)
@@ -261,15 +294,20 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
     if not np.allclose(steps, 1.0 / rate, rtol=1e-3):
         uniform = np.arange(time[0], time[-1] + 0.5 / rate, 1.0 / rate)
         angles = np.stack([np.interp(uniform, time, a) for a in angles.T], axis=1)
+    travel = _root_travel(columns, len(time))
+    if not np.all(np.isfinite(travel)):
+        raise CaptureError(mot_path, "pelvis_tx", "a value is not finite", "fix or re-export the table")
+    if not np.allclose(steps, 1.0 / rate, rtol=1e-3):
+        travel = np.stack([np.interp(uniform, time, t) for t in travel.T], axis=1)
     chain = forward_kinematics(skeleton, angles)
-    joints = {"pelvis": np.zeros_like(chain.hip_left)}
+    joints = {"pelvis": travel.copy()}
     for side in ("left", "right"):
         for joint in ("hip", "knee", "ankle"):
-            joints[f"{joint}_{side}"] = getattr(chain, f"{joint}_{side}")
+            joints[f"{joint}_{side}"] = getattr(chain, f"{joint}_{side}") + travel
     method = f"forward kinematics of the .mot angles through the chain ({skeleton.name} geometry)"
     return Trial(
         source=mot_path,
-        subject=subject or mot_path.stem,
+        subject=subject or subject_of(mot_path),
         rate=rate,
         joints=joints,
         methods={name: method for name in joints},
