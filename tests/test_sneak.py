@@ -247,3 +247,40 @@ def test_predictcpgait_pelvis_axes_of_the_converted_cycles_are_the_mat_files(leg
     mean = {n: np.mean([s[n] for s in shares], axis=0) for n in shares[0]}
     assert max(mean, key=lambda n: mean[n][1]) == "lower_torso_RZ"
     assert max(mean, key=lambda n: mean[n][0]) == "lower_torso_RY"
+
+
+@real_data
+def test_db_build_prints_and_stores_the_asymmetry_warning(tmp_path: Path) -> None:
+    """The 52 vs 45 cm femurs of the test above, through ``db build``: each walk stores its asymmetry and
+    warning, and the build prints the warning once per file."""
+    import io
+    import json
+
+    from gaitexport.cli import main
+
+    clip = next(p for p in CLIPS if "_012_" in p.name)
+    text = (SNEAK / "HDM_mm.asf").read_text(encoding="latin-1")
+    skeleton = read_asf(SNEAK / "HDM_mm.asf")
+    right = skeleton.bones[skeleton.index("rfemur")].length
+    block = text[text.index("name lfemur") :]
+    old = block[block.index("length") : block.index("\n", block.index("length"))]
+    (tmp_path / "HDM_mm.asf").write_text(text.replace(old, f"length {right * 52 / 45 / 0.0254 * 0.45:.6f}", 1),
+                                         encoding="latin-1")
+    (tmp_path / clip.name).write_bytes(clip.read_bytes())
+    err = io.StringIO()
+    assert main(["db", "build", str(tmp_path / clip.name), "-o", str(tmp_path / "db.json"), "-q"],
+                out=io.StringIO(), err=err) == 0
+    lines = [line for line in err.getvalue().splitlines() if "femurs differ by 16 %" in line]
+    assert len(lines) == 1 and "walk(s) kept" in lines[0]
+    walks = json.loads((tmp_path / "db.json").read_text())["walks"]
+    assert walks and all(w["asymmetry"]["femur"] == pytest.approx(52 / 45 - 1, abs=2e-3) for w in walks)
+    assert all(w["provenance"]["licence"] == "CC-BY-SA-3.0" and w["timing"]["how"] == "measured" for w in walks)
+
+
+def test_cycle_tables_name_their_person_not_their_cycle() -> None:
+    from gaitexport.capture.opensim import subject_of
+
+    assert subject_of(Path("cp_child1_l_cycle1.mot")) == "cp_child1"
+    assert subject_of(Path("cp_child1_R_cycle12.mot")) == "cp_child1"
+    assert subject_of(Path("crouch1.mot")) == "crouch1"
+    assert subject_of(Path("_cycle1.mot")) == "_cycle1"
