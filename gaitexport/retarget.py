@@ -53,9 +53,9 @@ __all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "default_duration",
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
 DEFAULT_BLEND = 40
-"""Walks blended per axis by default. Measured by ``gaitexport validate`` on the default database
-(mean RMS, self-coherent / leave one subject out): nearest walk 0.69 / 2.54 cm; inverse-distance
-blends of 10, 20, 40 and every walk of the pool 0.69 / 2.08, 2.00, 1.96, 1.96 cm."""
+"""Walks blended per axis by default (the nearest in the axis's parameter, kernel-weighted). Measured by
+``gaitexport validate --loso`` on the default database (79 walks, mean RMS): nearest walk 3.43 cm;
+kernel blends of 10 and 40 walks 2.41 and 2.25 cm."""
 BANDWIDTHS = {"x": 0.05, "y": 0.2, "z": 0.05}
 """Kernel bandwidths per axis (standard deviations, leg lengths) of the blend in each axis's own
 parameter: step, spacing and stance height over the leg length. Chosen by leave-one-subject-out

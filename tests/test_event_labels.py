@@ -4,6 +4,7 @@ EVENT:CONTEXTS parameter: read and used, on the synthetic walker (known answers)
 from __future__ import annotations
 
 import pytest
+from test_capture import truth_events
 
 from gaitexport.capture.c3d import _side_and_kind, read_c3d
 from gaitexport.capture.cycles import extract_cycles
@@ -11,7 +12,6 @@ from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
 
 import walker
-from test_capture import truth_events
 
 STYLES = {
     "letters": {("Left", "Foot Strike"): "LHS", ("Left", "Foot Off"): "LTO",

@@ -110,7 +110,7 @@ def test_validate_json_by_class(mode):
     summary = json.loads(out.getvalue())
     assert {"mode", "database", "walks", "mean_cm", "per_axis_cm", "sd_cm", "sd_per_axis_cm", "example"} <= set(summary)
     assert set(summary["by_class"]) <= {"normal", "intermediate", "bent"} and "intermediate" in summary["by_class"]
-    for name, entry in summary["by_class"].items():
+    for entry in summary["by_class"].values():
         assert {"mean_cm", "sd_cm", "walks", "worst_cm", "worst_walk"} <= set(entry)
         assert entry["worst_cm"] >= entry["mean_cm"] > 0
     assert sum(e["walks"] for e in summary["by_class"].values()) == summary["walks"]
