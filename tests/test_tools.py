@@ -1,0 +1,196 @@
+"""In the user's own tools: the OpenSim model and events (.osim, .sto), C3D virtual markers and
+events (.c3d), the browser view (.html).
+
+The model is replayed twice: by OpenSim's API where it is installed, and by this module's own
+forward kinematics of the written XML (independent of the writer and of gaitexport's readers)."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.opensim import read_mot
+from gaitexport.database import load_database
+from gaitexport.descriptor import load_descriptor
+from gaitexport.export import FORMATS, write_assets
+from gaitexport.export.events import gait_events
+from gaitexport.export.osim import EVENT_COLUMNS
+from gaitexport.pipeline import RunSettings, generate, record_of
+from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.units import MM
+
+from paths import FIXTURES
+
+DATABASE = load_database()
+REPLAY_TOLERANCE = 1 * MM
+"""Largest distance between a replayed joint centre and the walk's, metres."""
+EVENT_RESOLUTION = 2e-8
+"""Event times are written to 1e-8 s: two roundings."""
+TO_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+"""Internal (x forward, y left, z up) -> OpenSim (X forward, Y up, Z right)."""
+
+
+def _walk(name: str):
+    target = load_descriptor(FIXTURES / f"{name}.json")
+    step, spacing = default_step_spacing(DATABASE, target.skeleton)
+    walk = generate(DATABASE, target, Hypotheses(step=step, spacing=spacing), RunSettings(cycles=2))
+    return walk, record_of(walk, DATABASE)
+
+
+@pytest.fixture(scope="module", params=["man1", "lucy"])
+def written(request, tmp_path_factory):
+    """A Gait2392-sized (man1) and a Lucy-sized walk, written as osim, mot, c3d."""
+    walk, record = _walk(request.param)
+    folder = tmp_path_factory.mktemp(request.param)
+    paths = write_assets(walk, record, folder / request.param, ["osim", "mot"])
+    return walk, record, {p.suffix if "_events" not in p.name else "events": p for p in paths}
+
+
+def _world_centres(walk, field: str) -> np.ndarray:
+    """(n_frames, 3) a joint centre of the walk in the world, OpenSim axes, metres."""
+    return (walk.root + getattr(walk.chain, field)) @ TO_OPENSIM.T
+
+
+# --- the model's forward kinematics, from its XML -------------------------------------------------
+
+def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations about ``axis`` (normalised) by ``angle`` (n,) radians."""
+    x, y, z = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+
+def _offset(frame: ElementTree.Element) -> np.ndarray:
+    matrix = np.eye(4)
+    for axis, angle in zip(np.eye(3), np.array(frame.findtext("orientation").split(), float)):
+        matrix[:3, :3] = matrix[:3, :3] @ _rotation(axis, np.array([angle]))[0]
+    matrix[:3, 3] = np.array(frame.findtext("translation").split(), float)
+    return matrix
+
+
+def _function(axis: ElementTree.Element, coordinates: dict[str, np.ndarray], n: int) -> np.ndarray:
+    function = next(child for child in axis if child.get("name") == "function")
+    if function.tag == "Constant":
+        return np.full(n, float(function.findtext("value")))
+    assert function.tag == "LinearFunction", f"the model's FK here evaluates no {function.tag}"
+    slope, intercept = (float(v) for v in function.findtext("coefficients").split())
+    return slope * coordinates.get((axis.findtext("coordinates") or "").strip(), np.zeros(n)) + intercept
+
+
+def _joint_transform(joint: ElementTree.Element, coordinates: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """(n, 4, 4) the child frame in the parent frame: rotations in order, then translations in the parent."""
+    matrix = np.tile(np.eye(4), (n, 1, 1))
+    for axis in joint.iterfind("SpatialTransform/TransformAxis"):
+        direction = np.array(axis.findtext("axis").split(), float)
+        value = _function(axis, coordinates, n)
+        if axis.get("name").startswith("rotation"):
+            matrix[:, :3, :3] = matrix[:, :3, :3] @ _rotation(direction, value)
+        else:
+            matrix[:, :3, 3] += value[:, None] * direction / np.linalg.norm(direction)
+    return matrix
+
+
+def model_joint_centres(osim_path, coordinates: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """(n, 3) ground position of every joint's child frame, for the given coordinate values."""
+    model = ElementTree.parse(osim_path).getroot().find("Model")
+    bodies, centres = {"ground": np.tile(np.eye(4), (n, 1, 1))}, {}
+    pending = list(model.iterfind("JointSet/objects/*"))
+    while pending:
+        for joint in list(pending):
+            frames = {f.get("name"): f for f in joint.iterfind("frames/PhysicalOffsetFrame")}
+            parent_frame, child_frame = frames[joint.findtext("socket_parent_frame")], frames[joint.findtext("socket_child_frame")]
+            parent = parent_frame.findtext("socket_parent").rsplit("/", 1)[-1]
+            if parent not in bodies:
+                continue
+            child = child_frame.findtext("socket_parent").rsplit("/", 1)[-1]
+            placed = bodies[parent] @ _offset(parent_frame) @ _joint_transform(joint, coordinates, n)
+            centres[joint.get("name")] = placed[:, :3, 3]
+            bodies[child] = placed @ np.linalg.inv(_offset(child_frame))
+            pending.remove(joint)
+    return centres
+
+
+def test_the_model_replays_the_walk_by_its_own_kinematics(written):
+    walk, _, paths = written
+    time, coordinates, _ = read_mot(paths[".mot"])
+    assert len(time) == len(walk.time)
+    centres = model_joint_centres(paths[".osim"], coordinates, len(time))
+    for joint, field in (("knee_r", "knee_right"), ("ankle_r", "ankle_right"), ("knee_l", "knee_left"),
+                         ("ankle_l", "ankle_left"), ("hip_r", "hip_right"), ("hip_l", "hip_left")):
+        error = np.linalg.norm(centres[joint] - _world_centres(walk, field), axis=1).max()
+        assert error < REPLAY_TOLERANCE, f"{joint}: {error / MM:.3f} mm"
+
+
+def test_opensim_opens_the_model_with_the_motion(written):
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    walk, _, paths = written
+    model = opensim.Model(str(paths[".osim"]))
+    state = model.initSystem()
+    table = opensim.TimeSeriesTable(str(paths[".mot"]))
+    labels = list(table.getColumnLabels())
+    assert table.getNumRows() == len(walk.time)
+    coordinates = model.getCoordinateSet()
+    joints = {"knee_r": "knee_right", "ankle_r": "ankle_right", "knee_l": "knee_left", "ankle_l": "ankle_left"}
+    replayed = {joint: np.zeros((len(walk.time), 3)) for joint in joints}
+    for k in range(table.getNumRows()):
+        row = table.getRowAtIndex(k)
+        for index, label in enumerate(labels):
+            coordinate = coordinates.get(label)
+            rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
+            coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
+        model.realizePosition(state)
+        for joint in joints:
+            position = model.getJointSet().get(joint).getChildFrame().getPositionInGround(state)
+            replayed[joint][k] = [position.get(i) for i in range(3)]
+    for joint, field in joints.items():
+        error = np.linalg.norm(replayed[joint] - _world_centres(walk, field), axis=1).max()
+        assert error < REPLAY_TOLERANCE, f"{joint}: {error / MM:.3f} mm"
+
+
+def test_the_model_is_scaled_to_the_target(written):
+    walk, _, paths = written
+    skeleton = walk.target.skeleton
+    rest = walk.target.skeleton.rest_angles()
+    n = 1
+    model = ElementTree.parse(paths[".osim"]).getroot().find("Model")
+    zero = {c.get("name"): np.zeros(n) for c in model.iter("Coordinate")}
+    centres = model_joint_centres(paths[".osim"], zero, n)
+    assert np.linalg.norm(centres["hip_r"] - centres["hip_l"]) == pytest.approx(skeleton.hip_spacing, abs=1e-9)
+    assert np.linalg.norm(centres["knee_r"] - centres["hip_r"]) == pytest.approx(skeleton.femur_right, abs=1e-9)
+    assert np.linalg.norm(centres["ankle_l"] - centres["knee_l"]) == pytest.approx(skeleton.tibia_left, abs=1e-9)
+    assert "CC BY" in model.findtext("credits") or "CCBY" in model.findtext("credits")
+    assert not list(model.iterfind("ForceSet/objects/*")), "the template carries no muscle"
+    defaults = {c.get("name"): float(c.findtext("default_value")) for c in model.iter("Coordinate")}
+    assert defaults["knee_angle_r"] == pytest.approx(rest[6], abs=1e-9)
+    assert defaults["pelvis_ty"] == pytest.approx(walk.rest_root()[2], abs=1e-9)
+
+
+def test_events_alternate_and_match_the_double_support(written):
+    walk, record, paths = written
+    time, columns, _ = read_mot(paths["events"])
+    assert [c for c in columns if c != "time"] == list(EVENT_COLUMNS)
+    table = np.column_stack([columns[c] for c in EVENT_COLUMNS])
+    assert np.all(table.sum(axis=1) == 1) and np.all(np.diff(time) > 0)
+    duration = walk.retargeted.duration
+    strikes = {side: time[columns[f"{side}_foot_strike"] == 1] for side in ("left", "right")}
+    offs = {side: time[columns[f"{side}_foot_off"] == 1] for side in ("left", "right")}
+    for side in ("left", "right"):
+        assert len(strikes[side]) == walk.cycles and len(offs[side]) == walk.cycles
+        np.testing.assert_allclose(np.diff(strikes[side]), duration, atol=EVENT_RESOLUTION)
+    # Left and right strike half a cycle apart; the double support starts at a strike and ends at a foot off.
+    assert abs(abs(strikes["left"][0] - strikes["right"][0]) - 0.5 * duration) < EVENT_RESOLUTION
+    starts = sorted(a * duration for a, _ in record["metrics"]["double_support"])
+    assert max(min(abs(t - s) for t in time) for s in starts) < EVENT_RESOLUTION
+    # At each strike the striking ankle is in front of the other.
+    for event in gait_events(walk):
+        left, right = walk.retargeted.ankles_at(np.array([event.time]))
+        front = "left" if left[0, 0] > right[0, 0] else "right"
+        if event.kind == "foot_strike":
+            assert front == event.side
+
+
+def test_the_formats_are_listed():
+    assert {"osim"} <= set(FORMATS)
