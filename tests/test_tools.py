@@ -44,7 +44,7 @@ def written(request, tmp_path_factory):
     """A Gait2392-sized (man1) and a Lucy-sized walk, written as osim, mot, c3d."""
     walk, record = _walk(request.param)
     folder = tmp_path_factory.mktemp(request.param)
-    paths = write_assets(walk, record, folder / request.param, ["osim", "mot"])
+    paths = write_assets(walk, record, folder / request.param, ["osim", "mot", "c3d"])
     return walk, record, {p.suffix if "_events" not in p.name else "events": p for p in paths}
 
 
@@ -192,5 +192,71 @@ def test_events_alternate_and_match_the_double_support(written):
             assert front == event.side
 
 
+C3D_TOLERANCE_MM = 0.01
+"""Largest difference between a marker read back and the walk's joint centre, millimetres (float32 storage)."""
+
+
+C3D_TIME_TOLERANCE = 1e-5
+"""Largest difference between an event time read back and the walk's, seconds (float32 seconds, well
+within a frame)."""
+
+
+def _read_c3d(path):
+    import warnings
+
+    import c3d
+
+    with open(path, "rb") as handle, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "No analog data found in file."
+        reader = c3d.Reader(handle)
+        points = np.array([p[:, :4] for _, p, _ in reader.read_frames()])
+        strings = {name: [s.strip() for s in reader.get(f"EVENT:{name}").string_array] for name in ("LABELS", "CONTEXTS")}
+        meta = {"rate": reader.point_rate, "units": reader.get("POINT:UNITS").string_value.strip(),
+                "labels": [s.strip() for s in reader.point_labels], "first": reader.first_frame,
+                "times": np.asarray(reader.get("EVENT:TIMES").float_array, float).reshape(-1, 2),
+                "used": reader.get("EVENT:USED").int16_value}
+    return points, strings, meta
+
+
+def _expected_events(walk):
+    return [(e.side.capitalize(), {"foot_strike": "Foot Strike", "foot_off": "Foot Off"}[e.kind], e.time)
+            for e in gait_events(walk)]
+
+
+def test_c3d_round_trip(written):
+    from gaitexport.export.c3d import MARKERS, marker_positions
+
+    walk, _, paths = written
+    points, strings, meta = _read_c3d(paths[".c3d"])
+    assert meta["rate"] == walk.fps and meta["units"] == "mm" and meta["first"] == 1
+    assert meta["labels"] == list(MARKERS) == ["PELVIS", "LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC"]
+    assert points.shape == (len(walk.time), len(MARKERS), 4) and np.all(points[..., 3] >= 0)
+    assert np.abs(points[..., :3] - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
+    assert np.abs(points[:, 0, :3] - walk.root / MM).max() < C3D_TOLERANCE_MM
+    expected = _expected_events(walk)
+    assert meta["used"] == len(expected) == 4 * walk.cycles
+    times = 60 * meta["times"][:, 0] + meta["times"][:, 1]
+    assert list(zip(strings["CONTEXTS"], strings["LABELS"])) == [(side, label) for side, label, _ in expected]
+    assert np.abs(times - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+
+
+def test_c3d_reads_in_ezc3d(written):
+    ezc3d = pytest.importorskip("ezc3d", reason="ezc3d (pip ezc3d) is not installed")
+    from gaitexport.export.c3d import MARKERS, marker_positions
+
+    walk, _, paths = written
+    document = ezc3d.c3d(str(paths[".c3d"]))
+    parameters = document["parameters"]
+    assert parameters["POINT"]["LABELS"]["value"] == list(MARKERS)
+    assert parameters["POINT"]["RATE"]["value"][0] == walk.fps
+    points = document["data"]["points"][:3].transpose(2, 1, 0)
+    assert np.abs(points - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
+    expected = _expected_events(walk)
+    assert parameters["EVENT"]["LABELS"]["value"] == [label for _, label, _ in expected]
+    assert parameters["EVENT"]["CONTEXTS"]["value"] == [side for side, _, _ in expected]
+    times = parameters["EVENT"]["TIMES"]["value"]
+    assert np.abs(60 * times[0] + times[1] - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+
+
 def test_the_formats_are_listed():
-    assert {"osim"} <= set(FORMATS)
+    assert {"osim", "c3d"} <= set(FORMATS)

@@ -66,6 +66,7 @@ FORMATS: dict[str, AssetFormat] = {
     "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
     "png": AssetFormat("figures of the angles and the poulaines", _deferred("plots", "write_png")),
     "osim": AssetFormat("OpenSim model of the target, and the gait events (.sto)", _deferred("osim", "write_osim")),
+    "c3d": AssetFormat("C3D virtual markers at the joint centres (mm), and the gait events", _deferred("c3d", "write_c3d")),
 }
 """Format name (the file extension) -> its writer and record reader. Adding a format: a module in
 this package with a ``write_<name>(walk, record, path) -> list[Path]`` function (and, if its files
