@@ -6,7 +6,10 @@ forward kinematics of the written XML (independent of the writer and of gaitexpo
 
 from __future__ import annotations
 
+import re
+import subprocess
 import xml.etree.ElementTree as ElementTree
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,7 +47,7 @@ def written(request, tmp_path_factory):
     """A Gait2392-sized (man1) and a Lucy-sized walk, written as osim, mot, c3d."""
     walk, record = _walk(request.param)
     folder = tmp_path_factory.mktemp(request.param)
-    paths = write_assets(walk, record, folder / request.param, ["osim", "mot", "c3d"])
+    paths = write_assets(walk, record, folder / request.param, ["osim", "mot", "c3d", "html"])
     return walk, record, {p.suffix if "_events" not in p.name else "events": p for p in paths}
 
 
@@ -258,5 +261,78 @@ def test_c3d_reads_in_ezc3d(written):
     assert np.abs(60 * times[0] + times[1] - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
 
 
+CHROMIUM = Path("/usr/bin/chromium")
+needs_chromium = pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"no headless browser at {CHROMIUM} "
+                                    "(Debian: apt-get install chromium)")
+_BROWSER_NOISE = re.compile(r"GL Driver Message \(OpenGL, Performance")
+"""The one console line the page does not write: SwiftShader's note on reading pixels back (the screenshot)."""
+MIN_LEG_PIXELS = 1000
+"""Fewest coloured (bone or poulaine) pixels in an 800 x 600 view of the walk."""
+
+
+def _chromium(tmp_path: Path, url: str, *options: str) -> tuple[str, list[str]]:
+    """Run headless Chromium offline on ``url``: its standard output and the page's console lines."""
+    command = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+               f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
+               "--window-size=800,600", "--virtual-time-budget=3000", *options, url]
+    done = subprocess.run(command, capture_output=True, timeout=120, cwd=tmp_path)
+    console = [line for line in done.stderr.decode("utf-8", "replace").splitlines() if ":CONSOLE" in line]
+    return done.stdout.decode("utf-8", "replace"), console
+
+
+def _status(dom: str) -> str | None:
+    match = re.search(r'<body[^>]*data-status="([a-z]+)"', dom)
+    return match[1] if match else None
+
+
+def _leg_mask(png: Path) -> np.ndarray:
+    """(height, width) bool: the coloured pixels (bones, poulaines), not the grey background, grid or text."""
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+    return (pixels.max(axis=2) - pixels.min(axis=2)) > 25
+
+
+@needs_chromium
+def test_the_page_loads_without_a_console_error(written, tmp_path):
+    walk, _, paths = written
+    dom, console = _chromium(tmp_path, paths[".html"].as_uri() + "#t=0.1", "--dump-dom")
+    assert _status(dom) == "ready"
+    assert [line for line in console if not _BROWSER_NOISE.search(line)] == []
+
+
+@needs_chromium
+def test_the_check_sees_a_broken_page(written, tmp_path):
+    _, _, paths = written
+    broken = tmp_path / "broken.html"
+    broken.write_text(paths[".html"].read_text().replace('id="walk-glb">Z2xURg', 'id="walk-glb">Z2xURx'))
+    dom, console = _chromium(tmp_path, broken.as_uri(), "--dump-dom")
+    assert _status(dom) == "error"
+    assert any("not valid JSON" in line for line in console)
+
+
+@needs_chromium
+def test_two_times_of_the_walk_differ_where_the_legs_are(written, tmp_path):
+    walk, _, paths = written
+    duration = walk.retargeted.duration
+    masks = []
+    for index, fraction in enumerate((0.1, 0.35)):
+        shot = tmp_path / f"shot{index}.png"
+        _chromium(tmp_path, paths[".html"].as_uri() + f"#t={fraction * duration:.4f}", f"--screenshot={shot}")
+        masks.append(_leg_mask(shot))
+    assert all(mask.sum() > MIN_LEG_PIXELS for mask in masks), [int(mask.sum()) for mask in masks]
+    moved = masks[0] ^ masks[1]
+    assert moved.sum() > 0.3 * min(mask.sum() for mask in masks), int(moved.sum())
+
+
+def test_the_page_is_self_contained(written):
+    _, record, paths = written
+    text = paths[".html"].read_text()
+    assert 0.5e6 < len(text) < 2e6
+    assert not re.search(r"""(src|href)=["']?(https?:|//)""", text)
+    assert "default-src 'none'" in text and record["database"]["id"] in text
+
+
 def test_the_formats_are_listed():
-    assert {"osim", "c3d"} <= set(FORMATS)
+    assert {"osim", "c3d", "html"} <= set(FORMATS)

@@ -67,6 +67,7 @@ FORMATS: dict[str, AssetFormat] = {
     "png": AssetFormat("figures of the angles and the poulaines", _deferred("plots", "write_png")),
     "osim": AssetFormat("OpenSim model of the target, and the gait events (.sto)", _deferred("osim", "write_osim")),
     "c3d": AssetFormat("C3D virtual markers at the joint centres (mm), and the gait events", _deferred("c3d", "write_c3d")),
+    "html": AssetFormat("a page that plays the walk in a browser (self-contained)", _deferred("html", "write_html")),
 }
 """Format name (the file extension) -> its writer and record reader. Adding a format: a module in
 this package with a ``write_<name>(walk, record, path) -> list[Path]`` function (and, if its files

@@ -1,0 +1,92 @@
+"""A walk to look at in a browser (.html): one self-contained page, no DCC tool, no network.
+
+The page inlines the walk's glb (base64, made by :func:`gaitexport.export.gltf.build_gltf` in
+memory), three.js with its GLTFLoader and OrbitControls (``data/viewer/three-viewer.min.js``,
+MIT; see the NOTICE there) and gaitexport's viewer (``data/viewer/viewer.js``): it plays the walk
+in a loop — bones, poulaines, a ground grid, the camera travelling with the pelvis, orbit with the
+mouse — and shows the hypothesis record in a collapsible panel. ``#t=<seconds>`` after the file's
+address shows the walk at that time, paused. ``<body data-status>`` becomes ``ready`` once the walk
+is loaded, ``error`` on any error (what the headless-browser test reads).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from ..motion import Motion
+from ..resources import DATA_DIR
+from ..writing import atomic_write_text
+
+__all__ = ["write_html", "page", "VIEWER_DIR"]
+
+VIEWER_DIR = DATA_DIR / "viewer"
+_STYLE = """
+html, body { margin: 0; height: 100%; font: 14px system-ui, sans-serif; color: #222; }
+#view { display: block; width: 100%; height: 100%; }
+#hud { position: absolute; top: 8px; left: 8px; right: 8px; pointer-events: none; }
+#hud > * { pointer-events: auto; background: rgba(255, 255, 255, 0.85); padding: 4px 8px; border-radius: 4px; }
+#title { font-weight: 600; }
+#record { position: absolute; right: 8px; top: 8px; max-width: 45%; max-height: 85%; overflow: auto; }
+#record pre { font-size: 11px; }
+"""
+
+
+def _script(text: str) -> str:
+    """A script's text made safe inside <script> (no closing tag can end it early)."""
+    return text.replace("</", "<\\/")
+
+
+def _title(walk: Motion, record: dict[str, Any]) -> str:
+    h = record["hypotheses"]
+    return (f"{walk.target.skeleton.name}: step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, "
+            f"speed {walk.retargeted.speed:.2f} m/s, {walk.cycles} cycle{'s' if walk.cycles > 1 else ''}")
+
+
+def _glb(walk: Motion, record: dict[str, Any]) -> bytes:
+    """The walk's .glb, in memory (:func:`gaitexport.export.gltf.build_gltf`, packed as ``write_gltf`` packs it)."""
+    import pygltflib
+
+    from .gltf import build_gltf
+
+    document, data = build_gltf(walk, record)
+    document.buffers.append(pygltflib.Buffer(byteLength=len(data)))
+    document.set_binary_blob(data)
+    return b"".join(document.save_to_bytes())
+
+
+def page(walk: Motion, record: dict[str, Any]) -> str:
+    """The page's HTML text (see the module docstring)."""
+    title = html.escape(_title(walk, record))
+    glb = base64.b64encode(_glb(walk, record)).decode("ascii")
+    three = (VIEWER_DIR / "three-viewer.min.js").read_text(encoding="utf-8")
+    viewer = (VIEWER_DIR / "viewer.js").read_text(encoding="utf-8")
+    record_text = html.escape(json.dumps(record, indent=1, sort_keys=True))
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta http-equiv="Content-Security-Policy" content="default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; connect-src data: blob:">
+<meta name="generator" content="gaitexport {html.escape(str(record['gaitexport']))}">
+<title>{title}</title>
+<style>{_STYLE}</style>
+</head>
+<body data-status="loading" data-leg="{walk.target.skeleton.leg_length:.6f}">
+<canvas id="view"></canvas>
+<div id="hud"><span id="title">{title}</span> <span id="time"></span> <span id="status">loading</span>
+<details id="record"><summary>Hypothesis record (JSON)</summary><pre>{record_text}</pre></details></div>
+<script type="application/octet-stream" id="walk-glb">{glb}</script>
+<script>{_script(three)}</script>
+<script>{_script(viewer)}</script>
+</body>
+</html>
+"""
+
+
+def write_html(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
+    """Write the walk's browser view, atomically; the file written."""
+    return [atomic_write_text(Path(path), page(walk, record))]
