@@ -1,0 +1,377 @@
+"""In the user's own tools: the OpenSim model and events (.osim, .sto), C3D virtual markers and
+events (.c3d), the browser view (.html).
+
+The model is replayed twice: by OpenSim's API where it is installed, and by this module's own
+forward kinematics of the written XML (independent of the writer and of gaitexport's readers)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.opensim import read_mot
+from gaitexport.database import load_database
+from gaitexport.descriptor import load_descriptor
+from gaitexport.export import FORMATS, write_assets
+from gaitexport.export.events import gait_events
+from gaitexport.export.osim import EVENT_COLUMNS
+from gaitexport.pipeline import RunSettings, generate, record_of
+from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.units import MM
+
+from paths import FIXTURES
+
+DATABASE = load_database()
+REPLAY_TOLERANCE = 1 * MM
+"""Largest distance between a replayed joint centre and the walk's, metres."""
+EVENT_RESOLUTION = 2e-8
+"""Event times are written to 1e-8 s: two roundings."""
+TO_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+"""Internal (x forward, y left, z up) -> OpenSim (X forward, Y up, Z right)."""
+
+
+def _walk(name: str):
+    target = load_descriptor(FIXTURES / f"{name}.json")
+    step, spacing = default_step_spacing(DATABASE, target.skeleton)
+    walk = generate(DATABASE, target, Hypotheses(step=step, spacing=spacing), RunSettings(cycles=2))
+    return walk, record_of(walk, DATABASE)
+
+
+@pytest.fixture(scope="module", params=["man1", "lucy"])
+def written(request, tmp_path_factory):
+    """A Gait2392-sized (man1) and a Lucy-sized walk, written as osim, mot, c3d."""
+    walk, record = _walk(request.param)
+    folder = tmp_path_factory.mktemp(request.param)
+    paths = write_assets(walk, record, folder / request.param, ["osim", "mot", "c3d", "html"])
+    return walk, record, {p.suffix if "_events" not in p.name else "events": p for p in paths}
+
+
+def _world_centres(walk, field: str) -> np.ndarray:
+    """(n_frames, 3) a joint centre of the walk in the world, OpenSim axes, metres."""
+    return (walk.root + getattr(walk.chain, field)) @ TO_OPENSIM.T
+
+
+# --- the model's forward kinematics, from its XML -------------------------------------------------
+
+def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations about ``axis`` (normalised) by ``angle`` (n,) radians."""
+    x, y, z = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+
+def _offset(frame: ElementTree.Element) -> np.ndarray:
+    matrix = np.eye(4)
+    for axis, angle in zip(np.eye(3), np.array(frame.findtext("orientation").split(), float)):
+        matrix[:3, :3] = matrix[:3, :3] @ _rotation(axis, np.array([angle]))[0]
+    matrix[:3, 3] = np.array(frame.findtext("translation").split(), float)
+    return matrix
+
+
+def _function(axis: ElementTree.Element, coordinates: dict[str, np.ndarray], n: int) -> np.ndarray:
+    function = next(child for child in axis if child.get("name") == "function")
+    if function.tag == "Constant":
+        return np.full(n, float(function.findtext("value")))
+    assert function.tag == "LinearFunction", f"the model's FK here evaluates no {function.tag}"
+    slope, intercept = (float(v) for v in function.findtext("coefficients").split())
+    return slope * coordinates.get((axis.findtext("coordinates") or "").strip(), np.zeros(n)) + intercept
+
+
+def _joint_transform(joint: ElementTree.Element, coordinates: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """(n, 4, 4) the child frame in the parent frame: rotations in order, then translations in the parent."""
+    matrix = np.tile(np.eye(4), (n, 1, 1))
+    for axis in joint.iterfind("SpatialTransform/TransformAxis"):
+        direction = np.array(axis.findtext("axis").split(), float)
+        value = _function(axis, coordinates, n)
+        if axis.get("name").startswith("rotation"):
+            matrix[:, :3, :3] = matrix[:, :3, :3] @ _rotation(direction, value)
+        else:
+            matrix[:, :3, 3] += value[:, None] * direction / np.linalg.norm(direction)
+    return matrix
+
+
+def model_joint_centres(osim_path, coordinates: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """(n, 3) ground position of every joint's child frame, for the given coordinate values."""
+    model = ElementTree.parse(osim_path).getroot().find("Model")
+    bodies, centres = {"ground": np.tile(np.eye(4), (n, 1, 1))}, {}
+    pending = list(model.iterfind("JointSet/objects/*"))
+    while pending:
+        for joint in list(pending):
+            frames = {f.get("name"): f for f in joint.iterfind("frames/PhysicalOffsetFrame")}
+            parent_frame, child_frame = frames[joint.findtext("socket_parent_frame")], frames[joint.findtext("socket_child_frame")]
+            parent = parent_frame.findtext("socket_parent").rsplit("/", 1)[-1]
+            if parent not in bodies:
+                continue
+            child = child_frame.findtext("socket_parent").rsplit("/", 1)[-1]
+            placed = bodies[parent] @ _offset(parent_frame) @ _joint_transform(joint, coordinates, n)
+            centres[joint.get("name")] = placed[:, :3, 3]
+            bodies[child] = placed @ np.linalg.inv(_offset(child_frame))
+            pending.remove(joint)
+    return centres
+
+
+def test_the_model_replays_the_walk_by_its_own_kinematics(written):
+    walk, _, paths = written
+    time, coordinates, _ = read_mot(paths[".mot"])
+    assert len(time) == len(walk.time)
+    centres = model_joint_centres(paths[".osim"], coordinates, len(time))
+    for joint, field in (("knee_r", "knee_right"), ("ankle_r", "ankle_right"), ("knee_l", "knee_left"),
+                         ("ankle_l", "ankle_left"), ("hip_r", "hip_right"), ("hip_l", "hip_left")):
+        error = np.linalg.norm(centres[joint] - _world_centres(walk, field), axis=1).max()
+        assert error < REPLAY_TOLERANCE, f"{joint}: {error / MM:.3f} mm"
+
+
+def test_opensim_opens_the_model_with_the_motion(written):
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    walk, _, paths = written
+    model = opensim.Model(str(paths[".osim"]))
+    state = model.initSystem()
+    table = opensim.TimeSeriesTable(str(paths[".mot"]))
+    labels = list(table.getColumnLabels())
+    assert table.getNumRows() == len(walk.time)
+    coordinates = model.getCoordinateSet()
+    joints = {"knee_r": "knee_right", "ankle_r": "ankle_right", "knee_l": "knee_left", "ankle_l": "ankle_left"}
+    replayed = {joint: np.zeros((len(walk.time), 3)) for joint in joints}
+    for k in range(table.getNumRows()):
+        row = table.getRowAtIndex(k)
+        for index, label in enumerate(labels):
+            coordinate = coordinates.get(label)
+            rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
+            coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
+        model.realizePosition(state)
+        for joint in joints:
+            position = model.getJointSet().get(joint).getChildFrame().getPositionInGround(state)
+            replayed[joint][k] = [position.get(i) for i in range(3)]
+    for joint, field in joints.items():
+        error = np.linalg.norm(replayed[joint] - _world_centres(walk, field), axis=1).max()
+        assert error < REPLAY_TOLERANCE, f"{joint}: {error / MM:.3f} mm"
+
+
+def test_the_model_is_scaled_to_the_target(written):
+    walk, _, paths = written
+    skeleton = walk.target.skeleton
+    rest = walk.target.skeleton.rest_angles()
+    n = 1
+    model = ElementTree.parse(paths[".osim"]).getroot().find("Model")
+    zero = {c.get("name"): np.zeros(n) for c in model.iter("Coordinate")}
+    centres = model_joint_centres(paths[".osim"], zero, n)
+    assert np.linalg.norm(centres["hip_r"] - centres["hip_l"]) == pytest.approx(skeleton.hip_spacing, abs=1e-9)
+    assert np.linalg.norm(centres["knee_r"] - centres["hip_r"]) == pytest.approx(skeleton.femur_right, abs=1e-9)
+    assert np.linalg.norm(centres["ankle_l"] - centres["knee_l"]) == pytest.approx(skeleton.tibia_left, abs=1e-9)
+    assert "CC BY" in model.findtext("credits") or "CCBY" in model.findtext("credits")
+    assert not list(model.iterfind("ForceSet/objects/*")), "the template carries no muscle"
+    defaults = {c.get("name"): float(c.findtext("default_value")) for c in model.iter("Coordinate")}
+    assert defaults["knee_angle_r"] == pytest.approx(rest[6], abs=1e-9)
+    assert defaults["pelvis_ty"] == pytest.approx(walk.rest_root()[2], abs=1e-9)
+
+
+def test_events_alternate_and_match_the_double_support(written):
+    walk, record, paths = written
+    time, columns, _ = read_mot(paths["events"])
+    assert [c for c in columns if c != "time"] == list(EVENT_COLUMNS)
+    table = np.column_stack([columns[c] for c in EVENT_COLUMNS])
+    assert np.all(table.sum(axis=1) == 1) and np.all(np.diff(time) > 0)
+    duration = walk.retargeted.duration
+    strikes = {side: time[columns[f"{side}_foot_strike"] == 1] for side in ("left", "right")}
+    offs = {side: time[columns[f"{side}_foot_off"] == 1] for side in ("left", "right")}
+    for side in ("left", "right"):
+        assert len(strikes[side]) == walk.cycles and len(offs[side]) == walk.cycles
+        np.testing.assert_allclose(np.diff(strikes[side]), duration, atol=EVENT_RESOLUTION)
+    # Left and right strike half a cycle apart; the double support starts at a strike and ends at a foot off.
+    assert abs(abs(strikes["left"][0] - strikes["right"][0]) - 0.5 * duration) < EVENT_RESOLUTION
+    starts = sorted(a * duration for a, _ in record["metrics"]["double_support"])
+    assert max(min(abs(t - s) for t in time) for s in starts) < EVENT_RESOLUTION
+    # At each strike the striking ankle is in front of the other.
+    for event in gait_events(walk):
+        left, right = walk.retargeted.ankles_at(np.array([event.time]))
+        front = "left" if left[0, 0] > right[0, 0] else "right"
+        if event.kind == "foot_strike":
+            assert front == event.side
+
+
+C3D_TOLERANCE_MM = 0.01
+"""Largest difference between a marker read back and the walk's joint centre, millimetres (float32 storage)."""
+
+
+C3D_TIME_TOLERANCE = 1e-5
+"""Largest difference between an event time read back and the walk's, seconds (float32 seconds, well
+within a frame)."""
+
+
+def _read_c3d(path):
+    import warnings
+
+    import c3d
+
+    with open(path, "rb") as handle, warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "No analog data found in file."
+        reader = c3d.Reader(handle)
+        points = np.array([p[:, :4] for _, p, _ in reader.read_frames()])
+        strings = {name: [s.strip() for s in reader.get(f"EVENT:{name}").string_array] for name in ("LABELS", "CONTEXTS")}
+        meta = {"rate": reader.point_rate, "units": reader.get("POINT:UNITS").string_value.strip(),
+                "labels": [s.strip() for s in reader.point_labels], "first": reader.first_frame,
+                "times": np.asarray(reader.get("EVENT:TIMES").float_array, float).reshape(-1, 2),
+                "used": reader.get("EVENT:USED").int16_value}
+    return points, strings, meta
+
+
+def _expected_events(walk):
+    return [(e.side.capitalize(), {"foot_strike": "Foot Strike", "foot_off": "Foot Off"}[e.kind], e.time)
+            for e in gait_events(walk)]
+
+
+def test_c3d_round_trip(written):
+    from gaitexport.export.c3d import MARKERS, marker_positions
+
+    walk, _, paths = written
+    points, strings, meta = _read_c3d(paths[".c3d"])
+    assert meta["rate"] == walk.fps and meta["units"] == "mm" and meta["first"] == 1
+    assert meta["labels"] == list(MARKERS) == ["PELVIS", "LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC"]
+    assert points.shape == (len(walk.time), len(MARKERS), 4) and np.all(points[..., 3] >= 0)
+    assert np.abs(points[..., :3] - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
+    assert np.abs(points[:, 0, :3] - walk.root / MM).max() < C3D_TOLERANCE_MM
+    expected = _expected_events(walk)
+    assert meta["used"] == len(expected) == 4 * walk.cycles
+    times = 60 * meta["times"][:, 0] + meta["times"][:, 1]
+    assert list(zip(strings["CONTEXTS"], strings["LABELS"])) == [(side, label) for side, label, _ in expected]
+    assert np.abs(times - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+
+
+def test_c3d_reads_in_ezc3d(written):
+    ezc3d = pytest.importorskip("ezc3d", reason="ezc3d (pip ezc3d) is not installed")
+    from gaitexport.export.c3d import MARKERS, marker_positions
+
+    walk, _, paths = written
+    document = ezc3d.c3d(str(paths[".c3d"]))
+    parameters = document["parameters"]
+    assert parameters["POINT"]["LABELS"]["value"] == list(MARKERS)
+    assert parameters["POINT"]["RATE"]["value"][0] == walk.fps
+    points = document["data"]["points"][:3].transpose(2, 1, 0)
+    assert np.abs(points - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
+    expected = _expected_events(walk)
+    assert parameters["EVENT"]["LABELS"]["value"] == [label for _, label, _ in expected]
+    assert parameters["EVENT"]["CONTEXTS"]["value"] == [side for side, _, _ in expected]
+    times = parameters["EVENT"]["TIMES"]["value"]
+    assert np.abs(60 * times[0] + times[1] - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+
+
+CHROMIUM = Path("/usr/bin/chromium")
+needs_chromium = pytest.mark.skipif(not CHROMIUM.is_file(), reason=f"no headless browser at {CHROMIUM} "
+                                    "(Debian: apt-get install chromium)")
+_BROWSER_NOISE = re.compile(r"GL Driver Message \(OpenGL, Performance")
+"""The one console line the page does not write: SwiftShader's note on reading pixels back (the screenshot)."""
+MIN_LEG_PIXELS = 1000
+"""Fewest coloured (bone or poulaine) pixels in an 800 x 600 view of the walk."""
+
+
+def _chromium(tmp_path: Path, url: str, *options: str) -> tuple[str, list[str]]:
+    """Run headless Chromium offline on ``url``: its standard output and the page's console lines."""
+    command = [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+               f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
+               "--window-size=800,600", "--virtual-time-budget=3000", *options, url]
+    done = subprocess.run(command, capture_output=True, timeout=120, cwd=tmp_path)
+    console = [line for line in done.stderr.decode("utf-8", "replace").splitlines() if ":CONSOLE" in line]
+    return done.stdout.decode("utf-8", "replace"), console
+
+
+def _status(dom: str) -> str | None:
+    match = re.search(r'<body[^>]*data-status="([a-z]+)"', dom)
+    return match[1] if match else None
+
+
+def _leg_mask(png: Path) -> np.ndarray:
+    """(height, width) bool: the coloured pixels (bones, poulaines), not the grey background, grid or text."""
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+    return (pixels.max(axis=2) - pixels.min(axis=2)) > 25
+
+
+@needs_chromium
+def test_the_page_loads_without_a_console_error(written, tmp_path):
+    walk, _, paths = written
+    dom, console = _chromium(tmp_path, paths[".html"].as_uri() + "#t=0.1", "--dump-dom")
+    assert _status(dom) == "ready"
+    assert [line for line in console if not _BROWSER_NOISE.search(line)] == []
+
+
+@needs_chromium
+def test_the_check_sees_a_broken_page(written, tmp_path):
+    _, _, paths = written
+    broken = tmp_path / "broken.html"
+    broken.write_text(paths[".html"].read_text().replace('id="walk-glb">Z2xURg', 'id="walk-glb">Z2xURx'))
+    dom, console = _chromium(tmp_path, broken.as_uri(), "--dump-dom")
+    assert _status(dom) == "error"
+    assert any("not valid JSON" in line for line in console)
+
+
+@needs_chromium
+def test_two_times_of_the_walk_differ_where_the_legs_are(written, tmp_path):
+    walk, _, paths = written
+    duration = walk.retargeted.duration
+    masks = []
+    for index, fraction in enumerate((0.1, 0.35)):
+        shot = tmp_path / f"shot{index}.png"
+        _chromium(tmp_path, paths[".html"].as_uri() + f"#t={fraction * duration:.4f}", f"--screenshot={shot}")
+        masks.append(_leg_mask(shot))
+    assert all(mask.sum() > MIN_LEG_PIXELS for mask in masks), [int(mask.sum()) for mask in masks]
+    moved = masks[0] ^ masks[1]
+    assert moved.sum() > 0.3 * min(mask.sum() for mask in masks), int(moved.sum())
+
+
+def test_the_page_is_self_contained(written):
+    _, record, paths = written
+    text = paths[".html"].read_text()
+    assert 0.5e6 < len(text) < 2e6
+    assert not re.search(r"""(src|href)=["']?(https?:|//)""", text)
+    assert "default-src 'none'" in text and record["database"]["id"] in text
+
+
+def test_the_formats_are_listed():
+    assert {"osim", "c3d", "html"} <= set(FORMATS)
+
+
+def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_path):
+    """The input .osim itself (Rajagopal 2016): unchanged but for the pelvis joint's child frame, so
+    that the .mot's root is its hip centre. (Its knee is flexion-positive and translates: only the
+    hips follow the chain exactly; the report of this branch gives the figures.)"""
+    from gaitexport.targets import load_target
+
+    from paths import DATA
+
+    model = DATA / "opensim-models" / "rajagopal" / "Rajagopal2016.osim"
+    if not model.is_file():
+        pytest.skip(f"the Rajagopal model is not at {model}")
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    target, _ = load_target(model)
+    step, spacing = default_step_spacing(DATABASE, target.skeleton)
+    walk = generate(DATABASE, target, Hypotheses(step=step, spacing=spacing))
+    paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "raj", ["osim", "mot"])
+    written_model, original = (ElementTree.parse(p).getroot() for p in (paths[0], model))
+    changed = [(a.tag, a.get("name")) for a, b in zip(written_model.iter(), original.iter())
+               if (a.text or "").strip() != (b.text or "").strip()]
+    assert changed == [("translation", None)]
+    osim_model = opensim.Model(str(paths[0]))
+    state = osim_model.initSystem()
+    table = opensim.TimeSeriesTable(str(paths[2]))
+    labels = list(table.getColumnLabels())
+    worst = 0.0
+    for k in range(table.getNumRows()):
+        row = table.getRowAtIndex(k)
+        for index, label in enumerate(labels):
+            coordinate = osim_model.getCoordinateSet().get(label)
+            rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
+            coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
+        osim_model.realizePosition(state)
+        for joint, field in (("hip_r", "hip_right"), ("hip_l", "hip_left")):
+            position = osim_model.getJointSet().get(joint).getChildFrame().getPositionInGround(state)
+            want = _world_centres(walk, field)[k]
+            worst = max(worst, float(np.linalg.norm([position.get(i) - want[i] for i in range(3)])))
+    assert worst < REPLAY_TOLERANCE, f"{worst / MM:.3f} mm"
