@@ -61,6 +61,7 @@ def _target_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
     parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="also print how long each stage took")
 
 
 def _inputs_help() -> str:

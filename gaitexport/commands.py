@@ -328,7 +328,7 @@ def _print_report(report: dict, out: TextIO) -> None:
     print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
           file=out)
     for path in report["outputs"]:
-        print(f"wrote    {path}", file=out)
+        print(f"{'replaced' if path in report.get('replaced', ()) else 'wrote   '} {path}", file=out)
 
 
 def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -336,13 +336,17 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .export import check_output, output_prefix
     from .pipeline import RunSettings, run
+    from .plausibility import plausibility_warnings
     from .retarget import Hypotheses, default_step_spacing
 
+    clock = _Clock(err if args.verbose else None)
     formats = _formats(args.format)
     prefix = output_prefix(args.output, f"{args.inputs[0].stem}_walk", formats)
     check_output(prefix, formats)
     target = _target(args, err)
+    clock.lap("target")
     database = load_database(args.db)
+    clock.lap("database")
     notes = []
     step, spacing = default_step_spacing(database, target.skeleton)
     if args.step is None or args.spacing is None:
@@ -354,15 +358,51 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
+    existing = {path for path in prefix.parent.glob(f"{prefix.name}*")} if prefix.parent.is_dir() else set()
     done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend),
                prefix, formats)
+    clock.lap("walk and assets")
+    warnings = plausibility_warnings(done.walk, database) + _playback_warnings(args.fps, formats)
+    if not args.json:
+        for warning in warnings:
+            print(f"gaitexport: warning: {warning}", file=err)
     report = _report(done.walk, done.record, done.outputs, notes)
+    report["warnings"] = warnings
+    report["replaced"] = [str(path) for path in done.outputs if path in existing]
     if args.json:
         json.dump(report, out, indent=1)
         out.write("\n")
     elif not args.quiet:
         _print_report(report, out)
     return 0
+
+
+class _Clock:
+    """Times the stages of a command for ``-v``: each lap printed on ``stream`` (None: silent)."""
+
+    def __init__(self, stream: TextIO | None) -> None:
+        import time
+
+        self._now, self._stream = time.perf_counter, stream
+        self._last = self._now()
+
+    def lap(self, stage: str) -> None:
+        now = self._now()
+        if self._stream is not None:
+            print(f"gaitexport: {stage}: {now - self._last:.3f} s", file=self._stream)
+        self._last = now
+
+
+BLENDER_FPS = 24.0
+"""The frame rate Blender plays a USD stage at, whatever its timeCodesPerSecond says (Blender 5.0)."""
+
+
+def _playback_warnings(fps: float, formats: list[str]) -> list[str]:
+    """A note when a USD is written at a rate Blender will not play it at."""
+    if fps == BLENDER_FPS or not any(name.startswith("usd") for name in formats):
+        return []
+    return [f"the USD is written at {fps:g} fps; Blender plays a USD at its scene's {BLENDER_FPS:g} fps whatever "
+            f"the file says, so there the walk runs {BLENDER_FPS / fps:.2f} times its speed (use --fps 24 for Blender)"]
 
 
 def _formats(text: str) -> list[str]:

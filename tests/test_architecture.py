@@ -17,7 +17,7 @@ LAYERS = [
     {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles"},
     {"database", "descriptor"},
     {"measure", "osim_target", "character", "retarget", "ik"},
-    {"targets", "validate", "motion"},
+    {"targets", "validate", "motion", "plausibility"},
     {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots", "export.character",
      "export.events", "export.osim", "export.c3d", "export.html"},
     {"pipeline"},

@@ -220,3 +220,26 @@ def test_reproduce_a_blended_walk_from_its_record(tmp_path):
     assert len(record["chosen"]["x"]["blend"]) == 3
     code, out, err = run(["reproduce", str(tmp_path / "blended.glb"), "-o", str(tmp_path / "again"), "--format", "glb"])
     assert code == 0 and "joint angles equal to the archived ones" in out, err
+
+
+def test_implausible_walks_are_warned_of_with_their_figures(tmp_path):
+    out = str(tmp_path / "walk")
+    lucy = str(FIXTURES / "lucy.json")
+    code, _, err = run([lucy, "--step", "35", "--spacing", "4", "--speed", "1.5", "--fps", "60", "-o", out])
+    warnings = [line for line in err.splitlines() if line.startswith("gaitexport: warning: ")]
+    assert code == 0
+    assert any("cycle is" in w and "shorter than any measured walk of the database" in w for w in warnings), err
+    assert any("the USD is written at 60 fps; Blender plays a USD at its scene's 24 fps" in w for w in warnings), err
+    code, stdout, err = run([lucy, "--step", "35", "--spacing", "4", "--speed", "1.5", "--fps", "60", "-o", out,
+                             "--json"])
+    report = json.loads(stdout)
+    assert code == 0 and len(report["warnings"]) == len(warnings) and not err.strip()
+    assert sorted(report["replaced"]) == sorted(report["outputs"])  # the second run replaced the first's
+
+
+def test_verbose_prints_the_time_of_each_stage(tmp_path):
+    code, out, err = run([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-v",
+                          "-o", str(tmp_path / "walk")])
+    stages = [line.split(": ")[1] for line in err.splitlines() if line.endswith(" s") and line.startswith("gaitexport: ")]
+    assert code == 0 and stages == ["target", "database", "walk and assets"]
+    assert "wrote    " in out and "replaced" not in out

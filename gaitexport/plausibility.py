@@ -1,0 +1,70 @@
+"""Warnings about a generated walk that is possible but implausible: faster than walking, a cycle
+shorter than any measured walk's (in dimensionless time), hypotheses outside what the database holds.
+
+Each warning states the figure and what it is compared with, so that a user can judge it; none
+stops the run (the limits that do are :mod:`gaitexport.retarget`'s and :mod:`gaitexport.pipeline`'s).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from .retarget import RUNNING_FROUDE, froude_number
+from .units import CM, GRAVITY
+
+if TYPE_CHECKING:
+    from .database import Database
+    from .motion import Motion
+
+__all__ = ["plausibility_warnings"]
+
+
+def _dimensionless_duration(duration: float, leg: float) -> float:
+    """A cycle's duration in units of ``sqrt(leg / g)``: equal for dynamically similar walks."""
+    return duration * math.sqrt(GRAVITY / leg)
+
+
+def _outside(name: str, value: float, values: list[float], unit: str) -> str | None:
+    """A warning when ``value`` (per leg length) lies outside the range of ``values``."""
+    low, high = min(values), max(values)
+    if low <= value <= high:
+        return None
+    side = "below" if value < low else "above"
+    return (f"{name} {value:.3f} {unit} is {side} every walk of the database ({low:.3f}-{high:.3f}): the walk is "
+            "extrapolated from the nearest ones")
+
+
+def plausibility_warnings(walk: Motion, database: Database) -> list[str]:
+    """What is implausible about a walk, one sentence each (empty when nothing is).
+
+    Parameters
+    ----------
+    walk : Motion
+    database : Database
+        The database it was made from: its walks bound what is measured.
+    """
+    skeleton, h, result = walk.target.skeleton, walk.hypotheses, walk.retargeted
+    leg = skeleton.leg_length
+    warnings = []
+    froude = froude_number(result.speed, leg)
+    if froude > RUNNING_FROUDE:
+        warnings.append(f"speed {result.speed:.2f} m/s on a {leg / CM:.1f} cm leg is a Froude number of {froude:.2f}: "
+                        f"above {RUNNING_FROUDE:g} humans run rather than walk")
+    measured = [w for w in database.walks if w.timing == "measured"]
+    if measured:
+        shortest = min(_dimensionless_duration(w.duration, w.leg_length) for w in measured)
+        mine = _dimensionless_duration(result.duration, leg)
+        if mine < shortest:
+            warnings.append(f"a {result.duration:.3f} s cycle is {mine:.2f} sqrt(leg/g), shorter than any measured walk "
+                            f"of the database ({shortest:.2f}, equal to {shortest * math.sqrt(leg / GRAVITY):.3f} s "
+                            "on this leg)")
+    walks = database.walks
+    for name, value, values in (
+        ("stance height", h.stance_height / leg, [w.stance_height / w.leg_length for w in walks]),
+        ("step", h.step / leg, [w.step / w.leg_length for w in walks]),
+    ):
+        warning = _outside(name, value, values, "leg lengths")
+        if warning:
+            warnings.append(warning)
+    return warnings
