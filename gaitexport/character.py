@@ -41,6 +41,7 @@ from .errors import InputError, SkeletonError
 from .files import file_sha256, read_json, read_regular_bytes
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
+from .units import SINGULAR
 
 __all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
 
@@ -302,7 +303,7 @@ def _gltf_skeleton(path: Path) -> tuple[dict, list[tuple[tuple[str, ...], tuple[
             bind = np.array([world(n) for n in joints])
         else:
             with np.errstate(all="ignore"):
-                if np.any(np.abs(np.linalg.det(inverse_bind)) < 1e-12):
+                if np.any(np.abs(np.linalg.det(inverse_bind)) < SINGULAR):
                     raise SkeletonError(path, f"/skins/{position}/inverseBindMatrices", "holds a singular matrix",
                                         "export the character again")
                 bind = np.linalg.inv(inverse_bind)
@@ -430,7 +431,7 @@ def usd_skeletons(stage) -> list[tuple[Any, tuple[str, ...], tuple[int, ...], np
         if not valid or len(bind) != len(joints) or not np.isfinite(bind).all():
             continue
         parents = tuple(int(p) for p in topology.GetParentIndices())
-        if np.any(np.abs(np.linalg.det(bind)) < 1e-12):
+        if np.any(np.abs(np.linalg.det(bind)) < SINGULAR):
             continue
         if len(rest) != len(joints) or not np.isfinite(rest).all():
             rest = np.array([bind[j] if p < 0 else np.linalg.inv(bind[p]) @ bind[j] for j, p in enumerate(parents)])

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SkeletonError
+from .units import ROUNDOFF, TINY
 
 __all__ = ["fit_sphere", "robust_sphere", "ball_sphere", "Frame", "principal_frame", "region", "femur_landmarks",
            "tibia_landmarks", "ANKLE_BELOW_MEDIAL_TIP", "KNEE_ABOVE_PLATEAU"]
@@ -82,7 +83,7 @@ def robust_sphere(points: np.ndarray, keep: float = 0.7, rounds: int = 20) -> tu
         kept = np.sort(chosen)
         centre, radius = fit_sphere(points[kept])
     residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
-    inliers = residual <= 3.0 * np.median(residual[kept]) + 1e-12
+    inliers = residual <= 3.0 * np.median(residual[kept]) + ROUNDOFF
     return fit_sphere(points[inliers]) if inliers.sum() >= 10 else (centre, radius)
 
 
@@ -92,7 +93,7 @@ def _surrounds(points: np.ndarray, centre: np.ndarray) -> bool:
     they spread in all three dimensions (each eigenvalue of the directions' second moment > 0.2,
     1/3 for a whole sphere). On the Rajagopal femora: 0.11-0.14 and 0.26-0.28."""
     directions = points - centre
-    directions /= np.linalg.norm(directions, axis=1, keepdims=True) + 1e-15
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True) + TINY
     spread = np.linalg.eigvalsh(directions.T @ directions / len(directions))
     return bool(np.linalg.norm(directions.mean(axis=0)) < 0.25 and spread[0] > 0.2)
 
@@ -228,7 +229,7 @@ def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, lat
     length = frame.length
     proximal = region(vertices, frame, HEAD_REGION, proximal=True)
     medial = -(lateral - (lateral @ frame.axis) * frame.axis)
-    ball = ball_sphere(proximal, length, frame.axis, (frame.centroid, medial / (np.linalg.norm(medial) + 1e-15)))
+    ball = ball_sphere(proximal, length, frame.axis, (frame.centroid, medial / (np.linalg.norm(medial) + TINY)))
     if ball is None:
         head, _ = fit_sphere(proximal)
         notes.append(f"{label}: no femoral head found (no ball-shaped patch in the proximal 30 %); the hip centre "

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .units import ROUNDOFF, TINY
+
 __all__ = ["HermiteLoop", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
 
 PHASE_SAMPLES = 101
@@ -71,7 +73,7 @@ class HermiteLoop:
         return np.r_[self.phases, 1.0]
 
     def _locate(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        phase = np.mod(np.asarray(phase, dtype=float), 1.0 + 1e-12)
+        phase = np.mod(np.asarray(phase, dtype=float), 1.0 + ROUNDOFF)
         segment = np.clip(np.searchsorted(self.bounds, phase, side="right") - 1, 0, 3)
         width = np.diff(self.bounds)[segment]
         return segment, (phase - self.bounds[segment]) / width, width
@@ -109,8 +111,8 @@ class HermiteLoop:
         for p0, m0, p1, m1 in self.segment_controls()[:, :, axis]:
             # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form; extrema where x'(u) = 0.
             a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
-            roots = np.roots([3 * a, 2 * b, c]) if abs(a) > 1e-15 or abs(b) > 1e-15 else np.array([])
-            u = np.r_[0.0, 1.0, [r.real for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and 0 < r.real < 1]]
+            roots = np.roots([3 * a, 2 * b, c]) if abs(a) > TINY or abs(b) > TINY else np.array([])
+            u = np.r_[0.0, 1.0, [r.real for r in np.atleast_1d(roots) if abs(r.imag) < ROUNDOFF and 0 < r.real < 1]]
             values.extend(a * u**3 + b * u**2 + c * u + p0)
         return float(min(values)), float(max(values))
 

@@ -430,16 +430,20 @@ def _duration(walks: list[Walk], hypotheses: Hypotheses, leg: float, blend: int)
     return stride / speed, speed, timing
 
 
+_SUPPORT_SAMPLES = 1000
+"""Phases per cycle at which the double-support intervals are found (a resolution of 0.1 %)."""
+
+
 def _double_support(walk: Walk) -> list[tuple[float, float]]:
     strike, off = walk.record["parameters"]["foot_strike_phase"], walk.record["parameters"]["foot_off_phase"]
 
     def support(shift: float) -> np.ndarray:
-        phase = np.mod(np.linspace(0.0, 1.0, 1000, endpoint=False) - shift, 1.0)
+        phase = np.mod(np.linspace(0.0, 1.0, _SUPPORT_SAMPLES, endpoint=False) - shift, 1.0)
         return (phase >= strike) & (phase < off) if strike < off else (phase >= strike) | (phase < off)
 
     both = support(0.0) & support(0.5)
     edges = np.flatnonzero(np.diff(np.r_[0, both.astype(int), 0]))
-    return [(a / 1000, b / 1000) for a, b in zip(edges[::2], edges[1::2])]
+    return [(a / _SUPPORT_SAMPLES, b / _SUPPORT_SAMPLES) for a, b in zip(edges[::2], edges[1::2])]
 
 
 def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,

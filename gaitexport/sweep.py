@@ -25,7 +25,7 @@ from .errors import GaitExportError, HypothesisError
 from .pipeline import RunSettings, generate
 from .retarget import Hypotheses
 from .skeleton import DOF_NAMES
-from .units import MM, m_to_cm
+from .units import MM, ROUNDOFF, m_to_cm
 from .writing import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
@@ -49,7 +49,7 @@ def parse_range(text: str, field: str) -> list[float]:
             start, stop, increment = (float(v) for v in text.split(":"))
             if not all(map(math.isfinite, (start, stop, increment))) or increment <= 0 or stop < start:
                 raise ValueError
-            count = math.floor((stop - start) / increment + 1e-9) + 1
+            count = math.floor((stop - start) / increment + ROUNDOFF) + 1
             if count > MAX_RANGE_VALUES:
                 raise HypothesisError("-", field, f"{text} holds {count:.3g} values, more than {MAX_RANGE_VALUES}",
                                       "give a larger increment or a shorter range")

@@ -20,6 +20,9 @@ __all__ = [
     "MM",
     "LENGTH_UNITS",
     "GRAVITY",
+    "ROUNDOFF",
+    "TINY",
+    "SINGULAR",
     "cm_to_m",
     "m_to_cm",
     "deg_to_rad",
@@ -51,6 +54,14 @@ LENGTH_UNITS: dict[str, float] = {
 
 GRAVITY = 9.80665
 """Standard gravity, m/s^2 (for Froude numbers)."""
+
+ROUNDOFF = 1e-12
+"""Relative size of floating-point round-off in chains of computation here: comparisons of computed
+values (a phase at the end of the cycle, a root's imaginary part, a residual at a threshold) allow it."""
+TINY = 1e-15
+"""Added to a norm before dividing by it, so that a zero vector divides to zero rather than to NaN."""
+SINGULAR = 1e-12
+"""A determinant below which a transform is taken as singular (not invertible)."""
 
 
 def unit_scale(name: str) -> float | None:

@@ -29,6 +29,7 @@ from .descriptor import HIP_SPACING_RATIO
 from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget
 from .skeleton import Skeleton
 from .speed import average_speed_profile
+from .units import m_to_cm
 
 __all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "PAPER", "MODES"]
 
@@ -75,7 +76,7 @@ class WalkError:
 
 def _summary(walks: list[WalkError]) -> dict[str, Any]:
     """Mean, SD and worst walk over some walks, per axis and of the per-walk mean, centimetres."""
-    rms = np.array([w.rms for w in walks]) * 100.0
+    rms = m_to_cm(np.array([w.rms for w in walks]))
     means = rms.mean(axis=1)
     worst = int(np.argmax(means))
     return {

@@ -38,6 +38,7 @@ from scipy.signal import find_peaks
 
 from ..poulaine import characteristic_points
 from ..skeleton import DEFAULT_LIMITS_DEG, sagittal_angles
+from ..units import MM
 from .trial import Trial
 
 __all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY"]
@@ -689,8 +690,8 @@ def _make_cycle(
     if not treadmill:
         travel = _horizontal(pelvis[b] - pelvis[a], up)
         if not np.linalg.norm(travel) > MIN_TRAVEL_M:
-            return None, (f"no walking direction: the pelvis travels {np.linalg.norm(travel) * 1000:.1f} mm over the "
-                          f"cycle (at least {MIN_TRAVEL_M * 1000:.0f} mm overground)")
+            return None, (f"no walking direction: the pelvis travels {np.linalg.norm(travel) / MM:.1f} mm over the "
+                          f"cycle (at least {MIN_TRAVEL_M / MM:.0f} mm overground)")
         forward = _unit(travel)
     left = np.cross(up, forward)
     to_frame = np.stack([forward, left, up])
