@@ -121,12 +121,19 @@ def _parser() -> _Parser:
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
-    sweep = commands.add_parser("sweep", help="run a grid of step x spacing hypotheses in parallel")
+    sweep = commands.add_parser("sweep", help="score a grid of step x spacing hypotheses, streamed to a table")
     _target_options(sweep)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
-    sweep.add_argument("-o", "--output", help="output prefix for .csv and .png (default: INPUT's stem + _sweep)")
-    sweep.add_argument("--jobs", type=int, help="parallel processes (default: the number of cores)")
+    sweep.add_argument("-o", "--output", help="output prefix for .csv, .png (and .parquet with pyarrow; "
+                       "default: INPUT's stem + _sweep)")
+    sweep.add_argument("--jobs", type=int, help="parallel workers (default: the number of cores)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler "
+                       '(tcp://host:8786; pip install "gaitexport[dask]")')
+    sweep.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs workers")
+    sweep.add_argument("--resume", action="store_true", help="keep the rows already in the table, make the others")
+    sweep.add_argument("--top", type=int, default=0, metavar="K",
+                       help="write the assets of the K best hypotheses (least internal work per metre)")
     inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
     inspect.add_argument("asset", type=Path)
     reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
@@ -162,7 +169,7 @@ EXIT_TERMINATED = 143
 FIELD_OPTIONS: dict[str, str] = {
     "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
     "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
-    "jobs": "--jobs", "bvh_unit": "--bvh-unit", "output": "-o", "units": "--units",
+    "jobs": "--jobs", "top": "--top", "scheduler": "--scheduler", "bvh_unit": "--bvh-unit", "output": "-o", "units": "--units",
     "up": "--up", "forward": "--forward", "meshes": "--mesh",
 }
 """The library's field names -> the command line's options: an error about a field that no file holds

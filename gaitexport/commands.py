@@ -317,42 +317,64 @@ def _target(args: argparse.Namespace, err: TextIO):
 
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
-    from .export import check_output, output_prefix
-    from .pipeline import RunSettings
-    from .sweep import parse_range, run_sweep, write_sweep_csv, write_sweep_png
-    from .writing import write_set
+    from .executors import make_executor
+    from .export import DEFAULT_FORMATS, check_output, output_prefix
+    from .pipeline import RunSettings, generate, run
+    from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet, write_sweep_png
 
-    steps = [cm_to_m(value) for value in parse_range(args.step, "step")]
-    spacings = [cm_to_m(value) for value in parse_range(args.spacing, "spacing")]
-    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png"])
+    grid = SweepGrid(tuple(cm_to_m(v) for v in parse_range(args.step, "step")),
+                     tuple(cm_to_m(v) for v in parse_range(args.spacing, "spacing")), _metres(args.stance_height))
+    prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png", "parquet"])
     check_output(prefix, [])
     if args.jobs is not None and args.jobs < 1:
         raise GaitExportError("-", "jobs", f"{args.jobs} is not positive", "give 1 or more")
+    if not 0 <= args.top <= MAX_TOP:
+        raise GaitExportError("-", "top", f"{args.top} is outside 0-{MAX_TOP}", f"give at most {MAX_TOP} assets")
     target = _target(args, err)
-    load_database(args.db)  # a bad database is the user's error here, not the workers'
+    database = load_database(args.db)  # a bad database is the user's error here, not the workers'
     settings = RunSettings(fps=args.fps)
     settings.check()
-    stance_height = _metres(args.stance_height)
-
-    def progress(done: int, total: int) -> None:
-        if not args.quiet and err.isatty():
-            err.write(f"\r{done}/{total} hypotheses")
-            err.write("\n" if done == total else "")
-            err.flush()
-
-    outcomes = run_sweep(target, steps, spacings, str(args.db) if args.db else None, settings, stance_height,
-                         args.jobs, progress)
-    table, plot = write_set(prefix.parent, prefix.name, lambda new: [
-        write_sweep_csv(outcomes, new / f"{prefix.name}.csv"),
-        write_sweep_png(outcomes, target.skeleton.name, new / f"{prefix.name}.png")])
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    table = prefix.parent / f"{prefix.name}.csv"
+    bar = _progress_bar(err, args.quiet)
+    executor = make_executor(args.scheduler, args.dask, args.jobs)
+    try:
+        summary = run_sweep(target, grid, table, database, settings, executor, args.resume,
+                            max(args.top, ENVELOPE_OF), progress=bar.update,
+                            started=lambda kept, todo: bar.reset(total=todo))
+    except KeyboardInterrupt:
+        bar.close()
+        error_line(f"interrupted; {table} holds the hypotheses that finished, in grid order "
+                   "(--resume continues)", err)
+        return 130
+    bar.close()
+    walks = [generate(database, target, grid.hypotheses(i), settings) for i in summary.best[:ENVELOPE_OF]]
+    written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png")]
+    written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]
+    for rank, index in enumerate(summary.best[:args.top], start=1):
+        written += run(database, target, grid.hypotheses(index), settings, prefix.parent / f"{prefix.name}_top{rank}",
+                       list(DEFAULT_FORMATS)).outputs
     if not args.quiet:
-        feasible = sum(o.feasible for o in outcomes)
-        print(f"{len(outcomes)} hypotheses for {target.skeleton.name}: {feasible} feasible", file=out)
-        for o in outcomes:
-            status = "feasible" if o.feasible else f"infeasible: {o.reason}"
-            print(f"  step {o.step_cm:5.1f} cm, spacing {o.spacing_cm:4.1f} cm: {status}", file=out)
-        print(f"wrote    {table}\nwrote    {plot}", file=out)
+        print(f"{summary.total} hypotheses for {target.skeleton.name}: {summary.feasible} feasible "
+              f"({summary.made} made in this run)", file=out)
+        for rank, walk in enumerate(walks[:5], start=1):
+            h = walk.hypotheses
+            print(f"  best {rank}: step {m_to_cm(h.step):5.1f} cm, spacing {m_to_cm(h.spacing):4.1f} cm "
+                  f"(least {RANK})", file=out)
+        print("\n".join(f"wrote    {path}" for path in written), file=out)
     return 0
+
+
+MAX_TOP = 1000
+"""The most assets ``sweep --top`` writes."""
+
+
+def _progress_bar(err: TextIO, quiet: bool):
+    """A tqdm bar on ``err`` (hypotheses done, their rate, the time left); silent when quiet or not a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(total=0, unit="hypotheses", file=err, disable=quiet or not err.isatty(), smoothing=0.05,
+                dynamic_ncols=True)
 
 
 def inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:

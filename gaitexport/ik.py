@@ -260,6 +260,9 @@ class IKResult:
         DOFs within ``limit_margin`` of their range from a limit at the solution.
     converged : (n_frames,) bool array
     settings : IKSettings
+    inertia : (n_frames, 11, 11) float array, m^2 per unit body mass
+        The joint-space inertia the solver weighted each frame by (updated every
+        ``settings.inertia_every`` frames): with the joint rates, the chain's kinetic energy.
     """
 
     angles: np.ndarray
@@ -269,6 +272,7 @@ class IKResult:
     limits_active: np.ndarray
     converged: np.ndarray
     settings: IKSettings = field(default_factory=IKSettings)
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((0, N_DOF, N_DOF)))
 
     @property
     def max_error(self) -> float:
@@ -707,13 +711,18 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
     start = chain.rest if initial is None else np.asarray(initial, float)
     q = np.clip(start, chain.inside_lower, chain.inside_upper)
     state = _State.at(chain, q, np.eye(N_DOF))
-    state.weight_inverse = _weight_inverse(chain.inertia(state.pose), settings.weight_energy)
+    inertia = np.empty((n, N_DOF, N_DOF))
+    inertia[0] = chain.inertia(state.pose)
+    state.weight_inverse = _weight_inverse(inertia[0], settings.weight_energy)
     for frame in range(n):
         target = targets[frame]
         if settings.on_unreachable == "closest":
             target = _within_reach(chain, state.pose, target.reshape(2, 3)).ravel()
         if frame and frame % settings.inertia_every == 0:
-            state.weight_inverse = _weight_inverse(chain.inertia(state.pose), settings.weight_energy)
+            inertia[frame] = chain.inertia(state.pose)
+            state.weight_inverse = _weight_inverse(inertia[frame], settings.weight_energy)
+        elif frame:
+            inertia[frame] = inertia[frame - 1]
         cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
         error[frame], iterations[frame], damping[frame] = _solve_frame(chain, state, target, settings, cap)
         if frame == 0:  # its first step came from the reference stance: nothing to extrapolate from
@@ -735,4 +744,4 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
             "lower the kinetic-energy weight or raise the iteration cap, or ask for the closest reachable pose")
     span = chain.upper - chain.lower
     near = np.minimum(angles - chain.lower, chain.upper - angles) < settings.limit_margin * span
-    return IKResult(angles, error, iterations, damping, near, converged, settings)
+    return IKResult(angles, error, iterations, damping, near, converged, settings, inertia)

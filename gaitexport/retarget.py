@@ -282,20 +282,57 @@ def _reach_margin(walk: Retargeted, samples: int = 400) -> float:
     time = np.linspace(0.0, walk.duration, samples, endpoint=False)
     left, right = walk.ankles_at(time)
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
-    reach_left = REACH_FRACTION * skeleton.leg_left
-    reach_right = REACH_FRACTION * skeleton.leg_right
-    margin_left = reach_left - np.linalg.norm(left[:, None, :] - hips[None, :, :], axis=2)
-    margin_right = reach_right - np.linalg.norm(right[:, None, :] + hips[None, :, :], axis=2)
+    margin_left = REACH_FRACTION * skeleton.leg_left - _distances(left, hips)
+    margin_right = REACH_FRACTION * skeleton.leg_right - _distances(right, -hips)
     return float(np.min(np.max(np.minimum(margin_left, margin_right), axis=1)))
 
 
+def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
+    ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
+    times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
+    left = np.empty((len(points), 5))
+    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
+    right = np.empty((len(centres), 5))
+    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
+    return np.sqrt(np.maximum(left @ right.T, 0.0))
+
+
+REACH_SEARCH_RESOLUTION = 1e-4
+"""Width, metres, to which the largest feasible value is bracketed: a tenth of the millimetre the
+messages floor it to."""
+_REACH_SEARCH_CAP = 60
+
+
 def _largest_feasible(make, low: float, high: float) -> float | None:
-    """Largest value in [low, high] for which ``make(value)`` has a non-negative reach margin."""
-    if make(low) < 0:
+    """Largest value in [low, high] for which ``make(value)`` (a reach margin, metres, falling as
+    the value grows) is non-negative, to :data:`REACH_SEARCH_RESOLUTION` from below; None when
+    not even ``low`` is.
+
+    The margin is nearly linear in the step and the stance height, so that false position
+    (Illinois: the end that stays has its margin halved) brackets the root in a handful of
+    margins where bisection needs 14: an infeasible hypothesis costs a few feasible ones, not 50."""
+    low_margin = make(low)
+    if low_margin < 0:
         return None
-    for _ in range(50):
-        middle = 0.5 * (low + high)
-        low, high = (middle, high) if make(middle) >= 0 else (low, middle)
+    high_margin = make(high)
+    if high_margin >= 0:
+        return high
+    kept = 0  # which end stayed last: -1 low, +1 high
+    for _ in range(_REACH_SEARCH_CAP):
+        if high - low <= REACH_SEARCH_RESOLUTION:
+            break
+        guess = high - high_margin * (high - low) / (high_margin - low_margin)
+        guess = min(max(guess, low + 0.25 * REACH_SEARCH_RESOLUTION), high - 0.25 * REACH_SEARCH_RESOLUTION)
+        margin = make(guess)
+        if margin >= 0:
+            low, low_margin = guess, margin
+            high_margin = 0.5 * high_margin if kept == 1 else high_margin
+            kept = 1
+        else:
+            high, high_margin = guess, margin
+            low_margin = 0.5 * low_margin if kept == -1 else low_margin
+            kept = -1
     return low
 
 

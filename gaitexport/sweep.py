@@ -1,19 +1,26 @@
-"""A grid of locomotor hypotheses for one skeleton, run in parallel processes.
+"""A grid of locomotor hypotheses for one skeleton, scored and streamed to a table.
 
-Each hypothesis (step x spacing) is retargeted and solved like the main command, without writing
-assets; its outcome is feasible or not (and why), the walks chosen, the angle ranges and the IK
-error. The outcomes go to a CSV and a comparison plot: an anthropologist's question is which
-hypotheses are plausible for a skeleton.
+Each hypothesis (step x spacing) is made like the main command (:func:`gaitexport.pipeline.generate`),
+without writing assets, on an executor (:mod:`gaitexport.executors`: local processes or Dask), in
+chunks of consecutive hypotheses. Its row (:data:`COLUMNS`, units in the names) says whether it
+is feasible and why not, and scores it so that a grid can be ranked: the reach margin, the
+joint-limit margins, the speed and Froude number, and a mechanical cost proxy (the positive work
+of the chain's internal kinetic energy per metre walked, from the IK's angles and its Winter
+segment inertias). Rows reach the table in grid order as their chunks finish; an interrupted
+sweep leaves a table of what finished, which ``resume`` continues. Memory holds a window of chunks
+and the plot's binned grids, whatever the grid's size.
 """
 
 from __future__ import annotations
 
 import csv
+import heapq
 import io
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+import uuid
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,18 +28,44 @@ import numpy as np
 
 from .database import Database, load_database
 from .descriptor import Target
-from .errors import GaitExportError, HypothesisError
+from .errors import GaitExportError, HypothesisError, InputError
+from .executors import ProcessExecutor, current_state, worker_state
+from .motion import Motion
 from .pipeline import RunSettings, generate
-from .retarget import Hypotheses
+from .retarget import Hypotheses, froude_number
 from .skeleton import DOF_NAMES
 from .units import MM, m_to_cm
-from .writing import atomic_write_bytes, atomic_write_text
 
-__all__ = ["Outcome", "run_sweep", "write_sweep_csv", "write_sweep_png", "parse_range"]
-
+__all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "write_sweep_png",
+           "parse_range", "MAX_RANGE_VALUES", "CHUNK"]
 
 MAX_RANGE_VALUES = 1_000_000
 """The most values one range of a sweep may hold."""
+CHUNK = 32
+"""Hypotheses per chunk of work: enough to make the executor's cost per chunk negligible."""
+PLOT_BINS = 60
+"""The heat maps' largest number of cells per axis: a larger grid is binned (the mean of each cell)."""
+ENVELOPE_OF = 10
+"""The envelopes show the angles of this many best hypotheses."""
+ENVELOPE_SAMPLES = 101
+
+SCORES = ("ik_max_error_mm", "reach_margin_cm", "limit_margin_deg", "speed_m_s", "froude", "duration_s",
+          "internal_work_j_per_kg_m", "toe_clearance_cm")
+"""The numeric scores of a row, in table order. ``toe_clearance_cm`` is the place of issue 5's
+toe clearance: empty (NaN) until the toe's trajectory exists."""
+COLUMNS = ("step_cm", "spacing_cm", "feasible", "reason", "chosen_x", "chosen_y", "chosen_z", *SCORES,
+           "limit_margin_dof", *(f"limit_margin_{name}_deg" for name in DOF_NAMES),
+           *(f"range_{name}_deg" for name in DOF_NAMES))
+"""The table's columns. Margins are the smallest over the cycle (reach: the ankle from the edge of
+the leg's reach; limits: each DOF from the nearer of its limits, ``limit_margin_deg`` the smallest
+of them, on ``limit_margin_dof``); ``internal_work_j_per_kg_m`` is the sum of the rises of the
+chain's kinetic energy ``q'^T M(q) q' / 2`` (M: the IK's joint-space inertia, Winter's segments, per
+unit body mass) over the cycle, divided by the distance walked: a cost proxy, joules per kg per m."""
+RANK = "internal_work_j_per_kg_m"
+"""Best hypotheses: the feasible ones of least internal work per metre (ties: grid order)."""
+_SCORE_INDEX = {name: k for k, name in enumerate(SCORES)}
+HEAT_MAPS = ("reach_margin_cm", "limit_margin_deg", "froude", "internal_work_j_per_kg_m")
+ENVELOPE_DOFS = ("hip_flexion_r", "knee_angle_r", "hip_adduction_r", "pelvis_list")
 
 
 def parse_range(text: str, field: str) -> list[float]:
@@ -64,143 +97,360 @@ def parse_range(text: str, field: str) -> list[float]:
 
 
 @dataclass(frozen=True)
-class Outcome:
-    """What one hypothesis gave (SI units; the table converts).
+class SweepGrid:
+    """The hypotheses of a sweep, metres: every step with every spacing, hypothesis ``i`` being
+    ``(steps[i // len(spacings)], spacings[i % len(spacings)])``."""
 
-    Attributes
-    ----------
-    step, spacing : float
-        The hypothesis, metres.
-    feasible : bool
-    reason : str
-        Why not, when not.
-    chosen : dict of str to str
-        The nearest walk per axis.
-    ranges_deg : dict of str to float
-        Each DOF's range over the cycle, degrees.
-    ik_max_error, reach_margin : float
-        Metres (NaN when infeasible).
-    hip_flexion_deg, knee_angle_deg : list of float
-        The right side's curves over the cycle, degrees.
-    """
+    steps: tuple[float, ...]
+    spacings: tuple[float, ...]
+    stance_height: float | None = None
 
-    step: float
-    spacing: float
-    feasible: bool
-    reason: str
-    chosen: dict[str, str]
-    ranges_deg: dict[str, float]
-    ik_max_error: float
-    reach_margin: float
-    hip_flexion_deg: list[float]
-    knee_angle_deg: list[float]
+    def __len__(self) -> int:
+        return len(self.steps) * len(self.spacings)
 
-    @property
-    def step_cm(self) -> float:
-        """The step, centimetres (the table's unit)."""
-        return m_to_cm(self.step)
+    def hypotheses(self, index: int) -> Hypotheses:
+        """Hypothesis ``index`` of the grid."""
+        step, spacing = divmod(index, len(self.spacings))
+        return Hypotheses(step=self.steps[step], spacing=self.spacings[spacing], stance_height=self.stance_height)
 
-    @property
-    def spacing_cm(self) -> float:
-        """The spacing, centimetres (the table's unit)."""
-        return m_to_cm(self.spacing)
-
-    def row(self) -> dict[str, Any]:
-        """The outcome as one CSV row."""
-        row = {"step_cm": self.step_cm, "spacing_cm": self.spacing_cm, "feasible": self.feasible,
-               "reason": self.reason, "chosen_x": self.chosen.get("x", ""), "chosen_y": self.chosen.get("y", ""),
-               "chosen_z": self.chosen.get("z", ""), "ik_max_error_mm": self.ik_max_error / MM,
-               "reach_margin_cm": m_to_cm(self.reach_margin)}
-        row.update({f"range_{name}_deg": self.ranges_deg.get(name, float("nan")) for name in DOF_NAMES})
-        return row
+    def keys(self) -> dict[tuple[str, str], int]:
+        """(step, spacing) as the table writes them -> grid index (for a table being resumed)."""
+        steps, spacings = [_number(m_to_cm(s)) for s in self.steps], [_number(m_to_cm(w)) for w in self.spacings]
+        return {(s, w): i * len(spacings) + j for i, s in enumerate(steps) for j, w in enumerate(spacings)}
 
 
-_WORKER: dict[str, Any] = {}
+@dataclass(frozen=True)
+class _Context:
+    """What every worker receives once: the database (loaded, or a path to load), the target,
+    the settings and the grid; ``token`` tells one sweep's context from another's."""
+
+    database: Database | str | None
+    target: Target
+    settings: RunSettings
+    grid: SweepGrid
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
-def _init(database_path: str | None, target: Target, settings: RunSettings, stance_height: float | None) -> None:
-    _WORKER.update(database=load_database(database_path), target=target, settings=settings,
-                   stance_height=stance_height)
+def _prepare(context: _Context) -> tuple[Database, _Context]:
+    database = context.database if isinstance(context.database, Database) else load_database(context.database)
+    return database, context
 
 
-def _one(step: float, spacing: float) -> Outcome:
-    database: Database = _WORKER["database"]
-    hypotheses = Hypotheses(step=step, spacing=spacing, stance_height=_WORKER["stance_height"])
+def _initialize(context: _Context) -> None:
+    worker_state(context, _prepare)
+
+
+def _number(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def scores_of(walk: Motion) -> dict[str, Any]:
+    """A feasible walk's scores (:data:`COLUMNS` but the hypothesis, its feasibility and reason)."""
+    angles, time, result = walk.angles, walk.time, walk.retargeted
+    lower, upper = walk.target.skeleton.limits[:, 0], walk.target.skeleton.limits[:, 1]
+    limit_margins = np.degrees(np.minimum(angles - lower, upper - angles).min(axis=0))
+    rates = np.gradient(angles, time, axis=0)
+    energy = 0.5 * np.einsum("fi,fij,fj->f", rates, walk.ik.inertia, rates)
+    distance = result.speed * (time[-1] - time[0])
+    weakest = int(np.argmin(limit_margins))
+    row = {"chosen_" + axis: chosen["walk"] for axis, chosen in result.chosen.items()}
+    row.update(ik_max_error_mm=walk.ik.max_error / MM, reach_margin_cm=m_to_cm(result.reach_margin),
+               limit_margin_deg=float(limit_margins[weakest]), speed_m_s=result.speed,
+               froude=froude_number(result.speed, walk.target.skeleton.leg_length), duration_s=result.duration,
+               internal_work_j_per_kg_m=float(np.clip(np.diff(energy), 0.0, None).sum() / distance),
+               toe_clearance_cm=math.nan, limit_margin_dof=DOF_NAMES[weakest])
+    row.update({f"limit_margin_{name}_deg": float(v) for name, v in zip(DOF_NAMES, limit_margins)})
+    row.update({f"range_{name}_deg": float(v) for name, v in zip(DOF_NAMES, np.degrees(np.ptp(angles, axis=0)))})
+    return row
+
+
+def _row(hypotheses: Hypotheses, database: Database, context: _Context) -> tuple[list[str], bool, list[float]]:
+    """One hypothesis: its table row (text), whether it is feasible, and its :data:`SCORES`."""
     try:
-        walk = generate(database, _WORKER["target"], hypotheses, _WORKER["settings"])
+        scores = scores_of(generate(database, context.target, hypotheses, context.settings))
+        feasible, reason = True, ""
     except GaitExportError as error:
-        return Outcome(step, spacing, False, f"{error.problem}; {error.remedy}", {}, {}, math.nan, math.nan, [], [])
-    ranges = dict(zip(DOF_NAMES, np.degrees(np.ptp(walk.angles, axis=0)).tolist()))
-    chosen = {axis: c["walk"] for axis, c in walk.retargeted.chosen.items()}
-    hip = np.degrees(walk.angles[:, DOF_NAMES.index("hip_flexion_r")]).tolist()
-    knee = np.degrees(walk.angles[:, DOF_NAMES.index("knee_angle_r")]).tolist()
-    return Outcome(step, spacing, True, "", chosen, ranges, walk.ik.max_error, walk.retargeted.reach_margin, hip, knee)
+        scores, feasible, reason = {}, False, f"{error.problem}; {error.remedy}"
+    values = {"step_cm": m_to_cm(hypotheses.step), "spacing_cm": m_to_cm(hypotheses.spacing), "feasible": feasible,
+              "reason": reason, **scores}
+    text = [_number(v) if isinstance(v, float) else str(v) for v in (values.get(c, math.nan) for c in COLUMNS)]
+    text[COLUMNS.index("toe_clearance_cm")] = ""
+    for name in ("chosen_x", "chosen_y", "chosen_z", "limit_margin_dof"):
+        text[COLUMNS.index(name)] = str(values.get(name, ""))
+    return text, feasible, [float(values.get(name, math.nan)) for name in SCORES]
 
 
-def run_sweep(target: Target, steps: list[float], spacings: list[float], database_path: str | None = None,
-              settings: RunSettings | None = None, stance_height: float | None = None, jobs: int | None = None,
-              progress=None) -> list[Outcome]:
-    """Every (step, spacing) hypothesis (metres), in parallel processes (``jobs``, default: the cores)."""
-    grid = [(s, w) for s in steps for w in spacings]
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(grid)))
-    outcomes: list[Outcome] = []
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_init,
-                             initargs=(database_path, target, settings or RunSettings(), stance_height)) as pool:
-        for done, outcome in enumerate(pool.map(_one, *zip(*grid)), start=1):
-            outcomes.append(outcome)
-            if progress:
-                progress(done, len(grid))
-    return outcomes
+@dataclass
+class _Chunk:
+    """The rows of consecutive hypotheses: their grid indices, table text, feasibility and scores."""
+
+    indices: np.ndarray
+    text: str
+    feasible: np.ndarray
+    scores: np.ndarray
 
 
-def write_sweep_csv(outcomes: list[Outcome], path: str | Path) -> Path:
-    """The outcomes as CSV, atomically."""
+def _run_chunk(start: int, stop: int) -> _Chunk:
+    """Hypotheses ``start`` to ``stop`` (excluded) of the worker's grid."""
+    database, context = current_state()
     buffer = io.StringIO()
-    rows = [o.row() for o in outcomes]
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    return atomic_write_text(path, buffer.getvalue())
+    writer = csv.writer(buffer, lineterminator="\n")
+    feasible, scores = [], []
+    for index in range(start, stop):
+        text, ok, values = _row(context.grid.hypotheses(index), database, context)
+        writer.writerow(text)
+        feasible.append(ok)
+        scores.append(values)
+    return _Chunk(np.arange(start, stop), buffer.getvalue(), np.array(feasible), np.array(scores).reshape(-1, len(SCORES)))
 
 
-def write_sweep_png(outcomes: list[Outcome], name: str, path: str | Path) -> Path:
-    """The grid (peak knee flexion, infeasible hypotheses crossed out) and the hip and knee
-    flexion curves of every feasible hypothesis, overlaid."""
+class _Aggregate:
+    """What the plot and ``--top`` need, of bounded size: per score, the sum and count of the
+    feasible hypotheses in each heat-map cell, the count of all hypotheses per cell, and the grid
+    indices of the best hypotheses (:data:`RANK`)."""
+
+    def __init__(self, grid: SweepGrid, best: int) -> None:
+        self.shape = (len(grid.steps), len(grid.spacings))
+        self.bins = tuple(min(n, PLOT_BINS) for n in self.shape)
+        self.sums = np.zeros((len(HEAT_MAPS), self.bins[1] * self.bins[0]))
+        self.counts = np.zeros(self.bins[1] * self.bins[0])
+        self.feasible_counts = np.zeros(self.bins[1] * self.bins[0])
+        self.total = self.feasible = 0
+        self.keep = best
+        self.best: list[tuple[float, int]] = []
+
+    def cells(self, indices: np.ndarray) -> np.ndarray:
+        step, spacing = np.divmod(indices, self.shape[1])
+        return (spacing * self.bins[1] // self.shape[1]) * self.bins[0] + step * self.bins[0] // self.shape[0]
+
+    def add(self, indices: np.ndarray, feasible: np.ndarray, scores: np.ndarray) -> None:
+        cells = self.cells(indices)
+        np.add.at(self.counts, cells, 1.0)
+        np.add.at(self.feasible_counts, cells[feasible], 1.0)
+        for k, name in enumerate(HEAT_MAPS):
+            np.add.at(self.sums[k], cells[feasible], scores[feasible, _SCORE_INDEX[name]])
+        self.total += len(indices)
+        self.feasible += int(feasible.sum())
+        ranks = scores[feasible, _SCORE_INDEX[RANK]]
+        candidates = list(zip(ranks.tolist(), indices[feasible].tolist()))
+        self.best = heapq.nsmallest(self.keep, self.best + candidates)
+
+
+@dataclass
+class SweepSummary:
+    """What a sweep did: hypotheses in the table (``total``, of them ``feasible``), those this run
+    made (``made``), whether it finished, and the grid indices of the best (:data:`RANK`, best first)."""
+
+    total: int
+    feasible: int
+    made: int
+    finished: bool
+    best: list[int]
+    aggregate: _Aggregate = field(repr=False)
+
+
+def _resumed(path: Path, grid: SweepGrid, aggregate: _Aggregate) -> tuple[np.ndarray, int, int]:
+    """The rows of a table being resumed: (done mask over the grid, the largest index in it, the
+    byte length of its whole rows); its scores go to the aggregate.
+
+    Raises
+    ------
+    InputError
+        Another header, a row not of this grid or out of grid order."""
+    done = np.zeros(len(grid), dtype=bool)
+    keys, last, length = grid.keys(), -1, 0
+    with open(path, newline="", encoding="utf-8") as table:
+        header = table.readline()
+        if header.rstrip("\n").split(",") != list(COLUMNS):
+            raise InputError(path, "header", "is not a sweep table of this version",
+                             "give another output, or remove the file to start again")
+        length = len(header.encode())
+        for number, line in enumerate(table, start=2):
+            if not line.endswith("\n"):  # a row cut short by a kill: it is made again
+                break
+            row = next(csv.reader([line]))
+            index = keys.get((row[0], row[1]), -1) if len(row) == len(COLUMNS) else -1
+            if index <= last:
+                raise InputError(path, f"line {number}", "is not a row of this grid, in grid order",
+                                 "resume with the grid that made the table, or give another output")
+            done[index], last = True, index
+            length += len(line.encode())
+            feasible = row[2] == "True"
+            scores = np.array([[float(row[COLUMNS.index(name)] or "nan") for name in SCORES]])
+            aggregate.add(np.array([index]), np.array([feasible]), scores)
+    return done, last, length
+
+
+def _chunks(done: np.ndarray) -> Iterator[tuple[int, int]]:
+    """(start, stop) runs of at most :data:`CHUNK` hypotheses not yet in the table, in grid order."""
+    for block in range(0, len(done), CHUNK):
+        todo = np.flatnonzero(~done[block:block + CHUNK]) + block
+        if len(todo) == 0:
+            continue
+        breaks = np.flatnonzero(np.diff(todo) > 1)
+        for start, stop in zip(np.r_[0, breaks + 1], np.r_[breaks + 1, len(todo)]):
+            yield int(todo[start]), int(todo[stop - 1]) + 1
+
+
+def _index_of(line: str, keys: dict[tuple[str, str], int]) -> int:
+    step, spacing, _ = line.split(",", 2)
+    return keys[(step, spacing)]
+
+
+def _merge_runs(path: Path, boundary: int, grid: SweepGrid) -> None:
+    """A table of two runs of rows each in grid order (those resumed, then those made after
+    ``boundary`` bytes) rewritten as one, in grid order, streaming (atomically replaced)."""
+    keys = grid.keys()
+    scratch = path.with_name(f".{path.name}.merging")
+    with open(path, encoding="utf-8", newline="") as old, open(path, encoding="utf-8", newline="") as new, \
+            open(scratch, "w", encoding="utf-8", newline="") as merged:
+        merged.write(old.readline())
+        new.seek(boundary)
+
+        def first_run() -> Iterator[str]:
+            while old.tell() < boundary:
+                yield old.readline()
+
+        merged.writelines(heapq.merge(first_run(), new, key=lambda line: _index_of(line, keys)))
+    os.replace(scratch, path)
+
+
+def run_sweep(target: Target, grid: SweepGrid, table: Path, database: Database | str | None = None,
+              settings: RunSettings | None = None, executor=None, resume: bool = False, best: int = ENVELOPE_OF,
+              progress: Callable[[int], None] | None = None, started: Callable[[int, int], None] | None = None
+              ) -> SweepSummary:
+    """Every hypothesis of ``grid`` to a CSV table (:data:`COLUMNS`), in grid order, row by row as
+    they finish.
+
+    Parameters
+    ----------
+    target : Target
+    grid : SweepGrid
+    table : Path
+        The CSV file, written as the sweep goes (its rows always whole: an interruption leaves a
+        table of what finished).
+    database : Database, str or None
+        The database, or its path (None: the embedded one) for each worker to load.
+    settings : RunSettings, optional
+    executor : ProcessExecutor or DaskExecutor, optional
+        Where the chunks run (default: local processes, one per core); closed at the end.
+    resume : bool
+        Keep the rows already in ``table`` (of this grid, in grid order) and make only the others.
+    best : int
+        How many of the best hypotheses to keep the indices of.
+    progress : callable, optional
+        ``progress(rows)`` after each chunk, with the number of rows it made.
+    started : callable, optional
+        ``started(in_table, to_make)`` before the work starts.
+
+    Returns
+    -------
+    SweepSummary
+    """
+    settings = settings or RunSettings()
+    executor = executor or ProcessExecutor()
+    aggregate = _Aggregate(grid, best)
+    done, last, boundary = np.zeros(len(grid), bool), -1, 0
+    if resume and table.exists():
+        done, last, boundary = _resumed(Path(table), grid, aggregate)
+    if started:
+        started(int(done.sum()), len(grid) - int(done.sum()))
+    context = _Context(database if isinstance(database, Database) or database is None else str(database),
+                       target, settings, grid)
+    made, first_new, finished = 0, None, False
+    mode = "r+" if boundary else "w"
+    with open(table, mode, encoding="utf-8", newline="") as out:
+        if boundary:
+            out.truncate(boundary)
+            out.seek(boundary)
+        else:
+            out.write(",".join(COLUMNS) + "\n")
+        try:
+            for chunk in executor.map(_run_chunk, _initialize, context, _chunks(done)):
+                out.write(chunk.text)
+                out.flush()
+                first_new = int(chunk.indices[0]) if first_new is None else first_new
+                aggregate.add(chunk.indices, chunk.feasible, chunk.scores)
+                made += len(chunk.indices)
+                if progress:
+                    progress(len(chunk.indices))
+            finished = True
+        finally:
+            executor.close()
+            out.flush()
+    if first_new is not None and first_new < last:
+        _merge_runs(Path(table), boundary, grid)
+    return SweepSummary(aggregate.total, aggregate.feasible, made, finished,
+                        [index for _, index in aggregate.best], aggregate)
+
+
+def write_sweep_png(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, path: str | Path) -> Path:
+    """The sweep's figure, of bounded size whatever the grid: a heat map per score over the grid
+    (binned into at most :data:`PLOT_BINS` cells per axis, the mean of the feasible hypotheses in
+    each; the share of feasible ones in the first), and the envelopes (range over the cycle) of
+    the angles of the best hypotheses' ``walks``, the best one drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = sorted({o.step_cm for o in outcomes})
-    spacings = sorted({o.spacing_cm for o in outcomes})
-    grid = np.full((len(spacings), len(steps)), np.nan)
-    figure, (heat, hips, knees) = plt.subplots(1, 3, figsize=(14, 4.2))
-    for o in outcomes:
-        i, j = spacings.index(o.spacing_cm), steps.index(o.step_cm)
-        if o.feasible:
-            grid[i, j] = -min(o.knee_angle_deg)
-            cycle = np.linspace(0, 100, len(o.hip_flexion_deg))
-            hips.plot(cycle, o.hip_flexion_deg, lw=0.8, label=f"{o.step_cm:g}/{o.spacing_cm:g}")
-            knees.plot(cycle, o.knee_angle_deg, lw=0.8)
-        else:
-            heat.plot(j, i, "kx", markersize=12)
-    image = heat.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
-    figure.colorbar(image, ax=heat, label="peak knee flexion (deg)")
-    heat.set_xticks(range(len(steps)), [f"{s:g}" for s in steps])
-    heat.set_yticks(range(len(spacings)), [f"{s:g}" for s in spacings])
-    heat.set_xlabel("step (cm)")
-    heat.set_ylabel("spacing (cm)")
-    heat.set_title(f"{name}: hypotheses (x: infeasible)")
-    hips.set_title("hip flexion (right)")
-    knees.set_title("knee angle (right)")
-    for axis in (hips, knees):
+    from .writing import atomic_write_bytes
+
+    aggregate = summary.aggregate
+    x_bins, y_bins = aggregate.bins
+    extent = (m_to_cm(grid.steps[0]), m_to_cm(grid.steps[-1]), m_to_cm(grid.spacings[0]), m_to_cm(grid.spacings[-1]))
+    figure, axes = plt.subplots(2, 5, figsize=(18, 7))
+    maps = [("feasible share", aggregate.feasible_counts / np.maximum(aggregate.counts, 1))]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        maps += [(name_, aggregate.sums[k] / aggregate.feasible_counts) for k, name_ in enumerate(HEAT_MAPS)]
+    for axis, (label, values) in zip(axes[0], maps):
+        image = axis.imshow(values.reshape(y_bins, x_bins), origin="lower", aspect="auto", cmap="viridis",
+                            extent=extent if x_bins > 1 and y_bins > 1 else None)
+        figure.colorbar(image, ax=axis)
+        axis.set_title(label, fontsize=9)
+        axis.set_xlabel("step (cm)")
+        axis.set_ylabel("spacing (cm)")
+    cycle = np.linspace(0.0, 100.0, ENVELOPE_SAMPLES)
+    for axis, dof in zip(axes[1], ENVELOPE_DOFS):
+        curves = np.array([_resampled(np.degrees(w.angles[:, DOF_NAMES.index(dof)])) for w in walks])
+        if len(curves):
+            axis.fill_between(cycle, curves.min(axis=0), curves.max(axis=0), alpha=0.3, label=f"best {len(curves)}")
+            axis.plot(cycle, curves[0], lw=1.2, label="best")
+            axis.legend(fontsize=7)
+        axis.set_title(f"{dof} (deg)", fontsize=9)
         axis.set_xlabel("cycle (%)")
-        axis.set_ylabel("deg")
-    if len(outcomes) <= 20:
-        hips.legend(fontsize=6, title="step/spacing")
+    axes[1][-1].axis("off")
+    axes[1][-1].text(0.0, 0.5, f"{name}\n{summary.total} hypotheses, {summary.feasible} feasible\n"
+                     f"best: least {RANK}", fontsize=9)
     figure.tight_layout()
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110, metadata={"Software": None})
+    figure.savefig(buffer, format="png", dpi=80, metadata={"Software": None})
     plt.close(figure)
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _resampled(curve: np.ndarray) -> np.ndarray:
+    """A curve over one cycle's frames at :data:`ENVELOPE_SAMPLES` evenly spaced phases."""
+    return np.interp(np.linspace(0.0, 1.0, ENVELOPE_SAMPLES), np.linspace(0.0, 1.0, len(curve)), curve)
+
+
+
+def write_parquet(table: Path, path: Path) -> Path | None:
+    """The CSV table as Parquet, streaming (block by block), when pyarrow is installed; else None."""
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pa_csv
+        import pyarrow.parquet as pq
+    except ImportError:
+        return None
+    text = {"reason", "chosen_x", "chosen_y", "chosen_z", "limit_margin_dof"}
+    types = {name: pa.string() if name in text else pa.bool_() if name == "feasible" else pa.float64()
+             for name in COLUMNS}
+    reader = pa_csv.open_csv(table, convert_options=pa_csv.ConvertOptions(
+        column_types=types, strings_can_be_null=False, quoted_strings_can_be_null=False))
+    scratch = path.with_name(f".{path.name}.writing")
+    with pq.ParquetWriter(scratch, reader.schema) as writer:
+        for batch in reader:
+            writer.write_batch(batch)
+    os.replace(scratch, path)
+    return path

@@ -20,7 +20,7 @@ LAYERS = [
     {"targets", "validate", "motion"},
     {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots"},
     {"pipeline"},
-    {"sweep"},
+    {"sweep", "executors"},
     {"commands"},
     {"cli"},
     {"__main__"},
