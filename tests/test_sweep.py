@@ -1,0 +1,133 @@
+"""The sweep: the same table on either executor, streamed in grid order, resumable, interruptible,
+scored; a plot of bounded size."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+
+import numpy as np
+import pytest
+
+import gaitexport.sweep as sweep
+from gaitexport.cli import main
+from gaitexport.database import load_database
+from gaitexport.descriptor import load_descriptor
+from gaitexport.executors import ProcessExecutor
+from gaitexport.retarget import froude_number
+from gaitexport.sweep import COLUMNS, PLOT_BINS, SweepGrid, _Aggregate, run_sweep
+
+from paths import FIXTURES
+
+DATABASE = load_database()
+LUCY = load_descriptor(FIXTURES / "lucy.json")
+GRID = SweepGrid((0.30, 0.35, 0.40, 0.90), (0.02, 0.04))
+"""Eight hypotheses, two of them (step 90 cm) beyond Lucy's reach."""
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    monkeypatch.setattr(sweep, "CHUNK", 3)  # several chunks, one of them cut by the grid's end
+
+
+def _sweep(path, executor=None, **options):
+    return run_sweep(LUCY, GRID, path, DATABASE, executor=executor or ProcessExecutor(2), **options)
+
+
+def _rows(path):
+    with open(path, newline="") as table:
+        return list(csv.DictReader(table))
+
+
+def test_rows_in_grid_order_scored_with_units(tmp_path, small_chunks):
+    summary = _sweep(tmp_path / "s.csv")
+    rows = _rows(tmp_path / "s.csv")
+    assert summary.finished and summary.total == summary.made == 8 and summary.feasible == 6
+    assert [(float(r["step_cm"]), float(r["spacing_cm"])) for r in rows] == [
+        (s, w) for s in (30, 35, 40, 90) for w in (2, 4)]
+    assert list(rows[0]) == list(COLUMNS)
+    for row in rows:
+        if row["feasible"] == "False":
+            assert "largest feasible step" in row["reason"] and math.isnan(float(row["reach_margin_cm"]))
+            continue
+        assert float(row["reach_margin_cm"]) > 0 and float(row["limit_margin_deg"]) > 0
+        assert float(row["limit_margin_deg"]) == pytest.approx(
+            min(float(row[f"limit_margin_{name}_deg"]) for name in sweep.DOF_NAMES), rel=1e-5)
+        froude = froude_number(float(row["speed_m_s"]), LUCY.skeleton.leg_length)
+        assert float(row["froude"]) == pytest.approx(froude, rel=1e-5)
+        assert 0.01 < float(row["internal_work_j_per_kg_m"]) < 5.0  # J/(kg m): a fraction of walking's ~2
+        assert row["toe_clearance_cm"] == ""
+    assert summary.best[0] in range(6) and len(summary.best) == 6
+
+
+def test_dask_local_cluster_gives_the_same_table(tmp_path, small_chunks):
+    pytest.importorskip("distributed", reason="dask is an optional extra: pip install 'gaitexport[dask]'")
+    from gaitexport.executors import DaskExecutor
+
+    _sweep(tmp_path / "processes.csv")
+    _sweep(tmp_path / "dask.csv", DaskExecutor(jobs=2, processes=False))
+    assert (tmp_path / "dask.csv").read_bytes() == (tmp_path / "processes.csv").read_bytes()
+
+
+def test_resume_after_a_kill_makes_only_the_missing_rows(tmp_path, small_chunks):
+    _sweep(tmp_path / "whole.csv")
+    whole = (tmp_path / "whole.csv").read_bytes()
+    lines = whole.splitlines(keepends=True)
+    # rows 0-2 kept, then a row cut short by a kill
+    (tmp_path / "cut.csv").write_bytes(b"".join(lines[:4]) + lines[4][:20])
+    summary = _sweep(tmp_path / "cut.csv", resume=True)
+    assert summary.made == 5 and summary.total == 8 and (tmp_path / "cut.csv").read_bytes() == whole
+    # rows missing in the middle: the two runs are merged into grid order
+    (tmp_path / "gaps.csv").write_bytes(b"".join(lines[:2] + lines[5:7]))
+    summary = _sweep(tmp_path / "gaps.csv", resume=True)
+    assert summary.made == 5 and (tmp_path / "gaps.csv").read_bytes() == whole
+
+
+def test_ctrl_c_leaves_a_valid_table_of_what_finished(tmp_path, small_chunks):
+    def interrupt(rows):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(tmp_path / "s.csv", progress=interrupt)
+    rows = _rows(tmp_path / "s.csv")
+    assert len(rows) == 3 and all(len(r) == len(COLUMNS) for r in rows)
+    assert _sweep(tmp_path / "s.csv", resume=True).made == 5
+
+
+def test_resume_refuses_another_grid(tmp_path):
+    _sweep(tmp_path / "s.csv")
+    code, _, err = _cli(["--step", "31,32", "--spacing", "2", "-o", str(tmp_path / "s"), "--resume"])
+    assert code == 2 and "is not a row of this grid" in err and "Traceback" not in err
+
+
+def test_plot_aggregates_are_bounded_for_a_million_hypotheses():
+    grid = SweepGrid(tuple(np.linspace(0.2, 0.5, 1000)), tuple(np.linspace(0.0, 0.1, 1000)))
+    aggregate = _Aggregate(grid, best=10)
+    indices = np.arange(0, len(grid), 997)
+    scores = np.ones((len(indices), len(sweep.SCORES)))
+    aggregate.add(indices, np.ones(len(indices), bool), scores)
+    assert aggregate.sums.shape == (len(sweep.HEAT_MAPS), PLOT_BINS * PLOT_BINS)
+    assert aggregate.counts.sum() == len(indices) and len(aggregate.best) == 10
+
+
+def _cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    return main(["sweep", str(FIXTURES / "lucy.json"), *argv], out, err), out.getvalue(), err.getvalue()
+
+
+def test_top_k_writes_the_best_assets_and_a_bounded_plot(tmp_path):
+    code, out, err = _cli(["--step", "30:40:5", "--spacing", "2,4", "-o", str(tmp_path / "s"), "--top", "2",
+                           "--jobs", "2"])
+    assert code == 0, err
+    assert (tmp_path / "s_top1.usda").exists() and (tmp_path / "s_top2.glb").exists()
+    assert "6 hypotheses for" in out and "best 1:" in out
+    assert (tmp_path / "s.png").stat().st_size < 400_000
+
+
+def test_parquet_beside_the_csv_when_pyarrow_is_installed(tmp_path):
+    parquet = pytest.importorskip("pyarrow.parquet", reason="Parquet is written only when pyarrow is installed")
+    _sweep(tmp_path / "s.csv")
+    path = sweep.write_parquet(tmp_path / "s.csv", tmp_path / "s.parquet")
+    table = parquet.read_table(path)
+    assert table.num_rows == 8 and table.column_names == list(COLUMNS)
