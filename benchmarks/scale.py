@@ -1,0 +1,104 @@
+"""Benchmark of scale: the sweep's rate, a database of 100 copies of each walk, the main command
+end to end and the import floor of its dependencies, all measured in this run.
+
+Prints, one per line::
+
+    sweep_hypotheses_per_s: N    the Lucy grid --step 20:50:0.5 --spacing 0:10:0.5 (1,281 points),
+                                 whole process (start-up included), local processes on every core
+    db100_main_ratio: N          the main command for Lucy with the database x100 / with the default one
+    db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (6,500 walks)
+    lucy_cli_s: N                gaitexport fixtures/lucy.glb --step 35 --spacing 4, median of 5
+    import_floor_s: N            a process importing only the third-party modules that command loads
+
+then the figures behind them. Targets (issue 17): >= 500 hypotheses/s on 2 cores; <= 1.5; <= 5 s;
+<= 0.6 s. A run that exceeds ``TIMEOUT_S`` prints ``inf``. Figures, never a pass or fail.
+
+Run: ``python benchmarks/scale.py``
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from gaitexport.database import write_database  # noqa: E402
+from gaitexport.resources import DEFAULT_DATABASE  # noqa: E402
+
+COPIES = 100
+TIMEOUT_S = 600
+LUCY = str(ROOT / "fixtures" / "lucy.glb")
+GRID = ["--step", "20:50:0.5", "--spacing", "0:10:0.5"]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+_IMPORT_SET = """
+import runpy, sys
+sys.argv = ["gaitexport", *sys.argv[1:]]
+before = set(sys.modules)
+try:
+    runpy.run_module("gaitexport", run_name="__main__")
+except SystemExit:
+    pass
+third = sorted(name for name in set(sys.modules) - before if name.split(".")[0] not in sys.stdlib_module_names
+               and name.split(".")[0] not in ("gaitexport", "cython_runtime") and "._" not in name
+               and not name.startswith("_") and getattr(sys.modules[name], "__spec__", None) is not None)
+print("\\n" + " ".join(third))
+"""
+
+
+def wall(argv: list[str], runs: int = 1) -> float:
+    """Median wall time, seconds, of ``python argv`` in a new process (inf past the timeout)."""
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        try:
+            subprocess.run([sys.executable, *argv], check=True, env=ENV, capture_output=True, timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return float("inf")
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def database_x100(path: Path) -> Path:
+    """The default database with every walk copied ``COPIES`` times, ids and subjects made distinct."""
+    document = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
+    walks = []
+    for copy in range(COPIES):
+        for walk in document["walks"]:
+            walks.append({**walk, "id": f"{walk['id']}-c{copy}", "subject": f"{walk['subject']}-c{copy}"})
+    document["walks"] = walks
+    document["name"] = f"{document['name']} x{COPIES}"
+    return write_database(document, path)
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as scratch:
+        db100 = database_x100(Path(scratch) / "db100.json")
+        lucy = ["-m", "gaitexport", LUCY, "--step", "35", "--spacing", "4", "-q", "-o", f"{scratch}/lucy_walk"]
+        sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"])
+        lucy_s = wall(lucy, 5)
+        db100_main_s = wall([*lucy, "--db", str(db100)], 3)
+        loso_s = wall(["-m", "gaitexport", "validate", "--loso", "--db", str(db100)])
+        modules = subprocess.run([sys.executable, "-c", _IMPORT_SET, *lucy[2:]], env=ENV, capture_output=True,
+                                 text=True, check=True).stdout.split("\n")[-2].split()
+        floor_s = wall(["-c", f"import importlib\nfor m in {modules!r}:\n    try: importlib.import_module(m)\n"
+                        "    except ImportError: pass"], 5)
+    print(f"sweep_hypotheses_per_s: {1281 / sweep_s:.0f}")
+    print(f"db100_main_ratio: {db100_main_s / lucy_s:.2f}")
+    print(f"db100_validate_loso_s: {loso_s:.1f}")
+    print(f"lucy_cli_s: {lucy_s:.2f}")
+    print(f"import_floor_s: {floor_s:.2f}")
+    print(f"# {os.cpu_count()} cores; sweep of 1281 hypotheses {sweep_s:.2f} s; main command with the database "
+          f"x{COPIES} {db100_main_s:.2f} s; the import floor: {len(modules)} modules of "
+          f"{', '.join(sorted({m.split('.')[0] for m in modules}))}")
+
+
+if __name__ == "__main__":
+    main()
