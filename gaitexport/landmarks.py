@@ -13,9 +13,15 @@ length, so that a 26 cm and a 45 cm femur, a 132-vertex and a 10^5-vertex mesh a
   12 %, split medio-laterally, 2.5 % of the length or more behind the lowest point: the trochlea
   in front and the flatter distal surfaces are left out); their centres lie on the flexion axis,
   where the models' knee joint centre is.
-* Ankle: the midpoint of the malleoli's distal tips (the lowest points of the medial and lateral
-  halves of the distal 8 % of the tibia with its fibula); the lateral tip must reach below the
-  medial one, else the fibula is absent and the centre is estimated.
+* Ankle: the midpoint of the malleoli's distal tips: the medial one the lowest point of the medial
+  half of the distal 8 % of the tibia, the lateral one the fibula's lowest point when the fibula is
+  a bone of its own, else the lowest point of the lateral half when the tibia's mesh holds the
+  fibula (it must reach below the medial tip). Without a fibula, the talus's surface centroid when
+  the talus is given (on the Rajagopal model 5.9 mm from the ankle joint centre, 5.7 of them
+  anterior and 0.3 along the tibia; a sphere fitted to the talus's superior articular surface is
+  9.4 mm off, 5.8 mm below, a sagittal circle 12 mm off, 10 mm below: the 99-vertex trochlea is
+  too coarse to fit);
+  without either, estimated on the distal tibia's centre line.
 """
 
 from __future__ import annotations
@@ -27,8 +33,8 @@ import numpy as np
 
 from .errors import SkeletonError
 
-__all__ = ["fit_sphere", "robust_sphere", "ball_sphere", "Frame", "principal_frame", "region", "femur_landmarks",
-           "tibia_landmarks", "ANKLE_BELOW_MEDIAL_TIP", "KNEE_ABOVE_PLATEAU"]
+__all__ = ["fit_sphere", "robust_sphere", "ball_sphere", "Frame", "principal_frame", "surface_centroid", "region",
+           "femur_landmarks", "tibia_landmarks", "ANKLE_BELOW_MEDIAL_TIP", "KNEE_ABOVE_PLATEAU", "ANKLE_BONE_REACH"]
 
 ANKLE_BELOW_MEDIAL_TIP = 0.015
 """Without the fibula: the ankle centre below the medial malleolus's tip, x the tibia's length
@@ -42,6 +48,10 @@ the posterior condyles, whose centres of curvature are on the flexion axis (Raja
 knee centre within 3 mm; with the distal surfaces too, 5.5 mm anterior)."""
 HEAD_SHARE = 0.3
 """Fewest vertices of the proximal 30 % on the femoral head before a warning (Rajagopal: 42 and 50 %)."""
+ANKLE_BONE_REACH = 0.2
+"""A separate fibula's distal tip or talus's centroid farther than this (x the tibia's length) from
+the centre of the tibia's distal 8 % is not in place beside or under it, and is not used
+(Rajagopal 2016: 11.5 % and 5.5 %)."""
 HEAD_REGION, CONDYLE_REGION, MALLEOLUS_REGION = 0.30, 0.12, 0.08
 _RANSAC_TRIALS, _RANSAC_POINTS, _SEED = 2000, 2000, 0
 
@@ -163,12 +173,24 @@ class Frame:
         return float(self.along.max() - self.along.min())
 
 
+def _triangles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m,) areas, m^2, and (m, 3) centroids, metres, of a mesh's triangles."""
+    triangles = vertices[faces]
+    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    return areas, triangles.mean(axis=1)
+
+
+def surface_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """(3,) area-weighted centroid of a mesh's surface, metres (None for a mesh of no area): the
+    mesh's density does not count."""
+    areas, centres = _triangles(vertices, faces)
+    return (areas[:, None] * centres).sum(axis=0) / areas.sum() if areas.sum() > 0 else None
+
+
 def principal_frame(vertices: np.ndarray, faces: np.ndarray, proximal_hint: np.ndarray, source: str,
                     name: str) -> Frame:
     """The bone's frame from its surface (area-weighted, so that the mesh's density does not count)."""
-    triangles = vertices[faces]
-    areas = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
-    centres = triangles.mean(axis=1)
+    areas, centres = _triangles(vertices, faces)
     if not areas.sum() > 0:
         raise SkeletonError(source, name, "a zero-length bone: its mesh has no area", "export the bone's surface")
     centroid = (areas[:, None] * centres).sum(axis=0) / areas.sum()
@@ -260,8 +282,9 @@ def femur_landmarks(vertices: np.ndarray, frame: Frame, forward: np.ndarray, lat
     return {"hip": head, "knee": 0.5 * (centres[0] + centres[1]), "condyle_a": centres[0], "condyle_b": centres[1]}, notes
 
 
-def tibia_landmarks(vertices: np.ndarray, frame: Frame, lateral: np.ndarray, knee: np.ndarray | None,
-                    label: str) -> tuple[dict, list[str]]:
+def tibia_landmarks(vertices: np.ndarray, frame: Frame, lateral: np.ndarray, knee: np.ndarray | None, label: str,
+                    fibula: np.ndarray | None = None,
+                    talus: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[dict, list[str], str]:
     """Knee and ankle centres of a tibia (with its fibula when the mesh holds it).
 
     Parameters
@@ -273,12 +296,18 @@ def tibia_landmarks(vertices: np.ndarray, frame: Frame, lateral: np.ndarray, kne
     knee : (3,) float array or None
         The femur's knee centre when the bones are assembled (the tibia's upper end is that point).
     label : str
+    fibula : (k, 3) float array, metres, optional
+        The vertices of the fibula, a bone of its own, in place beside the tibia.
+    talus : ((j, 3) float array, (i, 3) int array), optional
+        The talus's vertices (metres) and faces, in place under the tibia.
 
     Returns
     -------
     landmarks : dict of str to (3,) float arrays
         ``knee``, ``ankle``, ``malleolus_medial``, ``malleolus_lateral``.
     warnings : list of str
+    ankle_from : str
+        What the ankle centre was measured on.
     """
     notes = []
     length = frame.length
@@ -293,14 +322,34 @@ def tibia_landmarks(vertices: np.ndarray, frame: Frame, lateral: np.ndarray, kne
     outer = (distal - distal.mean(axis=0)) @ medial_lateral > 0
     tolerance = 0.002 * length
     medial = _lowest(distal[~outer], frame.axis, tolerance)
+    reach = ANKLE_BONE_REACH * length
+    if fibula is not None:
+        fibular = _lowest(fibula, frame.axis, tolerance)
+        if np.linalg.norm(fibular - distal.mean(axis=0)) <= reach:
+            return _malleoli(knee, medial, fibular), notes, "the malleoli (medial on the tibia, lateral on the fibula)"
+        notes.append(f"{label}: the fibula's distal tip lies {np.linalg.norm(fibular - distal.mean(axis=0)) * 100:.1f} cm "
+                     f"from the tibia's distal end, more than {ANKLE_BONE_REACH:.0%} of the tibia: not in place beside "
+                     "it, not used")
     if outer.sum() and (distal[outer] @ frame.axis).min() <= medial @ frame.axis:
         fibular = _lowest(distal[outer], frame.axis, tolerance)
-        return {"knee": knee, "ankle": 0.5 * (medial + fibular), "malleolus_medial": medial,
-                "malleolus_lateral": fibular}, notes
+        return _malleoli(knee, medial, fibular), notes, "the malleoli (the fibula in the tibia's mesh)"
+    centroid = None if talus is None else surface_centroid(*talus)
+    if centroid is not None and np.linalg.norm(centroid - distal.mean(axis=0)) <= reach:
+        return {"knee": knee, "ankle": centroid, "malleolus_medial": medial, "malleolus_lateral": centroid}, notes, \
+            "the talus's surface centroid"
+    if talus is not None:
+        notes.append(f"{label}: the talus is not in place under the tibia (its centroid farther than "
+                     f"{ANKLE_BONE_REACH:.0%} of the tibia from the tibia's distal end, or a mesh of no area), not used")
     centre = distal.mean(axis=0)
     height = (medial - frame.centroid) @ frame.axis - ANKLE_BELOW_MEDIAL_TIP * length
     ankle = centre + (height - (centre - frame.centroid) @ frame.axis) * frame.axis
     notes.append(f"{label}: no lateral malleolus (no fibula in the mesh, or a fibula that does not reach below the "
-                 f"medial malleolus); the ankle centre is estimated on the distal tibia's centre line, "
+                 f"medial malleolus) and no talus; the ankle centre is estimated on the distal tibia's centre line, "
                  f"{ANKLE_BELOW_MEDIAL_TIP * 100:.1f} % of the tibia below the medial malleolus's tip")
-    return {"knee": knee, "ankle": ankle, "malleolus_medial": medial, "malleolus_lateral": ankle}, notes
+    return {"knee": knee, "ankle": ankle, "malleolus_medial": medial, "malleolus_lateral": ankle}, notes, \
+        "an estimate on the distal tibia (no fibula, no talus)"
+
+
+def _malleoli(knee: np.ndarray, medial: np.ndarray, lateral: np.ndarray) -> dict:
+    """The tibia's landmarks with the ankle centre between the malleoli's tips ((3,) arrays, metres)."""
+    return {"knee": knee, "ankle": 0.5 * (medial + lateral), "malleolus_medial": medial, "malleolus_lateral": lateral}

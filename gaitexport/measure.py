@@ -4,13 +4,15 @@ Input: a glTF scene (.glb/.gltf, metres, +Y up, +Z forward) or mesh files (.obj/
 bone per file, in the unit given; +Z up and -Y forward by default, Blender's convention; OpenSim's
 .vtp: +Y up, +X forward), with
 the bones found by node, mesh or file name (``gaitexport/data/bones.json``: ``femur_l``,
-``LeftThigh``, ``tibia.R``...). One side may be given alone: it is mirrored.
+``LeftThigh``, ``tibia.R``, ``L_fibula``, ``talus_r``...). One side may be given alone: it is mirrored.
 
 Landmarks are the joint centres, measured on the surface in each bone's own frame (oriented
 proximally: toward the pelvis or the femur when the scene has them, else upward), by
 :mod:`gaitexport.landmarks`: the femoral head's centre (a RANSAC ball), the knee centre on the
 posterior condyles' flexion axis (one point, the femur's lower end and the tibia's upper end), the
-ankle centre between the malleoli's tips (the fibula's, when the tibia mesh holds it).
+ankle centre between the malleoli's tips (the lateral one on the fibula, a bone of its own or in the
+tibia's mesh), else the talus's centroid when the talus is given, else estimated; the target's
+notes say which.
 
 Femur length: hip centre to knee centre; tibia length: knee centre to ankle centre. Hip spacing:
 the distance between the two femoral heads in an assembled scene; with one femur and the pelvis,
@@ -61,7 +63,7 @@ class Bone:
     ----------
     name : str
         Node, mesh or file name.
-    kind : {"pelvis", "femur", "tibia"}
+    kind : {"pelvis", "femur", "tibia", "fibula", "talus"}
     side : {"left", "right"} or None
     vertices : (n, 3) float array, metres, scene axes
     faces : (m, 3) int array
@@ -321,8 +323,10 @@ def _to_internal(up: np.ndarray, forward: np.ndarray) -> np.ndarray:
 
 
 def _leg(femur_bone: Bone, tibia_bone: Bone, pelvis: Bone | None, up: np.ndarray, forward: np.ndarray,
-         lateral: np.ndarray) -> tuple[dict[str, np.ndarray], bool, list[str]]:
-    """One leg's landmarks (scene axes), whether its tibia stands under its femur, and the warnings."""
+         lateral: np.ndarray, fibula: Bone | None = None,
+         talus: Bone | None = None) -> tuple[dict[str, np.ndarray], bool, list[str], str]:
+    """One leg's landmarks (scene axes), whether its tibia stands under its femur, the warnings, and
+    what the ankle centre was measured on."""
     hint = pelvis.vertices.mean(axis=0) if pelvis is not None else femur_bone.vertices.mean(axis=0) + up
     femur_frame = principal_frame(femur_bone.vertices, femur_bone.faces, hint, femur_bone.source, femur_bone.name)
     femur, notes = femur_landmarks(femur_bone.vertices, femur_frame, forward, lateral, femur_bone.name)
@@ -332,10 +336,11 @@ def _leg(femur_bone: Bone, tibia_bone: Bone, pelvis: Bone | None, up: np.ndarray
     if not assembled:  # a loose tibia: its proximal end is the upper one
         tibia_frame = principal_frame(tibia_bone.vertices, tibia_bone.faces, tibia_bone.vertices.mean(axis=0) + up,
                                       tibia_bone.source, tibia_bone.name)
-    tibia, tibia_notes = tibia_landmarks(tibia_bone.vertices, tibia_frame, lateral, femur["knee"] if assembled else None,
-                                         tibia_bone.name)
+    tibia, tibia_notes, ankle_from = tibia_landmarks(
+        tibia_bone.vertices, tibia_frame, lateral, femur["knee"] if assembled else None, tibia_bone.name,
+        None if fibula is None else fibula.vertices, None if talus is None else (talus.vertices, talus.faces))
     return {**femur, **{k: v for k, v in tibia.items() if k != "knee"}, "tibia_knee": tibia["knee"]}, assembled, \
-        notes + tibia_notes
+        notes + tibia_notes, ankle_from
 
 
 def _under(tibia: Bone, frame: Frame, knee: np.ndarray) -> bool:
@@ -384,10 +389,13 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
     lengths: dict[str, tuple[float, float]] = {}
     stance: list[tuple[float, float]] = []
     assumed: list[str] = []
+    ankles: list[str] = []
     for side in sides:
-        leg, assembled, notes = _leg(found[("femur", side)], found[("tibia", side)], pelvis, up, forward,
-                                     left if side == "left" else -left)
+        leg, assembled, notes, ankle_from = _leg(found[("femur", side)], found[("tibia", side)], pelvis, up, forward,
+                                                 left if side == "left" else -left, found.get(("fibula", side)),
+                                                 found.get(("talus", side)))
         assumed += notes
+        ankles.append(f"the {side} ankle centre from {ankle_from}")
         landmarks.update({f"{key}_{side}": point for key, point in leg.items()})
         lengths[side] = (float(np.linalg.norm(leg["hip"] - leg["knee"])),
                          float(np.linalg.norm(leg["tibia_knee"] - leg["ankle"])))
@@ -416,6 +424,7 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
     skeleton = Skeleton(lengths["left"][0], lengths["right"][0], lengths["left"][1], lengths["right"][1],
                         hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(",")[0]).stem)
     notes.append("measured by gaitexport measure from bone meshes")
+    notes += ankles
     meshes = _bone_meshes(found, landmarks, sides, up, forward)
     return Target(skeleton, source, sha256, defaults, landmarks, "; ".join(notes), meshes), messages
 
@@ -451,7 +460,7 @@ def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str]
         tibia = _frame(point[f"tibia_knee_{side}"], point[f"tibia_knee_{side}"] - point[f"ankle_{side}"], femur[:3, 1],
                        left)
         for name, joint, bone, frame in ((f"Femur{s}", f"Pelvis/Hip{s}", found[("femur", side)], femur),
-                                         (f"Tibia{s}", f"Pelvis/Hip{s}/Knee{s}", found[("tibia", side)], tibia)):
+                                         (f"Tibia{s}", f"Pelvis/Hip{s}/Knee{s}", _with_fibula(found, side), tibia)):
             vertices = (bone.vertices @ to_internal.T - frame[:3, 3]) @ frame[:3, :3]
             meshes[name] = (joint, vertices, bone.faces)
     if len(sides) == 1:
@@ -467,6 +476,15 @@ def _bone_meshes(found: dict, landmarks: dict[str, np.ndarray], sides: list[str]
         if centre is not None:
             meshes["Pelvis"] = ("Pelvis", pelvis.vertices @ to_internal.T - centre, pelvis.faces)
     return meshes
+
+
+def _with_fibula(found: dict, side: str) -> Bone:
+    """The tibia of a side, with its fibula's mesh when the fibula is a bone of its own (it moves with the tibia)."""
+    tibia, fibula = found[("tibia", side)], found.get(("fibula", side))
+    if fibula is None:
+        return tibia
+    return Bone(tibia.name, "tibia", side, np.vstack([tibia.vertices, fibula.vertices]),
+                np.vstack([tibia.faces, fibula.faces + len(tibia.vertices)]), tibia.source)
 
 
 def _hip_spacing(landmarks: dict[str, np.ndarray], sides: list[str], pelvis: Bone | None) -> float | None:

@@ -20,7 +20,7 @@ import trimesh
 from gaitexport.capture.opensim import read_osim_skeleton
 from gaitexport.cli import main
 from gaitexport.errors import SkeletonError
-from gaitexport.measure import Bone, measure, measure_files
+from gaitexport.measure import Bone, identify, measure, measure_files
 from gaitexport.osim_target import read_osim_model, target_from_osim
 from gaitexport.skeleton import sagittal_angles
 from gaitexport.targets import load_target
@@ -45,18 +45,26 @@ def run(argv):
     return main(argv, out=out, err=err), out.getvalue(), err.getvalue()
 
 
-def standing_bones(model_path: Path = RAJAGOPAL, skip: tuple[str, ...] = ()) -> list[Bone]:
-    """The model's pelvis, femora and tibiae (with fibulae) placed by its joints at the default pose."""
+def standing_bones(model_path: Path = RAJAGOPAL, skip: tuple[str, ...] = (), separate: tuple[str, ...] = (),
+                   talus: bool = False) -> list[Bone]:
+    """The model's pelvis, femora and tibiae (with fibulae) placed by its joints at the default pose;
+    ``separate`` mesh files are bones of their own, named after the file (``r_fibula``); ``talus``:
+    the tali too (``talus_r``, ``talus_l``)."""
     model = read_osim_model(model_path)
+    bodies = {**BODIES, **({"talus_l": ("talus", "left"), "talus_r": ("talus", "right")} if talus else {})}
     bones = []
-    for body, (kind, side) in BODIES.items():
+    for body, (kind, side) in bodies.items():
         pose, vertices, faces = model.body_poses[body], [], []
         for mesh_file, scale in model.meshes[body]:
             if mesh_file in skip:
                 continue
             points, triangles = read_vtp(model_path.parent / "Geometry" / mesh_file)
+            points = (points * scale) @ pose[:3, :3].T + pose[:3, 3]
+            if mesh_file in separate:
+                bones.append(Bone(Path(mesh_file).stem, *identify(Path(mesh_file).stem), points, triangles))
+                continue
             faces.append(triangles + sum(len(v) for v in vertices))
-            vertices.append((points * scale) @ pose[:3, :3].T + pose[:3, 3])
+            vertices.append(points)
         bones.append(Bone(body, kind, side, np.vstack(vertices), np.vstack(faces)))
     return bones
 
@@ -135,6 +143,61 @@ def test_tibia_without_fibula_is_estimated_with_a_warning():
     assert sum("no lateral malleolus" in w and "the ankle centre is estimated" in w for w in warnings) == 2
     assert any("no lateral malleolus" in d for d in target.defaults)
     assert target.skeleton.tibia_left * 100 == pytest.approx(TRUTH_CM["tibia"], abs=1.0)
+
+
+FIBULAE = ("r_fibula.vtp", "l_fibula.vtp")
+MALLEOLI = "the malleoli (medial on the tibia, lateral on the fibula)"
+
+
+@needs_model
+@pytest.mark.parametrize("options, ankle_from, tibia_cm, ankle_mm", [
+    ({"separate": FIBULAE}, MALLEOLI, (39.71, 39.75), 2.0),
+    ({"skip": FIBULAE, "talus": True}, "the talus's surface centroid", (39.68, 39.72), 6.5),
+    ({"separate": FIBULAE, "talus": True}, MALLEOLI, (39.71, 39.75), 2.0),
+    ({"skip": FIBULAE}, "an estimate on the distal tibia (no fibula, no talus)", (39.65, 39.69), 11.0),
+], ids=["fibula separate", "talus given", "both", "neither"])
+def test_separate_fibula_and_talus_nodes(tmp_path, options, ankle_from, tibia_cm, ankle_mm):
+    """Fibulae (r_fibula, l_fibula) and tali (talus_r, talus_l) as nodes of their own in the scene:
+    the tibia (knee to ankle) within 1.0 cm of the model's 39.65 (measured: the figures given, held
+    to 0.05 cm as a regression guard), the ankle centre within ``ankle_mm`` of the model's, and the
+    notes say what the ankle was measured on (README's accuracy table)."""
+    model = read_osim_model(RAJAGOPAL)
+    scene = write_scene(standing_bones(**options), tmp_path / "rajagopal.glb")
+    target, warnings = measure_files(scene, up="y", forward="x")
+    s = target.skeleton
+    tibiae = (s.tibia_left * 100, s.tibia_right * 100)
+    assert tibiae == pytest.approx((TRUTH_CM["tibia"],) * 2, abs=1.0)
+    assert tibiae == pytest.approx(tibia_cm, abs=0.05)
+    for side in ("left", "right"):
+        assert f"the {side} ankle centre from {ankle_from}" in target.notes
+        error = np.linalg.norm(target.landmarks[f"ankle_{side}"] - model.joint_centre(f"ankle_{side[0]}"))
+        assert error * 1000 < ankle_mm, (side, error)
+    assert bool(warnings) == ("skip" in options and "talus" not in options)
+    assert len(target.defaults) == len(warnings)
+
+
+def _moved(bones: list[Bone], kind: str, offset: tuple[float, float, float]) -> list[Bone]:
+    return [Bone(b.name, b.kind, b.side, b.vertices + offset, b.faces) if b.kind == kind else b for b in bones]
+
+
+@needs_model
+def test_fibula_and_talus_out_of_place_are_not_used():
+    """A fibula 30 cm in front of its tibia, a talus 30 cm above its own: both said not used, the ankle estimated."""
+    bones = _moved(standing_bones(separate=FIBULAE, talus=True), "fibula", (0.3, 0.0, 0.0))
+    target, warnings = measure(_moved(bones, "talus", (0.0, 0.3, 0.0)), "moved", UP, FORWARD)
+    assert sum("the fibula's distal tip lies" in w and "not used" in w for w in warnings) == 2
+    assert sum("the talus is not in place under the tibia" in w for w in warnings) == 2
+    assert sum("the ankle centre is estimated" in w for w in warnings) == 2
+    assert target.skeleton.tibia_left * 100 == pytest.approx(TRUTH_CM["tibia"], abs=1.0)
+
+
+@needs_model
+def test_separate_fibula_moves_with_its_tibia_in_the_assets():
+    bones = standing_bones(separate=FIBULAE, talus=True)
+    target, _ = measure(bones, "separate", UP, FORWARD)
+    count = {b.name: len(b.vertices) for b in bones}
+    assert len(target.bone_meshes["TibiaR"][1]) == count["tibia_r"] + count["r_fibula"]
+    assert set(target.bone_meshes) == {"Pelvis", "FemurL", "FemurR", "TibiaL", "TibiaR"}
 
 
 @needs_model

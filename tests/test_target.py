@@ -108,7 +108,10 @@ def test_descriptor_not_json(tmp_path):
     [("femur_l", "femur", "left"), ("LeftThigh", "femur", "left"), ("tibia.R", "tibia", "right"),
      ("L_shin", "tibia", "left"), ("Femur Left", "femur", "left"), ("r_femur", "femur", "right"),
      ("pelvis", "pelvis", None), ("os_coxae", "pelvis", None), ("hip_bone", "pelvis", None),
-     ("RightLowerLeg", "tibia", "right"), ("femur_right_001", "femur", "right"), ("Cube", None, None)],
+     ("RightLowerLeg", "tibia", "right"), ("femur_right_001", "femur", "right"), ("Cube", None, None),
+     ("fibula_l", "fibula", "left"), ("L_fibula", "fibula", "left"), ("fibula.R", "fibula", "right"),
+     ("r_fibula", "fibula", "right"), ("talus_l", "talus", "left"), ("RightTalus", "talus", "right"),
+     ("r_tibia_fibula", "tibia", "right"), ("calcn_r", None, "right")],
 )
 def test_bones_identified_by_name(name, kind, side):
     assert identify(name) == (kind, side)
