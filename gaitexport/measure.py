@@ -290,7 +290,8 @@ def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | 
         mesh_path = Path(mesh_path)
         kind, side = identify(role)
         if kind is None:
-            raise InputError(mesh_path, role, "does not name a pelvis, femur or tibia", "use femur_l=PATH, tibia_r=PATH...")
+            raise InputError(mesh_path, role, "does not name a pelvis, femur, tibia, fibula or talus",
+                             "use femur_l=PATH, tibia_r=PATH, fibula_l=PATH, talus_r=PATH...")
         mesh = _load(mesh_path)
         vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=float)
         faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
@@ -522,7 +523,8 @@ def _vtp_bones(roles: dict[str, str | Path], units: str) -> list[Bone]:
     for role, mesh_path in roles.items():
         kind, side = identify(role)
         if kind is None:
-            raise InputError(mesh_path, role, "does not name a pelvis, femur or tibia", "use femur_l=PATH, tibia_r=PATH...")
+            raise InputError(mesh_path, role, "does not name a pelvis, femur, tibia, fibula or talus",
+                             "use femur_l=PATH, tibia_r=PATH, fibula_l=PATH, talus_r=PATH...")
         vertices, faces = read_vtp(mesh_path)
         _check_vertices(str(mesh_path), role, vertices, faces)
         bones.append(Bone(role, kind, side, vertices * scale, faces, str(mesh_path)))

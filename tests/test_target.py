@@ -237,7 +237,7 @@ def bad_inputs(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
                         "point.obj: femur_l: a zero-length bone"),
         "no bones": ([str(cube)], "no pelvis, femur or tibia among the nodes (Cube)"),
         "missing": (["--mesh", f"femur_l={tmp_path / 'absent.stl'}"], "no such file"),
-        "bad role": (["--mesh", f"elbow={tibia}"], "elbow: does not name a pelvis, femur or tibia"),
+        "bad role": (["--mesh", f"elbow={tibia}"], "elbow: does not name a pelvis, femur, tibia, fibula or talus"),
         "not ROLE=PATH": (["--mesh", tibia], "is not ROLE=PATH"),
     }
 
