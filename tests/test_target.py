@@ -108,7 +108,10 @@ def test_descriptor_not_json(tmp_path):
     [("femur_l", "femur", "left"), ("LeftThigh", "femur", "left"), ("tibia.R", "tibia", "right"),
      ("L_shin", "tibia", "left"), ("Femur Left", "femur", "left"), ("r_femur", "femur", "right"),
      ("pelvis", "pelvis", None), ("os_coxae", "pelvis", None), ("hip_bone", "pelvis", None),
-     ("RightLowerLeg", "tibia", "right"), ("femur_right_001", "femur", "right"), ("Cube", None, None)],
+     ("RightLowerLeg", "tibia", "right"), ("femur_right_001", "femur", "right"), ("Cube", None, None),
+     ("fibula_l", "fibula", "left"), ("L_fibula", "fibula", "left"), ("fibula.R", "fibula", "right"),
+     ("r_fibula", "fibula", "right"), ("talus_l", "talus", "left"), ("RightTalus", "talus", "right"),
+     ("r_tibia_fibula", "tibia", "right"), ("calcn_r", None, "right")],
 )
 def test_bones_identified_by_name(name, kind, side):
     assert identify(name) == (kind, side)
@@ -234,7 +237,7 @@ def bad_inputs(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
                         "point.obj: femur_l: a zero-length bone"),
         "no bones": ([str(cube)], "no pelvis, femur or tibia among the nodes (Cube)"),
         "missing": (["--mesh", f"femur_l={tmp_path / 'absent.stl'}"], "no such file"),
-        "bad role": (["--mesh", f"elbow={tibia}"], "elbow: does not name a pelvis, femur or tibia"),
+        "bad role": (["--mesh", f"elbow={tibia}"], "elbow: does not name a pelvis, femur, tibia, fibula or talus"),
         "not ROLE=PATH": (["--mesh", tibia], "is not ROLE=PATH"),
     }
 
