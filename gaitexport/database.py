@@ -536,7 +536,7 @@ def write_database(document: dict[str, Any], path: str | Path) -> Path:
 def _parse(path: Path, data: bytes) -> dict[str, Any]:
     """The document of a database file's bytes, its hash checked on the bytes as written."""
     head = _HEAD.match(data)
-    document = parse_json(data, path, "a database built by 'gaitexport db build'", DatabaseError)
+    document = parse_json(data, path, "a database built by 'gaitexport db build'", DatabaseError, check_floats=False)
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
     if document.get("version") != VERSION:

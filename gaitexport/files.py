@@ -163,9 +163,14 @@ def _bounded_int(text: str) -> int:
     return value
 
 
-def parse_json(data: bytes | str, source: str | Path, what: str, error: type[InputError] = InputError) -> Any:
+def parse_json(data: bytes | str, source: str | Path, what: str, error: type[InputError] = InputError,
+               check_floats: bool = True) -> Any:
     """Parse JSON strictly: UTF-8, finite numbers only (no ``NaN``, ``Infinity`` or ``1e999``),
     integers within 64 bits, nesting bounded by the interpreter's recursion limit.
+
+    ``check_floats=False`` leaves floats to the C parser (twice as fast on a large document): one
+    that overflows (``1e999``) is then infinite, for a caller whose schema check refuses it (the
+    schema validator sees an infinity as no number).
 
     Raises
     ------
@@ -174,7 +179,8 @@ def parse_json(data: bytes | str, source: str | Path, what: str, error: type[Inp
     """
     try:
         text = data.decode("utf-8") if isinstance(data, bytes) else data
-        return json.loads(text, parse_constant=_no_constant, parse_float=_finite, parse_int=_bounded_int)
+        floats = {"parse_float": _finite} if check_floats else {}
+        return json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int, **floats)
     except UnicodeDecodeError as exc:
         raise error(source, "-", f"not UTF-8 text (byte {exc.start})", f"give {what}") from None
     except json.JSONDecodeError as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 
 import numpy as np
 import pytest
@@ -246,3 +247,11 @@ def test_db_build_keeps_the_good_files_and_strict_refuses_the_bad_one(captures, 
     lines = [line for line in err.splitlines() if line.startswith("gaitexport: error: ")]
     assert code == 2 and not strict.exists() and len(lines) == 1
     assert "broken.c3d" in lines[0] and "--strict: 1 file(s) failed, nothing written" in lines[0]
+
+
+def test_a_database_with_an_overflowing_number_is_refused_by_its_schema(captures, tmp_path):
+    document, _ = build_database([captures], name="walker")
+    data = re.sub(rb'"step_m":[-0-9.e]+', b'"step_m":1e999', database_bytes(document), count=1)
+    (tmp_path / "inf.json").write_bytes(data)
+    with pytest.raises(DatabaseError, match=r"inf.json: /walks/0/parameters/step_m: "):
+        load_database(tmp_path / "inf.json")
