@@ -31,14 +31,19 @@ def error_line(message: str, stream: TextIO) -> int:
 PAPER_ASP_ERROR_PCT = 1.36
 
 
-def _progress(stream: TextIO) -> Callable[[int, int, Path], None]:
+def _progress(stream: TextIO, quiet: bool) -> Callable[[int, int, Path], None]:
+    """A tqdm bar on ``stream`` for ``db build`` (files read, their rate, the time left, the file
+    being read); silent when quiet or not a terminal."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit="files", file=stream, disable=quiet or not stream.isatty(), dynamic_ncols=True)
+
     def show(done: int, total: int, path: Path) -> None:
-        if stream.isatty():
-            filled = int(30 * done / total)
-            stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {done}/{total} {path.name[:40]:<40}")
-            if done == total:
-                stream.write("\n")
-            stream.flush()
+        bar.total = total
+        bar.set_postfix_str(path.name[:40], refresh=False)
+        bar.update(done - bar.n)
+        if done == total:
+            bar.close()
 
     return show
 
@@ -56,7 +61,7 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         label_map=label_map,
         osim=args.osim,
         bvh_unit=args.bvh_unit,
-        progress=_progress(err),
+        progress=_progress(err, args.quiet),
     )
     warned = {}
     for walk in document["walks"]:
@@ -473,7 +478,8 @@ MAX_TOP = 1000
 
 
 def _progress_bar(err: TextIO, quiet: bool):
-    """A tqdm bar on ``err`` (hypotheses done, their rate, the time left); silent when quiet or not a terminal."""
+    """A tqdm bar on ``err`` for ``sweep`` (hypotheses done, their rate, the time left); silent when
+    quiet or not a terminal."""
     from tqdm import tqdm
 
     return tqdm(total=0, unit="hypotheses", file=err, disable=quiet or not err.isatty(), smoothing=0.05,
