@@ -7,11 +7,9 @@ case is fully determined by (source file, mutation, seed).
 from __future__ import annotations
 
 import re
-import signal
 import struct
 import warnings
 from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +21,8 @@ from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.capture.opensim import mot_trial, read_osim_skeleton
 from gaitexport.errors import GaitExportError
+
+from fuzzing import time_bound
 
 LABELS = builtin_maps()
 HOSTILE_NUMBERS = ["nan", "inf", "-inf", "1e300", "-1e300", "0", "-1", "1e-300", "abc", "1e999", "99999999999999999999"]
@@ -109,25 +109,6 @@ BINARY_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
 TEXT_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
     bit_flips, truncation, random_span, hostile_number, line_edit,
 ]
-
-
-class Hang(Exception):
-    """A case that ran past its time bound."""
-
-
-@contextmanager
-def time_bound(seconds: float):
-    """Raise :class:`Hang` in the main thread when the block runs longer than ``seconds``."""
-    def expire(signum, frame):
-        raise Hang(f"ran longer than {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def c3d_pipeline(path: Path, companion: Path | None = None) -> None:

@@ -7,22 +7,16 @@ under a wall-clock alarm, so that a hang fails the case instead of the suite.
 
 from __future__ import annotations
 
-import io
 import json
 import re
-import signal
 import struct
-import time
-import traceback
-import warnings
-from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gaitexport.cli import main
 from gaitexport.gltf_read import scene_meshes
+
+from fuzzing import Outcome, run_cli
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 HOSTILE_VALUES = [-1, 0, 1, 3, 2**31 - 1, 2**32, 10**30, 1e308, 1.5, -0.0, "0", "", None, True, [], {}, [0, 0, 0],
@@ -36,49 +30,9 @@ HOSTILE_URIS = ["/etc/passwd", "file:///etc/passwd", "../outside.bin", "..%2Fout
 """Buffer URIs no reader may follow (the case folder holds a FIFO and a link escaping to ../outside.bin)."""
 
 
-class CaseTimeout(Exception):
-    """A case ran past its time bound."""
-
-
-@dataclass
-class Outcome:
-    """What one ``gaitexport measure`` run did."""
-
-    code: int | None
-    err: str
-    seconds: float
-    crash: str = ""
-    warnings: tuple[str, ...] = ()
-
-
-@contextmanager
-def _alarm(seconds: float):
-    def expire(signum, frame):
-        raise CaseTimeout(f"still running after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
-
-
 def run_measure(argv: list[str], seconds: float = 5.0) -> Outcome:
-    """``gaitexport measure *argv`` in-process, stopped after ``seconds``; a crash is kept as its traceback."""
-    out, err = io.StringIO(), io.StringIO()
-    start = time.monotonic()
-    code, crash = None, ""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            with _alarm(seconds):
-                code = main(["measure", *argv], out=out, err=err)
-        except BaseException:  # noqa: BLE001 - the very thing a case must not do
-            crash = traceback.format_exc()
-    return Outcome(code, err.getvalue(), time.monotonic() - start, crash,
-                   tuple(f"{w.category.__name__}: {w.message}" for w in caught))
+    """``gaitexport measure *argv`` in-process, stopped after ``seconds`` (:func:`fuzzing.run_cli`)."""
+    return run_cli(["measure", *argv], seconds)
 
 
 # --- the real files the cases start from --------------------------------------------------------------
