@@ -1,10 +1,13 @@
 """The generated walk (:class:`Motion`): retargeted poulaines, joint angles by inverse kinematics,
 and the root's motion. :mod:`gaitexport.pipeline` makes it.
 
-Root motion (what the assets animate): the pelvis centre moves forward at the walking speed,
-and vertically so that the lower ankle (the one in support) keeps its standing height above
-the ground: ``pelvis_z(t) = ankle_height - min(z_left(t), z_right(t))``, with the ankle's
-height above the ground 0.079 of the leg (Winter's proportions: 0.039 / 0.491 of stature).
+Root motion (what the assets animate): the pelvis centre moves so that the support foot's ankle
+stays where it struck the ground (:func:`root_trajectory`; both feet are planted in double
+support, :func:`gaitexport.feet.planted_targets`): its speed varies within the cycle as in real
+walking, its mean is the hypothesis's (:func:`gaitexport.feet.planted_timing`), and it sways
+laterally over the support foot. Vertically the lower ankle keeps its standing height above the
+ground: ``pelvis_z(t) = ankle_height - min(z_left(t), z_right(t))``, with the ankle's height above
+the ground 0.079 of the leg (Winter's proportions: 0.039 / 0.491 of stature).
 The rest pose of the rigs is the reference stance, standing at that height.
 """
 
@@ -15,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .feet import events_of, in_stance
 from .skeleton import ChainPositions, forward_kinematics
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
@@ -78,9 +82,33 @@ class Motion:
 
 
 def root_trajectory(walk: Motion) -> np.ndarray:
-    """(n_frames, 3) pelvis centre in the world, metres: forward at the walking speed, and vertically
-    so that the lower ankle keeps its standing height above the ground (see the module docstring)."""
+    """(n_frames, 3) pelvis centre in the world, metres (see the module docstring).
+
+    Horizontally, the support foot's ankle stays where it struck: the support foot is the one in
+    stance that struck last, and at its first frame in stance (both feet planted, double support)
+    its ankle's place in the world is taken from the root the other foot gives. Vertically, the
+    lower ankle keeps its standing height above the ground. The walk starts at x = 0, and its
+    lateral sway is centred on y = 0 over the first cycle."""
     chain = walk.chain
-    lowest = np.minimum(chain.ankle_left[:, 2], chain.ankle_right[:, 2])
-    time = walk.time
-    return np.stack([walk.retargeted.speed * time, np.zeros_like(time), walk.ankle_height - lowest], axis=1)
+    ankles = {"left": chain.ankle_left, "right": chain.ankle_right}
+    stance = dict(zip(("left", "right"), in_stance(walk.retargeted, walk.time)))
+    root = np.zeros((len(walk.time), 3))
+    support = _first_support(walk, stance)
+    anchor = ankles[support][0, :2].copy()
+    for frame in range(len(walk.time)):
+        other = "left" if support == "right" else "right"
+        if stance[other][frame] and (frame == 0 or not stance[other][frame - 1]):
+            position = anchor - ankles[support][frame, :2]
+            support, anchor = other, position + ankles[other][frame, :2]
+        root[frame, :2] = anchor - ankles[support][frame, :2]
+    per_cycle = int(round(walk.retargeted.duration * walk.fps))
+    root[:, 1] -= root[:per_cycle, 1].mean()
+    root[:, 2] = walk.ankle_height - np.minimum(chain.ankle_left[:, 2], chain.ankle_right[:, 2])
+    return root
+
+
+def _first_support(walk: Motion, stance: dict[str, np.ndarray]) -> str:
+    """The support foot at the first frame: of the feet in stance, the one that struck last."""
+    events = events_of(walk.retargeted)
+    since = {side: (walk.time[0] - events.times(side)[0]) % events.duration for side in stance if stance[side][0]}
+    return min(since, key=since.get) if since else "left"

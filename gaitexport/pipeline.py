@@ -20,6 +20,7 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
+from .feet import planted_targets, planted_timing
 from .ik import IKSettings, solve
 from .motion import DEFAULT_FPS, Motion, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
@@ -110,9 +111,10 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     """
     settings = settings or RunSettings()
     settings.check()
-    result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
+    result = planted_timing(retarget(database, target.skeleton, hypotheses, blend=settings.blend,
+                                     placement=settings.placement))
     time = _frame_times(result.duration, settings)
-    left, right = result.ankles_at(time)
+    left, right = planted_targets(result, time)
     ik = solve(target.skeleton, left, right, settings.solver)
     if not np.isfinite(ik.angles).all():
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",

@@ -17,7 +17,7 @@ LAYERS = [
     {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles"},
     {"database", "descriptor"},
     {"measure", "osim_target", "retarget", "ik"},
-    {"targets", "validate", "motion"},
+    {"targets", "validate", "motion", "feet"},
     {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots"},
     {"pipeline"},
     {"sweep"},

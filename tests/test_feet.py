@@ -1,0 +1,65 @@
+"""Feet on the ground: the stance ankle planted in the world, the mean speed the hypothesis's, the
+walk continuous over cycles."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.database import load_database
+from gaitexport.feet import in_stance
+from gaitexport.pipeline import RunSettings, generate
+from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.targets import TargetOptions, load_target
+
+from paths import FIXTURES
+
+TARGETS = ["lucy.glb", *sorted(p.name for p in FIXTURES.glob("*.json"))]
+DRIFT_MM = 5.0
+
+
+@pytest.fixture(scope="module")
+def database():
+    return load_database(None)
+
+
+def _walk(database, name: str, cycles: int = 2):
+    target, _ = load_target(FIXTURES / name, TargetOptions())
+    step, spacing = (0.35, 0.04) if name.startswith("lucy") else default_step_spacing(database, target.skeleton)
+    return generate(database, target, Hypotheses(step=step, spacing=spacing), RunSettings(fps=60, cycles=cycles))
+
+
+def _stance_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_stance_ankle_stays_planted(database, name):
+    walk = _walk(database, name)
+    chain = walk.chain
+    for side, mask in zip(("left", "right"), in_stance(walk.retargeted, walk.time)):
+        world = walk.root + getattr(chain, f"ankle_{side}")
+        runs = _stance_runs(mask)
+        assert len(runs) >= 2
+        for start, stop in runs:
+            drift = np.ptp(world[start:stop, :2], axis=0).max() / 1e-3
+            assert drift <= DRIFT_MM, f"{name} {side} frames {start}-{stop}: {drift:.2f} mm"
+
+
+@pytest.mark.parametrize("name", ["lucy.json", "man1.json", "child.json"])
+def test_mean_speed_is_the_hypothesis(database, name):
+    walk = _walk(database, name)
+    frames = int(round(walk.retargeted.duration * walk.fps))
+    speed = (walk.root[2 * frames, 0] - walk.root[0, 0]) / walk.time[2 * frames]
+    assert speed == pytest.approx(walk.hypotheses.speed, rel=0.005)
+
+
+def test_cycles_continue_without_a_jump(database):
+    walk = _walk(database, "man1.json", cycles=3)
+    steps = np.linalg.norm(np.diff(walk.root, axis=0), axis=1)
+    frames = int(round(walk.retargeted.duration * walk.fps))
+    at_seams = steps[[frames - 1, frames, 2 * frames - 1, 2 * frames]]
+    assert at_seams.max() <= 1.5 * np.median(steps), "the root jumps between cycles"
