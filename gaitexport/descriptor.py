@@ -69,6 +69,9 @@ class Target:
     bone_meshes : dict of str to (str, (n, 3) float array, (m, 3) int array)
         Measured bones by asset name (``FemurL``, ``TibiaR``, ``Pelvis``): the joint they are bound
         to and their vertices in that joint's frame at the rest pose (metres), and their faces.
+    foot : (float, float) or None
+        Left and right foot lengths (heel to toe tip), metres, when given; None for the default
+        proportion of the leg (:data:`gaitexport.feet.FOOT_LENGTH_RATIO`).
     """
 
     skeleton: Skeleton
@@ -78,6 +81,7 @@ class Target:
     landmarks: dict[str, np.ndarray] = field(default_factory=dict)
     notes: str = ""
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    foot: tuple[float, float] | None = None
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""
@@ -180,7 +184,8 @@ def target_from_document(document: dict[str, Any], source: str, sha256: str | No
                         name=document["name"])
     landmarks = {k: scale * np.asarray(v, dtype=float) for k, v in document.get("landmarks", {}).items()}
     notes = document.get("provenance", {}).get("notes", "")
-    return Target(skeleton, source, sha256, defaults, landmarks, notes)
+    foot = tuple(scale * v for v in _sided(document["foot"])) if "foot" in document else None
+    return Target(skeleton, source, sha256, defaults, landmarks, notes, foot=foot)
 
 
 def load_descriptor(path: str | Path) -> Target:
@@ -215,6 +220,8 @@ def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
         "hip_spacing": length(s.hip_spacing),
         "rest_stance": {"hip_deg": round(math.degrees(s.rest_hip), 6), "knee_deg": round(math.degrees(s.rest_knee), 6)},
     }
+    if target.foot:
+        document["foot"] = {"left": length(target.foot[0]), "right": length(target.foot[1])}
     limits = np.degrees(s.limits)
     changed = {name: [round(float(lo), 6), round(float(hi), 6)] for name, (lo, hi) in zip(DOF_NAMES, limits)
                if not np.allclose([lo, hi], DEFAULT_LIMITS_DEG[name])}

@@ -28,9 +28,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from .descriptor import Target
+    from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing", "SWING_BLEND"]
+__all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing", "SWING_BLEND",
+           "Foot", "feet_of", "plan_feet", "root_heights", "ANKLE_RANGE_DEG", "ankle_rotation", "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
 
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
@@ -74,13 +77,17 @@ def events_of(walk: Retargeted) -> Events:
 
 def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Whether each foot is in stance at the given times: left and right (n,) bool arrays."""
+    (left, _), (right, _) = (_stance_of(walk, time, side) for side in ("left", "right"))
+    return left, right
+
+
+def _stance_of(walk: Retargeted, time: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) bool arrays: a side's foot in stance at the given times, and in its first half (heel down)."""
     events = events_of(walk)
-    masks = []
-    for side in ("left", "right"):
-        strike, off = events.times(side)
-        since = np.mod(np.asarray(time, float) - strike, walk.duration)
-        masks.append(since <= (off - strike) % walk.duration)
-    return masks[0], masks[1]
+    strike, off = events.times(side)
+    since = np.mod(np.asarray(time, float) - strike, walk.duration)
+    length = (off - strike) % walk.duration
+    return since <= length, since < 0.5 * length
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -153,3 +160,198 @@ def planted_timing(walk: Retargeted) -> Retargeted:
         speed = stride / walk.duration
         return replace(walk, speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
     return replace(walk, duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
+
+
+FOOT_LENGTH_RATIO = 0.31
+"""Foot length (heel to toe tip) / leg length (femur + tibia): Winter 2009, Fig. 4.1, 0.152 / 0.491
+of stature."""
+HEEL_FRACTION = 0.2
+"""The part of the foot's length behind the ankle (Winter 2009, Fig. 4.1: the ankle 0.039 of stature
+above the ground and about 0.03 ahead of the heel's back, of a 0.152 foot)."""
+ANKLE_RANGE_DEG = (-40.0, 30.0)
+"""The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
+OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
+of dorsiflexion the heel rises and the foot rolls over its toes."""
+_ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
+"""Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
+
+
+@dataclass(frozen=True)
+class Foot:
+    """A foot segment: a rigid heel-to-toe line on the sole, below and around the ankle.
+
+    Attributes
+    ----------
+    length : float
+        Heel to toe tip, metres.
+    height : float
+        The ankle's height above the sole, metres.
+    """
+
+    length: float
+    height: float
+
+    @property
+    def heel(self) -> np.ndarray:
+        """(3,) the heel's sole point in the foot's frame (at the ankle; x forward, z up at ankle angle 0), metres."""
+        return np.array([-HEEL_FRACTION * self.length, 0.0, -self.height])
+
+    @property
+    def toe(self) -> np.ndarray:
+        """(3,) the toe tip's sole point in the foot's frame, metres."""
+        return np.array([(1.0 - HEEL_FRACTION) * self.length, 0.0, -self.height])
+
+
+def ankle_rotation(angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations of the ankle joint (plantar/dorsiflexion about the shank's -y axis;
+    positive lifts the toe: dorsiflexion, OpenSim's sign), for (n,) angles in radians."""
+    from .skeleton import axis_rotation
+
+    return axis_rotation(np.array([0.0, -1.0, 0.0]), angles)
+
+
+def _heights(shank: np.ndarray, ankle_z: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(n, k) world heights of a foot point over the ankle-angle grid (k,), for (n, 3, 3) shank
+    rotations and (n,) ankle heights."""
+    cos, sin = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
+    local = np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
+    return ankle_z[:, None] + shank[:, 2, :] @ local
+
+
+def _pitch_grid(shank: np.ndarray) -> np.ndarray:
+    """(n, k) world pitch of the foot (toe up positive), radians, over the ankle-angle grid."""
+    forward = shank[:, 2, 0:1] * np.cos(_ANKLE_GRID) + shank[:, 2, 2:3] * np.sin(_ANKLE_GRID)
+    return np.arcsin(np.clip(forward, -1.0, 1.0))
+
+
+def _contact_range(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices into the ankle-angle grid, per frame: the flattest angle that keeps the foot above the
+    ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
+    down) angles of the feasible range around it; (n,) int arrays."""
+    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.toe))
+    feasible = lowest >= 0.0
+    best = np.argmax(np.where(feasible, -np.abs(_pitch_grid(shank)), -np.inf), axis=1)
+    none = ~feasible.any(axis=1)
+    best[none] = np.argmax(lowest[none], axis=1)
+    run = np.cumsum(~feasible, axis=1)
+    around = feasible & (run == run[np.arange(len(best)), best][:, None])
+    low = np.where(none, best, np.argmax(around, axis=1))
+    high = np.where(none, best, around.shape[1] - 1 - np.argmax(around[:, ::-1], axis=1))
+    return best, low, high
+
+
+_CHUNK = 256
+"""Frames evaluated at once over the ankle-angle grid (bounded memory: about 2.4 MB per array)."""
+
+
+def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
+                early: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ankle angles of one foot that honour the ground.
+
+    In stance the sole touches the ground: flat when the ankle stands at its height, else on the
+    heel (``early``: from the strike to mid-stance) or on the toe (from mid-stance to the toe
+    off). In swing the foot's pitch in the world goes from the toe off's to the next strike's (a
+    smoothstep in time), and no part of it goes below the ground.
+
+    Parameters
+    ----------
+    shank : (n, 3, 3) float array
+        World rotations of the shank.
+    ankle_z : (n,) float array
+        World heights of the ankle, metres.
+    foot : Foot
+    stance, early : (n,) bool arrays
+        Frames in stance; and, of those, before mid-stance.
+
+    Returns
+    -------
+    angles : (n,) float array, radians
+    pitch : (n,) float array, radians
+        The foot's pitch in the world (toe up positive).
+    """
+    parts = [_contact_range(shank[k:k + _CHUNK], ankle_z[k:k + _CHUNK], foot) for k in range(0, len(ankle_z), _CHUNK)]
+    best, low, high = (np.concatenate(column) for column in zip(*parts))
+    chosen = np.where(stance, np.where(early, high, low), best)
+    pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
+    swing = _swing_pitch(pitch, stance)
+    wanted = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
+                             for k in range(0, len(ankle_z), _CHUNK)])
+    chosen = np.where(stance, chosen, np.clip(wanted, low, high))
+    angles = _ANKLE_GRID[chosen]
+    return angles, _pitch_at(shank, angles)
+
+
+def _pitch_at(shank: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(n,) world pitch of the foot (toe up positive), radians, at (n,) ankle angles."""
+    return np.arcsin(np.clip(shank[:, 2, 0] * np.cos(angles) + shank[:, 2, 2] * np.sin(angles), -1.0, 1.0))
+
+
+def _swing_pitch(pitch: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    """(n,) pitch in swing: from the last stance frame's to the next one's, by a smoothstep in frames
+    (frames wrap around: the walk is periodic); stance frames keep theirs."""
+    result = pitch.copy()
+    n = len(pitch)
+    if stance.all() or not stance.any():
+        return result
+    start = int(np.flatnonzero(stance)[0])
+    order = np.roll(np.arange(n), -start)  # begins in stance
+    frames = order[~stance[order]]
+    runs = np.split(frames, np.flatnonzero(np.diff(np.flatnonzero(~stance[order])) > 1) + 1)
+    for run in runs:
+        before, after = (run[0] - 1) % n, (run[-1] + 1) % n
+        x = (np.arange(len(run)) + 1) / (len(run) + 1)
+        result[run] = pitch[before] + (pitch[after] - pitch[before]) * _smoothstep(x)
+    return result
+
+
+def shank_rotations(angles: np.ndarray, side: str) -> np.ndarray:
+    """(n, 3, 3) world rotations of a side's shank (pelvis, hip and knee rotations) for (n, 11) angles."""
+    from .skeleton import DOF_AXES, DOF_NAMES, axis_rotation
+
+    s = "l" if side == "left" else "r"
+    rotation = np.tile(np.eye(3), (len(angles), 1, 1))
+    for name in ("pelvis_tilt", "pelvis_list", "pelvis_rotation", f"hip_flexion_{s}", f"hip_adduction_{s}",
+                 f"hip_rotation_{s}", f"knee_angle_{s}"):
+        rotation = rotation @ axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+    return rotation
+
+
+def feet_of(target: Target, ankle_height: float) -> dict[str, Foot]:
+    """The target's feet by side: its foot lengths when given, else :data:`FOOT_LENGTH_RATIO` of its
+    leg, with the ankle ``ankle_height`` (metres) above the sole."""
+    skeleton = target.skeleton
+    given = dict(zip(("left", "right"), target.foot)) if target.foot else {}
+    legs = {"left": skeleton.leg_left, "right": skeleton.leg_right}
+    return {side: Foot(given.get(side, FOOT_LENGTH_RATIO * legs[side]), ankle_height) for side in ("left", "right")}
+
+
+def root_heights(walk: Motion) -> np.ndarray:
+    """(n_frames,) height of the pelvis centre above the ground, metres: the lowest at which each foot
+    in stance, its ankle within :data:`ANKLE_RANGE_DEG`, can stay above the ground (the support foot
+    then touches it: flat, or on its toes once the shank leans past the ankle's range)."""
+    chain = walk.chain
+    needed = []
+    for side in ("left", "right"):
+        shank = shank_rotations(walk.angles, side)
+        foot = walk.feet[side]
+        ankle = getattr(chain, f"ankle_{side}")[:, 2]
+        parts = []
+        for k in range(0, len(ankle), _CHUNK):
+            zero = np.zeros(len(ankle[k:k + _CHUNK]))
+            lowest = np.minimum(_heights(shank[k:k + _CHUNK], zero, foot.heel), _heights(shank[k:k + _CHUNK], zero, foot.toe))
+            parts.append(-ankle[k:k + _CHUNK] - lowest.max(axis=1))
+        needed.append(np.concatenate(parts))
+    return np.maximum(*needed)
+
+
+def plan_feet(walk: Motion) -> np.ndarray:
+    """(n_frames, 2) ankle angles of a walk whose root is placed, radians, columns ankle_angle_r and
+    ankle_angle_l (OpenSim's order and sign: dorsiflexion positive); see :func:`foot_angles`."""
+    chain = walk.chain
+    columns = []
+    for side in ("right", "left"):
+        stance, early = _stance_of(walk.retargeted, walk.time, side)
+        ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2]
+        angles, _ = foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance, stance & early)
+        columns.append(angles)
+    return np.stack(columns, axis=1)

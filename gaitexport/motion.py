@@ -13,12 +13,12 @@ The rest pose of the rigs is the reference stance, standing at that height.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .feet import events_of, in_stance
+from .feet import Foot, events_of, in_stance, root_heights
 from .skeleton import ChainPositions, forward_kinematics
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
@@ -52,6 +52,10 @@ class Motion:
     root : (n_frames, 3) float array, metres
         Pelvis centre in the world (x forward, y left, z up; ground at z = 0).
     ik : IKResult
+    feet : dict of str to Foot
+        The foot segments by side ("left", "right").
+    ankle_angles : (n_frames, 2) float array, radians
+        ankle_angle_r and ankle_angle_l (dorsiflexion positive), from :func:`gaitexport.feet.plan_feet`.
     """
 
     target: Target
@@ -63,6 +67,8 @@ class Motion:
     angles: np.ndarray
     root: np.ndarray
     ik: IKResult
+    feet: dict[str, Foot] = field(default_factory=dict)
+    ankle_angles: np.ndarray | None = None
 
     @property
     def chain(self) -> ChainPositions:
@@ -103,7 +109,7 @@ def root_trajectory(walk: Motion) -> np.ndarray:
         root[frame, :2] = anchor - ankles[support][frame, :2]
     per_cycle = int(round(walk.retargeted.duration * walk.fps))
     root[:, 1] -= root[:per_cycle, 1].mean()
-    root[:, 2] = walk.ankle_height - np.minimum(chain.ankle_left[:, 2], chain.ankle_right[:, 2])
+    root[:, 2] = root_heights(walk)
     return root
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
-from .feet import planted_targets, planted_timing
+from .feet import feet_of, plan_feet, planted_targets, planted_timing
 from .ik import IKSettings, solve
 from .motion import DEFAULT_FPS, Motion, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
@@ -121,7 +121,9 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
                          "check the hypotheses; this is a bug if they are plausible")
     walk = Motion(target, result.hypotheses, result, settings.fps, settings.cycles, time, ik.angles,
                   np.zeros((len(time), 3)), ik)
+    walk.feet = feet_of(target, walk.ankle_height)
     walk.root = root_trajectory(walk)
+    walk.ankle_angles = plan_feet(walk)
     return walk
 
 

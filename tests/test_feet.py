@@ -63,3 +63,27 @@ def test_cycles_continue_without_a_jump(database):
     frames = int(round(walk.retargeted.duration * walk.fps))
     at_seams = steps[[frames - 1, frames, 2 * frames - 1, 2 * frames]]
     assert at_seams.max() <= 1.5 * np.median(steps), "the root jumps between cycles"
+
+
+def _foot_points(walk, side: str):
+    from gaitexport.feet import ankle_rotation, shank_rotations
+
+    column = 0 if side == "right" else 1
+    rotation = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+    ankle = walk.root + getattr(walk.chain, f"ankle_{side}")
+    foot = walk.feet[side]
+    return ankle + rotation @ foot.heel, ankle + rotation @ foot.toe
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_the_foot_honours_the_ground(database, name):
+    """No part of the foot below the ground; in stance its lowest point touches it (within 5 mm);
+    the ankle within Gait2392's range."""
+    walk = _walk(database, name)
+    assert np.degrees(walk.ankle_angles).min() >= -40.0 - 1e-9 and np.degrees(walk.ankle_angles).max() <= 30.0 + 1e-9
+    for side, stance in zip(("left", "right"), in_stance(walk.retargeted, walk.time)):
+        heel, toe = _foot_points(walk, side)
+        lowest = np.minimum(heel[:, 2], toe[:, 2])
+        assert lowest.min() >= -5e-3, f"{name} {side}: {lowest.min() / 1e-3:.1f} mm below the ground"
+        assert lowest[stance].max() <= 5e-3, f"{name} {side}: the stance foot {lowest[stance].max() / 1e-3:.1f} mm above"
+        assert toe[~stance, 2].max() > 0.01  # the swing lifts the toe
