@@ -17,6 +17,8 @@ from gaitexport.capture.opensim import read_mot
 from gaitexport.database import load_database
 from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
+from gaitexport.export.rig import JOINTS
+from gaitexport.feet import ankle_rotation, shank_rotations
 from gaitexport.measure import measure_files
 from gaitexport.pipeline import RunSettings, generate, record_of
 from gaitexport.retarget import Hypotheses
@@ -72,11 +74,18 @@ def test_usd_anim_query_and_ankles_match_forward_kinematics(assets, lucy_walk):
     stage = Usd.Stage.Open(str(assets["lucy.usdc"]))
     query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
     chain = walk.chain
+    rotations = {side: shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+                 for column, side in enumerate(("right", "left"))}
     for frame in range(len(walk.time)):
-        assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == 7
+        assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == len(JOINTS) == 11
         transforms = query.ComputeJointSkelTransforms(frame)
-        np.testing.assert_allclose(np.array(transforms[3].ExtractTranslation()), walk.root[frame] + chain.ankle_left[frame], atol=1e-5)
-        np.testing.assert_allclose(np.array(transforms[6].ExtractTranslation()), walk.root[frame] + chain.ankle_right[frame], atol=1e-5)
+        for side, letter in (("left", "L"), ("right", "R")):
+            ankle = walk.root[frame] + getattr(chain, f"ankle_{side}")[frame]
+            toe = ankle + rotations[side][frame] @ walk.feet[side].toe
+            np.testing.assert_allclose(np.array(transforms[JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}")]
+                                                .ExtractTranslation()), ankle, atol=1e-5)
+            np.testing.assert_allclose(np.array(transforms[JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}/"
+                                                                        f"Toe{letter}")].ExtractTranslation()), toe, atol=1e-5)
 
 
 def test_usd_poulaines_hermite_and_bezier_are_the_model(assets, lucy_walk):
@@ -176,7 +185,9 @@ def test_mot_round_trip(assets, lucy_walk):
     for index, dof in enumerate(DOF_NAMES):
         np.testing.assert_allclose(columns[dof], walk.angles[:, index], atol=1e-7)  # read back in radians
     header = assets["lucy.mot"].read_text().splitlines()[:6]
-    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=15", "inDegrees=yes", "endheader"]
+    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=17", "inDegrees=yes", "endheader"]
+    for index, name in enumerate(("ankle_angle_r", "ankle_angle_l")):
+        np.testing.assert_allclose(columns[name], walk.ankle_angles[:, index], atol=1e-7)
 
 
 def test_csv_has_units_in_headers(assets, lucy_walk):
@@ -184,6 +195,7 @@ def test_csv_has_units_in_headers(assets, lucy_walk):
     lines = assets["lucy.csv"].read_text().splitlines()
     header = lines[0].split(",")
     assert header[:2] == ["time_s", "pelvis_tilt_deg"] and "ankle_right_z_m" in header
+    assert {"ankle_angle_r_deg", "ankle_angle_l_deg", "toe_left_z_m", "heel_right_x_m"} <= set(header)
     assert len(lines) == len(walk.time) + 1
 
 

@@ -4,12 +4,13 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
 (X, Y, Z) = (y, z, x); positions and rotations are converted here, and quaternions written
 [x, y, z, w]. Scene roots:
 
-* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL, ... R); its extras hold the
+* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL -> HeelL, ToeL, ... R); its extras hold the
   hypothesis record (exact, as JSON text: pygltflib drops empty lists and nulls), a readable
   summary of it, and the joint angles in radians (Blender imports node extras as custom
   properties);
 * ``Bones``: the generated bone shapes, one skinned mesh, each vertex bound to one joint
   (weight 1), a scene root as glTF requires;
+* ``Ground``: the ground plane (y = 0) under the walk, two triangles;
 * ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
   LINE_STRIP meshes, and two target nodes that travel the exact Hermite loops by CUBICSPLINE
   animation, the right one half a cycle after the left (keys at the characteristic points and
@@ -33,7 +34,7 @@ from ..errors import ExportError, InputError
 from ..files import parse_json
 from ..motion import Motion
 from ..writing import atomic_write_bytes
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import JOINTS, ground_quad, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_gltf", "read_record", "GLTF_SUFFIXES", "TO_GLTF"]
 
@@ -110,7 +111,7 @@ def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
 
 
 def _bind_world(walk: Motion) -> np.ndarray:
-    """(7, 4, 4) rest-pose world transforms of the joints in glTF axes."""
+    """(11, 4, 4) rest-pose world transforms of the joints in glTF axes."""
     change = np.eye(4)
     change[:3, :3] = TO_GLTF
     return change @ rest_world_transforms(walk) @ change.T
@@ -149,6 +150,18 @@ def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
     ibm = buffer.add(np.ascontiguousarray(inverse.transpose(0, 2, 1)), "MAT4")
     gltf.skins.append(g.Skin(name="Skeleton", joints=joint_nodes, skeleton=joint_nodes[0], inverseBindMatrices=ibm))
     gltf.nodes.append(g.Node(name="Bones", mesh=len(gltf.meshes) - 1, skin=len(gltf.skins) - 1))
+    return len(gltf.nodes) - 1
+
+
+def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
+    import pygltflib as g
+
+    corners = _positions(ground_quad(walk))
+    indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)  # counter-clockwise seen from above (TO_GLTF is a rotation)
+    primitive = g.Primitive(attributes=g.Attributes(POSITION=buffer.add(corners, "VEC3", g.ARRAY_BUFFER, bounds=True)),
+                            indices=buffer.add(indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER), mode=g.TRIANGLES)
+    gltf.meshes.append(g.Mesh(name="Ground", primitives=[primitive]))
+    gltf.nodes.append(g.Node(name="Ground", mesh=len(gltf.meshes) - 1))
     return len(gltf.nodes) - 1
 
 
@@ -219,9 +232,10 @@ def build_gltf(walk: Motion, record: dict[str, Any]):
     buffer = _Buffer(gltf)
     joint_nodes = _rig_nodes(gltf, walk, record)
     bones = _bones(gltf, buffer, walk, joint_nodes)
+    ground = _ground(gltf, buffer, walk)
     group, targets = _poulaines(gltf, buffer, walk)
     _animation(gltf, buffer, walk, joint_nodes, group, targets)
-    gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, group]))
+    gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, ground, group]))
     gltf.scene = 0
     while len(buffer.data) % 4:
         buffer.data.append(0)

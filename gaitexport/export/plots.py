@@ -1,4 +1,4 @@
-"""PNG plots (matplotlib, no screen needed): the angles over the cycle (paper Fig. 10) and the
+"""PNG plots (matplotlib, no screen needed): the angles over the cycle (paper Fig. 10, and the ankles) and the
 poulaines in the (y, z), (x, z) and (x, y) planes with their characteristic points (Fig. 11);
 an overlay of several walks on demand. PNGs carry no timestamp (same inputs, same bytes)."""
 
@@ -37,9 +37,9 @@ def _save(figure, path: Path) -> Path:
 
 
 def write_angles_png(walks: Sequence[Motion], labels: Sequence[str], path: str | Path) -> Path:
-    """The 11 angles over the (first) cycle, in percent of the cycle, degrees."""
+    """The 11 angles and the two ankle angles over the (first) cycle, in percent of the cycle, degrees."""
     plt = _pyplot()
-    figure, axes = plt.subplots(1, 3, figsize=(13, 4))
+    figure, axes = plt.subplots(1, 4, figsize=(16, 4))
     for walk, label in zip(walks, labels):
         frames = int(round(walk.retargeted.duration * walk.fps)) + 1
         cycle = 100.0 * walk.time[:frames] / walk.retargeted.duration
@@ -51,6 +51,11 @@ def write_angles_png(walks: Sequence[Motion], labels: Sequence[str], path: str |
                               label=f"{label} {name + side}" if len(walks) > 1 else name + side)
             axis.set_title(title)
             axis.set_xlabel("cycle (%)")
+        for column, (side, style) in enumerate((("r", "-"), ("l", "--"))):
+            axes[3].plot(cycle, np.degrees(walk.ankle_angles[:frames, column]), style,
+                         label=f"{label} ankle_angle_{side}" if len(walks) > 1 else f"ankle_angle_{side}")
+        axes[3].set_title("ankles (dorsiflexion +)")
+        axes[3].set_xlabel("cycle (%)")
     axes[0].set_ylabel("angle (deg)")
     for axis in axes:
         axis.legend(fontsize=6)

@@ -3,7 +3,7 @@
 Joints (parents before children)::
 
     Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
-            Pelvis/HipR, Pelvis/HipR/KneeR, Pelvis/HipR/KneeR/AnkleR
+            Pelvis/HipL/KneeL/AnkleL/HeelL, Pelvis/HipL/KneeL/AnkleL/ToeL, ... R
 
 Local transforms, internal axes (x forward, y left, z up), metres:
 
@@ -12,25 +12,34 @@ Local transforms, internal axes (x forward, y left, z up), metres:
 * Hip: translation (0, +/- hip spacing / 2, 0) in the pelvis, rotation = flexion, adduction,
   rotation;
 * Knee: translation (0, 0, -femur) in the thigh, rotation = knee flexion;
-* Ankle: translation (0, 0, -tibia) in the shank, no rotation (the effector).
+* Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle angle (plantar/dorsiflexion
+  about the shank's -y axis, :func:`gaitexport.feet.ankle_rotation`);
+* Heel, Toe: the foot's sole points (:class:`gaitexport.feet.Foot`) in the ankle's frame, no
+  rotation (end joints: the foot segment runs from the heel to the toe tip).
 
-The rest pose is the reference stance standing on the ground.
+The rest pose is the reference stance standing on the ground, the ankle angles 0.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..feet import ankle_rotation
 from ..motion import Motion
 from ..skeleton import DOF_AXES, DOF_NAMES, axis_rotation
 
-__all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes"]
+__all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes",
+           "ground_quad", "world_positions"]
 
 JOINTS = [
     "Pelvis",
     "Pelvis/HipL", "Pelvis/HipL/KneeL", "Pelvis/HipL/KneeL/AnkleL",
+    "Pelvis/HipL/KneeL/AnkleL/HeelL", "Pelvis/HipL/KneeL/AnkleL/ToeL",
     "Pelvis/HipR", "Pelvis/HipR/KneeR", "Pelvis/HipR/KneeR/AnkleR",
+    "Pelvis/HipR/KneeR/AnkleR/HeelR", "Pelvis/HipR/KneeR/AnkleR/ToeR",
 ]
+_SIDE_OFFSET = {"L": 1, "R": 6}
+"""Index in :data:`JOINTS` of each side's hip; its knee, ankle, heel and toe follow."""
 
 
 def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
@@ -40,45 +49,64 @@ def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
     return result
 
 
-def _local(angles: np.ndarray, root: np.ndarray, walk: Motion) -> tuple[np.ndarray, np.ndarray]:
+def _local(angles: np.ndarray, ankles: np.ndarray, root: np.ndarray, walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     skeleton = walk.target.skeleton
     n = len(angles)
     translations = np.zeros((n, len(JOINTS), 3))
     rotations = np.tile(np.eye(3), (n, len(JOINTS), 1, 1))
     translations[:, 0] = root
     rotations[:, 0] = _rotation(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
-    for offset, s, sign, femur, tibia in ((1, "l", 1.0, skeleton.femur_left, skeleton.tibia_left),
-                                          (4, "r", -1.0, skeleton.femur_right, skeleton.tibia_right)):
+    for side, s, sign, femur, tibia, column in (("left", "l", 1.0, skeleton.femur_left, skeleton.tibia_left, 1),
+                                                ("right", "r", -1.0, skeleton.femur_right, skeleton.tibia_right, 0)):
+        offset = _SIDE_OFFSET[s.upper()]
         translations[:, offset] = [0.0, sign * 0.5 * skeleton.hip_spacing, 0.0]
         rotations[:, offset] = _rotation(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
         translations[:, offset + 1] = [0.0, 0.0, -femur]
         rotations[:, offset + 1] = _rotation(angles, [f"knee_angle_{s}"])
         translations[:, offset + 2] = [0.0, 0.0, -tibia]
+        rotations[:, offset + 2] = ankle_rotation(ankles[:, column])
+        translations[:, offset + 3] = walk.feet[side].heel
+        translations[:, offset + 4] = walk.feet[side].toe
     return translations, rotations
 
 
 def joint_local_transforms(walk: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame and joint: translations (n_frames, 7, 3), metres, and rotations (n_frames, 7, 3, 3)."""
-    return _local(walk.angles, walk.root, walk)
+    """Per frame and joint: translations (n_frames, 11, 3), metres, and rotations (n_frames, 11, 3, 3)."""
+    return _local(walk.angles, walk.ankle_angles, walk.root, walk)
 
 
 def rest_local_transforms(walk: Motion) -> np.ndarray:
-    """(7, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
+    """(11, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
     rest = walk.target.skeleton.rest_angles()[None, :]
-    translations, rotations = _local(rest, walk.rest_root()[None, :], walk)
+    translations, rotations = _local(rest, np.zeros((1, 2)), walk.rest_root()[None, :], walk)
     matrices = np.tile(np.eye(4), (len(JOINTS), 1, 1))
     matrices[:, :3, :3], matrices[:, :3, 3] = rotations[0], translations[0]
     return matrices
 
 
 def rest_world_transforms(walk: Motion) -> np.ndarray:
-    """(7, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
+    """(11, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
     local = rest_local_transforms(walk)
     world = np.empty_like(local)
     for index, joint in enumerate(JOINTS):  # parents come before children
         parent = JOINTS.index(joint.rsplit("/", 1)[0]) if "/" in joint else None
         world[index] = local[index] if parent is None else world[parent] @ local[index]
     return world
+
+
+def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """(n_frames, 11, 3) world positions of the joints from their local transforms ((n, 11, 3) metres,
+    (n, 11, 3, 3)), parents before children as in :data:`JOINTS`."""
+    positions = np.empty_like(translations)
+    orientations = np.empty_like(rotations)
+    for index, joint in enumerate(JOINTS):
+        if "/" not in joint:
+            positions[:, index], orientations[:, index] = translations[:, index], rotations[:, index]
+            continue
+        parent = JOINTS.index(joint.rsplit("/", 1)[0])
+        positions[:, index] = positions[:, parent] + np.einsum("nij,nj->ni", orientations[:, parent], translations[:, index])
+        orientations[:, index] = orientations[:, parent] @ rotations[:, index]
+    return positions
 
 
 def _cylinder(length: float, radius: float, sections: int = 12) -> tuple[np.ndarray, np.ndarray]:
@@ -111,7 +139,8 @@ def segment_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]
 
 
 def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """A box for the pelvis and cylinders for the femora and tibiae."""
+    """A box for the pelvis, cylinders for the femora and tibiae, and a box for each foot (heel to toe,
+    sole to ankle, 0.36 of its length wide: Winter's proportions, 0.055 / 0.152 of stature)."""
     skeleton = walk.target.skeleton
     leg = skeleton.leg_length
     radius = 0.025 * leg
@@ -120,4 +149,16 @@ def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarr
                                ("R", skeleton.femur_right, skeleton.tibia_right)):
         shapes.append((f"Femur{side}", f"Pelvis/Hip{side}", *_cylinder(femur, radius)))
         shapes.append((f"Tibia{side}", f"Pelvis/Hip{side}/Knee{side}", *_cylinder(tibia, 0.8 * radius)))
+        foot = walk.feet["left" if side == "L" else "right"]
+        vertices, faces = _box(np.array([foot.length, 0.36 * foot.length, foot.height]))
+        centre = 0.5 * (foot.heel + foot.toe) + [0.0, 0.0, 0.5 * foot.height]
+        shapes.append((f"Foot{side}", f"Pelvis/Hip{side}/Knee{side}/Ankle{side}", vertices + centre, faces))
     return shapes
+
+
+def ground_quad(walk: Motion) -> np.ndarray:
+    """(4, 3) corners of the ground plane (z = 0) under the walk, metres, counter-clockwise seen from
+    above: the root's travel and a leg length around it."""
+    leg = walk.target.skeleton.leg_length
+    x0, x1 = walk.root[:, 0].min() - leg, walk.root[:, 0].max() + leg
+    return np.array([[x0, -0.5 * leg, 0.0], [x1, -0.5 * leg, 0.0], [x1, 0.5 * leg, 0.0], [x0, 0.5 * leg, 0.0]])

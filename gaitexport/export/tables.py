@@ -2,9 +2,12 @@
 
 ``.mot``: OpenSim's header (name, ``version=1``, ``nRows``, ``nColumns``, ``inDegrees=yes``,
 ``endheader``), then tab-separated ``time``, the 11 coordinates under OpenSim's names in degrees,
-and the pelvis translations ``pelvis_tx``/``ty``/``tz`` in metres in OpenSim's axes (X forward,
-Y up, Z right). ``.csv``: time (s), the 11 angles (deg), the root (m) and both ankles relative
-to the pelvis centre (m), internal axes.
+``ankle_angle_r`` and ``ankle_angle_l`` (degrees, dorsiflexion positive), and the pelvis
+translations ``pelvis_tx``/``ty``/``tz`` in metres in OpenSim's axes (X forward, Y up, Z right)
+of Gait2392's pelvis origin, which lies :data:`GAIT2392_PELVIS_ORIGIN` (a proportion of the leg)
+from the hip centres' mid-point in the pelvis's frame. ``.csv``: time (s), the 11 angles and the
+two ankle angles (deg), the root (m), both ankles relative to the pelvis centre (m), and the heels
+and toe tips in the world (m), internal axes.
 """
 
 from __future__ import annotations
@@ -17,20 +20,35 @@ import numpy as np
 from ..motion import Motion
 from ..skeleton import DOF_NAMES
 from ..writing import atomic_write_text
+from .rig import JOINTS, joint_local_transforms, world_positions
 
-__all__ = ["write_mot", "write_csv"]
+__all__ = ["write_mot", "write_csv", "GAIT2392_PELVIS_ORIGIN", "pelvis_origin"]
+
+GAIT2392_PELVIS_ORIGIN = np.array([0.0707, 0.0, 0.0661]) / 0.8259
+"""Gait2392's pelvis origin from the mid-point of its hip centres, in the pelvis's frame (internal
+axes: x forward, z up), per metre of leg (femur + tibia): the hips sit at (-0.0707, -0.0661,
++/-0.0835) m in its pelvis (gait2392_millard2012muscle.osim, ``hip_r``/``hip_l`` parent frames),
+on legs of 0.3959 + 0.43 m."""
 
 
 def _number(value: float) -> str:
     return f"{value:.8f}".rstrip("0").rstrip(".") if abs(value) > 0 else "0"
 
 
+def pelvis_origin(walk: Motion) -> np.ndarray:
+    """(n_frames, 3) world position of Gait2392's pelvis origin for the walk (scaled to its leg), metres,
+    internal axes."""
+    pelvis = joint_local_transforms(walk)[1][:, 0]
+    return walk.root + pelvis @ (GAIT2392_PELVIS_ORIGIN * walk.target.skeleton.leg_length)
+
+
 def write_mot(walk: Motion, record: dict, path: str | Path) -> list[Path]:
     """Write the joint angles as an OpenSim .mot file, atomically; the file written."""
     path = Path(path)
-    translations = np.stack([walk.root[:, 0], walk.root[:, 2], -walk.root[:, 1]], axis=1)
-    table = np.column_stack([walk.time, np.degrees(walk.angles), translations])
-    names = ["time", *DOF_NAMES, "pelvis_tx", "pelvis_ty", "pelvis_tz"]
+    origin = pelvis_origin(walk)
+    translations = np.stack([origin[:, 0], origin[:, 2], -origin[:, 1]], axis=1)
+    table = np.column_stack([walk.time, np.degrees(walk.angles), np.degrees(walk.ankle_angles), translations])
+    names = ["time", *DOF_NAMES, "ankle_angle_r", "ankle_angle_l", "pelvis_tx", "pelvis_ty", "pelvis_tz"]
     out = io.StringIO()
     out.write(f"{path.stem}\nversion=1\nnRows={len(table)}\nnColumns={len(names)}\ninDegrees=yes\nendheader\n")
     out.write("\t".join(names) + "\n")
@@ -40,17 +58,25 @@ def write_mot(walk: Motion, record: dict, path: str | Path) -> list[Path]:
 
 
 def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
-    """Write time, angles, root and ankles as CSV (units in the headers), atomically; the file written."""
+    """Write time, angles, root, ankles, heels and toes as CSV (units in the headers), atomically; the file written."""
     chain = walk.chain
     columns = {"time_s": walk.time}
     for index, name in enumerate(DOF_NAMES):
         columns[f"{name}_deg"] = np.degrees(walk.angles[:, index])
+    for index, name in enumerate(("ankle_angle_r", "ankle_angle_l")):
+        columns[f"{name}_deg"] = np.degrees(walk.ankle_angles[:, index])
     for axis, name in enumerate("xyz"):
         columns[f"root_{name}_m"] = walk.root[:, axis]
     for side in ("left", "right"):
         ankle = getattr(chain, f"ankle_{side}")
         for axis, name in enumerate("xyz"):
             columns[f"ankle_{side}_{name}_m"] = ankle[:, axis]
+    positions = world_positions(*joint_local_transforms(walk))
+    for side, letter in (("left", "L"), ("right", "R")):
+        for point in ("heel", "toe"):
+            index = next(k for k, joint in enumerate(JOINTS) if joint.endswith(f"/{point.title()}{letter}"))
+            for axis, name in enumerate("xyz"):
+                columns[f"{point}_{side}_{name}_m"] = positions[:, index, axis]
     lines = [",".join(columns)]
     lines += [",".join(_number(columns[key][k]) for key in columns) for k in range(len(walk.time))]
     return [atomic_write_text(path, "\n".join(lines) + "\n")]

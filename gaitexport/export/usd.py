@@ -3,9 +3,11 @@
 Layout::
 
     /Walk                 SkelRoot; gaitexport:* attributes (the hypothesis record)
-      Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL, ... R
+      Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
+                          Pelvis/HipL/KneeL/AnkleL/HeelL, .../AnkleL/ToeL, ... R (export/rig.py)
         Animation         translations, rotations, scales at every frame
-      Bones/*             generated bone shapes, each rigidly bound to its joint
+      Bones/*             bone shapes (the feet included), each rigidly bound to its joint
+      Ground              the ground plane, z = 0, under the walk
       Poulaines           Xform following the pelvis centre (translates, does not rotate)
         LeftHermite, RightHermite    HermiteCurves: the exact model, one 2-point curve per segment
         LeftBezier, RightBezier      BasisCurves (cubic Bezier): the same curves, displayable
@@ -34,7 +36,7 @@ from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
 from ..skeleton import N_DOF
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import JOINTS, ground_quad, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
 __all__ = ["write_usd", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
 
@@ -96,6 +98,17 @@ def _bones(stage, walk: Motion, skeleton, world: np.ndarray) -> None:
         binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([JOINTS.index(joint)]))
         binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
         binding.CreateGeomBindTransformAttr(_matrix(np.eye(4)))
+
+
+def _ground(stage, walk: Motion) -> None:
+    from pxr import UsdGeom, Vt
+
+    corners = ground_quad(walk)
+    mesh = UsdGeom.Mesh.Define(stage, "/Walk/Ground")
+    mesh.CreatePointsAttr(Vt.Vec3fArray(corners.tolist()))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4]))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray([0, 1, 2, 3]))
+    mesh.CreateExtentAttr(Vt.Vec3fArray([corners.min(axis=0).tolist(), corners.max(axis=0).tolist()]))
 
 
 def _poulaines(stage, walk: Motion) -> None:
@@ -174,6 +187,7 @@ def build_stage(walk: Motion, record: dict[str, Any]):
     stage.SetDefaultPrim(root.GetPrim())
     skeleton, world = _skeleton(stage, walk)
     _bones(stage, walk, skeleton, world)
+    _ground(stage, walk)
     _poulaines(stage, walk)
     _record_attributes(root.GetPrim(), record, walk)
     stage.GetRootLayer().customLayerData = {"gaitexport:record": json.dumps(record, sort_keys=True)}
