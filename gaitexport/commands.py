@@ -294,12 +294,23 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend),
                prefix, formats)
     report = _report(done.walk, done.record, done.outputs, notes)
+    report["feet"] = done.feet
     if args.json:
         json.dump(report, out, indent=1)
         out.write("\n")
     elif not args.quiet:
         _print_report(report, out)
+        _print_feet(done.feet, out)
     return 0
+
+
+def _print_feet(feet: dict, out: TextIO) -> None:
+    """The feet's figures of the animation written (:func:`gaitexport.pipeline.feet_of_animation`)."""
+    for side in ("left", "right"):
+        f = feet[side]
+        print(f"feet     {side}: stance drift {f['stance_drift_mm']:.2f} mm, sole gap in stance {f['sole_gap_mm']:.2f} mm, "
+              f"toe clearance in swing {f['toe_clearance_cm']:.2f} cm", file=out)
+    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm", file=out)
 
 
 def _formats(text: str) -> list[str]:

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from .retarget import Retargeted
 
 __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing", "SWING_BLEND",
-           "Foot", "feet_of", "plan_feet", "root_heights", "ANKLE_RANGE_DEG", "ankle_rotation", "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
+           "Foot", "feet_of", "plan_feet", "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "ankle_rotation", "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
 
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
@@ -355,3 +355,51 @@ def plan_feet(walk: Motion) -> np.ndarray:
         angles, _ = foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance, stance & early)
         columns.append(angles)
     return np.stack(columns, axis=1)
+
+
+MID_SWING = (0.25, 0.75)
+"""The part of each swing, as fractions of its frames, over which the toe clearance is its lowest
+height (the swing's ends touch the ground at the toe off and the strike)."""
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) frame ranges where ``mask`` holds."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+                 ) -> dict[str, object]:
+    """How well the feet keep to the ground, from their positions in an animation.
+
+    Parameters
+    ----------
+    walk : Retargeted
+        Gives the stance phases at ``time``.
+    time : (n,) float array, seconds
+    points : dict
+        ``{"left" | "right": (ankle, heel, toe)}``, each (n, 3) float array, world positions in metres
+        (z up, ground at z = 0).
+
+    Returns
+    -------
+    dict
+        ``{"left" | "right": {"stance_drift_mm", "toe_clearance_cm", "sole_gap_mm"}, "max_penetration_mm"}``:
+        the largest horizontal travel of the ankle within one stance; the toe's lowest height in
+        mid-swing (:data:`MID_SWING`); the largest height of the foot's lowest sole point in stance;
+        the deepest any heel or toe goes below the ground (0 when none does).
+    """
+    stance = dict(zip(("left", "right"), in_stance(walk, time)))
+    result: dict[str, object] = {}
+    deepest = 0.0
+    for side, (ankle, heel, toe) in points.items():
+        drift = max((float(np.ptp(ankle[a:b, :2], axis=0).max()) for a, b in _runs(stance[side])), default=0.0)
+        clearance = [toe[a + int(MID_SWING[0] * (b - a)):max(a + int(MID_SWING[1] * (b - a)), a + 1), 2].min()
+                     for a, b in _runs(~stance[side])]
+        lowest = np.minimum(heel[:, 2], toe[:, 2])
+        result[side] = {"stance_drift_mm": drift / 1e-3,
+                        "toe_clearance_cm": float(min(clearance)) / 1e-2 if clearance else None,
+                        "sole_gap_mm": float(lowest[stance[side]].max()) / 1e-3 if stance[side].any() else None}
+        deepest = max(deepest, float(-lowest.min()))
+    result["max_penetration_mm"] = deepest / 1e-3
+    return result

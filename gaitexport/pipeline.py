@@ -11,6 +11,7 @@ carries.
 from __future__ import annotations
 
 import math
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,7 +21,7 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
-from .feet import feet_of, plan_feet, planted_targets, planted_timing
+from .feet import feet_metrics, feet_of, plan_feet, planted_targets, planted_timing
 from .ik import IKSettings, solve
 from .motion import DEFAULT_FPS, Motion, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
@@ -29,7 +30,7 @@ from .units import CM, MM
 if TYPE_CHECKING:
     from .database import Database
 
-__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "FPS_RANGE", "CYCLES_RANGE",
+__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
            "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
 
 FPS_RANGE = (1.0, 1000.0)
@@ -78,11 +79,13 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class Run:
-    """What a run made: the walk, its record and the assets written (none when none were asked)."""
+    """What a run made: the walk, its record, the assets written (none when none were asked) and how
+    its feet keep to the ground in the animation written (:func:`feet_of_animation`)."""
 
     walk: Motion
     record: dict[str, Any]
     outputs: list[Path]
+    feet: dict[str, Any] | None = None
 
 
 def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
@@ -157,7 +160,22 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
     walk = generate(database, target, hypotheses, settings)
     record = record_of(walk, database)
     outputs = write_assets(walk, record, prefix, formats) if prefix is not None and formats else []
-    return Run(walk, record, outputs)
+    return Run(walk, record, outputs, feet_of_animation(walk, record, outputs))
+
+
+def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
+    """:func:`gaitexport.feet.feet_metrics` of the joints' positions in the glTF asset written (the
+    first of ``outputs``), or, when none was, in the one the glTF writer makes in a scratch folder."""
+    from .export.gltf import GLTF_SUFFIXES, joint_positions, write_gltf
+
+    animated = next((path for path in outputs if path.suffix.lower() in GLTF_SUFFIXES), None)
+    with tempfile.TemporaryDirectory(prefix="gaitexport-feet-") as scratch:
+        if animated is None:
+            animated = write_gltf(walk, record, Path(scratch) / "walk.glb")[0]
+        time, positions = joint_positions(animated)
+    points = {side: tuple(positions[f"{joint}{letter}"] for joint in ("Ankle", "Heel", "Toe"))
+              for side, letter in (("left", "L"), ("right", "R"))}
+    return feet_metrics(walk.retargeted, time, points)
 
 
 def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, source: str | Path) -> tuple[Motion, float]:

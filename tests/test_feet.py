@@ -87,3 +87,53 @@ def test_the_foot_honours_the_ground(database, name):
         assert lowest.min() >= -5e-3, f"{name} {side}: {lowest.min() / 1e-3:.1f} mm below the ground"
         assert lowest[stance].max() <= 5e-3, f"{name} {side}: the stance foot {lowest[stance].max() / 1e-3:.1f} mm above"
         assert toe[~stance, 2].max() > 0.01  # the swing lifts the toe
+
+
+def _main(argv):
+    import io
+    import json
+
+    from gaitexport.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = main(argv, out=out, err=err)
+    assert code == 0, err.getvalue()
+    return json.loads(out.getvalue()) if "--json" in argv else out.getvalue()
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_main_command_reports_the_feet_of_the_written_animation(tmp_path, name):
+    """The Done-when figures, from the glTF written: drift <= 5 mm, sole gap <= 5 mm, nothing more
+    than 5 mm below the ground, toe clearance > 0."""
+    hypotheses = ["--step", "35", "--spacing", "4"] if name.startswith("lucy") else []
+    report = _main([str(FIXTURES / name), *hypotheses, "--fps", "30", "-o", str(tmp_path / "w"), "--format", "glb", "--json"])
+    feet = report["feet"]
+    assert feet["max_penetration_mm"] <= 5.0
+    for side in ("left", "right"):
+        assert feet[side]["stance_drift_mm"] <= DRIFT_MM
+        assert feet[side]["sole_gap_mm"] <= 5.0
+        assert feet[side]["toe_clearance_cm"] > 0.0
+
+
+def test_main_command_prints_the_feet(tmp_path):
+    out = _main([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-o", str(tmp_path / "w"), "--format", "usda"])
+    assert "feet     left: stance drift " in out and "feet     deepest below the ground " in out
+
+
+def test_feet_metrics_see_a_sliding_foot():
+    """The metrics are not blind: a stance ankle moved by 1 cm, and a toe 8 mm under the ground, are reported."""
+    from gaitexport.feet import feet_metrics
+
+    database = load_database(None)
+    walk = _walk(database, "lucy.json")
+    points = {}
+    for side in ("left", "right"):
+        heel, toe = _foot_points(walk, side)
+        points[side] = (walk.root + getattr(walk.chain, f"ankle_{side}"), heel, toe)
+    clean = feet_metrics(walk.retargeted, walk.time, points)
+    ankle, heel, toe = points["left"]
+    moved = ankle + np.linspace(0.0, 0.01, len(ankle))[:, None] * [1.0, 0.0, 0.0] * len(ankle) / 20
+    sunk = toe - [0.0, 0.0, 0.008]
+    spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, sunk)})
+    assert clean["left"]["stance_drift_mm"] < 0.5 and spoiled["left"]["stance_drift_mm"] > 5.0
+    assert clean["max_penetration_mm"] < 0.5 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=0.5)

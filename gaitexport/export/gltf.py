@@ -36,7 +36,7 @@ from ..motion import Motion
 from ..writing import atomic_write_bytes
 from .rig import JOINTS, ground_quad, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
 
-__all__ = ["write_gltf", "read_record", "GLTF_SUFFIXES", "TO_GLTF"]
+__all__ = ["write_gltf", "read_record", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -286,3 +286,56 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
         raise InputError(path, "/nodes/0/extras/gaitexport:joint_angles", "not a table of numbers",
                          "give an asset made by gaitexport, unedited") from None
     return parse_json(extras["gaitexport:record"], path, "a hypothesis record", InputError), angles
+
+
+def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
+    """An accessor of FLOAT components as an (count, width) float array."""
+    accessor = gltf.accessors[index]
+    view = gltf.bufferViews[accessor.bufferView]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
+    data = np.frombuffer(blob, np.float32, accessor.count * width, view.byteOffset + (accessor.byteOffset or 0))
+    return data.reshape(accessor.count, width).astype(float)
+
+
+def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The world positions of the joints an asset written by :func:`write_gltf` animates, evaluated
+    from its nodes and its animation's samplers at their key times (the walk's frames).
+
+    Returns
+    -------
+    times : (n,) float array, seconds
+    positions : dict of str to (n, 3) float arrays
+        Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
+    """
+    import pygltflib as g
+
+    path = Path(path)
+    gltf = g.GLTF2().load(str(path))
+    if path.suffix.lower() == ".glb":
+        blob = gltf.binary_blob()
+    else:
+        blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
+    animation = gltf.animations[0]
+    times = None
+    tracks: dict[tuple[int, str], np.ndarray] = {}
+    for channel in animation.channels:
+        sampler = animation.samplers[channel.sampler]
+        if sampler.interpolation != g.ANIM_LINEAR:
+            continue
+        times = _decoded(gltf, blob, sampler.input)[:, 0]
+        tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
+    joints = gltf.skins[0].joints
+    parent = {child: node for node in joints for child in (gltf.nodes[node].children or [])}
+    n = len(times)
+    world: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for node in joints:  # parents come before children
+        entry = gltf.nodes[node]
+        translation = tracks.get((node, "translation"), np.tile(entry.translation or [0.0, 0.0, 0.0], (n, 1)))
+        quaternion = tracks.get((node, "rotation"), np.tile(entry.rotation or [0.0, 0.0, 0.0, 1.0], (n, 1)))
+        rotation = Rotation.from_quat(quaternion).as_matrix()
+        if node in parent and parent[node] in world:
+            origin, orientation = world[parent[node]]
+            world[node] = (origin + np.einsum("nij,nj->ni", orientation, translation), orientation @ rotation)
+        else:
+            world[node] = (translation, rotation)
+    return times, {gltf.nodes[node].name: world[node][0] @ TO_GLTF for node in joints}
