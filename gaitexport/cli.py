@@ -81,6 +81,7 @@ def _job_parser() -> _Parser:
     parser.add_argument("-o", "--output", help="output path prefix, or folder/ (default: INPUT's stem + _walk)")
     parser.add_argument("--format", default=",".join(DEFAULT_FORMATS), help=_formats_help())
     parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
+    parser.add_argument("--loop", action="store_true", help="one loopable cycle in place (the root's travel removed), for game engines")
     parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
                         help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")

@@ -291,7 +291,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
-    done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend),
+    done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend, loop=args.loop),
                prefix, formats)
     report = _report(done.walk, done.record, done.outputs, notes)
     report["feet"] = done.feet

@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # the types of its parts: the stages that make them import th
     from .ik import IKResult
     from .retarget import Hypotheses, Retargeted
 
-__all__ = ["Motion", "root_trajectory", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
+__all__ = ["Motion", "root_trajectory", "in_place", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
 
 ANKLE_HEIGHT_RATIO = 0.079
 """Ankle height above the ground / leg length (Winter 2009, Fig. 4.1: 0.039 / 0.491 of stature)."""
@@ -56,6 +56,8 @@ class Motion:
         The foot segments by side ("left", "right").
     ankle_angles : (n_frames, 2) float array, radians
         ankle_angle_r and ankle_angle_l (dorsiflexion positive), from :func:`gaitexport.feet.plan_feet`.
+    travel : (n_frames, 3) float array, metres, or None
+        For a loop (:func:`in_place`), the root's travel removed from :attr:`root`; None otherwise.
     """
 
     target: Target
@@ -69,6 +71,7 @@ class Motion:
     ik: IKResult
     feet: dict[str, Foot] = field(default_factory=dict)
     ankle_angles: np.ndarray | None = None
+    travel: np.ndarray | None = None
 
     @property
     def chain(self) -> ChainPositions:
@@ -118,3 +121,14 @@ def _first_support(walk: Motion, stance: dict[str, np.ndarray]) -> str:
     events = events_of(walk.retargeted)
     since = {side: (walk.time[0] - events.times(side)[0]) % events.duration for side in stance if stance[side][0]}
     return min(since, key=since.get) if since else "left"
+
+
+def in_place(walk: Motion) -> np.ndarray:
+    """Remove the root's travel from a walk of one cycle whose last frame closes it, in place: the
+    root's horizontal advance over the cycle, spread evenly in time, is taken off, so that the last
+    frame equals the first (the feet then slide back under the body, as a game engine's walk cycle
+    does). Returns the (n_frames, 3) travel removed, metres."""
+    travel = np.zeros_like(walk.root)
+    travel[:, :2] = np.outer(walk.time / walk.time[-1], walk.root[-1, :2] - walk.root[0, :2])
+    walk.root = walk.root - travel
+    return travel

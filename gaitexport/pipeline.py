@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -23,7 +23,7 @@ from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .feet import feet_metrics, feet_of, plan_feet, planted_targets, planted_timing
 from .ik import IKSettings, solve
-from .motion import DEFAULT_FPS, Motion, root_trajectory
+from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
 from .units import CM, MM
 
@@ -59,6 +59,9 @@ class RunSettings:
     placement : {"segments", "cycle"}
         How the average speed profile places the ankle along the curve.
     solver : IKSettings
+    loop : bool
+        One cycle, loopable, in place: its frames span the cycle exactly (the frame rate the nearest
+        that does) and the root's travel is removed (:func:`gaitexport.motion.in_place`).
     """
 
     fps: float = DEFAULT_FPS
@@ -66,6 +69,7 @@ class RunSettings:
     blend: int = DEFAULT_BLEND
     placement: str = "segments"
     solver: IKSettings = field(default_factory=IKSettings)
+    loop: bool = False
 
     def check(self) -> None:
         """Raise HypothesisError for a frame rate or a cycle count outside :data:`FPS_RANGE`, :data:`CYCLES_RANGE`."""
@@ -75,6 +79,8 @@ class RunSettings:
         if not (isinstance(self.cycles, int) and CYCLES_RANGE[0] <= self.cycles <= CYCLES_RANGE[1]):
             raise HypothesisError("-", "cycles", f"{self.cycles} cycles is outside {CYCLES_RANGE[0]}-{CYCLES_RANGE[1]}",
                                   "give a number of cycles within it")
+        if self.loop and self.cycles != 1:
+            raise HypothesisError("-", "cycles", f"a loop is one cycle, not {self.cycles}", "drop --cycles or --loop")
 
 
 @dataclass(frozen=True)
@@ -89,7 +95,8 @@ class Run:
 
 
 def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
-    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle.
+    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle
+    (for a loop, exactly: the frames are ``duration / round(duration x fps)`` apart).
 
     Raises
     ------
@@ -101,6 +108,8 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
         raise HypothesisError("-", "fps", f"at {settings.fps:g} fps the {duration:.3f} s cycle has "
                               f"{frames_per_cycle} frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
                               f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
+    if settings.loop:
+        return np.arange(frames_per_cycle + 1) * (duration / frames_per_cycle)
     return np.arange(frames_per_cycle * settings.cycles + 1) / settings.fps
 
 
@@ -117,17 +126,33 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     result = planted_timing(retarget(database, target.skeleton, hypotheses, blend=settings.blend,
                                      placement=settings.placement))
     time = _frame_times(result.duration, settings)
-    left, right = planted_targets(result, time)
+    warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
+    left, right = planted_targets(result, np.r_[time[1:warm + 1] - result.duration, time])
     ik = solve(target.skeleton, left, right, settings.solver)
+    ik = replace(ik, **{name: getattr(ik, name)[warm:] for name in _PER_FRAME}) if warm else ik
     if not np.isfinite(ik.angles).all():
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
                          "check the hypotheses; this is a bug if they are plausible")
-    walk = Motion(target, result.hypotheses, result, settings.fps, settings.cycles, time, ik.angles,
-                  np.zeros((len(time), 3)), ik)
+    fps = (len(time) - 1) / result.duration if settings.loop else settings.fps
+    angles = _closed(ik.angles, time) if settings.loop else ik.angles
+    walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
     walk.feet = feet_of(target, walk.ankle_height)
     walk.root = root_trajectory(walk)
     walk.ankle_angles = plan_feet(walk)
+    if settings.loop:
+        walk.travel = in_place(walk)
     return walk
+
+
+_PER_FRAME = ("angles", "error", "iterations", "damping", "limits_active", "converged")
+"""The per-frame arrays of an :class:`gaitexport.ik.IKResult`."""
+
+
+def _closed(angles: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """(n_frames, 11) angles of a loop whose last frame equals its first: the solver's difference between
+    the two (its secondary tasks depend on the path: about 1.4 deg between a cold first frame and the
+    cycle's end, under 0.3 deg after a cycle of warm-up) spread evenly in time."""
+    return angles + np.outer(time / time[-1], angles[0] - angles[-1])
 
 
 def record_of(walk: Motion, database: Database) -> dict[str, Any]:
@@ -144,7 +169,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         chosen=result.chosen,
         corrections=result.corrections,
         timing={"duration_s": result.duration, "how": result.timing, "speed_profile_basis": result.speed_profile.basis,
-                "fps": walk.fps, "cycles": walk.cycles, "frames": len(walk.time)},
+                "fps": walk.fps, "cycles": walk.cycles, "frames": len(walk.time), "loop": walk.travel is not None},
         solver=walk.ik.settings.to_record(),
         metrics={"ik_max_error_mm": walk.ik.max_error / MM, "reach_margin_cm": result.reach_margin / CM,
                  "double_support": [list(pair) for pair in result.double_support]},
@@ -173,7 +198,8 @@ def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path])
         if animated is None:
             animated = write_gltf(walk, record, Path(scratch) / "walk.glb")[0]
         time, positions = joint_positions(animated)
-    points = {side: tuple(positions[f"{joint}{letter}"] for joint in ("Ankle", "Heel", "Toe"))
+    travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
+    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Toe"))
               for side, letter in (("left", "L"), ("right", "R"))}
     return feet_metrics(walk.retargeted, time, points)
 
@@ -208,7 +234,7 @@ def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, sour
     t, timing = record["target"], record["timing"]
     target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
     settings = RunSettings(fps=timing["fps"], cycles=timing["cycles"], solver=IKSettings.from_record(record["solver"], str(source)),
-                           **record["retargeting"])
+                           loop=timing.get("loop", False), **record["retargeting"])
     walk = generate(database, target, Hypotheses(**record_hypotheses(record)), settings)
     difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else math.inf
     if not difference <= REPRODUCE_TOLERANCE:

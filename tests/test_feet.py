@@ -137,3 +137,28 @@ def test_feet_metrics_see_a_sliding_foot():
     spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, sunk)})
     assert clean["left"]["stance_drift_mm"] < 0.5 and spoiled["left"]["stance_drift_mm"] > 5.0
     assert clean["max_penetration_mm"] < 0.5 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=0.5)
+
+
+def test_loop_is_one_cycle_in_place_whose_last_frame_is_its_first(tmp_path):
+    """--loop: the glTF's last frame equals its first (joints and root), the root stays within a
+    fraction of the stride, and the feet, the travel put back, still keep to the ground."""
+    from gaitexport.export.gltf import joint_positions
+
+    report = _main([str(FIXTURES / "man1.json"), "--loop", "-o", str(tmp_path / "loop"), "--format", "glb,usda", "--json"])
+    times, positions = joint_positions(tmp_path / "loop.glb")
+    assert times[-1] == pytest.approx(report["timing"]["duration_s"], abs=1e-5) and report["timing"]["loop"] is True
+    for name, track in positions.items():
+        np.testing.assert_allclose(track[-1], track[0], atol=2e-4, err_msg=name)  # metres
+    stride = report["hypotheses"]["speed_m_s"] * report["timing"]["duration_s"]
+    assert np.ptp(positions["Pelvis"][:, 0]) < 0.2 * stride
+    assert report["feet"]["left"]["stance_drift_mm"] <= DRIFT_MM and report["feet"]["max_penetration_mm"] <= 5.0
+
+
+def test_loop_refuses_cycles(tmp_path):
+    import io
+
+    from gaitexport.cli import main
+
+    err = io.StringIO()
+    assert main([str(FIXTURES / "man1.json"), "--loop", "--cycles", "2", "-o", str(tmp_path / "w")], out=io.StringIO(), err=err) == 2
+    assert err.getvalue().count("\n") == 1 and "--cycles" in err.getvalue()
