@@ -1,0 +1,74 @@
+"""The .mot replayed on OpenSim's Gait2392 by this test's own forward kinematics of that model (OpenSim
+is not needed): the model's heels on the ground where the walk's heels are, the pelvis origin where
+the .mot puts it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.opensim import read_mot
+from gaitexport.database import load_database
+from gaitexport.export import write_assets
+from gaitexport.export.rig import JOINTS, joint_local_transforms, world_positions
+from gaitexport.export.tables import GAIT2392_PELVIS_ORIGIN
+from gaitexport.osim_target import _custom_transform, read_osim_model, target_from_osim
+from gaitexport.pipeline import RunSettings, generate, record_of
+from gaitexport.retarget import Hypotheses, default_step_spacing
+
+from paths import DATA
+
+MODEL = DATA / "opensim-models" / "gait2392_millard2012muscle.osim"
+pytestmark = pytest.mark.skipif(not MODEL.is_file(), reason=f"OpenSim's Gait2392 model is not at {MODEL}")
+CHAIN = {"right": ("ground_pelvis", "hip_r", "knee_r", "ankle_r", "subtalar_r"),
+         "left": ("ground_pelvis", "hip_l", "knee_l", "ankle_l", "subtalar_l")}
+"""The joints from the ground to each calcaneus (its origin: the back of the heel)."""
+HEEL_TOLERANCE = 0.01
+
+
+def _heel(model, side: str, coordinates: dict[str, float]) -> np.ndarray:
+    """(3,) the calcaneus origin in the ground frame (OpenSim axes, Y up), metres."""
+    pose = np.eye(4)
+    for name in CHAIN[side]:
+        joint = model.joints[name]
+        pose = pose @ joint.parent_offset @ _custom_transform(model.source, joint.element, coordinates) \
+            @ np.linalg.inv(joint.child_offset)
+    return pose[:3, 3]
+
+
+@pytest.fixture(scope="module")
+def replay(tmp_path_factory):
+    model = read_osim_model(MODEL)
+    target, _ = target_from_osim(MODEL)
+    database = load_database(None)
+    step, spacing = default_step_spacing(database, target.skeleton)
+    walk = generate(database, target, Hypotheses(step=step, spacing=spacing), RunSettings(fps=60))
+    path = write_assets(walk, record_of(walk, database), tmp_path_factory.mktemp("mot") / "g", ["mot"])[0]
+    time, columns, _ = read_mot(path)
+    defaults = {c.get("name"): float(c.findtext("default_value", "0")) for c in model.joints["ground_pelvis"].element.iter("Coordinate")}
+    standing = {name: 0.0 for name in columns} | defaults  # Gait2392 stands on y = 0 at its default pose
+    sole = {side: _heel(model, side, standing)[1] for side in CHAIN}  # the heel's height above its sole
+    heels = {side: np.array([_heel(model, side, {n: float(v[k]) for n, v in columns.items()})[1] - sole[side]
+                             for k in range(len(time))]) for side in CHAIN}
+    ours = world_positions(*joint_local_transforms(walk))
+    return walk, model, columns, heels, ours
+
+
+def test_pelvis_origin_is_the_models(replay):
+    """The proportion the .mot writer uses is the model's own offset of its pelvis origin from its hips."""
+    _, model, _, _, _ = replay
+    hips = 0.5 * (model.joints["hip_r"].parent_offset[:3, 3] + model.joints["hip_l"].parent_offset[:3, 3])
+    target, _ = target_from_osim(MODEL)
+    origin = -hips[[0, 2, 1]] * [1.0, -1.0, 1.0]  # OpenSim (X, Y, Z) -> internal (x, -z, y)
+    np.testing.assert_allclose(GAIT2392_PELVIS_ORIGIN * target.skeleton.leg_length, origin, atol=2e-4)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_replayed_heels_are_on_the_ground_where_ours_are(replay, side):
+    walk, _, _, heels, ours = replay
+    letter = side[0].upper()
+    our_heel = ours[:, JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}/Heel{letter}"), 2]
+    grounded = our_heel < 2e-3  # the walk's heel on the ground: heel strike and flat foot
+    assert grounded.sum() >= 0.2 * len(grounded)
+    assert np.abs(heels[side][grounded]).max() <= HEEL_TOLERANCE, f"{np.abs(heels[side][grounded]).max() / 1e-2:.2f} cm"
+    assert heels[side].min() >= -HEEL_TOLERANCE  # never through the floor
