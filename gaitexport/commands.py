@@ -308,8 +308,8 @@ def _print_feet(feet: dict, out: TextIO) -> None:
     """The feet's figures of the animation written (:func:`gaitexport.pipeline.feet_of_animation`)."""
     for side in ("left", "right"):
         f = feet[side]
-        print(f"feet     {side}: stance drift {f['stance_drift_mm']:.2f} mm, sole gap in stance {f['sole_gap_mm']:.2f} mm, "
-              f"toe clearance in swing {f['toe_clearance_cm']:.2f} cm", file=out)
+        print(f"feet     {side}: stance drift {f['stance_drift_mm']:.2f} mm, sole gap in single support "
+              f"{f['sole_gap_mm']:.2f} mm, toe clearance in swing {f['toe_clearance_cm']:.2f} cm", file=out)
     print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm", file=out)
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from . import __version__
 from .capture import ReadOptions, capture_suffixes, read_trial
+from .capture.feet import foot_member
 from .capture.trial import MAX_TEXT_BYTES
 from .errors import DatabaseError, GaitExportError, InputError
 from .files import file_sha256, parse_json, read_regular_bytes, read_regular_text
@@ -371,6 +372,7 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict
         "speed_profile": speed_profile(cycle.poulaine, cycle.time),
         "provenance": {**provenance, "frames": list(cycle.frames), "filled_gaps": cycle.filled_gaps,
                        "joint_centres": cycle.methods},
+        **foot_member(cycle, PHASE_SAMPLES),
     }
 
 

@@ -1,5 +1,6 @@
 """Feet on the ground: the stance phases of a generated walk, its ankle targets with both feet
-planted in double support, and (:func:`plan_feet`) the foot segments and their ankle angles.
+planted in double support, the cycle's timing that follows, the foot segments, the pelvis's height
+and the ankle and toe angles that keep the feet on the ground, and the feet's figures.
 
 Events: a foot strikes the ground at the poulaine's characteristic point 2 (the foremost) and
 leaves it at point 4 (the hindmost): in the default database, point 2 falls within 0.03 of the
@@ -14,10 +15,20 @@ the difference fades out over :data:`SWING_BLEND` of the cycle of the swing that
 foot is free); the heights are the poulaine's.
 
 Timing: with the ankles planted, the pelvis travels in a cycle twice what the ankle travels back
-along its loop from its strike to the other foot's (:func:`planted_stride`), 0.82-0.88 of the
-captured stride (the captured ankle rolls over the heel and the toes: DESIGN.md, "Timing"). The
+along its loop from its strike to the other foot's (:func:`planted_stride`), 0.89 (the adult and
+child descriptors) to 1.07 (Lucy) of the stride the retargeting's timing gives (the captured ankle
+rolls over the heel and the toes: DESIGN.md, "Timing"). The
 cycle's duration is that stride over the hypothesis's speed, so that the mean speed is the
 hypothesis's (:func:`planted_timing`); a cadence hypothesis keeps its duration and the speed follows.
+
+The foot (:class:`Foot`): a rigid sole from the heel to the ball below the ankle, and the toes
+beyond the ball, which bend up where the ground stops them (:func:`toe_angles`). Its pitch over the
+cycle comes from the database's walks (their heel and toe markers, :mod:`gaitexport.capture.feet`),
+blended with the step's donors and weights (:func:`donor_pitch`); the pelvis's height is the lowest
+that keeps every foot above the ground and lets the support foot touch it at that pitch
+(:func:`root_heights`), and the ankle angles (:func:`foot_angles`, within :data:`ANKLE_RANGE_DEG`)
+put the stance foot on its heel, flat or on its ball, and the swing foot at the donors' pitch
+:data:`SWING_CLEARANCE` above the ground where it can.
 """
 
 from __future__ import annotations
@@ -28,12 +39,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from .database import Database
     from .descriptor import Target
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing", "SWING_BLEND",
-           "Foot", "feet_of", "plan_feet", "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "ankle_rotation", "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
+__all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing",
+           "SWING_BLEND", "Foot", "feet_of", "plan_feet", "toe_angles", "donor_pitch", "BALL_FRACTION",
+           "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "SWING_CLEARANCE", "ankle_rotation",
+           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
 
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
@@ -168,6 +182,12 @@ of stature."""
 HEEL_FRACTION = 0.2
 """The part of the foot's length behind the ankle (Winter 2009, Fig. 4.1: the ankle 0.039 of stature
 above the ground and about 0.03 ahead of the heel's back, of a 0.152 foot)."""
+BALL_FRACTION = 0.72
+"""Heel to the ball of the foot (the metatarsal heads, where the toes bend) / foot length: the rigid
+foot runs from the heel to the ball, the toes beyond it bend up at the ground (Gait2392: its mtp
+joint 0.18 m ahead of the calcaneus's back on a foot of about 0.25 m)."""
+_TOE_GRID = np.radians(np.arange(0.0, 80.0 + 1e-9, 0.1))
+"""Toe extension angles searched, radians."""
 ANKLE_RANGE_DEG = (-40.0, 30.0)
 """The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
 OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
@@ -197,9 +217,14 @@ class Foot:
         return np.array([-HEEL_FRACTION * self.length, 0.0, -self.height])
 
     @property
-    def toe(self) -> np.ndarray:
-        """(3,) the toe tip's sole point in the foot's frame, metres."""
-        return np.array([(1.0 - HEEL_FRACTION) * self.length, 0.0, -self.height])
+    def ball(self) -> np.ndarray:
+        """(3,) the ball's sole point in the foot's frame (where the toes bend), metres."""
+        return np.array([(BALL_FRACTION - HEEL_FRACTION) * self.length, 0.0, -self.height])
+
+    @property
+    def toes(self) -> np.ndarray:
+        """(3,) the toe tip from the ball, in the toes' frame (at toe angle 0: the sole's line), metres."""
+        return np.array([(1.0 - BALL_FRACTION) * self.length, 0.0, 0.0])
 
 
 def ankle_rotation(angles: np.ndarray) -> np.ndarray:
@@ -228,7 +253,7 @@ def _contact_range(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot) -> tuple[
     """Indices into the ankle-angle grid, per frame: the flattest angle that keeps the foot above the
     ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
     down) angles of the feasible range around it; (n,) int arrays."""
-    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.toe))
+    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.ball))
     feasible = lowest >= 0.0
     best = np.argmax(np.where(feasible, -np.abs(_pitch_grid(shank)), -np.inf), axis=1)
     none = ~feasible.any(axis=1)
@@ -245,13 +270,13 @@ _CHUNK = 256
 
 
 def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
-                early: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                early: np.ndarray, wanted: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The ankle angles of one foot that honour the ground.
 
     In stance the sole touches the ground: flat when the ankle stands at its height, else on the
     heel (``early``: from the strike to mid-stance) or on the toe (from mid-stance to the toe
-    off). In swing the foot's pitch in the world goes from the toe off's to the next strike's (a
-    smoothstep in time), and no part of it goes below the ground.
+    off). In swing the foot's pitch in the world is ``wanted`` (without it, it goes from the toe
+    off's to the next strike's, a smoothstep in time), and no part of it goes below the ground.
 
     Parameters
     ----------
@@ -261,7 +286,9 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
         World heights of the ankle, metres.
     foot : Foot
     stance, early : (n,) bool arrays
-        Frames in stance; and, of those, before mid-stance.
+        Frames in stance; and, of those, on the heel.
+    wanted : (n,) float array or None
+        The foot's pitch in the world to follow in swing, radians (:func:`donor_pitch`).
 
     Returns
     -------
@@ -273,10 +300,15 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
     best, low, high = (np.concatenate(column) for column in zip(*parts))
     chosen = np.where(stance, np.where(early, high, low), best)
     pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
-    swing = _swing_pitch(pitch, stance)
-    wanted = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
-                             for k in range(0, len(ankle_z), _CHUNK)])
-    chosen = np.where(stance, chosen, np.clip(wanted, low, high))
+    swing = _swing_pitch(pitch, stance) if wanted is None else wanted
+    nearest = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
+                              for k in range(0, len(ankle_z), _CHUNK)])
+    nearest = np.clip(nearest, low, high)
+    if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
+        heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
+        touching = np.where(early, np.where(heel_down, high, nearest), np.where(toe_down, low, nearest))
+        chosen = np.where(stance, touching, chosen)
+    chosen = np.where(stance, chosen, nearest)
     angles = _ANKLE_GRID[chosen]
     return angles, _pitch_at(shank, angles)
 
@@ -325,23 +357,123 @@ def feet_of(target: Target, ankle_height: float) -> dict[str, Foot]:
     return {side: Foot(given.get(side, FOOT_LENGTH_RATIO * legs[side]), ankle_height) for side in ("left", "right")}
 
 
+def _contact_weight(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) how much a side's stance foot holds the pelvis up at its pitch: 1 in single support, 0 in
+    swing, a smoothstep through each double support (so that the pelvis moves on without a jump as
+    the support passes from one foot to the other)."""
+    events = events_of(walk)
+    other = "right" if side == "left" else "left"
+    strike, off = events.times(side)
+    stance = (off - strike) % walk.duration
+    loading = (events.times(other)[1] - strike) % walk.duration  # to the other foot's toe off
+    unloading = (off - events.times(other)[0]) % walk.duration  # from the other foot's strike
+    since = np.mod(np.asarray(time, float) - strike, walk.duration)
+    within = since <= stance
+    rise = _smoothstep(since / max(loading, 1e-9)) if loading < stance else np.ones_like(since)
+    fall = _smoothstep((stance - since) / max(unloading, 1e-9)) if unloading < stance else np.ones_like(since)
+    return np.where(within, rise * fall, 0.0)
+
+
 def root_heights(walk: Motion) -> np.ndarray:
-    """(n_frames,) height of the pelvis centre above the ground, metres: the lowest at which each foot
-    in stance, its ankle within :data:`ANKLE_RANGE_DEG`, can stay above the ground (the support foot
-    then touches it: flat, or on its toes once the shank leans past the ankle's range)."""
+    """(n_frames,) height of the pelvis centre above the ground, metres.
+
+    The lowest at which every foot, its ankle within :data:`ANKLE_RANGE_DEG`, stays above the ground;
+    and, when the database gives the feet's pitch (:func:`donor_pitch`), at least the height at which
+    the support foot touches the ground at that pitch (as near as its ankle allows), weighed from one
+    foot to the other through each double support (:func:`_contact_weight`): the heel rises as the
+    donors' did. Without a pitch the support foot touches flat, or on its toes once the shank leans
+    past the ankle's range."""
     chain = walk.chain
-    needed = []
+    clear, touch = [], np.zeros(len(walk.time))
     for side in ("left", "right"):
         shank = shank_rotations(walk.angles, side)
         foot = walk.feet[side]
         ankle = getattr(chain, f"ankle_{side}")[:, 2]
-        parts = []
+        wanted = _wanted(walk, side)
+        weight = _contact_weight(walk.retargeted, walk.time, side)
         for k in range(0, len(ankle), _CHUNK):
-            zero = np.zeros(len(ankle[k:k + _CHUNK]))
-            lowest = np.minimum(_heights(shank[k:k + _CHUNK], zero, foot.heel), _heights(shank[k:k + _CHUNK], zero, foot.toe))
-            parts.append(-ankle[k:k + _CHUNK] - lowest.max(axis=1))
-        needed.append(np.concatenate(parts))
-    return np.maximum(*needed)
+            part = slice(k, k + _CHUNK)
+            zero = np.zeros(len(ankle[part]))
+            lowest = np.minimum(_heights(shank[part], zero, foot.heel), _heights(shank[part], zero, foot.ball))
+            clear.append(-ankle[part] - lowest.max(axis=1))
+            if wanted is not None:
+                nearest = np.argmin(np.abs(_pitch_grid(shank[part]) - wanted[part, None]), axis=1)
+                touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
+    frames = len(walk.time)
+    clear = np.concatenate(clear)
+    lowest_clear = np.maximum(clear[:frames], clear[frames:])
+    return lowest_clear if walk.foot_pitch is None else np.maximum(lowest_clear, touch)
+
+
+def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
+    """(PHASE_SAMPLES,) the foot's pitch in the world over the generated cycle (uniform grid of the
+    left loop's phase), radians, toe up positive: the database walks' pitches (their ``foot``
+    member) blended with the x axis's donors and weights (the step's, which give the loop its
+    phases), each donor's cycle warped piecewise linearly so that its characteristic points fall on
+    the loop's (point 2 the strike, point 4 the toe off); the donors without one are left out and the
+    weights of the others renormalised. None when no donor has one."""
+    from .poulaine import PHASE_SAMPLES
+
+    chosen = walk.chosen["x"]
+    donors = chosen.get("blend", [{"walk": chosen["walk"], "weight": 1.0}])
+    by_id = {w.id: w for w in database.walks}
+    grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
+    total, weight = np.zeros(PHASE_SAMPLES), 0.0
+    for donor in donors:
+        record = by_id[donor["walk"]].record
+        if "foot" not in record:
+            continue
+        warped = np.interp(grid, walk.loop_left.bounds, np.r_[record["model"]["phases"], 1.0])
+        total += donor["weight"] * np.interp(warped, grid, record["foot"]["pitch_rad"])
+        weight += donor["weight"]
+    return total / weight if weight > 0 else None
+
+
+def _wanted(walk: Motion, side: str) -> np.ndarray | None:
+    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one."""
+    if walk.foot_pitch is None:
+        return None
+    shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
+    phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+    return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+
+SWING_CLEARANCE = 0.015
+"""The clearance the swing foot keeps from the ground where its ankle is high enough, at mid-swing
+(a sine over the swing), metres: the toe's minimum clearance in walking, 1.3-1.6 cm (Winter 1992;
+Begg et al. 2007)."""
+
+
+def _swing_fraction(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) how far a side's foot is through its swing at the given times, from 0 at the toe off to 1 at
+    the strike; NaN in stance."""
+    strike, off = events_of(walk).times(side)
+    swing = (strike - off) % walk.duration
+    since = np.mod(np.asarray(time, float) - off, walk.duration)
+    return np.where(since < swing, since / swing, np.nan)
+
+
+def _swing_margin(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) the clearance a side's foot keeps from the ground: :data:`SWING_CLEARANCE` x sin(pi s) at the
+    fraction s of its swing, 0 in stance; metres."""
+    return np.nan_to_num(SWING_CLEARANCE * np.sin(np.pi * _swing_fraction(walk, time, side)))
+
+
+def toe_angles(walk: Motion) -> np.ndarray:
+    """(n_frames, 2) toe extension angles (at the ball, positive up), radians, columns right and left:
+    the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
+    foot is clear of it)."""
+    columns = []
+    cos, sin = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
+    for column, side in enumerate(("right", "left")):
+        foot = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+        ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
+                - _swing_margin(walk.retargeted, walk.time, side))
+        length = walk.feet[side].toes[0]
+        tip = ball[:, None] + length * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
+        clear = tip >= 0.0
+        columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
+    return np.stack(columns, axis=1)
 
 
 def plan_feet(walk: Motion) -> np.ndarray:
@@ -351,15 +483,20 @@ def plan_feet(walk: Motion) -> np.ndarray:
     columns = []
     for side in ("right", "left"):
         stance, early = _stance_of(walk.retargeted, walk.time, side)
-        ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2]
-        angles, _ = foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance, stance & early)
+        wanted = _wanted(walk, side)
+        if wanted is not None:  # heel down while the donors' foot is toe up, toes down once it pitches forward
+            early = wanted >= 0.0
+        margin = _swing_margin(walk.retargeted, walk.time, side)
+        ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
+        angles, _ = foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance, stance & early,
+                                wanted)
         columns.append(angles)
     return np.stack(columns, axis=1)
 
 
 MID_SWING = (0.25, 0.75)
-"""The part of each swing, as fractions of its frames, over which the toe clearance is its lowest
-height (the swing's ends touch the ground at the toe off and the strike)."""
+"""The part of each swing (fractions of its duration from the toe off) over which the toe clearance
+is the toe tip's lowest height (the swing's ends touch the ground at the toe off and the strike)."""
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -378,28 +515,30 @@ def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.
         Gives the stance phases at ``time``.
     time : (n,) float array, seconds
     points : dict
-        ``{"left" | "right": (ankle, heel, toe)}``, each (n, 3) float array, world positions in metres
-        (z up, ground at z = 0).
+        ``{"left" | "right": (ankle, heel, ball, toe)}``, each (n, 3) float array, world positions in
+        metres (z up, ground at z = 0); ``toe`` is the toe tip.
 
     Returns
     -------
     dict
         ``{"left" | "right": {"stance_drift_mm", "toe_clearance_cm", "sole_gap_mm"}, "max_penetration_mm"}``:
-        the largest horizontal travel of the ankle within one stance; the toe's lowest height in
-        mid-swing (:data:`MID_SWING`); the largest height of the foot's lowest sole point in stance;
-        the deepest any heel or toe goes below the ground (0 when none does).
+        the largest horizontal travel of the ankle within one stance; the toe tip's lowest height in
+        mid-swing (:data:`MID_SWING`); the largest height of the foot's lowest sole point (heel or
+        ball) while it alone supports the body (flat foot and heel rise); the deepest any heel, ball or
+        toe tip goes below the ground (0 when none does).
     """
     stance = dict(zip(("left", "right"), in_stance(walk, time)))
     result: dict[str, object] = {}
     deepest = 0.0
-    for side, (ankle, heel, toe) in points.items():
+    for side, (ankle, heel, ball, toe) in points.items():
         drift = max((float(np.ptp(ankle[a:b, :2], axis=0).max()) for a, b in _runs(stance[side])), default=0.0)
-        clearance = [toe[a + int(MID_SWING[0] * (b - a)):max(a + int(MID_SWING[1] * (b - a)), a + 1), 2].min()
-                     for a, b in _runs(~stance[side])]
-        lowest = np.minimum(heel[:, 2], toe[:, 2])
+        swing = _swing_fraction(walk, time, side)
+        mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
+        sole = np.minimum(heel[:, 2], ball[:, 2])
+        alone = stance[side] & ~stance["right" if side == "left" else "left"]
         result[side] = {"stance_drift_mm": drift / 1e-3,
-                        "toe_clearance_cm": float(min(clearance)) / 1e-2 if clearance else None,
-                        "sole_gap_mm": float(lowest[stance[side]].max()) / 1e-3 if stance[side].any() else None}
-        deepest = max(deepest, float(-lowest.min()))
+                        "toe_clearance_cm": float(toe[mid, 2].min()) / 1e-2 if mid.any() else None,
+                        "sole_gap_mm": float(sole[alone].max()) / 1e-3 if alone.any() else None}
+        deepest = max(deepest, float(-min(sole.min(), toe[:, 2].min())))
     result["max_penetration_mm"] = deepest / 1e-3
     return result

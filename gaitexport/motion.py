@@ -56,6 +56,10 @@ class Motion:
         The foot segments by side ("left", "right").
     ankle_angles : (n_frames, 2) float array, radians
         ankle_angle_r and ankle_angle_l (dorsiflexion positive), from :func:`gaitexport.feet.plan_feet`.
+    toe_angles : (n_frames, 2) float array, radians
+        Toe extension at the ball, right and left (:func:`gaitexport.feet.toe_angles`).
+    foot_pitch : (PHASE_SAMPLES,) float array, radians, or None
+        The feet's pitch over the cycle from the database (:func:`gaitexport.feet.donor_pitch`).
     travel : (n_frames, 3) float array, metres, or None
         For a loop (:func:`in_place`), the root's travel removed from :attr:`root`; None otherwise.
     """
@@ -71,6 +75,8 @@ class Motion:
     ik: IKResult
     feet: dict[str, Foot] = field(default_factory=dict)
     ankle_angles: np.ndarray | None = None
+    toe_angles: np.ndarray | None = None
+    foot_pitch: np.ndarray | None = None
     travel: np.ndarray | None = None
 
     @property

@@ -21,7 +21,7 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
-from .feet import feet_metrics, feet_of, plan_feet, planted_targets, planted_timing
+from .feet import donor_pitch, feet_metrics, feet_of, plan_feet, planted_targets, planted_timing, toe_angles
 from .ik import IKSettings, solve
 from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
@@ -136,9 +136,10 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     fps = (len(time) - 1) / result.duration if settings.loop else settings.fps
     angles = _closed(ik.angles, time) if settings.loop else ik.angles
     walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
-    walk.feet = feet_of(target, walk.ankle_height)
+    walk.feet, walk.foot_pitch = feet_of(target, walk.ankle_height), donor_pitch(database, result)
     walk.root = root_trajectory(walk)
     walk.ankle_angles = plan_feet(walk)
+    walk.toe_angles = toe_angles(walk)
     if settings.loop:
         walk.travel = in_place(walk)
     return walk
@@ -199,7 +200,7 @@ def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path])
             animated = write_gltf(walk, record, Path(scratch) / "walk.glb")[0]
         time, positions = joint_positions(animated)
     travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
-    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Toe"))
+    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Ball", "Toe"))
               for side, letter in (("left", "L"), ("right", "R"))}
     return feet_metrics(walk.retargeted, time, points)
 

@@ -14,7 +14,7 @@ LAYERS = [
     {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial"},
     {"files", "writing", "schema", "skeleton", "landmarks", "vtp", "gltf_read"},
     {"archive", "capture", "capture.labels"},
-    {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles"},
+    {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles", "capture.feet"},
     {"database", "descriptor"},
     {"measure", "osim_target", "retarget", "ik"},
     {"targets", "validate", "motion", "feet"},

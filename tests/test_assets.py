@@ -77,15 +77,15 @@ def test_usd_anim_query_and_ankles_match_forward_kinematics(assets, lucy_walk):
     rotations = {side: shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
                  for column, side in enumerate(("right", "left"))}
     for frame in range(len(walk.time)):
-        assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == len(JOINTS) == 11
+        assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == len(JOINTS) == 13
         transforms = query.ComputeJointSkelTransforms(frame)
         for side, letter in (("left", "L"), ("right", "R")):
             ankle = walk.root[frame] + getattr(chain, f"ankle_{side}")[frame]
-            toe = ankle + rotations[side][frame] @ walk.feet[side].toe
+            ball = ankle + rotations[side][frame] @ walk.feet[side].ball
             np.testing.assert_allclose(np.array(transforms[JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}")]
                                                 .ExtractTranslation()), ankle, atol=1e-5)
             np.testing.assert_allclose(np.array(transforms[JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}/"
-                                                                        f"Toe{letter}")].ExtractTranslation()), toe, atol=1e-5)
+                                                                        f"Ball{letter}")].ExtractTranslation()), ball, atol=1e-5)
 
 
 def test_usd_poulaines_hermite_and_bezier_are_the_model(assets, lucy_walk):

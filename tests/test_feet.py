@@ -3,8 +3,6 @@ walk continuous over cycles."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -72,21 +70,27 @@ def _foot_points(walk, side: str):
     rotation = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
     ankle = walk.root + getattr(walk.chain, f"ankle_{side}")
     foot = walk.feet[side]
-    return ankle + rotation @ foot.heel, ankle + rotation @ foot.toe
+    ball = ankle + rotation @ foot.ball
+    tip = ball + rotation @ ankle_rotation(walk.toe_angles[:, column]) @ foot.toes
+    return ankle + rotation @ foot.heel, ball, tip
 
 
 @pytest.mark.parametrize("name", TARGETS)
 def test_the_foot_honours_the_ground(database, name):
-    """No part of the foot below the ground; in stance its lowest point touches it (within 5 mm);
-    the ankle within Gait2392's range."""
+    """No part of the foot below the ground; in single support its lowest point touches it (within
+    5 mm), in double support within 25 mm (the heel lands within the first 5 % of stance: the trailing
+    foot, on its ball, holds the pelvis up until then); the ankle within Gait2392's range."""
     walk = _walk(database, name)
     assert np.degrees(walk.ankle_angles).min() >= -40.0 - 1e-9 and np.degrees(walk.ankle_angles).max() <= 30.0 + 1e-9
-    for side, stance in zip(("left", "right"), in_stance(walk.retargeted, walk.time)):
-        heel, toe = _foot_points(walk, side)
-        lowest = np.minimum(heel[:, 2], toe[:, 2])
-        assert lowest.min() >= -5e-3, f"{name} {side}: {lowest.min() / 1e-3:.1f} mm below the ground"
-        assert lowest[stance].max() <= 5e-3, f"{name} {side}: the stance foot {lowest[stance].max() / 1e-3:.1f} mm above"
-        assert toe[~stance, 2].max() > 0.01  # the swing lifts the toe
+    stances = dict(zip(("left", "right"), in_stance(walk.retargeted, walk.time)))
+    for side, other in (("left", "right"), ("right", "left")):
+        heel, ball, tip = _foot_points(walk, side)
+        lowest = np.minimum(heel[:, 2], ball[:, 2])
+        alone = stances[side] & ~stances[other]
+        assert min(lowest.min(), tip[:, 2].min()) >= -5e-3, f"{name} {side}: below the ground"
+        assert lowest[alone].max() <= 5e-3, f"{name} {side}: the support foot {lowest[alone].max() / 1e-3:.1f} mm above"
+        assert lowest[stances[side]].max() <= 25e-3, f"{name} {side}: {lowest[stances[side]].max() / 1e-3:.1f} mm above"
+        assert tip[~stances[side], 2].max() > 0.01  # the swing lifts the toe
 
 
 def _main(argv):
@@ -104,7 +108,7 @@ def _main(argv):
 @pytest.mark.parametrize("name", TARGETS)
 def test_main_command_reports_the_feet_of_the_written_animation(tmp_path, name):
     """The Done-when figures, from the glTF written: drift <= 5 mm, sole gap <= 5 mm, nothing more
-    than 5 mm below the ground, toe clearance > 0."""
+    than 5 mm below the ground, toe clearance in mid-swing between 0.5 and 2 cm."""
     hypotheses = ["--step", "35", "--spacing", "4"] if name.startswith("lucy") else []
     report = _main([str(FIXTURES / name), *hypotheses, "--fps", "30", "-o", str(tmp_path / "w"), "--format", "glb", "--json"])
     feet = report["feet"]
@@ -112,7 +116,7 @@ def test_main_command_reports_the_feet_of_the_written_animation(tmp_path, name):
     for side in ("left", "right"):
         assert feet[side]["stance_drift_mm"] <= DRIFT_MM
         assert feet[side]["sole_gap_mm"] <= 5.0
-        assert feet[side]["toe_clearance_cm"] > 0.0
+        assert 0.5 <= feet[side]["toe_clearance_cm"] <= 2.0
 
 
 def test_main_command_prints_the_feet(tmp_path):
@@ -126,15 +130,13 @@ def test_feet_metrics_see_a_sliding_foot():
 
     database = load_database(None)
     walk = _walk(database, "lucy.json")
-    points = {}
-    for side in ("left", "right"):
-        heel, toe = _foot_points(walk, side)
-        points[side] = (walk.root + getattr(walk.chain, f"ankle_{side}"), heel, toe)
+    points = {side: (walk.root + getattr(walk.chain, f"ankle_{side}"), *_foot_points(walk, side))
+              for side in ("left", "right")}
     clean = feet_metrics(walk.retargeted, walk.time, points)
-    ankle, heel, toe = points["left"]
+    ankle, heel, ball, tip = points["left"]
     moved = ankle + np.linspace(0.0, 0.01, len(ankle))[:, None] * [1.0, 0.0, 0.0] * len(ankle) / 20
-    sunk = toe - [0.0, 0.0, 0.008]
-    spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, sunk)})
+    sunk = tip - [0.0, 0.0, 0.008]
+    spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, ball, sunk)})
     assert clean["left"]["stance_drift_mm"] < 0.5 and spoiled["left"]["stance_drift_mm"] > 5.0
     assert clean["max_penetration_mm"] < 0.5 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=0.5)
 
@@ -162,3 +164,43 @@ def test_loop_refuses_cycles(tmp_path):
     err = io.StringIO()
     assert main([str(FIXTURES / "man1.json"), "--loop", "--cycles", "2", "-o", str(tmp_path / "w")], out=io.StringIO(), err=err) == 2
     assert err.getvalue().count("\n") == 1 and "--cycles" in err.getvalue()
+
+
+def test_database_walks_carry_their_foot_pitch(database):
+    """The C3D walks' heel-to-toe marker pitch: toe up at the strike, toe down past 40 deg about the toe off."""
+    with_foot = [w for w in database.walks if "foot" in w.record]
+    assert len(with_foot) >= 50
+    at_strike = []
+    for walk in with_foot:
+        pitch = np.degrees(walk.record["foot"]["pitch_rad"])
+        strike = int(round(100 * walk.record["parameters"]["foot_strike_phase"]))
+        at_strike.append(pitch[strike - 5:strike + 3].max())  # about the strike, toe up
+        assert at_strike[-1] > 3.0 and pitch.min() < -40.0 and pitch.max() < 40.0, walk.id
+    assert np.median(at_strike) > 15.0
+
+
+def test_the_feet_follow_the_donors_pitch(database):
+    """The retargeted pitch keeps the donors' shape (toe up at the strike, toe down at the toe off), and
+    the generated ankle stays within a human walk's range in stance (-25 to +20 deg)."""
+    walk = _walk(database, "man1.json")
+    phases = np.linspace(0.0, 1.0, len(walk.foot_pitch))
+    strike, off = walk.retargeted.loop_left.phases[[1, 3]]
+    assert np.degrees(np.interp(strike - 0.02, phases, walk.foot_pitch)) > 3.0
+    assert np.degrees(np.interp(off, phases, walk.foot_pitch)) < -25.0
+    stance = np.concatenate(in_stance(walk.retargeted, walk.time)[::-1])
+    angles = np.degrees(np.concatenate([walk.ankle_angles[:, 0], walk.ankle_angles[:, 1]]))
+    assert -25.0 <= angles[stance].min() and angles[stance].max() <= 20.0
+
+
+def test_without_foot_data_the_ground_still_decides(database):
+    """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
+    import copy
+
+    bare = copy.deepcopy(database)
+    for walk in bare.walks:
+        walk.record.pop("foot", None)
+    walk = _walk(bare, "man1.json")
+    assert walk.foot_pitch is None
+    for side in ("left", "right"):
+        heel, ball, tip = _foot_points(walk, side)
+        assert min(heel[:, 2].min(), ball[:, 2].min(), tip[:, 2].min()) >= -5e-3

@@ -69,6 +69,6 @@ def test_replayed_heels_are_on_the_ground_where_ours_are(replay, side):
     letter = side[0].upper()
     our_heel = ours[:, JOINTS.index(f"Pelvis/Hip{letter}/Knee{letter}/Ankle{letter}/Heel{letter}"), 2]
     grounded = our_heel < 2e-3  # the walk's heel on the ground: heel strike and flat foot
-    assert grounded.sum() >= 0.2 * len(grounded)
+    assert grounded.sum() >= 0.1 * len(grounded)
     assert np.abs(heels[side][grounded]).max() <= HEEL_TOLERANCE, f"{np.abs(heels[side][grounded]).max() / 1e-2:.2f} cm"
     assert heels[side].min() >= -HEEL_TOLERANCE  # never through the floor

@@ -4,7 +4,7 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
 (X, Y, Z) = (y, z, x); positions and rotations are converted here, and quaternions written
 [x, y, z, w]. Scene roots:
 
-* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL -> HeelL, ToeL, ... R); its extras hold the
+* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL -> HeelL, BallL -> ToeL, ... R); its extras hold the
   hypothesis record (exact, as JSON text: pygltflib drops empty lists and nulls), a readable
   summary of it, and the joint angles in radians (Blender imports node extras as custom
   properties);
@@ -34,7 +34,14 @@ from ..errors import ExportError, InputError
 from ..files import parse_json
 from ..motion import Motion
 from ..writing import atomic_write_bytes
-from .rig import JOINTS, ground_quad, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import (
+    JOINTS,
+    ground_quad,
+    joint_local_transforms,
+    rest_local_transforms,
+    rest_world_transforms,
+    segment_shapes,
+)
 
 __all__ = ["write_gltf", "read_record", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
 
@@ -111,7 +118,7 @@ def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
 
 
 def _bind_world(walk: Motion) -> np.ndarray:
-    """(11, 4, 4) rest-pose world transforms of the joints in glTF axes."""
+    """(13, 4, 4) rest-pose world transforms of the joints in glTF axes."""
     change = np.eye(4)
     change[:3, :3] = TO_GLTF
     return change @ rest_world_transforms(walk) @ change.T

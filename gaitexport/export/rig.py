@@ -3,7 +3,8 @@
 Joints (parents before children)::
 
     Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
-            Pelvis/HipL/KneeL/AnkleL/HeelL, Pelvis/HipL/KneeL/AnkleL/ToeL, ... R
+            Pelvis/HipL/KneeL/AnkleL/HeelL, Pelvis/HipL/KneeL/AnkleL/BallL,
+            Pelvis/HipL/KneeL/AnkleL/BallL/ToeL, ... R
 
 Local transforms, internal axes (x forward, y left, z up), metres:
 
@@ -14,8 +15,9 @@ Local transforms, internal axes (x forward, y left, z up), metres:
 * Knee: translation (0, 0, -femur) in the thigh, rotation = knee flexion;
 * Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle angle (plantar/dorsiflexion
   about the shank's -y axis, :func:`gaitexport.feet.ankle_rotation`);
-* Heel, Toe: the foot's sole points (:class:`gaitexport.feet.Foot`) in the ankle's frame, no
-  rotation (end joints: the foot segment runs from the heel to the toe tip).
+* Heel: the heel's sole point (:class:`gaitexport.feet.Foot`) in the ankle's frame, no rotation
+  (an end joint); Ball: the ball of the foot in the ankle's frame, rotation = the toes' extension
+  (:func:`gaitexport.feet.toe_angles`); Toe: the toe tip in the ball's frame (an end joint).
 
 The rest pose is the reference stance standing on the ground, the ankle angles 0.
 """
@@ -34,12 +36,12 @@ __all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_wo
 JOINTS = [
     "Pelvis",
     "Pelvis/HipL", "Pelvis/HipL/KneeL", "Pelvis/HipL/KneeL/AnkleL",
-    "Pelvis/HipL/KneeL/AnkleL/HeelL", "Pelvis/HipL/KneeL/AnkleL/ToeL",
+    "Pelvis/HipL/KneeL/AnkleL/HeelL", "Pelvis/HipL/KneeL/AnkleL/BallL", "Pelvis/HipL/KneeL/AnkleL/BallL/ToeL",
     "Pelvis/HipR", "Pelvis/HipR/KneeR", "Pelvis/HipR/KneeR/AnkleR",
-    "Pelvis/HipR/KneeR/AnkleR/HeelR", "Pelvis/HipR/KneeR/AnkleR/ToeR",
+    "Pelvis/HipR/KneeR/AnkleR/HeelR", "Pelvis/HipR/KneeR/AnkleR/BallR", "Pelvis/HipR/KneeR/AnkleR/BallR/ToeR",
 ]
-_SIDE_OFFSET = {"L": 1, "R": 6}
-"""Index in :data:`JOINTS` of each side's hip; its knee, ankle, heel and toe follow."""
+_SIDE_OFFSET = {"L": 1, "R": 7}
+"""Index in :data:`JOINTS` of each side's hip; its knee, ankle, heel, ball and toe follow."""
 
 
 def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
@@ -49,7 +51,8 @@ def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
     return result
 
 
-def _local(angles: np.ndarray, ankles: np.ndarray, root: np.ndarray, walk: Motion) -> tuple[np.ndarray, np.ndarray]:
+def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.ndarray,
+           walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     skeleton = walk.target.skeleton
     n = len(angles)
     translations = np.zeros((n, len(JOINTS), 3))
@@ -66,26 +69,28 @@ def _local(angles: np.ndarray, ankles: np.ndarray, root: np.ndarray, walk: Motio
         translations[:, offset + 2] = [0.0, 0.0, -tibia]
         rotations[:, offset + 2] = ankle_rotation(ankles[:, column])
         translations[:, offset + 3] = walk.feet[side].heel
-        translations[:, offset + 4] = walk.feet[side].toe
+        translations[:, offset + 4] = walk.feet[side].ball
+        rotations[:, offset + 4] = ankle_rotation(toes[:, column])
+        translations[:, offset + 5] = walk.feet[side].toes
     return translations, rotations
 
 
 def joint_local_transforms(walk: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame and joint: translations (n_frames, 11, 3), metres, and rotations (n_frames, 11, 3, 3)."""
-    return _local(walk.angles, walk.ankle_angles, walk.root, walk)
+    """Per frame and joint: translations (n_frames, 13, 3), metres, and rotations (n_frames, 13, 3, 3)."""
+    return _local(walk.angles, walk.ankle_angles, walk.toe_angles, walk.root, walk)
 
 
 def rest_local_transforms(walk: Motion) -> np.ndarray:
-    """(11, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
+    """(13, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
     rest = walk.target.skeleton.rest_angles()[None, :]
-    translations, rotations = _local(rest, np.zeros((1, 2)), walk.rest_root()[None, :], walk)
+    translations, rotations = _local(rest, np.zeros((1, 2)), np.zeros((1, 2)), walk.rest_root()[None, :], walk)
     matrices = np.tile(np.eye(4), (len(JOINTS), 1, 1))
     matrices[:, :3, :3], matrices[:, :3, 3] = rotations[0], translations[0]
     return matrices
 
 
 def rest_world_transforms(walk: Motion) -> np.ndarray:
-    """(11, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
+    """(13, 4, 4) skeleton-space (world) transforms of the joints at the rest pose, internal axes."""
     local = rest_local_transforms(walk)
     world = np.empty_like(local)
     for index, joint in enumerate(JOINTS):  # parents come before children
@@ -95,8 +100,8 @@ def rest_world_transforms(walk: Motion) -> np.ndarray:
 
 
 def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-    """(n_frames, 11, 3) world positions of the joints from their local transforms ((n, 11, 3) metres,
-    (n, 11, 3, 3)), parents before children as in :data:`JOINTS`."""
+    """(n_frames, 13, 3) world positions of the joints from their local transforms ((n, 13, 3) metres,
+    (n, 13, 3, 3)), parents before children as in :data:`JOINTS`."""
     positions = np.empty_like(translations)
     orientations = np.empty_like(rotations)
     for index, joint in enumerate(JOINTS):
@@ -104,7 +109,8 @@ def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarr
             positions[:, index], orientations[:, index] = translations[:, index], rotations[:, index]
             continue
         parent = JOINTS.index(joint.rsplit("/", 1)[0])
-        positions[:, index] = positions[:, parent] + np.einsum("nij,nj->ni", orientations[:, parent], translations[:, index])
+        offset = np.einsum("nij,nj->ni", orientations[:, parent], translations[:, index])
+        positions[:, index] = positions[:, parent] + offset
         orientations[:, index] = orientations[:, parent] @ rotations[:, index]
     return positions
 
@@ -139,8 +145,9 @@ def segment_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]
 
 
 def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """A box for the pelvis, cylinders for the femora and tibiae, and a box for each foot (heel to toe,
-    sole to ankle, 0.36 of its length wide: Winter's proportions, 0.055 / 0.152 of stature)."""
+    """A box for the pelvis, cylinders for the femora and tibiae, a box for each foot (heel to ball,
+    sole to ankle, 0.36 of its length wide: Winter's proportions, 0.055 / 0.152 of stature) and one for
+    its toes (ball to tip)."""
     skeleton = walk.target.skeleton
     leg = skeleton.leg_length
     radius = 0.025 * leg
@@ -150,9 +157,14 @@ def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarr
         shapes.append((f"Femur{side}", f"Pelvis/Hip{side}", *_cylinder(femur, radius)))
         shapes.append((f"Tibia{side}", f"Pelvis/Hip{side}/Knee{side}", *_cylinder(tibia, 0.8 * radius)))
         foot = walk.feet["left" if side == "L" else "right"]
-        vertices, faces = _box(np.array([foot.length, 0.36 * foot.length, foot.height]))
-        centre = 0.5 * (foot.heel + foot.toe) + [0.0, 0.0, 0.5 * foot.height]
-        shapes.append((f"Foot{side}", f"Pelvis/Hip{side}/Knee{side}/Ankle{side}", vertices + centre, faces))
+        ankle = f"Pelvis/Hip{side}/Knee{side}/Ankle{side}"
+        width = 0.36 * foot.length
+        vertices, faces = _box(np.array([foot.ball[0] - foot.heel[0], width, foot.height]))
+        centre = 0.5 * (foot.heel + foot.ball) + [0.0, 0.0, 0.5 * foot.height]
+        shapes.append((f"Foot{side}", ankle, vertices + centre, faces))
+        vertices, faces = _box(np.array([foot.toes[0], width, 0.4 * foot.height]))
+        centre = [0.5 * foot.toes[0], 0.0, 0.2 * foot.height]
+        shapes.append((f"Toes{side}", f"{ankle}/Ball{side}", vertices + centre, faces))
     return shapes
 
 

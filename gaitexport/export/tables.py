@@ -6,8 +6,8 @@
 translations ``pelvis_tx``/``ty``/``tz`` in metres in OpenSim's axes (X forward, Y up, Z right)
 of Gait2392's pelvis origin, which lies :data:`GAIT2392_PELVIS_ORIGIN` (a proportion of the leg)
 from the hip centres' mid-point in the pelvis's frame. ``.csv``: time (s), the 11 angles and the
-two ankle angles (deg), the root (m), both ankles relative to the pelvis centre (m), and the heels
-and toe tips in the world (m), internal axes.
+two ankle angles (deg), the root (m), both ankles relative to the pelvis centre (m), and the heels,
+balls and toe tips in the world (m), internal axes.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
             columns[f"ankle_{side}_{name}_m"] = ankle[:, axis]
     positions = world_positions(*joint_local_transforms(walk))
     for side, letter in (("left", "L"), ("right", "R")):
-        for point in ("heel", "toe"):
+        for point in ("heel", "ball", "toe"):
             index = next(k for k, joint in enumerate(JOINTS) if joint.endswith(f"/{point.title()}{letter}"))
             for axis, name in enumerate("xyz"):
                 columns[f"{point}_{side}_{name}_m"] = positions[:, index, axis]

@@ -4,7 +4,7 @@ Layout::
 
     /Walk                 SkelRoot; gaitexport:* attributes (the hypothesis record)
       Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
-                          Pelvis/HipL/KneeL/AnkleL/HeelL, .../AnkleL/ToeL, ... R (export/rig.py)
+                          Pelvis/HipL/KneeL/AnkleL/HeelL, .../AnkleL/BallL, .../BallL/ToeL, ... R (export/rig.py)
         Animation         translations, rotations, scales at every frame
       Bones/*             bone shapes (the feet included), each rigidly bound to its joint
       Ground              the ground plane, z = 0, under the walk
@@ -36,7 +36,14 @@ from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
 from ..skeleton import N_DOF
-from .rig import JOINTS, ground_quad, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import (
+    JOINTS,
+    ground_quad,
+    joint_local_transforms,
+    rest_local_transforms,
+    rest_world_transforms,
+    segment_shapes,
+)
 
 __all__ = ["write_usd", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
 
