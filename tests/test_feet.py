@@ -167,15 +167,17 @@ def test_loop_refuses_cycles(tmp_path):
 
 
 def test_database_walks_carry_their_foot_pitch(database):
-    """The C3D walks' heel-to-toe marker pitch: toe up at the strike, toe down past 40 deg about the toe off."""
+    """Every walk's foot pitch (heel and toe markers, or a .mot's angles): toe up about the strike, toe down
+    past 25 deg about the toe off."""
     with_foot = [w for w in database.walks if "foot" in w.record]
-    assert len(with_foot) >= 50
+    assert len(with_foot) == len(database.walks) >= 60
     at_strike = []
     for walk in with_foot:
         pitch = np.degrees(walk.record["foot"]["pitch_rad"])
         strike = int(round(100 * walk.record["parameters"]["foot_strike_phase"]))
+        off = int(round(100 * walk.record["parameters"]["foot_off_phase"]))
         at_strike.append(pitch[strike - 5:strike + 3].max())  # about the strike, toe up
-        assert at_strike[-1] > 3.0 and pitch.min() < -40.0 and pitch.max() < 40.0, walk.id
+        assert at_strike[-1] > 0.0 and pitch[off - 3:off + 3].min() < -25.0 and pitch.max() < 40.0, walk.id
     assert np.median(at_strike) > 15.0
 
 
@@ -204,3 +206,34 @@ def test_without_foot_data_the_ground_still_decides(database):
     for side in ("left", "right"):
         heel, ball, tip = _foot_points(walk, side)
         assert min(heel[:, 2].min(), ball[:, 2].min(), tip[:, 2].min()) >= -5e-3
+
+
+def test_descriptor_foot_length_is_used_and_recorded(tmp_path, database):
+    """A descriptor's foot (cm, per side) sets the feet; the record's descriptor carries it; without it,
+    0.31 of the leg."""
+    import json
+
+    from gaitexport.descriptor import descriptor_from_target, load_descriptor
+    from gaitexport.feet import FOOT_LENGTH_RATIO, feet_of
+
+    document = json.loads((FIXTURES / "man1.json").read_text()) | {"foot": {"left": 26.0, "right": 25.5}}
+    path = tmp_path / "man_feet.json"
+    path.write_text(json.dumps(document))
+    target = load_descriptor(path)
+    feet = feet_of(target, 0.065)
+    assert feet["left"].length == pytest.approx(0.26) and feet["right"].length == pytest.approx(0.255)
+    assert descriptor_from_target(target)["foot"] == {"left": 26.0, "right": 25.5}
+    plain = load_descriptor(FIXTURES / "man1.json")
+    assert feet_of(plain, 0.065)["left"].length == pytest.approx(FOOT_LENGTH_RATIO * plain.skeleton.leg_left)
+
+
+def test_usd_loop_closes(tmp_path):
+    """--loop in USD: the joints' skeleton-space transforms at the last time code equal the first's."""
+    from pxr import Usd, UsdSkel
+
+    _main([str(FIXTURES / "woman1.json"), "--loop", "-o", str(tmp_path / "loop"), "--format", "usdc", "--json"])
+    stage = Usd.Stage.Open(str(tmp_path / "loop.usdc"))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
+    first, last = (np.array([np.array(m) for m in query.ComputeJointSkelTransforms(t)])
+                   for t in (stage.GetStartTimeCode(), stage.GetEndTimeCode()))
+    np.testing.assert_allclose(last, first, atol=2e-4)

@@ -1,12 +1,17 @@
 """The foot's pitch over a captured gait cycle, for the database (a walk's ``foot`` member).
 
-From the heel and toe markers of a C3D file (the label maps' ``heel`` and ``toe`` landmarks:
-Plug-in Gait's ``LHEE``/``LTOE``, OpenSim's ``LCAL``/``LMT2``, ...): the pitch of the heel-to-toe
-line against the horizontal, toe up positive, at every sample of the cycle, less its median over
-the flat-foot part of stance (0.15 to 0.40 of the way from the foot strike to the toe off), since
-the two markers sit at different heights on the foot. The vertical is the lab axis along which the
-pelvis is farthest above the ankles (as for the cycles). Files of other formats, and cycles where a
-marker is unseen for more than :data:`MAX_UNSEEN` of the samples, have none.
+* From the heel and toe markers of a C3D file (the label maps' ``heel`` and ``toe`` landmarks:
+  Plug-in Gait's ``LHEE``/``LTOE``, OpenSim's ``LCAL``/``LMT2``, ...): the pitch of the heel-to-toe
+  line against the horizontal, toe up positive. The vertical is the lab axis along which the
+  pelvis is farthest above the ankles (as for the cycles).
+* From an OpenSim ``.mot`` table's recorded ``ankle_angle_l``/``_r``: the sum of the sagittal
+  rotations from the ground to the foot (``pelvis_tilt + hip_flexion + knee_angle + ankle_angle``,
+  all about the same axis in Gait2392's conventions; hip adduction and rotation left out).
+
+Either at every sample of the cycle, less its median over the flat-foot part of stance
+(:data:`FLAT_FOOT`), since the markers sit at different heights on the foot and a model's foot
+frame need not be level at 0. Other formats, and cycles where a marker is unseen for more than
+:data:`MAX_UNSEEN` of the samples, have none.
 """
 
 from __future__ import annotations
@@ -66,11 +71,42 @@ def foot_member(cycle: Cycle, samples: int) -> dict[str, Any]:
 
 
 def _foot(cycle: Cycle, samples: int) -> dict[str, Any] | None:
+    path = Path(cycle.source)
+    suffix = path.suffix.lower()
+    found = _marker_pitch(cycle, path) if suffix == ".c3d" else _mot_pitch(cycle, path) if suffix == ".mot" else None
+    if found is None:
+        return None
+    pitch, names = found
+    phases = np.linspace(0.0, 1.0, samples)
+    pitch = np.interp(phases, np.linspace(0.0, 1.0, len(pitch)), pitch)
+    stance = (cycle.foot_off - cycle.foot_strike) % 1.0
+    flat = np.mod(cycle.foot_strike + stance * np.linspace(*FLAT_FOOT, 25), 1.0)
+    pitch = pitch - float(np.median(np.interp(flat, phases, pitch)))
+    return {"pitch_rad": pitch.tolist(), "markers": names}
+
+
+def _mot_pitch(cycle: Cycle, path: Path) -> tuple[np.ndarray, list[str]] | None:
+    """(n,) the foot's sagittal pitch at the cycle's samples of a periodic .mot table, and the columns used."""
+    from .opensim import read_mot
+
+    s = cycle.side[0]
+    names = ["pelvis_tilt", f"hip_flexion_{s}", f"knee_angle_{s}", f"ankle_angle_{s}"]
+    time, columns, _ = read_mot(path)
+    if f"ankle_angle_{s}" not in columns or len(time) < 3:
+        return None
+    step = float(np.median(np.diff(time)))
+    uniform = np.arange(time[0], time[-1] + 0.5 * step, step)  # as the reader resamples an uneven table
+    pitch = np.interp(uniform, time, sum(columns[name] for name in names))
+    period = len(pitch) - 1  # the last row is the next cycle's first
+    start, stop = cycle.frames
+    stop = stop if stop > start else stop + period
+    return pitch[np.arange(start, stop + 1) % period], [f"{names[-1]} (+ {', '.join(names[:-1])})"]
+
+
+def _marker_pitch(cycle: Cycle, path: Path) -> tuple[np.ndarray, list[str]] | None:
+    """(n,) the heel-to-toe marker line's pitch at the cycle's frames of a C3D file, and the markers."""
     from .labels import builtin_maps, resolve
 
-    path = Path(cycle.source)
-    if path.suffix.lower() != ".c3d":
-        return None
     stat = path.stat()
     loaded = _markers(path, stat.st_size, stat.st_mtime_ns)
     if loaded is None:
@@ -86,11 +122,4 @@ def _foot(cycle: Cycle, samples: int) -> dict[str, Any] | None:
     line = trial.markers[toe][start:stop + 1] - trial.markers[heel][start:stop + 1]
     rise = line @ up
     pitch = _interpolated(np.arctan2(rise, np.linalg.norm(line - np.outer(rise, up), axis=1)))
-    if pitch is None:
-        return None
-    phases = np.linspace(0.0, 1.0, samples)
-    pitch = np.interp(phases, np.linspace(0.0, 1.0, len(pitch)), pitch)
-    stance = (cycle.foot_off - cycle.foot_strike) % 1.0
-    flat = np.mod(cycle.foot_strike + stance * np.linspace(*FLAT_FOOT, 25), 1.0)
-    pitch = pitch - float(np.median(np.interp(flat, phases, pitch)))
-    return {"pitch_rad": pitch.tolist(), "markers": [heel, toe]}
+    return None if pitch is None else (pitch, [heel, toe])
