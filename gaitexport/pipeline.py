@@ -1,5 +1,5 @@
-"""One run of the method: hypotheses (SI) -> retarget -> timing -> inverse kinematics -> the record
--> the writers.
+"""One run of the method: hypotheses (SI) -> retarget -> timing -> inverse kinematics -> the root and
+the feet -> the record -> the writers.
 
 The main command, ``reproduce`` and ``sweep`` all run through here; units are SI (the command line
 converts its centimetres and degrees before calling). A run is set by :class:`RunSettings` (frame
@@ -115,7 +115,9 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses,
              settings: RunSettings | None = None) -> Motion:
-    """Retarget, time, solve and place a walk (SI units throughout).
+    """Retarget, time, solve and place a walk (SI units throughout): the ankles planted in double support
+    and the duration from the planted stride (:mod:`gaitexport.feet`), the 11-DOF solve, the root, then
+    the feet (their pitch from the database, the ankle and toe angles that keep them on the ground).
 
     Raises
     ------

@@ -92,14 +92,18 @@ def _mot_pitch(cycle: Cycle, path: Path) -> tuple[np.ndarray, list[str]] | None:
     s = cycle.side[0]
     names = ["pelvis_tilt", f"hip_flexion_{s}", f"knee_angle_{s}", f"ankle_angle_{s}"]
     time, columns, _ = read_mot(path)
-    if f"ankle_angle_{s}" not in columns or len(time) < 3:
+    if not all(name in columns for name in names):
         return None
-    step = float(np.median(np.diff(time)))
-    uniform = np.arange(time[0], time[-1] + 0.5 * step, step)  # as the reader resamples an uneven table
-    pitch = np.interp(uniform, time, sum(columns[name] for name in names))
+    pitch = sum(columns[name] for name in names)
+    steps = np.diff(time)
+    step = float(np.median(steps))
+    if not np.allclose(steps, step, rtol=1e-3):  # resampled as the reader does (its rows are the cycle's frames)
+        pitch = np.interp(np.arange(time[0], time[-1] + 0.5 * step, step), time, pitch)
     period = len(pitch) - 1  # the last row is the next cycle's first
     start, stop = cycle.frames
     stop = stop if stop > start else stop + period
+    if not (np.isfinite(pitch).all() and 0 <= start < period):
+        return None
     return pitch[np.arange(start, stop + 1) % period], [f"{names[-1]} (+ {', '.join(names[:-1])})"]
 
 
@@ -122,4 +126,4 @@ def _marker_pitch(cycle: Cycle, path: Path) -> tuple[np.ndarray, list[str]] | No
     line = trial.markers[toe][start:stop + 1] - trial.markers[heel][start:stop + 1]
     rise = line @ up
     pitch = _interpolated(np.arctan2(rise, np.linalg.norm(line - np.outer(rise, up), axis=1)))
-    return None if pitch is None else (pitch, [heel, toe])
+    return None if pitch is None or not np.isfinite(pitch).all() else (pitch, [heel, toe])
