@@ -270,13 +270,15 @@ _CHUNK = 256
 
 
 def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
-                early: np.ndarray, wanted: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
     """The ankle angles of one foot that honour the ground.
 
     In stance the sole touches the ground: flat when the ankle stands at its height, else on the
-    heel (``early``: from the strike to mid-stance) or on the toe (from mid-stance to the toe
-    off). In swing the foot's pitch in the world is ``wanted`` (without it, it goes from the toe
-    off's to the next strike's, a smoothstep in time), and no part of it goes below the ground.
+    heel (``early``) or on the ball; with ``wanted``, only where the ankle's range lets the heel or
+    the ball reach the ground (else the foot keeps the wanted pitch, just above it). In swing the
+    foot's pitch in the world is ``wanted`` (without it, it goes from the toe off's to the next
+    strike's, a smoothstep in time); no part of the sole goes below the ground (``ankle_z`` may be
+    lowered by a clearance to keep).
 
     Parameters
     ----------
@@ -286,15 +288,15 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
         World heights of the ankle, metres.
     foot : Foot
     stance, early : (n,) bool arrays
-        Frames in stance; and, of those, on the heel.
+        Frames in stance; and, of those, on the heel (from the strike to mid-stance without ``wanted``;
+        while the wanted pitch is toe up with it).
     wanted : (n,) float array or None
         The foot's pitch in the world to follow in swing, radians (:func:`donor_pitch`).
 
     Returns
     -------
-    angles : (n,) float array, radians
-    pitch : (n,) float array, radians
-        The foot's pitch in the world (toe up positive).
+    (n,) float array
+        The ankle angles, radians.
     """
     parts = [_contact_range(shank[k:k + _CHUNK], ankle_z[k:k + _CHUNK], foot) for k in range(0, len(ankle_z), _CHUNK)]
     best, low, high = (np.concatenate(column) for column in zip(*parts))
@@ -309,8 +311,7 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
         touching = np.where(early, np.where(heel_down, high, nearest), np.where(toe_down, low, nearest))
         chosen = np.where(stance, touching, chosen)
     chosen = np.where(stance, chosen, nearest)
-    angles = _ANKLE_GRID[chosen]
-    return angles, _pitch_at(shank, angles)
+    return _ANKLE_GRID[chosen]
 
 
 def _pitch_at(shank: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -488,9 +489,8 @@ def plan_feet(walk: Motion) -> np.ndarray:
             early = wanted >= 0.0
         margin = _swing_margin(walk.retargeted, walk.time, side)
         ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
-        angles, _ = foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance, stance & early,
-                                wanted)
-        columns.append(angles)
+        columns.append(foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance,
+                                   stance & early, wanted))
     return np.stack(columns, axis=1)
 
 
@@ -505,8 +505,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
-                 ) -> dict[str, object]:
+def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.ndarray, ...]]) -> dict[str, object]:
     """How well the feet keep to the ground, from their positions in an animation.
 
     Parameters
