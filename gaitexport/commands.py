@@ -364,7 +364,8 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         speed=args.speed,
     )
     existing = {path for path in prefix.parent.glob(f"{prefix.name}*")} if prefix.parent.is_dir() else set()
-    done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend),
+    done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend,
+                                                         loop=args.loop),
                prefix, formats)
     clock.lap("walk and assets")
     warnings = plausibility_warnings(done.walk, database) + _playback_warnings(args.fps, formats)
@@ -374,11 +375,13 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     report = _report(done.walk, done.record, done.outputs, notes)
     report["warnings"] = warnings
     report["replaced"] = [str(path) for path in done.outputs if path in existing]
+    report["feet"] = done.feet
     if args.json:
         json.dump(report, out, indent=1)
         out.write("\n")
     elif not args.quiet:
         _print_report(report, out)
+        _print_feet(done.feet, out)
     return 0
 
 
@@ -408,6 +411,15 @@ def _playback_warnings(fps: float, formats: list[str]) -> list[str]:
         return []
     return [f"the USD is written at {fps:g} fps; Blender plays a USD at its scene's {BLENDER_FPS:g} fps whatever "
             f"the file says, so there the walk runs {BLENDER_FPS / fps:.2f} times its speed (use --fps 24 for Blender)"]
+
+
+def _print_feet(feet: dict, out: TextIO) -> None:
+    """The feet's figures of the animation written (:func:`gaitexport.pipeline.feet_of_animation`)."""
+    for side in ("left", "right"):
+        f = feet[side]
+        print(f"feet     {side}: stance drift {f['stance_drift_mm']:.2f} mm, sole gap in single support "
+              f"{f['sole_gap_mm']:.2f} mm, toe clearance in swing {f['toe_clearance_cm']:.2f} cm", file=out)
+    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm", file=out)
 
 
 def _formats(text: str) -> list[str]:

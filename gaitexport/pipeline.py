@@ -1,5 +1,5 @@
-"""One run of the method: hypotheses (SI) -> retarget -> timing -> inverse kinematics -> the record
--> the writers.
+"""One run of the method: hypotheses (SI) -> retarget -> timing -> inverse kinematics -> the root and
+the feet -> the record -> the writers.
 
 The main command, ``reproduce`` and ``sweep`` all run through here; units are SI (the command line
 converts its centimetres and degrees before calling). A run is set by :class:`RunSettings` (frame
@@ -11,7 +11,8 @@ carries.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import tempfile
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,15 +21,16 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
+from .feet import donor_pitch, feet_metrics, feet_of, plan_feet, planted_targets, planted_timing, toe_angles
 from .ik import IKSettings, solve
-from .motion import DEFAULT_FPS, Motion, root_trajectory
+from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
 from .units import CM, MM
 
 if TYPE_CHECKING:
     from .database import Database
 
-__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "FPS_RANGE", "CYCLES_RANGE",
+__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
            "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
 
 FPS_RANGE = (1.0, 1000.0)
@@ -57,6 +59,9 @@ class RunSettings:
     placement : {"segments", "cycle"}
         How the average speed profile places the ankle along the curve.
     solver : IKSettings
+    loop : bool
+        One cycle, loopable, in place: its frames span the cycle exactly (the frame rate the nearest
+        that does) and the root's travel is removed (:func:`gaitexport.motion.in_place`).
     """
 
     fps: float = DEFAULT_FPS
@@ -64,6 +69,7 @@ class RunSettings:
     blend: int = DEFAULT_BLEND
     placement: str = "segments"
     solver: IKSettings = field(default_factory=IKSettings)
+    loop: bool = False
 
     def check(self) -> None:
         """Raise HypothesisError for a frame rate or a cycle count outside :data:`FPS_RANGE`, :data:`CYCLES_RANGE`."""
@@ -73,19 +79,24 @@ class RunSettings:
         if not (isinstance(self.cycles, int) and CYCLES_RANGE[0] <= self.cycles <= CYCLES_RANGE[1]):
             raise HypothesisError("-", "cycles", f"{self.cycles} cycles is outside {CYCLES_RANGE[0]}-{CYCLES_RANGE[1]}",
                                   "give a number of cycles within it")
+        if self.loop and self.cycles != 1:
+            raise HypothesisError("-", "cycles", f"a loop is one cycle, not {self.cycles}", "drop --cycles or --loop")
 
 
 @dataclass(frozen=True)
 class Run:
-    """What a run made: the walk, its record and the assets written (none when none were asked)."""
+    """What a run made: the walk, its record, the assets written (none when none were asked) and how
+    its feet keep to the ground in the animation written (:func:`feet_of_animation`)."""
 
     walk: Motion
     record: dict[str, Any]
     outputs: list[Path]
+    feet: dict[str, Any] | None = None
 
 
 def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
-    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle.
+    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle
+    (for a loop, exactly: the frames are ``duration / round(duration x fps)`` apart).
 
     Raises
     ------
@@ -97,12 +108,16 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
         raise HypothesisError("-", "fps", f"at {settings.fps:g} fps the {duration:.3f} s cycle has "
                               f"{frames_per_cycle} frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
                               f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
+    if settings.loop:
+        return np.arange(frames_per_cycle + 1) * (duration / frames_per_cycle)
     return np.arange(frames_per_cycle * settings.cycles + 1) / settings.fps
 
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses,
              settings: RunSettings | None = None) -> Motion:
-    """Retarget, time, solve and place a walk (SI units throughout).
+    """Retarget, time, solve and place a walk (SI units throughout): the ankles planted in double support
+    and the duration from the planted stride (:mod:`gaitexport.feet`), the 11-DOF solve, the root, then
+    the feet (their pitch from the database, the ankle and toe angles that keep them on the ground).
 
     Raises
     ------
@@ -110,17 +125,37 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     """
     settings = settings or RunSettings()
     settings.check()
-    result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
+    result = planted_timing(retarget(database, target.skeleton, hypotheses, blend=settings.blend,
+                                     placement=settings.placement))
     time = _frame_times(result.duration, settings)
-    left, right = result.ankles_at(time)
+    warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
+    left, right = planted_targets(result, np.r_[time[1:warm + 1] - result.duration, time])
     ik = solve(target.skeleton, left, right, settings.solver)
+    ik = replace(ik, **{name: getattr(ik, name)[warm:] for name in _PER_FRAME}) if warm else ik
     if not np.isfinite(ik.angles).all():
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
                          "check the hypotheses; this is a bug if they are plausible")
-    walk = Motion(target, result.hypotheses, result, settings.fps, settings.cycles, time, ik.angles,
-                  np.zeros((len(time), 3)), ik)
+    fps = (len(time) - 1) / result.duration if settings.loop else settings.fps
+    angles = _closed(ik.angles, time) if settings.loop else ik.angles
+    walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
+    walk.feet, walk.foot_pitch = feet_of(target, walk.ankle_height), donor_pitch(database, result)
     walk.root = root_trajectory(walk)
+    walk.ankle_angles = plan_feet(walk)
+    walk.toe_angles = toe_angles(walk)
+    if settings.loop:
+        walk.travel = in_place(walk)
     return walk
+
+
+_PER_FRAME = ("angles", "error", "iterations", "damping", "limits_active", "converged")
+"""The per-frame arrays of an :class:`gaitexport.ik.IKResult`."""
+
+
+def _closed(angles: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """(n_frames, 11) angles of a loop whose last frame equals its first: the solver's difference between
+    the two (its secondary tasks depend on the path: about 1.4 deg between a cold first frame and the
+    cycle's end, under 0.3 deg after a cycle of warm-up) spread evenly in time."""
+    return angles + np.outer(time / time[-1], angles[0] - angles[-1])
 
 
 def record_of(walk: Motion, database: Database) -> dict[str, Any]:
@@ -138,7 +173,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         corrections=result.corrections,
         timing={"duration_s": result.duration, "how": result.timing, "speed_donors": result.speed_donors,
                 "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
-                "frames": len(walk.time)},
+                "frames": len(walk.time), "loop": walk.travel is not None},
         solver=walk.ik.settings.to_record(),
         metrics={"ik_max_error_mm": walk.ik.max_error / MM, "reach_margin_cm": result.reach_margin / CM,
                  "double_support": [list(pair) for pair in result.double_support]},
@@ -154,7 +189,27 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
     walk = generate(database, target, hypotheses, settings)
     record = record_of(walk, database)
     outputs = write_assets(walk, record, prefix, formats) if prefix is not None and formats else []
-    return Run(walk, record, outputs)
+    return Run(walk, record, outputs, feet_of_animation(walk, record, outputs))
+
+
+def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
+    """:func:`gaitexport.feet.feet_metrics` of the joints' positions in the glTF asset written (the
+    first of ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer
+    makes in a scratch folder."""
+    from .export.gltf import GLTF_SUFFIXES, joint_positions, write_gltf
+
+    # a user's character has its own joints (its written file is checked by its own tests): the feet
+    # are then judged on our rig's animation of the same walk
+    written = [] if walk.target.rig is not None else outputs
+    animated = next((path for path in written if path.suffix.lower() in GLTF_SUFFIXES), None)
+    with tempfile.TemporaryDirectory(prefix="gaitexport-feet-") as scratch:
+        if animated is None:
+            animated = write_gltf(walk, record, Path(scratch) / "walk.glb")[0]
+        time, positions = joint_positions(animated)
+    travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
+    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Ball", "Toe"))
+              for side, letter in (("left", "L"), ("right", "R"))}
+    return feet_metrics(walk.retargeted, time, points)
 
 
 def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, source: str | Path) -> tuple[Motion, float]:
@@ -187,7 +242,7 @@ def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, sour
     t, timing = record["target"], record["timing"]
     target = target_from_document(t["descriptor"], t["source"], t["source_sha256"])
     settings = RunSettings(fps=timing["fps"], cycles=timing["cycles"], solver=IKSettings.from_record(record["solver"], str(source)),
-                           **record["retargeting"])
+                           loop=timing.get("loop", False), **record["retargeting"])
     walk = generate(database, target, Hypotheses(**record_hypotheses(record)), settings)
     difference = float(np.abs(walk.angles - archived).max()) if walk.angles.shape == archived.shape else math.inf
     if not difference <= REPRODUCE_TOLERANCE:

@@ -123,7 +123,8 @@ def _check_legs(walk, positions: dict[str, np.ndarray], axes: np.ndarray) -> Non
     """The rig's ankles (relative to its hips' mid-point, in its forward/left/up axes) on the generated
     poulaine within 1 mm at every frame; its hips on the walk's root; its knees bent forward."""
     centre = 0.5 * (positions["hip_left"] + positions["hip_right"])
-    target_left, target_right = walk.retargeted.ankles_at(walk.time)
+    chain = walk.chain  # the solved ankles: the poulaines with the stance ankle planted (gaitexport.feet)
+    target_left, target_right = chain.ankle_left, chain.ankle_right
     for side, target in (("left", target_left), ("right", target_right)):
         relative = (positions[f"ankle_{side}"] - centre) @ axes.T
         assert np.abs(relative - target).max() < ANKLE_TOL, np.abs(relative - target).max()

@@ -4,12 +4,13 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
 (X, Y, Z) = (y, z, x); positions and rotations are converted here, and quaternions written
 [x, y, z, w]. Scene roots:
 
-* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL, ... R); its extras hold the
+* ``Walk``: the joint hierarchy (Pelvis -> HipL -> KneeL -> AnkleL -> HeelL, BallL -> ToeL, ... R); its extras hold the
   hypothesis record (exact, as JSON text: pygltflib drops empty lists and nulls), a readable
   summary of it, and the joint angles in radians (Blender imports node extras as custom
   properties);
 * ``Bones``: the generated bone shapes, one skinned mesh, each vertex bound to one joint
   (weight 1), a scene root as glTF requires;
+* ``Ground``: the ground plane (y = 0) under the walk, two triangles;
 * ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
   LINE_STRIP meshes, and two target nodes that travel the exact Hermite loops by CUBICSPLINE
   animation, the right one half a cycle after the left (keys at the characteristic points and
@@ -33,9 +34,16 @@ from ..errors import ExportError, InputError
 from ..files import parse_json
 from ..motion import Motion
 from ..writing import atomic_write_bytes
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import (
+    JOINTS,
+    ground_quad,
+    joint_local_transforms,
+    rest_local_transforms,
+    rest_world_transforms,
+    segment_shapes,
+)
 
-__all__ = ["write_gltf", "read_record", "GLTF_SUFFIXES", "TO_GLTF"]
+__all__ = ["write_gltf", "read_record", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -110,7 +118,7 @@ def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
 
 
 def _bind_world(walk: Motion) -> np.ndarray:
-    """(7, 4, 4) rest-pose world transforms of the joints in glTF axes."""
+    """(13, 4, 4) rest-pose world transforms of the joints in glTF axes."""
     change = np.eye(4)
     change[:3, :3] = TO_GLTF
     return change @ rest_world_transforms(walk) @ change.T
@@ -149,6 +157,18 @@ def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
     ibm = buffer.add(np.ascontiguousarray(inverse.transpose(0, 2, 1)), "MAT4")
     gltf.skins.append(g.Skin(name="Skeleton", joints=joint_nodes, skeleton=joint_nodes[0], inverseBindMatrices=ibm))
     gltf.nodes.append(g.Node(name="Bones", mesh=len(gltf.meshes) - 1, skin=len(gltf.skins) - 1))
+    return len(gltf.nodes) - 1
+
+
+def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
+    import pygltflib as g
+
+    corners = _positions(ground_quad(walk))
+    indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)  # counter-clockwise seen from above (TO_GLTF is a rotation)
+    primitive = g.Primitive(attributes=g.Attributes(POSITION=buffer.add(corners, "VEC3", g.ARRAY_BUFFER, bounds=True)),
+                            indices=buffer.add(indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER), mode=g.TRIANGLES)
+    gltf.meshes.append(g.Mesh(name="Ground", primitives=[primitive]))
+    gltf.nodes.append(g.Node(name="Ground", mesh=len(gltf.meshes) - 1))
     return len(gltf.nodes) - 1
 
 
@@ -219,9 +239,10 @@ def build_gltf(walk: Motion, record: dict[str, Any]):
     buffer = _Buffer(gltf)
     joint_nodes = _rig_nodes(gltf, walk, record)
     bones = _bones(gltf, buffer, walk, joint_nodes)
+    ground = _ground(gltf, buffer, walk)
     group, targets = _poulaines(gltf, buffer, walk)
     _animation(gltf, buffer, walk, joint_nodes, group, targets)
-    gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, group]))
+    gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, ground, group]))
     gltf.scene = 0
     while len(buffer.data) % 4:
         buffer.data.append(0)
@@ -272,3 +293,56 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
         raise InputError(path, "/nodes/0/extras/gaitexport:joint_angles", "not a table of numbers",
                          "give an asset made by gaitexport, unedited") from None
     return parse_json(extras["gaitexport:record"], path, "a hypothesis record", InputError), angles
+
+
+def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
+    """An accessor of FLOAT components as an (count, width) float array."""
+    accessor = gltf.accessors[index]
+    view = gltf.bufferViews[accessor.bufferView]
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
+    data = np.frombuffer(blob, np.float32, accessor.count * width, view.byteOffset + (accessor.byteOffset or 0))
+    return data.reshape(accessor.count, width).astype(float)
+
+
+def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The world positions of the joints an asset written by :func:`write_gltf` animates, evaluated
+    from its nodes and its animation's samplers at their key times (the walk's frames).
+
+    Returns
+    -------
+    times : (n,) float array, seconds
+    positions : dict of str to (n, 3) float arrays
+        Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
+    """
+    import pygltflib as g
+
+    path = Path(path)
+    gltf = g.GLTF2().load(str(path))
+    if path.suffix.lower() == ".glb":
+        blob = gltf.binary_blob()
+    else:
+        blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
+    animation = gltf.animations[0]
+    times = None
+    tracks: dict[tuple[int, str], np.ndarray] = {}
+    for channel in animation.channels:
+        sampler = animation.samplers[channel.sampler]
+        if sampler.interpolation != g.ANIM_LINEAR:
+            continue
+        times = _decoded(gltf, blob, sampler.input)[:, 0]
+        tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
+    joints = gltf.skins[0].joints
+    parent = {child: node for node in joints for child in (gltf.nodes[node].children or [])}
+    n = len(times)
+    world: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for node in joints:  # parents come before children
+        entry = gltf.nodes[node]
+        translation = tracks.get((node, "translation"), np.tile(entry.translation or [0.0, 0.0, 0.0], (n, 1)))
+        quaternion = tracks.get((node, "rotation"), np.tile(entry.rotation or [0.0, 0.0, 0.0, 1.0], (n, 1)))
+        rotation = Rotation.from_quat(quaternion).as_matrix()
+        if node in parent and parent[node] in world:
+            origin, orientation = world[parent[node]]
+            world[node] = (origin + np.einsum("nij,nj->ni", orientation, translation), orientation @ rotation)
+        else:
+            world[node] = (translation, rotation)
+    return times, {gltf.nodes[node].name: world[node][0] @ TO_GLTF for node in joints}

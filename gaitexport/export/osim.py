@@ -49,6 +49,7 @@ from ..osim_target import MAX_OSIM_BYTES, read_osim_model
 from ..resources import DATA_DIR
 from ..writing import atomic_write_bytes, atomic_write_text
 from .events import KINDS, SIDES, gait_events
+from .tables import GAIT2392_PELVIS_ORIGIN
 
 __all__ = ["write_osim", "write_events", "model_document", "TEMPLATE", "GAIT2392_FEMUR", "GAIT2392_TIBIA",
            "GAIT2392_HIP_SPACING", "EVENT_COLUMNS"]
@@ -128,10 +129,14 @@ def _hinge_knees(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
                 axis.find("coordinates").text = ""
 
 
-def _centre_pelvis(joints: dict[str, ElementTree.Element]) -> None:
-    """The pelvis joint's child frame at the centre between the hips (the chain's root)."""
+def _centre_pelvis(joints: dict[str, ElementTree.Element], leg: float) -> None:
+    """The pelvis joint's child frame where the .mot puts the pelvis (:func:`gaitexport.export.tables.pelvis_origin`):
+    Gait2392's pelvis origin from the centre between the hips, in proportion to the leg, so that the
+    same .mot drives this model and a Gait2392 of the target's size alike."""
     hips = [_vector(_frame(joints[f"hip_{side}"], "socket_parent_frame"), "translation") for side in ("r", "l")]
-    _frame(joints["ground_pelvis"], "socket_child_frame").find("translation").text = _numbers(0.5 * (hips[0] + hips[1]))
+    origin = GAIT2392_PELVIS_ORIGIN * leg  # internal axes (x forward, y left, z up) -> OpenSim's (x, y up, z right)
+    child = 0.5 * (hips[0] + hips[1]) + np.array([origin[0], origin[2], -origin[1]])
+    _frame(joints["ground_pelvis"], "socket_child_frame").find("translation").text = _numbers(child)
 
 
 def _set_defaults(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
@@ -149,7 +154,7 @@ def _set_defaults(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
 def _credit(model: ElementTree.Element, walk: Motion) -> None:
     credits = model.find("credits")
     credits.text = (f"Scaled by gaitexport {__version__} to {walk.target.skeleton.name} (femur, tibia, hip spacing), "
-                    "the knee made a hinge of fixed length, the pelvis joint centred between the hips, the muscles "
+                    "the knee made a hinge of fixed length, the pelvis joint where the .mot puts it, the muscles "
                     "removed. Gait2392: " + (credits.text or ""))
 
 
@@ -162,7 +167,7 @@ def model_document(walk: Motion) -> bytes:
     _scale_frames(model, scales)
     joints = {joint.get("name"): joint for joint in model.iterfind("JointSet/objects/*")}
     _hinge_knees(joints, walk)
-    _centre_pelvis(joints)
+    _centre_pelvis(joints, walk.target.skeleton.leg_length)
     _set_defaults(joints, walk)
     _credit(model, walk)
     model.set("name", re.sub(r"[\\*+\s/]+", "_", walk.target.skeleton.name).strip("_") or "target")
@@ -171,7 +176,8 @@ def model_document(walk: Motion) -> bytes:
 
 
 def _input_model(walk: Motion) -> bytes:
-    """The target's own .osim, its pelvis joint's child frame moved to the centre between its hips.
+    """The target's own .osim, its pelvis joint's child frame moved to where the .mot puts the pelvis
+    (from the centre between its hips, see :func:`_centre_pelvis`).
 
     Raises
     ------
@@ -199,7 +205,8 @@ def _input_model(walk: Motion) -> bytes:
     if frame is None or frame.find("translation") is None:
         raise ExportError(source, "JointSet", f"no joint from the ground to the pelvis ({pelvis}) with a child "
                           "offset frame", "give an OpenSim 4 model whose pelvis joint has a PhysicalOffsetFrame")
-    frame.find("translation").text = _numbers(in_pelvis)
+    origin = GAIT2392_PELVIS_ORIGIN * walk.target.skeleton.leg_length  # as _centre_pelvis: where the .mot puts it
+    frame.find("translation").text = _numbers(in_pelvis + np.array([origin[0], origin[2], -origin[1]]))
     return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 

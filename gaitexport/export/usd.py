@@ -3,9 +3,11 @@
 Layout::
 
     /Walk                 SkelRoot; gaitexport:* attributes (the hypothesis record)
-      Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL, ... R
+      Skeleton            joints Pelvis, Pelvis/HipL, Pelvis/HipL/KneeL, Pelvis/HipL/KneeL/AnkleL,
+                          Pelvis/HipL/KneeL/AnkleL/HeelL, .../AnkleL/BallL, .../BallL/ToeL, ... R (export/rig.py)
         Animation         translations, rotations, scales at every frame
-      Bones/*             generated bone shapes, each rigidly bound to its joint
+      Bones/*             bone shapes (the feet included), each rigidly bound to its joint
+      Ground              the ground plane, z = 0, under the walk
       Poulaines           Xform following the pelvis centre (translates, does not rotate)
         LeftHermite, RightHermite    HermiteCurves: the exact model, one 2-point curve per segment
         LeftBezier, RightBezier      BasisCurves (cubic Bezier): the same curves, displayable
@@ -22,6 +24,8 @@ from __future__ import annotations
 import json
 import os
 import struct
+import subprocess
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -34,7 +38,14 @@ from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
 from ..skeleton import N_DOF
-from .rig import JOINTS, joint_local_transforms, rest_local_transforms, rest_world_transforms, segment_shapes
+from .rig import (
+    JOINTS,
+    ground_quad,
+    joint_local_transforms,
+    rest_local_transforms,
+    rest_world_transforms,
+    segment_shapes,
+)
 
 __all__ = ["write_usd", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
 
@@ -96,6 +107,17 @@ def _bones(stage, walk: Motion, skeleton, world: np.ndarray) -> None:
         binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([JOINTS.index(joint)]))
         binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
         binding.CreateGeomBindTransformAttr(_matrix(np.eye(4)))
+
+
+def _ground(stage, walk: Motion) -> None:
+    from pxr import UsdGeom, Vt
+
+    corners = ground_quad(walk)
+    mesh = UsdGeom.Mesh.Define(stage, "/Walk/Ground")
+    mesh.CreatePointsAttr(Vt.Vec3fArray(corners.tolist()))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4]))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray([0, 1, 2, 3]))
+    mesh.CreateExtentAttr(Vt.Vec3fArray([corners.min(axis=0).tolist(), corners.max(axis=0).tolist()]))
 
 
 def _poulaines(stage, walk: Motion) -> None:
@@ -174,6 +196,7 @@ def build_stage(walk: Motion, record: dict[str, Any]):
     stage.SetDefaultPrim(root.GetPrim())
     skeleton, world = _skeleton(stage, walk)
     _bones(stage, walk, skeleton, world)
+    _ground(stage, walk)
     _poulaines(stage, walk)
     _record_attributes(root.GetPrim(), record, walk)
     stage.GetRootLayer().customLayerData = {"gaitexport:record": json.dumps(record, sort_keys=True)}
@@ -233,15 +256,16 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     """The record (JSON of ``gaitexport:record``) and joint angles ((n_frames, 11), radians) of a USD asset.
 
     Only the asset's own root layer is opened (no sublayer, reference or payload it names is
-    read), after the file is checked to be a regular file of bounded size.
+    read), after the file is checked to be a regular file of bounded size; and it is opened in a
+    child process with bounded memory and time (:data:`RECORD_MEMORY_BYTES`, :data:`RECORD_SECONDS`):
+    a damaged binary layer can make USD's reader allocate from a corrupt count (4.5 GB seen) or
+    crash, and neither may reach the command line.
 
     Raises
     ------
     InputError
         Not readable as USD, or without a record.
     """
-    from pxr import Sdf, Tf
-
     data = read_regular_bytes(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
     if path.suffix.lower() == ".usda":
         try:
@@ -249,31 +273,45 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
         except UnicodeDecodeError as exc:
             raise InputError(path, "-", f"not UTF-8 text (byte {exc.start})", "give an intact asset") from None
     try:
-        text, angles = _record_values(Sdf.Layer.OpenAsAnonymous(str(path)))
-    except (Tf.ErrorException, UnicodeDecodeError, ValueError, TypeError, RuntimeError):
-        # a damaged layer: pxr's messages may hold the file's undecodable bytes, so none is shown
-        raise InputError(path, "-", "not a readable USD layer", "give an intact asset") from None
-    if text is None or angles is None:
+        done = subprocess.run([sys.executable, "-I", "-c", _READ_RECORD, str(path), str(RECORD_MEMORY_BYTES)],
+                              capture_output=True, timeout=RECORD_SECONDS, check=False)
+    except subprocess.TimeoutExpired:
+        raise InputError(path, "-", f"USD's reader did not finish within {RECORD_SECONDS:g} s",
+                         "give an intact asset") from None
+    if done.returncode != 0:  # a damaged layer: USD's messages may hold the file's bytes, so none is shown
+        raise InputError(path, "-", "not a readable USD layer", "give an intact asset")
+    found = parse_json(done.stdout, path, "a hypothesis record", InputError)
+    text, angles = found.get("record"), found.get("angles")
+    if not isinstance(text, str) or angles is None:
         raise InputError(path, "gaitexport:record", "no hypothesis record in the asset", "give an asset made by gaitexport")
     try:
         angles = np.asarray(angles, dtype=float).reshape(-1, N_DOF)
-    except ValueError:
+    except (TypeError, ValueError):
         raise InputError(path, "gaitexport:joint_angles", f"{np.size(angles)} values are not rows of {N_DOF} "
                          "angles", "give an asset made by gaitexport, unedited") from None
     return parse_json(text, path, "a hypothesis record", InputError), angles
 
 
-def _record_values(layer: Any) -> tuple[str | None, Any]:
-    """The record's JSON and the joint angles' values in a layer's default prim (None where absent)."""
-    from pxr import Sdf
-
-    if layer is None or not Sdf.Path.IsValidIdentifier(layer.defaultPrim):
-        return None, None
+RECORD_MEMORY_BYTES = 2 << 30
+"""Address space of the child process that opens an asset's USD layer (2 GiB: an intact asset needs
+about 80 MB resident, USD's own start-up more address space)."""
+RECORD_SECONDS = 60.0
+"""Time the child process may take to open an asset's USD layer."""
+_READ_RECORD = """
+import json, resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[2]), int(sys.argv[2])))
+from pxr import Sdf
+layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
+found = {}
+if layer is not None and Sdf.Path.IsValidIdentifier(layer.defaultPrim):
     prim = layer.GetPrimAtPath(Sdf.Path.absoluteRootPath.AppendChild(layer.defaultPrim))
-    if prim is None:
-        return None, None
-    text, angles = (prim.attributes.get(name) for name in ("gaitexport:record", "gaitexport:joint_angles"))
-    text = text.default if text is not None else None
-    angles = angles.default if angles is not None else None
-    return (text if isinstance(text, str) else None), (list(angles) if angles is not None else None)
+    if prim is not None:
+        for key, name in (("record", "gaitexport:record"), ("angles", "gaitexport:joint_angles")):
+            spec = prim.attributes.get(name)
+            value = spec.default if spec is not None else None
+            found[key] = value if key == "record" and isinstance(value, str) else (
+                [float(v) for v in value] if key == "angles" and value is not None else None)
+sys.stdout.write(json.dumps(found))
+"""
+"""What the child process runs: the record's JSON and the angles of the layer's default prim."""
 

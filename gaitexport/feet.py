@@ -1,0 +1,543 @@
+"""Feet on the ground: the stance phases of a generated walk, its ankle targets with both feet
+planted in double support, the cycle's timing that follows, the foot segments, the pelvis's height
+and the ankle and toe angles that keep the feet on the ground, and the feet's figures.
+
+Events: a foot strikes the ground at the poulaine's characteristic point 2 (the foremost) and
+leaves it at point 4 (the hindmost): in the default database, point 2 falls within 0.03 of the
+cycle of the walks' recorded foot strikes and point 4 within 0.02 of their toe offs. A foot is in
+stance while its ankle is between the two along its loop.
+
+Double support: the two ankles' poulaines, replayed as they are, move apart by 3 cm (Lucy) to
+4 cm (an adult) during double support (the captured trailing ankle rolls forward over its toes),
+so that both cannot stay planted. The trailing ankle's target is therefore carried with the
+leading one from the leading foot's strike to its own toe off (their horizontal offset held), and
+the difference fades out over :data:`SWING_BLEND` of the cycle of the swing that follows (the swing
+foot is free); the heights are the poulaine's.
+
+Timing: with the ankles planted, the pelvis travels in a cycle twice what the ankle travels back
+along its loop from its strike to the other foot's (:func:`planted_stride`), 0.89 (the adult and
+child descriptors) to 1.07 (Lucy) of the stride the retargeting's timing gives (the captured ankle
+rolls over the heel and the toes: DESIGN.md, "Timing"). The
+cycle's duration is that stride over the hypothesis's speed, so that the mean speed is the
+hypothesis's (:func:`planted_timing`); a cadence hypothesis keeps its duration and the speed follows.
+
+The foot (:class:`Foot`): a rigid sole from the heel to the ball below the ankle, and the toes
+beyond the ball, which bend up where the ground stops them (:func:`toe_angles`). Its pitch over the
+cycle comes from the database's walks (their heel and toe markers, :mod:`gaitexport.capture.feet`),
+blended with the step's donors and weights (:func:`donor_pitch`); the pelvis's height is the lowest
+that keeps every foot above the ground and lets the support foot touch it at that pitch
+(:func:`root_heights`), and the ankle angles (:func:`foot_angles`, within :data:`ANKLE_RANGE_DEG`)
+put the stance foot on its heel, flat or on its ball, and the swing foot at the donors' pitch
+:data:`SWING_CLEARANCE` above the ground where it can.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .database import Database
+    from .descriptor import Target
+    from .motion import Motion
+    from .retarget import Retargeted
+
+__all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing",
+           "SWING_BLEND", "Foot", "feet_of", "plan_feet", "toe_angles", "donor_pitch", "BALL_FRACTION",
+           "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "SWING_CLEARANCE", "ankle_rotation",
+           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
+
+SWING_BLEND = 0.15
+"""Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
+_EVENT_GRID = 4000
+"""Samples of one cycle on which the event times are found."""
+
+
+@dataclass(frozen=True)
+class Events:
+    """The left foot's events in one cycle (the right's are half a cycle earlier).
+
+    Attributes
+    ----------
+    strike, off : float
+        Loop phases of the foot strike (point 2) and the toe off (point 4).
+    strike_time, off_time : float
+        Seconds from the cycle's start (point 1) at which the left ankle reaches them.
+    duration : float
+        The cycle, seconds.
+    """
+
+    strike: float
+    off: float
+    strike_time: float
+    off_time: float
+    duration: float
+
+    def times(self, side: str) -> tuple[float, float]:
+        """Strike and off times of a side ("left" or "right") within one cycle, seconds in [0, duration)."""
+        shift = 0.0 if side == "left" else 0.5 * self.duration
+        return (self.strike_time - shift) % self.duration, (self.off_time - shift) % self.duration
+
+
+def events_of(walk: Retargeted) -> Events:
+    """The stance events of a retargeted walk, from its poulaine's characteristic points."""
+    strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
+    grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+    phase = walk.phases_at(grid)
+    return Events(strike, off, float(np.interp(strike, phase, grid)), float(np.interp(off, phase, grid)), walk.duration)
+
+
+def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each foot is in stance at the given times: left and right (n,) bool arrays."""
+    (left, _), (right, _) = (_stance_of(walk, time, side) for side in ("left", "right"))
+    return left, right
+
+
+def _stance_of(walk: Retargeted, time: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) bool arrays: a side's foot in stance at the given times, and in its first half (heel down)."""
+    events = events_of(walk)
+    strike, off = events.times(side)
+    since = np.mod(np.asarray(time, float) - strike, walk.duration)
+    length = (off - strike) % walk.duration
+    return since <= length, since < 0.5 * length
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _carried(walk: Retargeted, events: Events, time: np.ndarray, trailing: str) -> np.ndarray:
+    """(n, 3) shift of the ``trailing`` side's target that carries it with the other ankle in double
+    support, fading out after its toe off (metres; z is 0)."""
+    leading = "right" if trailing == "left" else "left"
+    strike = events.times(leading)[0]
+    off = events.times(trailing)[1]
+    overlap = (off - strike) % walk.duration
+    if overlap >= 0.5 * walk.duration:  # no double support: the trailing foot leaves before the other strikes
+        return np.zeros((len(time), 3))
+    since = np.mod(time - strike, walk.duration)
+    start = time - since
+
+    def shift(at: np.ndarray) -> np.ndarray:
+        lead_now, trail_now = (_side(walk.ankles_at(at), s) for s in (leading, trailing))
+        lead_start, trail_start = (_side(walk.ankles_at(start), s) for s in (leading, trailing))
+        return (lead_now - lead_start) - (trail_now - trail_start)
+
+    within = since <= overlap
+    fading = np.clip(since - overlap, 0.0, None) / (SWING_BLEND * walk.duration)
+    result = shift(np.where(within, time, start + overlap)) * (1.0 - _smoothstep(fading))[:, None]
+    result[:, 2] = 0.0
+    return result
+
+
+def _side(pair: tuple[np.ndarray, np.ndarray], side: str) -> np.ndarray:
+    return pair[0] if side == "left" else pair[1]
+
+
+def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ankle targets of the inverse kinematics: the poulaines at the given times, the trailing
+    ankle carried with the leading one in double support (see the module docstring).
+
+    Parameters
+    ----------
+    walk : Retargeted
+    time : (n,) float array, seconds
+
+    Returns
+    -------
+    left, right : (n, 3) float arrays, metres, pelvis-centred frame
+    """
+    time = np.asarray(time, float)
+    events = events_of(walk)
+    left, right = walk.ankles_at(time)
+    return left + _carried(walk, events, time, "left"), right + _carried(walk, events, time, "right")
+
+
+def planted_stride(walk: Retargeted) -> float:
+    """The pelvis's travel over one cycle with the ankles planted, metres: twice the x travel of
+    the left target from its strike to the right foot's strike (the right side is the left's
+    mirror, half a cycle later)."""
+    events = events_of(walk)
+    start = np.array([events.strike_time, events.strike_time + 0.5 * walk.duration])
+    left, _ = planted_targets(walk, start)
+    return float(2.0 * (left[0, 0] - left[1, 0]))
+
+
+def planted_timing(walk: Retargeted) -> Retargeted:
+    """The walk with its duration (or, for a cadence hypothesis, its speed) set by its planted
+    stride, so that duration x speed = :func:`planted_stride` (see the module docstring)."""
+    stride = planted_stride(walk)
+    if walk.timing == "cadence hypothesis":
+        speed = stride / walk.duration
+        return replace(walk, speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
+    return replace(walk, duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
+
+
+FOOT_LENGTH_RATIO = 0.31
+"""Foot length (heel to toe tip) / leg length (femur + tibia): Winter 2009, Fig. 4.1, 0.152 / 0.491
+of stature."""
+HEEL_FRACTION = 0.2
+"""The part of the foot's length behind the ankle (Winter 2009, Fig. 4.1: the ankle 0.039 of stature
+above the ground and about 0.03 ahead of the heel's back, of a 0.152 foot)."""
+BALL_FRACTION = 0.72
+"""Heel to the ball of the foot (the metatarsal heads, where the toes bend) / foot length: the rigid
+foot runs from the heel to the ball, the toes beyond it bend up at the ground (Gait2392: its mtp
+joint 0.18 m ahead of the calcaneus's back on a foot of about 0.25 m)."""
+_TOE_GRID = np.radians(np.arange(0.0, 80.0 + 1e-9, 0.1))
+"""Toe extension angles searched, radians."""
+ANKLE_RANGE_DEG = (-40.0, 30.0)
+"""The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
+OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
+of dorsiflexion the heel rises and the foot rolls over its toes."""
+_ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
+"""Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
+
+
+@dataclass(frozen=True)
+class Foot:
+    """A foot segment: a rigid heel-to-toe line on the sole, below and around the ankle.
+
+    Attributes
+    ----------
+    length : float
+        Heel to toe tip, metres.
+    height : float
+        The ankle's height above the sole, metres.
+    """
+
+    length: float
+    height: float
+
+    @property
+    def heel(self) -> np.ndarray:
+        """(3,) the heel's sole point in the foot's frame (at the ankle; x forward, z up at ankle angle 0), metres."""
+        return np.array([-HEEL_FRACTION * self.length, 0.0, -self.height])
+
+    @property
+    def ball(self) -> np.ndarray:
+        """(3,) the ball's sole point in the foot's frame (where the toes bend), metres."""
+        return np.array([(BALL_FRACTION - HEEL_FRACTION) * self.length, 0.0, -self.height])
+
+    @property
+    def toes(self) -> np.ndarray:
+        """(3,) the toe tip from the ball, in the toes' frame (at toe angle 0: the sole's line), metres."""
+        return np.array([(1.0 - BALL_FRACTION) * self.length, 0.0, 0.0])
+
+
+def ankle_rotation(angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations of the ankle joint (plantar/dorsiflexion about the shank's -y axis;
+    positive lifts the toe: dorsiflexion, OpenSim's sign), for (n,) angles in radians."""
+    from .skeleton import axis_rotation
+
+    return axis_rotation(np.array([0.0, -1.0, 0.0]), angles)
+
+
+def _heights(shank: np.ndarray, ankle_z: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(n, k) world heights of a foot point over the ankle-angle grid (k,), for (n, 3, 3) shank
+    rotations and (n,) ankle heights."""
+    cos, sin = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
+    local = np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
+    return ankle_z[:, None] + shank[:, 2, :] @ local
+
+
+def _pitch_grid(shank: np.ndarray) -> np.ndarray:
+    """(n, k) world pitch of the foot (toe up positive), radians, over the ankle-angle grid."""
+    forward = shank[:, 2, 0:1] * np.cos(_ANKLE_GRID) + shank[:, 2, 2:3] * np.sin(_ANKLE_GRID)
+    return np.arcsin(np.clip(forward, -1.0, 1.0))
+
+
+def _contact_range(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices into the ankle-angle grid, per frame: the flattest angle that keeps the foot above the
+    ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
+    down) angles of the feasible range around it; (n,) int arrays."""
+    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.ball))
+    feasible = lowest >= 0.0
+    best = np.argmax(np.where(feasible, -np.abs(_pitch_grid(shank)), -np.inf), axis=1)
+    none = ~feasible.any(axis=1)
+    best[none] = np.argmax(lowest[none], axis=1)
+    run = np.cumsum(~feasible, axis=1)
+    around = feasible & (run == run[np.arange(len(best)), best][:, None])
+    low = np.where(none, best, np.argmax(around, axis=1))
+    high = np.where(none, best, around.shape[1] - 1 - np.argmax(around[:, ::-1], axis=1))
+    return best, low, high
+
+
+_CHUNK = 256
+"""Frames evaluated at once over the ankle-angle grid (bounded memory: about 2.4 MB per array)."""
+
+
+def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
+                early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
+    """The ankle angles of one foot that honour the ground.
+
+    In stance the sole touches the ground: flat when the ankle stands at its height, else on the
+    heel (``early``) or on the ball; with ``wanted``, only where the ankle's range lets the heel or
+    the ball reach the ground (else the foot keeps the wanted pitch, just above it). In swing the
+    foot's pitch in the world is ``wanted`` (without it, it goes from the toe off's to the next
+    strike's, a smoothstep in time); no part of the sole goes below the ground (``ankle_z`` may be
+    lowered by a clearance to keep).
+
+    Parameters
+    ----------
+    shank : (n, 3, 3) float array
+        World rotations of the shank.
+    ankle_z : (n,) float array
+        World heights of the ankle, metres.
+    foot : Foot
+    stance, early : (n,) bool arrays
+        Frames in stance; and, of those, on the heel (from the strike to mid-stance without ``wanted``;
+        while the wanted pitch is toe up with it).
+    wanted : (n,) float array or None
+        The foot's pitch in the world to follow in swing, radians (:func:`donor_pitch`).
+
+    Returns
+    -------
+    (n,) float array
+        The ankle angles, radians.
+    """
+    parts = [_contact_range(shank[k:k + _CHUNK], ankle_z[k:k + _CHUNK], foot) for k in range(0, len(ankle_z), _CHUNK)]
+    best, low, high = (np.concatenate(column) for column in zip(*parts))
+    chosen = np.where(stance, np.where(early, high, low), best)
+    pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
+    swing = _swing_pitch(pitch, stance) if wanted is None else wanted
+    nearest = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
+                              for k in range(0, len(ankle_z), _CHUNK)])
+    nearest = np.clip(nearest, low, high)
+    if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
+        heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
+        touching = np.where(early, np.where(heel_down, high, nearest), np.where(toe_down, low, nearest))
+        chosen = np.where(stance, touching, chosen)
+    chosen = np.where(stance, chosen, nearest)
+    return _ANKLE_GRID[chosen]
+
+
+def _pitch_at(shank: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(n,) world pitch of the foot (toe up positive), radians, at (n,) ankle angles."""
+    return np.arcsin(np.clip(shank[:, 2, 0] * np.cos(angles) + shank[:, 2, 2] * np.sin(angles), -1.0, 1.0))
+
+
+def _swing_pitch(pitch: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    """(n,) pitch in swing: from the last stance frame's to the next one's, by a smoothstep in frames
+    (frames wrap around: the walk is periodic); stance frames keep theirs."""
+    result = pitch.copy()
+    n = len(pitch)
+    if stance.all() or not stance.any():
+        return result
+    start = int(np.flatnonzero(stance)[0])
+    order = np.roll(np.arange(n), -start)  # begins in stance
+    frames = order[~stance[order]]
+    runs = np.split(frames, np.flatnonzero(np.diff(np.flatnonzero(~stance[order])) > 1) + 1)
+    for run in runs:
+        before, after = (run[0] - 1) % n, (run[-1] + 1) % n
+        x = (np.arange(len(run)) + 1) / (len(run) + 1)
+        result[run] = pitch[before] + (pitch[after] - pitch[before]) * _smoothstep(x)
+    return result
+
+
+def shank_rotations(angles: np.ndarray, side: str) -> np.ndarray:
+    """(n, 3, 3) world rotations of a side's shank (pelvis, hip and knee rotations) for (n, 11) angles."""
+    from .skeleton import DOF_AXES, DOF_NAMES, axis_rotation
+
+    s = "l" if side == "left" else "r"
+    rotation = np.tile(np.eye(3), (len(angles), 1, 1))
+    for name in ("pelvis_tilt", "pelvis_list", "pelvis_rotation", f"hip_flexion_{s}", f"hip_adduction_{s}",
+                 f"hip_rotation_{s}", f"knee_angle_{s}"):
+        rotation = rotation @ axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+    return rotation
+
+
+def feet_of(target: Target, ankle_height: float) -> dict[str, Foot]:
+    """The target's feet by side: its foot lengths when given, else :data:`FOOT_LENGTH_RATIO` of its
+    leg, with the ankle ``ankle_height`` (metres) above the sole."""
+    skeleton = target.skeleton
+    given = dict(zip(("left", "right"), target.foot)) if target.foot else {}
+    legs = {"left": skeleton.leg_left, "right": skeleton.leg_right}
+    return {side: Foot(given.get(side, FOOT_LENGTH_RATIO * legs[side]), ankle_height) for side in ("left", "right")}
+
+
+def _contact_weight(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) how much a side's stance foot holds the pelvis up at its pitch: 1 in single support, 0 in
+    swing, a smoothstep through each double support (so that the pelvis moves on without a jump as
+    the support passes from one foot to the other)."""
+    events = events_of(walk)
+    other = "right" if side == "left" else "left"
+    strike, off = events.times(side)
+    stance = (off - strike) % walk.duration
+    loading = (events.times(other)[1] - strike) % walk.duration  # to the other foot's toe off
+    unloading = (off - events.times(other)[0]) % walk.duration  # from the other foot's strike
+    since = np.mod(np.asarray(time, float) - strike, walk.duration)
+    within = since <= stance
+    rise = _smoothstep(since / max(loading, 1e-9)) if loading < stance else np.ones_like(since)
+    fall = _smoothstep((stance - since) / max(unloading, 1e-9)) if unloading < stance else np.ones_like(since)
+    return np.where(within, rise * fall, 0.0)
+
+
+def root_heights(walk: Motion) -> np.ndarray:
+    """(n_frames,) height of the pelvis centre above the ground, metres.
+
+    The lowest at which every foot, its ankle within :data:`ANKLE_RANGE_DEG`, stays above the ground;
+    and, when the database gives the feet's pitch (:func:`donor_pitch`), at least the height at which
+    the support foot touches the ground at that pitch (as near as its ankle allows), weighed from one
+    foot to the other through each double support (:func:`_contact_weight`): the heel rises as the
+    donors' did. Without a pitch the support foot touches flat, or on its toes once the shank leans
+    past the ankle's range."""
+    chain = walk.chain
+    clear, touch = [], np.zeros(len(walk.time))
+    for side in ("left", "right"):
+        shank = shank_rotations(walk.angles, side)
+        foot = walk.feet[side]
+        ankle = getattr(chain, f"ankle_{side}")[:, 2]
+        wanted = _wanted(walk, side)
+        weight = _contact_weight(walk.retargeted, walk.time, side)
+        for k in range(0, len(ankle), _CHUNK):
+            part = slice(k, k + _CHUNK)
+            zero = np.zeros(len(ankle[part]))
+            lowest = np.minimum(_heights(shank[part], zero, foot.heel), _heights(shank[part], zero, foot.ball))
+            clear.append(-ankle[part] - lowest.max(axis=1))
+            if wanted is not None:
+                nearest = np.argmin(np.abs(_pitch_grid(shank[part]) - wanted[part, None]), axis=1)
+                touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
+    frames = len(walk.time)
+    clear = np.concatenate(clear)
+    lowest_clear = np.maximum(clear[:frames], clear[frames:])
+    return lowest_clear if walk.foot_pitch is None else np.maximum(lowest_clear, touch)
+
+
+def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
+    """(PHASE_SAMPLES,) the foot's pitch in the world over the generated cycle (uniform grid of the
+    left loop's phase), radians, toe up positive: the database walks' pitches (their ``foot``
+    member) blended with the x axis's donors and weights (the step's, which give the loop its
+    phases), each donor's cycle warped piecewise linearly so that its characteristic points fall on
+    the loop's (point 2 the strike, point 4 the toe off); the donors without one are left out and the
+    weights of the others renormalised. None when no donor has one."""
+    from .poulaine import PHASE_SAMPLES
+
+    chosen = walk.chosen["x"]
+    donors = chosen.get("blend", [{"walk": chosen["walk"], "weight": 1.0}])
+    by_id = {w.id: w for w in database.walks}
+    grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
+    total, weight = np.zeros(PHASE_SAMPLES), 0.0
+    for donor in donors:
+        record = by_id[donor["walk"]].record
+        if "foot" not in record:
+            continue
+        warped = np.interp(grid, walk.loop_left.bounds, np.r_[record["model"]["phases"], 1.0])
+        total += donor["weight"] * np.interp(warped, grid, record["foot"]["pitch_rad"])
+        weight += donor["weight"]
+    return total / weight if weight > 0 else None
+
+
+def _wanted(walk: Motion, side: str) -> np.ndarray | None:
+    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one."""
+    if walk.foot_pitch is None:
+        return None
+    shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
+    phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+    return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+
+SWING_CLEARANCE = 0.015
+"""The clearance the swing foot keeps from the ground where its ankle is high enough, at mid-swing
+(a sine over the swing), metres: the toe's minimum clearance in walking, 1.3-1.6 cm (Winter 1992;
+Begg et al. 2007)."""
+
+
+def _swing_fraction(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) how far a side's foot is through its swing at the given times, from 0 at the toe off to 1 at
+    the strike; NaN in stance."""
+    strike, off = events_of(walk).times(side)
+    swing = (strike - off) % walk.duration
+    since = np.mod(np.asarray(time, float) - off, walk.duration)
+    return np.where(since < swing, since / swing, np.nan)
+
+
+def _swing_margin(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) the clearance a side's foot keeps from the ground: :data:`SWING_CLEARANCE` x sin(pi s) at the
+    fraction s of its swing, 0 in stance; metres."""
+    return np.nan_to_num(SWING_CLEARANCE * np.sin(np.pi * _swing_fraction(walk, time, side)))
+
+
+def toe_angles(walk: Motion) -> np.ndarray:
+    """(n_frames, 2) toe extension angles (at the ball, positive up), radians, columns right and left:
+    the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
+    foot is clear of it)."""
+    columns = []
+    cos, sin = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
+    for column, side in enumerate(("right", "left")):
+        foot = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+        ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
+                - _swing_margin(walk.retargeted, walk.time, side))
+        length = walk.feet[side].toes[0]
+        tip = ball[:, None] + length * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
+        clear = tip >= 0.0
+        columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
+    return np.stack(columns, axis=1)
+
+
+def plan_feet(walk: Motion) -> np.ndarray:
+    """(n_frames, 2) ankle angles of a walk whose root is placed, radians, columns ankle_angle_r and
+    ankle_angle_l (OpenSim's order and sign: dorsiflexion positive); see :func:`foot_angles`."""
+    chain = walk.chain
+    columns = []
+    for side in ("right", "left"):
+        stance, early = _stance_of(walk.retargeted, walk.time, side)
+        wanted = _wanted(walk, side)
+        if wanted is not None:  # heel down while the donors' foot is toe up, toes down once it pitches forward
+            early = wanted >= 0.0
+        margin = _swing_margin(walk.retargeted, walk.time, side)
+        ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
+        columns.append(foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance,
+                                   stance & early, wanted))
+    return np.stack(columns, axis=1)
+
+
+MID_SWING = (0.25, 0.75)
+"""The part of each swing (fractions of its duration from the toe off) over which the toe clearance
+is the toe tip's lowest height (the swing's ends touch the ground at the toe off and the strike)."""
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) frame ranges where ``mask`` holds."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.ndarray, ...]]) -> dict[str, object]:
+    """How well the feet keep to the ground, from their positions in an animation.
+
+    Parameters
+    ----------
+    walk : Retargeted
+        Gives the stance phases at ``time``.
+    time : (n,) float array, seconds
+    points : dict
+        ``{"left" | "right": (ankle, heel, ball, toe)}``, each (n, 3) float array, world positions in
+        metres (z up, ground at z = 0); ``toe`` is the toe tip.
+
+    Returns
+    -------
+    dict
+        ``{"left" | "right": {"stance_drift_mm", "toe_clearance_cm", "sole_gap_mm"}, "max_penetration_mm"}``:
+        the largest horizontal travel of the ankle within one stance; the toe tip's lowest height in
+        mid-swing (:data:`MID_SWING`); the largest height of the foot's lowest sole point (heel or
+        ball) while it alone supports the body (flat foot and heel rise); the deepest any heel, ball or
+        toe tip goes below the ground (0 when none does).
+    """
+    stance = dict(zip(("left", "right"), in_stance(walk, time)))
+    result: dict[str, object] = {}
+    deepest = 0.0
+    for side, (ankle, heel, ball, toe) in points.items():
+        drift = max((float(np.ptp(ankle[a:b, :2], axis=0).max()) for a, b in _runs(stance[side])), default=0.0)
+        swing = _swing_fraction(walk, time, side)
+        mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
+        sole = np.minimum(heel[:, 2], ball[:, 2])
+        alone = stance[side] & ~stance["right" if side == "left" else "left"]
+        result[side] = {"stance_drift_mm": drift / 1e-3,
+                        "toe_clearance_cm": float(toe[mid, 2].min()) / 1e-2 if mid.any() else None,
+                        "sole_gap_mm": float(sole[alone].max()) / 1e-3 if alone.any() else None}
+        deepest = max(deepest, float(-min(sole.min(), toe[:, 2].min())))
+    result["max_penetration_mm"] = deepest / 1e-3
+    return result

@@ -1,0 +1,243 @@
+"""Feet on the ground: the stance ankle planted in the world, the mean speed the hypothesis's, the
+walk continuous over cycles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gaitexport.database import load_database
+from gaitexport.feet import in_stance
+from gaitexport.pipeline import RunSettings, generate
+from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.targets import TargetOptions, load_target
+
+from paths import FIXTURES
+
+TARGETS = ["lucy.glb", *sorted(p.name for p in FIXTURES.glob("*.json"))]
+DRIFT_MM = 5.0
+
+
+@pytest.fixture(scope="module")
+def database():
+    return load_database(None)
+
+
+def _walk(database, name: str, cycles: int = 2):
+    target, _ = load_target(FIXTURES / name, TargetOptions())
+    step, spacing = (0.35, 0.04) if name.startswith("lucy") else default_step_spacing(database, target.skeleton)
+    return generate(database, target, Hypotheses(step=step, spacing=spacing), RunSettings(fps=60, cycles=cycles))
+
+
+def _stance_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_stance_ankle_stays_planted(database, name):
+    walk = _walk(database, name)
+    chain = walk.chain
+    for side, mask in zip(("left", "right"), in_stance(walk.retargeted, walk.time)):
+        world = walk.root + getattr(chain, f"ankle_{side}")
+        runs = _stance_runs(mask)
+        assert len(runs) >= 2
+        for start, stop in runs:
+            drift = np.ptp(world[start:stop, :2], axis=0).max() / 1e-3
+            assert drift <= DRIFT_MM, f"{name} {side} frames {start}-{stop}: {drift:.2f} mm"
+
+
+@pytest.mark.parametrize("name", ["lucy.json", "man1.json", "child.json"])
+def test_mean_speed_is_the_hypothesis(database, name):
+    walk = _walk(database, name)
+    frames = int(round(walk.retargeted.duration * walk.fps))
+    speed = (walk.root[2 * frames, 0] - walk.root[0, 0]) / walk.time[2 * frames]
+    assert speed == pytest.approx(walk.hypotheses.speed, rel=0.005)
+
+
+def test_cycles_continue_without_a_jump(database):
+    walk = _walk(database, "man1.json", cycles=3)
+    steps = np.linalg.norm(np.diff(walk.root, axis=0), axis=1)
+    frames = int(round(walk.retargeted.duration * walk.fps))
+    at_seams = steps[[frames - 1, frames, 2 * frames - 1, 2 * frames]]
+    assert at_seams.max() <= 1.5 * np.median(steps), "the root jumps between cycles"
+
+
+def _foot_points(walk, side: str):
+    from gaitexport.feet import ankle_rotation, shank_rotations
+
+    column = 0 if side == "right" else 1
+    rotation = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+    ankle = walk.root + getattr(walk.chain, f"ankle_{side}")
+    foot = walk.feet[side]
+    ball = ankle + rotation @ foot.ball
+    tip = ball + rotation @ ankle_rotation(walk.toe_angles[:, column]) @ foot.toes
+    return ankle + rotation @ foot.heel, ball, tip
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_the_foot_honours_the_ground(database, name):
+    """No part of the foot below the ground; in single support its lowest point touches it (within
+    5 mm), in double support within 25 mm (the heel lands within the first 5 % of stance: the trailing
+    foot, on its ball, holds the pelvis up until then); the ankle within Gait2392's range."""
+    walk = _walk(database, name)
+    assert np.degrees(walk.ankle_angles).min() >= -40.0 - 1e-9 and np.degrees(walk.ankle_angles).max() <= 30.0 + 1e-9
+    stances = dict(zip(("left", "right"), in_stance(walk.retargeted, walk.time)))
+    for side, other in (("left", "right"), ("right", "left")):
+        heel, ball, tip = _foot_points(walk, side)
+        lowest = np.minimum(heel[:, 2], ball[:, 2])
+        alone = stances[side] & ~stances[other]
+        assert min(lowest.min(), tip[:, 2].min()) >= -5e-3, f"{name} {side}: below the ground"
+        assert lowest[alone].max() <= 5e-3, f"{name} {side}: the support foot {lowest[alone].max() / 1e-3:.1f} mm above"
+        assert lowest[stances[side]].max() <= 25e-3, f"{name} {side}: {lowest[stances[side]].max() / 1e-3:.1f} mm above"
+        assert tip[~stances[side], 2].max() > 0.01  # the swing lifts the toe
+
+
+def _main(argv):
+    import io
+    import json
+
+    from gaitexport.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = main(argv, out=out, err=err)
+    assert code == 0, err.getvalue()
+    return json.loads(out.getvalue()) if "--json" in argv else out.getvalue()
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_main_command_reports_the_feet_of_the_written_animation(tmp_path, name):
+    """The Done-when figures, from the glTF written: drift <= 5 mm, sole gap <= 5 mm, nothing more
+    than 5 mm below the ground, toe clearance in mid-swing between 0.5 and 2 cm."""
+    hypotheses = ["--step", "35", "--spacing", "4"] if name.startswith("lucy") else []
+    report = _main([str(FIXTURES / name), *hypotheses, "--fps", "30", "-o", str(tmp_path / "w"), "--format", "glb", "--json"])
+    feet = report["feet"]
+    assert feet["max_penetration_mm"] <= 5.0
+    for side in ("left", "right"):
+        assert feet[side]["stance_drift_mm"] <= DRIFT_MM
+        assert feet[side]["sole_gap_mm"] <= 5.0
+        assert 0.5 <= feet[side]["toe_clearance_cm"] <= 2.0
+
+
+def test_main_command_prints_the_feet(tmp_path):
+    out = _main([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-o", str(tmp_path / "w"), "--format", "usda"])
+    assert "feet     left: stance drift " in out and "feet     deepest below the ground " in out
+
+
+def test_feet_metrics_see_a_sliding_foot():
+    """The metrics are not blind: a stance ankle moved by 1 cm, and a toe 8 mm under the ground, are reported."""
+    from gaitexport.feet import feet_metrics
+
+    database = load_database(None)
+    walk = _walk(database, "lucy.json")
+    points = {side: (walk.root + getattr(walk.chain, f"ankle_{side}"), *_foot_points(walk, side))
+              for side in ("left", "right")}
+    clean = feet_metrics(walk.retargeted, walk.time, points)
+    ankle, heel, ball, tip = points["left"]
+    moved = ankle + np.linspace(0.0, 0.01, len(ankle))[:, None] * [1.0, 0.0, 0.0] * len(ankle) / 20
+    sunk = tip - [0.0, 0.0, 0.008]
+    spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, ball, sunk)})
+    assert clean["left"]["stance_drift_mm"] < 0.5 and spoiled["left"]["stance_drift_mm"] > 5.0
+    assert clean["max_penetration_mm"] < 0.5 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=0.5)
+
+
+def test_loop_is_one_cycle_in_place_whose_last_frame_is_its_first(tmp_path):
+    """--loop: the glTF's last frame equals its first (joints and root), the root stays within a
+    fraction of the stride, and the feet, the travel put back, still keep to the ground."""
+    from gaitexport.export.gltf import joint_positions
+
+    report = _main([str(FIXTURES / "man1.json"), "--loop", "-o", str(tmp_path / "loop"), "--format", "glb,usda", "--json"])
+    times, positions = joint_positions(tmp_path / "loop.glb")
+    assert times[-1] == pytest.approx(report["timing"]["duration_s"], abs=1e-5) and report["timing"]["loop"] is True
+    for name, track in positions.items():
+        np.testing.assert_allclose(track[-1], track[0], atol=2e-4, err_msg=name)  # metres
+    stride = report["hypotheses"]["speed_m_s"] * report["timing"]["duration_s"]
+    assert np.ptp(positions["Pelvis"][:, 0]) < 0.2 * stride
+    assert report["feet"]["left"]["stance_drift_mm"] <= DRIFT_MM and report["feet"]["max_penetration_mm"] <= 5.0
+
+
+def test_loop_refuses_cycles(tmp_path):
+    import io
+
+    from gaitexport.cli import main
+
+    err = io.StringIO()
+    assert main([str(FIXTURES / "man1.json"), "--loop", "--cycles", "2", "-o", str(tmp_path / "w")], out=io.StringIO(), err=err) == 2
+    assert err.getvalue().count("\n") == 1 and "--cycles" in err.getvalue()
+
+
+def test_database_walks_carry_their_foot_pitch(database):
+    """Every walk's foot pitch (heel and toe markers, or a .mot's angles): a normal walk's toe up about the
+    strike, toe down past 25 deg about the toe off."""
+    with_foot = [w for w in database.walks if "foot" in w.record]
+    markers_or_angles = [w for w in database.walks if not w.source.lower().endswith(".amc")]  # Acclaim: no foot yet
+    assert len(with_foot) == len(markers_or_angles) >= 60
+    at_strike = []
+    for walk in with_foot:
+        pitch = np.degrees(walk.record["foot"]["pitch_rad"])
+        strike = int(round(100 * walk.record["parameters"]["foot_strike_phase"]))
+        off = int(round(100 * walk.record["parameters"]["foot_off_phase"]))
+        assert np.abs(pitch).max() < 90.0, walk.id  # never past vertical (one child reaches 85.5 deg in swing)
+        if walk.record["stance_class"] != "normal":
+            continue  # crouch gaits strike flat-footed or on the toes (cp_child1: -1.6 deg at its strike)
+        at_strike.append(pitch[strike - 5:strike + 3].max())  # about the strike, toe up
+        assert at_strike[-1] > 0.0 and pitch[off - 3:off + 3].min() < -25.0 and pitch.max() < 40.0, walk.id
+    assert np.median(at_strike) > 15.0
+
+
+def test_the_feet_follow_the_donors_pitch(database):
+    """The retargeted pitch keeps the donors' shape (toe up at the strike, toe down at the toe off), and
+    the generated ankle stays within a human walk's range in stance (-25 to +20 deg)."""
+    walk = _walk(database, "man1.json")
+    phases = np.linspace(0.0, 1.0, len(walk.foot_pitch))
+    strike, off = walk.retargeted.loop_left.phases[[1, 3]]
+    assert np.degrees(np.interp(strike - 0.02, phases, walk.foot_pitch)) > 3.0
+    assert np.degrees(np.interp(off, phases, walk.foot_pitch)) < -25.0
+    stance = np.concatenate(in_stance(walk.retargeted, walk.time)[::-1])
+    angles = np.degrees(np.concatenate([walk.ankle_angles[:, 0], walk.ankle_angles[:, 1]]))
+    assert -25.0 <= angles[stance].min() and angles[stance].max() <= 20.0
+
+
+def test_without_foot_data_the_ground_still_decides(database):
+    """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
+    import copy
+
+    bare = copy.deepcopy(database)
+    for walk in bare.walks:
+        walk.record.pop("foot", None)
+    walk = _walk(bare, "man1.json")
+    assert walk.foot_pitch is None
+    for side in ("left", "right"):
+        heel, ball, tip = _foot_points(walk, side)
+        assert min(heel[:, 2].min(), ball[:, 2].min(), tip[:, 2].min()) >= -5e-3
+
+
+def test_descriptor_foot_length_is_used_and_recorded(tmp_path, database):
+    """A descriptor's foot (cm, per side) sets the feet; the record's descriptor carries it; without it,
+    0.31 of the leg."""
+    import json
+
+    from gaitexport.descriptor import descriptor_from_target, load_descriptor
+    from gaitexport.feet import FOOT_LENGTH_RATIO, feet_of
+
+    document = json.loads((FIXTURES / "man1.json").read_text()) | {"foot": {"left": 26.0, "right": 25.5}}
+    path = tmp_path / "man_feet.json"
+    path.write_text(json.dumps(document))
+    target = load_descriptor(path)
+    feet = feet_of(target, 0.065)
+    assert feet["left"].length == pytest.approx(0.26) and feet["right"].length == pytest.approx(0.255)
+    assert descriptor_from_target(target)["foot"] == {"left": 26.0, "right": 25.5}
+    plain = load_descriptor(FIXTURES / "man1.json")
+    assert feet_of(plain, 0.065)["left"].length == pytest.approx(FOOT_LENGTH_RATIO * plain.skeleton.leg_left)
+
+
+def test_usd_loop_closes(tmp_path):
+    """--loop in USD: the joints' skeleton-space transforms at the last time code equal the first's."""
+    from pxr import Usd, UsdSkel
+
+    _main([str(FIXTURES / "woman1.json"), "--loop", "-o", str(tmp_path / "loop"), "--format", "usdc", "--json"])
+    stage = Usd.Stage.Open(str(tmp_path / "loop.usdc"))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
+    first, last = (np.array([np.array(m) for m in query.ComputeJointSkelTransforms(t)])
+                   for t in (stage.GetStartTimeCode(), stage.GetEndTimeCode()))
+    np.testing.assert_allclose(last, first, atol=2e-4)
