@@ -34,6 +34,7 @@ def lucy(tmp_path_factory):
 def test_lucy_end_to_end_report(lucy):
     folder, report = lucy
     assert {Path(p).name for p in report["outputs"]} == {"lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot",
+                                                         "lucy_walk.osim", "lucy_walk_events.sto",  # with the .mot
                                                          "lucy_walk_angles.png", "lucy_walk_poulaines.png"}
     assert all(Path(p).is_file() for p in report["outputs"])
     assert report["ik_max_error_mm"] <= 0.1 and report["reach_margin_cm"] > 0

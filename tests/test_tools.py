@@ -375,3 +375,20 @@ def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_pa
             want = _world_centres(walk, field)[k]
             worst = max(worst, float(np.linalg.norm([position.get(i) - want[i] for i in range(3)])))
     assert worst < REPLAY_TOLERANCE, f"{worst / MM:.3f} mm"
+
+
+def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):
+    walk = generate(DATABASE, load_descriptor(FIXTURES / "man1.json"), Hypotheses(step=0.65, spacing=0.12))
+    path = write_assets(walk, record_of(walk, DATABASE), tmp_path / "man1", ["csv"])[0]
+    header, *rows = path.read_text().splitlines()
+    names = header.split(",")
+    table = np.array([[float(v) for v in row.split(",")] for row in rows])
+    column = {name: table[:, k] for k, name in enumerate(names)}
+    np.testing.assert_allclose(column["knee_flexion_r_clinical_deg"], -column["knee_angle_r_deg"], atol=1e-6)
+    assert column["knee_flexion_r_clinical_deg"].max() > 30.0  # flexion positive, as clinical plots show it
+    for side in ("left", "right"):
+        contact = column[f"{side}_contact"]
+        assert set(np.unique(contact)) == {0.0, 1.0}
+        assert 0.5 < contact.mean() < 0.75  # stance is about 60 % of a cycle
+    both = column["left_contact"] * column["right_contact"]
+    assert 0.0 < both.mean() < 0.3  # double support, twice a cycle

@@ -77,7 +77,8 @@ FORMATS: dict[str, AssetFormat] = {
     "glb": AssetFormat("glTF 2.0, binary", _character_or(_deferred("gltf", "write_gltf"), "gltf"), _deferred("gltf", "read_record")),
     "gltf": AssetFormat("glTF 2.0, one JSON file", _character_or(_deferred("gltf", "write_gltf"), "gltf"),
                         _deferred("gltf", "read_record")),
-    "mot": AssetFormat("OpenSim coordinates, degrees", _deferred("tables", "write_mot")),
+    "mot": AssetFormat("OpenSim coordinates, degrees, with the model they animate (.osim) and the gait events",
+                       _deferred("tables", "write_mot")),
     "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
     "png": AssetFormat("figures of the angles and the poulaines", _deferred("plots", "write_png")),
     "osim": AssetFormat("OpenSim model of the target, and the gait events (.sto)", _deferred("osim", "write_osim")),
@@ -176,6 +177,6 @@ def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: li
         staged: list[Path] = []
         for name in formats:
             staged += FORMATS[name].write(walk, record, scratch / f"{prefix.name}.{name}")
-        return staged
+        return list(dict.fromkeys(staged))  # mot writes its model too: with osim asked as well, once
 
     return write_set(prefix.parent, prefix.name, stage)

@@ -54,17 +54,39 @@ def write_mot(walk: Motion, record: dict, path: str | Path) -> list[Path]:
     out.write("\t".join(names) + "\n")
     for row in table:
         out.write("\t".join(_number(v) for v in row) + "\n")
-    return [atomic_write_text(path, out.getvalue())]
+    from .osim import write_osim  # the model the motion animates, and the gait events beside it
+
+    return [atomic_write_text(path, out.getvalue()), *write_osim(walk, record, path.with_suffix(".osim"))]
+
+
+def _contacts(walk: Motion) -> dict[str, np.ndarray]:
+    """``left_contact``, ``right_contact``: (n_frames,) 1 from a foot's strike to its foot off, 0 in swing
+    (from :func:`gaitexport.export.events.gait_events`; the exact times are in the .sto and the C3D)."""
+    from .events import gait_events
+
+    events = gait_events(walk)
+    columns = {}
+    for side in ("left", "right"):
+        own = [event for event in events if event.side == side]
+        state = np.full(len(walk.time), 0.0 if own and own[0].kind == "foot_strike" else 1.0)
+        for event in own:
+            state[walk.time >= event.time] = 1.0 if event.kind == "foot_strike" else 0.0
+        columns[f"{side}_contact"] = state
+    return columns
 
 
 def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
-    """Write time, angles, root, ankles, heels and toes as CSV (units in the headers), atomically; the file written."""
+    """Write time, angles (the chain's signs, and the knee's in clinical signs), foot contacts, root, ankles,
+    heels and toes as CSV (units and sign conventions in the headers), atomically; the file written."""
     chain = walk.chain
     columns = {"time_s": walk.time}
     for index, name in enumerate(DOF_NAMES):
         columns[f"{name}_deg"] = np.degrees(walk.angles[:, index])
     for index, name in enumerate(("ankle_angle_r", "ankle_angle_l")):
         columns[f"{name}_deg"] = np.degrees(walk.ankle_angles[:, index])
+    for side in ("r", "l"):  # clinical (ISB) signs: knee flexion positive, as gait reports plot it
+        columns[f"knee_flexion_{side}_clinical_deg"] = -np.degrees(walk.angles[:, DOF_NAMES.index(f"knee_angle_{side}")])
+    columns.update(_contacts(walk))
     for axis, name in enumerate("xyz"):
         columns[f"root_{name}_m"] = walk.root[:, axis]
     for side in ("left", "right"):
