@@ -364,12 +364,16 @@ def test_blender_imports_the_character_with_the_legs_moving(tmp_path):
         importer(filepath=str(path))
         armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
         scene = bpy.context.scene
-        heads = {}
+        heads, in_spine = {}, {}
+        names = [b.name for b in armature.pose.bones]
+        foot = next(n for n in names if n.startswith("foot") and n.endswith("L"))
+        hand = next(n for n in names if n.startswith("hand") and n.endswith("L"))
+        spine = next(n for n in names if n == "spine")
         for frame in (0, 6, 12):
             scene.frame_set(frame)
             heads[frame] = {b.name: np.array(armature.matrix_world @ b.head) for b in armature.pose.bones}
-        foot = next(n for n in heads[0] if n.startswith("foot") and n.endswith("L"))
-        hand = next(n for n in heads[0] if n.startswith("hand") and n.endswith("L"))
-        spine = next(n for n in heads[0] if n == "spine")
+            # the hand in the frame of the spine bone (the hips): the upper body rides on the pelvis, still
+            spine_pose = np.array(armature.pose.bones[spine].matrix)
+            in_spine[frame] = (np.linalg.inv(spine_pose) @ np.r_[np.array(armature.pose.bones[hand].head), 1.0])[:3]
         assert np.linalg.norm((heads[6][foot] - heads[6][spine]) - (heads[0][foot] - heads[0][spine])) > 0.05
-        assert np.linalg.norm((heads[6][hand] - heads[6][spine]) - (heads[0][hand] - heads[0][spine])) < 0.02
+        assert np.linalg.norm(in_spine[6] - in_spine[0]) < 0.002

@@ -241,3 +241,24 @@ def test_usd_loop_closes(tmp_path):
     first, last = (np.array([np.array(m) for m in query.ComputeJointSkelTransforms(t)])
                    for t in (stage.GetStartTimeCode(), stage.GetEndTimeCode()))
     np.testing.assert_allclose(last, first, atol=2e-4)
+
+
+def test_blender_imports_the_walk_with_the_feet_moving(tmp_path):
+    """Blender's own importers (bpy): the glb and the usda each give an armature whose feet move
+    over the cycle and whose stance heel stays near the ground."""
+    bpy = pytest.importorskip("bpy", reason="Blender's Python module (bpy) is not installed")
+    _main([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", "glb,usda", "-o", str(tmp_path / "lucy")])
+    for path, importer in ((tmp_path / "lucy.glb", bpy.ops.import_scene.gltf),
+                           (tmp_path / "lucy.usda", bpy.ops.wm.usd_import)):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        importer(filepath=str(path))
+        armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+        names = [b.name for b in armature.pose.bones]
+        heel = next(n for n in names if "HeelL" in n)
+        positions = []
+        for frame in range(0, 22, 3):
+            bpy.context.scene.frame_set(frame)
+            positions.append(np.array(armature.matrix_world @ armature.pose.bones[heel].head))
+        positions = np.array(positions)
+        assert np.ptp(positions, axis=0).max() > 0.05, path  # the foot moves (a walk of 35 cm steps)
+        assert positions[:, 2].min() < 0.03, path  # the heel comes down to the ground (Blender: Z up; within 3 cm)
