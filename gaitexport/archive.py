@@ -20,9 +20,16 @@ from .errors import InputError
 from .schema import check_document
 from .units import CM
 
-__all__ = ["build_record", "record_hypotheses", "check_record", "FORMAT"]
+__all__ = ["build_record", "record_hypotheses", "check_record", "FORMAT", "CONVENTIONS"]
 
 FORMAT = "gaitexport-hypothesis"
+CONVENTIONS = {
+    "angles": "the chain's (Pronost et al. 2005): hip flexion positive, knee flexion negative, radians in the "
+              "record, degrees in the .mot and the CSV's *_deg columns; OpenSim's coordinate names",
+    "clinical": "the CSV's *_clinical_deg columns: ISB/clinical signs, knee flexion positive",
+    "frame": "x forward, y left, z up, metres, the ground at z = 0 (glTF: Y up, Z forward)",
+}
+"""The sign conventions of the angles the assets carry, named in every record."""
 
 
 def _clean(value: Any) -> Any:
@@ -80,6 +87,7 @@ def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: d
         "timing": timing,
         "solver": solver,
         "metrics": metrics,
+        "conventions": CONVENTIONS,
     }
     record = _clean(record)
     check_record(record, "record")

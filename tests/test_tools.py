@@ -379,7 +379,9 @@ def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_pa
 
 def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):
     walk = generate(DATABASE, load_descriptor(FIXTURES / "man1.json"), Hypotheses(step=0.65, spacing=0.12))
-    path = write_assets(walk, record_of(walk, DATABASE), tmp_path / "man1", ["csv"])[0]
+    record = record_of(walk, DATABASE)
+    assert "knee flexion positive" in record["conventions"]["clinical"]  # the record names the CSV's signs
+    path = write_assets(walk, record, tmp_path / "man1", ["csv"])[0]
     header, *rows = path.read_text().splitlines()
     names = header.split(",")
     table = np.array([[float(v) for v in row.split(",")] for row in rows])
