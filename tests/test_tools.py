@@ -338,10 +338,9 @@ def test_the_formats_are_listed():
     assert {"osim", "c3d", "html"} <= set(FORMATS)
 
 
-def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_path):
-    """The input .osim itself (Rajagopal 2016): unchanged but for the pelvis joint's child frame, so
-    that the .mot's root is its hip centre. (Its knee is flexion-positive and translates: only the
-    hips follow the chain exactly; the report of this branch gives the figures.)"""
+def test_an_input_model_whose_knee_flexes_positive_gets_the_scaled_gait2392(tmp_path):
+    """Rajagopal 2016's knee flexes positive (0 to 120 deg), the .mot's negative: the model written
+    beside the .mot is then the scaled Gait2392 (said in its credits), which OpenSim replays on the walk."""
     from gaitexport.targets import load_target
 
     from paths import DATA
@@ -349,18 +348,17 @@ def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_pa
     model = DATA / "opensim-models" / "rajagopal" / "Rajagopal2016.osim"
     if not model.is_file():
         pytest.skip(f"the Rajagopal model is not at {model}")
-    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
     target, _ = load_target(model)
     step, spacing = default_step_spacing(DATABASE, target.skeleton)
     walk = generate(DATABASE, target, Hypotheses(step=step, spacing=spacing))
     paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "raj", ["osim", "mot"])
-    written_model, original = (ElementTree.parse(p).getroot() for p in (paths[0], model))
-    changed = [(a.tag, a.get("name")) for a, b in zip(written_model.iter(), original.iter())
-               if (a.text or "").strip() != (b.text or "").strip()]
-    assert changed == [("translation", None)]
-    osim_model = opensim.Model(str(paths[0]))
+    written = {path.suffix: path for path in paths}
+    credits = ElementTree.parse(written[".osim"]).getroot().find("Model/credits").text
+    assert credits.startswith("Scaled by gaitexport") and "Gait2392" in credits
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    osim_model = opensim.Model(str(written[".osim"]))
     state = osim_model.initSystem()
-    table = opensim.TimeSeriesTable(str(paths[2]))
+    table = opensim.TimeSeriesTable(str(written[".mot"]))
     labels = list(table.getColumnLabels())
     worst = 0.0
     for k in range(table.getNumRows()):
@@ -370,7 +368,7 @@ def test_an_input_model_is_written_with_its_pelvis_joint_between_the_hips(tmp_pa
             rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
             coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
         osim_model.realizePosition(state)
-        for joint, field in (("hip_r", "hip_right"), ("hip_l", "hip_left")):
+        for joint, field in (("knee_r", "knee_right"), ("ankle_l", "ankle_left")):
             position = osim_model.getJointSet().get(joint).getChildFrame().getPositionInGround(state)
             want = _world_centres(walk, field)[k]
             worst = max(worst, float(np.linalg.norm([position.get(i) - want[i] for i in range(3)])))

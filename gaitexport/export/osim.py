@@ -227,10 +227,26 @@ def write_events(walk: Motion, record: dict[str, Any], path: str | Path) -> list
     return [atomic_write_text(path, _events_table(walk, path.stem))]
 
 
+def _chain_signs(source: Path) -> bool:
+    """Whether an input model's knees flex negative, as the chain's and the .mot's do (Gait2392's range
+    reaches -120 deg; Rajagopal 2016's knee flexes positive, 0 to 120 deg): only then does the .mot
+    animate the model itself; otherwise the scaled Gait2392 is written in its place."""
+    try:
+        root = read_xml(source, "an OpenSim model (.osim)", ExportError, MAX_OSIM_BYTES)
+    except GaitExportError:
+        return False
+    coordinate = next((c for c in root.iter("Coordinate") if c.get("name") == "knee_angle_r"), None)
+    try:
+        low, high = (float(v) for v in (coordinate.findtext("range") or "").split()[:2])
+    except (AttributeError, ValueError):
+        return False
+    return low < -0.5 and high < 0.5
+
+
 def write_osim(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
     """Write the target's OpenSim model (``path``, .osim) and the gait events (``<stem>_events.sto``
     beside it), atomically; the files written."""
     path = Path(path)
-    from_model = str(walk.target.source).lower().endswith(".osim")
+    from_model = str(walk.target.source).lower().endswith(".osim") and _chain_signs(Path(walk.target.source))
     document = _input_model(walk) if from_model else model_document(walk)
     return [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
