@@ -275,28 +275,74 @@ def test_descriptor_targets_get_generated_bones(tmp_path):
     assert len(stage.GetPrimAtPath("/Walk/Bones/FemurL").GetAttribute("points").Get()) == 26  # a 12-sided cylinder
 
 
-def test_gltf_cubicspline_targets_travel_the_hermite_loops(assets, lucy_walk):
-    """glTF's CUBICSPLINE interpolation (spec: p(t) = (2s^3-3s^2+1) v_k + (s^3-2s^2+s) dt b_k
-    + (-2s^3+3s^2) v_k+1 + (s^3-s^2) dt a_k+1) of each target equals its Hermite loop, the right
-    one half a cycle later."""
+def _target_track(gltf, side: str) -> tuple[np.ndarray, np.ndarray]:
+    animation = gltf.animations[0]
+    node = next(i for i, n in enumerate(gltf.nodes) if n.name == f"Ankle{side}Target")
+    channel = next(c for c in animation.channels if c.target.node == node)
+    sampler = animation.samplers[channel.sampler]
+    assert (channel.target.path, sampler.interpolation) == ("translation", "LINEAR")
+    return _accessor(gltf, sampler.input)[:, 0].astype(float), _accessor(gltf, sampler.output).astype(float)
+
+
+def test_gltf_linear_targets_stay_within_1_mm_of_the_hermite_loops(assets, lucy_walk):
+    """What a LINEAR-only importer (Blender) shows: the keys, and linear interpolation between them
+    at each interval's mid-point and quarters, within 1 mm of the Hermite loop (the right one half
+    a cycle later), over the whole animation (two cycles here)."""
     import pygltflib
 
     walk, _ = lucy_walk
     gltf = pygltflib.GLTF2().load(str(assets["lucy.glb"]))
-    animation = gltf.animations[0]
     duration = walk.retargeted.duration
     for side, loop, offset in (("Left", walk.retargeted.loop_left, 0.0), ("Right", walk.retargeted.loop_right, 0.5)):
-        node = next(i for i, n in enumerate(gltf.nodes) if n.name == f"Ankle{side}Target")
-        channel = next(c for c in animation.channels if c.target.node == node)
-        sampler = animation.samplers[channel.sampler]
-        assert sampler.interpolation == "CUBICSPLINE"
-        times = _accessor(gltf, sampler.input)[:, 0].astype(float)
-        keys = _accessor(gltf, sampler.output).astype(float).reshape(-1, 3, 3)
-        for t in np.linspace(0.0, duration, 37)[1:-1]:
-            k = int(np.searchsorted(times, t, side="right") - 1)
-            dt = times[k + 1] - times[k]
-            s = (t - times[k]) / dt
-            value = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * dt * keys[k, 2]
-                     + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * dt * keys[k + 1, 0])
-            expected = loop.evaluate(np.array([(t / duration + offset) % 1.0]))[0] @ TO_GLTF.T
-            np.testing.assert_allclose(value, expected, atol=2e-5)
+        times, keys = _target_track(gltf, side)
+        assert times[0] == 0.0 and times[-1] == pytest.approx(walk.time[-1], abs=1e-6)
+        assert np.all(np.diff(times) > 0) and len(times) >= len(walk.time)
+        for fraction in (0.0, 0.25, 0.5, 0.75):
+            t = times[:-1] + fraction * np.diff(times)
+            shown = np.stack([np.interp(t, times, keys[:, axis]) for axis in range(3)], axis=1)
+            exact = loop.evaluate(np.mod(t / duration + offset, 1.0)) @ TO_GLTF.T
+            drift = np.linalg.norm(shown - exact, axis=1).max()
+            assert drift < 1e-3, (side, fraction, drift)
+        corners = np.mod(loop.phases - offset, 1.0) * duration
+        assert np.abs(times[:, None] - corners[None, :]).min(axis=0).max() < 1e-6  # the characteristic points are keys
+
+
+def test_gltf_linear_key_density_follows_the_tolerance(lucy_walk, monkeypatch):
+    """Keys from the frame rate on, doubled until within the tolerance: a looser tolerance gives
+    fewer keys, and the frame rate alone (8 mm here) would not do."""
+    from gaitexport.export import gltf as module
+
+    walk, _ = lucy_walk
+    loop, duration = walk.retargeted.loop_left, walk.retargeted.duration
+    times, _ = module._linear_keys(loop, duration, 0.0, duration, walk.fps)
+    assert len(times) >= 4 * duration * walk.fps
+    monkeypatch.setattr(module, "LINEAR_TOLERANCE", 0.02)
+    frame_rate, values = module._linear_keys(loop, duration, 0.0, duration, walk.fps)
+    assert len(frame_rate) < len(times) / 4
+    mid = frame_rate[:-1] + np.diff(frame_rate) / 2
+    shown = np.stack([np.interp(mid, frame_rate, values[:, axis]) for axis in range(3)], axis=1)
+    assert np.linalg.norm(shown - loop.evaluate(mid / duration) @ TO_GLTF.T, axis=1).max() > 3e-3
+
+
+def test_gltf_xmp_packet_names_the_provenance(assets, lucy_walk):
+    """KHR_xmp_json_ld: declared, one packet referenced from the asset, with the title, creator,
+    source, hypotheses and the licence of every walk the record names."""
+    walk, record = lucy_walk
+    document = json.loads(assets["lucy.gltf"].read_text())
+    assert "KHR_xmp_json_ld" in document["extensionsUsed"]
+    assert "KHR_xmp_json_ld" not in document.get("extensionsRequired", [])
+    packets = document["extensions"]["KHR_xmp_json_ld"]["packets"]
+    packet = packets[document["asset"]["extensions"]["KHR_xmp_json_ld"]["packet"]]
+    assert packet["@context"]["dc"] == "http://purl.org/dc/elements/1.1/"
+    assert packet["dc:creator"] == {"@list": [f"gaitexport {record['gaitexport']}"]}
+    assert packet["dc:source"] == walk.target.source
+    assert "step 35.0 cm" in packet["dc:description"]["rdf:_1"]["@value"]
+    rights = packet["dc:rights"]["rdf:_1"]["@value"]
+    assert packet["xmpRights:UsageTerms"]["rdf:_1"]["@value"] == rights
+    licences = {w.id: w.record["provenance"]["licence"] for w in DATABASE.walks}
+    used = {e["walk"] for axis in record["chosen"].values() for e in [axis, *axis["blend"]]}
+    used |= {e["walk"] for e in record["timing"]["speed_donors"]}
+    assert {"CC-BY-SA-3.0", "Apache-2.0"} <= {licences[w] for w in used}
+    for walk_id in used:
+        assert walk_id in rights and licences[walk_id] in rights
+    assert "unrecorded" not in rights

@@ -272,7 +272,7 @@ def _walk_side(walk: Motion, locals_: dict[int, np.ndarray], scene: dict):
     channels.append((group, "translation", time, buffer.add(_positions(walk.root), "VEC3"), "LINEAR", True))
     for node, times, keys in targets:
         key_times = buffer.add(times, "SCALAR", bounds=True)
-        channels.append((node, "translation", key_times, buffer.add(keys.astype(np.float32), "VEC3"), "CUBICSPLINE", True))
+        channels.append((node, "translation", key_times, buffer.add(keys, "VEC3"), "LINEAR", True))
     while len(buffer.data) % 4:
         buffer.data.append(0)
     return json.loads(side.to_json()), bytes(buffer.data), group, channels

@@ -12,17 +12,35 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
   (weight 1), a scene root as glTF requires;
 * ``Ground``: the ground plane (y = 0) under the walk, two triangles;
 * ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
-  LINE_STRIP meshes, and two target nodes that travel the exact Hermite loops by CUBICSPLINE
-  animation, the right one half a cycle after the left (keys at the characteristic points and
-  the cycle's ends, tangents scaled by the key interval).
+  LINE_STRIP meshes, and two target nodes (``AnkleLeftTarget``, ``AnkleRightTarget``) that
+  travel the Hermite loops over the whole animation, the right one half a cycle after the left,
+  by LINEAR samplers (:func:`_linear_keys`).
+
+Why LINEAR and not CUBICSPLINE: CUBICSPLINE keys at the characteristic points reproduce the loops
+exactly, but Blender's importer ignores their tangents and interpolates the values linearly: its
+targets cut the loops' corners by up to 31 mm. LINEAR keys are read alike by every importer;
+they are placed at the characteristic points and uniformly in time at the frame rate, the density
+doubled until linear interpolation between them stays within :data:`LINEAR_TOLERANCE` (0.5 mm)
+of the loop, measured at 16 points per key interval. Measured on lucy.glb (35 cm steps, 0.89 s
+cycle, 24 fps): 24 keys per cycle leave 8.1 mm, 48 leave 3.2 mm, 96 leave 0.96 mm; the written
+176 per cycle (22 doubled thrice) plus the 4 characteristic points leave 0.31 mm; with the cycle
+in 0.77 s (50 cm steps), 156 keys leave 0.19 mm. So one LINEAR target per foot is within 1 mm in
+every importer, and the exact CUBICSPLINE copy is not kept (two targets per foot, one of them
+wrong in Blender, would mislead).
 
 Animation: LINEAR samplers for every joint's rotation and the root's translation, at the
 walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is one file.
+
+Provenance: an XMP packet (KHR_xmp_json_ld, declared in ``extensionsUsed``, referenced from
+``asset``): dc:title, dc:creator (``gaitexport <version>``), dc:source (the target's source
+file), dc:description (the hypotheses), dc:rights and xmpRights:UsageTerms (the licences of the
+database walks the walk was made from, :func:`_walk_licences`).
 """
 
 from __future__ import annotations
 
 import base64
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -49,6 +67,11 @@ GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 """Internal (x forward, y left, z up) -> glTF (X, Y, Z) = (y, z, x)."""
 _CURVE_SAMPLES = 200
+LINEAR_TOLERANCE = 0.5e-3
+"""Largest distance (m) between the LINEAR ankle targets, interpolated, and their Hermite loops."""
+_CHECKS_PER_INTERVAL = 16
+_MAX_KEYS_PER_CYCLE = 4096
+XMP = "KHR_xmp_json_ld"
 
 
 class _Buffer:
@@ -172,18 +195,30 @@ def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
     return len(gltf.nodes) - 1
 
 
-def _spline_keys(loop, duration: float, offset: float) -> tuple[np.ndarray, np.ndarray]:
-    """CUBICSPLINE keys of a target travelling a Hermite loop in ``duration``, at loop phase
-    ``(t / duration + offset) mod 1``: keys at the characteristic points, and at the cycle's ends
-    (where the loop is split exactly, by its value and derivative there). Returns the key times
-    (k,) and the [in-tangent, value, out-tangent] triples (3 k, 3), glTF axes, dC/dt."""
-    phases = np.unique(np.r_[np.mod(loop.phases - offset, 1.0), 0.0])
-    times = np.r_[phases, 1.0] * duration
-    loop_phases = np.mod(np.r_[phases, 1.0] + offset, 1.0)
-    values = loop.evaluate(loop_phases)
-    tangents = loop.derivative(loop_phases) / duration
-    keys = np.stack([_positions(tangents), _positions(values), _positions(tangents)], axis=1)
-    return times.astype(np.float32), keys.reshape(-1, 3)
+def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """LINEAR keys of a target travelling a Hermite loop once per ``duration`` seconds, at loop phase
+    ``(t / duration + offset) mod 1``, over ``[0, span]`` seconds: keys at the characteristic points
+    and uniformly in time, from the frame rate on, the density doubled until linear interpolation
+    stays within :data:`LINEAR_TOLERANCE` of the loop (checked at :data:`_CHECKS_PER_INTERVAL`
+    points per interval; at most :data:`_MAX_KEYS_PER_CYCLE` keys per cycle).
+
+    Returns the key times (k,) float32 seconds and positions (k, 3) float32, glTF axes, metres.
+    """
+    cycles = span / duration
+    corners = np.mod(loop.phases - offset, 1.0)
+    corners = (corners[None, :] + np.arange(int(np.ceil(cycles)) + 1)[:, None]).ravel()
+    per_cycle = max(int(np.ceil(duration * fps)), 4)
+    while True:
+        uniform = np.linspace(0.0, cycles, int(np.ceil(cycles * per_cycle)) + 1)
+        times = np.unique((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
+        values = loop.evaluate(np.mod(times / duration + offset, 1.0))
+        fraction = np.linspace(0.0, 1.0, _CHECKS_PER_INTERVAL + 1)[1:-1]
+        between = (times[:-1, None] + fraction * np.diff(times)[:, None]).ravel()
+        interpolated = np.stack([np.interp(between, times, values[:, axis]) for axis in range(3)], axis=1)
+        drift = np.linalg.norm(interpolated - loop.evaluate(np.mod(between / duration + offset, 1.0)), axis=1).max()
+        if drift <= LINEAR_TOLERANCE or per_cycle >= _MAX_KEYS_PER_CYCLE:
+            return times, _positions(values)
+        per_cycle *= 2
 
 
 def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
@@ -203,7 +238,9 @@ def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int
         group.children.append(len(gltf.nodes) - 1)
         gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=_positions(loop.points[0]).tolist()))
         group.children.append(len(gltf.nodes) - 1)
-        times, keys = _spline_keys(loop, walk.retargeted.duration, offset=0.0 if side == "Left" else 0.5)
+        duration = walk.retargeted.duration
+        times, keys = _linear_keys(loop, duration, 0.0 if side == "Left" else 0.5,
+                                   max(float(walk.time[-1]), duration), walk.fps)
         targets.append((len(gltf.nodes) - 1, times, keys))
     return group_index, targets
 
@@ -227,15 +264,67 @@ def _animation(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int], grou
         channel(node, "rotation", time, _quaternions(rotations[:, index]), "VEC4", g.ANIM_LINEAR)
     for node, times, keys in targets:
         key_times = buffer.add(times, "SCALAR", bounds=True)
-        channel(node, "translation", key_times, keys.astype(np.float32), "VEC3", g.ANIM_CUBICSPLINE)
+        channel(node, "translation", key_times, keys, "VEC3", g.ANIM_LINEAR)
     gltf.animations.append(g.Animation(name="Walk", samplers=samplers, channels=channels))
+
+
+@functools.lru_cache(maxsize=1)
+def _default_database_licences() -> tuple[str, dict[str, str]]:
+    """The embedded default database's id and its walks' licences (walk id -> SPDX identifier)."""
+    from ..database import load_database
+
+    database = load_database()
+    return database.id, {walk.id: walk.record["provenance"]["licence"] for walk in database.walks}
+
+
+def _walk_licences(record: dict[str, Any]) -> dict[str, list[str]]:
+    """Licence -> the sorted ids of the walks the record names (blended per axis, or speed donors)
+    under it; the walks of another database than the embedded default go under ``"unrecorded"``
+    (the record does not carry their licences)."""
+    chosen = [entry for axis in record["chosen"].values() for entry in [axis, *axis.get("blend", [])]]
+    walks = {entry["walk"] for entry in chosen + list(record["timing"].get("speed_donors", []))}
+    database_id, licences = _default_database_licences()
+    known = licences if record["database"]["id"] == database_id else {}
+    grouped: dict[str, list[str]] = {}
+    for walk in sorted(walks):
+        grouped.setdefault(known.get(walk, "unrecorded"), []).append(walk)
+    return dict(sorted(grouped.items()))
+
+
+def _language_alternative(text: str) -> dict[str, Any]:
+    return {"@type": "rdf:Alt", "rdf:_1": {"@language": "x-default", "@value": text}}
+
+
+def xmp_packet(record: dict[str, Any]) -> dict[str, Any]:
+    """The asset's provenance as a KHR_xmp_json_ld packet (JSON-LD, Dublin Core and XMP Rights)."""
+    h = record["hypotheses"]
+    licences = _walk_licences(record)
+    rights = ("Derived from the motion captures of gaitexport's walk database " + record["database"]["id"][:12]
+              + ": " + "; ".join(f"{licence} ({len(walks)} walks: {', '.join(walks)})" for licence, walks in licences.items())
+              + ". The walks' notices (gaitexport/data/NOTICE) apply; CC-BY-SA-3.0 (HDM05) requires sharing alike.")
+    description = (f"Walk generated for {Path(str(record['target']['source'])).name}: step {h['step_cm']:.1f} cm, "
+                   f"spacing {h['spacing_cm']:.1f} cm, stance height {h['stance_height_cm']:.1f} cm, "
+                   f"speed {h['speed_m_s']:.3f} m/s (Pronost et al. 2005)")
+    return {
+        "@context": {"dc": "http://purl.org/dc/elements/1.1/", "rdf": "http://www.w3.org/1999/02/22-rdf-syntax-ns#",
+                     "xmpRights": "http://ns.adobe.com/xap/1.0/rights/"},
+        "@id": "",
+        "dc:title": _language_alternative(f"{Path(str(record['target']['source'])).stem} walk"),
+        "dc:creator": {"@list": [f"gaitexport {record['gaitexport']}"]},
+        "dc:source": str(record["target"]["source"]),
+        "dc:description": _language_alternative(description),
+        "dc:rights": _language_alternative(rights),
+        "xmpRights:UsageTerms": _language_alternative(rights),
+    }
 
 
 def build_gltf(walk: Motion, record: dict[str, Any]):
     """The walk as a pygltflib document (buffer not yet attached) and its binary data."""
     import pygltflib as g
 
-    gltf = g.GLTF2(asset=g.Asset(version="2.0", generator=f"gaitexport {record['gaitexport']}"))
+    gltf = g.GLTF2(asset=g.Asset(version="2.0", generator=f"gaitexport {record['gaitexport']}",
+                                 extensions={XMP: {"packet": 0}}),
+                   extensionsUsed=[XMP], extensions={XMP: {"packets": [xmp_packet(record)]}})
     buffer = _Buffer(gltf)
     joint_nodes = _rig_nodes(gltf, walk, record)
     bones = _bones(gltf, buffer, walk, joint_nodes)
@@ -323,15 +412,15 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     else:
         blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
     animation = gltf.animations[0]
+    joints = gltf.skins[0].joints
     times = None
     tracks: dict[tuple[int, str], np.ndarray] = {}
     for channel in animation.channels:
         sampler = animation.samplers[channel.sampler]
-        if sampler.interpolation != g.ANIM_LINEAR:
+        if sampler.interpolation != g.ANIM_LINEAR or channel.target.node not in joints:
             continue
         times = _decoded(gltf, blob, sampler.input)[:, 0]
         tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
-    joints = gltf.skins[0].joints
     parent = {child: node for node in joints for child in (gltf.nodes[node].children or [])}
     n = len(times)
     world: dict[int, tuple[np.ndarray, np.ndarray]] = {}
