@@ -158,6 +158,17 @@ def _closed(angles: np.ndarray, time: np.ndarray) -> np.ndarray:
     return angles + np.outer(time / time[-1], angles[0] - angles[-1])
 
 
+def _licences_used(result: Any, database: Database) -> dict[str, list[str]]:
+    """Licence -> the sorted ids of the database walks a retargeted walk used (blended per axis, or
+    speed donors): what the assets must credit."""
+    chosen = [entry for axis in result.chosen.values() for entry in [axis, *axis.get("blend", [])]]
+    used = {entry["walk"] for entry in chosen + list(result.speed_donors or [])}
+    grouped: dict[str, list[str]] = {}
+    for walk in sorted((w for w in database.walks if w.id in used), key=lambda w: w.id):
+        grouped.setdefault(walk.record["provenance"]["licence"], []).append(walk.id)
+    return dict(sorted(grouped.items()))
+
+
 def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     """The hypothesis record of a walk (:func:`gaitexport.archive.build_record`)."""
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
@@ -167,7 +178,8 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         hypotheses={"step": h.step, "spacing": h.spacing, "stance_height": h.stance_height,
                     "rest_hip": skeleton.rest_hip, "rest_knee": skeleton.rest_knee, "speed": h.speed,
                     "cadence": h.cadence, "froude": h.froude},
-        database={"id": database.id, "name": database.name, "walks": len(database.walks)},
+        database={"id": database.id, "name": database.name, "walks": len(database.walks),
+                  "licences": _licences_used(result, database)},
         retargeting={"blend": result.blend, "placement": result.placement},
         chosen=result.chosen,
         corrections=result.corrections,

@@ -34,13 +34,12 @@ walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is on
 Provenance: an XMP packet (KHR_xmp_json_ld, declared in ``extensionsUsed``, referenced from
 ``asset``): dc:title, dc:creator (``gaitexport <version>``), dc:source (the target's source
 file), dc:description (the hypotheses), dc:rights and xmpRights:UsageTerms (the licences of the
-database walks the walk was made from, :func:`_walk_licences`).
+database walks the walk was made from, as the record names them).
 """
 
 from __future__ import annotations
 
 import base64
-import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -268,29 +267,6 @@ def _animation(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int], grou
     gltf.animations.append(g.Animation(name="Walk", samplers=samplers, channels=channels))
 
 
-@functools.lru_cache(maxsize=1)
-def _default_database_licences() -> tuple[str, dict[str, str]]:
-    """The embedded default database's id and its walks' licences (walk id -> SPDX identifier)."""
-    from ..database import load_database
-
-    database = load_database()
-    return database.id, {walk.id: walk.record["provenance"]["licence"] for walk in database.walks}
-
-
-def _walk_licences(record: dict[str, Any]) -> dict[str, list[str]]:
-    """Licence -> the sorted ids of the walks the record names (blended per axis, or speed donors)
-    under it; the walks of another database than the embedded default go under ``"unrecorded"``
-    (the record does not carry their licences)."""
-    chosen = [entry for axis in record["chosen"].values() for entry in [axis, *axis.get("blend", [])]]
-    walks = {entry["walk"] for entry in chosen + list(record["timing"].get("speed_donors", []))}
-    database_id, licences = _default_database_licences()
-    known = licences if record["database"]["id"] == database_id else {}
-    grouped: dict[str, list[str]] = {}
-    for walk in sorted(walks):
-        grouped.setdefault(known.get(walk, "unrecorded"), []).append(walk)
-    return dict(sorted(grouped.items()))
-
-
 def _language_alternative(text: str) -> dict[str, Any]:
     return {"@type": "rdf:Alt", "rdf:_1": {"@language": "x-default", "@value": text}}
 
@@ -298,7 +274,7 @@ def _language_alternative(text: str) -> dict[str, Any]:
 def xmp_packet(record: dict[str, Any]) -> dict[str, Any]:
     """The asset's provenance as a KHR_xmp_json_ld packet (JSON-LD, Dublin Core and XMP Rights)."""
     h = record["hypotheses"]
-    licences = _walk_licences(record)
+    licences = record["database"].get("licences", {})
     rights = ("Derived from the motion captures of gaitexport's walk database " + record["database"]["id"][:12]
               + ": " + "; ".join(f"{licence} ({len(walks)} walks: {', '.join(walks)})" for licence, walks in licences.items())
               + ". The walks' notices (gaitexport/data/NOTICE) apply; CC-BY-SA-3.0 (HDM05) requires sharing alike.")
