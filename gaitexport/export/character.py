@@ -32,9 +32,7 @@ import base64
 import copy
 import json
 import mimetypes
-import os
 import struct
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -431,31 +429,10 @@ def build_character_stage(walk: Motion, record: dict[str, Any], path: Path):
 
 def write_character_usd(walk: Motion, record: dict[str, Any], path: Path) -> list[Path]:
     """Write the character with the walk as .usda, .usdc or .usdz (by extension), atomically."""
-    stage = build_character_stage(walk, record, path)
-    layer = stage.GetRootLayer()
-    suffix = path.suffix.lower()
-    if suffix == ".usda":
-        return [atomic_write_text(path, layer.ExportToString())]
-    try:
-        with tempfile.TemporaryDirectory(dir=path.parent, prefix=f".{path.name}.") as scratch:
-            written = Path(scratch) / "walk.usdc"
-            if not layer.Export(str(written)):
-                raise ExportError(path, "-", "USD could not write the layer", "check the folder is writable")
-            if suffix == ".usdz":
-                from pxr import UsdUtils
+    from .usd import write_layer
 
-                from .usd import _fix_zip_times
-
-                package = Path(scratch) / "walk.usdz"
-                if not UsdUtils.CreateNewUsdzPackage(str(written), str(package)):
-                    raise ExportError(path, "-", "USD could not package the .usdz", "write .usdc instead")
-                _fix_zip_times(package)
-                written = package
-            os.chmod(written, 0o644)
-            os.replace(written, path)
-    except OSError as exc:
-        raise ExportError(path, "-", f"cannot write ({exc.strerror})", "choose a folder that exists and is writable") from None
-    return [path]
+    stage = build_character_stage(walk, record, path)  # held while its layer is written
+    return write_layer(stage.GetRootLayer(), path)
 
 
 def write_character(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:

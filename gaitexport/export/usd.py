@@ -47,7 +47,7 @@ from .rig import (
     segment_shapes,
 )
 
-__all__ = ["write_usd", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
+__all__ = ["write_usd", "write_layer", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
 
 MAX_ASSET_BYTES = 1 << 30
 """The largest asset whose record is read, bytes."""
@@ -226,16 +226,20 @@ def _fix_zip_times(package: Path) -> None:
 
 def write_usd(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
     """Write the walk as .usda, .usdc or .usdz (by extension), atomically; the file written."""
-    path = Path(path)
+    stage = build_stage(walk, record)  # held while its layer is written: the layer lives as long as its stage
+    return write_layer(stage.GetRootLayer(), Path(path))
+
+
+def write_layer(layer: Any, path: Path) -> list[Path]:
+    """Write a USD layer as .usda, .usdc or .usdz (by ``path``'s extension), atomically; the file
+    written. A package's zip entries get fixed times, so that the same layer gives the same bytes."""
     suffix = path.suffix.lower()
     if suffix not in USD_SUFFIXES:
         raise ExportError(path, "-", f"not a USD extension {suffix!r}", "use .usda, .usdc or .usdz")
-    stage = build_stage(walk, record)
-    folder = path.parent
     try:
-        with tempfile.TemporaryDirectory(dir=folder, prefix=f".{path.name}.") as scratch:
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=f".{path.name}.") as scratch:
             layer_path = Path(scratch) / ("walk.usdc" if suffix == ".usdz" else f"walk{suffix}")
-            if not stage.GetRootLayer().Export(str(layer_path)):
+            if not layer.Export(str(layer_path)):
                 raise ExportError(path, "-", "USD could not write the layer", "check the folder is writable")
             if suffix == ".usdz":
                 from pxr import UsdUtils  # deferred: slow to import, needed for packages only
