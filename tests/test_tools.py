@@ -392,3 +392,16 @@ def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):
         assert 0.5 < contact.mean() < 0.75  # stance is about 60 % of a cycle
     both = column["left_contact"] * column["right_contact"]
     assert 0.0 < both.mean() < 0.3  # double support, twice a cycle
+
+
+def test_the_cycle_csv_is_time_normalised_to_101_points_from_the_right_strike(tmp_path):
+    walk = generate(DATABASE, load_descriptor(FIXTURES / "man1.json"), Hypotheses(step=0.65, spacing=0.12))
+    path = write_assets(walk, record_of(walk, DATABASE), tmp_path / "man1", ["cycle"])[0]
+    comment, header, *rows = path.read_text().splitlines()
+    table = np.array([[float(v) for v in row.split(",")] for row in rows])
+    column = {name: table[:, k] for k, name in enumerate(header.split(","))}
+    assert path.name == "man1_cycle.csv" and len(rows) == 101
+    np.testing.assert_allclose(column["cycle_pct"], np.arange(101), atol=1e-9)
+    assert "right foot strike 0.0 %" in comment and "left foot strike 50.0 %" in comment
+    np.testing.assert_allclose(column["knee_flexion_r_clinical_deg"], -column["knee_angle_r_deg"], atol=1e-6)
+    assert abs(column["knee_angle_r_deg"][0] - column["knee_angle_r_deg"][-1]) < 2.0  # the cycle closes

@@ -80,6 +80,8 @@ FORMATS: dict[str, AssetFormat] = {
     "mot": AssetFormat("OpenSim coordinates, degrees, with the model they animate (.osim) and the gait events",
                        _deferred("tables", "write_mot")),
     "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
+    "cycle": AssetFormat("one cycle time-normalised to 101 points from the right foot strike (_cycle.csv)",
+                         _deferred("tables", "write_cycle_csv")),
     "png": AssetFormat("figures of the angles and the poulaines, 300 dpi", _deferred("plots", "write_png")),
     "svg": AssetFormat("the figures as SVG (vector, text editable)", _deferred("plots", "write_svg")),
     "pdf": AssetFormat("the figures as PDF (vector)", _deferred("plots", "write_pdf")),

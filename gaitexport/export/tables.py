@@ -22,7 +22,7 @@ from ..skeleton import DOF_NAMES
 from ..writing import atomic_write_text
 from .rig import JOINTS, joint_local_transforms, world_positions
 
-__all__ = ["write_mot", "write_csv", "GAIT2392_PELVIS_ORIGIN", "pelvis_origin"]
+__all__ = ["write_mot", "write_csv", "write_cycle_csv", "CYCLE_POINTS", "GAIT2392_PELVIS_ORIGIN", "pelvis_origin"]
 
 GAIT2392_PELVIS_ORIGIN = np.array([0.0707, 0.0, 0.0661]) / 0.8259
 """Gait2392's pelvis origin from the mid-point of its hip centres, in the pelvis's frame (internal
@@ -102,3 +102,27 @@ def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
     lines = [",".join(columns)]
     lines += [",".join(_number(columns[key][k]) for key in columns) for k in range(len(walk.time))]
     return [atomic_write_text(path, "\n".join(lines) + "\n")]
+
+
+CYCLE_POINTS = 101
+"""Points of a time-normalised cycle, as gait laboratories report it (0 to 100 % by 1 %)."""
+
+
+def write_cycle_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
+    """Write one gait cycle time-normalised to :data:`CYCLE_POINTS` points from the right foot's strike
+    (``<stem>.csv`` of the ``cycle`` format: ``<stem>_cycle.csv``), solved at those phases (not
+    interpolated between frames), angles in the chain's and in clinical signs; the file written."""
+    from .plots import sample_cycle
+
+    curves = sample_cycle(walk, CYCLE_POINTS)
+    columns = {"cycle_pct": curves.percent, "time_s": curves.time}
+    for name in DOF_NAMES:
+        columns[f"{name}_deg"] = curves.column(name)
+    for side in ("r", "l"):
+        columns[f"knee_flexion_{side}_clinical_deg"] = curves.column(f"knee_flexion_{side}")
+        columns[f"ankle_angle_{side}_deg"] = curves.column(f"ankle_angle_{side}")
+    events = ", ".join(f"{side} {kind.replace('_', ' ')} {pct:.1f} %" for (side, kind), pct in sorted(curves.events.items()))
+    lines = [f"# one cycle from the right foot strike, {CYCLE_POINTS} points; events: {events}", ",".join(columns)]
+    lines += [",".join(_number(columns[key][k]) for key in columns) for k in range(len(curves.percent))]
+    path = Path(path)
+    return [atomic_write_text(path.with_name(f"{path.stem}_cycle.csv"), "\n".join(lines) + "\n")]
