@@ -409,12 +409,7 @@ def scene_meshes(path: str | Path) -> list[tuple[str, str, np.ndarray, np.ndarra
         Anything unreadable, out of range or outside the scene's folder, naming the JSON field.
     """
     path = Path(path)
-    document, binary, size = _load_document(path)
-    _check_images(path, document)
-    scene = _Scene(path, document, [])
-    children = _children(scene)
-    roots = _roots(scene, children)
-    scene.buffers = _buffers(path, document, binary, size)
+    scene, children, roots = _checked_scene(path)
     meshes = []
     stack = [(index, np.eye(4)) for index in roots]
     with np.errstate(all="ignore"):
@@ -432,6 +427,17 @@ def scene_meshes(path: str | Path) -> list[tuple[str, str, np.ndarray, np.ndarra
                 mesh_name = _member(path, scene.meshes[mesh_index], "name", f"/meshes/{mesh_index}", str) or ""
                 meshes.append((name, mesh_name, *read))
     return sorted(meshes, key=lambda m: m[0])
+
+
+def _checked_scene(path: Path) -> tuple[_Scene, list[list[int]], list[int]]:
+    """A glTF file's scene with its node graph checked (children, roots) and its buffers read."""
+    document, binary, size = _load_document(path)
+    _check_images(path, document)
+    scene = _Scene(path, document, [])
+    children = _children(scene)
+    roots = _roots(scene, children)
+    scene.buffers = _buffers(path, document, binary, size)
+    return scene, children, roots
 
 
 def load_document(path: str | Path) -> dict:
@@ -506,12 +512,7 @@ def read_skins(path: str | Path) -> dict:
         Anything unreadable or out of range, naming the JSON field.
     """
     path = Path(path)
-    document, binary, size = _load_document(path)
-    _check_images(path, document)
-    scene = _Scene(path, document, [])
-    children = _children(scene)
-    roots = _roots(scene, children)
-    scene.buffers = _buffers(path, document, binary, size)
+    scene, children, roots = _checked_scene(path)
     with np.errstate(all="ignore"):
         local = np.array([_node_matrix(scene, index) for index in range(len(scene.nodes))]).reshape(-1, 4, 4)
     parents = [-1] * len(scene.nodes)
@@ -519,7 +520,7 @@ def read_skins(path: str | Path) -> dict:
         for child in kids:
             parents[child] = index
     skins = []
-    for position, skin in enumerate(_objects(path, document, "skins")):
+    for position, skin in enumerate(_objects(path, scene.document, "skins")):
         joints = _skin_joints(scene, position)
         ibm_index = _index(path, skin, "inverseBindMatrices", f"/skins/{position}", scene.accessors, "accessors")
         ibm = None
@@ -529,5 +530,5 @@ def read_skins(path: str | Path) -> dict:
                 raise _fail(path, f"/accessors/{ibm_index}/count", f"{len(ibm)} matrices for {len(joints)} joints")
             ibm = ibm[:len(joints)]
         skins.append((joints, ibm))
-    return {"document": document, "buffers": scene.buffers, "local": local, "parents": parents, "roots": roots,
+    return {"document": scene.document, "buffers": scene.buffers, "local": local, "parents": parents, "roots": roots,
             "skins": skins}
