@@ -11,7 +11,6 @@ carries.
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -207,17 +206,14 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
 def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
     """:func:`gaitexport.feet.feet_metrics` of the joints' positions in the glTF asset written (the
     first of ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer
-    makes in a scratch folder."""
-    from .export.gltf import GLTF_SUFFIXES, joint_positions, write_gltf
+    builds in memory."""
+    from .export.gltf import GLTF_SUFFIXES, animated_positions, build_gltf, joint_positions
 
     # a user's character has its own joints (its written file is checked by its own tests): the feet
-    # are then judged on our rig's animation of the same walk
+    # are then judged on our rig's animation of the same walk, as the glTF writer builds it in memory
     written = [] if walk.target.rig is not None else outputs
     animated = next((path for path in written if path.suffix.lower() in GLTF_SUFFIXES), None)
-    with tempfile.TemporaryDirectory(prefix="gaitexport-feet-") as scratch:
-        if animated is None:
-            animated = write_gltf(walk, record, Path(scratch) / "walk.glb")[0]
-        time, positions = joint_positions(animated)
+    time, positions = joint_positions(animated) if animated is not None else animated_positions(*build_gltf(walk, record))
     travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
     points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Ball", "Toe"))
               for side, letter in (("left", "L"), ("right", "R"))}

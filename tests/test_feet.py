@@ -262,3 +262,11 @@ def test_blender_imports_the_walk_with_the_feet_moving(tmp_path):
         positions = np.array(positions)
         assert np.ptp(positions, axis=0).max() > 0.05, path  # the foot moves (a walk of 35 cm steps)
         assert positions[:, 2].min() < 0.03, path  # the heel comes down to the ground (Blender: Z up; within 3 cm)
+
+
+def test_feet_of_the_in_memory_animation_equal_those_of_the_written_glb(tmp_path):
+    """Without a glTF output the feet are judged on the glTF the writer builds in memory: the same figures."""
+    argv = [str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "--json", "-o"]
+    without = _main([*argv, str(tmp_path / "a"), "--format", "usda"])["feet"]
+    written = _main([*argv, str(tmp_path / "b"), "--format", "glb"])["feet"]
+    assert without == written

@@ -60,7 +60,7 @@ from .rig import (
     segment_shapes,
 )
 
-__all__ = ["write_gltf", "read_record", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
+__all__ = ["write_gltf", "read_record", "animated_positions", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -387,6 +387,14 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         blob = gltf.binary_blob()
     else:
         blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
+    return animated_positions(gltf, blob)
+
+
+def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`joint_positions` of a glTF document (pygltflib) and its binary buffer, as
+    :func:`build_gltf` makes them or a file holds them."""
+    import pygltflib as g
+
     animation = gltf.animations[0]
     joints = gltf.skins[0].joints
     times = None
