@@ -38,7 +38,7 @@ import numpy as np
 
 from .descriptor import DEFAULT_REST_DEG, Target
 from .errors import InputError, SkeletonError
-from .files import file_sha256, read_json, read_regular_bytes
+from .files import file_sha256, read_json, read_regular_bytes, read_regular_text
 from .resources import DATA_DIR
 from .skeleton import Skeleton, sagittal_angles
 from .units import SINGULAR
@@ -389,12 +389,8 @@ def open_usd_rig(path: str | Path):
     from pxr import Sdf, Tf, Usd
 
     path = Path(path)
-    data = read_regular_bytes(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
-    if path.suffix.lower() == ".usda":
-        try:
-            data.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise SkeletonError(path, "-", f"not UTF-8 text (byte {exc.start})", "export the character again") from None
+    read = read_regular_text if path.suffix.lower() == ".usda" else read_regular_bytes  # text: UTF-8 checked
+    read(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
     if path.suffix.lower() == ".usdz":
         raise SkeletonError(path, "-", "a .usdz package is not read as a character", "give its .usdc or .usda layer")
     try:

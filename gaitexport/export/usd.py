@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError, InputError
-from ..files import parse_json, read_regular_bytes
+from ..files import parse_json, read_regular_bytes, read_regular_text
 from ..motion import Motion
 from ..skeleton import N_DOF
 from .rig import (
@@ -270,12 +270,8 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     InputError
         Not readable as USD, or without a record.
     """
-    data = read_regular_bytes(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
-    if path.suffix.lower() == ".usda":
-        try:
-            data.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise InputError(path, "-", f"not UTF-8 text (byte {exc.start})", "give an intact asset") from None
+    read = read_regular_text if path.suffix.lower() == ".usda" else read_regular_bytes  # text: UTF-8 checked
+    read(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
     try:
         done = subprocess.run([sys.executable, "-I", "-c", _READ_RECORD, str(path), str(RECORD_MEMORY_BYTES)],
                               capture_output=True, timeout=RECORD_SECONDS, check=False)
