@@ -412,7 +412,10 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     member) blended with the x axis's donors and weights (the step's, which give the loop its
     phases), each donor's cycle warped piecewise linearly so that its characteristic points fall on
     the loop's (point 2 the strike, point 4 the toe off); the donors without one are left out and the
-    weights of the others renormalised. None when no donor has one."""
+    weights of the others renormalised; the blend's small non-closure (a measured cycle's last pitch
+    is not quite its first: up to a degree) spread linearly over the cycle, so that the pitch is
+    periodic and a loop's last frame equals its first whichever side of phase 1 it rounds to. None
+    when no donor has one."""
     from .poulaine import PHASE_SAMPLES
 
     chosen = walk.chosen["x"]
@@ -427,7 +430,10 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
         warped = np.interp(grid, walk.loop_left.bounds, np.r_[record["model"]["phases"], 1.0])
         total += donor["weight"] * np.interp(warped, grid, record["foot"]["pitch_rad"])
         weight += donor["weight"]
-    return total / weight if weight > 0 else None
+    if weight == 0:
+        return None
+    pitch = total / weight
+    return pitch - grid * (pitch[-1] - pitch[0])
 
 
 def _wanted(walk: Motion, side: str) -> np.ndarray | None:
