@@ -29,9 +29,9 @@ import hashlib
 import json
 import os
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,6 +59,7 @@ __all__ = [
     "STANCE_CLASSES",
     "Walk",
     "Database",
+    "WalkPool",
     "SourceReport",
     "stance_class",
     "build_database",
@@ -176,6 +177,125 @@ class Walk:
         )
 
 
+_MIRROR = np.array([1.0, -1.0, 1.0])
+
+
+class WalkPool:
+    """Walks that a retarget draws from, with what retrieval reads of every walk as arrays, built
+    once per database: choosing donors is a few vectorised operations, whatever the number of walks,
+    and a pool without one subject (leave-one-subject-out) is a selection of rows of the per-walk
+    values; the models and profiles stay the database's, read through :attr:`index`.
+
+    Parameters
+    ----------
+    walks : list of Walk
+        The database's walks; the pool holds rows ``index`` of them (default: all).
+
+    Attributes
+    ----------
+    index : (n,) int array
+        Positions of the pool's walks in ``walks``.
+    ratio : dict of str to (n,) float array
+        ``step``, ``spacing`` and ``stance_height`` over the leg length.
+    leg_length, duration, speed, step : (n,) float arrays
+        Metres, seconds, m/s, metres.
+    measured : (n,) bool array
+        Timing measured (not time-normalised).
+    """
+
+    _ROWS = ("ratio", "leg_length", "duration", "speed", "step", "measured")
+
+    def __init__(self, walks: list[Walk], index: np.ndarray | None = None, rows: dict[str, Any] | None = None,
+                 shared: dict[str, np.ndarray] | None = None) -> None:
+        self.walks = walks
+        self.index = np.arange(len(walks)) if index is None else index
+        rows = self._rows_of(walks) if rows is None else rows
+        for name in self._ROWS:
+            setattr(self, name, rows[name])
+        self._shared = self._shared_of(walks) if shared is None else shared
+        self._subjects: dict[str, np.ndarray] | None = None
+
+    @staticmethod
+    def _rows_of(walks: list[Walk]) -> dict[str, Any]:
+        leg = np.array([w.leg_length for w in walks])
+        return {
+            "ratio": {name: np.array([getattr(w, name) for w in walks]) / leg
+                      for name in ("step", "spacing", "stance_height")},
+            "leg_length": leg,
+            "duration": np.array([w.duration for w in walks]),
+            "speed": np.array([w.speed for w in walks]),
+            "step": np.array([w.step for w in walks]),
+            "measured": np.array([w.timing == "measured" for w in walks], dtype=bool),
+        }
+
+    @staticmethod
+    def _shared_of(walks: list[Walk]) -> dict[str, np.ndarray]:
+        """Every walk's model as a left-side template (right walks mirrored, y -> -y) and its speed profile."""
+        sign = np.array([_MIRROR if w.side == "right" else np.ones(3) for w in walks]).reshape(-1, 1, 3)
+        profiles = np.array([w.record["speed_profile"] for w in walks], dtype=float).reshape(len(walks), -1)
+        measured = np.array([w.timing == "measured" for w in walks], dtype=bool)
+        return {
+            "points": np.array([w.loop.points for w in walks]).reshape(-1, 4, 3) * sign,
+            "tangents": np.array([w.loop.tangents for w in walks]).reshape(-1, 4, 3) * sign,
+            "phases": np.array([w.loop.phases for w in walks]).reshape(-1, 4),
+            "profiles": profiles,
+            "measured": measured,
+            "timed_sum": profiles[measured].sum(axis=0),
+            "all_sum": profiles.sum(axis=0),
+        }
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, k: int) -> Walk:
+        return self.walks[self.index[k]]
+
+    def __iter__(self) -> Iterator[Walk]:
+        return (self.walks[k] for k in self.index)
+
+    def rows(self, keep: np.ndarray) -> WalkPool:
+        """The pool of the rows ``keep`` (a bool mask or positions in this pool)."""
+        rows = {name: ({key: value[keep] for key, value in getattr(self, name).items()} if name == "ratio"
+                       else getattr(self, name)[keep]) for name in self._ROWS}
+        return WalkPool(self.walks, self.index[keep], rows, self._shared)
+
+    def models(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Left-side templates of the walks at ``positions`` in this pool: points (k, 4, 3) and
+        tangents (k, 4, 3) over the leg length (tangents per unit phase), phases (k, 4)."""
+        rows = self.index[positions]
+        return self._shared["points"][rows], self._shared["tangents"][rows], self._shared["phases"][rows]
+
+    @cached_property
+    def timed(self) -> WalkPool:
+        """The walks whose timing is measured (nominal walks give shape, never timing)."""
+        return self.rows(self.measured)
+
+    def profile_samples(self) -> np.ndarray:
+        """(PHASE_SAMPLES,) the mean speed profile the ASP is fitted to: of the walks with measured
+        timing, of every walk when none is (as :func:`timed_profiles`). A pool of most of the
+        database's walks takes the database's sum less the walks it lacks."""
+        timed = self.measured.any()
+        rows = self.index[self.measured] if timed else self.index
+        total = self._shared["timed_sum"] if timed else self._shared["all_sum"]
+        lacking = np.ones(len(self.walks), dtype=bool)
+        lacking[rows] = False
+        if timed:
+            lacking &= self._shared["measured"]
+        if lacking.sum() < len(rows):
+            return (total - self._shared["profiles"][lacking].sum(axis=0)) / len(rows)
+        return self._shared["profiles"][rows].mean(axis=0)
+
+    def subjects(self) -> dict[str, np.ndarray]:
+        """Subject -> positions of its walks in this pool (subjects sorted)."""
+        if self._subjects is None:
+            names = np.array([self[k].subject for k in range(len(self))], dtype=str)
+            unique, codes = np.unique(names, return_inverse=True)
+            order = np.argsort(codes, kind="stable")
+            starts = np.searchsorted(codes[order], np.arange(len(unique) + 1))
+            self._subjects = {str(name): order[starts[k]:starts[k + 1]] for k, name in enumerate(unique)}
+        return self._subjects
+
+
 @dataclass(frozen=True)
 class Database:
     """A loaded walk database."""
@@ -184,6 +304,11 @@ class Database:
     document: dict[str, Any]
     walks: list[Walk]
     speed_profile: AverageSpeedProfile
+
+    @cached_property
+    def pool(self) -> WalkPool:
+        """Every walk, as retrieval reads them (built on first use)."""
+        return WalkPool(self.walks)
 
     @property
     def id(self) -> str:

@@ -63,7 +63,7 @@ class HermiteLoop:
         object.__setattr__(self, "points", np.asarray(self.points, dtype=float).reshape(4, 3))
         object.__setattr__(self, "tangents", np.asarray(self.tangents, dtype=float).reshape(4, 3))
         phases = np.asarray(self.phases, dtype=float).reshape(4)
-        if not (phases[0] == 0.0 and np.all(np.diff(np.r_[phases, 1.0]) > 0)):
+        if not (phases[0] == 0.0 and phases[1] > 0.0 and phases[2] > phases[1] and 1.0 > phases[3] > phases[2]):
             raise ValueError(f"phases must start at 0 and increase below 1, got {phases}")
         object.__setattr__(self, "phases", phases)
 
@@ -107,14 +107,30 @@ class HermiteLoop:
 
     def extent(self, axis: int) -> tuple[float, float]:
         """Exact minimum and maximum of one coordinate over the loop (extrema of each cubic), metres."""
-        values = []
-        for p0, m0, p1, m1 in self.segment_controls()[:, :, axis]:
-            # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form; extrema where x'(u) = 0.
-            a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
-            roots = np.roots([3 * a, 2 * b, c]) if abs(a) > TINY or abs(b) > TINY else np.array([])
-            u = np.r_[0.0, 1.0, [r.real for r in np.atleast_1d(roots) if abs(r.imag) < ROUNDOFF and 0 < r.real < 1]]
-            values.extend(a * u**3 + b * u**2 + c * u + p0)
-        return float(min(values)), float(max(values))
+        p0, m0, p1, m1 = self.segment_controls()[:, :, axis].T
+        # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form, per segment; extrema where x'(u) = 0.
+        a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
+        u = np.concatenate([np.zeros((4, 1)), np.ones((4, 1)), _quadratic_roots(3 * a, 2 * b, c)], axis=1)
+        values = ((a[:, None] * u + b[:, None]) * u + c[:, None]) * u + p0[:, None]
+        return float(np.nanmin(values)), float(np.nanmax(values))
+
+
+def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Real roots in (0, 1) of ``a u^2 + b u + c`` per row: (n,) coefficients -> (n, 2), NaN where
+    there is none (a double root, where the cubic inflects without an extremum, counts as none).
+    The stable form: ``q = -(b + sign(b) sqrt(b^2 - 4ac)) / 2``, roots ``q / a`` and ``c / q``;
+    linear when ``|a|`` is under :data:`~gaitexport.units.TINY`."""
+    roots = np.full((len(a), 2), np.nan)
+    quadratic, linear = np.abs(a) > TINY, (np.abs(a) <= TINY) & (np.abs(b) > TINY)
+    discriminant = b * b - 4 * a * c
+    real = quadratic & (discriminant > 0)
+    q = -0.5 * (b[real] + np.copysign(np.sqrt(discriminant[real]), b[real]))
+    roots[real, 0] = q / a[real]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots[real, 1] = np.where(q != 0, c[real] / np.where(q != 0, q, 1.0), np.nan)
+    roots[linear, 0] = -c[linear] / b[linear]
+    roots[~((roots > 0) & (roots < 1))] = np.nan
+    return roots
 
 
 def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:

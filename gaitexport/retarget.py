@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,9 +45,9 @@ from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
 
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
-    from .database import Database, Walk
+    from .database import Database, Walk, WalkPool
 
-__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "default_duration", "measured_walks", "stance_height_of",
+__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "default_duration", "stance_height_of",
            "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
@@ -224,12 +224,6 @@ def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
     return phase, length / length[-1]
 
 
-def _template(walk: Walk, leg: float) -> tuple[np.ndarray, np.ndarray]:
-    """A walk's points and tangents scaled to the leg, as a left-side template."""
-    sign = _MIRROR if walk.side == "right" else np.ones(3)
-    return walk.loop.points * leg * sign, walk.loop.tangents * leg * sign
-
-
 def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
     """Indices and weights of the walks for one axis, in its own parameter.
 
@@ -248,7 +242,7 @@ def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> 
         The kernel's standard deviation, leg lengths (:data:`BANDWIDTHS`).
     """
     distance = np.abs(values - wanted)
-    order = np.argsort(distance, kind="stable")[:blend]
+    order = _nearest(distance, blend)
     if blend == 1:
         return order, np.ones(1)
     nearest = distance[order]
@@ -259,7 +253,16 @@ def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> 
     return order[keep], weights[keep] / weights[keep].sum()
 
 
-def donors_of(walks: list[Walk], indices: np.ndarray, weights: np.ndarray) -> dict[str, Any]:
+def _nearest(distance: np.ndarray, count: int) -> np.ndarray:
+    """Positions of the ``count`` smallest distances, nearest first, ties in position order (as a
+    stable sort of all of them), in linear time: only the candidates up to the count-th are sorted."""
+    if count >= len(distance):
+        return np.argsort(distance, kind="stable")
+    candidates = np.flatnonzero(distance <= np.partition(distance, count - 1)[count - 1])
+    return candidates[np.argsort(distance[candidates], kind="stable")][:count]
+
+
+def donors_of(walks: WalkPool, indices: np.ndarray, weights: np.ndarray) -> dict[str, Any]:
     """The donors of an axis as the record states them: ``donors`` (walk, subject, stance class,
     weight; heaviest first) and ``effective_donors`` (1 / sum of squared weights)."""
     order = np.argsort(-weights, kind="stable")
@@ -268,18 +271,18 @@ def donors_of(walks: list[Walk], indices: np.ndarray, weights: np.ndarray) -> di
     return {"donors": donors, "effective_donors": float(1.0 / np.sum(weights**2))}
 
 
-def _assemble(walks: list[Walk], chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
+def _assemble(walks: WalkPool, chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
+    """The blended loop scaled to the leg: each axis the weighted sum of its donors' left-side
+    templates, the phases the :data:`PHASE_AXIS` donors'."""
     points = np.zeros((4, 3))
     tangents = np.zeros((4, 3))
-    templates = {index: _template(walks[index], leg) for name in "xyz" for index in chosen[name][0]}
     for axis, name in enumerate("xyz"):
-        for index, weight in zip(*chosen[name]):
-            p, t = templates[index]
-            points[:, axis] += weight * p[:, axis]
-            tangents[:, axis] += weight * t[:, axis]
+        indices, weights = chosen[name]
+        donor_points, donor_tangents, _ = walks.models(indices)
+        points[:, axis] = leg * (weights @ donor_points[:, :, axis])
+        tangents[:, axis] = leg * (weights @ donor_tangents[:, :, axis])
     indices, weights = chosen[PHASE_AXIS]
-    phases = sum(w * walks[i].loop.phases for i, w in zip(indices, weights))
-    return HermiteLoop(points, tangents, phases)
+    return HermiteLoop(points, tangents, weights @ walks.models(indices)[2])
 
 
 def _corrected(loop: HermiteLoop, step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
@@ -393,21 +396,16 @@ class Timing:
     froude: float
 
 
-def measured_walks(walks: list[Walk]) -> list[Walk]:
-    """The walks whose timing is measured (nominal walks give shape, never timing)."""
-    return [w for w in walks if w.timing == "measured"]
-
-
-def _stride_per_step(walks: list[Walk], step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
+def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
     """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
     kernel), and those walks."""
-    timed = measured_walks(walks)
+    timed = walks.timed
     indices, weights = _axis_choice(timed, "x", step, leg, blend)
-    ratio = float(sum(w * timed[i].speed * timed[i].duration / timed[i].step for i, w in zip(indices, weights)))
+    ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
     return ratio, donors_of(timed, indices, weights)["donors"]
 
 
-def default_duration(walks: list[Walk], leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
+def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
     """The cycle duration of a target given no speed, cadence nor Froude number: dynamic similarity.
 
     Dynamically similar walks (equal Froude numbers) have equal dimensionless cycle durations
@@ -418,7 +416,7 @@ def default_duration(walks: list[Walk], leg: float, stance_height: float, blend:
 
     Parameters
     ----------
-    walks : list of Walk
+    walks : WalkPool
     leg, stance_height : float
         The target's femur + tibia and stance height, metres.
     blend : int
@@ -430,12 +428,12 @@ def default_duration(walks: list[Walk], leg: float, stance_height: float, blend:
         ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
         Froude number of the resulting speed.
     """
-    timed = measured_walks(walks)
-    if not timed:
+    timed = walks.timed
+    if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
     indices, weights = _axis_choice(timed, "z", stance_height, leg, blend)
-    tau = float(sum(w * timed[i].duration * math.sqrt(GRAVITY / timed[i].leg_length) for i, w in zip(indices, weights)))
+    tau = float(weights @ (timed.duration[indices] * np.sqrt(GRAVITY / timed.leg_length[indices])))
     donors = donors_of(timed, indices, weights)
     named = ", ".join(f"{d['walk']} {d['weight']:.2f}" for d in donors["donors"][:5])
     more = len(donors["donors"]) - 5
@@ -445,7 +443,7 @@ def default_duration(walks: list[Walk], leg: float, stance_height: float, blend:
     return Timing(how, donors["donors"], tau)
 
 
-def _duration(walks: list[Walk], hypotheses: Hypotheses, leg: float, blend: int) -> tuple[float, float, Timing]:
+def _duration(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int) -> tuple[float, float, Timing]:
     """Duration (s), speed (m/s) and how: speed = distance travelled per cycle / duration."""
     stride_per_step, stride_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
     stride = stride_per_step * hypotheses.step
@@ -472,19 +470,24 @@ _SUPPORT_SAMPLES = 1000
 
 
 def _double_support(walk: Walk) -> list[tuple[float, float]]:
-    strike, off = walk.record["parameters"]["foot_strike_phase"], walk.record["parameters"]["foot_off_phase"]
+    """Phase intervals with both feet in support, for the x walk's foot strike and foot off."""
+    return list(_support_intervals(walk.record["parameters"]["foot_strike_phase"],
+                                   walk.record["parameters"]["foot_off_phase"]))
 
+
+@lru_cache(maxsize=4096)
+def _support_intervals(strike: float, off: float) -> tuple[tuple[float, float], ...]:
     def support(shift: float) -> np.ndarray:
         phase = np.mod(np.linspace(0.0, 1.0, _SUPPORT_SAMPLES, endpoint=False) - shift, 1.0)
         return (phase >= strike) & (phase < off) if strike < off else (phase >= strike) | (phase < off)
 
     both = support(0.0) & support(0.5)
     edges = np.flatnonzero(np.diff(np.r_[0, both.astype(int), 0]))
-    return [(a / _SUPPORT_SAMPLES, b / _SUPPORT_SAMPLES) for a, b in zip(edges[::2], edges[1::2])]
+    return tuple((a / _SUPPORT_SAMPLES, b / _SUPPORT_SAMPLES) for a, b in zip(edges[::2], edges[1::2]))
 
 
 def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
-             walks: list[Walk] | None = None, speed_profile: AverageSpeedProfile | None = None,
+             walks: WalkPool | None = None, speed_profile: AverageSpeedProfile | None = None,
              placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND,
              bandwidths: dict[str, float] | None = None) -> Retargeted:
     """A new walk for ``skeleton`` under ``hypotheses``.
@@ -495,7 +498,7 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     skeleton : Skeleton
     hypotheses : Hypotheses
     walks, speed_profile : optional
-        A subset of the database's walks and its ASP (leave-one-subject-out validation).
+        A pool of some of the database's walks and its ASP (leave-one-subject-out validation).
     placement : {"segments", "cycle"}
         How the ASP places the ankle along the curve (see :meth:`Retargeted.phases_at`).
     check_reach : bool
@@ -519,7 +522,7 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         raise HypothesisError("-", "step", f"{hypotheses.step / CM:.2f} cm is shorter than {MIN_STEP_RATIO:.0%} of "
                               f"the leg ({MIN_STEP_RATIO * skeleton.leg_length / CM:.1f} cm), the shortest step of a walk",
                               "give a longer step")
-    walks = walks if walks is not None else database.walks
+    walks = walks if walks is not None else database.pool
     profile = speed_profile if speed_profile is not None else database.speed_profile
     if hypotheses.stance_height is None:
         hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
@@ -555,20 +558,15 @@ def _check_froude(speed: float, leg: float) -> None:
                               f"give a speed of at most {math.sqrt(MAX_FROUDE * GRAVITY * leg):.2f} m/s")
 
 
-def _ratios(walks: list[Walk], parameter: str) -> np.ndarray:
-    """(n_walks,) the walks' parameter over their leg length."""
-    return np.array([getattr(w, parameter) / w.leg_length for w in walks])
-
-
-def _axis_choice(walks: list[Walk], axis: str, wanted: float, leg: float, blend: int,
+def _axis_choice(walks: WalkPool, axis: str, wanted: float, leg: float, blend: int,
                  bandwidth: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Indices and weights of an axis's walks for a hypothesis value (metres) on a leg (metres), with the
     axis's bandwidth (leg lengths; default :data:`BANDWIDTHS`)."""
-    return _choose(_ratios(walks, PARAMETERS[axis]), wanted / leg, blend,
+    return _choose(walks.ratio[PARAMETERS[axis]], wanted / leg, blend,
                    BANDWIDTHS[axis] if bandwidth is None else bandwidth)
 
 
-def _chosen_record(walks: list[Walk], indices: np.ndarray, weights: np.ndarray, wanted: float, leg: float,
+def _chosen_record(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, wanted: float, leg: float,
                    parameter: str, blend: int) -> dict[str, Any]:
     """An axis's record: the nearest walk (the paper's choice), its distance, and every donor."""
     walk = walks[indices[0]]
@@ -580,7 +578,7 @@ def _chosen_record(walks: list[Walk], indices: np.ndarray, weights: np.ndarray, 
     return {**chosen, **donors_of(walks, indices, weights)}
 
 
-def _build(walks: list[Walk], skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
+def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
            placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length

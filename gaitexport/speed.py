@@ -81,10 +81,9 @@ class AverageSpeedProfile:
             integral = Chebyshev(self.coefficients, domain=[0.0, 1.0]).integ(lbnd=0.0)
             return integral(phase) / integral(1.0)
         c = self.coefficients
-        total = c[0] * phase
-        for harmonic in range(1, (len(c) - 1) // 2 + 1):
-            w = 2.0 * np.pi * harmonic
-            total = total + c[2 * harmonic - 1] * np.sin(w * phase) / w + c[2 * harmonic] * (1 - np.cos(w * phase)) / w
+        w = 2.0 * np.pi * np.arange(1, (len(c) - 1) // 2 + 1)
+        angle = np.multiply.outer(phase, w)
+        total = c[0] * phase + (np.sin(angle) @ (c[1::2] / w) + (1 - np.cos(angle)) @ (c[2::2] / w))
         return total / c[0]
 
 

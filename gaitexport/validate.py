@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from .database import STANCE_CLASSES, Database, Walk, timed_profiles
+from .database import STANCE_CLASSES, Database, Walk, WalkPool
 from .descriptor import HIP_SPACING_RATIO
 from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget
 from .skeleton import Skeleton
-from .speed import average_speed_profile
+from .speed import fit_profile
 from .units import m_to_cm
 
 __all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "PAPER", "MODES"]
@@ -125,7 +125,7 @@ def _skeleton_of(walk: Walk) -> Skeleton:
                               rest_knee=walk.knee, name=walk.id)
 
 
-def _error(database: Database, walk: Walk, pool: list[Walk] | None, profile, placement: str, blend: int,
+def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
            bandwidths: dict[str, float] | None) -> WalkError:
     hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
                             cadence=120.0 / walk.duration)
@@ -144,17 +144,19 @@ def _error(database: Database, walk: Walk, pool: list[Walk] | None, profile, pla
                      walk.speed if walk.timing == "measured" else None)
 
 
-def _left_out(database: Database, mode: str) -> Iterator[tuple[list[Walk], list[Walk] | None]]:
-    """(walks rebuilt, the pool they are rebuilt from; None: the whole database), per group."""
+def _left_out(database: Database, mode: str) -> Iterator[tuple[list[Walk], WalkPool | None]]:
+    """(walks rebuilt, the pool they are rebuilt from; None: the whole database), per group: rows
+    of the database's pool, so that a group costs no pass over every walk in Python."""
+    pool = database.pool
     if mode == "self-coherent":
         yield database.walks, None
-    elif mode == "leave-one-walk-out":
-        for walk in database.walks:
-            yield [walk], [w for w in database.walks if w is not walk]
-    else:
-        for subject in sorted({w.subject for w in database.walks}):
-            yield ([w for w in database.walks if w.subject == subject],
-                   [w for w in database.walks if w.subject != subject])
+        return
+    groups = ([np.array([k]) for k in range(len(pool))] if mode == "leave-one-walk-out"
+              else list(pool.subjects().values()))
+    for rows in groups:
+        keep = np.ones(len(pool), dtype=bool)
+        keep[rows] = False
+        yield [pool[k] for k in rows], pool.rows(keep)
 
 
 def validate(database: Database, leave_one_subject_out: bool = False, placement: str = "segments",
@@ -182,7 +184,7 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
     errors = []
     basis = database.speed_profile.basis
     for rebuilt, pool in _left_out(database, mode):
-        profile = None if pool is None else average_speed_profile(timed_profiles([w.record for w in pool]))[basis]
+        profile = None if pool is None else fit_profile(pool.profile_samples(), basis)
         errors.extend(_error(database, walk, pool, profile, placement, blend, bandwidths) for walk in rebuilt)
     order = {walk.id: k for k, walk in enumerate(database.walks)}
     return Validation(mode, sorted(errors, key=lambda e: order[e.walk]))

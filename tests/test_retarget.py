@@ -13,7 +13,7 @@ from gaitexport.cli import main
 from gaitexport.database import load_database
 from gaitexport.descriptor import load_descriptor
 from gaitexport.errors import HypothesisError
-from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, measured_walks, retarget, stance_height_of
+from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, retarget, stance_height_of
 from gaitexport.units import GRAVITY
 from gaitexport.validate import validate
 
@@ -74,7 +74,7 @@ def test_timing_by_speed_cadence_froude_or_dynamic_similarity():
     """Speed = distance per cycle / duration; the distance per cycle is the step times the stride per
     step of the measured walks nearest in step; by default, the dimensionless duration of the
     stance-matched measured walks (dynamic similarity). Nominal walks take no part."""
-    timed = measured_walks(DATABASE.walks)
+    timed = DATABASE.pool.timed
     assert 0 < len(timed) < len(DATABASE.walks)
     by_speed = retarget(DATABASE, LUCY, lucy(speed=0.8))
     stride = sum(d["weight"] * next(w.speed * w.duration / w.step for w in timed if w.id == d["walk"])

@@ -15,7 +15,7 @@ from gaitexport.cli import main
 from gaitexport.database import load_database, stance_class
 from gaitexport.descriptor import load_descriptor
 from gaitexport.poulaine import loop_swing_lift
-from gaitexport.retarget import Hypotheses, measured_walks, retarget
+from gaitexport.retarget import Hypotheses, retarget
 from gaitexport.validate import MIN_NON_NORMAL_Z_WEIGHT, STANCE_CHECKS_DEG, non_normal_z_weight
 
 DATABASE = load_database()
@@ -81,7 +81,7 @@ def test_lucy_default_speed_and_donors_in_the_report(tmp_path):
                 out=out, err=io.StringIO()) == 0
     report = json.loads(out.getvalue())
     assert 0.6 <= report["hypotheses"]["speed_m_s"] <= 1.3
-    timed = {w.id for w in measured_walks(DATABASE.walks)}
+    timed = {w.id for w in DATABASE.pool.timed}
     assert report["hypotheses"]["speed_from"] and set(report["hypotheses"]["speed_from"]) <= timed
     assert report["hypotheses"]["speed_from"][0] in report["timing"]["how"]
     for axis in "xyz":
@@ -114,4 +114,4 @@ def test_validate_json_by_class(mode):
         assert entry["worst_cm"] >= entry["mean_cm"] > 0
     assert sum(e["walks"] for e in summary["by_class"].values()) == summary["walks"]
     measured = [w for w in summary["per_walk"] if w["speed_measured_m_s"] is not None]
-    assert len(measured) == len(measured_walks(DATABASE.walks))
+    assert len(measured) == len(DATABASE.pool.timed)
