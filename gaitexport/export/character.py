@@ -9,7 +9,11 @@ hierarchy untouched, plus:
 * the poulaines, as in gaitexport's own assets (:func:`gaitexport.export.gltf._poulaines`,
   :func:`gaitexport.export.usd._poulaines`), under a ``Walk`` group placed in the character's frame;
 * the hypothesis record, as in gaitexport's own assets: glTF in the first node's extras,
-  USD as ``gaitexport:*`` attributes of the default prim and in the layer's customLayerData.
+  USD as ``gaitexport:*`` attributes of the default prim and in the layer's customLayerData;
+* in glTF, the walk's provenance packet (KHR_xmp_json_ld, :func:`gaitexport.export.gltf.xmp_packet`,
+  declared in ``extensionsUsed``) after the packets the character already has, which are kept with
+  their references: ours is referenced from the asset, or, when the asset already names a packet
+  (the character's own provenance), from the scene, else from the ``Walk`` animation.
 
 The mapping. Each leg segment of the chain (pelvis, thigh, shank) has a frame; in the bind pose
 the rig's segments have one too: z along the bone from the distal joint centre to the proximal
@@ -285,6 +289,38 @@ def _animated_node_trs(document: dict, node: int, local: np.ndarray) -> None:
         entry.update(translation=translation.tolist(), rotation=rotation.tolist(), scale=scale.tolist())
 
 
+def _add_provenance(document: dict, record: dict[str, Any], source: Path, scene: int) -> None:
+    """The walk's XMP packet appended to the document's KHR_xmp_json_ld packets (theirs keep their
+    indices, so their references stay right) and referenced from the asset, else the scene, else
+    the ``Walk`` animation (the last one); the extension declared in ``extensionsUsed``. ``scene``:
+    the index of the scene the walk was added to.
+
+    Raises
+    ------
+    ExportError
+        The character's ``extensions`` or its KHR_xmp_json_ld packets not of glTF's form.
+    """
+    from .gltf import XMP, xmp_packet
+
+    extensions = document.setdefault("extensions", {})
+    owned = extensions.setdefault(XMP, {}) if isinstance(extensions, dict) else None
+    packets = owned.setdefault("packets", []) if isinstance(owned, dict) else None
+    if not isinstance(packets, list):
+        raise ExportError(source, f"/extensions/{XMP}", "is not an object with a list of packets",
+                          "repair or remove the character's XMP extension")
+    packets.append(xmp_packet(record))
+    for holder in (document.setdefault("asset", {}), document["scenes"][scene], document["animations"][-1]):
+        holder_extensions = holder.setdefault("extensions", {}) if isinstance(holder, dict) else None
+        if isinstance(holder_extensions, dict) and XMP not in holder_extensions:
+            holder_extensions[XMP] = {"packet": len(packets) - 1}
+            break
+    used = document.setdefault("extensionsUsed", [])
+    if not isinstance(used, list):
+        raise ExportError(source, "/extensionsUsed", "is not a list", "repair the character's glTF")
+    if XMP not in used:
+        used.append(XMP)
+
+
 def build_character_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, bytes]:
     """The character's glTF document with the walk, and its one buffer."""
     from ..gltf_read import read_skins
@@ -315,6 +351,7 @@ def build_character_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, by
         targets.append({"sampler": len(samplers) - 1,
                         "target": {"node": node + offsets["nodes"] if walk_node else node, "path": path}})
     document.setdefault("animations", []).append({"name": WALK_ANIMATION, "samplers": samplers, "channels": targets})
+    _add_provenance(document, record, source, chosen)
     first = document["nodes"][0]
     extras = first.get("extras", {})
     extras = dict(extras) if isinstance(extras, dict) else {"extras": extras}
