@@ -469,7 +469,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         return 130
     bar.close()
     walks = [generate(database, target, grid.hypotheses(i), settings) for i in summary.best[:ENVELOPE_OF]]
-    written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png")]
+    written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png",
+                                      f"{database.name} ({len(database.walks)} walks, {database.id[:12]})")]
     written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]
     for rank, index in enumerate(summary.best[:args.top], start=1):
         written += run(database, target, grid.hypotheses(index), settings, prefix.parent / f"{prefix.name}_top{rank}",
