@@ -14,10 +14,11 @@ from functools import lru_cache
 from pathlib import Path
 
 import pytest
+from test_character import FEMUR, TIBIA, _validate, _validator_dir
 
 from gaitexport.export.gltf import XMP, xmp_packet
+
 from paths import DATA
-from test_character import FEMUR, TIBIA, _validate, _validator_dir
 
 BLENDER_GLB = DATA / "rigs" / "blender_human_metarig.glb"
 pytestmark = pytest.mark.skipif(not BLENDER_GLB.is_file(), reason=f"the rigged character is not at {BLENDER_GLB}")
