@@ -1,6 +1,8 @@
 """The walk database (the paper's D): build from captures, save, load, check.
 
-A database is one JSON file, validated against ``schemas/database.schema.json``. Per walk (one
+A database is one file, validated against ``schemas/database.schema.json``: JSON (the default's
+form, below), or for thousands of walks the columns form (``.npz``, :mod:`gaitexport.columns`:
+the walks' numbers as arrays, loaded ten times faster), by its suffix (:data:`CONTAINERS`). Per walk (one
 gait cycle of one side) it holds the Hermite model normalised by the leg length (as the paper
 does), the measured poulaine resampled on 101 phases with its times, the walk's parameters, its
 speed profile, how its timing is known (``measured`` or ``nominal``: time-normalised), its
@@ -67,6 +69,7 @@ __all__ = [
     "database_id",
     "write_database",
     "load_database",
+    "CONTAINERS",
 ]
 
 FORMAT = "gaitexport-walk-database"
@@ -653,11 +656,31 @@ def _validate(document: Any, source: str) -> None:
     check_document(document, "database", source, DatabaseError, "rebuild it with 'gaitexport db build'")
 
 
+def _columns_file(document: dict[str, Any]) -> tuple[bytes, str]:
+    from .columns import columns_bytes
+
+    content = _rounded({key: value for key, value in document.items() if key not in ("id", "generator")})
+    return columns_bytes(content, document.get("generator", ""))
+
+
+def _json_file(document: dict[str, Any]) -> tuple[bytes, str]:
+    data = database_bytes(document)
+    return data, _HEAD.match(data).group(1).decode("ascii")
+
+
+def _parse_columns(path: Path, data: bytes) -> dict[str, Any]:
+    from .columns import parse_columns
+
+    return parse_columns(path, data)
+
+
 def write_database(document: dict[str, Any], path: str | Path) -> Path:
-    """Validate a database document against its schema and write it atomically (see the module
-    docstring for the layout)."""
+    """Validate a database document against its schema and write it atomically, in the form its
+    suffix names (:data:`CONTAINERS`; see the module docstring for the JSON layout). The document's
+    ``id`` becomes the written file's (the ``.npz`` form has its own)."""
     _validate(document, str(path))
-    return atomic_write_bytes(path, database_bytes(document))
+    data, document["id"] = _container(Path(path))[0](document)
+    return atomic_write_bytes(path, data)
 
 
 def _parse(path: Path, data: bytes) -> dict[str, Any]:
@@ -677,6 +700,19 @@ def _parse(path: Path, data: bytes) -> dict[str, Any]:
     return document
 
 
+CONTAINERS: dict[str, tuple[Callable[[dict[str, Any]], tuple[bytes, str]], Callable[[Path, bytes], dict[str, Any]]]] = {
+    ".json": (_json_file, _parse),
+    ".npz": (_columns_file, _parse_columns),
+}
+"""Database file forms by suffix: (bytes and id of a document, document of a file's bytes). JSON is
+the default's (text, diffable); ``.npz`` holds the walks' numbers as arrays, for thousands of walks
+(:mod:`gaitexport.columns`). Any other suffix is JSON."""
+
+
+def _container(path: Path) -> tuple[Callable, Callable]:
+    return CONTAINERS.get(path.suffix.lower(), CONTAINERS[".json"])
+
+
 def load_database(path: str | Path | None = None) -> Database:
     """Load and check a database (the embedded default when ``path`` is None).
 
@@ -690,7 +726,7 @@ def load_database(path: str | Path | None = None) -> Database:
     """
     path = Path(path) if path is not None else DEFAULT_DATABASE
     data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
-    document = _parse(path, data)
+    document = _container(path)[1](path, data)
     asp = document["average_speed_profile"]
     return Database(
         path=path,

@@ -9,6 +9,7 @@ even for databases of thousands of walks.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 from itertools import islice
 from typing import Any
@@ -23,10 +24,11 @@ _MAX_ERRORS = 1000
 
 
 @lru_cache(maxsize=None)
-def _validator(name: str) -> Any:
+def _validator(name: str, derive: Callable[[dict[str, Any]], dict[str, Any]] | None = None) -> Any:
     import jsonschema_rs  # deferred: only reading and writing documents needs it
 
-    return jsonschema_rs.validator_for(load_schema(name))
+    schema = load_schema(name)
+    return jsonschema_rs.validator_for(derive(schema) if derive else schema)
 
 
 def json_pointer(path: Any) -> str:
@@ -64,8 +66,8 @@ def _message(error: Any) -> str:
 
 
 def check_document(document: Any, schema: str, source: str, error: type[InputError] = InputError,
-                   remedy: str | None = None) -> None:
-    """Check a document against a shipped schema.
+                   remedy: str | None = None, derive: Callable[[dict[str, Any]], dict[str, Any]] | None = None) -> None:
+    """Check a document against a shipped schema (or one derived from it).
 
     Parameters
     ----------
@@ -79,6 +81,9 @@ def check_document(document: Any, schema: str, source: str, error: type[InputErr
         The error to raise.
     remedy : str, optional
         What to do (default: fix the file against the schema).
+    derive : callable, optional
+        A module-level function turning the shipped schema into the one to check against (compiled
+        once per function): e.g. the database's walks without the members a container keeps elsewhere.
 
     Raises
     ------
@@ -86,7 +91,7 @@ def check_document(document: Any, schema: str, source: str, error: type[InputErr
         The first error in document order (of the first ``_MAX_ERRORS``), with its JSON pointer.
     """
     try:
-        found = sorted(islice(_validator(schema).iter_errors(document), _MAX_ERRORS),
+        found = sorted(islice(_validator(schema, derive).iter_errors(document), _MAX_ERRORS),
                        key=lambda e: [str(part) for part in e.instance_path])
     except (ValueError, TypeError, OverflowError, RecursionError) as exc:  # values no JSON schema can hold
         raise error(source, "-", f"not a valid {schema} document ({type(exc).__name__})",

@@ -1,0 +1,381 @@
+"""The walk database as columns (``.npz``): for databases of thousands of walks.
+
+The JSON file holds every number as text, which must all be parsed and schema-checked before the
+first walk is used: 3.7 s for 7,900 walks. This container holds the same content with the walks'
+numbers as NumPy arrays, one per numeric member of a walk (``measured/poulaine_m``: shape
+(n_walks, 101, 3)), beside a JSON header with the rest. It is a ZIP file whose members are stored
+(never compressed: every size is the file's, nothing expands) at fixed times, in a fixed order:
+
+* ``header.json``: the database document in canonical JSON, its walks without their column
+  members, and ``columns``: per column its shape and the SHA-256 of its member;
+* ``<column>.npy`` per column (``/`` written ``.``): little-endian float64, NPY format 1.0; a
+  walk without an optional member (a foot pitch) has a row of NaN there;
+* ``generator.txt``: the gaitexport that wrote it.
+
+The database's id is the SHA-256 of ``header.json``, which names every column's hash: loading
+hashes every byte once, as for the JSON form (the same walks have another id in each form: an id
+names a file's content as written). ``numpy.load`` opens the arrays.
+
+Every load checks the header against the database schema less the column members, and each
+column against its member's schema (shape, finite, bounds): a bad value is reported at its JSON
+path (``/walks/17/measured/poulaine_m``) as in the JSON form.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import struct
+import zipfile
+import zlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import DatabaseError
+from .files import parse_json
+from .resources import load_schema
+from .schema import check_document
+
+__all__ = ["SUFFIX", "columns_bytes", "parse_columns", "column_paths"]
+
+SUFFIX = ".npz"
+HEADER = "header.json"
+GENERATOR = "generator.txt"
+_MAX_MEMBERS = 256
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+_FLOAT = np.dtype("<f8")
+_CHECKED_KEYWORDS = {"type", "items", "minItems", "maxItems", "minimum", "maximum", "exclusiveMinimum",
+                     "exclusiveMaximum", "description", "$ref"}
+_WHAT = "a database built by 'gaitexport db build'"
+_REMEDY = "rebuild it with 'gaitexport db build'"
+
+
+def _walk_schema() -> tuple[dict[str, Any], dict[str, Any]]:
+    schema = load_schema("database")
+    return schema["$defs"]["walk"], schema["$defs"]
+
+
+def _resolved(node: dict[str, Any], definitions: dict[str, Any]) -> dict[str, Any]:
+    while "$ref" in node:
+        node = definitions[node["$ref"].rsplit("/", 1)[-1]]
+    return node
+
+
+def _leaf(path: tuple[str, ...]) -> tuple[dict[str, Any] | None, bool]:
+    """The schema of a walk member and whether it is required all the way down (None: no such member)."""
+    node, definitions = _walk_schema()
+    required = True
+    for key in path:
+        node = _resolved(node, definitions)
+        if key not in node.get("properties", {}):
+            return None, False
+        required &= key in node.get("required", [])
+        node = node["properties"][key]
+    return node, required
+
+
+def _levels(node: dict[str, Any], depth: int) -> list[dict[str, Any]] | None:
+    """The schemas of an array member's levels, outermost first, ``depth`` arrays deep then the
+    number (None when the member is not nested so)."""
+    _, definitions = _walk_schema()
+    levels = []
+    for _ in range(depth):
+        node = _resolved(node, definitions)
+        if "items" not in node:
+            return None
+        levels.append(node)
+        node = node["items"]
+    node = _resolved(node, definitions)
+    return None if "items" in node else [*levels, node]
+
+
+def _checkable(node: dict[str, Any], shape: tuple[int, ...]) -> bool:
+    """Whether a member of this schema and shape is checked exactly by :func:`_check_column`: arrays
+    of numbers nested ``len(shape)`` deep, with no keyword but counts, bounds and types."""
+    levels = _levels(node, len(shape))
+    if levels is None or any(set(level) - _CHECKED_KEYWORDS for level in levels):
+        return False
+    kinds = levels[-1].get("type")
+    return "number" in (kinds if isinstance(kinds, list) else [kinds])
+
+
+def _float_shape(value: Any) -> tuple[int, ...] | None:
+    """The shape of a member made of floats only, as nested lists (None: anything else; ints and
+    bools stay JSON, so that the content keeps its types)."""
+    if isinstance(value, float):
+        return ()
+    if not isinstance(value, list) or not value:
+        return None
+    first = _float_shape(value[0])
+    if first is None or any(_float_shape(item) != first for item in value[1:]):
+        return None
+    return (len(value), *first)
+
+
+def _leaves(record: dict[str, Any], prefix: tuple[str, ...] = ()) -> dict[tuple[str, ...], tuple[int, ...]]:
+    """Path -> shape of every member of a record made of floats only."""
+    found = {}
+    for key, value in record.items():
+        if isinstance(value, dict):
+            found.update(_leaves(value, (*prefix, key)))
+        elif (shape := _float_shape(value)) is not None:
+            found[(*prefix, key)] = shape
+    return found
+
+
+def column_paths(walks: list[dict[str, Any]]) -> dict[tuple[str, ...], tuple[int, ...]]:
+    """The walk members kept as columns, with their shape per walk: those made of floats only, of
+    one shape in every walk that has them, present in every walk unless optional, and checkable."""
+    per_walk = [_leaves(walk) for walk in walks]
+    shapes: dict[tuple[str, ...], set] = {}
+    for leaves in per_walk:
+        for path, shape in leaves.items():
+            shapes.setdefault(path, set()).add(shape)
+    chosen = {}
+    for path, found in sorted(shapes.items()):
+        node, required = _leaf(path)
+        present = sum(path in leaves for leaves in per_walk)
+        if (len(found) == 1 and node is not None and (present == len(walks) or not required)
+                and _checkable(node, next(iter(found)))):
+            chosen[path] = next(iter(found))
+    return chosen
+
+
+def _pop(record: dict[str, Any], path: tuple[str, ...]) -> Any:
+    node = record
+    for key in path[:-1]:
+        node = node.get(key)
+        if not isinstance(node, dict):
+            return None
+    return node.pop(path[-1], None)
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.lib.format.write_array(buffer, np.ascontiguousarray(array, dtype=_FLOAT), version=(1, 0), allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _member_name(path: tuple[str, ...]) -> str:
+    return ".".join(path) + ".npy"
+
+
+def _canonical_json(value: Any) -> bytes:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("ascii")
+
+
+def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
+    """The ``.npz`` file of a database's canonical content (rounded, without ``id`` and
+    ``generator``), and its id.
+
+    Returns
+    -------
+    data : bytes
+    id : str
+        The SHA-256 of its header.
+    """
+    walks = [json.loads(_canonical_json(walk)) for walk in content["walks"]]  # copies: the members are taken out
+    paths = column_paths(walks)
+    members, columns = [], {}
+    for path, shape in paths.items():
+        array = np.full((len(walks), *shape), np.nan)
+        for row, walk in enumerate(walks):
+            value = _pop(walk, path)
+            if value is not None:
+                array[row] = value
+        blob = _npy(array)
+        members.append((_member_name(path), blob))
+        columns["/".join(path)] = {"shape": list(shape), "sha256": hashlib.sha256(blob).hexdigest()}
+    header = _canonical_json({**content, "walks": walks, "columns": columns})
+    members = [(HEADER, header), *members, (GENERATOR, generator.encode("utf-8"))]
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
+        for name, blob in members:
+            info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
+            info.create_system, info.external_attr = 3, 0o644 << 16
+            archive.writestr(info, blob)
+    return buffer.getvalue(), hashlib.sha256(header).hexdigest()
+
+
+@dataclass(frozen=True)
+class _WithoutColumns:
+    """The database schema for a header whose walks lack ``columns`` (paths of walk members): those
+    members not required (the columns hold them), ``columns`` allowed, no ``id`` stored (it is the
+    header's hash). Hashable by value, so that each set of columns compiles once."""
+
+    columns: frozenset[tuple[str, ...]]
+
+    def __call__(self, schema: dict[str, Any]) -> dict[str, Any]:
+        schema = json.loads(json.dumps(schema))
+        definitions = schema["$defs"]
+        for path in self.columns:
+            node = definitions["walk"]
+            for key in path[:-1]:
+                node = _resolved(node["properties"][key], definitions) if key in node.get("properties", {}) else {}
+            if path[-1] in node.get("required", []):
+                node["required"] = [key for key in node["required"] if key != path[-1]]
+        schema["required"] = [key for key in schema["required"] if key != "id"]
+        schema["properties"]["columns"] = {"type": "object", "maxProperties": _MAX_MEMBERS, "additionalProperties": {
+            "type": "object", "required": ["shape", "sha256"], "additionalProperties": False,
+            "properties": {"shape": {"type": "array", "items": {"type": "integer", "minimum": 1, "maximum": 100000},
+                                     "maxItems": 3},
+                           "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}}}
+        return schema
+
+
+def _fail(path: Any, field: str, problem: str) -> DatabaseError:
+    return DatabaseError(path, field, problem, _REMEDY)
+
+
+_LOCAL_HEADER = struct.Struct("<4s5H3I2H")
+"""A ZIP local file header: signature, version, flags, method, time, date, CRC-32, sizes, name and
+extra field lengths (APPNOTE 4.3.7)."""
+
+
+def _members(path: Any, data: bytes) -> dict[str, memoryview]:
+    """The members of the ZIP as views of its bytes (no copy), checked: stored, unique, within the
+    file, no more than a database has. Their hashes are checked against the header; the header's
+    own CRC-32 here."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            infos = archive.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, NotImplementedError, EOFError, OSError,
+            RuntimeError, OverflowError, KeyError) as exc:
+        raise _fail(path, "-", f"not a database's ZIP ({type(exc).__name__}: {str(exc)[:120]})") from None
+    if len(infos) > _MAX_MEMBERS or len({i.filename for i in infos}) != len(infos):
+        raise _fail(path, "-", f"{len(infos)} members, some repeated or more than a database has")
+    view, members = memoryview(data), {}
+    for info in infos:
+        local = view[info.header_offset:info.header_offset + _LOCAL_HEADER.size]
+        if len(local) < _LOCAL_HEADER.size or bytes(local[:4]) != b"PK\x03\x04":
+            raise _fail(path, info.filename, "its local header is not where the ZIP's directory says")
+        *_, name_length, extra_length = _LOCAL_HEADER.unpack(local)
+        start = info.header_offset + _LOCAL_HEADER.size + name_length + extra_length
+        if (info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 1 or info.compress_size != info.file_size
+                or start + info.file_size > len(data)):
+            raise _fail(path, info.filename, "compressed, encrypted or beyond the file (the writer stores members)")
+        members[info.filename] = view[start:start + info.file_size]
+    if HEADER in members and zlib.crc32(members[HEADER]) != next(i.CRC for i in infos if i.filename == HEADER):
+        raise _fail(path, HEADER, "its CRC-32 does not match (corrupt)")
+    return members
+
+
+def _array(path: Any, name: str, blob: memoryview, shape: tuple[int, ...]) -> np.ndarray:
+    """A column from its NPY bytes: float64, C order, of exactly ``shape`` (never a pickle)."""
+    stream = io.BytesIO(blob[:_MAX_NPY_HEADER])
+    try:
+        if np.lib.format.read_magic(stream) != (1, 0):
+            raise ValueError("not NPY format 1.0")
+        stored, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    except (ValueError, SyntaxError, TypeError, OverflowError) as exc:
+        raise _fail(path, name, f"not an NPY array ({str(exc)[:120]})") from None
+    if dtype != _FLOAT or fortran or tuple(stored) != shape:
+        raise _fail(path, name, f"{dtype} {tuple(stored)}{' Fortran order' if fortran else ''}, "
+                                f"not little-endian float64 {shape}")
+    count = int(np.prod(shape))
+    if len(blob) - stream.tell() != count * _FLOAT.itemsize:
+        raise _fail(path, name, "its data is not the size its header says")
+    return np.frombuffer(blob, dtype=_FLOAT, count=count, offset=stream.tell()).reshape(shape)
+
+
+_MAX_NPY_HEADER = 4096
+"""The most bytes an NPY header of a column takes (numpy writes 128 for these shapes)."""
+
+
+_BREACH = {"minimum": (np.less, "is less than"), "maximum": (np.greater, "is more than"),
+           "exclusiveMinimum": (np.less_equal, "is not greater than"),
+           "exclusiveMaximum": (np.greater_equal, "is not less than")}
+
+
+def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.ndarray:
+    """(n_walks,) whether each walk has the member (a row not all NaN), its values checked as the
+    schema checks them in JSON (counts, finite, bounds); raises at the first bad walk's JSON path.
+    Whether a walk may lack it is :func:`_merge`'s to say."""
+    node, _ = _leaf(key)
+    levels = None if node is None else _levels(node, values.ndim - 1)
+    if levels is None or not _checkable(node, values.shape[1:]):
+        raise _fail(path, "/".join(key), "not a numeric member of a walk")
+    for level, size in zip(levels, values.shape[1:]):
+        if not level.get("minItems", 0) <= size <= level.get("maxItems", size):
+            raise _fail(path, "/".join(key), f"{size} values where the schema allows "
+                                             f"{level.get('minItems', 0)} to {level.get('maxItems', 'any')}")
+    flat = values.reshape(len(values), -1)
+    present = ~np.isnan(flat).all(axis=1)
+    problems = [(np.flatnonzero(present & ~np.isfinite(flat).all(axis=1)), "not a finite number")]
+    with np.errstate(invalid="ignore"):
+        for bound, (breaks, words) in _BREACH.items():
+            if bound in levels[-1]:
+                limit = levels[-1][bound]
+                problems.append((np.flatnonzero(present & breaks(flat, limit).any(axis=1)), f"{words} {limit!r}"))
+    first = min(((rows[0], words) for rows, words in problems if len(rows)), default=None)
+    if first is not None:
+        raise _fail(path, f"/walks/{first[0]}/{'/'.join(key)}", first[1])
+    return present
+
+
+def _merge(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], values: np.ndarray,
+           present: np.ndarray) -> None:
+    """Put a column's rows into the walks' records (read-only views), where their parent member is:
+    a row without its parent is refused, a parent without its required row is a missing member."""
+    required_in_parent = key[-1] in _parent_required(key)
+    for row, walk in enumerate(walks):
+        parent: Any = walk
+        for part in key[:-1]:
+            parent = parent.get(part) if isinstance(parent, dict) else None
+        if not isinstance(parent, dict):
+            if present[row]:
+                raise _fail(path, f"/walks/{row}/{'/'.join(key[:-1])}", "missing, yet its column has a value")
+        elif present[row]:
+            parent[key[-1]] = values[row]
+        elif required_in_parent:
+            raise _fail(path, f"/walks/{row}/{'/'.join(key)}", "missing")
+
+
+def _parent_required(key: tuple[str, ...]) -> list[str]:
+    node, definitions = _walk_schema()
+    for part in key[:-1]:
+        node = _resolved(_resolved(node, definitions)["properties"][part], definitions)
+    return node.get("required", [])
+
+
+def parse_columns(path: Any, data: bytes) -> dict[str, Any]:
+    """The document of a ``.npz`` database's bytes, every member checked against the header's hash
+    and the schema; walk members that were columns are read-only array views (rows of the columns).
+
+    Raises
+    ------
+    DatabaseError
+        Not such a ZIP, a member missing, extra or not matching its hash, the header failing the
+        schema, a column of another type or shape or with a value its schema refuses.
+    """
+    members = _members(path, data)
+    if HEADER not in members:
+        raise _fail(path, HEADER, "missing: not a gaitexport database")
+    header = parse_json(bytes(members[HEADER]), path, _WHAT, DatabaseError, check_floats=False)
+    columns = header.get("columns") if isinstance(header, dict) else None
+    if not isinstance(columns, dict) or not all(isinstance(key, str) and key for key in columns):
+        raise _fail(path, "/columns", "missing or not an object of column names")
+    keys = {name: tuple(name.split("/")) for name in columns}
+    if any(_leaf(key)[0] is None for key in keys.values()):
+        raise _fail(path, "/columns", f"{sorted(n for n, k in keys.items() if _leaf(k)[0] is None)[0]!r} "
+                                      "is not a member of a walk")
+    check_document(header, "database", str(path), DatabaseError, _REMEDY,
+                   derive=_WithoutColumns(frozenset(keys.values())))
+    del header["columns"]
+    expected = {HEADER, GENERATOR} | {_member_name(key) for key in keys.values()}
+    if set(members) != expected:
+        raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
+    walks = header["walks"]
+    for name, column in sorted(columns.items()):
+        key = keys[name]
+        member = _member_name(key)
+        if hashlib.sha256(members[member]).hexdigest() != column["sha256"]:
+            raise _fail(path, member, "does not match its hash in the header (corrupt or edited)")
+        values = _array(path, member, members[member], (len(walks), *column["shape"]))
+        _merge(path, walks, key, values, _check_column(path, key, values))
+    header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
+    header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
+    return header

@@ -1,0 +1,227 @@
+"""The database's columns form (.npz): the same walks as the JSON form, read by numpy's and
+zipfile's own readers, its id the header's hash, and every damaged or edited file refused in one
+line naming the member or the walk's JSON path."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.columns import GENERATOR, HEADER, columns_bytes
+from gaitexport.database import load_database, write_database
+from gaitexport.errors import DatabaseError
+from gaitexport.resources import DEFAULT_DATABASE
+from gaitexport.retarget import Hypotheses, retarget
+from gaitexport.skeleton import Skeleton
+
+from fuzzing import BYTE_MUTATIONS, mutate_json, run_cli
+
+DEFAULT = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
+LUCY = Skeleton.symmetric(0.2650, 0.2729, 0.2)
+
+
+@pytest.fixture(scope="module")
+def npz(tmp_path_factory) -> Path:
+    """The default database written as columns."""
+    return write_database(json.loads(json.dumps(DEFAULT)), tmp_path_factory.mktemp("columns") / "default.npz")
+
+
+def _plain(value):
+    """A record with its arrays as lists (to compare with the JSON form's)."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
+def test_the_columns_hold_the_json_forms_walks_exactly(npz):
+    database = load_database(npz)
+    assert [_plain(walk) for walk in database.document["walks"]] == DEFAULT["walks"]
+    assert database.document["rejected"] == DEFAULT["rejected"] and database.name == DEFAULT["name"]
+    from_json, from_columns = (retarget(load_database(path), LUCY, Hypotheses(step=0.35, spacing=0.04))
+                               for path in (DEFAULT_DATABASE, npz))
+    np.testing.assert_array_equal(from_columns.loop_left.points, from_json.loop_left.points)
+    assert from_columns.chosen == from_json.chosen and from_columns.duration == from_json.duration
+
+
+def test_numpy_and_zipfile_read_it_and_the_id_is_the_headers_hash(npz):
+    with zipfile.ZipFile(npz) as archive:
+        assert archive.testzip() is None
+        infos = archive.infolist()
+        assert all(info.compress_type == zipfile.ZIP_STORED and info.date_time == (1980, 1, 1, 0, 0, 0)
+                   for info in infos)
+        header = archive.read(HEADER)
+    with np.load(npz, allow_pickle=False) as arrays:
+        poulaines = arrays["measured.poulaine_m"]
+        pitch = arrays["foot.pitch_rad"]
+    assert poulaines.shape == (len(DEFAULT["walks"]), 101, 3) and poulaines.dtype == np.float64
+    np.testing.assert_array_equal(poulaines[7], DEFAULT["walks"][7]["measured"]["poulaine_m"])
+    without_foot = [k for k, walk in enumerate(DEFAULT["walks"]) if "foot" not in walk]
+    assert without_foot and np.isnan(pitch[without_foot]).all()
+    assert load_database(npz).id == hashlib.sha256(header).hexdigest() != DEFAULT["id"]
+
+
+def test_the_same_walks_give_the_same_bytes(npz, tmp_path):
+    again = write_database(json.loads(json.dumps(DEFAULT)), tmp_path / "again.npz")
+    assert again.read_bytes() == npz.read_bytes()
+
+
+def _rezipped(source: Path, target: Path, change) -> Path:
+    """A copy of the ZIP with ``change(members)`` applied to its members (name -> bytes), stored."""
+    with zipfile.ZipFile(source) as archive:
+        members = {info.filename: archive.read(info) for info in archive.infolist()}
+    change(members)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
+        for name, blob in members.items():
+            archive.writestr(name, blob)
+    target.write_bytes(buffer.getvalue())
+    return target
+
+
+def _header(members) -> dict:
+    return json.loads(members[HEADER])
+
+
+def _set_header(members, header) -> None:
+    members[HEADER] = json.dumps(header).encode()
+
+
+def _replace_column(members, name, array) -> None:
+    """A column replaced with its hash recomputed: only the checks of values can refuse it."""
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    members[f"{name.replace('/', '.')}.npy"] = buffer.getvalue()
+    header = _header(members)
+    header["columns"][name] = {"shape": list(array.shape[1:]), "sha256": hashlib.sha256(buffer.getvalue()).hexdigest()}
+    _set_header(members, header)
+
+
+def _column(npz: Path, name: str) -> np.ndarray:
+    with np.load(npz) as arrays:
+        return arrays[name.replace("/", ".")].copy()
+
+
+def _negative_leg(members, npz):
+    legs = _column(npz, "parameters/leg_length_m")
+    legs[3] = -0.5
+    _replace_column(members, "parameters/leg_length_m", legs)
+
+
+def _nan_poulaine(members, npz):
+    values = _column(npz, "measured/poulaine_m")
+    values[2] = np.nan
+    _replace_column(members, "measured/poulaine_m", values)
+
+
+def _inf_value(members, npz):
+    values = _column(npz, "speed_profile")
+    values[4, 10] = np.inf
+    _replace_column(members, "speed_profile", values)
+
+
+def _float32(members, npz):
+    _replace_column(members, "speed_profile", _column(npz, "speed_profile").astype(np.float32))
+
+
+def _objects(members, npz):
+    buffer = io.BytesIO()
+    np.save(buffer, np.array([{"a": 1}] * 3, dtype=object), allow_pickle=True)
+    members["speed_profile.npy"] = buffer.getvalue()
+    header = _header(members)
+    header["columns"]["speed_profile"]["sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()
+    _set_header(members, header)
+
+
+def _flipped_byte(members, npz):
+    blob = bytearray(members["model.points.npy"])
+    blob[200] ^= 1
+    members["model.points.npy"] = bytes(blob)
+
+
+def _missing_member(members, npz):
+    del members["model.phases.npy"]
+
+
+def _unknown_column(members, npz):
+    header = _header(members)
+    header["columns"]["parameters/colour"] = header["columns"]["speed_profile"]
+    _set_header(members, header)
+    members["parameters.colour.npy"] = members["speed_profile.npy"]
+
+
+def _walk_without_id(members, npz):
+    header = _header(members)
+    del header["walks"][5]["id"]
+    _set_header(members, header)
+
+
+def _pitch_without_foot(members, npz):
+    header = _header(members)
+    with_foot = next(k for k, walk in enumerate(header["walks"]) if "foot" in walk)
+    del header["walks"][with_foot]["foot"]
+    _set_header(members, header)
+
+
+def _short_loops(members, npz):
+    _replace_column(members, "model/points", _column(npz, "model/points")[:, :3])
+
+
+@pytest.mark.parametrize("change, field, words", [
+    (_negative_leg, "/walks/3/parameters/leg_length_m", "is not greater than 0"),
+    (_nan_poulaine, "/walks/2/measured/poulaine_m", "missing"),
+    (_inf_value, "/walks/4/speed_profile", "not a finite number"),
+    (_float32, "speed_profile.npy", "not little-endian float64"),
+    (_objects, "speed_profile.npy", "not little-endian float64"),
+    (_flipped_byte, "model.points.npy", "does not match its hash"),
+    (_missing_member, "-", "missing or unexpected"),
+    (_unknown_column, "/columns", "'parameters/colour' is not a member of a walk"),
+    (_walk_without_id, "/walks/5", '"id" is a required property'),
+    (_pitch_without_foot, "/foot", "missing, yet its column has a value"),
+    (_short_loops, "model/points", "3 values where the schema allows 4 to 4"),
+])
+def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_path, change, field, words):
+    case = _rezipped(npz, tmp_path / "case.npz", lambda members: change(members, npz))
+    with pytest.raises(DatabaseError) as caught:
+        load_database(case)
+    assert field in caught.value.field and words in caught.value.problem, caught.value.one_line()
+    outcome = run_cli(["db", "info", str(case)], seconds=20)
+    assert outcome.problem() is None and outcome.code == 2 and str(case) in outcome.err
+
+
+def test_a_compressed_member_or_a_zip_bomb_is_refused_without_expanding(npz, tmp_path):
+    bomb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(HEADER, b"{" + b" " * (64 << 20) + b"}")
+        archive.writestr(GENERATOR, b"x")
+    assert bomb.stat().st_size < 1 << 20
+    with pytest.raises(DatabaseError, match="compressed"):
+        load_database(bomb)
+
+
+def test_byte_and_document_mutations_end_in_success_or_one_line(npz, tmp_path):
+    """Seeded mutations: of the file's bytes, and of the document written as columns with the
+    hashes recomputed (only the checks of the header and the columns can refuse those)."""
+    data = npz.read_bytes()
+    failures = []
+    for seed in range(45):
+        case = tmp_path / f"{seed}.npz"
+        if seed % 3:
+            case.write_bytes(BYTE_MUTATIONS[seed % len(BYTE_MUTATIONS)](data, np.random.default_rng(seed)))
+        else:
+            mutated = mutate_json(DEFAULT, np.random.default_rng(seed))
+            mutated = mutated if isinstance(mutated, dict) else {"walks": mutated}
+            try:
+                content = {key: value for key, value in mutated.items() if key not in ("id", "generator")}
+                case.write_bytes(columns_bytes(content, "fuzz")[0])
+            except (ValueError, TypeError, RecursionError, KeyError, AttributeError):
+                continue  # a document the writer cannot lay out: nothing to read
+        problem = run_cli(["db", "info", str(case)], seconds=20).problem()
+        if problem:
+            failures.append(f"seed {seed}: {problem}")
+    assert not failures, "\n".join(failures[:5])
