@@ -29,8 +29,10 @@ import hashlib
 import json
 import os
 import re
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+import uuid
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,6 +44,7 @@ from .capture import ReadOptions, capture_suffixes, read_trial
 from .capture.feet import foot_member
 from .capture.trial import MAX_TEXT_BYTES
 from .errors import DatabaseError, GaitExportError, InputError
+from .executors import ProcessExecutor, current_state, worker_state
 from .files import file_sha256, parse_json, read_regular_bytes, read_regular_text
 from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
@@ -404,52 +407,62 @@ def _rejection_record(source: str, reason: str, side: str | None = None,
     return {"source": source, "side": side, "frames": list(frames) if frames else None, "reason": reason}
 
 
-def build_database(
-    paths: Iterable[str | Path],
-    name: str = "walks",
-    label_map: LabelMap | None = None,
-    osim: str | Path | None = None,
-    bvh_unit: float | None = None,
-    progress: Callable[[int, int, Path], None] | None = None,
-) -> tuple[dict[str, Any], list[SourceReport]]:
-    """Build a database document from capture files and folders.
+IN_PROCESS_BELOW = 3
+"""Builds of fewer capture files are read in this process whatever the executor: a pool's start-up
+would cost more than the one or two files it could read at once."""
 
-    Parameters
-    ----------
-    paths : iterable of str or Path
-        Files (.c3d, .bvh, .mot) or folders searched recursively.
-    name : str
-    label_map : LabelMap, optional
-        User labels; merged before the built-in maps.
-    osim : str or Path, optional
-        OpenSim model for .mot files (default: the .osim beside each .mot).
-    bvh_unit : float, optional
-        Metres per BVH unit (default: inferred).
-    progress : callable, optional
-        Called as ``progress(done, total, path)`` after each file.
 
-    Returns
-    -------
-    document : dict
-        The database (not yet written); ``document["walks"]`` may be empty.
-    reports : list of SourceReport
-        One per file: its walks and rejections, or the error that stopped it.
-    """
+@dataclass(frozen=True)
+class _BuildContext:
+    """What every worker reading a build's files receives once; ``token`` tells one build from another."""
+
+    labels: LabelMap
+    osim: Path | None
+    bvh_unit: float | None
+    root: Path
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)
+
+
+@dataclass(frozen=True)
+class _FileRead:
+    """What one capture file gave: its cycles and rejected cycles, or the one-line error that stopped
+    it (``error``, and ``reason`` as a rejection records it); the Python warnings raised meanwhile."""
+
+    source: str
+    sha256: str
+    licence: str
+    cycles: list[Cycle]
+    rejections: list
+    extra: dict[str, Any]
+    error: str | None
+    reason: str | None
+    caught: list[tuple[str, type[Warning], str, int]]
+
+
+def _prepare_build(context: _BuildContext) -> tuple[ReadOptions, Path]:
+    """A worker's read options and build root (the licence lookups forgotten: a LICENSE may change between builds)."""
+    _folder_licence.cache_clear()
+    options = ReadOptions(context.labels, context.osim, context.bvh_unit, _describer(context.root))
+    return options, context.root
+
+
+def _initialize_build(context: _BuildContext) -> None:
+    worker_state(context, _prepare_build)
+
+
+def _read_in_worker(path: Path) -> _FileRead:
+    """One capture file read on an executor's worker (after :func:`_initialize_build`)."""
+    return _read_file(path, *current_state())
+
+
+def _read_file(path: Path, options: ReadOptions, root: Path) -> _FileRead:
+    """One capture file read and cut into cycles; a user's error kept as its one line, anything else
+    raised. The warnings are caught, for the main process to show once (:func:`_reissue`)."""
     from .capture.cycles import extract_cycles
-    from .capture.labels import builtin_maps
 
-    paths = list(paths)
-    _folder_licence.cache_clear()  # one lookup per folder and build: a LICENSE may change between builds
-    files = capture_files(paths)
-    root = _build_root(paths)
-    labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
-    kept: list[tuple[Cycle, str, dict[str, Any]]] = []
-    rejected, reports = [], []
-    options = ReadOptions(labels, Path(osim) if osim else None, bvh_unit, _describer(root))
-    for done, path in enumerate(files, start=1):
-        source = _source_name(path, root)
-        licence = find_licence(path, root)
-        sha = ""
+    source, licence, sha = _source_name(path, root), find_licence(path, root), ""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         try:
             sha = file_sha256(path)
             trial, extra = read_trial(path, options)
@@ -458,16 +471,102 @@ def build_database(
                 raise InputError(path, "cycles", "no complete gait cycle (point 1 to point 1) in the trial",
                                  "give walking trials of at least one full stride per side")
         except GaitExportError as error:
-            reports.append(SourceReport(source, sha, licence, 0, 0, error.one_line()))
-            rejected.append(_rejection_record(source, f"{error.field}: {error.problem}"))
+            cycles, rejections, extra = [], [], {}
+            failure: tuple[str | None, str | None] = (error.one_line(), f"{error.field}: {error.problem}")
         else:
-            provenance = {"source": source, "sha256": sha, "licence": licence, **extra}
-            kept.extend((cycle, f"{Path(source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance)
-                        for cycle in cycles)
-            rejected.extend(_rejection_record(source, r.reason, r.side, r.frames) for r in rejections)
-            reports.append(SourceReport(source, sha, licence, len(cycles), len(rejections)))
+            failure = (None, None)
+    shown = [(str(w.message), w.category, w.filename, w.lineno) for w in caught]
+    return _FileRead(source, sha, licence, cycles, rejections, extra, *failure, shown)
+
+
+_REISSUED: dict = {}
+"""The warnings a build's files raised that this process has shown: each once, as Python's default filter does."""
+
+
+def _reissue(caught: list[tuple[str, type[Warning], str, int]]) -> None:
+    """Show a file's warnings in this process, under its filters, once each whichever worker raised them."""
+    for message, category, filename, lineno in caught:
+        warnings.warn_explicit(message, category, filename, lineno, registry=_REISSUED)
+
+
+def _in_process(files: int, executor) -> bool:
+    return executor is None or files < IN_PROCESS_BELOW or isinstance(executor, ProcessExecutor) and executor.workers == 1
+
+
+def _file_reads(files: list[Path], context: _BuildContext, executor) -> Iterator[_FileRead]:
+    """The files read in order: in this process without an executor, for fewer than
+    :data:`IN_PROCESS_BELOW` files or for a single local worker; else on the executor (closed at the end)."""
+    try:
+        if _in_process(len(files), executor):
+            state = _prepare_build(context)
+            yield from (_read_file(path, *state) for path in files)
+        else:
+            yield from executor.map(_read_in_worker, _initialize_build, context, [(path,) for path in files])
+    finally:
+        if executor is not None:
+            executor.close()
+
+
+def build_database(
+    paths: Iterable[str | Path],
+    name: str = "walks",
+    label_map: LabelMap | None = None,
+    osim: str | Path | None = None,
+    bvh_unit: float | None = None,
+    progress: Callable[[int, int, Path], None] | None = None,
+    executor=None,
+) -> tuple[dict[str, Any], list[SourceReport]]:
+    """Build a database document from capture files and folders.
+
+    The files are read on ``executor``, their results gathered in file order: the document is the
+    same, byte for byte, whatever the executor and its number of workers.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        Files (.c3d, .bvh, .mot) or folders searched recursively. On a Dask cluster they must name
+        the same files on every worker (a shared file system, absolute paths).
+    name : str
+    label_map : LabelMap, optional
+        User labels; merged before the built-in maps.
+    osim : str or Path, optional
+        OpenSim model for .mot files (default: the .osim beside each .mot).
+    bvh_unit : float, optional
+        Metres per BVH unit (default: inferred).
+    progress : callable, optional
+        Called as ``progress(done, total, path)`` after each file, in file order.
+    executor : ProcessExecutor or DaskExecutor, optional
+        Where the files are read (default: in this process; fewer than :data:`IN_PROCESS_BELOW`
+        files, or one local worker, are read in this process anyway); closed at the end.
+
+    Returns
+    -------
+    document : dict
+        The database (not yet written); ``document["walks"]`` may be empty.
+    reports : list of SourceReport
+        One per file: its walks and rejections, or the error that stopped it.
+    """
+    from .capture.labels import builtin_maps
+
+    paths = list(paths)
+    files = capture_files(paths)
+    labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
+    context = _BuildContext(labels, Path(osim) if osim else None, bvh_unit, _build_root(paths))
+    kept: list[tuple[Cycle, str, dict[str, Any]]] = []
+    rejected, reports = [], []
+    for done, read in enumerate(_file_reads(files, context, executor), start=1):
+        _reissue(read.caught)
+        if read.error is not None:
+            reports.append(SourceReport(read.source, read.sha256, read.licence, 0, 0, read.error))
+            rejected.append(_rejection_record(read.source, read.reason))
+        else:
+            provenance = {"source": read.source, "sha256": read.sha256, "licence": read.licence, **read.extra}
+            kept.extend((cycle, f"{Path(read.source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance)
+                        for cycle in read.cycles)
+            rejected.extend(_rejection_record(read.source, r.reason, r.side, r.frames) for r in read.rejections)
+            reports.append(SourceReport(read.source, read.sha256, read.licence, len(read.cycles), len(read.rejections)))
         if progress:
-            progress(done, len(files), path)
+            progress(done, len(files), files[done - 1])
     _subject_lengths([cycle for cycle, _, _ in kept])
     walks = [_walk_record(cycle, walk_id, provenance) for cycle, walk_id, provenance in kept]
     document = _assemble(name, walks, rejected, reports)

@@ -12,7 +12,7 @@ PACKAGE = Path(gaitexport.__file__).parent
 
 LAYERS = [
     {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial"},
-    {"files", "writing", "schema", "skeleton", "landmarks", "vtp", "gltf_read"},
+    {"files", "writing", "schema", "skeleton", "landmarks", "vtp", "gltf_read", "executors"},
     {"archive", "capture", "capture.labels"},
     {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles", "capture.feet"},
     {"database", "descriptor"},
@@ -21,7 +21,7 @@ LAYERS = [
     {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots", "export.character",
      "export.events", "export.osim", "export.c3d", "export.html"},
     {"pipeline"},
-    {"sweep", "executors"},
+    {"sweep"},
     {"commands"},
     {"cli"},
     {"__main__"},
