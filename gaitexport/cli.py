@@ -106,6 +106,14 @@ def _main_job_options() -> str:
     return "the main job, " + text[text.index("usage: ") + len("usage: "):]
 
 
+def _executor_options(parser: argparse.ArgumentParser) -> None:
+    """Where a command's work runs: local processes (``--jobs``), or a Dask cluster."""
+    parser.add_argument("--jobs", type=int, help="parallel workers (default: the number of cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler "
+                        '(tcp://host:8786; pip install "gaitexport[dask]")')
+    parser.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs workers")
+
+
 def _parser() -> _Parser:
     parser = _Parser(
         prog="gaitexport",
@@ -131,6 +139,7 @@ def _parser() -> _Parser:
     build.add_argument("--strict", action="store_true",
                        help="fail, writing nothing, when any file cannot be read (default: list it as rejected)")
     build.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
+    _executor_options(build)
     info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
     info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
     info.add_argument("--json", action="store_true", help="print JSON for other tools")
@@ -149,10 +158,7 @@ def _parser() -> _Parser:
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("-o", "--output", help="output prefix for .csv, .png (and .parquet with pyarrow; "
                        "default: INPUT's stem + _sweep)")
-    sweep.add_argument("--jobs", type=int, help="parallel workers (default: the number of cores)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler "
-                       '(tcp://host:8786; pip install "gaitexport[dask]")')
-    sweep.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs workers")
+    _executor_options(sweep)
     sweep.add_argument("--resume", action="store_true", help="keep the rows already in the table, make the others")
     sweep.add_argument("--top", type=int, default=0, metavar="K",
                        help="write the assets of the K best hypotheses (least internal work per metre)")

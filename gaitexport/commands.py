@@ -48,6 +48,19 @@ def _progress(stream: TextIO, quiet: bool) -> Callable[[int, int, Path], None]:
     return show
 
 
+def _check_jobs(args: argparse.Namespace) -> None:
+    if args.jobs is not None and args.jobs < 1:
+        raise GaitExportError("-", "jobs", f"{args.jobs} is not positive", "give 1 or more")
+
+
+def _executor(args: argparse.Namespace):
+    """The executor of the ``--jobs``, ``--scheduler`` and ``--dask`` options (default: local processes, one per core)."""
+    from .executors import make_executor
+
+    _check_jobs(args)
+    return make_executor(args.scheduler, args.dask, args.jobs)
+
+
 def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .capture.labels import load_label_map
     from .database import build_database, write_database
@@ -62,6 +75,7 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         osim=args.osim,
         bvh_unit=args.bvh_unit,
         progress=_progress(err, args.quiet),
+        executor=_executor(args),
     )
     warned = {}
     for walk in document["walks"]:
@@ -437,7 +451,6 @@ def _target(args: argparse.Namespace, err: TextIO):
 
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
-    from .executors import make_executor
     from .export import DEFAULT_FORMATS, check_output, output_prefix
     from .pipeline import RunSettings, generate, run
     from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet, write_sweep_png
@@ -446,8 +459,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                      tuple(cm_to_m(v) for v in parse_range(args.spacing, "spacing")), _metres(args.stance_height))
     prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png", "parquet"])
     check_output(prefix, [])
-    if args.jobs is not None and args.jobs < 1:
-        raise GaitExportError("-", "jobs", f"{args.jobs} is not positive", "give 1 or more")
+    _check_jobs(args)
     if not 0 <= args.top <= MAX_TOP:
         raise GaitExportError("-", "top", f"{args.top} is outside 0-{MAX_TOP}", f"give at most {MAX_TOP} assets")
     target = _target(args, err)
@@ -457,7 +469,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     prefix.parent.mkdir(parents=True, exist_ok=True)
     table = prefix.parent / f"{prefix.name}.csv"
     bar = _progress_bar(err, args.quiet)
-    executor = make_executor(args.scheduler, args.dask, args.jobs)
+    executor = _executor(args)
     try:
         summary = run_sweep(target, grid, table, database, settings, executor, args.resume,
                             max(args.top, ENVELOPE_OF), progress=bar.update,
