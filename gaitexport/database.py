@@ -351,7 +351,8 @@ def _source_name(path: Path, root: Path) -> str:
     return resolved.relative_to(root).as_posix() if resolved.is_relative_to(root) else path.name
 
 
-def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict[str, Any]:
+def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], foot: dict[str, Any]) -> dict[str, Any]:
+    """A walk as stored; ``foot`` is the cycle's :func:`foot_member` (read where its file was)."""
     loop = fit_loop(cycle.poulaine, cycle.time, cycle.points)
     rms = fit_rms(loop, cycle.poulaine, cycle.time)
     leg = cycle.femur + cycle.tibia
@@ -397,7 +398,7 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any]) -> dict
         "speed_profile": speed_profile(cycle.poulaine, cycle.time),
         "provenance": {**provenance, "frames": list(cycle.frames), "filled_gaps": cycle.filled_gaps,
                        "joint_centres": cycle.methods},
-        **foot_member(cycle, PHASE_SAMPLES),
+        **foot,
     }
 
 
@@ -425,13 +426,15 @@ class _BuildContext:
 
 @dataclass(frozen=True)
 class _FileRead:
-    """What one capture file gave: its cycles and rejected cycles, or the one-line error that stopped
-    it (``error``, and ``reason`` as a rejection records it); the Python warnings raised meanwhile."""
+    """What one capture file gave: its cycles, their feet (:func:`foot_member`) and its rejected
+    cycles, or the one-line error that stopped it (``error``, and ``reason`` as a rejection records
+    it); the Python warnings raised meanwhile."""
 
     source: str
     sha256: str
     licence: str
     cycles: list[Cycle]
+    feet: list[dict[str, Any]]
     rejections: list
     extra: dict[str, Any]
     error: str | None
@@ -475,8 +478,9 @@ def _read_file(path: Path, options: ReadOptions, root: Path) -> _FileRead:
             failure: tuple[str | None, str | None] = (error.one_line(), f"{error.field}: {error.problem}")
         else:
             failure = (None, None)
+        feet = [foot_member(cycle, PHASE_SAMPLES) for cycle in cycles]
     shown = [(str(w.message), w.category, w.filename, w.lineno) for w in caught]
-    return _FileRead(source, sha, licence, cycles, rejections, extra, *failure, shown)
+    return _FileRead(source, sha, licence, cycles, feet, rejections, extra, *failure, shown)
 
 
 _REISSUED: dict = {}
@@ -495,16 +499,21 @@ def _in_process(files: int, executor) -> bool:
 
 def _file_reads(files: list[Path], context: _BuildContext, executor) -> Iterator[_FileRead]:
     """The files read in order: in this process without an executor, for fewer than
-    :data:`IN_PROCESS_BELOW` files or for a single local worker; else on the executor (closed at the end)."""
-    try:
-        if _in_process(len(files), executor):
-            state = _prepare_build(context)
-            yield from (_read_file(path, *state) for path in files)
-        else:
-            yield from executor.map(_read_in_worker, _initialize_build, context, [(path,) for path in files])
-    finally:
-        if executor is not None:
-            executor.close()
+    :data:`IN_PROCESS_BELOW` files or for a single local worker; else on the executor."""
+    if _in_process(len(files), executor):
+        state = _prepare_build(context)
+        return (_read_file(path, *state) for path in files)
+    return executor.map(_read_in_worker, _initialize_build, context, [(path,) for path in files])
+
+
+def _gathered(reads: Iterator[_FileRead], files: list[Path], progress: Callable[[int, int, Path], None] | None
+              ) -> Iterator[_FileRead]:
+    """The reads as they arrive (in file order), their warnings shown and ``progress`` told of each."""
+    for done, read in enumerate(reads, start=1):
+        _reissue(read.caught)
+        if progress:
+            progress(done, len(files), files[done - 1])
+        yield read
 
 
 def build_database(
@@ -549,26 +558,28 @@ def build_database(
     from .capture.labels import builtin_maps
 
     paths = list(paths)
-    files = capture_files(paths)
     labels = label_map.merged(builtin_maps()) if label_map else builtin_maps()
-    context = _BuildContext(labels, Path(osim) if osim else None, bvh_unit, _build_root(paths))
-    kept: list[tuple[Cycle, str, dict[str, Any]]] = []
+    kept: list[tuple[Cycle, str, dict[str, Any], dict[str, Any]]] = []
     rejected, reports = [], []
-    for done, read in enumerate(_file_reads(files, context, executor), start=1):
-        _reissue(read.caught)
+    try:
+        files = capture_files(paths)
+        context = _BuildContext(labels, Path(osim) if osim else None, bvh_unit, _build_root(paths))
+        reads = list(_gathered(_file_reads(files, context, executor), files, progress))
+    finally:
+        if executor is not None:
+            executor.close()
+    for read in reads:
         if read.error is not None:
             reports.append(SourceReport(read.source, read.sha256, read.licence, 0, 0, read.error))
             rejected.append(_rejection_record(read.source, read.reason))
         else:
             provenance = {"source": read.source, "sha256": read.sha256, "licence": read.licence, **read.extra}
-            kept.extend((cycle, f"{Path(read.source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance)
-                        for cycle in read.cycles)
+            kept.extend((cycle, f"{Path(read.source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance, foot)
+                        for cycle, foot in zip(read.cycles, read.feet))
             rejected.extend(_rejection_record(read.source, r.reason, r.side, r.frames) for r in read.rejections)
             reports.append(SourceReport(read.source, read.sha256, read.licence, len(read.cycles), len(read.rejections)))
-        if progress:
-            progress(done, len(files), files[done - 1])
-    _subject_lengths([cycle for cycle, _, _ in kept])
-    walks = [_walk_record(cycle, walk_id, provenance) for cycle, walk_id, provenance in kept]
+    _subject_lengths([cycle for cycle, *_ in kept])
+    walks = [_walk_record(*walk) for walk in kept]
     document = _assemble(name, walks, rejected, reports)
     return document, reports
 
