@@ -483,14 +483,13 @@ def _read_file(path: Path, options: ReadOptions, root: Path) -> _FileRead:
     return _FileRead(source, sha, licence, cycles, feet, rejections, extra, *failure, shown)
 
 
-_REISSUED: dict = {}
-"""The warnings a build's files raised that this process has shown: each once, as Python's default filter does."""
-
-
-def _reissue(caught: list[tuple[str, type[Warning], str, int]]) -> None:
-    """Show a file's warnings in this process, under its filters, once each whichever worker raised them."""
-    for message, category, filename, lineno in caught:
-        warnings.warn_explicit(message, category, filename, lineno, registry=_REISSUED)
+def _reissue(caught: list[tuple[str, type[Warning], str, int]], shown: set) -> None:
+    """Show a file's warnings in this process, under its filters: each once per build (``shown``), whichever
+    worker raised it and however often."""
+    for warning in caught:
+        if warning not in shown:
+            shown.add(warning)
+            warnings.warn_explicit(*warning)
 
 
 def _in_process(files: int, executor) -> bool:
@@ -509,8 +508,9 @@ def _file_reads(files: list[Path], context: _BuildContext, executor) -> Iterator
 def _gathered(reads: Iterator[_FileRead], files: list[Path], progress: Callable[[int, int, Path], None] | None
               ) -> Iterator[_FileRead]:
     """The reads as they arrive (in file order), their warnings shown and ``progress`` told of each."""
+    shown: set = set()
     for done, read in enumerate(reads, start=1):
-        _reissue(read.caught)
+        _reissue(read.caught, shown)
         if progress:
             progress(done, len(files), files[done - 1])
         yield read
