@@ -502,7 +502,20 @@ def _file_reads(files: list[Path], context: _BuildContext, executor) -> Iterator
     if _in_process(len(files), executor):
         state = _prepare_build(context)
         return (_read_file(path, *state) for path in files)
+    _import_readers(files)
     return executor.map(_read_in_worker, _initialize_build, context, [(path,) for path in files])
+
+
+def _import_readers(files: list[Path]) -> None:
+    """The readers of these files and the cycle cutter imported here, before the workers start: forked
+    local workers inherit them instead of each importing them again (seconds: scipy, c3d...)."""
+    import importlib
+
+    from .capture import READERS
+
+    for suffix in sorted({path.suffix.lower() for path in files} & set(READERS)):
+        importlib.import_module(f".capture.{READERS[suffix][0]}", __package__)
+    importlib.import_module(".capture.cycles", __package__)
 
 
 def _gathered(reads: Iterator[_FileRead], files: list[Path], progress: Callable[[int, int, Path], None] | None
