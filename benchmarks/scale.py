@@ -9,6 +9,8 @@ Prints, one per line::
     db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (6,500 walks)
     lucy_cli_s: N                gaitexport fixtures/lucy.glb --step 35 --spacing 4, median of 5
     import_floor_s: N            a process importing only the third-party modules that command loads
+    db_build_s: serial N, processes N   the default database rebuilt from ../shared/data (whole
+                                 process, median of 3), in one process / on 2 local processes
 
 then the figures behind them. Targets (issue 17): >= 500 hypotheses/s on 2 cores; <= 1.5; <= 5 s;
 <= 0.6 s. A run that exceeds ``TIMEOUT_S`` prints ``inf``. Figures, never a pass or fail.
@@ -38,6 +40,7 @@ TIMEOUT_S = 600
 LUCY = str(ROOT / "fixtures" / "lucy.glb")
 GRID = ["--step", "20:50:0.5", "--spacing", "0:10:0.5"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+DATA = ROOT.parent / "shared" / "data"
 _IMPORT_SET = """
 import runpy, sys
 sys.argv = ["gaitexport", *sys.argv[1:]]
@@ -78,6 +81,15 @@ def database_x100(path: Path) -> Path:
     return write_database(document, path)
 
 
+def db_build_s(scratch: str, jobs: int) -> float:
+    """The default database's rebuild (see gaitexport/data/default_database.sources) on ``jobs`` local processes."""
+    sources = (ROOT / "gaitexport" / "data" / "default_database.sources").read_text(encoding="utf-8").splitlines()
+    paths = [str(DATA / line) for line in sources if line and not line.startswith("#")]
+    model = str(DATA / "opensim-models" / "gait2392_millard2012muscle.osim")
+    return wall(["-m", "gaitexport", "db", "build", *paths, "--osim", model, "--name", "default", "-q",
+                 "--jobs", str(jobs), "-o", f"{scratch}/default_{jobs}.json"], 3)
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         db100 = database_x100(Path(scratch) / "db100.json")
@@ -90,11 +102,14 @@ def main() -> None:
                                  text=True, check=True).stdout.split("\n")[-2].split()
         floor_s = wall(["-c", f"import importlib\nfor m in {modules!r}:\n    try: importlib.import_module(m)\n"
                         "    except ImportError: pass"], 5)
+        builds = [db_build_s(scratch, jobs) for jobs in (1, 2)] if DATA.is_dir() else None
     print(f"sweep_hypotheses_per_s: {1281 / sweep_s:.0f}")
     print(f"db100_main_ratio: {db100_main_s / lucy_s:.2f}")
     print(f"db100_validate_loso_s: {loso_s:.1f}")
     print(f"lucy_cli_s: {lucy_s:.2f}")
     print(f"import_floor_s: {floor_s:.2f}")
+    print(f"db_build_s: serial {builds[0]:.2f}, processes {builds[1]:.2f}" if builds
+          else f"db_build_s: not measured, the captures are not at {DATA}")
     print(f"# {os.cpu_count()} cores; sweep of 1281 hypotheses {sweep_s:.2f} s; main command with the database "
           f"x{COPIES} {db100_main_s:.2f} s; the import floor: {len(modules)} modules of "
           f"{', '.join(sorted({m.split('.')[0] for m in modules}))}")
