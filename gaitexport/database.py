@@ -53,7 +53,7 @@ from .speed import AverageSpeedProfile, average_speed_profile
 from .writing import atomic_write_bytes
 
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
-    from .capture.cycles import Cycle
+    from .capture.cycles import Cycle, Rejection
     from .capture.labels import LabelMap
 
 __all__ = [
@@ -435,7 +435,7 @@ class _FileRead:
     licence: str
     cycles: list[Cycle]
     feet: list[dict[str, Any]]
-    rejections: list
+    rejections: list[Rejection]
     extra: dict[str, Any]
     error: str | None
     reason: str | None
