@@ -131,7 +131,7 @@ def _parser() -> _Parser:
     build = db.add_parser("build", help=f"build a walk database from captures ({', '.join(READERS)})")
     build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively): "
                        + "; ".join(f"{suffix} {description}" for suffix, (_, description) in READERS.items()))
-    build.add_argument("-o", "--output", type=Path, required=True, help="database file to write (.json)")
+    build.add_argument("-o", "--output", type=Path, required=True, help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
     build.add_argument("--name", help="the database's name (default: the output's stem)")
     build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")
     build.add_argument("--osim", type=Path, help="OpenSim model for .mot files (default: the .osim beside them)")
