@@ -5,8 +5,9 @@ Prints, one per line::
 
     sweep_hypotheses_per_s: N    the Lucy grid --step 20:50:0.5 --spacing 0:10:0.5 (1,281 points),
                                  whole process (start-up included), local processes on every core
-    db100_main_ratio: N          the main command for Lucy with the database x100 / with the default one
-    db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (6,500 walks)
+    db100_main_ratio: N          the main command for Lucy with the database x100 (.npz, the columns form)
+                                 / with the default one (its .json figure on the last line)
+    db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (7,900 walks, .npz)
     lucy_cli_s: N                gaitexport fixtures/lucy.glb --step 35 --spacing 4, median of 5
     import_floor_s: N            a process importing only the third-party modules that command loads
     db_build_s: serial N, processes N   the default database rebuilt from ../shared/data (whole
@@ -92,11 +93,13 @@ def db_build_s(scratch: str, jobs: int) -> float:
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
-        db100 = database_x100(Path(scratch) / "db100.json")
+        db100_json = database_x100(Path(scratch) / "db100.json")
+        db100 = database_x100(Path(scratch) / "db100.npz")  # the columns form, for thousands of walks
         lucy = ["-m", "gaitexport", LUCY, "--step", "35", "--spacing", "4", "-q", "-o", f"{scratch}/lucy_walk"]
         sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"])
         lucy_s = wall(lucy, 5)
         db100_main_s = wall([*lucy, "--db", str(db100)], 3)
+        db100_json_main_s = wall([*lucy, "--db", str(db100_json)], 3)
         loso_s = wall(["-m", "gaitexport", "validate", "--loso", "--db", str(db100)])
         modules = subprocess.run([sys.executable, "-c", _IMPORT_SET, *lucy[2:]], env=ENV, capture_output=True,
                                  text=True, check=True).stdout.split("\n")[-2].split()
@@ -111,7 +114,9 @@ def main() -> None:
     print(f"db_build_s: serial {builds[0]:.2f}, processes {builds[1]:.2f}" if builds
           else f"db_build_s: not measured, the captures are not at {DATA}")
     print(f"# {os.cpu_count()} cores; sweep of 1281 hypotheses {sweep_s:.2f} s; main command with the database "
-          f"x{COPIES} {db100_main_s:.2f} s; the import floor: {len(modules)} modules of "
+          f"x{COPIES} ({COPIES * len(json.loads(DEFAULT_DATABASE.read_text(encoding='utf-8'))['walks'])} walks) "
+          f"{db100_main_s:.2f} s as .npz, {db100_json_main_s:.2f} s (ratio {db100_json_main_s / lucy_s:.2f}) as .json; "
+          f"the import floor: {len(modules)} modules of "
           f"{', '.join(sorted({m.split('.')[0] for m in modules}))}")
 
 

@@ -152,6 +152,7 @@ def _parser() -> _Parser:
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
+    _executor_options(validate)
     sweep = commands.add_parser("sweep", help="score a grid of step x spacing hypotheses, streamed to a table")
     _target_options(sweep)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")

@@ -201,7 +201,8 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .validate import PAPER, validate
 
     database = load_database(args.db)
-    validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo)
+    validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo,
+                          executor=_executor(args))
     table = validation.table()
     example = validation.example()
     axes = ("x", "y", "z")

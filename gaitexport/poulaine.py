@@ -19,6 +19,7 @@ least-squares best fit to the measured curve (a linear problem, solved exactly w
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -78,32 +79,29 @@ class HermiteLoop:
         width = np.diff(self.bounds)[segment]
         return segment, (phase - self.bounds[segment]) / width, width
 
-    def _controls(self, segment: np.ndarray, width: np.ndarray) -> np.ndarray:
-        following = (segment + 1) % 4
-        return np.stack(
-            [
-                self.points[segment],
-                width[:, None] * self.tangents[segment],
-                self.points[following],
-                width[:, None] * self.tangents[following],
-            ],
-            axis=1,
-        )
+    @cached_property
+    def _segment_controls(self) -> np.ndarray:
+        width = np.diff(self.bounds)[:, None]
+        following = np.array([1, 2, 3, 0])
+        controls = np.stack([self.points, width * self.tangents, self.points[following],
+                             width * self.tangents[following]], axis=1)
+        controls.setflags(write=False)
+        return controls
 
     def evaluate(self, phase: np.ndarray) -> np.ndarray:
         """Positions at the given phases: (n,) -> (n, 3) float array, metres."""
-        segment, u, width = self._locate(np.atleast_1d(phase))
-        return np.einsum("nk,nkd->nd", _basis(u), self._controls(segment, width))
+        segment, u, _ = self._locate(np.atleast_1d(phase))
+        return np.einsum("nk,nkd->nd", _basis(u), self._segment_controls[segment])
 
     def derivative(self, phase: np.ndarray) -> np.ndarray:
         """dC/dphase at the given phases: (n,) -> (n, 3) float array, metres per cycle."""
         segment, u, width = self._locate(np.atleast_1d(phase))
-        return np.einsum("nk,nkd->nd", _basis_derivative(u), self._controls(segment, width)) / width[:, None]
+        return np.einsum("nk,nkd->nd", _basis_derivative(u), self._segment_controls[segment]) / width[:, None]
 
     def segment_controls(self) -> np.ndarray:
-        """(4, 4, 3) float array: per segment P_a, m_a, P_b, m_b, the Coons form in u in [0, 1]."""
-        segment = np.arange(4)
-        return self._controls(segment, np.diff(self.bounds))
+        """(4, 4, 3) float array: per segment P_a, m_a, P_b, m_b, the Coons form in u in [0, 1]
+        (read-only, computed once per loop)."""
+        return self._segment_controls
 
     def extent(self, axis: int) -> tuple[float, float]:
         """Exact minimum and maximum of one coordinate over the loop (extrema of each cubic), metres."""

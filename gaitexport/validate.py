@@ -18,14 +18,15 @@ walks with measured timing), against its measured speed (walks with nominal timi
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from dataclasses import dataclass, replace
+import uuid
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from .database import STANCE_CLASSES, Database, Walk, WalkPool
+from .database import STANCE_CLASSES, Database, Walk, WalkPool, load_database
 from .descriptor import HIP_SPACING_RATIO
+from .executors import current_state, worker_state
 from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget
 from .skeleton import Skeleton
 from .speed import fit_profile
@@ -144,24 +145,66 @@ def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, place
                      walk.speed if walk.timing == "measured" else None)
 
 
-def _left_out(database: Database, mode: str) -> Iterator[tuple[list[Walk], WalkPool | None]]:
-    """(walks rebuilt, the pool they are rebuilt from; None: the whole database), per group: rows
-    of the database's pool, so that a group costs no pass over every walk in Python."""
+def _groups(database: Database, mode: str) -> list[np.ndarray] | None:
+    """Rows of the database's pool rebuilt together, each from the pool without them (None: every
+    walk from the whole database, self-coherent)."""
     pool = database.pool
     if mode == "self-coherent":
-        yield database.walks, None
-        return
-    groups = ([np.array([k]) for k in range(len(pool))] if mode == "leave-one-walk-out"
-              else list(pool.subjects().values()))
+        return None
+    if mode == "leave-one-walk-out":
+        return [np.array([k]) for k in range(len(pool))]
+    return list(pool.subjects().values())
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """What every worker of a validation receives once: the database's path and how to validate."""
+
+    database: str
+    mode: str
+    placement: str
+    blend: int
+    bandwidths: dict[str, float] | None
+    token: str = field(default_factory=lambda: uuid.uuid4().hex)
+
+
+def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray] | None) -> list[WalkError]:
+    """The errors of the walks of ``groups`` (None: self-coherent, every walk)."""
+    basis = database.speed_profile.basis
+    if groups is None:
+        return [_error(database, walk, None, None, settings.placement, settings.blend, settings.bandwidths)
+                for walk in database.walks]
+    errors = []
+    pool = database.pool
     for rows in groups:
         keep = np.ones(len(pool), dtype=bool)
         keep[rows] = False
-        yield [pool[k] for k in rows], pool.rows(keep)
+        left = pool.rows(keep)
+        profile = fit_profile(left.profile_samples(), basis)
+        errors.extend(_error(database, pool[k], left, profile, settings.placement, settings.blend, settings.bandwidths)
+                      for k in rows)
+    return errors
+
+
+def _initialize(settings: _Settings) -> None:
+    worker_state(settings, lambda s: (load_database(s.database), s))
+
+
+def _run_groups(start: int, stop: int) -> list[WalkError]:
+    """Groups ``start`` to ``stop`` (excluded) of the worker's database."""
+    database, settings = current_state()
+    return _errors_of(database, settings, _groups(database, settings.mode)[start:stop])
+
+
+PARALLEL_FROM = 1000
+"""Walks from which a validation runs on the executor it is given (below, the workers' start-up
+costs more than they save: the default database validates in half a second)."""
+GROUPS_PER_CHUNK = 64
 
 
 def validate(database: Database, leave_one_subject_out: bool = False, placement: str = "segments",
              blend: int = DEFAULT_BLEND, leave_one_walk_out: bool = False,
-             bandwidths: dict[str, float] | None = None) -> Validation:
+             bandwidths: dict[str, float] | None = None, executor: Any = None) -> Validation:
     """Reconstruct every walk of the database and measure the error.
 
     Parameters
@@ -178,14 +221,25 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
         Rebuild each walk from all the others (ignored with ``leave_one_subject_out``).
     bandwidths : dict of axis to float, optional
         Kernel bandwidths replacing :data:`~gaitexport.retarget.BANDWIDTHS`.
+    executor : ProcessExecutor or DaskExecutor, optional
+        Where the groups of a database of :data:`PARALLEL_FROM` walks or more are rebuilt, in chunks
+        of :data:`GROUPS_PER_CHUNK` (each worker loads the database from its path once); the same
+        errors in the same order as in this process. Closed here.
     """
     check_blend(blend)
     mode = MODES[2] if leave_one_subject_out else MODES[1] if leave_one_walk_out else MODES[0]
-    errors = []
-    basis = database.speed_profile.basis
-    for rebuilt, pool in _left_out(database, mode):
-        profile = None if pool is None else fit_profile(pool.profile_samples(), basis)
-        errors.extend(_error(database, walk, pool, profile, placement, blend, bandwidths) for walk in rebuilt)
+    settings = _Settings(str(database.path), mode, placement, blend, bandwidths)
+    groups = _groups(database, mode)
+    try:
+        if executor is None or groups is None or len(database.walks) < PARALLEL_FROM:
+            errors = _errors_of(database, settings, groups)
+        else:
+            chunks = ((start, min(start + GROUPS_PER_CHUNK, len(groups)))
+                      for start in range(0, len(groups), GROUPS_PER_CHUNK))
+            errors = [e for chunk in executor.map(_run_groups, _initialize, settings, chunks) for e in chunk]
+    finally:
+        if executor is not None:
+            executor.close()
     order = {walk.id: k for k, walk in enumerate(database.walks)}
     return Validation(mode, sorted(errors, key=lambda e: order[e.walk]))
 

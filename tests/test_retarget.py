@@ -180,3 +180,18 @@ def test_validate_command_table():
     assert "  paper's example                       3.65    0.70    1.48    1.94" in text
     assert "  paper                                 2.74    1.22    1.24    1.73" in text
     assert "intermediate (" in text and "speed generated" in text
+
+
+def test_validation_on_worker_processes_gives_the_same_errors(monkeypatch):
+    """A database of PARALLEL_FROM walks or more is rebuilt on the executor, group by group: the
+    same walks' errors, in the same order, as in one process (forced here on the default database)."""
+    import gaitexport.validate as validation
+    from gaitexport.executors import ProcessExecutor
+
+    here = validate(DATABASE, leave_one_subject_out=True)
+    monkeypatch.setattr(validation, "PARALLEL_FROM", 1)
+    monkeypatch.setattr(validation, "GROUPS_PER_CHUNK", 4)
+    there = validate(DATABASE, leave_one_subject_out=True, executor=ProcessExecutor(2))
+    assert [w.walk for w in there.walks] == [w.walk for w in here.walks]
+    np.testing.assert_array_equal([w.rms for w in there.walks], [w.rms for w in here.walks])
+    assert [w.speed_generated for w in there.walks] == [w.speed_generated for w in here.walks]
