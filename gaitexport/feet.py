@@ -82,11 +82,15 @@ class Events:
 
 
 def events_of(walk: Retargeted) -> Events:
-    """The stance events of a retargeted walk, from its poulaine's characteristic points."""
-    strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
-    grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-    phase = walk.phases_at(grid)
-    return Events(strike, off, float(np.interp(strike, phase, grid)), float(np.interp(off, phase, grid)), walk.duration)
+    """The stance events of a retargeted walk, from its poulaine's characteristic points (found once
+    per walk, kept in ``walk.derived``)."""
+    if "events" not in walk.derived:
+        strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
+        grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+        phase = walk.phases_at(grid)
+        walk.derived["events"] = Events(strike, off, float(np.interp(strike, phase, grid)),
+                                        float(np.interp(off, phase, grid)), walk.duration)
+    return walk.derived["events"]
 
 
 def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

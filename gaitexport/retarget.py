@@ -172,6 +172,9 @@ class Retargeted:
     blend: int = DEFAULT_BLEND
     speed_donors: list[dict[str, Any]] = field(default_factory=list)
     _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
+    derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
+    """What later stages compute once per walk (the feet's events...): empty in a copy made by
+    ``dataclasses.replace``, whose timing may differ."""
 
     @cached_property
     def reach_margin(self) -> float:
@@ -195,11 +198,12 @@ class Retargeted:
         if self.placement == "segments":
             bounds = self.loop_left.bounds
             segment = np.clip(np.searchsorted(bounds, within, side="right") - 1, 0, 3)
-            start, stop = self.speed_profile.distance(bounds[:-1]), self.speed_profile.distance(bounds[1:])
+            if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
+                self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
+            profile_ends, arc_ends = self.derived["segment_ends"]
+            start, stop = profile_ends[:-1], profile_ends[1:]
             fraction = (covered - start[segment]) / (stop[segment] - start[segment])
-            arc_start = np.interp(bounds[:-1], phase_grid, distance)
-            arc_stop = np.interp(bounds[1:], phase_grid, distance)
-            covered = arc_start[segment] + fraction * (arc_stop[segment] - arc_start[segment])
+            covered = arc_ends[:-1][segment] + fraction * (arc_ends[1:][segment] - arc_ends[:-1][segment])
         return cycles + np.interp(covered, distance, phase_grid)
 
     def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
