@@ -14,8 +14,8 @@ frame instead of 1.8). Convergence is always tested on the true error.
 
 Speed (``benchmarks/ik.py``): one pose at a time, the matrices are 3 x 3 to 11 x 11, where numpy's
 per-call overhead costs more than the arithmetic. The chain's rotations, joint centres and
-Jacobian are therefore computed in plain floats; numpy does the matrix products and the
-inertia; LAPACK is called directly for the small symmetric systems.
+Jacobian are therefore computed in plain floats; numpy does the matrix products, the inertia
+and the small symmetric systems (``numpy.linalg``: no scipy on the main command's path).
 
 * Minimum rotational kinetic energy: ``J+`` is the pseudo-inverse weighted by the joint-space
   inertia ``M`` of the chain, ``J+ = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1`` with
@@ -50,7 +50,6 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dposv, dsyev
 
 from .errors import InputError, SolveError
 from .retarget import REACH_FRACTION
@@ -524,20 +523,19 @@ def _weighted_pinv_solve(jacobian: np.ndarray, weight_inverse: np.ndarray, q: np
     """``W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1 rhs`` (``rhs``: (6, k)) and the damping ``lambda`` used.
 
     This chain is singular only when a knee is (nearly) straight: the smallest singular value of
-    ``J W^-1/2`` is computed, and damping applied, only then. LAPACK is called directly (``dsyev``
-    for the eigenvalues, ``dposv``, Cholesky, for the 6 x 6 system): at this size numpy's wrappers
-    cost several times the arithmetic."""
+    ``J W^-1/2`` is computed, and damping applied, only then. A singular, undamped system (a knee
+    exactly straight with the test skipped) falls back on the pseudo-inverse."""
     weighted = jacobian @ weight_inverse
     gram = weighted @ jacobian.T
     damping = 0.0
     if min(abs(q[_KNEES["right"]]), abs(q[_KNEES["left"]])) < settings.straight_knee:
-        eigenvalues = dsyev(gram, compute_v=0)[0]
-        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0))
+        smallest = math.sqrt(max(float(np.linalg.eigvalsh(gram)[0]), 0.0))
         if smallest < settings.damping_threshold:
             damping = settings.damping_max * float(np.sqrt(1.0 - (smallest / settings.damping_threshold) ** 2))
             gram = gram + damping**2 * np.eye(6)
-    _, solution, info = dposv(gram, rhs)
-    if info != 0:  # singular and undamped (a knee exactly straight, bent less than straight_knee)
+    try:
+        solution = np.linalg.solve(gram, rhs)
+    except np.linalg.LinAlgError:
         solution = np.linalg.pinv(gram) @ rhs
     return weighted.T @ solution, damping
 
@@ -555,11 +553,9 @@ def _larger_norm(offset: np.ndarray) -> float:
 
 
 def _weight_inverse(inertia: np.ndarray, weight: float) -> np.ndarray:
-    """``W^-1`` for ``W = ((1 - w) s I + w M) / s``, ``s`` the mean of ``diag M`` (SPD: by Cholesky)."""
+    """``W^-1`` for ``W = ((1 - w) s I + w M) / s``, ``s`` the mean of ``diag M`` (SPD)."""
     scale = float(np.trace(inertia)) / N_DOF
-    weight_matrix = (1.0 - weight) * np.eye(N_DOF) + (weight / scale) * inertia
-    _, inverse, info = dposv(weight_matrix, np.eye(N_DOF))
-    return inverse if info == 0 else np.linalg.inv(weight_matrix)
+    return np.linalg.inv((1.0 - weight) * np.eye(N_DOF) + (weight / scale) * inertia)
 
 
 @dataclass
