@@ -11,7 +11,7 @@ import gaitexport
 PACKAGE = Path(gaitexport.__file__).parent
 
 LAYERS = [
-    {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial"},
+    {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial", "rotations"},
     {"files", "writing", "schema", "skeleton", "landmarks", "vtp", "gltf_read"},
     {"archive", "capture", "capture.labels"},
     {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles", "capture.feet"},

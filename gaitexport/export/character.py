@@ -37,12 +37,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..character import SIDES, Rig
 from ..errors import ExportError
 from ..files import file_sha256, read_regular_bytes
 from ..motion import Motion
+from ..rotations import matrix_to_quaternion
 from ..writing import atomic_write_bytes, atomic_write_text
 from .rig import _rotation
 
@@ -152,7 +152,7 @@ def _rotations(matrices: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
     """(n, 3, 3) -> (n, 4) [x, y, z, w], each on the side of the previous one (LINEAR keys interpolate short)."""
-    quaternions = Rotation.from_matrix(rotations).as_quat()
+    quaternions = matrix_to_quaternion(rotations)
     for k in range(1, len(quaternions)):
         if quaternions[k] @ quaternions[k - 1] < 0:
             quaternions[k] = -quaternions[k]
@@ -169,7 +169,7 @@ def _trs(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A 4 x 4 local transform's translation (3,), rotation [x, y, z, w] (4,) and scale (3,)."""
     scale = np.linalg.norm(matrix[:3, :3], axis=0)
     rotation = _rotations(matrix[None, :3, :3], scale)[0]
-    return matrix[:3, 3], Rotation.from_matrix(rotation).as_quat(), scale
+    return matrix[:3, 3], matrix_to_quaternion(rotation), scale
 
 
 # --- glTF ---------------------------------------------------------------------------------------
@@ -302,7 +302,7 @@ def build_character_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, by
     offsets = _append(document, side, data, side_data)
     place = placement(walk, rig)
     frame = {"name": "Walk", "children": [group + offsets["nodes"]], "translation": place[:3, 3].tolist(),
-             "rotation": Rotation.from_matrix(rig.frame @ TO_GLTF.T).as_quat().tolist()}
+             "rotation": matrix_to_quaternion(rig.frame @ TO_GLTF.T).tolist()}
     document["nodes"].append(frame)
     chosen = document.get("scene", 0) if document.get("scenes") else None
     if chosen is None:

@@ -45,11 +45,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError, InputError
 from ..files import parse_json
 from ..motion import Motion
+from ..rotations import matrix_to_quaternion, quaternion_to_matrix
 from ..writing import atomic_write_bytes
 from .rig import (
     JOINTS,
@@ -104,7 +104,7 @@ class _Buffer:
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
     """(..., 3, 3) internal rotations -> (..., 4) glTF quaternions [x, y, z, w], normalised, float32."""
     converted = TO_GLTF @ rotations @ TO_GLTF.T
-    quaternions = Rotation.from_matrix(converted.reshape(-1, 3, 3)).as_quat()
+    quaternions = matrix_to_quaternion(converted.reshape(-1, 3, 3))
     quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
     return quaternions.reshape(*rotations.shape[:-2], 4).astype(np.float32)
 
@@ -412,7 +412,7 @@ def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np
         entry = gltf.nodes[node]
         translation = tracks.get((node, "translation"), np.tile(entry.translation or [0.0, 0.0, 0.0], (n, 1)))
         quaternion = tracks.get((node, "rotation"), np.tile(entry.rotation or [0.0, 0.0, 0.0, 1.0], (n, 1)))
-        rotation = Rotation.from_quat(quaternion).as_matrix()
+        rotation = quaternion_to_matrix(quaternion)
         if node in parent and parent[node] in world:
             origin, orientation = world[parent[node]]
             world[node] = (origin + np.einsum("nij,nj->ni", orientation, translation), orientation @ rotation)

@@ -32,11 +32,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes, read_regular_text
 from ..motion import Motion
+from ..rotations import matrix_to_quaternion
 from ..skeleton import N_DOF
 from .rig import (
     JOINTS,
@@ -64,7 +64,7 @@ def _matrix(transform: np.ndarray):
 def _quaternions(rotations: np.ndarray):
     from pxr import Gf, Vt
 
-    xyzw = Rotation.from_matrix(rotations).as_quat()
+    xyzw = matrix_to_quaternion(rotations)
     return Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in xyzw])
 
 

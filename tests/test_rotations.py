@@ -1,0 +1,54 @@
+"""gaitexport.rotations against scipy's Rotation (the outside reference): the same bits on valid
+rotations, on nearly orthogonal matrices (both orthogonalise), and on unnormalised quaternions."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gaitexport.rotations import matrix_to_quaternion, quaternion_to_matrix
+
+
+def _matrices(seed: int) -> np.ndarray:
+    """(n, 3, 3) rotations: random ones, tiny ones, the half turns about the axes (trace -1) and the identity."""
+    rng = np.random.default_rng(seed)
+    random = Rotation.random(3000, rng=rng).as_matrix()
+    tiny = Rotation.from_rotvec(rng.normal(size=(300, 3)) * 1e-7).as_matrix()
+    near_half = Rotation.from_rotvec(rng.normal(size=(300, 3)) * 1e-7).as_matrix() @ np.diag([1.0, -1.0, -1.0])
+    special = np.array([np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])])
+    return np.concatenate([random, tiny, near_half, special])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_matrix_to_quaternion_is_scipys_bit_for_bit(seed):
+    matrices = _matrices(seed)
+    assert np.array_equal(matrix_to_quaternion(matrices), Rotation.from_matrix(matrices).as_quat())
+
+
+@pytest.mark.parametrize("noise", [1e-13, 1e-9, 1e-3])
+def test_nearly_orthogonal_matrices_are_orthogonalised_as_scipy_does(noise):
+    """Scipy replaces a matrix whose M M^T is off the identity by more than 1e-12 with U V^T; so do we."""
+    matrices = _matrices(2)
+    crooked = matrices + np.random.default_rng(3).normal(size=matrices.shape) * noise
+    ours = matrix_to_quaternion(crooked)
+    assert np.array_equal(ours, Rotation.from_matrix(crooked).as_quat())
+    assert np.abs(np.linalg.norm(ours, axis=-1) - 1.0).max() <= 1e-15
+
+
+def test_quaternion_to_matrix_is_scipys_bit_for_bit_and_normalises():
+    rng = np.random.default_rng(4)
+    quaternions = rng.normal(size=(3000, 4)) * rng.uniform(0.1, 10.0, size=(3000, 1))
+    for q in (quaternions, quaternions.astype(np.float32)):
+        assert np.array_equal(quaternion_to_matrix(q), Rotation.from_quat(q).as_matrix())
+
+
+def test_round_trip_and_shapes():
+    """Any leading shape, a single matrix too; a quaternion comes back as itself or its opposite (1e-15)."""
+    matrices = _matrices(5)[:3000].reshape(30, 100, 3, 3)
+    quaternions = matrix_to_quaternion(matrices)
+    assert quaternions.shape == (30, 100, 4)
+    assert np.abs(quaternion_to_matrix(quaternions) - matrices).max() <= 1e-15 * 4
+    again = matrix_to_quaternion(quaternion_to_matrix(quaternions))
+    same_side = np.sign(np.sum(again * quaternions, axis=-1, keepdims=True))
+    assert np.abs(again * same_side - quaternions).max() <= 1e-15 * 4
+    assert matrix_to_quaternion(np.eye(3)).tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert quaternion_to_matrix(np.array([0.0, 0.0, 2.0, 0.0])).tolist() == np.diag([-1.0, -1.0, 1.0]).tolist()
