@@ -108,6 +108,49 @@ def _surrounds(points: np.ndarray, centre: np.ndarray) -> bool:
     return bool(np.linalg.norm(directions.mean(axis=0)) < 0.25 and spread[0] > 0.2)
 
 
+_WELL_POSED = 1e-6
+"""Smallest singular value, x the largest, of a 4-point sphere fit's design matrix that
+:func:`_spheres_through` solves directly; below it (four points nearly on a plane) it fits by
+:func:`fit_sphere`'s least squares, as the trials always did."""
+_COUNT_CHUNK = 256
+"""Candidate spheres whose inliers are counted at once (bounded memory: 256 x 2000 x 3 floats)."""
+
+
+def _spheres_through(quadruples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The spheres through point quadruples: (t, 4, 3) metres -> (t, 3) centres and (t,) radii,
+    metres; :func:`fit_sphere`'s algebraic fit, solved for all at once."""
+    design = np.concatenate([2.0 * quadruples, np.ones((*quadruples.shape[:2], 1))], axis=2)
+    values = np.sum(quadruples * quadruples, axis=2)
+    singular = np.linalg.svd(design, compute_uv=False)
+    direct = singular[:, -1] > _WELL_POSED * singular[:, 0]
+    solution = np.empty((len(quadruples), 4))
+    solution[direct] = np.linalg.solve(design[direct], values[direct][..., None])[..., 0]
+    centres = solution[:, :3]
+    radii = np.sqrt(np.maximum(solution[:, 3] + np.sum(centres * centres, axis=1), 0.0))
+    for k in np.flatnonzero(~direct):
+        centres[k], radii[k] = fit_sphere(quadruples[k])
+    return centres, radii
+
+
+def _inlier_counts(points: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance: float) -> np.ndarray:
+    """(t,) how many of the (n, 3) points lie within ``tolerance`` of each of t spheres (metres)."""
+    counts = [np.count_nonzero(np.abs(np.linalg.norm(points - centres[k:k + _COUNT_CHUNK, None], axis=2)
+                                      - radii[k:k + _COUNT_CHUNK, None]) < tolerance, axis=1)
+              for k in range(0, len(centres), _COUNT_CHUNK)]
+    return np.concatenate(counts) if counts else np.zeros(0, int)
+
+
+def _plausible(centres: np.ndarray, radii: np.ndarray, length: float, top: float, axis: np.ndarray,
+               medial: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """(t,) which of t spheres ((t, 3) centres, (t,) radii, metres) may be a femoral head: a radius of
+    3-9 % of the bone's ``length``, not beyond ``top`` along ``axis``, medial enough (see
+    :func:`ball_sphere`)."""
+    plausible = (0.03 * length < radii) & (radii < 0.09 * length) & ~(centres @ axis + radii > top)
+    if medial is not None:
+        plausible &= ~((centres - medial[0]) @ medial[1] < 0.02 * length)
+    return plausible
+
+
 def ball_sphere(points: np.ndarray, length: float, axis: np.ndarray,
                 medial: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, float, int] | None:
     """The largest ball-shaped patch of a point set (RANSAC, seeded: the same points, the same ball).
@@ -134,18 +177,16 @@ def ball_sphere(points: np.ndarray, length: float, axis: np.ndarray,
     sample = points if len(points) <= _RANSAC_POINTS else points[rng.choice(len(points), _RANSAC_POINTS, replace=False)]
     if len(sample) < 8:
         return None
+    quadruples = np.array([rng.choice(len(sample), 4, replace=False) for _ in range(_RANSAC_TRIALS)])
+    centres, radii = _spheres_through(sample[quadruples])
+    plausible = _plausible(centres, radii, length, float((points @ axis).max()) + 0.01 * length, axis, medial)
+    centres, radii = centres[plausible], radii[plausible]
     tolerance, best, best_count = 0.004 * length, None, 0
-    top = float((points @ axis).max()) + 0.01 * length
-    for _ in range(_RANSAC_TRIALS):
-        centre, radius = fit_sphere(sample[rng.choice(len(sample), 4, replace=False)])
-        if not 0.03 * length < radius < 0.09 * length or centre @ axis + radius > top:
-            continue
-        if medial is not None and (centre - medial[0]) @ medial[1] < 0.02 * length:
-            continue
-        inliers = np.abs(np.linalg.norm(sample - centre, axis=1) - radius) < tolerance
-        count = int(inliers.sum())
-        if count > best_count and count >= 8 and _surrounds(sample[inliers], centre):
-            best, best_count = (centre, radius), count
+    for centre, radius, count in zip(centres, radii.tolist(), _inlier_counts(sample, centres, radii, tolerance).tolist()):
+        if count > best_count and count >= 8:
+            inliers = np.abs(np.linalg.norm(sample - centre, axis=1) - radius) < tolerance
+            if _surrounds(sample[inliers], centre):
+                best, best_count = (centre, radius), count
     if best is None:
         return None
     inliers = np.abs(np.linalg.norm(points - best[0], axis=1) - best[1]) < tolerance

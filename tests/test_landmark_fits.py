@@ -1,0 +1,45 @@
+"""The femoral head's RANSAC, vectorised: its batched 4-point fits against fit_sphere's least
+squares, and the ball it finds on a synthetic femur's end (a sphere's cap on a shaft)."""
+
+import numpy as np
+import pytest
+
+from gaitexport.landmarks import _spheres_through, ball_sphere, fit_sphere
+
+
+def test_batched_four_point_fits_are_fit_spheres():
+    """Well-posed quadruples within 1e-12 m; nearly coplanar ones (smallest singular value under
+    1e-6 of the largest) are fitted by fit_sphere itself: the same numbers."""
+    rng = np.random.default_rng(20)
+    quadruples = rng.normal(size=(500, 4, 3)) * 0.05
+    quadruples[:50, 3] = quadruples[:50, 0] + 0.3 * (quadruples[:50, 1] - quadruples[:50, 0]) \
+        + 0.2 * (quadruples[:50, 2] - quadruples[:50, 0])  # coplanar: ill-posed
+    centres, radii = _spheres_through(quadruples)
+    expected = [fit_sphere(q) for q in quadruples]
+    reference_centres = np.array([c for c, _ in expected])
+    reference_radii = np.array([r for _, r in expected])
+    assert np.array_equal(centres[:50], reference_centres[:50]) and np.array_equal(radii[:50], reference_radii[:50])
+    scale = 1.0 + np.abs(reference_centres[50:]).max(axis=1)
+    assert np.abs(centres[50:] - reference_centres[50:]).max(axis=1) == pytest.approx(0.0, abs=1e-12 * scale.max())
+    assert radii[50:] == pytest.approx(reference_radii[50:], rel=1e-9)
+
+
+def _femur_end(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Points of two thirds of a 2.3 cm ball centred at (0.03, 0, 0.40) m on a 1.5 cm shaft along z
+    (to z = 0.33 m), 0.1 mm noise; and the true centre."""
+    centre = np.array([0.03, 0.0, 0.40])
+    directions = rng.normal(size=(1500, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    ball = centre + 0.023 * directions[directions[:, 0] > -0.5]
+    angle, height = rng.uniform(0, 2 * np.pi, 1500), rng.uniform(0.33, 0.39, 1500)
+    shaft = np.column_stack([0.015 * np.cos(angle), 0.015 * np.sin(angle), height])
+    return np.concatenate([ball, shaft]) + rng.normal(size=(len(ball) + 1500, 3)) * 1e-4, centre
+
+
+def test_ball_found_on_a_femur_end_and_the_same_each_time():
+    points, centre = _femur_end(np.random.default_rng(21))
+    found = ball_sphere(points, 0.40, np.array([0.0, 0.0, 1.0]), (np.zeros(3), np.array([1.0, 0.0, 0.0])))
+    assert found is not None
+    assert np.linalg.norm(found[0] - centre) < 2e-4 and found[1] == pytest.approx(0.023, abs=2e-4)
+    again = ball_sphere(points, 0.40, np.array([0.0, 0.0, 1.0]), (np.zeros(3), np.array([1.0, 0.0, 0.0])))
+    assert np.array_equal(found[0], again[0]) and found[1:] == again[1:]
