@@ -41,13 +41,14 @@ from __future__ import annotations
 
 import base64
 import json
+import struct
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import ExportError, InputError
-from ..files import parse_json
+from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
 from ..rotations import matrix_to_quaternion, quaternion_to_matrix
 from ..writing import atomic_write_bytes
@@ -369,9 +370,40 @@ def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
     return data.reshape(accessor.count, width).astype(float)
 
 
+class _Members(dict):
+    """A glTF JSON object read as pygltflib's dataclasses are: a member as an attribute, None when absent."""
+
+    __getattr__ = dict.get
+
+
+def _with_members(value: Any) -> Any:
+    """JSON data with each object a :class:`_Members` (nesting bounded by the reader's check)."""
+    if isinstance(value, dict):
+        return _Members({key: _with_members(item) for key, item in value.items()})
+    if isinstance(value, list):
+        return [_with_members(item) for item in value]
+    return value
+
+
+def _glb_binary(path: Path) -> bytes:
+    """The BIN chunk of a .glb: the second chunk, after the 12-byte header and the JSON chunk."""
+    data = read_regular_bytes(path, "a glTF asset (.glb)", InputError)
+    try:
+        json_length = struct.unpack_from("<I", data, 12)[0]
+        binary_length = struct.unpack_from("<I", data, 20 + json_length)[0]
+    except struct.error:
+        raise InputError(path, "GLB chunk 1", "missing (the file is truncated)", "write the asset again") from None
+    blob = data[28 + json_length:28 + json_length + binary_length]
+    if len(blob) != binary_length:
+        raise InputError(path, "GLB chunk 1", "truncated", "write the asset again")
+    return blob
+
+
 def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The world positions of the joints an asset written by :func:`write_gltf` animates, evaluated
     from its nodes and its animation's samplers at their key times (the walk's frames).
+
+    The JSON is read by :mod:`gaitexport.gltf_read` (checked), not decoded by pygltflib (0.1 s).
 
     Returns
     -------
@@ -379,21 +411,20 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     positions : dict of str to (n, 3) float arrays
         Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
     """
-    import pygltflib as g
+    from ..gltf_read import load_document
 
     path = Path(path)
-    gltf = g.GLTF2().load(str(path))
+    gltf = _with_members(load_document(path))
     if path.suffix.lower() == ".glb":
-        blob = gltf.binary_blob()
+        blob = _glb_binary(path)
     else:
         blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
     return animated_positions(gltf, blob)
 
 
 def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """:func:`joint_positions` of a glTF document (pygltflib) and its binary buffer, as
-    :func:`build_gltf` makes them or a file holds them."""
-    import pygltflib as g
+    """:func:`joint_positions` of a glTF document (pygltflib's, or JSON read with attributes) and its
+    binary buffer, as :func:`build_gltf` makes them or a file holds them."""
 
     animation = gltf.animations[0]
     joints = gltf.skins[0].joints
@@ -401,7 +432,7 @@ def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np
     tracks: dict[tuple[int, str], np.ndarray] = {}
     for channel in animation.channels:
         sampler = animation.samplers[channel.sampler]
-        if sampler.interpolation != g.ANIM_LINEAR or channel.target.node not in joints:
+        if sampler.interpolation != "LINEAR" or channel.target.node not in joints:
             continue
         times = _decoded(gltf, blob, sampler.input)[:, 0]
         tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
