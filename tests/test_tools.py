@@ -277,7 +277,8 @@ def _chromium(tmp_path: Path, url: str, *options: str) -> tuple[str, list[str]]:
                f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
                "--window-size=800,600", "--virtual-time-budget=3000", *options, url]
     done = subprocess.run(command, capture_output=True, timeout=120, cwd=tmp_path)
-    console = [line for line in done.stderr.decode("utf-8", "replace").splitlines() if ":CONSOLE" in line]
+    # split at newlines only: a console line quoting binary bytes (a form feed, 0x0c) stays one line
+    console = [line for line in done.stderr.decode("utf-8", "replace").split("\n") if ":CONSOLE" in line]
     return done.stdout.decode("utf-8", "replace"), console
 
 
