@@ -116,6 +116,39 @@ _COUNT_CHUNK = 256
 """Candidate spheres whose inliers are counted at once (bounded memory: 256 x 2000 x 3 floats)."""
 
 
+_LOW32 = 0xFFFFFFFF
+
+
+def _quadruples(rng: np.random.Generator, population: int, trials: int) -> np.ndarray:
+    """(trials, 4) int indices: what ``trials`` calls of ``rng.choice(population, 4, replace=False)``
+    give (``rng`` a PCG64 generator, ``population`` >= 4), drawn at once (0.5 ms instead of 20).
+
+    Each call is numpy's Floyd sampling of 4 of ``population`` (a repeated draw replaced by the
+    upper bound), then a shuffle of the 4: 7 integers, each by Lemire's method from one 32-bit half
+    of PCG64's 64-bit words, low half first. When a draw would be rejected by Lemire's method (one
+    in 10^6 or fewer), the calls are made one by one instead. The tests hold the two equal."""
+    bits = np.random.PCG64()
+    bits.state = state = rng.bit_generator.state
+    words = bits.random_raw((7 * trials + 1) // 2 + 1)
+    halves = np.empty(2 * len(words), np.uint64)
+    halves[0::2], halves[1::2] = words & _LOW32, words >> 32
+    if state["has_uint32"]:  # the high half of the generator's last word, not yet used
+        halves = np.r_[np.uint64(state["uinteger"]), halves]
+    highs = np.array([population - 4, population - 3, population - 2, population - 1, 3, 2, 1], np.uint64)
+    scaled = halves[:7 * trials].reshape(trials, 7) * (highs + 1)
+    if ((scaled & _LOW32) < (_LOW32 - highs) % (highs + 1)).any():
+        return np.array([rng.choice(population, 4, replace=False) for _ in range(trials)])
+    values = (scaled >> 32).astype(np.int64)
+    chosen = values[:, :4].copy()
+    for k in range(1, 4):  # Floyd: a value drawn before is replaced by this draw's upper bound
+        chosen[:, k] = np.where((chosen[:, :k] == values[:, k:k + 1]).any(axis=1), population - 4 + k, values[:, k])
+    rows = np.arange(trials)
+    for position, column in ((3, 4), (2, 5), (1, 6)):  # the shuffle: swap each position with a draw at or before it
+        other = values[:, column]
+        chosen[rows, other], chosen[rows, position] = chosen[rows, position], chosen[rows, other].copy()
+    return chosen
+
+
 def _spheres_through(quadruples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The spheres through point quadruples: (t, 4, 3) metres -> (t, 3) centres and (t,) radii,
     metres; :func:`fit_sphere`'s algebraic fit, solved for all at once."""
@@ -177,7 +210,7 @@ def ball_sphere(points: np.ndarray, length: float, axis: np.ndarray,
     sample = points if len(points) <= _RANSAC_POINTS else points[rng.choice(len(points), _RANSAC_POINTS, replace=False)]
     if len(sample) < 8:
         return None
-    quadruples = np.array([rng.choice(len(sample), 4, replace=False) for _ in range(_RANSAC_TRIALS)])
+    quadruples = _quadruples(rng, len(sample), _RANSAC_TRIALS)
     centres, radii = _spheres_through(sample[quadruples])
     plausible = _plausible(centres, radii, length, float((points @ axis).max()) + 0.01 * length, axis, medial)
     centres, radii = centres[plausible], radii[plausible]

@@ -43,3 +43,19 @@ def test_ball_found_on_a_femur_end_and_the_same_each_time():
     assert np.linalg.norm(found[0] - centre) < 2e-4 and found[1] == pytest.approx(0.023, abs=2e-4)
     again = ball_sphere(points, 0.40, np.array([0.0, 0.0, 1.0]), (np.zeros(3), np.array([1.0, 0.0, 0.0])))
     assert np.array_equal(found[0], again[0]) and found[1:] == again[1:]
+
+
+@pytest.mark.parametrize("seed, population", [(0, 8), (0, 271), (1, 72), (2, 2000), (3, 10000),
+                                              (36, 2000)])  # seed 36, 2000: a draw rejected (found by search)
+@pytest.mark.parametrize("buffered", [False, True])
+def test_quadruples_are_numpys_choice_calls(seed, population, buffered):
+    """The RANSAC's quadruples drawn at once equal rng.choice(population, 4, replace=False) called
+    2000 times, also from a generator holding half of a 64-bit word (after another draw)."""
+    from gaitexport.landmarks import _quadruples
+
+    ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
+    if buffered:
+        ours.choice(5000, 2000, replace=False), theirs.choice(5000, 2000, replace=False)
+        assert ours.bit_generator.state["has_uint32"]
+    expected = np.array([theirs.choice(population, 4, replace=False) for _ in range(2000)])
+    assert np.array_equal(_quadruples(ours, population, 2000), expected)
