@@ -42,3 +42,12 @@ def test_a_truncated_glb_is_a_one_line_error(written, tmp_path):
     cut.write_bytes(data[:len(data) // 2])
     with pytest.raises(InputError):
         joint_positions(cut)
+
+
+def test_sorted_distinct_is_numpys_unique():
+    from gaitexport.export.gltf import _sorted_distinct
+
+    rng = np.random.default_rng(22)
+    values = rng.integers(0, 50, 300).astype(np.float32) / np.float32(7.0)
+    assert np.array_equal(_sorted_distinct(values), np.unique(values)) and len(np.unique(values)) == 50
+    assert np.array_equal(_sorted_distinct(np.array([2.0], np.float32)), [2.0])

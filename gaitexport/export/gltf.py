@@ -195,6 +195,13 @@ def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
     return len(gltf.nodes) - 1
 
 
+def _sorted_distinct(values: np.ndarray) -> np.ndarray:
+    """The distinct values of a 1-D array (no NaN), sorted: ``np.unique``'s result, without the
+    24 ms import of ``numpy.ma`` that numpy 2's ``np.unique`` makes on its first call."""
+    ordered = np.sort(values)
+    return ordered[np.r_[True, ordered[1:] != ordered[:-1]]]
+
+
 def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
     """LINEAR keys of a target travelling a Hermite loop once per ``duration`` seconds, at loop phase
     ``(t / duration + offset) mod 1``, over ``[0, span]`` seconds: keys at the characteristic points
@@ -210,7 +217,7 @@ def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) 
     per_cycle = max(int(np.ceil(duration * fps)), 4)
     while True:
         uniform = np.linspace(0.0, cycles, int(np.ceil(cycles * per_cycle)) + 1)
-        times = np.unique((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
+        times = _sorted_distinct((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
         values = loop.evaluate(np.mod(times / duration + offset, 1.0))
         fraction = np.linspace(0.0, 1.0, _CHECKS_PER_INTERVAL + 1)[1:-1]
         between = (times[:-1, None] + fraction * np.diff(times)[:, None]).ravel()
