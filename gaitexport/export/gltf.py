@@ -41,15 +41,16 @@ from __future__ import annotations
 
 import base64
 import json
+import struct
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError, InputError
-from ..files import parse_json
+from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
+from ..rotations import matrix_to_quaternion, quaternion_to_matrix
 from ..writing import atomic_write_bytes
 from .rig import (
     JOINTS,
@@ -104,7 +105,7 @@ class _Buffer:
 def _quaternions(rotations: np.ndarray) -> np.ndarray:
     """(..., 3, 3) internal rotations -> (..., 4) glTF quaternions [x, y, z, w], normalised, float32."""
     converted = TO_GLTF @ rotations @ TO_GLTF.T
-    quaternions = Rotation.from_matrix(converted.reshape(-1, 3, 3)).as_quat()
+    quaternions = matrix_to_quaternion(converted.reshape(-1, 3, 3))
     quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
     return quaternions.reshape(*rotations.shape[:-2], 4).astype(np.float32)
 
@@ -194,6 +195,13 @@ def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
     return len(gltf.nodes) - 1
 
 
+def _sorted_distinct(values: np.ndarray) -> np.ndarray:
+    """The distinct values of a 1-D array (no NaN), sorted: ``np.unique``'s result, without the
+    24 ms import of ``numpy.ma`` that numpy 2's ``np.unique`` makes on its first call."""
+    ordered = np.sort(values)
+    return ordered[np.r_[True, ordered[1:] != ordered[:-1]]]
+
+
 def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
     """LINEAR keys of a target travelling a Hermite loop once per ``duration`` seconds, at loop phase
     ``(t / duration + offset) mod 1``, over ``[0, span]`` seconds: keys at the characteristic points
@@ -209,7 +217,7 @@ def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) 
     per_cycle = max(int(np.ceil(duration * fps)), 4)
     while True:
         uniform = np.linspace(0.0, cycles, int(np.ceil(cycles * per_cycle)) + 1)
-        times = np.unique((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
+        times = _sorted_distinct((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
         values = loop.evaluate(np.mod(times / duration + offset, 1.0))
         fraction = np.linspace(0.0, 1.0, _CHECKS_PER_INTERVAL + 1)[1:-1]
         between = (times[:-1, None] + fraction * np.diff(times)[:, None]).ravel()
@@ -369,9 +377,40 @@ def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
     return data.reshape(accessor.count, width).astype(float)
 
 
+class _Members(dict):
+    """A glTF JSON object read as pygltflib's dataclasses are: a member as an attribute, None when absent."""
+
+    __getattr__ = dict.get
+
+
+def _with_members(value: Any) -> Any:
+    """JSON data with each object a :class:`_Members` (nesting bounded by the reader's check)."""
+    if isinstance(value, dict):
+        return _Members({key: _with_members(item) for key, item in value.items()})
+    if isinstance(value, list):
+        return [_with_members(item) for item in value]
+    return value
+
+
+def _glb_binary(path: Path) -> bytes:
+    """The BIN chunk of a .glb: the second chunk, after the 12-byte header and the JSON chunk."""
+    data = read_regular_bytes(path, "a glTF asset (.glb)", InputError)
+    try:
+        json_length = struct.unpack_from("<I", data, 12)[0]
+        binary_length = struct.unpack_from("<I", data, 20 + json_length)[0]
+    except struct.error:
+        raise InputError(path, "GLB chunk 1", "missing (the file is truncated)", "write the asset again") from None
+    blob = data[28 + json_length:28 + json_length + binary_length]
+    if len(blob) != binary_length:
+        raise InputError(path, "GLB chunk 1", "truncated", "write the asset again")
+    return blob
+
+
 def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The world positions of the joints an asset written by :func:`write_gltf` animates, evaluated
     from its nodes and its animation's samplers at their key times (the walk's frames).
+
+    The JSON is read by :mod:`gaitexport.gltf_read` (checked), not decoded by pygltflib (0.1 s).
 
     Returns
     -------
@@ -379,21 +418,20 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     positions : dict of str to (n, 3) float arrays
         Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
     """
-    import pygltflib as g
+    from ..gltf_read import load_document
 
     path = Path(path)
-    gltf = g.GLTF2().load(str(path))
+    gltf = _with_members(load_document(path))
     if path.suffix.lower() == ".glb":
-        blob = gltf.binary_blob()
+        blob = _glb_binary(path)
     else:
         blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
     return animated_positions(gltf, blob)
 
 
 def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """:func:`joint_positions` of a glTF document (pygltflib) and its binary buffer, as
-    :func:`build_gltf` makes them or a file holds them."""
-    import pygltflib as g
+    """:func:`joint_positions` of a glTF document (pygltflib's, or JSON read with attributes) and its
+    binary buffer, as :func:`build_gltf` makes them or a file holds them."""
 
     animation = gltf.animations[0]
     joints = gltf.skins[0].joints
@@ -401,7 +439,7 @@ def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np
     tracks: dict[tuple[int, str], np.ndarray] = {}
     for channel in animation.channels:
         sampler = animation.samplers[channel.sampler]
-        if sampler.interpolation != g.ANIM_LINEAR or channel.target.node not in joints:
+        if sampler.interpolation != "LINEAR" or channel.target.node not in joints:
             continue
         times = _decoded(gltf, blob, sampler.input)[:, 0]
         tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
@@ -412,7 +450,7 @@ def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np
         entry = gltf.nodes[node]
         translation = tracks.get((node, "translation"), np.tile(entry.translation or [0.0, 0.0, 0.0], (n, 1)))
         quaternion = tracks.get((node, "rotation"), np.tile(entry.rotation or [0.0, 0.0, 0.0, 1.0], (n, 1)))
-        rotation = Rotation.from_quat(quaternion).as_matrix()
+        rotation = quaternion_to_matrix(quaternion)
         if node in parent and parent[node] in world:
             origin, orientation = world[parent[node]]
             world[node] = (origin + np.einsum("nij,nj->ni", orientation, translation), orientation @ rotation)
