@@ -159,17 +159,20 @@ def _spheres_through(quadruples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     solution = np.empty((len(quadruples), 4))
     solution[direct] = np.linalg.solve(design[direct], values[direct][..., None])[..., 0]
     centres = solution[:, :3]
-    radii = np.sqrt(np.maximum(solution[:, 3] + np.sum(centres * centres, axis=1), 0.0))
+    with np.errstate(over="ignore", invalid="ignore"):  # a nearly flat quadruple's sphere: huge, never plausible
+        radii = np.sqrt(np.maximum(solution[:, 3] + np.sum(centres * centres, axis=1), 0.0))
     for k in np.flatnonzero(~direct):
         centres[k], radii[k] = fit_sphere(quadruples[k])
+    radii[~(np.isfinite(radii) & np.isfinite(centres).all(axis=1))] = np.inf
     return centres, radii
 
 
 def _inlier_counts(points: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance: float) -> np.ndarray:
     """(t,) how many of the (n, 3) points lie within ``tolerance`` of each of t spheres (metres)."""
-    counts = [np.count_nonzero(np.abs(np.linalg.norm(points - centres[k:k + _COUNT_CHUNK, None], axis=2)
-                                      - radii[k:k + _COUNT_CHUNK, None]) < tolerance, axis=1)
-              for k in range(0, len(centres), _COUNT_CHUNK)]
+    with np.errstate(over="ignore", invalid="ignore"):  # huge spheres (of flat quadruples) count no inlier
+        counts = [np.count_nonzero(np.abs(np.linalg.norm(points - centres[k:k + _COUNT_CHUNK, None], axis=2)
+                                          - radii[k:k + _COUNT_CHUNK, None]) < tolerance, axis=1)
+                  for k in range(0, len(centres), _COUNT_CHUNK)]
     return np.concatenate(counts) if counts else np.zeros(0, int)
 
 

@@ -4,10 +4,10 @@ with gaitexport's checked reader, the same numbers as pygltflib's loader gives."
 import numpy as np
 import pytest
 
-from paths import FIXTURES
-
 from gaitexport.cli import main
 from gaitexport.errors import InputError
+
+from paths import FIXTURES
 
 
 @pytest.fixture(scope="module")
