@@ -68,20 +68,26 @@ class HermiteLoop:
             raise ValueError(f"phases must start at 0 and increase below 1, got {phases}")
         object.__setattr__(self, "phases", phases)
 
-    @property
+    @cached_property
     def bounds(self) -> np.ndarray:
-        """(5,) phases of the segment ends: the four points and 1."""
-        return np.r_[self.phases, 1.0]
+        """(5,) phases of the segment ends: the four points and 1 (read-only)."""
+        bounds = np.append(self.phases, 1.0)
+        bounds.setflags(write=False)
+        return bounds
 
     def _locate(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         phase = np.mod(np.asarray(phase, dtype=float), 1.0 + ROUNDOFF)
         segment = np.clip(np.searchsorted(self.bounds, phase, side="right") - 1, 0, 3)
-        width = np.diff(self.bounds)[segment]
+        width = self._widths[segment]
         return segment, (phase - self.bounds[segment]) / width, width
 
     @cached_property
+    def _widths(self) -> np.ndarray:
+        return np.diff(self.bounds)
+
+    @cached_property
     def _segment_controls(self) -> np.ndarray:
-        width = np.diff(self.bounds)[:, None]
+        width = self._widths[:, None]
         following = np.array([1, 2, 3, 0])
         controls = np.stack([self.points, width * self.tangents, self.points[following],
                              width * self.tangents[following]], axis=1)
