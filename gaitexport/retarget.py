@@ -47,7 +47,7 @@ from .units import CM, GRAVITY
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
     from .database import Database, Walk, WalkPool
 
-__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "default_duration", "stance_height_of",
+__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
            "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
@@ -447,8 +447,11 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     return Timing(how, donors["donors"], tau)
 
 
-def _duration(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int) -> tuple[float, float, Timing]:
-    """Duration (s), speed (m/s) and how: speed = distance travelled per cycle / duration."""
+def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = DEFAULT_BLEND) -> tuple[float, float, Timing]:
+    """Step 5 alone, as :func:`retarget` does it: the duration (s), speed (m/s) and how, for
+    hypotheses whose stance height is given, on a leg (metres), from a pool's walks with measured
+    timing; speed = distance travelled per cycle / duration (the validation's default speed of a
+    walk, without the loop it does not need)."""
     stride_per_step, stride_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
     stride = stride_per_step * hypotheses.step
     if hypotheses.cadence is not None and hypotheses.speed is None:
@@ -595,7 +598,7 @@ def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile:
     x_walk = walks[chosen_index["x"][0][0]]
     loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
                                    hypotheses.stance_height)
-    duration, speed, timing = _duration(walks, hypotheses, leg, blend)
+    duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
     right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
                       _double_support(x_walk), timing.how, profile, placement, blend, speed_donors=timing.donors)

@@ -27,7 +27,7 @@ import numpy as np
 from .database import STANCE_CLASSES, Database, Walk, WalkPool, load_database
 from .descriptor import HIP_SPACING_RATIO
 from .executors import current_state, worker_state
-from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget
+from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget, timing_of
 from .skeleton import Skeleton
 from .speed import fit_profile
 from .units import m_to_cm
@@ -53,8 +53,6 @@ class WalkError:
     subject : str
     stance_class : str
     rms : (3,) float array, metres: x, y, z
-    chosen : dict
-        The walks chosen per axis.
     speed_generated : float
         The default speed the method gives this walk's skeleton and stance, m/s.
     speed_measured : float or None
@@ -65,7 +63,6 @@ class WalkError:
     subject: str
     stance_class: str
     rms: np.ndarray
-    chosen: dict[str, Any]
     speed_generated: float
     speed_measured: float | None
 
@@ -139,9 +136,9 @@ def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, place
     loop = result.loop_left if walk.side == "left" else result.loop_right
     reconstructed = loop.evaluate(np.mod(result.phases_at(walk.time), 1.0))
     rms = np.sqrt(np.mean((reconstructed - walk.poulaine) ** 2, axis=0))
-    by_default = retarget(database, skeleton, replace(hypotheses, cadence=None), walks=pool, speed_profile=profile,
-                          placement=placement, check_reach=False, blend=blend, bandwidths=bandwidths)
-    return WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, result.chosen, by_default.speed,
+    _, speed_by_default, _ = timing_of(pool if pool is not None else database.pool, replace(hypotheses, cadence=None),
+                                       skeleton.leg_length, blend)
+    return WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default,
                      walk.speed if walk.timing == "measured" else None)
 
 
