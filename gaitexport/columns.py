@@ -39,7 +39,7 @@ from .files import parse_json
 from .resources import load_schema
 from .schema import check_document
 
-__all__ = ["SUFFIX", "columns_bytes", "parse_columns", "column_paths"]
+__all__ = ["SUFFIX", "columns_bytes", "parse_columns", "merged", "column_paths"]
 
 SUFFIX = ".npz"
 HEADER = "header.json"
@@ -316,22 +316,35 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
     return present
 
 
-def _merge(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], values: np.ndarray,
-           present: np.ndarray) -> None:
-    """Put a column's rows into the walks' records (read-only views), where their parent member is:
-    a row without its parent is refused, a parent without its required row is a missing member."""
-    required_in_parent = key[-1] in _parent_required(key)
-    for row, walk in enumerate(walks):
-        parent: Any = walk
-        for part in key[:-1]:
-            parent = parent.get(part) if isinstance(parent, dict) else None
-        if not isinstance(parent, dict):
-            if present[row]:
-                raise _fail(path, f"/walks/{row}/{'/'.join(key[:-1])}", "missing, yet its column has a value")
-        elif present[row]:
-            parent[key[-1]] = values[row]
-        elif required_in_parent:
-            raise _fail(path, f"/walks/{row}/{'/'.join(key)}", "missing")
+def _check_parents(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], present: np.ndarray) -> None:
+    """A column's rows against the walks' records: a row without its parent member is refused, a
+    parent without its required row is a missing member."""
+    if len(key) == 1:
+        parents = np.ones(len(walks), dtype=bool)
+    else:
+        parents = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+    stray = np.flatnonzero(present & ~parents)
+    if len(stray):
+        raise _fail(path, f"/walks/{stray[0]}/{'/'.join(key[:-1])}", "missing, yet its column has a value")
+    missing = np.flatnonzero(parents & ~present) if key[-1] in _parent_required(key) else []
+    if len(missing):
+        raise _fail(path, f"/walks/{missing[0]}/{'/'.join(key)}", "missing")
+
+
+def _parent(walk: dict[str, Any], key: tuple[str, ...]) -> Any:
+    node: Any = walk
+    for part in key[:-1]:
+        node = node.get(part) if isinstance(node, dict) else None
+    return node
+
+
+def merged(walk: dict[str, Any], columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]], row: int) -> dict[str, Any]:
+    """A walk's whole record: its header record with its rows of the columns put in (read-only
+    views), in place (the checks of :func:`parse_columns` guarantee every parent is there)."""
+    for key, (values, present) in columns.items():
+        if present[row]:
+            _parent(walk, key)[key[-1]] = values[row]
+    return walk
 
 
 def _parent_required(key: tuple[str, ...]) -> list[str]:
@@ -341,9 +354,11 @@ def _parent_required(key: tuple[str, ...]) -> list[str]:
     return node.get("required", [])
 
 
-def parse_columns(path: Any, data: bytes) -> dict[str, Any]:
+def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]]:
     """The document of a ``.npz`` database's bytes, every member checked against the header's hash
-    and the schema; walk members that were columns are read-only array views (rows of the columns).
+    and the schema, its walks' records without their column members; and the columns: walk member
+    path -> (values (n_walks, ...) read-only float array, (n_walks,) bool: which walks have it).
+    :func:`merged` makes a walk's whole record.
 
     Raises
     ------
@@ -368,14 +383,16 @@ def parse_columns(path: Any, data: bytes) -> dict[str, Any]:
     expected = {HEADER, GENERATOR} | {_member_name(key) for key in keys.values()}
     if set(members) != expected:
         raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
-    walks = header["walks"]
+    walks, checked = header["walks"], {}
     for name, column in sorted(columns.items()):
         key = keys[name]
         member = _member_name(key)
         if hashlib.sha256(members[member]).hexdigest() != column["sha256"]:
             raise _fail(path, member, "does not match its hash in the header (corrupt or edited)")
         values = _array(path, member, members[member], (len(walks), *column["shape"]))
-        _merge(path, walks, key, values, _check_column(path, key, values))
+        present = _check_column(path, key, values)
+        _check_parents(path, walks, key, present)
+        checked[key] = (values, present)
     header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
     header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
-    return header
+    return header, checked

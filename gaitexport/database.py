@@ -33,7 +33,7 @@ import os
 import re
 import uuid
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -65,6 +65,7 @@ __all__ = [
     "Walk",
     "Database",
     "WalkPool",
+    "WalkList",
     "SourceReport",
     "stance_class",
     "build_database",
@@ -184,6 +185,93 @@ class Walk:
 
 
 _MIRROR = np.array([1.0, -1.0, 1.0])
+Columns = dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]
+"""Walk member path -> (values (n_walks, ...) float array, (n_walks,) bool: which walks have it)."""
+
+
+def _member(record: dict[str, Any], key: tuple[str, ...]) -> Any:
+    for part in key:
+        record = record[part]
+    return record
+
+
+class WalkList(Sequence):
+    """A loaded database's walks, each :class:`Walk` built on first use: a command that uses a few
+    donors of thousands of walks builds those few. What retrieval reads of every walk comes by
+    member (:meth:`column`, :meth:`member`) without building any.
+
+    Parameters
+    ----------
+    records : list of dict
+        The walks' records: whole (the JSON form), or without the members in ``columns``.
+    columns : Columns, optional
+        The columns form's arrays (:mod:`gaitexport.columns`), checked.
+    """
+
+    def __init__(self, records: list[dict[str, Any]], columns: Columns | None = None) -> None:
+        self._records = records
+        self._columns = columns or {}
+        self._whole = [not self._columns] * len(records)
+        self._walks: list[Walk | None] = [None] * len(records)
+        self._positions: dict[str, int] | None = None
+        self.records = _Records(self)
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    def __getitem__(self, k: int | slice) -> Walk | list[Walk]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        k = range(len(self))[k]
+        if self._walks[k] is None:
+            self._walks[k] = Walk.from_record(self.record(k))
+        return self._walks[k]
+
+    def built(self) -> int:
+        """How many walks have been built so far (what a command paid for)."""
+        return sum(walk is not None for walk in self._walks)
+
+    def record(self, k: int) -> dict[str, Any]:
+        """Walk ``k``'s whole record (its column rows put in on first use, as read-only views)."""
+        if not self._whole[k]:
+            from .columns import merged
+
+            merged(self._records[k], self._columns, k)
+            self._whole[k] = True
+        return self._records[k]
+
+    def column(self, key: tuple[str, ...]) -> np.ndarray:
+        """(n_walks, ...) float array of a numeric member every walk has (``("parameters", "step_m")``)."""
+        if key in self._columns:
+            return self._columns[key][0]
+        return np.array([_member(record, key) for record in self._records], dtype=float)
+
+    def member(self, key: tuple[str, ...]) -> list[Any]:
+        """A member of every walk that no column holds (``("side",)``, ``("timing", "how")``)."""
+        return [_member(record, key) for record in self._records]
+
+    def position(self, walk_id: str) -> int:
+        """Where the walk of an id is (the first of that id)."""
+        if self._positions is None:
+            self._positions = {}
+            for k, record in enumerate(self._records):
+                self._positions.setdefault(record["id"], k)
+        return self._positions[walk_id]
+
+
+class _Records(Sequence):
+    """The whole records of a :class:`WalkList`, as the document's ``walks``."""
+
+    def __init__(self, walks: WalkList) -> None:
+        self._walks = walks
+
+    def __len__(self) -> int:
+        return len(self._walks)
+
+    def __getitem__(self, k: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        return self._walks.record(range(len(self))[k])
 
 
 class WalkPool:
@@ -194,7 +282,7 @@ class WalkPool:
 
     Parameters
     ----------
-    walks : list of Walk
+    walks : WalkList
         The database's walks; the pool holds rows ``index`` of them (default: all).
 
     Attributes
@@ -211,7 +299,7 @@ class WalkPool:
 
     _ROWS = ("ratio", "leg_length", "duration", "speed", "step", "measured")
 
-    def __init__(self, walks: list[Walk], index: np.ndarray | None = None, rows: dict[str, Any] | None = None,
+    def __init__(self, walks: WalkList, index: np.ndarray | None = None, rows: dict[str, Any] | None = None,
                  shared: dict[str, np.ndarray] | None = None) -> None:
         self.walks = walks
         self.index = np.arange(len(walks)) if index is None else index
@@ -222,28 +310,29 @@ class WalkPool:
         self._subjects: dict[str, np.ndarray] | None = None
 
     @staticmethod
-    def _rows_of(walks: list[Walk]) -> dict[str, Any]:
-        leg = np.array([w.leg_length for w in walks])
+    def _rows_of(walks: WalkList) -> dict[str, Any]:
+        parameter = {name: walks.column(("parameters", name)) for name in
+                     ("leg_length_m", "step_m", "spacing_m", "stance_height_m", "duration_s", "speed_m_s")}
+        leg = parameter["leg_length_m"]
         return {
-            "ratio": {name: np.array([getattr(w, name) for w in walks]) / leg
-                      for name in ("step", "spacing", "stance_height")},
+            "ratio": {name: parameter[f"{name}_m"] / leg for name in ("step", "spacing", "stance_height")},
             "leg_length": leg,
-            "duration": np.array([w.duration for w in walks]),
-            "speed": np.array([w.speed for w in walks]),
-            "step": np.array([w.step for w in walks]),
-            "measured": np.array([w.timing == "measured" for w in walks], dtype=bool),
+            "duration": parameter["duration_s"],
+            "speed": parameter["speed_m_s"],
+            "step": parameter["step_m"],
+            "measured": np.array([how == "measured" for how in walks.member(("timing", "how"))], dtype=bool),
         }
 
     @staticmethod
-    def _shared_of(walks: list[Walk]) -> dict[str, np.ndarray]:
+    def _shared_of(walks: WalkList) -> dict[str, np.ndarray]:
         """Every walk's model as a left-side template (right walks mirrored, y -> -y) and its speed profile."""
-        sign = np.array([_MIRROR if w.side == "right" else np.ones(3) for w in walks]).reshape(-1, 1, 3)
-        profiles = np.array([w.record["speed_profile"] for w in walks], dtype=float).reshape(len(walks), -1)
-        measured = np.array([w.timing == "measured" for w in walks], dtype=bool)
+        sign = np.array([_MIRROR if side == "right" else np.ones(3) for side in walks.member(("side",))]).reshape(-1, 1, 3)
+        profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
+        measured = np.array([how == "measured" for how in walks.member(("timing", "how"))], dtype=bool)
         return {
-            "points": np.array([w.loop.points for w in walks]).reshape(-1, 4, 3) * sign,
-            "tangents": np.array([w.loop.tangents for w in walks]).reshape(-1, 4, 3) * sign,
-            "phases": np.array([w.loop.phases for w in walks]).reshape(-1, 4),
+            "points": walks.column(("model", "points")).reshape(-1, 4, 3) * sign,
+            "tangents": walks.column(("model", "tangents")).reshape(-1, 4, 3) * sign,
+            "phases": walks.column(("model", "phases")).reshape(-1, 4),
             "profiles": profiles,
             "measured": measured,
             "timed_sum": profiles[measured].sum(axis=0),
@@ -294,7 +383,8 @@ class WalkPool:
     def subjects(self) -> dict[str, np.ndarray]:
         """Subject -> positions of its walks in this pool (subjects sorted)."""
         if self._subjects is None:
-            names = np.array([self[k].subject for k in range(len(self))], dtype=str)
+            everyone = self.walks.member(("subject",))
+            names = np.array([everyone[k] for k in self.index], dtype=str)
             unique, codes = np.unique(names, return_inverse=True)
             order = np.argsort(codes, kind="stable")
             starts = np.searchsorted(codes[order], np.arange(len(unique) + 1))
@@ -304,11 +394,12 @@ class WalkPool:
 
 @dataclass(frozen=True)
 class Database:
-    """A loaded walk database."""
+    """A loaded walk database: its ``document`` as read (of the columns form, ``document["walks"]``
+    a sequence that makes each record whole on first use), its walks, its average speed profile."""
 
     path: Path
     document: dict[str, Any]
-    walks: list[Walk]
+    walks: WalkList
     speed_profile: AverageSpeedProfile
 
     @cached_property
@@ -791,10 +882,14 @@ def _json_file(document: dict[str, Any]) -> tuple[bytes, str]:
     return data, _HEAD.match(data).group(1).decode("ascii")
 
 
-def _parse_columns(path: Path, data: bytes) -> dict[str, Any]:
+def _parse_columns(path: Path, data: bytes) -> tuple[dict[str, Any], Columns]:
     from .columns import parse_columns
 
     return parse_columns(path, data)
+
+
+def _parse_json_file(path: Path, data: bytes) -> tuple[dict[str, Any], None]:
+    return _parse(path, data), None
 
 
 def write_database(document: dict[str, Any], path: str | Path) -> Path:
@@ -823,11 +918,13 @@ def _parse(path: Path, data: bytes) -> dict[str, Any]:
     return document
 
 
-CONTAINERS: dict[str, tuple[Callable[[dict[str, Any]], tuple[bytes, str]], Callable[[Path, bytes], dict[str, Any]]]] = {
-    ".json": (_json_file, _parse),
+CONTAINERS: dict[str, tuple[Callable[[dict[str, Any]], tuple[bytes, str]],
+                             Callable[[Path, bytes], tuple[dict[str, Any], Columns | None]]]] = {
+    ".json": (_json_file, _parse_json_file),
     ".npz": (_columns_file, _parse_columns),
 }
-"""Database file forms by suffix: (bytes and id of a document, document of a file's bytes). JSON is
+"""Database file forms by suffix: (bytes and id of a document, the document of a file's bytes and
+its columns: walk member path -> (values, which walks have it), None when the records are whole). JSON is
 the default's (text, diffable); ``.npz`` holds the walks' numbers as arrays, for thousands of walks
 (:mod:`gaitexport.columns`). Any other suffix is JSON."""
 
@@ -849,12 +946,15 @@ def load_database(path: str | Path | None = None) -> Database:
     """
     path = Path(path) if path is not None else DEFAULT_DATABASE
     data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
-    document = _container(path)[1](path, data)
+    document, columns = _container(path)[1](path, data)
     asp = document["average_speed_profile"]
+    walks = WalkList(document["walks"], columns)
+    if columns:  # the columns form's records are made whole on first use
+        document["walks"] = walks.records
     return Database(
         path=path,
         document=document,
-        walks=[Walk.from_record(record) for record in document["walks"]],
+        walks=walks,
         speed_profile=AverageSpeedProfile(
             asp["basis"], np.asarray(asp["fits"][asp["basis"]]["coefficients"]), np.asarray(asp["samples"])
         ),

@@ -424,11 +424,10 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
 
     chosen = walk.chosen["x"]
     donors = chosen.get("blend", [{"walk": chosen["walk"], "weight": 1.0}])
-    by_id = {w.id: w for w in database.walks}
     grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
     total, weight = np.zeros(PHASE_SAMPLES), 0.0
     for donor in donors:
-        record = by_id[donor["walk"]].record
+        record = database.walks.record(database.walks.position(donor["walk"]))
         if "foot" not in record:
             continue
         warped = np.interp(grid, walk.loop_left.bounds, np.r_[record["model"]["phases"], 1.0])

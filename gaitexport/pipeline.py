@@ -163,8 +163,9 @@ def _licences_used(result: Any, database: Database) -> dict[str, list[str]]:
     chosen = [entry for axis in result.chosen.values() for entry in [axis, *axis.get("blend", [])]]
     used = {entry["walk"] for entry in chosen + list(result.speed_donors or [])}
     grouped: dict[str, list[str]] = {}
-    for walk in sorted((w for w in database.walks if w.id in used), key=lambda w: w.id):
-        grouped.setdefault(walk.record["provenance"]["licence"], []).append(walk.id)
+    for walk_id in sorted(used):
+        record = database.walks.record(database.walks.position(walk_id))
+        grouped.setdefault(record["provenance"]["licence"], []).append(walk_id)
     return dict(sorted(grouped.items()))
 
 

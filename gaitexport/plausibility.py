@@ -8,7 +8,9 @@ stops the run (the limits that do are :mod:`gaitexport.retarget`'s and :mod:`gai
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from .retarget import RUNNING_FROUDE, froude_number
 from .units import CM, GRAVITY
@@ -20,14 +22,15 @@ if TYPE_CHECKING:
 __all__ = ["plausibility_warnings"]
 
 
-def _dimensionless_duration(duration: float, leg: float) -> float:
-    """A cycle's duration in units of ``sqrt(leg / g)``: equal for dynamically similar walks."""
-    return duration * math.sqrt(GRAVITY / leg)
+def _dimensionless_duration(duration: Any, leg: Any) -> Any:
+    """A cycle's duration in units of ``sqrt(leg / g)``: equal for dynamically similar walks (floats
+    or arrays of them: seconds, metres)."""
+    return duration * np.sqrt(GRAVITY / leg)
 
 
-def _outside(name: str, value: float, values: list[float], unit: str) -> str | None:
-    """A warning when ``value`` (per leg length) lies outside the range of ``values``."""
-    low, high = min(values), max(values)
+def _outside(name: str, value: float, values: np.ndarray, unit: str) -> str | None:
+    """A warning when ``value`` (per leg length) lies outside the range of ``values`` ((n_walks,) array)."""
+    low, high = float(values.min()), float(values.max())
     if low <= value <= high:
         return None
     side = "below" if value < low else "above"
@@ -51,18 +54,17 @@ def plausibility_warnings(walk: Motion, database: Database) -> list[str]:
     if froude > RUNNING_FROUDE:
         warnings.append(f"speed {result.speed:.2f} m/s on a {leg / CM:.1f} cm leg is a Froude number of {froude:.2f}: "
                         f"above {RUNNING_FROUDE:g} humans run rather than walk")
-    measured = [w for w in database.walks if w.timing == "measured"]
-    if measured:
-        shortest = min(_dimensionless_duration(w.duration, w.leg_length) for w in measured)
+    pool = database.pool
+    if pool.measured.any():
+        shortest = float(np.min(_dimensionless_duration(pool.duration[pool.measured], pool.leg_length[pool.measured])))
         mine = _dimensionless_duration(result.duration, leg)
         if mine < shortest:
             warnings.append(f"a {result.duration:.3f} s cycle is {mine:.2f} sqrt(leg/g), shorter than any measured walk "
                             f"of the database ({shortest:.2f}, equal to {shortest * math.sqrt(leg / GRAVITY):.3f} s "
                             "on this leg)")
-    walks = database.walks
     for name, value, values in (
-        ("stance height", h.stance_height / leg, [w.stance_height / w.leg_length for w in walks]),
-        ("step", h.step / leg, [w.step / w.leg_length for w in walks]),
+        ("stance height", h.stance_height / leg, pool.ratio["stance_height"]),
+        ("step", h.step / leg, pool.ratio["step"]),
     ):
         warning = _outside(name, value, values, "leg lengths")
         if warning:

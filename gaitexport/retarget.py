@@ -623,6 +623,5 @@ def default_step_spacing(database: Database, skeleton: Skeleton) -> tuple[float,
     """Step and spacing for a skeleton when the user gives none: the mean step and spacing per unit
     of leg length over the database's walks, times the skeleton's leg (metres). (The mean, not the
     median: a median is one walk's own value, which the blend reproduces alone.)"""
-    steps = [w.step / w.leg_length for w in database.walks]
-    spacings = [w.spacing / w.leg_length for w in database.walks]
-    return float(np.mean(steps)) * skeleton.leg_length, float(np.mean(spacings)) * skeleton.leg_length
+    ratio = database.pool.ratio
+    return float(np.mean(ratio["step"])) * skeleton.leg_length, float(np.mean(ratio["spacing"])) * skeleton.leg_length

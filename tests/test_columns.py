@@ -225,3 +225,26 @@ def test_byte_and_document_mutations_end_in_success_or_one_line(npz, tmp_path):
         if problem:
             failures.append(f"seed {seed}: {problem}")
     assert not failures, "\n".join(failures[:5])
+
+
+def test_a_walk_of_the_columns_form_is_built_only_when_used(tmp_path):
+    """The main job's retrieval reads every walk's parameters from the columns; only donors (at
+    most 40 per axis, and as many for each of the two timing blends) become walks: here of the
+    default database copied ten times (790 walks)."""
+    document = json.loads(json.dumps(DEFAULT))
+    document["walks"] = [{**walk, "id": f"{walk['id']}-{copy}", "subject": f"{walk['subject']}-{copy}"}
+                         for copy in range(10) for walk in DEFAULT["walks"]]
+    database = load_database(write_database(document, tmp_path / "x10.npz"))
+    assert database.walks.built() == 0
+    result = retarget(database, LUCY, Hypotheses(step=0.35, spacing=0.04))
+    donors = {d["walk"] for axis in result.chosen.values() for d in axis["donors"]}
+    assert len(donors) <= database.walks.built() <= 5 * 40 < len(database.walks) == 790
+
+
+def test_db_info_reads_both_forms_alike(npz):
+    outputs = []
+    for path in (DEFAULT_DATABASE, npz):
+        outcome = run_cli(["db", "info", str(path)], seconds=30)
+        assert outcome.code == 0, outcome.err
+        outputs.append([line for line in outcome.out.splitlines() if "id" not in line and str(path) not in line])
+    assert outputs[0] == outputs[1] and len(outputs[0]) > 80
