@@ -335,6 +335,7 @@ class WalkPool:
             "phases": walks.column(("model", "phases")).reshape(-1, 4),
             "profiles": profiles,
             "measured": measured,
+            "labels": list(zip(walks.member(("id",)), walks.member(("subject",)), walks.member(("stance_class",)))),
             "timed_sum": profiles[measured].sum(axis=0),
             "all_sum": profiles.sum(axis=0),
         }
@@ -353,6 +354,11 @@ class WalkPool:
         rows = {name: ({key: value[keep] for key, value in getattr(self, name).items()} if name == "ratio"
                        else getattr(self, name)[keep]) for name in self._ROWS}
         return WalkPool(self.walks, self.index[keep], rows, self._shared)
+
+    def labels(self, positions: np.ndarray) -> list[tuple[str, str, str]]:
+        """(id, subject, stance class) of the walks at ``positions`` in this pool, without building them."""
+        everyone = self._shared["labels"]
+        return [everyone[k] for k in self.index[positions]]
 
     def models(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Left-side templates of the walks at ``positions`` in this pool: points (k, 4, 3) and

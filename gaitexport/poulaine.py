@@ -25,14 +25,14 @@ import numpy as np
 
 from .units import ROUNDOFF, TINY
 
-__all__ = ["HermiteLoop", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
+__all__ = ["HermiteLoop", "hermite_basis", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
 
 PHASE_SAMPLES = 101
 """Samples of a cycle on the uniform phase grid ``linspace(0, 1, PHASE_SAMPLES)``."""
 
 
-def _basis(u: np.ndarray) -> np.ndarray:
-    """Cubic Hermite basis (h00, h10, h01, h11) at parameters u, shape (n, 4)."""
+def hermite_basis(u: np.ndarray) -> np.ndarray:
+    """Cubic Hermite basis (h00, h10, h01, h11) at parameters u: (n,) -> (n, 4)."""
     u2, u3 = u * u, u * u * u
     return np.stack([2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2], axis=1)
 
@@ -97,7 +97,7 @@ class HermiteLoop:
     def evaluate(self, phase: np.ndarray) -> np.ndarray:
         """Positions at the given phases: (n,) -> (n, 3) float array, metres."""
         segment, u, _ = self._locate(np.atleast_1d(phase))
-        return np.einsum("nk,nkd->nd", _basis(u), self._segment_controls[segment])
+        return np.einsum("nk,nkd->nd", hermite_basis(u), self._segment_controls[segment])
 
     def derivative(self, phase: np.ndarray) -> np.ndarray:
         """dC/dphase at the given phases: (n,) -> (n, 3) float array, metres per cycle."""
@@ -188,7 +188,7 @@ def fit_loop(poulaine: np.ndarray, time: np.ndarray, points: np.ndarray) -> Herm
     bounds = np.r_[phases, 1.0]
     segment = np.clip(np.searchsorted(bounds, phase, side="right") - 1, 0, 3)
     width = np.diff(bounds)[segment]
-    basis = _basis((phase - bounds[segment]) / width)
+    basis = hermite_basis((phase - bounds[segment]) / width)
     following = (segment + 1) % 4
     design = np.zeros((len(phase), 4))
     np.add.at(design, (np.arange(len(phase)), segment), basis[:, 1] * width)

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import HypothesisError
-from .poulaine import HermiteLoop
+from .poulaine import HermiteLoop, hermite_basis
 from .skeleton import Skeleton
 from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
@@ -69,7 +69,11 @@ _EXACT = 1e-6
 """A walk whose parameter is within this (relative, or metres below 1 m) of the hypothesis is
 reproduced as it is: ten times the resolution lengths are stored at (1e-7 m), so that a leg
 length and its femur and tibia, each rounded, still match their own walk."""
-_GRID = 4000
+_ARC_SAMPLES = 1000
+"""Chords per segment of the arc-length table (4,000 per cycle)."""
+_ARC_U = np.linspace(0.0, 1.0, _ARC_SAMPLES + 1)
+_ARC_BASIS = hermite_basis(_ARC_U)
+"""The cubic Hermite basis (h00, h10, h01, h11) at the table's parameters within a segment."""
 MIN_STEP_RATIO = 0.05
 """The shortest step, as a fraction of the leg length (femur + tibia): shorter is shuffling in place."""
 MAX_FROUDE = 1.0
@@ -222,9 +226,15 @@ def stance_height_of(skeleton: Skeleton) -> float:
 
 
 def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
-    phase = np.linspace(0.0, 1.0, _GRID + 1)
-    points = loop.evaluate(phase)
-    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    """The fraction of the loop's length covered at each phase of a table: (4 x
+    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment, and their fractions (chord
+    lengths, summed), from one product of the segments' Coons forms with a basis computed once."""
+    controls = loop.segment_controls()
+    points = _ARC_BASIS @ controls  # (segment, sample, xyz)
+    path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
+    bounds = loop.bounds
+    phase = np.concatenate([(bounds[:-1, None] + np.diff(bounds)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     return phase, length / length[-1]
 
 
@@ -270,8 +280,9 @@ def donors_of(walks: WalkPool, indices: np.ndarray, weights: np.ndarray) -> dict
     """The donors of an axis as the record states them: ``donors`` (walk, subject, stance class,
     weight; heaviest first) and ``effective_donors`` (1 / sum of squared weights)."""
     order = np.argsort(-weights, kind="stable")
-    donors = [{"walk": walks[indices[k]].id, "subject": walks[indices[k]].subject,
-               "stance_class": walks[indices[k]].record["stance_class"], "weight": float(weights[k])} for k in order]
+    labels = walks.labels(indices)
+    donors = [{"walk": labels[k][0], "subject": labels[k][1], "stance_class": labels[k][2], "weight": float(weights[k])}
+              for k in order]
     return {"donors": donors, "effective_donors": float(1.0 / np.sum(weights**2))}
 
 
@@ -581,7 +592,7 @@ def _chosen_record(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, wa
     chosen = {"walk": walk.id, "subject": walk.subject, "side": walk.side, "stance_class": walk.record["stance_class"],
               "distance_m": float(abs(value - wanted)), "value_m": float(value)}
     if blend > 1:
-        chosen["blend"] = [{"walk": walks[i].id, "weight": float(w)} for i, w in zip(indices, weights)]
+        chosen["blend"] = [{"walk": label[0], "weight": float(w)} for label, w in zip(walks.labels(indices), weights)]
     return {**chosen, **donors_of(walks, indices, weights)}
 
 

@@ -237,7 +237,7 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
     finally:
         if executor is not None:
             executor.close()
-    order = {walk.id: k for k, walk in enumerate(database.walks)}
+    order = {walk_id: k for k, walk_id in enumerate(database.walks.member(("id",)))}
     return Validation(mode, sorted(errors, key=lambda e: order[e.walk]))
 
 
