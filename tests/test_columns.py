@@ -228,9 +228,9 @@ def test_byte_and_document_mutations_end_in_success_or_one_line(npz, tmp_path):
 
 
 def test_a_walk_of_the_columns_form_is_built_only_when_used(tmp_path):
-    """The main job's retrieval reads every walk's parameters from the columns; only donors (at
-    most 40 per axis, and as many for each of the two timing blends) become walks: here of the
-    default database copied ten times (790 walks)."""
+    """The main job's retrieval reads every walk's parameters, models and labels from the columns;
+    only each axis's nearest walk (its record names its side and values) becomes a walk: here of
+    the default database copied ten times (790 walks), 120 donors blended."""
     document = json.loads(json.dumps(DEFAULT))
     document["walks"] = [{**walk, "id": f"{walk['id']}-{copy}", "subject": f"{walk['subject']}-{copy}"}
                          for copy in range(10) for walk in DEFAULT["walks"]]
@@ -238,7 +238,7 @@ def test_a_walk_of_the_columns_form_is_built_only_when_used(tmp_path):
     assert database.walks.built() == 0
     result = retarget(database, LUCY, Hypotheses(step=0.35, spacing=0.04))
     donors = {d["walk"] for axis in result.chosen.values() for d in axis["donors"]}
-    assert len(donors) <= database.walks.built() <= 5 * 40 < len(database.walks) == 790
+    assert 1 <= database.walks.built() <= 3 and len(donors) == 120 and len(database.walks) == 790
 
 
 def test_db_info_reads_both_forms_alike(npz):
