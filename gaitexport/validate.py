@@ -26,7 +26,7 @@ import numpy as np
 
 from .database import STANCE_CLASSES, Database, Walk, WalkPool, load_database
 from .descriptor import HIP_SPACING_RATIO
-from .executors import current_state, worker_state
+from .executors import ProcessExecutor, current_state, worker_state
 from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget, timing_of
 from .skeleton import Skeleton
 from .speed import fit_profile
@@ -155,9 +155,10 @@ def _groups(database: Database, mode: str) -> list[np.ndarray] | None:
 
 @dataclass(frozen=True)
 class _Settings:
-    """What every worker of a validation receives once: the database's path and how to validate."""
+    """What every worker of a validation receives once: the database (loaded, for local processes,
+    which inherit it when they fork; else its path, which each worker loads) and how to validate."""
 
-    database: str
+    database: Database | str
     mode: str
     placement: str
     blend: int
@@ -184,7 +185,7 @@ def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray]
 
 
 def _initialize(settings: _Settings) -> None:
-    worker_state(settings, lambda s: (load_database(s.database), s))
+    worker_state(settings, lambda s: (s.database if isinstance(s.database, Database) else load_database(s.database), s))
 
 
 def _run_groups(start: int, stop: int) -> list[WalkError]:
@@ -220,12 +221,13 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
         Kernel bandwidths replacing :data:`~gaitexport.retarget.BANDWIDTHS`.
     executor : ProcessExecutor or DaskExecutor, optional
         Where the groups of a database of :data:`PARALLEL_FROM` walks or more are rebuilt, in chunks
-        of :data:`GROUPS_PER_CHUNK` (each worker loads the database from its path once); the same
-        errors in the same order as in this process. Closed here.
+        of :data:`GROUPS_PER_CHUNK` (local processes inherit the loaded database; a Dask worker
+        loads it from its path once); the same errors in the same order as in this process. Closed here.
     """
     check_blend(blend)
     mode = MODES[2] if leave_one_subject_out else MODES[1] if leave_one_walk_out else MODES[0]
-    settings = _Settings(str(database.path), mode, placement, blend, bandwidths)
+    shared = database if isinstance(executor, ProcessExecutor) else str(database.path)
+    settings = _Settings(shared, mode, placement, blend, bandwidths)
     groups = _groups(database, mode)
     try:
         if executor is None or groups is None or len(database.walks) < PARALLEL_FROM:
