@@ -12,7 +12,7 @@ import pytest
 from gaitexport.cli import main
 from gaitexport.database import load_database
 from gaitexport.descriptor import load_descriptor
-from gaitexport.errors import HypothesisError
+from gaitexport.errors import GaitExportError, HypothesisError
 from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, retarget, stance_height_of
 from gaitexport.units import GRAVITY
 from gaitexport.validate import validate
@@ -191,7 +191,15 @@ def test_validation_on_worker_processes_gives_the_same_errors(monkeypatch):
     here = validate(DATABASE, leave_one_subject_out=True)
     monkeypatch.setattr(validation, "PARALLEL_FROM", 1)
     monkeypatch.setattr(validation, "GROUPS_PER_CHUNK", 4)
-    there = validate(DATABASE, leave_one_subject_out=True, executor=ProcessExecutor(2))
-    assert [w.walk for w in there.walks] == [w.walk for w in here.walks]
-    np.testing.assert_array_equal([w.rms for w in there.walks], [w.rms for w in here.walks])
-    assert [w.speed_generated for w in there.walks] == [w.speed_generated for w in here.walks]
+    executors = [ProcessExecutor(2)]
+    try:
+        from gaitexport.executors import DaskExecutor
+
+        executors.append(DaskExecutor(jobs=2, processes=False))  # its workers load the database from its path
+    except GaitExportError:  # Dask is an optional extra
+        pass
+    for executor in executors:
+        there = validate(DATABASE, leave_one_subject_out=True, executor=executor)
+        assert [w.walk for w in there.walks] == [w.walk for w in here.walks]
+        np.testing.assert_array_equal([w.rms for w in there.walks], [w.rms for w in here.walks])
+        assert [w.speed_generated for w in there.walks] == [w.speed_generated for w in here.walks]
