@@ -126,9 +126,8 @@ def _carried(walk: Retargeted, events: Events, time: np.ndarray, trailing: str) 
     start = time - since
 
     def shift(at: np.ndarray) -> np.ndarray:
-        lead_now, trail_now = (_side(walk.ankles_at(at), s) for s in (leading, trailing))
-        lead_start, trail_start = (_side(walk.ankles_at(start), s) for s in (leading, trailing))
-        return (lead_now - lead_start) - (trail_now - trail_start)
+        now, then = walk.ankles_at(at), walk.ankles_at(start)
+        return (_side(now, leading) - _side(then, leading)) - (_side(now, trailing) - _side(then, trailing))
 
     within = since <= overlap
     fading = np.clip(since - overlap, 0.0, None) / (SWING_BLEND * walk.duration)
