@@ -308,6 +308,8 @@ class WalkPool:
             setattr(self, name, rows[name])
         self._shared = self._shared_of(walks) if shared is None else shared
         self._subjects: dict[str, np.ndarray] | None = None
+        self.last: tuple[Any, Any] = (None, None)
+        """The last result a retarget step derived from this pool, with its key (one entry: bounded)."""
 
     @staticmethod
     def _rows_of(walks: WalkList) -> dict[str, Any]:

@@ -413,11 +413,16 @@ class Timing:
 
 def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
     """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
-    kernel), and those walks."""
-    timed = walks.timed
-    indices, weights = _axis_choice(timed, "x", step, leg, blend)
-    ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
-    return ratio, donors_of(timed, indices, weights)["donors"]
+    kernel), and those walks (the pool keeps the last one: a validation asks twice per walk)."""
+    key = ("stride", step, leg, blend)
+    last = walks.last  # one read of the (key, value) pair: threads sharing a pool never mix two
+    if last[0] != key:
+        timed = walks.timed
+        indices, weights = _axis_choice(timed, "x", step, leg, blend)
+        ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
+        last = walks.last = (key, (ratio, donors_of(timed, indices, weights)["donors"]))
+    ratio, donors = last[1]
+    return ratio, [dict(donor) for donor in donors]
 
 
 def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
