@@ -316,13 +316,14 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
     return present
 
 
-def _check_parents(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], present: np.ndarray) -> None:
+def _check_parents(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], present: np.ndarray,
+                   found: dict[tuple[str, ...], np.ndarray]) -> None:
     """A column's rows against the walks' records: a row without its parent member is refused, a
-    parent without its required row is a missing member."""
-    if len(key) == 1:
-        parents = np.ones(len(walks), dtype=bool)
-    else:
-        parents = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+    parent without its required row is a missing member. ``found`` keeps, per parent path, which
+    walks have it (found once for the columns that share it)."""
+    if key[:-1] not in found:
+        found[key[:-1]] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+    parents = found[key[:-1]]
     stray = np.flatnonzero(present & ~parents)
     if len(stray):
         raise _fail(path, f"/walks/{stray[0]}/{'/'.join(key[:-1])}", "missing, yet its column has a value")
@@ -383,7 +384,7 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     expected = {HEADER, GENERATOR} | {_member_name(key) for key in keys.values()}
     if set(members) != expected:
         raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
-    walks, checked = header["walks"], {}
+    walks, checked, parents = header["walks"], {}, {}
     for name, column in sorted(columns.items()):
         key = keys[name]
         member = _member_name(key)
@@ -391,7 +392,7 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
             raise _fail(path, member, "does not match its hash in the header (corrupt or edited)")
         values = _array(path, member, members[member], (len(walks), *column["shape"]))
         present = _check_column(path, key, values)
-        _check_parents(path, walks, key, present)
+        _check_parents(path, walks, key, present, parents)
         checked[key] = (values, present)
     header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
     header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
