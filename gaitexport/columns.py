@@ -322,7 +322,10 @@ def _check_parents(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...],
     parent without its required row is a missing member. ``found`` keeps, per parent path, which
     walks have it (found once for the columns that share it)."""
     if key[:-1] not in found:
-        found[key[:-1]] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+        if len(key) == 2:
+            found[key[:-1]] = np.array([isinstance(walk.get(key[0]), dict) for walk in walks], dtype=bool)
+        else:
+            found[key[:-1]] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
     parents = found[key[:-1]]
     stray = np.flatnonzero(present & ~parents)
     if len(stray):

@@ -248,6 +248,10 @@ class WalkList(Sequence):
 
     def member(self, key: tuple[str, ...]) -> list[Any]:
         """A member of every walk that no column holds (``("side",)``, ``("timing", "how")``)."""
+        if len(key) == 1:
+            return [record[key[0]] for record in self._records]
+        if len(key) == 2:
+            return [record[key[0]][key[1]] for record in self._records]
         return [_member(record, key) for record in self._records]
 
     def position(self, walk_id: str) -> int:
@@ -328,7 +332,8 @@ class WalkPool:
     @staticmethod
     def _shared_of(walks: WalkList) -> dict[str, np.ndarray]:
         """Every walk's model as a left-side template (right walks mirrored, y -> -y) and its speed profile."""
-        sign = np.array([_MIRROR if side == "right" else np.ones(3) for side in walks.member(("side",))]).reshape(-1, 1, 3)
+        right = np.array([side == "right" for side in walks.member(("side",))], dtype=bool)
+        sign = np.where(right[:, None, None], _MIRROR, 1.0)
         profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
         measured = np.array([how == "measured" for how in walks.member(("timing", "how"))], dtype=bool)
         return {
