@@ -48,7 +48,7 @@ from .capture.trial import MAX_TEXT_BYTES
 from .errors import DatabaseError, GaitExportError, InputError
 from .executors import ProcessExecutor, current_state, worker_state
 from .files import file_sha256, parse_json, read_regular_bytes, read_regular_text
-from .poulaine import PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
+from .poulaine import MIRROR_Y, PHASE_SAMPLES, HermiteLoop, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
 from .schema import check_document
 from .speed import AverageSpeedProfile, average_speed_profile
@@ -184,7 +184,6 @@ class Walk:
         )
 
 
-_MIRROR = np.array([1.0, -1.0, 1.0])
 Columns = dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]
 """Walk member path -> (values (n_walks, ...) float array, (n_walks,) bool: which walks have it)."""
 
@@ -333,7 +332,7 @@ class WalkPool:
     def _shared_of(walks: WalkList) -> dict[str, np.ndarray]:
         """Every walk's model as a left-side template (right walks mirrored, y -> -y) and its speed profile."""
         right = np.array([side == "right" for side in walks.member(("side",))], dtype=bool)
-        sign = np.where(right[:, None, None], _MIRROR, 1.0)
+        sign = np.where(right[:, None, None], MIRROR_Y, 1.0)
         profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
         measured = np.array([how == "measured" for how in walks.member(("timing", "how"))], dtype=bool)
         return {

@@ -25,10 +25,12 @@ import numpy as np
 
 from .units import ROUNDOFF, TINY
 
-__all__ = ["HermiteLoop", "hermite_basis", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
+__all__ = ["HermiteLoop", "hermite_basis", "MIRROR_Y", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
 
 PHASE_SAMPLES = 101
 """Samples of a cycle on the uniform phase grid ``linspace(0, 1, PHASE_SAMPLES)``."""
+MIRROR_Y = np.array([1.0, -1.0, 1.0])
+"""(3,) the other side's loop from one side's: y -> -y (x forward, y left, z up)."""
 
 
 def hermite_basis(u: np.ndarray) -> np.ndarray:

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import HypothesisError
-from .poulaine import HermiteLoop, hermite_basis
+from .poulaine import MIRROR_Y, HermiteLoop, hermite_basis
 from .skeleton import Skeleton
 from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
@@ -81,7 +81,6 @@ MAX_FROUDE = 1.0
 its arc over the stance leg (the inverted pendulum's limit; Alexander 1989)."""
 RUNNING_FROUDE = 0.5
 """Above this Froude number humans choose to run (walk-run transition near 0.5; Alexander 1989)."""
-_MIRROR = np.array([1.0, -1.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -615,7 +614,7 @@ def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile:
     loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
                                    hypotheses.stance_height)
     duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
-    right = HermiteLoop(loop.points * _MIRROR, loop.tangents * _MIRROR, loop.phases)
+    right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
                       _double_support(x_walk), timing.how, profile, placement, blend, speed_donors=timing.donors)
 
