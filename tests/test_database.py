@@ -22,6 +22,7 @@ from gaitexport.database import (
 from gaitexport.errors import DatabaseError, InputError
 
 import walker
+from paths import FIXTURES
 
 
 @pytest.fixture(scope="module")
@@ -181,6 +182,28 @@ def test_db_build_and_info_commands(captures, tmp_path):
     assert {"source", "reason"} <= set(summary["rejected"][0])
     code, out, _ = run(["db", "info", str(output)])
     assert code == 0 and "fit RMS (cm)" in out and "paper: < 1.36 %" in out
+
+
+def test_db_build_writes_the_columns_form_that_every_command_reads(captures, tmp_path):
+    """``-o x.npz``: the same walks as ``-o x.json`` (db info's figures), its own id printed, and the
+    main job and the validation run on it as on the JSON form."""
+    for suffix in ("json", "npz"):
+        code, out, err = run(["db", "build", str(captures), "-o", str(tmp_path / f"walker.{suffix}"), "-q"])
+        assert code == 0, err
+    infos = [json.loads(run(["db", "info", str(tmp_path / f"walker.{suffix}"), "--json"])[1]) for suffix in ("json", "npz")]
+    assert infos[0]["walks"] == infos[1]["walks"] and infos[0]["rejected"] == infos[1]["rejected"]
+    assert infos[1]["id"] == load_database(tmp_path / "walker.npz").id != infos[0]["id"]
+    reports = []
+    for suffix in ("json", "npz"):
+        code, out, err = run([str(FIXTURES / "man1.json"), "--db", str(tmp_path / f"walker.{suffix}"), "--json", "-q",
+                              "-o", str(tmp_path / f"walk_{suffix}"), "--format", "csv"])
+        assert code == 0, err
+        reports.append(json.loads(out))
+    assert reports[0]["chosen"] == reports[1]["chosen"] and reports[0]["ik_max_error_mm"] == reports[1]["ik_max_error_mm"]
+    assert (tmp_path / "walk_json.csv").read_bytes() == (tmp_path / "walk_npz.csv").read_bytes()
+    tables = [json.loads(run(["validate", "--loso", "--json", "--db", str(tmp_path / f"walker.{suffix}")])[1])
+              for suffix in ("json", "npz")]
+    assert tables[0]["per_walk"] == tables[1]["per_walk"]
 
 
 def test_db_build_with_nothing_usable_writes_nothing(tmp_path):
