@@ -39,10 +39,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .database import Database
     from .descriptor import Target
     from .motion import Motion
     from .retarget import Retargeted
+    from .walks import Database
 
 __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing",
            "SWING_BLEND", "Foot", "feet_of", "plan_feet", "toe_angles", "donor_pitch", "BALL_FRACTION",

@@ -27,7 +27,7 @@ from .retarget import DEFAULT_BLEND, Hypotheses, retarget
 from .units import CM, MM
 
 if TYPE_CHECKING:
-    from .database import Database
+    from .walks import Database
 
 __all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
            "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]

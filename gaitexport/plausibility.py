@@ -16,8 +16,8 @@ from .retarget import RUNNING_FROUDE, froude_number
 from .units import CM, GRAVITY
 
 if TYPE_CHECKING:
-    from .database import Database
     from .motion import Motion
+    from .walks import Database
 
 __all__ = ["plausibility_warnings"]
 

@@ -45,7 +45,7 @@ from .speed import AverageSpeedProfile
 from .units import CM, GRAVITY
 
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
-    from .database import Database, Walk, WalkPool
+    from .walks import Database, Walk, WalkPool
 
 __all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
            "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .database import Database, load_database
+from .database import load_database
 from .descriptor import Target
 from .errors import GaitExportError, HypothesisError, InputError
 from .executors import ProcessExecutor, current_state, worker_state
@@ -35,6 +35,7 @@ from .pipeline import RunSettings, generate
 from .retarget import Hypotheses, froude_number
 from .skeleton import DOF_NAMES
 from .units import MM, ROUNDOFF, m_to_cm
+from .walks import Database
 
 __all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "write_sweep_png",
            "sweep_figure", "score_label", "parse_range", "MAX_RANGE_VALUES", "CHUNK"]

@@ -24,13 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from .database import STANCE_CLASSES, Database, Walk, WalkPool, load_database
+from .database import STANCE_CLASSES, load_database
 from .descriptor import HIP_SPACING_RATIO
 from .executors import ProcessExecutor, current_state, worker_state
 from .retarget import DEFAULT_BLEND, Hypotheses, check_blend, retarget, timing_of
 from .skeleton import Skeleton
 from .speed import fit_profile
 from .units import m_to_cm
+from .walks import Database, Walk, WalkPool
 
 __all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "PAPER", "MODES"]
 
