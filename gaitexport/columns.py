@@ -309,7 +309,11 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
         for bound, (breaks, words) in _BREACH.items():
             if bound in levels[-1]:
                 limit = levels[-1][bound]
-                problems.append((np.flatnonzero(present & breaks(flat, limit).any(axis=1)), f"{words} {limit!r}"))
+                broken = breaks(flat, limit)
+                rows = np.flatnonzero(present & broken.any(axis=1))
+                if len(rows):  # the first offending value, as the schema's message names it
+                    value = float(flat[rows[0]][broken[rows[0]]][0])
+                    problems.append((rows, f"{value!r} {words} {limit!r}"))
     first = min(((rows[0], words) for rows, words in problems if len(rows)), default=None)
     if first is not None:
         raise _fail(path, f"/walks/{first[0]}/{'/'.join(key)}", first[1])
