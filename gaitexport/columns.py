@@ -39,9 +39,8 @@ from .files import parse_json
 from .resources import load_schema
 from .schema import check_document
 
-__all__ = ["SUFFIX", "columns_bytes", "parse_columns", "merged", "column_paths"]
+__all__ = ["columns_bytes", "parse_columns", "merged", "column_paths"]
 
-SUFFIX = ".npz"
 HEADER = "header.json"
 GENERATOR = "generator.txt"
 _MAX_MEMBERS = 256
