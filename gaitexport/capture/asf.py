@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import CaptureError
 from .labels import LabelMap, resolve
-from .trial import JOINTS, Trial, axis_rotations
+from .trial import Trial, axis_rotations, skeleton_joints
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -457,16 +457,14 @@ def asf_trial(path: str | Path, label_map: LabelMap, skeleton: str | Path | None
         raise CaptureError(path, "-", f"{len(values)} frames, fewer than 4", "export the whole walk")
     starts = asf_positions(bones, values, chain)
     slot = {bones.bones[k].name: i for i, k in enumerate(chain)}
-    result = {f"{j}_{s}": starts[:, slot[found[f"{j}_centre_{s}"]]] for s in ("left", "right")
-              for j in ("hip", "knee", "ankle")}
-    result["pelvis"] = 0.5 * (result["hip_left"] + result["hip_right"])
-    methods = {key: f"ASF bone {found[key.replace('_', '_centre_')]} (its start)" for key in result if key != "pelvis"}
-    methods["pelvis"] = "mid-point of the hip joints"
+    joints, methods = skeleton_joints(
+        {f"{j}_{s}": starts[:, slot[found[f"{j}_centre_{s}"]]] for s in ("left", "right") for j in ("hip", "knee", "ankle")},
+        lambda key: f"ASF bone {found[key.replace('_', '_centre_')]} (its start)")
     return Trial(
         source=path,
         subject=asf.stem,
         rate=_rate_of(path),
-        joints={key: result[key] for key in JOINTS},
+        joints=joints,
         methods=methods,
         anthropometrics={"asf_length_unit": bones.length_unit},
     )

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import CaptureError
 from ..files import read_regular_text
 from .labels import LabelMap, resolve
-from .trial import JOINTS, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, axis_rotations
+from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, axis_rotations, skeleton_joints
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -281,18 +281,14 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
             raise CaptureError(path, "HIERARCHY", "the hip and ankle coincide: the unit cannot be inferred",
                                "give the unit (metres per file unit)")
         unit = min(_CANDIDATE_UNITS.values(), key=lambda u: abs(np.log(leg * u / 0.85)))
-    result = {}
-    for side in ("left", "right"):
-        for joint in ("hip", "knee", "ankle"):
-            result[f"{joint}_{side}"] = centres[f"{joint}_centre_{side}"] * unit
-    result["pelvis"] = 0.5 * (result["hip_left"] + result["hip_right"])
-    methods = {key: f"BVH joint {found[key.replace('_', '_centre_')]}" for key in result if key != "pelvis"}
-    methods["pelvis"] = "mid-point of the hip joints"
+    joints, methods = skeleton_joints(
+        {f"{j}_{s}": centres[f"{j}_centre_{s}"] * unit for s in ("left", "right") for j in ("hip", "knee", "ankle")},
+        lambda key: f"BVH joint {found[key.replace('_', '_centre_')]}")
     return Trial(
         source=path,
         subject=path.stem,
         rate=1.0 / frame_time,
-        joints={key: result[key] for key in JOINTS},
+        joints=joints,
         methods=methods,
         anthropometrics={"bvh_unit": unit},
     )

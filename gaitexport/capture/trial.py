@@ -6,6 +6,7 @@ poulaines are extracted from it without knowing where it came from.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,6 +89,29 @@ class Trial:
     def n_frames(self) -> int:
         """Number of samples."""
         return len(self.joints["pelvis"])
+
+
+def skeleton_joints(centres: dict[str, np.ndarray], describe: Callable[[str], str]) -> tuple[dict[str, np.ndarray],
+                                                                                         dict[str, str]]:
+    """The :data:`JOINTS` of a skeleton's joint centres and how each was obtained: the hips, knees and
+    ankles as given, the pelvis the mid-point of the hips (the chain's origin).
+
+    Parameters
+    ----------
+    centres : dict of str to (n_frames, 3) float arrays
+        ``hip_left`` ... ``ankle_right``, metres.
+    describe : callable
+        Joint name -> how it was obtained ("BVH joint LeftUpLeg").
+
+    Returns
+    -------
+    joints : dict of str to (n_frames, 3) float arrays, metres, keyed in :data:`JOINTS` order
+    methods : dict of str to str
+    """
+    joints = {"pelvis": 0.5 * (centres["hip_left"] + centres["hip_right"])}
+    joints.update((key, centres[key]) for key in JOINTS[1:])
+    methods = {"pelvis": "mid-point of the hip joints", **{key: describe(key) for key in JOINTS[1:]}}
+    return joints, methods
 
 
 @dataclass
