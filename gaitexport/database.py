@@ -46,7 +46,6 @@ from .capture import ReadOptions, capture_suffixes, read_trial
 from .capture.feet import foot_member
 from .capture.trial import MAX_TEXT_BYTES
 from .errors import DatabaseError, GaitExportError, InputError
-from .executors import ProcessExecutor, current_state, worker_state
 from .files import file_sha256, parse_json, read_regular_bytes, read_regular_text
 from .poulaine import PHASE_SAMPLES, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
@@ -362,11 +361,15 @@ def _prepare_build(context: _BuildContext) -> tuple[ReadOptions, Path]:
 
 
 def _initialize_build(context: _BuildContext) -> None:
+    from .executors import worker_state  # deferred, as below: loading a database needs no worker machinery
+
     worker_state(context, _prepare_build)
 
 
 def _read_in_worker(path: Path) -> _FileRead:
     """One capture file read on an executor's worker (after :func:`_initialize_build`)."""
+    from .executors import current_state
+
     return _read_file(path, *current_state())
 
 
@@ -405,6 +408,8 @@ def _reissue(caught: list[tuple[str, type[Warning], str, int]], shown: set) -> N
 
 
 def _in_process(files: int, executor) -> bool:
+    from .executors import ProcessExecutor
+
     return executor is None or files < IN_PROCESS_BELOW or isinstance(executor, ProcessExecutor) and executor.workers == 1
 
 

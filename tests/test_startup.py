@@ -7,9 +7,10 @@ import sys
 
 from paths import FIXTURES, ROOT
 
-_LOADED = ("print(sorted({name.split('.')[0] for name in sys.modules} & {'scipy', 'pxr', 'pygltflib'}"
+_LOADED = ("print(sorted({name.split('.')[0] for name in sys.modules} & {'scipy', 'pxr', 'pygltflib', 'multiprocessing'}"
            " | {'numpy.ma'} & set(sys.modules)))")
-"""The heavy modules loaded: scipy, the writers' libraries, numpy.ma (24 ms, which np.unique loads)."""
+"""The heavy modules loaded: scipy, the writers' libraries, numpy.ma (24 ms, which np.unique loads),
+multiprocessing (11 ms with concurrent.futures: the executors of db build, sweep and validate)."""
 
 
 def _loaded(script: str) -> str:
@@ -23,7 +24,8 @@ def test_importing_the_command_line_and_the_pipeline_loads_no_scipy_nor_writer()
 
 
 def test_the_main_command_on_lucy_loads_no_scipy(tmp_path):
-    """Every default format written (glTF and USD: their libraries are loaded), scipy and numpy.ma never."""
+    """Every default format written (glTF and USD: their libraries are loaded); scipy, numpy.ma and the
+    executors' multiprocessing never."""
     script = (f"from gaitexport.cli import main\n"
               f"assert main([{str(FIXTURES / 'lucy.glb')!r}, '--step', '35', '--spacing', '4', '-q', "
               f"'-o', {str(tmp_path / 'lucy')!r}]) == 0")
