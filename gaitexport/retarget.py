@@ -174,10 +174,9 @@ class Retargeted:
     placement: str = "segments"
     blend: int = DEFAULT_BLEND
     speed_donors: list[dict[str, Any]] = field(default_factory=list)
-    _arc: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)
     derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
-    """What later stages compute once per walk (the feet's events...): empty in a copy made by
-    ``dataclasses.replace``, whose timing may differ."""
+    """What is computed once per walk (the arc-length table, the feet's events...): empty in a copy
+    made by ``dataclasses.replace``, whose loop or timing may differ."""
 
     @cached_property
     def reach_margin(self) -> float:
@@ -193,9 +192,9 @@ class Retargeted:
         is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment
         between characteristic points, which the ankle passes at the x walk's phases (so that it
         is at point 2 when that walk was, and so on)."""
-        if self._arc is None:
-            self._arc = _arc_table(self.loop_left)
-        phase_grid, distance = self._arc
+        if "arc" not in self.derived:
+            self.derived["arc"] = _arc_table(self.loop_left)
+        phase_grid, distance = self.derived["arc"]
         cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
         covered = self.speed_profile.distance(within)
         if self.placement == "segments":
