@@ -214,7 +214,7 @@ class WalkPool:
         rows = self._rows_of(walks) if rows is None else rows
         for name in self._ROWS:
             setattr(self, name, rows[name])
-        self._shared = self._shared_of(walks) if shared is None else shared
+        self._shared = self._shared_of(walks, rows["measured"]) if shared is None else shared
         self._subjects: dict[str, np.ndarray] | None = None
         self.last: tuple[Any, Any] = (None, None)
         """The last result a retarget step derived from this pool, with its key (one entry: bounded)."""
@@ -234,12 +234,12 @@ class WalkPool:
         }
 
     @staticmethod
-    def _shared_of(walks: WalkList) -> dict[str, np.ndarray]:
-        """Every walk's model as a left-side template (right walks mirrored, y -> -y) and its speed profile."""
+    def _shared_of(walks: WalkList, measured: np.ndarray) -> dict[str, np.ndarray]:
+        """Every walk's model as a left-side template (right walks mirrored, y -> -y), its speed
+        profile and labels, and the profiles' sums (of the walks with ``measured`` timing, of all)."""
         right = np.array([side == "right" for side in walks.member(("side",))], dtype=bool)
         sign = np.where(right[:, None, None], MIRROR_Y, 1.0)
         profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
-        measured = np.array([how == "measured" for how in walks.member(("timing", "how"))], dtype=bool)
         return {
             "points": walks.column(("model", "points")).reshape(-1, 4, 3) * sign,
             "tangents": walks.column(("model", "tangents")).reshape(-1, 4, 3) * sign,
