@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -335,18 +336,31 @@ def is_rig(path: str | Path | None) -> bool:
 def _load_gltf_rig(path: Path, joints: str | Path | None) -> Rig:
     _, skins = _gltf_skeleton(path)
     up = np.array([0.0, 1.0, 0.0])
+    def candidates() -> Iterator[tuple]:
+        for position, (names, parents, bind, nodes) in enumerate(skins):
+            if len(names) > MAX_JOINTS:
+                raise SkeletonError(path, f"/skins/{position}/joints", f"{len(names)} joints, more than {MAX_JOINTS}",
+                                    "export a smaller skeleton")
+            yield names, parents, bind, up, {"meters_per_unit": 1.0, "skin": position, "nodes": tuple(nodes)}
+
+    return _first_with_legs(path, joints, "gltf", candidates())
+
+
+def _first_with_legs(path: Path, joints: str | Path | None, kind: str,
+                     skeletons: Iterable[tuple[tuple[str, ...], tuple[int, ...], np.ndarray, np.ndarray, dict[str, Any]]]
+                     ) -> Rig:
+    """The rig of the first skeleton whose legs are found, the skeletons tried in turn (names, parents,
+    bind (n, 4, 4), up (3,), and what else its :class:`Rig` holds); the first one's reason when none
+    has legs."""
     errors = []
-    for position, (names, parents, bind, nodes) in enumerate(skins):
-        if len(names) > MAX_JOINTS:
-            raise SkeletonError(path, f"/skins/{position}/joints", f"{len(names)} joints, more than {MAX_JOINTS}",
-                                "export a smaller skeleton")
+    for names, parents, bind, up, extra in skeletons:
         try:
             roles, how = find_legs(names, parents, bind, up, str(path), joints)
         except SkeletonError as exc:
             errors.append(exc)
             continue
-        return Rig("gltf", str(path), file_sha256(path), names, parents, roles, how, bind,
-                   _frame(bind, roles, up, str(path)), 1.0, position, tuple(nodes))
+        return Rig(kind, str(path), file_sha256(path), names, parents, roles, how, bind,
+                   _frame(bind, roles, up, str(path)), **extra)
     raise errors[0]
 
 
@@ -459,18 +473,10 @@ def _load_usd_rig(path: Path, joints: str | Path | None) -> Rig:
                             "export the character with its armature (UsdSkel)")
     if not (math.isfinite(meters) and meters > 0):
         raise SkeletonError(path, "metersPerUnit", f"is {meters!r}", "give a positive metersPerUnit")
-    errors = []
-    for prim, joint_paths, parents, bind, _ in skeletons:
-        names = tuple(p.rsplit("/", 1)[-1] for p in joint_paths)
-        up = usd_up(stage, prim)
-        try:
-            roles, how = find_legs(names, parents, bind, up, str(path), joints)
-        except SkeletonError as exc:
-            errors.append(exc)
-            continue
-        return Rig("usd", str(path), file_sha256(path), names, parents, roles, how, bind,
-                   _frame(bind, roles, up, str(path)), meters, skeleton_path=str(prim.GetPath()))
-    raise errors[0]
+    return _first_with_legs(path, joints, "usd", (
+        (tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents, bind, usd_up(stage, prim),
+         {"meters_per_unit": meters, "skeleton_path": str(prim.GetPath())})
+        for prim, joint_paths, parents, bind, _ in skeletons))
 
 
 def load_rig(path: str | Path, joints: str | Path | None = None) -> Rig:

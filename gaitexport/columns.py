@@ -39,7 +39,7 @@ from .files import parse_json
 from .resources import load_schema
 from .schema import check_document
 
-__all__ = ["columns_bytes", "parse_columns", "merged", "column_paths"]
+__all__ = ["columns_bytes", "parse_columns", "merged"]
 
 HEADER = "header.json"
 GENERATOR = "generator.txt"
@@ -125,7 +125,7 @@ def _leaves(record: dict[str, Any], prefix: tuple[str, ...] = ()) -> dict[tuple[
     return found
 
 
-def column_paths(walks: list[dict[str, Any]]) -> dict[tuple[str, ...], tuple[int, ...]]:
+def _column_paths(walks: list[dict[str, Any]]) -> dict[tuple[str, ...], tuple[int, ...]]:
     """The walk members kept as columns, with their shape per walk: those made of floats only, of
     one shape in every walk that has them, present in every walk unless optional, and checkable."""
     per_walk = [_leaves(walk) for walk in walks]
@@ -177,7 +177,7 @@ def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
         The SHA-256 of its header.
     """
     walks = [json.loads(_canonical_json(walk)) for walk in content["walks"]]  # copies: the members are taken out
-    paths = column_paths(walks)
+    paths = _column_paths(walks)
     members, columns = [], {}
     for path, shape in paths.items():
         array = np.full((len(walks), *shape), np.nan)
