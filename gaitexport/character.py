@@ -41,6 +41,7 @@ from .descriptor import DEFAULT_REST_DEG, Target
 from .errors import InputError, SkeletonError
 from .files import file_sha256, read_json, read_regular_bytes, read_regular_text
 from .resources import DATA_DIR
+from .sandbox import CHILD_SECONDS, run_bounded
 from .skeleton import Skeleton, sagittal_angles
 from .units import SINGULAR
 
@@ -392,8 +393,39 @@ def _check_self_contained(layer: Any, path: Path) -> None:
                             "flatten the stage into one file (usdcat --flatten)")
 
 
+_READ_EVERY_VALUE = """
+from pxr import Sdf
+layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
+if layer is None:
+    sys.exit(3)
+def visit(path):
+    if path.IsPropertyPath():
+        spec = layer.GetPropertyAtPath(path)
+        if spec is not None and spec.HasDefaultValue():
+            spec.default
+        for time in layer.ListTimeSamplesForPath(path):
+            layer.QueryTimeSample(path, time)
+layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+"""
+"""What the child process runs on a character's USD layer: the layer parsed and every value read
+(a binary layer reads its values when they are asked for)."""
+
+
+def _probe_usd_layer(path: Path) -> None:
+    """Read the whole layer first in a child process of bounded memory and time
+    (:func:`~gaitexport.sandbox.run_bounded`): a damaged layer that makes USD's reader allocate
+    without bound or crash is refused before it is opened here."""
+    done = run_bounded(_READ_EVERY_VALUE, path)
+    if not done.finished:
+        raise SkeletonError(path, "-", f"USD's reader did not finish within {CHILD_SECONDS:g} s",
+                            "export the character again")
+    if not done.ok:
+        raise SkeletonError(path, "-", "not a readable USD layer", "export the character again")
+
+
 def open_usd_rig(path: str | Path):
-    """The root layer of a USD file composed in memory: (stage, layer); nothing else is read.
+    """The root layer of a USD file composed in memory: (stage, layer); nothing else is read, and the
+    layer is read whole in a bounded child process before it is opened here.
 
     Raises
     ------
@@ -407,6 +439,7 @@ def open_usd_rig(path: str | Path):
     read(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
     if path.suffix.lower() == ".usdz":
         raise SkeletonError(path, "-", "a .usdz package is not read as a character", "give its .usdc or .usda layer")
+    _probe_usd_layer(path)
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(path))
     except (Tf.ErrorException, RuntimeError, UnicodeDecodeError, ValueError):

@@ -24,8 +24,6 @@ from __future__ import annotations
 import json
 import os
 import struct
-import subprocess
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -37,6 +35,7 @@ from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes, read_regular_text
 from ..motion import Motion
 from ..rotations import matrix_to_quaternion
+from ..sandbox import CHILD_SECONDS, run_bounded
 from ..skeleton import N_DOF
 from .rig import (
     JOINTS,
@@ -261,9 +260,7 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
 
     Only the asset's own root layer is opened (no sublayer, reference or payload it names is
     read), after the file is checked to be a regular file of bounded size; and it is opened in a
-    child process with bounded memory and time (:data:`RECORD_MEMORY_BYTES`, :data:`RECORD_SECONDS`):
-    a damaged binary layer can make USD's reader allocate from a corrupt count (4.5 GB seen) or
-    crash, and neither may reach the command line.
+    child process with bounded memory and time (:func:`~gaitexport.sandbox.run_bounded`).
 
     Raises
     ------
@@ -272,13 +269,11 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     """
     read = read_regular_text if path.suffix.lower() == ".usda" else read_regular_bytes  # text: UTF-8 checked
     read(path, "a USD asset made by gaitexport", InputError, MAX_ASSET_BYTES)
-    try:
-        done = subprocess.run([sys.executable, "-I", "-c", _READ_RECORD, str(path), str(RECORD_MEMORY_BYTES)],
-                              capture_output=True, timeout=RECORD_SECONDS, check=False)
-    except subprocess.TimeoutExpired:
-        raise InputError(path, "-", f"USD's reader did not finish within {RECORD_SECONDS:g} s",
-                         "give an intact asset") from None
-    if done.returncode != 0:  # a damaged layer: USD's messages may hold the file's bytes, so none is shown
+    done = run_bounded(_READ_RECORD, path)
+    if not done.finished:
+        raise InputError(path, "-", f"USD's reader did not finish within {CHILD_SECONDS:g} s",
+                         "give an intact asset")
+    if not done.ok:  # a damaged layer: USD's messages may hold the file's bytes, so none is shown
         raise InputError(path, "-", "not a readable USD layer", "give an intact asset")
     found = parse_json(done.stdout, path, "a hypothesis record", InputError)
     text, angles = found.get("record"), found.get("angles")
@@ -292,14 +287,8 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     return parse_json(text, path, "a hypothesis record", InputError), angles
 
 
-RECORD_MEMORY_BYTES = 2 << 30
-"""Address space of the child process that opens an asset's USD layer (2 GiB: an intact asset needs
-about 80 MB resident, USD's own start-up more address space)."""
-RECORD_SECONDS = 60.0
-"""Time the child process may take to open an asset's USD layer."""
 _READ_RECORD = """
-import json, resource, sys
-resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[2]), int(sys.argv[2])))
+import json
 from pxr import Sdf
 layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
 found = {}
