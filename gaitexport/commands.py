@@ -85,7 +85,9 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(f"gaitexport: warning: {source}: {len(walks)} walk(s) kept: {warning}", file=err)
     for rejection in document["rejected"]:
         if rejection["side"] is not None:
-            where = f"{rejection['side']} cycle, frames {rejection['frames'][0]}-{rejection['frames'][1]}"
+            first, last = rejection["frames"]
+            where = f"{rejection['side']} cycle, " + (f"frames {first}-{last}" if last != first else
+                                                     f"the whole loop from frame {first} back to it")
             print(f"gaitexport: warning: {rejection['source']}: {where}: {rejection['reason']}", file=err)
     failed = [report for report in reports if report.error]
     if args.strict and failed:

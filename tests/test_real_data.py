@@ -232,3 +232,17 @@ def test_which_task_drives_the_difference_from_the_recorded_angles():
     for cycle in ("crouch1", "crouch3"):
         assert table[cycle, "no stance"][0] < table[cycle, "default"][0]
         assert table[cycle, "no stance"][0] > 0.5 * table[cycle, "default"][0]  # most of it is redundancy
+
+
+def test_db_build_names_a_rejected_whole_loop_by_its_first_frame(tmp_path):
+    """A cycle table's (and an HDM05 clip's) rejected loop runs from a frame back round to it: the
+    warning says so rather than printing a span of one frame ("28-28")."""
+    import io
+
+    err = io.StringIO()
+    sources = [str(DATA / "opensim-models" / "crouch4.mot"), str(DATA / "opensim-models" / "normal.mot")]
+    assert main(["db", "build", *sources, "-o", str(tmp_path / "c.json"), "-q"], io.StringIO(), err) == 0
+    warnings = [line for line in err.getvalue().splitlines() if "crouch4.mot" in line]
+    assert len(warnings) == 2 and all("the whole loop from frame" in line and "back to it" in line for line in warnings)
+    assert "left cycle, the whole loop from frame 28 back to it: the cycle table does not close: the ankle's last " \
+           "sample is 6.9 cm" in warnings[0]
