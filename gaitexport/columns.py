@@ -6,19 +6,25 @@ numbers as NumPy arrays, one per numeric member of a walk (``measured/poulaine_m
 (n_walks, 101, 3)), beside a JSON header with the rest. It is a ZIP file whose members are stored
 (never compressed: every size is the file's, nothing expands) at fixed times, in a fixed order:
 
-* ``header.json``: the database document in canonical JSON, its walks without their column
-  members, and ``columns``: per column its shape and the SHA-256 of its member;
+* ``header.json``: the database document in canonical JSON without its walks; ``layout``
+  (:data:`LAYOUT`); ``columns``: per column its shape and the SHA-256 of its member; and
+  ``shared``: the walks' records without their column members, as tables: ``walks`` (their
+  number), ``members``: per top-level member of a walk its distinct values, each stored once
+  (the provenance a source's walks share, the labels), and the SHA-256 of ``rows.npy``;
 * ``<column>.npy`` per column (``/`` written ``.``): little-endian float64, NPY format 1.0; a
   walk without an optional member (a foot pitch) has a row of NaN there;
+* ``rows.npy``: little-endian int32 (n_walks, n_members), the members' names sorted: where
+  each walk's value of a member is in its table, -1 when it has none;
 * ``generator.txt``: the gaitexport that wrote it.
 
-The database's id is the SHA-256 of ``header.json``, which names every column's hash: loading
-hashes every byte once, as for the JSON form (the same walks have another id in each form: an id
-names a file's content as written). ``numpy.load`` opens the arrays.
+The database's id is the SHA-256 of ``header.json``, which names every other member's hash:
+loading hashes every byte once, as for the JSON form (the same walks have another id in each
+form: an id names a file's content as written). ``numpy.load`` opens the arrays.
 
-Every load checks the header against the database schema less the column members, and each
-column against its member's schema (shape, finite, bounds): a bad value is reported at its JSON
-path (``/walks/17/measured/poulaine_m``) as in the JSON form.
+Every load checks the header against the database schema less the column members, with the
+walks' records made from the tables (each walk's own, a copy, once made whole), and each column
+against its member's schema (shape, finite, bounds): a bad value is reported at its JSON path
+(``/walks/17/measured/poulaine_m``) as in the JSON form.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import json
 import struct
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,10 +49,15 @@ from .schema import check_document
 __all__ = ["columns_bytes", "parse_columns", "merged"]
 
 HEADER = "header.json"
+ROWS = "rows.npy"
 GENERATOR = "generator.txt"
+LAYOUT = 2
+"""The version of this layout (1: the walks' records whole in the header, before ``shared``)."""
 _MAX_MEMBERS = 256
+_MAX_WALKS = 10_000_000
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 _FLOAT = np.dtype("<f8")
+_INDEX = np.dtype("<i4")
 _CHECKED_KEYWORDS = {"type", "items", "minItems", "maxItems", "minimum", "maximum", "exclusiveMinimum",
                      "exclusiveMaximum", "description", "$ref"}
 _WHAT = "a database built by 'gaitexport db build'"
@@ -152,10 +164,29 @@ def _pop(record: dict[str, Any], path: tuple[str, ...]) -> Any:
     return node.pop(path[-1], None)
 
 
-def _npy(array: np.ndarray) -> bytes:
+def _npy(array: np.ndarray, dtype: np.dtype = _FLOAT) -> bytes:
     buffer = io.BytesIO()
-    np.lib.format.write_array(buffer, np.ascontiguousarray(array, dtype=_FLOAT), version=(1, 0), allow_pickle=False)
+    np.lib.format.write_array(buffer, np.ascontiguousarray(array, dtype=dtype), version=(1, 0), allow_pickle=False)
     return buffer.getvalue()
+
+
+def _shared_members(walks: list[dict[str, Any]]) -> tuple[dict[str, list[Any]], np.ndarray]:
+    """The walks' records (their column members taken out) as tables: per top-level member its
+    distinct values, in order of first use, and (n_walks, n_members) int32 rows, member ``j`` of
+    the sorted names: the position of walk ``i``'s value in its table, -1 when it has none."""
+    names = sorted({key for walk in walks for key in walk})
+    tables: dict[str, list[Any]] = {name: [] for name in names}
+    rows = np.full((len(walks), len(names)), -1, dtype=_INDEX)
+    for j, name in enumerate(names):
+        positions: dict[bytes, int] = {}
+        for i, walk in enumerate(walks):
+            if name in walk:
+                text = _canonical_json(walk[name])
+                if text not in positions:
+                    positions[text] = len(tables[name])
+                    tables[name].append(walk[name])
+                rows[i, j] = positions[text]
+    return tables, rows
 
 
 def _member_name(path: tuple[str, ...]) -> str:
@@ -188,8 +219,12 @@ def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
         blob = _npy(array)
         members.append((_member_name(path), blob))
         columns["/".join(path)] = {"shape": list(shape), "sha256": hashlib.sha256(blob).hexdigest()}
-    header = _canonical_json({**content, "walks": walks, "columns": columns})
-    members = [(HEADER, header), *members, (GENERATOR, generator.encode("utf-8"))]
+    values, rows = _shared_members(walks)
+    rows_blob = _npy(rows, _INDEX)
+    shared = {"walks": len(walks), "members": values, "sha256": hashlib.sha256(rows_blob).hexdigest()}
+    rest = {key: value for key, value in content.items() if key != "walks"}
+    header = _canonical_json({**rest, "layout": LAYOUT, "columns": columns, "shared": shared})
+    members = [(HEADER, header), *members, (ROWS, rows_blob), (GENERATOR, generator.encode("utf-8"))]
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
         for name, blob in members:
@@ -202,8 +237,8 @@ def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
 @dataclass(frozen=True)
 class _WithoutColumns:
     """The database schema for a header whose walks lack ``columns`` (paths of walk members): those
-    members not required (the columns hold them), ``columns`` allowed, no ``id`` stored (it is the
-    header's hash). Hashable by value, so that each set of columns compiles once."""
+    members not required (the columns hold them), ``columns``, ``layout`` and ``shared`` (the
+    walks' tables) allowed, no ``id`` stored (it is the header's hash). Hashable by value, so that each set of columns compiles once."""
 
     columns: frozenset[tuple[str, ...]]
 
@@ -222,6 +257,12 @@ class _WithoutColumns:
             "properties": {"shape": {"type": "array", "items": {"type": "integer", "minimum": 1, "maximum": 100000},
                                      "maxItems": 3},
                            "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}}}
+        schema["properties"]["layout"] = {"const": LAYOUT}
+        schema["properties"]["shared"] = {
+            "type": "object", "required": ["walks", "members", "sha256"], "additionalProperties": False,
+            "properties": {"walks": {"type": "integer", "minimum": 1, "maximum": _MAX_WALKS},
+                           "members": {"type": "object", "additionalProperties": {"type": "array"}},
+                           "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}}
         return schema
 
 
@@ -262,22 +303,22 @@ def _members(path: Any, data: bytes) -> dict[str, memoryview]:
     return members
 
 
-def _array(path: Any, name: str, blob: memoryview, shape: tuple[int, ...]) -> np.ndarray:
-    """A column from its NPY bytes: float64, C order, of exactly ``shape`` (never a pickle)."""
+def _array(path: Any, name: str, blob: memoryview, shape: tuple[int, ...], dtype: np.dtype = _FLOAT) -> np.ndarray:
+    """An array from its NPY bytes: ``dtype`` (float64), C order, of exactly ``shape`` (never a pickle)."""
     stream = io.BytesIO(blob[:_MAX_NPY_HEADER])
     try:
         if np.lib.format.read_magic(stream) != (1, 0):
             raise ValueError("not NPY format 1.0")
-        stored, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+        stored, fortran, stored_dtype = np.lib.format.read_array_header_1_0(stream)
     except (ValueError, SyntaxError, TypeError, OverflowError) as exc:
         raise _fail(path, name, f"not an NPY array ({str(exc)[:120]})") from None
-    if dtype != _FLOAT or fortran or tuple(stored) != shape:
-        raise _fail(path, name, f"{dtype} {tuple(stored)}{' Fortran order' if fortran else ''}, "
-                                f"not little-endian float64 {shape}")
+    if stored_dtype != dtype or fortran or tuple(stored) != shape:
+        raise _fail(path, name, f"{stored_dtype} {tuple(stored)}{' Fortran order' if fortran else ''}, "
+                                f"not little-endian {dtype.name} {shape}")
     count = int(np.prod(shape))
-    if len(blob) - stream.tell() != count * _FLOAT.itemsize:
+    if len(blob) - stream.tell() != count * dtype.itemsize:
         raise _fail(path, name, "its data is not the size its header says")
-    return np.frombuffer(blob, dtype=_FLOAT, count=count, offset=stream.tell()).reshape(shape)
+    return np.frombuffer(blob, dtype=dtype, count=count, offset=stream.tell()).reshape(shape)
 
 
 _MAX_NPY_HEADER = 4096
@@ -319,17 +360,9 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
     return present
 
 
-def _check_parents(path: Any, walks: list[dict[str, Any]], key: tuple[str, ...], present: np.ndarray,
-                   found: dict[tuple[str, ...], np.ndarray]) -> None:
-    """A column's rows against the walks' records: a row without its parent member is refused, a
-    parent without its required row is a missing member. ``found`` keeps, per parent path, which
-    walks have it (found once for the columns that share it)."""
-    if key[:-1] not in found:
-        if len(key) == 2:
-            found[key[:-1]] = np.array([isinstance(walk.get(key[0]), dict) for walk in walks], dtype=bool)
-        else:
-            found[key[:-1]] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
-    parents = found[key[:-1]]
+def _check_parents(path: Any, key: tuple[str, ...], present: np.ndarray, parents: np.ndarray) -> None:
+    """A column's rows against which walks have its parent member (``parents``, (n_walks,) bool):
+    a row without its parent member is refused, a parent without its required row is a missing member."""
     stray = np.flatnonzero(present & ~parents)
     if len(stray):
         raise _fail(path, f"/walks/{stray[0]}/{'/'.join(key[:-1])}", "missing, yet its column has a value")
@@ -345,13 +378,24 @@ def _parent(walk: dict[str, Any], key: tuple[str, ...]) -> Any:
     return node
 
 
+def _copied(value: Any) -> Any:
+    """A copy of a JSON value's lists and dicts (its strings and numbers are immutable)."""
+    if isinstance(value, dict):
+        return {key: _copied(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_copied(item) for item in value]
+    return value
+
+
 def merged(walk: dict[str, Any], columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]], row: int) -> dict[str, Any]:
-    """A walk's whole record: its header record with its rows of the columns put in (read-only
-    views), in place (the checks of :func:`parse_columns` guarantee every parent is there)."""
+    """A walk's whole record: a copy of its header record (whose values the tables share between
+    walks) with its rows of the columns put in (read-only views); the checks of
+    :func:`parse_columns` guarantee every parent is there."""
+    whole = _copied(walk)
     for key, (values, present) in columns.items():
         if present[row]:
-            _parent(walk, key)[key[-1]] = values[row]
-    return walk
+            _parent(whole, key)[key[-1]] = values[row]
+    return whole
 
 
 def _parent_required(key: tuple[str, ...]) -> list[str]:
@@ -359,6 +403,65 @@ def _parent_required(key: tuple[str, ...]) -> list[str]:
     for part in key[:-1]:
         node = _resolved(_resolved(node, definitions)["properties"][part], definitions)
     return node.get("required", [])
+
+
+def _tables(path: Any, header: dict[str, Any]) -> tuple[list[str], list[list[Any]], int]:
+    """The header's ``shared`` tables: member names (sorted), their tables of values, the number of walks."""
+    if "walks" in header:
+        raise _fail(path, "/walks", "in the header, where this layout keeps the walks' records in /shared")
+    shared = header.get("shared")
+    tables = shared.get("members") if isinstance(shared, dict) else None
+    count = shared.get("walks") if isinstance(shared, dict) else None
+    if (not isinstance(tables, dict) or not tables or not all(isinstance(table, list) for table in tables.values())
+            or type(count) is not int or not 1 <= count <= _MAX_WALKS or not isinstance(shared.get("sha256"), str)):
+        raise _fail(path, "/shared", "missing or not the walks' tables (walks, members, sha256)")
+    names = sorted(tables)
+    return names, [tables[name] for name in names], count
+
+
+def _records(path: Any, names: list[str], tables: list[list[Any]], rows: np.ndarray) -> list[dict[str, Any]]:
+    """The walks' records from the tables and their rows (``rows[i, j]``: walk ``i``'s value of
+    member ``names[j]``, -1 none): each holds its tables' values, shared with the walks of the same
+    value (:func:`merged` copies them)."""
+    sizes = np.array([len(table) for table in tables])
+    bad = np.argwhere((rows < -1) | (rows >= sizes))
+    if len(bad):
+        walk, member = bad[0]
+        raise _fail(path, f"/walks/{walk}/{names[member]}", f"its row in {ROWS} is beyond its table")
+    records: list[dict[str, Any]] = [{} for _ in range(len(rows))]
+    for name, table, positions in zip(names, tables, rows.T.tolist()):
+        for record, position in zip(records, positions):
+            if position >= 0:
+                record[name] = table[position]
+    return records
+
+
+def _parents(names: list[str], tables: list[list[Any]], rows: np.ndarray,
+             walks: list[dict[str, Any]]) -> Callable[[tuple[str, ...]], np.ndarray]:
+    """Which walks have a column's parent member (n_walks,) bool, found once per parent: every
+    walk (the record itself), a top-level parent from its table's values, a deeper one from the records."""
+    found: dict[tuple[str, ...], np.ndarray] = {}
+
+    def of(key: tuple[str, ...]) -> np.ndarray:
+        parent = key[:-1]
+        if parent not in found:
+            if not parent:
+                found[parent] = np.ones(len(rows), dtype=bool)
+            elif len(parent) == 1 and parent[0] in names:
+                j = names.index(parent[0])
+                dicts = np.array([isinstance(value, dict) for value in tables[j]] + [False], dtype=bool)
+                found[parent] = dicts[rows[:, j]]  # -1, no value: the last, False
+            else:
+                found[parent] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+        return found[parent]
+
+    return of
+
+
+def _checked_member(path: Any, members: dict[str, memoryview], name: str, sha256: Any) -> memoryview:
+    if hashlib.sha256(members[name]).hexdigest() != sha256:
+        raise _fail(path, name, "does not match its hash in the header (corrupt or edited)")
+    return members[name]
 
 
 def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]]:
@@ -370,35 +473,42 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     Raises
     ------
     DatabaseError
-        Not such a ZIP, a member missing, extra or not matching its hash, the header failing the
-        schema, a column of another type or shape or with a value its schema refuses.
+        Not such a ZIP, of another layout, a member missing, extra or not matching its hash, the
+        header failing the schema, a column of another type or shape or with a value its schema refuses.
     """
     members = _members(path, data)
     if HEADER not in members:
         raise _fail(path, HEADER, "missing: not a gaitexport database")
     header = parse_json(bytes(members[HEADER]), path, _WHAT, DatabaseError, check_floats=False)
-    columns = header.get("columns") if isinstance(header, dict) else None
+    if not isinstance(header, dict) or header.get("layout") != LAYOUT:
+        layout = header.get("layout", 1) if isinstance(header, dict) else None
+        raise _fail(path, "/layout", f"layout {layout!r} of the columns form, this gaitexport reads {LAYOUT}")
+    columns = header.get("columns")
     if not isinstance(columns, dict) or not all(isinstance(key, str) and key for key in columns):
         raise _fail(path, "/columns", "missing or not an object of column names")
     keys = {name: tuple(name.split("/")) for name in columns}
     if any(_leaf(key)[0] is None for key in keys.values()):
         raise _fail(path, "/columns", f"{sorted(n for n, k in keys.items() if _leaf(k)[0] is None)[0]!r} "
                                       "is not a member of a walk")
-    check_document(header, "database", str(path), DatabaseError, _REMEDY,
-                   derive=_WithoutColumns(frozenset(keys.values())))
-    del header["columns"]
-    expected = {HEADER, GENERATOR} | {_member_name(key) for key in keys.values()}
+    expected = {HEADER, ROWS, GENERATOR} | {_member_name(key) for key in keys.values()}
     if set(members) != expected:
         raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
-    walks, checked, parents = header["walks"], {}, {}
+    names, tables, count = _tables(path, header)
+    rows = _array(path, ROWS, _checked_member(path, members, ROWS, header["shared"]["sha256"]),
+                  (count, len(names)), _INDEX)
+    header["walks"] = walks = _records(path, names, tables, rows)
+    check_document(header, "database", str(path), DatabaseError, _REMEDY,
+                   derive=_WithoutColumns(frozenset(keys.values())))
+    for name in ("columns", "shared", "layout"):
+        del header[name]
+    checked, parents = {}, _parents(names, tables, rows, walks)
     for name, column in sorted(columns.items()):
         key = keys[name]
         member = _member_name(key)
-        if hashlib.sha256(members[member]).hexdigest() != column["sha256"]:
-            raise _fail(path, member, "does not match its hash in the header (corrupt or edited)")
-        values = _array(path, member, members[member], (len(walks), *column["shape"]))
+        values = _array(path, member, _checked_member(path, members, member, column["sha256"]),
+                        (len(walks), *column["shape"]))
         present = _check_column(path, key, values)
-        _check_parents(path, walks, key, present, parents)
+        _check_parents(path, key, present, parents(key))
         checked[key] = (values, present)
     header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
     header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")

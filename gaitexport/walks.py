@@ -136,11 +136,11 @@ class WalkList(Sequence):
         return sum(walk is not None for walk in self._walks)
 
     def record(self, k: int) -> dict[str, Any]:
-        """Walk ``k``'s whole record (its column rows put in on first use, as read-only views)."""
+        """Walk ``k``'s whole record (made on first use: its column rows put in, as read-only views)."""
         if not self._whole[k]:
             from .columns import merged
 
-            merged(self._records[k], self._columns, k)
+            self._records[k] = merged(self._records[k], self._columns, k)
             self._whole[k] = True
         return self._records[k]
 

@@ -155,16 +155,55 @@ def _unknown_column(members, npz):
     members["parameters.colour.npy"] = members["speed_profile.npy"]
 
 
-def _walk_without_id(members, npz):
+def _rows(members) -> tuple[list[str], np.ndarray]:
+    """The names of the walks' shared members and the rows of their values (a writable copy)."""
+    return sorted(_header(members)["shared"]["members"]), np.load(io.BytesIO(members["rows.npy"])).copy()
+
+
+def _set_rows(members, rows) -> None:
+    """The rows replaced with their hash recomputed: only the checks of the records can refuse them."""
+    buffer = io.BytesIO()
+    np.save(buffer, rows)
+    members["rows.npy"] = buffer.getvalue()
     header = _header(members)
-    del header["walks"][5]["id"]
+    header["shared"]["sha256"] = hashlib.sha256(buffer.getvalue()).hexdigest()
     _set_header(members, header)
 
 
+def _walk_without_id(members, npz):
+    names, rows = _rows(members)
+    rows[5, names.index("id")] = -1
+    _set_rows(members, rows)
+
+
 def _pitch_without_foot(members, npz):
+    names, rows = _rows(members)
+    with_foot = np.flatnonzero(rows[:, names.index("foot")] >= 0)[0]
+    rows[with_foot, names.index("foot")] = -1
+    _set_rows(members, rows)
+
+
+def _row_beyond_its_table(members, npz):
+    names, rows = _rows(members)
+    rows[6, names.index("provenance")] = len(_header(members)["shared"]["members"]["provenance"])
+    _set_rows(members, rows)
+
+
+def _flipped_row(members, npz):
+    blob = bytearray(members["rows.npy"])
+    blob[-3] ^= 1
+    members["rows.npy"] = bytes(blob)
+
+
+def _walks_in_the_header(members, npz):
     header = _header(members)
-    with_foot = next(k for k, walk in enumerate(header["walks"]) if "foot" in walk)
-    del header["walks"][with_foot]["foot"]
+    header["walks"] = [{"id": "x"}]
+    _set_header(members, header)
+
+
+def _layout_1(members, npz):
+    header = _header(members)
+    del header["layout"]
     _set_header(members, header)
 
 
@@ -184,6 +223,10 @@ def _short_loops(members, npz):
     (_walk_without_id, "/walks/5", '"id" is a required property'),
     (_pitch_without_foot, "/foot", "missing, yet its column has a value"),
     (_short_loops, "model/points", "3 values where the schema allows 4 to 4"),
+    (_row_beyond_its_table, "/walks/6/provenance", "beyond its table"),
+    (_flipped_row, "rows.npy", "does not match its hash"),
+    (_walks_in_the_header, "/walks", "keeps the walks' records in /shared"),
+    (_layout_1, "/layout", "layout 1 of the columns form, this gaitexport reads 2"),
 ])
 def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_path, change, field, words):
     case = _rezipped(npz, tmp_path / "case.npz", lambda members: change(members, npz))
@@ -227,14 +270,37 @@ def test_byte_and_document_mutations_end_in_success_or_one_line(npz, tmp_path):
     assert not failures, "\n".join(failures[:5])
 
 
-def test_a_walk_of_the_columns_form_is_built_only_when_used(tmp_path):
-    """The main job's retrieval reads every walk's parameters, models and labels from the columns;
-    only each axis's nearest walk (its record names its side and values) becomes a walk: here of
-    the default database copied ten times (790 walks), 120 donors blended."""
+@pytest.fixture(scope="module")
+def x10(tmp_path_factory) -> Path:
+    """The default database copied ten times (790 walks; ids and subjects made distinct), as columns."""
     document = json.loads(json.dumps(DEFAULT))
     document["walks"] = [{**walk, "id": f"{walk['id']}-{copy}", "subject": f"{walk['subject']}-{copy}"}
                          for copy in range(10) for walk in DEFAULT["walks"]]
-    database = load_database(write_database(document, tmp_path / "x10.npz"))
+    return write_database(document, tmp_path_factory.mktemp("x10") / "x10.npz")
+
+
+def test_the_header_holds_each_distinct_value_once_and_every_record_is_its_own(x10):
+    """The copies' provenances are stored once each (79), not 790 times; a record made whole is a
+    copy: changing it changes no other walk's record."""
+    with zipfile.ZipFile(x10) as archive:
+        header = json.loads(archive.read(HEADER))
+    tables = header["shared"]["members"]
+    assert len(tables["provenance"]) == len(DEFAULT["walks"]) and len(tables["id"]) == 790
+    assert len(tables["side"]) == 2 and header["shared"]["walks"] == 790
+    database = load_database(x10)
+    first, copy = database.document["walks"][0], database.document["walks"][len(DEFAULT["walks"])]
+    first["provenance"]["frames"].append(0)
+    first["parameters"]["treadmill"] = "changed"
+    assert copy["provenance"] == DEFAULT["walks"][0]["provenance"]
+    assert copy["parameters"]["treadmill"] == DEFAULT["walks"][0]["parameters"]["treadmill"]
+    assert copy["id"] == DEFAULT["walks"][0]["id"] + "-1"
+
+
+def test_a_walk_of_the_columns_form_is_built_only_when_used(x10):
+    """The main job's retrieval reads every walk's parameters, models and labels from the columns;
+    only each axis's nearest walk (its record names its side and values) becomes a walk: here of
+    the default database copied ten times (790 walks), 120 donors blended."""
+    database = load_database(x10)
     assert database.walks.built() == 0
     result = retarget(database, LUCY, Hypotheses(step=0.35, spacing=0.04))
     donors = {d["walk"] for axis in result.chosen.values() for d in axis["donors"]}
