@@ -33,8 +33,10 @@ import hashlib
 import io
 import json
 import struct
+import threading
 import zipfile
 import zlib
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -458,8 +460,38 @@ def _parents(names: list[str], tables: list[list[Any]], rows: np.ndarray,
     return of
 
 
-def _checked_member(path: Any, members: dict[str, memoryview], name: str, sha256: Any) -> memoryview:
-    if hashlib.sha256(members[name]).hexdigest() != sha256:
+class _Hashes:
+    """The SHA-256 of members (views of the file's bytes, no copy), the biggest first, hashed on
+    a second thread while this one reads the header, and by both once the caller asks for them
+    (hashlib lets go of the interpreter's lock: two cores hash at once)."""
+
+    def __init__(self, members: dict[str, memoryview], names: set[str]) -> None:
+        self._members = members
+        self._waiting = deque(sorted(names, key=lambda name: -len(members[name])))
+        self._found: dict[str, str] = {}
+        self._thread = threading.Thread(target=self._hash_waiting, daemon=True)
+        self._thread.start()
+
+    def _hash_waiting(self) -> None:
+        while True:
+            try:
+                name = self._waiting.popleft()
+            except IndexError:
+                return
+            self._found[name] = hashlib.sha256(self._members[name]).hexdigest()
+
+    def found(self) -> dict[str, str]:
+        """Member name -> its SHA-256, hexadecimal, of every member named."""
+        self._hash_waiting()
+        self._thread.join()
+        return self._found
+
+
+def _checked_member(path: Any, members: dict[str, memoryview], name: str, sha256: Any,
+                    hashes: dict[str, str] | None = None) -> memoryview:
+    """A member, its hash (found in ``hashes``, or now) that the header names."""
+    found = hashes[name] if hashes is not None else hashlib.sha256(members[name]).hexdigest()
+    if found != sha256:
         raise _fail(path, name, "does not match its hash in the header (corrupt or edited)")
     return members[name]
 
@@ -493,6 +525,7 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     expected = {HEADER, ROWS, GENERATOR} | {_member_name(key) for key in keys.values()}
     if set(members) != expected:
         raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
+    hashes = _Hashes(members, {_member_name(key) for key in keys.values()})
     names, tables, count = _tables(path, header)
     rows = _array(path, ROWS, _checked_member(path, members, ROWS, header["shared"]["sha256"]),
                   (count, len(names)), _INDEX)
@@ -501,11 +534,11 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
                    derive=_WithoutColumns(frozenset(keys.values())))
     for name in ("columns", "shared", "layout"):
         del header[name]
-    checked, parents = {}, _parents(names, tables, rows, walks)
+    checked, parents, found = {}, _parents(names, tables, rows, walks), hashes.found()
     for name, column in sorted(columns.items()):
         key = keys[name]
         member = _member_name(key)
-        values = _array(path, member, _checked_member(path, members, member, column["sha256"]),
+        values = _array(path, member, _checked_member(path, members, member, column["sha256"], found),
                         (len(walks), *column["shape"]))
         present = _check_column(path, key, values)
         _check_parents(path, key, present, parents(key))
