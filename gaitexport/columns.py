@@ -32,12 +32,13 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 import struct
 import threading
 import zipfile
 import zlib
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,7 +49,7 @@ from .files import parse_json
 from .resources import load_schema
 from .schema import check_document
 
-__all__ = ["columns_bytes", "parse_columns", "merged"]
+__all__ = ["columns_bytes", "parse_columns", "merged", "SharedRecords"]
 
 HEADER = "header.json"
 ROWS = "rows.npy"
@@ -239,8 +240,9 @@ def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
 @dataclass(frozen=True)
 class _WithoutColumns:
     """The database schema for a header whose walks lack ``columns`` (paths of walk members): those
-    members not required (the columns hold them), ``columns``, ``layout`` and ``shared`` (the
-    walks' tables) allowed, no ``id`` stored (it is the header's hash). Hashable by value, so that each set of columns compiles once."""
+    members not required (the columns hold them), ``columns`` and ``layout`` allowed, the walks
+    as ``shared`` tables, each distinct value checked against its member's schema (the required
+    members' rows are :meth:`required`'s), no ``id`` stored (it is the header's hash). Hashable by value, so that each set of columns compiles once."""
 
     columns: frozenset[tuple[str, ...]]
 
@@ -253,7 +255,11 @@ class _WithoutColumns:
                 node = _resolved(node["properties"][key], definitions) if key in node.get("properties", {}) else {}
             if path[-1] in node.get("required", []):
                 node["required"] = [key for key in node["required"] if key != path[-1]]
-        schema["required"] = [key for key in schema["required"] if key != "id"]
+        walk = definitions["walk"]
+        if set(walk) - _WALK_KEYWORDS or set(schema["properties"]["walks"]) - _WALKS_KEYWORDS:
+            raise ValueError("the walk schema has keywords the columns form's tables do not check")
+        schema["required"] = [key for key in schema["required"] if key not in ("id", "walks")]
+        schema["properties"]["walks"] = False
         schema["properties"]["columns"] = {"type": "object", "maxProperties": _MAX_MEMBERS, "additionalProperties": {
             "type": "object", "required": ["shape", "sha256"], "additionalProperties": False,
             "properties": {"shape": {"type": "array", "items": {"type": "integer", "minimum": 1, "maximum": 100000},
@@ -262,10 +268,24 @@ class _WithoutColumns:
         schema["properties"]["layout"] = {"const": LAYOUT}
         schema["properties"]["shared"] = {
             "type": "object", "required": ["walks", "members", "sha256"], "additionalProperties": False,
-            "properties": {"walks": {"type": "integer", "minimum": 1, "maximum": _MAX_WALKS},
-                           "members": {"type": "object", "additionalProperties": {"type": "array"}},
-                           "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}}
+            "properties": {
+                "walks": {"type": "integer", "minimum": 1, "maximum": _MAX_WALKS},
+                "members": {"type": "object", "additionalProperties": False, "properties": {
+                    name: {"type": "array", "items": member} for name, member in walk["properties"].items()
+                    if (name,) not in self.columns}},
+                "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"}}}
         return schema
+
+    def required(self) -> list[str]:
+        """The members every walk's record has in the tables."""
+        walk, _ = _walk_schema()
+        return [name for name in walk["required"] if (name,) not in self.columns]
+
+
+_WALK_KEYWORDS = {"type", "required", "additionalProperties", "properties", "description"}
+_WALKS_KEYWORDS = {"type", "minItems", "items", "description"}
+"""What the walk's and the walks' schemas may say: the tables' checks (each distinct value against
+its member's schema, the required members' rows, the number of walks) are then the schema's."""
 
 
 def _fail(path: Any, field: str, problem: str) -> DatabaseError:
@@ -421,40 +441,102 @@ def _tables(path: Any, header: dict[str, Any]) -> tuple[list[str], list[list[Any
     return names, [tables[name] for name in names], count
 
 
-def _records(path: Any, names: list[str], tables: list[list[Any]], rows: np.ndarray) -> list[dict[str, Any]]:
-    """The walks' records from the tables and their rows (``rows[i, j]``: walk ``i``'s value of
-    member ``names[j]``, -1 none): each holds its tables' values, shared with the walks of the same
-    value (:func:`merged` copies them)."""
+class SharedRecords(Sequence):
+    """The walks' records of a header's tables (their column members apart), each made on use; a
+    member of every walk read from its table's distinct values (each once).
+
+    Parameters
+    ----------
+    names : list of str
+        The walks' top-level members, sorted.
+    tables : list of list
+        Per member its distinct values.
+    rows : (n_walks, n_members) int array
+        ``rows[i, j]``: where walk ``i``'s value of ``names[j]`` is in its table, -1 none.
+    """
+
+    def __init__(self, names: list[str], tables: list[list[Any]], rows: np.ndarray) -> None:
+        self._names, self._tables, self._rows = names, tables, rows
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __getitem__(self, k: int) -> dict[str, Any]:
+        """Walk ``k``'s record: a new dict of its values (shared with the walks of the same value)."""
+        return {name: table[position] for name, table, position in zip(self._names, self._tables, self._rows[k].tolist())
+                if position >= 0}
+
+    def member(self, key: tuple[str, ...]) -> list[Any]:
+        """A member of every walk (``("timing", "how")``); KeyError when a walk lacks it."""
+        j = self._names.index(key[0]) if key[0] in self._names else None
+        if j is None or (self._rows[:, j] < 0).any():
+            raise KeyError(key[0])
+        values = [_member(value, key[1:]) for value in self._tables[j]]
+        return [values[position] for position in self._rows[:, j].tolist()]
+
+    def having(self, name: str, test: Callable[[Any], bool] = lambda value: True) -> np.ndarray:
+        """(n_walks,) bool: whether each walk has member ``name`` (with a value passing ``test``),
+        ``test`` asked once per distinct value."""
+        if name not in self._names:
+            return np.zeros(len(self), dtype=bool)
+        j = self._names.index(name)
+        passing = np.array([test(value) for value in self._tables[j]] + [False], dtype=bool)
+        return passing[self._rows[:, j]]  # -1, no value: the last, False
+
+    def first_walk(self, name: str, position: int) -> int | None:
+        """The first walk whose value of ``name`` is its table's ``position`` (None: no walk's)."""
+        walks = np.flatnonzero(self._rows[:, self._names.index(name)] == position)
+        return int(walks[0]) if len(walks) else None
+
+
+def _member(value: Any, key: tuple[str, ...]) -> Any:
+    for part in key:
+        value = value[part]
+    return value
+
+
+def _shared_records(path: Any, names: list[str], tables: list[list[Any]], rows: np.ndarray) -> SharedRecords:
+    """The walks' records of the tables and their rows, the rows checked to be within their tables."""
     sizes = np.array([len(table) for table in tables])
     bad = np.argwhere((rows < -1) | (rows >= sizes))
     if len(bad):
         walk, member = bad[0]
         raise _fail(path, f"/walks/{walk}/{names[member]}", f"its row in {ROWS} is beyond its table")
-    records: list[dict[str, Any]] = [{} for _ in range(len(rows))]
-    for name, table, positions in zip(names, tables, rows.T.tolist()):
-        for record, position in zip(records, positions):
-            if position >= 0:
-                record[name] = table[position]
-    return records
+    return SharedRecords(names, tables, rows)
 
 
-def _parents(names: list[str], tables: list[list[Any]], rows: np.ndarray,
-             walks: list[dict[str, Any]]) -> Callable[[tuple[str, ...]], np.ndarray]:
-    """Which walks have a column's parent member (n_walks,) bool, found once per parent: every
-    walk (the record itself), a top-level parent from its table's values, a deeper one from the records."""
+_TABLE_POINTER = re.compile(r"/shared/members/([^/]+)/(\d+)(.*)")
+
+
+def _check_tables(path: Any, header: dict[str, Any], records: SharedRecords, schema: _WithoutColumns) -> None:
+    """The header against the schema, each table's value at the first walk that has it, and every
+    walk's required members."""
+    try:
+        check_document(header, "database", str(path), DatabaseError, _REMEDY, derive=schema)
+    except DatabaseError as exc:
+        where = _TABLE_POINTER.fullmatch(exc.field)
+        walk = records.first_walk(where.group(1), int(where.group(2))) if where else None
+        if walk is None:
+            raise
+        raise _fail(path, f"/walks/{walk}/{where.group(1)}{where.group(3)}", exc.problem) from None
+    for name in schema.required():
+        lacking = np.flatnonzero(~records.having(name))
+        if len(lacking):
+            raise _fail(path, f"/walks/{lacking[0]}", f'"{name}" is a required property')
+
+
+def _parents(records: SharedRecords) -> Callable[[tuple[str, ...]], np.ndarray]:
+    """Which walks have a column's parent member (n_walks,) bool, found once per parent from the
+    tables' distinct values: every walk for a top-level column (its parent is the record)."""
     found: dict[tuple[str, ...], np.ndarray] = {}
 
     def of(key: tuple[str, ...]) -> np.ndarray:
         parent = key[:-1]
         if parent not in found:
             if not parent:
-                found[parent] = np.ones(len(rows), dtype=bool)
-            elif len(parent) == 1 and parent[0] in names:
-                j = names.index(parent[0])
-                dicts = np.array([isinstance(value, dict) for value in tables[j]] + [False], dtype=bool)
-                found[parent] = dicts[rows[:, j]]  # -1, no value: the last, False
+                found[parent] = np.ones(len(records), dtype=bool)
             else:
-                found[parent] = np.array([isinstance(_parent(walk, key), dict) for walk in walks], dtype=bool)
+                found[parent] = records.having(parent[0], lambda value: isinstance(_parent({parent[0]: value}, key), dict))
         return found[parent]
 
     return of
@@ -529,12 +611,12 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     names, tables, count = _tables(path, header)
     rows = _array(path, ROWS, _checked_member(path, members, ROWS, header["shared"]["sha256"]),
                   (count, len(names)), _INDEX)
-    header["walks"] = walks = _records(path, names, tables, rows)
-    check_document(header, "database", str(path), DatabaseError, _REMEDY,
-                   derive=_WithoutColumns(frozenset(keys.values())))
+    records = _shared_records(path, names, tables, rows)
+    _check_tables(path, header, records, _WithoutColumns(frozenset(keys.values())))
     for name in ("columns", "shared", "layout"):
         del header[name]
-    checked, parents, found = {}, _parents(names, tables, rows, walks), hashes.found()
+    header["walks"] = walks = records
+    checked, parents, found = {}, _parents(records), hashes.found()
     for name, column in sorted(columns.items()):
         key = keys[name]
         member = _member_name(key)

@@ -106,16 +106,18 @@ class WalkList(Sequence):
 
     Parameters
     ----------
-    records : list of dict
-        The walks' records: whole (the JSON form), or without the members in ``columns``.
+    records : sequence of dict
+        The walks' records: whole (the JSON form, a list), or without the members in ``columns``
+        (the columns form's tables, :class:`gaitexport.columns.SharedRecords`: each record made on
+        use, a member of every walk read with its ``member``).
     columns : Columns, optional
         The columns form's arrays (:mod:`gaitexport.columns`), checked.
     """
 
-    def __init__(self, records: list[dict[str, Any]], columns: Columns | None = None) -> None:
+    def __init__(self, records: Sequence[dict[str, Any]], columns: Columns | None = None) -> None:
         self._records = records
         self._columns = columns or {}
-        self._whole = [not self._columns] * len(records)
+        self._whole: list[dict[str, Any] | None] = list(records) if not self._columns else [None] * len(records)
         self._walks: list[Walk | None] = [None] * len(records)
         self._positions: dict[str, int] | None = None
         self.records = _Records(self)
@@ -137,12 +139,11 @@ class WalkList(Sequence):
 
     def record(self, k: int) -> dict[str, Any]:
         """Walk ``k``'s whole record (made on first use: its column rows put in, as read-only views)."""
-        if not self._whole[k]:
+        if self._whole[k] is None:
             from .columns import merged
 
-            self._records[k] = merged(self._records[k], self._columns, k)
-            self._whole[k] = True
-        return self._records[k]
+            self._whole[k] = merged(self._records[k], self._columns, k)
+        return self._whole[k]
 
     def column(self, key: tuple[str, ...]) -> np.ndarray:
         """(n_walks, ...) float array of a numeric member every walk has (``("parameters", "step_m")``)."""
@@ -152,6 +153,8 @@ class WalkList(Sequence):
 
     def member(self, key: tuple[str, ...]) -> list[Any]:
         """A member of every walk that no column holds (``("side",)``, ``("timing", "how")``)."""
+        if hasattr(self._records, "member"):
+            return self._records.member(key)
         if len(key) == 1:
             return [record[key[0]] for record in self._records]
         if len(key) == 2:
@@ -162,8 +165,8 @@ class WalkList(Sequence):
         """Where the walk of an id is (the first of that id)."""
         if self._positions is None:
             self._positions = {}
-            for k, record in enumerate(self._records):
-                self._positions.setdefault(record["id"], k)
+            for k, walk_id in enumerate(self.member(("id",))):
+                self._positions.setdefault(walk_id, k)
         return self._positions[walk_id]
 
 

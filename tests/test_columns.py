@@ -195,6 +195,12 @@ def _flipped_row(members, npz):
     members["rows.npy"] = bytes(blob)
 
 
+def _bad_value_in_a_table(members, npz):
+    header = _header(members)
+    header["shared"]["members"]["provenance"][3]["sha256"] = "not hexadecimal"
+    _set_header(members, header)
+
+
 def _walks_in_the_header(members, npz):
     header = _header(members)
     header["walks"] = [{"id": "x"}]
@@ -225,6 +231,7 @@ def _short_loops(members, npz):
     (_short_loops, "model/points", "3 values where the schema allows 4 to 4"),
     (_row_beyond_its_table, "/walks/6/provenance", "beyond its table"),
     (_flipped_row, "rows.npy", "does not match its hash"),
+    (_bad_value_in_a_table, "/walks/3/provenance/sha256", "does not match"),
     (_walks_in_the_header, "/walks", "keeps the walks' records in /shared"),
     (_layout_1, "/layout", "layout 1 of the columns form, this gaitexport reads 2"),
 ])
@@ -235,6 +242,21 @@ def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_pat
     assert field in caught.value.field and words in caught.value.problem, caught.value.one_line()
     outcome = run_cli(["db", "info", str(case)], seconds=20)
     assert outcome.problem() is None and outcome.code == 2 and str(case) in outcome.err
+
+
+def test_the_tables_are_checked_as_the_walk_schema_says_or_the_schema_is_refused():
+    """Each table's values are checked against their member's schema, the required members by
+    their rows: so the walk schema may hold nothing else (a keyword there would go unchecked)."""
+    from gaitexport.columns import _WithoutColumns
+    from gaitexport.resources import load_schema
+
+    schema = json.loads(json.dumps(load_schema("database")))
+    derived = _WithoutColumns(frozenset({("speed_profile",)}))
+    assert "speed_profile" not in derived(schema)["properties"]["shared"]["properties"]["members"]["properties"]
+    assert "speed_profile" not in derived.required() and "provenance" in derived.required()
+    schema["$defs"]["walk"]["dependentRequired"] = {"foot": ["measured"]}
+    with pytest.raises(ValueError, match="do not check"):
+        derived(schema)
 
 
 def test_a_compressed_member_or_a_zip_bomb_is_refused_without_expanding(npz, tmp_path):
