@@ -365,8 +365,10 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
             raise _fail(path, "/".join(key), f"{size} values where the schema allows "
                                              f"{level.get('minItems', 0)} to {level.get('maxItems', 'any')}")
     flat = values.reshape(len(values), -1)
-    present = ~np.isnan(flat).all(axis=1)
-    problems = [(np.flatnonzero(present & ~np.isfinite(flat).all(axis=1)), "not a finite number")]
+    present = np.isfinite(flat).all(axis=1)
+    doubtful = np.flatnonzero(~present)  # absent (all NaN) or with a value not finite
+    present[doubtful] = ~np.isnan(flat[doubtful]).all(axis=1)
+    problems = [(doubtful[present[doubtful]], "not a finite number")]
     with np.errstate(invalid="ignore"):
         for bound, (breaks, words) in _BREACH.items():
             if bound in levels[-1]:
