@@ -165,8 +165,8 @@ class WalkList(Sequence):
         """Where the walk of an id is (the first of that id)."""
         if self._positions is None:
             self._positions = {}
-            for k, walk_id in enumerate(self.member(("id",))):
-                self._positions.setdefault(walk_id, k)
+            for k, each in enumerate(self.member(("id",))):
+                self._positions.setdefault(each, k)
         return self._positions[walk_id]
 
 

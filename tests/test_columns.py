@@ -316,6 +316,8 @@ def test_the_header_holds_each_distinct_value_once_and_every_record_is_its_own(x
     assert copy["provenance"] == DEFAULT["walks"][0]["provenance"]
     assert copy["parameters"]["treadmill"] == DEFAULT["walks"][0]["parameters"]["treadmill"]
     assert copy["id"] == DEFAULT["walks"][0]["id"] + "-1"
+    again = load_database(x10).walks
+    assert again.position(DEFAULT["walks"][5]["id"] + "-2") == 2 * len(DEFAULT["walks"]) + 5  # its first look-up
 
 
 def test_a_walk_of_the_columns_form_is_built_only_when_used(x10):
