@@ -98,7 +98,7 @@ def main() -> None:
         lucy = ["-m", "gaitexport", LUCY, "--step", "35", "--spacing", "4", "-q", "-o", f"{scratch}/lucy_walk"]
         sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"])
         lucy_s = wall(lucy, 5)
-        db100_main_s = wall([*lucy, "--db", str(db100)], 3)
+        db100_main_s = wall([*lucy, "--db", str(db100)], 5)  # as many runs as lucy_s: a ratio of medians alike
         db100_json_main_s = wall([*lucy, "--db", str(db100_json)], 3)
         loso_s = wall(["-m", "gaitexport", "validate", "--loso", "--db", str(db100)])
         modules = subprocess.run([sys.executable, "-c", _IMPORT_SET, *lucy[2:]], env=ENV, capture_output=True,
