@@ -21,10 +21,12 @@ The database's id is the SHA-256 of ``header.json``, which names every other mem
 loading hashes every byte once, as for the JSON form (the same walks have another id in each
 form: an id names a file's content as written). ``numpy.load`` opens the arrays.
 
-Every load checks the header against the database schema less the column members, with the
-walks' records made from the tables (each walk's own, a copy, once made whole), and each column
-against its member's schema (shape, finite, bounds): a bad value is reported at its JSON path
-(``/walks/17/measured/poulaine_m``) as in the JSON form.
+Every load checks the header against the database schema less the column members (each
+distinct value of a table against its member's schema, once; the required members by the rows),
+and each column against its member's schema (shape, finite, bounds): a bad value is reported at
+its JSON path (``/walks/17/measured/poulaine_m``, a table's at the first walk that has it) as in
+the JSON form. A walk's record is made from the tables when it is used (:class:`SharedRecords`),
+its own copy once made whole (:func:`merged`).
 """
 
 from __future__ import annotations
@@ -242,7 +244,8 @@ class _WithoutColumns:
     """The database schema for a header whose walks lack ``columns`` (paths of walk members): those
     members not required (the columns hold them), ``columns`` and ``layout`` allowed, the walks
     as ``shared`` tables, each distinct value checked against its member's schema (the required
-    members' rows are :meth:`required`'s), no ``id`` stored (it is the header's hash). Hashable by value, so that each set of columns compiles once."""
+    members' rows are :meth:`required`'s), no ``id`` stored (it is the header's hash). Hashable
+    by value, so that each set of columns compiles once."""
 
     columns: frozenset[tuple[str, ...]]
 
