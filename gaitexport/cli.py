@@ -143,6 +143,11 @@ def _parser() -> _Parser:
     info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
     info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
     info.add_argument("--json", action="store_true", help="print JSON for other tools")
+    convert = db.add_parser("convert", help="write a database in the other form (.json <-> .npz), the same walks")
+    convert.add_argument("database", type=Path, help="database file (.json or .npz)")
+    convert.add_argument("-o", "--output", type=Path, required=True,
+                         help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
+    convert.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
     validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
     validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
@@ -184,7 +189,7 @@ def _parser() -> _Parser:
     return parser
 
 
-_COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_info,
+_COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_info, ("db", "convert"): commands.db_convert,
              ("measure", None): commands.measure, ("validate", None): commands.validate,
              ("inspect", None): commands.inspect, ("reproduce", None): commands.reproduce,
              ("sweep", None): commands.sweep}

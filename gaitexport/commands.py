@@ -111,6 +111,17 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def db_convert(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .database import load_database, whole_document, write_database
+
+    database = load_database(args.database)
+    document = whole_document(database)
+    path = write_database(document, args.output)
+    if not args.quiet:
+        print(f"{path}: {len(document['walks'])} walks of {database.path}, id {document['id'][:16]}", file=out)
+    return 0
+
+
 def _class_line(walks: list[dict]) -> str:
     """Walks and subjects per stance class, and how many have measured timing."""
     from .database import STANCE_CLASSES

@@ -69,6 +69,7 @@ __all__ = [
     "database_id",
     "write_database",
     "load_database",
+    "whole_document",
     "CONTAINERS",
 ]
 
@@ -597,6 +598,22 @@ def write_database(document: dict[str, Any], path: str | Path) -> Path:
     _validate(document, str(path))
     data, document["id"] = _container(Path(path))[0](document)
     return atomic_write_bytes(path, data)
+
+
+def _plain(value: Any) -> Any:
+    """A record's arrays as lists and numpy scalars as Python's (the columns form keeps its numbers
+    as arrays)."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_plain(item) for item in value]
+    return value.tolist() if isinstance(value, np.ndarray | np.generic) else value
+
+
+def whole_document(database: Database) -> dict[str, Any]:
+    """A loaded database's document with every walk's record whole and plain, as
+    :func:`build_database` makes it: what :func:`write_database` writes in either form."""
+    return {**database.document, "walks": [_plain(record) for record in database.walks.records]}
 
 
 def _parse(path: Path, data: bytes) -> dict[str, Any]:

@@ -338,3 +338,26 @@ def test_db_info_reads_both_forms_alike(npz):
         assert outcome.code == 0, outcome.err
         outputs.append([line for line in outcome.out.splitlines() if "id" not in line and str(path) not in line])
     assert outputs[0] == outputs[1] and len(outputs[0]) > 80
+
+
+def test_db_convert_writes_the_other_form_and_back_to_the_same_bytes(npz, tmp_path):
+    """JSON -> .npz -> JSON gives the shipped file's bytes, and .npz -> .npz the same bytes: the
+    same walks in either form, from the command line."""
+    steps = [(DEFAULT_DATABASE, tmp_path / "d.npz"), (tmp_path / "d.npz", tmp_path / "d.json"),
+             (tmp_path / "d.npz", tmp_path / "e.npz")]
+    for source, output in steps:
+        outcome = run_cli(["db", "convert", str(source), "-o", str(output)], seconds=30)
+        assert outcome.code == 0, outcome.err
+        assert f"{output}: 79 walks of {source}" in outcome.out
+    assert (tmp_path / "d.json").read_bytes() == DEFAULT_DATABASE.read_bytes()
+    assert (tmp_path / "e.npz").read_bytes() == (tmp_path / "d.npz").read_bytes() == npz.read_bytes()
+
+
+def test_db_convert_refuses_a_damaged_database_in_one_line_writing_nothing(npz, tmp_path):
+    damaged = tmp_path / "damaged.npz"
+    data = bytearray(npz.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    damaged.write_bytes(bytes(data))
+    outcome = run_cli(["db", "convert", str(damaged), "-o", str(tmp_path / "out.json")], seconds=30)
+    assert outcome.problem() is None and outcome.code == 2 and "damaged.npz" in outcome.err
+    assert not (tmp_path / "out.json").exists()
