@@ -52,7 +52,11 @@ __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_strid
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
 _EVENT_GRID = 4000
-"""Samples of one cycle on which the event times are found."""
+"""Samples of one cycle between which the event times are interpolated (linearly: the left
+ankle's phase has kinks at the characteristic points, so that this places an event up to 2e-5 of
+the cycle from where the phase reaches it exactly)."""
+_EVENT_BLOCK = 50
+"""Cells of that grid in each block of the coarse search (:func:`_times_at`); divides :data:`_EVENT_GRID`."""
 
 
 @dataclass(frozen=True)
@@ -86,11 +90,24 @@ def events_of(walk: Retargeted) -> Events:
     per walk, kept in ``walk.derived``)."""
     if "events" not in walk.derived:
         strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
-        grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-        phase = walk.phases_at(grid)
-        walk.derived["events"] = Events(strike, off, float(np.interp(strike, phase, grid)),
-                                        float(np.interp(off, phase, grid)), walk.duration)
+        strike_time, off_time = _times_at(walk, np.array([strike, off]))
+        walk.derived["events"] = Events(strike, off, float(strike_time), float(off_time), walk.duration)
     return walk.derived["events"]
+
+
+def _times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
+    """(k,) seconds within the cycle at which the left ankle reaches (k,) loop phases in [0, 1)
+    (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly between the
+    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples (a
+    phase's own block of :data:`_EVENT_BLOCK` cells is found on every block's first sample, and
+    only its samples are computed)."""
+    grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+    starts = walk.phases_at(grid[::_EVENT_BLOCK])
+    blocks = np.clip(np.searchsorted(starts, phases, side="right") - 1, 0, len(starts) - 2)
+    cells = (blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()
+    reached = walk.phases_at(grid[cells]).reshape(len(phases), -1)
+    sample = grid[cells].reshape(len(phases), -1)
+    return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
 
 
 def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,8 +192,8 @@ def planted_timing(walk: Retargeted) -> Retargeted:
     stride = planted_stride(walk)
     if walk.timing == "cadence hypothesis":
         speed = stride / walk.duration
-        return replace(walk, speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
-    return replace(walk, duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
+        return walk.retimed(speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
+    return walk.retimed(duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
 
 
 FOOT_LENGTH_RATIO = 0.31

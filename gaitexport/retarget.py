@@ -185,6 +185,18 @@ class Retargeted:
         first use: the validation, which compares curves, never needs it)."""
         return _reach_margin(self)
 
+    def retimed(self, **changes: Any) -> Retargeted:
+        """A copy with another ``duration``, ``speed``, ``hypotheses`` or ``timing``: what depends only
+        on the loops and the fractions of the cycle (the arc-length table, the segment ends, the reach
+        margin, which samples the cycle at fixed fractions of it) is kept, not computed again."""
+        if not changes.keys() <= _RETIMED:
+            raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
+        copy = replace(self, **changes)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends") if key in self.derived)
+        if "reach_margin" in self.__dict__:  # the cached property's value
+            copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
+        return copy
+
     def phases_at(self, time: np.ndarray) -> np.ndarray:
         """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
 
@@ -214,6 +226,10 @@ class Retargeted:
         left = self.loop_left.evaluate(np.mod(self.phases_at(time), 1.0))
         right_phase = np.mod(self.phases_at(time + 0.5 * self.duration), 1.0)
         return left, self.loop_right.evaluate(right_phase)
+
+
+_RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
+"""The fields :meth:`Retargeted.retimed` may change."""
 
 
 def stance_height_of(skeleton: Skeleton) -> float:

@@ -1,0 +1,63 @@
+"""The sweep's fast paths against the plain computations they replace, on the Lucy fixture and the
+default database: events found on a block of the fine grid, a retimed walk's kept quantities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gaitexport.database import load_database
+from gaitexport.errors import GaitExportError
+from gaitexport.feet import _EVENT_GRID, events_of, planted_timing
+from gaitexport.retarget import Hypotheses, _reach_margin, retarget
+from gaitexport.targets import TargetOptions, load_target
+
+from paths import FIXTURES
+
+HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spacing in (0.0, 0.04, 0.1)]
+
+
+@pytest.fixture(scope="module")
+def database():
+    return load_database(None)
+
+
+@pytest.fixture(scope="module")
+def lucy():
+    return load_target(FIXTURES / "lucy.glb", TargetOptions())[0]
+
+
+def _walks(database, lucy, placement="segments"):
+    for step, spacing in HYPOTHESES:
+        try:
+            yield retarget(database, lucy.skeleton, Hypotheses(step=step, spacing=spacing), placement=placement)
+        except GaitExportError:  # beyond reach: nothing to compare
+            continue
+
+
+@pytest.mark.parametrize("placement", ["segments", "cycle"])
+def test_events_equal_the_interpolation_over_the_whole_grid(database, lucy, placement):
+    compared = 0
+    for walk in _walks(database, lucy, placement):
+        events = events_of(walk)
+        grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+        reached = walk.phases_at(grid)
+        expected = np.interp([events.strike, events.off], reached, grid)
+        assert np.abs(np.array([events.strike_time, events.off_time]) - expected).max() <= 1e-12 * walk.duration
+        compared += 1
+    assert compared >= 10
+
+
+def test_a_retimed_walk_keeps_what_does_not_depend_on_its_duration(database, lucy):
+    for walk in _walks(database, lucy):
+        timed = planted_timing(walk)
+        assert timed.duration != walk.duration
+        assert timed.reach_margin == pytest.approx(_reach_margin(timed), abs=1e-12)
+        fractions = np.linspace(0.0, 1.0, 11)
+        assert np.abs(timed.phases_at(fractions * timed.duration) - walk.phases_at(fractions * walk.duration)).max() <= 1e-12
+
+
+def test_a_retimed_walk_refuses_another_loop(database, lucy):
+    walk = next(_walks(database, lucy))
+    with pytest.raises(ValueError, match="loop_left"):
+        walk.retimed(loop_left=walk.loop_right)
