@@ -269,13 +269,13 @@ def _pitch_grid(shank: np.ndarray) -> np.ndarray:
     return np.arcsin(np.clip(forward, -1.0, 1.0))
 
 
-def _contact_range(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices into the ankle-angle grid, per frame: the flattest angle that keeps the foot above the
+def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices into the ankle-angle grid, per frame, from the (n, k) heights of the sole's lowest
+    point and the (n, k) pitches over the grid: the flattest angle that keeps the foot above the
     ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
     down) angles of the feasible range around it; (n,) int arrays."""
-    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.ball))
     feasible = lowest >= 0.0
-    best = np.argmax(np.where(feasible, -np.abs(_pitch_grid(shank)), -np.inf), axis=1)
+    best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
     none = ~feasible.any(axis=1)
     best[none] = np.argmax(lowest[none], axis=1)
     run = np.cumsum(~feasible, axis=1)
@@ -289,7 +289,25 @@ _CHUNK = 256
 """Frames evaluated at once over the ankle-angle grid (bounded memory: about 2.4 MB per array)."""
 
 
-def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
+def _shank(walk: Motion, side: str) -> np.ndarray:
+    """(n_frames, 3, 3) :func:`shank_rotations` of a walk's side (computed once for its angles)."""
+    return walk.memo(f"shank_{side}", lambda: shank_rotations(walk.angles, side))
+
+
+def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray]:
+    """(m, k) over the ankle-angle grid, for the :data:`_CHUNK` frames from ``start``: the height of
+    the side's sole's lowest point (heel or ball) above its ankle, metres, and the foot's pitch,
+    radians (:func:`_pitch_grid`). Computed once for the walk's angles and feet when its frames fit
+    in one chunk (the root's height and the ankle angles both need them), else for each use."""
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        shank, foot = _shank(walk, side)[start:start + _CHUNK], walk.feet[side]
+        zero = np.zeros(len(shank))
+        return np.minimum(_heights(shank, zero, foot.heel), _heights(shank, zero, foot.ball)), _pitch_grid(shank)
+
+    return walk.memo(f"sole_{side}", make) if len(walk.time) <= _CHUNK else make()
+
+
+def foot_angles(walk: Motion, side: str, ankle_z: np.ndarray, stance: np.ndarray,
                 early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
     """The ankle angles of one foot that honour the ground.
 
@@ -302,11 +320,11 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
 
     Parameters
     ----------
-    shank : (n, 3, 3) float array
-        World rotations of the shank.
+    walk : Motion
+        Its angles (the shank's rotations) and feet.
+    side : {"left", "right"}
     ankle_z : (n,) float array
         World heights of the ankle, metres.
-    foot : Foot
     stance, early : (n,) bool arrays
         Frames in stance; and, of those, on the heel (from the strike to mid-stance without ``wanted``;
         while the wanted pitch is toe up with it).
@@ -318,13 +336,16 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
     (n,) float array
         The ankle angles, radians.
     """
-    parts = [_contact_range(shank[k:k + _CHUNK], ankle_z[k:k + _CHUNK], foot) for k in range(0, len(ankle_z), _CHUNK)]
+    shank = _shank(walk, side)
+    soles = [_sole(walk, side, k) for k in range(0, len(ankle_z), _CHUNK)]
+    parts = [_contact_range(ankle_z[k:k + _CHUNK, None] + lowest, pitch)
+             for k, (lowest, pitch) in zip(range(0, len(ankle_z), _CHUNK), soles)]
     best, low, high = (np.concatenate(column) for column in zip(*parts))
     chosen = np.where(stance, np.where(early, high, low), best)
     pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
     swing = _swing_pitch(pitch, stance) if wanted is None else wanted
-    nearest = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
-                              for k in range(0, len(ankle_z), _CHUNK)])
+    nearest = np.concatenate([np.argmin(np.abs(grid - swing[k:k + _CHUNK, None]), axis=1)
+                              for k, (_, grid) in zip(range(0, len(ankle_z), _CHUNK), soles)])
     nearest = np.clip(nearest, low, high)
     if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
         heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
@@ -407,18 +428,15 @@ def root_heights(walk: Motion) -> np.ndarray:
     chain = walk.chain
     clear, touch = [], np.zeros(len(walk.time))
     for side in ("left", "right"):
-        shank = shank_rotations(walk.angles, side)
-        foot = walk.feet[side]
         ankle = getattr(chain, f"ankle_{side}")[:, 2]
         wanted = _wanted(walk, side)
         weight = _contact_weight(walk.retargeted, walk.time, side)
         for k in range(0, len(ankle), _CHUNK):
             part = slice(k, k + _CHUNK)
-            zero = np.zeros(len(ankle[part]))
-            lowest = np.minimum(_heights(shank[part], zero, foot.heel), _heights(shank[part], zero, foot.ball))
+            lowest, pitch = _sole(walk, side, k)
             clear.append(-ankle[part] - lowest.max(axis=1))
             if wanted is not None:
-                nearest = np.argmin(np.abs(_pitch_grid(shank[part]) - wanted[part, None]), axis=1)
+                nearest = np.argmin(np.abs(pitch - wanted[part, None]), axis=1)
                 touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
     frames = len(walk.time)
     clear = np.concatenate(clear)
@@ -492,7 +510,7 @@ def toe_angles(walk: Motion) -> np.ndarray:
     columns = []
     cos, sin = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
     for column, side in enumerate(("right", "left")):
-        foot = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+        foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, column])
         ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
                 - _swing_margin(walk.retargeted, walk.time, side))
         length = walk.feet[side].toes[0]
@@ -514,8 +532,7 @@ def plan_feet(walk: Motion) -> np.ndarray:
             early = wanted >= 0.0
         margin = _swing_margin(walk.retargeted, walk.time, side)
         ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
-        columns.append(foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance,
-                                   stance & early, wanted))
+        columns.append(foot_angles(walk, side, ankle_z, stance, stance & early, wanted))
     return np.stack(columns, axis=1)
 
 

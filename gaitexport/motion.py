@@ -13,8 +13,9 @@ The rest pose of the rigs is the reference stance, standing at that height.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -78,11 +79,21 @@ class Motion:
     toe_angles: np.ndarray | None = None
     foot_pitch: np.ndarray | None = None
     travel: np.ndarray | None = None
+    derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
+    """What is computed from the angles (the chain, the shanks' rotations...), each kept with the
+    angles it came from (:meth:`memo`): empty in a copy made by ``dataclasses.replace``."""
+
+    def memo(self, key: str, make: Callable[[], Any]) -> Any:
+        """``make()``, computed once for the current :attr:`angles` array and kept in :attr:`derived`."""
+        kept = self.derived.get(key)
+        if kept is None or kept[0] is not self.angles:
+            kept = self.derived[key] = (self.angles, make())
+        return kept[1]
 
     @property
     def chain(self) -> ChainPositions:
-        """Joint centres relative to the pelvis centre at every frame (FK of the angles)."""
-        return forward_kinematics(self.target.skeleton, self.angles)
+        """Joint centres relative to the pelvis centre at every frame (FK of the angles, computed once)."""
+        return self.memo("chain", lambda: forward_kinematics(self.target.skeleton, self.angles))
 
     @property
     def ankle_height(self) -> float:

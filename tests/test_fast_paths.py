@@ -1,15 +1,21 @@
 """The sweep's fast paths against the plain computations they replace, on the Lucy fixture and the
-default database: events found on a block of the fine grid, a retimed walk's kept quantities."""
+default database: events found on a block of the fine grid, a retimed walk's kept quantities, the walk's memo of
+what its angles give."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from gaitexport import feet
 from gaitexport.database import load_database
 from gaitexport.errors import GaitExportError
-from gaitexport.feet import _EVENT_GRID, events_of, planted_timing
+from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_timing, root_heights, toe_angles
+from gaitexport.pipeline import generate
 from gaitexport.retarget import Hypotheses, _reach_margin, retarget
+from gaitexport.skeleton import forward_kinematics
 from gaitexport.targets import TargetOptions, load_target
 
 from paths import FIXTURES
@@ -61,3 +67,22 @@ def test_a_retimed_walk_refuses_another_loop(database, lucy):
     walk = next(_walks(database, lucy))
     with pytest.raises(ValueError, match="loop_left"):
         walk.retimed(loop_left=walk.loop_right)
+
+
+def test_the_walks_memo_follows_its_angles(database, lucy):
+    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04))
+    assert walk.chain is walk.chain
+    bent = walk.angles + 0.01
+    walk.angles = bent
+    assert np.array_equal(walk.chain.ankle_left, forward_kinematics(lucy.skeleton, bent).ankle_left)
+
+
+def test_feet_kept_for_one_chunk_equal_those_computed_chunk_by_chunk(database, lucy, monkeypatch):
+    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04))
+    kept = root_heights(walk), plan_feet(walk), toe_angles(walk)
+    monkeypatch.setattr(feet, "_CHUNK", 5)  # the walk's 22 frames in 5 chunks, nothing kept
+    chunked = replace(walk, angles=walk.angles.copy())
+    chunked.feet, chunked.root, chunked.ankle_angles = walk.feet, walk.root, walk.ankle_angles
+    assert len(walk.time) > 4 * feet._CHUNK
+    for mine, theirs in zip(kept, (root_heights(chunked), plan_feet(chunked), toe_angles(chunked))):
+        assert np.array_equal(mine, theirs)
