@@ -212,6 +212,11 @@ ANKLE_RANGE_DEG = (-40.0, 30.0)
 """The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
 OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
 of dorsiflexion the heel rises and the foot rolls over its toes."""
+GROUND_ROUNDING = 1e-9
+"""Metres below the ground at which a foot point still counts as on it: the root's height puts the
+support foot's lowest point on the ground exactly (:func:`root_heights`), which its height then
+misses by a rounding error (~1e-16 m) of either sign; without this slack, that sign chose between
+two ankle angles 0.1 deg apart."""
 _ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
 """Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
 
@@ -274,7 +279,7 @@ def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, n
     point and the (n, k) pitches over the grid: the flattest angle that keeps the foot above the
     ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
     down) angles of the feasible range around it; (n,) int arrays."""
-    feasible = lowest >= 0.0
+    feasible = lowest >= -GROUND_ROUNDING
     best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
     none = ~feasible.any(axis=1)
     best[none] = np.argmax(lowest[none], axis=1)
@@ -515,7 +520,7 @@ def toe_angles(walk: Motion) -> np.ndarray:
                 - _swing_margin(walk.retargeted, walk.time, side))
         length = walk.feet[side].toes[0]
         tip = ball[:, None] + length * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
-        clear = tip >= 0.0
+        clear = tip >= -GROUND_ROUNDING
         columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
     return np.stack(columns, axis=1)
 

@@ -270,3 +270,28 @@ def test_feet_of_the_in_memory_animation_equal_those_of_the_written_glb(tmp_path
     without = _main([*argv, str(tmp_path / "a"), "--format", "usda"])["feet"]
     written = _main([*argv, str(tmp_path / "b"), "--format", "glb"])["feet"]
     assert without == written
+
+
+@pytest.mark.parametrize("step", [0.25, 0.35, 0.4])
+def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, step):
+    """The root's height puts the support foot on the ground exactly, which rounding then misses by
+    ~1e-16 m of either sign: the foot must touch (gap 0 within 1e-3 mm, the animation's float32
+    rounding, not the 0.1-0.15 mm of the next ankle angle), and angles moved by 1e-13 rad must give
+    the same feet."""
+    from dataclasses import replace
+
+    from gaitexport.feet import feet_of, plan_feet, toe_angles
+    from gaitexport.motion import root_trajectory
+    from gaitexport.pipeline import run
+
+    target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
+    made = run(database, target, Hypotheses(step=step, spacing=0.04))
+    for side in ("left", "right"):
+        assert made.feet[side]["sole_gap_mm"] == pytest.approx(0.0, abs=1e-3)
+    walk = made.walk
+    nudged = replace(walk, angles=walk.angles + 1e-13 * np.random.default_rng(7).standard_normal(walk.angles.shape))
+    nudged.feet, nudged.foot_pitch = feet_of(target, walk.ankle_height), walk.foot_pitch
+    nudged.root = root_trajectory(nudged)
+    nudged.ankle_angles = plan_feet(nudged)
+    assert np.array_equal(nudged.ankle_angles, walk.ankle_angles)
+    assert np.array_equal(toe_angles(nudged), walk.toe_angles)
