@@ -130,25 +130,31 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def _carried(walk: Retargeted, events: Events, time: np.ndarray, trailing: str) -> np.ndarray:
-    """(n, 3) shift of the ``trailing`` side's target that carries it with the other ankle in double
-    support, fading out after its toe off (metres; z is 0)."""
+def _carry_times(walk: Retargeted, events: Events, time: np.ndarray,
+                 trailing: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """When the ``trailing`` side's target is carried with the other ankle (see :func:`_carried`): per
+    time, the instant whose ankles give the shift, the leading foot's last strike, and the weight of
+    the shift (1 in double support, fading out after the toe off); None without double support."""
     leading = "right" if trailing == "left" else "left"
     strike = events.times(leading)[0]
     off = events.times(trailing)[1]
     overlap = (off - strike) % walk.duration
     if overlap >= 0.5 * walk.duration:  # no double support: the trailing foot leaves before the other strikes
-        return np.zeros((len(time), 3))
+        return None
     since = np.mod(time - strike, walk.duration)
     start = time - since
-
-    def shift(at: np.ndarray) -> np.ndarray:
-        now, then = walk.ankles_at(at), walk.ankles_at(start)
-        return (_side(now, leading) - _side(then, leading)) - (_side(now, trailing) - _side(then, trailing))
-
-    within = since <= overlap
     fading = np.clip(since - overlap, 0.0, None) / (SWING_BLEND * walk.duration)
-    result = shift(np.where(within, time, start + overlap)) * (1.0 - _smoothstep(fading))[:, None]
+    return np.where(since <= overlap, time, start + overlap), start, 1.0 - _smoothstep(fading)
+
+
+def _carried(now: tuple[np.ndarray, np.ndarray], then: tuple[np.ndarray, np.ndarray], weight: np.ndarray,
+             trailing: str) -> np.ndarray:
+    """(n, 3) shift of the ``trailing`` side's target that carries it with the other ankle in double
+    support, fading out after its toe off (metres; z is 0), from both ankles (left, right) at the
+    instants and strikes of :func:`_carry_times` and its weight."""
+    leading = "right" if trailing == "left" else "left"
+    shift = (_side(now, leading) - _side(then, leading)) - (_side(now, trailing) - _side(then, trailing))
+    result = shift * weight[:, None]
     result[:, 2] = 0.0
     return result
 
@@ -172,8 +178,16 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     """
     time = np.asarray(time, float)
     events = events_of(walk)
-    left, right = walk.ankles_at(time)
-    return left + _carried(walk, events, time, "left"), right + _carried(walk, events, time, "right")
+    carries = {side: _carry_times(walk, events, time, side) for side in ("left", "right")}
+    instants = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
+    ankles = walk.ankles_at(np.concatenate(instants))  # every instant at once: (left, right) per block of n
+    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(instants))]
+    targets, used = list(blocks[0]), 1
+    for column, (side, carry) in enumerate(carries.items()):
+        if carry is not None:
+            targets[column] = targets[column] + _carried(blocks[used], blocks[used + 1], carry[2], side)
+            used += 2
+    return targets[0], targets[1]
 
 
 def planted_stride(walk: Retargeted) -> float:

@@ -12,7 +12,7 @@ import pytest
 from gaitexport import feet
 from gaitexport.database import load_database
 from gaitexport.errors import GaitExportError
-from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_timing, root_heights, toe_angles
+from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
 from gaitexport.pipeline import generate
 from gaitexport.retarget import Hypotheses, _reach_margin, retarget
 from gaitexport.skeleton import forward_kinematics
@@ -86,3 +86,34 @@ def test_feet_kept_for_one_chunk_equal_those_computed_chunk_by_chunk(database, l
     assert len(walk.time) > 4 * feet._CHUNK
     for mine, theirs in zip(kept, (root_heights(chunked), plan_feet(chunked), toe_angles(chunked))):
         assert np.array_equal(mine, theirs)
+
+
+def _carried_one_by_one(walk, time, trailing):
+    """The carried shift of planted_targets, each instant's ankles evaluated on its own."""
+    events = events_of(walk)
+    leading = "right" if trailing == "left" else "left"
+    strike, off = events.times(leading)[0], events.times(trailing)[1]
+    overlap = (off - strike) % walk.duration
+    shift = np.zeros((len(time), 3))
+    if overlap >= 0.5 * walk.duration:
+        return shift
+    for k, t in enumerate(time):
+        since = (t - strike) % walk.duration
+        start = t - since
+        at = t if since <= overlap else start + overlap
+        (now_left, now_right), (then_left, then_right) = walk.ankles_at(np.array([at])), walk.ankles_at(np.array([start]))
+        now, then = {"left": now_left[0], "right": now_right[0]}, {"left": then_left[0], "right": then_right[0]}
+        fading = min(max((since - overlap) / (feet.SWING_BLEND * walk.duration), 0.0), 1.0)
+        weight = 1.0 - fading * fading * (3.0 - 2.0 * fading)
+        shift[k, :2] = (((now[leading] - then[leading]) - (now[trailing] - then[trailing])) * weight)[:2]
+    return shift
+
+
+def test_planted_targets_equal_their_instants_evaluated_one_by_one(database, lucy):
+    for walk in list(_walks(database, lucy))[::3]:
+        time = np.linspace(-0.2, 2.0, 37) * walk.duration
+        left, right = planted_targets(walk, time)
+        plain_left, plain_right = walk.ankles_at(time)
+        assert np.abs(left - plain_left).max() > 1e-3 and np.abs(right - plain_right).max() > 1e-3  # carried, cm
+        assert np.abs(left - plain_left - _carried_one_by_one(walk, time, "left")).max() <= 1e-12
+        assert np.abs(right - plain_right - _carried_one_by_one(walk, time, "right")).max() <= 1e-12
