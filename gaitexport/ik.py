@@ -56,7 +56,7 @@ from .retarget import REACH_FRACTION
 from .skeleton import DOF_AXES, DOF_NAMES, N_DOF, Skeleton
 from .units import MM, m_to_cm
 
-__all__ = ["IKSettings", "IKResult", "solve", "WINTER", "SETTING_BOUNDS", "UNREACHABLE_CHOICES", "LIMIT_INSIDE",
+__all__ = ["IKSettings", "IKResult", "solve", "solve_many", "WINTER", "SETTING_BOUNDS", "UNREACHABLE_CHOICES", "LIMIT_INSIDE",
            "REACH_SLACK"]
 
 WINTER = {
@@ -362,6 +362,8 @@ class _Chain:
         # (thigh DOF, knee DOF, hip offset on the pelvis's y, femur, tibia) of the left, then the right leg
         self._legs = ((_THIGHS["left"], _KNEES["left"], half, skeleton.femur_left, skeleton.tibia_left),
                       (_THIGHS["right"], _KNEES["right"], -half, skeleton.femur_right, skeleton.tibia_right))
+        self.signs = np.array(self._sign)
+        self.hip_offsets = np.array([half, -half])
         self.femurs = np.array([skeleton.femur_left, skeleton.femur_right])
         self.tibias = np.array([skeleton.tibia_left, skeleton.tibia_right])
         self.lower, self.upper = skeleton.limits[:, 0], skeleton.limits[:, 1]
@@ -730,6 +732,18 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
         angles[frame] = state.q
         if settings.on_unreachable == "closest":  # solved for a target pulled within reach: the true error
             error[frame] = _larger_norm(targets[frame] - state.ankles)
+    return _result(chain, angles, error, iterations, damping, inertia, settings)
+
+
+def _result(chain: _Chain, angles: np.ndarray, error: np.ndarray, iterations: np.ndarray, damping: np.ndarray,
+            inertia: np.ndarray, settings: IKSettings) -> IKResult:
+    """The solver's result from its per-frame arrays, the limits it came near flagged.
+
+    Raises
+    ------
+    SolveError
+        Frames that did not converge (unless ``settings.on_unreachable == "closest"``).
+    """
     converged = error < settings.tolerance
     if not converged.all() and settings.on_unreachable != "closest":
         frames = np.flatnonzero(~converged)
@@ -741,3 +755,299 @@ def solve(skeleton: Skeleton, ankle_left: np.ndarray, ankle_right: np.ndarray,
     span = chain.upper - chain.lower
     near = np.minimum(angles - chain.lower, chain.upper - angles) < settings.limit_margin * span
     return IKResult(angles, error, iterations, damping, near, converged, settings, inertia)
+
+
+_MIXED = ((1, 2), (2, 0), (0, 1))
+"""Per coordinate axis, the two columns a turn about it mixes (as :func:`_turn` does)."""
+_LEG_DOFS = np.array([_LEGS["left"], _LEGS["right"]])
+"""(2, 4) the legs' DOFs, left then right, from the pelvis outward (the two turn about the same axes)."""
+_ANKLE_DOFS = np.array([_PELVIS + _LEGS[side] for side in _SIDES])
+"""(2, 7) the DOFs that move each ankle, left then right."""
+_ANKLE_PIVOTS = np.array(_PIVOT)[_ANKLE_DOFS]
+_JACOBIAN_ROWS = 3 * np.arange(2)[:, None, None] + np.arange(3)[None, :, None] + np.zeros((1, 1, 7), dtype=int)
+_JACOBIAN_COLUMNS = np.broadcast_to(_ANKLE_DOFS[:, None, :], (2, 3, 7))
+"""(2, 3, 7) the Jacobian's cells of each ankle's (x, y, z) rows and the DOFs that move it."""
+_PER_POSE = ("ankles", "jacobian", "hips", "frames", "axes", "centres")
+
+
+class _Poses(NamedTuple):
+    """Several poses of the chain at once, one row each: the ankles (k, 6) [left, right], their
+    Jacobians (k, 6, 11), the hips (k, 2, 3) [left, right], and what the inertia needs: each DOF's
+    frame (k, 11, 3, 3), world axis (k, 11, 3), and the joint centres (k, 7, 3)."""
+
+    ankles: np.ndarray
+    jacobian: np.ndarray
+    hips: np.ndarray
+    frames: np.ndarray
+    axes: np.ndarray
+    centres: np.ndarray
+
+
+def _turned(parent: np.ndarray, axis: int, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
+    """:func:`_turn` of (..., 3, 3) frames by angles of (..., 1) cosines and sines."""
+    a, b = _MIXED[axis]
+    frame = parent.copy()
+    frame[..., a] = cos * parent[..., a] + sin * parent[..., b]
+    frame[..., b] = cos * parent[..., b] - sin * parent[..., a]
+    return frame
+
+
+def _poses(chain: _Chain, q: np.ndarray) -> _Poses:
+    """:meth:`_Chain.pose` and :meth:`_Chain.kinematics` of (k, 11) angles: the same arithmetic on
+    arrays of poses, the two legs side by side."""
+    k = len(q)
+    angles = q * chain.signs
+    cos, sin = np.cos(angles), np.sin(angles)
+    frames, axes = np.empty((k, N_DOF, 3, 3)), np.empty((k, N_DOF, 3))
+    parent = np.broadcast_to(np.eye(3), (k, 3, 3))
+    for j in _PELVIS:
+        axis = chain._axis[j]
+        axes[:, j] = chain._sign[j] * parent[:, :, axis]
+        parent = frames[:, j] = _turned(parent, axis, cos[:, j, None], sin[:, j, None])
+    pelvis = parent
+    parent = np.broadcast_to(pelvis[:, None], (k, 2, 3, 3))
+    for level in range(_LEG_DOFS.shape[1]):
+        dofs = _LEG_DOFS[:, level]
+        axis = chain._axis[dofs[0]]
+        axes[:, dofs] = chain.signs[dofs][None, :, None] * parent[..., axis]
+        parent = frames[:, dofs] = _turned(parent, axis, cos[:, dofs, None], sin[:, dofs, None])
+    hips = chain.hip_offsets[None, :, None] * pelvis[:, None, :, 1]
+    knees = hips - chain.femurs[None, :, None] * frames[:, _LEG_DOFS[:, -2]][..., 2]
+    ankles = knees - chain.tibias[None, :, None] * frames[:, _LEG_DOFS[:, -1]][..., 2]
+    centres = np.zeros((k, len(_CENTRES), 3))
+    centres[:, 1:4], centres[:, 4:7] = np.stack([hips[:, 0], knees[:, 0], ankles[:, 0]], axis=1), \
+        np.stack([hips[:, 1], knees[:, 1], ankles[:, 1]], axis=1)
+    u = axes[:, _ANKLE_DOFS]  # (k, 2, 7, 3)
+    lever = ankles[:, :, None, :] - centres[:, _ANKLE_PIVOTS]
+    cross = np.stack([u[..., 1] * lever[..., 2] - u[..., 2] * lever[..., 1],
+                      u[..., 2] * lever[..., 0] - u[..., 0] * lever[..., 2],
+                      u[..., 0] * lever[..., 1] - u[..., 1] * lever[..., 0]], axis=2)  # (k, 2, 3, 7)
+    jacobian = np.zeros((k, 6, N_DOF))
+    jacobian[:, _JACOBIAN_ROWS, _JACOBIAN_COLUMNS] = cross
+    return _Poses(ankles.reshape(k, 6), jacobian, hips, frames, axes, centres)
+
+
+def _pose_of(poses: _Poses, row: int) -> _Pose:
+    """One row of :class:`_Poses` as the plain-float :class:`_Pose` of the one-walk solver."""
+    frames = [tuple(frame) for frame in poses.frames[row].reshape(N_DOF, 9).tolist()]
+    return _Pose(frames, [tuple(axis) for axis in poses.axes[row].tolist()],
+                 [tuple(centre) for centre in poses.centres[row].tolist()])
+
+
+def _larger_norms(offset: np.ndarray) -> np.ndarray:
+    """:func:`_larger_norm` of (k, 6) offsets: (k,) metres."""
+    o = offset
+    left = o[:, 0] * o[:, 0] + o[:, 1] * o[:, 1] + o[:, 2] * o[:, 2]
+    right = o[:, 3] * o[:, 3] + o[:, 4] * o[:, 4] + o[:, 5] * o[:, 5]
+    return np.sqrt(np.maximum(left, right))
+
+
+def _bounded_rows(step: np.ndarray, largest: float) -> np.ndarray:
+    """:func:`_bounded` of (k, 11) steps, row by row."""
+    biggest = np.abs(step).max(axis=1)
+    return np.where((biggest <= largest)[:, None], step, step * (largest / np.where(biggest > 0, biggest, 1.0))[:, None])
+
+
+def _pinv_solve_rows(jacobian: np.ndarray, weight_inverse: np.ndarray, q: np.ndarray, settings: IKSettings,
+                     rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_weighted_pinv_solve` of (k, 6, 11) Jacobians, (k, 11, 11) weights, (k, 11) angles and
+    (k, 6, 2) right-hand sides: (k, 11, 2) and the (k,) dampings."""
+    weighted = jacobian @ weight_inverse
+    gram = weighted @ jacobian.transpose(0, 2, 1)
+    damping = np.zeros(len(q))
+    straight = np.flatnonzero(np.minimum(np.abs(q[:, _KNEES["right"]]), np.abs(q[:, _KNEES["left"]]))
+                              < settings.straight_knee)
+    if len(straight):
+        smallest = np.sqrt(np.maximum(np.linalg.eigvalsh(gram[straight])[:, 0], 0.0))
+        damped = smallest < settings.damping_threshold
+        damping[straight[damped]] = settings.damping_max * np.sqrt(
+            1.0 - (smallest[damped] / settings.damping_threshold) ** 2)
+        gram[straight[damped]] += (damping[straight[damped]] ** 2)[:, None, None] * np.eye(6)
+    try:
+        solution = np.linalg.solve(gram, rhs)
+    except np.linalg.LinAlgError:  # one of them singular: each on its own, as the one-walk solver does
+        solution = np.stack([_solve_or_pinv(g, r) for g, r in zip(gram, rhs)])
+    return weighted.transpose(0, 2, 1) @ solution, damping
+
+
+def _solve_or_pinv(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(gram, rhs)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(gram) @ rhs
+
+
+@dataclass
+class _Batch:
+    """The poses being solved for several walks at once, one row each (the :class:`_State` of each)."""
+
+    q: np.ndarray  # (k, 11)
+    poses: _Poses
+    weight_inverse: np.ndarray  # (k, 11, 11)
+    bend: np.ndarray  # (k, 6)
+    expected_bend: np.ndarray  # (k, 6)
+
+    def state(self, chain: _Chain, row: int) -> _State:
+        """One row as the one-walk solver's state."""
+        return _State(self.q[row].copy(), _pose_of(self.poses, row), self.poses.ankles[row].copy(),
+                      self.poses.jacobian[row].copy(), self.weight_inverse[row], self.bend[row].copy(),
+                      self.expected_bend[row].copy())
+
+    def set_state(self, chain: _Chain, row: int, state: _State) -> None:
+        """One row set from a one-walk solver's state (its pose recomputed the batched way)."""
+        self.q[row] = state.q
+        self.bend[row], self.expected_bend[row] = state.bend, state.expected_bend
+        self.weight_inverse[row] = state.weight_inverse
+        one = _poses(chain, state.q[None])
+        for name in _PER_POSE:
+            getattr(self.poses, name)[row] = getattr(one, name)[0]
+
+
+def _step_rows(chain: _Chain, batch: _Batch, rows: np.ndarray, target: np.ndarray, settings: IKSettings,
+               first: bool) -> np.ndarray:
+    """One iteration of equation (1) for the batch's ``rows`` toward their (k, 6) targets, as
+    :func:`_solve_frame` does each; returns the (k,) dampings used."""
+    q, poses = batch.q[rows], batch.poses
+    ankles, jacobian = poses.ankles[rows], poses.jacobian[rows]
+    offset = target - ankles
+    asked, size = offset, _larger_norms(offset)
+    if first:
+        expected = batch.expected_bend[rows]
+        use = _larger_norms(expected) < 0.5 * size
+        asked = np.where(use[:, None], offset - expected, offset)
+        size = np.where(use, _larger_norms(asked), size)
+    delta = -settings.weight_limits * _limit_gradient(chain, q)
+    delta = delta + settings.weight_stance * chain.stance_mask * (chain.rest - q)
+    rhs = np.stack([asked * np.minimum(1.0, settings.max_task_step / size)[:, None],
+                    (jacobian @ delta[:, :, None])[:, :, 0]], axis=2)
+    moves, damping = _pinv_solve_rows(jacobian, batch.weight_inverse[rows], q, settings, rhs)
+    secondary = settings.null_gain * (delta - moves[:, :, 1])
+    step = _bounded_rows(moves[:, :, 0], settings.max_joint_step) + _bounded_rows(secondary, settings.max_null_step)
+    new_q = np.minimum(np.maximum(q + step, chain.inside_lower), chain.inside_upper)
+    new = _poses(chain, new_q)
+    if first:
+        bend = new.ankles - ankles - (jacobian @ (new_q - q)[:, :, None])[:, :, 0]
+        batch.bend[rows], batch.expected_bend[rows] = bend, 2.0 * bend - batch.bend[rows]
+    batch.q[rows] = new_q
+    for name in _PER_POSE:
+        getattr(poses, name)[rows] = getattr(new, name)
+    return damping
+
+
+def _solve_frame_rows(chain: _Chain, batch: _Batch, rows: np.ndarray, targets: np.ndarray, settings: IKSettings,
+                      cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_solve_frame` for the batch's ``rows`` (k,) toward their (k, 6) targets, iterating
+    those not yet within tolerance: their (k,) errors, iterations and largest dampings."""
+    error, iterations, largest = np.empty(len(rows)), np.zeros(len(rows), dtype=int), np.zeros(len(rows))
+    going = np.ones(len(rows), dtype=bool)
+    for iteration in range(cap + 1):
+        now = _larger_norms(targets - batch.poses.ankles[rows])
+        stop = going & ((now < settings.tolerance) | (iteration == cap))
+        error[stop], iterations[stop] = now[stop], iteration
+        going &= ~stop
+        if not going.any():
+            break
+        moving = np.flatnonzero(going)
+        damping = _step_rows(chain, batch, rows[moving], targets[moving], settings, iteration == 0)
+        largest[moving] = np.maximum(largest[moving], damping)
+    return error, iterations, largest
+
+
+def _inertia_rows(chain: _Chain, poses: _Poses, rows: np.ndarray) -> np.ndarray:
+    """:meth:`_Chain.inertia` of the batch's ``rows``: (k, 11, 11), the same arithmetic on arrays of poses."""
+    table, k = chain._segments, len(rows)
+    axes, centres = poses.axes[rows], poses.centres[rows]
+    vectors = np.concatenate([axes, centres, poses.frames[rows][:, list(_LONG_AXES)][..., 2]], axis=1)
+    directions = vectors[:, table.direction_rows]
+    masses_centres = centres[:, table.proximal] - table.proximal_to_centre * directions
+    segment, dof = table.pairs
+    pair_axes = axes[:, dof]
+    lever = masses_centres[:, segment] - centres[:, table.pair_pivots]
+    linear, angular = np.zeros((2, k, N_DOF * 3 * len(table.isotropic)))
+    linear[:, table.pair_cells] = (table.root_masses * (
+        pair_axes[..., _NEXT] * lever[..., _AFTER] - pair_axes[..., _AFTER] * lever[..., _NEXT])).reshape(k, -1)
+    angular[:, table.pair_cells] = (table.root_isotropic * pair_axes).reshape(k, -1)
+    along = np.zeros((k, N_DOF * len(table.isotropic)))
+    along[:, table.pair_segment_cells] = np.einsum("kpa,kpa->kp", pair_axes, directions[:, segment])
+    linear, angular = linear.reshape(k, N_DOF, -1), angular.reshape(k, N_DOF, -1)
+    along = along.reshape(k, N_DOF, -1)
+    return (linear @ linear.transpose(0, 2, 1) + angular @ angular.transpose(0, 2, 1)
+            + (along * table.anisotropic) @ along.transpose(0, 2, 1))
+
+
+def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
+               settings: IKSettings | None = None) -> list[IKResult | SolveError]:
+    """:func:`solve` for several walks of one skeleton at once, frame by frame (each warm-started
+    from its own previous frame, as :func:`solve` does), the iterations of all the walks done as
+    array operations: the same angles within rounding (1e-12 rad).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    targets : list of (ankle_left, ankle_right)
+        Each walk's (n_frames, 3) targets, metres (the walks' frame counts may differ).
+    settings : IKSettings, optional
+        With ``on_unreachable="closest"``, each walk is solved by :func:`solve`.
+
+    Returns
+    -------
+    list of IKResult or SolveError
+        Per walk, its result, or the error :func:`solve` would raise.
+    """
+    settings = settings or IKSettings()
+    if settings.on_unreachable == "closest" or len(targets) <= 1:
+        return [_solved_or_error(skeleton, left, right, settings) for left, right in targets]
+    chain = _Chain(skeleton)
+    wanted = [np.concatenate([np.asarray(left, float), np.asarray(right, float)], axis=1) for left, right in targets]
+    count = len(wanted)
+    frames = np.array([len(w) for w in wanted])
+    angles = [np.empty((n, N_DOF)) for n in frames]
+    error, iterations, damping = ([np.empty(n, dtype=kind) for n in frames] for kind in (float, int, float))
+    inertia = [np.empty((n, N_DOF, N_DOF)) for n in frames]
+    q = np.tile(np.clip(chain.rest, chain.inside_lower, chain.inside_upper), (count, 1))
+    batch = _Batch(q, _poses(chain, q), np.empty((count, N_DOF, N_DOF)), np.zeros((count, 6)), np.zeros((count, 6)))
+    failed: dict[int, SolveError] = {}
+    for frame in range(int(frames.max(initial=0))):
+        rows = np.array([b for b in range(count) if frame < frames[b] and b not in failed], dtype=int)
+        if len(rows) == 0:
+            break
+        if frame % settings.inertia_every == 0:
+            updated = _inertia_rows(chain, batch.poses, rows)
+            scale = np.trace(updated, axis1=1, axis2=2) / N_DOF
+            batch.weight_inverse[rows] = np.linalg.inv(
+                (1.0 - settings.weight_energy) * np.eye(N_DOF) + (settings.weight_energy / scale)[:, None, None] * updated)
+        for k, b in enumerate(rows):
+            inertia[b][frame] = updated[k] if frame % settings.inertia_every == 0 else inertia[b][frame - 1]
+        cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
+        target = np.stack([wanted[b][frame] for b in rows])
+        found = _solve_frame_rows(chain, batch, rows, target, settings, cap)
+        if frame == 0:
+            batch.bend[rows], batch.expected_bend[rows] = 0.0, 0.0
+        for k, b in enumerate(rows):
+            error[b][frame], iterations[b][frame], damping[b][frame] = found[0][k], found[1][k], found[2][k]
+            if error[b][frame] >= settings.tolerance:
+                state = _retry(chain, batch.state(chain, b), wanted[b][frame], settings, error[b], iterations[b],
+                               damping[b], frame)
+                batch.set_state(chain, b, state)
+                if error[b][frame] >= settings.tolerance:
+                    try:
+                        _check_reach(chain, state.pose, wanted[b][frame].reshape(2, 3), frame, settings)
+                    except SolveError as unreachable:
+                        failed[b] = unreachable
+            angles[b][frame] = batch.q[b]
+    return [failed[b] if b in failed else _result_or_error(chain, angles[b], error[b], iterations[b], damping[b],
+                                                           inertia[b], settings) for b in range(count)]
+
+
+def _result_or_error(*arrays_and_settings) -> IKResult | SolveError:
+    try:
+        return _result(*arrays_and_settings)
+    except SolveError as error:
+        return error
+
+
+def _solved_or_error(skeleton: Skeleton, left: np.ndarray, right: np.ndarray, settings: IKSettings) -> IKResult | SolveError:
+    try:
+        return solve(skeleton, left, right, settings)
+    except SolveError as error:
+        return error

@@ -1,6 +1,6 @@
 """The sweep's fast paths against the plain computations they replace, on the Lucy fixture and the
 default database: events found on a block of the fine grid, a retimed walk's kept quantities, the walk's memo of
-what its angles give."""
+what its angles give, walks solved together."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pytest
 
 from gaitexport import feet
 from gaitexport.database import load_database
-from gaitexport.errors import GaitExportError
+from gaitexport.errors import GaitExportError, SolveError
 from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
+from gaitexport.ik import IKSettings, solve, solve_many
 from gaitexport.pipeline import generate
 from gaitexport.retarget import Hypotheses, _reach_margin, retarget
 from gaitexport.skeleton import forward_kinematics
@@ -117,3 +118,43 @@ def test_planted_targets_equal_their_instants_evaluated_one_by_one(database, luc
         assert np.abs(left - plain_left).max() > 1e-3 and np.abs(right - plain_right).max() > 1e-3  # carried, cm
         assert np.abs(left - plain_left - _carried_one_by_one(walk, time, "left")).max() <= 1e-12
         assert np.abs(right - plain_right - _carried_one_by_one(walk, time, "right")).max() <= 1e-12
+
+
+def test_walks_solved_together_equal_those_solved_one_by_one(database, lucy):
+    targets = []
+    for k, walk in enumerate(_walks(database, lucy)):
+        walk = planted_timing(walk)
+        time = np.arange(int(walk.duration * (24 + 12 * (k % 3))) + 1) / (24 + 12 * (k % 3))  # frame counts differ
+        targets.append(planted_targets(walk, time))
+    left, right = targets[2]
+    targets.insert(3, (left * 1.5, right))  # the left ankle beyond its reach: an error of its own
+    together = solve_many(lucy.skeleton, targets)
+    assert len(together) == len(targets) >= 10
+    for (left, right), mine in zip(targets, together):
+        try:
+            alone = solve(lucy.skeleton, left, right)
+        except SolveError as error:
+            assert isinstance(mine, SolveError) and str(mine) == str(error)
+            continue
+        assert np.abs(mine.angles - alone.angles).max() <= 1e-12
+        assert np.abs(mine.inertia - alone.inertia).max() <= 1e-12
+        for name in ("error", "iterations", "damping", "limits_active", "converged"):
+            assert np.allclose(getattr(mine, name), getattr(alone, name), rtol=0, atol=1e-12), name
+    assert sum(isinstance(result, SolveError) for result in together) == 1
+
+
+def test_walks_retried_together_equal_those_retried_one_by_one(database, lucy):
+    """One iteration per frame: frames left short are retried (from the stance, then unweighted), as alone."""
+    settings = IKSettings(max_iterations=1)
+    targets = [planted_targets(walk, np.arange(25) / 24) for walk in map(planted_timing, _walks(database, lucy))][:6]
+    retried = 0
+    for (left, right), mine in zip(targets, solve_many(lucy.skeleton, targets, settings)):
+        try:
+            alone = solve(lucy.skeleton, left, right, settings)
+        except SolveError as error:
+            assert str(mine) == str(error)
+            continue
+        retried += int((alone.iterations > 1).sum())
+        assert np.abs(mine.angles - alone.angles).max() <= 1e-12
+        assert np.array_equal(mine.iterations, alone.iterations)
+    assert retried > 0
