@@ -11,9 +11,10 @@ carries.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .feet import donor_pitch, feet_metrics, feet_of, plan_feet, planted_targets, planted_timing, toe_angles
-from .ik import IKSettings, solve
+from .ik import IKResult, IKSettings, solve, solve_many
 from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
 from .units import CM, MM
@@ -29,7 +30,7 @@ from .units import CM, MM
 if TYPE_CHECKING:
     from .walks import Database
 
-__all__ = ["RunSettings", "Run", "generate", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
+__all__ = ["RunSettings", "Run", "generate", "generate_many", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
            "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
 
 FPS_RANGE = (1.0, 1000.0)
@@ -124,12 +125,63 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     """
     settings = settings or RunSettings()
     settings.check()
+    planned = _planned(database, target, hypotheses, settings)
+    return _placed(database, target, settings, planned, solve(target.skeleton, planned.left, planned.right,
+                                                               settings.solver))
+
+
+def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
+                  settings: RunSettings | None = None) -> list[Motion | GaitExportError]:
+    """:func:`generate` of several hypotheses for one target, their inverse kinematics solved together
+    (:func:`gaitexport.ik.solve_many`: the same angles): per hypothesis, its walk or the error
+    :func:`generate` would raise for it."""
+    settings = settings or RunSettings()
+    try:
+        settings.check()
+    except GaitExportError as error:
+        return [error] * len(hypotheses)
+    planned = [_attempt(_planned, database, target, h, settings) for h in hypotheses]
+    ready = [p for p in planned if isinstance(p, _Planned)]
+    solved = iter(solve_many(target.skeleton, [(p.left, p.right) for p in ready], settings.solver))
+    made: list[Motion | GaitExportError] = []
+    for plan in planned:
+        ik = next(solved) if isinstance(plan, _Planned) else plan
+        made.append(ik if isinstance(ik, GaitExportError) else _attempt(_placed, database, target, settings, plan, ik))
+    return made
+
+
+def _attempt(step: Callable[..., Any], *arguments: Any) -> Any:
+    """``step(*arguments)``, or the GaitExportError it raised."""
+    try:
+        return step(*arguments)
+    except GaitExportError as error:
+        return error
+
+
+class _Planned(NamedTuple):
+    """A walk before its inverse kinematics: retargeted and timed, its frame times, the frames of
+    warm-up solved before them (a loop's), and the ankles' (n, 3) targets of all those frames."""
+
+    result: Any
+    time: np.ndarray
+    warm: int
+    left: np.ndarray
+    right: np.ndarray
+
+
+def _planned(database: Database, target: Target, hypotheses: Hypotheses, settings: RunSettings) -> _Planned:
+    """Retarget and time a walk, and plant its ankles' targets (raises HypothesisError)."""
     result = planted_timing(retarget(database, target.skeleton, hypotheses, blend=settings.blend,
                                      placement=settings.placement))
     time = _frame_times(result.duration, settings)
     warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
     left, right = planted_targets(result, np.r_[time[1:warm + 1] - result.duration, time])
-    ik = solve(target.skeleton, left, right, settings.solver)
+    return _Planned(result, time, warm, left, right)
+
+
+def _placed(database: Database, target: Target, settings: RunSettings, planned: _Planned, ik: IKResult) -> Motion:
+    """The walk of a planned one and its inverse kinematics: the root placed, then the feet (raises SolveError)."""
+    result, time, warm = planned.result, planned.time, planned.warm
     ik = replace(ik, **{name: getattr(ik, name)[warm:] for name in _PER_FRAME}) if warm else ik
     if not np.isfinite(ik.angles).all():
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",

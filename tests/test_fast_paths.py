@@ -158,3 +158,18 @@ def test_walks_retried_together_equal_those_retried_one_by_one(database, lucy):
         assert np.abs(mine.angles - alone.angles).max() <= 1e-12
         assert np.array_equal(mine.iterations, alone.iterations)
     assert retried > 0
+
+
+def test_hypotheses_made_together_equal_those_made_one_by_one(database, lucy):
+    from gaitexport.pipeline import RunSettings, generate_many
+
+    hypotheses = [Hypotheses(step=step, spacing=spacing) for step, spacing in HYPOTHESES]
+    for settings in (RunSettings(), RunSettings(loop=True), RunSettings(fps=1e4)):
+        for h, made in zip(hypotheses, generate_many(database, lucy, hypotheses, settings)):
+            try:
+                alone = generate(database, lucy, h, settings)
+            except GaitExportError as error:
+                assert type(made) is type(error) and str(made) == str(error)
+                continue
+            for name in ("angles", "root", "ankle_angles", "toe_angles", "time"):
+                assert np.abs(getattr(made, name) - getattr(alone, name)).max() <= 1e-12, name
