@@ -204,11 +204,15 @@ class Retargeted:
         is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment
         between characteristic points, which the ankle passes at the x walk's phases (so that it
         is at point 2 when that walk was, and so on)."""
+        cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
+        return cycles + self._phases_within(within, self.speed_profile.distance(within))
+
+    def _phases_within(self, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
+        """(n,) phases of the left loop at (n,) fractions of the cycle in [0, 1), given the ASP's
+        fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
         if "arc" not in self.derived:
             self.derived["arc"] = _arc_table(self.loop_left)
         phase_grid, distance = self.derived["arc"]
-        cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
-        covered = self.speed_profile.distance(within)
         if self.placement == "segments":
             bounds = self.loop_left.bounds
             segment = np.clip(np.searchsorted(bounds, within, side="right") - 1, 0, 3)
@@ -218,7 +222,7 @@ class Retargeted:
             start, stop = profile_ends[:-1], profile_ends[1:]
             fraction = (covered - start[segment]) / (stop[segment] - start[segment])
             covered = arc_ends[:-1][segment] + fraction * (arc_ends[1:][segment] - arc_ends[:-1][segment])
-        return cycles + np.interp(covered, distance, phase_grid)
+        return np.interp(covered, distance, phase_grid)
 
     def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
@@ -343,13 +347,30 @@ def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
     return np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
 
 
-def _reach_margin(walk: Retargeted, samples: int = 400) -> float:
+REACH_SAMPLES = 400
+"""Instants of the cycle, evenly spaced, at which the reach margin is found."""
+
+
+@lru_cache(maxsize=8)
+def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int) -> np.ndarray:
+    """(samples,) an ASP's fractions of the path covered at the fractions ``k / samples`` of the
+    cycle: the same for every walk of a database (computed once)."""
+    profile = AverageSpeedProfile(basis, np.array(coefficients), np.empty(0))
+    return profile.distance(np.arange(samples) / samples)
+
+
+def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
     (within its list and rotation limits) for both ankles at once; for that orientation, the
-    smaller of the two legs' margins (0.999 (femur + tibia) minus the hip-ankle distance)."""
+    smaller of the two legs' margins (0.999 (femur + tibia) minus the hip-ankle distance). The
+    instants are ``samples`` (even) fractions of the cycle: the right ankle's, half a cycle later,
+    are the left's turned by half of them."""
     skeleton = walk.skeleton
-    time = np.linspace(0.0, walk.duration, samples, endpoint=False)
-    left, right = walk.ankles_at(time)
+    profile = walk.speed_profile
+    fractions = np.arange(samples) / samples
+    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
+        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
+    left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
     margin_left = REACH_FRACTION * skeleton.leg_left - _distances(left, hips)
     margin_right = REACH_FRACTION * skeleton.leg_right - _distances(right, -hips)
