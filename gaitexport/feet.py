@@ -493,12 +493,18 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
 
 
 def _wanted(walk: Motion, side: str) -> np.ndarray | None:
-    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one."""
+    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one
+    (computed once: the root's height and the ankle angles both follow it; the walk's times and
+    foot pitch are set before either)."""
     if walk.foot_pitch is None:
         return None
-    shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
-    phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
-    return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+    def make() -> np.ndarray:
+        shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
+        phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+        return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+    return walk.memo(f"wanted_{side}", make)
 
 
 SWING_CLEARANCE = 0.015

@@ -80,8 +80,9 @@ class Motion:
     foot_pitch: np.ndarray | None = None
     travel: np.ndarray | None = None
     derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
-    """What is computed from the angles (the chain, the shanks' rotations...), each kept with the
-    angles it came from (:meth:`memo`): empty in a copy made by ``dataclasses.replace``."""
+    """What the stages after the inverse kinematics compute once (the chain, the shanks' rotations,
+    the feet's wanted pitch...), each kept with the angles array it came with (:meth:`memo`): empty
+    in a copy made by ``dataclasses.replace``."""
 
     def memo(self, key: str, make: Callable[[], Any]) -> Any:
         """``make()``, computed once for the current :attr:`angles` array and kept in :attr:`derived`."""
