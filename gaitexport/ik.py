@@ -16,6 +16,10 @@ Speed (``benchmarks/ik.py``): one pose at a time, the matrices are 3 x 3 to 11 x
 per-call overhead costs more than the arithmetic. The chain's rotations, joint centres and
 Jacobian are therefore computed in plain floats; numpy does the matrix products, the inertia
 and the small symmetric systems (``numpy.linalg``: no scipy on the main command's path).
+Several walks of one skeleton (a sweep's chunk of hypotheses) are solved together by
+:func:`solve_many`: frame by frame, the same iterations with the walks as the rows of arrays (the
+same arithmetic: the same angles, bit for bit on the Lucy grid), 5 times cheaper per walk in
+batches of 64.
 
 * Minimum rotational kinetic energy: ``J+`` is the pseudo-inverse weighted by the joint-space
   inertia ``M`` of the chain, ``J+ = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1`` with
@@ -887,7 +891,7 @@ class _Batch:
     bend: np.ndarray  # (k, 6)
     expected_bend: np.ndarray  # (k, 6)
 
-    def state(self, chain: _Chain, row: int) -> _State:
+    def state(self, row: int) -> _State:
         """One row as the one-walk solver's state."""
         return _State(self.q[row].copy(), _pose_of(self.poses, row), self.poses.ankles[row].copy(),
                       self.poses.jacobian[row].copy(), self.weight_inverse[row], self.bend[row].copy(),
@@ -1026,7 +1030,7 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
         for k, b in enumerate(rows):
             error[b][frame], iterations[b][frame], damping[b][frame] = found[0][k], found[1][k], found[2][k]
             if error[b][frame] >= settings.tolerance:
-                state = _retry(chain, batch.state(chain, b), wanted[b][frame], settings, error[b], iterations[b],
+                state = _retry(chain, batch.state(b), wanted[b][frame], settings, error[b], iterations[b],
                                damping[b], frame)
                 batch.set_state(chain, b, state)
                 if error[b][frame] >= settings.tolerance:
