@@ -222,6 +222,7 @@ foot runs from the heel to the ball, the toes beyond it bend up at the ground (G
 joint 0.18 m ahead of the calcaneus's back on a foot of about 0.25 m)."""
 _TOE_GRID = np.radians(np.arange(0.0, 80.0 + 1e-9, 0.1))
 """Toe extension angles searched, radians."""
+_TOE_COS, _TOE_SIN = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
 ANKLE_RANGE_DEG = (-40.0, 30.0)
 """The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
 OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
@@ -233,6 +234,7 @@ misses by a rounding error (~1e-16 m) of either sign; without this slack, that s
 two ankle angles 0.1 deg apart."""
 _ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
 """Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
+_ANKLE_COS, _ANKLE_SIN = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
 
 
 @dataclass(frozen=True)
@@ -277,14 +279,14 @@ def ankle_rotation(angles: np.ndarray) -> np.ndarray:
 def _heights(shank: np.ndarray, ankle_z: np.ndarray, point: np.ndarray) -> np.ndarray:
     """(n, k) world heights of a foot point over the ankle-angle grid (k,), for (n, 3, 3) shank
     rotations and (n,) ankle heights."""
-    cos, sin = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
+    cos, sin = _ANKLE_COS, _ANKLE_SIN
     local = np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
     return ankle_z[:, None] + shank[:, 2, :] @ local
 
 
 def _pitch_grid(shank: np.ndarray) -> np.ndarray:
     """(n, k) world pitch of the foot (toe up positive), radians, over the ankle-angle grid."""
-    forward = shank[:, 2, 0:1] * np.cos(_ANKLE_GRID) + shank[:, 2, 2:3] * np.sin(_ANKLE_GRID)
+    forward = shank[:, 2, 0:1] * _ANKLE_COS + shank[:, 2, 2:3] * _ANKLE_SIN
     return np.arcsin(np.clip(forward, -1.0, 1.0))
 
 
@@ -533,7 +535,7 @@ def toe_angles(walk: Motion) -> np.ndarray:
     the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
     foot is clear of it)."""
     columns = []
-    cos, sin = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
+    cos, sin = _TOE_COS, _TOE_SIN
     for column, side in enumerate(("right", "left")):
         foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, column])
         ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
