@@ -338,13 +338,24 @@ def _corrected(loop: HermiteLoop, step: float, spacing: float, height: float) ->
 def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
     """Where the pelvis can put the left hip within its list and rotation limits: (steps^2, 3), m.
     (Tilt turns about the line of the hips and does not move them.)"""
-    lists = np.linspace(*skeleton.limits[1], steps)
-    rotations = np.linspace(*skeleton.limits[2], steps)
+    return _hip_grid(skeleton.hip_spacing, tuple(skeleton.limits[1].tolist()), tuple(skeleton.limits[2].tolist()),
+                     steps)
+
+
+@lru_cache(maxsize=8)
+def _hip_grid(spacing: float, list_limits: tuple[float, float], rotation_limits: tuple[float, float],
+              steps: int) -> np.ndarray:
+    """:func:`_hip_positions` of a skeleton's hip spacing and pelvis limits (radians), computed once
+    (read-only)."""
+    lists = np.linspace(*list_limits, steps)
+    rotations = np.linspace(*rotation_limits, steps)
     lst, rot = np.meshgrid(lists, rotations, indexing="ij")
-    half = 0.5 * skeleton.hip_spacing
+    half = 0.5 * spacing
     # R_list(about x) @ R_rotation(about z) applied to (0, half, 0).
     y0, x0 = half * np.cos(rot), -half * np.sin(rot)
-    return np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
+    grid = np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
+    grid.setflags(write=False)
+    return grid
 
 
 REACH_SAMPLES = 400
