@@ -52,7 +52,11 @@ __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_strid
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
 _EVENT_GRID = 4000
-"""Samples of one cycle on which the event times are found."""
+"""Samples of one cycle between which the event times are interpolated (linearly: the left
+ankle's phase has kinks at the characteristic points, so that this places an event up to 2e-5 of
+the cycle from where the phase reaches it exactly)."""
+_EVENT_BLOCK = 50
+"""Cells of that grid in each block of the coarse search (:func:`_times_at`); divides :data:`_EVENT_GRID`."""
 
 
 @dataclass(frozen=True)
@@ -86,11 +90,24 @@ def events_of(walk: Retargeted) -> Events:
     per walk, kept in ``walk.derived``)."""
     if "events" not in walk.derived:
         strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
-        grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-        phase = walk.phases_at(grid)
-        walk.derived["events"] = Events(strike, off, float(np.interp(strike, phase, grid)),
-                                        float(np.interp(off, phase, grid)), walk.duration)
+        strike_time, off_time = _times_at(walk, np.array([strike, off]))
+        walk.derived["events"] = Events(strike, off, float(strike_time), float(off_time), walk.duration)
     return walk.derived["events"]
+
+
+def _times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
+    """(k,) seconds within the cycle at which the left ankle reaches (k,) loop phases in [0, 1)
+    (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly between the
+    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples (a
+    phase's own block of :data:`_EVENT_BLOCK` cells is found on every block's first sample, and
+    only its samples are computed)."""
+    grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+    starts = walk.phases_at(grid[::_EVENT_BLOCK])
+    blocks = np.clip(np.searchsorted(starts, phases, side="right") - 1, 0, len(starts) - 2)
+    cells = (blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()
+    reached = walk.phases_at(grid[cells]).reshape(len(phases), -1)
+    sample = grid[cells].reshape(len(phases), -1)
+    return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
 
 
 def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,25 +130,31 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def _carried(walk: Retargeted, events: Events, time: np.ndarray, trailing: str) -> np.ndarray:
-    """(n, 3) shift of the ``trailing`` side's target that carries it with the other ankle in double
-    support, fading out after its toe off (metres; z is 0)."""
+def _carry_times(walk: Retargeted, events: Events, time: np.ndarray,
+                 trailing: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """When the ``trailing`` side's target is carried with the other ankle (see :func:`_carried`): per
+    time, the instant whose ankles give the shift, the leading foot's last strike, and the weight of
+    the shift (1 in double support, fading out after the toe off); None without double support."""
     leading = "right" if trailing == "left" else "left"
     strike = events.times(leading)[0]
     off = events.times(trailing)[1]
     overlap = (off - strike) % walk.duration
     if overlap >= 0.5 * walk.duration:  # no double support: the trailing foot leaves before the other strikes
-        return np.zeros((len(time), 3))
+        return None
     since = np.mod(time - strike, walk.duration)
     start = time - since
-
-    def shift(at: np.ndarray) -> np.ndarray:
-        now, then = walk.ankles_at(at), walk.ankles_at(start)
-        return (_side(now, leading) - _side(then, leading)) - (_side(now, trailing) - _side(then, trailing))
-
-    within = since <= overlap
     fading = np.clip(since - overlap, 0.0, None) / (SWING_BLEND * walk.duration)
-    result = shift(np.where(within, time, start + overlap)) * (1.0 - _smoothstep(fading))[:, None]
+    return np.where(since <= overlap, time, start + overlap), start, 1.0 - _smoothstep(fading)
+
+
+def _carried(now: tuple[np.ndarray, np.ndarray], then: tuple[np.ndarray, np.ndarray], weight: np.ndarray,
+             trailing: str) -> np.ndarray:
+    """(n, 3) shift of the ``trailing`` side's target that carries it with the other ankle in double
+    support, fading out after its toe off (metres; z is 0), from both ankles (left, right) at the
+    instants and strikes of :func:`_carry_times` and its weight."""
+    leading = "right" if trailing == "left" else "left"
+    shift = (_side(now, leading) - _side(then, leading)) - (_side(now, trailing) - _side(then, trailing))
+    result = shift * weight[:, None]
     result[:, 2] = 0.0
     return result
 
@@ -155,8 +178,16 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     """
     time = np.asarray(time, float)
     events = events_of(walk)
-    left, right = walk.ankles_at(time)
-    return left + _carried(walk, events, time, "left"), right + _carried(walk, events, time, "right")
+    carries = {side: _carry_times(walk, events, time, side) for side in ("left", "right")}
+    instants = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
+    ankles = walk.ankles_at(np.concatenate(instants))  # every instant at once: (left, right) per block of n
+    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(instants))]
+    targets, used = list(blocks[0]), 1
+    for column, (side, carry) in enumerate(carries.items()):
+        if carry is not None:
+            targets[column] = targets[column] + _carried(blocks[used], blocks[used + 1], carry[2], side)
+            used += 2
+    return targets[0], targets[1]
 
 
 def planted_stride(walk: Retargeted) -> float:
@@ -175,8 +206,8 @@ def planted_timing(walk: Retargeted) -> Retargeted:
     stride = planted_stride(walk)
     if walk.timing == "cadence hypothesis":
         speed = stride / walk.duration
-        return replace(walk, speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
-    return replace(walk, duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
+        return walk.retimed(speed=speed, hypotheses=replace(walk.hypotheses, speed=speed))
+    return walk.retimed(duration=stride / walk.speed, timing=f"{walk.timing}; duration from the planted stride")
 
 
 FOOT_LENGTH_RATIO = 0.31
@@ -191,12 +222,19 @@ foot runs from the heel to the ball, the toes beyond it bend up at the ground (G
 joint 0.18 m ahead of the calcaneus's back on a foot of about 0.25 m)."""
 _TOE_GRID = np.radians(np.arange(0.0, 80.0 + 1e-9, 0.1))
 """Toe extension angles searched, radians."""
+_TOE_COS, _TOE_SIN = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
 ANKLE_RANGE_DEG = (-40.0, 30.0)
 """The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
 OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
 of dorsiflexion the heel rises and the foot rolls over its toes."""
+GROUND_ROUNDING = 1e-9
+"""Metres below the ground at which a foot point still counts as on it: the root's height puts the
+support foot's lowest point on the ground exactly (:func:`root_heights`), which its height then
+misses by a rounding error (~1e-16 m) of either sign; without this slack, that sign chose between
+two ankle angles 0.1 deg apart."""
 _ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
 """Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
+_ANKLE_COS, _ANKLE_SIN = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
 
 
 @dataclass(frozen=True)
@@ -241,24 +279,24 @@ def ankle_rotation(angles: np.ndarray) -> np.ndarray:
 def _heights(shank: np.ndarray, ankle_z: np.ndarray, point: np.ndarray) -> np.ndarray:
     """(n, k) world heights of a foot point over the ankle-angle grid (k,), for (n, 3, 3) shank
     rotations and (n,) ankle heights."""
-    cos, sin = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
+    cos, sin = _ANKLE_COS, _ANKLE_SIN
     local = np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
     return ankle_z[:, None] + shank[:, 2, :] @ local
 
 
 def _pitch_grid(shank: np.ndarray) -> np.ndarray:
     """(n, k) world pitch of the foot (toe up positive), radians, over the ankle-angle grid."""
-    forward = shank[:, 2, 0:1] * np.cos(_ANKLE_GRID) + shank[:, 2, 2:3] * np.sin(_ANKLE_GRID)
+    forward = shank[:, 2, 0:1] * _ANKLE_COS + shank[:, 2, 2:3] * _ANKLE_SIN
     return np.arcsin(np.clip(forward, -1.0, 1.0))
 
 
-def _contact_range(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices into the ankle-angle grid, per frame: the flattest angle that keeps the foot above the
+def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices into the ankle-angle grid, per frame, from the (n, k) heights of the sole's lowest
+    point and the (n, k) pitches over the grid: the flattest angle that keeps the foot above the
     ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
     down) angles of the feasible range around it; (n,) int arrays."""
-    lowest = np.minimum(_heights(shank, ankle_z, foot.heel), _heights(shank, ankle_z, foot.ball))
-    feasible = lowest >= 0.0
-    best = np.argmax(np.where(feasible, -np.abs(_pitch_grid(shank)), -np.inf), axis=1)
+    feasible = lowest >= -GROUND_ROUNDING
+    best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
     none = ~feasible.any(axis=1)
     best[none] = np.argmax(lowest[none], axis=1)
     run = np.cumsum(~feasible, axis=1)
@@ -272,7 +310,25 @@ _CHUNK = 256
 """Frames evaluated at once over the ankle-angle grid (bounded memory: about 2.4 MB per array)."""
 
 
-def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.ndarray,
+def _shank(walk: Motion, side: str) -> np.ndarray:
+    """(n_frames, 3, 3) :func:`shank_rotations` of a walk's side (computed once for its angles)."""
+    return walk.memo(f"shank_{side}", lambda: shank_rotations(walk.angles, side))
+
+
+def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray]:
+    """(m, k) over the ankle-angle grid, for the :data:`_CHUNK` frames from ``start``: the height of
+    the side's sole's lowest point (heel or ball) above its ankle, metres, and the foot's pitch,
+    radians (:func:`_pitch_grid`). Computed once for the walk's angles and feet when its frames fit
+    in one chunk (the root's height and the ankle angles both need them), else for each use."""
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        shank, foot = _shank(walk, side)[start:start + _CHUNK], walk.feet[side]
+        zero = np.zeros(len(shank))
+        return np.minimum(_heights(shank, zero, foot.heel), _heights(shank, zero, foot.ball)), _pitch_grid(shank)
+
+    return walk.memo(f"sole_{side}", make) if len(walk.time) <= _CHUNK else make()
+
+
+def foot_angles(walk: Motion, side: str, ankle_z: np.ndarray, stance: np.ndarray,
                 early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
     """The ankle angles of one foot that honour the ground.
 
@@ -285,11 +341,11 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
 
     Parameters
     ----------
-    shank : (n, 3, 3) float array
-        World rotations of the shank.
+    walk : Motion
+        Its angles (the shank's rotations) and feet.
+    side : {"left", "right"}
     ankle_z : (n,) float array
         World heights of the ankle, metres.
-    foot : Foot
     stance, early : (n,) bool arrays
         Frames in stance; and, of those, on the heel (from the strike to mid-stance without ``wanted``;
         while the wanted pitch is toe up with it).
@@ -301,13 +357,16 @@ def foot_angles(shank: np.ndarray, ankle_z: np.ndarray, foot: Foot, stance: np.n
     (n,) float array
         The ankle angles, radians.
     """
-    parts = [_contact_range(shank[k:k + _CHUNK], ankle_z[k:k + _CHUNK], foot) for k in range(0, len(ankle_z), _CHUNK)]
+    shank = _shank(walk, side)
+    soles = [_sole(walk, side, k) for k in range(0, len(ankle_z), _CHUNK)]
+    parts = [_contact_range(ankle_z[k:k + _CHUNK, None] + lowest, pitch)
+             for k, (lowest, pitch) in zip(range(0, len(ankle_z), _CHUNK), soles)]
     best, low, high = (np.concatenate(column) for column in zip(*parts))
     chosen = np.where(stance, np.where(early, high, low), best)
     pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
     swing = _swing_pitch(pitch, stance) if wanted is None else wanted
-    nearest = np.concatenate([np.argmin(np.abs(_pitch_grid(shank[k:k + _CHUNK]) - swing[k:k + _CHUNK, None]), axis=1)
-                              for k in range(0, len(ankle_z), _CHUNK)])
+    nearest = np.concatenate([np.argmin(np.abs(grid - swing[k:k + _CHUNK, None]), axis=1)
+                              for k, (_, grid) in zip(range(0, len(ankle_z), _CHUNK), soles)])
     nearest = np.clip(nearest, low, high)
     if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
         heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
@@ -390,18 +449,15 @@ def root_heights(walk: Motion) -> np.ndarray:
     chain = walk.chain
     clear, touch = [], np.zeros(len(walk.time))
     for side in ("left", "right"):
-        shank = shank_rotations(walk.angles, side)
-        foot = walk.feet[side]
         ankle = getattr(chain, f"ankle_{side}")[:, 2]
         wanted = _wanted(walk, side)
         weight = _contact_weight(walk.retargeted, walk.time, side)
         for k in range(0, len(ankle), _CHUNK):
             part = slice(k, k + _CHUNK)
-            zero = np.zeros(len(ankle[part]))
-            lowest = np.minimum(_heights(shank[part], zero, foot.heel), _heights(shank[part], zero, foot.ball))
+            lowest, pitch = _sole(walk, side, k)
             clear.append(-ankle[part] - lowest.max(axis=1))
             if wanted is not None:
-                nearest = np.argmin(np.abs(_pitch_grid(shank[part]) - wanted[part, None]), axis=1)
+                nearest = np.argmin(np.abs(pitch - wanted[part, None]), axis=1)
                 touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
     frames = len(walk.time)
     clear = np.concatenate(clear)
@@ -439,12 +495,18 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
 
 
 def _wanted(walk: Motion, side: str) -> np.ndarray | None:
-    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one."""
+    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one
+    (computed once: the root's height and the ankle angles both follow it; the walk's times and
+    foot pitch are set before either)."""
     if walk.foot_pitch is None:
         return None
-    shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
-    phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
-    return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+    def make() -> np.ndarray:
+        shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
+        phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+        return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
+
+    return walk.memo(f"wanted_{side}", make)
 
 
 SWING_CLEARANCE = 0.015
@@ -473,14 +535,14 @@ def toe_angles(walk: Motion) -> np.ndarray:
     the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
     foot is clear of it)."""
     columns = []
-    cos, sin = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
+    cos, sin = _TOE_COS, _TOE_SIN
     for column, side in enumerate(("right", "left")):
-        foot = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
+        foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, column])
         ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
                 - _swing_margin(walk.retargeted, walk.time, side))
         length = walk.feet[side].toes[0]
         tip = ball[:, None] + length * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
-        clear = tip >= 0.0
+        clear = tip >= -GROUND_ROUNDING
         columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
     return np.stack(columns, axis=1)
 
@@ -497,8 +559,7 @@ def plan_feet(walk: Motion) -> np.ndarray:
             early = wanted >= 0.0
         margin = _swing_margin(walk.retargeted, walk.time, side)
         ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
-        columns.append(foot_angles(shank_rotations(walk.angles, side), ankle_z, walk.feet[side], stance,
-                                   stance & early, wanted))
+        columns.append(foot_angles(walk, side, ankle_z, stance, stance & early, wanted))
     return np.stack(columns, axis=1)
 
 

@@ -1,0 +1,175 @@
+"""The sweep's fast paths against the plain computations they replace, on the Lucy fixture and the
+default database: events found on a block of the fine grid, a retimed walk's kept quantities, the walk's memo of
+what its angles give, walks solved together."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gaitexport import feet
+from gaitexport.database import load_database
+from gaitexport.errors import GaitExportError, SolveError
+from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
+from gaitexport.ik import IKSettings, solve, solve_many
+from gaitexport.pipeline import generate
+from gaitexport.retarget import Hypotheses, _reach_margin, retarget
+from gaitexport.skeleton import forward_kinematics
+from gaitexport.targets import TargetOptions, load_target
+
+from paths import FIXTURES
+
+HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spacing in (0.0, 0.04, 0.1)]
+
+
+@pytest.fixture(scope="module")
+def database():
+    return load_database(None)
+
+
+@pytest.fixture(scope="module")
+def lucy():
+    return load_target(FIXTURES / "lucy.glb", TargetOptions())[0]
+
+
+def _walks(database, lucy, placement="segments"):
+    for step, spacing in HYPOTHESES:
+        try:
+            yield retarget(database, lucy.skeleton, Hypotheses(step=step, spacing=spacing), placement=placement)
+        except GaitExportError:  # beyond reach: nothing to compare
+            continue
+
+
+@pytest.mark.parametrize("placement", ["segments", "cycle"])
+def test_events_equal_the_interpolation_over_the_whole_grid(database, lucy, placement):
+    compared = 0
+    for walk in _walks(database, lucy, placement):
+        events = events_of(walk)
+        grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
+        reached = walk.phases_at(grid)
+        expected = np.interp([events.strike, events.off], reached, grid)
+        assert np.abs(np.array([events.strike_time, events.off_time]) - expected).max() <= 1e-12 * walk.duration
+        compared += 1
+    assert compared >= 10
+
+
+def test_a_retimed_walk_keeps_what_does_not_depend_on_its_duration(database, lucy):
+    for walk in _walks(database, lucy):
+        timed = planted_timing(walk)
+        assert timed.duration != walk.duration
+        assert timed.reach_margin == pytest.approx(_reach_margin(timed), abs=1e-12)
+        fractions = np.linspace(0.0, 1.0, 11)
+        assert np.abs(timed.phases_at(fractions * timed.duration) - walk.phases_at(fractions * walk.duration)).max() <= 1e-12
+
+
+def test_a_retimed_walk_refuses_another_loop(database, lucy):
+    walk = next(_walks(database, lucy))
+    with pytest.raises(ValueError, match="loop_left"):
+        walk.retimed(loop_left=walk.loop_right)
+
+
+def test_the_walks_memo_follows_its_angles(database, lucy):
+    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04))
+    assert walk.chain is walk.chain
+    bent = walk.angles + 0.01
+    walk.angles = bent
+    assert np.array_equal(walk.chain.ankle_left, forward_kinematics(lucy.skeleton, bent).ankle_left)
+
+
+def test_feet_kept_for_one_chunk_equal_those_computed_chunk_by_chunk(database, lucy, monkeypatch):
+    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04))
+    kept = root_heights(walk), plan_feet(walk), toe_angles(walk)
+    monkeypatch.setattr(feet, "_CHUNK", 5)  # the walk's 22 frames in 5 chunks, nothing kept
+    chunked = replace(walk, angles=walk.angles.copy())
+    chunked.feet, chunked.root, chunked.ankle_angles = walk.feet, walk.root, walk.ankle_angles
+    assert len(walk.time) > 4 * feet._CHUNK
+    for mine, theirs in zip(kept, (root_heights(chunked), plan_feet(chunked), toe_angles(chunked))):
+        assert np.array_equal(mine, theirs)
+
+
+def _carried_one_by_one(walk, time, trailing):
+    """The carried shift of planted_targets, each instant's ankles evaluated on its own."""
+    events = events_of(walk)
+    leading = "right" if trailing == "left" else "left"
+    strike, off = events.times(leading)[0], events.times(trailing)[1]
+    overlap = (off - strike) % walk.duration
+    shift = np.zeros((len(time), 3))
+    if overlap >= 0.5 * walk.duration:
+        return shift
+    for k, t in enumerate(time):
+        since = (t - strike) % walk.duration
+        start = t - since
+        at = t if since <= overlap else start + overlap
+        (now_left, now_right), (then_left, then_right) = walk.ankles_at(np.array([at])), walk.ankles_at(np.array([start]))
+        now, then = {"left": now_left[0], "right": now_right[0]}, {"left": then_left[0], "right": then_right[0]}
+        fading = min(max((since - overlap) / (feet.SWING_BLEND * walk.duration), 0.0), 1.0)
+        weight = 1.0 - fading * fading * (3.0 - 2.0 * fading)
+        shift[k, :2] = (((now[leading] - then[leading]) - (now[trailing] - then[trailing])) * weight)[:2]
+    return shift
+
+
+def test_planted_targets_equal_their_instants_evaluated_one_by_one(database, lucy):
+    for walk in list(_walks(database, lucy))[::3]:
+        time = np.linspace(-0.2, 2.0, 37) * walk.duration
+        left, right = planted_targets(walk, time)
+        plain_left, plain_right = walk.ankles_at(time)
+        assert np.abs(left - plain_left).max() > 1e-3 and np.abs(right - plain_right).max() > 1e-3  # carried, cm
+        assert np.abs(left - plain_left - _carried_one_by_one(walk, time, "left")).max() <= 1e-12
+        assert np.abs(right - plain_right - _carried_one_by_one(walk, time, "right")).max() <= 1e-12
+
+
+def test_walks_solved_together_equal_those_solved_one_by_one(database, lucy):
+    targets = []
+    for k, walk in enumerate(_walks(database, lucy)):
+        walk = planted_timing(walk)
+        time = np.arange(int(walk.duration * (24 + 12 * (k % 3))) + 1) / (24 + 12 * (k % 3))  # frame counts differ
+        targets.append(planted_targets(walk, time))
+    left, right = targets[2]
+    targets.insert(3, (left * 1.5, right))  # the left ankle beyond its reach: an error of its own
+    together = solve_many(lucy.skeleton, targets)
+    assert len(together) == len(targets) >= 10
+    for (left, right), mine in zip(targets, together):
+        try:
+            alone = solve(lucy.skeleton, left, right)
+        except SolveError as error:
+            assert isinstance(mine, SolveError) and str(mine) == str(error)
+            continue
+        assert np.abs(mine.angles - alone.angles).max() <= 1e-12
+        assert np.abs(mine.inertia - alone.inertia).max() <= 1e-12
+        for name in ("error", "iterations", "damping", "limits_active", "converged"):
+            assert np.allclose(getattr(mine, name), getattr(alone, name), rtol=0, atol=1e-12), name
+    assert sum(isinstance(result, SolveError) for result in together) == 1
+
+
+def test_walks_retried_together_equal_those_retried_one_by_one(database, lucy):
+    """One iteration per frame: frames left short are retried (from the stance, then unweighted), as alone."""
+    settings = IKSettings(max_iterations=1)
+    targets = [planted_targets(walk, np.arange(25) / 24) for walk in map(planted_timing, _walks(database, lucy))][:6]
+    retried = 0
+    for (left, right), mine in zip(targets, solve_many(lucy.skeleton, targets, settings)):
+        try:
+            alone = solve(lucy.skeleton, left, right, settings)
+        except SolveError as error:
+            assert str(mine) == str(error)
+            continue
+        retried += int((alone.iterations > 1).sum())
+        assert np.abs(mine.angles - alone.angles).max() <= 1e-12
+        assert np.array_equal(mine.iterations, alone.iterations)
+    assert retried > 0
+
+
+def test_hypotheses_made_together_equal_those_made_one_by_one(database, lucy):
+    from gaitexport.pipeline import RunSettings, generate_many
+
+    hypotheses = [Hypotheses(step=step, spacing=spacing) for step, spacing in HYPOTHESES]
+    for settings in (RunSettings(), RunSettings(loop=True), RunSettings(fps=1e4)):
+        for h, made in zip(hypotheses, generate_many(database, lucy, hypotheses, settings)):
+            try:
+                alone = generate(database, lucy, h, settings)
+            except GaitExportError as error:
+                assert type(made) is type(error) and str(made) == str(error)
+                continue
+            for name in ("angles", "root", "ankle_angles", "toe_angles", "time"):
+                assert np.abs(getattr(made, name) - getattr(alone, name)).max() <= 1e-12, name
