@@ -51,6 +51,7 @@ from .poulaine import PHASE_SAMPLES, fit_loop, fit_rms, speed_profile
 from .resources import DEFAULT_DATABASE
 from .schema import check_document
 from .speed import AverageSpeedProfile, average_speed_profile
+from .units import ANGLE_DECIMALS, LENGTH_DECIMALS
 from .walks import Columns, Database, WalkList
 from .writing import atomic_write_bytes
 
@@ -86,9 +87,9 @@ STANCE_CLASSES: dict[str, tuple[float, float]] = {
 }
 RESOLUTION_DIGITS: tuple[tuple[str, int], ...] = (
     ("_m_s", 7),    # speeds: 1e-7 m/s
-    ("_m", 7),      # lengths: 1e-7 m (0.1 micrometre)
+    ("_m", LENGTH_DECIMALS),  # lengths: 1e-7 m (0.1 micrometre)
     ("_s", 8),      # times: 1e-8 s
-    ("_rad", 8),    # angles: 1e-8 rad
+    ("_rad", ANGLE_DECIMALS),  # angles: 1e-8 rad
     ("_phase", 8),  # phases of the cycle: 1e-8
     ("_pct", 6),    # percentages: 1e-6 %
     ("_min", 5),    # cadences: 1e-5 steps/min

@@ -25,7 +25,7 @@ from .feet import donor_pitch, feet_metrics, feet_of, plan_feet, planted_targets
 from .ik import IKResult, IKSettings, solve, solve_many
 from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
-from .units import CM, MM
+from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
 
 if TYPE_CHECKING:
     from .walks import Database
@@ -187,12 +187,13 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
                          "check the hypotheses; this is a bug if they are plausible")
     fps = (len(time) - 1) / result.duration if settings.loop else settings.fps
-    angles = _closed(ik.angles, time) if settings.loop else ik.angles
+    # At a stated resolution: the solver's last bits follow the processor's kernels, the assets must not.
+    angles = quantised(_closed(ik.angles, time) if settings.loop else ik.angles, ANGLE_DECIMALS)
     walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
     walk.feet, walk.foot_pitch = feet_of(target, walk.ankle_height), donor_pitch(database, result)
     walk.root = root_trajectory(walk)
-    walk.ankle_angles = plan_feet(walk)
-    walk.toe_angles = toe_angles(walk)
+    walk.ankle_angles = quantised(plan_feet(walk), ANGLE_DECIMALS)
+    walk.toe_angles = quantised(toe_angles(walk), ANGLE_DECIMALS)
     if settings.loop:
         walk.travel = in_place(walk)
     return walk
@@ -239,7 +240,8 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
                 "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,
                 "frames": len(walk.time), "loop": walk.travel is not None},
         solver=walk.ik.settings.to_record(),
-        metrics={"ik_max_error_mm": walk.ik.max_error / MM, "reach_margin_cm": result.reach_margin / CM,
+        metrics={"ik_max_error_mm": float(quantised(walk.ik.max_error, LENGTH_DECIMALS) / MM),
+                 "reach_margin_cm": float(quantised(result.reach_margin, LENGTH_DECIMALS) / CM),
                  "double_support": [list(pair) for pair in result.double_support]},
     )
 

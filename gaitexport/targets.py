@@ -10,11 +10,12 @@ one row of :data:`TARGET_READERS`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .descriptor import Target
 from .errors import InputError
+from .units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
 
 __all__ = ["TargetOptions", "TARGET_READERS", "load_target"]
 
@@ -126,10 +127,24 @@ def load_target(path: str | Path | None, options: TargetOptions | None = None) -
     if path is None:
         if not options.meshes:
             raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
-        return _measured(None, options)
+        target, warnings = _measured(None, options)
+        return _at_resolution(target), warnings
     path = Path(path)
     entry = TARGET_READERS.get(path.suffix.lower())
     if entry is None:
         raise InputError(path, "-", f"unknown input format {path.suffix!r}",
                          f"give one of {', '.join(TARGET_READERS)}")
-    return entry[0](path, options)
+    target, warnings = entry[0](path, options)
+    return (target, warnings) if entry[0] is _descriptor else (_at_resolution(target), warnings)
+
+
+def _at_resolution(target: Target) -> Target:
+    """A measured target with its skeleton's lengths and rest stance at the stated resolutions
+    (:data:`~gaitexport.units.LENGTH_DECIMALS`, :data:`~gaitexport.units.ANGLE_DECIMALS`): a measured
+    joint centre comes from fits whose last bits follow the processor's kernels (a descriptor's
+    values are the user's, and are kept as given)."""
+    skeleton = target.skeleton
+    lengths = {name: float(quantised(getattr(skeleton, name), LENGTH_DECIMALS))
+               for name in ("femur_left", "femur_right", "tibia_left", "tibia_right", "hip_spacing")}
+    angles = {name: float(quantised(getattr(skeleton, name), ANGLE_DECIMALS)) for name in ("rest_hip", "rest_knee")}
+    return replace(target, skeleton=replace(skeleton, **lengths, **angles))

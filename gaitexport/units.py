@@ -62,6 +62,29 @@ TINY = 1e-15
 """Added to a norm before dividing by it, so that a zero vector divides to zero rather than to NaN."""
 SINGULAR = 1e-12
 """A determinant below which a transform is taken as singular (not invertible)."""
+LENGTH_DECIMALS = 7
+"""Decimals of metres a computed length is kept to (1e-7 m) where it leaves a computation whose last
+bits depend on the processor's kernels (a fit through LAPACK, a sum in a BLAS kernel's order): the
+database's lengths, a measured skeleton's."""
+ANGLE_DECIMALS = 8
+"""Decimals of radians a computed angle is kept to (1e-8 rad; at the ankle, 1e-8 m), likewise: the
+database's angles, a measured rest stance, the solved joint angles. Kernels of another processor
+move the solver's angles by about 1e-15 rad: a value straddles a step of 1e-8 once in 10 million."""
+
+
+def quantised(values: np.ndarray | float, decimals: int) -> np.ndarray | float:
+    """``values`` rounded to ``decimals`` (numpy's rounding: the same on every processor), -0.0 made 0.0."""
+    return np.round(values, decimals) + 0.0
+
+
+def quantised_transforms(matrices: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) transforms with their rotations at :data:`ANGLE_DECIMALS` and their translations at
+    :data:`LENGTH_DECIMALS`, as a file receives them: a component that should be zero then is
+    (single precision would keep the 1e-19 of round-off, a different one on another processor)."""
+    matrices = np.array(matrices, float)
+    matrices[..., :3, :3] = quantised(matrices[..., :3, :3], ANGLE_DECIMALS)
+    matrices[..., :3, 3] = quantised(matrices[..., :3, 3], LENGTH_DECIMALS)
+    return matrices
 
 
 def unit_scale(name: str) -> float | None:

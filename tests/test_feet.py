@@ -283,6 +283,7 @@ def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, ste
     from gaitexport.feet import feet_of, plan_feet, toe_angles
     from gaitexport.motion import root_trajectory
     from gaitexport.pipeline import run
+    from gaitexport.units import ANGLE_DECIMALS, quantised
 
     target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
     made = run(database, target, Hypotheses(step=step, spacing=0.04))
@@ -292,6 +293,6 @@ def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, ste
     nudged = replace(walk, angles=walk.angles + 1e-13 * np.random.default_rng(7).standard_normal(walk.angles.shape))
     nudged.feet, nudged.foot_pitch = feet_of(target, walk.ankle_height), walk.foot_pitch
     nudged.root = root_trajectory(nudged)
-    nudged.ankle_angles = plan_feet(nudged)
+    nudged.ankle_angles = quantised(plan_feet(nudged), ANGLE_DECIMALS)  # as the pipeline keeps them
     assert np.array_equal(nudged.ankle_angles, walk.ankle_angles)
-    assert np.array_equal(toe_angles(nudged), walk.toe_angles)
+    assert np.array_equal(quantised(toe_angles(nudged), ANGLE_DECIMALS), walk.toe_angles)

@@ -259,7 +259,7 @@ def test_measure_writes_a_descriptor_that_reads_back(tmp_path):
     assert code == 0 and f"written: {output}" in out and "femur        left  26.47 cm" in out
     again = load_descriptor(output)
     original = measure_files(FIXTURES / "lucy.glb")[0].skeleton
-    assert again.skeleton.femur_left == pytest.approx(original.femur_left, abs=1e-8)
+    assert again.skeleton.femur_left == pytest.approx(original.femur_left, abs=0.5e-7)  # the stated 1e-7 m
     assert again.skeleton.rest_knee == pytest.approx(original.rest_knee, abs=1e-7)
     assert again.skeleton.name == "Lucy (A.L. 288-1)" and set(again.landmarks) >= {"hip_left", "knee_right"}
     document = json.loads(output.read_text())

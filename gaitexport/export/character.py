@@ -47,6 +47,7 @@ from ..errors import ExportError
 from ..files import file_sha256, read_regular_bytes
 from ..motion import Motion
 from ..rotations import matrix_to_quaternion
+from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
 from ..writing import atomic_write_bytes, atomic_write_text
 from .rig import _rotation
 
@@ -160,7 +161,7 @@ def _quaternions(rotations: np.ndarray) -> np.ndarray:
     for k in range(1, len(quaternions)):
         if quaternions[k] @ quaternions[k - 1] < 0:
             quaternions[k] = -quaternions[k]
-    return quaternions
+    return quantised(quaternions, ANGLE_DECIMALS)
 
 
 def _check_source(rig: Rig, path: Path) -> None:
@@ -269,7 +270,8 @@ def _walk_side(walk: Motion, locals_: dict[int, np.ndarray], scene: dict):
     for node, local in locals_.items():
         _, _, scale = _trs(scene["local"][node])
         rotation = _quaternions(_rotations(local[:, :3, :3], scale)).astype(np.float32)
-        channels.append((node, "translation", time, buffer.add(local[:, :3, 3].astype(np.float32), "VEC3"), "LINEAR", False))
+        translation = quantised(local[:, :3, 3], LENGTH_DECIMALS).astype(np.float32)
+        channels.append((node, "translation", time, buffer.add(translation, "VEC3"), "LINEAR", False))
         channels.append((node, "rotation", time, buffer.add(rotation, "VEC4"), "LINEAR", False))
     channels.append((group, "translation", time, buffer.add(_positions(walk.root), "VEC3"), "LINEAR", True))
     for node, times, keys in targets:
@@ -423,7 +425,7 @@ def _usd_animation(stage, walk: Motion, rig: Rig) -> None:
     per_joint = np.stack([_quaternions(_rotations(local[:, j, :3, :3], scale[j])) for j in range(len(joints))], axis=1)
     halves = Vt.Vec3hArray([Gf.Vec3h(*map(float, s)) for s in scale])
     for frame in range(len(walk.time)):
-        translations.Set(Vt.Vec3fArray(local[frame, :, :3, 3].tolist()), frame)
+        translations.Set(Vt.Vec3fArray(quantised(local[frame, :, :3, 3], LENGTH_DECIMALS).tolist()), frame)
         rotations.Set(Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in per_joint[frame]]),
                       frame)
         scales.Set(halves, frame)

@@ -51,6 +51,7 @@ from ..errors import ExportError, InputError
 from ..files import parse_json, read_regular_bytes
 from ..motion import Motion
 from ..rotations import matrix_to_quaternion, quaternion_to_matrix
+from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised, quantised_transforms
 from ..writing import atomic_write_bytes
 from .rig import (
     JOINTS,
@@ -107,11 +108,12 @@ def _quaternions(rotations: np.ndarray) -> np.ndarray:
     converted = TO_GLTF @ rotations @ TO_GLTF.T
     quaternions = matrix_to_quaternion(converted.reshape(-1, 3, 3))
     quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
-    return quaternions.reshape(*rotations.shape[:-2], 4).astype(np.float32)
+    return quantised(quaternions.reshape(*rotations.shape[:-2], 4), ANGLE_DECIMALS).astype(np.float32)
 
 
 def _positions(points: np.ndarray) -> np.ndarray:
-    return (np.asarray(points) @ TO_GLTF.T).astype(np.float32)
+    """(..., 3) internal points -> glTF axes, at :data:`~gaitexport.units.LENGTH_DECIMALS`, float32."""
+    return quantised(np.asarray(points) @ TO_GLTF.T, LENGTH_DECIMALS).astype(np.float32)
 
 
 def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
@@ -175,7 +177,7 @@ def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
         indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER, component=g.UNSIGNED_INT if wide else g.UNSIGNED_SHORT),
         mode=g.TRIANGLES)
     gltf.meshes.append(g.Mesh(name="Bones", primitives=[primitive]))
-    inverse = np.linalg.inv(world).astype(np.float32)
+    inverse = quantised_transforms(np.linalg.inv(world)).astype(np.float32)
     # Column-major MAT4: numpy's row-major bytes of the transpose.
     ibm = buffer.add(np.ascontiguousarray(inverse.transpose(0, 2, 1)), "MAT4")
     gltf.skins.append(g.Skin(name="Skeleton", joints=joint_nodes, skeleton=joint_nodes[0], inverseBindMatrices=ibm))

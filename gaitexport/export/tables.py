@@ -32,7 +32,10 @@ on legs of 0.3959 + 0.43 m."""
 
 
 def _number(value: float) -> str:
-    return f"{value:.8f}".rstrip("0").rstrip(".") if abs(value) > 0 else "0"
+    """8 decimals, trailing zeros dropped; a value that rounds to zero is "0" (never "-0": its sign is
+    round-off, which another processor's kernels may give the other way)."""
+    value = round(value, 8) + 0.0
+    return f"{value:.8f}".rstrip("0").rstrip(".") if value != 0 else "0"
 
 
 def pelvis_origin(walk: Motion) -> np.ndarray:

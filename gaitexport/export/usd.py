@@ -37,6 +37,7 @@ from ..motion import Motion
 from ..rotations import matrix_to_quaternion
 from ..sandbox import CHILD_SECONDS, run_bounded
 from ..skeleton import N_DOF
+from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised, quantised_transforms
 from .rig import (
     JOINTS,
     ground_quad,
@@ -55,15 +56,18 @@ USD_SUFFIXES = (".usda", ".usdc", ".usdz")
 
 
 def _matrix(transform: np.ndarray):
+    """A (4, 4) transform as USD's Matrix4d, at the stated resolutions
+    (:func:`~gaitexport.units.quantised_transforms`: double precision would carry the last bits of
+    the processor's kernels into the file)."""
     from pxr import Gf
 
-    return Gf.Matrix4d(np.asarray(transform, float).T.tolist())  # USD: row vectors, translation last row
+    return Gf.Matrix4d(quantised_transforms(transform).T.tolist())  # USD: row vectors, translation last row
 
 
 def _quaternions(rotations: np.ndarray):
     from pxr import Gf, Vt
 
-    xyzw = matrix_to_quaternion(rotations)
+    xyzw = quantised(matrix_to_quaternion(rotations), ANGLE_DECIMALS)
     return Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for x, y, z, w in xyzw])
 
 
@@ -84,7 +88,7 @@ def _skeleton(stage, walk: Motion):
     scale_attr = animation.CreateScalesAttr()
     ones = Vt.Vec3hArray([(1.0, 1.0, 1.0)] * len(JOINTS))
     for frame in range(len(walk.time)):
-        translation_attr.Set(Vt.Vec3fArray(translations[frame].tolist()), frame)
+        translation_attr.Set(Vt.Vec3fArray(quantised(translations[frame], LENGTH_DECIMALS).tolist()), frame)
         rotation_attr.Set(_quaternions(rotations[frame]), frame)
         scale_attr.Set(ones, frame)
     UsdSkel.BindingAPI(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([animation.GetPath()])
@@ -124,7 +128,7 @@ def _poulaines(stage, walk: Motion) -> None:
 
     group = UsdGeom.Xform.Define(stage, "/Walk/Poulaines")
     translate = group.AddTranslateOp()
-    for frame, position in enumerate(walk.root):
+    for frame, position in enumerate(quantised(walk.root, LENGTH_DECIMALS)):
         translate.Set(Gf.Vec3d(*position.tolist()), frame)
     for side, loop in (("Left", walk.retargeted.loop_left), ("Right", walk.retargeted.loop_right)):
         controls = loop.segment_controls()  # (4 segments, [P_a, m_a, P_b, m_b], 3)
