@@ -467,7 +467,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .export import DEFAULT_FORMATS, check_output, output_prefix
     from .pipeline import RunSettings, generate, run
-    from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet, write_sweep_png
+    from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet
+    from .sweep_figure import preload, write_sweep_png
 
     grid = SweepGrid(tuple(cm_to_m(v) for v in parse_range(args.step, "step")),
                      tuple(cm_to_m(v) for v in parse_range(args.spacing, "spacing")), _metres(args.stance_height))
@@ -484,6 +485,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     table = prefix.parent / f"{prefix.name}.csv"
     bar = _progress_bar(err, args.quiet)
     executor = _executor(args)
+    preload()  # the figure's matplotlib, imported while the workers run
     try:
         summary = run_sweep(target, grid, table, database, settings, executor, args.resume,
                             max(args.top, ENVELOPE_OF), progress=bar.update,

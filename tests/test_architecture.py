@@ -22,7 +22,7 @@ LAYERS = [
     {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots", "export.character",
      "export.events", "export.osim", "export.c3d", "export.html"},
     {"pipeline"},
-    {"sweep"},
+    {"sweep", "sweep_figure"},
     {"commands"},
     {"cli"},
     {"__main__"},

@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-import gaitexport.sweep as sweep
+import gaitexport.sweep_figure as sweep_figure
 from gaitexport.cli import main
 from gaitexport.sweep import HEAT_MAPS, SCORES, SweepGrid, SweepSummary, _Aggregate
 
@@ -33,7 +33,7 @@ INFEASIBLE_STEP_CM = 40.0
 of the step range, on a 3-step grid as on a 400-step one."""
 DATABASE = "default (79 walks, 33f018fc64ef)"
 LIMIT_PX = (1600, 750)
-"""The figure's pixel size (sweep.FIGURE_SIZE_IN at sweep.FIGURE_DPI)."""
+"""The figure's pixel size (sweep_figure.FIGURE_SIZE_IN at sweep_figure.FIGURE_DPI)."""
 MAX_BYTES = 400_000
 
 
@@ -71,7 +71,7 @@ def _summary(key: str) -> SweepSummary:
 @lru_cache(maxsize=None)
 def _drawn(key: str):
     """(figure, renderer) of the grid's figure, drawn; (kept open for the module's tests)."""
-    figure = sweep.sweep_figure(_summary(key), _grid(key), [], "synthetic", DATABASE)
+    figure = sweep_figure.sweep_figure(_summary(key), _grid(key), [], "synthetic", DATABASE)
     figure.canvas.draw()
     return figure, figure.canvas.get_renderer()
 
@@ -81,7 +81,7 @@ def _png(key: str, folder: str) -> bytes:
     from pathlib import Path
 
     path = Path(folder) / f"{key}.png"
-    sweep.write_sweep_png(_summary(key), _grid(key), [], "synthetic", path, DATABASE)
+    sweep_figure.write_sweep_png(_summary(key), _grid(key), [], "synthetic", path, DATABASE)
     return path.read_bytes()
 
 
@@ -95,7 +95,7 @@ def _png_size(data: bytes) -> tuple[int, int]:
 
 
 def _half_increment(values_cm: np.ndarray) -> float:
-    return float(np.diff(values_cm).min()) / 2 if len(values_cm) > 1 else sweep.SINGLE_VALUE_HALF_WIDTH_CM
+    return float(np.diff(values_cm).min()) / 2 if len(values_cm) > 1 else sweep_figure.SINGLE_VALUE_HALF_WIDTH_CM
 
 
 @pytest.mark.parametrize("key", GRIDS)
@@ -195,7 +195,7 @@ def test_png_of_one_size_whatever_the_grid_and_the_same_bytes_again(tmp_path):
     assert len(small) < MAX_BYTES and len(large) < MAX_BYTES
     assert abs(len(small) - len(large)) <= 0.1 * len(small), (len(small), len(large))
     again = tmp_path / "again.png"
-    sweep.write_sweep_png(_summary("3x3"), _grid("3x3"), [], "synthetic", again, DATABASE)
+    sweep_figure.write_sweep_png(_summary("3x3"), _grid("3x3"), [], "synthetic", again, DATABASE)
     assert again.read_bytes() == small
 
 
@@ -227,7 +227,7 @@ def test_a_list_out_of_order_is_drawn_by_position_and_cells_not_run_are_white():
     scores = np.ones((2, len(SCORES)))
     aggregate.add(np.array([0, 1]), np.array([True, True]), scores)  # step 40 cm only: the others not run
     summary = SweepSummary(2, 2, 2, False, [index for _, index in aggregate.best], aggregate)
-    figure = sweep.sweep_figure(summary, grid, [], "partial", DATABASE)
+    figure = sweep_figure.sweep_figure(summary, grid, [], "partial", DATABASE)
     figure.canvas.draw()
     for axis in _heat_map_axes(figure):
         assert axis.get_xlabel() == "step (position in the list given)" and axis.get_ylabel() == "spacing (cm)"
