@@ -203,7 +203,8 @@ def _run_chunk(start: int, stop: int) -> _Chunk:
     writer = csv.writer(buffer, lineterminator="\n")
     feasible, scores = [], []
     hypotheses = [context.grid.hypotheses(index) for index in range(start, stop)]
-    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings)):
+    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings,
+                                                                           feet=False)):
         text, ok, values = _row(hypothesis, made)
         writer.writerow(text)
         feasible.append(ok)
