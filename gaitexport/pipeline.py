@@ -207,7 +207,7 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
     return walk
 
 
-_PER_FRAME = ("angles", "error", "iterations", "damping", "limits_active", "converged")
+_PER_FRAME = ("angles", "error", "iterations", "damping", "limits_active", "converged", "inertia")
 """The per-frame arrays of an :class:`gaitexport.ik.IKResult`."""
 
 
@@ -242,7 +242,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         database={"id": database.id, "name": database.name, "walks": len(database.walks),
                   "licences": _licences_used(result, database)},
         retargeting={"blend": result.blend, "placement": result.placement},
-        chosen=result.chosen,
+        chosen=dict(result.chosen),
         corrections=result.corrections,
         timing={"duration_s": result.duration, "how": result.timing, "speed_donors": result.speed_donors,
                 "speed_profile_basis": result.speed_profile.basis, "fps": walk.fps, "cycles": walk.cycles,

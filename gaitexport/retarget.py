@@ -32,6 +32,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -47,7 +48,7 @@ from .units import CM, GRAVITY
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
     from .walks import Database, Walk, WalkPool
 
-__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
+__all__ = ["Hypotheses", "Retargeted", "ChosenWalks", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
            "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
@@ -137,8 +138,8 @@ class Retargeted:
         Walking speed, m/s.
     hypotheses : Hypotheses
         As applied (stance height and speed resolved).
-    chosen : dict
-        Per axis, the nearest walk (``walk``, ``subject``, ``side``, ``stance_class``,
+    chosen : ChosenWalks
+        Per axis (a mapping, each axis's record made on first use), the nearest walk (``walk``, ``subject``, ``side``, ``stance_class``,
         ``distance_m``, ``value_m``), the ``blend`` (walk, weight), the ``donors`` (walk,
         subject, stance class, weight; heaviest first, weights summing to 1) and
         ``effective_donors`` (1 / sum of squared weights).
@@ -165,7 +166,7 @@ class Retargeted:
     duration: float
     speed: float
     hypotheses: Hypotheses
-    chosen: dict[str, dict[str, Any]]
+    chosen: ChosenWalks
     corrections: dict[str, float]
     skeleton: Skeleton
     double_support: list[tuple[float, float]]
@@ -383,20 +384,38 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
         profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
     left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
+    if skeleton.leg_left == skeleton.leg_right:  # the same bits from the squared distances (see _equal_legs_margin)
+        return _equal_legs_margin(REACH_FRACTION * skeleton.leg_left, left, right, hips)
     margin_left = REACH_FRACTION * skeleton.leg_left - _distances(left, hips)
     margin_right = REACH_FRACTION * skeleton.leg_right - _distances(right, -hips)
     return float(np.min(np.max(np.minimum(margin_left, margin_right), axis=1)))
+
+
+def _equal_legs_margin(reach: float, left: np.ndarray, right: np.ndarray, hips: np.ndarray) -> float:
+    """The reach margin of :func:`_reach_margin` for legs of equal ``reach`` (metres), (n, 3) left and
+    right ankles and (m, 3) left hips, bit for bit, with one square root: ``reach - sqrt(max(d^2, 0))``
+    falls as ``d^2`` rises (rounding keeps the order), so that the min over the legs, max over the
+    hips and min over the instants of the margins are the margin of the max, min and max of the
+    squared distances."""
+    squared = np.maximum(_squared_distances(left, hips), _squared_distances(right, -hips))
+    return float(reach - np.sqrt(max(float(np.max(np.min(squared, axis=1))), 0.0)))
+
+
+def _squared_distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(n, m) squared distances, metres squared, between (n, 3) points and (m, 3) centres, by one
+    matrix product (see :func:`_distances`; may be a rounding error below 0)."""
+    left = np.empty((len(points), 5))
+    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
+    right = np.empty((len(centres), 5))
+    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
+    return left @ right.T
 
 
 def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
     ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
     times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    left = np.empty((len(points), 5))
-    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
-    right = np.empty((len(centres), 5))
-    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
-    return np.sqrt(np.maximum(left @ right.T, 0.0))
+    return np.sqrt(np.maximum(_squared_distances(points, centres), 0.0))
 
 
 REACH_SEARCH_RESOLUTION = 1e-4
@@ -492,12 +511,23 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     -------
     Timing
         ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
-        Froude number of the resulting speed.
+        Froude number of the resulting speed. (The timed pool keeps the last one: a sweep asks the
+        same of every hypothesis.)
     """
     timed = walks.timed
     if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
+    key = ("duration", leg, stance_height, blend)
+    last = timed.last  # one read of the (key, value) pair, as in _stride_per_step
+    if last[0] != key:
+        last = timed.last = (key, _similar_duration(timed, leg, stance_height, blend))
+    similar = last[1]
+    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+
+
+def _similar_duration(timed: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` from the pool of the walks with measured timing (not empty)."""
     indices, weights = _axis_choice(timed, "z", stance_height, leg, blend)
     tau = float(weights @ (timed.duration[indices] * np.sqrt(GRAVITY / timed.leg_length[indices])))
     donors = donors_of(timed, indices, weights)
@@ -647,16 +677,57 @@ def _chosen_record(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, wa
     return {**chosen, **donors_of(walks, indices, weights)}
 
 
+class ChosenWalks(Mapping):
+    """Per axis (x, y, z, :data:`PARAMETERS`), the record of the walks chosen for it
+    (:func:`_chosen_record`: the nearest walk, its distance, the blend and the donors), each made on
+    first use: a sweep's row needs only the nearest walks' ids (:meth:`nearest`), the assets' record
+    every field.
+
+    Parameters
+    ----------
+    walks : WalkPool
+        The pool the walks were chosen from.
+    choices : dict of str to ((k,) int array, (k,) float array)
+        Per axis, the positions in ``walks`` of its walks, nearest first, and their weights.
+    hypotheses : Hypotheses
+        Resolved (the stance height given), metres.
+    leg : float
+        The target's femur + tibia, metres.
+    blend : int
+        Walks blended per axis.
+    """
+
+    def __init__(self, walks: WalkPool, choices: dict[str, tuple[np.ndarray, np.ndarray]], hypotheses: Hypotheses,
+                 leg: float, blend: int) -> None:
+        self.choices, self._walks, self._hypotheses, self._leg, self._blend = choices, walks, hypotheses, leg, blend
+        self._records: dict[str, dict[str, Any]] = {}
+
+    def __getitem__(self, axis: str) -> dict[str, Any]:
+        if axis not in self._records:
+            indices, weights = self.choices[axis]
+            parameter = PARAMETERS[axis]
+            self._records[axis] = _chosen_record(self._walks, indices, weights, getattr(self._hypotheses, parameter),
+                                                 self._leg, parameter, self._blend)
+        return self._records[axis]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.choices)
+
+    def __len__(self) -> int:
+        return len(self.choices)
+
+    def nearest(self, axis: str) -> str:
+        """The id of an axis's nearest walk (``self[axis]["walk"]``), without making its record."""
+        return self._walks.labels(self.choices[axis][0][:1])[0][0]
+
+
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
            placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length
-    chosen_index, chosen = {}, {}
-    for axis, parameter in PARAMETERS.items():
-        wanted = getattr(hypotheses, parameter)
-        indices, weights = _axis_choice(walks, axis, wanted, leg, blend, bandwidths[axis])
-        chosen_index[axis] = (indices, weights)
-        chosen[axis] = _chosen_record(walks, indices, weights, wanted, leg, parameter, blend)
+    chosen_index = {axis: _axis_choice(walks, axis, getattr(hypotheses, parameter), leg, blend, bandwidths[axis])
+                    for axis, parameter in PARAMETERS.items()}
+    chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
     x_walk = walks[chosen_index["x"][0][0]]
     loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
                                    hypotheses.stance_height)

@@ -156,7 +156,7 @@ def scores_of(walk: Motion) -> dict[str, Any]:
     energy = 0.5 * np.einsum("fi,fij,fj->f", rates, walk.ik.inertia, rates)
     distance = result.speed * (time[-1] - time[0])
     weakest = int(np.argmin(limit_margins))
-    row = {"chosen_" + axis: chosen["walk"] for axis, chosen in result.chosen.items()}
+    row = {"chosen_" + axis: result.chosen.nearest(axis) for axis in result.chosen}
     row.update(ik_max_error_mm=walk.ik.max_error / MM, reach_margin_cm=m_to_cm(result.reach_margin),
                limit_margin_deg=float(limit_margins[weakest]), speed_m_s=result.speed,
                froude=froude_number(result.speed, walk.target.skeleton.leg_length), duration_s=result.duration,

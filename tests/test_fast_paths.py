@@ -15,7 +15,7 @@ from gaitexport.errors import GaitExportError, SolveError
 from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
 from gaitexport.ik import IKSettings, solve, solve_many
 from gaitexport.pipeline import generate
-from gaitexport.retarget import Hypotheses, _reach_margin, retarget
+from gaitexport.retarget import Hypotheses, _equal_legs_margin, _reach_margin, retarget
 from gaitexport.skeleton import forward_kinematics
 from gaitexport.targets import TargetOptions, load_target
 
@@ -173,3 +173,69 @@ def test_hypotheses_made_together_equal_those_made_one_by_one(database, lucy):
                 continue
             for name in ("angles", "root", "ankle_angles", "toe_angles", "time"):
                 assert np.abs(getattr(made, name) - getattr(alone, name)).max() <= 1e-12, name
+
+
+def test_a_sweeps_walks_without_their_feet_score_as_the_whole_walks(database, lucy):
+    from gaitexport.pipeline import RunSettings, generate_many
+    from gaitexport.sweep import scores_of
+
+    hypotheses = [Hypotheses(step=step, spacing=spacing) for step, spacing in HYPOTHESES]
+    for settings in (RunSettings(), RunSettings(loop=True)):
+        whole = generate_many(database, lucy, hypotheses, settings)
+        bare = generate_many(database, lucy, hypotheses, settings, feet=False)
+        scored = 0
+        for made, without in zip(whole, bare):
+            if isinstance(made, GaitExportError):
+                assert type(without) is type(made) and str(without) == str(made)
+                continue
+            assert without.ankle_angles is None and without.toe_angles is None and not np.any(without.root)
+            assert np.array_equal(made.angles, without.angles)
+            assert scores_of(without) == scores_of(made)
+            scored += 1
+        assert scored >= 10
+
+
+def test_the_chosen_walks_records_made_on_use_equal_those_made_at_once(database, lucy):
+    from gaitexport.retarget import PARAMETERS, _chosen_record
+
+    for walk in _walks(database, lucy):
+        chosen = walk.chosen
+        assert list(chosen) == ["x", "y", "z"] and len(chosen) == 3
+        for axis, parameter in PARAMETERS.items():
+            indices, weights = chosen.choices[axis]
+            plain = _chosen_record(database.pool, indices, weights, getattr(walk.hypotheses, parameter),
+                                   lucy.skeleton.leg_length, parameter, walk.blend)
+            assert chosen.nearest(axis) == plain["walk"] == database.pool[indices[0]].id
+            assert chosen[axis] == plain and chosen[axis] is chosen[axis]
+        assert dict(chosen) == {axis: chosen[axis] for axis in "xyz"}
+
+
+def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy):
+    from gaitexport.retarget import _similar_duration, default_duration, stance_height_of
+
+    leg, pool = lucy.skeleton.leg_length, database.pool
+    for stance in (stance_height_of(lucy.skeleton), 0.9 * stance_height_of(lucy.skeleton)):
+        plain = _similar_duration(pool.timed, leg, stance, 40)
+        for _ in range(2):  # made, then kept
+            timing = default_duration(pool, leg, stance, 40)
+            assert timing == plain
+            timing.donors[0]["weight"] = -1.0  # a caller's copy: the kept one is untouched
+    assert default_duration(pool, leg, stance, 40) == plain
+
+
+def test_the_reach_margin_of_equal_legs_equals_the_margin_of_each_leg(database, lucy):
+    from gaitexport.retarget import REACH_FRACTION, _distances, _hip_positions
+
+    symmetric = replace(lucy.skeleton, femur_right=lucy.skeleton.femur_left, tibia_right=lucy.skeleton.tibia_left)
+    assert symmetric.leg_left == symmetric.leg_right
+    beyond = 0
+    for step, spacing in [(step, spacing) for step in (0.2, 0.35, 0.5, 0.65, 0.8) for spacing in (0.0, 0.1)]:
+        walk = retarget(database, symmetric, Hypotheses(step=step, spacing=spacing), check_reach=False)
+        phases = np.linspace(0.0, 1.0, 400, endpoint=False)
+        left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -200))
+        hips = _hip_positions(symmetric)
+        reach = REACH_FRACTION * symmetric.leg_left
+        plain = float(np.min(np.max(np.minimum(reach - _distances(left, hips), reach - _distances(right, -hips)), axis=1)))
+        assert _equal_legs_margin(reach, left, right, hips) == plain
+        beyond += plain < 0
+    assert 0 < beyond < 10  # some within reach, some beyond
