@@ -103,10 +103,10 @@ def _times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
     only its samples are computed)."""
     grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
     starts = walk.phases_at(grid[::_EVENT_BLOCK])
-    blocks = np.clip(np.searchsorted(starts, phases, side="right") - 1, 0, len(starts) - 2)
-    cells = (blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()
-    reached = walk.phases_at(grid[cells]).reshape(len(phases), -1)
-    sample = grid[cells].reshape(len(phases), -1)
+    blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
+    sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
+    reached = walk.phases_at(sample).reshape(len(phases), -1)
+    sample = sample.reshape(len(phases), -1)
     return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
 
 
@@ -126,7 +126,7 @@ def _stance_of(walk: Retargeted, time: np.ndarray, side: str) -> tuple[np.ndarra
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
+    x = np.minimum(np.maximum(x, 0.0), 1.0)  # np.clip's values at half its cost
     return x * x * (3.0 - 2.0 * x)
 
 
@@ -143,7 +143,7 @@ def _carry_times(walk: Retargeted, events: Events, time: np.ndarray,
         return None
     since = np.mod(time - strike, walk.duration)
     start = time - since
-    fading = np.clip(since - overlap, 0.0, None) / (SWING_BLEND * walk.duration)
+    fading = np.maximum(since - overlap, 0.0) / (SWING_BLEND * walk.duration)
     return np.where(since <= overlap, time, start + overlap), start, 1.0 - _smoothstep(fading)
 
 

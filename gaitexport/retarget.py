@@ -216,7 +216,7 @@ class Retargeted:
         phase_grid, distance = self.derived["arc"]
         if self.placement == "segments":
             bounds = self.loop_left.bounds
-            segment = np.clip(np.searchsorted(bounds, within, side="right") - 1, 0, 3)
+            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)  # a third of np.clip's cost
             if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
                 self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
             profile_ends, arc_ends = self.derived["segment_ends"]
@@ -253,7 +253,10 @@ def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
     path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
     bounds = loop.bounds
     phase = np.concatenate([(bounds[:-1, None] + np.diff(bounds)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
-    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    chord = np.diff(path, axis=0)
+    # |chord| as np.linalg.norm(chord, axis=1) sums the squares (x, then y, then z), at a third of its cost
+    length = np.concatenate([[0.0], np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1]
+                                                      + chord[:, 2] * chord[:, 2]))])
     return phase, length / length[-1]
 
 
@@ -384,26 +387,36 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
         profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
     left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
-    if skeleton.leg_left == skeleton.leg_right:  # the same bits from the squared distances (see _equal_legs_margin)
-        return _equal_legs_margin(REACH_FRACTION * skeleton.leg_left, left, right, hips)
-    margin_left = REACH_FRACTION * skeleton.leg_left - _distances(left, hips)
-    margin_right = REACH_FRACTION * skeleton.leg_right - _distances(right, -hips)
-    return float(np.min(np.max(np.minimum(margin_left, margin_right), axis=1)))
+    return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
 
 
-def _equal_legs_margin(reach: float, left: np.ndarray, right: np.ndarray, hips: np.ndarray) -> float:
-    """The reach margin of :func:`_reach_margin` for legs of equal ``reach`` (metres), (n, 3) left and
-    right ankles and (m, 3) left hips, bit for bit, with one square root: ``reach - sqrt(max(d^2, 0))``
-    falls as ``d^2`` rises (rounding keeps the order), so that the min over the legs, max over the
-    hips and min over the instants of the margins are the margin of the max, min and max of the
-    squared distances."""
-    squared = np.maximum(_squared_distances(left, hips), _squared_distances(right, -hips))
-    return float(reach - np.sqrt(max(float(np.max(np.min(squared, axis=1))), 0.0)))
+def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.ndarray, hips: np.ndarray) -> float:
+    """``min_i max_j min(reach_left - |left_i - hip_j|, reach_right - |right_i + hip_j|)``, metres: the
+    reach margin of (n, 3) left and right ankles (reaches in metres) over (m, 3) left hip positions.
+
+    The square roots of the instants that cannot hold the minimum are not taken: ``reach - sqrt(d^2)``
+    falls as ``d^2`` rises (rounding keeps the order), so that an instant's margin lies between the
+    shorter and the longer reach less the root of ``min_j max(d_left^2, d_right^2)``; only the
+    instants whose lower bound is under every instant's upper bound (those within the legs'
+    difference of the minimum) are computed whole. The same bits as all of them."""
+    squared_left, squared_right = _squared_distances(left, hips), _squared_distances(right, -hips)
+    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=1))
+    lowest = min(reach_left, reach_right) - nearest
+    rows = np.flatnonzero(lowest <= (max(reach_left, reach_right) - nearest).min())  # none only when one is NaN
+    if not len(rows):
+        return math.nan
+    margins = np.minimum(reach_left - _root(squared_left[rows]), reach_right - _root(squared_right[rows]))
+    return float(np.min(np.max(margins, axis=1)))
+
+
+def _root(squared: np.ndarray) -> np.ndarray:
+    """Square roots of squared distances, a rounding error below 0 taken as 0."""
+    return np.sqrt(np.maximum(squared, 0.0))
 
 
 def _squared_distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) squared distances, metres squared, between (n, 3) points and (m, 3) centres, by one
-    matrix product (see :func:`_distances`; may be a rounding error below 0)."""
+    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`)."""
     left = np.empty((len(points), 5))
     left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
     right = np.empty((len(centres), 5))
@@ -415,7 +428,7 @@ def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
     ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
     times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    return np.sqrt(np.maximum(_squared_distances(points, centres), 0.0))
+    return _root(_squared_distances(points, centres))
 
 
 REACH_SEARCH_RESOLUTION = 1e-4

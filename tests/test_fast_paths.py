@@ -15,7 +15,7 @@ from gaitexport.errors import GaitExportError, SolveError
 from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
 from gaitexport.ik import IKSettings, solve, solve_many
 from gaitexport.pipeline import generate
-from gaitexport.retarget import Hypotheses, _equal_legs_margin, _reach_margin, retarget
+from gaitexport.retarget import Hypotheses, _reach_margin, retarget
 from gaitexport.skeleton import forward_kinematics
 from gaitexport.targets import TargetOptions, load_target
 
@@ -223,19 +223,39 @@ def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy)
     assert default_duration(pool, leg, stance, 40) == plain
 
 
-def test_the_reach_margin_of_equal_legs_equals_the_margin_of_each_leg(database, lucy):
-    from gaitexport.retarget import REACH_FRACTION, _distances, _hip_positions
+def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_of_all(database, lucy):
+    from gaitexport.retarget import REACH_FRACTION, _distances, _hip_positions, _margin
 
     symmetric = replace(lucy.skeleton, femur_right=lucy.skeleton.femur_left, tibia_right=lucy.skeleton.tibia_left)
-    assert symmetric.leg_left == symmetric.leg_right
+    assert lucy.skeleton.leg_left != lucy.skeleton.leg_right and symmetric.leg_left == symmetric.leg_right
     beyond = 0
-    for step, spacing in [(step, spacing) for step in (0.2, 0.35, 0.5, 0.65, 0.8) for spacing in (0.0, 0.1)]:
-        walk = retarget(database, symmetric, Hypotheses(step=step, spacing=spacing), check_reach=False)
-        phases = np.linspace(0.0, 1.0, 400, endpoint=False)
-        left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -200))
-        hips = _hip_positions(symmetric)
-        reach = REACH_FRACTION * symmetric.leg_left
-        plain = float(np.min(np.max(np.minimum(reach - _distances(left, hips), reach - _distances(right, -hips)), axis=1)))
-        assert _equal_legs_margin(reach, left, right, hips) == plain
-        beyond += plain < 0
-    assert 0 < beyond < 10  # some within reach, some beyond
+    for skeleton in (lucy.skeleton, symmetric):
+        hips = _hip_positions(skeleton)
+        reaches = REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right
+        for step, spacing in [(step, spacing) for step in (0.2, 0.35, 0.5, 0.65, 0.8) for spacing in (0.0, 0.1)]:
+            walk = retarget(database, skeleton, Hypotheses(step=step, spacing=spacing), check_reach=False)
+            phases = np.linspace(0.0, 1.0, 400, endpoint=False)
+            left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -200))
+            plain = float(np.min(np.max(np.minimum(reaches[0] - _distances(left, hips),
+                                                   reaches[1] - _distances(right, -hips)), axis=1)))
+            assert _margin(*reaches, left, right, hips) == plain
+            assert _margin(*reaches[::-1], right, left, -hips) == plain  # the other leg the longer
+            beyond += plain < 0
+    assert 0 < beyond < 20  # some within reach, some beyond
+    left[7, 1] = np.nan
+    assert np.isnan(_margin(*reaches, left, right, hips))
+
+
+def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
+    from gaitexport.retarget import _ARC_BASIS, _arc_table
+
+    compared = 0
+    for walk in _walks(database, lucy):
+        for loop in (walk.loop_left, walk.loop_right):
+            points = _ARC_BASIS @ loop.segment_controls()
+            path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
+            length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+            phase, fraction = _arc_table(loop)
+            assert np.array_equal(fraction, length / length[-1]) and len(phase) == len(fraction) == 4001
+            compared += 1
+    assert compared >= 20
