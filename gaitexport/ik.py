@@ -1005,14 +1005,20 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
     wanted = [np.concatenate([np.asarray(left, float), np.asarray(right, float)], axis=1) for left, right in targets]
     count = len(wanted)
     frames = np.array([len(w) for w in wanted])
-    angles = [np.empty((n, N_DOF)) for n in frames]
-    error, iterations, damping = ([np.empty(n, dtype=kind) for n in frames] for kind in (float, int, float))
-    inertia = [np.empty((n, N_DOF, N_DOF)) for n in frames]
+    longest = int(frames.max(initial=0))
+    # every walk's frames side by side (rows of walks, columns of frames): each frame's bookkeeping one
+    # array operation over the walks; each walk's result its own copy of its frames
+    targets_all = np.zeros((count, longest, 6))
+    for b, w in enumerate(wanted):
+        targets_all[b, :len(w)] = w
+    angles, inertia = np.empty((count, longest, N_DOF)), np.empty((count, longest, N_DOF, N_DOF))
+    error, iterations, damping = (np.empty((count, longest), dtype=kind) for kind in (float, int, float))
     q = np.tile(np.clip(chain.rest, chain.inside_lower, chain.inside_upper), (count, 1))
     batch = _Batch(q, _poses(chain, q), np.empty((count, N_DOF, N_DOF)), np.zeros((count, 6)), np.zeros((count, 6)))
     failed: dict[int, SolveError] = {}
-    for frame in range(int(frames.max(initial=0))):
-        rows = np.array([b for b in range(count) if frame < frames[b] and b not in failed], dtype=int)
+    solving = np.ones(count, dtype=bool)  # not failed
+    for frame in range(longest):
+        rows = np.flatnonzero(solving & (frame < frames))
         if len(rows) == 0:
             break
         if frame % settings.inertia_every == 0:
@@ -1020,27 +1026,27 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
             scale = np.trace(updated, axis1=1, axis2=2) / N_DOF
             batch.weight_inverse[rows] = np.linalg.inv(
                 (1.0 - settings.weight_energy) * np.eye(N_DOF) + (settings.weight_energy / scale)[:, None, None] * updated)
-        for k, b in enumerate(rows):
-            inertia[b][frame] = updated[k] if frame % settings.inertia_every == 0 else inertia[b][frame - 1]
+            inertia[rows, frame] = updated
+        else:
+            inertia[rows, frame] = inertia[rows, frame - 1]
         cap = settings.max_iterations_first if frame == 0 else settings.max_iterations
-        target = np.stack([wanted[b][frame] for b in rows])
-        found = _solve_frame_rows(chain, batch, rows, target, settings, cap)
+        found = _solve_frame_rows(chain, batch, rows, targets_all[rows, frame], settings, cap)
         if frame == 0:
             batch.bend[rows], batch.expected_bend[rows] = 0.0, 0.0
-        for k, b in enumerate(rows):
-            error[b][frame], iterations[b][frame], damping[b][frame] = found[0][k], found[1][k], found[2][k]
-            if error[b][frame] >= settings.tolerance:
-                state = _retry(chain, batch.state(b), wanted[b][frame], settings, error[b], iterations[b],
-                               damping[b], frame)
-                batch.set_state(chain, b, state)
-                if error[b][frame] >= settings.tolerance:
-                    try:
-                        _check_reach(chain, state.pose, wanted[b][frame].reshape(2, 3), frame, settings)
-                    except SolveError as unreachable:
-                        failed[b] = unreachable
-            angles[b][frame] = batch.q[b]
-    return [failed[b] if b in failed else _result_or_error(chain, angles[b], error[b], iterations[b], damping[b],
-                                                           inertia[b], settings) for b in range(count)]
+        error[rows, frame], iterations[rows, frame], damping[rows, frame] = found
+        for b in rows[found[0] >= settings.tolerance]:
+            state = _retry(chain, batch.state(b), targets_all[b, frame], settings, error[b], iterations[b],
+                           damping[b], frame)
+            batch.set_state(chain, b, state)
+            if error[b, frame] >= settings.tolerance:
+                try:
+                    _check_reach(chain, state.pose, targets_all[b, frame].reshape(2, 3), frame, settings)
+                except SolveError as unreachable:
+                    failed[b], solving[b] = unreachable, False
+        angles[rows, frame] = batch.q[rows]
+    return [failed[b] if b in failed else _result_or_error(
+        chain, *(part[b, :frames[b]].copy() for part in (angles, error, iterations, damping, inertia)), settings)
+        for b in range(count)]
 
 
 def _result_or_error(*arrays_and_settings) -> IKResult | SolveError:
