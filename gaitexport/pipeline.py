@@ -150,7 +150,8 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
     made: list[Motion | GaitExportError] = []
     for plan in planned:
         ik = next(solved) if isinstance(plan, _Planned) else plan
-        made.append(ik if isinstance(ik, GaitExportError) else _attempt(_placed, database, target, settings, plan, ik, feet))
+        made.append(ik if isinstance(ik, GaitExportError)
+                    else _attempt(_placed, database, target, settings, plan, ik, feet))
     return made
 
 

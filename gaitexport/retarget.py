@@ -48,8 +48,8 @@ from .units import CM, GRAVITY
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
     from .walks import Database, Walk, WalkPool
 
-__all__ = ["Hypotheses", "Retargeted", "ChosenWalks", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
-           "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
+__all__ = ["Hypotheses", "Retargeted", "ChosenWalks", "Timing", "retarget", "timing_of", "default_duration",
+           "stance_height_of", "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
@@ -139,10 +139,10 @@ class Retargeted:
     hypotheses : Hypotheses
         As applied (stance height and speed resolved).
     chosen : ChosenWalks
-        Per axis (a mapping, each axis's record made on first use), the nearest walk (``walk``, ``subject``, ``side``, ``stance_class``,
-        ``distance_m``, ``value_m``), the ``blend`` (walk, weight), the ``donors`` (walk,
-        subject, stance class, weight; heaviest first, weights summing to 1) and
-        ``effective_donors`` (1 / sum of squared weights).
+        Per axis (a mapping, each axis's record made on first use), the nearest walk (``walk``,
+        ``subject``, ``side``, ``stance_class``, ``distance_m``, ``value_m``), the ``blend`` (walk,
+        weight), the ``donors`` (walk, subject, stance class, weight; heaviest first, weights
+        summing to 1) and ``effective_donors`` (1 / sum of squared weights).
     corrections : dict
         ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
     skeleton : Skeleton
@@ -216,7 +216,8 @@ class Retargeted:
         phase_grid, distance = self.derived["arc"]
         if self.placement == "segments":
             bounds = self.loop_left.bounds
-            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)  # a third of np.clip's cost
+            # np.clip's values at a third of its cost
+            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)
             if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
                 self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
             profile_ends, arc_ends = self.derived["segment_ends"]
