@@ -32,6 +32,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -47,8 +48,8 @@ from .units import CM, GRAVITY
 if TYPE_CHECKING:  # annotations only: the command line imports DEFAULT_BLEND without the database's weight
     from .walks import Database, Walk, WalkPool
 
-__all__ = ["Hypotheses", "Retargeted", "Timing", "retarget", "timing_of", "default_duration", "stance_height_of",
-           "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
+__all__ = ["Hypotheses", "Retargeted", "ChosenWalks", "Timing", "retarget", "timing_of", "default_duration",
+           "stance_height_of", "REACH_FRACTION", "DEFAULT_BLEND", "BANDWIDTHS"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
@@ -137,11 +138,11 @@ class Retargeted:
         Walking speed, m/s.
     hypotheses : Hypotheses
         As applied (stance height and speed resolved).
-    chosen : dict
-        Per axis, the nearest walk (``walk``, ``subject``, ``side``, ``stance_class``,
-        ``distance_m``, ``value_m``), the ``blend`` (walk, weight), the ``donors`` (walk,
-        subject, stance class, weight; heaviest first, weights summing to 1) and
-        ``effective_donors`` (1 / sum of squared weights).
+    chosen : ChosenWalks
+        Per axis (a mapping, each axis's record made on first use), the nearest walk (``walk``,
+        ``subject``, ``side``, ``stance_class``, ``distance_m``, ``value_m``), the ``blend`` (walk,
+        weight), the ``donors`` (walk, subject, stance class, weight; heaviest first, weights
+        summing to 1) and ``effective_donors`` (1 / sum of squared weights).
     corrections : dict
         ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
     skeleton : Skeleton
@@ -165,7 +166,7 @@ class Retargeted:
     duration: float
     speed: float
     hypotheses: Hypotheses
-    chosen: dict[str, dict[str, Any]]
+    chosen: ChosenWalks
     corrections: dict[str, float]
     skeleton: Skeleton
     double_support: list[tuple[float, float]]
@@ -215,7 +216,8 @@ class Retargeted:
         phase_grid, distance = self.derived["arc"]
         if self.placement == "segments":
             bounds = self.loop_left.bounds
-            segment = np.clip(np.searchsorted(bounds, within, side="right") - 1, 0, 3)
+            # np.clip's values at a third of its cost
+            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)
             if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
                 self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
             profile_ends, arc_ends = self.derived["segment_ends"]
@@ -252,7 +254,10 @@ def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
     path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
     bounds = loop.bounds
     phase = np.concatenate([(bounds[:-1, None] + np.diff(bounds)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
-    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    chord = np.diff(path, axis=0)
+    # |chord| as np.linalg.norm(chord, axis=1) sums the squares (x, then y, then z), at a third of its cost
+    length = np.concatenate([[0.0], np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1]
+                                                      + chord[:, 2] * chord[:, 2]))])
     return phase, length / length[-1]
 
 
@@ -383,20 +388,48 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
         profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
     left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
-    margin_left = REACH_FRACTION * skeleton.leg_left - _distances(left, hips)
-    margin_right = REACH_FRACTION * skeleton.leg_right - _distances(right, -hips)
-    return float(np.min(np.max(np.minimum(margin_left, margin_right), axis=1)))
+    return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
+
+
+def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.ndarray, hips: np.ndarray) -> float:
+    """``min_i max_j min(reach_left - |left_i - hip_j|, reach_right - |right_i + hip_j|)``, metres: the
+    reach margin of (n, 3) left and right ankles (reaches in metres) over (m, 3) left hip positions.
+
+    The square roots of the instants that cannot hold the minimum are not taken: ``reach - sqrt(d^2)``
+    falls as ``d^2`` rises (rounding keeps the order), so that an instant's margin lies between the
+    shorter and the longer reach less the root of ``min_j max(d_left^2, d_right^2)``; only the
+    instants whose lower bound is under every instant's upper bound (those within the legs'
+    difference of the minimum) are computed whole. The same bits as all of them."""
+    squared_left, squared_right = _squared_distances(left, hips), _squared_distances(right, -hips)
+    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=1))
+    lowest = min(reach_left, reach_right) - nearest
+    rows = np.flatnonzero(lowest <= (max(reach_left, reach_right) - nearest).min())  # none only when one is NaN
+    if not len(rows):
+        return math.nan
+    margins = np.minimum(reach_left - _root(squared_left[rows]), reach_right - _root(squared_right[rows]))
+    return float(np.min(np.max(margins, axis=1)))
+
+
+def _root(squared: np.ndarray) -> np.ndarray:
+    """Square roots of squared distances, a rounding error below 0 taken as 0."""
+    return np.sqrt(np.maximum(squared, 0.0))
+
+
+def _squared_distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """(n, m) squared distances, metres squared, between (n, 3) points and (m, 3) centres, by one
+    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`)."""
+    left = np.empty((len(points), 5))
+    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
+    right = np.empty((len(centres), 5))
+    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
+    return left @ right.T
 
 
 def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
     ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
     times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    left = np.empty((len(points), 5))
-    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
-    right = np.empty((len(centres), 5))
-    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
-    return np.sqrt(np.maximum(left @ right.T, 0.0))
+    return _root(_squared_distances(points, centres))
 
 
 REACH_SEARCH_RESOLUTION = 1e-4
@@ -492,12 +525,23 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     -------
     Timing
         ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
-        Froude number of the resulting speed.
+        Froude number of the resulting speed. (The timed pool keeps the last one: a sweep asks the
+        same of every hypothesis.)
     """
     timed = walks.timed
     if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
+    key = ("duration", leg, stance_height, blend)
+    last = timed.last  # one read of the (key, value) pair, as in _stride_per_step
+    if last[0] != key:
+        last = timed.last = (key, _similar_duration(timed, leg, stance_height, blend))
+    similar = last[1]
+    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+
+
+def _similar_duration(timed: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` from the pool of the walks with measured timing (not empty)."""
     indices, weights = _axis_choice(timed, "z", stance_height, leg, blend)
     tau = float(weights @ (timed.duration[indices] * np.sqrt(GRAVITY / timed.leg_length[indices])))
     donors = donors_of(timed, indices, weights)
@@ -647,16 +691,57 @@ def _chosen_record(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, wa
     return {**chosen, **donors_of(walks, indices, weights)}
 
 
+class ChosenWalks(Mapping):
+    """Per axis (x, y, z, :data:`PARAMETERS`), the record of the walks chosen for it
+    (:func:`_chosen_record`: the nearest walk, its distance, the blend and the donors), each made on
+    first use: a sweep's row needs only the nearest walks' ids (:meth:`nearest`), the assets' record
+    every field.
+
+    Parameters
+    ----------
+    walks : WalkPool
+        The pool the walks were chosen from.
+    choices : dict of str to ((k,) int array, (k,) float array)
+        Per axis, the positions in ``walks`` of its walks, nearest first, and their weights.
+    hypotheses : Hypotheses
+        Resolved (the stance height given), metres.
+    leg : float
+        The target's femur + tibia, metres.
+    blend : int
+        Walks blended per axis.
+    """
+
+    def __init__(self, walks: WalkPool, choices: dict[str, tuple[np.ndarray, np.ndarray]], hypotheses: Hypotheses,
+                 leg: float, blend: int) -> None:
+        self.choices, self._walks, self._hypotheses, self._leg, self._blend = choices, walks, hypotheses, leg, blend
+        self._records: dict[str, dict[str, Any]] = {}
+
+    def __getitem__(self, axis: str) -> dict[str, Any]:
+        if axis not in self._records:
+            indices, weights = self.choices[axis]
+            parameter = PARAMETERS[axis]
+            self._records[axis] = _chosen_record(self._walks, indices, weights, getattr(self._hypotheses, parameter),
+                                                 self._leg, parameter, self._blend)
+        return self._records[axis]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.choices)
+
+    def __len__(self) -> int:
+        return len(self.choices)
+
+    def nearest(self, axis: str) -> str:
+        """The id of an axis's nearest walk (``self[axis]["walk"]``), without making its record."""
+        return self._walks.labels(self.choices[axis][0][:1])[0][0]
+
+
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
            placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length
-    chosen_index, chosen = {}, {}
-    for axis, parameter in PARAMETERS.items():
-        wanted = getattr(hypotheses, parameter)
-        indices, weights = _axis_choice(walks, axis, wanted, leg, blend, bandwidths[axis])
-        chosen_index[axis] = (indices, weights)
-        chosen[axis] = _chosen_record(walks, indices, weights, wanted, leg, parameter, blend)
+    chosen_index = {axis: _axis_choice(walks, axis, getattr(hypotheses, parameter), leg, blend, bandwidths[axis])
+                    for axis, parameter in PARAMETERS.items()}
+    chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
     x_walk = walks[chosen_index["x"][0][0]]
     loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
                                    hypotheses.stance_height)

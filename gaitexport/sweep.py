@@ -43,9 +43,11 @@ __all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_
 
 MAX_RANGE_VALUES = 1_000_000
 """The most values one range of a sweep may hold."""
-CHUNK = 64
+CHUNK = 128
 """Hypotheses per chunk of work: enough to make the executor's cost per chunk negligible, and the
-inverse kinematics of a chunk's hypotheses, solved together, 5 times cheaper than one by one."""
+inverse kinematics of a chunk's hypotheses, solved together, 5 times cheaper than one by one (on
+the Lucy grid, 2.08 ms of CPU per hypothesis in chunks of 128 against 2.20 in chunks of 64 and 2.04
+in chunks of 256, which leave a small grid fewer chunks to share among the cores)."""
 PLOT_BINS = 60
 """The heat maps' largest number of cells per axis: a larger grid is binned (the mean of each cell)."""
 ENVELOPE_OF = 10
@@ -156,7 +158,7 @@ def scores_of(walk: Motion) -> dict[str, Any]:
     energy = 0.5 * np.einsum("fi,fij,fj->f", rates, walk.ik.inertia, rates)
     distance = result.speed * (time[-1] - time[0])
     weakest = int(np.argmin(limit_margins))
-    row = {"chosen_" + axis: chosen["walk"] for axis, chosen in result.chosen.items()}
+    row = {"chosen_" + axis: result.chosen.nearest(axis) for axis in result.chosen}
     row.update(ik_max_error_mm=walk.ik.max_error / MM, reach_margin_cm=m_to_cm(result.reach_margin),
                limit_margin_deg=float(limit_margins[weakest]), speed_m_s=result.speed,
                froude=froude_number(result.speed, walk.target.skeleton.leg_length), duration_s=result.duration,
@@ -203,7 +205,8 @@ def _run_chunk(start: int, stop: int) -> _Chunk:
     writer = csv.writer(buffer, lineterminator="\n")
     feasible, scores = [], []
     hypotheses = [context.grid.hypotheses(index) for index in range(start, stop)]
-    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings)):
+    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings,
+                                                                           feet=False)):
         text, ok, values = _row(hypothesis, made)
         writer.writerow(text)
         feasible.append(ok)
