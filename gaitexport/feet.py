@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing",
            "SWING_BLEND", "Foot", "feet_of", "plan_feet", "toe_angles", "donor_pitch", "BALL_FRACTION",
            "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "SWING_CLEARANCE", "ankle_rotation",
-           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION"]
+           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION", "toe_clearance"]
 
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
@@ -475,6 +475,15 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     is not quite its first: up to a degree) spread linearly over the cycle, so that the pitch is
     periodic and a loop's last frame equals its first whichever side of phase 1 it rounds to. None
     when no donor has one."""
+    indices, weights = walk.chosen.choices["x"]
+    key = (indices.tobytes(), weights.tobytes(), walk.loop_left.bounds.tobytes())
+    pitch = database.pool.remembered("donor_pitch", key, lambda: _donor_pitch(database, walk))
+    return None if pitch is None else pitch.copy()
+
+
+def _donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
+    """:func:`donor_pitch`, computed (the same for every hypothesis of one step: the x donors and the
+    loop's phases)."""
     from .poulaine import PHASE_SAMPLES
 
     chosen = walk.chosen["x"]
@@ -535,16 +544,36 @@ def toe_angles(walk: Motion) -> np.ndarray:
     the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
     foot is clear of it)."""
     columns = []
-    cos, sin = _TOE_COS, _TOE_SIN
-    for column, side in enumerate(("right", "left")):
-        foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, column])
-        ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
-                - _swing_margin(walk.retargeted, walk.time, side))
-        length = walk.feet[side].toes[0]
-        tip = ball[:, None] + length * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
+    for side in ("right", "left"):
+        tip = _toe_tip_heights(walk, side, _TOE_COS, _TOE_SIN, _swing_margin(walk.retargeted, walk.time, side))
         clear = tip >= -GROUND_ROUNDING
         columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
     return np.stack(columns, axis=1)
+
+
+def _toe_tip_heights(walk: Motion, side: str, cos: np.ndarray, sin: np.ndarray, lowered: np.ndarray | float = 0.0
+                     ) -> np.ndarray:
+    """(n_frames, k) world heights of a side's toe tip, metres, less ``lowered`` ((n_frames,) or a
+    float, metres), for the toe angles whose cosines and sines are (k,) or (n_frames, 1) (the walk's
+    root and ankle angles placed)."""
+    foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, ("right", "left").index(side)])
+    ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
+            - lowered)
+    return ball[:, None] + walk.feet[side].toes[0] * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
+
+
+def toe_clearance(walk: Motion) -> float | None:
+    """The toe tips' lowest height in mid-swing (:data:`MID_SWING`), over both feet, metres: the
+    walk's own, its root, ankle and toe angles placed (what :func:`feet_metrics` measures on its
+    animation); None when no frame is in mid-swing."""
+    lowest = []
+    for column, side in enumerate(("right", "left")):
+        swing = _swing_fraction(walk.retargeted, walk.time, side)
+        mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
+        if mid.any():
+            toe = walk.toe_angles[:, column:column + 1]
+            lowest.append(float(_toe_tip_heights(walk, side, np.cos(toe), np.sin(toe))[mid, 0].min()))
+    return min(lowest) if lowest else None
 
 
 def plan_feet(walk: Motion) -> np.ndarray:

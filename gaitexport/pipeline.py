@@ -131,14 +131,10 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
 
 
 def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
-                  settings: RunSettings | None = None, feet: bool = True) -> list[Motion | GaitExportError]:
+                  settings: RunSettings | None = None) -> list[Motion | GaitExportError]:
     """:func:`generate` of several hypotheses for one target, their inverse kinematics solved together
     (:func:`gaitexport.ik.solve_many`: the same angles): per hypothesis, its walk or the error
-    :func:`generate` would raise for it.
-
-    ``feet=False`` leaves out what follows the joint angles (the root, the feet, their pitch, the ankle and
-    toe angles: ``root`` stays zeros, the others empty), which no error depends on: what a sweep's
-    scores need (:func:`gaitexport.sweep.scores_of`), at half the cost."""
+    :func:`generate` would raise for it."""
     settings = settings or RunSettings()
     try:
         settings.check()
@@ -151,7 +147,7 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
     for plan in planned:
         ik = next(solved) if isinstance(plan, _Planned) else plan
         made.append(ik if isinstance(ik, GaitExportError)
-                    else _attempt(_placed, database, target, settings, plan, ik, feet))
+                    else _attempt(_placed, database, target, settings, plan, ik))
     return made
 
 
@@ -184,10 +180,8 @@ def _planned(database: Database, target: Target, hypotheses: Hypotheses, setting
     return _Planned(result, time, warm, left, right)
 
 
-def _placed(database: Database, target: Target, settings: RunSettings, planned: _Planned, ik: IKResult,
-            feet: bool = True) -> Motion:
-    """The walk of a planned one and its inverse kinematics: the root placed, then the feet, unless
-    ``feet`` is False (raises SolveError)."""
+def _placed(database: Database, target: Target, settings: RunSettings, planned: _Planned, ik: IKResult) -> Motion:
+    """The walk of a planned one and its inverse kinematics: the root placed, then the feet (raises SolveError)."""
     result, time, warm = planned.result, planned.time, planned.warm
     ik = replace(ik, **{name: getattr(ik, name)[warm:] for name in _PER_FRAME}) if warm else ik
     if not np.isfinite(ik.angles).all():
@@ -197,8 +191,6 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
     # At a stated resolution: the solver's last bits follow the processor's kernels, the assets must not.
     angles = quantised(_closed(ik.angles, time) if settings.loop else ik.angles, ANGLE_DECIMALS)
     walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
-    if not feet:
-        return walk
     walk.feet, walk.foot_pitch = feet_of(target, walk.ankle_height), donor_pitch(database, result)
     walk.root = root_trajectory(walk)
     walk.ankle_angles = quantised(plan_feet(walk), ANGLE_DECIMALS)

@@ -493,14 +493,13 @@ class Timing:
 def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
     """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
     kernel), and those walks (the pool keeps the last one: a validation asks twice per walk)."""
-    key = ("stride", step, leg, blend)
-    last = walks.last  # one read of the (key, value) pair: threads sharing a pool never mix two
-    if last[0] != key:
+    def make() -> tuple[float, list[dict[str, Any]]]:
         timed = walks.timed
         indices, weights = _axis_choice(timed, "x", step, leg, blend)
         ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
-        last = walks.last = (key, (ratio, donors_of(timed, indices, weights)["donors"]))
-    ratio, donors = last[1]
+        return ratio, donors_of(timed, indices, weights)["donors"]
+
+    ratio, donors = walks.remembered("stride", (step, leg, blend), make)
     return ratio, [dict(donor) for donor in donors]
 
 
@@ -532,11 +531,8 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
-    key = ("duration", leg, stance_height, blend)
-    last = timed.last  # one read of the (key, value) pair, as in _stride_per_step
-    if last[0] != key:
-        last = timed.last = (key, _similar_duration(timed, leg, stance_height, blend))
-    similar = last[1]
+    similar = timed.remembered("duration", (leg, stance_height, blend),
+                               lambda: _similar_duration(timed, leg, stance_height, blend))
     return replace(similar, donors=[dict(donor) for donor in similar.donors])
 
 

@@ -31,6 +31,7 @@ from .database import load_database
 from .descriptor import Target
 from .errors import GaitExportError, HypothesisError, InputError
 from .executors import ProcessExecutor, current_state, worker_state
+from .feet import toe_clearance
 from .motion import Motion
 from .pipeline import RunSettings, generate_many
 from .retarget import Hypotheses, froude_number
@@ -56,8 +57,8 @@ ENVELOPE_SAMPLES = 101
 
 SCORES = ("ik_max_error_mm", "reach_margin_cm", "limit_margin_deg", "speed_m_s", "froude", "duration_s",
           "internal_work_j_per_kg_m", "toe_clearance_cm")
-"""The numeric scores of a row, in table order. ``toe_clearance_cm`` is the place of issue 5's
-toe clearance: empty (NaN) until the toe's trajectory exists."""
+"""The numeric scores of a row, in table order. ``toe_clearance_cm``: the toe tips' lowest height in
+mid-swing (:func:`gaitexport.feet.toe_clearance`), the walk's feet placed as the main command places them."""
 COLUMNS = ("step_cm", "spacing_cm", "feasible", "reason", "chosen_x", "chosen_y", "chosen_z", *SCORES,
            "limit_margin_dof", *(f"limit_margin_{name}_deg" for name in DOF_NAMES),
            *(f"range_{name}_deg" for name in DOF_NAMES))
@@ -158,12 +159,13 @@ def scores_of(walk: Motion) -> dict[str, Any]:
     energy = 0.5 * np.einsum("fi,fij,fj->f", rates, walk.ik.inertia, rates)
     distance = result.speed * (time[-1] - time[0])
     weakest = int(np.argmin(limit_margins))
+    clearance = toe_clearance(walk)
     row = {"chosen_" + axis: result.chosen.nearest(axis) for axis in result.chosen}
     row.update(ik_max_error_mm=walk.ik.max_error / MM, reach_margin_cm=m_to_cm(result.reach_margin),
                limit_margin_deg=float(limit_margins[weakest]), speed_m_s=result.speed,
                froude=froude_number(result.speed, walk.target.skeleton.leg_length), duration_s=result.duration,
                internal_work_j_per_kg_m=float(np.clip(np.diff(energy), 0.0, None).sum() / distance),
-               toe_clearance_cm=math.nan, limit_margin_dof=DOF_NAMES[weakest])
+               toe_clearance_cm=math.nan if clearance is None else m_to_cm(clearance), limit_margin_dof=DOF_NAMES[weakest])
     row.update({f"limit_margin_{name}_deg": float(v) for name, v in zip(DOF_NAMES, limit_margins)})
     row.update({f"range_{name}_deg": float(v) for name, v in zip(DOF_NAMES, np.degrees(np.ptp(angles, axis=0)))})
     return row
@@ -182,7 +184,6 @@ def _row(hypotheses: Hypotheses, made: Motion | GaitExportError) -> tuple[list[s
     values = {"step_cm": m_to_cm(hypotheses.step), "spacing_cm": m_to_cm(hypotheses.spacing), "feasible": feasible,
               "reason": reason, **scores}
     text = [_number(v) if isinstance(v, float) else str(v) for v in (values.get(c, math.nan) for c in COLUMNS)]
-    text[COLUMNS.index("toe_clearance_cm")] = ""
     for name in ("chosen_x", "chosen_y", "chosen_z", "limit_margin_dof"):
         text[COLUMNS.index(name)] = str(values.get(name, ""))
     return text, feasible, [float(values.get(name, math.nan)) for name in SCORES]
@@ -205,8 +206,7 @@ def _run_chunk(start: int, stop: int) -> _Chunk:
     writer = csv.writer(buffer, lineterminator="\n")
     feasible, scores = [], []
     hypotheses = [context.grid.hypotheses(index) for index in range(start, stop)]
-    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings,
-                                                                           feet=False)):
+    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings)):
         text, ok, values = _row(hypothesis, made)
         writer.writerow(text)
         feasible.append(ok)

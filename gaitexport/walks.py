@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -219,8 +219,16 @@ class WalkPool:
             setattr(self, name, rows[name])
         self._shared = self._shared_of(walks, rows["measured"]) if shared is None else shared
         self._subjects: dict[str, np.ndarray] | None = None
-        self.last: tuple[Any, Any] = (None, None)
-        """The last result a retarget step derived from this pool, with its key (one entry: bounded)."""
+        self._remembered: dict[str, tuple[Any, Any]] = {}
+
+    def remembered(self, name: str, key: Any, make: Callable[[], Any]) -> Any:
+        """What ``make()`` gives, kept per ``name`` with its ``key`` (one entry per name: bounded), so
+        that a step asked the same again finds it: a validation asks twice per walk, a sweep's
+        hypotheses of one step ask alike."""
+        last = self._remembered.get(name)  # one read of the (key, value) pair: threads never mix two
+        if last is None or last[0] != key:
+            last = self._remembered[name] = (key, make())
+        return last[1]
 
     @staticmethod
     def _rows_of(walks: WalkList) -> dict[str, Any]:

@@ -175,26 +175,6 @@ def test_hypotheses_made_together_equal_those_made_one_by_one(database, lucy):
                 assert np.abs(getattr(made, name) - getattr(alone, name)).max() <= 1e-12, name
 
 
-def test_a_sweeps_walks_without_their_feet_score_as_the_whole_walks(database, lucy):
-    from gaitexport.pipeline import RunSettings, generate_many
-    from gaitexport.sweep import scores_of
-
-    hypotheses = [Hypotheses(step=step, spacing=spacing) for step, spacing in HYPOTHESES]
-    for settings in (RunSettings(), RunSettings(loop=True)):
-        whole = generate_many(database, lucy, hypotheses, settings)
-        bare = generate_many(database, lucy, hypotheses, settings, feet=False)
-        scored = 0
-        for made, without in zip(whole, bare):
-            if isinstance(made, GaitExportError):
-                assert type(without) is type(made) and str(without) == str(made)
-                continue
-            assert without.ankle_angles is None and without.toe_angles is None and not np.any(without.root)
-            assert np.array_equal(made.angles, without.angles)
-            assert scores_of(without) == scores_of(made)
-            scored += 1
-        assert scored >= 10
-
-
 def test_the_chosen_walks_records_made_on_use_equal_those_made_at_once(database, lucy):
     from gaitexport.retarget import PARAMETERS, _chosen_record
 

@@ -198,13 +198,14 @@ def test_the_feet_follow_the_donors_pitch(database):
     assert -25.0 <= angles[stance].min() and angles[stance].max() <= 20.0
 
 
-def test_without_foot_data_the_ground_still_decides(database):
+def test_without_foot_data_the_ground_still_decides(database, tmp_path):
     """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
-    import copy
+    from gaitexport.database import load_database, whole_document, write_database
 
-    bare = copy.deepcopy(database)
-    for walk in bare.walks:
-        walk.record.pop("foot", None)
+    document = whole_document(database)
+    for record in document["walks"]:
+        record.pop("foot", None)
+    bare = load_database(write_database(document, tmp_path / "bare.json"))
     walk = _walk(bare, "man1.json")
     assert walk.foot_pitch is None
     for side in ("left", "right"):

@@ -57,7 +57,7 @@ def test_rows_in_grid_order_scored_with_units(tmp_path, small_chunks):
         froude = froude_number(float(row["speed_m_s"]), LUCY.skeleton.leg_length)
         assert float(row["froude"]) == pytest.approx(froude, rel=1e-5)
         assert 0.01 < float(row["internal_work_j_per_kg_m"]) < 5.0  # J/(kg m): a fraction of walking's ~2
-        assert row["toe_clearance_cm"] == ""
+        assert 1.0 <= float(row["toe_clearance_cm"]) <= 6.0  # cm: at least the feet's designed 1.06 in mid-swing
     assert summary.best[0] in range(6) and len(summary.best) == 6
 
 
@@ -131,3 +131,18 @@ def test_parquet_beside_the_csv_when_pyarrow_is_installed(tmp_path):
     path = sweep.write_parquet(tmp_path / "s.csv", tmp_path / "s.parquet")
     table = parquet.read_table(path)
     assert table.num_rows == 8 and table.column_names == list(COLUMNS)
+
+
+def test_the_toe_clearance_is_the_animations(tmp_path):
+    """A row's toe clearance is what the main command measures on the walk's glTF animation (the toe
+    joints' positions as written, float32: gaitexport.pipeline.feet_of_animation), within 0.001 cm."""
+    from gaitexport.pipeline import RunSettings, run
+
+    _sweep(tmp_path / "s.csv")
+    rows = [row for row in _rows(tmp_path / "s.csv") if row["feasible"] == "True"]
+    assert len(rows) == 6
+    for row in rows:
+        hypotheses = GRID.hypotheses(GRID.keys()[(row["step_cm"], row["spacing_cm"])])
+        feet = run(DATABASE, LUCY, hypotheses, RunSettings()).feet
+        animated = min(feet[side]["toe_clearance_cm"] for side in ("left", "right"))
+        assert float(row["toe_clearance_cm"]) == pytest.approx(animated, abs=1e-3)
