@@ -12,6 +12,9 @@ Prints, one per line::
     import_floor_s: N            a process importing only the third-party modules that command loads
     db_build_s: serial N, processes N   the default database rebuilt from ../shared/data (whole
                                  process, median of 3), in one process / on 2 local processes
+    sweep_1e6_rss_mb, sweep_1e6_table_rows, sweep_1e6_rows_per_s
+                                 a 1,002,001-point grid's memory at 1e4 and 1e5 rows, then Ctrl-C
+                                 (benchmarks/sweep_memory.py)
 
 then the figures behind them. Targets (issue 17): >= 500 hypotheses/s on 2 cores; <= 1.5; <= 5 s;
 <= 0.6 s. A run that exceeds ``TIMEOUT_S`` prints ``inf``. Figures, never a pass or fail.
@@ -33,10 +36,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import sweep_memory  # noqa: E402  (benchmarks/, beside this file)
+
 from gaitexport.database import write_database  # noqa: E402
 from gaitexport.resources import DEFAULT_DATABASE  # noqa: E402
 
 COPIES = 100
+MEMORY_ROWS = (10_000, 100_000)
+"""The rows of the 1e6-point grid at which benchmarks/sweep_memory.py samples the sweep's memory."""
 TIMEOUT_S = 600
 LUCY = str(ROOT / "fixtures" / "lucy.glb")
 GRID = ["--step", "20:50:0.5", "--spacing", "0:10:0.5"]
@@ -118,6 +125,7 @@ def main() -> None:
           f"{db100_main_s:.2f} s as .npz, {db100_json_main_s:.2f} s (ratio {db100_json_main_s / lucy_s:.2f}) as .json; "
           f"the import floor: {len(modules)} modules of "
           f"{', '.join(sorted({m.split('.')[0] for m in modules}))}")
+    sweep_memory.main(*MEMORY_ROWS)
 
 
 if __name__ == "__main__":

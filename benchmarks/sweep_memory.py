@@ -8,6 +8,8 @@ Prints, one per line::
                                  workers, summed from /proc), at two row counts of the 1e6-point grid;
                                  C is the growth between them projected to 1e5 rows
     sweep_1e6_table_rows: N      whole rows in the interrupted table (all of them valid)
+    sweep_1e6_rows_per_s: N      rows made per second between the two samples (the sweep's rate once
+                                 started, without its start-up and its figure)
 
 Memory is flat when C is a small fraction of A: the main process keeps a bounded aggregate (the
 plot's bins, the best hypotheses) and a window of chunks in flight, whatever the grid. Figures,
@@ -68,11 +70,11 @@ def _rows(table: Path) -> int:
         return 0
 
 
-def _wait_for(process: subprocess.Popen, table: Path, rows: int, deadline: float) -> tuple[int, float]:
+def _wait_for(process: subprocess.Popen, table: Path, rows: int, deadline: float) -> tuple[int, float, float]:
     while process.poll() is None and time.monotonic() < deadline:
         count = _rows(table)
         if count >= rows:
-            return count, rss_mb(process.pid)
+            return count, rss_mb(process.pid), time.monotonic()
         time.sleep(0.2)
     raise SystemExit(f"the sweep stopped or timed out before {rows} rows")
 
@@ -86,8 +88,8 @@ def main(first: int, last: int) -> None:
                                    env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + TIMEOUT_S
         try:
-            rows_a, rss_a = _wait_for(process, table, first, deadline)
-            rows_b, rss_b = _wait_for(process, table, last, deadline)
+            rows_a, rss_a, time_a = _wait_for(process, table, first, deadline)
+            rows_b, rss_b, time_b = _wait_for(process, table, last, deadline)
         finally:
             process.send_signal(signal.SIGINT)
             _, err = process.communicate(timeout=120)
@@ -100,6 +102,8 @@ def main(first: int, last: int) -> None:
         print(f"sweep_1e6_rss_mb: {rss_a:.0f} at {rows_a} rows, {rss_b:.0f} at {rows_b} rows "
               f"({growth:+.1f} MB per 1e5 rows)")
         print(f"sweep_1e6_table_rows: {whole} (of {len(rows)}; exit {process.returncode})")
+        print(f"sweep_1e6_rows_per_s: {(rows_b - rows_a) / (time_b - time_a):.0f} (between the two samples: "
+              "the rate once started, without the start-up and the figure)")
         if err.strip():
             print("  stderr:", err.decode(errors="replace").strip().splitlines()[-1])
 
