@@ -84,8 +84,11 @@ def main(first: int, last: int) -> None:
         stem = Path(folder) / "million"
         table = stem.with_suffix(".csv")
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        # SIGINT restored in the child: a shell's background job (``&``) starts with it ignored, and then
+        # Python installs no KeyboardInterrupt handler, so the Ctrl-C below would go unheard.
         process = subprocess.Popen([sys.executable, "-m", "gaitexport", "sweep", LUCY, *GRID, "-o", str(stem), "-q"],
-                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                   preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         deadline = time.monotonic() + TIMEOUT_S
         try:
             rows_a, rss_a, time_a = _wait_for(process, table, first, deadline)
