@@ -95,12 +95,18 @@ def main(first: int, last: int) -> None:
             rows_b, rss_b, time_b = _wait_for(process, table, last, deadline)
         finally:
             process.send_signal(signal.SIGINT)
-            _, err = process.communicate(timeout=120)
+            try:
+                _, err = process.communicate(timeout=120)
+            except subprocess.TimeoutExpired:  # not stopped by Ctrl-C: stopped, its workers with it
+                for member in reversed(_tree(process.pid)):
+                    os.kill(member, signal.SIGKILL)
+                raise SystemExit("the sweep did not stop within 120 s of Ctrl-C") from None
         with open(table, newline="", encoding="utf-8") as handle:
             reader = csv.reader(handle)
             header = next(reader)
             rows = [row for row in reader]
         whole = sum(1 for row in rows if len(row) == len(header))
+        rows_b = max(rows_b, rows_a + 1)  # the first sample may already have passed the second count
         growth = (rss_b - rss_a) / (rows_b - rows_a) * 1e5
         print(f"sweep_1e6_rss_mb: {rss_a:.0f} at {rows_a} rows, {rss_b:.0f} at {rows_b} rows "
               f"({growth:+.1f} MB per 1e5 rows)")
@@ -113,4 +119,6 @@ def main(first: int, last: int) -> None:
 
 if __name__ == "__main__":
     counts = [int(value) for value in sys.argv[1:3]] or [5_000, 20_000]
+    if len(counts) != 2 or not 0 < counts[0] < counts[1]:
+        raise SystemExit("give two row counts, the first smaller")
     main(*counts)

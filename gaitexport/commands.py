@@ -485,10 +485,16 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     table = prefix.parent / f"{prefix.name}.csv"
     bar = _progress_bar(err, args.quiet)
     executor = _executor(args)
-    preload()  # the figure's matplotlib, imported while the workers run
+    preloaded: list = []
+
+    def progress(rows: int) -> None:
+        bar.update(rows)
+        if not preloaded:  # after the first chunk: the workers are forked, never during an import
+            preloaded.append(preload())
+
     try:
         summary = run_sweep(target, grid, table, database, settings, executor, args.resume,
-                            max(args.top, ENVELOPE_OF), progress=bar.update,
+                            max(args.top, ENVELOPE_OF), progress=progress,
                             started=lambda kept, todo: bar.reset(total=todo))
     except KeyboardInterrupt:
         bar.close()

@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 __all__ = ["Events", "events_of", "in_stance", "planted_targets", "planted_stride", "planted_timing",
            "SWING_BLEND", "Foot", "feet_of", "plan_feet", "toe_angles", "donor_pitch", "BALL_FRACTION",
            "root_heights", "ANKLE_RANGE_DEG", "feet_metrics", "MID_SWING", "SWING_CLEARANCE", "ankle_rotation",
-           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION", "toe_clearance"]
+           "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION", "toe_clearance", "release_grids"]
 
 SWING_BLEND = 0.15
 """Fraction of the cycle, after a toe off, over which the trailing ankle returns to its poulaine."""
@@ -328,6 +328,14 @@ def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray]:
     return walk.memo(f"sole_{side}", make) if len(walk.time) <= _CHUNK else make()
 
 
+def release_grids(walk: Motion) -> None:
+    """Drop what the feet's planning kept of a walk over the ankle-angle grid (:func:`_sole`: (n, 701)
+    arrays per side), once its root, ankle and toe angles are set: a sweep holds the 128 walks of a
+    chunk at once."""
+    for side in ("left", "right"):
+        walk.derived.pop(f"sole_{side}", None)
+
+
 def foot_angles(walk: Motion, side: str, ankle_z: np.ndarray, stance: np.ndarray,
                 early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
     """The ankle angles of one foot that honour the ground.
@@ -477,7 +485,7 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     when no donor has one."""
     indices, weights = walk.chosen.choices["x"]
     key = (indices.tobytes(), weights.tobytes(), walk.loop_left.bounds.tobytes())
-    pitch = database.pool.remembered("donor_pitch", key, lambda: _donor_pitch(database, walk))
+    pitch = walk.chosen.pool.remembered("donor_pitch", key, lambda: _donor_pitch(database, walk))
     return None if pitch is None else pitch.copy()
 
 

@@ -983,7 +983,7 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
                settings: IKSettings | None = None) -> list[IKResult | SolveError]:
     """:func:`solve` for several walks of one skeleton at once, frame by frame (each warm-started
     from its own previous frame, as :func:`solve` does), the iterations of all the walks done as
-    array operations: the same angles within rounding (1e-12 rad).
+    array operations: the same angles, bit for bit (tests/test_fast_paths.py).
 
     Parameters
     ----------

@@ -21,7 +21,16 @@ import numpy as np
 from .archive import build_record, record_hypotheses
 from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
-from .feet import donor_pitch, feet_metrics, feet_of, plan_feet, planted_targets, planted_timing, toe_angles
+from .feet import (
+    donor_pitch,
+    feet_metrics,
+    feet_of,
+    plan_feet,
+    planted_targets,
+    planted_timing,
+    release_grids,
+    toe_angles,
+)
 from .ik import IKResult, IKSettings, solve, solve_many
 from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
 from .retarget import DEFAULT_BLEND, Hypotheses, retarget
@@ -195,6 +204,7 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
     walk.root = root_trajectory(walk)
     walk.ankle_angles = quantised(plan_feet(walk), ANGLE_DECIMALS)
     walk.toe_angles = quantised(toe_angles(walk), ANGLE_DECIMALS)
+    release_grids(walk)
     if settings.loop:
         walk.travel = in_place(walk)
     return walk

@@ -372,7 +372,9 @@ def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int)
     """(samples,) an ASP's fractions of the path covered at the fractions ``k / samples`` of the
     cycle: the same for every walk of a database (computed once)."""
     profile = AverageSpeedProfile(basis, np.array(coefficients), np.empty(0))
-    return profile.distance(np.arange(samples) / samples)
+    distance = profile.distance(np.arange(samples) / samples)
+    distance.flags.writeable = False  # shared by every later call (lru_cache)
+    return distance
 
 
 def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
@@ -725,6 +727,11 @@ class ChosenWalks(Mapping):
 
     def __len__(self) -> int:
         return len(self.choices)
+
+    @property
+    def pool(self) -> WalkPool:
+        """The pool the walks were chosen from (the positions of :attr:`choices` are its rows)."""
+        return self._walks
 
     def nearest(self, axis: str) -> str:
         """The id of an axis's nearest walk (``self[axis]["walk"]``), without making its record."""

@@ -2,9 +2,9 @@
 
 USD's reader (the C++ ``Sdf`` layer parsers) is the one that needs it: a damaged binary layer can
 make it allocate from a corrupt count (4.5 GB seen) or crash the interpreter, and neither may reach
-the command line. The child runs isolated (``python -I``: no user site, no environment variables,
-no current folder on the path), its address space limited before the reader is imported; what it
-prints to its standard output is the answer.
+the command line. The child runs isolated (``python -I``: no user site, no ``PYTHON*`` variables,
+no current folder on the path), its address space limited and core dumps off before the reader is
+imported, its standard error discarded; what it prints to its standard output is the answer.
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ CHILD_MEMORY_BYTES = 2 << 30
 resident, USD's own start-up more address space)."""
 CHILD_SECONDS = 60.0
 """Time the child process may take."""
-_PROLOGUE = "import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[2]), int(sys.argv[2])))\n"
-"""Run first in the child: the memory bound, before anything allocates."""
+_PROLOGUE = ("import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[2]), int(sys.argv[2])))\n"
+             "resource.setrlimit(resource.RLIMIT_CORE, (0, 0))\n")
+"""Run first in the child: the memory bound, before anything allocates, and no core file if it crashes."""
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,8 @@ def run_bounded(script: str, path: str | Path) -> ChildOutcome:
     """
     try:
         done = subprocess.run([sys.executable, "-I", "-c", _PROLOGUE + script, str(path), str(CHILD_MEMORY_BYTES)],
-                              capture_output=True, timeout=CHILD_SECONDS, check=False)
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              timeout=CHILD_SECONDS, check=False)
     except subprocess.TimeoutExpired:
         return ChildOutcome(False, False, b"")
     return ChildOutcome(True, done.returncode == 0, done.stdout)

@@ -3,7 +3,9 @@ score over the grid's cells in cm (binned into at most :data:`~gaitexport.sweep.
 axis), the best hypothesis starred on each, and the envelopes of the best hypotheses' angles.
 
 matplotlib (Agg) is imported when a figure is drawn, or ahead of it by :func:`preload` on a thread
-of its own while the sweep's workers run, so that the import is not part of the sweep's serial end.
+of its own while the sweep's workers run (started once they are forked: a process forked while a
+thread imports would inherit its import locks held), so that the import is not part of the sweep's
+serial end.
 """
 
 from __future__ import annotations
@@ -30,10 +32,13 @@ def preload() -> threading.Thread:
 
 
 def _import_matplotlib() -> None:
-    import matplotlib
+    try:
+        import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot  # noqa: F401
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+    except Exception:  # noqa: BLE001 - the figure imports it again, and says what is wrong in one line
+        return
 
 
 SINGLE_VALUE_HALF_WIDTH_CM = 0.5

@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from .descriptor import Target
 from .errors import InputError
 from .units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
@@ -139,7 +141,7 @@ def load_target(path: str | Path | None, options: TargetOptions | None = None) -
 
 
 def _at_resolution(target: Target) -> Target:
-    """A measured target with its skeleton's lengths and rest stance at the stated resolutions
+    """A measured target with its skeleton's lengths, rest stance and landmarks at the stated resolutions
     (:data:`~gaitexport.units.LENGTH_DECIMALS`, :data:`~gaitexport.units.ANGLE_DECIMALS`): a measured
     joint centre comes from fits whose last bits follow the processor's kernels (a descriptor's
     values are the user's, and are kept as given)."""
@@ -147,4 +149,5 @@ def _at_resolution(target: Target) -> Target:
     lengths = {name: float(quantised(getattr(skeleton, name), LENGTH_DECIMALS))
                for name in ("femur_left", "femur_right", "tibia_left", "tibia_right", "hip_spacing")}
     angles = {name: float(quantised(getattr(skeleton, name), ANGLE_DECIMALS)) for name in ("rest_hip", "rest_knee")}
-    return replace(target, skeleton=replace(skeleton, **lengths, **angles))
+    landmarks = {name: quantised(np.asarray(point, float), LENGTH_DECIMALS) for name, point in target.landmarks.items()}
+    return replace(target, skeleton=replace(skeleton, **lengths, **angles), landmarks=landmarks)
