@@ -466,7 +466,7 @@ def _target(args: argparse.Namespace, err: TextIO):
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .export import DEFAULT_FORMATS, check_output, output_prefix
-    from .pipeline import RunSettings, generate, run
+    from .pipeline import RunSettings, generate_many, run
     from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet
     from .sweep_figure import preload, write_sweep_png
 
@@ -502,7 +502,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                    "(--resume continues)", err)
         return 130
     bar.close()
-    walks = [generate(database, target, grid.hypotheses(i), settings) for i in summary.best[:ENVELOPE_OF]]
+    # the best hypotheses' walks, made again together (their rows kept only their scores)
+    walks = generate_many(database, target, [grid.hypotheses(i) for i in summary.best[:ENVELOPE_OF]], settings)
     written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png",
                                       f"{database.name} ({len(database.walks)} walks, {database.id[:12]})")]
     written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gaitexport.columns import GENERATOR, HEADER, columns_bytes
-from gaitexport.database import load_database, write_database
+from gaitexport.database import load_database, whole_document, write_database
 from gaitexport.errors import DatabaseError
 from gaitexport.resources import DEFAULT_DATABASE
 from gaitexport.retarget import Hypotheses, retarget
@@ -32,16 +32,9 @@ def npz(tmp_path_factory) -> Path:
     return write_database(json.loads(json.dumps(DEFAULT)), tmp_path_factory.mktemp("columns") / "default.npz")
 
 
-def _plain(value):
-    """A record with its arrays as lists (to compare with the JSON form's)."""
-    if isinstance(value, dict):
-        return {key: _plain(item) for key, item in value.items()}
-    return value.tolist() if isinstance(value, np.ndarray) else value
-
-
 def test_the_columns_hold_the_json_forms_walks_exactly(npz):
     database = load_database(npz)
-    assert [_plain(walk) for walk in database.document["walks"]] == DEFAULT["walks"]
+    assert whole_document(database)["walks"] == DEFAULT["walks"]
     assert database.document["rejected"] == DEFAULT["rejected"] and database.name == DEFAULT["name"]
     from_json, from_columns = (retarget(load_database(path), LUCY, Hypotheses(step=0.35, spacing=0.04))
                                for path in (DEFAULT_DATABASE, npz))
