@@ -66,7 +66,7 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path, small_chunks):
     from gaitexport.executors import DaskExecutor
 
     _sweep(tmp_path / "processes.csv")
-    _sweep(tmp_path / "dask.csv", DaskExecutor(jobs=2, processes=False))
+    _sweep(tmp_path / "dask.csv", DaskExecutor(jobs=2))  # worker processes: the context pickled to each
     assert (tmp_path / "dask.csv").read_bytes() == (tmp_path / "processes.csv").read_bytes()
 
 
