@@ -297,3 +297,35 @@ def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, ste
     nudged.ankle_angles = quantised(plan_feet(nudged), ANGLE_DECIMALS)  # as the pipeline keeps them
     assert np.array_equal(nudged.ankle_angles, walk.ankle_angles)
     assert np.array_equal(quantised(toe_angles(nudged), ANGLE_DECIMALS), walk.toe_angles)
+
+
+def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, database):
+    """The toe tips' heights over the walk as Blender's own glTF importer evaluates the written glb
+    equal those the toe clearance (the sweep's score, feet.toe_clearance) is taken from, within
+    0.5 mm at every frame, and their lowest in mid-swing is that score within 0.05 cm."""
+    bpy = pytest.importorskip("bpy", reason="Blender's Python module (bpy) is not installed")
+    from gaitexport.feet import MID_SWING, _swing_fraction, toe_clearance
+
+    target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
+    walk = generate(database, target, Hypotheses(step=0.35, spacing=0.04), RunSettings())
+    _main([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", "glb", "-o", str(tmp_path / "lucy")])
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.gltf(filepath=str(tmp_path / "lucy.glb"))
+    armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    scene = bpy.context.scene
+    fps = scene.render.fps / scene.render.fps_base
+    names = {side: next(b.name for b in armature.pose.bones if b.name.endswith(f"Toe{side[0].upper()}"))
+             for side in ("left", "right")}
+    seen = {side: [] for side in names}
+    for t in walk.time:
+        frame = t * fps
+        scene.frame_set(int(np.floor(frame)), subframe=float(frame - np.floor(frame)))
+        for side, name in names.items():
+            seen[side].append((armature.matrix_world @ armature.pose.bones[name].head)[2])
+    lowest = []
+    for side in names:
+        ours = _foot_points(walk, side)[2][:, 2]
+        assert np.abs(np.array(seen[side]) - ours).max() < 5e-4, side
+        swing = _swing_fraction(walk.retargeted, walk.time, side)
+        lowest.append(min(h for h, s in zip(seen[side], swing) if MID_SWING[0] <= s <= MID_SWING[1]))
+    assert min(lowest) == pytest.approx(toe_clearance(walk), abs=5e-4)
