@@ -311,8 +311,8 @@ _CHUNK = 256
 
 
 def _shank(walk: Motion, side: str) -> np.ndarray:
-    """(n_frames, 3, 3) :func:`shank_rotations` of a walk's side (computed once for its angles)."""
-    return walk.memo(f"shank_{side}", lambda: shank_rotations(walk.angles, side))
+    """(n_frames, 3, 3) :func:`shank_rotations` of a walk's side (computed once for its angles, with its chain)."""
+    return walk.rotations[f"shank_{side}"]
 
 
 def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray]:
@@ -409,14 +409,9 @@ def _swing_pitch(pitch: np.ndarray, stance: np.ndarray) -> np.ndarray:
 
 def shank_rotations(angles: np.ndarray, side: str) -> np.ndarray:
     """(n, 3, 3) world rotations of a side's shank (pelvis, hip and knee rotations) for (n, 11) angles."""
-    from .skeleton import DOF_AXES, DOF_NAMES, axis_rotation
+    from .skeleton import chain_rotations
 
-    s = "l" if side == "left" else "r"
-    rotation = np.tile(np.eye(3), (len(angles), 1, 1))
-    for name in ("pelvis_tilt", "pelvis_list", "pelvis_rotation", f"hip_flexion_{s}", f"hip_adduction_{s}",
-                 f"hip_rotation_{s}", f"knee_angle_{s}"):
-        rotation = rotation @ axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
-    return rotation
+    return chain_rotations(angles)[f"shank_{side}"]
 
 
 def feet_of(target: Target, ankle_height: float) -> dict[str, Foot]:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .feet import Foot, events_of, in_stance, root_heights
-from .skeleton import ChainPositions, forward_kinematics
+from .skeleton import ChainPositions, chain_rotations, forward_kinematics
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
     from .descriptor import Target
@@ -94,7 +94,13 @@ class Motion:
     @property
     def chain(self) -> ChainPositions:
         """Joint centres relative to the pelvis centre at every frame (FK of the angles, computed once)."""
-        return self.memo("chain", lambda: forward_kinematics(self.target.skeleton, self.angles))
+        return self.memo("chain", lambda: forward_kinematics(self.target.skeleton, self.angles, self.rotations))
+
+    @property
+    def rotations(self) -> dict[str, np.ndarray]:
+        """The segments' (n_frames, 3, 3) rotations at every frame (:func:`gaitexport.skeleton.chain_rotations`
+        of the angles, computed once: the chain and the feet both use them)."""
+        return self.memo("chain_rotations", lambda: chain_rotations(self.angles))
 
     @property
     def ankle_height(self) -> float:

@@ -52,6 +52,7 @@ __all__ = [
     "ChainPositions",
     "forward_kinematics",
     "axis_rotation",
+    "chain_rotations",
     "sagittal_angles",
 ]
 
@@ -243,6 +244,10 @@ class ChainPositions(NamedTuple):
 def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """Rotation matrices about a fixed unit axis (Rodrigues' formula), vectorized.
 
+    About a coordinate axis (x, y or z, either sign: every DOF's), the matrices are filled from the
+    sines and cosines directly, with the same bits as Rodrigues' formula gives
+    (:func:`_coordinate_rotations`).
+
     Parameters
     ----------
     axis : (3,) float array
@@ -255,6 +260,9 @@ def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
         One rotation matrix per angle.
     """
     angles = np.asarray(angles, dtype=float)
+    axis = np.asarray(axis, dtype=float)
+    if np.count_nonzero(axis) == 1 and abs(axis.sum()) == 1.0:
+        return _coordinate_rotations(_entries(axis[None, :]), angles[None, :])[0]
     kx, ky, kz = axis
     skew = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
     sin = np.sin(angles)[:, None, None]
@@ -262,11 +270,65 @@ def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + sin * skew + (1.0 - cos) * (skew @ skew)
 
 
-def _dof_rotation(name: str, angles: np.ndarray) -> np.ndarray:
-    return axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+def _entries(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (m, 3) signed coordinate axes: which of :func:`_coordinate_rotations`' five values each
+    of the 9 entries of each axis's rotation matrix is, (m, 9) int array, and the axes' (m,) signs."""
+    index = np.argmax(np.abs(axes), axis=1)
+    rows = np.arange(len(axes))
+    after, before = (index + 1) % 3, (index + 2) % 3
+    choice = np.zeros((len(axes), 3, 3), dtype=np.intp)
+    choice[rows, index, index] = 1
+    choice[rows, after, after] = choice[rows, before, before] = 2
+    choice[rows, before, after], choice[rows, after, before] = 3, 4
+    return choice.reshape(len(axes), 9), axes[rows, index]
 
 
-def forward_kinematics(skeleton: Skeleton, angles: np.ndarray) -> ChainPositions:
+def _coordinate_rotations(entries: tuple[np.ndarray, np.ndarray], angles: np.ndarray) -> np.ndarray:
+    """(m, n, 3, 3) rotations about m signed coordinate axes (their :func:`_entries`) by (m, n) angles
+    (radians), each entry what Rodrigues' formula ``I + sin K + (1 - cos) K^2`` rounds to:
+    ``1 - (1 - cos)`` on the diagonal off the axis, ``0 + sin`` and ``0 - sin`` where K is +1 and -1,
+    1 and +0 elsewhere (NaN everywhere for an angle that is not finite, as the formula gives)."""
+    choice, sign = entries
+    sin, cos = np.sin(angles), np.cos(angles)
+    signed = sin * sign[:, None]
+    zero = 0.0 + sin * 0.0
+    values = np.stack([zero, 1.0 + zero, 1.0 - (1.0 - cos), 0.0 + signed, 0.0 - signed])
+    picked = values[choice, np.arange(len(choice))[:, None]]  # (m, 9, n)
+    return np.ascontiguousarray(picked.transpose(0, 2, 1)).reshape(len(choice), -1, 3, 3)
+
+
+_DOF_ENTRIES = _entries(np.array([DOF_AXES[name] for name in DOF_NAMES]))
+""":func:`_entries` of the DOFs' axes (:data:`DOF_AXES`), in :data:`DOF_NAMES` order."""
+_DOF = {name: k for k, name in enumerate(DOF_NAMES)}
+
+
+def chain_rotations(angles: np.ndarray) -> dict[str, np.ndarray]:
+    """The segments' rotations in the non-rotating pelvis-centred frame for a sequence of poses.
+
+    Parameters
+    ----------
+    angles : (n_frames, 11) float array, radians
+        DOF angles in :data:`DOF_NAMES` order.
+
+    Returns
+    -------
+    dict of str to (n_frames, 3, 3) float array
+        ``"pelvis"`` (tilt, list, rotation), ``"thigh_right"``, ``"thigh_left"`` (the pelvis's then the
+        hip's flexion, adduction and rotation) and ``"shank_right"``, ``"shank_left"`` (the thigh's then
+        the knee's), each the product of the DOFs' :func:`axis_rotation` in that order, from the left.
+    """
+    rotation = _coordinate_rotations(_DOF_ENTRIES, np.asarray(angles, dtype=float).T)
+    result = {"pelvis": rotation[_DOF["pelvis_tilt"]] @ rotation[_DOF["pelvis_list"]]
+              @ rotation[_DOF["pelvis_rotation"]]}
+    for side, s in (("right", "r"), ("left", "l")):
+        thigh = (result["pelvis"] @ rotation[_DOF[f"hip_flexion_{s}"]] @ rotation[_DOF[f"hip_adduction_{s}"]]
+                 @ rotation[_DOF[f"hip_rotation_{s}"]])
+        result[f"thigh_{side}"], result[f"shank_{side}"] = thigh, thigh @ rotation[_DOF[f"knee_angle_{s}"]]
+    return result
+
+
+def forward_kinematics(skeleton: Skeleton, angles: np.ndarray,
+                       rotations: dict[str, np.ndarray] | None = None) -> ChainPositions:
     """Joint centres of the chain for a sequence of poses.
 
     Parameters
@@ -274,6 +336,8 @@ def forward_kinematics(skeleton: Skeleton, angles: np.ndarray) -> ChainPositions
     skeleton : Skeleton
     angles : (n_frames, 11) or (11,) float array, radians
         DOF angles in :data:`DOF_NAMES` order.
+    rotations : dict of str to (n_frames, 3, 3) float array, optional
+        :func:`chain_rotations` of these angles, when already computed.
 
     Returns
     -------
@@ -284,29 +348,16 @@ def forward_kinematics(skeleton: Skeleton, angles: np.ndarray) -> ChainPositions
     angles = np.atleast_2d(np.asarray(angles, dtype=float))
     if angles.shape[1] != N_DOF:
         raise ValueError(f"expected angles of shape (n_frames, {N_DOF}), got {angles.shape}")
-    pelvis = (
-        _dof_rotation("pelvis_tilt", angles)
-        @ _dof_rotation("pelvis_list", angles)
-        @ _dof_rotation("pelvis_rotation", angles)
-    )
+    rotations = chain_rotations(angles) if rotations is None else rotations
     out = {}
     for side, sign, femur, tibia in (
-        ("r", -1.0, skeleton.femur_right, skeleton.tibia_right),
-        ("l", 1.0, skeleton.femur_left, skeleton.tibia_left),
+        ("right", -1.0, skeleton.femur_right, skeleton.tibia_right),
+        ("left", 1.0, skeleton.femur_left, skeleton.tibia_left),
     ):
-        hip_offset = np.array([0.0, sign * 0.5 * skeleton.hip_spacing, 0.0])
-        thigh = (
-            pelvis
-            @ _dof_rotation(f"hip_flexion_{side}", angles)
-            @ _dof_rotation(f"hip_adduction_{side}", angles)
-            @ _dof_rotation(f"hip_rotation_{side}", angles)
-        )
-        shank = thigh @ _dof_rotation(f"knee_angle_{side}", angles)
-        hip = pelvis @ hip_offset
-        knee = hip + thigh @ np.array([0.0, 0.0, -femur])
-        ankle = knee + shank @ np.array([0.0, 0.0, -tibia])
-        name = "right" if side == "r" else "left"
-        out[f"hip_{name}"], out[f"knee_{name}"], out[f"ankle_{name}"] = hip, knee, ankle
+        hip = rotations["pelvis"] @ np.array([0.0, sign * 0.5 * skeleton.hip_spacing, 0.0])
+        knee = hip + rotations[f"thigh_{side}"] @ np.array([0.0, 0.0, -femur])
+        ankle = knee + rotations[f"shank_{side}"] @ np.array([0.0, 0.0, -tibia])
+        out[f"hip_{side}"], out[f"knee_{side}"], out[f"ankle_{side}"] = hip, knee, ankle
     return ChainPositions(**out)
 
 

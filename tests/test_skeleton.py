@@ -76,3 +76,53 @@ def test_limits_must_be_increasing():
 def test_leg_length_is_femur_plus_tibia():
     assert LUCY.leg_length == pytest.approx(0.5379, abs=1e-12)
     assert math.isclose(LUCY.leg_left, LUCY.leg_right)
+
+
+def _rodrigues(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    kx, ky, kz = axis
+    skew = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
+    return np.eye(3) + np.sin(angles)[:, None, None] * skew + (1.0 - np.cos(angles))[:, None, None] * (skew @ skew)
+
+
+def test_coordinate_axis_rotations_have_rodrigues_bits():
+    """About the six signed coordinate axes the matrices are filled directly: bit for bit (signed
+    zeros included) what Rodrigues' formula gives, and NaN wherever it gives NaN."""
+    from gaitexport.skeleton import axis_rotation
+
+    rng = np.random.default_rng(7)
+    angles = np.r_[rng.uniform(-4.0, 4.0, 200), 0.0, -0.0, np.pi, -np.pi, 1e-300]
+    for axis in np.vstack([np.eye(3), -np.eye(3)]):
+        assert np.array_equal(axis_rotation(axis, angles).view(np.int64), _rodrigues(axis, angles).view(np.int64))
+        with np.errstate(invalid="ignore"):
+            odd = np.array([np.nan, np.inf, 0.5])
+            assert np.array_equal(axis_rotation(axis, odd), _rodrigues(axis, odd), equal_nan=True)
+    tilted = np.array([0.6, 0.0, 0.8])
+    assert np.array_equal(axis_rotation(tilted, angles), _rodrigues(tilted, angles))
+
+
+def test_chain_rotations_are_the_dofs_products_in_order():
+    """The segments' rotations are the DOFs' rotations multiplied from the left in chain order, bit
+    for bit, and the chain built on them is forward_kinematics' own."""
+    from gaitexport.skeleton import DOF_AXES, DOF_NAMES, chain_rotations
+
+    rng = np.random.default_rng(8)
+    angles = rng.uniform(-1.5, 1.5, (30, 11))
+
+    def product(names: list[str]) -> np.ndarray:
+        result = _rodrigues(DOF_AXES[names[0]], angles[:, DOF_NAMES.index(names[0])])
+        for name in names[1:]:
+            result = result @ _rodrigues(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
+        return result
+
+    rotations = chain_rotations(angles)
+    pelvis = ["pelvis_tilt", "pelvis_list", "pelvis_rotation"]
+    assert np.array_equal(rotations["pelvis"], product(pelvis))
+    for side, s in (("right", "r"), ("left", "l")):
+        thigh = pelvis + [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"]
+        assert np.array_equal(rotations[f"thigh_{side}"], product(thigh))
+        assert np.array_equal(rotations[f"shank_{side}"], product(thigh + [f"knee_angle_{s}"]))
+    skeleton = Skeleton.symmetric(0.42, 0.40, 0.2)
+    for mine, theirs in zip(forward_kinematics(skeleton, angles, rotations), forward_kinematics(skeleton, angles)):
+        assert np.array_equal(mine, theirs)
+    knee = product(pelvis + ["hip_flexion_l", "hip_adduction_l", "hip_rotation_l"]) @ np.array([0.0, 0.0, -0.42])
+    assert np.abs(forward_kinematics(skeleton, angles).knee_left - (rotations["pelvis"] @ [0.0, 0.1, 0.0] + knee)).max() < 1e-15
