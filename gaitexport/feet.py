@@ -545,24 +545,36 @@ def _swing_margin(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
 def toe_angles(walk: Motion) -> np.ndarray:
     """(n_frames, 2) toe extension angles (at the ball, positive up), radians, columns right and left:
     the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
-    foot is clear of it)."""
+    foot is clear of it: the toe angle grid is searched only in the frames where it is not)."""
     columns = []
     for side in ("right", "left"):
-        tip = _toe_tip_heights(walk, side, _TOE_COS, _TOE_SIN, _swing_margin(walk.retargeted, walk.time, side))
-        clear = tip >= -GROUND_ROUNDING
-        columns.append(np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1]))
+        ball, forward, up = _toe_base(walk, side, _swing_margin(walk.retargeted, walk.time, side))
+        straight = _toe_tip_heights(ball, forward, up, walk.feet[side], _TOE_COS[:1], _TOE_SIN[:1])[:, 0]
+        bent = np.flatnonzero(straight < -GROUND_ROUNDING)
+        column = np.zeros(len(ball))
+        if bent.size:
+            tip = _toe_tip_heights(ball[bent], forward[bent], up[bent], walk.feet[side], _TOE_COS, _TOE_SIN)
+            clear = tip >= -GROUND_ROUNDING
+            column[bent] = np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1])
+        columns.append(column)
     return np.stack(columns, axis=1)
 
 
-def _toe_tip_heights(walk: Motion, side: str, cos: np.ndarray, sin: np.ndarray, lowered: np.ndarray | float = 0.0
-                     ) -> np.ndarray:
-    """(n_frames, k) world heights of a side's toe tip, metres, less ``lowered`` ((n_frames,) or a
-    float, metres), for the toe angles whose cosines and sines are (k,) or (n_frames, 1) (the walk's
-    root and ankle angles placed)."""
+def _toe_base(walk: Motion, side: str, lowered: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A side's ball and foot at every frame, its root and ankle angles placed: the ball's world
+    height less ``lowered`` ((n_frames,) or a float), metres, and the z components of the foot's
+    forward (x) and up (z) axes in the world; three (n_frames,) float arrays."""
     foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, ("right", "left").index(side)])
     ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
             - lowered)
-    return ball[:, None] + walk.feet[side].toes[0] * (foot[:, 2, 0:1] * cos + foot[:, 2, 2:3] * sin)
+    return ball, foot[:, 2, 0], foot[:, 2, 2]
+
+
+def _toe_tip_heights(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, foot: Foot, cos: np.ndarray,
+                     sin: np.ndarray) -> np.ndarray:
+    """(m, k) world heights of a toe tip, metres, from m frames' :func:`_toe_base` (its three (m,)
+    arrays), for the toe angles whose cosines and sines are (k,) or (m, 1)."""
+    return ball[:, None] + foot.toes[0] * (forward[:, None] * cos + up[:, None] * sin)
 
 
 def toe_clearance(walk: Motion) -> float | None:
@@ -575,7 +587,8 @@ def toe_clearance(walk: Motion) -> float | None:
         mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
         if mid.any():
             toe = walk.toe_angles[:, column:column + 1]
-            lowest.append(float(_toe_tip_heights(walk, side, np.cos(toe), np.sin(toe))[mid, 0].min()))
+            tip = _toe_tip_heights(*_toe_base(walk, side), walk.feet[side], np.cos(toe), np.sin(toe))
+            lowest.append(float(tip[mid, 0].min()))
     return min(lowest) if lowest else None
 
 
