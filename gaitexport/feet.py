@@ -33,6 +33,7 @@ put the stance foot on its heel, flat or on its ball, and the swing foot at the 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -276,12 +277,25 @@ def ankle_rotation(angles: np.ndarray) -> np.ndarray:
     return axis_rotation(np.array([0.0, -1.0, 0.0]), angles)
 
 
-def _heights(shank: np.ndarray, ankle_z: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """(n, k) world heights of a foot point over the ankle-angle grid (k,), for (n, 3, 3) shank
-    rotations and (n,) ankle heights."""
+@functools.lru_cache(maxsize=8)
+def _sole_points(length: float, height: float) -> np.ndarray:
+    """(2, 3, k) the heel's and the ball's sole points in the shank's frame over the ankle-angle grid
+    (k,), for a :class:`Foot` of that length and ankle height, metres (kept: a sweep's walks share
+    their feet)."""
+    foot = Foot(length, height)
     cos, sin = _ANKLE_COS, _ANKLE_SIN
-    local = np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
-    return ankle_z[:, None] + shank[:, 2, :] @ local
+    points = np.array([np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
+                       for point in (foot.heel, foot.ball)])
+    points.flags.writeable = False
+    return points
+
+
+def _lowest_heights(shank: np.ndarray, foot: Foot) -> np.ndarray:
+    """(n, k) heights of the sole's lowest point (heel or ball) above the ankle over the ankle-angle
+    grid (k,), metres, for (n, 3, 3) shank rotations."""
+    heel, ball = _sole_points(foot.length, foot.height)
+    up = shank[:, 2, :]
+    return np.minimum(up @ heel, up @ ball)
 
 
 def _pitch_grid(shank: np.ndarray) -> np.ndarray:
@@ -294,15 +308,25 @@ def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, n
     """Indices into the ankle-angle grid, per frame, from the (n, k) heights of the sole's lowest
     point and the (n, k) pitches over the grid: the flattest angle that keeps the foot above the
     ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
-    down) angles of the feasible range around it; (n,) int arrays."""
-    feasible = lowest >= -GROUND_ROUNDING
-    best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
-    none = ~feasible.any(axis=1)
+    down) angles of the feasible range around it; (n,) int arrays.
+
+    The range is found among the grid's infeasible cells, row after row with one more on each side
+    of each row (``blocked``): its ends are next to the last of them before the flattest angle and
+    the first after it."""
+    n, k = lowest.shape
+    blocked = np.ones((n, k + 2), dtype=bool)
+    infeasible = np.less(lowest, -GROUND_ROUNDING, out=blocked[:, 1:-1])
+    score = np.abs(pitch)  # <= pi / 2; the infeasible angles' is above it
+    np.copyto(score, 4.0, where=infeasible)
+    best = np.argmin(score, axis=1)
+    frames = np.arange(n)
+    none = infeasible[frames, best]  # the flattest is infeasible only where every angle is
     best[none] = np.argmax(lowest[none], axis=1)
-    run = np.cumsum(~feasible, axis=1)
-    around = feasible & (run == run[np.arange(len(best)), best][:, None])
-    low = np.where(none, best, np.argmax(around, axis=1))
-    high = np.where(none, best, around.shape[1] - 1 - np.argmax(around[:, ::-1], axis=1))
+    edges = np.flatnonzero(blocked)
+    start = frames * (k + 2)
+    after = np.searchsorted(edges, start + best + 1)
+    low = np.where(none, best, edges[after - 1] - start)
+    high = np.where(none, best, edges[np.minimum(after, len(edges) - 1)] - start - 2)
     return best, low, high
 
 
@@ -315,17 +339,24 @@ def _shank(walk: Motion, side: str) -> np.ndarray:
     return walk.rotations[f"shank_{side}"]
 
 
-def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray]:
-    """(m, k) over the ankle-angle grid, for the :data:`_CHUNK` frames from ``start``: the height of
-    the side's sole's lowest point (heel or ball) above its ankle, metres, and the foot's pitch,
-    radians (:func:`_pitch_grid`). Computed once for the walk's angles and feet when its frames fit
-    in one chunk (the root's height and the ankle angles both need them), else for each use."""
-    def make() -> tuple[np.ndarray, np.ndarray]:
-        shank, foot = _shank(walk, side)[start:start + _CHUNK], walk.feet[side]
-        zero = np.zeros(len(shank))
-        return np.minimum(_heights(shank, zero, foot.heel), _heights(shank, zero, foot.ball)), _pitch_grid(shank)
+def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Over the ankle-angle grid (k,), for the m <= :data:`_CHUNK` frames from ``start``: the (m, k)
+    height of the side's sole's lowest point (heel or ball) above its ankle, metres, and the foot's
+    (m, k) pitch, radians (:func:`_pitch_grid`); and the (m,) grid indices nearest :func:`_wanted`,
+    None without it. Computed once for the walk's angles and feet when its frames fit in one chunk
+    (the root's height and the ankle angles both need them), else for each use."""
+    def make() -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        shank = _shank(walk, side)[start:start + _CHUNK]
+        pitch, wanted = _pitch_grid(shank), _wanted(walk, side)
+        nearest = None if wanted is None else _nearest(pitch, wanted[start:start + _CHUNK])
+        return _lowest_heights(shank, walk.feet[side]), pitch, nearest
 
     return walk.memo(f"sole_{side}", make) if len(walk.time) <= _CHUNK else make()
+
+
+def _nearest(pitch_grid: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """(n,) indices into the ankle-angle grid of the (n, k) pitch grid's nearest to (n,) pitches (radians)."""
+    return np.argmin(np.abs(pitch_grid - pitch[:, None]), axis=1)
 
 
 def release_grids(walk: Motion) -> None:
@@ -368,13 +399,14 @@ def foot_angles(walk: Motion, side: str, ankle_z: np.ndarray, stance: np.ndarray
     shank = _shank(walk, side)
     soles = [_sole(walk, side, k) for k in range(0, len(ankle_z), _CHUNK)]
     parts = [_contact_range(ankle_z[k:k + _CHUNK, None] + lowest, pitch)
-             for k, (lowest, pitch) in zip(range(0, len(ankle_z), _CHUNK), soles)]
+             for k, (lowest, pitch, _) in zip(range(0, len(ankle_z), _CHUNK), soles)]
     best, low, high = (np.concatenate(column) for column in zip(*parts))
     chosen = np.where(stance, np.where(early, high, low), best)
     pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
     swing = _swing_pitch(pitch, stance) if wanted is None else wanted
-    nearest = np.concatenate([np.argmin(np.abs(grid - swing[k:k + _CHUNK, None]), axis=1)
-                              for k, (_, grid) in zip(range(0, len(ankle_z), _CHUNK), soles)])
+    kept = wanted is not None and wanted is _wanted(walk, side)  # the nearest the soles keep are to this pitch
+    nearest = np.concatenate([toward if kept else _nearest(grid, swing[k:k + _CHUNK])
+                              for k, (_, grid, toward) in zip(range(0, len(ankle_z), _CHUNK), soles)])
     nearest = np.clip(nearest, low, high)
     if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
         heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
@@ -453,14 +485,12 @@ def root_heights(walk: Motion) -> np.ndarray:
     clear, touch = [], np.zeros(len(walk.time))
     for side in ("left", "right"):
         ankle = getattr(chain, f"ankle_{side}")[:, 2]
-        wanted = _wanted(walk, side)
         weight = _contact_weight(walk.retargeted, walk.time, side)
         for k in range(0, len(ankle), _CHUNK):
             part = slice(k, k + _CHUNK)
-            lowest, pitch = _sole(walk, side, k)
+            lowest, _, nearest = _sole(walk, side, k)
             clear.append(-ankle[part] - lowest.max(axis=1))
-            if wanted is not None:
-                nearest = np.argmin(np.abs(pitch - wanted[part, None]), axis=1)
+            if nearest is not None:
                 touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
     frames = len(walk.time)
     clear = np.concatenate(clear)
