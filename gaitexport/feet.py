@@ -569,7 +569,15 @@ def _swing_fraction(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray
 def _swing_margin(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
     """(n,) the clearance a side's foot keeps from the ground: :data:`SWING_CLEARANCE` x sin(pi s) at the
     fraction s of its swing, 0 in stance; metres."""
-    return np.nan_to_num(SWING_CLEARANCE * np.sin(np.pi * _swing_fraction(walk, time, side)))
+    margin = SWING_CLEARANCE * np.sin(np.pi * _swing_fraction(walk, time, side))
+    margin[np.isnan(margin)] = 0.0
+    return margin
+
+
+def _margin(walk: Motion, side: str) -> np.ndarray:
+    """(n_frames,) :func:`_swing_margin` at a walk's frames (computed once: the ankle and toe angles
+    both keep it)."""
+    return walk.memo(f"margin_{side}", lambda: _swing_margin(walk.retargeted, walk.time, side), walk.time)
 
 
 def toe_angles(walk: Motion) -> np.ndarray:
@@ -578,7 +586,7 @@ def toe_angles(walk: Motion) -> np.ndarray:
     foot is clear of it: the toe angle grid is searched only in the frames where it is not)."""
     columns = []
     for side in ("right", "left"):
-        ball, forward, up = _toe_base(walk, side, _swing_margin(walk.retargeted, walk.time, side))
+        ball, forward, up = _toe_base(walk, side, _margin(walk, side))
         straight = _toe_tip_heights(ball, forward, up, walk.feet[side], _TOE_COS[:1], _TOE_SIN[:1])[:, 0]
         bent = np.flatnonzero(straight < -GROUND_ROUNDING)
         column = np.zeros(len(ball))
@@ -594,10 +602,12 @@ def _toe_base(walk: Motion, side: str, lowered: np.ndarray | float = 0.0) -> tup
     """A side's ball and foot at every frame, its root and ankle angles placed: the ball's world
     height less ``lowered`` ((n_frames,) or a float), metres, and the z components of the foot's
     forward (x) and up (z) axes in the world; three (n_frames,) float arrays."""
-    foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, ("right", "left").index(side)])
-    ball = (walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + foot[:, 2, :] @ walk.feet[side].ball
-            - lowered)
-    return ball, foot[:, 2, 0], foot[:, 2, 2]
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, ("right", "left").index(side)])
+        return foot[:, 2, :], foot[:, 2, :] @ walk.feet[side].ball
+
+    up, ball = walk.memo(f"foot_{side}", make, walk.ankle_angles, walk.feet[side])  # for toe_clearance too
+    return walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + ball - lowered, up[:, 0], up[:, 2]
 
 
 def _toe_tip_heights(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, foot: Foot, cos: np.ndarray,
@@ -632,7 +642,7 @@ def plan_feet(walk: Motion) -> np.ndarray:
         wanted = _wanted(walk, side)
         if wanted is not None:  # heel down while the donors' foot is toe up, toes down once it pitches forward
             early = wanted >= 0.0
-        margin = _swing_margin(walk.retargeted, walk.time, side)
+        margin = _margin(walk, side)
         ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
         columns.append(foot_angles(walk, side, ankle_z, stance, stance & early, wanted))
     return np.stack(columns, axis=1)

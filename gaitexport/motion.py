@@ -80,16 +80,17 @@ class Motion:
     foot_pitch: np.ndarray | None = None
     travel: np.ndarray | None = None
     derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
-    """What the stages after the inverse kinematics compute once (the chain, the shanks' rotations,
-    the feet's wanted pitch...), each kept with the angles array it came with (:meth:`memo`): empty
-    in a copy made by ``dataclasses.replace``."""
+    """What the stages after the inverse kinematics compute once (the chain, the segments' rotations,
+    the feet's wanted pitch...), each kept with the angles array (and the other inputs) it came with
+    (:meth:`memo`): empty in a copy made by ``dataclasses.replace``."""
 
-    def memo(self, key: str, make: Callable[[], Any]) -> Any:
-        """``make()``, computed once for the current :attr:`angles` array and kept in :attr:`derived`."""
+    def memo(self, key: str, make: Callable[[], Any], *inputs: Any) -> Any:
+        """``make()``, computed once for the current :attr:`angles` array and the other ``inputs`` it
+        reads (the same objects: arrays set, not changed in place) and kept in :attr:`derived`."""
         kept = self.derived.get(key)
-        if kept is None or kept[0] is not self.angles:
-            kept = self.derived[key] = (self.angles, make())
-        return kept[1]
+        if kept is None or kept[0] is not self.angles or any(a is not b for a, b in zip(kept[1], inputs)):
+            kept = self.derived[key] = (self.angles, inputs, make())
+        return kept[2]
 
     @property
     def chain(self) -> ChainPositions:
