@@ -129,12 +129,15 @@ def root_trajectory(walk: Motion) -> np.ndarray:
     root = np.zeros((len(walk.time), 3))
     support = _first_support(walk, stance)
     anchor = ankles[support][0, :2].copy()
-    for frame in range(len(walk.time)):
+    strikes = {side: stance[side] & ~np.r_[False, stance[side][:-1]] for side in stance}  # first frames in stance
+    start = 0  # the support's first frame
+    for frame in np.flatnonzero(strikes["left"] | strikes["right"]).tolist():
         other = "left" if support == "right" else "right"
-        if stance[other][frame] and (frame == 0 or not stance[other][frame - 1]):
+        if strikes[other][frame]:
+            root[start:frame, :2] = anchor - ankles[support][start:frame, :2]
             position = anchor - ankles[support][frame, :2]
-            support, anchor = other, position + ankles[other][frame, :2]
-        root[frame, :2] = anchor - ankles[support][frame, :2]
+            support, anchor, start = other, position + ankles[other][frame, :2], frame
+    root[start:, :2] = anchor - ankles[support][start:, :2]
     per_cycle = int(round(walk.retargeted.duration * walk.fps))
     root[:, 1] -= root[:per_cycle, 1].mean()
     root[:, 2] = root_heights(walk)
