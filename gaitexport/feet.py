@@ -583,19 +583,51 @@ def _margin(walk: Motion, side: str) -> np.ndarray:
 def toe_angles(walk: Motion) -> np.ndarray:
     """(n_frames, 2) toe extension angles (at the ball, positive up), radians, columns right and left:
     the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
-    foot is clear of it: the toe angle grid is searched only in the frames where it is not)."""
-    columns = []
-    for side in ("right", "left"):
-        ball, forward, up = _toe_base(walk, side, _margin(walk, side))
-        straight = _toe_tip_heights(ball, forward, up, walk.feet[side], _TOE_COS[:1], _TOE_SIN[:1])[:, 0]
-        bent = np.flatnonzero(straight < -GROUND_ROUNDING)
-        column = np.zeros(len(ball))
-        if bent.size:
-            tip = _toe_tip_heights(ball[bent], forward[bent], up[bent], walk.feet[side], _TOE_COS, _TOE_SIN)
-            clear = tip >= -GROUND_ROUNDING
-            column[bent] = np.where(clear.any(axis=1), _TOE_GRID[np.argmax(clear, axis=1)], _TOE_GRID[-1])
-        columns.append(column)
-    return np.stack(columns, axis=1)
+    foot is clear of it; the toe angle grid is searched only in the frames where it is not, both
+    sides' at once: :func:`_first_clear`)."""
+    sides = ("right", "left")
+    ball, forward, up = (np.concatenate(part) for part in zip(*(_toe_base(walk, side, _margin(walk, side))
+                                                                for side in sides)))  # right's frames, then left's
+    length = np.repeat([walk.feet[side].toes[0] for side in sides], len(walk.time))
+    straight = _toe_tip_heights(ball, forward, up, length, _TOE_COS[:1], _TOE_SIN[:1])[:, 0]
+    bent = np.flatnonzero(straight < -GROUND_ROUNDING)
+    result = np.zeros(len(ball))
+    if bent.size:
+        result[bent] = _TOE_GRID[_first_clear(ball[bent], forward[bent], up[bent], length[bent])]
+    return np.ascontiguousarray(result.reshape(len(sides), -1).T)
+
+
+_TOE_STEP = 10
+"""Cells of the toe angle grid in each step of its coarse search (:func:`_first_clear`): 1 deg."""
+
+
+def _first_clear(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """(m,) indices into the toe angle grid of the least angles whose toe tips are above the ground
+    (the last angle where none is), for m frames' :func:`_toe_base` whose straight toe is below it
+    and their (m,) toes' lengths (metres).
+
+    The same as over the whole grid, found on every :data:`_TOE_STEP`-th angle first, then within the
+    step before the first coarse angle that is clear: the tip's height is a sinusoid of the toe
+    angle, which cannot have both a maximum and a minimum within the grid's 80 deg (they are 180 deg
+    apart), as an angle clear before that step, the coarse angle after it below the ground and a later
+    coarse angle clear would need (by far more than rounding errors: over a step of 1 deg a toe at
+    least 1 cm long moves by more than a micrometre). The frames without a coarse angle clear are
+    searched over the whole grid (a maximum between two coarse angles may be)."""
+    coarse = _toe_tip_heights(ball, forward, up, length, _TOE_COS[::_TOE_STEP], _TOE_SIN[::_TOE_STEP])
+    clear = coarse >= -GROUND_ROUNDING
+    first = np.argmax(clear, axis=1)  # coarse index
+    sure = clear[np.arange(len(first)), first] & (first > 0)
+    result = np.empty(len(ball), dtype=np.intp)
+    rows = np.flatnonzero(sure)
+    cells = (first[rows] - 1)[:, None] * _TOE_STEP + np.arange(_TOE_STEP + 1)
+    window = _toe_tip_heights(ball[rows], forward[rows], up[rows], length[rows], _TOE_COS[cells], _TOE_SIN[cells])
+    result[rows] = cells[np.arange(len(rows)), np.argmax(window >= -GROUND_ROUNDING, axis=1)]
+    if len(rows) < len(ball):
+        others = np.flatnonzero(~sure)
+        tip = _toe_tip_heights(ball[others], forward[others], up[others], length[others], _TOE_COS, _TOE_SIN)
+        every = tip >= -GROUND_ROUNDING
+        result[others] = np.where(every.any(axis=1), np.argmax(every, axis=1), _TOE_GRID.size - 1)
+    return result
 
 
 def _toe_base(walk: Motion, side: str, lowered: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -610,11 +642,12 @@ def _toe_base(walk: Motion, side: str, lowered: np.ndarray | float = 0.0) -> tup
     return walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + ball - lowered, up[:, 0], up[:, 2]
 
 
-def _toe_tip_heights(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, foot: Foot, cos: np.ndarray,
-                     sin: np.ndarray) -> np.ndarray:
+def _toe_tip_heights(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, length: float | np.ndarray,
+                     cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
     """(m, k) world heights of a toe tip, metres, from m frames' :func:`_toe_base` (its three (m,)
-    arrays), for the toe angles whose cosines and sines are (k,) or (m, 1)."""
-    return ball[:, None] + foot.toes[0] * (forward[:, None] * cos + up[:, None] * sin)
+    arrays) and the toes' length (metres: a float, or (m,) per frame), for the toe angles whose
+    cosines and sines are (k,), (m, 1) or (m, k) arrays."""
+    return ball[:, None] + np.reshape(length, (-1, 1)) * (forward[:, None] * cos + up[:, None] * sin)
 
 
 def toe_clearance(walk: Motion) -> float | None:
@@ -627,7 +660,7 @@ def toe_clearance(walk: Motion) -> float | None:
         mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
         if mid.any():
             toe = walk.toe_angles[:, column:column + 1]
-            tip = _toe_tip_heights(*_toe_base(walk, side), walk.feet[side], np.cos(toe), np.sin(toe))
+            tip = _toe_tip_heights(*_toe_base(walk, side), walk.feet[side].toes[0], np.cos(toe), np.sin(toe))
             lowest.append(float(tip[mid, 0].min()))
     return min(lowest) if lowest else None
 

@@ -329,3 +329,65 @@ def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, dat
         swing = _swing_fraction(walk.retargeted, walk.time, side)
         lowest.append(min(h for h, s in zip(seen[side], swing) if MID_SWING[0] <= s <= MID_SWING[1]))
     assert min(lowest) == pytest.approx(toe_clearance(walk), abs=5e-4)
+
+
+def _whole_grid_contact_range(lowest: np.ndarray, pitch: np.ndarray):
+    """_contact_range as it was written first: a cumulative count of the infeasible angles."""
+    from gaitexport.feet import GROUND_ROUNDING
+
+    feasible = lowest >= -GROUND_ROUNDING
+    best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
+    none = ~feasible.any(axis=1)
+    best[none] = np.argmax(lowest[none], axis=1)
+    run = np.cumsum(~feasible, axis=1)
+    around = feasible & (run == run[np.arange(len(best)), best][:, None])
+    low = np.where(none, best, np.argmax(around, axis=1))
+    high = np.where(none, best, around.shape[1] - 1 - np.argmax(around[:, ::-1], axis=1))
+    return best, low, high
+
+
+def test_contact_range_from_the_infeasible_cells_is_the_cumulative_counts():
+    """The feasible range around the flattest angle, found from the positions of the infeasible cells,
+    is the one a cumulative count over the whole grid gives, index for index: rows without a feasible
+    angle, with one, with several runs, with ties of pitch, all feasible, at the grid's ends."""
+    from gaitexport.feet import _contact_range
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        n, k = int(rng.integers(1, 30)), int(rng.integers(1, 60))
+        lowest = rng.normal(0.0, 1e-2, (n, k))
+        lowest[rng.random(n) < 0.2] = -1.0  # no feasible angle
+        lowest[rng.random(n) < 0.2] = 1.0  # every angle feasible
+        if trial % 4 == 0:
+            lowest[:, [0, -1]] = 1.0
+        pitch = rng.uniform(-np.pi / 2, np.pi / 2, (n, k))
+        pitch[rng.random((n, k)) < 0.2] = 0.25  # ties
+        for mine, theirs in zip(_contact_range(lowest, pitch), _whole_grid_contact_range(lowest, pitch)):
+            np.testing.assert_array_equal(mine, theirs)
+
+
+def test_first_clear_toe_angle_is_the_whole_grids():
+    """The coarse-then-fine search of the toe angles gives the whole grid's first clear angle (or its
+    last), index for index, for tips that rise over the grid, that peak and fall below the ground,
+    that peak between two coarse angles and that never clear."""
+    from gaitexport.feet import _TOE_COS, _TOE_GRID, _TOE_SIN, GROUND_ROUNDING, _first_clear, _toe_tip_heights
+
+    rng = np.random.default_rng(12)
+    m = 4000
+    pitch = rng.uniform(-1.2, 1.2, m)  # the foot's pitch in the world, toe up positive
+    forward, up = np.sin(pitch), np.cos(pitch)
+    length = rng.uniform(0.02, 0.08, m)
+    lowest_needed = length * rng.uniform(0.0, 1.1, m)
+    ball = -lowest_needed
+    # tips whose height peaks within the grid, just above the ground or below it, between coarse angles
+    peak = rng.uniform(np.radians(5.0), np.radians(80.0), 400)
+    forward[:400], up[:400] = np.cos(peak), np.sin(peak)  # the tip's height: ball + length cos(angle - peak)
+    ball[:400] = -length[:400] + rng.choice([-2e-9, -1e-9, 0.0, 2e-9, 1e-7], 400)
+    tip = _toe_tip_heights(ball, forward, up, length, _TOE_COS, _TOE_SIN)
+    below = tip[:, 0] < -GROUND_ROUNDING
+    every = tip[below] >= -GROUND_ROUNDING
+    expected = np.where(every.any(axis=1), np.argmax(every, axis=1), _TOE_GRID.size - 1)
+    peaked = expected[:np.count_nonzero(below[:400])]
+    assert below.sum() > m // 2 and 0 < (expected == _TOE_GRID.size - 1).sum() < below.sum()
+    assert 20 < ((peaked % 10 != 0) & (peaked < _TOE_GRID.size - 1)).sum()  # found between two coarse angles
+    np.testing.assert_array_equal(_first_clear(ball[below], forward[below], up[below], length[below]), expected)
