@@ -328,7 +328,7 @@ def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, n
     start = frames * (k + 2)
     after = np.searchsorted(edges, start + best + 1)
     low = np.where(none, best, edges[after - 1] - start)
-    high = np.where(none, best, edges[np.minimum(after, len(edges) - 1)] - start - 2)
+    high = np.where(none, best, edges[after] - start - 2)  # each row's last sentinel is after its best
     return best, low, high
 
 
