@@ -323,7 +323,8 @@ def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, n
     best = np.argmin(score, axis=1)
     frames = np.arange(n)
     none = infeasible[frames, best]  # the flattest is infeasible only where every angle is
-    best[none] = np.argmax(lowest[none], axis=1)
+    if none.any():
+        best[none] = np.argmax(lowest[none], axis=1)
     edges = np.flatnonzero(blocked)
     start = frames * (k + 2)
     after = np.searchsorted(edges, start + best + 1)

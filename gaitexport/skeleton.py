@@ -36,7 +36,6 @@ The degrees of freedom, in this order (the order of OpenSim's coordinate columns
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
@@ -262,8 +261,9 @@ def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """
     angles = np.asarray(angles, dtype=float)
     axis = np.asarray(axis, dtype=float)
-    if np.count_nonzero(axis) == 1 and abs(axis.sum()) == 1.0:
-        return _coordinate_rotations(_axis_entries(tuple(axis.tolist())), angles[None, :])[0]
+    entries = _AXIS_ENTRIES.get((axis + 0.0).tobytes())  # + 0.0: -0.0 components as 0.0
+    if entries is not None:
+        return _coordinate_rotations(entries, angles[None, :])[0]
     kx, ky, kz = axis
     skew = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
     sin = np.sin(angles)[:, None, None]
@@ -282,14 +282,12 @@ def _entries(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     choice[rows, after, after] = choice[rows, before, before] = 2
     choice[rows, before, after], choice[rows, after, before] = 3, 4
     choice, sign = choice.reshape(len(axes), 9), axes[rows, index]
-    choice.flags.writeable = sign.flags.writeable = False  # kept and shared (_axis_entries, _DOF_ENTRIES)
+    choice.flags.writeable = sign.flags.writeable = False  # kept and shared (_AXIS_ENTRIES, _DOF_ENTRIES)
     return choice, sign
 
 
-@functools.lru_cache(maxsize=6)
-def _axis_entries(axis: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_entries` of one signed coordinate axis (kept: the ankle's is used for every walk)."""
-    return _entries(np.array([axis]))
+_AXIS_ENTRIES = {(axis + 0.0).tobytes(): _entries(axis[None, :]) for axis in np.vstack([np.eye(3), -np.eye(3)])}
+""":func:`_entries` of each of the six signed coordinate axes, by the bytes of the axis."""
 
 
 def _coordinate_rotations(entries: tuple[np.ndarray, np.ndarray], angles: np.ndarray) -> np.ndarray:
