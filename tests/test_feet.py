@@ -391,3 +391,18 @@ def test_first_clear_toe_angle_is_the_whole_grids():
     assert below.sum() > m // 2 and 0 < (expected == _TOE_GRID.size - 1).sum() < below.sum()
     assert 20 < ((peaked % 10 != 0) & (peaked < _TOE_GRID.size - 1)).sum()  # found between two coarse angles
     np.testing.assert_array_equal(_first_clear(ball[below], forward[below], up[below], length[below]), expected)
+
+
+def test_kept_foot_rotations_follow_new_ankle_angles(database):
+    """The foot's rotations kept for the toe angles and the toe clearance (Motion.memo with the ankle
+    angles as an input) are made again for a new ankle angles array: the clearance then is a fresh
+    copy's, and differs from the first."""
+    from dataclasses import replace
+
+    from gaitexport.feet import toe_clearance
+
+    walk = _walk(database, "lucy.glb", cycles=1)
+    first = toe_clearance(walk)
+    walk.ankle_angles = walk.ankle_angles + np.radians(5.0)
+    moved = toe_clearance(walk)
+    assert moved == toe_clearance(replace(walk)) and abs(moved - first) > 1e-3
