@@ -211,27 +211,41 @@ class Retargeted:
     def _phases_within(self, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
         """(n,) phases of the left loop at (n,) fractions of the cycle in [0, 1), given the ASP's
         fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
-        if "arc" not in self.derived:
-            self.derived["arc"] = _arc_table(self.loop_left)
-        phase_grid, distance = self.derived["arc"]
+        phase_grid, distance = self._arc
         if self.placement == "segments":
-            bounds = self.loop_left.bounds
-            # np.clip's values at a third of its cost
-            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)
-            if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
-                self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
-            profile_ends, arc_ends = self.derived["segment_ends"]
-            start, stop = profile_ends[:-1], profile_ends[1:]
-            fraction = (covered - start[segment]) / (stop[segment] - start[segment])
-            covered = arc_ends[:-1][segment] + fraction * (arc_ends[1:][segment] - arc_ends[:-1][segment])
+            inner, profile_start, profile_width, arc_start, arc_width = self._segment_ends
+            segment = np.searchsorted(inner, within, side="right")  # 0 to 3 (3 for NaN)
+            covered = arc_start[segment] + (covered - profile_start[segment]) / profile_width[segment] * arc_width[segment]
         return np.interp(covered, distance, phase_grid)
+
+    @property
+    def _arc(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`_arc_table` of the left loop (computed once per walk, kept by :meth:`retimed`)."""
+        arc = self.derived.get("arc")
+        if arc is None:
+            arc = self.derived["arc"] = _arc_table(self.loop_left)
+        return arc
+
+    @property
+    def _segment_ends(self) -> tuple[np.ndarray, ...]:
+        """What ``placement == "segments"`` reads per segment, (4,) arrays (computed once per walk, kept
+        by :meth:`retimed`): the phases of points 2-4 (between the segments), and per segment the ASP's
+        fraction of the path covered at its start and its rise over it, and the arc's."""
+        ends = self.derived.get("segment_ends")
+        if ends is None:
+            bounds = self.loop_left.bounds
+            phase_grid, distance = self._arc
+            profile_ends, arc_ends = self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance)
+            ends = self.derived["segment_ends"] = (bounds[1:4], profile_ends[:-1], np.diff(profile_ends),
+                                                   arc_ends[:-1], np.diff(arc_ends))
+        return ends
 
     def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
         time = np.asarray(time, float)
-        left = self.loop_left.evaluate(np.mod(self.phases_at(time), 1.0))
-        right_phase = np.mod(self.phases_at(time + 0.5 * self.duration), 1.0)
-        return left, self.loop_right.evaluate(right_phase)
+        phases = np.concatenate([self.phases_at(time), self.phases_at(time + 0.5 * self.duration)])
+        both = self.loop_left.evaluate(np.mod(phases, 1.0))  # the right loop's positions are its own mirrored, as exactly
+        return both[:len(time)], both[len(time):] * MIRROR_Y
 
 
 _RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
@@ -388,7 +402,8 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     fractions = np.arange(samples) / samples
     phases = np.mod(walk._phases_within(fractions, _uniform_distance(
         profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
-    left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
+    left = walk.loop_left.evaluate(phases)
+    right = np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
     return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
 

@@ -17,6 +17,7 @@ the smaller error for timing.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.polynomial import Chebyshev
@@ -78,13 +79,25 @@ class AverageSpeedProfile:
         """
         phase = np.asarray(phase, dtype=float)
         if self.basis == "chebyshev":
-            integral = Chebyshev(self.coefficients, domain=[0.0, 1.0]).integ(lbnd=0.0)
-            return integral(phase) / integral(1.0)
+            integral, total = self._integral
+            return integral(phase) / total
+        c0, frequencies, sine, cosine = self._fourier_integral
+        angle = np.multiply.outer(phase, frequencies)
+        return (c0 * phase + (np.sin(angle) @ sine + (1 - np.cos(angle)) @ cosine)) / c0
+
+    @cached_property
+    def _integral(self) -> tuple[Chebyshev, float]:
+        """The Chebyshev fit's integral from phase 0, and its value at phase 1 (computed once)."""
+        integral = Chebyshev(self.coefficients, domain=[0.0, 1.0]).integ(lbnd=0.0)
+        return integral, integral(1.0)
+
+    @cached_property
+    def _fourier_integral(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """The Fourier fit's integral from phase 0, ``c0 phase + sin(w phase) . s + (1 - cos(w phase)) . k``,
+        as (c0, (H,) angular frequencies w = 2 pi h in radians per cycle, (H,) s, (H,) k), computed once."""
         c = self.coefficients
-        w = 2.0 * np.pi * np.arange(1, (len(c) - 1) // 2 + 1)
-        angle = np.multiply.outer(phase, w)
-        total = c[0] * phase + (np.sin(angle) @ (c[1::2] / w) + (1 - np.cos(angle)) @ (c[2::2] / w))
-        return total / c[0]
+        frequencies = 2.0 * np.pi * np.arange(1, (len(c) - 1) // 2 + 1)
+        return c[0], frequencies, c[1::2] / frequencies, c[2::2] / frequencies
 
 
 def fit_profile(samples: np.ndarray, basis: str, n_coefficients: int = N_COEFFICIENTS) -> AverageSpeedProfile:
