@@ -32,7 +32,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -61,7 +61,6 @@ BANDWIDTHS = {"x": 0.05, "y": 0.2, "z": 0.05}
 """Kernel bandwidths per axis (standard deviations, leg lengths) of the blend in each axis's own
 parameter: step, spacing and stance height over the leg length. Chosen by leave-one-subject-out
 on the default database (:func:`gaitexport.validate.bandwidth_search`)."""
-PHASE_AXIS = "x"
 PARAMETERS = {"x": "step", "y": "spacing", "z": "stance_height"}
 """The parameter that each axis's walks are chosen by (paper §3.3)."""
 _SMALLEST_WEIGHT = 1e-4
@@ -323,35 +322,43 @@ def donors_of(walks: WalkPool, indices: np.ndarray, weights: np.ndarray) -> dict
     return {"donors": donors, "effective_donors": float(1.0 / np.sum(weights**2))}
 
 
-def _assemble(walks: WalkPool, chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
-    """The blended loop scaled to the leg: each axis the weighted sum of its donors' left-side
-    templates, the phases the :data:`PHASE_AXIS` donors'."""
-    points = np.zeros((4, 3))
-    tangents = np.zeros((4, 3))
-    for axis, name in enumerate("xyz"):
-        indices, weights = chosen[name]
-        donor_points, donor_tangents, _ = walks.models(indices)
-        points[:, axis] = leg * (weights @ donor_points[:, :, axis])
-        tangents[:, axis] = leg * (weights @ donor_tangents[:, :, axis])
-    indices, weights = chosen[PHASE_AXIS]
-    return HermiteLoop(points, tangents, weights @ walks.models(indices)[2])
+def _axis_blend(walks: WalkPool, axis: int, indices: np.ndarray, weights: np.ndarray,
+                leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis of the blended loop scaled to the leg: the weighted sum of its donors' left-side
+    templates, (4,) points (metres) and (4,) tangents (metres per cycle)."""
+    donor_points, donor_tangents, _ = walks.models(indices)
+    return leg * (weights @ donor_points[:, :, axis]), leg * (weights @ donor_tangents[:, :, axis])
 
 
-def _corrected(loop: HermiteLoop, step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
-    points, tangents = loop.points.copy(), loop.tangents.copy()
-    low, high = loop.extent(0)
-    extent = high - low
+def _forward_axis(walks: WalkPool, indices: np.ndarray, weights: np.ndarray,
+                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """What the x axis's donors give the blended loop: x's (4,) points (metres) and (4,)
+    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended), and
+    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`)."""
+    points, tangents = _axis_blend(walks, 0, indices, weights, leg)
+    phases = weights @ walks.models(indices)[2]
+    low, high = HermiteLoop(np.c_[points, np.zeros((4, 2))], np.c_[tangents, np.zeros((4, 2))], phases).extent(0)
+    return points, tangents, phases, high - low
+
+
+def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+                    lateral: tuple[np.ndarray, np.ndarray], vertical: tuple[np.ndarray, np.ndarray],
+                    step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
+    """The blended loop, corrected (step 3): x (:func:`_forward_axis`) scaled so that its extent is the
+    step, y and z (:func:`_axis_blend`) shifted so that the spacing and the stance height at point 3
+    are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``."""
+    forward_points, forward_tangents, phases, extent = forward
     if extent <= 0:
         raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
     scale = step / extent
-    points[:, 0] *= scale
-    tangents[:, 0] *= scale
-    spacing_shift = 0.5 * spacing - points[2, 1]
-    stance_shift = -height - points[2, 2]
-    points[:, 1] += spacing_shift
-    points[:, 2] += stance_shift
+    spacing_shift = 0.5 * spacing - lateral[0][2]
+    stance_shift = -height - vertical[0][2]
+    points = np.empty((4, 3))
+    points[:, 0], points[:, 1], points[:, 2] = forward_points * scale, lateral[0] + spacing_shift, vertical[0] + stance_shift
+    tangents = np.empty((4, 3))
+    tangents[:, 0], tangents[:, 1], tangents[:, 2] = forward_tangents * scale, lateral[1], vertical[1]
     corrections = {"step_scale": scale, "spacing_shift_m": spacing_shift, "stance_shift_m": stance_shift}
-    return HermiteLoop(points, tangents, loop.phases), corrections
+    return HermiteLoop(points, tangents, phases), corrections
 
 
 def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
@@ -753,16 +760,38 @@ class ChosenWalks(Mapping):
         return self._walks.labels(self.choices[axis][0][:1])[0][0]
 
 
+def _remembered_axis(walks: WalkPool, axis: str, hypotheses: Hypotheses, leg: float, blend: int,
+                     bandwidths: dict[str, float], blended: Callable[[np.ndarray, np.ndarray], Any]) -> tuple[Any, Any]:
+    """An axis's donors (:func:`_axis_choice`: (k,) positions, (k,) weights) and ``blended(positions,
+    weights)``, kept by the pool per axis (read-only): a sweep's hypotheses of one step share the x
+    axis's, those of one stance height the z axis's."""
+    wanted = getattr(hypotheses, PARAMETERS[axis])
+
+    def make() -> tuple[Any, Any]:
+        choice = _axis_choice(walks, axis, wanted, leg, blend, bandwidths[axis])
+        made = blended(*choice)
+        for array in (*choice, *(part for part in made if isinstance(part, np.ndarray))):
+            array.setflags(write=False)
+        return choice, made
+
+    return walks.remembered(f"axis_{axis}", (wanted, leg, blend, bandwidths[axis]), make)
+
+
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
            placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length
-    chosen_index = {axis: _axis_choice(walks, axis, getattr(hypotheses, parameter), leg, blend, bandwidths[axis])
-                    for axis, parameter in PARAMETERS.items()}
+    x_choice, forward = _remembered_axis(walks, "x", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _forward_axis(walks, indices, weights, leg))
+    y_choice, lateral = _remembered_axis(walks, "y", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _axis_blend(walks, 1, indices, weights, leg))
+    z_choice, vertical = _remembered_axis(walks, "z", hypotheses, leg, blend, bandwidths,
+                                          lambda indices, weights: _axis_blend(walks, 2, indices, weights, leg))
+    chosen_index = {"x": x_choice, "y": y_choice, "z": z_choice}
     chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
-    x_walk = walks[chosen_index["x"][0][0]]
-    loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
-                                   hypotheses.stance_height)
+    x_walk = walks[x_choice[0][0]]
+    loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
+                                        hypotheses.stance_height)
     duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
     right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
