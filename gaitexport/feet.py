@@ -87,11 +87,17 @@ class Events:
 
 def events_of(walk: Retargeted) -> Events:
     """The stance events of a retargeted walk, from its poulaine's characteristic points (found once
-    per walk, kept in ``walk.derived``)."""
+    per walk, kept in ``walk.derived``; a retimed copy's are its original's, scaled to its duration:
+    the instants are the same fractions of the cycle)."""
     if "events" not in walk.derived:
         strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
-        strike_time, off_time = _times_at(walk, np.array([strike, off]))
-        walk.derived["events"] = Events(strike, off, float(strike_time), float(off_time), walk.duration)
+        timed = walk.derived.get("event_times")
+        if timed is None:
+            timed = walk.derived["event_times"] = (walk.duration, *_times_at(walk, np.array([strike, off])).tolist())
+        duration, strike_time, off_time = timed
+        if duration != walk.duration:
+            strike_time, off_time = strike_time / duration * walk.duration, off_time / duration * walk.duration
+        walk.derived["events"] = Events(strike, off, strike_time, off_time, walk.duration)
     return walk.derived["events"]
 
 

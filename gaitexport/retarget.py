@@ -192,7 +192,7 @@ class Retargeted:
         if not changes.keys() <= _RETIMED:
             raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
         copy = replace(self, **changes)
-        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends") if key in self.derived)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times") if key in self.derived)
         if "reach_margin" in self.__dict__:  # the cached property's value
             copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
         return copy
