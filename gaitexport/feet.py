@@ -185,15 +185,28 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     time = np.asarray(time, float)
     events = events_of(walk)
     carries = {side: _carry_times(walk, events, time, side) for side in ("left", "right")}
-    instants = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
-    ankles = walk.ankles_at(np.concatenate(instants))  # every instant at once: (left, right) per block of n
-    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(instants))]
+    blocks = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
+    instants = np.concatenate(blocks)
+    phases = walk.phases_at(instants), walk.phases_at(instants + 0.5 * walk.duration)  # every instant at once
+    walk.derived["target_phases"] = (time, phases[0][:len(time)], phases[1][:len(time)])  # for _wanted
+    ankles = walk.ankles_of(*phases)  # (left, right) per block of n
+    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(blocks))]
     targets, used = list(blocks[0]), 1
     for column, (side, carry) in enumerate(carries.items()):
         if carry is not None:
             targets[column] = targets[column] + _carried(blocks[used], blocks[used + 1], carry[2], side)
             used += 2
     return targets[0], targets[1]
+
+
+def _phases_of(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) phases of the left loop at a side's (n,) instants (the right's half a cycle later): those
+    :func:`planted_targets` found when ``time`` ends the times it was given (a walk's frames, after a
+    loop's warm-up), else found again."""
+    kept = walk.derived.get("target_phases")
+    if kept is not None and len(kept[0]) >= len(time) and np.array_equal(kept[0][len(kept[0]) - len(time):], time):
+        return kept[1 if side == "left" else 2][len(kept[0]) - len(time):]
+    return walk.phases_at(time + (0.0 if side == "left" else 0.5 * walk.duration))
 
 
 def planted_stride(walk: Retargeted) -> float:
@@ -525,8 +538,7 @@ def _wanted(walk: Motion, side: str) -> np.ndarray | None:
         return None
 
     def make() -> np.ndarray:
-        shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
-        phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+        phase = np.mod(_phases_of(walk.retargeted, walk.time, side), 1.0)
         return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
 
     return walk.memo(f"wanted_{side}", make)

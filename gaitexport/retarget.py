@@ -242,9 +242,13 @@ class Retargeted:
     def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
         time = np.asarray(time, float)
-        phases = np.concatenate([self.phases_at(time), self.phases_at(time + 0.5 * self.duration)])
-        both = self.loop_left.evaluate(np.mod(phases, 1.0))  # the right loop's positions are its own mirrored, as exactly
-        return both[:len(time)], both[len(time):] * MIRROR_Y
+        return self.ankles_of(self.phases_at(time), self.phases_at(time + 0.5 * self.duration))
+
+    def ankles_of(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right ankle positions, two (n, 3) arrays (metres), at (n,) phases of the left loop:
+        the left ankle's, and the right ankle's (the left's half a cycle later)."""
+        both = self.loop_left.evaluate(np.mod(np.concatenate([left, right]), 1.0))
+        return both[:len(left)], both[len(left):] * MIRROR_Y  # the right loop's positions, as exactly
 
 
 _RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
