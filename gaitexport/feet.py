@@ -187,7 +187,8 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     carries = {side: _carry_times(walk, events, time, side) for side in ("left", "right")}
     blocks = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
     instants = np.concatenate(blocks)
-    phases = walk.phases_at(instants), walk.phases_at(instants + 0.5 * walk.duration)  # every instant at once
+    both = walk.phases_at(np.concatenate([instants, instants + 0.5 * walk.duration]))  # every instant at once
+    phases = both[:len(instants)], both[len(instants):]  # the left ankle's, the right's
     walk.derived["target_phases"] = (time, phases[0][:len(time)], phases[1][:len(time)])  # for _wanted
     ankles = walk.ankles_of(*phases)  # (left, right) per block of n
     blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(blocks))]

@@ -764,11 +764,16 @@ class ChosenWalks(Mapping):
         return self._walks.labels(self.choices[axis][0][:1])[0][0]
 
 
+_KEPT_AXES = {"x": 1, "y": 64, "z": 1}
+"""Hypotheses per axis whose donors a pool keeps: a sweep's grid goes step by step (one x, one z),
+through its spacings (up to 64 of them) in each."""
+
+
 def _remembered_axis(walks: WalkPool, axis: str, hypotheses: Hypotheses, leg: float, blend: int,
                      bandwidths: dict[str, float], blended: Callable[[np.ndarray, np.ndarray], Any]) -> tuple[Any, Any]:
     """An axis's donors (:func:`_axis_choice`: (k,) positions, (k,) weights) and ``blended(positions,
-    weights)``, kept by the pool per axis (read-only): a sweep's hypotheses of one step share the x
-    axis's, those of one stance height the z axis's."""
+    weights)``, kept by the pool per axis (read-only, :data:`_KEPT_AXES`): a sweep's hypotheses of one
+    step share the x axis's, those of one spacing the y axis's, those of one stance height the z axis's."""
     wanted = getattr(hypotheses, PARAMETERS[axis])
 
     def make() -> tuple[Any, Any]:
@@ -778,7 +783,7 @@ def _remembered_axis(walks: WalkPool, axis: str, hypotheses: Hypotheses, leg: fl
             array.setflags(write=False)
         return choice, made
 
-    return walks.remembered(f"axis_{axis}", (wanted, leg, blend, bandwidths[axis]), make)
+    return walks.remembered(f"axis_{axis}", (wanted, leg, blend, bandwidths[axis]), make, _KEPT_AXES[axis])
 
 
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,

@@ -18,6 +18,9 @@ from .speed import AverageSpeedProfile
 
 __all__ = ["Walk", "WalkList", "WalkPool", "Database", "Columns"]
 
+_MISSING = object()
+"""What :meth:`WalkPool.remembered` finds for a key it does not keep."""
+
 
 @dataclass(frozen=True)
 class Walk:
@@ -219,16 +222,23 @@ class WalkPool:
             setattr(self, name, rows[name])
         self._shared = self._shared_of(walks, rows["measured"]) if shared is None else shared
         self._subjects: dict[str, np.ndarray] | None = None
-        self._remembered: dict[str, tuple[Any, Any]] = {}
+        self._remembered: dict[str, dict[Any, Any]] = {}
 
-    def remembered(self, name: str, key: Any, make: Callable[[], Any]) -> Any:
-        """What ``make()`` gives, kept per ``name`` with its ``key`` (one entry per name: bounded), so
-        that a step asked the same again finds it: a validation asks twice per walk, a sweep's
-        hypotheses of one step ask alike."""
-        last = self._remembered.get(name)  # one read of the (key, value) pair: threads never mix two
-        if last is None or last[0] != key:
-            last = self._remembered[name] = (key, make())
-        return last[1]
+    def remembered(self, name: str, key: Any, make: Callable[[], Any], size: int = 1) -> Any:
+        """What ``make()`` gives, kept per ``name`` with its ``key`` (the last ``size`` keys per name:
+        bounded), so that a step asked the same again finds it: a validation asks twice per walk, a
+        sweep's hypotheses of one step ask alike, and so do those of one spacing in every step's row."""
+        kept = self._remembered.setdefault(name, {})
+        value = kept.get(key, _MISSING)  # one read: threads never see a key without its value
+        if value is _MISSING:
+            value = make()
+            if len(kept) >= size:
+                try:  # the oldest key (unless another thread took one first)
+                    kept.pop(next(iter(kept)), None)
+                except (StopIteration, RuntimeError):
+                    pass
+            kept[key] = value
+        return value
 
     @staticmethod
     def _rows_of(walks: WalkList) -> dict[str, Any]:
