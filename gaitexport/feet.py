@@ -57,6 +57,8 @@ ankle's phase has kinks at the characteristic points, so that this places an eve
 the cycle from where the phase reaches it exactly)."""
 _EVENT_BLOCK = 50
 """Cells of that grid in each block of the coarse search (:func:`_times_at`); divides :data:`_EVENT_GRID`."""
+_GUESSED_CELLS = 3
+"""Cells of that grid tried first around each phase's own fraction of the cycle (:func:`_times_at`)."""
 
 
 @dataclass(frozen=True)
@@ -104,14 +106,20 @@ def events_of(walk: Retargeted) -> Events:
 def _times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
     """(k,) seconds within the cycle at which the left ankle reaches (k,) loop phases in [0, 1)
     (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly between the
-    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples (a
-    phase's own block of :data:`_EVENT_BLOCK` cells is found on every block's first sample, and
-    only its samples are computed)."""
+    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples. The
+    samples around the fraction of the cycle equal to each phase are tried first (where placement
+    "segments" puts the characteristic points: the events); else a phase's own block of
+    :data:`_EVENT_BLOCK` cells is found on every block's first sample, and only its samples are
+    computed."""
     grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-    starts = walk.phases_at(grid[::_EVENT_BLOCK])
-    blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
-    sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
+    cells = np.minimum(np.maximum((phases * _EVENT_GRID).astype(int) - 1, 0), _EVENT_GRID - _GUESSED_CELLS)
+    sample = grid[(cells[:, None] + np.arange(_GUESSED_CELLS + 1)).ravel()]
     reached = walk.phases_at(sample).reshape(len(phases), -1)
+    if not np.all((reached[:, 0] <= phases) & (phases < reached[:, -1])):
+        starts = walk.phases_at(grid[::_EVENT_BLOCK])
+        blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
+        sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
+        reached = walk.phases_at(sample).reshape(len(phases), -1)
     sample = sample.reshape(len(phases), -1)
     return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
 
