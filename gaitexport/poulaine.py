@@ -35,9 +35,14 @@ MIRROR_Y = np.array([1.0, -1.0, 1.0])
 
 def hermite_basis(u: np.ndarray) -> np.ndarray:
     """Cubic Hermite basis (h00, h10, h01, h11) at parameters u: (n,) -> (n, 4)."""
-    u2, u3 = u * u, u * u * u
+    u2 = u * u
+    u3 = u2 * u
     basis = np.empty((len(u), 4))  # np.stack's array at a third of its cost
-    basis[:, 0], basis[:, 1], basis[:, 2], basis[:, 3] = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2
+    # h01 = -2 u^3 + 3 u^2 and h00 = 2 u^3 - 3 u^2 + 1 = 1 - h01 in floating point as well (negation is exact)
+    h01 = np.subtract(3 * u2, 2 * u3, out=basis[:, 2])
+    np.subtract(1.0, h01, out=basis[:, 0])
+    np.add(u3 - 2 * u2, u, out=basis[:, 1])
+    np.subtract(u3, u2, out=basis[:, 3])
     return basis
 
 

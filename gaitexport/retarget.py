@@ -264,18 +264,28 @@ def stance_height_of(skeleton: Skeleton) -> float:
 
 def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
     """The fraction of the loop's length covered at each phase of a table: (4 x
-    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment, and their fractions (chord
-    lengths, summed), from one product of the segments' Coons forms with a basis computed once."""
-    controls = loop.segment_controls()
-    points = _ARC_BASIS @ controls  # (segment, sample, xyz)
-    path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
-    bounds = loop.bounds
-    phase = np.concatenate([(bounds[:-1, None] + np.diff(bounds)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
-    chord = np.diff(path, axis=0)
+    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment (:func:`_arc_phases`), and
+    their fractions (chord lengths, summed), from one product of the segments' Coons forms with a
+    basis computed once."""
+    points = _ARC_BASIS @ loop.segment_controls()  # (segment, sample, xyz); a segment's last is the next's first
+    chord = np.diff(points, axis=1).reshape(-1, 3)
+    length = np.empty(len(chord) + 1)
+    length[0] = 0.0
     # |chord| as np.linalg.norm(chord, axis=1) sums the squares (x, then y, then z), at a third of its cost
-    length = np.concatenate([[0.0], np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1]
-                                                      + chord[:, 2] * chord[:, 2]))])
-    return phase, length / length[-1]
+    np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1] + chord[:, 2] * chord[:, 2]),
+              out=length[1:])
+    return _arc_phases(loop.bounds.tobytes()), length / length[-1]
+
+
+@lru_cache(maxsize=4)
+def _arc_phases(bounds: bytes) -> np.ndarray:
+    """(4 x :data:`_ARC_SAMPLES` + 1,) phases of the arc-length table of a loop whose (5,) segment ends
+    are ``bounds`` (their float64 bytes), read-only: computed once for a sweep's hypotheses of one
+    step, whose loops take their phases from the same x walks."""
+    ends = np.frombuffer(bounds)
+    phase = np.concatenate([(ends[:-1, None] + np.diff(ends)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
+    phase.setflags(write=False)
+    return phase
 
 
 def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
@@ -520,15 +530,15 @@ class Timing:
 
 def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
     """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
-    kernel), and those walks (the pool keeps the last one: a validation asks twice per walk)."""
+    kernel), and those walks (the pool keeps the last one, list and all: a validation asks twice per
+    walk; copy the list before handing it on)."""
     def make() -> tuple[float, list[dict[str, Any]]]:
         timed = walks.timed
         indices, weights = _axis_choice(timed, "x", step, leg, blend)
         ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
         return ratio, donors_of(timed, indices, weights)["donors"]
 
-    ratio, donors = walks.remembered("stride", (step, leg, blend), make)
-    return ratio, [dict(donor) for donor in donors]
+    return walks.remembered("stride", (step, leg, blend), make)
 
 
 def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
@@ -551,17 +561,23 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     Returns
     -------
     Timing
-        ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
+        ``froude`` holds the dimensionless duration here; :func:`timing_of` replaces it by the
         Froude number of the resulting speed. (The timed pool keeps the last one: a sweep asks the
         same of every hypothesis.)
     """
+    similar = _kept_duration(walks, leg, stance_height, blend)
+    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+
+
+def _kept_duration(walks: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` as the pool of the walks with measured timing keeps it (its donors
+    the kept list: copy it before handing it on)."""
     timed = walks.timed
     if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
-    similar = timed.remembered("duration", (leg, stance_height, blend),
-                               lambda: _similar_duration(timed, leg, stance_height, blend))
-    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+    return timed.remembered("duration", (leg, stance_height, blend),
+                            lambda: _similar_duration(timed, leg, stance_height, blend))
 
 
 def _similar_duration(timed: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
@@ -582,8 +598,14 @@ def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = 
     hypotheses whose stance height is given, on a leg (metres), from a pool's walks with measured
     timing; speed = distance travelled per cycle / duration (the validation's default speed of a
     walk, without the loop it does not need)."""
-    stride_per_step, stride_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
+    stride_per_step, kept_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
     stride = stride_per_step * hypotheses.step
+    if hypotheses.cadence is None and hypotheses.speed is None and hypotheses.froude is None:
+        similar = _kept_duration(walks, leg, hypotheses.stance_height, blend)
+        duration = similar.froude * math.sqrt(leg / GRAVITY)
+        speed = stride / duration
+        return duration, speed, Timing(similar.how, [dict(donor) for donor in similar.donors], froude_number(speed, leg))
+    stride_donors = [dict(donor) for donor in kept_donors]
     if hypotheses.cadence is not None and hypotheses.speed is None:
         duration = 120.0 / hypotheses.cadence
         timing = Timing("cadence hypothesis; stride from the measured walks nearest in step", stride_donors,
@@ -591,14 +613,9 @@ def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = 
         return duration, stride / duration, timing
     if hypotheses.speed is not None:
         speed, timing = hypotheses.speed, Timing("speed hypothesis", stride_donors, froude_number(hypotheses.speed, leg))
-    elif hypotheses.froude is not None:
+    else:
         speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
         timing = Timing("Froude number hypothesis", stride_donors, hypotheses.froude)
-    else:
-        similar = default_duration(walks, leg, hypotheses.stance_height, blend)
-        duration = similar.froude * math.sqrt(leg / GRAVITY)
-        speed = stride / duration
-        return duration, speed, replace(similar, froude=froude_number(speed, leg))
     return stride / speed, speed, timing
 
 
@@ -665,8 +682,9 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
 
     def build(step: float, height: float) -> Retargeted:
-        return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend,
-                      {**BANDWIDTHS, **(bandwidths or {})})
+        resolved = hypotheses if (step, height) == (hypotheses.step, hypotheses.stance_height) else replace(
+            hypotheses, step=step, stance_height=height)
+        return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
     _check_froude(result.speed, skeleton.leg_length)
