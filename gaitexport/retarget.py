@@ -438,14 +438,14 @@ def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.n
     shorter and the longer reach less the root of ``min_j max(d_left^2, d_right^2)``; only the
     instants whose lower bound is under every instant's upper bound (those within the legs'
     difference of the minimum) are computed whole. The same bits as all of them."""
-    squared_left, squared_right = _squared_distances(left, hips), _squared_distances(right, -hips)
-    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=1))
+    squared_left, squared_right = _squared_distances(hips, left), _squared_distances(-hips, right)  # (m, n)
+    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=0))
     lowest = min(reach_left, reach_right) - nearest
     rows = np.flatnonzero(lowest <= (max(reach_left, reach_right) - nearest).min())  # none only when one is NaN
     if not len(rows):
         return math.nan
-    margins = np.minimum(reach_left - _root(squared_left[rows]), reach_right - _root(squared_right[rows]))
-    return float(np.min(np.max(margins, axis=1)))
+    margins = np.minimum(reach_left - _root(squared_left[:, rows]), reach_right - _root(squared_right[:, rows]))
+    return float(np.min(np.max(margins, axis=0)))
 
 
 def _root(squared: np.ndarray) -> np.ndarray:
@@ -453,21 +453,23 @@ def _root(squared: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(squared, 0.0))
 
 
-def _squared_distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """(n, m) squared distances, metres squared, between (n, 3) points and (m, 3) centres, by one
-    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`)."""
-    left = np.empty((len(points), 5))
-    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
+def _squared_distances(centres: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(m, n) squared distances, metres squared, between (m, 3) centres and (n, 3) points, by one
+    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`). Centres
+    by points: the reductions over the centres then run along the rows, at half the cost of along
+    the columns."""
     right = np.empty((len(centres), 5))
     right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
-    return left @ right.T
+    left = np.empty((5, len(points)))
+    left[:3], left[3], left[4] = points.T, np.einsum("ij,ij->i", points, points), 1.0
+    return right @ left
 
 
 def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
     ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
     times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    return _root(_squared_distances(points, centres))
+    return _root(_squared_distances(centres, points)).T
 
 
 REACH_SEARCH_RESOLUTION = 1e-4
