@@ -197,7 +197,7 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     instants = np.concatenate(blocks)
     both = walk.phases_at(np.concatenate([instants, instants + 0.5 * walk.duration]))  # every instant at once
     phases = both[:len(instants)], both[len(instants):]  # the left ankle's, the right's
-    walk.derived["target_phases"] = (time, phases[0][:len(time)], phases[1][:len(time)])  # for _wanted
+    walk.derived["target_phases"] = (time.copy(), phases[0][:len(time)], phases[1][:len(time)])  # for _wanted
     ankles = walk.ankles_of(*phases)  # (left, right) per block of n
     blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(blocks))]
     targets, used = list(blocks[0]), 1
