@@ -102,9 +102,10 @@ class HermiteLoop:
     @cached_property
     def _segment_controls(self) -> np.ndarray:
         width = self._widths[:, None]
-        following = np.array([1, 2, 3, 0])
-        controls = np.stack([self.points, width * self.tangents, self.points[following],
-                             width * self.tangents[following]], axis=1)
+        controls = np.empty((4, 4, 3))  # np.stack's array at half its cost
+        controls[:, 0], controls[:, 1] = self.points, width * self.tangents
+        controls[:3, 2], controls[3, 2] = self.points[1:], self.points[0]  # the following point's
+        controls[:3, 3], controls[3, 3] = width[:3] * self.tangents[1:], width[3] * self.tangents[0]
         controls.setflags(write=False)
         return controls
 

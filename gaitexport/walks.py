@@ -225,8 +225,8 @@ class WalkPool:
         self._remembered: dict[str, dict[Any, Any]] = {}
 
     def remembered(self, name: str, key: Any, make: Callable[[], Any], size: int = 1) -> Any:
-        """What ``make()`` gives, kept per ``name`` with its ``key`` (the last ``size`` keys per name:
-        bounded), so that a step asked the same again finds it: a validation asks twice per walk, a
+        """What ``make()`` gives, kept per ``name`` with its ``key`` (the last ``size`` keys made per
+        name: bounded), so that a step asked the same again finds it: a validation asks twice per walk, a
         sweep's hypotheses of one step ask alike, and so do those of one spacing in every step's row."""
         kept = self._remembered.setdefault(name, {})
         value = kept.get(key, _MISSING)  # one read: threads never see a key without its value
