@@ -58,6 +58,8 @@ ankle's phase has kinks at the characteristic points, so that this places an eve
 the cycle from where the phase reaches it exactly)."""
 _EVENT_BLOCK = 50
 """Cells of that grid in each block of the coarse search (:func:`_times_at`); divides :data:`_EVENT_GRID`."""
+_GUESSED_CELLS = 3
+"""Cells of that grid tried first around each phase's own fraction of the cycle (:func:`_times_at`)."""
 
 
 @dataclass(frozen=True)
@@ -88,25 +90,37 @@ class Events:
 
 def events_of(walk: Retargeted) -> Events:
     """The stance events of a retargeted walk, from its poulaine's characteristic points (found once
-    per walk, kept in ``walk.derived``)."""
+    per walk, kept in ``walk.derived``; a retimed copy's are its original's, scaled to its duration:
+    the instants are the same fractions of the cycle)."""
     if "events" not in walk.derived:
         strike, off = float(walk.loop_left.phases[1]), float(walk.loop_left.phases[3])
-        strike_time, off_time = _times_at(walk, np.array([strike, off]))
-        walk.derived["events"] = Events(strike, off, float(strike_time), float(off_time), walk.duration)
+        timed = walk.derived.get("event_times")
+        if timed is None:
+            timed = walk.derived["event_times"] = (walk.duration, *_times_at(walk, np.array([strike, off])).tolist())
+        duration, strike_time, off_time = timed
+        if duration != walk.duration:
+            strike_time, off_time = strike_time / duration * walk.duration, off_time / duration * walk.duration
+        walk.derived["events"] = Events(strike, off, strike_time, off_time, walk.duration)
     return walk.derived["events"]
 
 
 def _times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
     """(k,) seconds within the cycle at which the left ankle reaches (k,) loop phases in [0, 1)
     (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly between the
-    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples (a
-    phase's own block of :data:`_EVENT_BLOCK` cells is found on every block's first sample, and
-    only its samples are computed)."""
+    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples. The
+    samples around the fraction of the cycle equal to each phase are tried first (where placement
+    "segments" puts the characteristic points: the events); else a phase's own block of
+    :data:`_EVENT_BLOCK` cells is found on every block's first sample, and only its samples are
+    computed."""
     grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-    starts = walk.phases_at(grid[::_EVENT_BLOCK])
-    blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
-    sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
+    cells = np.minimum(np.maximum((phases * _EVENT_GRID).astype(int) - 1, 0), _EVENT_GRID - _GUESSED_CELLS)
+    sample = grid[(cells[:, None] + np.arange(_GUESSED_CELLS + 1)).ravel()]
     reached = walk.phases_at(sample).reshape(len(phases), -1)
+    if not np.all((reached[:, 0] <= phases) & (phases < reached[:, -1])):
+        starts = walk.phases_at(grid[::_EVENT_BLOCK])
+        blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
+        sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
+        reached = walk.phases_at(sample).reshape(len(phases), -1)
     sample = sample.reshape(len(phases), -1)
     return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
 
@@ -180,15 +194,29 @@ def planted_targets(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.
     time = np.asarray(time, float)
     events = events_of(walk)
     carries = {side: _carry_times(walk, events, time, side) for side in ("left", "right")}
-    instants = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
-    ankles = walk.ankles_at(np.concatenate(instants))  # every instant at once: (left, right) per block of n
-    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(instants))]
+    blocks = [time] + [t for carry in carries.values() if carry is not None for t in carry[:2]]
+    instants = np.concatenate(blocks)
+    both = walk.phases_at(np.concatenate([instants, instants + 0.5 * walk.duration]))  # every instant at once
+    phases = both[:len(instants)], both[len(instants):]  # the left ankle's, the right's
+    walk.derived["target_phases"] = (time.copy(), phases[0][:len(time)], phases[1][:len(time)])  # for _wanted
+    ankles = walk.ankles_of(*phases)  # (left, right) per block of n
+    blocks = [tuple(a[k * len(time):(k + 1) * len(time)] for a in ankles) for k in range(len(blocks))]
     targets, used = list(blocks[0]), 1
     for column, (side, carry) in enumerate(carries.items()):
         if carry is not None:
             targets[column] = targets[column] + _carried(blocks[used], blocks[used + 1], carry[2], side)
             used += 2
     return targets[0], targets[1]
+
+
+def _phases_of(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
+    """(n,) phases of the left loop at a side's (n,) instants (the right's half a cycle later): those
+    :func:`planted_targets` found when ``time`` ends the times it was given (a walk's frames, after a
+    loop's warm-up), else found again."""
+    kept = walk.derived.get("target_phases")
+    if kept is not None and len(kept[0]) >= len(time) and np.array_equal(kept[0][len(kept[0]) - len(time):], time):
+        return kept[1 if side == "left" else 2][len(kept[0]) - len(time):]
+    return walk.phases_at(time + (0.0 if side == "left" else 0.5 * walk.duration))
 
 
 def planted_stride(walk: Retargeted) -> float:
@@ -548,8 +576,7 @@ def _wanted(walk: Motion, side: str) -> np.ndarray | None:
         return None
 
     def make() -> np.ndarray:
-        shift = 0.0 if side == "left" else 0.5 * walk.retargeted.duration
-        phase = np.mod(walk.retargeted.phases_at(walk.time + shift), 1.0)
+        phase = np.mod(_phases_of(walk.retargeted, walk.time, side), 1.0)
         return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
 
     return walk.memo(f"wanted_{side}", make)

@@ -35,8 +35,15 @@ MIRROR_Y = np.array([1.0, -1.0, 1.0])
 
 def hermite_basis(u: np.ndarray) -> np.ndarray:
     """Cubic Hermite basis (h00, h10, h01, h11) at parameters u: (n,) -> (n, 4)."""
-    u2, u3 = u * u, u * u * u
-    return np.stack([2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2], axis=1)
+    u2 = u * u
+    u3 = u2 * u
+    basis = np.empty((len(u), 4))  # np.stack's array at a third of its cost
+    # h01 = -2 u^3 + 3 u^2 and h00 = 2 u^3 - 3 u^2 + 1 = 1 - h01 in floating point as well (negation is exact)
+    h01 = np.subtract(3 * u2, 2 * u3, out=basis[:, 2])
+    np.subtract(1.0, h01, out=basis[:, 0])
+    np.add(u3 - 2 * u2, u, out=basis[:, 1])
+    np.subtract(u3, u2, out=basis[:, 3])
+    return basis
 
 
 def _basis_derivative(u: np.ndarray) -> np.ndarray:
@@ -79,9 +86,14 @@ class HermiteLoop:
 
     def _locate(self, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         phase = np.mod(np.asarray(phase, dtype=float), 1.0 + ROUNDOFF)
-        segment = np.clip(np.searchsorted(self.bounds, phase, side="right") - 1, 0, 3)
+        segment = np.searchsorted(self._inner, phase, side="right")  # 0 to 3 (3 for NaN and 1 + ROUNDOFF)
         width = self._widths[segment]
         return segment, (phase - self.bounds[segment]) / width, width
+
+    @cached_property
+    def _inner(self) -> np.ndarray:
+        """(3,) phases of points 2-4: the segments' ends within the cycle."""
+        return self.bounds[1:4]
 
     @cached_property
     def _widths(self) -> np.ndarray:
@@ -90,9 +102,10 @@ class HermiteLoop:
     @cached_property
     def _segment_controls(self) -> np.ndarray:
         width = self._widths[:, None]
-        following = np.array([1, 2, 3, 0])
-        controls = np.stack([self.points, width * self.tangents, self.points[following],
-                             width * self.tangents[following]], axis=1)
+        controls = np.empty((4, 4, 3))  # np.stack's array at half its cost
+        controls[:, 0], controls[:, 1] = self.points, width * self.tangents
+        controls[:3, 2], controls[3, 2] = self.points[1:], self.points[0]  # the following point's
+        controls[:3, 3], controls[3, 3] = width[:3] * self.tangents[1:], width[3] * self.tangents[0]
         controls.setflags(write=False)
         return controls
 

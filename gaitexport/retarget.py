@@ -32,7 +32,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -61,7 +61,6 @@ BANDWIDTHS = {"x": 0.05, "y": 0.2, "z": 0.05}
 """Kernel bandwidths per axis (standard deviations, leg lengths) of the blend in each axis's own
 parameter: step, spacing and stance height over the leg length. Chosen by leave-one-subject-out
 on the default database (:func:`gaitexport.validate.bandwidth_search`)."""
-PHASE_AXIS = "x"
 PARAMETERS = {"x": "step", "y": "spacing", "z": "stance_height"}
 """The parameter that each axis's walks are chosen by (paper §3.3)."""
 _SMALLEST_WEIGHT = 1e-4
@@ -193,7 +192,7 @@ class Retargeted:
         if not changes.keys() <= _RETIMED:
             raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
         copy = replace(self, **changes)
-        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends") if key in self.derived)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times") if key in self.derived)
         if "reach_margin" in self.__dict__:  # the cached property's value
             copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
         return copy
@@ -211,27 +210,45 @@ class Retargeted:
     def _phases_within(self, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
         """(n,) phases of the left loop at (n,) fractions of the cycle in [0, 1), given the ASP's
         fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
-        if "arc" not in self.derived:
-            self.derived["arc"] = _arc_table(self.loop_left)
-        phase_grid, distance = self.derived["arc"]
+        phase_grid, distance = self._arc
         if self.placement == "segments":
-            bounds = self.loop_left.bounds
-            # np.clip's values at a third of its cost
-            segment = np.minimum(np.maximum(np.searchsorted(bounds, within, side="right") - 1, 0), 3)
-            if "segment_ends" not in self.derived:  # the ASP's and the arc's fractions at the points
-                self.derived["segment_ends"] = (self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance))
-            profile_ends, arc_ends = self.derived["segment_ends"]
-            start, stop = profile_ends[:-1], profile_ends[1:]
-            fraction = (covered - start[segment]) / (stop[segment] - start[segment])
-            covered = arc_ends[:-1][segment] + fraction * (arc_ends[1:][segment] - arc_ends[:-1][segment])
+            inner, profile_start, profile_width, arc_start, arc_width = self._segment_ends
+            segment = np.searchsorted(inner, within, side="right")  # 0 to 3 (3 for NaN)
+            covered = arc_start[segment] + (covered - profile_start[segment]) / profile_width[segment] * arc_width[segment]
         return np.interp(covered, distance, phase_grid)
+
+    @property
+    def _arc(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`_arc_table` of the left loop (computed once per walk, kept by :meth:`retimed`)."""
+        arc = self.derived.get("arc")
+        if arc is None:
+            arc = self.derived["arc"] = _arc_table(self.loop_left)
+        return arc
+
+    @property
+    def _segment_ends(self) -> tuple[np.ndarray, ...]:
+        """What ``placement == "segments"`` reads per segment, (4,) arrays (computed once per walk, kept
+        by :meth:`retimed`): the phases of points 2-4 (between the segments), and per segment the ASP's
+        fraction of the path covered at its start and its rise over it, and the arc's."""
+        ends = self.derived.get("segment_ends")
+        if ends is None:
+            bounds = self.loop_left.bounds
+            phase_grid, distance = self._arc
+            profile_ends, arc_ends = self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance)
+            ends = self.derived["segment_ends"] = (bounds[1:4], profile_ends[:-1], np.diff(profile_ends),
+                                                   arc_ends[:-1], np.diff(arc_ends))
+        return ends
 
     def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
         time = np.asarray(time, float)
-        left = self.loop_left.evaluate(np.mod(self.phases_at(time), 1.0))
-        right_phase = np.mod(self.phases_at(time + 0.5 * self.duration), 1.0)
-        return left, self.loop_right.evaluate(right_phase)
+        return self.ankles_of(self.phases_at(time), self.phases_at(time + 0.5 * self.duration))
+
+    def ankles_of(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right ankle positions, two (n, 3) arrays (metres), at (n,) phases of the left loop:
+        the left ankle's, and the right ankle's (the left's half a cycle later)."""
+        both = self.loop_left.evaluate(np.mod(np.concatenate([left, right]), 1.0))
+        return both[:len(left)], both[len(left):] * MIRROR_Y  # the right loop's positions, as exactly
 
 
 _RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
@@ -247,18 +264,28 @@ def stance_height_of(skeleton: Skeleton) -> float:
 
 def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
     """The fraction of the loop's length covered at each phase of a table: (4 x
-    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment, and their fractions (chord
-    lengths, summed), from one product of the segments' Coons forms with a basis computed once."""
-    controls = loop.segment_controls()
-    points = _ARC_BASIS @ controls  # (segment, sample, xyz)
-    path = np.concatenate([points[:, :-1].reshape(-1, 3), points[-1, -1:]])
-    bounds = loop.bounds
-    phase = np.concatenate([(bounds[:-1, None] + np.diff(bounds)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
-    chord = np.diff(path, axis=0)
+    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment (:func:`_arc_phases`), and
+    their fractions (chord lengths, summed), from one product of the segments' Coons forms with a
+    basis computed once."""
+    points = _ARC_BASIS @ loop.segment_controls()  # (segment, sample, xyz); a segment's last is the next's first
+    chord = np.diff(points, axis=1).reshape(-1, 3)
+    length = np.empty(len(chord) + 1)
+    length[0] = 0.0
     # |chord| as np.linalg.norm(chord, axis=1) sums the squares (x, then y, then z), at a third of its cost
-    length = np.concatenate([[0.0], np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1]
-                                                      + chord[:, 2] * chord[:, 2]))])
-    return phase, length / length[-1]
+    np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1] + chord[:, 2] * chord[:, 2]),
+              out=length[1:])
+    return _arc_phases(loop.bounds.tobytes()), length / length[-1]
+
+
+@lru_cache(maxsize=4)
+def _arc_phases(bounds: bytes) -> np.ndarray:
+    """(4 x :data:`_ARC_SAMPLES` + 1,) phases of the arc-length table of a loop whose (5,) segment ends
+    are ``bounds`` (their float64 bytes), read-only: computed once for a sweep's hypotheses of one
+    step, whose loops take their phases from the same x walks."""
+    ends = np.frombuffer(bounds)
+    phase = np.concatenate([(ends[:-1, None] + np.diff(ends)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
+    phase.setflags(write=False)
+    return phase
 
 
 def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> tuple[np.ndarray, np.ndarray]:
@@ -309,35 +336,43 @@ def donors_of(walks: WalkPool, indices: np.ndarray, weights: np.ndarray) -> dict
     return {"donors": donors, "effective_donors": float(1.0 / np.sum(weights**2))}
 
 
-def _assemble(walks: WalkPool, chosen: dict[str, tuple[np.ndarray, np.ndarray]], leg: float) -> HermiteLoop:
-    """The blended loop scaled to the leg: each axis the weighted sum of its donors' left-side
-    templates, the phases the :data:`PHASE_AXIS` donors'."""
-    points = np.zeros((4, 3))
-    tangents = np.zeros((4, 3))
-    for axis, name in enumerate("xyz"):
-        indices, weights = chosen[name]
-        donor_points, donor_tangents, _ = walks.models(indices)
-        points[:, axis] = leg * (weights @ donor_points[:, :, axis])
-        tangents[:, axis] = leg * (weights @ donor_tangents[:, :, axis])
-    indices, weights = chosen[PHASE_AXIS]
-    return HermiteLoop(points, tangents, weights @ walks.models(indices)[2])
+def _axis_blend(walks: WalkPool, axis: int, indices: np.ndarray, weights: np.ndarray,
+                leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis of the blended loop scaled to the leg: the weighted sum of its donors' left-side
+    templates, (4,) points (metres) and (4,) tangents (metres per cycle)."""
+    donor_points, donor_tangents, _ = walks.models(indices)
+    return leg * (weights @ donor_points[:, :, axis]), leg * (weights @ donor_tangents[:, :, axis])
 
 
-def _corrected(loop: HermiteLoop, step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
-    points, tangents = loop.points.copy(), loop.tangents.copy()
-    low, high = loop.extent(0)
-    extent = high - low
+def _forward_axis(walks: WalkPool, indices: np.ndarray, weights: np.ndarray,
+                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """What the x axis's donors give the blended loop: x's (4,) points (metres) and (4,)
+    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended), and
+    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`)."""
+    points, tangents = _axis_blend(walks, 0, indices, weights, leg)
+    phases = weights @ walks.models(indices)[2]
+    low, high = HermiteLoop(np.c_[points, np.zeros((4, 2))], np.c_[tangents, np.zeros((4, 2))], phases).extent(0)
+    return points, tangents, phases, high - low
+
+
+def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+                    lateral: tuple[np.ndarray, np.ndarray], vertical: tuple[np.ndarray, np.ndarray],
+                    step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
+    """The blended loop, corrected (step 3): x (:func:`_forward_axis`) scaled so that its extent is the
+    step, y and z (:func:`_axis_blend`) shifted so that the spacing and the stance height at point 3
+    are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``."""
+    forward_points, forward_tangents, phases, extent = forward
     if extent <= 0:
         raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
     scale = step / extent
-    points[:, 0] *= scale
-    tangents[:, 0] *= scale
-    spacing_shift = 0.5 * spacing - points[2, 1]
-    stance_shift = -height - points[2, 2]
-    points[:, 1] += spacing_shift
-    points[:, 2] += stance_shift
+    spacing_shift = 0.5 * spacing - lateral[0][2]
+    stance_shift = -height - vertical[0][2]
+    points = np.empty((4, 3))
+    points[:, 0], points[:, 1], points[:, 2] = forward_points * scale, lateral[0] + spacing_shift, vertical[0] + stance_shift
+    tangents = np.empty((4, 3))
+    tangents[:, 0], tangents[:, 1], tangents[:, 2] = forward_tangents * scale, lateral[1], vertical[1]
     corrections = {"step_scale": scale, "spacing_shift_m": spacing_shift, "stance_shift_m": stance_shift}
-    return HermiteLoop(points, tangents, loop.phases), corrections
+    return HermiteLoop(points, tangents, phases), corrections
 
 
 def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
@@ -388,7 +423,8 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     fractions = np.arange(samples) / samples
     phases = np.mod(walk._phases_within(fractions, _uniform_distance(
         profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
-    left, right = walk.loop_left.evaluate(phases), walk.loop_right.evaluate(np.roll(phases, -(samples // 2)))
+    left = walk.loop_left.evaluate(phases)
+    right = np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
     return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
 
@@ -402,14 +438,14 @@ def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.n
     shorter and the longer reach less the root of ``min_j max(d_left^2, d_right^2)``; only the
     instants whose lower bound is under every instant's upper bound (those within the legs'
     difference of the minimum) are computed whole. The same bits as all of them."""
-    squared_left, squared_right = _squared_distances(left, hips), _squared_distances(right, -hips)
-    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=1))
+    squared_left, squared_right = _squared_distances(hips, left), _squared_distances(-hips, right)  # (m, n)
+    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=0))
     lowest = min(reach_left, reach_right) - nearest
     rows = np.flatnonzero(lowest <= (max(reach_left, reach_right) - nearest).min())  # none only when one is NaN
     if not len(rows):
         return math.nan
-    margins = np.minimum(reach_left - _root(squared_left[rows]), reach_right - _root(squared_right[rows]))
-    return float(np.min(np.max(margins, axis=1)))
+    margins = np.minimum(reach_left - _root(squared_left[:, rows]), reach_right - _root(squared_right[:, rows]))
+    return float(np.min(np.max(margins, axis=0)))
 
 
 def _root(squared: np.ndarray) -> np.ndarray:
@@ -417,21 +453,23 @@ def _root(squared: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(squared, 0.0))
 
 
-def _squared_distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """(n, m) squared distances, metres squared, between (n, 3) points and (m, 3) centres, by one
-    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`)."""
-    left = np.empty((len(points), 5))
-    left[:, :3], left[:, 3], left[:, 4] = points, np.einsum("ij,ij->i", points, points), 1.0
+def _squared_distances(centres: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(m, n) squared distances, metres squared, between (m, 3) centres and (n, 3) points, by one
+    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`). Centres
+    by points: the reductions over the centres then run along the rows, at half the cost of along
+    the columns."""
     right = np.empty((len(centres), 5))
     right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
-    return left @ right.T
+    left = np.empty((5, len(points)))
+    left[:3], left[3], left[4] = points.T, np.einsum("ij,ij->i", points, points), 1.0
+    return right @ left
 
 
 def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
     ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
     times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    return _root(_squared_distances(points, centres))
+    return _root(_squared_distances(centres, points)).T
 
 
 REACH_SEARCH_RESOLUTION = 1e-4
@@ -494,15 +532,15 @@ class Timing:
 
 def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
     """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
-    kernel), and those walks (the pool keeps the last one: a validation asks twice per walk)."""
+    kernel), and those walks (the pool keeps the last one, list and all: a validation asks twice per
+    walk; copy the list before handing it on)."""
     def make() -> tuple[float, list[dict[str, Any]]]:
         timed = walks.timed
         indices, weights = _axis_choice(timed, "x", step, leg, blend)
         ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
         return ratio, donors_of(timed, indices, weights)["donors"]
 
-    ratio, donors = walks.remembered("stride", (step, leg, blend), make)
-    return ratio, [dict(donor) for donor in donors]
+    return walks.remembered("stride", (step, leg, blend), make)
 
 
 def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
@@ -525,17 +563,23 @@ def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: i
     Returns
     -------
     Timing
-        ``froude`` holds the dimensionless duration here; :func:`_duration` replaces it by the
+        ``froude`` holds the dimensionless duration here; :func:`timing_of` replaces it by the
         Froude number of the resulting speed. (The timed pool keeps the last one: a sweep asks the
         same of every hypothesis.)
     """
+    similar = _kept_duration(walks, leg, stance_height, blend)
+    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+
+
+def _kept_duration(walks: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` as the pool of the walks with measured timing keeps it (its donors
+    the kept list: copy it before handing it on)."""
     timed = walks.timed
     if not len(timed):
         raise HypothesisError("database", "timing", "no walk with measured timing",
                               "give --speed, or a database with overground or treadmill walks")
-    similar = timed.remembered("duration", (leg, stance_height, blend),
-                               lambda: _similar_duration(timed, leg, stance_height, blend))
-    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+    return timed.remembered("duration", (leg, stance_height, blend),
+                            lambda: _similar_duration(timed, leg, stance_height, blend))
 
 
 def _similar_duration(timed: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
@@ -556,8 +600,14 @@ def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = 
     hypotheses whose stance height is given, on a leg (metres), from a pool's walks with measured
     timing; speed = distance travelled per cycle / duration (the validation's default speed of a
     walk, without the loop it does not need)."""
-    stride_per_step, stride_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
+    stride_per_step, kept_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
     stride = stride_per_step * hypotheses.step
+    if hypotheses.cadence is None and hypotheses.speed is None and hypotheses.froude is None:
+        similar = _kept_duration(walks, leg, hypotheses.stance_height, blend)
+        duration = similar.froude * math.sqrt(leg / GRAVITY)
+        speed = stride / duration
+        return duration, speed, Timing(similar.how, [dict(donor) for donor in similar.donors], froude_number(speed, leg))
+    stride_donors = [dict(donor) for donor in kept_donors]
     if hypotheses.cadence is not None and hypotheses.speed is None:
         duration = 120.0 / hypotheses.cadence
         timing = Timing("cadence hypothesis; stride from the measured walks nearest in step", stride_donors,
@@ -565,14 +615,9 @@ def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = 
         return duration, stride / duration, timing
     if hypotheses.speed is not None:
         speed, timing = hypotheses.speed, Timing("speed hypothesis", stride_donors, froude_number(hypotheses.speed, leg))
-    elif hypotheses.froude is not None:
+    else:
         speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
         timing = Timing("Froude number hypothesis", stride_donors, hypotheses.froude)
-    else:
-        similar = default_duration(walks, leg, hypotheses.stance_height, blend)
-        duration = similar.froude * math.sqrt(leg / GRAVITY)
-        speed = stride / duration
-        return duration, speed, replace(similar, froude=froude_number(speed, leg))
     return stride / speed, speed, timing
 
 
@@ -639,8 +684,9 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
 
     def build(step: float, height: float) -> Retargeted:
-        return _build(walks, skeleton, replace(hypotheses, step=step, stance_height=height), profile, placement, blend,
-                      {**BANDWIDTHS, **(bandwidths or {})})
+        resolved = hypotheses if (step, height) == (hypotheses.step, hypotheses.stance_height) else replace(
+            hypotheses, step=step, stance_height=height)
+        return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
     _check_froude(result.speed, skeleton.leg_length)
@@ -738,16 +784,43 @@ class ChosenWalks(Mapping):
         return self._walks.labels(self.choices[axis][0][:1])[0][0]
 
 
+_KEPT_AXES = {"x": 1, "y": 64, "z": 1}
+"""Hypotheses per axis whose donors a pool keeps: a sweep's grid goes step by step (one x, one z),
+through its spacings (up to 64 of them) in each."""
+
+
+def _remembered_axis(walks: WalkPool, axis: str, hypotheses: Hypotheses, leg: float, blend: int,
+                     bandwidths: dict[str, float], blended: Callable[[np.ndarray, np.ndarray], Any]) -> tuple[Any, Any]:
+    """An axis's donors (:func:`_axis_choice`: (k,) positions, (k,) weights) and ``blended(positions,
+    weights)``, kept by the pool per axis (read-only, :data:`_KEPT_AXES`): a sweep's hypotheses of one
+    step share the x axis's, those of one spacing the y axis's, those of one stance height the z axis's."""
+    wanted = getattr(hypotheses, PARAMETERS[axis])
+
+    def make() -> tuple[Any, Any]:
+        choice = _axis_choice(walks, axis, wanted, leg, blend, bandwidths[axis])
+        made = blended(*choice)
+        for array in (*choice, *(part for part in made if isinstance(part, np.ndarray))):
+            array.setflags(write=False)
+        return choice, made
+
+    return walks.remembered(f"axis_{axis}", (wanted, leg, blend, bandwidths[axis]), make, _KEPT_AXES[axis])
+
+
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
            placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
     """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
     leg = skeleton.leg_length
-    chosen_index = {axis: _axis_choice(walks, axis, getattr(hypotheses, parameter), leg, blend, bandwidths[axis])
-                    for axis, parameter in PARAMETERS.items()}
+    x_choice, forward = _remembered_axis(walks, "x", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _forward_axis(walks, indices, weights, leg))
+    y_choice, lateral = _remembered_axis(walks, "y", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _axis_blend(walks, 1, indices, weights, leg))
+    z_choice, vertical = _remembered_axis(walks, "z", hypotheses, leg, blend, bandwidths,
+                                          lambda indices, weights: _axis_blend(walks, 2, indices, weights, leg))
+    chosen_index = {"x": x_choice, "y": y_choice, "z": z_choice}
     chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
-    x_walk = walks[chosen_index["x"][0][0]]
-    loop, corrections = _corrected(_assemble(walks, chosen_index, leg), hypotheses.step, hypotheses.spacing,
-                                   hypotheses.stance_height)
+    x_walk = walks[x_choice[0][0]]
+    loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
+                                        hypotheses.stance_height)
     duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
     right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
