@@ -33,10 +33,11 @@ def preload() -> threading.Thread:
 
 def _import_matplotlib() -> None:
     try:
-        import matplotlib
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+        import PIL.Image
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot  # noqa: F401
+        PIL.Image.preinit()  # the image plugins its first save imports
     except Exception:  # noqa: BLE001 - the figure imports it again, and says what is wrong in one line
         return
 
@@ -115,13 +116,13 @@ def _heat_maps(summary: SweepSummary) -> list[tuple[str, np.ndarray, bool]]:
     return maps
 
 
-def _draw_heat_map(figure, axis, edges: tuple[np.ndarray, np.ndarray], places: tuple[np.ndarray, np.ndarray],
+def _draw_heat_map(axis, bar_axis, edges: tuple[np.ndarray, np.ndarray], places: tuple[np.ndarray, np.ndarray],
                    values: np.ndarray, not_run: np.ndarray, share: bool, label: str) -> None:
     """One heat map on its cells' edges (cm; ``places``: the grid's values on each axis): hatched
-    grey under the cells with no feasible hypothesis, white where none was run, a colour bar
-    labelled with its unit."""
+    grey under the cells with no feasible hypothesis, white where none was run, a colour bar on
+    ``bar_axis`` labelled with its unit."""
     from matplotlib import colormaps, patches
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.colorbar import Colorbar
 
     (x_edges, y_edges), (x_values, y_values) = edges, places
     axis.add_patch(patches.Rectangle((x_edges[0], y_edges[0]), x_edges[-1] - x_edges[0], y_edges[-1] - y_edges[0],
@@ -132,14 +133,13 @@ def _draw_heat_map(figure, axis, edges: tuple[np.ndarray, np.ndarray], places: t
     low, high = (0.0, 1.0) if share else _colour_range(values)
     mesh = axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(values), cmap=colormaps["viridis"].resampled(COLOUR_LEVELS), vmin=low, vmax=high,
                            shading="flat", zorder=2)
-    bar = figure.colorbar(mesh, ax=axis, fraction=0.09, pad=0.04)
+    bar = Colorbar(bar_axis, mesh)
     bar.set_label(label)
-    bar.locator = MaxNLocator(TICKS_PER_AXIS)
-    bar.update_ticks()
+    bar.set_ticks(_round_ticks(low, high))
     axis.set_xlim(x_edges[0], x_edges[-1])
     axis.set_ylim(y_edges[0], y_edges[-1])
-    axis.xaxis.set_major_locator(_locator(x_edges, x_values))
-    axis.yaxis.set_major_locator(_locator(y_edges, y_values))
+    axis.set_xticks(_ticks(x_edges, x_values))
+    axis.set_yticks(_ticks(y_edges, y_values))
 
 
 def _colour_range(values: np.ndarray) -> tuple[float, float]:
@@ -155,17 +155,25 @@ def _colour_range(values: np.ndarray) -> tuple[float, float]:
     return low - pad, high + pad
 
 
-def _locator(edges: np.ndarray, values: np.ndarray):
+def _ticks(edges: np.ndarray, values: np.ndarray) -> np.ndarray:
     """An axis's ticks: at its values when they are few and evenly spaced (one value: at it and its
-    cell's edges), else at most :data:`TICKS_PER_AXIS` round numbers (at least 2)."""
-    from matplotlib.ticker import FixedLocator, MaxNLocator
-
+    cell's edges), else :func:`_round_ticks` over its edges."""
     if len(values) == 1:
-        return FixedLocator([edges[0], values[0], edges[-1]])
+        return np.array([edges[0], values[0], edges[-1]])
     increments = np.diff(values)
     if len(values) <= TICKS_PER_AXIS and np.allclose(increments, increments[0], rtol=1e-6):
-        return FixedLocator(values)
-    return MaxNLocator(TICKS_PER_AXIS, min_n_ticks=2)
+        return values
+    return _round_ticks(edges[0], edges[-1])
+
+
+def _round_ticks(low: float, high: float) -> np.ndarray:
+    """At most :data:`TICKS_PER_AXIS` round numbers in [``low``, ``high``] (at least 2): only those
+    drawn, so that no tick is made to be hidden."""
+    from matplotlib.ticker import MaxNLocator
+
+    ticks = MaxNLocator(TICKS_PER_AXIS, min_n_ticks=2).tick_values(low, high)
+    slack = 1e-10 * (high - low)
+    return ticks[(ticks >= low - slack) & (ticks <= high + slack)]
 
 
 def _single_colour(colour: str):
@@ -176,23 +184,36 @@ def _single_colour(colour: str):
 
 def _draw_envelopes(axes, walks: list[Motion]) -> None:
     """The range over the best hypotheses' walks of each :data:`ENVELOPE_DOFS` angle, and the best walk's."""
-    from matplotlib.ticker import MaxNLocator, NullLocator
-
     cycle = np.linspace(0.0, 100.0, ENVELOPE_SAMPLES)
     for axis, dof in zip(axes, ENVELOPE_DOFS):
         curves = np.array([_resampled(np.degrees(w.angles[:, DOF_NAMES.index(dof)])) for w in walks])
         if len(curves):
-            axis.fill_between(cycle, curves.min(axis=0), curves.max(axis=0), color=_ENVELOPE_COLOR, alpha=0.4,
-                              linewidth=0)
+            low, high = curves.min(axis=0), curves.max(axis=0)
+            axis.fill_between(cycle, low, high, color=_ENVELOPE_COLOR, alpha=0.4, linewidth=0)
             axis.plot(cycle, curves[0], color=_BEST_COLOR, lw=1.5)
+            axis.set_ylim(*_with_margins(float(low.min()), float(high.max())))
+            axis.set_yticks(_round_ticks(*axis.get_ylim()))
         else:
             axis.text(0.5, 0.5, "no feasible hypothesis", transform=axis.transAxes, ha="center", va="center")
+            axis.set_yticks([])
         axis.set_title(dof)
-        axis.set(xlabel="cycle (%)", ylabel="angle (deg)", xlim=(0.0, 100.0))
-        axis.yaxis.set_major_locator(MaxNLocator(TICKS_PER_AXIS, min_n_ticks=2) if len(curves) else NullLocator())
+        axis.set(xlabel="cycle (%)", ylabel="angle (deg)", xlim=(0.0, 100.0), xticks=CYCLE_TICKS_PERCENT)
 
 
-def _legend(axis, summary: SweepSummary, envelopes: int) -> None:
+CYCLE_TICKS_PERCENT = (0.0, 25.0, 50.0, 75.0, 100.0)
+ENVELOPE_MARGIN = 0.05
+"""The envelopes' angle axes extend this share of their range beyond it each way (matplotlib's margins)."""
+
+
+def _with_margins(low: float, high: float) -> tuple[float, float]:
+    """An angle axis's limits: ``low``-``high`` widened by :data:`ENVELOPE_MARGIN` of their range
+    each way (by 1 when they are equal)."""
+    margin = ENVELOPE_MARGIN * (high - low) or 1.0
+    return low - margin, high + margin
+
+
+def _legend(figure, place: tuple[float, float], summary: SweepSummary, envelopes: int) -> None:
+    """The legend, centred at ``place`` (figure fraction)."""
     from matplotlib import lines, patches
 
     handles = [patches.Patch(label="no feasible hypothesis", **_NO_FEASIBLE),
@@ -201,38 +222,86 @@ def _legend(axis, summary: SweepSummary, envelopes: int) -> None:
     if envelopes:
         handles += [patches.Patch(color=_ENVELOPE_COLOR, alpha=0.4, label=f"angles' range, best {envelopes}"),
                     lines.Line2D([], [], color=_BEST_COLOR, lw=1.5, label="angles of the best")]
-    axis.axis("off")
-    legend = axis.legend(handles=handles, loc="center", frameon=False, fontsize=8, title_fontsize=9,
-                         title=f"{summary.total:,} hypotheses, {summary.feasible:,} feasible")
-    legend.set_in_layout(False)  # its column keeps the width of the others
+    figure.legend(handles=handles, loc="center", bbox_to_anchor=place, frameon=False, fontsize=8, title_fontsize=9,
+                  title=f"{summary.total:,} hypotheses, {summary.feasible:,} feasible")
+
+
+COLOUR_BAR_FRACTION, COLOUR_BAR_PAD, COLOUR_BAR_ASPECT = 0.09, 0.04, 20
+"""A colour bar's share of its heat map's panel width, the gap between them (same unit), and its
+height over its width (matplotlib's ``colorbar(fraction, pad, aspect)``)."""
+
+
+def _panels(figure):
+    """The figure's Axes: (5 heat maps, their 5 colour bars, 4 envelopes, the legend's place in
+    figure fraction); a fixed layout (:data:`_LAYOUT`) made once, never recomputed as it is drawn."""
+    grid = figure.add_gridspec(2, 5, **_LAYOUT)
+    heat_maps, bars = [], []
+    for column in range(5):
+        panel = grid[0, column].subgridspec(1, 2, wspace=2 * COLOUR_BAR_PAD / (1 - COLOUR_BAR_PAD),
+                                            width_ratios=[1 - COLOUR_BAR_FRACTION - COLOUR_BAR_PAD, COLOUR_BAR_FRACTION])
+        heat_maps.append(figure.add_subplot(panel[0]))
+        bar = figure.add_subplot(panel[1], label="<colorbar>")
+        bar.set_anchor((0.0, 0.5))
+        bar.set_box_aspect(COLOUR_BAR_ASPECT)
+        bars.append(bar)
+    envelopes = [figure.add_subplot(grid[1, column]) for column in range(len(ENVELOPE_DOFS))]
+    legend = grid[1, 4].get_position(figure)
+    return heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2)
+
+
+_RC = {"font.size": 9, "axes.titlesize": 9, "legend.fontsize": 9, "axes.titley": 1.0, "text.hinting": "none",
+       "svg.hashsalt": "gaitexport"}
+"""The figure's settings while it is made and drawn (a title's height fixed: no tick label above any
+panel; text unhinted: as readable at this size, and cheaper to draw)."""
+PNG_COMPRESSION = 3
+"""zlib's level for the PNG (of RGB pixels): about 150 kB, a third quicker to write than level 6."""
+
+
+def _fix_x_labels(figure) -> None:
+    """Each Axes' x-axis label set below its tick labels once, where matplotlib would find it at every
+    draw (tick labels are one line of one font: their height, the font's line, is known beforehand)."""
+    from matplotlib.text import Text
+    from matplotlib.transforms import ScaledTranslation
+
+    renderer = figure.canvas.get_renderer()
+    for axis in figure.axes:
+        below_pt = axis.xaxis.labelpad
+        if len(axis.get_xticks()):
+            tick = axis.xaxis.get_major_ticks()[0]
+            line = Text(text="0", fontproperties=tick.label1.get_fontproperties(), figure=figure)
+            below_pt += tick.get_tick_padding() + tick.get_pad() + line.get_window_extent(renderer).height * 72 / figure.dpi
+        axis.xaxis.set_label_coords(0.5, 0.0, transform=axis.transAxes + ScaledTranslation(
+            0.0, -below_pt / 72, figure.dpi_scale_trans))
 
 
 def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, database: str):
-    """The sweep's figure (matplotlib, Agg), of bounded size whatever the grid: a heat map per score
-    on the grid's cells in cm (binned into at most :data:`PLOT_BINS` cells per axis, the mean of the
-    feasible hypotheses in each; the share of feasible ones in the first; hatched where none is
-    feasible), the best hypothesis starred on each, and the envelopes (range over the cycle) of the
-    angles of the best hypotheses' ``walks``, the best one drawn. ``name``: the target's; ``database``:
-    the database as the title names it. The caller closes it."""
+    """The sweep's figure (a matplotlib Figure on an Agg canvas, no pyplot), of bounded size whatever
+    the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`PLOT_BINS`
+    cells per axis, the mean of the feasible hypotheses in each; the share of feasible ones in the
+    first; hatched where none is feasible), the best hypothesis starred on each, and the envelopes
+    (range over the cycle) of the angles of the best hypotheses' ``walks``, the best one drawn.
+    ``name``: the target's; ``database``: the database as the title names it."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     aggregate = summary.aggregate
     x_edges, x_values, x_unit = _axis_of(grid.steps, aggregate.bins[0])
     y_edges, y_values, y_unit = _axis_of(grid.spacings, aggregate.bins[1])
     not_run = (aggregate.counts == 0).reshape(aggregate.bins[1], aggregate.bins[0])
-    with plt.rc_context({"font.size": 9, "axes.titlesize": 9, "legend.fontsize": 9, "svg.hashsalt": "gaitexport"}):
-        figure, axes = plt.subplots(2, 5, figsize=FIGURE_SIZE_IN, gridspec_kw=_LAYOUT)
-        for axis, (label, values, share) in zip(axes[0], _heat_maps(summary)):
-            _draw_heat_map(figure, axis, (x_edges, y_edges), (x_values, y_values), values, not_run, share, label)
+    with matplotlib.rc_context(_RC):
+        figure = Figure(figsize=FIGURE_SIZE_IN, dpi=FIGURE_DPI)
+        FigureCanvasAgg(figure)
+        heat_maps, bars, envelopes, legend = _panels(figure)
+        for axis, bar, (label, values, share) in zip(heat_maps, bars, _heat_maps(summary)):
+            _draw_heat_map(axis, bar, (x_edges, y_edges), (x_values, y_values), values, not_run, share, label)
             axis.set(xlabel=f"step ({x_unit})", ylabel=f"spacing ({y_unit})")
             if summary.best:
                 step, spacing = divmod(summary.best[0], len(grid.spacings))
                 axis.plot([x_values[step]], [y_values[spacing]], zorder=3, clip_on=False, **_BEST)
-        _draw_envelopes(axes[1][:len(ENVELOPE_DOFS)], walks)
-        _legend(axes[1][-1], summary, len(walks))
+        _draw_envelopes(envelopes, walks)
+        _legend(figure, legend, summary, len(walks))
+        _fix_x_labels(figure)
         bins = f"{aggregate.bins[0]} x {aggregate.bins[1]} cells" + (
             ", binned" if aggregate.bins != aggregate.shape else "")
         figure.suptitle(f"Sweep of {name}: {_range_text('step', grid.steps)} x {_range_text('spacing', grid.spacings)}"
@@ -243,16 +312,19 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], na
 
 def write_sweep_png(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, path: str | Path,
                     database: str) -> Path:
-    """The sweep's figure (:func:`sweep_figure`) as PNG, :data:`FIGURE_SIZE_IN` at :data:`FIGURE_DPI`
-    whatever the grid; the file written (atomically)."""
-    import matplotlib.pyplot as plt
+    """The sweep's figure (:func:`sweep_figure`) as PNG of RGB pixels, :data:`FIGURE_SIZE_IN` at
+    :data:`FIGURE_DPI` whatever the grid; the file written (atomically)."""
+    import matplotlib
+    from PIL import Image
 
     from .writing import atomic_write_bytes
 
-    figure = sweep_figure(summary, grid, walks, name, database)
+    with matplotlib.rc_context(_RC):
+        figure = sweep_figure(summary, grid, walks, name, database)
+        figure.canvas.draw()
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=FIGURE_DPI, metadata={"Software": None})
-    plt.close(figure)
+    Image.fromarray(np.asarray(figure.canvas.buffer_rgba())[:, :, :3]).save(
+        buffer, format="png", compress_level=PNG_COMPRESSION, dpi=(FIGURE_DPI, FIGURE_DPI))
     return atomic_write_bytes(path, buffer.getvalue())
 
 

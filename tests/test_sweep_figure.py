@@ -185,7 +185,7 @@ def test_cells_without_a_feasible_hypothesis_are_grey_and_hatched(key):
         assert np.ptp(infeasible, axis=1).max() <= 2  # grey: no colour of viridis is
         assert len({tuple(p) for p in infeasible}) >= 2  # hatched: two greys
         assert np.ptp(feasible, axis=1).min() > 20  # a colour of the map
-    legend = [text.get_text() for axis in figure.axes if axis.get_legend() for text in axis.get_legend().get_texts()]
+    legend = [text.get_text() for legend in figure.legends for text in legend.get_texts()]
     assert "no feasible hypothesis" in legend
 
 
