@@ -490,7 +490,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     def progress(rows: int) -> None:
         bar.update(rows)
         if not preloaded:  # after the first chunk: the workers are forked, never during an import
-            preloaded.append(preload())
+            preloaded.append(preload(grid))
 
     try:
         summary = run_sweep(target, grid, table, database, settings, executor, args.resume,
@@ -505,7 +505,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     # the best hypotheses' walks, made again together (their rows kept only their scores)
     walks = generate_many(database, target, [grid.hypotheses(i) for i in summary.best[:ENVELOPE_OF]], settings)
     written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png",
-                                      f"{database.name} ({len(database.walks)} walks, {database.id[:12]})")]
+                                      f"{database.name} ({len(database.walks)} walks, {database.id[:12]})",
+                                      preloaded[0].blank() if preloaded else None)]
     written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]
     for rank, index in enumerate(summary.best[:args.top], start=1):
         written += run(database, target, grid.hypotheses(index), settings, prefix.parent / f"{prefix.name}_top{rank}",

@@ -2,44 +2,67 @@
 score over the grid's cells in cm (binned into at most :data:`~gaitexport.sweep.PLOT_BINS` cells per
 axis), the best hypothesis starred on each, and the envelopes of the best hypotheses' angles.
 
-matplotlib (Agg) is imported when a figure is drawn, or ahead of it by :func:`preload` on a thread
-of its own while the sweep's workers run (started once they are forked: a process forked while a
-thread imports would inherit its import locks held), so that the import is not part of the sweep's
-serial end.
+matplotlib's pieces (a Figure on an Agg canvas; no pyplot) are imported when a figure is drawn, or
+ahead of it by :func:`preload` on a thread of its own while the sweep's workers run (started once
+they are forked: a process forked while a thread imports would inherit its import locks held),
+which also makes there the figure's blank for the grid (:func:`blank_figure`: its Axes, their
+limits, ticks and labels), so that neither is part of the sweep's serial end.
 """
 
 from __future__ import annotations
 
 import io
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .motion import Motion
 from .skeleton import DOF_NAMES
-from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, SweepGrid, SweepSummary
+from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, PLOT_BINS, SweepGrid, SweepSummary
 from .units import m_to_cm
 
-__all__ = ["preload", "score_label", "sweep_figure", "write_sweep_png"]
+__all__ = ["Blank", "Preloaded", "blank_figure", "preload", "score_label", "sweep_figure", "write_sweep_png"]
 
 
-def preload() -> threading.Thread:
-    """Import matplotlib (Agg) on a daemon thread, started; :func:`sweep_figure` then finds it loaded."""
-    thread = threading.Thread(target=_import_matplotlib, name="gaitexport-preload-matplotlib", daemon=True)
-    thread.start()
-    return thread
+def preload(grid: SweepGrid | None = None) -> Preloaded:
+    """Import matplotlib's pieces on a daemon thread, started, and make there the figure's blank for
+    ``grid`` when given (:class:`Preloaded`); :func:`sweep_figure` then finds them ready."""
+    return Preloaded(grid)
+
+
+class Preloaded:
+    """matplotlib imported on a daemon thread, and the figure's blank for a grid made there (binned as
+    the sweep bins it: at most :data:`PLOT_BINS` cells per axis). A failure leaves no blank: the
+    figure is then made whole, and says what is wrong in one line."""
+
+    def __init__(self, grid: SweepGrid | None) -> None:
+        self._blank: Blank | None = None
+        self._thread = threading.Thread(target=self._run, args=(grid,), name="gaitexport-preload-figure", daemon=True)
+        self._thread.start()
+
+    def _run(self, grid: SweepGrid | None) -> None:
+        try:
+            _import_matplotlib()
+            if grid is not None:
+                self._blank = blank_figure(grid, (min(len(grid.steps), PLOT_BINS), min(len(grid.spacings), PLOT_BINS)))
+        except Exception:  # noqa: BLE001 - the figure is made again, and says what is wrong in one line
+            return
+
+    def blank(self) -> Blank | None:
+        """The blank made (once the thread is done), handed over once; None if none was made."""
+        self._thread.join()
+        blank, self._blank = self._blank, None
+        return blank
 
 
 def _import_matplotlib() -> None:
-    try:
-        import matplotlib.backends.backend_agg  # noqa: F401
-        import matplotlib.figure  # noqa: F401
-        import PIL.Image
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+    import PIL.Image
 
-        PIL.Image.preinit()  # the image plugins its first save imports
-    except Exception:  # noqa: BLE001 - the figure imports it again, and says what is wrong in one line
-        return
+    PIL.Image.preinit()  # the image plugins its first save imports
 
 
 SINGLE_VALUE_HALF_WIDTH_CM = 0.5
@@ -116,17 +139,30 @@ def _heat_maps(summary: SweepSummary) -> list[tuple[str, np.ndarray, bool]]:
     return maps
 
 
-def _draw_heat_map(axis, bar_axis, edges: tuple[np.ndarray, np.ndarray], places: tuple[np.ndarray, np.ndarray],
-                   values: np.ndarray, not_run: np.ndarray, share: bool, label: str) -> None:
-    """One heat map on its cells' edges (cm; ``places``: the grid's values on each axis): hatched
-    grey under the cells with no feasible hypothesis, white where none was run, a colour bar on
-    ``bar_axis`` labelled with its unit."""
-    from matplotlib import colormaps, patches
-    from matplotlib.colorbar import Colorbar
+def _set_heat_map_axes(axis, edges: tuple[np.ndarray, np.ndarray], places: tuple[np.ndarray, np.ndarray],
+                       units: tuple[str, str]) -> None:
+    """A heat map's Axes on its cells' edges (cm; ``places``: the grid's values on each axis), hatched
+    grey all over (what no cell of a feasible hypothesis covers), its ticks and labels."""
+    from matplotlib import patches
 
     (x_edges, y_edges), (x_values, y_values) = edges, places
     axis.add_patch(patches.Rectangle((x_edges[0], y_edges[0]), x_edges[-1] - x_edges[0], y_edges[-1] - y_edges[0],
                                      zorder=0, **_NO_FEASIBLE))
+    axis.set_xlim(x_edges[0], x_edges[-1])
+    axis.set_ylim(y_edges[0], y_edges[-1])
+    axis.set_xticks(_ticks(x_edges, x_values))
+    axis.set_yticks(_ticks(y_edges, y_values))
+    axis.set(xlabel=f"step ({units[0]})", ylabel=f"spacing ({units[1]})")
+
+
+def _draw_heat_map(axis, bar_axis, edges: tuple[np.ndarray, np.ndarray], values: np.ndarray, not_run: np.ndarray,
+                   share: bool, label: str) -> None:
+    """One heat map's (y_bins, x_bins) ``values`` on its cells' edges (cm), NaN left hatched grey,
+    white where no hypothesis was run, a colour bar on ``bar_axis`` labelled with its unit."""
+    from matplotlib import colormaps
+    from matplotlib.colorbar import Colorbar
+
+    x_edges, y_edges = edges
     if not_run.any():
         axis.pcolormesh(x_edges, y_edges, np.ma.masked_where(~not_run, np.zeros(values.shape)), zorder=1,
                         cmap=_single_colour("white"), shading="flat")
@@ -136,10 +172,6 @@ def _draw_heat_map(axis, bar_axis, edges: tuple[np.ndarray, np.ndarray], places:
     bar = Colorbar(bar_axis, mesh)
     bar.set_label(label)
     bar.set_ticks(_round_ticks(low, high))
-    axis.set_xlim(x_edges[0], x_edges[-1])
-    axis.set_ylim(y_edges[0], y_edges[-1])
-    axis.set_xticks(_ticks(x_edges, x_values))
-    axis.set_yticks(_ticks(y_edges, y_values))
 
 
 def _colour_range(values: np.ndarray) -> tuple[float, float]:
@@ -182,6 +214,13 @@ def _single_colour(colour: str):
     return ListedColormap([colour])
 
 
+def _set_envelope_axes(axes) -> None:
+    """The envelopes' Axes: one per :data:`ENVELOPE_DOFS` angle, over the cycle in %."""
+    for axis, dof in zip(axes, ENVELOPE_DOFS):
+        axis.set_title(dof)
+        axis.set(xlabel="cycle (%)", ylabel="angle (deg)", xlim=(0.0, 100.0), xticks=CYCLE_TICKS_PERCENT)
+
+
 def _draw_envelopes(axes, walks: list[Motion]) -> None:
     """The range over the best hypotheses' walks of each :data:`ENVELOPE_DOFS` angle, and the best walk's."""
     cycle = np.linspace(0.0, 100.0, ENVELOPE_SAMPLES)
@@ -196,8 +235,6 @@ def _draw_envelopes(axes, walks: list[Motion]) -> None:
         else:
             axis.text(0.5, 0.5, "no feasible hypothesis", transform=axis.transAxes, ha="center", va="center")
             axis.set_yticks([])
-        axis.set_title(dof)
-        axis.set(xlabel="cycle (%)", ylabel="angle (deg)", xlim=(0.0, 100.0), xticks=CYCLE_TICKS_PERCENT)
 
 
 CYCLE_TICKS_PERCENT = (0.0, 25.0, 50.0, 75.0, 100.0)
@@ -231,22 +268,48 @@ COLOUR_BAR_FRACTION, COLOUR_BAR_PAD, COLOUR_BAR_ASPECT = 0.09, 0.04, 20
 height over its width (matplotlib's ``colorbar(fraction, pad, aspect)``)."""
 
 
-def _panels(figure):
-    """The figure's Axes: (5 heat maps, their 5 colour bars, 4 envelopes, the legend's place in
-    figure fraction); a fixed layout (:data:`_LAYOUT`) made once, never recomputed as it is drawn."""
-    grid = figure.add_gridspec(2, 5, **_LAYOUT)
-    heat_maps, bars = [], []
-    for column in range(5):
-        panel = grid[0, column].subgridspec(1, 2, wspace=2 * COLOUR_BAR_PAD / (1 - COLOUR_BAR_PAD),
-                                            width_ratios=[1 - COLOUR_BAR_FRACTION - COLOUR_BAR_PAD, COLOUR_BAR_FRACTION])
-        heat_maps.append(figure.add_subplot(panel[0]))
-        bar = figure.add_subplot(panel[1], label="<colorbar>")
-        bar.set_anchor((0.0, 0.5))
-        bar.set_box_aspect(COLOUR_BAR_ASPECT)
-        bars.append(bar)
-    envelopes = [figure.add_subplot(grid[1, column]) for column in range(len(ENVELOPE_DOFS))]
-    legend = grid[1, 4].get_position(figure)
-    return heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2)
+@dataclass
+class Blank:
+    """A sweep figure's blank for a grid binned into ``bins`` (x, y) cells: the Figure (on an Agg
+    canvas), its 5 heat maps' Axes (limits, ticks, labels set), their 5 colour bars', the 4
+    envelopes', and the legend's place (figure fraction); :func:`sweep_figure` fills it, once."""
+
+    grid: SweepGrid
+    bins: tuple[int, int]
+    figure: object
+    heat_maps: list
+    bars: list
+    envelopes: list
+    legend_place: tuple[float, float]
+
+
+def blank_figure(grid: SweepGrid, bins: tuple[int, int]) -> Blank:
+    """The figure's blank for ``grid`` binned into ``bins`` (x, y) cells: a fixed layout
+    (:data:`_LAYOUT`, made once and never recomputed as it is drawn), every Axes' limits, ticks and
+    labels that the grid decides (the angles' come with the walks)."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    x_edges, x_values, x_unit = _axis_of(grid.steps, bins[0])
+    y_edges, y_values, y_unit = _axis_of(grid.spacings, bins[1])
+    with matplotlib.rc_context(_RC):
+        figure = Figure(figsize=FIGURE_SIZE_IN, dpi=FIGURE_DPI)
+        FigureCanvasAgg(figure)
+        layout = figure.add_gridspec(2, 5, **_LAYOUT)
+        heat_maps, bars = [], []
+        for column in range(5):
+            panel = layout[0, column].subgridspec(1, 2, wspace=2 * COLOUR_BAR_PAD / (1 - COLOUR_BAR_PAD), width_ratios=[
+                1 - COLOUR_BAR_FRACTION - COLOUR_BAR_PAD, COLOUR_BAR_FRACTION])
+            heat_maps.append(figure.add_subplot(panel[0]))
+            _set_heat_map_axes(heat_maps[-1], (x_edges, y_edges), (x_values, y_values), (x_unit, y_unit))
+            bars.append(figure.add_subplot(panel[1], label="<colorbar>", anchor=(0.0, 0.5), box_aspect=COLOUR_BAR_ASPECT,
+                                           xticks=[]))
+        envelopes = [figure.add_subplot(layout[1, column]) for column in range(len(ENVELOPE_DOFS))]
+        _set_envelope_axes(envelopes)
+        _fix_x_labels(figure)
+    legend = layout[1, 4].get_position(figure)
+    return Blank(grid, bins, figure, heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2))
 
 
 _RC = {"font.size": 9, "axes.titlesize": 9, "legend.fontsize": 9, "axes.titley": 1.0, "text.hinting": "none",
@@ -274,34 +337,32 @@ def _fix_x_labels(figure) -> None:
             0.0, -below_pt / 72, figure.dpi_scale_trans))
 
 
-def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, database: str):
+def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, database: str,
+                 blank: Blank | None = None):
     """The sweep's figure (a matplotlib Figure on an Agg canvas, no pyplot), of bounded size whatever
     the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`PLOT_BINS`
     cells per axis, the mean of the feasible hypotheses in each; the share of feasible ones in the
     first; hatched where none is feasible), the best hypothesis starred on each, and the envelopes
     (range over the cycle) of the angles of the best hypotheses' ``walks``, the best one drawn.
-    ``name``: the target's; ``database``: the database as the title names it."""
+    ``name``: the target's; ``database``: the database as the title names it; ``blank``: the
+    figure's blank (:func:`blank_figure`) to fill, if it was made for this grid and binning."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     aggregate = summary.aggregate
-    x_edges, x_values, x_unit = _axis_of(grid.steps, aggregate.bins[0])
-    y_edges, y_values, y_unit = _axis_of(grid.spacings, aggregate.bins[1])
+    if blank is None or (blank.grid, blank.bins) != (grid, aggregate.bins):
+        blank = blank_figure(grid, aggregate.bins)
+    x_edges, x_values, _ = _axis_of(grid.steps, aggregate.bins[0])
+    y_edges, y_values, _ = _axis_of(grid.spacings, aggregate.bins[1])
     not_run = (aggregate.counts == 0).reshape(aggregate.bins[1], aggregate.bins[0])
+    figure = blank.figure
     with matplotlib.rc_context(_RC):
-        figure = Figure(figsize=FIGURE_SIZE_IN, dpi=FIGURE_DPI)
-        FigureCanvasAgg(figure)
-        heat_maps, bars, envelopes, legend = _panels(figure)
-        for axis, bar, (label, values, share) in zip(heat_maps, bars, _heat_maps(summary)):
-            _draw_heat_map(axis, bar, (x_edges, y_edges), (x_values, y_values), values, not_run, share, label)
-            axis.set(xlabel=f"step ({x_unit})", ylabel=f"spacing ({y_unit})")
+        for axis, bar, (label, values, share) in zip(blank.heat_maps, blank.bars, _heat_maps(summary)):
+            _draw_heat_map(axis, bar, (x_edges, y_edges), values, not_run, share, label)
             if summary.best:
                 step, spacing = divmod(summary.best[0], len(grid.spacings))
                 axis.plot([x_values[step]], [y_values[spacing]], zorder=3, clip_on=False, **_BEST)
-        _draw_envelopes(envelopes, walks)
-        _legend(figure, legend, summary, len(walks))
-        _fix_x_labels(figure)
+        _draw_envelopes(blank.envelopes, walks)
+        _legend(figure, blank.legend_place, summary, len(walks))
         bins = f"{aggregate.bins[0]} x {aggregate.bins[1]} cells" + (
             ", binned" if aggregate.bins != aggregate.shape else "")
         figure.suptitle(f"Sweep of {name}: {_range_text('step', grid.steps)} x {_range_text('spacing', grid.spacings)}"
@@ -311,16 +372,16 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], na
 
 
 def write_sweep_png(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, path: str | Path,
-                    database: str) -> Path:
-    """The sweep's figure (:func:`sweep_figure`) as PNG of RGB pixels, :data:`FIGURE_SIZE_IN` at
-    :data:`FIGURE_DPI` whatever the grid; the file written (atomically)."""
+                    database: str, blank: Blank | None = None) -> Path:
+    """The sweep's figure (:func:`sweep_figure`, filling ``blank`` if it fits) as PNG of RGB pixels,
+    :data:`FIGURE_SIZE_IN` at :data:`FIGURE_DPI` whatever the grid; the file written (atomically)."""
     import matplotlib
     from PIL import Image
 
     from .writing import atomic_write_bytes
 
     with matplotlib.rc_context(_RC):
-        figure = sweep_figure(summary, grid, walks, name, database)
+        figure = sweep_figure(summary, grid, walks, name, database, blank)
         figure.canvas.draw()
     buffer = io.BytesIO()
     Image.fromarray(np.asarray(figure.canvas.buffer_rgba())[:, :, :3]).save(
