@@ -198,6 +198,10 @@ def _ticks(edges: np.ndarray, values: np.ndarray) -> np.ndarray:
     return _round_ticks(edges[0], edges[-1])
 
 
+MOST_ROUND_TICKS = TICKS_PER_AXIS + 1
+"""The most ticks :func:`_round_ticks` gives (``TICKS_PER_AXIS`` intervals)."""
+
+
 def _round_ticks(low: float, high: float) -> np.ndarray:
     """At most :data:`TICKS_PER_AXIS` round numbers in [``low``, ``high``] (at least 2): only those
     drawn, so that no tick is made to be hidden."""
@@ -308,6 +312,8 @@ def blank_figure(grid: SweepGrid, bins: tuple[int, int]) -> Blank:
         envelopes = [figure.add_subplot(layout[1, column]) for column in range(len(ENVELOPE_DOFS))]
         _set_envelope_axes(envelopes)
         _fix_x_labels(figure)
+        for axis in bars + envelopes:  # their ticks made here; those the data place are then only moved
+            axis.yaxis.get_major_ticks(MOST_ROUND_TICKS)
     legend = layout[1, 4].get_position(figure)
     return Blank(grid, bins, figure, heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2))
 

@@ -234,3 +234,21 @@ def test_a_list_out_of_order_is_drawn_by_position_and_cells_not_run_are_white():
         assert axis.get_xlim() == (-0.5, 2.5) and axis.get_ylim() == (1.0, 5.0)
         white = _cell_pixels(figure, axis, 2.0, 3.0)
         assert (white == 255).all()
+
+
+def test_a_blank_made_ahead_on_the_preload_thread_gives_the_same_png(tmp_path):
+    preloaded = sweep_figure.preload(_grid("3x3"))
+    blank = preloaded.blank()
+    assert blank is not None and preloaded.blank() is None  # handed over once
+    path = tmp_path / "ahead.png"
+    sweep_figure.write_sweep_png(_summary("3x3"), _grid("3x3"), [], "synthetic", path, DATABASE, blank)
+    assert path.read_bytes() == _png("3x3", str(tmp_path))
+
+
+def test_a_blank_for_another_grid_is_not_used(tmp_path):
+    other = sweep_figure.blank_figure(_grid("3x3"), (3, 3))
+    figure = sweep_figure.sweep_figure(_summary("1x7"), _grid("1x7"), [], "synthetic", DATABASE, other)
+    assert figure is not other.figure
+    path = tmp_path / "other.png"
+    sweep_figure.write_sweep_png(_summary("1x7"), _grid("1x7"), [], "synthetic", path, DATABASE, other)
+    assert path.read_bytes() == _png("1x7", str(tmp_path))
