@@ -245,6 +245,13 @@ def test_a_blank_made_ahead_on_the_preload_thread_gives_the_same_png(tmp_path):
     assert path.read_bytes() == _png("3x3", str(tmp_path))
 
 
+def test_a_blank_made_ahead_is_filled_when_the_grid_is_binned_as_it_was():
+    blank = sweep_figure.preload(_grid("400x400")).blank()
+    assert blank.bins == _summary("400x400").aggregate.bins == (60, 60)
+    assert sweep_figure.sweep_figure(_summary("400x400"), _grid("400x400"), [], "synthetic", DATABASE,
+                                     blank) is blank.figure
+
+
 def test_a_blank_for_another_grid_is_not_used(tmp_path):
     other = sweep_figure.blank_figure(_grid("3x3"), (3, 3))
     figure = sweep_figure.sweep_figure(_summary("1x7"), _grid("1x7"), [], "synthetic", DATABASE, other)
