@@ -199,12 +199,12 @@ def _ticks(edges: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 MOST_ROUND_TICKS = TICKS_PER_AXIS + 1
-"""The most ticks :func:`_round_ticks` gives (``TICKS_PER_AXIS`` intervals)."""
+"""The most ticks :func:`_round_ticks` gives (:data:`TICKS_PER_AXIS` intervals between them)."""
 
 
 def _round_ticks(low: float, high: float) -> np.ndarray:
-    """At most :data:`TICKS_PER_AXIS` round numbers in [``low``, ``high``] (at least 2): only those
-    drawn, so that no tick is made to be hidden."""
+    """Round numbers in [``low``, ``high``], at most :data:`TICKS_PER_AXIS` intervals between them (at
+    least 2 ticks): only those drawn, so that no tick is made to be hidden."""
     from matplotlib.ticker import MaxNLocator
 
     ticks = MaxNLocator(TICKS_PER_AXIS, min_n_ticks=2).tick_values(low, high)
@@ -242,6 +242,7 @@ def _draw_envelopes(axes, walks: list[Motion]) -> None:
 
 
 CYCLE_TICKS_PERCENT = (0.0, 25.0, 50.0, 75.0, 100.0)
+"""The envelopes' ticks over the cycle, %."""
 ENVELOPE_MARGIN = 0.05
 """The envelopes' angle axes extend this share of their range beyond it each way (matplotlib's margins)."""
 
