@@ -119,6 +119,11 @@ class SweepGrid:
         step, spacing = divmod(index, len(self.spacings))
         return Hypotheses(step=self.steps[step], spacing=self.spacings[spacing], stance_height=self.stance_height)
 
+    @property
+    def plot_bins(self) -> tuple[int, int]:
+        """The heat maps' cells (steps, spacings): each axis's values, at most :data:`PLOT_BINS`."""
+        return min(len(self.steps), PLOT_BINS), min(len(self.spacings), PLOT_BINS)
+
     def keys(self) -> dict[tuple[str, str], int]:
         """(step, spacing) as the table writes them -> grid index (for a table being resumed)."""
         steps, spacings = [_number(m_to_cm(s)) for s in self.steps], [_number(m_to_cm(w)) for w in self.spacings]
@@ -221,7 +226,7 @@ class _Aggregate:
 
     def __init__(self, grid: SweepGrid, best: int) -> None:
         self.shape = (len(grid.steps), len(grid.spacings))
-        self.bins = tuple(min(n, PLOT_BINS) for n in self.shape)
+        self.bins = grid.plot_bins
         self.sums = np.zeros((len(HEAT_MAPS), self.bins[1] * self.bins[0]))
         self.counts = np.zeros(self.bins[1] * self.bins[0])
         self.feasible_counts = np.zeros(self.bins[1] * self.bins[0])

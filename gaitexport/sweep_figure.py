@@ -20,7 +20,7 @@ import numpy as np
 
 from .motion import Motion
 from .skeleton import DOF_NAMES
-from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, PLOT_BINS, SweepGrid, SweepSummary
+from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, SweepGrid, SweepSummary
 from .units import m_to_cm
 
 __all__ = ["Blank", "Preloaded", "blank_figure", "preload", "score_label", "sweep_figure", "write_sweep_png"]
@@ -34,7 +34,7 @@ def preload(grid: SweepGrid | None = None) -> Preloaded:
 
 class Preloaded:
     """matplotlib imported on a daemon thread, and the figure's blank for a grid made there (binned as
-    the sweep bins it: at most :data:`PLOT_BINS` cells per axis). A failure leaves no blank: the
+    the sweep bins it: :attr:`SweepGrid.plot_bins`). A failure leaves no blank: the
     figure is then made whole, and says what is wrong in one line."""
 
     def __init__(self, grid: SweepGrid | None) -> None:
@@ -46,7 +46,7 @@ class Preloaded:
         try:
             _import_matplotlib()
             if grid is not None:
-                self._blank = blank_figure(grid, (min(len(grid.steps), PLOT_BINS), min(len(grid.spacings), PLOT_BINS)))
+                self._blank = blank_figure(grid, grid.plot_bins)
         except Exception:  # noqa: BLE001 - the figure is made again, and says what is wrong in one line
             return
 
@@ -347,7 +347,7 @@ def _fix_x_labels(figure) -> None:
 def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, database: str,
                  blank: Blank | None = None):
     """The sweep's figure (a matplotlib Figure on an Agg canvas, no pyplot), of bounded size whatever
-    the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`PLOT_BINS`
+    the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`~gaitexport.sweep.PLOT_BINS`
     cells per axis, the mean of the feasible hypotheses in each; the share of feasible ones in the
     first; hatched where none is feasible), the best hypothesis starred on each, and the envelopes
     (range over the cycle) of the angles of the best hypotheses' ``walks``, the best one drawn.
