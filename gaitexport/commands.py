@@ -466,8 +466,8 @@ def _target(args: argparse.Namespace, err: TextIO):
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .database import load_database
     from .export import DEFAULT_FORMATS, check_output, output_prefix
-    from .pipeline import RunSettings, generate_many, run
-    from .sweep import ENVELOPE_OF, RANK, SweepGrid, parse_range, run_sweep, write_parquet
+    from .pipeline import RunSettings, run
+    from .sweep import ENVELOPE_OF, RANK, SweepGrid, best_envelopes, parse_range, run_sweep, write_parquet
     from .sweep_figure import preload, write_sweep_png
 
     grid = SweepGrid(tuple(cm_to_m(v) for v in parse_range(args.step, "step")),
@@ -502,9 +502,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                    "(--resume continues)", err)
         return 130
     bar.close()
-    # the best hypotheses' walks, made again together (their rows kept only their scores)
-    walks = generate_many(database, target, [grid.hypotheses(i) for i in summary.best[:ENVELOPE_OF]], settings)
-    written = [table, write_sweep_png(summary, grid, walks, target.skeleton.name, prefix.parent / f"{prefix.name}.png",
+    envelopes = best_envelopes(summary, database, target, grid, settings)
+    written = [table, write_sweep_png(summary, grid, envelopes, target.skeleton.name, prefix.parent / f"{prefix.name}.png",
                                       f"{database.name} ({len(database.walks)} walks, {database.id[:12]})",
                                       preloaded[0].blank() if preloaded else None)]
     written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]
@@ -514,8 +513,8 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if not args.quiet:
         print(f"{summary.total} hypotheses for {target.skeleton.name}: {summary.feasible} feasible "
               f"({summary.made} made in this run)", file=out)
-        for rank, walk in enumerate(walks[:5], start=1):
-            h = walk.hypotheses
+        for rank, index in enumerate(summary.best[:5], start=1):
+            h = grid.hypotheses(index)
             print(f"  best {rank}: step {m_to_cm(h.step):5.1f} cm, spacing {m_to_cm(h.spacing):4.1f} cm "
                   f"(least {RANK})", file=out)
         print("\n".join(f"wrote    {path}" for path in written), file=out)

@@ -40,7 +40,7 @@ from .units import MM, ROUNDOFF, m_to_cm
 from .walks import Database
 
 __all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "parse_range",
-           "MAX_RANGE_VALUES", "CHUNK"]
+           "MAX_RANGE_VALUES", "CHUNK", "envelope_of", "best_envelopes"]
 
 MAX_RANGE_VALUES = 1_000_000
 """The most values one range of a sweep may hold."""
@@ -194,14 +194,26 @@ def _row(hypotheses: Hypotheses, made: Motion | GaitExportError) -> tuple[list[s
     return text, feasible, [float(values.get(name, math.nan)) for name in SCORES]
 
 
+def envelope_of(walk: Motion) -> np.ndarray:
+    """(len(ENVELOPE_DOFS), ENVELOPE_SAMPLES) a walk's :data:`ENVELOPE_DOFS` angles, degrees, over its
+    frames resampled at :data:`ENVELOPE_SAMPLES` evenly spaced fractions of the cycle (what the
+    figure's envelopes are drawn from)."""
+    fractions, frames = np.linspace(0.0, 1.0, ENVELOPE_SAMPLES), np.linspace(0.0, 1.0, len(walk.angles))
+    return np.array([np.interp(fractions, frames, np.degrees(walk.angles[:, DOF_NAMES.index(dof)]))
+                     for dof in ENVELOPE_DOFS])
+
+
 @dataclass
 class _Chunk:
-    """The rows of consecutive hypotheses: their grid indices, table text, feasibility and scores."""
+    """The rows of consecutive hypotheses: their grid indices, table text, feasibility and scores,
+    and the :func:`envelope_of` of its :data:`ENVELOPE_OF` best by grid index (those of the whole
+    grid are among the chunks' best)."""
 
     indices: np.ndarray
     text: str
     feasible: np.ndarray
     scores: np.ndarray
+    envelopes: dict[int, np.ndarray]
 
 
 def _run_chunk(start: int, stop: int) -> _Chunk:
@@ -209,14 +221,19 @@ def _run_chunk(start: int, stop: int) -> _Chunk:
     database, context = current_state()
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    feasible, scores = [], []
+    feasible, scores, ranked = [], [], []
     hypotheses = [context.grid.hypotheses(index) for index in range(start, stop)]
-    for hypothesis, made in zip(hypotheses, generate_many(database, context.target, hypotheses, context.settings)):
+    for index, hypothesis, made in zip(range(start, stop), hypotheses,
+                                       generate_many(database, context.target, hypotheses, context.settings)):
         text, ok, values = _row(hypothesis, made)
         writer.writerow(text)
         feasible.append(ok)
         scores.append(values)
-    return _Chunk(np.arange(start, stop), buffer.getvalue(), np.array(feasible), np.array(scores).reshape(-1, len(SCORES)))
+        if ok:
+            ranked.append((values[_SCORE_INDEX[RANK]], index, made))
+    best = heapq.nsmallest(ENVELOPE_OF, ranked, key=lambda entry: entry[:2])
+    return _Chunk(np.arange(start, stop), buffer.getvalue(), np.array(feasible), np.array(scores).reshape(-1, len(SCORES)),
+                  {index: envelope_of(walk) for _, index, walk in best})
 
 
 class _Aggregate:
@@ -233,12 +250,14 @@ class _Aggregate:
         self.total = self.feasible = 0
         self.keep = best
         self.best: list[tuple[float, int]] = []
+        self.envelopes: dict[int, np.ndarray] = {}
 
     def cells(self, indices: np.ndarray) -> np.ndarray:
         step, spacing = np.divmod(indices, self.shape[1])
         return (spacing * self.bins[1] // self.shape[1]) * self.bins[0] + step * self.bins[0] // self.shape[0]
 
-    def add(self, indices: np.ndarray, feasible: np.ndarray, scores: np.ndarray) -> None:
+    def add(self, indices: np.ndarray, feasible: np.ndarray, scores: np.ndarray,
+            envelopes: dict[int, np.ndarray] | None = None) -> None:
         cells = self.cells(indices)
         np.add.at(self.counts, cells, 1.0)
         np.add.at(self.feasible_counts, cells[feasible], 1.0)
@@ -249,6 +268,8 @@ class _Aggregate:
         ranks = scores[feasible, _SCORE_INDEX[RANK]]
         candidates = list(zip(ranks.tolist(), indices[feasible].tolist()))
         self.best = heapq.nsmallest(self.keep, self.best + candidates)
+        drawn = {index for _, index in self.best[:ENVELOPE_OF]}
+        self.envelopes = {i: e for i, e in {**self.envelopes, **(envelopes or {})}.items() if i in drawn}
 
 
 @dataclass
@@ -385,7 +406,7 @@ def run_sweep(target: Target, grid: SweepGrid, table: Path, database: Database |
                 out.write(chunk.text)
                 out.flush()
                 first_new = int(chunk.indices[0]) if first_new is None else first_new
-                aggregate.add(chunk.indices, chunk.feasible, chunk.scores)
+                aggregate.add(chunk.indices, chunk.feasible, chunk.scores, chunk.envelopes)
                 made += len(chunk.indices)
                 if progress:
                     progress(len(chunk.indices))
@@ -418,3 +439,16 @@ def write_parquet(table: Path, path: Path) -> Path | None:
             writer.write_batch(batch)
     os.replace(scratch, path)
     return path
+
+
+def best_envelopes(summary: SweepSummary, database: Database, target: Target, grid: SweepGrid,
+                   settings: RunSettings) -> list[np.ndarray]:
+    """The :func:`envelope_of` of the sweep's :data:`ENVELOPE_OF` best hypotheses, best first: as
+    their chunks sent them, those of rows resumed from a table (which keeps only their scores) made
+    again together."""
+    best = summary.best[:ENVELOPE_OF]
+    kept = summary.aggregate.envelopes
+    missing = [index for index in best if index not in kept]
+    made = generate_many(database, target, [grid.hypotheses(index) for index in missing], settings)
+    envelopes = {**kept, **{index: envelope_of(walk) for index, walk in zip(missing, made)}}
+    return [envelopes[index] for index in best]

@@ -18,8 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .motion import Motion
-from .skeleton import DOF_NAMES
 from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, SweepGrid, SweepSummary
 from .units import m_to_cm
 
@@ -225,11 +223,12 @@ def _set_envelope_axes(axes) -> None:
         axis.set(xlabel="cycle (%)", ylabel="angle (deg)", xlim=(0.0, 100.0), xticks=CYCLE_TICKS_PERCENT)
 
 
-def _draw_envelopes(axes, walks: list[Motion]) -> None:
-    """The range over the best hypotheses' walks of each :data:`ENVELOPE_DOFS` angle, and the best walk's."""
+def _draw_envelopes(axes, envelopes: list[np.ndarray]) -> None:
+    """The range over the best hypotheses' walks of each :data:`ENVELOPE_DOFS` angle, and the best
+    walk's, from their :func:`gaitexport.sweep.envelope_of` (best first)."""
     cycle = np.linspace(0.0, 100.0, ENVELOPE_SAMPLES)
-    for axis, dof in zip(axes, ENVELOPE_DOFS):
-        curves = np.array([_resampled(np.degrees(w.angles[:, DOF_NAMES.index(dof)])) for w in walks])
+    for row, axis in enumerate(axes):
+        curves = np.array([envelope[row] for envelope in envelopes])
         if len(curves):
             low, high = curves.min(axis=0), curves.max(axis=0)
             axis.fill_between(cycle, low, high, color=_ENVELOPE_COLOR, alpha=0.4, linewidth=0)
@@ -344,13 +343,14 @@ def _fix_x_labels(figure) -> None:
             0.0, -below_pt / 72, figure.dpi_scale_trans))
 
 
-def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, database: str,
+def sweep_figure(summary: SweepSummary, grid: SweepGrid, envelopes: list[np.ndarray], name: str, database: str,
                  blank: Blank | None = None):
     """The sweep's figure (a matplotlib Figure on an Agg canvas, no pyplot), of bounded size whatever
     the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`~gaitexport.sweep.PLOT_BINS`
     cells per axis, the mean of the feasible hypotheses in each; the share of feasible ones in the
     first; hatched where none is feasible), the best hypothesis starred on each, and the envelopes
-    (range over the cycle) of the angles of the best hypotheses' ``walks``, the best one drawn.
+    (range over the cycle) of the angles of the best hypotheses' walks (``envelopes``: their
+    :func:`gaitexport.sweep.envelope_of`, best first), the best one drawn.
     ``name``: the target's; ``database``: the database as the title names it; ``blank``: the
     figure's blank (:func:`blank_figure`) to fill, if it was made for this grid and binning."""
     import matplotlib
@@ -368,8 +368,8 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], na
             if summary.best:
                 step, spacing = divmod(summary.best[0], len(grid.spacings))
                 axis.plot([x_values[step]], [y_values[spacing]], zorder=3, clip_on=False, **_BEST)
-        _draw_envelopes(blank.envelopes, walks)
-        _legend(figure, blank.legend_place, summary, len(walks))
+        _draw_envelopes(blank.envelopes, envelopes)
+        _legend(figure, blank.legend_place, summary, len(envelopes))
         bins = f"{aggregate.bins[0]} x {aggregate.bins[1]} cells" + (
             ", binned" if aggregate.bins != aggregate.shape else "")
         figure.suptitle(f"Sweep of {name}: {_range_text('step', grid.steps)} x {_range_text('spacing', grid.spacings)}"
@@ -378,7 +378,7 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], na
     return figure
 
 
-def write_sweep_png(summary: SweepSummary, grid: SweepGrid, walks: list[Motion], name: str, path: str | Path,
+def write_sweep_png(summary: SweepSummary, grid: SweepGrid, envelopes: list[np.ndarray], name: str, path: str | Path,
                     database: str, blank: Blank | None = None) -> Path:
     """The sweep's figure (:func:`sweep_figure`, filling ``blank`` if it fits) as PNG of RGB pixels,
     :data:`FIGURE_SIZE_IN` at :data:`FIGURE_DPI` whatever the grid; the file written (atomically)."""
@@ -388,14 +388,10 @@ def write_sweep_png(summary: SweepSummary, grid: SweepGrid, walks: list[Motion],
     from .writing import atomic_write_bytes
 
     with matplotlib.rc_context(_RC):
-        figure = sweep_figure(summary, grid, walks, name, database, blank)
+        figure = sweep_figure(summary, grid, envelopes, name, database, blank)
         figure.canvas.draw()
     buffer = io.BytesIO()
     Image.fromarray(np.asarray(figure.canvas.buffer_rgba())[:, :, :3]).save(
         buffer, format="png", compress_level=PNG_COMPRESSION, dpi=(FIGURE_DPI, FIGURE_DPI))
     return atomic_write_bytes(path, buffer.getvalue())
 
-
-def _resampled(curve: np.ndarray) -> np.ndarray:
-    """A curve over one cycle's frames at :data:`ENVELOPE_SAMPLES` evenly spaced phases."""
-    return np.interp(np.linspace(0.0, 1.0, ENVELOPE_SAMPLES), np.linspace(0.0, 1.0, len(curve)), curve)

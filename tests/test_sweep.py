@@ -15,6 +15,7 @@ from gaitexport.cli import main
 from gaitexport.database import load_database
 from gaitexport.descriptor import load_descriptor
 from gaitexport.executors import ProcessExecutor
+from gaitexport.pipeline import RunSettings, generate_many
 from gaitexport.retarget import froude_number
 from gaitexport.sweep import COLUMNS, PLOT_BINS, SweepGrid, _Aggregate, run_sweep
 
@@ -82,6 +83,23 @@ def test_resume_after_a_kill_makes_only_the_missing_rows(tmp_path, small_chunks)
     (tmp_path / "gaps.csv").write_bytes(b"".join(lines[:2] + lines[5:7]))
     summary = _sweep(tmp_path / "gaps.csv", resume=True)
     assert summary.made == 5 and (tmp_path / "gaps.csv").read_bytes() == whole
+
+
+def test_envelopes_sent_by_the_chunks_are_the_walks_made_again(tmp_path, small_chunks):
+    whole = _sweep(tmp_path / "whole.csv")
+    assert sorted(whole.aggregate.envelopes) == sorted(whole.best)  # 6 feasible, all among the drawn 10
+    lines = (tmp_path / "whole.csv").read_bytes().splitlines(keepends=True)
+    (tmp_path / "cut.csv").write_bytes(b"".join(lines[:4]))  # rows 0-2 resumed: their scores only
+    resumed = _sweep(tmp_path / "cut.csv", resume=True)
+    assert resumed.best == whole.best and not {0, 1, 2} & set(resumed.aggregate.envelopes)
+    sent = sweep.best_envelopes(whole, DATABASE, LUCY, GRID, RunSettings())
+    made = sweep.best_envelopes(resumed, DATABASE, LUCY, GRID, RunSettings())  # rows 0-2's walks made again
+    again = [sweep.envelope_of(walk) for walk in generate_many(DATABASE, LUCY, [GRID.hypotheses(i) for i in whole.best])]
+    assert len(sent) == 6 and all(e.shape == (len(sweep.ENVELOPE_DOFS), sweep.ENVELOPE_SAMPLES) for e in sent)
+    for s, m, a in zip(sent, made, again):  # degrees: the same bits whichever walks were solved together
+        assert np.array_equal(s, a) and np.array_equal(m, a)
+    knee = sweep.ENVELOPE_DOFS.index("knee_angle_r")
+    assert -80.0 < again[0][knee].min() < -20.0  # deg: the knee's flexion in swing (OpenSim's sign)
 
 
 def test_ctrl_c_leaves_a_valid_table_of_what_finished(tmp_path, small_chunks):
