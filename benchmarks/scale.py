@@ -4,7 +4,8 @@ end to end and the import floor of its dependencies, all measured in this run.
 Prints, one per line::
 
     sweep_hypotheses_per_s: N    the Lucy grid --step 20:50:0.5 --spacing 0:10:0.5 (1,281 points),
-                                 whole process (start-up included), local processes on every core
+                                 whole process (start-up included), local processes on every core,
+                                 median of 3
     db100_main_ratio: N          the main command for Lucy with the database x100 (.npz, the columns form)
                                  / with the default one (its .json figure on the last line)
     db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (7,900 walks, .npz)
@@ -103,7 +104,7 @@ def main() -> None:
         db100_json = database_x100(Path(scratch) / "db100.json")
         db100 = database_x100(Path(scratch) / "db100.npz")  # the columns form, for thousands of walks
         lucy = ["-m", "gaitexport", LUCY, "--step", "35", "--spacing", "4", "-q", "-o", f"{scratch}/lucy_walk"]
-        sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"])
+        sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"], 3)
         lucy_s = wall(lucy, 5)
         db100_main_s = wall([*lucy, "--db", str(db100)], 5)  # as many runs as lucy_s: a ratio of medians alike
         db100_json_main_s = wall([*lucy, "--db", str(db100_json)], 3)

@@ -8,6 +8,7 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import signal
 import sys
@@ -23,7 +24,7 @@ from .export import DEFAULT_FORMATS, FORMATS
 from .retarget import DEFAULT_BLEND
 from .targets import TARGET_READERS
 
-__all__ = ["main"]
+__all__ = ["main", "entry"]
 
 
 def _error(message: str, stream: TextIO | None = None) -> int:
@@ -253,6 +254,16 @@ def _install_sigterm_handler() -> Callable[[], None]:
 
     previous = signal.signal(signal.SIGTERM, terminate)
     return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def entry() -> int:
+    """The ``gaitexport`` program (its console script and ``python -m gaitexport``): :func:`main`, after
+    which the process ends without a last garbage collection walking every object the run made
+    (``gc.freeze``: 0.1 s of a sweep's 2.4 s, 0.02 s of the main command's; what is left then is freed
+    as the interpreter ends, and every file the run wrote is closed)."""
+    code = main()
+    gc.freeze()
+    return code
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:

@@ -30,3 +30,17 @@ def test_the_main_command_on_lucy_loads_no_scipy(tmp_path):
               f"assert main([{str(FIXTURES / 'lucy.glb')!r}, '--step', '35', '--spacing', '4', '-q', "
               f"'-o', {str(tmp_path / 'lucy')!r}]) == 0")
     assert _loaded(script) == "['pxr', 'pygltflib']"
+
+
+def test_the_program_ends_with_its_codes_and_its_files_whole(tmp_path):
+    """``python -m gaitexport`` (:func:`gaitexport.cli.entry`: the last garbage collection skipped at the
+    end): the assets written whole and exit 0; a missing input one line and exit 2."""
+    run = [sys.executable, "-m", "gaitexport", str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "-q"]
+    done = subprocess.run([*run, "-o", str(tmp_path / "lucy")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == ""
+    glb = (tmp_path / "lucy.glb").read_bytes()
+    assert glb[:4] == b"glTF" and int.from_bytes(glb[8:12], "little") == len(glb)  # the header's length: whole
+    assert (tmp_path / "lucy.usda").read_text(encoding="utf-8").startswith("#usda 1.0")
+    missing = subprocess.run([sys.executable, "-m", "gaitexport", str(tmp_path / "none.glb"), "--step", "35"],
+                             cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1 and "none.glb" in missing.stderr
