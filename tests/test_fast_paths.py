@@ -10,28 +10,14 @@ import numpy as np
 import pytest
 
 from gaitexport import feet
-from gaitexport.database import load_database
 from gaitexport.errors import GaitExportError, SolveError
 from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
 from gaitexport.ik import IKSettings, solve, solve_many
 from gaitexport.pipeline import generate
 from gaitexport.retarget import Hypotheses, _reach_margin, retarget
 from gaitexport.skeleton import forward_kinematics
-from gaitexport.targets import TargetOptions, load_target
-
-from paths import FIXTURES
 
 HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spacing in (0.0, 0.04, 0.1)]
-
-
-@pytest.fixture(scope="module")
-def database():
-    return load_database(None)
-
-
-@pytest.fixture(scope="module")
-def lucy():
-    return load_target(FIXTURES / "lucy.glb", TargetOptions())[0]
 
 
 def _walks(database, lucy, placement="segments"):

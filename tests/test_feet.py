@@ -18,11 +18,6 @@ TARGETS = ["lucy.glb", *sorted(p.name for p in FIXTURES.glob("*.json"))]
 DRIFT_MM = 5.0
 
 
-@pytest.fixture(scope="module")
-def database():
-    return load_database(None)
-
-
 def _walk(database, name: str, cycles: int = 2):
     target, _ = load_target(FIXTURES / name, TargetOptions())
     step, spacing = (0.35, 0.04) if name.startswith("lucy") else default_step_spacing(database, target.skeleton)

@@ -8,28 +8,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitexport.database import load_database
 from gaitexport.errors import GaitExportError
 from gaitexport.feet import _phases_of, _times_at, events_of, planted_targets, planted_timing
 from gaitexport.poulaine import hermite_basis
 from gaitexport.retarget import Hypotheses, retarget
-from gaitexport.targets import TargetOptions, load_target
 from gaitexport.walks import WalkPool
-
-from paths import FIXTURES
 
 GRID = [(step, spacing) for step in (0.22, 0.3, 0.38, 0.46) for spacing in (0.0, 0.03, 0.07)]
 """A sweep's order: the spacings within each step."""
-
-
-@pytest.fixture(scope="module")
-def database():
-    return load_database(None)
-
-
-@pytest.fixture(scope="module")
-def lucy():
-    return load_target(FIXTURES / "lucy.glb", TargetOptions())[0]
 
 
 def _walk(database, lucy, step, spacing, walks=None):
