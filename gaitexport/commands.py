@@ -63,8 +63,9 @@ def _executor(args: argparse.Namespace):
 
 def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from .capture.labels import load_label_map
-    from .database import build_database, write_database
+    from .database import build_database, check_output_form, write_database
 
+    check_output_form(args.output)  # before the work, not after it
     label_map = load_label_map(args.labels) if args.labels else None
     if args.bvh_unit is not None and not args.bvh_unit > 0:
         raise GaitExportError("--bvh-unit", "value", f"{args.bvh_unit} is not positive", "give metres per unit > 0")
@@ -112,8 +113,9 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def db_convert(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .database import load_database, whole_document, write_database
+    from .database import check_output_form, load_database, whole_document, write_database
 
+    check_output_form(args.output)
     database = load_database(args.database)
     document = whole_document(database)
     path = write_database(document, args.output)

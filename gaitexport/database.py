@@ -72,6 +72,7 @@ __all__ = [
     "load_database",
     "whole_document",
     "CONTAINERS",
+    "check_output_form",
 ]
 
 FORMAT = "gaitexport-walk-database"
@@ -595,7 +596,9 @@ def _parse_json_file(path: Path, data: bytes) -> tuple[dict[str, Any], None]:
 def write_database(document: dict[str, Any], path: str | Path) -> Path:
     """Validate a database document against its schema and write it atomically, in the form its
     suffix names (:data:`CONTAINERS`; see the module docstring for the JSON layout). The document's
-    ``id`` becomes the written file's (the ``.npz`` form has its own)."""
+    ``id`` becomes the written file's (the ``.npz`` form has its own). Raises DatabaseError for
+    another suffix (:func:`check_output_form`)."""
+    check_output_form(path)
     _validate(document, str(path))
     data, document["id"] = _container(Path(path))[0](document)
     return atomic_write_bytes(path, data)
@@ -642,11 +645,20 @@ CONTAINERS: dict[str, tuple[Callable[[dict[str, Any]], tuple[bytes, str]],
 """Database file forms by suffix: (bytes and id of a document, the document of a file's bytes and
 its columns: walk member path -> (values, which walks have it), None when the records are whole). JSON is
 the default's (text, diffable); ``.npz`` holds the walks' numbers as arrays, for thousands of walks
-(:mod:`gaitexport.columns`). Any other suffix is JSON."""
+(:mod:`gaitexport.columns`). A file of any other suffix is read as JSON; one is written only by these."""
 
 
 def _container(path: Path) -> tuple[Callable, Callable]:
     return CONTAINERS.get(path.suffix.lower(), CONTAINERS[".json"])
+
+
+def check_output_form(path: str | Path) -> None:
+    """Raise DatabaseError (field ``output``) before any work for a database to be written whose
+    suffix names none of the :data:`CONTAINERS` forms."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in CONTAINERS:
+        raise DatabaseError("-", "output", f"{Path(path).name} names no database form by its suffix ({suffix or 'none'})",
+                            f"name it {' or '.join(CONTAINERS)} (.npz: the columns form, for thousands of walks)")
 
 
 def load_database(path: str | Path | None = None) -> Database:

@@ -21,6 +21,7 @@ from gaitexport.retarget import Hypotheses, retarget
 from gaitexport.skeleton import Skeleton
 
 from fuzzing import BYTE_MUTATIONS, mutate_json, run_cli
+from paths import FIXTURES
 
 DEFAULT = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
 LUCY = Skeleton.symmetric(0.2650, 0.2729, 0.2)
@@ -354,3 +355,14 @@ def test_db_convert_refuses_a_damaged_database_in_one_line_writing_nothing(npz, 
     outcome = run_cli(["db", "convert", str(damaged), "-o", str(tmp_path / "out.json")], seconds=30)
     assert outcome.problem() is None and outcome.code == 2 and "damaged.npz" in outcome.err
     assert not (tmp_path / "out.json").exists()
+
+
+@pytest.mark.parametrize("command", [["db", "convert", str(DEFAULT_DATABASE)], ["db", "build", str(FIXTURES / "lucy.json")]])
+@pytest.mark.parametrize("name", ["walks.txt", "walks"])
+def test_a_database_is_written_only_in_a_form_its_suffix_names(command, name, tmp_path):
+    """``db convert`` and ``db build`` refuse, before any work, an output whose suffix names neither
+    form (it was written as JSON whatever its name): one line naming -o, nothing written."""
+    outcome = run_cli([*command, "-o", str(tmp_path / name)], seconds=30)
+    assert outcome.problem() is None and outcome.code == 2
+    assert outcome.err.startswith(f"gaitexport: error: -o: {name} names no database form") and ".npz" in outcome.err
+    assert list(tmp_path.iterdir()) == []
