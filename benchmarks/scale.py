@@ -17,8 +17,8 @@ Prints, one per line::
                                  a 1,002,001-point grid's memory at 1e4 and 1e5 rows, then Ctrl-C
                                  (benchmarks/sweep_memory.py)
 
-then the figures behind them. Targets (issue 17): >= 500 hypotheses/s on 2 cores; <= 1.5; <= 5 s;
-<= 0.6 s. A run that exceeds ``TIMEOUT_S`` prints ``inf``. Figures, never a pass or fail.
+then each figure beside its target (:data:`TARGETS`, issue 17) and their ratio, then the figures
+behind them. A run that exceeds ``TIMEOUT_S`` prints ``inf``. Figures, never a pass or fail.
 
 Run: ``python benchmarks/scale.py``
 """
@@ -46,6 +46,9 @@ COPIES = 100
 MEMORY_ROWS = (10_000, 100_000)
 """The rows of the 1e6-point grid at which benchmarks/sweep_memory.py samples the sweep's memory."""
 TIMEOUT_S = 600
+TARGETS = {"sweep_hypotheses_per_s": (">=", 500.0), "db100_main_ratio": ("<=", 1.5),
+           "db100_validate_loso_s": ("<=", 5.0), "lucy_cli_s": ("<=", 0.6)}
+"""Issue 17's targets: (which way, value) per figure."""
 LUCY = str(ROOT / "fixtures" / "lucy.glb")
 GRID = ["--step", "20:50:0.5", "--spacing", "0:10:0.5"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -114,13 +117,17 @@ def main() -> None:
         floor_s = wall(["-c", f"import importlib\nfor m in {modules!r}:\n    try: importlib.import_module(m)\n"
                         "    except ImportError: pass"], 5)
         builds = [db_build_s(scratch, jobs) for jobs in (1, 2)] if DATA.is_dir() else None
-    print(f"sweep_hypotheses_per_s: {1281 / sweep_s:.0f}")
-    print(f"db100_main_ratio: {db100_main_s / lucy_s:.2f}")
+    figures = {"sweep_hypotheses_per_s": 1281 / sweep_s, "db100_main_ratio": db100_main_s / lucy_s,
+               "db100_validate_loso_s": loso_s, "lucy_cli_s": lucy_s}
+    print(f"sweep_hypotheses_per_s: {figures['sweep_hypotheses_per_s']:.0f}")
+    print(f"db100_main_ratio: {figures['db100_main_ratio']:.2f}")
     print(f"db100_validate_loso_s: {loso_s:.1f}")
     print(f"lucy_cli_s: {lucy_s:.2f}")
     print(f"import_floor_s: {floor_s:.2f}")
     print(f"db_build_s: serial {builds[0]:.2f}, processes {builds[1]:.2f}" if builds
           else f"db_build_s: not measured, the captures are not at {DATA}")
+    print("# against the targets: " + "; ".join(f"{name} {figures[name]:.3g} (target {way} {value:g}, ratio "
+                                                 f"{figures[name] / value:.2f})" for name, (way, value) in TARGETS.items()))
     print(f"# {os.cpu_count()} cores; sweep of 1281 hypotheses {sweep_s:.2f} s; main command with the database "
           f"x{COPIES} ({COPIES * len(json.loads(DEFAULT_DATABASE.read_text(encoding='utf-8'))['walks'])} walks) "
           f"{db100_main_s:.2f} s as .npz, {db100_json_main_s:.2f} s (ratio {db100_json_main_s / lucy_s:.2f}) as .json; "
