@@ -219,13 +219,19 @@ def _message(error: GaitExportError) -> str:
 
 
 def _guarded(job: Callable[[], int], err: TextIO) -> int:
-    """Run a command: a user's error is one line and exit 2; Ctrl-C and SIGTERM one line and exit 130
+    """Run a command: a user's error is one line and exit 2, and so is a third-party module missing
+    from this Python (an install without its dependencies); Ctrl-C and SIGTERM one line and exit 130
     and 143, after the writes in progress were undone; anything else keeps its traceback."""
     restore_sigterm = _install_sigterm_handler()
     try:
         return job()
     except GaitExportError as exc:
         return _error(_message(exc), err)
+    except ModuleNotFoundError as exc:
+        if not exc.name or exc.name.split(".")[0] == __package__:
+            raise  # one of ours: a bug, with its traceback
+        return _error(f"the Python module {exc.name} is not installed here; reinstall gaitexport with its "
+                      "dependencies (pip install gaitexport, or pip install . in its folder)", err)
     except KeyboardInterrupt:
         _error("interrupted; nothing was written", err)
         return EXIT_INTERRUPTED
