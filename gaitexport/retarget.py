@@ -455,21 +455,15 @@ def _root(squared: np.ndarray) -> np.ndarray:
 
 def _squared_distances(centres: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(m, n) squared distances, metres squared, between (m, 3) centres and (n, 3) points, by one
-    matrix product (see :func:`_distances`; may be a rounding error below 0, see :func:`_root`). Centres
-    by points: the reductions over the centres then run along the rows, at half the cost of along
-    the columns."""
+    matrix product: ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every
+    pair costs ten times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that
+    matter, and may put a distance a rounding error below 0: see :func:`_root`). Centres by points:
+    the reductions over the centres then run along the rows, at half the cost of along the columns."""
     right = np.empty((len(centres), 5))
     right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
     left = np.empty((5, len(points)))
     left[:3], left[3], left[4] = points.T, np.einsum("ij,ij->i", points, points), 1.0
     return right @ left
-
-
-def _distances(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """(n, m) distances, metres, between (n, 3) points and (m, 3) centres, by one matrix product:
-    ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every pair costs ten
-    times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that matter)."""
-    return _root(_squared_distances(centres, points)).T
 
 
 REACH_SEARCH_RESOLUTION = 1e-4

@@ -190,7 +190,10 @@ def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy)
 
 
 def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_of_all(database, lucy):
-    from gaitexport.retarget import REACH_FRACTION, _distances, _hip_positions, _margin
+    from gaitexport.retarget import REACH_FRACTION, _hip_positions, _margin, _root, _squared_distances
+
+    def _distances(points, centres):  # (n, m) every instant's distance to every hip, metres
+        return _root(_squared_distances(centres, points)).T
 
     symmetric = replace(lucy.skeleton, femur_right=lucy.skeleton.femur_left, tibia_right=lucy.skeleton.tibia_left)
     assert lucy.skeleton.leg_left != lucy.skeleton.leg_right and symmetric.leg_left == symmetric.leg_right
