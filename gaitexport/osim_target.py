@@ -32,87 +32,12 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SkeletonError
-from .files import file_sha256, read_xml
+from .files import file_sha256
+from .osim_model import MAX_OSIM_BYTES, OsimJoint, read_osim_joints, rotation, spatial_transform, transform, vector
 
 __all__ = ["OsimModel", "read_osim_model", "MAX_OSIM_BYTES"]
 
-MAX_OSIM_BYTES = 64 * 1024 * 1024
-"""Largest .osim file read, bytes (Rajagopal 2016, full body with muscles: 0.9 MB)."""
 _REMEDY = "give an OpenSim 4 model (.osim) with pelvis, femur and tibia bodies joined by hip, knee and ankle joints"
-_ROTATIONS = ("rotation1", "rotation2", "rotation3")
-_TRANSLATIONS = ("translation1", "translation2", "translation3")
-
-
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` radians about an ``axis`` (Rodrigues; a zero axis raises ValueError)."""
-    norm = float(np.linalg.norm(axis))
-    if not norm > 0:
-        raise ValueError("a rotation axis of zero length")
-    x, y, z = axis / norm
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
-
-
-def _euler_xyz(angles: np.ndarray) -> np.ndarray:
-    """Body-fixed X-Y-Z Euler angles (OpenSim's frame ``orientation``) as a (3, 3) rotation."""
-    rotation = np.eye(3)
-    for axis, angle in zip(np.eye(3), angles):
-        rotation = rotation @ _rotation(axis, float(angle))
-    return rotation
-
-
-def _transform(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[:3, :3], matrix[:3, 3] = rotation, translation
-    return matrix
-
-
-def _vector(source: str, element: ElementTree.Element | None, tag: str, default: str = "0 0 0") -> np.ndarray:
-    text = element.findtext(tag, default) if element is not None else default
-    try:
-        values = np.array(text.split(), dtype=float)
-    except ValueError:
-        raise SkeletonError(source, tag, f"{text.strip()[:40]!r} is not three numbers", _REMEDY) from None
-    if values.shape != (3,) or not np.isfinite(values).all():
-        raise SkeletonError(source, tag, f"{text.strip()[:40]!r} is not three finite numbers", _REMEDY)
-    return values
-
-
-def _function_value(source: str, function: ElementTree.Element, x: float) -> float:
-    """An OpenSim function of one coordinate at ``x``."""
-    kind = function.tag
-    if kind == "MultiplierFunction":
-        inner = function.find("function")
-        if inner is None or len(inner) == 0:
-            raise SkeletonError(source, "MultiplierFunction", "has no function", _REMEDY)
-        return float(function.findtext("scale", "1")) * _function_value(source, inner[0], x)
-    if kind == "Constant":
-        return float(function.findtext("value", "0"))
-    if kind == "LinearFunction":
-        slope, intercept = (float(v) for v in function.findtext("coefficients", "1 0").split())
-        return slope * x + intercept
-    if kind in ("SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction", "GCVSpline"):
-        knots = np.array(function.findtext("x", "").split(), dtype=float)
-        values = np.array(function.findtext("y", "").split(), dtype=float)
-        if len(knots) < 2 or len(knots) != len(values) or np.any(np.diff(knots) <= 0):
-            raise SkeletonError(source, kind, "knots that are not increasing, or x and y of unequal lengths", _REMEDY)
-        if kind == "PiecewiseLinearFunction" or len(knots) < 4:
-            return float(np.interp(x, knots, values))
-        from scipy.interpolate import CubicSpline
-
-        return float(CubicSpline(knots, values)(np.clip(x, knots[0], knots[-1])))
-    raise SkeletonError(source, kind, "is a function type gaitexport does not evaluate", _REMEDY)
-
-
-@dataclass
-class _Joint:
-    name: str
-    kind: str
-    parent: str
-    child: str
-    parent_offset: np.ndarray
-    child_offset: np.ndarray
-    element: ElementTree.Element
 
 
 @dataclass
@@ -124,7 +49,7 @@ class OsimModel:
     name : str
     source : str
     sha256 : str
-    joints : dict of str to _Joint
+    joints : dict of str to OsimJoint
     body_poses : dict of str to (4, 4) float array
         Each body's frame in the ground frame at the default pose (metres, OpenSim axes: +Y up,
         +X forward).
@@ -135,7 +60,7 @@ class OsimModel:
     name: str
     source: str
     sha256: str
-    joints: dict[str, _Joint]
+    joints: dict[str, OsimJoint]
     body_poses: dict[str, np.ndarray] = field(default_factory=dict)
     meshes: dict[str, list[tuple[str, np.ndarray]]] = field(default_factory=dict)
 
@@ -144,23 +69,9 @@ class OsimModel:
         entry = self.joints[joint]
         return (self.body_poses[entry.child] @ entry.child_offset)[:3, 3]
 
-    def child_joint(self, body: str) -> _Joint | None:
+    def child_joint(self, body: str) -> OsimJoint | None:
         """The joint that moves a body."""
         return next((j for j in self.joints.values() if j.child == body), None)
-
-
-def _body_of(path_text: str) -> str:
-    return path_text.strip().rstrip("/").split("/")[-1]
-
-
-def _frame(source: str, joint: ElementTree.Element, socket: str) -> tuple[str, np.ndarray]:
-    """(body name, 4x4 offset of the frame in the body) a joint's socket names."""
-    frame_name = _body_of(joint.findtext(socket, default=""))
-    for frame in joint.iter("PhysicalOffsetFrame"):
-        if frame.get("name") == frame_name:
-            rotation = _euler_xyz(_vector(source, frame, "orientation"))
-            return _body_of(frame.findtext("socket_parent", "")), _transform(rotation, _vector(source, frame, "translation"))
-    return frame_name, np.eye(4)
 
 
 def _defaults(source: str, joint: ElementTree.Element) -> dict[str, float]:
@@ -174,47 +85,25 @@ def _defaults(source: str, joint: ElementTree.Element) -> dict[str, float]:
 
 
 def _custom_transform(source: str, joint: ElementTree.Element, coordinates: dict[str, float]) -> np.ndarray:
-    axes = {axis.get("name"): axis for axis in joint.iter("TransformAxis")}
-    rotation, translation = np.eye(3), np.zeros(3)
-    for name in (*_ROTATIONS, *_TRANSLATIONS):
-        axis = axes.get(name)
-        if axis is None or len(axis.findall("./*")) == 0:
-            continue
-        names = (axis.findtext("coordinates") or "").split()
-        functions = [child for child in axis if child.get("name") == "function"]
-        if not functions:
-            continue
-        value = _function_value(source, functions[0], coordinates.get(names[0], 0.0) if names else 0.0)
-        direction = _vector(source, axis, "axis")
-        if name in _ROTATIONS:
-            rotation = rotation @ _rotation(direction, value)
-        else:
-            if not np.linalg.norm(direction) > 0:
-                raise ValueError("a translation axis of zero length")
-            translation = translation + value * direction / np.linalg.norm(direction)
-    return _transform(rotation, translation)
+    """A CustomJoint's child frame in its parent frame at ``coordinates`` (radians, metres), (4, 4)."""
+    try:
+        return spatial_transform(source, joint, coordinates, SkeletonError)
+    except SkeletonError as exc:  # a function that cannot be evaluated: said as a model that cannot be posed
+        raise SkeletonError(source, exc.field, f"cannot be posed: {exc.problem}", exc.remedy) from None
 
 
-def _joint_transform(source: str, joint: _Joint) -> np.ndarray:
+def _joint_transform(source: str, joint: OsimJoint) -> np.ndarray:
     """The joint's child frame in its parent frame at the default coordinates, (4, 4)."""
     coordinates = _defaults(source, joint.element)
     if joint.kind == "CustomJoint":
         return _custom_transform(source, joint.element, coordinates)
     values = list(coordinates.values())
     if joint.kind == "PinJoint":
-        return _transform(_rotation(np.array([0.0, 0.0, 1.0]), values[0] if values else 0.0), np.zeros(3))
+        return transform(rotation(np.array([0.0, 0.0, 1.0]), values[0] if values else 0.0), np.zeros(3))
     if any(abs(v) > 0 for v in values):
         raise SkeletonError(source, joint.name, f"a {joint.kind} with non-zero default coordinates is not posed",
                             "set its coordinates' default values to 0")
     return np.eye(4)
-
-
-def _parse(path: Path) -> ElementTree.Element:
-    root = read_xml(path, "an OpenSim model (.osim)", SkeletonError, MAX_OSIM_BYTES)
-    model = root.find("Model")
-    if root.tag != "OpenSimDocument" or model is None:
-        raise SkeletonError(path, "-", "not an OpenSim model (no OpenSimDocument/Model)", _REMEDY)
-    return model
 
 
 def read_osim_model(path: str | Path) -> OsimModel:
@@ -227,18 +116,14 @@ def read_osim_model(path: str | Path) -> OsimModel:
         functions and joint types that cannot be evaluated.
     """
     path = Path(path)
-    model = _parse(path)
-    source = str(path)
-    joints = {}
-    for element in model.iterfind("JointSet/objects/*"):
-        parent, parent_offset = _frame(source, element, "socket_parent_frame")
-        child, child_offset = _frame(source, element, "socket_child_frame")
-        name = element.get("name", element.tag)
-        joints[name] = _Joint(name, element.tag, parent, child, parent_offset, child_offset, element)
-    meshes = {body.get("name", ""): [(mesh.findtext("mesh_file", "").strip(), _vector(source, mesh, "scale_factors", "1 1 1"))
+    parsed = read_osim_joints(path, SkeletonError)
+    source, joints = parsed.source, parsed.joints
+    meshes = {body.get("name", ""): [(mesh.findtext("mesh_file", "").strip(),
+                                      vector(source, mesh, "scale_factors", f"{body.get('name')}/Mesh", SkeletonError,
+                                             "1 1 1"))
                                      for mesh in body.iter("Mesh")]
-              for body in model.iterfind("BodySet/objects/Body")}
-    result = OsimModel(model.get("name", path.stem), source, file_sha256(path), joints, meshes=meshes)
+              for body in parsed.model.iterfind("BodySet/objects/Body")}
+    result = OsimModel(parsed.name, source, file_sha256(path), joints, meshes=meshes)
     try:
         result.body_poses = _poses(source, joints)
     except (ValueError, IndexError, ZeroDivisionError, np.linalg.LinAlgError) as exc:  # malformed numbers
@@ -249,7 +134,7 @@ def read_osim_model(path: str | Path) -> OsimModel:
     return result
 
 
-def _poses(source: str, joints: dict[str, _Joint]) -> dict[str, np.ndarray]:
+def _poses(source: str, joints: dict[str, OsimJoint]) -> dict[str, np.ndarray]:
     poses = {"ground": np.eye(4)}
     pending = list(joints.values())
     while pending:
@@ -264,7 +149,7 @@ def _poses(source: str, joints: dict[str, _Joint]) -> dict[str, np.ndarray]:
     return poses
 
 
-def _leg_joints(model: OsimModel, side: str) -> tuple[_Joint, _Joint, _Joint]:
+def _leg_joints(model: OsimModel, side: str) -> tuple[OsimJoint, OsimJoint, OsimJoint]:
     """The hip, knee and ankle joints of one side (found by the bodies they join, not by name)."""
     from .measure import identify
 

@@ -13,7 +13,7 @@ PACKAGE = Path(gaitexport.__file__).parent
 LAYERS = [
     {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial", "rotations"},
     {"files", "writing", "schema", "columns", "skeleton", "landmarks", "vtp", "gltf_read", "executors", "sandbox"},
-    {"walks"},
+    {"walks", "osim_model"},
     {"archive", "capture", "capture.labels"},
     {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles", "capture.feet"},
     {"database", "descriptor"},

@@ -28,7 +28,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import CaptureError, InputError, SkeletonError
-from ..files import read_regular_text, read_xml
+from ..files import read_regular_text
+from ..osim_model import read_osim_joints, spatial_transform
 from ..skeleton import DOF_NAMES, Skeleton, forward_kinematics
 from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial
 
@@ -41,8 +42,6 @@ _MAX_SAMPLES = 1_000_000
 """Most samples of a resampled .mot cycle (2.8 hours at 100 Hz)."""
 _CYCLE_SUFFIX = re.compile(r"(_(l|r|left|right))?_cycle\d+$", re.IGNORECASE)
 """The part of a cycle table's stem that numbers the cycle, not the person."""
-_MAX_COORDINATE = 1e3
-"""Largest absolute value (metres, or unitless axis components) read from a model's joints."""
 
 
 def _table(path: Path, lines: list[str], first: int, names: list[str]) -> np.ndarray:
@@ -106,65 +105,10 @@ def read_mot(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
     return columns["time"], columns, lines[0].strip()
 
 
-def _numbers(element: ElementTree.Element | None, tag: str, default: str | None, where: str,
-             source: Path) -> np.ndarray:
-    """The finite floats of ``element``'s child ``tag`` (``default`` when absent; an error when None)."""
-    text = element.findtext(tag) if element is not None else None
-    if text is None:
-        if default is None:
-            raise CaptureError(source, f"{where}/{tag}", "missing", "give a complete OpenSim model")
-        text = default
-    try:
-        values = np.array(text.split(), dtype=float)
-    except ValueError:
-        raise CaptureError(source, f"{where}/{tag}", f"{text.strip()[:40]!r} is not a list of numbers",
-                           "fix the model") from None
-    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > _MAX_COORDINATE):
-        raise CaptureError(source, f"{where}/{tag}", f"a value is not finite or beyond {_MAX_COORDINATE:g}",
-                           "fix the model")
-    return values
-
-
-def _vector(element: ElementTree.Element | None, tag: str, where: str, source: Path) -> np.ndarray:
-    values = _numbers(element, tag, "0 0 0", where, source)
-    if values.shape != (3,):
-        raise CaptureError(source, f"{where}/{tag}", f"{len(values)} values, 3 expected", "fix the model")
-    return values
-
-
-def _offset_translation(joint: ElementTree.Element, frame_socket: str, source: Path) -> np.ndarray:
-    frame_name = joint.findtext(frame_socket, default="").strip()
-    for frame in joint.iter("PhysicalOffsetFrame"):
-        if frame.get("name") == frame_name:
-            return _vector(frame, "translation", f"{joint.get('name')}/{frame_name}", source)
-    return np.zeros(3)
-
-
-def _knee_translation_at_zero(joint: ElementTree.Element, source: Path) -> np.ndarray:
-    """Translation of a CustomJoint's child at zero coordinates (splines evaluated at 0)."""
-    translation = np.zeros(3)
-    for axis in joint.iter("TransformAxis"):
-        if not axis.get("name", "").startswith("translation"):
-            continue
-        where = f"{joint.get('name')}/TransformAxis[{axis.get('name')}]"
-        direction = _vector(axis, "axis", where, source)
-        spline = axis.find(".//SimmSpline")
-        constant = axis.find(".//Constant")
-        if spline is not None:
-            knots = _numbers(spline, "x", None, f"{where}/SimmSpline", source)
-            values = _numbers(spline, "y", None, f"{where}/SimmSpline", source)
-            if len(knots) == 0 or len(knots) != len(values) or np.any(np.diff(knots) <= 0):
-                raise CaptureError(source, f"{where}/SimmSpline",
-                                   f"{len(knots)} increasing knots x expected with as many values y, got {len(values)}",
-                                   "fix the model")
-            translation += direction * float(np.interp(0.0, knots, values))
-        elif constant is not None:
-            value = _numbers(constant, "value", "0", f"{where}/Constant", source)
-            if value.shape != (1,):
-                raise CaptureError(source, f"{where}/Constant/value", f"{len(value)} values, 1 expected",
-                                   "fix the model")
-            translation += direction * float(value[0])
-    return translation
+def _translation_at_zero(source: str, joint: ElementTree.Element) -> np.ndarray:
+    """(3,) translation of a joint's child frame in its parent frame at zero coordinates, metres (splines
+    interpolated linearly between their knots)."""
+    return spatial_transform(source, joint, {}, CaptureError, linear_splines=True)[:3, 3]
 
 
 def read_osim_skeleton(path: str | Path) -> Skeleton:
@@ -173,25 +117,23 @@ def read_osim_skeleton(path: str | Path) -> Skeleton:
     Raises
     ------
     CaptureError
-        Not a regular UTF-8 XML file, a document type declaration, without the hip, knee and
-        ankle joints of both sides, or values of those joints that are missing, not numbers or
-        not finite (the element is named).
+        Not a regular UTF-8 XML file, a document type declaration, not an OpenSim model
+        (``OpenSimDocument/Model``), without the hip, knee and ankle joints of both sides, or
+        values of the joints that are missing, not numbers, not finite or not bounded (the element
+        is named).
     """
     path = Path(path)
-    root = read_xml(path, "an OpenSim model (.osim)", CaptureError, MAX_TEXT_BYTES)
-    joints = {j.get("name"): j for j in root.iter() if j.get("name") and j.find("socket_parent_frame") is not None}
+    model = read_osim_joints(path, CaptureError)
     needed = [f"{j}_{s}" for j in ("hip", "knee", "ankle") for s in ("r", "l")]
-    missing = [name for name in needed if name not in joints]
+    missing = [name for name in needed if name not in model.joints]
     if missing:
         raise CaptureError(path, "JointSet", f"no joint {', '.join(missing)}", "use a Gait2392-like model")
-    hips = {s: _offset_translation(joints[f"hip_{s}"], "socket_parent_frame", path) for s in ("r", "l")}
-    femur = {s: float(np.linalg.norm(_knee_translation_at_zero(joints[f"knee_{s}"], path)
-                                     + _offset_translation(joints[f"knee_{s}"], "socket_parent_frame", path)))
+    joints = model.joints
+    hips = {s: joints[f"hip_{s}"].parent_offset[:3, 3] for s in ("r", "l")}
+    femur = {s: float(np.linalg.norm(_translation_at_zero(model.source, joints[f"knee_{s}"].element)
+                                     + joints[f"knee_{s}"].parent_offset[:3, 3]))
              for s in ("r", "l")}
-    tibia = {s: float(np.linalg.norm(_offset_translation(joints[f"ankle_{s}"], "socket_parent_frame", path)))
-             for s in ("r", "l")}
-    model = root.find("Model")
-    name = model.get("name", path.stem) if model is not None else path.stem
+    tibia = {s: float(np.linalg.norm(joints[f"ankle_{s}"].parent_offset[:3, 3])) for s in ("r", "l")}
     try:
         return Skeleton(
             femur_left=femur["l"],
@@ -199,7 +141,7 @@ def read_osim_skeleton(path: str | Path) -> Skeleton:
             tibia_left=tibia["l"],
             tibia_right=tibia["r"],
             hip_spacing=float(np.linalg.norm(hips["r"] - hips["l"])),
-            name=name,
+            name=model.name,
         )
     except SkeletonError as exc:
         raise CaptureError(path, f"JointSet ({exc.field})", exc.problem, "fix the model's joint offsets") from None
