@@ -33,9 +33,9 @@ import numpy as np
 
 from .errors import SkeletonError
 from .files import file_sha256
-from .osim_model import MAX_OSIM_BYTES, OsimJoint, read_osim_joints, rotation, spatial_transform, transform, vector
+from .osim_model import OsimJoint, read_osim_joints, rotation, spatial_transform, transform, vector
 
-__all__ = ["OsimModel", "read_osim_model", "MAX_OSIM_BYTES"]
+__all__ = ["OsimModel", "read_osim_model"]
 
 _REMEDY = "give an OpenSim 4 model (.osim) with pelvis, femur and tibia bodies joined by hip, knee and ankle joints"
 

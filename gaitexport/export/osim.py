@@ -45,7 +45,8 @@ from .. import __version__
 from ..errors import ExportError, GaitExportError
 from ..files import file_sha256, read_xml
 from ..motion import Motion
-from ..osim_target import MAX_OSIM_BYTES, read_osim_model
+from ..osim_model import MAX_OSIM_BYTES
+from ..osim_target import read_osim_model
 from ..resources import DATA_DIR
 from ..writing import atomic_write_bytes, atomic_write_text
 from .events import KINDS, SIDES, gait_events
