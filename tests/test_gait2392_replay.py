@@ -72,3 +72,34 @@ def test_replayed_heels_are_on_the_ground_where_ours_are(replay, side):
     assert grounded.sum() >= 0.1 * len(grounded)
     assert np.abs(heels[side][grounded]).max() <= HEEL_TOLERANCE, f"{np.abs(heels[side][grounded]).max() / 1e-2:.2f} cm"
     assert heels[side].min() >= -HEEL_TOLERANCE  # never through the floor
+
+
+def test_the_chain_read_from_gait2392_is_opensims_own():
+    """The femur, tibia and hip spacing that the database's .mot replay (capture.opensim) and a target
+    (osim_target) read from Gait2392, against OpenSim 4's own joint centres at zero coordinates.
+    Measured: OpenSim's femur 395.846 mm; the target's reading (cubic splines) 395.850, the capture's
+    (the knee's translation splines interpolated linearly at zero) 395.922; tibia 430.000 and spacing
+    167.000 mm in all three."""
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    from gaitexport.capture.opensim import read_osim_skeleton
+
+    model = opensim.Model(str(MODEL))
+    state = model.initSystem()
+    for coordinate in model.getCoordinateSet():
+        coordinate.setValue(state, 0.0)
+    model.realizePosition(state)
+
+    def centre(name):
+        place = model.getJointSet().get(name).getChildFrame().getPositionInGround(state)
+        return np.array([place.get(k) for k in range(3)])
+
+    truth = {"femur_right": np.linalg.norm(centre("knee_r") - centre("hip_r")),
+             "femur_left": np.linalg.norm(centre("knee_l") - centre("hip_l")),
+             "tibia_right": np.linalg.norm(centre("ankle_r") - centre("knee_r")),
+             "tibia_left": np.linalg.norm(centre("ankle_l") - centre("knee_l")),
+             "hip_spacing": np.linalg.norm(centre("hip_r") - centre("hip_l"))}
+    target, _ = target_from_osim(MODEL)
+    for skeleton, femur_tolerance in ((target.skeleton, 1e-5), (read_osim_skeleton(MODEL), 1e-4)):  # metres
+        for name, value in truth.items():
+            tolerance = femur_tolerance if name.startswith("femur") else 1e-9
+            assert getattr(skeleton, name) == pytest.approx(value, abs=tolerance), name
