@@ -23,10 +23,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gaitexport.database import load_database  # noqa: E402
-from gaitexport.measure import measure_files  # noqa: E402
+from gaitexport.database.build import load_database  # noqa: E402
+from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.pipeline import generate  # noqa: E402
-from gaitexport.retarget import Hypotheses  # noqa: E402
+from gaitexport.targets.bones import measure_files  # noqa: E402
 
 
 def wall(argv: list[str], runs: int) -> float:

@@ -24,8 +24,8 @@ from scipy.optimize import least_squares
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # the source tree, and the walker of the tests
-from gaitexport.ik import IKSettings, solve  # noqa: E402
-from gaitexport.skeleton import forward_kinematics  # noqa: E402
+from gaitexport.method.ik import IKSettings, solve  # noqa: E402
+from gaitexport.model.chain import forward_kinematics  # noqa: E402
 
 import walker  # noqa: E402
 
@@ -79,7 +79,7 @@ def main() -> None:
     print(f"one {FRAMES}-frame cycle, both legs")
     for tolerance, error, elapsed in rows:
         target = "   (target <= 20 ms)" if tolerance == TOLERANCE else ""
-        print(f"gaitexport.ik.solve (tolerance {tolerance * 1000:.2g} mm): {elapsed * 1000:8.1f} ms   "
+        print(f"gaitexport.method.ik.solve (tolerance {tolerance * 1000:.2g} mm): {elapsed * 1000:8.1f} ms   "
               f"max error {error * 1000:.2g} mm{target}")
     print(f"least_squares per frame (defaults):   {theirs_time * 1000:8.1f} ms   max error {theirs_error * 1000:.2g} mm")
     comparable = next(elapsed for tolerance, error, elapsed in reversed(rows) if error <= max(theirs_error, TOLERANCE))

@@ -18,26 +18,22 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .archive import build_record, record_hypotheses
-from .descriptor import Target, descriptor_from_target, target_from_document
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
-from .feet import (
-    donor_pitch,
-    feet_metrics,
-    feet_of,
-    plan_feet,
-    planted_targets,
-    planted_timing,
-    release_grids,
-    toe_angles,
-)
-from .ik import IKResult, IKSettings, solve, solve_many
-from .motion import DEFAULT_FPS, Motion, in_place, root_trajectory
-from .retarget import DEFAULT_BLEND, Hypotheses, retarget
+from .method.choice import DEFAULT_BLEND
+from .method.feet import donor_pitch, feet_metrics, plan_feet, release_grids, toe_angles
+from .method.foot import feet_of
+from .method.hypotheses import Hypotheses
+from .method.ik import IKResult, IKSettings, solve, solve_many
+from .method.motion import DEFAULT_FPS, Motion
+from .method.record import build_record, record_hypotheses
+from .method.retarget import retarget
+from .method.root import in_place, root_trajectory
+from .method.stance import planted_targets, planted_timing
+from .targets.descriptor import Target, descriptor_from_target, target_from_document
 from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
 
 if TYPE_CHECKING:
-    from .walks import Database
+    from .database.walks import Database
 
 __all__ = ["RunSettings", "Run", "generate", "generate_many", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
            "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
@@ -70,7 +66,7 @@ class RunSettings:
     solver : IKSettings
     loop : bool
         One cycle, loopable, in place: its frames span the cycle exactly (the frame rate the nearest
-        that does) and the root's travel is removed (:func:`gaitexport.motion.in_place`).
+        that does) and the root's travel is removed (:func:`gaitexport.method.motion.in_place`).
     """
 
     fps: float = DEFAULT_FPS
@@ -125,7 +121,7 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
 def generate(database: Database, target: Target, hypotheses: Hypotheses,
              settings: RunSettings | None = None) -> Motion:
     """Retarget, time, solve and place a walk (SI units throughout): the ankles planted in double support
-    and the duration from the planted stride (:mod:`gaitexport.feet`), the 11-DOF solve, the root, then
+    and the duration from the planted stride (:mod:`gaitexport.method.feet`), the 11-DOF solve, the root, then
     the feet (their pitch from the database, the ankle and toe angles that keep them on the ground).
 
     Raises
@@ -142,7 +138,7 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
 def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
                   settings: RunSettings | None = None) -> list[Motion | GaitExportError]:
     """:func:`generate` of several hypotheses for one target, their inverse kinematics solved together
-    (:func:`gaitexport.ik.solve_many`: the same angles): per hypothesis, its walk or the error
+    (:func:`gaitexport.method.ik.solve_many`: the same angles): per hypothesis, its walk or the error
     :func:`generate` would raise for it."""
     settings = settings or RunSettings()
     try:
@@ -211,7 +207,7 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
 
 
 _PER_FRAME = ("angles", "error", "iterations", "damping", "limits_active", "converged", "inertia")
-"""The per-frame arrays of an :class:`gaitexport.ik.IKResult`."""
+"""The per-frame arrays of an :class:`gaitexport.method.ik.IKResult`."""
 
 
 def _closed(angles: np.ndarray, time: np.ndarray) -> np.ndarray:
@@ -234,7 +230,7 @@ def _licences_used(result: Any, database: Database) -> dict[str, list[str]]:
 
 
 def record_of(walk: Motion, database: Database) -> dict[str, Any]:
-    """The hypothesis record of a walk (:func:`gaitexport.archive.build_record`)."""
+    """The hypothesis record of a walk (:func:`gaitexport.method.record.build_record`)."""
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
     return build_record(
         target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
@@ -270,7 +266,7 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
 
 
 def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
-    """:func:`gaitexport.feet.feet_metrics` of the joints' positions in the glTF asset written (the
+    """:func:`gaitexport.method.feet.feet_metrics` of the joints' positions in the glTF asset written (the
     first of ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer
     builds in memory."""
     from .export.gltf import GLTF_SUFFIXES, animated_positions, build_gltf, joint_positions

@@ -19,7 +19,7 @@ from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
-from gaitexport.capture.opensim import mot_trial, read_osim_skeleton
+from gaitexport.capture.mot import mot_trial, read_osim_skeleton
 from gaitexport.errors import GaitExportError
 
 from fuzzing import time_bound

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitexport.gltf_read import scene_meshes
+from gaitexport.io.gltf import scene_meshes
 
 from fuzzing import Outcome, run_cli
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitexport.cli import main
+from gaitexport.cli.main import main
 
 HOSTILE_VALUES = [None, True, -1, 0, 1e308, -1e308, 1e-300, 10**400, "abc", "", "\u0000", [], {}, [[[[[]]]]],
                   {"a": {"b": {"c": None}}}, 2**63, -(2**63), 3.5, "NaN"]

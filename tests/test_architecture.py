@@ -1,5 +1,9 @@
-"""The package's shape: no import runs back up the layers, the record's module stays on the ground
-floor, and formats plug in through their tables."""
+"""The package's shape: one package per stage, floors that no import runs back up, no import cycle,
+no private name used outside its module, and formats that plug in through their tables.
+
+Every import counts: relative and absolute, at module level, deferred inside a function or under
+``TYPE_CHECKING`` alike.
+"""
 
 from __future__ import annotations
 
@@ -10,25 +14,24 @@ import gaitexport
 
 PACKAGE = Path(gaitexport.__file__).parent
 
-LAYERS = [
-    {"gaitexport", "errors", "units", "resources", "poulaine", "speed", "capture.trial", "rotations"},
-    {"files", "writing", "schema", "columns", "skeleton", "landmarks", "vtp", "gltf_read", "executors", "sandbox"},
-    {"walks", "osim_model"},
-    {"archive", "capture", "capture.labels"},
-    {"capture.joints", "capture.c3d", "capture.bvh", "capture.opensim", "capture.asf", "capture.cycles", "capture.feet"},
-    {"database", "descriptor"},
-    {"measure", "osim_target", "character", "retarget", "ik"},
-    {"targets", "validate", "motion", "plausibility", "feet"},
-    {"export", "export.rig", "export.usd", "export.gltf", "export.tables", "export.plots", "export.character",
-     "export.events", "export.osim", "export.c3d", "export.html"},
+FLOORS = [
+    {"gaitexport", "errors", "units", "resources"},
+    {"io", "executors"},
+    {"model"},
+    {"capture", "targets"},
+    {"database"},
+    {"method"},
+    {"export"},
     {"pipeline"},
-    {"sweep", "sweep_figure"},
-    {"commands"},
+    {"studies"},
     {"cli"},
     {"__main__"},
 ]
-"""The modules, ground floor first; a module imports only from its own floor or those below."""
-GROUND_FLOOR = {"gaitexport", "errors", "files", "units", "schema", "resources"}
+"""The stages, ground floor first: a module imports only from its own floor or those below. A name is
+a top-level module or a subpackage (all its modules share its floor)."""
+
+RECORD_MAY_IMPORT = {"gaitexport", "errors", "units", "resources", "io.schema"}
+"""The record's module (read back by every asset reader) stands on the ground floor and the schemas."""
 
 
 def _module(path: Path) -> str:
@@ -37,44 +40,116 @@ def _module(path: Path) -> str:
     return ".".join(parts) or "gaitexport"
 
 
-def _imports(path: Path) -> set[str]:
-    """The package's modules a file imports (at module level, deferred or for type checking alike)."""
-    module = _module(path)
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom) and node.level:
-            base = [part for part in package.split(".") if part and part != "gaitexport"]
-            base = base[: len(base) - node.level + 1]
-            name = ".".join([*base, *([node.module] if node.module else [])])
-            candidates = [f"{name}.{alias.name}".strip(".") for alias in node.names] if not node.module else [name]
-            for candidate in candidates:
-                while candidate and candidate not in _ALL:
-                    candidate = candidate.rpartition(".")[0]
-                found.add(candidate or "gaitexport")
-    return found - {module}
-
-
 _ALL = {_module(path) for path in PACKAGE.rglob("*.py")}
 
 
+def _known(name: str) -> str:
+    """The package's module that ``name`` (a module or a name inside one) belongs to."""
+    while name and name not in _ALL:
+        name = name.rpartition(".")[0]
+    return name or "gaitexport"
+
+
+def _imported(path: Path) -> list[tuple[str, str | None]]:
+    """(module, name) pairs of everything a file imports from the package: name None for a module."""
+    module = _module(path)
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found += [(_known(alias.name.removeprefix("gaitexport.")), None) for alias in node.names
+                      if alias.name == "gaitexport" or alias.name.startswith("gaitexport.")]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = [part for part in package.split(".") if part and part != "gaitexport"]
+                base = base[: len(base) - node.level + 1]
+                name = ".".join([*base, *([node.module] if node.module else [])])
+            elif node.module and (node.module == "gaitexport" or node.module.startswith("gaitexport.")):
+                name = node.module.removeprefix("gaitexport").removeprefix(".")
+            else:
+                continue
+            for alias in node.names:
+                candidate = f"{name}.{alias.name}".strip(".")
+                if candidate in _ALL:
+                    found.append((candidate, None))
+                else:
+                    found.append((_known(name), alias.name))
+    return [(target, name) for target, name in found if target != module]
+
+
+def _graph() -> dict[str, set[str]]:
+    return {_module(path): {target for target, _ in _imported(path)} for path in PACKAGE.rglob("*.py")}
+
+
+def _room(module: str) -> str:
+    return module.split(".")[0] if module != "gaitexport" else module
+
+
 def _floor(module: str) -> int:
-    return next(index for index, floor in enumerate(LAYERS) if module in floor)
+    return next(index for index, floor in enumerate(FLOORS) if _room(module) in floor)
 
 
-def test_every_module_has_a_floor():
-    assert _ALL == set().union(*LAYERS), "add new modules to LAYERS"
+def test_every_stage_has_a_floor():
+    assert {_room(module) for module in _ALL} == set().union(*FLOORS), "add new packages to FLOORS"
 
 
-def test_no_import_runs_back_up_the_layers():
-    upward = [f"{_module(path)} (floor {_floor(_module(path))}) imports {name} (floor {_floor(name)})"
-              for path in sorted(PACKAGE.rglob("*.py")) for name in _imports(path)
-              if _floor(name) > _floor(_module(path))]
+def test_a_handful_of_modules_at_the_top_and_a_package_per_stage():
+    top = sorted(path.name for path in PACKAGE.glob("*.py"))
+    packages = sorted(path.parent.name for path in PACKAGE.glob("*/__init__.py"))
+    assert len(top) <= 8, top
+    assert len(packages) >= 6, packages
+
+
+def test_no_import_runs_back_up_the_floors():
+    upward = [f"{module} (floor {_floor(module)}) imports {name} (floor {_floor(name)})"
+              for module, names in sorted(_graph().items()) for name in sorted(names) if _floor(name) > _floor(module)]
     assert not upward, "\n".join(upward)
 
 
-def test_the_record_module_imports_only_the_ground_floor():
-    assert _imports(PACKAGE / "archive.py") <= GROUND_FLOOR
+def test_no_import_cycle():
+    graph = _graph()
+    cycles, index, low, stack, on_stack = [], {}, {}, [], set()
+
+    def connect(node: str) -> None:  # Tarjan's strongly connected components
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for other in graph.get(node, ()):
+            if other not in index:
+                connect(other)
+                low[node] = min(low[node], low[other])
+            elif other in on_stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            component = set()
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.add(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            connect(node)
+    assert not cycles, cycles
+
+
+def test_no_private_name_is_imported_from_another_module():
+    private = [f"{_module(path)} imports {target}.{name}" for path in sorted(PACKAGE.rglob("*.py"))
+               for target, name in _imported(path) if name and name.startswith("_") and not name.startswith("__")]
+    assert not private, "\n".join(private)
+
+
+def test_the_record_module_stands_on_the_ground_floor():
+    assert _graph()["method.record"] <= RECORD_MAY_IMPORT
+
+
+def test_no_design_notes_outside_the_repository_are_cited():
+    citing = [str(path.relative_to(PACKAGE)) for path in PACKAGE.rglob("*.py") if "DESIGN.md" in path.read_text()]
+    assert not citing, citing
 
 
 def test_formats_plug_in_through_their_tables():

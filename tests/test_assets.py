@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.capture.opensim import read_mot
-from gaitexport.database import load_database
+from gaitexport.capture.mot import read_mot
+from gaitexport.database.build import load_database
 from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
 from gaitexport.export.rig import JOINTS
-from gaitexport.feet import ankle_rotation, shank_rotations
-from gaitexport.measure import measure_files
+from gaitexport.method.foot import ankle_rotation, shank_rotations
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.model.chain import DOF_NAMES
 from gaitexport.pipeline import RunSettings, generate, record_of
-from gaitexport.retarget import Hypotheses
-from gaitexport.skeleton import DOF_NAMES
+from gaitexport.targets.bones import measure_files
 
 from paths import FIXTURES
 
@@ -246,8 +246,8 @@ def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
     points, is at the hip joint within a millimetre)."""
     from pxr import Usd, UsdSkel
 
-    from gaitexport.landmarks import ball_sphere
-    from gaitexport.measure import load_bones
+    from gaitexport.targets.bones import load_bones
+    from gaitexport.targets.landmarks import ball_sphere
 
     walk, _ = lucy_walk
     stage = Usd.Stage.Open(str(assets["lucy.usda"]))
@@ -267,7 +267,7 @@ def test_input_bone_meshes_bound_to_their_joints(assets, lucy_walk):
 def test_descriptor_targets_get_generated_bones(tmp_path):
     from pxr import Usd
 
-    from gaitexport.descriptor import load_descriptor
+    from gaitexport.targets.descriptor import load_descriptor
 
     walk = generate(DATABASE, load_descriptor(FIXTURES / "lucy.json"), Hypotheses(step=0.35, spacing=0.04))
     paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "d", ["usda"])

@@ -17,14 +17,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from gaitexport.capture.opensim import read_osim_skeleton
-from gaitexport.cli import main
+from gaitexport.capture.mot import read_osim_skeleton
+from gaitexport.cli.main import main
 from gaitexport.errors import SkeletonError
-from gaitexport.measure import Bone, identify, measure, measure_files
-from gaitexport.osim_target import read_osim_model, target_from_osim
-from gaitexport.skeleton import sagittal_angles
+from gaitexport.io.vtp import read_vtp
+from gaitexport.model.chain import sagittal_angles
 from gaitexport.targets import load_target
-from gaitexport.vtp import read_vtp
+from gaitexport.targets.bones import Bone, identify, measure, measure_files
+from gaitexport.targets.osim import read_osim_model, target_from_osim
 
 import make_fixtures
 from paths import DATA as SHARED_DATA
@@ -375,8 +375,8 @@ def test_vtp_reads_opensim_meshes():
     ({"n": 5}, "12 numbers for 5 points"),
     ({"connectivity": "0 1 2 9"}, "names a point beyond the 4 points"),
     ({"offsets": "2"}, "do not cut the connectivity"),
-    ({"points": "0 0 0 1 0 0 1 1 nan 0 1 0"}, "non-finite"),
-    ({"points": "0 0 0 1 0 0 1 1 x 0 1 0"}, "not a number"),
+    ({"points": "0 0 0 1 0 0 1 1 nan 0 1 0"}, "not finite"),
+    ({"points": "0 0 0 1 0 0 1 1 x 0 1 0"}, "is not a list of numbers"),
     ({"n": 10**9}, "is outside 0-2000000"),
     ({"p": 3}, "1 polygons listed for 3 declared"),
     ({"connectivity": "0 1 -2 3"}, "not a non-negative integer"),
@@ -422,7 +422,7 @@ def test_measure_vtp_files_in_opensim_axes():
      "no knee, ankle joint on the right side"),
     (lambda t: t.replace("<x> 0 0.174533", "<x> zero 0.174533", 1), "cannot be posed"),
     (lambda t: t.replace("<axis>0 0 1</axis>", "<axis>0 0 0</axis>", 1), "a rotation axis of zero length"),
-    (lambda t: t.replace("-0.056276 -0.078490000000000004 0.077259999999999995", "1 2", 1), "is not three"),
+    (lambda t: t.replace("-0.056276 -0.078490000000000004 0.077259999999999995", "1 2", 1), "holds 2 numbers, not 3"),
 ])
 @needs_model
 def test_bad_osim_one_line_exit_2(tmp_path, edit, message):

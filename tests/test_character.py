@@ -1,4 +1,4 @@
-"""Rigged characters (gaitexport.character, gaitexport.export.character): the Blender 5.0.1 Rigify
+"""Rigged characters (gaitexport.targets.character, gaitexport.export.character): the Blender 5.0.1 Rigify
 meta-rig of ../shared/data/rigs (glb and usda from Blender's own exporters, and the glb under
 Mixamo names), and rigs made from it here (Unreal names at 0.7x, nameless bones found by topology).
 
@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gaitexport.character import rig_target
-from gaitexport.cli import main
+from gaitexport.cli.main import main
 from gaitexport.errors import SkeletonError
+from gaitexport.targets.character import rig_target
 
 ROOT = Path(__file__).resolve().parents[1]
 RIGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "rigs"
@@ -39,9 +39,9 @@ UNREAL = {"spine": "pelvis", "thigh.L": "thigh_l", "shin.L": "calf_l", "foot.L":
 
 @lru_cache(maxsize=None)
 def _walk(path: str):
-    from gaitexport.database import load_database
+    from gaitexport.database.build import load_database
+    from gaitexport.method.hypotheses import Hypotheses
     from gaitexport.pipeline import generate, record_of
-    from gaitexport.retarget import Hypotheses
 
     database = load_database()
     target, _ = rig_target(path)
@@ -123,7 +123,7 @@ def _check_legs(walk, positions: dict[str, np.ndarray], axes: np.ndarray) -> Non
     """The rig's ankles (relative to its hips' mid-point, in its forward/left/up axes) on the generated
     poulaine within 1 mm at every frame; its hips on the walk's root; its knees bent forward."""
     centre = 0.5 * (positions["hip_left"] + positions["hip_right"])
-    chain = walk.chain  # the solved ankles: the poulaines with the stance ankle planted (gaitexport.feet)
+    chain = walk.chain  # the solved ankles: the poulaines with the stance ankle planted (gaitexport.method.feet)
     target_left, target_right = chain.ankle_left, chain.ankle_right
     for side, target in (("left", target_left), ("right", target_right)):
         relative = (positions[f"ankle_{side}"] - centre) @ axes.T

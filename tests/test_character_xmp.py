@@ -29,10 +29,10 @@ THEIR_PACKET = {"@context": {"dc": "http://purl.org/dc/elements/1.1/"}, "@id": "
 
 @lru_cache(maxsize=None)
 def _walk(path: str):
-    from gaitexport.character import rig_target
-    from gaitexport.database import load_database
+    from gaitexport.database.build import load_database
+    from gaitexport.method.hypotheses import Hypotheses
     from gaitexport.pipeline import generate, record_of
-    from gaitexport.retarget import Hypotheses
+    from gaitexport.targets.character import rig_target
 
     database = load_database()
     target, _ = rig_target(path)

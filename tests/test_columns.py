@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.columns import GENERATOR, HEADER, columns_bytes
-from gaitexport.database import load_database, whole_document, write_database
+from gaitexport.database.build import load_database, whole_document, write_database
+from gaitexport.database.columns import GENERATOR, HEADER, columns_bytes
 from gaitexport.errors import DatabaseError
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import retarget
+from gaitexport.model.chain import Skeleton
 from gaitexport.resources import DEFAULT_DATABASE
-from gaitexport.retarget import Hypotheses, retarget
-from gaitexport.skeleton import Skeleton
 
 from fuzzing import BYTE_MUTATIONS, mutate_json, run_cli
 from paths import FIXTURES
@@ -241,7 +242,7 @@ def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_pat
 def test_the_tables_are_checked_as_the_walk_schema_says_or_the_schema_is_refused():
     """Each table's values are checked against their member's schema, the required members by
     their rows: so the walk schema may hold nothing else (a keyword there would go unchecked)."""
-    from gaitexport.columns import _WithoutColumns
+    from gaitexport.database.columns import _WithoutColumns
     from gaitexport.resources import load_schema
 
     schema = json.loads(json.dumps(load_schema("database")))

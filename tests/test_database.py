@@ -10,8 +10,8 @@ import re
 import numpy as np
 import pytest
 
-from gaitexport.cli import main
-from gaitexport.database import (
+from gaitexport.cli.main import main
+from gaitexport.database.build import (
     build_database,
     database_bytes,
     database_id,
@@ -238,7 +238,7 @@ def test_unwritable_output_folder(captures, tmp_path):
 
 
 def test_capture_files_rejects_missing_paths(tmp_path):
-    from gaitexport.database import capture_files
+    from gaitexport.database.build import capture_files
 
     with pytest.raises(InputError):
         capture_files([tmp_path / "nothing"])

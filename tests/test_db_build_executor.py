@@ -14,9 +14,9 @@ import warnings
 
 import pytest
 
-import gaitexport.database as database
-from gaitexport.cli import main
-from gaitexport.database import IN_PROCESS_BELOW, build_database, capture_files, database_bytes
+import gaitexport.database.build as database
+from gaitexport.cli.main import main
+from gaitexport.database.build import IN_PROCESS_BELOW, build_database, capture_files, database_bytes
 from gaitexport.executors import DaskExecutor, ProcessExecutor
 from gaitexport.resources import DATA_DIR
 

@@ -9,13 +9,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaitexport import feet
 from gaitexport.errors import GaitExportError, SolveError
-from gaitexport.feet import _EVENT_GRID, events_of, plan_feet, planted_targets, planted_timing, root_heights, toe_angles
-from gaitexport.ik import IKSettings, solve, solve_many
+from gaitexport.method import feet
+from gaitexport.method import stance as stance_module
+from gaitexport.method.feet import plan_feet, root_heights, toe_angles
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.ik import IKSettings, solve, solve_many
+from gaitexport.method.retarget import _reach_margin, retarget
+from gaitexport.method.stance import _EVENT_GRID, events_of, planted_targets, planted_timing
+from gaitexport.model.chain import forward_kinematics
 from gaitexport.pipeline import generate
-from gaitexport.retarget import Hypotheses, _reach_margin, retarget
-from gaitexport.skeleton import forward_kinematics
 
 HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spacing in (0.0, 0.04, 0.1)]
 
@@ -90,7 +93,7 @@ def _carried_one_by_one(walk, time, trailing):
         at = t if since <= overlap else start + overlap
         (now_left, now_right), (then_left, then_right) = walk.ankles_at(np.array([at])), walk.ankles_at(np.array([start]))
         now, then = {"left": now_left[0], "right": now_right[0]}, {"left": then_left[0], "right": then_right[0]}
-        fading = min(max((since - overlap) / (feet.SWING_BLEND * walk.duration), 0.0), 1.0)
+        fading = min(max((since - overlap) / (stance_module.SWING_BLEND * walk.duration), 0.0), 1.0)
         weight = 1.0 - fading * fading * (3.0 - 2.0 * fading)
         shift[k, :2] = (((now[leading] - then[leading]) - (now[trailing] - then[trailing])) * weight)[:2]
     return shift
@@ -162,7 +165,7 @@ def test_hypotheses_made_together_equal_those_made_one_by_one(database, lucy):
 
 
 def test_the_chosen_walks_records_made_on_use_equal_those_made_at_once(database, lucy):
-    from gaitexport.retarget import PARAMETERS, _chosen_record
+    from gaitexport.method.choice import PARAMETERS, _chosen_record
 
     for walk in _walks(database, lucy):
         chosen = walk.chosen
@@ -177,7 +180,8 @@ def test_the_chosen_walks_records_made_on_use_equal_those_made_at_once(database,
 
 
 def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy):
-    from gaitexport.retarget import _similar_duration, default_duration, stance_height_of
+    from gaitexport.method.retarget import stance_height_of
+    from gaitexport.method.timing import _similar_duration, default_duration
 
     leg, pool = lucy.skeleton.leg_length, database.pool
     for stance in (stance_height_of(lucy.skeleton), 0.9 * stance_height_of(lucy.skeleton)):
@@ -190,7 +194,7 @@ def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy)
 
 
 def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_of_all(database, lucy):
-    from gaitexport.retarget import REACH_FRACTION, _hip_positions, _margin, _root, _squared_distances
+    from gaitexport.method.retarget import REACH_FRACTION, _hip_positions, _margin, _root, _squared_distances
 
     def _distances(points, centres):  # (n, m) every instant's distance to every hip, metres
         return _root(_squared_distances(centres, points)).T
@@ -216,7 +220,7 @@ def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_o
 
 
 def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
-    from gaitexport.retarget import _ARC_BASIS, _arc_table
+    from gaitexport.method.retarget import _ARC_BASIS, _arc_table
 
     compared = 0
     for walk in _walks(database, lucy):

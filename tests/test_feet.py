@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitexport.database import load_database
-from gaitexport.feet import in_stance
+from gaitexport.database.build import load_database
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import default_step_spacing
+from gaitexport.method.stance import in_stance
 from gaitexport.pipeline import RunSettings, generate
-from gaitexport.retarget import Hypotheses, default_step_spacing
 from gaitexport.targets import TargetOptions, load_target
 
 from paths import FIXTURES
@@ -59,7 +60,7 @@ def test_cycles_continue_without_a_jump(database):
 
 
 def _foot_points(walk, side: str):
-    from gaitexport.feet import ankle_rotation, shank_rotations
+    from gaitexport.method.foot import ankle_rotation, shank_rotations
 
     column = 0 if side == "right" else 1
     rotation = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
@@ -92,7 +93,7 @@ def _main(argv):
     import io
     import json
 
-    from gaitexport.cli import main
+    from gaitexport.cli.main import main
 
     out, err = io.StringIO(), io.StringIO()
     code = main(argv, out=out, err=err)
@@ -121,7 +122,7 @@ def test_main_command_prints_the_feet(tmp_path):
 
 def test_feet_metrics_see_a_sliding_foot():
     """The metrics are not blind: a stance ankle moved by 1 cm, and a toe 8 mm under the ground, are reported."""
-    from gaitexport.feet import feet_metrics
+    from gaitexport.method.feet import feet_metrics
 
     database = load_database(None)
     walk = _walk(database, "lucy.json")
@@ -154,7 +155,7 @@ def test_loop_is_one_cycle_in_place_whose_last_frame_is_its_first(tmp_path):
 def test_loop_refuses_cycles(tmp_path):
     import io
 
-    from gaitexport.cli import main
+    from gaitexport.cli.main import main
 
     err = io.StringIO()
     assert main([str(FIXTURES / "man1.json"), "--loop", "--cycles", "2", "-o", str(tmp_path / "w")], out=io.StringIO(), err=err) == 2
@@ -195,7 +196,7 @@ def test_the_feet_follow_the_donors_pitch(database):
 
 def test_without_foot_data_the_ground_still_decides(database, tmp_path):
     """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
-    from gaitexport.database import load_database, whole_document, write_database
+    from gaitexport.database.build import load_database, whole_document, write_database
 
     document = whole_document(database)
     for record in document["walks"]:
@@ -213,8 +214,8 @@ def test_descriptor_foot_length_is_used_and_recorded(tmp_path, database):
     0.31 of the leg."""
     import json
 
-    from gaitexport.descriptor import descriptor_from_target, load_descriptor
-    from gaitexport.feet import FOOT_LENGTH_RATIO, feet_of
+    from gaitexport.method.foot import FOOT_LENGTH_RATIO, feet_of
+    from gaitexport.targets.descriptor import descriptor_from_target, load_descriptor
 
     document = json.loads((FIXTURES / "man1.json").read_text()) | {"foot": {"left": 26.0, "right": 25.5}}
     path = tmp_path / "man_feet.json"
@@ -276,8 +277,9 @@ def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, ste
     the same feet."""
     from dataclasses import replace
 
-    from gaitexport.feet import feet_of, plan_feet, toe_angles
-    from gaitexport.motion import root_trajectory
+    from gaitexport.method.feet import plan_feet, toe_angles
+    from gaitexport.method.foot import feet_of
+    from gaitexport.method.root import root_trajectory
     from gaitexport.pipeline import run
     from gaitexport.units import ANGLE_DECIMALS, quantised
 
@@ -299,7 +301,7 @@ def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, dat
     equal those the toe clearance (the sweep's score, feet.toe_clearance) is taken from, within
     0.5 mm at every frame, and their lowest in mid-swing is that score within 0.05 cm."""
     bpy = pytest.importorskip("bpy", reason="Blender's Python module (bpy) is not installed")
-    from gaitexport.feet import MID_SWING, _swing_fraction, toe_clearance
+    from gaitexport.method.feet import MID_SWING, _swing_fraction, toe_clearance
 
     target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
     walk = generate(database, target, Hypotheses(step=0.35, spacing=0.04), RunSettings())
@@ -328,7 +330,7 @@ def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, dat
 
 def _whole_grid_contact_range(lowest: np.ndarray, pitch: np.ndarray):
     """_contact_range as it was written first: a cumulative count of the infeasible angles."""
-    from gaitexport.feet import GROUND_ROUNDING
+    from gaitexport.method.feet import GROUND_ROUNDING
 
     feasible = lowest >= -GROUND_ROUNDING
     best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
@@ -345,7 +347,7 @@ def test_contact_range_from_the_infeasible_cells_is_the_cumulative_counts():
     """The feasible range around the flattest angle, found from the positions of the infeasible cells,
     is the one a cumulative count over the whole grid gives, index for index: rows without a feasible
     angle, with one, with several runs, with ties of pitch, all feasible, at the grid's ends."""
-    from gaitexport.feet import _contact_range
+    from gaitexport.method.feet import _contact_range
 
     rng = np.random.default_rng(11)
     for trial in range(400):
@@ -365,7 +367,7 @@ def test_first_clear_toe_angle_is_the_whole_grids():
     """The coarse-then-fine search of the toe angles gives the whole grid's first clear angle (or its
     last), index for index, for tips that rise over the grid, that peak and fall below the ground,
     that peak between two coarse angles and that never clear."""
-    from gaitexport.feet import _TOE_COS, _TOE_GRID, _TOE_SIN, GROUND_ROUNDING, _first_clear, _toe_tip_heights
+    from gaitexport.method.feet import _TOE_COS, _TOE_GRID, _TOE_SIN, GROUND_ROUNDING, _first_clear, _toe_tip_heights
 
     rng = np.random.default_rng(12)
     m = 4000
@@ -394,7 +396,7 @@ def test_kept_foot_rotations_follow_new_ankle_angles(database):
     copy's, and differs from the first."""
     from dataclasses import replace
 
-    from gaitexport.feet import toe_clearance
+    from gaitexport.method.feet import toe_clearance
 
     walk = _walk(database, "lucy.glb", cycles=1)
     first = toe_clearance(walk)

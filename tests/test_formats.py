@@ -8,7 +8,7 @@ import pytest
 from gaitexport.capture.bvh import CMU_UNIT, bvh_trial, read_bvh
 from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.labels import builtin_maps
-from gaitexport.capture.opensim import mot_trial, read_mot, read_osim_skeleton
+from gaitexport.capture.mot import mot_trial, read_mot, read_osim_skeleton
 from gaitexport.errors import CaptureError
 
 import walker
@@ -69,7 +69,7 @@ def test_mot_walker_cycle_through_the_chain(tmp_path):
     cycles, rejected = extract_cycles(mot_trial(walker.write_mot(tmp_path / "walker.mot"), skeleton))
     assert not rejected and sorted(c.side for c in cycles) == ["left", "right"]
     phase = np.linspace(0, 1, 51)[:-1]
-    from gaitexport.skeleton import forward_kinematics
+    from gaitexport.model.chain import forward_kinematics
 
     chain = forward_kinematics(walker.SKELETON, walker.walker_angles(phase))
     for cycle in cycles:

@@ -16,7 +16,7 @@ import pytest
 
 from gaitexport.capture.bvh import bvh_trial, read_bvh
 from gaitexport.capture.c3d import read_c3d
-from gaitexport.capture.opensim import mot_trial, read_mot, read_osim_skeleton
+from gaitexport.capture.mot import mot_trial, read_mot, read_osim_skeleton
 from gaitexport.errors import CaptureError
 
 import fuzz_capture_cases as F
@@ -231,7 +231,7 @@ def test_bvh_deep_nesting_has_no_recursion_error(tmp_path):
         read_bvh(path)
 
 
-@pytest.mark.parametrize("value, match", [("abc", "could not convert"), ("nan", "not finite"), ("1e999", "not finite")])
+@pytest.mark.parametrize("value, match", [("abc", "is not a list of numbers"), ("nan", "not finite"), ("1e999", "not finite")])
 def test_bvh_non_numeric_values(generated, value, match):
     lines = generated["bvh"].read_text().splitlines()
     row = lines.index(next(ln for ln in lines if ln.startswith("Frame Time:"))) + 3

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.database import build_database, database_bytes
-from gaitexport.writing import atomic_write_bytes
+from gaitexport.database.build import build_database, database_bytes
+from gaitexport.io.writing import atomic_write_bytes
 
 import walker
 from fuzzing import BYTE_MUTATIONS, json_text, mutate_json, run_cli

@@ -332,7 +332,7 @@ def test_valid_gltf_with_bin_beside_still_accepted(case_folder):
 
 
 def test_valid_gltf_measures_like_the_glb(case_folder):
-    from gaitexport.measure import load_bones
+    from gaitexport.targets.bones import load_bones
 
     glb_bones, _ = load_bones(FIXTURES / "lucy.glb")
     gltf_bones, _ = load_bones(gltf_with_uri(case_folder, "lucy.bin"))

@@ -2,7 +2,7 @@
 Rigify meta-rig (../shared/data/rigs: the glb, the usda, and a usdc written from the usda by USD),
 each read by ``gaitexport measure``; every case ends in success or a one-line error (exit 2) within
 its time bound, without a traceback or a Python warning. A USD layer is read whole in a bounded
-child process before it is opened in-process (:mod:`gaitexport.sandbox`): tested by bounds too
+child process before it is opened in-process (:mod:`gaitexport.io.sandbox`): tested by bounds too
 small to read an intact one.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport import sandbox
+from gaitexport.io import sandbox
 
 from fuzzing import BYTE_MUTATIONS, run_cli
 from paths import DATA

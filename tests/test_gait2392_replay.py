@@ -7,14 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitexport.capture.opensim import read_mot
-from gaitexport.database import load_database
+from gaitexport.capture.mot import read_mot
+from gaitexport.database.build import load_database
 from gaitexport.export import write_assets
+from gaitexport.export.osim import GAIT2392_PELVIS_ORIGIN
 from gaitexport.export.rig import JOINTS, joint_local_transforms, world_positions
-from gaitexport.export.tables import GAIT2392_PELVIS_ORIGIN
-from gaitexport.osim_target import _custom_transform, read_osim_model, target_from_osim
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import default_step_spacing
 from gaitexport.pipeline import RunSettings, generate, record_of
-from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.targets.osim import _custom_transform, read_osim_model, target_from_osim
 
 from paths import DATA
 
@@ -81,7 +82,7 @@ def test_the_chain_read_from_gait2392_is_opensims_own():
     (the knee's translation splines interpolated linearly at zero) 395.922; tibia 430.000 and spacing
     167.000 mm in all three."""
     opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
-    from gaitexport.capture.opensim import read_osim_skeleton
+    from gaitexport.capture.mot import read_osim_skeleton
 
     model = opensim.Model(str(MODEL))
     state = model.initSystem()

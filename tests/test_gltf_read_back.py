@@ -4,7 +4,7 @@ with gaitexport's checked reader, the same numbers as pygltflib's loader gives."
 import numpy as np
 import pytest
 
-from gaitexport.cli import main
+from gaitexport.cli.main import main
 from gaitexport.errors import InputError
 
 from paths import FIXTURES
@@ -18,7 +18,7 @@ def written(tmp_path_factory):
 
 
 def test_read_back_equals_pygltflibs_decoding_of_the_same_file(written):
-    """The .glb and the .gltf, read by gaitexport.gltf_read, give exactly what pygltflib's loader
+    """The .glb and the .gltf, read by gaitexport.io.gltf, give exactly what pygltflib's loader
     (the outside reference, 0.1 s slower) gives for the same files."""
     import pygltflib
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gaitexport.errors import SolveError
-from gaitexport.ik import IKSettings, solve
-from gaitexport.skeleton import DOF_NAMES, N_DOF, Skeleton, forward_kinematics
+from gaitexport.method.ik import IKSettings, solve
+from gaitexport.model.chain import DOF_NAMES, N_DOF, Skeleton, forward_kinematics
 
 import walker
 
@@ -123,7 +123,7 @@ def test_iteration_cap_is_said():
 def test_damped_least_squares_at_a_singular_jacobian():
     """A left leg that cannot move its ankle along one direction (rank-deficient rows): the
     pseudo-inverse is damped by the largest damping, and stays bounded."""
-    from gaitexport.ik import _weighted_pinv_solve
+    from gaitexport.method.ik import _weighted_pinv_solve
 
     rng = np.random.default_rng(9)
     jacobian = rng.normal(size=(6, N_DOF))
@@ -142,7 +142,7 @@ def test_damped_least_squares_at_a_singular_jacobian():
 def test_analytic_jacobian_equals_finite_differences_of_the_forward_kinematics(seed):
     """The solver's scalar kinematics against the vectorized forward kinematics of the skeleton
     module: ankles to 1e-12 m, Jacobian to central differences within 1e-7 m/rad (step 1e-6 rad)."""
-    from gaitexport.ik import _Chain
+    from gaitexport.method.ik import _Chain
 
     skeleton = Skeleton(0.41, 0.43, 0.39, 0.40, 0.19)  # asymmetric: each leg's lengths are its own
     chain = _Chain(skeleton)
@@ -164,7 +164,7 @@ def test_inertia_is_the_kinetic_energy_of_the_segments():
     """``q'^T M q' / 2`` against the kinetic energy summed from the segments' centre-of-mass
     velocities, by finite differences of their positions (thigh and shank only, one leg
     moving), within 1e-6 relative; and M is symmetric positive definite."""
-    from gaitexport.ik import WINTER, _Chain
+    from gaitexport.method.ik import WINTER, _Chain
 
     chain = _Chain(SKELETON)
     q = SKELETON.rest_angles() + np.radians([0, 0, 0, 20, 5, 3, -30, 0, 0, 0, 0])
@@ -192,7 +192,7 @@ def test_one_step_per_frame_along_a_smooth_cycle():
 
 def test_joint_tables_follow_the_dof_names():
     """Every index the solver uses is the column of the DOF it names."""
-    from gaitexport import ik
+    from gaitexport.method import ik
 
     index = DOF_NAMES.index
     assert ik._PELVIS == tuple(index(n) for n in ("pelvis_tilt", "pelvis_list", "pelvis_rotation"))
@@ -226,9 +226,9 @@ def test_joint_tables_follow_the_dof_names():
 _PERMUTED_SOLVE = """
 import sys
 import numpy as np
-from gaitexport import skeleton
+from gaitexport.model import chain as skeleton
 skeleton.DOF_NAMES = tuple(skeleton.DOF_NAMES[j] for j in {order})
-from gaitexport.ik import solve
+from gaitexport.method.ik import solve
 targets = np.load(sys.argv[1])
 result = solve(skeleton.Skeleton(0.41, 0.43, 0.39, 0.40, 0.19), targets[:, :3], targets[:, 3:])
 np.save(sys.argv[1], result.angles)
@@ -260,7 +260,7 @@ def test_settings_record_round_trips_and_matches_the_schema_bounds():
     from dataclasses import fields
     from pathlib import Path
 
-    from gaitexport.ik import SETTING_BOUNDS, UNREACHABLE_CHOICES
+    from gaitexport.method.ik import SETTING_BOUNDS, UNREACHABLE_CHOICES
 
     settings = IKSettings(tolerance=2e-5, inertia_every=3, on_unreachable="closest")
     assert IKSettings.from_record(settings.to_record()) == settings

@@ -4,7 +4,7 @@ squares, and the ball it finds on a synthetic femur's end (a sphere's cap on a s
 import numpy as np
 import pytest
 
-from gaitexport.landmarks import _spheres_through, ball_sphere, fit_sphere
+from gaitexport.targets.landmarks import _spheres_through, ball_sphere, fit_sphere
 
 
 def test_batched_four_point_fits_are_fit_spheres():
@@ -51,7 +51,7 @@ def test_ball_found_on_a_femur_end_and_the_same_each_time():
 def test_quadruples_are_numpys_choice_calls(seed, population, buffered):
     """The RANSAC's quadruples drawn at once equal rng.choice(population, 4, replace=False) called
     2000 times, also from a generator holding half of a 64-bit word (after another draw)."""
-    from gaitexport.landmarks import _quadruples
+    from gaitexport.targets.landmarks import _quadruples
 
     ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
     if buffered:

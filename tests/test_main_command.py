@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.cli import main
+from gaitexport.cli.main import main
 from gaitexport.export import read_record
-from gaitexport.skeleton import DOF_NAMES
+from gaitexport.model.chain import DOF_NAMES
 
 from paths import FIXTURES
 
@@ -104,7 +104,7 @@ def test_reproduce_with_another_database_is_refused(lucy, tmp_path):
     other = tmp_path / "other.json"
     document = json.loads((Path(__file__).resolve().parents[1] / "gaitexport/data/default_database.json").read_text())
     document["walks"] = document["walks"][:10]
-    from gaitexport.database import database_id, write_database
+    from gaitexport.database.build import database_id, write_database
 
     document["id"] = database_id(document)
     write_database(document, other)

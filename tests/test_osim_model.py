@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gaitexport.errors import CaptureError, SkeletonError
-from gaitexport.osim_model import MAX_OSIM_VALUE, read_osim_joints, spatial_transform
+from gaitexport.io.osim import MAX_OSIM_VALUE, read_osim_joints, spatial_transform
 
 KNEE = """<?xml version="1.0"?><OpenSimDocument Version="40000"><Model name="leg"><JointSet><objects>
 <CustomJoint name="knee_r"><socket_parent_frame>femur_offset</socket_parent_frame>
@@ -66,15 +66,15 @@ NESTED = "<function><MultiplierFunction>" * 9 + "<function><Constant/></function
 @pytest.mark.parametrize("error", [CaptureError, SkeletonError])
 @pytest.mark.parametrize("change, field, problem", [
     ({"turn": "abc"}, "knee_r/femur_offset/orientation", "'0 0 abc' is not a list of numbers"),
-    ({"turn": "1 2"}, "knee_r/femur_offset/orientation", "'0 0 1 2' is not three numbers"),
-    ({"turn": "inf"}, "knee_r/femur_offset/orientation", f"a value is not finite or beyond {MAX_OSIM_VALUE:g}"),
-    ({"turn": "2e3"}, "knee_r/femur_offset/orientation", f"a value is not finite or beyond {MAX_OSIM_VALUE:g}"),
+    ({"turn": "1 2"}, "knee_r/femur_offset/orientation", "holds 4 numbers, not 3"),
+    ({"turn": "inf"}, "knee_r/femur_offset/orientation", f"holds a value that is not finite or beyond {MAX_OSIM_VALUE:g}"),
+    ({"turn": "2e3"}, "knee_r/femur_offset/orientation", f"holds a value that is not finite or beyond {MAX_OSIM_VALUE:g}"),
     ({"body": "<y>0 1</y>"}, "knee_r/TransformAxis[translation1]/SimmSpline/x", "missing"),
     ({"body": "<x>0 0</x><y>0 1</y>"}, "knee_r/TransformAxis[translation1]/SimmSpline",
      "2 increasing knots x expected"),
     ({"axis": "0 0 0"}, "knee_r/TransformAxis[translation1]/axis", "a translation axis of zero length"),
     ({"function": "Constant", "body": "<value>1 2</value>"}, "knee_r/TransformAxis[translation1]/Constant/value",
-     "'1 2' is not one number"),
+     "holds 2 numbers, not 1"),
     ({"function": "Polynomial", "body": ""}, "knee_r/TransformAxis[translation1]/Polynomial",
      "is a function type gaitexport does not evaluate"),
     ({"function": "MultiplierFunction", "body": NESTED}, "knee_r/TransformAxis[translation1]" +

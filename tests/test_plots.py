@@ -9,15 +9,15 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 import pytest
 
-from gaitexport.database import load_database
+from gaitexport.database.build import load_database
 from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.plots import CYCLE_SAMPLES, sample_cycle
-from gaitexport.feet import in_stance
-from gaitexport.measure import measure_files
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.stance import in_stance
+from gaitexport.model.chain import DOF_NAMES
 from gaitexport.pipeline import RunSettings, generate, record_of
-from gaitexport.retarget import Hypotheses
-from gaitexport.skeleton import DOF_NAMES
+from gaitexport.targets.bones import measure_files
 
 from paths import FIXTURES
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitexport.poulaine import HermiteLoop, characteristic_points, fit_loop, fit_rms, speed_profile
-from gaitexport.speed import average_speed_profile, fit_profile
+from gaitexport.model.poulaine import HermiteLoop, characteristic_points, fit_loop, fit_rms, speed_profile
+from gaitexport.model.speed import average_speed_profile, fit_profile
 
 RNG = np.random.default_rng(0)
 

@@ -15,8 +15,8 @@ from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
-from gaitexport.cli import main
-from gaitexport.database import build_database, load_database
+from gaitexport.cli.main import main
+from gaitexport.database.build import build_database, load_database
 from gaitexport.resources import DATA_DIR, DEFAULT_DATABASE
 
 from paths import DATA
@@ -179,8 +179,8 @@ def test_default_database_is_json_with_no_absolute_paths():
 
 
 def _opensim_cycle(cycle):
-    from gaitexport.capture.opensim import read_mot, read_osim_skeleton
-    from gaitexport.skeleton import DOF_NAMES, forward_kinematics
+    from gaitexport.capture.mot import read_mot, read_osim_skeleton
+    from gaitexport.model.chain import DOF_NAMES, forward_kinematics
 
     skeleton = read_osim_skeleton(DATA / "opensim-models/gait2392_millard2012muscle.osim")
     _, columns, _ = read_mot(DATA / f"opensim-models/{cycle}.mot")
@@ -193,8 +193,8 @@ def test_ik_tracks_the_opensim_cycles(cycle):
     """Targets: forward kinematics of the recorded angles through the Gait2392 geometry. The solver
     tracks them to 0.1 mm within the chain's limits; its angles differ from the recorded ones by
     the redundancy (printed: RMS per DOF)."""
-    from gaitexport.ik import solve
-    from gaitexport.skeleton import DOF_NAMES
+    from gaitexport.method.ik import solve
+    from gaitexport.model.chain import DOF_NAMES
 
     skeleton, recorded, chain = _opensim_cycle(cycle)
     result = solve(skeleton, chain.ankle_left, chain.ankle_right)
@@ -215,7 +215,7 @@ def test_which_task_drives_the_difference_from_the_recorded_angles():
     ones (3.8 against 5.0 without it); on the crouch cycles it holds the pelvis away from their
     tilted pelvis (crouch 1: 9.7 against 7.6, crouch 3: 9.8 against 8.4), but most of the
     difference remains without any task: the redundancy itself."""
-    from gaitexport.ik import IKSettings, solve
+    from gaitexport.method.ik import IKSettings, solve
 
     settings = {"default": IKSettings(), "no stance": IKSettings(weight_stance=0.0),
                 "no energy": IKSettings(weight_energy=0.0), "no limits": IKSettings(weight_limits=0.0)}

@@ -9,13 +9,15 @@ import json
 import numpy as np
 import pytest
 
-from gaitexport.cli import main
-from gaitexport.database import load_database
-from gaitexport.descriptor import load_descriptor
+from gaitexport.cli.main import main
+from gaitexport.database.build import load_database
 from gaitexport.errors import GaitExportError, HypothesisError
-from gaitexport.retarget import DEFAULT_BLEND, REACH_FRACTION, Hypotheses, retarget, stance_height_of
+from gaitexport.method.choice import DEFAULT_BLEND
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import REACH_FRACTION, retarget, stance_height_of
+from gaitexport.studies.validate import validate
+from gaitexport.targets.descriptor import load_descriptor
 from gaitexport.units import GRAVITY
-from gaitexport.validate import validate
 
 from paths import FIXTURES
 
@@ -185,7 +187,7 @@ def test_validate_command_table():
 def test_validation_on_worker_processes_gives_the_same_errors(monkeypatch):
     """A database of PARALLEL_FROM walks or more is rebuilt on the executor, group by group: the
     same walks' errors, in the same order, as in one process (forced here on the default database)."""
-    import gaitexport.validate as validation
+    import gaitexport.studies.validate as validation
     from gaitexport.executors import ProcessExecutor
 
     here = validate(DATABASE, leave_one_subject_out=True)

@@ -8,11 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitexport.database.walks import WalkPool
 from gaitexport.errors import GaitExportError
-from gaitexport.feet import _phases_of, _times_at, events_of, planted_targets, planted_timing
-from gaitexport.poulaine import hermite_basis
-from gaitexport.retarget import Hypotheses, retarget
-from gaitexport.walks import WalkPool
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import retarget
+from gaitexport.method.stance import _times_at, events_of, phases_of, planted_targets, planted_timing
+from gaitexport.model.poulaine import hermite_basis
 
 GRID = [(step, spacing) for step in (0.22, 0.3, 0.38, 0.46) for spacing in (0.0, 0.03, 0.07)]
 """A sweep's order: the spacings within each step."""
@@ -75,9 +76,9 @@ def test_the_phases_the_feets_pitch_reads_equal_those_found_again(database, lucy
     warm = time[1:12] - walk.duration
     planted_targets(walk, np.r_[warm, time])  # a loop's warm-up before its frames
     for side, shift in (("left", 0.0), ("right", 0.5 * walk.duration)):
-        assert np.abs(_phases_of(walk, time, side) - walk.phases_at(time + shift)).max() <= 1e-12
+        assert np.abs(phases_of(walk, time, side) - walk.phases_at(time + shift)).max() <= 1e-12
         other = time[:-1] + 0.01  # not the planted instants: found again
-        assert np.array_equal(_phases_of(walk, other, side), walk.phases_at(other + shift))
+        assert np.array_equal(phases_of(walk, other, side), walk.phases_at(other + shift))
 
 
 def test_the_right_ankle_is_the_right_loops(database, lucy):

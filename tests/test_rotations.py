@@ -1,11 +1,11 @@
-"""gaitexport.rotations against scipy's Rotation (the outside reference): the same bits on valid
+"""gaitexport.model.rotations against scipy's Rotation (the outside reference): the same bits on valid
 rotations, on nearly orthogonal matrices (both orthogonalise), and on unnormalised quaternions."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gaitexport.rotations import matrix_to_quaternion, quaternion_to_matrix
+from gaitexport.model.rotations import matrix_to_quaternion, quaternion_to_matrix
 
 
 def _matrices(seed: int) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gaitexport.errors import SkeletonError
-from gaitexport.skeleton import DOF_NAMES, N_DOF, Skeleton, forward_kinematics, sagittal_angles
+from gaitexport.model.chain import DOF_NAMES, N_DOF, Skeleton, forward_kinematics, sagittal_angles
 
 LUCY = Skeleton.symmetric(femur=0.2650, tibia=0.2729, hip_spacing=0.20)
 
@@ -87,7 +87,7 @@ def _rodrigues(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 def test_coordinate_axis_rotations_have_rodrigues_bits():
     """About the six signed coordinate axes the matrices are filled directly: bit for bit (signed
     zeros included) what Rodrigues' formula gives, and NaN wherever it gives NaN."""
-    from gaitexport.skeleton import axis_rotation
+    from gaitexport.model.chain import axis_rotation
 
     rng = np.random.default_rng(7)
     angles = np.r_[rng.uniform(-4.0, 4.0, 200), 0.0, -0.0, np.pi, -np.pi, 1e-300]
@@ -103,7 +103,7 @@ def test_coordinate_axis_rotations_have_rodrigues_bits():
 def test_chain_rotations_are_the_dofs_products_in_order():
     """The segments' rotations are the DOFs' rotations multiplied from the left in chain order, bit
     for bit, and the chain built on them is forward_kinematics' own."""
-    from gaitexport.skeleton import DOF_AXES, DOF_NAMES, chain_rotations
+    from gaitexport.model.chain import DOF_AXES, DOF_NAMES, chain_rotations
 
     rng = np.random.default_rng(8)
     angles = rng.uniform(-1.5, 1.5, (30, 11))

@@ -223,7 +223,7 @@ def test_predictcpgait_pelvis_axes_of_the_converted_cycles_are_the_mat_files(leg
 
     from scipy.io import loadmat
 
-    from gaitexport.capture.opensim import read_mot
+    from gaitexport.capture.mot import read_mot
 
     q = loadmat(PREDICT / f"ExperimentalData_{leg}.mat", squeeze_me=True, struct_as_record=False)
     qs = q["ExperimentalData"].Q.subject1.Qs
@@ -257,7 +257,7 @@ def test_db_build_prints_and_stores_the_asymmetry_warning(tmp_path: Path) -> Non
     import io
     import json
 
-    from gaitexport.cli import main
+    from gaitexport.cli.main import main
 
     clip = next(p for p in CLIPS if "_012_" in p.name)
     text = (SNEAK / "HDM_mm.asf").read_text(encoding="latin-1")
@@ -279,7 +279,7 @@ def test_db_build_prints_and_stores_the_asymmetry_warning(tmp_path: Path) -> Non
 
 
 def test_cycle_tables_name_their_person_not_their_cycle() -> None:
-    from gaitexport.capture.opensim import subject_of
+    from gaitexport.capture.mot import subject_of
 
     assert subject_of(Path("cp_child1_l_cycle1.mot")) == "cp_child1"
     assert subject_of(Path("cp_child1_R_cycle12.mot")) == "cp_child1"

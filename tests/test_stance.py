@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 from test_target import FIXTURES
 
-from gaitexport.cli import main
-from gaitexport.database import load_database, stance_class
-from gaitexport.descriptor import load_descriptor
-from gaitexport.poulaine import loop_swing_lift
-from gaitexport.retarget import Hypotheses, retarget
-from gaitexport.validate import MIN_NON_NORMAL_Z_WEIGHT, STANCE_CHECKS_DEG, non_normal_z_weight
+from gaitexport.cli.main import main
+from gaitexport.database.build import load_database, stance_class
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import retarget
+from gaitexport.model.poulaine import loop_swing_lift
+from gaitexport.studies.validate import MIN_NON_NORMAL_Z_WEIGHT, STANCE_CHECKS_DEG, non_normal_z_weight
+from gaitexport.targets.descriptor import load_descriptor
 
 DATABASE = load_database()
 WALKS = {w.id: w for w in DATABASE.walks}

@@ -20,20 +20,20 @@ def _loaded(script: str) -> str:
 
 
 def test_importing_the_command_line_and_the_pipeline_loads_no_scipy_nor_writer():
-    assert _loaded("import gaitexport.cli, gaitexport.pipeline") == "[]"
+    assert _loaded("import gaitexport.cli.main, gaitexport.pipeline") == "[]"
 
 
 def test_the_main_command_on_lucy_loads_no_scipy(tmp_path):
     """Every default format written (glTF and USD: their libraries are loaded); scipy, numpy.ma and the
     executors' multiprocessing never."""
-    script = (f"from gaitexport.cli import main\n"
+    script = (f"from gaitexport.cli.main import main\n"
               f"assert main([{str(FIXTURES / 'lucy.glb')!r}, '--step', '35', '--spacing', '4', '-q', "
               f"'-o', {str(tmp_path / 'lucy')!r}]) == 0")
     assert _loaded(script) == "['pxr', 'pygltflib']"
 
 
 def test_the_program_ends_with_its_codes_and_its_files_whole(tmp_path):
-    """``python -m gaitexport`` (:func:`gaitexport.cli.entry`: the last garbage collection skipped at the
+    """``python -m gaitexport`` (:func:`gaitexport.cli.main.entry`: the last garbage collection skipped at the
     end): the assets written whole and exit 0; a missing input one line and exit 2."""
     run = [sys.executable, "-m", "gaitexport", str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "-q"]
     done = subprocess.run([*run, "-o", str(tmp_path / "lucy")], cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -50,12 +50,12 @@ def test_a_missing_dependency_is_one_line_and_a_missing_module_of_ours_a_traceba
     """An install without jsonschema_rs (a required dependency: None in sys.modules stops its import)
     ends in one line naming it, exit 2; a missing gaitexport module is a bug and keeps its traceback."""
     def run(blocked: str, *arguments: str) -> subprocess.CompletedProcess:
-        script = (f"import sys\nsys.modules[{blocked!r}] = None\nfrom gaitexport.cli import main\n"
+        script = (f"import sys\nsys.modules[{blocked!r}] = None\nfrom gaitexport.cli.main import main\n"
                   f"sys.exit(main({list(arguments)!r}))")
         return subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
     missing = run("jsonschema_rs", "db", "info")
     assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1
     assert missing.stderr.startswith("gaitexport: error: the Python module jsonschema_rs is not installed")
-    ours = run("gaitexport.sweep", "sweep", str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4")
-    assert ours.returncode == 1 and "Traceback" in ours.stderr and "gaitexport.sweep" in ours.stderr
+    ours = run("gaitexport.studies.sweep", "sweep", str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4")
+    assert ours.returncode == 1 and "Traceback" in ours.stderr and "gaitexport.studies.sweep" in ours.stderr

@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-import gaitexport.sweep as sweep
-from gaitexport.cli import main
-from gaitexport.database import load_database
-from gaitexport.descriptor import load_descriptor
+import gaitexport.studies.sweep as sweep
+from gaitexport.cli.main import main
+from gaitexport.database.build import load_database
 from gaitexport.executors import ProcessExecutor
+from gaitexport.method.hypotheses import froude_number
 from gaitexport.pipeline import RunSettings, generate_many
-from gaitexport.retarget import froude_number
-from gaitexport.sweep import COLUMNS, PLOT_BINS, SweepGrid, _Aggregate, run_sweep
+from gaitexport.studies.sweep import COLUMNS, PLOT_BINS, SweepGrid, _Aggregate, run_sweep
+from gaitexport.targets.descriptor import load_descriptor
 
 from paths import FIXTURES
 

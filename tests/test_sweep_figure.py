@@ -18,9 +18,9 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-import gaitexport.sweep_figure as sweep_figure
-from gaitexport.cli import main
-from gaitexport.sweep import HEAT_MAPS, SCORES, SweepGrid, SweepSummary, _Aggregate
+import gaitexport.studies.sweep_figure as sweep_figure
+from gaitexport.cli.main import main
+from gaitexport.studies.sweep import HEAT_MAPS, SCORES, SweepGrid, SweepSummary, _Aggregate
 
 from paths import FIXTURES
 

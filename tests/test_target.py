@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from gaitexport.cli import main
-from gaitexport.descriptor import load_descriptor, rest_angles_from_height
+from gaitexport.cli.main import main
 from gaitexport.errors import HypothesisError, InputError, SkeletonError
-from gaitexport.measure import identify, load_bones, measure_files, robust_sphere
+from gaitexport.targets.bones import identify, load_bones, measure_files, robust_sphere
+from gaitexport.targets.descriptor import load_descriptor, rest_angles_from_height
 
 import make_fixtures
 from paths import FIXTURES

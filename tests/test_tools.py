@@ -14,14 +14,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.capture.opensim import read_mot
-from gaitexport.database import load_database
-from gaitexport.descriptor import load_descriptor
+from gaitexport.capture.mot import read_mot
+from gaitexport.database.build import load_database
 from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.osim import EVENT_COLUMNS
+from gaitexport.method.hypotheses import Hypotheses
+from gaitexport.method.retarget import default_step_spacing
 from gaitexport.pipeline import RunSettings, generate, record_of
-from gaitexport.retarget import Hypotheses, default_step_spacing
+from gaitexport.targets.descriptor import load_descriptor
 from gaitexport.units import MM
 
 from paths import FIXTURES

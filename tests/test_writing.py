@@ -15,15 +15,15 @@ from pathlib import Path
 
 import pytest
 
-import gaitexport.writing as files
-from gaitexport.cli import main
-from gaitexport.database import load_database
+import gaitexport.io.writing as files
+from gaitexport.cli.main import main
+from gaitexport.database.build import load_database
 from gaitexport.errors import ExportError, InputError
 from gaitexport.export import FORMATS, output_prefix, write_assets
-from gaitexport.measure import measure_files
+from gaitexport.io.writing import SCRATCH_NAME, sweep_stale_scratch
+from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.pipeline import generate, record_of
-from gaitexport.retarget import Hypotheses
-from gaitexport.writing import SCRATCH_NAME, sweep_stale_scratch
+from gaitexport.targets.bones import measure_files
 
 from paths import FIXTURES
 
@@ -140,7 +140,7 @@ import os, sys
 from pathlib import Path
 import dataclasses
 import gaitexport.export as export
-import gaitexport.writing as files
+import gaitexport.io.writing as files
 
 def write(walk, record, stem):
     return [files.atomic_write_bytes(stem, b"new")]
@@ -178,7 +178,7 @@ SLOW_MAIN = """
 import dataclasses, sys, time
 from pathlib import Path
 import gaitexport.export as export
-from gaitexport.cli import main
+from gaitexport.cli.main import main
 
 original = export.FORMATS["csv"]
 

@@ -1,7 +1,7 @@
 """A synthetic walker with known angles, lengths and poulaines, written to C3D, BVH and .mot.
 
 The walker's joint angles are smooth periodic functions of the gait phase driven through the
-chain (:func:`gaitexport.skeleton.forward_kinematics`), so that its poulaine is known exactly.
+chain (:func:`gaitexport.model.chain.forward_kinematics`), so that its poulaine is known exactly.
 Its markers are placed so that each published method gaitexport uses recovers the joint centres
 exactly: Harrington's regression from ASIS/PSIS, the mid-point of epicondyles and malleoli, and
 the lateral marker moved medially by half the width plus the marker radius.
@@ -19,7 +19,7 @@ import c3d
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gaitexport.skeleton import DOF_AXES, DOF_NAMES, Skeleton, axis_rotation, forward_kinematics
+from gaitexport.model.chain import DOF_AXES, DOF_NAMES, Skeleton, axis_rotation, forward_kinematics
 
 RATE = 100.0
 CYCLE_S = 1.1

@@ -27,7 +27,7 @@ __all__ = ["READERS", "ReadOptions", "read_trial", "capture_suffixes"]
 READERS: dict[str, tuple[str, str]] = {
     ".c3d": ("c3d", "C3D markers and model outputs (Vicon, Qualisys, biomechZoo...)"),
     ".bvh": ("bvh", "BVH skeleton motion (CMU, Mixamo...)"),
-    ".mot": ("opensim", "OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them"),
+    ".mot": ("mot", "OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them"),
     ".amc": ("asf", "Acclaim motion (CMU, HDM05), with its .asf skeleton beside it"),
 }
 """File suffix (lower case) -> (module of this package, what the format is)."""

@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import CaptureError
-from ..files import read_regular_text
+from ..io.files import read_regular_text
+from ..io.numbers import parse_numbers
 from .labels import LabelMap, resolve
 from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, axis_rotations, skeleton_joints
 
@@ -38,6 +39,7 @@ _CHANNELS = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotatio
 _MAX_JOINTS = 10_000
 _MAX_VALUES = 10_000_000
 """Most frame values, and most (frame, joint) samples, read from one file (about 1 GB of work arrays)."""
+_REEXPORT = "re-export the BVH file"
 
 
 @dataclass
@@ -55,17 +57,6 @@ def _hierarchy_tokens(lines: list[str]) -> list[tuple[int, str]]:
     return [(number, word) for number, line in enumerate(lines, 1) for word in line.split()]
 
 
-def _numbers(path: Path, line: int, words: list[str], what: str) -> np.ndarray:
-    """Finite floats of ``words``, or a CaptureError naming the line."""
-    try:
-        values = np.array([float(w) for w in words])
-    except ValueError as exc:
-        raise CaptureError(path, f"line {line}", f"{what}: {exc}", "re-export the BVH file") from None
-    if not np.all(np.isfinite(values)):
-        raise CaptureError(path, f"line {line}", f"{what}: a value is not finite", "re-export the BVH file")
-    return values
-
-
 def _parse_hierarchy(path: Path, tokens: list[tuple[int, str]]) -> list[BvhJoint]:
     """Joints, End Sites included (with an empty name), parents before children.
 
@@ -79,7 +70,7 @@ def _parse_hierarchy(path: Path, tokens: list[tuple[int, str]]) -> list[BvhJoint
 
     def fail(problem: str) -> CaptureError:
         line = tokens[min(i, len(tokens) - 1)][0]
-        return CaptureError(path, f"line {line}", problem, "re-export the BVH file")
+        return CaptureError(path, f"line {line}", problem, _REEXPORT)
 
     while i < len(tokens):
         line, word = tokens[i]
@@ -105,7 +96,7 @@ def _parse_hierarchy(path: Path, tokens: list[tuple[int, str]]) -> list[BvhJoint
             words = [w for _, w in tokens[i + 1 : i + 4]]
             if len(words) != 3:
                 raise fail("OFFSET needs 3 values")
-            joints[stack[-1]].offset = _numbers(path, line, words, "OFFSET")
+            joints[stack[-1]].offset = parse_numbers(words, path, f"line {line}", CaptureError, _REEXPORT)
             i += 4
         elif word == "CHANNELS" and stack and pending is None:
             joints[stack[-1]].channels = _channels(path, line, [w for _, w in tokens[i + 1 : i + 8]])
@@ -122,7 +113,7 @@ def _channels(path: Path, line: int, words: list[str]) -> list[str]:
     count = words[0] if words else ""
     if not count.isdigit() or int(count) > 6 or len(words) < 1 + int(count):
         raise CaptureError(path, f"line {line}", f"CHANNELS count {count[:20]!r} (0 to 6 expected)",
-                           "re-export the BVH file")
+                           _REEXPORT)
     names = words[1 : 1 + int(count)]
     unknown = [n for n in names if n.lower() not in _CHANNELS]
     if unknown:
@@ -135,7 +126,7 @@ def _header_value(path: Path, rows: list[tuple[int, str]], index: int, key: str)
     """The text after ``key`` on the ``index``-th non-blank line after ``MOTION``."""
     if index >= len(rows) or not rows[index][1].startswith(key):
         line = rows[index][0] if index < len(rows) else "end"
-        raise CaptureError(path, f"line {line}", f"{key!r} missing after MOTION", "re-export the BVH file")
+        raise CaptureError(path, f"line {line}", f"{key!r} missing after MOTION", _REEXPORT)
     return rows[index][1][len(key) :].strip()
 
 
@@ -146,7 +137,7 @@ def _parse_motion(path: Path, lines: list[str], start: int, n_channels: int) -> 
     time_text = _header_value(path, rows, 1, "Frame Time:")
     if not frames_text.isdigit():
         raise CaptureError(path, f"line {rows[0][0]}", f"Frames: {frames_text[:40]!r} is not a count",
-                           "re-export the BVH file")
+                           _REEXPORT)
     try:
         frame_time = float(time_text)
     except ValueError:
@@ -166,8 +157,8 @@ def _parse_motion(path: Path, lines: list[str], start: int, n_channels: int) -> 
         words = line.split()
         if len(words) != n_channels:
             raise CaptureError(path, f"line {number}", f"{len(words)} values, the hierarchy has {n_channels} channels",
-                               "re-export the BVH file")
-        motion[k] = _numbers(path, number, words, "frame values")
+                               _REEXPORT)
+        motion[k] = parse_numbers(words, path, f"line {number}", CaptureError, _REEXPORT)
     return motion, frame_time
 
 
@@ -198,7 +189,7 @@ def read_bvh(path: str | Path) -> tuple[list[BvhJoint], np.ndarray, float]:
         raise CaptureError(path, "HIERARCHY", "missing: not a BVH file", "give a BVH file")
     joints = _parse_hierarchy(path, tokens)
     if motion_line == len(lines):
-        raise CaptureError(path, "MOTION", "missing (truncated file)", "re-export the BVH file")
+        raise CaptureError(path, "MOTION", "missing (truncated file)", _REEXPORT)
     n_channels = sum(len(j.channels) for j in joints)
     motion, frame_time = _parse_motion(path, lines, motion_line, n_channels)
     if len(motion) * len(joints) > _MAX_VALUES:
@@ -275,7 +266,7 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
         leg = float(np.median(np.linalg.norm(centres["hip_centre_left"] - centres["ankle_centre_left"], axis=1)))
     if not all(np.isfinite(c).all() for c in centres.values()):
         raise CaptureError(path, "MOTION", "the joint positions overflow (offsets or positions too large)",
-                           "re-export the BVH file")
+                           _REEXPORT)
     if unit is None:
         if not leg > 0:
             raise CaptureError(path, "HIERARCHY", "the hip and ankle coincide: the unit cannot be inferred",

@@ -27,7 +27,7 @@ import c3d as c3dlib
 import numpy as np
 
 from ..errors import CaptureError
-from ..files import open_regular
+from ..io.files import open_regular
 from ..units import MM, unit_scale
 from .trial import MAX_RATE, MIN_RATE, Event, MarkerTrial
 

@@ -36,8 +36,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
-from ..poulaine import characteristic_points
-from ..skeleton import DEFAULT_LIMITS_DEG, sagittal_angles
+from ..model.chain import DEFAULT_LIMITS_DEG, sagittal_angles
+from ..model.poulaine import characteristic_points
 from ..units import MM
 from .trial import Trial
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
-from ..files import read_json
+from ..io.files import read_json
 from ..resources import DATA_DIR
 
 __all__ = ["LabelMap", "SIDES", "SIDED_LANDMARKS", "builtin_maps", "load_label_map", "resolve"]

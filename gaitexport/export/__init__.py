@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ExportError, InputError
-from ..motion import Motion
-from ..skeleton import N_DOF
-from ..writing import write_set
+from ..io.writing import write_set
+from ..method.motion import Motion
+from ..model.chain import N_DOF
 
 __all__ = ["AssetFormat", "FORMATS", "DEFAULT_FORMATS", "write_assets", "read_record", "output_prefix", "check_output"]
 
@@ -78,10 +78,10 @@ FORMATS: dict[str, AssetFormat] = {
     "gltf": AssetFormat("glTF 2.0, one JSON file", _character_or(_deferred("gltf", "write_gltf"), "gltf"),
                         _deferred("gltf", "read_record")),
     "mot": AssetFormat("OpenSim coordinates, degrees, with the model they animate (.osim) and the gait events",
-                       _deferred("tables", "write_mot")),
-    "csv": AssetFormat("angles, root and ankles per frame", _deferred("tables", "write_csv")),
+                       _deferred("mot", "write_mot")),
+    "csv": AssetFormat("angles, root and ankles per frame", _deferred("csv", "write_csv")),
     "cycle": AssetFormat("one cycle time-normalised to 101 points from the right foot strike (_cycle.csv)",
-                         _deferred("tables", "write_cycle_csv")),
+                         _deferred("csv", "write_cycle_csv")),
     "png": AssetFormat("figures of the angles and the poulaines, 300 dpi", _deferred("plots", "write_png")),
     "svg": AssetFormat("the figures as SVG (vector, text editable)", _deferred("plots", "write_svg")),
     "pdf": AssetFormat("the figures as PDF (vector)", _deferred("plots", "write_pdf")),
@@ -104,7 +104,7 @@ def read_record(path: str | Path) -> tuple[dict[str, Any], np.ndarray]:
         Not a format that carries a record, not a gaitexport asset, damaged, or a record that fails
         its schema.
     """
-    from ..archive import check_record
+    from ..method.record import check_record
 
     path = Path(path)
     entry = FORMATS.get(path.suffix.lower().lstrip("."))
@@ -166,7 +166,7 @@ def check_output(prefix: Path, formats: list[str]) -> None:
 
 
 def write_assets(walk: Motion, record: dict[str, Any], prefix: Path, formats: list[str]) -> list[Path]:
-    """Write every asset, all or none (see :func:`gaitexport.writing.write_set`).
+    """Write every asset, all or none (see :func:`gaitexport.io.writing.write_set`).
 
     Returns
     -------

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from ..motion import Motion
+from ..io.writing import atomic_write_bytes
+from ..method.motion import Motion
 from ..units import MM
-from ..writing import atomic_write_bytes
 from .events import gait_events
 
 __all__ = ["write_c3d", "MARKERS", "EVENT_LABELS"]

@@ -1,13 +1,13 @@
 """The walk on the user's own character: the input rig, intact, with the walk as an animation of its joints.
 
-The character (:class:`gaitexport.character.Rig`, read again from its file, whose SHA-256 must
+The character (:class:`gaitexport.targets.character.Rig`, read again from its file, whose SHA-256 must
 not have changed) is written back with its meshes, skin, inverse bind matrices, names and
 hierarchy untouched, plus:
 
 * an animation ``Walk`` of its pelvis joint (translation and rotation), thighs, shins and feet
   (every other joint keeps its rest transform; the upper body rides on the pelvis);
-* the poulaines, as in gaitexport's own assets (:func:`gaitexport.export.gltf._poulaines`,
-  :func:`gaitexport.export.usd._poulaines`), under a ``Walk`` group placed in the character's frame;
+* the poulaines, as in gaitexport's own assets (:func:`gaitexport.export.gltf.poulaine_nodes`,
+  :func:`gaitexport.export.usd.poulaine_prims`), under a ``Walk`` group placed in the character's frame;
 * the hypothesis record, as in gaitexport's own assets: glTF in the first node's extras,
   USD as ``gaitexport:*`` attributes of the default prim and in the layer's customLayerData;
 * in glTF, the walk's provenance packet (KHR_xmp_json_ld, :func:`gaitexport.export.gltf.xmp_packet`,
@@ -42,14 +42,14 @@ from typing import Any
 
 import numpy as np
 
-from ..character import SIDES, Rig
 from ..errors import ExportError
-from ..files import file_sha256, read_regular_bytes
-from ..motion import Motion
-from ..rotations import matrix_to_quaternion
+from ..io.files import file_sha256, read_regular_bytes
+from ..io.writing import atomic_write_bytes, atomic_write_text
+from ..method.motion import Motion
+from ..model.chain import dof_rotations
+from ..model.rotations import matrix_to_quaternion
+from ..targets.character import SIDES, Rig
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
-from ..writing import atomic_write_bytes, atomic_write_text
-from .rig import _rotation
 
 __all__ = ["write_character", "segment_motions", "joint_worlds", "WALK_ANIMATION"]
 
@@ -123,11 +123,11 @@ def segment_motions(walk: Motion, rig: Rig) -> dict[str, np.ndarray]:
     def point(internal: np.ndarray) -> np.ndarray:
         return internal @ place[:3, :3].T + place[:3, 3]
 
-    pelvis = _rotation(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
+    pelvis = dof_rotations(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
     motions = {"pelvis": _rigid(world @ pelvis @ bind["pelvis"].T, rig.pelvis_centre(), point(walk.root))}
     for side, s in (("left", "l"), ("right", "r")):
-        thigh = pelvis @ _rotation(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
-        shank = thigh @ _rotation(angles, [f"knee_angle_{s}"])
+        thigh = pelvis @ dof_rotations(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
+        shank = thigh @ dof_rotations(angles, [f"knee_angle_{s}"])
         hip, knee = (rig.bind[rig.roles[f"{part}_{side}"]][:3, 3] for part in ("thigh", "shin"))
         motions[f"thigh_{side}"] = _rigid(world @ thigh @ bind[f"thigh_{side}"].T, hip,
                                           point(walk.root + getattr(chain, f"hip_{side}")))
@@ -199,7 +199,7 @@ def _gltf_locals(walk: Motion, rig: Rig, scene: dict) -> dict[int, np.ndarray]:
 
 def _merged_buffer(document: dict, buffers: list[bytes], source: Path) -> bytearray:
     """One buffer of all the document's buffers and external images; bufferViews and images re-pointed."""
-    from ..gltf_read import _relative_file
+    from ..io.gltf import relative_file
 
     data, starts = bytearray(), []
     for content in buffers:
@@ -213,7 +213,7 @@ def _merged_buffer(document: dict, buffers: list[bytes], source: Path) -> bytear
         uri = image.get("uri")
         if uri is None or uri.startswith("data:"):
             continue
-        file = _relative_file(source, uri, f"/images/{position}/uri")
+        file = relative_file(source, uri, f"/images/{position}/uri")
         mime = mimetypes.guess_type(file.name)[0]
         if mime not in ("image/png", "image/jpeg", "image/webp"):
             raise ExportError(source, f"/images/{position}/uri", f"{uri[:60]!r} is not a PNG, JPEG or WebP image",
@@ -260,11 +260,11 @@ def _walk_side(walk: Motion, locals_: dict[int, np.ndarray], scene: dict):
     or the character's)."""
     import pygltflib as g
 
-    from .gltf import _Buffer, _positions, _poulaines
+    from .gltf import AccessorBuffer, gltf_positions, poulaine_nodes
 
     side = g.GLTF2()
-    buffer = _Buffer(side)
-    group, targets = _poulaines(side, buffer, walk)
+    buffer = AccessorBuffer(side)
+    group, targets = poulaine_nodes(side, buffer, walk)
     time = buffer.add(walk.time.astype(np.float32), "SCALAR", bounds=True)
     channels = []
     for node, local in locals_.items():
@@ -273,7 +273,7 @@ def _walk_side(walk: Motion, locals_: dict[int, np.ndarray], scene: dict):
         translation = quantised(local[:, :3, 3], LENGTH_DECIMALS).astype(np.float32)
         channels.append((node, "translation", time, buffer.add(translation, "VEC3"), "LINEAR", False))
         channels.append((node, "rotation", time, buffer.add(rotation, "VEC4"), "LINEAR", False))
-    channels.append((group, "translation", time, buffer.add(_positions(walk.root), "VEC3"), "LINEAR", True))
+    channels.append((group, "translation", time, buffer.add(gltf_positions(walk.root), "VEC3"), "LINEAR", True))
     for node, times, keys in targets:
         key_times = buffer.add(times, "SCALAR", bounds=True)
         channels.append((node, "translation", key_times, buffer.add(keys, "VEC3"), "LINEAR", True))
@@ -325,7 +325,7 @@ def _add_provenance(document: dict, record: dict[str, Any], source: Path, scene:
 
 def build_character_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, bytes]:
     """The character's glTF document with the walk, and its one buffer."""
-    from ..gltf_read import read_skins
+    from ..io.gltf import read_skins
     from .gltf import TO_GLTF
 
     rig: Rig = walk.target.rig
@@ -411,7 +411,7 @@ def _animation_path(stage, skeleton_path: str) -> str:
 def _usd_animation(stage, walk: Motion, rig: Rig) -> None:
     from pxr import Gf, UsdSkel, Vt
 
-    from ..character import usd_skeletons
+    from ..targets.character import usd_skeletons
 
     prim = stage.GetPrimAtPath(rig.skeleton_path)
     found = [s for s in usd_skeletons(stage) if s[0].GetPath() == prim.GetPath()]
@@ -436,8 +436,8 @@ def build_character_stage(walk: Motion, record: dict[str, Any], path: Path):
     """The character's stage (an anonymous copy of its root layer) with the walk."""
     from pxr import Sdf, Usd, UsdGeom
 
-    from ..character import open_usd_rig
-    from .usd import _matrix, _poulaines, _record_attributes
+    from ..targets.character import open_usd_rig
+    from .usd import poulaine_prims, record_attributes, usd_matrix
 
     rig: Rig = walk.target.rig
     _, layer = open_usd_rig(rig.source)
@@ -455,11 +455,11 @@ def build_character_stage(walk: Motion, record: dict[str, Any], path: Path):
     group = UsdGeom.Xform.Define(stage, "/Walk")
     skeleton_to_world = np.array(UsdGeom.Imageable(stage.GetPrimAtPath(rig.skeleton_path)).ComputeLocalToWorldTransform(
         Usd.TimeCode.Default()), float).T
-    group.AddTransformOp().Set(_matrix(skeleton_to_world @ placement(walk, rig)))
-    _poulaines(stage, walk)
+    group.AddTransformOp().Set(usd_matrix(skeleton_to_world @ placement(walk, rig)))
+    poulaine_prims(stage, walk)
     if not copy_layer.defaultPrim:
         copy_layer.defaultPrim = rig.skeleton_path.split("/")[1]
-    _record_attributes(stage.GetPrimAtPath(f"/{copy_layer.defaultPrim}"), record, walk)
+    record_attributes(stage.GetPrimAtPath(f"/{copy_layer.defaultPrim}"), record, walk)
     custom = dict(copy_layer.customLayerData)
     custom["gaitexport:record"] = json.dumps(record, sort_keys=True)
     copy_layer.customLayerData = custom

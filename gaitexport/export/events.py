@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motion import Motion
+from ..method.motion import Motion
 
 __all__ = ["GaitEvent", "gait_events", "SIDES", "KINDS"]
 

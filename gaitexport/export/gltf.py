@@ -48,11 +48,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ExportError, InputError
-from ..files import parse_json, read_regular_bytes
-from ..motion import Motion
-from ..rotations import matrix_to_quaternion, quaternion_to_matrix
+from ..io.files import parse_json, read_regular_bytes
+from ..io.writing import atomic_write_bytes
+from ..method.motion import Motion
+from ..model.rotations import matrix_to_quaternion, quaternion_to_matrix
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised, quantised_transforms
-from ..writing import atomic_write_bytes
 from .rig import (
     JOINTS,
     ground_quad,
@@ -75,7 +75,7 @@ _MAX_KEYS_PER_CYCLE = 4096
 XMP = "KHR_xmp_json_ld"
 
 
-class _Buffer:
+class AccessorBuffer:
     """Accessors packed into one binary buffer (4-byte aligned)."""
 
     def __init__(self, gltf) -> None:
@@ -111,7 +111,7 @@ def _quaternions(rotations: np.ndarray) -> np.ndarray:
     return quantised(quaternions.reshape(*rotations.shape[:-2], 4), ANGLE_DECIMALS).astype(np.float32)
 
 
-def _positions(points: np.ndarray) -> np.ndarray:
+def gltf_positions(points: np.ndarray) -> np.ndarray:
     """(..., 3) internal points -> glTF axes, at :data:`~gaitexport.units.LENGTH_DECIMALS`, float32."""
     return quantised(np.asarray(points) @ TO_GLTF.T, LENGTH_DECIMALS).astype(np.float32)
 
@@ -131,7 +131,7 @@ def _rig_nodes(gltf, walk: Motion, record: dict[str, Any]) -> list[int]:
               "gaitexport:joint_angles": walk.angles.tolist()}
     gltf.nodes.append(g.Node(name="Walk", children=[first + 1], extras=extras))
     for index, joint in enumerate(JOINTS):
-        node = g.Node(name=joint.rsplit("/", 1)[-1], translation=_positions(rest[index, :3, 3]).tolist(),
+        node = g.Node(name=joint.rsplit("/", 1)[-1], translation=gltf_positions(rest[index, :3, 3]).tolist(),
                       rotation=_quaternions(rest[index, :3, :3]).tolist())
         gltf.nodes.append(node)
     joint_nodes = [first + 1 + k for k in range(len(JOINTS))]
@@ -149,7 +149,7 @@ def _bind_world(walk: Motion) -> np.ndarray:
     return change @ rest_world_transforms(walk) @ change.T
 
 
-def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
+def _bones(gltf, buffer: AccessorBuffer, walk: Motion, joint_nodes: list[int]) -> int:
     import pygltflib as g
 
     world = _bind_world(walk)
@@ -185,10 +185,10 @@ def _bones(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int]) -> int:
     return len(gltf.nodes) - 1
 
 
-def _ground(gltf, buffer: _Buffer, walk: Motion) -> int:
+def _ground(gltf, buffer: AccessorBuffer, walk: Motion) -> int:
     import pygltflib as g
 
-    corners = _positions(ground_quad(walk))
+    corners = gltf_positions(ground_quad(walk))
     indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)  # counter-clockwise seen from above (TO_GLTF is a rotation)
     primitive = g.Primitive(attributes=g.Attributes(POSITION=buffer.add(corners, "VEC3", g.ARRAY_BUFFER, bounds=True)),
                             indices=buffer.add(indices, "SCALAR", g.ELEMENT_ARRAY_BUFFER), mode=g.TRIANGLES)
@@ -226,11 +226,11 @@ def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) 
         interpolated = np.stack([np.interp(between, times, values[:, axis]) for axis in range(3)], axis=1)
         drift = np.linalg.norm(interpolated - loop.evaluate(np.mod(between / duration + offset, 1.0)), axis=1).max()
         if drift <= LINEAR_TOLERANCE or per_cycle >= _MAX_KEYS_PER_CYCLE:
-            return times, _positions(values)
+            return times, gltf_positions(values)
         per_cycle *= 2
 
 
-def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
+def poulaine_nodes(gltf, buffer: AccessorBuffer, walk: Motion) -> tuple[int, list[tuple[int, np.ndarray, np.ndarray]]]:
     import pygltflib as g
 
     group = g.Node(name="Poulaines", children=[])
@@ -239,13 +239,13 @@ def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int
     targets = []
     phase = np.linspace(0.0, 1.0, _CURVE_SAMPLES + 1)
     for side, loop in (("Left", walk.retargeted.loop_left), ("Right", walk.retargeted.loop_right)):
-        points = _positions(loop.evaluate(phase))
+        points = gltf_positions(loop.evaluate(phase))
         primitive = g.Primitive(attributes=g.Attributes(POSITION=buffer.add(points, "VEC3", g.ARRAY_BUFFER, bounds=True)),
                                 mode=g.LINE_STRIP)
         gltf.meshes.append(g.Mesh(name=f"Poulaine{side}", primitives=[primitive]))
         gltf.nodes.append(g.Node(name=f"Poulaine{side}", mesh=len(gltf.meshes) - 1))
         group.children.append(len(gltf.nodes) - 1)
-        gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=_positions(loop.points[0]).tolist()))
+        gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=gltf_positions(loop.points[0]).tolist()))
         group.children.append(len(gltf.nodes) - 1)
         duration = walk.retargeted.duration
         times, keys = _linear_keys(loop, duration, 0.0 if side == "Left" else 0.5,
@@ -254,7 +254,7 @@ def _poulaines(gltf, buffer: _Buffer, walk: Motion) -> tuple[int, list[tuple[int
     return group_index, targets
 
 
-def _animation(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int], group: int, targets) -> None:
+def _animation(gltf, buffer: AccessorBuffer, walk: Motion, joint_nodes: list[int], group: int, targets) -> None:
     import pygltflib as g
 
     translations, rotations = joint_local_transforms(walk)
@@ -267,8 +267,8 @@ def _animation(gltf, buffer: _Buffer, walk: Motion, joint_nodes: list[int], grou
         channels.append(g.AnimationChannel(sampler=len(samplers) - 1,
                                            target=g.AnimationChannelTarget(node=node, path=path)))
 
-    channel(joint_nodes[0], "translation", time, _positions(translations[:, 0]), "VEC3", g.ANIM_LINEAR)
-    channel(group, "translation", time, _positions(walk.root), "VEC3", g.ANIM_LINEAR)
+    channel(joint_nodes[0], "translation", time, gltf_positions(translations[:, 0]), "VEC3", g.ANIM_LINEAR)
+    channel(group, "translation", time, gltf_positions(walk.root), "VEC3", g.ANIM_LINEAR)
     for index, node in enumerate(joint_nodes):
         channel(node, "rotation", time, _quaternions(rotations[:, index]), "VEC4", g.ANIM_LINEAR)
     for node, times, keys in targets:
@@ -311,11 +311,11 @@ def build_gltf(walk: Motion, record: dict[str, Any]):
     gltf = g.GLTF2(asset=g.Asset(version="2.0", generator=f"gaitexport {record['gaitexport']}",
                                  extensions={XMP: {"packet": 0}}),
                    extensionsUsed=[XMP], extensions={XMP: {"packets": [xmp_packet(record)]}})
-    buffer = _Buffer(gltf)
+    buffer = AccessorBuffer(gltf)
     joint_nodes = _rig_nodes(gltf, walk, record)
     bones = _bones(gltf, buffer, walk, joint_nodes)
     ground = _ground(gltf, buffer, walk)
-    group, targets = _poulaines(gltf, buffer, walk)
+    group, targets = poulaine_nodes(gltf, buffer, walk)
     _animation(gltf, buffer, walk, joint_nodes, group, targets)
     gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, ground, group]))
     gltf.scene = 0
@@ -347,14 +347,14 @@ def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> list[P
 def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     """The record and joint angles ((n_frames, 11), radians) in the extras of a glTF asset's first node.
 
-    The file is read by :mod:`gaitexport.gltf_read` (its container and JSON checked; no buffer read).
+    The file is read by :mod:`gaitexport.io.gltf` (its container and JSON checked; no buffer read).
 
     Raises
     ------
     InputError
         Not readable as glTF, or without a record.
     """
-    from ..gltf_read import load_document
+    from ..io.gltf import load_document
 
     document = load_document(path)
     nodes = document.get("nodes")
@@ -412,7 +412,7 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The world positions of the joints an asset written by :func:`write_gltf` animates, evaluated
     from its nodes and its animation's samplers at their key times (the walk's frames).
 
-    The JSON is read by :mod:`gaitexport.gltf_read` (checked), not decoded by pygltflib (0.1 s).
+    The JSON is read by :mod:`gaitexport.io.gltf` (checked), not decoded by pygltflib (0.1 s).
 
     Returns
     -------
@@ -420,7 +420,7 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     positions : dict of str to (n, 3) float arrays
         Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
     """
-    from ..gltf_read import load_document
+    from ..io.gltf import load_document
 
     path = Path(path)
     gltf = _with_members(load_document(path))

@@ -17,9 +17,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..motion import Motion
+from ..io.writing import atomic_write_text
+from ..method.motion import Motion
 from ..resources import DATA_DIR
-from ..writing import atomic_write_text
 
 __all__ = ["write_html", "page", "VIEWER_DIR"]
 

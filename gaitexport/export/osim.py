@@ -10,13 +10,13 @@ CC BY 3.0; see the NOTICE there), scaled to the target, OpenSim axes (X forward,
   product of the factors, inertia by mass times the mean factor squared;
 * the knee a hinge of fixed length (Gait2392's knee translates along splines of the knee angle,
   up to 27 mm: the chain's knee does not): the tibia hangs at exactly the femur's length below
-  the hip, straight down at zero angles, as in :func:`gaitexport.skeleton.forward_kinematics`;
+  the hip, straight down at zero angles, as in :func:`gaitexport.model.chain.forward_kinematics`;
 * the pelvis joint's child frame at the centre between the hips: ``pelvis_tx/ty/tz`` of the .mot
   are the chain's root, the pelvis centre, and its rotations turn about it;
 * the default pose the rest stance standing on the ground (the rigs' rest pose).
 
 The chain's DOFs are Gait2392's coordinates with the same axes and signs (see
-:mod:`gaitexport.skeleton`), so that the .mot's columns drive the model unchanged: its knee and
+:mod:`gaitexport.model.chain`), so that the .mot's columns drive the model unchanged: its knee and
 ankle centres are the walk's at every frame. The ankle, subtalar and toe joints stay at 0 (the
 walk has no foot yet), as do the lumbar joint's.
 
@@ -43,17 +43,17 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ExportError, GaitExportError
-from ..files import file_sha256, read_xml
-from ..motion import Motion
-from ..osim_model import MAX_OSIM_BYTES
-from ..osim_target import read_osim_model
+from ..io.files import file_sha256, read_xml
+from ..io.osim import MAX_OSIM_BYTES
+from ..io.writing import atomic_write_bytes, atomic_write_text
+from ..method.motion import Motion
 from ..resources import DATA_DIR
-from ..writing import atomic_write_bytes, atomic_write_text
+from ..targets.osim import read_osim_model
 from .events import KINDS, SIDES, gait_events
-from .tables import GAIT2392_PELVIS_ORIGIN
+from .rig import joint_local_transforms
 
 __all__ = ["write_osim", "write_events", "model_document", "TEMPLATE", "GAIT2392_FEMUR", "GAIT2392_TIBIA",
-           "GAIT2392_HIP_SPACING", "EVENT_COLUMNS"]
+           "GAIT2392_HIP_SPACING", "GAIT2392_PELVIS_ORIGIN", "EVENT_COLUMNS", "pelvis_origin"]
 
 TEMPLATE = DATA_DIR / "opensim" / "gait2392_skeleton.osim"
 GAIT2392_FEMUR = 0.396
@@ -62,6 +62,11 @@ GAIT2392_TIBIA = 0.43
 """Gait2392's knee-to-ankle distance (ankle_r's frame in the tibia), metres."""
 GAIT2392_HIP_SPACING = 0.167
 """Distance between Gait2392's hip centres (hip_r and hip_l at z = +/-0.0835 in the pelvis), metres."""
+GAIT2392_PELVIS_ORIGIN = np.array([0.0707, 0.0, 0.0661]) / 0.8259
+"""Gait2392's pelvis origin from the mid-point of its hip centres, in the pelvis's frame (internal
+axes: x forward, z up), per metre of leg (femur + tibia): the hips sit at (-0.0707, -0.0661,
++/-0.0835) m in its pelvis (gait2392_millard2012muscle.osim, ``hip_r``/``hip_l`` parent frames),
+on legs of 0.3959 + 0.43 m."""
 EVENT_COLUMNS = tuple(f"{side}_{kind}" for side in SIDES for kind in KINDS)
 """The event columns of the .sto, after ``time``."""
 _REMEDY = "give the model the walk was made from, unchanged, or a target of another kind"
@@ -131,7 +136,7 @@ def _hinge_knees(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
 
 
 def _centre_pelvis(joints: dict[str, ElementTree.Element], leg: float) -> None:
-    """The pelvis joint's child frame where the .mot puts the pelvis (:func:`gaitexport.export.tables.pelvis_origin`):
+    """The pelvis joint's child frame where the .mot puts the pelvis (:func:`gaitexport.export.osim.pelvis_origin`):
     Gait2392's pelvis origin from the centre between the hips, in proportion to the leg, so that the
     same .mot drives this model and a Gait2392 of the target's size alike."""
     hips = [_vector(_frame(joints[f"hip_{side}"], "socket_parent_frame"), "translation") for side in ("r", "l")]
@@ -193,9 +198,9 @@ def _input_model(walk: Motion) -> bytes:
         root = read_xml(source, "an OpenSim model (.osim)", ExportError, MAX_OSIM_BYTES)
     except GaitExportError as error:
         raise ExportError(source, error.field, error.problem, _REMEDY) from None
-    from ..osim_target import _leg_joints
+    from ..targets.osim import leg_joints
 
-    hips = [_leg_joints(posed, side)[0] for side in ("left", "right")]
+    hips = [leg_joints(posed, side)[0] for side in ("left", "right")]
     pelvis = hips[0].parent
     centre = 0.5 * (posed.joint_centre(hips[0].name) + posed.joint_centre(hips[1].name))
     in_pelvis = (np.linalg.inv(posed.body_poses[pelvis]) @ np.r_[centre, 1.0])[:3]
@@ -251,3 +256,11 @@ def write_osim(walk: Motion, record: dict[str, Any], path: str | Path) -> list[P
     from_model = str(walk.target.source).lower().endswith(".osim") and _chain_signs(Path(walk.target.source))
     document = _input_model(walk) if from_model else model_document(walk)
     return [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
+
+
+
+def pelvis_origin(walk: Motion) -> np.ndarray:
+    """(n_frames, 3) world position of Gait2392's pelvis origin for the walk (scaled to its leg), metres,
+    internal axes."""
+    pelvis = joint_local_transforms(walk)[1][:, 0]
+    return walk.root + pelvis @ (GAIT2392_PELVIS_ORIGIN * walk.target.skeleton.leg_length)

@@ -22,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from ..feet import events_of, plan_feet, planted_targets, root_heights
-from ..ik import solve
-from ..motion import Motion
-from ..skeleton import DOF_NAMES
-from ..writing import atomic_write_bytes
+from ..io.writing import atomic_write_bytes
+from ..method.feet import plan_feet, root_heights
+from ..method.ik import solve
+from ..method.motion import Motion
+from ..method.stance import events_of, planted_targets
+from ..model.chain import DOF_NAMES
 from .events import gait_events
 
 __all__ = ["CycleCurves", "sample_cycle", "write_png", "write_svg", "write_pdf", "write_angles", "write_poulaines",
@@ -67,7 +68,7 @@ class CycleCurves:
     time : (n,) float array, seconds
         The walk's time of each sample (the cycle repeats: it may run past the walk's last frame).
     angles : (n, 11) float array, radians
-        The joint angles, columns :data:`gaitexport.skeleton.DOF_NAMES` (the chain's signs).
+        The joint angles, columns :data:`gaitexport.model.chain.DOF_NAMES` (the chain's signs).
     ankle_angles : (n, 2) float array, radians
         ankle_angle_r and ankle_angle_l (dorsiflexion positive).
     events : dict of (str, str) to float

@@ -14,10 +14,10 @@ Local transforms, internal axes (x forward, y left, z up), metres:
   rotation;
 * Knee: translation (0, 0, -femur) in the thigh, rotation = knee flexion;
 * Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle angle (plantar/dorsiflexion
-  about the shank's -y axis, :func:`gaitexport.feet.ankle_rotation`);
-* Heel: the heel's sole point (:class:`gaitexport.feet.Foot`) in the ankle's frame, no rotation
+  about the shank's -y axis, :func:`gaitexport.method.feet.ankle_rotation`);
+* Heel: the heel's sole point (:class:`gaitexport.method.feet.Foot`) in the ankle's frame, no rotation
   (an end joint); Ball: the ball of the foot in the ankle's frame, rotation = the toes' extension
-  (:func:`gaitexport.feet.toe_angles`); Toe: the toe tip in the ball's frame (an end joint).
+  (:func:`gaitexport.method.feet.toe_angles`); Toe: the toe tip in the ball's frame (an end joint).
 
 The rest pose is the reference stance standing on the ground, the ankle angles 0.
 """
@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..feet import ankle_rotation
-from ..motion import Motion
-from ..skeleton import DOF_AXES, DOF_NAMES, axis_rotation
+from ..method.foot import ankle_rotation
+from ..method.motion import Motion
+from ..model.chain import dof_rotations
 
 __all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes",
            "ground_quad", "world_positions"]
@@ -44,13 +44,6 @@ _SIDE_OFFSET = {"L": 1, "R": 7}
 """Index in :data:`JOINTS` of each side's hip; its knee, ankle, heel, ball and toe follow."""
 
 
-def _rotation(angles: np.ndarray, names: list[str]) -> np.ndarray:
-    result = np.tile(np.eye(3), (len(angles), 1, 1))
-    for name in names:
-        result = result @ axis_rotation(DOF_AXES[name], angles[:, DOF_NAMES.index(name)])
-    return result
-
-
 def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.ndarray,
            walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     skeleton = walk.target.skeleton
@@ -58,14 +51,14 @@ def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.nd
     translations = np.zeros((n, len(JOINTS), 3))
     rotations = np.tile(np.eye(3), (n, len(JOINTS), 1, 1))
     translations[:, 0] = root
-    rotations[:, 0] = _rotation(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
+    rotations[:, 0] = dof_rotations(angles, ["pelvis_tilt", "pelvis_list", "pelvis_rotation"])
     for side, s, sign, femur, tibia, column in (("left", "l", 1.0, skeleton.femur_left, skeleton.tibia_left, 1),
                                                 ("right", "r", -1.0, skeleton.femur_right, skeleton.tibia_right, 0)):
         offset = _SIDE_OFFSET[s.upper()]
         translations[:, offset] = [0.0, sign * 0.5 * skeleton.hip_spacing, 0.0]
-        rotations[:, offset] = _rotation(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
+        rotations[:, offset] = dof_rotations(angles, [f"hip_flexion_{s}", f"hip_adduction_{s}", f"hip_rotation_{s}"])
         translations[:, offset + 1] = [0.0, 0.0, -femur]
-        rotations[:, offset + 1] = _rotation(angles, [f"knee_angle_{s}"])
+        rotations[:, offset + 1] = dof_rotations(angles, [f"knee_angle_{s}"])
         translations[:, offset + 2] = [0.0, 0.0, -tibia]
         rotations[:, offset + 2] = ankle_rotation(ankles[:, column])
         translations[:, offset + 3] = walk.feet[side].heel

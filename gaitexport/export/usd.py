@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ExportError, InputError
-from ..files import parse_json, read_regular_bytes, read_regular_text
-from ..motion import Motion
-from ..rotations import matrix_to_quaternion
-from ..sandbox import CHILD_SECONDS, run_bounded
-from ..skeleton import N_DOF
+from ..io.files import parse_json, read_regular_bytes, read_regular_text
+from ..io.sandbox import CHILD_SECONDS, run_bounded
+from ..method.motion import Motion
+from ..model.chain import N_DOF
+from ..model.rotations import matrix_to_quaternion
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised, quantised_transforms
 from .rig import (
     JOINTS,
@@ -55,7 +55,7 @@ MAX_ASSET_BYTES = 1 << 30
 USD_SUFFIXES = (".usda", ".usdc", ".usdz")
 
 
-def _matrix(transform: np.ndarray):
+def usd_matrix(transform: np.ndarray):
     """A (4, 4) transform as USD's Matrix4d, at the stated resolutions
     (:func:`~gaitexport.units.quantised_transforms`: double precision would carry the last bits of
     the processor's kernels into the file)."""
@@ -77,9 +77,9 @@ def _skeleton(stage, walk: Motion):
     skeleton = UsdSkel.Skeleton.Define(stage, "/Walk/Skeleton")
     UsdSkel.BindingAPI.Apply(skeleton.GetPrim())
     skeleton.CreateJointsAttr(Vt.TokenArray(JOINTS))
-    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in rest_local_transforms(walk)]))
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([usd_matrix(m) for m in rest_local_transforms(walk)]))
     world = rest_world_transforms(walk)
-    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([_matrix(m) for m in world]))
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([usd_matrix(m) for m in world]))
     animation = UsdSkel.Animation.Define(stage, "/Walk/Skeleton/Animation")
     animation.CreateJointsAttr(Vt.TokenArray(JOINTS))
     translations, rotations = joint_local_transforms(walk)
@@ -109,7 +109,7 @@ def _bones(stage, walk: Motion, skeleton, world: np.ndarray) -> None:
         binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
         binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([JOINTS.index(joint)]))
         binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
-        binding.CreateGeomBindTransformAttr(_matrix(np.eye(4)))
+        binding.CreateGeomBindTransformAttr(usd_matrix(np.eye(4)))
 
 
 def _ground(stage, walk: Motion) -> None:
@@ -123,7 +123,7 @@ def _ground(stage, walk: Motion) -> None:
     mesh.CreateExtentAttr(Vt.Vec3fArray([corners.min(axis=0).tolist(), corners.max(axis=0).tolist()]))
 
 
-def _poulaines(stage, walk: Motion) -> None:
+def poulaine_prims(stage, walk: Motion) -> None:
     from pxr import Gf, UsdGeom, Vt
 
     group = UsdGeom.Xform.Define(stage, "/Walk/Poulaines")
@@ -157,7 +157,7 @@ def _poulaines(stage, walk: Motion) -> None:
             prim.CreateExtentAttr(extent)
 
 
-def _record_attributes(prim, record: dict[str, Any], walk: Motion) -> None:
+def record_attributes(prim, record: dict[str, Any], walk: Motion) -> None:
     """The record as gaitexport:* attributes, and the joint angles (n_frames x 11, radians, row-major)."""
     from pxr import Sdf, Vt
 
@@ -200,8 +200,8 @@ def build_stage(walk: Motion, record: dict[str, Any]):
     skeleton, world = _skeleton(stage, walk)
     _bones(stage, walk, skeleton, world)
     _ground(stage, walk)
-    _poulaines(stage, walk)
-    _record_attributes(root.GetPrim(), record, walk)
+    poulaine_prims(stage, walk)
+    record_attributes(root.GetPrim(), record, walk)
     stage.GetRootLayer().customLayerData = {"gaitexport:record": json.dumps(record, sort_keys=True)}
     return stage
 
@@ -264,7 +264,7 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
 
     Only the asset's own root layer is opened (no sublayer, reference or payload it names is
     read), after the file is checked to be a regular file of bounded size; and it is opened in a
-    child process with bounded memory and time (:func:`~gaitexport.sandbox.run_bounded`).
+    child process with bounded memory and time (:func:`~gaitexport.io.sandbox.run_bounded`).
 
     Raises
     ------

@@ -1,0 +1,304 @@
+"""The ``gaitexport`` command line: argument parsing and dispatch (the commands are in
+:mod:`gaitexport.cli.commands`).
+
+A user's mistake (a :class:`GaitExportError`) prints one line on stderr and exits 2; anything
+else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TextIO
+
+from .. import __version__
+from ..capture import READERS
+from ..errors import GaitExportError
+from ..export import DEFAULT_FORMATS, FORMATS
+from ..method.choice import DEFAULT_BLEND
+from ..targets import TARGET_READERS
+from . import commands
+
+__all__ = ["main", "entry"]
+
+
+def _error(message: str, stream: TextIO | None = None) -> int:
+    return commands.error_line(message, stream or sys.stderr)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so that main() returns the exit code."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        command = self.prog.removeprefix("gaitexport").strip()  # "db build": which command's usage
+        raise _UsageError(f"{command}: {message}" if command else message)
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the writes in progress clean up."""
+
+
+SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
+
+
+def _target_options(parser: argparse.ArgumentParser) -> None:
+    """The options the main job and the sweep share: the skeleton, its stance, the database."""
+    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                        help=_inputs_help())
+    stance = parser.add_mutually_exclusive_group()
+    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
+    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
+    parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
+    parser.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
+    parser.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="also print how long each stage took")
+
+
+def _inputs_help() -> str:
+    """The INPUT help: the target readers' table, suffixes of one kind together."""
+    kinds: dict[str, list[str]] = {}
+    for suffix, (_, what) in TARGET_READERS.items():
+        kinds.setdefault(what, []).append(suffix)
+    listed = "; ".join(f"{'/'.join(suffixes)}: {what}" for what, suffixes in kinds.items())
+    return f"the target, {listed} (several mesh files may be given, one per bone)"
+
+
+def _formats_help() -> str:
+    """The ``--format`` help: the formats of the writers' table, and the default."""
+    listed = "; ".join(f"{name} ({row.description})" for name, row in FORMATS.items())
+    return f"comma-separated formats to write, of: {listed} (default {','.join(DEFAULT_FORMATS)})"
+
+
+def _job_parser() -> _Parser:
+    parser = _Parser(
+        prog="gaitexport",
+        description="Generate a plausible walk for a skeleton and write it as assets. "
+        f"Other commands: {', '.join(SUBCOMMANDS)} (gaitexport COMMAND --help).",
+    )
+    parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
+    _target_options(parser)
+    parser.add_argument("--step", type=float, help="step length, cm (default: from the database for this leg)")
+    parser.add_argument("--spacing", type=float, help="foot spacing, cm (default: from the database for this leg)")
+    parser.add_argument("--speed", type=float, help="walking speed, m/s (default: dynamic similarity)")
+    parser.add_argument("-o", "--output", help="output path prefix, or folder/ (default: INPUT's stem + _walk)")
+    parser.add_argument("--format", default=",".join(DEFAULT_FORMATS), help=_formats_help())
+    parser.add_argument("--cycles", type=int, default=1, help="gait cycles to generate (default 1)")
+    parser.add_argument("--loop", action="store_true", help="one loopable cycle in place (the root's travel removed), for game engines")
+    parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
+                        help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    return parser
+
+
+def _main_job_options() -> str:
+    """The main job's options as its own help prints them, for the top-level help."""
+    text = _job_parser().format_help()
+    return "the main job, " + text[text.index("usage: ") + len("usage: "):]
+
+
+def _executor_options(parser: argparse.ArgumentParser) -> None:
+    """Where a command's work runs: local processes (``--jobs``), or a Dask cluster."""
+    parser.add_argument("--jobs", type=int, help="parallel workers (default: the number of cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler "
+                        '(tcp://host:8786; pip install "gaitexport[dask]")')
+    parser.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs workers")
+
+
+def _parser() -> _Parser:
+    parser = _Parser(
+        prog="gaitexport",
+        description="Plausible bipedal walks for any skeleton from a database of real motion capture. "
+        "The main job: gaitexport INPUT [--step CM] [--spacing CM] [options], whose options follow the "
+        "commands; the commands do the rest (gaitexport COMMAND --help).",
+        epilog=_main_job_options(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"gaitexport {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    db = commands.add_parser("db", help="build and inspect walk databases").add_subparsers(
+        dest="db_command", required=True, parser_class=_Parser
+    )
+    build = db.add_parser("build", help=f"build a walk database from captures ({', '.join(READERS)})")
+    build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively): "
+                       + "; ".join(f"{suffix} {description}" for suffix, (_, description) in READERS.items()))
+    build.add_argument("-o", "--output", type=Path, required=True, help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
+    build.add_argument("--name", help="the database's name (default: the output's stem)")
+    build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")
+    build.add_argument("--osim", type=Path, help="OpenSim model for .mot files (default: the .osim beside them)")
+    build.add_argument("--bvh-unit", type=float, help="metres per BVH unit (default: inferred from leg length)")
+    build.add_argument("--strict", action="store_true",
+                       help="fail, writing nothing, when any file cannot be read (default: list it as rejected)")
+    build.add_argument("-q", "--quiet", action="store_true", help="print only warnings and errors")
+    _executor_options(build)
+    info = db.add_parser("info", help="list the walks of a database (default: the embedded one)")
+    info.add_argument("database", nargs="?", type=Path, help="database file (default: the embedded one)")
+    info.add_argument("--json", action="store_true", help="print JSON for other tools")
+    convert = db.add_parser("convert", help="write a database in the other form (.json <-> .npz), the same walks")
+    convert.add_argument("database", type=Path, help="database file (.json or .npz)")
+    convert.add_argument("-o", "--output", type=Path, required=True,
+                         help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
+    convert.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
+    validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
+    validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
+    validate.add_argument("--lowo", action="store_true", help="rebuild each walk without it (its other cycles stay)")
+    validate.add_argument("--blend", type=int, default=DEFAULT_BLEND,
+                          help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
+    validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
+                          help="how the average speed profile places the ankle (default segments)")
+    validate.add_argument("--json", action="store_true", help="print JSON for other tools")
+    _executor_options(validate)
+    sweep = commands.add_parser("sweep", help="score a grid of step x spacing hypotheses, streamed to a table")
+    _target_options(sweep)
+    sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
+    sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
+    sweep.add_argument("-o", "--output", help="output prefix for .csv, .png (and .parquet with pyarrow; "
+                       "default: INPUT's stem + _sweep)")
+    _executor_options(sweep)
+    sweep.add_argument("--resume", action="store_true", help="keep the rows already in the table, make the others")
+    sweep.add_argument("--top", type=int, default=0, metavar="K",
+                       help="write the assets of the K best hypotheses (least internal work per metre)")
+    inspect = commands.add_parser("inspect", help="print the hypothesis record of an asset")
+    inspect.add_argument("asset", type=Path)
+    reproduce = commands.add_parser("reproduce", help="rerun an asset's record and check the angles match")
+    reproduce.add_argument("asset", type=Path)
+    reproduce.add_argument("-o", "--output", required=True, help="output path prefix, or folder/")
+    reproduce.add_argument("--db", type=Path, help="the database the asset cites (default: the embedded one)")
+    reproduce.add_argument("--format", default=",".join(DEFAULT_FORMATS), help=_formats_help())
+    measure = commands.add_parser("measure", help="measure a target skeleton from bone meshes (or show a descriptor's)")
+    measure.add_argument("input", nargs="?", type=Path, help="a .glb/.gltf scene, one mesh file, or a descriptor .json")
+    measure.add_argument("--mesh", action="append", default=[], metavar="ROLE=PATH",
+                         help="a bone's mesh file (roles: pelvis, femur_l, femur_r, tibia_l, tibia_r); repeatable")
+    measure.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply files (default m)")
+    measure.add_argument("--up", help="the scene's up axis (x, y, z, -x...; default y for glTF, z otherwise)")
+    measure.add_argument("--forward", help="the scene's forward axis (default z for glTF, -y otherwise)")
+    measure.add_argument("--name", default="", help="the skeleton's name (default: the input's stem)")
+    measure.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
+    measure.add_argument("--json", action="store_true", help="print JSON for other tools")
+    measure.add_argument("-o", "--output", type=Path, help="write the skeleton as a descriptor (.json, centimetres)")
+    return parser
+
+
+_COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_info, ("db", "convert"): commands.db_convert,
+             ("measure", None): commands.measure, ("validate", None): commands.validate,
+             ("inspect", None): commands.inspect, ("reproduce", None): commands.reproduce,
+             ("sweep", None): commands.sweep}
+
+
+EXIT_INTERRUPTED = 130
+"""Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
+EXIT_TERMINATED = 143
+"""Exit code after SIGTERM (128 + SIGTERM), as shells report it."""
+
+
+FIELD_OPTIONS: dict[str, str] = {
+    "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
+    "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
+    "jobs": "--jobs", "top": "--top", "scheduler": "--scheduler", "bvh_unit": "--bvh-unit", "output": "-o",
+    "units": "--units", "up": "--up", "forward": "--forward", "meshes": "--mesh", "joints": "--joints",
+}
+"""The library's field names -> the command line's options: an error about a field that no file holds
+(its source is ``"-"``) is printed under the option that sets it."""
+
+
+def _message(error: GaitExportError) -> str:
+    """The one line of a user's error, naming the option that sets its field when no file holds it."""
+    option = FIELD_OPTIONS.get(error.field) if error.source in ("-", "") else None
+    return f"{option}: {error.problem}; {error.remedy}" if option else error.one_line()
+
+
+def _guarded(job: Callable[[], int], err: TextIO) -> int:
+    """Run a command: a user's error is one line and exit 2, and so is a third-party module missing
+    from this Python (an install without its dependencies); Ctrl-C and SIGTERM one line and exit 130
+    and 143, after the writes in progress were undone; anything else keeps its traceback."""
+    restore_sigterm = _install_sigterm_handler()
+    try:
+        return job()
+    except GaitExportError as exc:
+        return _error(_message(exc), err)
+    except ModuleNotFoundError as exc:
+        if not exc.name or exc.name.split(".")[0] == __package__.split(".")[0]:
+            raise  # one of ours: a bug, with its traceback
+        return _error(f"the Python module {exc.name} is not installed here; reinstall gaitexport with its "
+                      "dependencies (pip install gaitexport, or pip install . in its folder)", err)
+    except KeyboardInterrupt:
+        _error("interrupted; nothing was written", err)
+        return EXIT_INTERRUPTED
+    except _Terminated:
+        _error("terminated (SIGTERM); nothing was written", err)
+        return EXIT_TERMINATED
+    except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    finally:
+        restore_sigterm()
+
+
+def _install_sigterm_handler() -> Callable[[], None]:
+    """Make SIGTERM raise :class:`_Terminated` in this process; the function that puts the previous
+    handler back. A worker process forked meanwhile still dies of SIGTERM."""
+    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
+        return lambda: None
+    owner = os.getpid()
+
+    def terminate(signum: int, frame: object) -> None:
+        if os.getpid() != owner:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
+        raise _Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def entry() -> int:
+    """The ``gaitexport`` program (its console script and ``python -m gaitexport``): :func:`main`, after
+    which the process ends without a last garbage collection walking every object the run made
+    (``gc.freeze``: 0.1 s of a sweep's 2.4 s, 0.02 s of the main command's; what is left then is freed
+    as the interpreter ends, and every file the run wrote is closed)."""
+    code = main()
+    gc.freeze()
+    return code
+
+
+def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+    out, err : text streams, optional
+        Where to print (default: stdout, stderr).
+
+    Returns
+    -------
+    int
+        0 on success, 2 on a user's error, 130 after Ctrl-C, 143 after SIGTERM (nothing written then).
+    """
+    out = out or sys.stdout
+    err = err or sys.stderr
+    argv = list(sys.argv[1:] if argv is None else argv)
+    main_job = bool(argv) and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help", "--version")
+    parser = _job_parser() if main_job else _parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        parser.print_usage(err)
+        return _error(str(exc), err)
+    except SystemExit as exc:  # --help and --version
+        return int(exc.code or 0)
+    command = commands.walk if main_job else _COMMANDS[(args.command, getattr(args, "db_command", None))]
+    return _guarded(lambda: command(args, out, err), err)

@@ -1,0 +1,289 @@
+"""All-or-nothing writes.
+
+A single file is written to a temporary file beside it, then renamed into place. A set of files
+(a walk's assets) is staged in a scratch folder beside the outputs, then committed: the files it
+replaces are first moved into the scratch folder, then the new ones are moved in; a failure or an
+interrupt part-way moves the old ones back, so that the folder holds either the whole new set or
+exactly what it held before.
+
+Scratch files and folders are named ``.<name>.gaitexport-<pid>-<random>.tmp``. One left behind by a
+killed process (``kill -9``) is swept by the next write in the same folder once its process is gone:
+a scratch folder whose commit was cut short is rolled back from its journal (the set's names, and
+whether each replaced a file) before it is removed.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from ..errors import ExportError
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "write_set", "sweep_stale_scratch", "SCRATCH_NAME"]
+
+SCRATCH_NAME = re.compile(r"\.(?P<name>.+)\.gaitexport-(?P<pid>[0-9]{1,10})-[A-Za-z0-9_]+\.tmp")
+"""The name of a scratch file or folder; ``pid`` is the process that made it."""
+
+_JOURNAL = "journal"
+_NEW = "new"
+_OLD = "old"
+
+
+def _scratch_affixes(name: str) -> dict[str, str]:
+    return {"prefix": f".{name}.gaitexport-{os.getpid()}-", "suffix": ".tmp"}
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (one of another user counts as alive)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except (OverflowError, ValueError):  # no such process can exist
+        return False
+    return True
+
+
+def sweep_stale_scratch(folder: Path) -> list[Path]:
+    """Remove the scratch files and folders in ``folder`` of processes that no longer run.
+
+    A scratch folder whose commit was interrupted is rolled back first (see :func:`write_set`); one
+    that cannot be rolled back is kept.
+
+    Returns
+    -------
+    list of Path
+        The scratch entries removed.
+    """
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        match = SCRATCH_NAME.fullmatch(entry.name)
+        if match is None or _alive(int(match["pid"])):
+            continue
+        path = Path(entry.path)
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                if _rollback(path, folder):
+                    continue
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        removed.append(path)
+    return removed
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically.
+
+    Raises
+    ------
+    ExportError
+        When the folder does not exist or cannot be written.
+    """
+    path = Path(path)
+    folder = path.parent
+    sweep_stale_scratch(folder)
+    try:
+        handle, temporary = tempfile.mkstemp(dir=folder, **_scratch_affixes(path.name))
+    except OSError as exc:
+        raise ExportError(path, "-", f"cannot write in {folder} ({exc.strerror})",
+                          "choose a folder that exists and is writable") from None
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
+        os.replace(temporary, path)
+    except OSError as exc:
+        Path(temporary).unlink(missing_ok=True)
+        raise ExportError(path, "-", f"cannot write ({exc.strerror})", "choose another output path") from None
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> list[Path]:
+    """Write a set of files into ``folder``, all or none.
+
+    Parameters
+    ----------
+    folder : Path
+        Where the files go; created (with its missing parents) if needed, and removed again if the
+        write fails.
+    name : str
+        The set's name, for the scratch folder's name (``.<name>.gaitexport-<pid>-<random>.tmp``).
+    stage : callable
+        ``stage(staging_folder)`` writes the files into ``staging_folder`` and returns their paths.
+
+    Returns
+    -------
+    list of Path
+        The files in ``folder``, in the order ``stage`` returned them.
+
+    Raises
+    ------
+    ExportError
+        When the folder cannot be created or written, or a file cannot be moved into place (the
+        message says which, and whether the previous files were restored).
+    """
+    folder = Path(folder)
+    created = _create_folders(folder)
+    scratch = None
+    try:
+        sweep_stale_scratch(folder)
+        scratch = _make_scratch(folder, name)
+        staged = stage(scratch / _NEW)
+        names = [path.name for path in staged]
+        _commit(scratch, folder, names)
+    except BaseException:
+        if scratch is not None and not os.path.lexists(scratch / _JOURNAL):  # else a restoration failed: kept
+            shutil.rmtree(scratch, ignore_errors=True)
+        _remove_folders(created)
+        raise
+    shutil.rmtree(scratch, ignore_errors=True)
+    return [folder / name for name in names]
+
+
+def _create_folders(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the ones created, outermost first."""
+    missing = []
+    current = folder
+    while not os.path.lexists(current) and current != current.parent:
+        missing.append(current)
+        current = current.parent
+    created: list[Path] = []
+    for path in reversed(missing):
+        try:
+            path.mkdir()
+        except OSError as exc:
+            _remove_folders(created)
+            raise ExportError(path, "-", f"cannot create the output folder ({exc.strerror})",
+                              "give -o in a writable folder") from None
+        created.append(path)
+    if not folder.is_dir():
+        raise ExportError(folder, "-", "is not a folder", "give -o in a folder")
+    return created
+
+
+def _remove_folders(created: list[Path]) -> None:
+    for path in reversed(created):
+        try:
+            path.rmdir()
+        except OSError:
+            return
+
+
+def _make_scratch(folder: Path, name: str) -> Path:
+    try:
+        scratch = Path(tempfile.mkdtemp(dir=folder, **_scratch_affixes(name)))
+        (scratch / _NEW).mkdir()
+    except OSError as exc:
+        raise ExportError(folder, "-", f"cannot write in the output folder ({exc.strerror})",
+                          "give -o in a writable folder") from None
+    return scratch
+
+
+def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
+    """Move the staged files into ``folder``, the ones they replace into ``scratch/old`` first.
+
+    On a failure or an interrupt the previous files are restored (:func:`_rollback`); the error says
+    what failed.
+    """
+    for name in names:
+        if (folder / name).is_dir():
+            raise ExportError(folder / name, "-", "is a folder, where an output file should go",
+                              "move it away or choose another -o")
+    journal = scratch / _JOURNAL
+    try:
+        with journal.open("w", encoding="utf-8") as stream:
+            stream.write("".join(f"{'+' if os.path.lexists(folder / n) else '-'}{n}\n" for n in names))
+            stream.flush()
+            os.fsync(stream.fileno())
+        (scratch / _OLD).mkdir()
+    except OSError as exc:
+        raise ExportError(folder, "-", f"cannot write in the output folder ({exc.strerror}); nothing was written",
+                          "check the disk and the folder, then write again") from None
+    moves = [(folder / n, scratch / _OLD / n, f"move the previous {n} aside") for n in names
+             if os.path.lexists(folder / n)]
+    moves += [(scratch / _NEW / n, folder / n, f"move {n} into place") for n in names]
+    done = 0
+    try:
+        for source, target, _ in moves:
+            os.replace(source, target)
+            done += 1
+        journal.unlink()
+    except BaseException as exc:
+        unrestored = _rollback(scratch, folder)
+        if not isinstance(exc, OSError):
+            raise
+        step = moves[done][2] if done < len(moves) else "finish the write"
+        raise ExportError(folder, "-", f"could not {step} ({exc.strerror}) after {done} of {len(moves)} "
+                          f"renames; {_restoration(unrestored, scratch)}",
+                          "check the disk and the folder, then write again") from None
+
+
+def _restoration(unrestored: list[str], scratch: Path) -> str:
+    if not unrestored:
+        return "the previous files are restored, nothing new was written"
+    return (f"{len(unrestored)} previous file(s) could not be restored ({', '.join(unrestored)}): they are kept "
+            f"in {scratch}, and the next write in this folder restores them")
+
+
+def _rollback(scratch: Path, folder: Path) -> list[str]:
+    """Undo an interrupted commit from its journal: every previous file back, every new one out.
+
+    The journal has a line per file of the set: ``+name`` when a previous file was there, ``-name``
+    when none was. Running it again after a partial undo finishes the undo.
+
+    Returns
+    -------
+    list of str
+        The names that could not be restored (then the journal is kept, for the next sweep).
+    """
+    journal = scratch / _JOURNAL
+    try:
+        text = journal.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return []
+    except (OSError, UnicodeDecodeError):
+        return [_JOURNAL]
+    lines = text.split("\n")[:-1]  # a line cut short by a kill has no newline: its file was never moved
+    unrestored = []
+    for line in lines:
+        had_previous, name = line[:1] == "+", line[1:]
+        if not name or "/" in name or os.sep in name or name in (".", ".."):
+            continue
+        previous, staged, final = scratch / _OLD / name, scratch / _NEW / name, folder / name
+        try:
+            if had_previous and os.path.lexists(previous):
+                os.replace(previous, final)
+            elif not had_previous and not os.path.lexists(staged):  # moved in where there was none
+                final.unlink(missing_ok=True)
+        except OSError:
+            unrestored.append(name)
+    if not unrestored:
+        journal.unlink(missing_ok=True)
+    return unrestored

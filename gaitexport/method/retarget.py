@@ -1,0 +1,491 @@
+"""Retargeting by multidimensional interpolation in the walk database (paper §3, §3.3).
+
+1. Morphological scaling: every walk's model, stored divided by its leg length, is multiplied by
+   the target's leg length (femur + tibia); its step, spacing and stance height scale alike.
+2. Per-axis selection, each axis in its own parameter: x from the walks nearest in step length, y
+   in foot spacing, z in stance height, all over the leg length. ``blend=1`` takes the nearest
+   walk (the paper); by default each axis blends its nearest walks by a Gaussian kernel in that
+   parameter (:func:`_choose`, bandwidths :data:`BANDWIDTHS` chosen by leave-one-subject-out), so
+   that a bent stance takes its z axis from bent walks whatever their step. Right-side walks are
+   mirrored (y -> -y) into the left side's template. The loop takes the x blend's phases; each
+   axis keeps its tangents per unit phase, so that the loop is C1 in phase at the characteristic
+   points.
+3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
+   the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
+   (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
+4. Space constraint: at every instant of the timed cycle (400 of them), one pelvis orientation
+   within its list and rotation limits must put both ankles within 0.999 (femur + tibia) of
+   their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
+   reach up to 3 % beyond a fixed hip; both legs share the pelvis); an unreachable hypothesis
+   is an error that names the largest feasible value for this skeleton.
+5. Timing, from the walks whose timing is measured only (nominal, time-normalised walks give
+   shape, never timing): the cycle's duration is the distance travelled per cycle over the speed,
+   the distance per cycle being the step times the stride-per-step ratio of the measured walks
+   nearest in step; the speed is the hypothesis's, or a cadence's or a Froude number's, else by
+   dynamic similarity, stance-matched (:func:`default_duration`). The average speed profile places
+   the ankle along the curve: the fraction of the path covered at time ``t`` is the ASP's integral
+   at ``t / duration``, turned into a phase through the curve's arc length.
+6. The other side: mirrored in y and half a cycle later; with support longer than half a
+   cycle, both feet are in support during the double-support phases, which are reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import HypothesisError
+from ..model.chain import Skeleton
+from ..model.poulaine import MIRROR_Y, HermiteLoop, hermite_basis
+from ..model.speed import AverageSpeedProfile
+from ..units import CM
+from .choice import BANDWIDTHS, DEFAULT_BLEND, ChosenWalks, check_blend, remembered_axis
+from .hypotheses import MIN_STEP_RATIO, Hypotheses
+from .timing import check_froude, double_support, timing_of
+
+if TYPE_CHECKING:  # annotations only
+    from ..database.walks import Database, WalkPool
+
+__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION"]
+
+REACH_FRACTION = 0.999
+"""The ankle must stay within this fraction of femur + tibia from the hip."""
+_ARC_SAMPLES = 1000
+"""Chords per segment of the arc-length table (4,000 per cycle)."""
+_ARC_U = np.linspace(0.0, 1.0, _ARC_SAMPLES + 1)
+_ARC_BASIS = hermite_basis(_ARC_U)
+"""The cubic Hermite basis (h00, h10, h01, h11) at the table's parameters within a segment."""
+
+
+@dataclass
+class Retargeted:
+    """A retargeted walk.
+
+    Attributes
+    ----------
+    loop_left, loop_right : HermiteLoop
+        The poulaines, metres, pelvis-centred frame (right = left mirrored, half a cycle later).
+    duration : float
+        Cycle duration, seconds.
+    speed : float
+        Walking speed, m/s.
+    hypotheses : Hypotheses
+        As applied (stance height and speed resolved).
+    chosen : ChosenWalks
+        Per axis (a mapping, each axis's record made on first use), the nearest walk (``walk``,
+        ``subject``, ``side``, ``stance_class``, ``distance_m``, ``value_m``), the ``blend`` (walk,
+        weight), the ``donors`` (walk, subject, stance class, weight; heaviest first, weights
+        summing to 1) and ``effective_donors`` (1 / sum of squared weights).
+    corrections : dict
+        ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
+    skeleton : Skeleton
+        The target it was made for.
+    double_support : list of (float, float)
+        Phase intervals (of the left cycle) with both feet in support.
+    timing : str
+        How the duration was set.
+    speed_profile : AverageSpeedProfile
+    placement : {"segments", "cycle"}
+        How the ASP places the ankle (:meth:`phases_at`).
+    blend : int
+        Walks blended per axis (1: the paper's nearest walk).
+    speed_donors : list of dict
+        The walks with measured timing the speed came from (``walk``, ``subject``,
+        ``stance_class``, ``weight``; the stride per step's when a speed or cadence was given).
+    """
+
+    loop_left: HermiteLoop
+    loop_right: HermiteLoop
+    duration: float
+    speed: float
+    hypotheses: Hypotheses
+    chosen: ChosenWalks
+    corrections: dict[str, float]
+    skeleton: Skeleton
+    double_support: list[tuple[float, float]]
+    timing: str
+    speed_profile: AverageSpeedProfile
+    placement: str = "segments"
+    blend: int = DEFAULT_BLEND
+    speed_donors: list[dict[str, Any]] = field(default_factory=list)
+    derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
+    """What is computed once per walk (the arc-length table, the feet's events...): empty in a copy
+    made by ``dataclasses.replace``, whose loop or timing may differ."""
+
+    @cached_property
+    def reach_margin(self) -> float:
+        """Smallest distance between an ankle and the edge of its reach (0.999 (femur + tibia) from
+        its hip, the pelvis placed at best within its limits) over the cycle, metres (computed on
+        first use: the validation, which compares curves, never needs it)."""
+        return _reach_margin(self)
+
+    def retimed(self, **changes: Any) -> Retargeted:
+        """A copy with another ``duration``, ``speed``, ``hypotheses`` or ``timing``: what depends only
+        on the loops and the fractions of the cycle (the arc-length table, the segment ends, the reach
+        margin, which samples the cycle at fixed fractions of it) is kept, not computed again."""
+        if not changes.keys() <= _RETIMED:
+            raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
+        copy = replace(self, **changes)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times") if key in self.derived)
+        if "reach_margin" in self.__dict__:  # the cached property's value
+            copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
+        return copy
+
+    def phases_at(self, time: np.ndarray) -> np.ndarray:
+        """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
+
+        ``placement == "cycle"`` (the paper): the fraction of the whole path covered at time ``t``
+        is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment
+        between characteristic points, which the ankle passes at the x walk's phases (so that it
+        is at point 2 when that walk was, and so on)."""
+        cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
+        return cycles + self._phases_within(within, self.speed_profile.distance(within))
+
+    def _phases_within(self, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
+        """(n,) phases of the left loop at (n,) fractions of the cycle in [0, 1), given the ASP's
+        fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
+        phase_grid, distance = self._arc
+        if self.placement == "segments":
+            inner, profile_start, profile_width, arc_start, arc_width = self._segment_ends
+            segment = np.searchsorted(inner, within, side="right")  # 0 to 3 (3 for NaN)
+            covered = arc_start[segment] + (covered - profile_start[segment]) / profile_width[segment] * arc_width[segment]
+        return np.interp(covered, distance, phase_grid)
+
+    @property
+    def _arc(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`_arc_table` of the left loop (computed once per walk, kept by :meth:`retimed`)."""
+        arc = self.derived.get("arc")
+        if arc is None:
+            arc = self.derived["arc"] = _arc_table(self.loop_left)
+        return arc
+
+    @property
+    def _segment_ends(self) -> tuple[np.ndarray, ...]:
+        """What ``placement == "segments"`` reads per segment, (4,) arrays (computed once per walk, kept
+        by :meth:`retimed`): the phases of points 2-4 (between the segments), and per segment the ASP's
+        fraction of the path covered at its start and its rise over it, and the arc's."""
+        ends = self.derived.get("segment_ends")
+        if ends is None:
+            bounds = self.loop_left.bounds
+            phase_grid, distance = self._arc
+            profile_ends, arc_ends = self.speed_profile.distance(bounds), np.interp(bounds, phase_grid, distance)
+            ends = self.derived["segment_ends"] = (bounds[1:4], profile_ends[:-1], np.diff(profile_ends),
+                                                   arc_ends[:-1], np.diff(arc_ends))
+        return ends
+
+    def ankles_at(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right ankle positions at the given times: two (n, 3) arrays, metres."""
+        time = np.asarray(time, float)
+        return self.ankles_of(self.phases_at(time), self.phases_at(time + 0.5 * self.duration))
+
+    def ankles_of(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right ankle positions, two (n, 3) arrays (metres), at (n,) phases of the left loop:
+        the left ankle's, and the right ankle's (the left's half a cycle later)."""
+        both = self.loop_left.evaluate(np.mod(np.concatenate([left, right]), 1.0))
+        return both[:len(left)], both[len(left):] * MIRROR_Y  # the right loop's positions, as exactly
+
+
+_RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
+"""The fields :meth:`Retargeted.retimed` may change."""
+
+
+def stance_height_of(skeleton: Skeleton) -> float:
+    """Pelvis-to-ankle height of the skeleton's rest stance (sagittal plane, mean of the sides), metres."""
+    femur = 0.5 * (skeleton.femur_left + skeleton.femur_right)
+    tibia = 0.5 * (skeleton.tibia_left + skeleton.tibia_right)
+    return femur * math.cos(skeleton.rest_hip) + tibia * math.cos(skeleton.rest_hip + skeleton.rest_knee)
+
+
+def _arc_table(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
+    """The fraction of the loop's length covered at each phase of a table: (4 x
+    :data:`_ARC_SAMPLES` + 1,) phases, evenly spaced within each segment (:func:`_arc_phases`), and
+    their fractions (chord lengths, summed), from one product of the segments' Coons forms with a
+    basis computed once."""
+    points = _ARC_BASIS @ loop.segment_controls()  # (segment, sample, xyz); a segment's last is the next's first
+    chord = np.diff(points, axis=1).reshape(-1, 3)
+    length = np.empty(len(chord) + 1)
+    length[0] = 0.0
+    # |chord| as np.linalg.norm(chord, axis=1) sums the squares (x, then y, then z), at a third of its cost
+    np.cumsum(np.sqrt(chord[:, 0] * chord[:, 0] + chord[:, 1] * chord[:, 1] + chord[:, 2] * chord[:, 2]),
+              out=length[1:])
+    return _arc_phases(loop.bounds.tobytes()), length / length[-1]
+
+
+@lru_cache(maxsize=4)
+def _arc_phases(bounds: bytes) -> np.ndarray:
+    """(4 x :data:`_ARC_SAMPLES` + 1,) phases of the arc-length table of a loop whose (5,) segment ends
+    are ``bounds`` (their float64 bytes), read-only: computed once for a sweep's hypotheses of one
+    step, whose loops take their phases from the same x walks."""
+    ends = np.frombuffer(bounds)
+    phase = np.concatenate([(ends[:-1, None] + np.diff(ends)[:, None] * _ARC_U[None, :-1]).ravel(), [1.0]])
+    phase.setflags(write=False)
+    return phase
+
+
+def _axis_blend(walks: WalkPool, axis: int, indices: np.ndarray, weights: np.ndarray,
+                leg: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis of the blended loop scaled to the leg: the weighted sum of its donors' left-side
+    templates, (4,) points (metres) and (4,) tangents (metres per cycle)."""
+    donor_points, donor_tangents, _ = walks.models(indices)
+    return leg * (weights @ donor_points[:, :, axis]), leg * (weights @ donor_tangents[:, :, axis])
+
+
+def _forward_axis(walks: WalkPool, indices: np.ndarray, weights: np.ndarray,
+                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """What the x axis's donors give the blended loop: x's (4,) points (metres) and (4,)
+    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended), and
+    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`)."""
+    points, tangents = _axis_blend(walks, 0, indices, weights, leg)
+    phases = weights @ walks.models(indices)[2]
+    low, high = HermiteLoop(np.c_[points, np.zeros((4, 2))], np.c_[tangents, np.zeros((4, 2))], phases).extent(0)
+    return points, tangents, phases, high - low
+
+
+def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+                    lateral: tuple[np.ndarray, np.ndarray], vertical: tuple[np.ndarray, np.ndarray],
+                    step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
+    """The blended loop, corrected (step 3): x (:func:`_forward_axis`) scaled so that its extent is the
+    step, y and z (:func:`_axis_blend`) shifted so that the spacing and the stance height at point 3
+    are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``."""
+    forward_points, forward_tangents, phases, extent = forward
+    if extent <= 0:
+        raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
+    scale = step / extent
+    spacing_shift = 0.5 * spacing - lateral[0][2]
+    stance_shift = -height - vertical[0][2]
+    points = np.empty((4, 3))
+    points[:, 0], points[:, 1], points[:, 2] = forward_points * scale, lateral[0] + spacing_shift, vertical[0] + stance_shift
+    tangents = np.empty((4, 3))
+    tangents[:, 0], tangents[:, 1], tangents[:, 2] = forward_tangents * scale, lateral[1], vertical[1]
+    corrections = {"step_scale": scale, "spacing_shift_m": spacing_shift, "stance_shift_m": stance_shift}
+    return HermiteLoop(points, tangents, phases), corrections
+
+
+def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
+    """Where the pelvis can put the left hip within its list and rotation limits: (steps^2, 3), m.
+    (Tilt turns about the line of the hips and does not move them.)"""
+    return _hip_grid(skeleton.hip_spacing, tuple(skeleton.limits[1].tolist()), tuple(skeleton.limits[2].tolist()),
+                     steps)
+
+
+@lru_cache(maxsize=8)
+def _hip_grid(spacing: float, list_limits: tuple[float, float], rotation_limits: tuple[float, float],
+              steps: int) -> np.ndarray:
+    """:func:`_hip_positions` of a skeleton's hip spacing and pelvis limits (radians), computed once
+    (read-only)."""
+    lists = np.linspace(*list_limits, steps)
+    rotations = np.linspace(*rotation_limits, steps)
+    lst, rot = np.meshgrid(lists, rotations, indexing="ij")
+    half = 0.5 * spacing
+    # R_list(about x) @ R_rotation(about z) applied to (0, half, 0).
+    y0, x0 = half * np.cos(rot), -half * np.sin(rot)
+    grid = np.stack([x0, y0 * np.cos(lst), y0 * np.sin(lst)], axis=-1).reshape(-1, 3)
+    grid.setflags(write=False)
+    return grid
+
+
+REACH_SAMPLES = 400
+"""Instants of the cycle, evenly spaced, at which the reach margin is found."""
+
+
+@lru_cache(maxsize=8)
+def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int) -> np.ndarray:
+    """(samples,) an ASP's fractions of the path covered at the fractions ``k / samples`` of the
+    cycle: the same for every walk of a database (computed once)."""
+    profile = AverageSpeedProfile(basis, np.array(coefficients), np.empty(0))
+    distance = profile.distance(np.arange(samples) / samples)
+    distance.flags.writeable = False  # shared by every later call (lru_cache)
+    return distance
+
+
+def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
+    """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
+    (within its list and rotation limits) for both ankles at once; for that orientation, the
+    smaller of the two legs' margins (0.999 (femur + tibia) minus the hip-ankle distance). The
+    instants are ``samples`` (even) fractions of the cycle: the right ankle's, half a cycle later,
+    are the left's turned by half of them."""
+    skeleton = walk.skeleton
+    profile = walk.speed_profile
+    fractions = np.arange(samples) / samples
+    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
+        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
+    left = walk.loop_left.evaluate(phases)
+    right = np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
+    hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
+    return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
+
+
+def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.ndarray, hips: np.ndarray) -> float:
+    """``min_i max_j min(reach_left - |left_i - hip_j|, reach_right - |right_i + hip_j|)``, metres: the
+    reach margin of (n, 3) left and right ankles (reaches in metres) over (m, 3) left hip positions.
+
+    The square roots of the instants that cannot hold the minimum are not taken: ``reach - sqrt(d^2)``
+    falls as ``d^2`` rises (rounding keeps the order), so that an instant's margin lies between the
+    shorter and the longer reach less the root of ``min_j max(d_left^2, d_right^2)``; only the
+    instants whose lower bound is under every instant's upper bound (those within the legs'
+    difference of the minimum) are computed whole. The same bits as all of them."""
+    squared_left, squared_right = _squared_distances(hips, left), _squared_distances(-hips, right)  # (m, n)
+    nearest = _root(np.min(np.maximum(squared_left, squared_right), axis=0))
+    lowest = min(reach_left, reach_right) - nearest
+    rows = np.flatnonzero(lowest <= (max(reach_left, reach_right) - nearest).min())  # none only when one is NaN
+    if not len(rows):
+        return math.nan
+    margins = np.minimum(reach_left - _root(squared_left[:, rows]), reach_right - _root(squared_right[:, rows]))
+    return float(np.min(np.max(margins, axis=0)))
+
+
+def _root(squared: np.ndarray) -> np.ndarray:
+    """Square roots of squared distances, a rounding error below 0 taken as 0."""
+    return np.sqrt(np.maximum(squared, 0.0))
+
+
+def _squared_distances(centres: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(m, n) squared distances, metres squared, between (m, 3) centres and (n, 3) points, by one
+    matrix product: ``|p - c|^2 = [p, |p|^2, 1] . [-2 c, 1, |c|^2]`` (numpy broadcasting over every
+    pair costs ten times as much; the rounding, ~1e-16 m at leg lengths, is far under the margins that
+    matter, and may put a distance a rounding error below 0: see :func:`_root`). Centres by points:
+    the reductions over the centres then run along the rows, at half the cost of along the columns."""
+    right = np.empty((len(centres), 5))
+    right[:, :3], right[:, 3], right[:, 4] = -2.0 * centres, 1.0, np.einsum("ij,ij->i", centres, centres)
+    left = np.empty((5, len(points)))
+    left[:3], left[3], left[4] = points.T, np.einsum("ij,ij->i", points, points), 1.0
+    return right @ left
+
+
+REACH_SEARCH_RESOLUTION = 1e-4
+"""Width, metres, to which the largest feasible value is bracketed: a tenth of the millimetre the
+messages floor it to."""
+_REACH_SEARCH_CAP = 60
+
+
+def _largest_feasible(make, low: float, high: float) -> float | None:
+    """Largest value in [low, high] for which ``make(value)`` (a reach margin, metres, falling as
+    the value grows) is non-negative, to :data:`REACH_SEARCH_RESOLUTION` from below; None when
+    not even ``low`` is.
+
+    The margin is nearly linear in the step and the stance height, so that false position
+    (Illinois: the end that stays has its margin halved) brackets the root in a handful of
+    margins where bisection needs 14: an infeasible hypothesis costs a few feasible ones, not 50."""
+    low_margin = make(low)
+    if low_margin < 0:
+        return None
+    high_margin = make(high)
+    if high_margin >= 0:
+        return high
+    kept = 0  # which end stayed last: -1 low, +1 high
+    for _ in range(_REACH_SEARCH_CAP):
+        if high - low <= REACH_SEARCH_RESOLUTION:
+            break
+        guess = high - high_margin * (high - low) / (high_margin - low_margin)
+        guess = min(max(guess, low + 0.25 * REACH_SEARCH_RESOLUTION), high - 0.25 * REACH_SEARCH_RESOLUTION)
+        margin = make(guess)
+        if margin >= 0:
+            low, low_margin = guess, margin
+            high_margin = 0.5 * high_margin if kept == 1 else high_margin
+            kept = 1
+        else:
+            high, high_margin = guess, margin
+            low_margin = 0.5 * low_margin if kept == -1 else low_margin
+            kept = -1
+    return low
+
+
+def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
+             walks: WalkPool | None = None, speed_profile: AverageSpeedProfile | None = None,
+             placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND,
+             bandwidths: dict[str, float] | None = None) -> Retargeted:
+    """A new walk for ``skeleton`` under ``hypotheses``.
+
+    Parameters
+    ----------
+    database : Database
+    skeleton : Skeleton
+    hypotheses : Hypotheses
+    walks, speed_profile : optional
+        A pool of some of the database's walks and its ASP (leave-one-subject-out validation).
+    placement : {"segments", "cycle"}
+        How the ASP places the ankle along the curve (see :meth:`Retargeted.phases_at`).
+    check_reach : bool
+        Apply the space constraint (the validation, which compares curves, does not).
+    blend : int
+        Walks blended per axis: 1 is the paper's nearest walk; k > 1 a kernel blend of the k nearest
+        in the axis's parameter (default :data:`DEFAULT_BLEND`).
+    bandwidths : dict of axis to float, optional
+        Kernel bandwidths (leg lengths) replacing :data:`BANDWIDTHS` for some axes (their choice by
+        leave-one-subject-out: :func:`gaitexport.studies.validate.bandwidth_search`).
+
+    Raises
+    ------
+    HypothesisError
+        Hypotheses that are not positive, or that put the ankle beyond the leg's reach (the
+        message names the largest feasible value).
+    """
+    hypotheses.check()
+    check_blend(blend)
+    if hypotheses.step < MIN_STEP_RATIO * skeleton.leg_length:
+        raise HypothesisError("-", "step", f"{hypotheses.step / CM:.2f} cm is shorter than {MIN_STEP_RATIO:.0%} of "
+                              f"the leg ({MIN_STEP_RATIO * skeleton.leg_length / CM:.1f} cm), the shortest step of a walk",
+                              "give a longer step")
+    walks = walks if walks is not None else database.pool
+    profile = speed_profile if speed_profile is not None else database.speed_profile
+    if hypotheses.stance_height is None:
+        hypotheses = replace(hypotheses, stance_height=stance_height_of(skeleton))
+
+    def build(step: float, height: float) -> Retargeted:
+        resolved = hypotheses if (step, height) == (hypotheses.step, hypotheses.stance_height) else replace(
+            hypotheses, step=step, stance_height=height)
+        return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
+
+    result = build(hypotheses.step, hypotheses.stance_height)
+    check_froude(result.speed, skeleton.leg_length)
+    if check_reach and result.reach_margin < 0:
+        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
+    return result
+
+
+def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
+           placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
+    """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
+    leg = skeleton.leg_length
+    x_choice, forward = remembered_axis(walks, "x", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _forward_axis(walks, indices, weights, leg))
+    y_choice, lateral = remembered_axis(walks, "y", hypotheses, leg, blend, bandwidths,
+                                         lambda indices, weights: _axis_blend(walks, 1, indices, weights, leg))
+    z_choice, vertical = remembered_axis(walks, "z", hypotheses, leg, blend, bandwidths,
+                                          lambda indices, weights: _axis_blend(walks, 2, indices, weights, leg))
+    chosen_index = {"x": x_choice, "y": y_choice, "z": z_choice}
+    chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
+    x_walk = walks[x_choice[0][0]]
+    loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
+                                        hypotheses.stance_height)
+    duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
+    right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
+    return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
+                      double_support(x_walk), timing.how, profile, placement, blend, speed_donors=timing.donors)
+
+
+def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
+    leg = skeleton.leg_length
+    step = _largest_feasible(lambda s: margin(s, hypotheses.stance_height), 0.01 * leg, hypotheses.step)
+    if step is not None:
+        raise HypothesisError(
+            "-", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
+            f"({REACH_FRACTION} x (femur + tibia) from the hip)",
+            f"the largest feasible step with this stance and spacing is {math.floor(step / CM * 10) / 10:.1f} cm")
+    height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
+    advice = (f"the highest feasible stance is {math.floor(height / CM * 10) / 10:.1f} cm" if height is not None
+              else "lower the stance or narrow the spacing")
+    raise HypothesisError("-", "stance_height", f"{hypotheses.stance_height / CM:.1f} cm leaves the ankle "
+                          "beyond the leg's reach at every step length", advice)
+
+
+def default_step_spacing(database: Database, skeleton: Skeleton) -> tuple[float, float]:
+    """Step and spacing for a skeleton when the user gives none: the mean step and spacing per unit
+    of leg length over the database's walks, times the skeleton's leg (metres). (The mean, not the
+    median: a median is one walk's own value, which the blend reproduces alone.)"""
+    ratio = database.pool.ratio
+    return float(np.mean(ratio["step"])) * skeleton.leg_length, float(np.mean(ratio["spacing"])) * skeleton.leg_length

@@ -1,0 +1,170 @@
+"""The cycle's timing (paper §3.2, step 5 of the retargeting): its duration and speed from the
+database's walks with measured timing, and the phases in which both feet are in support.
+
+The duration is the distance travelled per cycle over the speed, the distance per cycle being the
+step times the stride-per-step ratio of the measured walks nearest in step; the speed is the
+hypothesis's, or a cadence's or a Froude number's, else by dynamic similarity, stance-matched
+(:func:`default_duration`). Nominal, time-normalised walks give shape, never timing. Where the feet
+are planted, the stride is then set again from them (:func:`gaitexport.method.stance.planted_timing`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import HypothesisError
+from ..units import CM, GRAVITY
+from .choice import DEFAULT_BLEND, axis_choice, donors_of
+from .hypotheses import MAX_FROUDE, RUNNING_FROUDE, froude_number
+
+if TYPE_CHECKING:
+    from ..database.walks import Walk, WalkPool
+    from .hypotheses import Hypotheses
+
+__all__ = ["Timing", "timing_of", "default_duration", "double_support", "check_froude"]
+
+
+@dataclass(frozen=True)
+class Timing:
+    """How a retargeted walk's duration and speed were set.
+
+    Attributes
+    ----------
+    how : str
+        In words, naming the walks the speed came from.
+    donors : list of dict
+        The walks with measured timing that gave the speed (``walk``, ``subject``, ``stance_class``,
+        ``weight``), or that gave the stride per step when the speed or cadence was given.
+    froude : float
+        The speed's Froude number ``v^2 / (g leg)``.
+    """
+
+    how: str
+    donors: list[dict[str, Any]]
+    froude: float
+
+
+def _stride_per_step(walks: WalkPool, step: float, leg: float, blend: int) -> tuple[float, list[dict[str, Any]]]:
+    """Distance travelled per cycle over the step, from the measured walks nearest in step (the x axis's
+    kernel), and those walks (the pool keeps the last one, list and all: a validation asks twice per
+    walk; copy the list before handing it on)."""
+    def make() -> tuple[float, list[dict[str, Any]]]:
+        timed = walks.timed
+        indices, weights = axis_choice(timed, "x", step, leg, blend)
+        ratio = float(weights @ (timed.speed[indices] * timed.duration[indices] / timed.step[indices]))
+        return ratio, donors_of(timed, indices, weights)["donors"]
+
+    return walks.remembered("stride", (step, leg, blend), make)
+
+
+def default_duration(walks: WalkPool, leg: float, stance_height: float, blend: int = DEFAULT_BLEND) -> Timing:
+    """The cycle duration of a target given no speed, cadence nor Froude number: dynamic similarity.
+
+    Dynamically similar walks (equal Froude numbers) have equal dimensionless cycle durations
+    ``T sqrt(g / leg)``; that of the target is the kernel-weighted mean over the walks with measured
+    timing, stance-matched (the z axis's weights: stance height over leg length, bandwidth
+    :data:`BANDWIDTHS` ``["z"]``). The speed follows from the step: distance per cycle over this
+    duration, so that a shorter step than the donors' walks slower rather than faster in cadence.
+
+    Parameters
+    ----------
+    walks : WalkPool
+    leg, stance_height : float
+        The target's femur + tibia and stance height, metres.
+    blend : int
+        Walks blended (1: the nearest in stance only).
+
+    Returns
+    -------
+    Timing
+        ``froude`` holds the dimensionless duration here; :func:`timing_of` replaces it by the
+        Froude number of the resulting speed. (The timed pool keeps the last one: a sweep asks the
+        same of every hypothesis.)
+    """
+    similar = _kept_duration(walks, leg, stance_height, blend)
+    return replace(similar, donors=[dict(donor) for donor in similar.donors])
+
+
+def _kept_duration(walks: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` as the pool of the walks with measured timing keeps it (its donors
+    the kept list: copy it before handing it on)."""
+    timed = walks.timed
+    if not len(timed):
+        raise HypothesisError("database", "timing", "no walk with measured timing",
+                              "give --speed, or a database with overground or treadmill walks")
+    return timed.remembered("duration", (leg, stance_height, blend),
+                            lambda: _similar_duration(timed, leg, stance_height, blend))
+
+
+def _similar_duration(timed: WalkPool, leg: float, stance_height: float, blend: int) -> Timing:
+    """:func:`default_duration` from the pool of the walks with measured timing (not empty)."""
+    indices, weights = axis_choice(timed, "z", stance_height, leg, blend)
+    tau = float(weights @ (timed.duration[indices] * np.sqrt(GRAVITY / timed.leg_length[indices])))
+    donors = donors_of(timed, indices, weights)
+    named = ", ".join(f"{d['walk']} {d['weight']:.2f}" for d in donors["donors"][:5])
+    more = len(donors["donors"]) - 5
+    how = (f"dynamic similarity, stance-matched: cycle duration {tau:.3f} sqrt(leg / g), the weighted mean of "
+           f"{len(donors['donors'])} walks with measured timing ({named}{f' and {more} more' if more > 0 else ''}; "
+           f"{donors['effective_donors']:.1f} effective)")
+    return Timing(how, donors["donors"], tau)
+
+
+def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = DEFAULT_BLEND) -> tuple[float, float, Timing]:
+    """Step 5 alone, as :func:`retarget` does it: the duration (s), speed (m/s) and how, for
+    hypotheses whose stance height is given, on a leg (metres), from a pool's walks with measured
+    timing; speed = distance travelled per cycle / duration (the validation's default speed of a
+    walk, without the loop it does not need)."""
+    stride_per_step, kept_donors = _stride_per_step(walks, hypotheses.step, leg, blend)
+    stride = stride_per_step * hypotheses.step
+    if hypotheses.cadence is None and hypotheses.speed is None and hypotheses.froude is None:
+        similar = _kept_duration(walks, leg, hypotheses.stance_height, blend)
+        duration = similar.froude * math.sqrt(leg / GRAVITY)
+        speed = stride / duration
+        return duration, speed, Timing(similar.how, [dict(donor) for donor in similar.donors], froude_number(speed, leg))
+    stride_donors = [dict(donor) for donor in kept_donors]
+    if hypotheses.cadence is not None and hypotheses.speed is None:
+        duration = 120.0 / hypotheses.cadence
+        timing = Timing("cadence hypothesis; stride from the measured walks nearest in step", stride_donors,
+                        froude_number(stride / duration, leg))
+        return duration, stride / duration, timing
+    if hypotheses.speed is not None:
+        speed, timing = hypotheses.speed, Timing("speed hypothesis", stride_donors, froude_number(hypotheses.speed, leg))
+    else:
+        speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
+        timing = Timing("Froude number hypothesis", stride_donors, hypotheses.froude)
+    return stride / speed, speed, timing
+
+
+_SUPPORT_SAMPLES = 1000
+"""Phases per cycle at which the double-support intervals are found (a resolution of 0.1 %)."""
+
+
+def double_support(walk: Walk) -> list[tuple[float, float]]:
+    """Phase intervals with both feet in support, for the x walk's foot strike and foot off."""
+    return list(_support_intervals(walk.record["parameters"]["foot_strike_phase"],
+                                   walk.record["parameters"]["foot_off_phase"]))
+
+
+@lru_cache(maxsize=4096)
+def _support_intervals(strike: float, off: float) -> tuple[tuple[float, float], ...]:
+    def support(shift: float) -> np.ndarray:
+        phase = np.mod(np.linspace(0.0, 1.0, _SUPPORT_SAMPLES, endpoint=False) - shift, 1.0)
+        return (phase >= strike) & (phase < off) if strike < off else (phase >= strike) | (phase < off)
+
+    both = support(0.0) & support(0.5)
+    edges = np.flatnonzero(np.diff(np.r_[0, both.astype(int), 0]))
+    return tuple((a / _SUPPORT_SAMPLES, b / _SUPPORT_SAMPLES) for a, b in zip(edges[::2], edges[1::2]))
+
+
+def check_froude(speed: float, leg: float) -> None:
+    """Raise HypothesisError for a speed no walk can reach on this leg (Froude number beyond 1)."""
+    froude = froude_number(speed, leg)
+    if not froude <= MAX_FROUDE:
+        raise HypothesisError("-", "speed", f"{speed:.2f} m/s on a {leg / CM:.1f} cm leg is a Froude number of "
+                              f"{froude:.2f}, beyond walking (at most {MAX_FROUDE:g}; humans run above {RUNNING_FROUDE:g})",
+                              f"give a speed of at most {math.sqrt(MAX_FROUDE * GRAVITY * leg):.2f} m/s")
