@@ -23,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gaitexport.database.build import load_database  # noqa: E402
+from gaitexport.database.document import load_database
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.pipeline import generate  # noqa: E402
 from gaitexport.targets.bones import measure_files  # noqa: E402

@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 
 import sweep_memory  # noqa: E402  (benchmarks/, beside this file)
 
-from gaitexport.database.build import write_database  # noqa: E402
+from gaitexport.database.document import write_database
 from gaitexport.resources import DEFAULT_DATABASE  # noqa: E402
 
 COPIES = 100

@@ -29,7 +29,8 @@ from .method.record import build_record, record_hypotheses
 from .method.retarget import retarget
 from .method.root import in_place, root_trajectory
 from .method.stance import planted_targets, planted_timing
-from .targets.descriptor import Target, descriptor_from_target, target_from_document
+from .targets.descriptor import descriptor_from_target, target_from_document
+from .targets.target import Target
 from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
 
 if TYPE_CHECKING:

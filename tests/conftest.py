@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
 @pytest.fixture(scope="module")
 def database():
     """The embedded default database, loaded once per test module (its pool's memos are the module's)."""
-    from gaitexport.database.build import load_database
+    from gaitexport.database.document import load_database
 
     return load_database(None)
 

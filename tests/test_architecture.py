@@ -16,8 +16,8 @@ PACKAGE = Path(gaitexport.__file__).parent
 
 FLOORS = [
     {"gaitexport", "errors", "units", "resources"},
-    {"io", "executors"},
     {"model"},
+    {"io", "executors"},
     {"capture", "targets"},
     {"database"},
     {"method"},

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from gaitexport.capture.mot import read_mot
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
 from gaitexport.export.rig import JOINTS

@@ -39,7 +39,7 @@ UNREAL = {"spine": "pelvis", "thigh.L": "thigh_l", "shin.L": "calf_l", "foot.L":
 
 @lru_cache(maxsize=None)
 def _walk(path: str):
-    from gaitexport.database.build import load_database
+    from gaitexport.database.document import load_database
     from gaitexport.method.hypotheses import Hypotheses
     from gaitexport.pipeline import generate, record_of
 

@@ -29,7 +29,7 @@ THEIR_PACKET = {"@context": {"dc": "http://purl.org/dc/elements/1.1/"}, "@id": "
 
 @lru_cache(maxsize=None)
 def _walk(path: str):
-    from gaitexport.database.build import load_database
+    from gaitexport.database.document import load_database
     from gaitexport.method.hypotheses import Hypotheses
     from gaitexport.pipeline import generate, record_of
     from gaitexport.targets.character import rig_target

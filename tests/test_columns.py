@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.database.build import load_database, whole_document, write_database
 from gaitexport.database.columns import GENERATOR, HEADER, columns_bytes
+from gaitexport.database.document import load_database, whole_document, write_database
 from gaitexport.errors import DatabaseError
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget

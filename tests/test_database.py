@@ -11,14 +11,9 @@ import numpy as np
 import pytest
 
 from gaitexport.cli.main import main
-from gaitexport.database.build import (
-    build_database,
-    database_bytes,
-    database_id,
-    load_database,
-    stance_class,
-    write_database,
-)
+from gaitexport.database.build import build_database, stance_class
+from gaitexport.database.canonical import database_id
+from gaitexport.database.document import database_bytes, load_database, write_database
 from gaitexport.errors import DatabaseError, InputError
 
 import walker

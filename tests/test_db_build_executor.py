@@ -16,7 +16,8 @@ import pytest
 
 import gaitexport.database.build as database
 from gaitexport.cli.main import main
-from gaitexport.database.build import IN_PROCESS_BELOW, build_database, capture_files, database_bytes
+from gaitexport.database.build import IN_PROCESS_BELOW, build_database, capture_files
+from gaitexport.database.document import database_bytes
 from gaitexport.executors import DaskExecutor, ProcessExecutor
 from gaitexport.resources import DATA_DIR
 

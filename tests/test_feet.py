@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import default_step_spacing
 from gaitexport.method.stance import in_stance
@@ -196,7 +196,7 @@ def test_the_feet_follow_the_donors_pitch(database):
 
 def test_without_foot_data_the_ground_still_decides(database, tmp_path):
     """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
-    from gaitexport.database.build import load_database, whole_document, write_database
+    from gaitexport.database.document import load_database, whole_document, write_database
 
     document = whole_document(database)
     for record in document["walks"]:

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitexport.database.build import build_database, database_bytes
+from gaitexport.database.build import build_database
+from gaitexport.database.document import database_bytes
 from gaitexport.io.writing import atomic_write_bytes
 
 import walker

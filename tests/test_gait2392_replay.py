@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gaitexport.capture.mot import read_mot
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.export import write_assets
 from gaitexport.export.osim import GAIT2392_PELVIS_ORIGIN
 from gaitexport.export.rig import JOINTS, joint_local_transforms, world_positions

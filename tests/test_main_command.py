@@ -104,7 +104,8 @@ def test_reproduce_with_another_database_is_refused(lucy, tmp_path):
     other = tmp_path / "other.json"
     document = json.loads((Path(__file__).resolve().parents[1] / "gaitexport/data/default_database.json").read_text())
     document["walks"] = document["walks"][:10]
-    from gaitexport.database.build import database_id, write_database
+    from gaitexport.database.canonical import database_id
+    from gaitexport.database.document import write_database
 
     document["id"] = database_id(document)
     write_database(document, other)

@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 import pytest
 
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.plots import CYCLE_SAMPLES, sample_cycle

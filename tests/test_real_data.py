@@ -16,7 +16,8 @@ from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.cli.main import main
-from gaitexport.database.build import build_database, load_database
+from gaitexport.database.build import build_database
+from gaitexport.database.document import load_database
 from gaitexport.resources import DATA_DIR, DEFAULT_DATABASE
 
 from paths import DATA

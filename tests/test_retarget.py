@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gaitexport.cli.main import main
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.errors import GaitExportError, HypothesisError
 from gaitexport.method.choice import DEFAULT_BLEND
 from gaitexport.method.hypotheses import Hypotheses

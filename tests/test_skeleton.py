@@ -87,7 +87,7 @@ def _rodrigues(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
 def test_coordinate_axis_rotations_have_rodrigues_bits():
     """About the six signed coordinate axes the matrices are filled directly: bit for bit (signed
     zeros included) what Rodrigues' formula gives, and NaN wherever it gives NaN."""
-    from gaitexport.model.chain import axis_rotation
+    from gaitexport.model.rotations import axis_rotation
 
     rng = np.random.default_rng(7)
     angles = np.r_[rng.uniform(-4.0, 4.0, 200), 0.0, -0.0, np.pi, -np.pi, 1e-300]

@@ -12,7 +12,8 @@ import pytest
 from test_target import FIXTURES
 
 from gaitexport.cli.main import main
-from gaitexport.database.build import load_database, stance_class
+from gaitexport.database.build import stance_class
+from gaitexport.database.document import load_database
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget
 from gaitexport.model.poulaine import loop_swing_lift

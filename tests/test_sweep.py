@@ -12,7 +12,7 @@ import pytest
 
 import gaitexport.studies.sweep as sweep
 from gaitexport.cli.main import main
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.executors import ProcessExecutor
 from gaitexport.method.hypotheses import froude_number
 from gaitexport.pipeline import RunSettings, generate_many

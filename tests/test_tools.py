@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from gaitexport.capture.mot import read_mot
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.osim import EVENT_COLUMNS

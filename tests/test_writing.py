@@ -17,7 +17,7 @@ import pytest
 
 import gaitexport.io.writing as files
 from gaitexport.cli.main import main
-from gaitexport.database.build import load_database
+from gaitexport.database.document import load_database
 from gaitexport.errors import ExportError, InputError
 from gaitexport.export import FORMATS, output_prefix, write_assets
 from gaitexport.io.writing import SCRATCH_NAME, sweep_stale_scratch

@@ -19,7 +19,8 @@ import c3d
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gaitexport.model.chain import DOF_AXES, DOF_NAMES, Skeleton, axis_rotation, forward_kinematics
+from gaitexport.model.chain import DOF_AXES, DOF_NAMES, Skeleton, forward_kinematics
+from gaitexport.model.rotations import axis_rotation
 
 RATE = 100.0
 CYCLE_S = 1.1

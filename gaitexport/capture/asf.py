@@ -31,8 +31,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import CaptureError
+from ..model.rotations import composed_rotations
 from .labels import LabelMap, resolve
-from .trial import Trial, axis_rotations, skeleton_joints
+from .trial import Trial, skeleton_joints
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -90,14 +91,6 @@ class AsfSkeleton:
     def index(self, name: str) -> int:
         """Index of a bone by name (the root is ``root``)."""
         return next(k for k, bone in enumerate(self.bones) if bone.name == name)
-
-
-def _composed(order: str, angles: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotation of ``angles`` (n, len(order)) radians applied in ``order`` (first one first)."""
-    out = np.tile(np.eye(3), (len(angles), 1, 1))
-    for column, axis in enumerate(order):
-        out = axis_rotations(axis, angles[:, column]) @ out
-    return out
 
 
 def _read_lines(path: Path, what: str) -> list[str]:
@@ -229,7 +222,7 @@ def _bone(path: Path, name: str, fields: dict, parent: int, length_unit: float, 
     if any(d not in ("rx", "ry", "rz") for d in dof) or len(set(dof)) != len(dof):
         raise CaptureError(path, f"line {fields['line']}", f"bone {name} has dof {' '.join(dof)}",
                            "give rotations rx, ry, rz, each at most once")
-    return AsfBone(name, parent, direction / (norm or 1.0), length, _composed(order, radians[None])[0], dof)
+    return AsfBone(name, parent, direction / (norm or 1.0), length, composed_rotations(order, radians[None])[0], dof)
 
 
 def read_asf(path: str | Path) -> AsfSkeleton:
@@ -253,7 +246,7 @@ def read_asf(path: str | Path) -> AsfSkeleton:
         raise CaptureError(path, ":root/:bonedata", "no bones, or a root order other than TX TY TZ RX RY RZ",
                            "give an Acclaim .asf skeleton")
     scale = np.radians(parsed.root_orientation) if parsed.degrees else np.array(parsed.root_orientation)
-    root = AsfBone("root", -1, np.zeros(3), 0.0, _composed(parsed.root_axis, scale[None])[0], parsed.root_order)
+    root = AsfBone("root", -1, np.zeros(3), 0.0, composed_rotations(parsed.root_axis, scale[None])[0], parsed.root_order)
     bones = [root]
     queue = ["root"]
     while queue:
@@ -374,7 +367,7 @@ def asf_positions(skeleton: AsfSkeleton, values: np.ndarray, chain: list[int]) -
         rotation_dof = [d for d in bone.dof if d.startswith("r")]
         angles = own[:, [bone.dof.index(d) for d in rotation_dof]]
         angles = np.radians(angles) if skeleton.degrees else angles
-        motion = _composed("".join(d[1].upper() for d in rotation_dof), angles)
+        motion = composed_rotations("".join(d[1].upper() for d in rotation_dof), angles)
         local = bone.axis @ motion @ bone.axis.T
         if bone.parent < 0:
             translation = np.zeros((n_frames, 3))

@@ -23,8 +23,9 @@ import numpy as np
 from ..errors import CaptureError
 from ..io.files import read_regular_text
 from ..io.numbers import parse_numbers
+from ..model.rotations import named_axis_rotations
 from .labels import LabelMap, resolve
-from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, axis_rotations, skeleton_joints
+from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, skeleton_joints
 
 if TYPE_CHECKING:
     from . import ReadOptions
@@ -222,7 +223,7 @@ def bvh_positions(joints: list[BvhJoint], motion: np.ndarray) -> np.ndarray:
             if channel.endswith("position"):
                 local_t = local_t + values[:, None] * _AXES[channel[0].upper()]
             else:
-                local_r = local_r @ axis_rotations(channel[0].upper(), np.radians(values))
+                local_r = local_r @ named_axis_rotations(channel[0].upper(), np.radians(values))
         if joint.parent < 0:
             positions[:, k], rotations[:, k] = local_t, local_r
         else:

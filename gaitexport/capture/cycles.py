@@ -38,6 +38,7 @@ from scipy.signal import find_peaks
 
 from ..model.chain import DEFAULT_LIMITS_DEG, sagittal_angles
 from ..model.poulaine import characteristic_points
+from ..model.rotations import unit_vector
 from ..units import MM
 from .trial import Trial
 
@@ -188,13 +189,9 @@ MIN_TRAVEL_M = 0.01
 """The least pelvis travel over an overground cycle that gives a walking direction, metres."""
 
 
-def _unit(vector: np.ndarray) -> np.ndarray:
-    return vector / np.linalg.norm(vector, axis=-1, keepdims=True)
-
-
 def _up_axis(trial: Trial) -> np.ndarray:
     if trial.up is not None:
-        return _unit(np.asarray(trial.up, dtype=float))
+        return unit_vector(np.asarray(trial.up, dtype=float))
     ankles = 0.5 * (trial.joints["ankle_left"] + trial.joints["ankle_right"])
     mean = np.nanmean(trial.joints["pelvis"] - ankles, axis=0)
     axis = int(np.argmax(np.abs(mean)))
@@ -215,9 +212,9 @@ def _forward_axis(trial: Trial, joints: dict[str, np.ndarray], up: np.ndarray) -
     duration = (seen[-1] - seen[0]) / trial.rate if len(seen) > 1 else 0.0
     treadmill = bool(duration == 0.0 or np.linalg.norm(travel) / duration < TREADMILL_SPEED)
     if trial.forward is not None:
-        return _unit(np.asarray(trial.forward, dtype=float)), treadmill
+        return unit_vector(np.asarray(trial.forward, dtype=float)), treadmill
     if not treadmill:
-        return _unit(travel), False
+        return unit_vector(travel), False
     return _treadmill_axis(joints, up, {side: slice(None) for side in ("left", "right")}), True
 
 
@@ -235,10 +232,10 @@ def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[s
         relative = _horizontal(joints[f"ankle_{side}"][spans[side]] - joints["pelvis"][spans[side]], up)
         relative = relative[np.isfinite(relative).all(axis=1)]
         _, _, principal = np.linalg.svd(relative - relative.mean(axis=0), full_matrices=False)
-        axis = _unit(_horizontal(principal[0], up))
+        axis = unit_vector(_horizontal(principal[0], up))
         axes.append(axis if not axes or axis @ axes[0] > 0 else -axis)
         velocities.append(np.diff(relative @ axes[0]))
-    axis = _unit(axes[0] + axes[1])
+    axis = unit_vector(axes[0] + axes[1])
     return axis if np.median(np.concatenate(velocities)) < 0 else -axis
 
 
@@ -692,7 +689,7 @@ def _make_cycle(
         if not np.linalg.norm(travel) > MIN_TRAVEL_M:
             return None, (f"no walking direction: the pelvis travels {np.linalg.norm(travel) / MM:.1f} mm over the "
                           f"cycle (at least {MIN_TRAVEL_M / MM:.0f} mm overground)")
-        forward = _unit(travel)
+        forward = unit_vector(travel)
     left = np.cross(up, forward)
     to_frame = np.stack([forward, left, up])
     span = slice(a, b + 1)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Event", "MarkerTrial", "Trial", "axis_rotations", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
+__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
 
 MIN_RATE = 1.0
 """Slowest sampling of a capture accepted, samples per second."""
@@ -144,13 +144,3 @@ class MarkerTrial:
     anthropometrics: dict[str, float] = field(default_factory=dict)
 
 
-def axis_rotations(axis: str, angles: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotations about one of a skeleton file's axes (``X``, ``Y``, ``Z``) by ``angles``
-    ((n,) radians), for the column vectors of BVH and Acclaim files."""
-    c, s = np.cos(angles), np.sin(angles)
-    out = np.zeros((len(angles), 3, 3))
-    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
-    k = 3 - i - j
-    out[:, k, k] = 1.0
-    out[:, i, i], out[:, i, j], out[:, j, i], out[:, j, j] = c, -s, s, c
-    return out

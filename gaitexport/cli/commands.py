@@ -63,7 +63,8 @@ def _executor(args: argparse.Namespace):
 
 def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from ..capture.labels import load_label_map
-    from ..database.build import build_database, check_output_form, write_database
+    from ..database.build import build_database
+    from ..database.document import check_output_form, write_database
 
     check_output_form(args.output)  # before the work, not after it
     label_map = load_label_map(args.labels) if args.labels else None
@@ -113,7 +114,7 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def db_convert(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..database.build import check_output_form, load_database, whole_document, write_database
+    from ..database.document import check_output_form, load_database, whole_document, write_database
 
     check_output_form(args.output)
     database = load_database(args.database)
@@ -161,7 +162,8 @@ def _walk_row(walk: dict) -> dict:
 
 
 def db_info(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..database.build import STANCE_CLASSES, load_database
+    from ..database.build import STANCE_CLASSES
+    from ..database.document import load_database
 
     database = load_database(args.database)
     document = database.document
@@ -211,7 +213,7 @@ def _asp_line(document: dict) -> str:
 
 
 def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..database.build import load_database
+    from ..database.document import load_database
     from ..method.choice import BANDWIDTHS
     from ..studies.validate import PAPER, validate
 
@@ -368,7 +370,7 @@ def _print_report(report: dict, out: TextIO) -> None:
 
 def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """The main job: measure or read the target, run the pipeline, write the assets, report."""
-    from ..database.build import load_database
+    from ..database.document import load_database
     from ..export import check_output, output_prefix
     from ..method.hypotheses import Hypotheses
     from ..method.plausibility import plausibility_warnings
@@ -467,7 +469,7 @@ def _target(args: argparse.Namespace, err: TextIO):
 
 
 def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..database.build import load_database
+    from ..database.document import load_database
     from ..export import DEFAULT_FORMATS, check_output, output_prefix
     from ..pipeline import RunSettings, run
     from ..studies.sweep import ENVELOPE_OF, RANK, SweepGrid, best_envelopes, parse_range, run_sweep, write_parquet
@@ -547,7 +549,7 @@ def inspect(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def reproduce(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..database.build import load_database
+    from ..database.document import load_database
     from ..export import output_prefix, read_record, write_assets
     from ..pipeline import REPRODUCE_TOLERANCE, record_of, rerun
 

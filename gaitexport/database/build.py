@@ -1,34 +1,12 @@
-"""The walk database (the paper's D): build from captures, save, load, check.
-
-A database is one file, validated against ``schemas/database.schema.json``: JSON (the default's
-form, below), or for thousands of walks the columns form (``.npz``, :mod:`gaitexport.database.columns`:
-the walks' numbers as arrays, loaded ten times faster), by its suffix (:data:`CONTAINERS`). Per walk (one
-gait cycle of one side) it holds the Hermite model normalised by the leg length (as the paper
-does), the measured poulaine resampled on 101 phases with its times, the walk's parameters, its
-speed profile, how its timing is known (``measured`` or ``nominal``: time-normalised), its
-left-right asymmetry and warnings, the fit RMS and its provenance (source file and SHA-256,
-subject, side, frames, licence). Per rejected cycle or file it holds the reason. The average speed
-profile of the walks with measured timing closes the file.
-
-The database's ``id`` is the SHA-256 of its canonical content: every field but ``id`` and
-``generator``, as JSON with sorted keys, no blanks, ASCII escapes and Python's shortest
-round-trip numbers, after every float is rounded to a stated resolution of its unit (see
-:data:`RESOLUTION_DIGITS`: 1e-7 m, 1e-8 s and rad, ...). The resolution is far coarser than the
-differences between processors' floating-point kernels (at most about 1e-14 m on these
-computations) and far finer than anything a capture measures, so the same captures give the same
-id on any machine, and assets cite it.
-
-The file is that canonical content with ``id`` and ``generator`` put first::
-
-    {"id":"<64 hex digits>","generator":"gaitexport 0.1.0",<the canonical content without its brace>
-
-so that loading hashes the file's bytes once, without serialising anything again.
+"""Building a walk database from captures (``gaitexport db build``): the files read on an executor,
+their gait cycles and poulaines made walks, each with its provenance and licence, the rejected
+cycles and files with their reasons, and the average speed profile; the document written by
+:mod:`gaitexport.database.document`.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import re
 import uuid
@@ -45,63 +23,31 @@ from .. import __version__
 from ..capture import ReadOptions, capture_suffixes, read_trial
 from ..capture.foot_pitch import foot_member
 from ..capture.trial import MAX_TEXT_BYTES
-from ..errors import DatabaseError, GaitExportError, InputError
-from ..io.files import file_sha256, parse_json, read_regular_bytes, read_regular_text
-from ..io.schema import check_document
-from ..io.writing import atomic_write_bytes
+from ..errors import GaitExportError, InputError
+from ..io.files import file_sha256, read_regular_text
 from ..model.poulaine import PHASE_SAMPLES, fit_loop, fit_rms, speed_profile
-from ..model.speed import AverageSpeedProfile, average_speed_profile
-from ..resources import DEFAULT_DATABASE
-from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS
-from .walks import Columns, Database, WalkList
+from ..model.speed import average_speed_profile
+from .canonical import database_id, rounded
+from .document import FORMAT, VERSION
 
 if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a database is built
     from ..capture.cycles import Cycle, Rejection
     from ..capture.labels import LabelMap
 
 __all__ = [
-    "FORMAT",
-    "VERSION",
     "STANCE_CLASSES",
     "SourceReport",
     "stance_class",
     "build_database",
     "timed_profiles",
-    "database_id",
-    "write_database",
-    "load_database",
-    "whole_document",
-    "CONTAINERS",
-    "check_output_form",
 ]
 
-FORMAT = "gaitexport-walk-database"
-VERSION = 3
-"""Version 3: each walk states its timing (measured or nominal), its left-right asymmetry and its
-warnings. Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed
-floats rounded to 10 significant digits, which the last bits of a kernel could change)."""
 STANCE_CLASSES: dict[str, tuple[float, float]] = {
     # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
     "normal": (10.0, -22.0),
     "intermediate": (28.0, -50.0),
     "bent": (37.0, -80.0),
 }
-RESOLUTION_DIGITS: tuple[tuple[str, int], ...] = (
-    ("_m_s", 7),    # speeds: 1e-7 m/s
-    ("_m", LENGTH_DECIMALS),  # lengths: 1e-7 m (0.1 micrometre)
-    ("_s", 8),      # times: 1e-8 s
-    ("_rad", ANGLE_DECIMALS),  # angles: 1e-8 rad
-    ("_phase", 8),  # phases of the cycle: 1e-8
-    ("_pct", 6),    # percentages: 1e-6 %
-    ("_min", 5),    # cadences: 1e-5 steps/min
-)
-"""Decimal digits kept per unit, by the suffix of the nearest key that names a unit (``step_m``,
-``fit_rms_m`` -> ``x``, ``measured`` -> ``time_s``). Floats under no such key are normalised
-values (model points and tangents over the leg length, speed profiles, phases): 1e-7."""
-NORMALISED_DIGITS = 7
-_MAX_DATABASE_BYTES = 4 << 30
-"""The largest database file read (4 GiB: 100 times the default database is 86 MB)."""
-_HEAD = re.compile(rb'\A\{"id":"([0-9a-f]{64})","generator":"([^"\\]{0,200})",')
 
 
 def stance_class(hip: float, knee: float) -> str:
@@ -123,47 +69,6 @@ class SourceReport:
     walks: int
     rejected: int
     error: str | None = None
-
-
-def _digits(key: str, inherited: int) -> int:
-    """Decimal digits for the floats under ``key`` (see :data:`RESOLUTION_DIGITS`)."""
-    return next((digits for suffix, digits in RESOLUTION_DIGITS if key.endswith(suffix)), inherited)
-
-
-def _rounded(value: Any, digits: int = NORMALISED_DIGITS) -> Any:
-    """``value`` with every float rounded to ``digits`` decimals (by its unit's key), JSON types only."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return round(float(value), digits) + 0.0  # + 0.0: -0.0 becomes 0.0
-    if isinstance(value, np.ndarray):
-        return _rounded(value.tolist(), digits)
-    if isinstance(value, dict):
-        return {key: _rounded(item, _digits(key, digits)) for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [_rounded(item, digits) for item in value]
-    return value
-
-
-def _canonical(document: dict[str, Any]) -> bytes:
-    """The canonical content of a document: rounded, without ``id`` and ``generator``."""
-    content = {key: value for key, value in document.items() if key not in ("id", "generator")}
-    return json.dumps(_rounded(content), sort_keys=True, separators=(",", ":"), allow_nan=False).encode("ascii")
-
-
-def database_id(document: dict[str, Any]) -> str:
-    """The content hash of a database document (see the module docstring)."""
-    return hashlib.sha256(_canonical(document)).hexdigest()
-
-
-def database_bytes(document: dict[str, Any]) -> bytes:
-    """The file of a database document: its id and generator, then its canonical content."""
-    content = _canonical(document)
-    head = json.dumps({"id": hashlib.sha256(content).hexdigest(), "generator": document.get("generator", "")},
-                      separators=(",", ":")).encode("ascii")
-    return head[:-1] + b"," + content[1:] + b"\n"
 
 
 _LICENCES = (
@@ -562,128 +467,8 @@ def _assemble(name: str, walks: list, rejected: list, reports: list[SourceReport
                 for basis, fit in fits.items()
             },
         }
-    document = _rounded(document)
+    document = rounded(document)
     document["id"] = database_id(document)
     return document
 
 
-def _validate(document: Any, source: str) -> None:
-    check_document(document, "database", source, DatabaseError, "rebuild it with 'gaitexport db build'")
-
-
-def _columns_file(document: dict[str, Any]) -> tuple[bytes, str]:
-    from .columns import columns_bytes
-
-    content = _rounded({key: value for key, value in document.items() if key not in ("id", "generator")})
-    return columns_bytes(content, document.get("generator", ""))
-
-
-def _json_file(document: dict[str, Any]) -> tuple[bytes, str]:
-    data = database_bytes(document)
-    return data, _HEAD.match(data).group(1).decode("ascii")
-
-
-def _parse_columns(path: Path, data: bytes) -> tuple[dict[str, Any], Columns]:
-    from .columns import parse_columns
-
-    return parse_columns(path, data)
-
-
-def _parse_json_file(path: Path, data: bytes) -> tuple[dict[str, Any], None]:
-    return _parse(path, data), None
-
-
-def write_database(document: dict[str, Any], path: str | Path) -> Path:
-    """Validate a database document against its schema and write it atomically, in the form its
-    suffix names (:data:`CONTAINERS`; see the module docstring for the JSON layout). The document's
-    ``id`` becomes the written file's (the ``.npz`` form has its own). Raises DatabaseError for
-    another suffix (:func:`check_output_form`)."""
-    check_output_form(path)
-    _validate(document, str(path))
-    data, document["id"] = _container(Path(path))[0](document)
-    return atomic_write_bytes(path, data)
-
-
-def _plain(value: Any) -> Any:
-    """A record's arrays as lists and numpy scalars as Python's (the columns form keeps its numbers
-    as arrays)."""
-    if isinstance(value, dict):
-        return {key: _plain(item) for key, item in value.items()}
-    if isinstance(value, list):
-        return [_plain(item) for item in value]
-    return value.tolist() if isinstance(value, np.ndarray | np.generic) else value
-
-
-def whole_document(database: Database) -> dict[str, Any]:
-    """A loaded database's document with every walk's record whole and plain, as
-    :func:`build_database` makes it: what :func:`write_database` writes in either form."""
-    return {**database.document, "walks": [_plain(record) for record in database.walks.records]}
-
-
-def _parse(path: Path, data: bytes) -> dict[str, Any]:
-    """The document of a database file's bytes, its hash checked on the bytes as written."""
-    head = _HEAD.match(data)
-    document = parse_json(data, path, "a database built by 'gaitexport db build'", DatabaseError, check_floats=False)
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise DatabaseError(path, "format", "not a gaitexport walk database", "give a file made by 'gaitexport db build'")
-    if document.get("version") != VERSION:
-        raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
-                            "rebuild the database with this version of gaitexport")
-    _validate(document, str(path))
-    content = b"{" + data[head.end():].rstrip(b"\n") if head else b""
-    if head is None or hashlib.sha256(content).hexdigest() != document["id"]:
-        raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
-                            "rebuild it with 'gaitexport db build'")
-    return document
-
-
-CONTAINERS: dict[str, tuple[Callable[[dict[str, Any]], tuple[bytes, str]],
-                             Callable[[Path, bytes], tuple[dict[str, Any], Columns | None]]]] = {
-    ".json": (_json_file, _parse_json_file),
-    ".npz": (_columns_file, _parse_columns),
-}
-"""Database file forms by suffix: (bytes and id of a document, the document of a file's bytes and
-its columns: walk member path -> (values, which walks have it), None when the records are whole). JSON is
-the default's (text, diffable); ``.npz`` holds the walks' numbers as arrays, for thousands of walks
-(:mod:`gaitexport.database.columns`). A file of any other suffix is read as JSON; one is written only by these."""
-
-
-def _container(path: Path) -> tuple[Callable, Callable]:
-    return CONTAINERS.get(path.suffix.lower(), CONTAINERS[".json"])
-
-
-def check_output_form(path: str | Path) -> None:
-    """Raise DatabaseError (field ``output``) before any work for a database to be written whose
-    suffix names none of the :data:`CONTAINERS` forms."""
-    suffix = Path(path).suffix.lower()
-    if suffix not in CONTAINERS:
-        raise DatabaseError("-", "output", f"{Path(path).name} names no database form by its suffix ({suffix or 'none'})",
-                            f"name it {' or '.join(CONTAINERS)} (.npz: the columns form, for thousands of walks)")
-
-
-def load_database(path: str | Path | None = None) -> Database:
-    """Load and check a database (the embedded default when ``path`` is None).
-
-    The file is checked against its schema on every load, and its bytes against its id.
-
-    Raises
-    ------
-    DatabaseError
-        Missing, not JSON, another format or version, failing its schema, or whose content does
-        not match its id (corrupt or edited).
-    """
-    path = Path(path) if path is not None else DEFAULT_DATABASE
-    data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
-    document, columns = _container(path)[1](path, data)
-    asp = document["average_speed_profile"]
-    walks = WalkList(document["walks"], columns)
-    if columns:  # the columns form's records are made whole on first use
-        document["walks"] = walks.records
-    return Database(
-        path=path,
-        document=document,
-        walks=walks,
-        speed_profile=AverageSpeedProfile(
-            asp["basis"], np.asarray(asp["fits"][asp["basis"]]["coefficients"]), np.asarray(asp["samples"])
-        ),
-    )

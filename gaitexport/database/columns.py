@@ -50,6 +50,7 @@ from ..errors import DatabaseError
 from ..io.files import parse_json
 from ..io.schema import check_document
 from ..resources import load_schema
+from .canonical import rounded
 
 __all__ = ["columns_bytes", "parse_columns", "merged", "SharedRecords"]
 
@@ -633,3 +634,14 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
     header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
     return header, checked
+
+
+def file_bytes(document: dict[str, Any]) -> tuple[bytes, str]:
+    """The ``.npz`` file of a validated database document (:func:`columns_bytes`), and its id."""
+    content = rounded({key: value for key, value in document.items() if key not in ("id", "generator")})
+    return columns_bytes(content, document.get("generator", ""))
+
+
+def read_file(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]]:
+    """The document of a ``.npz`` database file's bytes and its columns (:func:`parse_columns`)."""
+    return parse_columns(path, data)

@@ -47,7 +47,7 @@ from ..io.files import file_sha256, read_regular_bytes
 from ..io.writing import atomic_write_bytes, atomic_write_text
 from ..method.motion import Motion
 from ..model.chain import dof_rotations
-from ..model.rotations import matrix_to_quaternion
+from ..model.rotations import matrix_to_quaternion, perpendicular_unit, unit_vector
 from ..targets.character import SIDES, Rig
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
 
@@ -59,19 +59,10 @@ HINGE_MIN_BEND_DEG = 2.0
 _GLB_JSON, _GLB_BIN = 0x4E4F534A, 0x004E4942
 
 
-def _unit(vector: np.ndarray) -> np.ndarray:
-    return vector / np.linalg.norm(vector)
-
-
-def _orthogonal(vector: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """``vector`` made perpendicular to the unit ``axis``, unit."""
-    return _unit(vector - axis * (vector @ axis))
-
-
 def _frame(hinge: np.ndarray, down: np.ndarray) -> np.ndarray:
     """(3, 3) columns x, y, z of a segment frame: z = -down, y = the hinge made perpendicular to z."""
-    z = -_unit(down)
-    y = _orthogonal(hinge, z)
+    z = -unit_vector(down)
+    y = perpendicular_unit(hinge, z)
     return np.stack([np.cross(y, z), y, z], axis=1)
 
 
@@ -79,14 +70,14 @@ def _bind_frames(rig: Rig) -> dict[str, np.ndarray]:
     """Bind-pose frames (3, 3) of the pelvis, thighs and shins, the rig's axes (see the module's doc)."""
     hip = {side: rig.bind[rig.roles[f"thigh_{side}"]][:3, 3] for side in SIDES}
     up = rig.frame[:, 2]
-    left = _unit(hip["left"] - hip["right"])
-    frames = {"pelvis": np.stack([np.cross(left, _orthogonal(up, left)), left, _orthogonal(up, left)], axis=1)}
+    left = unit_vector(hip["left"] - hip["right"])
+    frames = {"pelvis": np.stack([np.cross(left, perpendicular_unit(up, left)), left, perpendicular_unit(up, left)], axis=1)}
     for side in SIDES:
         knee, ankle = (rig.bind[rig.roles[f"{part}_{side}"]][:3, 3] for part in ("shin", "foot"))
         femur, tibia = knee - hip[side], ankle - knee
         normal = np.cross(femur, tibia)
         bent = np.linalg.norm(normal) > np.sin(np.radians(HINGE_MIN_BEND_DEG)) * np.linalg.norm(femur) * np.linalg.norm(tibia)
-        hinge = _unit(normal) if bent and normal @ left > 0 else left
+        hinge = unit_vector(normal) if bent and normal @ left > 0 else left
         frames[f"thigh_{side}"] = _frame(hinge, femur)
         frames[f"shin_{side}"] = _frame(hinge, tibia)
     return frames

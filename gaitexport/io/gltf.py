@@ -24,6 +24,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from ..errors import SkeletonError
+from ..model.rotations import unit_quaternion_matrix
 from .files import MAX_FILE_BYTES, read_regular_bytes
 from .numbers import finite_array
 
@@ -283,10 +284,7 @@ def _node_matrix(scene: _Scene, index: int) -> np.ndarray:
     scale = _number_list(scene.source, node, "scale", pointer, 3)
     translation = _number_list(scene.source, node, "translation", pointer, 3)
     if rotation:
-        x, y, z, w = rotation
-        matrix[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+        matrix[:3, :3] = unit_quaternion_matrix(rotation)
     if scale:
         matrix[:3, :3] = matrix[:3, :3] * np.array(scale, float)
     if translation:

@@ -17,7 +17,6 @@ target's :class:`~gaitexport.errors.SkeletonError`), their field naming the join
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,10 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..model.rotations import body_xyz_rotation, rotation_about
 from .files import read_xml
 from .numbers import parse_numbers
 
-__all__ = ["OsimJoint", "OsimJointSet", "read_osim_joints", "spatial_transform", "rotation", "transform",
+__all__ = ["OsimJoint", "OsimJointSet", "read_osim_joints", "spatial_transform", "transform",
            "vector", "MAX_OSIM_BYTES", "MAX_OSIM_VALUE"]
 
 MAX_OSIM_BYTES = 64 * 1024 * 1024
@@ -79,13 +79,6 @@ class OsimJointSet:
     model: ElementTree.Element
 
 
-def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by ``angle`` radians about a non-zero (3,) ``axis`` (Rodrigues)."""
-    x, y, z = axis / float(np.linalg.norm(axis))
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
-
-
 def transform(rotation_matrix: np.ndarray, translation: np.ndarray) -> np.ndarray:
     """(4, 4) homogeneous transform of a (3, 3) rotation and a (3,) translation (metres)."""
     matrix = np.eye(4)
@@ -115,21 +108,13 @@ def _body_of(path_text: str) -> str:
     return path_text.strip().rstrip("/").split("/")[-1]
 
 
-def _euler_xyz(angles: np.ndarray) -> np.ndarray:
-    """Body-fixed X-Y-Z Euler angles, (3,) radians (OpenSim's frame ``orientation``), as a (3, 3) rotation."""
-    matrix = np.eye(3)
-    for axis, angle in zip(np.eye(3), angles):
-        matrix = matrix @ rotation(axis, float(angle))
-    return matrix
-
-
 def _frame(source: str, joint: ElementTree.Element, socket: str, error: type[InputError]) -> tuple[str, np.ndarray]:
     """(body name, (4, 4) offset of the frame in the body, metres) a joint's socket names."""
     frame_name = _body_of(joint.findtext(socket, default=""))
     for frame in joint.iter("PhysicalOffsetFrame"):
         if frame.get("name") == frame_name:
             where = f"{joint.get('name')}/{frame_name}"
-            turn = _euler_xyz(vector(source, frame, "orientation", where, error))
+            turn = body_xyz_rotation(vector(source, frame, "orientation", where, error))
             return _body_of(frame.findtext("socket_parent", "")), transform(turn, vector(source, frame, "translation",
                                                                                         where, error))
     return frame_name, np.eye(4)
@@ -238,7 +223,7 @@ def spatial_transform(source: str, joint: ElementTree.Element, coordinates: dict
         if not norm > 0:
             raise error(source, f"{where}/axis", f"a {name[:-1]} axis of zero length", _REMEDY)
         if name in _ROTATIONS:
-            turn = turn @ rotation(direction, value)
+            turn = turn @ rotation_about(direction, value)
         else:
             translation = translation + value * direction / norm
     return transform(turn, translation)

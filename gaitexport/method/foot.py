@@ -9,10 +9,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..model.chain import axis_rotation, chain_rotations
+from ..model.chain import chain_rotations
+from ..model.rotations import axis_rotation
 
 if TYPE_CHECKING:
-    from ..targets.descriptor import Target
+    from ..targets.target import Target
 
 __all__ = ["Foot", "feet_of", "ankle_rotation", "shank_rotations", "FOOT_LENGTH_RATIO", "HEEL_FRACTION",
            "BALL_FRACTION"]

@@ -17,7 +17,7 @@ import numpy as np
 from ..model.chain import ChainPositions, chain_rotations, forward_kinematics
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
-    from ..targets.descriptor import Target
+    from ..targets.target import Target
     from .foot import Foot
     from .hypotheses import Hypotheses
     from .ik import IKResult

@@ -43,6 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import SkeletonError
+from .rotations import axis_rotation, coordinate_axis_entries, coordinate_rotations
 
 __all__ = [
     "DOF_NAMES",
@@ -51,7 +52,6 @@ __all__ = [
     "Skeleton",
     "ChainPositions",
     "forward_kinematics",
-    "axis_rotation",
     "chain_rotations",
     "dof_rotations",
     "sagittal_angles",
@@ -242,36 +242,6 @@ class ChainPositions(NamedTuple):
     ankle_left: np.ndarray
 
 
-def axis_rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotation matrices about a fixed unit axis (Rodrigues' formula), vectorized.
-
-    About a coordinate axis (x, y or z, either sign: every DOF's), the matrices are filled from the
-    sines and cosines directly, with the same bits as Rodrigues' formula gives
-    (:func:`_coordinate_rotations`).
-
-    Parameters
-    ----------
-    axis : (3,) float array
-        Unit rotation axis.
-    angles : (n,) float array, radians
-
-    Returns
-    -------
-    (n, 3, 3) float array
-        One rotation matrix per angle.
-    """
-    angles = np.asarray(angles, dtype=float)
-    axis = np.asarray(axis, dtype=float)
-    entries = _AXIS_ENTRIES.get((axis + 0.0).tobytes())  # + 0.0: -0.0 components as 0.0
-    if entries is not None:
-        return _coordinate_rotations(entries, angles[None, :])[0]
-    kx, ky, kz = axis
-    skew = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
-    sin = np.sin(angles)[:, None, None]
-    cos = np.cos(angles)[:, None, None]
-    return np.eye(3) + sin * skew + (1.0 - cos) * (skew @ skew)
-
-
 def dof_rotations(angles: np.ndarray, names: list[str]) -> np.ndarray:
     """(n, 3, 3) the product, in the order given, of the rotations of the named DOFs (:data:`DOF_NAMES`)
     about their axes (:data:`DOF_AXES`) at (n, 11) angles in radians."""
@@ -281,41 +251,8 @@ def dof_rotations(angles: np.ndarray, names: list[str]) -> np.ndarray:
     return result
 
 
-def _entries(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For (m, 3) signed coordinate axes: which of :func:`_coordinate_rotations`' five values each
-    of the 9 entries of each axis's rotation matrix is, (m, 9) int array, and the axes' (m,) signs."""
-    index = np.argmax(np.abs(axes), axis=1)
-    rows = np.arange(len(axes))
-    after, before = (index + 1) % 3, (index + 2) % 3
-    choice = np.zeros((len(axes), 3, 3), dtype=np.intp)
-    choice[rows, index, index] = 1
-    choice[rows, after, after] = choice[rows, before, before] = 2
-    choice[rows, before, after], choice[rows, after, before] = 3, 4
-    choice, sign = choice.reshape(len(axes), 9), axes[rows, index]
-    choice.flags.writeable = sign.flags.writeable = False  # kept and shared (_AXIS_ENTRIES, _DOF_ENTRIES)
-    return choice, sign
-
-
-_AXIS_ENTRIES = {(axis + 0.0).tobytes(): _entries(axis[None, :]) for axis in np.vstack([np.eye(3), -np.eye(3)])}
-""":func:`_entries` of each of the six signed coordinate axes, by the bytes of the axis."""
-
-
-def _coordinate_rotations(entries: tuple[np.ndarray, np.ndarray], angles: np.ndarray) -> np.ndarray:
-    """(m, n, 3, 3) rotations about m signed coordinate axes (their :func:`_entries`) by (m, n) angles
-    (radians), each entry what Rodrigues' formula ``I + sin K + (1 - cos) K^2`` rounds to:
-    ``1 - (1 - cos)`` on the diagonal off the axis, ``0 + sin`` and ``0 - sin`` where K is +1 and -1,
-    1 and +0 elsewhere (NaN everywhere for an angle that is not finite, as the formula gives)."""
-    choice, sign = entries
-    sin, cos = np.sin(angles), np.cos(angles)
-    signed = sin * sign[:, None]
-    zero = 0.0 + sin * 0.0
-    values = np.stack([zero, 1.0 + zero, 1.0 - (1.0 - cos), 0.0 + signed, 0.0 - signed])
-    picked = values[choice, np.arange(len(choice))[:, None]]  # (m, 9, n)
-    return np.ascontiguousarray(picked.transpose(0, 2, 1)).reshape(len(choice), -1, 3, 3)
-
-
-_DOF_ENTRIES = _entries(np.array([DOF_AXES[name] for name in DOF_NAMES]))
-""":func:`_entries` of the DOFs' axes (:data:`DOF_AXES`), in :data:`DOF_NAMES` order."""
+_DOF_ENTRIES = coordinate_axis_entries(np.array([DOF_AXES[name] for name in DOF_NAMES]))
+""":func:`~gaitexport.model.rotations.coordinate_axis_entries` of the DOFs' axes (:data:`DOF_AXES`), in :data:`DOF_NAMES` order."""
 _DOF = {name: k for k, name in enumerate(DOF_NAMES)}
 
 
@@ -334,7 +271,7 @@ def chain_rotations(angles: np.ndarray) -> dict[str, np.ndarray]:
         hip's flexion, adduction and rotation) and ``"shank_right"``, ``"shank_left"`` (the thigh's then
         the knee's), each the product of the DOFs' :func:`axis_rotation` in that order, from the left.
     """
-    rotation = _coordinate_rotations(_DOF_ENTRIES, np.asarray(angles, dtype=float).T)
+    rotation = coordinate_rotations(_DOF_ENTRIES, np.asarray(angles, dtype=float).T)
     result = {"pelvis": rotation[_DOF["pelvis_tilt"]] @ rotation[_DOF["pelvis_list"]]
               @ rotation[_DOF["pelvis_rotation"]]}
     for side, s in (("right", "r"), ("left", "l")):

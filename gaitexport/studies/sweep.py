@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..database.build import load_database
+from ..database.document import load_database
 from ..database.walks import Database
 from ..errors import GaitExportError, HypothesisError, InputError
 from ..executors import ProcessExecutor, current_state, worker_state
@@ -36,7 +36,7 @@ from ..method.hypotheses import Hypotheses, froude_number
 from ..method.motion import Motion
 from ..model.chain import DOF_NAMES
 from ..pipeline import RunSettings, generate_many
-from ..targets.descriptor import Target
+from ..targets.target import Target
 from ..units import MM, ROUNDOFF, m_to_cm
 
 __all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "parse_range",

@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from ..database.build import STANCE_CLASSES, load_database
+from ..database.build import STANCE_CLASSES
+from ..database.document import load_database
 from ..database.walks import Database, Walk, WalkPool
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
@@ -33,7 +34,7 @@ from ..method.retarget import retarget
 from ..method.timing import timing_of
 from ..model.chain import Skeleton
 from ..model.speed import fit_profile
-from ..targets.descriptor import HIP_SPACING_RATIO
+from ..targets.target import HIP_SPACING_RATIO
 from ..units import m_to_cm
 
 __all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "PAPER", "MODES"]

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
-from .descriptor import Target
+from .target import Target
 
 __all__ = ["TargetOptions", "TARGET_READERS", "load_target"]
 

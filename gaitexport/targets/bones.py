@@ -41,8 +41,8 @@ from ..io.gltf import scene_meshes
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import CM, MM, unit_scale
-from .descriptor import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 

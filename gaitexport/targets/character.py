@@ -43,7 +43,7 @@ from ..io.sandbox import CHILD_SECONDS, run_bounded
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import SINGULAR
-from .descriptor import DEFAULT_REST_DEG, Target
+from .target import DEFAULT_REST_DEG, Target
 
 __all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
 

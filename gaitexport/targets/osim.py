@@ -33,7 +33,8 @@ import numpy as np
 
 from ..errors import SkeletonError
 from ..io.files import file_sha256
-from ..io.osim import OsimJoint, read_osim_joints, rotation, spatial_transform, transform, vector
+from ..io.osim import OsimJoint, read_osim_joints, spatial_transform, transform, vector
+from ..model.rotations import rotation_about
 
 __all__ = ["OsimModel", "read_osim_model"]
 
@@ -99,7 +100,7 @@ def _joint_transform(source: str, joint: OsimJoint) -> np.ndarray:
         return _custom_transform(source, joint.element, coordinates)
     values = list(coordinates.values())
     if joint.kind == "PinJoint":
-        return transform(rotation(np.array([0.0, 0.0, 1.0]), values[0] if values else 0.0), np.zeros(3))
+        return transform(rotation_about(np.array([0.0, 0.0, 1.0]), values[0] if values else 0.0), np.zeros(3))
     if any(abs(v) > 0 for v in values):
         raise SkeletonError(source, joint.name, f"a {joint.kind} with non-zero default coordinates is not posed",
                             "set its coordinates' default values to 0")
@@ -221,7 +222,7 @@ def target_from_osim(path: str | Path, name: str = ""):
     """
     from ..model.chain import Skeleton
     from .bones import bone_meshes
-    from .descriptor import DEFAULT_REST_DEG, Target
+    from .target import DEFAULT_REST_DEG, Target
 
     model = read_osim_model(path)
     landmarks, lengths, bodies = {}, {}, {}

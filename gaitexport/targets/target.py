@@ -1,0 +1,76 @@
+"""The target skeleton of a walk (:class:`Target`), whatever input it was read or measured from, and
+the defaults every input shares.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..model.chain import Skeleton
+from ..units import CM
+
+__all__ = ["Target", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
+
+
+HIP_SPACING_RATIO = 0.20
+"""Default hip joint spacing / mean leg length (Gait2392: 0.167 m / 0.826 m)."""
+DEFAULT_REST_DEG = (10.0, -22.0)
+"""The paper's typical normal stance (hip, knee), degrees."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target skeleton and where it came from.
+
+    Attributes
+    ----------
+    skeleton : Skeleton
+        SI values.
+    source : str
+        The file it was read or measured from.
+    source_sha256 : str or None
+    defaults : list of str
+        The fields that took their default value (reported to the user).
+    landmarks : dict of str to (3,) float arrays, metres
+        Measured landmark positions, when measured from meshes.
+    notes : str
+    bone_meshes : dict of str to (str, (n, 3) float array, (m, 3) int array)
+        Measured bones by asset name (``FemurL``, ``TibiaR``, ``Pelvis``): the joint they are bound
+        to and their vertices in that joint's frame at the rest pose (metres), and their faces.
+    rig : gaitexport.targets.character.Rig or None
+        The user's rigged character the target was read from (its file, joints, the legs' mapping
+        and bind transforms): the assets then animate that character's own joints.
+    foot : (float, float) or None
+        Left and right foot lengths (heel to toe tip), metres, when given; None for the default
+        proportion of the leg (:data:`gaitexport.method.feet.FOOT_LENGTH_RATIO`).
+    """
+
+    skeleton: Skeleton
+    source: str
+    source_sha256: str | None = None
+    defaults: list[str] = field(default_factory=list)
+    landmarks: dict[str, np.ndarray] = field(default_factory=dict)
+    notes: str = ""
+    bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    rig: Any = None
+    foot: tuple[float, float] | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """The measured values in the command line's units (the ``measure --json`` form)."""
+        s = self.skeleton
+        return {
+            "name": s.name,
+            "femur_cm": {"left": s.femur_left / CM, "right": s.femur_right / CM},
+            "tibia_cm": {"left": s.tibia_left / CM, "right": s.tibia_right / CM},
+            "hip_spacing_cm": s.hip_spacing / CM,
+            "rest_stance_deg": {"hip": math.degrees(s.rest_hip), "knee": math.degrees(s.rest_knee)},
+            "source": self.source,
+            "source_sha256": self.source_sha256,
+            "defaults": list(self.defaults),
+            "notes": self.notes,
+            "landmarks": {name: (np.asarray(p) / CM).tolist() for name, p in self.landmarks.items()},
+        }
