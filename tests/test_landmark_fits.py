@@ -8,8 +8,11 @@ from gaitexport.targets.landmarks import _spheres_through, ball_sphere, fit_sphe
 
 
 def test_batched_four_point_fits_are_fit_spheres():
-    """Well-posed quadruples within 1e-12 m; nearly coplanar ones (smallest singular value under
-    1e-6 of the largest) are fitted by fit_sphere itself: the same numbers."""
+    """Well-posed quadruples as fit_sphere's least squares within what their conditioning allows (an
+    error of a few machine epsilons times the condition number of the fit's 4 x 4 system, relative to
+    the solution's size: both solve the same system by different kernels, whose rounding another
+    processor changes); nearly coplanar ones (smallest singular value under 1e-6 of the largest) are
+    fitted by fit_sphere itself: the same numbers."""
     rng = np.random.default_rng(20)
     quadruples = rng.normal(size=(500, 4, 3)) * 0.05
     quadruples[:50, 3] = quadruples[:50, 0] + 0.3 * (quadruples[:50, 1] - quadruples[:50, 0]) \
@@ -19,9 +22,13 @@ def test_batched_four_point_fits_are_fit_spheres():
     reference_centres = np.array([c for c, _ in expected])
     reference_radii = np.array([r for _, r in expected])
     assert np.array_equal(centres[:50], reference_centres[:50]) and np.array_equal(radii[:50], reference_radii[:50])
+    design = np.concatenate([2.0 * quadruples, np.ones((500, 4, 1))], axis=2)[50:]
+    singular = np.linalg.svd(design, compute_uv=False)
+    condition = singular[:, 0] / singular[:, -1]  # up to 1e6 here (the well-posed limit); mostly 10-1000
+    bound = 16 * np.finfo(float).eps * condition  # this machine's worst is 0.3 and 0.6 of it (centre, radius)
     scale = 1.0 + np.abs(reference_centres[50:]).max(axis=1)
-    assert np.abs(centres[50:] - reference_centres[50:]).max(axis=1) == pytest.approx(0.0, abs=1e-12 * scale.max())
-    assert radii[50:] == pytest.approx(reference_radii[50:], rel=1e-9)
+    assert np.all(np.abs(centres[50:] - reference_centres[50:]).max(axis=1) <= bound * scale)
+    assert np.all(np.abs(radii[50:] - reference_radii[50:]) <= bound * reference_radii[50:])
 
 
 def _femur_end(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

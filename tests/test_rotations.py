@@ -1,4 +1,5 @@
-"""gaitexport.model.rotations against scipy's Rotation (the outside reference): the same bits on valid
+"""gaitexport.model.rotations against scipy's Rotation (the outside reference): the same values within a
+few units in the last place (scipy's own kernels differ between its versions and processors) on valid
 rotations, on nearly orthogonal matrices (both orthogonalise), and on unnormalised quaternions."""
 
 import numpy as np
@@ -11,17 +12,28 @@ from gaitexport.model.rotations import matrix_to_quaternion, quaternion_to_matri
 def _matrices(seed: int) -> np.ndarray:
     """(n, 3, 3) rotations: random ones, tiny ones, the half turns about the axes (trace -1) and the identity."""
     rng = np.random.default_rng(seed)
-    random = Rotation.random(3000, rng=rng).as_matrix()
+    random = Rotation.from_quat(rng.normal(size=(3000, 4))).as_matrix()  # uniform on SO(3), any scipy
     tiny = Rotation.from_rotvec(rng.normal(size=(300, 3)) * 1e-7).as_matrix()
     near_half = Rotation.from_rotvec(rng.normal(size=(300, 3)) * 1e-7).as_matrix() @ np.diag([1.0, -1.0, -1.0])
     special = np.array([np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])])
     return np.concatenate([random, tiny, near_half, special])
 
 
+ULP = 4 * np.finfo(float).eps
+"""Components of unit quaternions and rotation matrices are at most 1: a few of their last places."""
+
+
+def _same_rotation(ours: np.ndarray, theirs: np.ndarray) -> bool:
+    """Quaternions equal within :data:`ULP`, each as it is or opposite (q and -q are one rotation: at a
+    half turn the side Markley's method picks may follow the last bit)."""
+    side = np.where(np.sum(ours * theirs, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return bool(np.abs(ours - side * theirs).max() <= ULP)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
-def test_matrix_to_quaternion_is_scipys_bit_for_bit(seed):
+def test_matrix_to_quaternion_is_scipys(seed):
     matrices = _matrices(seed)
-    assert np.array_equal(matrix_to_quaternion(matrices), Rotation.from_matrix(matrices).as_quat())
+    assert _same_rotation(matrix_to_quaternion(matrices), Rotation.from_matrix(matrices).as_quat())
 
 
 @pytest.mark.parametrize("noise", [1e-13, 1e-9, 1e-3])
@@ -30,15 +42,15 @@ def test_nearly_orthogonal_matrices_are_orthogonalised_as_scipy_does(noise):
     matrices = _matrices(2)
     crooked = matrices + np.random.default_rng(3).normal(size=matrices.shape) * noise
     ours = matrix_to_quaternion(crooked)
-    assert np.array_equal(ours, Rotation.from_matrix(crooked).as_quat())
+    assert _same_rotation(ours, Rotation.from_matrix(crooked).as_quat())
     assert np.abs(np.linalg.norm(ours, axis=-1) - 1.0).max() <= 1e-15
 
 
-def test_quaternion_to_matrix_is_scipys_bit_for_bit_and_normalises():
+def test_quaternion_to_matrix_is_scipys_and_normalises():
     rng = np.random.default_rng(4)
     quaternions = rng.normal(size=(3000, 4)) * rng.uniform(0.1, 10.0, size=(3000, 1))
     for q in (quaternions, quaternions.astype(np.float32)):
-        assert np.array_equal(quaternion_to_matrix(q), Rotation.from_quat(q).as_matrix())
+        assert np.abs(quaternion_to_matrix(q) - Rotation.from_quat(q).as_matrix()).max() <= ULP
 
 
 def test_round_trip_and_shapes():

@@ -193,11 +193,19 @@ sys.exit(main(sys.argv[2:]))
 """
 
 
+def _default_signals() -> None:
+    """In the child, SIGINT and SIGTERM as a terminal's program has them, whatever the test runner's
+    (a background job, nohup or a CI runner starts it with SIGINT ignored, which a child inherits)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def start_slow_main(tmp_path: Path, output: str) -> tuple[subprocess.Popen, Path]:
     flag = tmp_path / "staged.flag"
     argv = [str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", "usda,glb,csv", "-o", output]
     process = subprocess.Popen([sys.executable, "-c", SLOW_MAIN, str(flag), *argv], cwd=ROOT, text=True,
-                               env={**os.environ, "PYTHONPATH": str(ROOT)}, stderr=subprocess.PIPE)
+                               env={**os.environ, "PYTHONPATH": str(ROOT)}, stderr=subprocess.PIPE,
+                               preexec_fn=_default_signals)
     deadline = time.monotonic() + 60
     while not flag.exists() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
