@@ -67,7 +67,7 @@ class RunSettings:
     solver : IKSettings
     loop : bool
         One cycle, loopable, in place: its frames span the cycle exactly (the frame rate the nearest
-        that does) and the root's travel is removed (:func:`gaitexport.method.motion.in_place`).
+        that does) and the root's travel is removed (:func:`gaitexport.method.root.in_place`).
     """
 
     fps: float = DEFAULT_FPS

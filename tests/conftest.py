@@ -21,7 +21,8 @@ def database():
 @pytest.fixture(scope="module")
 def lucy():
     """Lucy's target, measured from fixtures/lucy.glb (a module may give its own ``lucy``)."""
-    from gaitexport.targets import TargetOptions, load_target
+    from gaitexport.targets import load_target
+    from gaitexport.targets.target import TargetOptions
 
     from paths import FIXTURES
 

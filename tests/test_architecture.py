@@ -8,6 +8,8 @@ Every import counts: relative and absolute, at module level, deferred inside a f
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import gaitexport
@@ -153,13 +155,33 @@ def test_no_design_notes_outside_the_repository_are_cited():
 
 
 def test_formats_plug_in_through_their_tables():
+    """Every row of the four tables names what it is and a module of its package that does it, with the
+    function the table calls; none is imported before it is used."""
     from gaitexport.capture import READERS
+    from gaitexport.database import CONTAINERS
     from gaitexport.export import FORMATS
     from gaitexport.targets import TARGET_READERS
 
-    for module, _ in READERS.values():
-        assert (PACKAGE / "capture" / f"{module}.py").is_file()
-        assert "def read_trial(" in (PACKAGE / "capture" / f"{module}.py").read_text()
+    for row in READERS.values():
+        assert row.description and "def read_trial(" in (PACKAGE / "capture" / f"{row.module}.py").read_text()
+    for row in TARGET_READERS.values():
+        assert row.description and f"def {row.function}(" in (PACKAGE / "targets" / f"{row.module}.py").read_text()
+    for row in CONTAINERS.values():
+        text = (PACKAGE / "database" / f"{row.module}.py").read_text()
+        assert row.description and "def file_bytes(" in text and "def read_file(" in text
     for name, row in FORMATS.items():
         assert row.description and callable(row.write), name
     assert {".json", ".osim", ".glb", ".stl", ".vtp"} <= set(TARGET_READERS)
+
+
+def test_importing_the_tables_imports_none_of_their_modules():
+    code = ("import sys\n"
+            "from gaitexport.capture import READERS\nfrom gaitexport.database import CONTAINERS\n"
+            "from gaitexport.export import FORMATS\nfrom gaitexport.targets import TARGET_READERS\n"
+            "rows = {f'gaitexport.capture.{r.module}' for r in READERS.values()}\n"
+            "rows |= {f'gaitexport.targets.{r.module}' for r in TARGET_READERS.values()}\n"
+            "rows |= {f'gaitexport.database.{r.module}' for r in CONTAINERS.values()}\n"
+            "rows |= {f'gaitexport.export.{name}' for name in ('usd', 'gltf', 'mot', 'csv', 'plots', 'osim', 'c3d', 'html')}\n"
+            "print(sorted(rows & set(sys.modules)), len(rows))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert loaded[0] == "[]" and int(loaded[1]) >= 14, loaded

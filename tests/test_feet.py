@@ -11,7 +11,8 @@ from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import default_step_spacing
 from gaitexport.method.stance import in_stance
 from gaitexport.pipeline import RunSettings, generate
-from gaitexport.targets import TargetOptions, load_target
+from gaitexport.targets import load_target
+from gaitexport.targets.target import TargetOptions
 
 from paths import FIXTURES
 

@@ -14,6 +14,7 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
@@ -22,15 +23,29 @@ if TYPE_CHECKING:
     from .labels import LabelMap
     from .trial import Trial
 
-__all__ = ["READERS", "ReadOptions", "read_trial", "capture_suffixes"]
+__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes"]
 
-READERS: dict[str, tuple[str, str]] = {
-    ".c3d": ("c3d", "C3D markers and model outputs (Vicon, Qualisys, biomechZoo...)"),
-    ".bvh": ("bvh", "BVH skeleton motion (CMU, Mixamo...)"),
-    ".mot": ("mot", "OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them"),
-    ".amc": ("asf", "Acclaim motion (CMU, HDM05), with its .asf skeleton beside it"),
+@dataclass(frozen=True)
+class CaptureFormat:
+    """A row of :data:`READERS`: what the format is, and the module of this package that reads it
+    (its ``read_trial``)."""
+
+    description: str
+    module: str
+
+    def load(self) -> ModuleType:
+        """The reader's module, imported on first use."""
+        return importlib.import_module(f".{self.module}", __name__)
+
+
+READERS: dict[str, CaptureFormat] = {
+    ".c3d": CaptureFormat("C3D markers and model outputs (Vicon, Qualisys, biomechZoo...)", "c3d"),
+    ".bvh": CaptureFormat("BVH skeleton motion (CMU, Mixamo...)", "bvh"),
+    ".mot": CaptureFormat("OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them",
+                          "mot"),
+    ".amc": CaptureFormat("Acclaim motion (CMU, HDM05), with its .asf skeleton beside it", "asf"),
 }
-"""File suffix (lower case) -> (module of this package, what the format is)."""
+"""File suffix (lower case) -> its capture format."""
 
 
 @dataclass(frozen=True)
@@ -72,5 +87,4 @@ def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]
     if entry is None:
         raise InputError(path, "-", f"unknown capture format {path.suffix!r}",
                          f"give {', '.join(READERS)} files")
-    module = importlib.import_module(f".{entry[0]}", __name__)
-    return module.read_trial(path, options)
+    return entry.load().read_trial(path, options)

@@ -281,8 +281,9 @@ def _print_validation_walks(validation, out: TextIO) -> None:
 
 
 def _target_of(inputs: list[Path], units: str, joints: Path | None = None):
-    from ..targets import TargetOptions, load_target
+    from ..targets import load_target
     from ..targets.bones import MESH_SUFFIXES
+    from ..targets.target import TargetOptions
 
     if len(inputs) == 1:
         return load_target(inputs[0], TargetOptions(units=units, joints=joints))
@@ -576,8 +577,9 @@ def _mesh_roles(values: list[str]) -> dict[str, Path]:
 
 
 def measure(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from ..targets import TargetOptions, load_target
+    from ..targets import load_target
     from ..targets.descriptor import write_descriptor
+    from ..targets.target import TargetOptions
 
     options = TargetOptions(_mesh_roles(args.mesh), args.units, args.up, args.forward, args.name, args.joints)
     target, warnings = load_target(args.input, options)

@@ -69,8 +69,8 @@ def _target_options(parser: argparse.ArgumentParser) -> None:
 def _inputs_help() -> str:
     """The INPUT help: the target readers' table, suffixes of one kind together."""
     kinds: dict[str, list[str]] = {}
-    for suffix, (_, what) in TARGET_READERS.items():
-        kinds.setdefault(what, []).append(suffix)
+    for suffix, row in TARGET_READERS.items():
+        kinds.setdefault(row.description, []).append(suffix)
     listed = "; ".join(f"{'/'.join(suffixes)}: {what}" for what, suffixes in kinds.items())
     return f"the target, {listed} (several mesh files may be given, one per bone)"
 
@@ -132,7 +132,7 @@ def _parser() -> _Parser:
     )
     build = db.add_parser("build", help=f"build a walk database from captures ({', '.join(READERS)})")
     build.add_argument("paths", nargs="+", type=Path, help="capture files or folders (searched recursively): "
-                       + "; ".join(f"{suffix} {description}" for suffix, (_, description) in READERS.items()))
+                       + "; ".join(f"{suffix} {row.description}" for suffix, row in READERS.items()))
     build.add_argument("-o", "--output", type=Path, required=True, help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
     build.add_argument("--name", help="the database's name (default: the output's stem)")
     build.add_argument("--labels", type=Path, help="a label map JSON file for this protocol's markers")

@@ -339,7 +339,7 @@ def _import_readers(files: list[Path]) -> None:
     from ..capture import READERS
 
     for suffix in sorted({path.suffix.lower() for path in files} & set(READERS)):
-        importlib.import_module(f"..capture.{READERS[suffix][0]}", __package__)
+        READERS[suffix].load()
     importlib.import_module("..capture.cycles", __package__)
 
 

@@ -12,7 +12,7 @@
   profiles), so the method must interpolate from other people.
 
 Each walk also gets the speed the method would give it by default, from its step, stance and leg
-(:func:`~gaitexport.method.retarget.default_duration`: stance-matched dynamic similarity over the pool's
+(:func:`~gaitexport.method.timing.default_duration`: stance-matched dynamic similarity over the pool's
 walks with measured timing), against its measured speed (walks with nominal timing have none).
 """
 

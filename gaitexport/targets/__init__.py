@@ -3,112 +3,54 @@ mesh files are measured (:mod:`gaitexport.targets.bones`), rigged characters rea
 (:mod:`gaitexport.targets.character`), OpenSim models read for their joints (:mod:`gaitexport.targets.osim`),
 descriptors validated (:mod:`gaitexport.targets.descriptor`).
 
-A reader is ``read(path, options) -> (Target, warnings)``; adding an input kind is one module and
-one row of :data:`TARGET_READERS`.
+A reader is a function ``read_target(path, options) -> (Target, warnings)`` of a module of this
+package; adding an input kind is one module and one row of :data:`TARGET_READERS`.
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..units import ANGLE_DECIMALS, LENGTH_DECIMALS, quantised
-from .target import Target
+from .target import Target, TargetOptions
 
-__all__ = ["TargetOptions", "TARGET_READERS", "load_target"]
+__all__ = ["TargetInput", "TARGET_READERS", "load_target"]
 
 
 @dataclass(frozen=True)
-class TargetOptions:
-    """What the readers of target inputs may need besides the file.
+class TargetInput:
+    """A row of :data:`TARGET_READERS`: what the input is, and the function of a module of this package
+    that reads it, ``function(path, options) -> (Target, warnings)`` (imported on first use); ``rounded``:
+    whether its values come from fits, kept at the stated resolutions (a descriptor's are the user's,
+    kept as given)."""
 
-    Attributes
-    ----------
-    meshes : dict of str to Path
-        Role (``femur_l``, ``tibia_r``, ``pelvis``...) -> mesh file, given beside or instead of a file.
-    units : {"m", "cm", "mm"}
-        Unit of mesh files.
-    up, forward : str or None
-        The scene's axes (``x``, ``-y``...; None: the format's convention).
-    name : str
-        The skeleton's name (empty: the input's stem).
-    joints : Path or None
-        A rigged character's joint map (JSON: role -> joint name), when its names are not known.
-    """
+    description: str
+    module: str
+    function: str = "read_target"
+    rounded: bool = True
 
-    meshes: dict[str, Path] = field(default_factory=dict)
-    units: str = "m"
-    up: str | None = None
-    forward: str | None = None
-    name: str = ""
-    joints: Path | None = None
+    def load(self) -> Callable[[Path, TargetOptions], tuple[Target, list[str]]]:
+        """The reader, its module imported on first use."""
+        return getattr(importlib.import_module(f".{self.module}", __name__), self.function)
 
 
-def _alone(path: Path, options: TargetOptions, what: str) -> None:
-    """Raise InputError when mesh files are given beside an input that is a whole skeleton."""
-    if options.meshes:
-        raise InputError("-", "meshes", f"{', '.join(options.meshes)} cannot be combined with {what}",
-                         "give one or the other")
-
-
-def _descriptor(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
-    from .descriptor import load_descriptor
-
-    _alone(path, options, "a descriptor")
-    return load_descriptor(path), []
-
-
-def _osim(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
-    from .osim import target_from_osim
-
-    _alone(path, options, "an OpenSim model")
-    return target_from_osim(path, options.name)
-
-
-def _measured(path: Path | None, options: TargetOptions) -> tuple[Target, list[str]]:
-    from .bones import measure_files
-
-    if options.joints is not None:
-        raise InputError("-", "joints", "a joint map applies to a rigged character only",
-                         "give a .glb/.gltf with a skin or a UsdSkel .usda/.usdc")
-    return measure_files(path, options.meshes, options.units, options.up, options.forward, options.name)
-
-
-def _scene(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
-    """A glTF file: a rigged character when it holds a skin with legs, else a bone scene."""
-    from .character import rig_or_none
-
-    found = None if options.meshes else rig_or_none(path, options.joints, options.name)
-    return found if found is not None else _measured(path, options)
-
-
-def _rig(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
-    from .character import rig_target
-
-    _alone(path, options, "a rigged character")
-    return rig_target(path, options.joints, options.name)
-
-
-TARGET_READERS: dict[str, tuple[Callable[[Path, TargetOptions], tuple[Target, list[str]]], str]] = {
-    ".json": (_descriptor, "a skeleton descriptor (schemas/skeleton.schema.json)"),
-    ".osim": (_osim, "an OpenSim model: its joint centres, and its bone meshes when found"),
-    ".glb": (_scene, "a rigged character (a skin) or a bone scene (glTF)"),
-    ".gltf": (_scene, "a rigged character (a skin) or a bone scene (glTF)"),
-    ".usda": (_rig, "a rigged character (a UsdSkel Skeleton)"),
-    ".usdc": (_rig, "a rigged character (a UsdSkel Skeleton)"),
-    ".usdz": (_rig, "a rigged character (a UsdSkel Skeleton)"),
-    ".usd": (_rig, "a rigged character (a UsdSkel Skeleton)"),
-    ".obj": (_measured, "one bone's mesh, named after its bone"),
-    ".stl": (_measured, "one bone's mesh, named after its bone"),
-    ".ply": (_measured, "one bone's mesh, named after its bone"),
-    ".off": (_measured, "one bone's mesh, named after its bone"),
-    ".vtp": (_measured, "one bone's mesh, named after its bone"),
+_RIG = TargetInput("a rigged character (a UsdSkel Skeleton)", "character")
+_SCENE = TargetInput("a rigged character (a skin) or a bone scene (glTF)", "character", "read_scene")
+_MESH = TargetInput("one bone's mesh, named after its bone", "bones")
+TARGET_READERS: dict[str, TargetInput] = {
+    ".json": TargetInput("a skeleton descriptor (schemas/skeleton.schema.json)", "descriptor", rounded=False),
+    ".osim": TargetInput("an OpenSim model: its joint centres, and its bone meshes when found", "osim"),
+    ".glb": _SCENE, ".gltf": _SCENE,
+    ".usda": _RIG, ".usdc": _RIG, ".usdz": _RIG, ".usd": _RIG,
+    ".obj": _MESH, ".stl": _MESH, ".ply": _MESH, ".off": _MESH, ".vtp": _MESH,
 }
-"""Input suffix (lower case) -> (reader, what the input is)."""
+"""Input suffix (lower case) -> the target input it is."""
 
 
 def load_target(path: str | Path | None, options: TargetOptions | None = None) -> tuple[Target, list[str]]:
@@ -129,15 +71,15 @@ def load_target(path: str | Path | None, options: TargetOptions | None = None) -
     if path is None:
         if not options.meshes:
             raise InputError("-", "INPUT", "no skeleton given", "give a descriptor, a mesh scene or --mesh ROLE=PATH")
-        target, warnings = _measured(None, options)
+        target, warnings = TARGET_READERS[".stl"].load()(None, options)
         return _at_resolution(target), warnings
     path = Path(path)
     entry = TARGET_READERS.get(path.suffix.lower())
     if entry is None:
         raise InputError(path, "-", f"unknown input format {path.suffix!r}",
                          f"give one of {', '.join(TARGET_READERS)}")
-    target, warnings = entry[0](path, options)
-    return (target, warnings) if entry[0] is _descriptor else (_at_resolution(target), warnings)
+    target, warnings = entry.load()(path, options)
+    return (_at_resolution(target), warnings) if entry.rounded else (target, warnings)
 
 
 def _at_resolution(target: Target) -> Target:

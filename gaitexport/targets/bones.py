@@ -42,7 +42,7 @@ from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import CM, MM, unit_scale
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 
@@ -560,3 +560,12 @@ def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None
                          "give a horizontal axis")
     sha = file_sha256(scene) if scene is not None and Path(scene).is_file() else None
     return measure(bones, source, up_axis, forward_axis, name, sha)
+
+
+def read_target(path: Path | None, options: TargetOptions) -> tuple[Target, list[str]]:
+    """The target measured from a bone scene or mesh files (``path`` None: the meshes of ``options``
+    alone; :data:`gaitexport.targets.TARGET_READERS`'s reader)."""
+    if options.joints is not None:
+        raise InputError("-", "joints", "a joint map applies to a rigged character only",
+                         "give a .glb/.gltf with a skin or a UsdSkel .usda/.usdc")
+    return measure_files(path, options.meshes, options.units, options.up, options.forward, options.name)

@@ -43,7 +43,7 @@ from ..io.sandbox import CHILD_SECONDS, run_bounded
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import SINGULAR
-from .target import DEFAULT_REST_DEG, Target
+from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
 
 __all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
 
@@ -316,7 +316,7 @@ def _gltf_skeleton(path: Path) -> tuple[dict, list[tuple[tuple[str, ...], tuple[
 
 
 def gltf_has_legs(path: str | Path) -> bool:
-    """Whether a glTF scene has a skin (the dispatch of :func:`gaitexport.targets.bones.load_target`).
+    """Whether a glTF scene has a skin (the dispatch of :func:`gaitexport.targets.load_target`).
 
     Only the JSON is read (:func:`gaitexport.io.gltf.load_document`): a bone scene has no skin.
     """
@@ -595,3 +595,17 @@ def rig_or_none(path: str | Path | None, joints: str | Path | None = None,
             return measure_files(path, None, "m", None, None, name)
         except SkeletonError:
             raise no_legs from None
+
+
+def read_target(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    """The target of a rigged character (:data:`gaitexport.targets.TARGET_READERS`'s reader)."""
+    check_alone(options, "a rigged character")
+    return rig_target(path, options.joints, options.name)
+
+
+def read_scene(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    """A glTF file's target: a rigged character when it holds a skin with legs, else a bone scene."""
+    found = None if options.meshes else rig_or_none(path, options.joints, options.name)
+    from .bones import read_target as read_bones
+
+    return found if found is not None else read_bones(path, options)

@@ -32,7 +32,7 @@ from ..io.schema import check_document
 from ..io.writing import atomic_write_text
 from ..model.chain import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from ..units import CM
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions, check_alone
 
 __all__ = [
     "load_descriptor",
@@ -186,3 +186,9 @@ def write_descriptor(target: Target, path: str | Path, units: str = "cm") -> Pat
     document = descriptor_from_target(target, units)
     validate_document(document, str(path))
     return atomic_write_text(path, json.dumps(document, indent=2) + "\n")
+
+
+def read_target(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    """The target of a descriptor file (:data:`gaitexport.targets.TARGET_READERS`'s reader)."""
+    check_alone(options, "a descriptor")
+    return load_descriptor(path), []

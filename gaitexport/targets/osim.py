@@ -35,6 +35,7 @@ from ..errors import SkeletonError
 from ..io.files import file_sha256
 from ..io.osim import OsimJoint, read_osim_joints, spatial_transform, transform, vector
 from ..model.rotations import rotation_about
+from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
 
 __all__ = ["OsimModel", "read_osim_model"]
 
@@ -209,7 +210,7 @@ def _merged(bones: list) -> dict:
     return found
 
 
-def target_from_osim(path: str | Path, name: str = ""):
+def target_from_osim(path: str | Path, name: str = "") -> tuple[Target, list[str]]:
     """The target skeleton of an OpenSim model: joint centres at the default pose.
 
     Returns
@@ -222,7 +223,6 @@ def target_from_osim(path: str | Path, name: str = ""):
     """
     from ..model.chain import Skeleton
     from .bones import bone_meshes
-    from .target import DEFAULT_REST_DEG, Target
 
     model = read_osim_model(path)
     landmarks, lengths, bodies = {}, {}, {}
@@ -250,3 +250,9 @@ def target_from_osim(path: str | Path, name: str = ""):
     notes = (f"joint centres of the OpenSim model {model.name} at its default pose (hip in the pelvis, knee at its "
              "default angle, ankle in the tibia)")
     return Target(skeleton, str(path), model.sha256, defaults, landmarks, notes, meshes), warnings
+
+
+def read_target(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:
+    """The target of an OpenSim model (:data:`gaitexport.targets.TARGET_READERS`'s reader)."""
+    check_alone(options, "an OpenSim model")
+    return target_from_osim(path, options.name)

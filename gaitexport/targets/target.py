@@ -1,19 +1,21 @@
-"""The target skeleton of a walk (:class:`Target`), whatever input it was read or measured from, and
-the defaults every input shares.
+"""The target skeleton of a walk (:class:`Target`), whatever input it was read or measured from, what
+its readers may be given besides the file (:class:`TargetOptions`), and the defaults every input shares.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.chain import Skeleton
 from ..units import CM
 
-__all__ = ["Target", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
+__all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
 
 
 HIP_SPACING_RATIO = 0.20
@@ -46,7 +48,7 @@ class Target:
         and bind transforms): the assets then animate that character's own joints.
     foot : (float, float) or None
         Left and right foot lengths (heel to toe tip), metres, when given; None for the default
-        proportion of the leg (:data:`gaitexport.method.feet.FOOT_LENGTH_RATIO`).
+        proportion of the leg (:data:`gaitexport.method.foot.FOOT_LENGTH_RATIO`).
     """
 
     skeleton: Skeleton
@@ -74,3 +76,36 @@ class Target:
             "notes": self.notes,
             "landmarks": {name: (np.asarray(p) / CM).tolist() for name, p in self.landmarks.items()},
         }
+
+
+@dataclass(frozen=True)
+class TargetOptions:
+    """What the readers of target inputs may need besides the file.
+
+    Attributes
+    ----------
+    meshes : dict of str to Path
+        Role (``femur_l``, ``tibia_r``, ``pelvis``...) -> mesh file, given beside or instead of a file.
+    units : {"m", "cm", "mm"}
+        Unit of mesh files.
+    up, forward : str or None
+        The scene's axes (``x``, ``-y``...; None: the format's convention).
+    name : str
+        The skeleton's name (empty: the input's stem).
+    joints : Path or None
+        A rigged character's joint map (JSON: role -> joint name), when its names are not known.
+    """
+
+    meshes: dict[str, Path] = field(default_factory=dict)
+    units: str = "m"
+    up: str | None = None
+    forward: str | None = None
+    name: str = ""
+    joints: Path | None = None
+
+
+def check_alone(options: TargetOptions, what: str) -> None:
+    """Raise InputError when mesh files are given beside an input that is a whole skeleton."""
+    if options.meshes:
+        raise InputError("-", "meshes", f"{', '.join(options.meshes)} cannot be combined with {what}",
+                         "give one or the other")
