@@ -1,6 +1,6 @@
 """gaitexport.model.rotations against scipy's Rotation (the outside reference): the same values within a
 few units in the last place (scipy's own kernels differ between its versions and processors) on valid
-rotations, on nearly orthogonal matrices (both orthogonalise), and on unnormalised quaternions."""
+rotations, on nearly orthogonal matrices (orthogonalised first), and on unnormalised quaternions."""
 
 import numpy as np
 import pytest
@@ -37,12 +37,18 @@ def test_matrix_to_quaternion_is_scipys(seed):
 
 
 @pytest.mark.parametrize("noise", [1e-13, 1e-9, 1e-3])
-def test_nearly_orthogonal_matrices_are_orthogonalised_as_scipy_does(noise):
-    """Scipy replaces a matrix whose M M^T is off the identity by more than 1e-12 with U V^T; so do we."""
+def test_nearly_orthogonal_matrices_are_orthogonalised_first(noise):
+    """A matrix whose M M^T is off the identity by more than 1e-12 is replaced by U V^T (its nearest
+    orthogonal matrix) before Markley's method, one closer is taken as it is: the quaternions are
+    scipy's of those matrices (scipy itself orthogonalises in some versions only)."""
     matrices = _matrices(2)
     crooked = matrices + np.random.default_rng(3).normal(size=matrices.shape) * noise
+    off = ~np.isclose(crooked @ np.swapaxes(crooked, -1, -2), np.eye(3), atol=1e-12).all(axis=(1, 2))
+    assert off.all() if noise >= 1e-9 else not off.any()  # both branches (1e-13: M M^T within 8e-13)
+    u, _, vt = np.linalg.svd(crooked)
+    orthogonalised = np.where(off[:, None, None], u @ vt, crooked)
     ours = matrix_to_quaternion(crooked)
-    assert _same_rotation(ours, Rotation.from_matrix(crooked).as_quat())
+    assert _same_rotation(ours, Rotation.from_matrix(orthogonalised).as_quat())
     assert np.abs(np.linalg.norm(ours, axis=-1) - 1.0).max() <= 1e-15
 
 

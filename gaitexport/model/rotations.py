@@ -8,8 +8,9 @@ last, as glTF and scipy store them), of unit norm; matrices rotate column vector
 
 :func:`matrix_to_quaternion` is Markley's (2008) method, which for each matrix picks the largest of
 the trace and the diagonal entries, so that the component it divides by is the largest: accurate
-at every angle. The operations and their order are scipy's, so the results are the same bits
-(the tests hold them equal to ``scipy.spatial.transform.Rotation``).
+at every angle. The operations and their order are scipy's, so the results are
+``scipy.spatial.transform.Rotation``'s within a few units in the last place (the tests hold them
+within 4 eps: scipy's own kernels differ between its versions and processors).
 
 F. L. Markley, "Unit quaternion from rotation matrix", Journal of Guidance, Control, and Dynamics
 31(2), 440-442, 2008.
@@ -37,7 +38,7 @@ def _normalised(quaternions: np.ndarray) -> np.ndarray:
 
 def _nearest_orthogonal(matrices: np.ndarray) -> np.ndarray:
     """(n, 3, 3) matrices, those whose ``M M^T`` is not the identity within 1e-12 replaced by the
-    nearest orthogonal matrices (``U V^T`` of their singular value decompositions), as scipy does."""
+    nearest orthogonal matrices (``U V^T`` of their singular value decompositions)."""
     gramians = matrices @ np.swapaxes(matrices, -1, -2)
     crooked = ~np.isclose(gramians, np.eye(3), atol=1e-12).all(axis=(1, 2))
     if not crooked.any():
