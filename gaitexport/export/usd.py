@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import ExportError, InputError
 from ..io.files import parse_json, read_regular_bytes, read_regular_text
-from ..io.sandbox import CHILD_SECONDS, run_bounded
+from ..io.sandbox import CHILD_SECONDS, USD_LAYER_IMPORT, run_bounded
 from ..method.motion import Motion
 from ..model.chain import N_DOF
 from ..model.rotations import matrix_to_quaternion
@@ -291,9 +291,8 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     return parse_json(text, path, "a hypothesis record", InputError), angles
 
 
-_READ_RECORD = """
+_READ_RECORD = USD_LAYER_IMPORT + """
 import json
-from pxr import Sdf
 layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
 found = {}
 if layer is not None and Sdf.Path.IsValidIdentifier(layer.defaultPrim):

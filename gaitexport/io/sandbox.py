@@ -14,7 +14,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["CHILD_MEMORY_BYTES", "CHILD_SECONDS", "ChildOutcome", "run_bounded"]
+__all__ = ["CHILD_MEMORY_BYTES", "CHILD_SECONDS", "USD_LAYER_IMPORT", "ChildOutcome", "run_bounded"]
 
 CHILD_MEMORY_BYTES = 2 << 30
 """Address space of the child process (2 GiB: an intact asset or character needs about 80 MB
@@ -24,6 +24,11 @@ CHILD_SECONDS = 60.0
 _PROLOGUE = ("import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[2]), int(sys.argv[2])))\n"
              "resource.setrlimit(resource.RLIMIT_CORE, (0, 0))\n")
 """Run first in the child: the memory bound, before anything allocates, and no core file if it crashes."""
+USD_LAYER_IMPORT = "from pxr import Sdf, Usd\n"
+"""How a child script imports USD's layer reader: ``Usd`` with ``Sdf``, though only ``Sdf`` is used.
+In usd-core's wheels before 25.8 the .usda, .usdc and .usdz formats are the ``usd`` library's
+plugin, which cannot load unless ``pxr.Usd`` has loaded that library's own dependencies first
+(``Sdf`` alone opens no layer: "Cannot determine file format")."""
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import InputError, SkeletonError
 from ..io.files import file_sha256, read_json, read_regular_bytes, read_regular_text
-from ..io.sandbox import CHILD_SECONDS, run_bounded
+from ..io.sandbox import CHILD_SECONDS, USD_LAYER_IMPORT, run_bounded
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import SINGULAR
@@ -393,8 +393,7 @@ def _check_self_contained(layer: Any, path: Path) -> None:
                             "flatten the stage into one file (usdcat --flatten)")
 
 
-_READ_EVERY_VALUE = """
-from pxr import Sdf
+_READ_EVERY_VALUE = USD_LAYER_IMPORT + """
 layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
 if layer is None:
     sys.exit(3)
