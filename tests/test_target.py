@@ -13,6 +13,7 @@ import trimesh
 
 from gaitexport.cli.main import main
 from gaitexport.errors import HypothesisError, InputError, SkeletonError
+from gaitexport.io.gltf import scene_meshes
 from gaitexport.targets.bones import identify, load_bones, measure_files, robust_sphere
 from gaitexport.targets.descriptor import load_descriptor, rest_angles_from_height
 
@@ -196,8 +197,14 @@ def test_robust_sphere_ignores_outliers():
 
 @pytest.mark.skipif(not make_fixtures.RAJAGOPAL.is_file(), reason=f"the Rajagopal model is not at {make_fixtures.RAJAGOPAL}")
 def test_fixture_script_rebuilds_what_is_committed(tmp_path):
+    """The same mesh nodes, meshes, float32 vertices (world transforms applied) and triangles; not the
+    same bytes: trimesh's scene graph differs between its versions (4.0 adds a ``world`` root node)."""
     regenerated = make_fixtures.write_lucy(tmp_path / "lucy.glb")
-    assert regenerated.read_bytes() == (FIXTURES / "lucy.glb").read_bytes()
+    ours, committed = scene_meshes(regenerated), scene_meshes(FIXTURES / "lucy.glb")
+    assert [m[:2] for m in ours] == [m[:2] for m in committed] and len(ours) == 5
+    for (name, _, vertices, triangles), (_, _, vertices_then, triangles_then) in zip(ours, committed):
+        assert np.array_equal(vertices.astype(np.float32), vertices_then.astype(np.float32)), name
+        assert np.array_equal(triangles, triangles_then), name
     assert len(regenerated.read_bytes()) < 300_000
 
 
