@@ -153,14 +153,20 @@ def test_colour_bars_name_their_units_and_the_best_is_starred(key):
     assert expected[0] == min(np.array(grid.steps) * 100, key=lambda step: abs(step - 30.0))
 
 
+def _suptitle(figure) -> str:
+    """The figure's title: the one text of the figure itself (Figure.get_suptitle is matplotlib 3.8's)."""
+    (title,) = figure.texts
+    return title.get_text()
+
+
 def test_the_title_names_the_target_the_database_and_the_grid():
     figure, _ = _drawn("400x400")
-    title = figure.get_suptitle()
+    title = _suptitle(figure)
     for text in ("synthetic", DATABASE, "step 20-50 cm (400 values)", "spacing 0-10 cm (400 values)",
                  "160,000 hypotheses", "60 x 60 cells, binned"):
         assert text in title, text
-    assert "step 20 cm (1 value)" in _drawn("1x7")[0].get_suptitle()
-    assert "spacing 0 cm (1 value)" in _drawn("7x1")[0].get_suptitle()
+    assert "step 20 cm (1 value)" in _suptitle(_drawn("1x7")[0])
+    assert "spacing 0 cm (1 value)" in _suptitle(_drawn("7x1")[0])
 
 
 def _pixels(figure):
