@@ -7,15 +7,18 @@ import sys
 
 from paths import FIXTURES, ROOT
 
+_NUMPY_ITSELF = "import numpy\nnumpy_itself = set(sys.modules)"
+"""Run first: what ``import numpy`` loads by itself is not the package's doing (numpy before 2.0
+imports numpy.ma)."""
 _LOADED = ("print(sorted({name.split('.')[0] for name in sys.modules} & {'scipy', 'pxr', 'pygltflib', 'multiprocessing'}"
-           " | {'numpy.ma'} & set(sys.modules)))")
+           " | {'numpy.ma'} & set(sys.modules) - numpy_itself))")
 """The heavy modules loaded: scipy, the writers' libraries, numpy.ma (24 ms, which np.unique loads),
 multiprocessing (11 ms with concurrent.futures: the executors of db build, sweep and validate)."""
 
 
 def _loaded(script: str) -> str:
-    done = subprocess.run([sys.executable, "-c", f"import sys\n{script}\n{_LOADED}"], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120, check=True)
+    done = subprocess.run([sys.executable, "-c", f"import sys\n{_NUMPY_ITSELF}\n{script}\n{_LOADED}"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120, check=True)
     return done.stdout.strip().splitlines()[-1]
 
 
