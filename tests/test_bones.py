@@ -28,6 +28,7 @@ from gaitexport.targets.osim import read_osim_model, target_from_osim
 
 import make_fixtures
 from paths import DATA as SHARED_DATA
+from reports import printed_cm
 
 DATA = SHARED_DATA / "opensim-models"
 RAJAGOPAL = DATA / "rajagopal" / "Rajagopal2016.osim"
@@ -327,7 +328,8 @@ def test_gait2392_target_agrees_with_the_mot_reader():
 @needs_model
 def test_measure_command_reads_an_osim(tmp_path):
     code, out, err = run(["measure", str(RAJAGOPAL)])
-    assert code == 0 and "femur        left  40.80 cm" in out and "hip spacing   15.45 cm" in out
+    assert code == 0
+    assert (printed_cm(out, "femur left"), printed_cm(out, "hip spacing")) == pytest.approx((40.80, 15.45), abs=0.01)
 
 
 @needs_model

@@ -24,6 +24,8 @@ from gaitexport.cli.main import main
 from gaitexport.errors import SkeletonError
 from gaitexport.targets.character import rig_target
 
+from reports import printed_cm
+
 ROOT = Path(__file__).resolve().parents[1]
 RIGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "rigs"
 pytestmark = pytest.mark.skipif(not RIGS.is_dir(), reason=f"the rigged characters are not at {RIGS}")
@@ -175,7 +177,7 @@ def test_measure_reports_what_it_found_in_the_rig():
     assert main(["measure", str(MIXAMO_GLB)], out, err) == 0, err.getvalue()
     text = out.getvalue()
     assert "Mixamo names" in text and "mixamorig:LeftUpLeg" in text and "mixamorig:Hips" in text
-    assert "femur        left  53.64 cm" in text and "hip spacing   19.60 cm" in text
+    assert (printed_cm(text, "femur left"), printed_cm(text, "hip spacing")) == pytest.approx((53.64, 19.60), abs=0.01)
 
 
 def _edited_glb(source: Path, folder: Path, rename: dict[str, str], scale: float = 1.0) -> Path:

@@ -19,6 +19,7 @@ from gaitexport.targets.descriptor import load_descriptor, rest_angles_from_heig
 
 import make_fixtures
 from paths import FIXTURES
+from reports import printed_cm
 
 MAN2 = {name: FIXTURES / "man2" / f"{name}.stl" for name in ("pelvis", "femur_l", "femur_r", "tibia_l", "tibia_r")}
 
@@ -263,7 +264,7 @@ def test_bad_meshes_one_line_exit_2_nothing_written(tmp_path, case):
 def test_measure_writes_a_descriptor_that_reads_back(tmp_path):
     output = tmp_path / "lucy.json"
     code, out, err = run(["measure", str(FIXTURES / "lucy.glb"), "--name", "Lucy (A.L. 288-1)", "-o", str(output)])
-    assert code == 0 and f"written: {output}" in out and "femur        left  26.47 cm" in out
+    assert code == 0 and f"written: {output}" in out and printed_cm(out, "femur left") == pytest.approx(26.47, abs=0.01)
     again = load_descriptor(output)
     original = measure_files(FIXTURES / "lucy.glb")[0].skeleton
     assert again.skeleton.femur_left == pytest.approx(original.femur_left, abs=0.5e-7)  # the stated 1e-7 m
