@@ -8,11 +8,12 @@ from gaitexport.targets.landmarks import _spheres_through, ball_sphere, fit_sphe
 
 
 def test_batched_four_point_fits_are_fit_spheres():
-    """Well-posed quadruples as fit_sphere's least squares within what their conditioning allows (an
-    error of a few machine epsilons times the condition number of the fit's 4 x 4 system, relative to
-    the solution's size: both solve the same system by different kernels, whose rounding another
-    processor changes); nearly coplanar ones (smallest singular value under 1e-6 of the largest) are
-    fitted by fit_sphere itself: the same numbers."""
+    """Well-posed quadruples as fit_sphere's least squares within what their conditioning allows: both
+    solve the same 4 x 4 system for (c, d), d = r^2 - |c|^2, by different kernels, whose rounding
+    another processor changes; each component of the solution within 16 machine epsilons times the
+    system's condition number times the solution's size, and the radius within what that error
+    makes of it. Nearly coplanar ones (smallest singular value under 1e-6 of the largest) are fitted
+    by fit_sphere itself: the same numbers."""
     rng = np.random.default_rng(20)
     quadruples = rng.normal(size=(500, 4, 3)) * 0.05
     quadruples[:50, 3] = quadruples[:50, 0] + 0.3 * (quadruples[:50, 1] - quadruples[:50, 0]) \
@@ -25,10 +26,17 @@ def test_batched_four_point_fits_are_fit_spheres():
     design = np.concatenate([2.0 * quadruples, np.ones((500, 4, 1))], axis=2)[50:]
     singular = np.linalg.svd(design, compute_uv=False)
     condition = singular[:, 0] / singular[:, -1]  # up to 1e6 here (the well-posed limit); mostly 10-1000
-    bound = 16 * np.finfo(float).eps * condition  # this machine's worst is 0.3 and 0.6 of it (centre, radius)
-    scale = 1.0 + np.abs(reference_centres[50:]).max(axis=1)
-    assert np.all(np.abs(centres[50:] - reference_centres[50:]).max(axis=1) <= bound * scale)
-    assert np.all(np.abs(radii[50:] - reference_radii[50:]) <= bound * reference_radii[50:])
+    c, r = reference_centres[50:], reference_radii[50:]
+    d = r * r - np.sum(c * c, axis=1)
+    # A backward-stable solve errs by about eps x condition x |solution|: the two differ here by at most
+    # 0.31 of that (the centres of these 450 fits), so the factor 16 leaves a margin of 50. Another
+    # processor's kernels round differently, by errors of that same order: a 10-fold margin stays.
+    error = 16 * np.finfo(float).eps * condition * (1.0 + np.maximum(np.abs(c).max(axis=1), np.abs(d)))
+    assert np.all(np.abs(centres[50:] - c).max(axis=1) <= error)
+    # r^2 = d + |c|^2, so 2 r dr = dd + 2 c.dc and |dr| <= (|dd| + 2 |c| |dc|) / (2 r), with |dd| and
+    # each component of dc within the error (|dc| within sqrt(3) of it): measured here, 1/87 of it.
+    radius_error = (error + 2.0 * np.linalg.norm(c, axis=1) * np.sqrt(3.0) * error) / (2.0 * r)
+    assert np.all(np.abs(radii[50:] - r) <= radius_error)
 
 
 def _femur_end(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
