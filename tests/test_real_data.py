@@ -7,6 +7,8 @@ covers the same code paths (test_capture, test_formats, test_database).
 from __future__ import annotations
 
 import json
+import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.cli.main import main
 from gaitexport.database.build import build_database
+from gaitexport.database.canonical import NORMALISED_DIGITS, RESOLUTION_DIGITS
 from gaitexport.database.document import load_database
 from gaitexport.resources import DATA_DIR, DEFAULT_DATABASE
 
@@ -147,11 +150,57 @@ def default_sources() -> list[str]:
     return [str(DATA / line) for line in lines if line and not line.startswith("#")]
 
 
+def _differences(ours: Any, shipped: Any, digits: int = NORMALISED_DIGITS,
+                 pointer: str = "") -> tuple[list[str], list[str]]:
+    """Where two database documents differ, value by value: (floats one resolution step apart at
+    most, every other difference), each as JSON pointers. A float's step is its unit's, by the rules
+    of the database's canonical content (:data:`~gaitexport.database.canonical.RESOLUTION_DIGITS`:
+    the suffix of the nearest key that names a unit)."""
+    def number(value: Any) -> bool:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+
+    if isinstance(ours, dict) and isinstance(shipped, dict):
+        if list(ours) != list(shipped):
+            return [], [f"{pointer or '/'}: keys {sorted(set(ours) ^ set(shipped))} or their order differ"]
+        near: list[str] = []
+        far: list[str] = []
+        for key in ours:
+            inherited = next((d for suffix, d in RESOLUTION_DIGITS if key.endswith(suffix)), digits)
+            found = _differences(ours[key], shipped[key], inherited, f"{pointer}/{key}")
+            near, far = near + found[0], far + found[1]
+        return near, far
+    if isinstance(ours, list) and isinstance(shipped, list):
+        if len(ours) != len(shipped):
+            return [], [f"{pointer}: {len(ours)} items, shipped {len(shipped)}"]
+        near, far = [], []
+        for index, (a, b) in enumerate(zip(ours, shipped)):
+            found = _differences(a, b, digits, f"{pointer}/{index}")
+            near, far = near + found[0], far + found[1]
+        return near, far
+    if type(ours) is type(shipped) and ours == shipped:
+        return [], []
+    if number(ours) and number(shipped) and (isinstance(ours, float) or isinstance(shipped, float)):
+        step = 10.0 ** -digits  # both rounded to it: one step apart, within the decimal's binary rounding
+        if abs(ours - shipped) <= step + 4 * np.finfo(float).eps * max(abs(ours), abs(shipped)):
+            return [f"{pointer}: {ours!r}, shipped {shipped!r}"], []
+    return [], [f"{pointer}: {ours!r:.60}, shipped {shipped!r:.60}"]
+
+
 def test_default_database_rebuilds_to_the_shipped_file(tmp_path):
+    """The same bytes; or, where another processor's kernels round a value to the neighbouring step of
+    its unit's resolution, the same document but for such floats (and the id, their hash): those are
+    named in a warning. Any larger or structural difference fails."""
     output = tmp_path / "default_database.json"
     model = str(DATA / "opensim-models" / "gait2392_millard2012muscle.osim")
     assert main(["db", "build", *default_sources(), "--osim", model, "--name", "default", "-o", str(output), "-q"]) == 0
-    assert output.read_text() == DEFAULT_DATABASE.read_text()
+    if output.read_bytes() == DEFAULT_DATABASE.read_bytes():
+        return
+    ours, shipped = json.loads(output.read_text()), json.loads(DEFAULT_DATABASE.read_text())
+    near, far = _differences({**ours, "id": ""}, {**shipped, "id": ""})
+    assert not far and near, "the rebuilt database differs from the shipped one:\n" + "\n".join(
+        (far or ["in its bytes only"])[:20])
+    warnings.warn(f"the rebuilt database differs from the shipped one by one resolution step in {len(near)} of its floats "
+                  f"(the id follows them): {'; '.join(near[:10])}", stacklevel=1)
 
 
 def test_default_database_content():
