@@ -36,6 +36,12 @@ def json_pointer(path: Any) -> str:
     return "/" + "/".join(str(part).replace("~", "~0").replace("/", "~1") for part in path)
 
 
+def _kind(error: Any) -> str:
+    """The error's kind (``"Minimum"``, ``"Type"``, ...): jsonschema-rs before 0.41 names its classes
+    ``ValidationErrorKind_Minimum``."""
+    return type(error.kind).__name__.removeprefix("ValidationErrorKind_")
+
+
 def _specific(error: Any) -> Any:
     """The most specific error under a oneOf/anyOf: the branch that fails deepest, not on its type."""
     while True:
@@ -43,7 +49,7 @@ def _specific(error: Any) -> Any:
         if not context:
             return error
         candidates = [e for branch in context for e in branch]
-        preferred = [e for e in candidates if type(e.kind).__name__ != "Type"] or candidates
+        preferred = [e for e in candidates if _kind(e) != "Type"] or candidates
         if not preferred:
             return error
         error = max(preferred, key=lambda e: len(e.instance_path))
@@ -51,9 +57,8 @@ def _specific(error: Any) -> Any:
 
 def _message(error: Any) -> str:
     """The error in plain words: limits as the user wrote them, other messages as the validator says."""
-    kind = error.kind
-    name = type(kind).__name__
-    limit = getattr(kind, "limit", None)
+    name = _kind(error)
+    limit = getattr(error.kind, "limit", None)
     if name == "ExclusiveMinimum":
         return f"{error.instance!r} is not greater than {limit!r}"
     if name == "Minimum":
