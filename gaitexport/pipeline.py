@@ -20,15 +20,15 @@ import numpy as np
 
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .method.choice import DEFAULT_BLEND
-from .method.feet import donor_pitch, feet_metrics, plan_feet, release_grids, toe_angles
+from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, settled_events, timed_by_stride
+from .method.feet import ankle_rotations, feet_metrics, foot_pitch, toe_angles
 from .method.foot import feet_of
 from .method.hypotheses import Hypotheses
 from .method.ik import IKResult, IKSettings, solve, solve_many
-from .method.motion import DEFAULT_FPS, Motion
+from .method.motion import ANKLE_HEIGHT_RATIO, DEFAULT_FPS, Motion
 from .method.record import build_record, record_hypotheses
 from .method.retarget import retarget
-from .method.root import in_place, root_trajectory
-from .method.stance import planted_targets, planted_timing
+from .method.root import in_place, started
 from .targets.descriptor import descriptor_from_target, target_from_document
 from .targets.target import Target
 from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
@@ -132,8 +132,8 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     settings = settings or RunSettings()
     settings.check()
     planned = _planned(database, target, hypotheses, settings)
-    return _placed(database, target, settings, planned, solve(target.skeleton, planned.left, planned.right,
-                                                               settings.solver))
+    return _placed(database, target, settings, planned, solve(target.skeleton, planned.placement.left,
+                                                               planned.placement.right, settings.solver))
 
 
 def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
@@ -148,7 +148,7 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
         return [error] * len(hypotheses)
     planned = [_attempt(_planned, database, target, h, settings) for h in hypotheses]
     ready = [p for p in planned if isinstance(p, _Planned)]
-    solved = iter(solve_many(target.skeleton, [(p.left, p.right) for p in ready], settings.solver))
+    solved = iter(solve_many(target.skeleton, [(p.placement.left, p.placement.right) for p in ready], settings.solver))
     made: list[Motion | GaitExportError] = []
     for plan in planned:
         ik = next(solved) if isinstance(plan, _Planned) else plan
@@ -166,29 +166,32 @@ def _attempt(step: Callable[..., Any], *arguments: Any) -> Any:
 
 
 class _Planned(NamedTuple):
-    """A walk before its inverse kinematics: retargeted and timed, its frame times, the frames of
-    warm-up solved before them (a loop's), and the ankles' (n, 3) targets of all those frames."""
+    """A walk before its inverse kinematics: its contact plan (retargeted and timed), its frame times,
+    the frames of warm-up solved before them (a loop's), and the plan at all those frames (the ankles'
+    targets, the pelvis, the feet)."""
 
-    result: Any
+    plan: ContactPlan
     time: np.ndarray
     warm: int
-    left: np.ndarray
-    right: np.ndarray
+    placement: Placement
 
 
 def _planned(database: Database, target: Target, hypotheses: Hypotheses, settings: RunSettings) -> _Planned:
-    """Retarget and time a walk, and plant its ankles' targets (raises HypothesisError)."""
-    result = planted_timing(retarget(database, target.skeleton, hypotheses, blend=settings.blend,
-                                     placement=settings.placement))
-    time = _frame_times(result.duration, settings)
+    """Retarget a walk, plant its feet and time it by their stride (raises HypothesisError)."""
+    result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
+    feet = feet_of(target, ANKLE_HEIGHT_RATIO * target.skeleton.leg_length)
+    result = settled_events(result, feet, foot_pitch(database, result))
+    plan = timed_by_stride(plan_contacts(result, feet, foot_pitch(database, result)))
+    time = _frame_times(plan.walk.duration, settings)
     warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
-    left, right = planted_targets(result, np.r_[time[1:warm + 1] - result.duration, time])
-    return _Planned(result, time, warm, left, right)
+    return _Planned(plan, time, warm, plan.at(np.r_[time[1:warm + 1] - plan.walk.duration, time]))
 
 
 def _placed(database: Database, target: Target, settings: RunSettings, planned: _Planned, ik: IKResult) -> Motion:
-    """The walk of a planned one and its inverse kinematics: the root placed, then the feet (raises SolveError)."""
-    result, time, warm = planned.result, planned.time, planned.warm
+    """The walk of a planned one and its inverse kinematics: the root where the plan puts it, then the
+    ankles and toes that give the planned feet (raises SolveError)."""
+    plan, time, warm = planned.plan, planned.time, planned.warm
+    result = plan.walk
     ik = replace(ik, **{name: getattr(ik, name)[warm:] for name in _PER_FRAME}) if warm else ik
     if not np.isfinite(ik.angles).all():
         raise SolveError("-", "angles", "the inverse kinematics gave angles that are not finite",
@@ -196,12 +199,15 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
     fps = (len(time) - 1) / result.duration if settings.loop else settings.fps
     # At a stated resolution: the solver's last bits follow the processor's kernels, the assets must not.
     angles = quantised(_closed(ik.angles, time) if settings.loop else ik.angles, ANGLE_DECIMALS)
-    walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, np.zeros((len(time), 3)), ik)
-    walk.feet, walk.foot_pitch = feet_of(target, walk.ankle_height), donor_pitch(database, result)
-    walk.root = root_trajectory(walk)
-    walk.ankle_angles = quantised(plan_feet(walk), ANGLE_DECIMALS)
-    walk.toe_angles = quantised(toe_angles(walk), ANGLE_DECIMALS)
-    release_grids(walk)
+    placement = Placement(*(part[warm:] for part in planned.placement))
+    root = started(placement.root, int(round(result.duration * fps)))
+    walk = Motion(target, result.hypotheses, result, fps, settings.cycles, time, angles, root, ik, feet=plan.feet,
+                  plan=plan, placement=placement)
+    joints = [ankle_rotations(walk.rotations[f"shank_{side}"], placement.pitch[:, SIDES.index(side)])
+              for side in ("right", "left")]
+    walk.ankle_rotations = np.stack([rotation for rotation, _ in joints], axis=1)
+    walk.ankle_angles = quantised(np.stack([angle for _, angle in joints], axis=1), ANGLE_DECIMALS)
+    walk.toe_angles = quantised(toe_angles(placement, plan), ANGLE_DECIMALS)
     if settings.loop:
         walk.travel = in_place(walk)
     return walk
@@ -232,7 +238,10 @@ def _licences_used(result: Any, database: Database) -> dict[str, list[str]]:
 
 def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     """The hypothesis record of a walk (:func:`gaitexport.method.record.build_record`)."""
+    from .export.events import double_support, gait_events
+
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
+    events = gait_events(walk)
     return build_record(
         target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
                 "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults)},
@@ -250,7 +259,8 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
         solver=walk.ik.settings.to_record(),
         metrics={"ik_max_error_mm": float(quantised(walk.ik.max_error, LENGTH_DECIMALS) / MM),
                  "reach_margin_cm": float(quantised(result.reach_margin, LENGTH_DECIMALS) / CM),
-                 "double_support": [list(pair) for pair in result.double_support]},
+                 "events": [{"time_s": e.time, "side": e.side, "kind": e.kind} for e in events],
+                 "double_support": [list(pair) for pair in double_support(events, result.duration)]},
     )
 
 
@@ -267,20 +277,22 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
 
 
 def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
-    """:func:`gaitexport.method.feet.feet_metrics` of the joints' positions in the glTF asset written (the
-    first of ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer
-    builds in memory."""
-    from .export.gltf import GLTF_SUFFIXES, animated_positions, build_gltf, joint_positions
+    """:func:`gaitexport.method.feet.feet_metrics` of the feet in the glTF asset written (the first of
+    ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer builds in
+    memory: its joints' positions and its feet's meshes, evaluated from its nodes and samplers."""
+    from .export.gltf import GLTF_SUFFIXES, animated_positions, build_gltf, lowest_foot_vertex, read_asset
 
     # a user's character has its own joints (its written file is checked by its own tests): the feet
     # are then judged on our rig's animation of the same walk, as the glTF writer builds it in memory
     written = [] if walk.target.rig is not None else outputs
     animated = next((path for path in written if path.suffix.lower() in GLTF_SUFFIXES), None)
-    time, positions = joint_positions(animated) if animated is not None else animated_positions(*build_gltf(walk, record))
+    document, blob = read_asset(animated) if animated is not None else build_gltf(walk, record)
+    time, positions = animated_positions(document, blob)
     travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
-    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Ankle", "Heel", "Ball", "Toe"))
+    points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Heel", "Ball", "Toe"))
               for side, letter in (("left", "L"), ("right", "R"))}
-    return feet_metrics(walk.retargeted, time, points)
+    swing = {side: walk.placement.swing[:, k] for k, side in enumerate(SIDES)}
+    return feet_metrics(time, swing, points, lowest_foot_vertex(document, blob))
 
 
 def rerun(record: dict[str, Any], archived: np.ndarray, database: Database, source: str | Path) -> tuple[Motion, float]:

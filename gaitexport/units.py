@@ -70,6 +70,9 @@ ANGLE_DECIMALS = 8
 """Decimals of radians a computed angle is kept to (1e-8 rad; at the ankle, 1e-8 m), likewise: the
 database's angles, a measured rest stance, the solved joint angles. Kernels of another processor
 move the solver's angles by about 1e-15 rad: a value straddles a step of 1e-8 once in 10 million."""
+TIME_DECIMALS = 8
+"""Decimal digits of seconds an asset's event times are kept at (1e-8 s, the database's resolution of
+times): they are read from positions that a processor's kernels round in their last bits."""
 
 
 def quantised(values: np.ndarray | float, decimals: int) -> np.ndarray | float:

@@ -18,9 +18,9 @@ from gaitexport.database.document import load_database
 from gaitexport.export import read_record, write_assets
 from gaitexport.export.gltf import TO_GLTF
 from gaitexport.export.rig import JOINTS
-from gaitexport.method.foot import ankle_rotation, shank_rotations
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.model.chain import DOF_NAMES
+from gaitexport.model.rotations import axis_rotation
 from gaitexport.pipeline import RunSettings, generate, record_of
 from gaitexport.targets.bones import measure_files
 
@@ -74,8 +74,8 @@ def test_usd_anim_query_and_ankles_match_forward_kinematics(assets, lucy_walk):
     stage = Usd.Stage.Open(str(assets["lucy.usdc"]))
     query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
     chain = walk.chain
-    rotations = {side: shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
-                 for column, side in enumerate(("right", "left"))}
+    rotations = {side: axis_rotation(np.array([0.0, -1.0, 0.0]), walk.placement.pitch[:, column])  # the planned feet
+                 for column, side in enumerate(("left", "right"))}
     for frame in range(len(walk.time)):
         assert len(query.GetAnimQuery().ComputeJointLocalTransforms(frame)) == len(JOINTS) == 13
         transforms = query.ComputeJointSkelTransforms(frame)

@@ -251,7 +251,7 @@ def test_osim_target_is_the_models_joint_offsets():
     assert (s.tibia_left, s.tibia_right) == pytest.approx((tibia, tibia), abs=1e-3)
     assert s.hip_spacing == pytest.approx(spacing, abs=1e-3)
     assert_model_lengths(s, 0.01)
-    assert any("paper's normal stance" in d for d in target.defaults)
+    assert any("the database's normal walks at point 3" in d for d in target.defaults)
     assert set(target.bone_meshes) == {"Pelvis", "FemurL", "FemurR", "TibiaL", "TibiaR"}
 
 

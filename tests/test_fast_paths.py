@@ -10,17 +10,25 @@ import numpy as np
 import pytest
 
 from gaitexport.errors import GaitExportError, SolveError
-from gaitexport.method import feet
-from gaitexport.method import stance as stance_module
-from gaitexport.method.feet import plan_feet, root_heights, toe_angles
+from gaitexport.method.contacts import plan_contacts, timed_by_stride
+from gaitexport.method.feet import foot_pitch
+from gaitexport.method.foot import feet_of
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.ik import IKSettings, solve, solve_many
+from gaitexport.method.motion import ANKLE_HEIGHT_RATIO
 from gaitexport.method.retarget import _reach_margin, retarget
-from gaitexport.method.stance import _EVENT_GRID, events_of, planted_targets, planted_timing
+from gaitexport.method.stance import _EVENT_GRID, events_of
 from gaitexport.model.chain import forward_kinematics
 from gaitexport.pipeline import generate
 
 HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spacing in (0.0, 0.04, 0.1)]
+
+
+def _targets(database, lucy, walk, time):
+    """The ankles' targets of a retargeted walk at some instants, its feet planted as the pipeline plants them."""
+    feet = feet_of(lucy, ANKLE_HEIGHT_RATIO * lucy.skeleton.leg_length)
+    placement = timed_by_stride(plan_contacts(walk, feet, foot_pitch(database, walk))).at(time)
+    return placement.left, placement.right
 
 
 def _walks(database, lucy, placement="segments"):
@@ -46,7 +54,7 @@ def test_events_equal_the_interpolation_over_the_whole_grid(database, lucy, plac
 
 def test_a_retimed_walk_keeps_what_does_not_depend_on_its_duration(database, lucy):
     for walk in _walks(database, lucy):
-        timed = planted_timing(walk)
+        timed = walk.retimed(duration=1.37 * walk.duration)
         assert timed.duration != walk.duration
         assert timed.reach_margin == pytest.approx(_reach_margin(timed), abs=1e-12)
         fractions = np.linspace(0.0, 1.0, 11)
@@ -67,54 +75,11 @@ def test_the_walks_memo_follows_its_angles(database, lucy):
     assert np.array_equal(walk.chain.ankle_left, forward_kinematics(lucy.skeleton, bent).ankle_left)
 
 
-def test_feet_kept_for_one_chunk_equal_those_computed_chunk_by_chunk(database, lucy, monkeypatch):
-    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04))
-    kept = root_heights(walk), plan_feet(walk), toe_angles(walk)
-    monkeypatch.setattr(feet, "_CHUNK", 5)  # the walk's 22 frames in 5 chunks, nothing kept
-    chunked = replace(walk, angles=walk.angles.copy())
-    chunked.feet, chunked.root, chunked.ankle_angles = walk.feet, walk.root, walk.ankle_angles
-    assert len(walk.time) > 4 * feet._CHUNK
-    for mine, theirs in zip(kept, (root_heights(chunked), plan_feet(chunked), toe_angles(chunked))):
-        assert np.array_equal(mine, theirs)
-
-
-def _carried_one_by_one(walk, time, trailing):
-    """The carried shift of planted_targets, each instant's ankles evaluated on its own."""
-    events = events_of(walk)
-    leading = "right" if trailing == "left" else "left"
-    strike, off = events.times(leading)[0], events.times(trailing)[1]
-    overlap = (off - strike) % walk.duration
-    shift = np.zeros((len(time), 3))
-    if overlap >= 0.5 * walk.duration:
-        return shift
-    for k, t in enumerate(time):
-        since = (t - strike) % walk.duration
-        start = t - since
-        at = t if since <= overlap else start + overlap
-        (now_left, now_right), (then_left, then_right) = walk.ankles_at(np.array([at])), walk.ankles_at(np.array([start]))
-        now, then = {"left": now_left[0], "right": now_right[0]}, {"left": then_left[0], "right": then_right[0]}
-        fading = min(max((since - overlap) / (stance_module.SWING_BLEND * walk.duration), 0.0), 1.0)
-        weight = 1.0 - fading * fading * (3.0 - 2.0 * fading)
-        shift[k, :2] = (((now[leading] - then[leading]) - (now[trailing] - then[trailing])) * weight)[:2]
-    return shift
-
-
-def test_planted_targets_equal_their_instants_evaluated_one_by_one(database, lucy):
-    for walk in list(_walks(database, lucy))[::3]:
-        time = np.linspace(-0.2, 2.0, 37) * walk.duration
-        left, right = planted_targets(walk, time)
-        plain_left, plain_right = walk.ankles_at(time)
-        assert np.abs(left - plain_left).max() > 1e-3 and np.abs(right - plain_right).max() > 1e-3  # carried, cm
-        assert np.abs(left - plain_left - _carried_one_by_one(walk, time, "left")).max() <= 1e-12
-        assert np.abs(right - plain_right - _carried_one_by_one(walk, time, "right")).max() <= 1e-12
-
-
 def test_walks_solved_together_equal_those_solved_one_by_one(database, lucy):
     targets = []
     for k, walk in enumerate(_walks(database, lucy)):
-        walk = planted_timing(walk)
         time = np.arange(int(walk.duration * (24 + 12 * (k % 3))) + 1) / (24 + 12 * (k % 3))  # frame counts differ
-        targets.append(planted_targets(walk, time))
+        targets.append(_targets(database, lucy, walk, time))
     left, right = targets[2]
     targets.insert(3, (left * 1.5, right))  # the left ankle beyond its reach: an error of its own
     together = solve_many(lucy.skeleton, targets)
@@ -135,7 +100,7 @@ def test_walks_solved_together_equal_those_solved_one_by_one(database, lucy):
 def test_walks_retried_together_equal_those_retried_one_by_one(database, lucy):
     """One iteration per frame: frames left short are retried (from the stance, then unweighted), as alone."""
     settings = IKSettings(max_iterations=1)
-    targets = [planted_targets(walk, np.arange(25) / 24) for walk in map(planted_timing, _walks(database, lucy))][:6]
+    targets = [_targets(database, lucy, walk, np.arange(25) / 24) for walk in _walks(database, lucy)][:6]
     retried = 0
     for (left, right), mine in zip(targets, solve_many(lucy.skeleton, targets, settings)):
         try:

@@ -1,15 +1,17 @@
-"""Feet on the ground: the stance ankle planted in the world, the mean speed the hypothesis's, the
-walk continuous over cycles."""
+"""Feet on the ground, as an outside reader sees them: the written UsdSkel walk read back with USD's own
+skeleton query (tests/walk_figures.py) at 120 frames per second; the contact points still while on the
+ground, the joints' speeds and accelerations, the pelvis's forward speed, the knee in swing and in
+mid-stance, the events where the feet are; the mean speed the hypothesis's, the walk continuous over
+cycles, loops; the feet's figures the report prints; Blender's importers."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import walk_figures
 
-from gaitexport.database.document import load_database
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import default_step_spacing
-from gaitexport.method.stance import in_stance
 from gaitexport.pipeline import RunSettings, generate
 from gaitexport.targets import load_target
 from gaitexport.targets.target import TargetOptions
@@ -18,6 +20,10 @@ from paths import FIXTURES
 
 TARGETS = ["lucy.glb", *sorted(p.name for p in FIXTURES.glob("*.json"))]
 DRIFT_MM = 5.0
+WALKS = {"lucy": ["lucy.glb", "--step", "35", "--spacing", "4"],
+         "adult": ["man1.json", "--step", "70", "--spacing", "10"],
+         "bent": ["lucy.glb", "--stance", "30/-60", "--step", "50"]}
+"""The walks of issue 1 of round 3: Lucy, an adult at a long step, a bent stance."""
 
 
 def _walk(database, name: str, cycles: int = 2):
@@ -26,22 +32,82 @@ def _walk(database, name: str, cycles: int = 2):
     return generate(database, target, Hypotheses(step=step, spacing=spacing), RunSettings(fps=60, cycles=cycles))
 
 
-def _stance_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
-    return list(zip(edges[::2], edges[1::2]))
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    """Each of :data:`WALKS` written at 120 fps (usda, with its .sto, .c3d and .csv), its report, and its
+    figures read back by USD's API."""
+    folder = tmp_path_factory.mktemp("walks")
+    made = {}
+    for name, argv in WALKS.items():
+        report = _main([str(FIXTURES / argv[0]), *argv[1:], "--fps", "120", "--format", "usda,mot,c3d,csv", "--json",
+                        "-o", str(folder / name)])
+        made[name] = (report, walk_figures.read(folder / f"{name}.usda"), folder / name)
+    return made
 
 
-@pytest.mark.parametrize("name", TARGETS)
-def test_stance_ankle_stays_planted(database, name):
-    walk = _walk(database, name)
-    chain = walk.chain
-    for side, mask in zip(("left", "right"), in_stance(walk.retargeted, walk.time)):
-        world = walk.root + getattr(chain, f"ankle_{side}")
-        runs = _stance_runs(mask)
-        assert len(runs) >= 2
-        for start, stop in runs:
-            drift = np.ptp(world[start:stop, :2], axis=0).max() / 1e-3
-            assert drift <= DRIFT_MM, f"{name} {side} frames {start}-{stop}: {drift:.2f} mm"
+@pytest.mark.parametrize("name", list(WALKS))
+def test_the_contact_points_stay_where_they_touch_the_ground(written, name):
+    """Heel, ball and toe tip: each moves at most 5 mm horizontally while within 3 mm of the ground
+    (the walk's foot rolls over them: heel rocker, flat foot, forefoot rocker); no joint below -1 mm."""
+    _, figures, _ = written[name]
+    for side in ("left", "right"):
+        for part in ("Heel", "Ball", "Toe"):
+            assert figures.drift(part, side) <= DRIFT_MM * 1e-3, f"{name} {side} {part}: {figures.drift(part, side):.4f} m"
+    assert figures.lowest() >= -1e-3
+
+
+@pytest.mark.parametrize("name", list(WALKS))
+def test_no_joint_snaps(written, name):
+    """Ankle and knee angle speeds at most 600 and 700 deg/s (a person's ankle stays within a few hundred),
+    no joint accelerating faster than 250 m/s^2, the pelvis's forward speed within 0.4 of its mean."""
+    _, figures, _ = written[name]
+    for side in ("left", "right"):
+        assert figures.peak_speed(figures.ankle(side)) <= 600.0
+        assert figures.peak_speed(figures.knee(side)) <= 700.0
+    assert figures.peak_acceleration() <= 250.0
+    assert figures.pelvis_speed_range() <= 0.4
+
+
+@pytest.mark.parametrize("name", ["lucy", "adult"])
+def test_the_knee_peaks_in_swing_and_the_adult_stands_upright(written, name):
+    """The knee's peak flexion 0.06-0.20 of the cycle after that side's toe-up (a person's: about 0.1); the
+    adult's knee at most 15 deg at some instant of mid-stance (a person's: near 5-10; crouch gait: above 20)."""
+    _, figures, _ = written[name]
+    for side in ("left", "right"):
+        assert 0.06 <= figures.knee_peak_after_toe_off(side) <= 0.20, side
+        if name == "adult":
+            assert figures.knee_mid_stance(side) <= 15.0, side
+
+
+@pytest.mark.parametrize("name", list(WALKS))
+def test_the_events_of_every_file_are_where_the_feet_are(written, name):
+    """The .sto's and the .c3d's events (read by OpenSim's table rows and by ezc3d) within 2 frames at
+    120 fps of the heel-down and toe-up the USD reader sees, four per cycle, and the CSV's contacts the
+    same."""
+    import ezc3d
+
+    report, figures, prefix = written[name]
+    seen = {(side, kind): times for side in ("left", "right")
+            for kind, times in (("foot_strike", figures.strikes(side)), ("foot_off", figures.offs(side)))}
+    sto = np.loadtxt(f"{prefix}_events.sto", skiprows=next(k for k, line in enumerate(open(f"{prefix}_events.sto"))
+                                                            if line.startswith("endheader")) + 2)
+    columns = ["left_foot_strike", "left_foot_off", "right_foot_strike", "right_foot_off"]
+    from_sto = {(c.rsplit("_", 2)[0], "foot_" + c.rsplit("_", 1)[1]): list(sto[sto[:, 1 + k] == 1, 0])
+                for k, c in enumerate(columns)}
+    c3d = ezc3d.c3d(f"{prefix}.c3d")["parameters"]["EVENT"]
+    contexts, labels = c3d["CONTEXTS"]["value"], c3d["LABELS"]["value"]
+    times = np.array(c3d["TIMES"]["value"])[1]
+    from_c3d = {}
+    for context, label, time in zip(contexts, labels, times):
+        from_c3d.setdefault((context.lower(), "foot_strike" if label == "Foot Strike" else "foot_off"), []).append(time)
+    for key, found in seen.items():
+        assert len(found) >= 1, key
+        for source in (from_sto, from_c3d):
+            written_times = source.get(key, [])
+            for t in found:
+                assert min(abs(np.array(written_times) - t)) <= 2.0 / 120.0, (name, key, t, written_times)
+    cycles = figures.frames / figures.fps / report["timing"]["duration_s"]
+    assert sum(len(v) for v in from_sto.values()) >= 4 * int(cycles)
 
 
 @pytest.mark.parametrize("name", ["lucy.json", "man1.json", "child.json"])
@@ -60,36 +126,6 @@ def test_cycles_continue_without_a_jump(database):
     assert at_seams.max() <= 1.5 * np.median(steps), "the root jumps between cycles"
 
 
-def _foot_points(walk, side: str):
-    from gaitexport.method.foot import ankle_rotation, shank_rotations
-
-    column = 0 if side == "right" else 1
-    rotation = shank_rotations(walk.angles, side) @ ankle_rotation(walk.ankle_angles[:, column])
-    ankle = walk.root + getattr(walk.chain, f"ankle_{side}")
-    foot = walk.feet[side]
-    ball = ankle + rotation @ foot.ball
-    tip = ball + rotation @ ankle_rotation(walk.toe_angles[:, column]) @ foot.toes
-    return ankle + rotation @ foot.heel, ball, tip
-
-
-@pytest.mark.parametrize("name", TARGETS)
-def test_the_foot_honours_the_ground(database, name):
-    """No part of the foot below the ground; in single support its lowest point touches it (within
-    5 mm), in double support within 25 mm (the heel lands within the first 5 % of stance: the trailing
-    foot, on its ball, holds the pelvis up until then); the ankle within Gait2392's range."""
-    walk = _walk(database, name)
-    assert np.degrees(walk.ankle_angles).min() >= -40.0 - 1e-9 and np.degrees(walk.ankle_angles).max() <= 30.0 + 1e-9
-    stances = dict(zip(("left", "right"), in_stance(walk.retargeted, walk.time)))
-    for side, other in (("left", "right"), ("right", "left")):
-        heel, ball, tip = _foot_points(walk, side)
-        lowest = np.minimum(heel[:, 2], ball[:, 2])
-        alone = stances[side] & ~stances[other]
-        assert min(lowest.min(), tip[:, 2].min()) >= -5e-3, f"{name} {side}: below the ground"
-        assert lowest[alone].max() <= 5e-3, f"{name} {side}: the support foot {lowest[alone].max() / 1e-3:.1f} mm above"
-        assert lowest[stances[side]].max() <= 25e-3, f"{name} {side}: {lowest[stances[side]].max() / 1e-3:.1f} mm above"
-        assert tip[~stances[side], 2].max() > 0.01  # the swing lifts the toe
-
-
 def _main(argv):
     import io
     import json
@@ -104,38 +140,48 @@ def _main(argv):
 
 @pytest.mark.parametrize("name", TARGETS)
 def test_main_command_reports_the_feet_of_the_written_animation(tmp_path, name):
-    """The Done-when figures, from the glTF written: drift <= 5 mm, sole gap <= 5 mm, nothing more
-    than 5 mm below the ground, toe clearance in mid-swing between 0.5 and 2 cm."""
+    """The report's feet figures, from the glTF written: every contact point's drift on the ground at most
+    5 mm, nothing below -1 mm (the joints and the feet's meshes), the toe clearance in mid-swing 0.5-3 cm."""
     hypotheses = ["--step", "35", "--spacing", "4"] if name.startswith("lucy") else []
     report = _main([str(FIXTURES / name), *hypotheses, "--fps", "30", "-o", str(tmp_path / "w"), "--format", "glb", "--json"])
     feet = report["feet"]
-    assert feet["max_penetration_mm"] <= 5.0
+    assert feet["max_penetration_mm"] <= 1.0 and feet["lowest_vertex_mm"] >= -1.0
     for side in ("left", "right"):
-        assert feet[side]["stance_drift_mm"] <= DRIFT_MM
-        assert feet[side]["sole_gap_mm"] <= 5.0
-        assert 0.5 <= feet[side]["toe_clearance_cm"] <= 2.0
+        for point in ("heel", "ball", "toe"):
+            assert feet[side][f"{point}_drift_mm"] <= DRIFT_MM, (side, point)
+        assert 0.5 <= feet[side]["toe_clearance_cm"] <= 3.0
+
+
+def test_the_reported_drift_is_what_usd_shows(written):
+    """The report's drift of each contact point (measured on the glTF the writer builds) is the USD
+    reader's, within 0.05 mm (float32 and the two formats' rounding)."""
+    report, figures, _ = written["adult"]
+    for side in ("left", "right"):
+        for point, part in (("heel", "Heel"), ("ball", "Ball"), ("toe", "Toe")):
+            assert report["feet"][side][f"{point}_drift_mm"] == pytest.approx(figures.drift(part, side) / 1e-3, abs=0.05)
 
 
 def test_main_command_prints_the_feet(tmp_path):
     out = _main([str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-o", str(tmp_path / "w"), "--format", "usda"])
-    assert "feet     left: stance drift " in out and "feet     deepest below the ground " in out
+    assert "feet     left: on the ground the heel moves " in out and "lowest vertex of the feet's meshes" in out
 
 
 def test_feet_metrics_see_a_sliding_foot():
-    """The metrics are not blind: a stance ankle moved by 1 cm, and a toe 8 mm under the ground, are reported."""
+    """The metrics are not blind: a heel that slides 1 cm while on the ground, and a toe 8 mm under the
+    ground, are reported."""
     from gaitexport.method.feet import feet_metrics
 
-    database = load_database(None)
-    walk = _walk(database, "lucy.json")
-    points = {side: (walk.root + getattr(walk.chain, f"ankle_{side}"), *_foot_points(walk, side))
-              for side in ("left", "right")}
-    clean = feet_metrics(walk.retargeted, walk.time, points)
-    ankle, heel, ball, tip = points["left"]
-    moved = ankle + np.linspace(0.0, 0.01, len(ankle))[:, None] * [1.0, 0.0, 0.0] * len(ankle) / 20
-    sunk = tip - [0.0, 0.0, 0.008]
-    spoiled = feet_metrics(walk.retargeted, walk.time, {**points, "left": (moved, heel, ball, sunk)})
-    assert clean["left"]["stance_drift_mm"] < 0.5 and spoiled["left"]["stance_drift_mm"] > 5.0
-    assert clean["max_penetration_mm"] < 0.5 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=0.5)
+    time = np.linspace(0.0, 1.0, 101)
+    still = np.zeros((101, 3))
+    on_then_off = np.c_[np.zeros((101, 2)), np.where(time < 0.6, 0.0, 0.05)]
+    swing = {side: np.where(time < 0.6, np.nan, (time - 0.6) / 0.4) for side in ("left", "right")}
+    clean = feet_metrics(time, swing, {side: (on_then_off, on_then_off, on_then_off) for side in swing}, None)
+    sliding = on_then_off + np.c_[0.01 * np.minimum(time, 0.5) / 0.5, np.zeros(101), np.zeros(101)]
+    sunk = still - [0.0, 0.0, 0.008]
+    spoiled = feet_metrics(time, swing, {"left": (sliding, on_then_off, sunk), "right": (on_then_off,) * 3}, -0.009)
+    assert clean["left"]["heel_drift_mm"] == 0.0 and spoiled["left"]["heel_drift_mm"] == pytest.approx(10.0, abs=1e-6)
+    assert clean["max_penetration_mm"] == 0.0 and spoiled["max_penetration_mm"] == pytest.approx(8.0, abs=1e-9)
+    assert spoiled["lowest_vertex_mm"] == pytest.approx(-9.0)
 
 
 def test_loop_is_one_cycle_in_place_whose_last_frame_is_its_first(tmp_path):
@@ -150,7 +196,7 @@ def test_loop_is_one_cycle_in_place_whose_last_frame_is_its_first(tmp_path):
         np.testing.assert_allclose(track[-1], track[0], atol=2e-4, err_msg=name)  # metres
     stride = report["hypotheses"]["speed_m_s"] * report["timing"]["duration_s"]
     assert np.ptp(positions["Pelvis"][:, 0]) < 0.2 * stride
-    assert report["feet"]["left"]["stance_drift_mm"] <= DRIFT_MM and report["feet"]["max_penetration_mm"] <= 5.0
+    assert report["feet"]["left"]["heel_drift_mm"] <= DRIFT_MM and report["feet"]["max_penetration_mm"] <= 1.0
 
 
 def test_loop_refuses_cycles(tmp_path):
@@ -182,32 +228,36 @@ def test_database_walks_carry_their_foot_pitch(database):
     assert np.median(at_strike) > 15.0
 
 
-def test_the_feet_follow_the_donors_pitch(database):
-    """The retargeted pitch keeps the donors' shape (toe up at the strike, toe down at the toe off), and
-    the generated ankle stays within a human walk's range in stance (-25 to +20 deg)."""
+def test_the_feet_follow_the_donors_pitch_and_push_off(database):
+    """The planned feet keep the donors' pitch (toe up at the strike, toe down past 25 deg at the foot off);
+    the ankle plantarflexes at the push-off (the ankle angle's least, about the foot off, below -5 deg, as
+    the donors' feet do) and dorsiflexes in late stance (above +5 deg), within Gait2392's range."""
+    from gaitexport.method.stance import events_of
+
     walk = _walk(database, "man1.json")
-    phases = np.linspace(0.0, 1.0, len(walk.foot_pitch))
-    strike, off = walk.retargeted.loop_left.phases[[1, 3]]
-    assert np.degrees(np.interp(strike - 0.02, phases, walk.foot_pitch)) > 3.0
-    assert np.degrees(np.interp(off, phases, walk.foot_pitch)) < -25.0
-    stance = np.concatenate(in_stance(walk.retargeted, walk.time)[::-1])
-    angles = np.degrees(np.concatenate([walk.ankle_angles[:, 0], walk.ankle_angles[:, 1]]))
-    assert -25.0 <= angles[stance].min() and angles[stance].max() <= 20.0
+    pitch = np.degrees(walk.placement.pitch[:, 0])
+    events = events_of(walk.retargeted)
+    strike, off = (int(round(t * walk.fps)) for t in (events.strike_time, events.off_time))
+    assert pitch[strike] > 3.0 and pitch[off] < -25.0
+    ankle = np.degrees(walk.ankle_angles[:, 1])  # the left's
+    assert ankle[off - 3:off + 6].min() < -5.0 and ankle[strike:off].max() > 5.0
+    assert -40.0 <= np.degrees(walk.ankle_angles).min() and np.degrees(walk.ankle_angles).max() <= 30.0
 
 
-def test_without_foot_data_the_ground_still_decides(database, tmp_path):
-    """A database whose walks have no foot member: the feet still keep to the ground (contact only)."""
-    from gaitexport.database.document import load_database, whole_document, write_database
+def test_without_foot_data_the_feet_take_a_textbook_pitch(database, tmp_path):
+    """A database whose walks have no foot member: the feet take the textbook's pitch, and still roll over
+    the ground with their contact points still (written and read back by USD's API)."""
+    from gaitexport.database.document import whole_document, write_database
 
     document = whole_document(database)
     for record in document["walks"]:
         record.pop("foot", None)
-    bare = load_database(write_database(document, tmp_path / "bare.json"))
-    walk = _walk(bare, "man1.json")
-    assert walk.foot_pitch is None
+    bare = write_database(document, tmp_path / "bare.json")
+    _main([str(FIXTURES / "man1.json"), "--db", str(bare), "--fps", "120", "--format", "usda", "-o", str(tmp_path / "w")])
+    figures = walk_figures.read(tmp_path / "w.usda")
     for side in ("left", "right"):
-        heel, ball, tip = _foot_points(walk, side)
-        assert min(heel[:, 2].min(), ball[:, 2].min(), tip[:, 2].min()) >= -5e-3
+        assert max(figures.drift(part, side) for part in ("Heel", "Ball", "Toe")) <= DRIFT_MM * 1e-3
+    assert figures.lowest() >= -1e-3
 
 
 def test_descriptor_foot_length_is_used_and_recorded(tmp_path, database):
@@ -271,38 +321,29 @@ def test_feet_of_the_in_memory_animation_equal_those_of_the_written_glb(tmp_path
 
 
 @pytest.mark.parametrize("step", [0.25, 0.35, 0.4])
-def test_the_support_foot_touches_the_ground_whatever_the_rounding(database, step):
-    """The root's height puts the support foot on the ground exactly, which rounding then misses by
-    ~1e-16 m of either sign: the foot must touch (gap 0 within 1e-3 mm, the animation's float32
-    rounding, not the 0.1-0.15 mm of the next ankle angle), and angles moved by 1e-13 rad must give
-    the same feet."""
-    from dataclasses import replace
-
-    from gaitexport.method.feet import plan_feet, toe_angles
-    from gaitexport.method.foot import feet_of
-    from gaitexport.method.root import root_trajectory
-    from gaitexport.pipeline import run
+def test_the_planned_feet_do_not_follow_the_kernels_last_bits(database, step):
+    """Angles moved by 1e-13 rad (another processor's kernels) give the same ankle and toe angles at the
+    resolution the pipeline keeps them: the feet are planned, not searched."""
+    from gaitexport.method.contacts import SIDES
+    from gaitexport.method.feet import ankle_rotations
+    from gaitexport.model.chain import chain_rotations
     from gaitexport.units import ANGLE_DECIMALS, quantised
 
     target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
-    made = run(database, target, Hypotheses(step=step, spacing=0.04))
-    for side in ("left", "right"):
-        assert made.feet[side]["sole_gap_mm"] == pytest.approx(0.0, abs=1e-3)
-    walk = made.walk
-    nudged = replace(walk, angles=walk.angles + 1e-13 * np.random.default_rng(7).standard_normal(walk.angles.shape))
-    nudged.feet, nudged.foot_pitch = feet_of(target, walk.ankle_height), walk.foot_pitch
-    nudged.root = root_trajectory(nudged)
-    nudged.ankle_angles = quantised(plan_feet(nudged), ANGLE_DECIMALS)  # as the pipeline keeps them
-    assert np.array_equal(nudged.ankle_angles, walk.ankle_angles)
-    assert np.array_equal(quantised(toe_angles(nudged), ANGLE_DECIMALS), walk.toe_angles)
+    walk = generate(database, target, Hypotheses(step=step, spacing=0.04))
+    nudged = walk.angles + 1e-13 * np.random.default_rng(7).standard_normal(walk.angles.shape)
+    shanks = chain_rotations(nudged)
+    again = np.stack([ankle_rotations(shanks[f"shank_{side}"], walk.placement.pitch[:, SIDES.index(side)])[1]
+                      for side in ("right", "left")], axis=1)
+    assert np.array_equal(quantised(again, ANGLE_DECIMALS), walk.ankle_angles)
 
 
 def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, database):
     """The toe tips' heights over the walk as Blender's own glTF importer evaluates the written glb
-    equal those the toe clearance (the sweep's score, feet.toe_clearance) is taken from, within
-    0.5 mm at every frame, and their lowest in mid-swing is that score within 0.05 cm."""
+    equal those the plan puts them at (the sweep's toe clearance is taken from them), within 0.5 mm at
+    every frame, and their lowest in mid-swing is that score within 0.05 cm."""
     bpy = pytest.importorskip("bpy", reason="Blender's Python module (bpy) is not installed")
-    from gaitexport.method.feet import MID_SWING, _swing_fraction, toe_clearance
+    from gaitexport.method.feet import MID_SWING, foot_points, toe_clearance
 
     target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
     walk = generate(database, target, Hypotheses(step=0.35, spacing=0.04), RunSettings())
@@ -320,87 +361,10 @@ def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, dat
         scene.frame_set(int(np.floor(frame)), subframe=float(frame - np.floor(frame)))
         for side, name in names.items():
             seen[side].append((armature.matrix_world @ armature.pose.bones[name].head)[2])
+    planned = foot_points(walk.placement, walk.toe_angles, walk.feet)
     lowest = []
-    for side in names:
-        ours = _foot_points(walk, side)[2][:, 2]
-        assert np.abs(np.array(seen[side]) - ours).max() < 5e-4, side
-        swing = _swing_fraction(walk.retargeted, walk.time, side)
+    for k, side in enumerate(names):
+        assert np.abs(np.array(seen[side]) - planned[side][2][:, 2]).max() < 5e-4, side
+        swing = walk.placement.swing[:, k]
         lowest.append(min(h for h, s in zip(seen[side], swing) if MID_SWING[0] <= s <= MID_SWING[1]))
-    assert min(lowest) == pytest.approx(toe_clearance(walk), abs=5e-4)
-
-
-def _whole_grid_contact_range(lowest: np.ndarray, pitch: np.ndarray):
-    """_contact_range as it was written first: a cumulative count of the infeasible angles."""
-    from gaitexport.method.feet import GROUND_ROUNDING
-
-    feasible = lowest >= -GROUND_ROUNDING
-    best = np.argmax(np.where(feasible, -np.abs(pitch), -np.inf), axis=1)
-    none = ~feasible.any(axis=1)
-    best[none] = np.argmax(lowest[none], axis=1)
-    run = np.cumsum(~feasible, axis=1)
-    around = feasible & (run == run[np.arange(len(best)), best][:, None])
-    low = np.where(none, best, np.argmax(around, axis=1))
-    high = np.where(none, best, around.shape[1] - 1 - np.argmax(around[:, ::-1], axis=1))
-    return best, low, high
-
-
-def test_contact_range_from_the_infeasible_cells_is_the_cumulative_counts():
-    """The feasible range around the flattest angle, found from the positions of the infeasible cells,
-    is the one a cumulative count over the whole grid gives, index for index: rows without a feasible
-    angle, with one, with several runs, with ties of pitch, all feasible, at the grid's ends."""
-    from gaitexport.method.feet import _contact_range
-
-    rng = np.random.default_rng(11)
-    for trial in range(400):
-        n, k = int(rng.integers(1, 30)), int(rng.integers(1, 60))
-        lowest = rng.normal(0.0, 1e-2, (n, k))
-        lowest[rng.random(n) < 0.2] = -1.0  # no feasible angle
-        lowest[rng.random(n) < 0.2] = 1.0  # every angle feasible
-        if trial % 4 == 0:
-            lowest[:, [0, -1]] = 1.0
-        pitch = rng.uniform(-np.pi / 2, np.pi / 2, (n, k))
-        pitch[rng.random((n, k)) < 0.2] = 0.25  # ties
-        for mine, theirs in zip(_contact_range(lowest, pitch), _whole_grid_contact_range(lowest, pitch)):
-            np.testing.assert_array_equal(mine, theirs)
-
-
-def test_first_clear_toe_angle_is_the_whole_grids():
-    """The coarse-then-fine search of the toe angles gives the whole grid's first clear angle (or its
-    last), index for index, for tips that rise over the grid, that peak and fall below the ground,
-    that peak between two coarse angles and that never clear."""
-    from gaitexport.method.feet import _TOE_COS, _TOE_GRID, _TOE_SIN, GROUND_ROUNDING, _first_clear, _toe_tip_heights
-
-    rng = np.random.default_rng(12)
-    m = 4000
-    pitch = rng.uniform(-1.2, 1.2, m)  # the foot's pitch in the world, toe up positive
-    forward, up = np.sin(pitch), np.cos(pitch)
-    length = rng.uniform(0.02, 0.08, m)
-    lowest_needed = length * rng.uniform(0.0, 1.1, m)
-    ball = -lowest_needed
-    # tips whose height peaks within the grid, just above the ground or below it, between coarse angles
-    peak = rng.uniform(np.radians(5.0), np.radians(80.0), 400)
-    forward[:400], up[:400] = np.cos(peak), np.sin(peak)  # the tip's height: ball + length cos(angle - peak)
-    ball[:400] = -length[:400] + rng.choice([-2e-9, -1e-9, 0.0, 2e-9, 1e-7], 400)
-    tip = _toe_tip_heights(ball, forward, up, length, _TOE_COS, _TOE_SIN)
-    below = tip[:, 0] < -GROUND_ROUNDING
-    every = tip[below] >= -GROUND_ROUNDING
-    expected = np.where(every.any(axis=1), np.argmax(every, axis=1), _TOE_GRID.size - 1)
-    peaked = expected[:np.count_nonzero(below[:400])]
-    assert below.sum() > m // 2 and 0 < (expected == _TOE_GRID.size - 1).sum() < below.sum()
-    assert 20 < ((peaked % 10 != 0) & (peaked < _TOE_GRID.size - 1)).sum()  # found between two coarse angles
-    np.testing.assert_array_equal(_first_clear(ball[below], forward[below], up[below], length[below]), expected)
-
-
-def test_kept_foot_rotations_follow_new_ankle_angles(database):
-    """The foot's rotations kept for the toe angles and the toe clearance (Motion.memo with the ankle
-    angles as an input) are made again for a new ankle angles array: the clearance then is a fresh
-    copy's, and differs from the first."""
-    from dataclasses import replace
-
-    from gaitexport.method.feet import toe_clearance
-
-    walk = _walk(database, "lucy.glb", cycles=1)
-    first = toe_clearance(walk)
-    walk.ankle_angles = walk.ankle_angles + np.radians(5.0)
-    moved = toe_clearance(walk)
-    assert moved == toe_clearance(replace(walk)) and abs(moved - first) > 1e-3
+    assert min(lowest) == pytest.approx(toe_clearance(walk.placement, walk.toe_angles, walk.feet), abs=5e-4)

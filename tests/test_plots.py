@@ -100,7 +100,7 @@ def test_cycle_is_sampled_finely_from_the_right_foot_strike(lucy):
     assert CYCLE_SAMPLES >= 101 and len(curves.percent) == len(curves.time) == len(curves.angles) == CYCLE_SAMPLES
     assert curves.time[-1] - curves.time[0] == pytest.approx(duration, abs=1e-9)
     strikes = [e.time % duration for e in gait_events(walk) if e.side == "right" and e.kind == "foot_strike"]
-    assert curves.time[0] % duration == pytest.approx(strikes[0], abs=1e-9)
+    assert curves.time[0] % duration == pytest.approx(strikes[0], abs=1.0 / walk.fps)  # read at the frames
     assert curves.events[("right", "foot_strike")] == 0.0
     assert 50.0 < curves.events[("right", "foot_off")] < 75.0  # stance: about 60 % of the cycle
     assert 0.0 < curves.events[("left", "foot_off")] < 25.0

@@ -69,7 +69,8 @@ def test_other_side_mirrored_half_a_cycle_later():
     left, right = result.ankles_at(time)
     later, _ = result.ankles_at(time + 0.5 * result.duration)
     np.testing.assert_allclose(right, later * [1, -1, 1], atol=1e-12)
-    assert result.double_support and all(0 <= a < b <= 1 for a, b in result.double_support)
+    stance = (result.off_phase - result.strike_phase) % 1.0
+    assert 0.5 < stance < 0.75  # both feet on the ground twice a cycle
 
 
 def test_timing_by_speed_cadence_froude_or_dynamic_similarity():

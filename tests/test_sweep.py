@@ -153,7 +153,8 @@ def test_parquet_beside_the_csv_when_pyarrow_is_installed(tmp_path):
 
 def test_the_toe_clearance_is_the_animations(tmp_path):
     """A row's toe clearance is what the main command measures on the walk's glTF animation (the toe
-    joints' positions as written, float32: gaitexport.pipeline.feet_of_animation), within 0.001 cm."""
+    joints' positions as written, float32: gaitexport.pipeline.feet_of_animation), within 0.01 cm (the
+    row's is the plan's, the animation's the solved legs': the inverse kinematics' 0.1 mm tolerance)."""
     from gaitexport.pipeline import RunSettings, run
 
     _sweep(tmp_path / "s.csv")
@@ -163,4 +164,4 @@ def test_the_toe_clearance_is_the_animations(tmp_path):
         hypotheses = GRID.hypotheses(GRID.keys()[(row["step_cm"], row["spacing_cm"])])
         feet = run(DATABASE, LUCY, hypotheses, RunSettings()).feet
         animated = min(feet[side]["toe_clearance_cm"] for side in ("left", "right"))
-        assert float(row["toe_clearance_cm"]) == pytest.approx(animated, abs=1e-3)
+        assert float(row["toe_clearance_cm"]) == pytest.approx(animated, abs=1e-2)

@@ -13,6 +13,7 @@ import trimesh
 
 from gaitexport.cli.main import main
 from gaitexport.errors import HypothesisError, InputError, SkeletonError
+from gaitexport.model.chain import DEFAULT_REST_DEG
 from gaitexport.targets.bones import identify, load_bones, measure_files, robust_sphere
 from gaitexport.targets.descriptor import load_descriptor, rest_angles_from_height
 
@@ -43,7 +44,7 @@ def test_lucy_descriptor_is_table_2():
 def test_table_1_subjects(name, leg_cm):
     target = load_descriptor(FIXTURES / f"{name}.json")
     assert target.skeleton.leg_length * 100 == pytest.approx(leg_cm, abs=0.01)  # the paper's leg column
-    assert math.degrees(target.skeleton.rest_knee) == pytest.approx(-22.0)
+    assert math.degrees(target.skeleton.rest_knee) == pytest.approx(DEFAULT_REST_DEG[1])
 
 
 @pytest.mark.parametrize(
@@ -135,7 +136,7 @@ def test_man2_stl_in_millimetres():
     s = target.skeleton
     assert not warnings
     assert s.femur_left * 100 == pytest.approx(50.6, abs=0.3) and s.tibia_right * 100 == pytest.approx(46.6, abs=0.3)
-    assert math.degrees(s.rest_hip) == pytest.approx(10.0, abs=1.0)
+    assert math.degrees(s.rest_hip) == pytest.approx(10.0, abs=1.0)  # measured from the assembled bones
     assert math.degrees(s.rest_knee) == pytest.approx(-22.0, abs=1.0)
 
 

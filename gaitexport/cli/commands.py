@@ -451,9 +451,13 @@ def _print_feet(feet: dict, out: TextIO) -> None:
     """The feet's figures of the animation written (:func:`gaitexport.pipeline.feet_of_animation`)."""
     for side in ("left", "right"):
         f = feet[side]
-        print(f"feet     {side}: stance drift {f['stance_drift_mm']:.2f} mm, sole gap in single support "
-              f"{f['sole_gap_mm']:.2f} mm, toe clearance in swing {f['toe_clearance_cm']:.2f} cm", file=out)
-    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm", file=out)
+        clearance = "none" if f["toe_clearance_cm"] is None else f"{f['toe_clearance_cm']:.2f} cm"
+        print(f"feet     {side}: on the ground the heel moves {f['heel_drift_mm']:.2f} mm, the ball "
+              f"{f['ball_drift_mm']:.2f} mm, the toe {f['toe_drift_mm']:.2f} mm; toe clearance in swing {clearance}",
+              file=out)
+    lowest = "no mesh" if feet["lowest_vertex_mm"] is None else f"{feet['lowest_vertex_mm']:.2f} mm"
+    print(f"feet     deepest joint {-feet['max_penetration_mm']:.2f} mm, lowest vertex of the feet's meshes {lowest}",
+          file=out)
 
 
 def _formats(text: str) -> list[str]:

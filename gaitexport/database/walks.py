@@ -188,6 +188,17 @@ class _Records(Sequence):
         return self._walks.record(range(len(self))[k])
 
 
+def _event_offsets(walks: WalkList, phases: np.ndarray) -> np.ndarray:
+    """(n_walks, 2) each walk's recorded foot strike and foot off less its points 2 and 4 (fractions of
+    the cycle, within half a cycle), NaN where the file recorded no event."""
+    recorded = np.array(walks.member(("parameters", "events_from_file")), dtype=bool)
+    events = np.stack([walks.column(("parameters", "foot_strike_phase")), walks.column(("parameters", "foot_off_phase"))],
+                      axis=1)
+    offsets = np.mod(events - phases[:, [1, 3]] + 0.5, 1.0) - 0.5
+    offsets[~recorded] = np.nan
+    return offsets
+
+
 class WalkPool:
     """Walks that a retarget draws from, with what retrieval reads of every walk as arrays, built
     once per database: choosing donors is a few vectorised operations, whatever the number of walks,
@@ -261,10 +272,12 @@ class WalkPool:
         right = np.array([side == "right" for side in walks.member(("side",))], dtype=bool)
         sign = np.where(right[:, None, None], MIRROR_Y, 1.0)
         profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
+        phases = walks.column(("model", "phases")).reshape(-1, 4)
         return {
             "points": walks.column(("model", "points")).reshape(-1, 4, 3) * sign,
             "tangents": walks.column(("model", "tangents")).reshape(-1, 4, 3) * sign,
-            "phases": walks.column(("model", "phases")).reshape(-1, 4),
+            "phases": phases,
+            "event_offsets": _event_offsets(walks, phases),
             "profiles": profiles,
             "measured": measured,
             "labels": list(zip(walks.member(("id",)), walks.member(("subject",)), walks.member(("stance_class",)))),
@@ -291,6 +304,19 @@ class WalkPool:
         """(id, subject, stance class) of the walks at ``positions`` in this pool, without building them."""
         everyone = self._shared["labels"]
         return [everyone[k] for k in self.index[positions]]
+
+    def event_offsets(self, positions: np.ndarray) -> np.ndarray:
+        """(k, 2) the recorded foot strike and foot off of the walks at ``positions`` in this pool, each
+        from its poulaine's point 2 and point 4 (fractions of the cycle); NaN for a walk whose events
+        were not in its file (they were put at those points)."""
+        return self._shared["event_offsets"][self.index[positions]]
+
+    def mean_event_offsets(self) -> np.ndarray:
+        """(2,) the mean of :meth:`event_offsets` over the database's walks whose files recorded their
+        events; zeros when none did."""
+        known = self._shared["event_offsets"]
+        known = known[np.isfinite(known).all(axis=1)]
+        return known.mean(axis=0) if len(known) else np.zeros(2)
 
     def models(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Left-side templates of the walks at ``positions`` in this pool: points (k, 4, 3) and

@@ -1,23 +1,24 @@
-"""The gait events of a walk: foot strike and foot off of each side, in seconds of the walk.
+"""The gait events of a walk: foot strike and foot off of each side, in seconds of the walk, read
+from its motion as the assets write it.
 
-They come from the double-support phases the retargeting reports (``Retargeted.double_support``:
-intervals of the left cycle's phase, the fraction of the cycle from its start, that is of the
-walk's time over the cycle's duration, with both feet in support; the x walk's foot strike and
-foot off, mirrored half a cycle later for the other side). Each interval begins when one foot
-strikes and ends when the other comes off; the striking foot is the one in front (the larger x
-relative to the pelvis) at that instant. A walk without double support (support shorter than half
-a cycle) has no event that this method can place, and none is reported.
+A foot strikes where its lowest point (heel, ball or toe tip, the rig's joints in the world) comes
+within :data:`~gaitexport.method.feet.CONTACT_HEIGHT` of the ground and leaves where it rises above
+it: between the two frames where it crosses it, at the instant the walk's plan (the same motion
+between the frames) does (:func:`gaitexport.method.feet.contact_events`):
+every file that carries events (.sto, .c3d, the CSV's contact columns, the browser view, the record)
+has the same ones, where the feet are.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
+from ..method.feet import contact_events, foot_points, toe_angles
 from ..method.motion import Motion
+from ..units import TIME_DECIMALS, quantised
+from .rig import JOINTS, joint_local_transforms, world_positions
 
-__all__ = ["GaitEvent", "gait_events", "SIDES", "KINDS"]
+__all__ = ["GaitEvent", "gait_events", "double_support", "SIDES", "KINDS"]
 
 SIDES = ("left", "right")
 KINDS = ("foot_strike", "foot_off")
@@ -40,28 +41,31 @@ class GaitEvent:
     kind: str
 
 
-def _intervals(double_support: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """The double-support intervals as (start, end) phases, end > start, an interval across the
-    cycle's end (reported as two pieces, one ending at 1 and one starting at 0) joined."""
-    pieces = sorted((float(a), float(b)) for a, b in double_support)
-    if len(pieces) > 1 and pieces[0][0] <= 0.0 and pieces[-1][1] >= 1.0:
-        first, last = pieces.pop(0), pieces.pop()
-        pieces.append((last[0], first[1] + 1.0))
-    return pieces
-
-
 def gait_events(walk: Motion) -> list[GaitEvent]:
     """Every foot strike and foot off within the walk's frames, sorted by time (see the module docstring)."""
-    result = walk.retargeted
-    duration, end = result.duration, float(walk.time[-1])
-    events = []
-    for start, stop in _intervals(result.double_support):
-        left, right = result.ankles_at(np.array([start * duration]))
-        striking = "left" if left[0, 0] >= right[0, 0] else "right"
-        other = "right" if striking == "left" else "left"
-        for cycle in range(-1, walk.cycles + 1):
-            for phase, side, kind in ((start, striking, "foot_strike"), (stop, other, "foot_off")):
-                time = (cycle + phase) * duration
-                if 0.0 <= time <= end + 1e-9:
-                    events.append(GaitEvent(min(time, end), side, kind))
-    return sorted(events, key=lambda e: (e.time, e.side, e.kind))
+    positions = walk.memo("rig_positions", lambda: world_positions(*joint_local_transforms(walk)),
+                          walk.root, walk.ankle_rotations, walk.toe_angles)
+    points = {side: tuple(positions[:, JOINTS.index(next(j for j in JOINTS if j.endswith(f"/{part}{side[0].upper()}")))]
+                          for part in ("Heel", "Ball", "Toe")) for side in SIDES}
+    def planned(time):  # the feet between two frames, where the plan puts them (the rig's within the IK's tolerance)
+        placement = walk.plan.at(time)
+        return foot_points(placement, toe_angles(placement, walk.plan), walk.feet)
+
+    return [GaitEvent(float(quantised(time, TIME_DECIMALS)), side, kind)
+            for time, side, kind in contact_events(walk.time, points, planned)]
+
+
+def double_support(events: list[GaitEvent], duration: float) -> list[tuple[float, float]]:
+    """The intervals of the cycle (fractions of its ``duration`` from its start) with both feet on the
+    ground: from each foot strike to the other foot's next foot off, those of the first cycle of
+    ``events`` (one that crosses the cycle's end in two pieces)."""
+    intervals = []
+    for k, event in enumerate(events):
+        if event.kind != "foot_strike" or event.time >= duration:
+            continue
+        off = next((later for later in events[k + 1:] if later.side != event.side and later.kind == "foot_off"), None)
+        if off is None:
+            continue
+        start, end = (event.time / duration) % 1.0, (off.time / duration) % 1.0
+        intervals += [(start, end)] if start <= end else [(start, 1.0), (0.0, end)]
+    return sorted(intervals)

@@ -62,7 +62,8 @@ from .rig import (
     segment_shapes,
 )
 
-__all__ = ["write_gltf", "read_record", "animated_positions", "joint_positions", "GLTF_SUFFIXES", "TO_GLTF"]
+__all__ = ["write_gltf", "read_record", "animated_positions", "joint_positions", "read_asset", "lowest_foot_vertex",
+           "GLTF_SUFFIXES", "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -420,21 +421,31 @@ def joint_positions(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     positions : dict of str to (n, 3) float arrays
         Joint node name (``AnkleL``, ``ToeR``, ...) -> world position, metres, internal axes.
     """
+    return animated_positions(*read_asset(path))
+
+
+def read_asset(path: Path) -> tuple[Any, bytes]:
+    """The document (JSON read by :mod:`gaitexport.io.gltf`, checked, with attributes) and the binary
+    buffer of an asset written by :func:`write_gltf`."""
     from ..io.gltf import load_document
 
     path = Path(path)
     gltf = _with_members(load_document(path))
     if path.suffix.lower() == ".glb":
-        blob = _glb_binary(path)
-    else:
-        blob = base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
-    return animated_positions(gltf, blob)
+        return gltf, _glb_binary(path)
+    return gltf, base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])
 
 
 def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """:func:`joint_positions` of a glTF document (pygltflib's, or JSON read with attributes) and its
     binary buffer, as :func:`build_gltf` makes them or a file holds them."""
+    times, world = _animated_transforms(gltf, blob)
+    return times, {gltf.nodes[node].name: origin @ TO_GLTF for node, (origin, _) in world.items()}
 
+
+def _animated_transforms(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """The key times (n,) and, per joint node, its world origin (n, 3) and orientation (n, 3, 3), glTF
+    axes, evaluated from the nodes and the LINEAR samplers of the first animation."""
     animation = gltf.animations[0]
     joints = gltf.skins[0].joints
     times = None
@@ -458,4 +469,48 @@ def animated_positions(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[str, np
             world[node] = (origin + np.einsum("nij,nj->ni", orientation, translation), orientation @ rotation)
         else:
             world[node] = (translation, rotation)
-    return times, {gltf.nodes[node].name: world[node][0] @ TO_GLTF for node in joints}
+    return times, world
+
+
+_FOOT_JOINTS = ("Ankle", "Heel", "Ball", "Toe")
+"""The rig's joints whose meshes are the feet's (each side's, ``AnkleL``...)."""
+
+
+def lowest_foot_vertex(gltf: Any, blob: bytes) -> float | None:
+    """The lowest height, metres, of any vertex of the feet's meshes over the animation: the skinned
+    mesh's vertices bound to the feet's joints (:data:`_FOOT_JOINTS`), placed at every key by their
+    joint's world transform and inverse bind matrix (rigid binding); None when the skin binds none."""
+    times, world = _animated_transforms(gltf, blob)
+    skin = gltf.skins[0]
+    inverse = _decoded_matrices(gltf, blob, skin.inverseBindMatrices)
+    lowest = None
+    for mesh in gltf.meshes:
+        for primitive in mesh.primitives:
+            if primitive.attributes.JOINTS_0 is None:
+                continue
+            vertices = _decoded(gltf, blob, primitive.attributes.POSITION)
+            bound = _decoded_joints(gltf, blob, primitive.attributes.JOINTS_0)[:, 0]
+            for slot, node in enumerate(skin.joints):
+                if not gltf.nodes[node].name.startswith(_FOOT_JOINTS) or not (bound == slot).any():
+                    continue
+                local = vertices[bound == slot] @ inverse[slot][:3, :3].T + inverse[slot][:3, 3]
+                origin, orientation = world[node]
+                heights = origin[:, 1, None] + np.einsum("nj,vj->nv", orientation[:, 1, :], local)  # glTF +Y up
+                lowest = float(heights.min()) if lowest is None else min(lowest, float(heights.min()))
+    return lowest
+
+
+def _decoded_matrices(gltf: Any, blob: bytes, index: int) -> np.ndarray:
+    """A MAT4 accessor of FLOAT components as (count, 4, 4) float matrices (column-major in the file)."""
+    accessor = gltf.accessors[index]
+    view = gltf.bufferViews[accessor.bufferView]
+    data = np.frombuffer(blob, np.float32, accessor.count * 16, view.byteOffset + (accessor.byteOffset or 0))
+    return data.reshape(accessor.count, 4, 4).transpose(0, 2, 1).astype(float)
+
+
+def _decoded_joints(gltf: Any, blob: bytes, index: int) -> np.ndarray:
+    """A VEC4 accessor of UNSIGNED_SHORT joint indices as a (count, 4) int array."""
+    accessor = gltf.accessors[index]
+    view = gltf.bufferViews[accessor.bufferView]
+    data = np.frombuffer(blob, np.uint16, accessor.count * 4, view.byteOffset + (accessor.byteOffset or 0))
+    return data.reshape(accessor.count, 4).astype(int)

@@ -3,10 +3,10 @@ gait cycle (paper Fig. 10, and the ankles) and the poulaines in the (y, z), (x, 
 with their characteristic points (Fig. 11); an overlay of several walks on demand.
 
 The angles are not the animation's frames: the cycle is sampled at :data:`CYCLE_SAMPLES` phases from
-the right foot's strike (the gait events of :func:`gaitexport.export.events.gait_events`), the planted
-ankle targets evaluated there from the retargeted loops and the inverse kinematics solved on them with
-the walk's settings, after a cycle of warm-up (the solver's secondary tasks depend on the path), then
-the feet planned on those samples (:func:`sample_cycle`). The right foot's stance is shaded and each
+the right foot's strike (where its heel comes to the ground, as the assets' events have it), the
+walk's plan evaluated there (:meth:`gaitexport.method.contacts.ContactPlan.at`) and the inverse
+kinematics solved on its targets with the walk's settings, after a cycle of warm-up (the solver's
+secondary tasks depend on the path), then the ankles that give the planned feet (:func:`sample_cycle`). The right foot's stance is shaded and each
 foot's toe off marked. Right is solid blue, left dashed vermilion (Okabe-Ito colours) in every view.
 
 Same inputs, same bytes: no dates or software versions in the files, a fixed SVG hash salt.
@@ -16,19 +16,17 @@ from __future__ import annotations
 
 import io
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..io.writing import atomic_write_bytes
-from ..method.feet import plan_feet, root_heights
-from ..method.ik import solve
+from ..method.contacts import Placement
+from ..method.feet import contact_events, foot_points, solved_at, toe_angles
 from ..method.motion import Motion
-from ..method.stance import events_of, planted_targets
 from ..model.chain import DOF_NAMES
-from .events import gait_events
 
 __all__ = ["CycleCurves", "sample_cycle", "write_png", "write_svg", "write_pdf", "write_angles", "write_poulaines",
            "CYCLE_SAMPLES", "PNG_DPI"]
@@ -91,29 +89,23 @@ class CycleCurves:
         return np.degrees(self.angles[:, DOF_NAMES.index(name)])
 
 
-def _cycle_events(walk: Motion) -> dict[tuple[str, str], float]:
-    """Seconds from the walk's start of the events of the cycle that begins at the first right foot
-    strike, keyed (side, kind): the gait events the other assets carry, or, for a walk without double
-    support (which has none), the stance events of its poulaines (points 2 and 4)."""
-    duration = walk.retargeted.duration
-    over_two_cycles = replace(walk, time=np.array([0.0, 2.0 * duration]), cycles=1)
-    events = gait_events(over_two_cycles)
-    strikes = [e.time for e in events if e.side == "right" and e.kind == "foot_strike" and e.time < duration]
-    if not strikes:
-        stance = events_of(walk.retargeted)
-        times = {(side, kind): t for side in ("right", "left") for kind, t in zip(("foot_strike", "foot_off"),
-                                                                                    stance.times(side))}
-    else:
-        times = {(e.side, e.kind): e.time for e in reversed(events)}
-        times[("right", "foot_strike")] = strikes[0]
-    start = times[("right", "foot_strike")]
-    return {key: start + (t - start) % duration for key, t in times.items()}
+def _cycle_events(walk: Motion, time: np.ndarray, placement: Placement) -> dict[tuple[str, str], float]:
+    """Seconds of the events of the cycle that begins at the first right foot strike of the (n,) instants
+    ``time`` (two cycles or more, where ``placement`` is the walk's plan), keyed (side, kind): the
+    events of :func:`gaitexport.method.feet.contact_events`, as the assets carry them."""
+    events = contact_events(time, foot_points(placement, toe_angles(placement, walk.plan), walk.feet))
+    start = next(t for t, side, kind in events if side == "right" and kind == "foot_strike")
+    times: dict[tuple[str, str], float] = {}
+    for t, side, kind in events:
+        if t >= start:
+            times.setdefault((side, kind), t)
+    return times
 
 
 def sample_cycle(walk: Motion, samples: int = CYCLE_SAMPLES) -> CycleCurves:
     """One cycle of a walk from its right foot's strike, solved again at ``samples`` phases (see the
-    module docstring): the planted ankle targets of the retargeted loops, the inverse kinematics with the
-    walk's settings after a cycle of warm-up at the same resolution, the pelvis's height and the feet.
+    module docstring): the plan's ankle targets, the inverse kinematics with the walk's settings after
+    a cycle of warm-up at the same resolution, and the ankles that give the planned feet.
 
     Parameters
     ----------
@@ -126,17 +118,14 @@ def sample_cycle(walk: Motion, samples: int = CYCLE_SAMPLES) -> CycleCurves:
     CycleCurves
     """
     duration = walk.retargeted.duration
-    events = _cycle_events(walk)
+    scan = np.linspace(0.0, 3.0 * duration, 6 * samples)  # the events of a cycle that starts within the first
+    events = _cycle_events(walk, scan, walk.plan.at(scan))
     start = events[("right", "foot_strike")]
     time = start + duration * np.linspace(-1.0, 1.0, 2 * samples - 1)  # the warm-up cycle, then the cycle
-    left, right = planted_targets(walk.retargeted, time)
-    ik = solve(walk.target.skeleton, left, right, walk.ik.settings)
-    sampled = replace(walk, time=time, angles=ik.angles, root=np.zeros((len(time), 3)), ik=ik, travel=None)
-    sampled.root[:, 2] = root_heights(sampled)
-    ankles = plan_feet(sampled)
+    angles, ankles, _ = solved_at(walk, time)
     cycle = slice(samples - 1, None)
     percent = {key: 100.0 * (t - start) / duration for key, t in events.items()}
-    return CycleCurves(np.linspace(0.0, 100.0, samples), time[cycle], ik.angles[cycle], ankles[cycle], percent)
+    return CycleCurves(np.linspace(0.0, 100.0, samples), time[cycle], angles[cycle], ankles[cycle], percent)
 
 
 def _pyplot():

@@ -13,9 +13,10 @@ Local transforms, internal axes (x forward, y left, z up), metres:
 * Hip: translation (0, +/- hip spacing / 2, 0) in the pelvis, rotation = flexion, adduction,
   rotation;
 * Knee: translation (0, 0, -femur) in the thigh, rotation = knee flexion;
-* Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle angle (plantar/dorsiflexion
-  about the shank's -y axis, :func:`gaitexport.method.feet.ankle_rotation`);
-* Heel: the heel's sole point (:class:`gaitexport.method.feet.Foot`) in the ankle's frame, no rotation
+* Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle joint that gives the planned
+  foot (its dorsiflexion about the shank's -y axis, and the foot's small turn and tilt against the
+  shank: :func:`gaitexport.method.feet.ankle_rotations`);
+* Heel: the heel's sole point (:class:`gaitexport.method.foot.Foot`) in the ankle's frame, no rotation
   (an end joint); Ball: the ball of the foot in the ankle's frame, rotation = the toes' extension
   (:func:`gaitexport.method.feet.toe_angles`); Toe: the toe tip in the ball's frame (an end joint).
 
@@ -46,6 +47,8 @@ _SIDE_OFFSET = {"L": 1, "R": 7}
 
 def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.ndarray,
            walk: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """Translations (n, 13, 3) and rotations (n, 13, 3, 3) of the joints for (n, 11) angles, (n, 2, 3, 3)
+    ankle rotations and (n, 2) toe angles (columns right and left), and (n, 3) root positions."""
     skeleton = walk.target.skeleton
     n = len(angles)
     translations = np.zeros((n, len(JOINTS), 3))
@@ -60,7 +63,7 @@ def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.nd
         translations[:, offset + 1] = [0.0, 0.0, -femur]
         rotations[:, offset + 1] = dof_rotations(angles, [f"knee_angle_{s}"])
         translations[:, offset + 2] = [0.0, 0.0, -tibia]
-        rotations[:, offset + 2] = ankle_rotation(ankles[:, column])
+        rotations[:, offset + 2] = ankles[:, column]
         translations[:, offset + 3] = walk.feet[side].heel
         translations[:, offset + 4] = walk.feet[side].ball
         rotations[:, offset + 4] = ankle_rotation(toes[:, column])
@@ -70,13 +73,14 @@ def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.nd
 
 def joint_local_transforms(walk: Motion) -> tuple[np.ndarray, np.ndarray]:
     """Per frame and joint: translations (n_frames, 13, 3), metres, and rotations (n_frames, 13, 3, 3)."""
-    return _local(walk.angles, walk.ankle_angles, walk.toe_angles, walk.root, walk)
+    return _local(walk.angles, walk.ankle_rotations, walk.toe_angles, walk.root, walk)
 
 
 def rest_local_transforms(walk: Motion) -> np.ndarray:
     """(13, 4, 4) joint-local transforms of the rest pose (column-vector convention)."""
     rest = walk.target.skeleton.rest_angles()[None, :]
-    translations, rotations = _local(rest, np.zeros((1, 2)), np.zeros((1, 2)), walk.rest_root()[None, :], walk)
+    translations, rotations = _local(rest, np.tile(np.eye(3), (1, 2, 1, 1)), np.zeros((1, 2)), walk.rest_root()[None, :],
+                                     walk)
     matrices = np.tile(np.eye(4), (len(JOINTS), 1, 1))
     matrices[:, :3, :3], matrices[:, :3, 3] = rotations[0], translations[0]
     return matrices

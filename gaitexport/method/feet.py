@@ -1,259 +1,53 @@
-"""Feet on the ground: the pelvis's height and the ankle and toe angles that keep the feet on the
-ground, the feet's pitch from the database, and the feet's figures.
+"""The feet: their pitch from the database, the ankle and toe angles that give the planned feet
+(:mod:`gaitexport.method.contacts`) on the solved legs, and the feet's figures.
 
-The foot (:class:`gaitexport.method.foot.Foot`): a rigid sole from the heel to the ball below the
-ankle, and the toes beyond the ball, which bend up where the ground stops them (:func:`toe_angles`).
-Its pitch over the cycle comes from the database's walks (their heel and toe markers,
-:mod:`gaitexport.capture.foot_pitch`), blended with the step's donors and weights
-(:func:`donor_pitch`); the pelvis's height is the lowest that keeps every foot above the ground and
-lets the support foot touch it at that pitch (:func:`root_heights`), and the ankle angles
-(:func:`foot_angles`, within :data:`ANKLE_RANGE_DEG`) put the stance foot on its heel, flat or on its
-ball, and the swing foot at the donors' pitch :data:`SWING_CLEARANCE` above the ground where it can.
+The pitch over the cycle comes from the database's walks (their heel and toe markers, their ankle
+angles: :mod:`gaitexport.capture.foot_pitch`), blended with the step's donors and weights
+(:func:`donor_pitch`); a database without foot data gives a textbook profile (:func:`textbook_pitch`).
+The foot's orientation in the world is planned (along the walking direction, without roll, at that
+pitch); the ankle joint is what turns the shank's orientation, as the inverse kinematics solved it,
+into the foot's (:func:`ankle_rotations`): its dorsiflexion (about the shank's -y axis, the ankle
+angle of the tables and OpenSim's ``ankle_angle``) and what the chain's 1-DOF ankle cannot hold, the
+foot's small turn and tilt against the shank (the tibia's rotation over the subtalar joint: the
+foot stays planted while the shank turns over it). The toes stay flat on the ground while the heel
+is up, and bend in swing only as far as keeps their tip :data:`~gaitexport.method.contacts.SWING_CLEARANCE`
+(x sin^2 of the swing's progress) above the ground (:func:`toe_angles`).
 """
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .foot import Foot, ankle_rotation
-from .stance import events_of, in_stance, phases_of, smoothstep, stance_of
+from ..model.chain import chain_rotations
+from ..model.poulaine import PHASE_SAMPLES
+from ..model.rotations import axis_rotation
+from .contacts import PITCH_AXIS, SIDES, Pitch
 
 if TYPE_CHECKING:
     from ..database.walks import Database
+    from .contacts import ContactPlan, Placement
+    from .foot import Foot
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["plan_feet", "foot_angles", "toe_angles", "donor_pitch", "root_heights", "ANKLE_RANGE_DEG", "feet_metrics",
-           "MID_SWING", "SWING_CLEARANCE", "toe_clearance", "release_grids", "GROUND_ROUNDING"]
+__all__ = ["donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
+           "ANKLE_RANGE_DEG", "MID_SWING", "CONTACT_HEIGHT", "TOE_RANGE_DEG"]
 
-
-_TOE_GRID = np.radians(np.arange(0.0, 80.0 + 1e-9, 0.1))
-"""Toe extension angles searched, radians."""
-_TOE_COS, _TOE_SIN = np.cos(_TOE_GRID), np.sin(_TOE_GRID)
 ANKLE_RANGE_DEG = (-40.0, 30.0)
-"""The ankle angles of the generated walks, degrees (plantarflexion negative): the range of
-OpenSim Gait2392's ankle_angle coordinate (-0.698 to 0.524 rad); once the shank leans past 30 deg
-of dorsiflexion the heel rises and the foot rolls over its toes."""
-GROUND_ROUNDING = 1e-9
-"""Metres below the ground at which a foot point still counts as on it: the root's height puts the
-support foot's lowest point on the ground exactly (:func:`root_heights`), which its height then
-misses by a rounding error (~1e-16 m) of either sign; without this slack, that sign chose between
-two ankle angles 0.1 deg apart."""
-_ANKLE_GRID = np.radians(np.arange(ANKLE_RANGE_DEG[0], ANKLE_RANGE_DEG[1] + 1e-9, 0.1))
-"""Ankle angles searched, radians (0.1 deg apart: 0.4 mm at the toe of a 25 cm foot)."""
-_ANKLE_COS, _ANKLE_SIN = np.cos(_ANKLE_GRID), np.sin(_ANKLE_GRID)
-
-
-@functools.lru_cache(maxsize=8)
-def _sole_points(length: float, height: float) -> np.ndarray:
-    """(2, 3, k) the heel's and the ball's sole points in the shank's frame over the ankle-angle grid
-    (k,), for a :class:`Foot` of that length and ankle height, metres (kept: a sweep's walks share
-    their feet)."""
-    foot = Foot(length, height)
-    cos, sin = _ANKLE_COS, _ANKLE_SIN
-    points = np.array([np.stack([point[0] * cos - point[2] * sin, np.zeros_like(cos), point[0] * sin + point[2] * cos])
-                       for point in (foot.heel, foot.ball)])
-    points.flags.writeable = False
-    return points
-
-
-def _lowest_heights(shank: np.ndarray, foot: Foot) -> np.ndarray:
-    """(n, k) heights of the sole's lowest point (heel or ball) above the ankle over the ankle-angle
-    grid (k,), metres, for (n, 3, 3) shank rotations."""
-    heel, ball = _sole_points(foot.length, foot.height)
-    up = shank[:, 2, :]
-    return np.minimum(up @ heel, up @ ball)
-
-
-def _pitch_grid(shank: np.ndarray) -> np.ndarray:
-    """(n, k) world pitch of the foot (toe up positive), radians, over the ankle-angle grid (the
-    outer products by einsum: the same values as by broadcasting, at less cost)."""
-    forward = np.einsum("i,j->ij", shank[:, 2, 0], _ANKLE_COS)
-    forward += np.einsum("i,j->ij", shank[:, 2, 2], _ANKLE_SIN)
-    return np.arcsin(np.clip(forward, -1.0, 1.0, out=forward), out=forward)
-
-
-def _contact_range(lowest: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices into the ankle-angle grid, per frame, from the (n, k) heights of the sole's lowest
-    point and the (n, k) pitches over the grid: the flattest angle that keeps the foot above the
-    ground (the highest lowest point when none does), and the smallest (toe down) and largest (heel
-    down) angles of the feasible range around it; (n,) int arrays.
-
-    The range is found among the grid's infeasible cells, row after row with one more on each side
-    of each row (``blocked``): its ends are next to the last of them before the flattest angle and
-    the first after it."""
-    n, k = lowest.shape
-    blocked = np.ones((n, k + 2), dtype=bool)
-    infeasible = np.less(lowest, -GROUND_ROUNDING, out=blocked[:, 1:-1])
-    score = np.abs(pitch)  # <= pi / 2; the infeasible angles' is above it
-    np.copyto(score, 4.0, where=infeasible)
-    best = np.argmin(score, axis=1)
-    frames = np.arange(n)
-    none = infeasible[frames, best]  # the flattest is infeasible only where every angle is
-    if none.any():
-        best[none] = np.argmax(lowest[none], axis=1)
-    edges = np.flatnonzero(blocked)
-    start = frames * (k + 2)
-    after = np.searchsorted(edges, start + best + 1)
-    low = np.where(none, best, edges[after - 1] - start)
-    high = np.where(none, best, edges[after] - start - 2)  # each row's last sentinel is after its best
-    return best, low, high
-
-
-_CHUNK = 256
-"""Frames evaluated at once over the ankle-angle grid (bounded memory: about 2.4 MB per array)."""
-
-
-def _shank(walk: Motion, side: str) -> np.ndarray:
-    """(n_frames, 3, 3) :func:`shank_rotations` of a walk's side (computed once for its angles, with its chain)."""
-    return walk.rotations[f"shank_{side}"]
-
-
-def _sole(walk: Motion, side: str, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Over the ankle-angle grid (k,), for the m <= :data:`_CHUNK` frames from ``start``: the (m, k)
-    height of the side's sole's lowest point (heel or ball) above its ankle, metres, and the foot's
-    (m, k) pitch, radians (:func:`_pitch_grid`); and the (m,) grid indices nearest :func:`_wanted`,
-    None without it. Computed once for the walk's angles and feet when its frames fit in one chunk
-    (the root's height and the ankle angles both need them), else for each use."""
-    def make() -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        shank = _shank(walk, side)[start:start + _CHUNK]
-        pitch, wanted = _pitch_grid(shank), _wanted(walk, side)
-        nearest = None if wanted is None else _nearest(pitch, wanted[start:start + _CHUNK])
-        return _lowest_heights(shank, walk.feet[side]), pitch, nearest
-
-    return walk.memo(f"sole_{side}", make) if len(walk.time) <= _CHUNK else make()
-
-
-def _nearest(pitch_grid: np.ndarray, pitch: np.ndarray) -> np.ndarray:
-    """(n,) indices into the ankle-angle grid of the (n, k) pitch grid's nearest to (n,) pitches (radians)."""
-    return np.argmin(np.abs(pitch_grid - pitch[:, None]), axis=1)
-
-
-def release_grids(walk: Motion) -> None:
-    """Drop what the feet's planning kept of a walk over the ankle-angle grid (:func:`_sole`: (n, 701)
-    arrays per side), once its root, ankle and toe angles are set: a sweep holds the 128 walks of a
-    chunk at once."""
-    for side in ("left", "right"):
-        walk.derived.pop(f"sole_{side}", None)
-
-
-def foot_angles(walk: Motion, side: str, ankle_z: np.ndarray, stance: np.ndarray,
-                early: np.ndarray, wanted: np.ndarray | None = None) -> np.ndarray:
-    """The ankle angles of one foot that honour the ground.
-
-    In stance the sole touches the ground: flat when the ankle stands at its height, else on the
-    heel (``early``) or on the ball; with ``wanted``, only where the ankle's range lets the heel or
-    the ball reach the ground (else the foot keeps the wanted pitch, just above it). In swing the
-    foot's pitch in the world is ``wanted`` (without it, it goes from the toe off's to the next
-    strike's, a smoothstep in time); no part of the sole goes below the ground (``ankle_z`` may be
-    lowered by a clearance to keep).
-
-    Parameters
-    ----------
-    walk : Motion
-        Its angles (the shank's rotations) and feet.
-    side : {"left", "right"}
-    ankle_z : (n,) float array
-        World heights of the ankle, metres.
-    stance, early : (n,) bool arrays
-        Frames in stance; and, of those, on the heel (from the strike to mid-stance without ``wanted``;
-        while the wanted pitch is toe up with it).
-    wanted : (n,) float array or None
-        The foot's pitch in the world to follow in swing, radians (:func:`donor_pitch`).
-
-    Returns
-    -------
-    (n,) float array
-        The ankle angles, radians.
-    """
-    shank = _shank(walk, side)
-    soles = [_sole(walk, side, k) for k in range(0, len(ankle_z), _CHUNK)]
-    parts = [_contact_range(ankle_z[k:k + _CHUNK, None] + lowest, pitch)
-             for k, (lowest, pitch, _) in zip(range(0, len(ankle_z), _CHUNK), soles)]
-    best, low, high = (np.concatenate(column) for column in zip(*parts))
-    chosen = np.where(stance, np.where(early, high, low), best)
-    pitch = _pitch_at(shank, _ANKLE_GRID[chosen])
-    swing = _swing_pitch(pitch, stance) if wanted is None else wanted
-    kept = wanted is not None and wanted is _wanted(walk, side)  # the nearest the soles keep are to this pitch
-    nearest = np.concatenate([toward if kept else _nearest(grid, swing[k:k + _CHUNK])
-                              for k, (_, grid, toward) in zip(range(0, len(ankle_z), _CHUNK), soles)])
-    nearest = np.minimum(np.maximum(nearest, low), high)  # np.clip's values at a third of its cost
-    if wanted is not None:  # in stance, the heel (toe up) or the ball (toe down) on the ground when it can reach it
-        heel_down, toe_down = high < _ANKLE_GRID.size - 1, low > 0  # ends set by the ground, not the ankle's range
-        touching = np.where(early, np.where(heel_down, high, nearest), np.where(toe_down, low, nearest))
-        chosen = np.where(stance, touching, chosen)
-    chosen = np.where(stance, chosen, nearest)
-    return _ANKLE_GRID[chosen]
-
-
-def _pitch_at(shank: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(n,) world pitch of the foot (toe up positive), radians, at (n,) ankle angles."""
-    forward = shank[:, 2, 0] * np.cos(angles) + shank[:, 2, 2] * np.sin(angles)
-    return np.arcsin(np.minimum(np.maximum(forward, -1.0), 1.0))  # np.clip's values at a third of its cost
-
-
-def _swing_pitch(pitch: np.ndarray, stance: np.ndarray) -> np.ndarray:
-    """(n,) pitch in swing: from the last stance frame's to the next one's, by a smoothstep in frames
-    (frames wrap around: the walk is periodic); stance frames keep theirs."""
-    result = pitch.copy()
-    n = len(pitch)
-    if stance.all() or not stance.any():
-        return result
-    start = int(np.flatnonzero(stance)[0])
-    order = np.roll(np.arange(n), -start)  # begins in stance
-    frames = order[~stance[order]]
-    runs = np.split(frames, np.flatnonzero(np.diff(np.flatnonzero(~stance[order])) > 1) + 1)
-    for run in runs:
-        before, after = (run[0] - 1) % n, (run[-1] + 1) % n
-        x = (np.arange(len(run)) + 1) / (len(run) + 1)
-        result[run] = pitch[before] + (pitch[after] - pitch[before]) * smoothstep(x)
-    return result
-
-
-def _contact_weight(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
-    """(n,) how much a side's stance foot holds the pelvis up at its pitch: 1 in single support, 0 in
-    swing, a smoothstep through each double support (so that the pelvis moves on without a jump as
-    the support passes from one foot to the other)."""
-    events = events_of(walk)
-    other = "right" if side == "left" else "left"
-    strike, off = events.times(side)
-    stance = (off - strike) % walk.duration
-    loading = (events.times(other)[1] - strike) % walk.duration  # to the other foot's toe off
-    unloading = (off - events.times(other)[0]) % walk.duration  # from the other foot's strike
-    since = np.mod(np.asarray(time, float) - strike, walk.duration)
-    within = since <= stance
-    rise = smoothstep(since / max(loading, 1e-9)) if loading < stance else np.ones_like(since)
-    fall = smoothstep((stance - since) / max(unloading, 1e-9)) if unloading < stance else np.ones_like(since)
-    return np.where(within, rise * fall, 0.0)
-
-
-def root_heights(walk: Motion) -> np.ndarray:
-    """(n_frames,) height of the pelvis centre above the ground, metres.
-
-    The lowest at which every foot, its ankle within :data:`ANKLE_RANGE_DEG`, stays above the ground;
-    and, when the database gives the feet's pitch (:func:`donor_pitch`), at least the height at which
-    the support foot touches the ground at that pitch (as near as its ankle allows), weighed from one
-    foot to the other through each double support (:func:`_contact_weight`): the heel rises as the
-    donors' did. Without a pitch the support foot touches flat, or on its toes once the shank leans
-    past the ankle's range."""
-    chain = walk.chain
-    clear, touch = [], np.zeros(len(walk.time))
-    for side in ("left", "right"):
-        ankle = getattr(chain, f"ankle_{side}")[:, 2]
-        weight = _contact_weight(walk.retargeted, walk.time, side)
-        for k in range(0, len(ankle), _CHUNK):
-            part = slice(k, k + _CHUNK)
-            lowest, _, nearest = _sole(walk, side, k)
-            clear.append(-ankle[part] - lowest.max(axis=1))
-            if nearest is not None:
-                touch[part] += weight[part] * (-ankle[part] - lowest[np.arange(len(nearest)), nearest])
-    frames = len(walk.time)
-    clear = np.concatenate(clear)
-    lowest_clear = np.maximum(clear[:frames], clear[frames:])
-    return lowest_clear if walk.foot_pitch is None else np.maximum(lowest_clear, touch)
+"""OpenSim Gait2392's ankle_angle range, degrees (plantarflexion negative): the plausibility warnings
+name a walk whose ankle leaves it."""
+TOE_RANGE_DEG = (0.0, 80.0)
+"""The toes' extension at the ball, degrees: from straight to the metatarsophalangeal joint's limit."""
+MID_SWING = (0.25, 0.75)
+"""The part of each swing (fractions of its duration from the toe off) over which the toe clearance
+is the toe tip's lowest height (the swing's ends touch the ground at the toe off and the strike)."""
+CONTACT_HEIGHT = 0.003
+"""A foot point this close to the ground (metres) or closer counts as on it: the threshold at which
+the events are read from the motion and the contact points' drift is measured (a marker-height
+rule, as kinematic event detection uses when no force plate is at hand)."""
 
 
 def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
@@ -261,11 +55,9 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     left loop's phase), radians, toe up positive: the database walks' pitches (their ``foot``
     member) blended with the x axis's donors and weights (the step's, which give the loop its
     phases), each donor's cycle warped piecewise linearly so that its characteristic points fall on
-    the loop's (point 2 the strike, point 4 the toe off); the donors without one are left out and the
-    weights of the others renormalised; the blend's small non-closure (a measured cycle's last pitch
-    is not quite its first: up to a degree) spread linearly over the cycle, so that the pitch is
-    periodic and a loop's last frame equals its first whichever side of phase 1 it rounds to. None
-    when no donor has one."""
+    the loop's; the donors without one are left out and the weights of the others renormalised; the
+    blend's small non-closure (a measured cycle's last pitch is not quite its first: up to a degree)
+    spread linearly over the cycle, so that the pitch is periodic. None when no donor has one."""
     indices, weights = walk.chosen.choices["x"]
     key = (indices.tobytes(), weights.tobytes(), walk.loop_left.bounds.tobytes())
     pitch = walk.chosen.pool.remembered("donor_pitch", key, lambda: _donor_pitch(database, walk))
@@ -275,8 +67,6 @@ def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
 def _donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     """:func:`donor_pitch`, computed (the same for every hypothesis of one step: the x donors and the
     loop's phases)."""
-    from ..model.poulaine import PHASE_SAMPLES
-
     chosen = walk.chosen["x"]
     donors = chosen.get("blend", [{"walk": chosen["walk"], "weight": 1.0}])
     grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
@@ -294,153 +84,190 @@ def _donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     return pitch - grid * (pitch[-1] - pitch[0])
 
 
-def _wanted(walk: Motion, side: str) -> np.ndarray | None:
-    """(n_frames,) the donors' foot pitch at a side's phases of the walk, radians, or None without one
-    (computed once: the root's height and the ankle angles both follow it; the walk's times and
-    foot pitch are set before either)."""
-    if walk.foot_pitch is None:
-        return None
-
-    def make() -> np.ndarray:
-        phase = np.mod(phases_of(walk.retargeted, walk.time, side), 1.0)
-        return np.interp(phase, np.linspace(0.0, 1.0, len(walk.foot_pitch)), walk.foot_pitch)
-
-    return walk.memo(f"wanted_{side}", make)
+_TEXTBOOK = ((0.0, 18.0), (0.12, 0.0), (0.40, 0.0), (1.0, -40.0), (1.15, -45.0), (1.55, 20.0))
+"""A healthy adult's foot pitch, degrees, at fractions of the stance from the strike (1: the foot off)
+and, beyond 1, of the swing past it (2: the next strike): 18 deg toe up at the strike, flat from 12 %
+to 40 % of the stance (the ankle rocker: Perry & Burnfield), 40 deg toe down at the foot off and 45
+deg at 15 % of the swing, 20 deg toe up before the strike (the default database's walks: +13 to +24
+deg at the strike, -48 to -62 deg at their recorded foot off, which comes a little after the instant
+the feet can leave: :func:`gaitexport.method.contacts.settled_events`)."""
 
 
-SWING_CLEARANCE = 0.015
-"""The clearance the swing foot keeps from the ground where its ankle is high enough, at mid-swing
-(a sine over the swing), metres: the toe's minimum clearance in walking, 1.3-1.6 cm (Winter 1992;
-Begg et al. 2007)."""
+def textbook_pitch(walk: Retargeted) -> np.ndarray:
+    """(PHASE_SAMPLES,) :data:`_TEXTBOOK`'s pitch over the left loop's phases, radians (periodic), for a
+    database without foot data: the knots placed by the walk's stance events, joined linearly."""
+    strike, off = walk.strike_phase, walk.off_phase
+    stance = (off - strike) % 1.0
+    knots = [strike + (f * stance if f <= 1.0 else stance + (f - 1.0) * (1.0 - stance)) for f, _ in _TEXTBOOK]
+    values = np.radians([v for _, v in _TEXTBOOK])
+    phases = np.mod(knots, 1.0)
+    order = np.argsort(phases)
+    grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
+    return np.interp(grid, phases[order], values[order], period=1.0)
 
 
-def _swing_fraction(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
-    """(n,) how far a side's foot is through its swing at the given times, from 0 at the toe off to 1 at
-    the strike; NaN in stance."""
-    strike, off = events_of(walk).times(side)
-    swing = (strike - off) % walk.duration
-    since = np.mod(np.asarray(time, float) - off, walk.duration)
-    return np.where(since < swing, since / swing, np.nan)
+def foot_pitch(database: Database, walk: Retargeted) -> Pitch:
+    """The feet's pitch of a retargeted walk: its donors' (:func:`donor_pitch`), else the textbook's,
+    flat in mid-stance (:meth:`gaitexport.method.contacts.Pitch.of`)."""
+    samples = donor_pitch(database, walk)
+    return Pitch.of(textbook_pitch(walk) if samples is None else samples, walk.strike_phase, walk.off_phase)
 
 
-def _swing_margin(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
-    """(n,) the clearance a side's foot keeps from the ground: :data:`SWING_CLEARANCE` x sin(pi s) at the
-    fraction s of its swing, 0 in stance; metres."""
-    margin = SWING_CLEARANCE * np.sin(np.pi * _swing_fraction(walk, time, side))
-    margin[np.isnan(margin)] = 0.0
-    return margin
+def ankle_rotations(shanks: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ankle joint that turns a shank into its planned foot.
+
+    Parameters
+    ----------
+    shanks : (n, 3, 3) float array
+        The shank's rotations in the world (:func:`gaitexport.model.chain.chain_rotations`).
+    pitch : (n,) float array, radians
+        The foot's planned pitch (along the walking direction, without roll).
+
+    Returns
+    -------
+    rotations : (n, 3, 3) float array
+        The ankle joint's rotation in the shank's frame: ``shank^T foot``.
+    angles : (n,) float array, radians
+        Its dorsiflexion: the foot's forward axis against the shank's, about the shank's -y axis
+        (positive lifts the toe, OpenSim's ``ankle_angle``).
+    """
+    feet = axis_rotation(PITCH_AXIS, pitch)
+    local = np.swapaxes(shanks, 1, 2) @ feet
+    return local, np.arctan2(local[:, 2, 0], local[:, 0, 0])
 
 
-def _margin(walk: Motion, side: str) -> np.ndarray:
-    """(n_frames,) :func:`_swing_margin` at a walk's frames (computed once: the ankle and toe angles
-    both keep it)."""
-    return walk.memo(f"margin_{side}", lambda: _swing_margin(walk.retargeted, walk.time, side), walk.time)
-
-
-def toe_angles(walk: Motion) -> np.ndarray:
-    """(n_frames, 2) toe extension angles (at the ball, positive up), radians, columns right and left:
-    the least that keeps each toe tip above the ground, by :func:`_swing_margin` in swing (0 when the
-    foot is clear of it; the toe angle grid is searched only in the frames where it is not, both
-    sides' at once: :func:`_first_clear`)."""
-    sides = ("right", "left")
-    ball, forward, up = (np.concatenate(part) for part in zip(*(_toe_base(walk, side, _margin(walk, side))
-                                                                for side in sides)))  # right's frames, then left's
-    length = np.repeat([walk.feet[side].toes[0] for side in sides], len(walk.time))
-    straight = _toe_tip_heights(ball, forward, up, length, _TOE_COS[:1], _TOE_SIN[:1])[:, 0]
-    bent = np.flatnonzero(straight < -GROUND_ROUNDING)
-    result = np.zeros(len(ball))
-    if bent.size:
-        result[bent] = _TOE_GRID[_first_clear(ball[bent], forward[bent], up[bent], length[bent])]
-    return np.ascontiguousarray(result.reshape(len(sides), -1).T)
-
-
-_TOE_STEP = 10
-"""Cells of the toe angle grid in each step of its coarse search (:func:`_first_clear`): 1 deg."""
-
-
-def _first_clear(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """(m,) indices into the toe angle grid of the least angles whose toe tips are above the ground
-    (the last angle where none is), for m frames' :func:`_toe_base` whose straight toe is below it
-    and their (m,) toes' lengths (metres).
-
-    The same as over the whole grid, found on every :data:`_TOE_STEP`-th angle first, then within the
-    step before the first coarse angle that is clear: the tip's height is a sinusoid of the toe
-    angle, which cannot have both a maximum and a minimum within the grid's 80 deg (they are 180 deg
-    apart), as an angle clear before that step, the coarse angle after it below the ground and a later
-    coarse angle clear would need (by far more than rounding errors: over a step of 1 deg a toe at
-    least 1 cm long moves by more than a micrometre). The frames without a coarse angle clear are
-    searched over the whole grid (a maximum between two coarse angles may be)."""
-    coarse = _toe_tip_heights(ball, forward, up, length, _TOE_COS[::_TOE_STEP], _TOE_SIN[::_TOE_STEP])
-    clear = coarse >= -GROUND_ROUNDING
-    first = np.argmax(clear, axis=1)  # coarse index
-    sure = clear[np.arange(len(first)), first] & (first > 0)
-    result = np.empty(len(ball), dtype=np.intp)
-    rows = np.flatnonzero(sure)
-    cells = (first[rows] - 1)[:, None] * _TOE_STEP + np.arange(_TOE_STEP + 1)
-    window = _toe_tip_heights(ball[rows], forward[rows], up[rows], length[rows], _TOE_COS[cells], _TOE_SIN[cells])
-    result[rows] = cells[np.arange(len(rows)), np.argmax(window >= -GROUND_ROUNDING, axis=1)]
-    if len(rows) < len(ball):
-        others = np.flatnonzero(~sure)
-        tip = _toe_tip_heights(ball[others], forward[others], up[others], length[others], _TOE_COS, _TOE_SIN)
-        every = tip >= -GROUND_ROUNDING
-        result[others] = np.where(every.any(axis=1), np.argmax(every, axis=1), _TOE_GRID.size - 1)
-    return result
-
-
-def _toe_base(walk: Motion, side: str, lowered: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A side's ball and foot at every frame, its root and ankle angles placed: the ball's world
-    height less ``lowered`` ((n_frames,) or a float), metres, and the z components of the foot's
-    forward (x) and up (z) axes in the world; three (n_frames,) float arrays."""
-    def make() -> tuple[np.ndarray, np.ndarray]:
-        foot = _shank(walk, side) @ ankle_rotation(walk.ankle_angles[:, ("right", "left").index(side)])
-        return foot[:, 2, :], foot[:, 2, :] @ walk.feet[side].ball
-
-    up, ball = walk.memo(f"foot_{side}", make, walk.ankle_angles, walk.feet[side])  # for toe_clearance too
-    return walk.root[:, 2] + getattr(walk.chain, f"ankle_{side}")[:, 2] + ball - lowered, up[:, 0], up[:, 2]
-
-
-def _toe_tip_heights(ball: np.ndarray, forward: np.ndarray, up: np.ndarray, length: float | np.ndarray,
-                     cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
-    """(m, k) world heights of a toe tip, metres, from m frames' :func:`_toe_base` (its three (m,)
-    arrays) and the toes' length (metres: a float, or (m,) per frame), for the toe angles whose
-    cosines and sines are (k,), (m, 1) or (m, k) arrays."""
-    return ball[:, None] + np.reshape(length, (-1, 1)) * (forward[:, None] * cos + up[:, None] * sin)
-
-
-def toe_clearance(walk: Motion) -> float | None:
-    """The toe tips' lowest height in mid-swing (:data:`MID_SWING`), over both feet, metres: the
-    walk's own, its root, ankle and toe angles placed (what :func:`feet_metrics` measures on its
-    animation); None when no frame is in mid-swing."""
-    lowest = []
-    for column, side in enumerate(("right", "left")):
-        swing = _swing_fraction(walk.retargeted, walk.time, side)
-        mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
-        if mid.any():
-            toe = walk.toe_angles[:, column:column + 1]
-            tip = _toe_tip_heights(*_toe_base(walk, side), walk.feet[side].toes[0], np.cos(toe), np.sin(toe))
-            lowest.append(float(tip[mid, 0].min()))
-    return min(lowest) if lowest else None
-
-
-def plan_feet(walk: Motion) -> np.ndarray:
-    """(n_frames, 2) ankle angles of a walk whose root is placed, radians, columns ankle_angle_r and
-    ankle_angle_l (OpenSim's order and sign: dorsiflexion positive); see :func:`foot_angles`."""
-    chain = walk.chain
+def toe_angles(placement: Placement, plan: ContactPlan) -> np.ndarray:
+    """(n, 2) the toes' extension at the ball, radians, columns right and left, of a placement of a
+    plan: on the ground, flat (the extension that cancels the foot's
+    toe-down pitch); in swing, the least that keeps the tip the swing's margin above the ground, and
+    after the foot off :func:`_toe_lift` (0 once the straight toe clears them), within :data:`TOE_RANGE_DEG`."""
     columns = []
     for side in ("right", "left"):
-        stance, early = stance_of(walk.retargeted, walk.time, side)
-        wanted = _wanted(walk, side)
-        if wanted is not None:  # heel down while the donors' foot is toe up, toes down once it pitches forward
-            early = wanted >= 0.0
-        margin = _margin(walk, side)
-        ankle_z = walk.root[:, 2] + getattr(chain, f"ankle_{side}")[:, 2] - margin
-        columns.append(foot_angles(walk, side, ankle_z, stance, stance & early, wanted))
+        k = SIDES.index(side)
+        pitch, ball = placement.pitch[:, k], placement.ball_height[:, k]
+        margin = np.maximum(placement.margin[:, k], _toe_lift(placement.swing[:, k] * plan.swing_duration))
+        length = plan.feet[side].toes[0]
+        clear = np.arcsin(np.clip((margin - ball) / length, -1.0, 1.0)) - pitch
+        bent = np.where(placement.stance[:, k], -pitch, clear)
+        columns.append(np.clip(bent, *np.radians(TOE_RANGE_DEG)))
     return np.stack(columns, axis=1)
 
 
-MID_SWING = (0.25, 0.75)
-"""The part of each swing (fractions of its duration from the toe off) over which the toe clearance
-is the toe tip's lowest height (the swing's ends touch the ground at the toe off and the strike)."""
+TOE_LIFT = (100.0, 0.01)
+"""How the toe tip leaves the ground at the foot off: at least as high as it would rise at this upward
+acceleration (m/s^2) from rest, up to this height (m). The foot leaves the ground without a jump in its
+speed, so that its ball rises slowly at first; the toes, folding back, lift the tip over the first 3 mm
+within a frame at 120 frames per second (a person's toe leaves the ground within a few milliseconds)."""
+
+
+def _toe_lift(seconds: np.ndarray) -> np.ndarray:
+    """(n,) the toe tip's least height, metres, at (n,) seconds after the foot off (NaN on the ground: 0)."""
+    acceleration, height = TOE_LIFT
+    return np.where(np.isnan(seconds), 0.0, np.minimum(0.5 * acceleration * np.nan_to_num(seconds) ** 2, height))
+
+
+def toe_clearance(placement: Placement, toes: np.ndarray, feet: dict[str, Foot]) -> float | None:
+    """The toe tips' lowest height in mid-swing (:data:`MID_SWING`) over both feet, metres, of a placement
+    and its (n, 2) toe angles (columns right and left); None when no instant is in mid-swing."""
+    lowest = []
+    for k, side in enumerate(SIDES):
+        mid = (placement.swing[:, k] >= MID_SWING[0]) & (placement.swing[:, k] <= MID_SWING[1])
+        if mid.any():
+            bend = toes[mid, 1 - k]
+            tip = placement.ball_height[mid, k] + feet[side].toes[0] * np.sin(placement.pitch[mid, k] + bend)
+            lowest.append(float(tip.min()))
+    return min(lowest) if lowest else None
+
+
+def foot_points(placement: Placement, toes: np.ndarray, feet: dict[str, Foot]) -> dict[str, tuple[np.ndarray, ...]]:
+    """Per side, the (n, 3) world positions of the heel, the ball and the toe tip, metres, of a placement
+    and its (n, 2) toe angles (columns right and left): where the plan puts them (the written rig's are
+    these within the inverse kinematics' tolerance)."""
+    points = {}
+    for k, side in enumerate(SIDES):
+        ankle = placement.root + (placement.left if side == "left" else placement.right)
+        turned = axis_rotation(PITCH_AXIS, placement.pitch[:, k])
+        ball = ankle + turned @ feet[side].ball
+        bent = axis_rotation(PITCH_AXIS, placement.pitch[:, k] + toes[:, 1 - k])
+        points[side] = (ankle + turned @ feet[side].heel, ball, ball + bent @ feet[side].toes)
+    return points
+
+
+def contact_events(time: np.ndarray, points: dict[str, tuple[np.ndarray, ...]],
+                   refine: Callable[[np.ndarray], dict[str, tuple[np.ndarray, ...]]] | None = None
+                   ) -> list[tuple[float, str, str]]:
+    """The gait events of feet moving over the ground: ``(time, side, kind)``, kind ``foot_strike``
+    where a foot's lowest point (heel, ball or toe tip) comes within :data:`CONTACT_HEIGHT` of the
+    ground, ``foot_off`` where it leaves it, sorted by time.
+
+    Parameters
+    ----------
+    time : (n,) float array, seconds
+    points : dict
+        Per side, the (n, 3) world positions of the heel, the ball and the toe tip at ``time``.
+    refine : callable, optional
+        The same points at any (m,) instants: the crossing is then found on :data:`_REFINED`
+        instants from the frame before the two of ``time`` that bracket it to the frame after (the one
+        nearest the frames' own crossing; else linearly between the two frames).
+    """
+    events = []
+    for side, parts in points.items():
+        lowest = _lowest(parts)
+        on = lowest <= 0.0
+        for k in np.flatnonzero(on[1:] != on[:-1]):
+            instant = _crossing_time(time[k:k + 2], lowest[k:k + 2])
+            if refine is not None:
+                instant = _refined(refine, side, time[max(k - 1, 0)], time[min(k + 2, len(time) - 1)], instant,
+                                   bool(on[k + 1]))
+            events.append((float(instant), side, "foot_strike" if on[k + 1] else "foot_off"))
+    return sorted(events)
+
+
+def _refined(refine: Callable[[np.ndarray], dict[str, tuple[np.ndarray, ...]]], side: str, start: float, end: float,
+             guess: float, landing: bool) -> float:
+    """The instant in [start, end] at which a foot's lowest point crosses :data:`CONTACT_HEIGHT` the way
+    ``landing`` says, nearest ``guess``: on :data:`_REFINED` instants, then as many within the pair that
+    bracket it (a few nanoseconds); ``guess`` when the points never cross there."""
+    for _ in range(2):
+        near = np.linspace(start, end, _REFINED)
+        heights = _lowest(refine(near)[side])
+        pairs = [j for j in np.flatnonzero((heights[1:] <= 0.0) != (heights[:-1] <= 0.0))
+                 if (heights[j + 1] <= 0.0) == landing]
+        if not pairs:
+            return guess
+        j = min(pairs, key=lambda j: abs(_crossing_time(near[j:j + 2], heights[j:j + 2]) - guess))
+        guess, start, end = _crossing_time(near[j:j + 2], heights[j:j + 2]), near[j], near[j + 1]
+    return guess
+
+
+def _crossing_time(instants: np.ndarray, heights: np.ndarray) -> float:
+    """The instant between two at which a height, linear between them, crosses 0."""
+    a, b = heights
+    return float(instants[0] + (instants[1] - instants[0]) * (a / (a - b) if a != b else 0.0))
+
+
+_REFINED = 65
+"""Instants between two frames on which an event's crossing is found (:func:`contact_events`)."""
+
+
+def _lowest(parts: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(n,) the lowest of a foot's points' heights less :data:`CONTACT_HEIGHT`."""
+    return np.min([part[:, 2] for part in parts], axis=0) - CONTACT_HEIGHT
+
+
+def solved_at(walk: Motion, time: np.ndarray) -> tuple[np.ndarray, np.ndarray, Placement]:
+    """A walk solved again at other instants: its plan there (:meth:`ContactPlan.at`), the inverse
+    kinematics on the plan's targets with the walk's settings, and the ankles that give the planned
+    feet. Returns the (n, 11) angles, the (n, 2) ankle angles (columns right and left), radians, and
+    the placement."""
+    from .ik import solve  # deferred: the solver's tables load when a walk is solved again
+
+    placement = walk.plan.at(time)
+    ik = solve(walk.target.skeleton, placement.left, placement.right, walk.ik.settings)
+    shanks = chain_rotations(ik.angles)
+    ankles = [ankle_rotations(shanks[f"shank_{side}"], placement.pitch[:, SIDES.index(side)])[1]
+              for side in ("right", "left")]
+    return ik.angles, np.stack(ankles, axis=1), placement
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -449,39 +276,47 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def feet_metrics(walk: Retargeted, time: np.ndarray, points: dict[str, tuple[np.ndarray, ...]]) -> dict[str, object]:
-    """How well the feet keep to the ground, from their positions in an animation.
+def _drift(point: np.ndarray) -> float:
+    """The largest horizontal travel, metres, of a (n, 3) point from where it came within
+    :data:`CONTACT_HEIGHT` of the ground while it stays so."""
+    on = point[:, 2] <= CONTACT_HEIGHT
+    return max((float(np.max(np.linalg.norm(point[a:b, :2] - point[a, :2], axis=1))) for a, b in _runs(on)),
+               default=0.0)
+
+
+def feet_metrics(time: np.ndarray, swing: dict[str, np.ndarray], points: dict[str, tuple[np.ndarray, ...]],
+                 lowest: float | None) -> dict[str, object]:
+    """How the feet keep to the ground, from their positions in an animation.
 
     Parameters
     ----------
-    walk : Retargeted
-        Gives the stance phases at ``time``.
     time : (n,) float array, seconds
+    swing : dict of str to (n,) float array
+        Per side, how far through its swing the foot is (0 at the foot off, 1 at the strike; NaN on
+        the ground).
     points : dict
-        ``{"left" | "right": (ankle, heel, ball, toe)}``, each (n, 3) float array, world positions in
-        metres (z up, ground at z = 0); ``toe`` is the toe tip.
+        ``{"left" | "right": (heel, ball, toe)}``, each (n, 3) float array, world positions in metres
+        (z up, ground at z = 0); ``toe`` is the toe tip.
+    lowest : float or None
+        The lowest vertex of the feet's meshes over the animation, metres (None: no mesh).
 
     Returns
     -------
     dict
-        ``{"left" | "right": {"stance_drift_mm", "toe_clearance_cm", "sole_gap_mm"}, "max_penetration_mm"}``:
-        the largest horizontal travel of the ankle within one stance; the toe tip's lowest height in
-        mid-swing (:data:`MID_SWING`); the largest height of the foot's lowest sole point (heel or
-        ball) while it alone supports the body (flat foot and heel rise); the deepest any heel, ball or
-        toe tip goes below the ground (0 when none does).
+        ``{"left" | "right": {"heel_drift_mm", "ball_drift_mm", "toe_drift_mm", "toe_clearance_cm"},
+        "max_penetration_mm", "lowest_vertex_mm"}``: each contact point's largest horizontal travel
+        while within :data:`CONTACT_HEIGHT` of the ground; the toe tip's lowest height in mid-swing
+        (:data:`MID_SWING`); the deepest any heel, ball or toe tip goes below the ground (0 when none
+        does); and the lowest vertex of the feet's meshes.
     """
-    stance = dict(zip(("left", "right"), in_stance(walk, time)))
     result: dict[str, object] = {}
     deepest = 0.0
-    for side, (ankle, heel, ball, toe) in points.items():
-        drift = max((float(np.ptp(ankle[a:b, :2], axis=0).max()) for a, b in _runs(stance[side])), default=0.0)
-        swing = _swing_fraction(walk, time, side)
-        mid = (swing >= MID_SWING[0]) & (swing <= MID_SWING[1])
-        sole = np.minimum(heel[:, 2], ball[:, 2])
-        alone = stance[side] & ~stance["right" if side == "left" else "left"]
-        result[side] = {"stance_drift_mm": drift / 1e-3,
-                        "toe_clearance_cm": float(toe[mid, 2].min()) / 1e-2 if mid.any() else None,
-                        "sole_gap_mm": float(sole[alone].max()) / 1e-3 if alone.any() else None}
-        deepest = max(deepest, float(-min(sole.min(), toe[:, 2].min())))
+    for side, (heel, ball, toe) in points.items():
+        mid = (swing[side] >= MID_SWING[0]) & (swing[side] <= MID_SWING[1])
+        result[side] = {"heel_drift_mm": _drift(heel) / 1e-3, "ball_drift_mm": _drift(ball) / 1e-3,
+                        "toe_drift_mm": _drift(toe) / 1e-3,
+                        "toe_clearance_cm": float(toe[mid, 2].min()) / 1e-2 if mid.any() else None}
+        deepest = max(deepest, -float(min(heel[:, 2].min(), ball[:, 2].min(), toe[:, 2].min())))
     result["max_penetration_mm"] = deepest / 1e-3
+    result["lowest_vertex_mm"] = None if lowest is None else lowest / 1e-3
     return result

@@ -18,6 +18,7 @@ from ..model.chain import ChainPositions, chain_rotations, forward_kinematics
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
     from ..targets.target import Target
+    from .contacts import ContactPlan, Placement
     from .foot import Foot
     from .hypotheses import Hypotheses
     from .ik import IKResult
@@ -51,14 +52,20 @@ class Motion:
     ik : IKResult
     feet : dict of str to Foot
         The foot segments by side ("left", "right").
+    plan : ContactPlan or None
+        Where the feet land and how the pelvis travels (:mod:`gaitexport.method.contacts`).
+    placement : Placement or None
+        The plan at the walk's frames: the feet's pitch, stance, balls' heights and margins.
     ankle_angles : (n_frames, 2) float array, radians
-        ankle_angle_r and ankle_angle_l (dorsiflexion positive), from :func:`gaitexport.method.feet.plan_feet`.
+        ankle_angle_r and ankle_angle_l: the ankle's dorsiflexion (positive lifts the toe), from
+        :func:`gaitexport.method.feet.ankle_rotations`.
+    ankle_rotations : (n_frames, 2, 3, 3) float array
+        The ankle joints' whole rotations in the shanks' frames, columns right and left (the
+        dorsiflexion, and the foot's small turn and tilt against the shank that keep it planted).
     toe_angles : (n_frames, 2) float array, radians
         Toe extension at the ball, right and left (:func:`gaitexport.method.feet.toe_angles`).
-    foot_pitch : (PHASE_SAMPLES,) float array, radians, or None
-        The feet's pitch over the cycle from the database (:func:`gaitexport.method.feet.donor_pitch`).
     travel : (n_frames, 3) float array, metres, or None
-        For a loop (:func:`in_place`), the root's travel removed from :attr:`root`; None otherwise.
+        For a loop (:func:`gaitexport.method.root.in_place`), the root's travel removed from :attr:`root`; None otherwise.
     """
 
     target: Target
@@ -71,9 +78,11 @@ class Motion:
     root: np.ndarray
     ik: IKResult
     feet: dict[str, Foot] = field(default_factory=dict)
+    plan: ContactPlan | None = None
+    placement: Placement | None = None
     ankle_angles: np.ndarray | None = None
+    ankle_rotations: np.ndarray | None = None
     toe_angles: np.ndarray | None = None
-    foot_pitch: np.ndarray | None = None
     travel: np.ndarray | None = None
     derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
     """What the stages after the inverse kinematics compute once (the chain, the segments' rotations,

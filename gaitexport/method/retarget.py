@@ -45,7 +45,7 @@ from ..model.speed import AverageSpeedProfile
 from ..units import CM
 from .choice import BANDWIDTHS, DEFAULT_BLEND, ChosenWalks, check_blend, remembered_axis
 from .hypotheses import MIN_STEP_RATIO, Hypotheses
-from .timing import check_froude, double_support, timing_of
+from .timing import check_froude, timing_of
 
 if TYPE_CHECKING:  # annotations only
     from ..database.walks import Database, WalkPool
@@ -84,8 +84,9 @@ class Retargeted:
         ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
     skeleton : Skeleton
         The target it was made for.
-    double_support : list of (float, float)
-        Phase intervals (of the left cycle) with both feet in support.
+    strike_phase, off_phase : float
+        Phases of the left loop at which the left foot strikes the ground and leaves it (the right's
+        half a cycle later; :func:`_stance_events`).
     timing : str
         How the duration was set.
     speed_profile : AverageSpeedProfile
@@ -106,7 +107,8 @@ class Retargeted:
     chosen: ChosenWalks
     corrections: dict[str, float]
     skeleton: Skeleton
-    double_support: list[tuple[float, float]]
+    strike_phase: float
+    off_phase: float
     timing: str
     speed_profile: AverageSpeedProfile
     placement: str = "segments"
@@ -235,14 +237,28 @@ def _axis_blend(walks: WalkPool, axis: int, indices: np.ndarray, weights: np.nda
 
 
 def _forward_axis(walks: WalkPool, indices: np.ndarray, weights: np.ndarray,
-                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
     """What the x axis's donors give the blended loop: x's (4,) points (metres) and (4,)
-    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended), and
-    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`)."""
+    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended),
+    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`), and the (2,) phases of the left
+    foot's strike and toe off (:func:`_stance_events`)."""
     points, tangents = _axis_blend(walks, 0, indices, weights, leg)
     phases = weights @ walks.models(indices)[2]
     low, high = HermiteLoop(np.c_[points, np.zeros((4, 2))], np.c_[tangents, np.zeros((4, 2))], phases).extent(0)
-    return points, tangents, phases, high - low
+    return points, tangents, phases, high - low, _stance_events(walks, indices, weights, phases)
+
+
+def _stance_events(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """(2,) phases of the loop at which the left foot strikes and leaves the ground: its points 2 and 4
+    plus the weighted mean offsets of the donors' recorded events from their own points 2 and 4 (the
+    donors whose files recorded them, their weights renormalised; the database's mean offsets when
+    none did). In the default database a foot strikes 0.037 of the cycle after point 2 (SD 0.012:
+    the foot retracts before it lands) and leaves 0.028 after point 4, over the 43 walks whose files
+    record their events."""
+    offsets = walks.event_offsets(indices)
+    known = np.isfinite(offsets).all(axis=1)
+    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else walks.mean_event_offsets()
+    return np.mod(phases[[1, 3]] + mean, 1.0)
 
 
 def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
@@ -251,7 +267,7 @@ def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
     """The blended loop, corrected (step 3): x (:func:`_forward_axis`) scaled so that its extent is the
     step, y and z (:func:`_axis_blend`) shifted so that the spacing and the stance height at point 3
     are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``."""
-    forward_points, forward_tangents, phases, extent = forward
+    forward_points, forward_tangents, phases, extent, _ = forward
     if extent <= 0:
         raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
     scale = step / extent
@@ -459,13 +475,12 @@ def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile:
                                           lambda indices, weights: _axis_blend(walks, 2, indices, weights, leg))
     chosen_index = {"x": x_choice, "y": y_choice, "z": z_choice}
     chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
-    x_walk = walks[x_choice[0][0]]
     loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
                                         hypotheses.stance_height)
     duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
     right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
-                      double_support(x_walk), timing.how, profile, placement, blend, speed_donors=timing.donors)
+                      *forward[4].tolist(), timing.how, profile, placement, blend, speed_donors=timing.donors)
 
 
 def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:

@@ -1,18 +1,17 @@
 """The cycle's timing (paper §3.2, step 5 of the retargeting): its duration and speed from the
-database's walks with measured timing, and the phases in which both feet are in support.
+database's walks with measured timing.
 
 The duration is the distance travelled per cycle over the speed, the distance per cycle being the
 step times the stride-per-step ratio of the measured walks nearest in step; the speed is the
 hypothesis's, or a cadence's or a Froude number's, else by dynamic similarity, stance-matched
 (:func:`default_duration`). Nominal, time-normalised walks give shape, never timing. Where the feet
-are planted, the stride is then set again from them (:func:`gaitexport.method.stance.planted_timing`).
+are planted, the stride is then set again from them (:func:`gaitexport.method.contacts.timed_by_stride`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -23,10 +22,10 @@ from .choice import DEFAULT_BLEND, axis_choice, donors_of
 from .hypotheses import MAX_FROUDE, RUNNING_FROUDE, froude_number
 
 if TYPE_CHECKING:
-    from ..database.walks import Walk, WalkPool
+    from ..database.walks import WalkPool
     from .hypotheses import Hypotheses
 
-__all__ = ["Timing", "timing_of", "default_duration", "double_support", "check_froude"]
+__all__ = ["Timing", "timing_of", "default_duration", "check_froude"]
 
 
 @dataclass(frozen=True)
@@ -138,27 +137,6 @@ def timing_of(walks: WalkPool, hypotheses: Hypotheses, leg: float, blend: int = 
         speed = math.sqrt(hypotheses.froude * GRAVITY * leg)
         timing = Timing("Froude number hypothesis", stride_donors, hypotheses.froude)
     return stride / speed, speed, timing
-
-
-_SUPPORT_SAMPLES = 1000
-"""Phases per cycle at which the double-support intervals are found (a resolution of 0.1 %)."""
-
-
-def double_support(walk: Walk) -> list[tuple[float, float]]:
-    """Phase intervals with both feet in support, for the x walk's foot strike and foot off."""
-    return list(_support_intervals(walk.record["parameters"]["foot_strike_phase"],
-                                   walk.record["parameters"]["foot_off_phase"]))
-
-
-@lru_cache(maxsize=4096)
-def _support_intervals(strike: float, off: float) -> tuple[tuple[float, float], ...]:
-    def support(shift: float) -> np.ndarray:
-        phase = np.mod(np.linspace(0.0, 1.0, _SUPPORT_SAMPLES, endpoint=False) - shift, 1.0)
-        return (phase >= strike) & (phase < off) if strike < off else (phase >= strike) | (phase < off)
-
-    both = support(0.0) & support(0.5)
-    edges = np.flatnonzero(np.diff(np.r_[0, both.astype(int), 0]))
-    return tuple((a / _SUPPORT_SAMPLES, b / _SUPPORT_SAMPLES) for a, b in zip(edges[::2], edges[1::2]))
 
 
 def check_froude(speed: float, leg: float) -> None:

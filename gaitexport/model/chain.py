@@ -49,6 +49,7 @@ __all__ = [
     "DOF_NAMES",
     "N_DOF",
     "DEFAULT_LIMITS_DEG",
+    "DEFAULT_REST_DEG",
     "Skeleton",
     "ChainPositions",
     "forward_kinematics",
@@ -57,6 +58,13 @@ __all__ = [
     "sagittal_angles",
 ]
 
+DEFAULT_REST_DEG = (9.2, -18.5)
+"""The rest stance (hip, knee), degrees, of a target that states none: that of the default database's
+normal walks at point 3 (the ankle under the pelvis centre in support, the paper's definition of the
+reference stance), measured as the target is, on a rigid leg: their hip-ankle distance there is 0.987
+of the leg's reach in stance. The paper's typical normal stance, 10 / -22 deg (§3.1), is measured on
+markers, whose segments lengthen and shorten by about 1 % over a cycle: given to a rigid leg, it
+walks crouched (an adult's knee 24-32 deg through stance at a 60 cm step)."""
 DOF_NAMES: tuple[str, ...] = (
     "pelvis_tilt",
     "pelvis_list",
@@ -140,8 +148,8 @@ class Skeleton:
     tibia_left: float
     tibia_right: float
     hip_spacing: float
-    rest_hip: float = math.radians(10.0)
-    rest_knee: float = math.radians(-22.0)
+    rest_hip: float = math.radians(DEFAULT_REST_DEG[0])
+    rest_knee: float = math.radians(DEFAULT_REST_DEG[1])
     limits: np.ndarray = field(default_factory=_default_limits)
     name: str = "skeleton"
 

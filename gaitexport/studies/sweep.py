@@ -164,7 +164,7 @@ def scores_of(walk: Motion) -> dict[str, Any]:
     energy = 0.5 * np.einsum("fi,fij,fj->f", rates, walk.ik.inertia, rates)
     distance = result.speed * (time[-1] - time[0])
     weakest = int(np.argmin(limit_margins))
-    clearance = toe_clearance(walk)
+    clearance = toe_clearance(walk.placement, walk.toe_angles, walk.feet)
     row = {"chosen_" + axis: result.chosen.nearest(axis) for axis in result.chosen}
     row.update(ik_max_error_mm=walk.ik.max_error / MM, reach_margin_cm=m_to_cm(result.reach_margin),
                limit_margin_deg=float(limit_margins[weakest]), speed_m_s=result.speed,

@@ -42,7 +42,7 @@ from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import CM, MM, unit_scale
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, STANCE_DEFAULT_NOTE, Target, TargetOptions
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 
@@ -421,7 +421,7 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
         rest_hip, rest_knee = np.mean(stance, axis=0)
     else:
         rest_hip, rest_knee = (math.radians(a) for a in DEFAULT_REST_DEG)
-        defaults.append("rest_stance = the paper's normal stance, 10 / -22 deg (bones not assembled)")
+        defaults.append(f"{STANCE_DEFAULT_NOTE} (bones not assembled)")
     skeleton = Skeleton(lengths["left"][0], lengths["right"][0], lengths["left"][1], lengths["right"][1],
                         hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(",")[0]).stem)
     notes.append("measured by gaitexport measure from bone meshes")

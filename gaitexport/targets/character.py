@@ -43,7 +43,7 @@ from ..io.sandbox import CHILD_SECONDS, run_bounded
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import SINGULAR
-from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
+from .target import DEFAULT_REST_DEG, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
 __all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
 
@@ -272,8 +272,7 @@ def _rest_stance(rig: Rig) -> tuple[float, float, str | None]:
     if math.degrees(knee) <= -BENT_KNEE_DEG:
         return hip, knee, None
     default = tuple(math.radians(a) for a in DEFAULT_REST_DEG)
-    return (*default, f"rest_stance = the paper's normal stance, 10 / -22 deg (the bind pose's knees are "
-                      f"{math.degrees(knee):.1f} deg: straight)")
+    return (*default, f"{STANCE_DEFAULT_NOTE} (the bind pose's knees are {math.degrees(knee):.1f} deg: straight)")
 
 
 def _gltf_skeleton(path: Path) -> tuple[dict, list[tuple[tuple[str, ...], tuple[int, ...], np.ndarray, list[int]]]]:
@@ -564,7 +563,7 @@ def rig_target(path: str | Path, joints: str | Path | None = None, name: str = "
         warnings.append(f"the bind pose's stance ({math.degrees(hip):.1f} / {math.degrees(knee):.1f} deg) is outside "
                         "the joint limits: the default stance is used")
         hip, knee = (math.radians(a) for a in DEFAULT_REST_DEG)
-        default = "rest_stance = the paper's normal stance, 10 / -22 deg (the bind pose's is outside the limits)"
+        default = f"{STANCE_DEFAULT_NOTE} (the bind pose's is outside the limits)"
         skeleton = skeleton.with_rest(hip, knee)
     landmarks = {f"{joint}_{side}": rig.position(f"{part}_{side}") for side in SIDES
                  for joint, part in zip(("hip", "knee", "ankle"), PARTS)}

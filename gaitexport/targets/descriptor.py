@@ -32,7 +32,7 @@ from ..io.schema import check_document
 from ..io.writing import atomic_write_text
 from ..model.chain import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from ..units import CM
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions, check_alone
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
 __all__ = [
     "load_descriptor",
@@ -111,7 +111,7 @@ def target_from_document(document: dict[str, Any], source: str, sha256: str | No
     stance = document.get("rest_stance")
     if stance is None:
         hip, knee = (math.radians(a) for a in DEFAULT_REST_DEG)
-        defaults.append("rest_stance = the paper's normal stance, 10 / -22 deg")
+        defaults.append(STANCE_DEFAULT_NOTE)
     elif "stance_height" in stance:
         hip, knee = rest_angles_from_height(
             0.5 * (femur_left + femur_right), 0.5 * (tibia_left + tibia_right), scale * stance["stance_height"], source

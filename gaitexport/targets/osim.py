@@ -35,7 +35,7 @@ from ..errors import SkeletonError
 from ..io.files import file_sha256
 from ..io.osim import OsimJoint, read_osim_joints, spatial_transform, transform, vector
 from ..model.rotations import rotation_about
-from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
+from .target import DEFAULT_REST_DEG, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
 __all__ = ["OsimModel", "read_osim_model"]
 
@@ -216,7 +216,7 @@ def target_from_osim(path: str | Path, name: str = "") -> tuple[Target, list[str
     Returns
     -------
     target : Target
-        Lengths between the model's joint centres; rest stance: the paper's normal stance (a
+        Lengths between the model's joint centres; rest stance: :data:`gaitexport.targets.target.DEFAULT_REST_DEG` (a
         default: a model's default pose is not a standing posture); bone meshes when the model's
         .vtp files are beside it.
     warnings : list of str
@@ -245,8 +245,7 @@ def target_from_osim(path: str | Path, name: str = "") -> tuple[Target, list[str
     sides = [s for s in ("left", "right") if ("femur", s) in found and ("tibia", s) in found]
     up, forward = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
     meshes = bone_meshes(found, landmarks, sides, up, forward) if sides else {}
-    defaults = [f"rest_stance = the paper's normal stance, {DEFAULT_REST_DEG[0]:g} / {DEFAULT_REST_DEG[1]:g} deg "
-                "(an OpenSim model's default pose is not a standing posture)"]
+    defaults = [f"{STANCE_DEFAULT_NOTE} (an OpenSim model's default pose is not a standing posture)"]
     notes = (f"joint centres of the OpenSim model {model.name} at its default pose (hip in the pelvis, knee at its "
              "default angle, ankle in the tibia)")
     return Target(skeleton, str(path), model.sha256, defaults, landmarks, notes, meshes), warnings

@@ -12,16 +12,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..model.chain import Skeleton
+from ..model.chain import DEFAULT_REST_DEG, Skeleton
 from ..units import CM
 
-__all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
+__all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG", "STANCE_DEFAULT_NOTE"]
 
 
 HIP_SPACING_RATIO = 0.20
 """Default hip joint spacing / mean leg length (Gait2392: 0.167 m / 0.826 m)."""
-DEFAULT_REST_DEG = (10.0, -22.0)
-"""The paper's typical normal stance (hip, knee), degrees."""
+STANCE_DEFAULT_NOTE = f"rest_stance = the database's normal walks at point 3 on a rigid leg, {DEFAULT_REST_DEG[0]:g} / {DEFAULT_REST_DEG[1]:g} deg"
+"""How a target's default rest stance is reported (its ``defaults``)."""
 
 
 @dataclass(frozen=True)
