@@ -455,9 +455,9 @@ def _print_feet(feet: dict, out: TextIO) -> None:
         print(f"feet     {side}: on the ground the heel moves {f['heel_drift_mm']:.2f} mm, the ball "
               f"{f['ball_drift_mm']:.2f} mm, the toe {f['toe_drift_mm']:.2f} mm; toe clearance in swing {clearance}",
               file=out)
-    lowest = "no mesh" if feet["lowest_vertex_mm"] is None else f"{feet['lowest_vertex_mm']:.2f} mm"
-    print(f"feet     deepest joint {-feet['max_penetration_mm']:.2f} mm, lowest vertex of the feet's meshes {lowest}",
-          file=out)
+    lowest = "no mesh" if feet["lowest_vertex_mm"] is None else f"{round(feet['lowest_vertex_mm'], 2) + 0.0:.2f} mm"
+    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm, lowest vertex of the feet's meshes "
+          f"{lowest} from the ground", file=out)
 
 
 def _formats(text: str) -> list[str]:
