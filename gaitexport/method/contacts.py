@@ -325,13 +325,6 @@ def _pelvis(plan: ContactPlan, sides: dict[str, _SideState], fraction: np.ndarra
     return pelvis
 
 
-def _correction(plan: ContactPlan, side: str, fraction: np.ndarray) -> np.ndarray:
-    """(n, 3) a stance foot's correction of its poulaine, ``A - P - a``, at (n,) fractions of the cycle
-    within its stance."""
-    sides = {other: _side_state(plan, other, fraction) for other in SIDES}
-    return sides[side].ankle_world - _pelvis(plan, sides, fraction) - sides[side].relative
-
-
 def _hermite(start: np.ndarray, end: np.ndarray, length: float, s: np.ndarray) -> np.ndarray:
     """(n, 3) the cubic Hermite from ``start`` to ``end`` ((value, slope per cycle) pairs, (2, 3)) over
     ``length`` (a fraction of the cycle), at (n,) fractions s of it in [0, 1]."""
@@ -375,23 +368,21 @@ def settled_events(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Ret
     (:func:`_implied_speed`) is found at :data:`_EVENT_CANDIDATES` instants of each window."""
     provisional = ContactPlan(walk, feet, pitch, {side: np.zeros(3) for side in SIDES}, 0.0, {}, {})
     strike, off = _first_strike(walk, "left"), _first_strike(walk, "left") + _stance_fraction(walk)
-    found = []
-    for window in (strike + np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES),
-                   off - np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES)):
-        gap = np.abs(_implied_speed(provisional, "left", window) - _implied_speed(provisional, "right", window))
-        found.append(float(window[np.argmin(gap)]))
-    phases = np.mod(walk.phases_at(np.array(found) * walk.duration), 1.0)
+    windows = np.stack([strike + np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES),
+                        off - np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES)])
+    speeds = {side: _implied_speed(provisional, side, windows.ravel()).reshape(windows.shape) for side in SIDES}
+    gap = np.abs(speeds["left"] - speeds["right"])
+    found = windows[[0, 1], np.argmin(gap, axis=1)]
+    phases = np.mod(walk.phases_at(found * walk.duration), 1.0)
     return replace(walk, strike_phase=float(phases[0]), off_phase=float(phases[1]))
 
 
 def _implied_speed(plan: ContactPlan, side: str, fraction: np.ndarray) -> np.ndarray:
     """(n,) the pelvis's forward speed, metres per cycle, at (n,) fractions of the cycle, were a foot
     planted (rolling at its pitch) and its ankle on its poulaine: d/dt of ``roll - a``."""
-    def pelvis(at: np.ndarray) -> np.ndarray:
-        state = _side_state(plan, side, at)
-        return roll(plan.feet[side], state.pitch)[:, 0] - state.relative[:, 0]
-
-    return (pelvis(fraction + _SLOPE_STEP) - pelvis(fraction - _SLOPE_STEP)) / (2.0 * _SLOPE_STEP)
+    state = _side_state(plan, side, np.concatenate([fraction + _SLOPE_STEP, fraction - _SLOPE_STEP]))
+    pelvis = (roll(plan.feet[side], state.pitch)[:, 0] - state.relative[:, 0]).reshape(2, -1)
+    return (pelvis[0] - pelvis[1]) / (2.0 * _SLOPE_STEP)
 
 
 def plan_contacts(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> ContactPlan:
@@ -408,8 +399,8 @@ def plan_contacts(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Cont
     landings, stride = _landings(walk, feet, pitch)
     plan = ContactPlan(walk, feet, pitch, landings, stride, {}, {side: 0.0 for side in SIDES})
     plan = replace(plan, offset=_mean_offset(plan))
-    plan = replace(plan, swing={side: _swing_ends(plan, side) for side in SIDES})
-    return replace(plan, lift={side: _lift(plan, side) for side in SIDES})
+    plan = replace(plan, swing=_swing_ends(plan))
+    return replace(plan, lift=_lift(plan))
 
 
 def _landings(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> tuple[dict[str, np.ndarray], float]:
@@ -418,17 +409,17 @@ def _landings(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> tuple[di
     right_strike, left_again = _first_strike(walk, "right"), _first_strike(walk, "left") + 1.0
     provisional = ContactPlan(walk, feet, pitch, {side: np.zeros(3) for side in SIDES}, 0.0, {}, {})
 
-    def landed(side: str, other: str, at: float) -> np.ndarray:
-        """Where ``side``'s heel lands at ``at`` from ``other``'s heel at the origin (stride 0)."""
-        moment = np.array([at])
-        support = _side_state(provisional, other, moment)
-        pelvis = support.ankle_world - support.relative
-        coming = _side_state(provisional, side, moment)
-        heel = pelvis + coming.relative - roll(feet[side], coming.pitch)
-        return np.array([heel[0, 0], heel[0, 1], 0.0])
+    moments = np.array([right_strike, left_again])  # the right lands (the left supporting), then the left
+    states = {side: _side_state(provisional, side, moments) for side in SIDES}
 
-    right = landed("right", "left", right_strike)
-    again = right + landed("left", "right", left_again)  # the left's next strike, a stride on
+    def landed(side: str, other: str, at: int) -> np.ndarray:
+        """Where ``side``'s heel lands at moment ``at`` from ``other``'s heel at the origin (stride 0)."""
+        support, coming = states[other], states[side]
+        heel = support.ankle_world[at] - support.relative[at] + coming.relative[at] - roll(feet[side], coming.pitch[at:at + 1])[0]
+        return np.array([heel[0], heel[1], 0.0])
+
+    right = landed("right", "left", 0)
+    again = right + landed("left", "right", 1)  # the left's next strike, a stride on
     half = 0.5 * right[1]  # the heels either side of the line between them
     return {"left": np.array([0.0, -half, 0.0]), "right": np.array([right[0], half, 0.0])}, float(again[0])
 
@@ -440,34 +431,47 @@ def _mean_offset(plan: ContactPlan) -> float:
     return float(np.mean(_pelvis(plan, sides, fraction)[:, 0] - plan.stride * fraction))
 
 
-def _swing_ends(plan: ContactPlan, side: str) -> np.ndarray:
-    """(4, 3) a foot's swing correction at its foot off and at its strike: value and slope per cycle
-    of the stance correction on each side of the swing (:func:`_correction`)."""
-    strike = _first_strike(plan.walk, side)
-    off = strike + _stance_fraction(plan.walk)
+def _swing_ends(plan: ContactPlan) -> dict[str, np.ndarray]:
+    """Per side, (4, 3) its swing correction at its foot off and at its strike: value and slope per cycle
+    of the stance correction on each side of the swing (:func:`_correction`), both sides' at once."""
     inside = 1e-9  # on the stance's side of the instant, whatever the rounding of the fractions of the cycle
-    at_off = _correction(plan, side, np.array([off - _SLOPE_STEP, off - inside]))
-    at_strike = _correction(plan, side, np.array([strike + 1.0 + inside, strike + 1.0 + _SLOPE_STEP]))
-    landing = (at_strike[1] - at_strike[0]) / _SLOPE_STEP - np.array([0.0, 0.0, LANDING_SPEED * plan.walk.duration])
-    return np.array([at_off[1], (at_off[1] - at_off[0]) / _SLOPE_STEP, at_strike[0], landing])
+    instants = {}
+    for side in SIDES:
+        strike = _first_strike(plan.walk, side)
+        off = strike + _stance_fraction(plan.walk)
+        instants[side] = np.array([off - _SLOPE_STEP, off - inside, strike + 1.0 + inside, strike + 1.0 + _SLOPE_STEP])
+    fraction = np.concatenate(list(instants.values()))
+    sides = {side: _side_state(plan, side, fraction) for side in SIDES}
+    pelvis = _pelvis(plan, sides, fraction)
+    ends = {}
+    for k, side in enumerate(SIDES):
+        rows = slice(4 * k, 4 * k + 4)
+        at_off_before, at_off, at_strike, after = sides[side].ankle_world[rows] - pelvis[rows] - sides[side].relative[rows]
+        landing = (after - at_strike) / _SLOPE_STEP - np.array([0.0, 0.0, LANDING_SPEED * plan.walk.duration])
+        ends[side] = np.array([at_off, (at_off - at_off_before) / _SLOPE_STEP, at_strike, landing])
+    return ends
 
 
-def _lift(plan: ContactPlan, side: str) -> float:
-    """How much a swing foot's sole (heel and ball) must be lifted at mid-swing, by a sin^2 bump, to keep
-    its margin (:func:`_swing_margin`) over the swing, metres (0 when it does)."""
+def _lift(plan: ContactPlan) -> dict[str, float]:
+    """Per side, how much a swing foot's sole (heel and ball) must be lifted at mid-swing, by a sin^2
+    bump, to keep its margin (:func:`_swing_margin`) over the swing, metres (0 when it does)."""
     stance = _stance_fraction(plan.walk)
-    strike = _first_strike(plan.walk, side)
     s = (np.arange(_SWING_SAMPLES) + 0.5) / _SWING_SAMPLES
-    fraction = strike + stance + s * (1.0 - stance)
+    fraction = np.concatenate([_first_strike(plan.walk, side) + stance + s * (1.0 - stance) for side in SIDES])
     sides = {other: _side_state(plan, other, fraction) for other in SIDES}
-    state = sides[side]
-    ankle = _pelvis(plan, sides, fraction) + state.relative + _swing_correction(plan, side, state.since)
-    turned = axis_rotation(PITCH_AXIS, state.pitch)
-    sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].ball)[:, 2])
+    pelvis = _pelvis(plan, sides, fraction)
     bump = np.sin(np.pi * s) ** 2
-    short = _swing_margin(plan, side, state.since) - sole
     fitted = bump >= _LIFT_FROM
-    return float(max(0.0, np.max(short[fitted] / bump[fitted])))
+    lift = {}
+    for k, side in enumerate(SIDES):
+        rows = slice(k * _SWING_SAMPLES, (k + 1) * _SWING_SAMPLES)
+        state = sides[side]
+        ankle = pelvis[rows] + state.relative[rows] + _swing_correction(plan, side, state.since[rows])
+        turned = axis_rotation(PITCH_AXIS, state.pitch[rows])
+        sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].ball)[:, 2])
+        short = _swing_margin(plan, side, state.since[rows]) - sole
+        lift[side] = float(max(0.0, np.max(short[fitted] / bump[fitted])))
+    return lift
 
 
 def timed_by_stride(plan: ContactPlan) -> ContactPlan:
