@@ -302,3 +302,90 @@ def test_messages_have_no_placeholder_and_no_doubled_prefix(tmp_path):
         err = io.StringIO()
         assert main(argv, io.StringIO(), err) == 2
         assert [e for e in err.getvalue().splitlines() if "error" in e] == [line]
+
+
+def tree(folder: Path) -> dict[str, bytes | None]:
+    """Every entry under ``folder`` (hidden ones too), by its path relative to it -> its bytes (None for a folder)."""
+    return {p.relative_to(folder).as_posix(): None if p.is_dir() else p.read_bytes() for p in sorted(folder.rglob("*"))}
+
+
+def writer_with_geometry(monkeypatch) -> None:
+    """The osim format as a writer of a model and two meshes in ``Geometry/`` beside it (as the real one stages them)."""
+
+    def write(walk, record, stem):
+        (stem.parent / "Geometry").mkdir(exist_ok=True)
+        return [files.atomic_write_bytes(stem, b"new osim"),
+                *(files.atomic_write_bytes(stem.parent / "Geometry" / f"lucy_{bone}.vtp", f"new {bone}".encode())
+                  for bone in ("femur_l", "tibia_l"))]
+
+    monkeypatch.setitem(FORMATS, "osim", dataclasses.replace(FORMATS["osim"], write=write))
+
+
+@pytest.mark.parametrize("geometry_before", [False, True])
+def test_a_set_with_a_geometry_folder_is_written_whole_or_not_at_all(tmp_path, monkeypatch, geometry_before):
+    """The model's meshes go in Geometry/ beside it: made by the commit when missing, and removed again
+    when any rename fails; an existing Geometry/ keeps the user's files, and the previous mesh comes back."""
+    writer_with_geometry(monkeypatch)
+
+    def prepared_with_geometry(folder: Path) -> Path:
+        prepared(folder)
+        if geometry_before:
+            (folder / "Geometry").mkdir()
+            (folder / "Geometry" / "lucy_femur_l.vtp").write_bytes(b"old femur")
+            (folder / "Geometry" / "theirs.vtp").write_bytes(b"theirs")
+        return folder
+
+    counting = replace_failing_at(monkeypatch, None)
+    paths = write_assets(None, {}, prepared_with_geometry(tmp_path / "count") / "lucy", ["osim"])
+    total = counting[0]
+    assert [p.relative_to(tmp_path / "count").as_posix() for p in paths] == [
+        "lucy.osim", "Geometry/lucy_femur_l.vtp", "Geometry/lucy_tibia_l.vtp"]
+    after = tree(tmp_path / "count")
+    assert after["Geometry/lucy_femur_l.vtp"] == b"new femur_l" and after["lucy.osim"] == b"new osim"
+    assert total == 3 + 3 + (1 if geometry_before else 0)  # staged, moved in, the previous femur moved aside
+    for k in range(1, total + 1):
+        folder = prepared_with_geometry(tmp_path / f"k{k}")
+        before = tree(folder)
+        replace_failing_at(monkeypatch, k)
+        with pytest.raises(ExportError):
+            write_assets(None, {}, folder / "lucy", ["osim"])
+        assert tree(folder) == before, k
+
+
+KILLED_GEOMETRY_WRITER = """
+import os, sys
+from pathlib import Path
+import dataclasses
+import gaitexport.export as export
+import gaitexport.io.writing as files
+
+def write(walk, record, stem):
+    (stem.parent / "Geometry").mkdir(exist_ok=True)
+    return [files.atomic_write_bytes(stem, b"new"),
+            *(files.atomic_write_bytes(stem.parent / "Geometry" / f"lucy_{b}.vtp", b"new") for b in "ab")]
+
+export.FORMATS["osim"] = dataclasses.replace(export.FORMATS["osim"], write=write)
+real, calls, die_at = os.replace, [0], int(sys.argv[2])
+
+def replace(source, target):
+    calls[0] += 1
+    if calls[0] == die_at:
+        os._exit(9)  # no cleanup runs: as kill -9
+    return real(source, target)
+
+os.replace = replace
+export.write_assets(None, {}, Path(sys.argv[1]) / "lucy", ["osim"])
+"""
+
+
+@pytest.mark.parametrize("die_at", [4, 5, 6])
+def test_a_kill_mid_commit_of_a_geometry_folder_is_rolled_back_by_the_next_run(tmp_path, die_at):
+    """Calls 1-3 stage; 4-6 move the model and its two meshes in, the commit having made Geometry/:
+    killed there, the next run's sweep takes the meshes and the folder out again."""
+    folder = prepared(tmp_path / "out")
+    done = subprocess.run([sys.executable, "-c", KILLED_GEOMETRY_WRITER, str(folder), str(die_at)], cwd=ROOT,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert done.returncode == 9
+    assert (folder / "Geometry").is_dir() and len(list((folder / "Geometry").iterdir())) == max(0, die_at - 5)
+    sweep_stale_scratch(folder)
+    assert content(folder) == BEFORE

@@ -6,10 +6,13 @@ replaces are first moved into the scratch folder, then the new ones are moved in
 interrupt part-way moves the old ones back, so that the folder holds either the whole new set or
 exactly what it held before.
 
+A set may hold files in subfolders of the output folder (an OpenSim model's ``Geometry/``): a
+subfolder missing before the commit is created by it, and removed again when the commit is undone.
+
 Scratch files and folders are named ``.<name>.gaitexport-<pid>-<random>.tmp``. One left behind by a
 killed process (``kill -9``) is swept by the next write in the same folder once its process is gone:
-a scratch folder whose commit was cut short is rolled back from its journal (the set's names, and
-whether each replaced a file) before it is removed.
+a scratch folder whose commit was cut short is rolled back from its journal (the subfolders the
+commit created, the set's names, and whether each replaced a file) before it is removed.
 """
 
 from __future__ import annotations
@@ -136,12 +139,13 @@ def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> l
     name : str
         The set's name, for the scratch folder's name (``.<name>.gaitexport-<pid>-<random>.tmp``).
     stage : callable
-        ``stage(staging_folder)`` writes the files into ``staging_folder`` and returns their paths.
+        ``stage(staging_folder)`` writes the files into ``staging_folder`` (or into subfolders it makes
+        there) and returns their paths.
 
     Returns
     -------
     list of Path
-        The files in ``folder``, in the order ``stage`` returned them.
+        The files in ``folder`` (or its subfolders, as staged), in the order ``stage`` returned them.
 
     Raises
     ------
@@ -156,7 +160,7 @@ def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> l
         sweep_stale_scratch(folder)
         scratch = _make_scratch(folder, name)
         staged = stage(scratch / _NEW)
-        names = [path.name for path in staged]
+        names = [path.relative_to(scratch / _NEW).as_posix() for path in staged]
         _commit(scratch, folder, names)
     except BaseException:
         if scratch is not None and not os.path.lexists(scratch / _JOURNAL):  # else a restoration failed: kept
@@ -206,23 +210,47 @@ def _make_scratch(folder: Path, name: str) -> Path:
     return scratch
 
 
-def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
-    """Move the staged files into ``folder``, the ones they replace into ``scratch/old`` first.
+def _subfolders(names: list[str]) -> list[str]:
+    """The subfolders the names lie in (``Geometry`` of ``Geometry/a.vtp``), parents first."""
+    folders = {"/".join(name.split("/")[:depth]) for name in names for depth in range(1, name.count("/") + 1)}
+    return sorted(folders, key=lambda f: (f.count("/"), f))
 
-    On a failure or an interrupt the previous files are restored (:func:`_rollback`); the error says
-    what failed.
-    """
+
+def _check_places(folder: Path, names: list[str]) -> list[str]:
+    """The subfolders of ``folder`` the commit must create; raise ExportError where a file should go
+    and a folder is, or where a subfolder should be and something else is."""
     for name in names:
         if (folder / name).is_dir():
             raise ExportError(folder / name, "-", "is a folder, where an output file should go",
                               "move it away or choose another -o")
+    missing = []
+    for sub in _subfolders(names):
+        if not os.path.lexists(folder / sub):
+            missing.append(sub)
+        elif (folder / sub).is_symlink() or not (folder / sub).is_dir():
+            raise ExportError(folder / sub, "-", "is a link or a file, where a folder of the outputs should be",
+                              "move it away or choose another -o")
+    return missing
+
+
+def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
+    """Move the staged files into ``folder`` (creating the subfolders they go in), the ones they
+    replace into ``scratch/old`` first.
+
+    On a failure or an interrupt the previous files are restored and the subfolders made removed
+    (:func:`_rollback`); the error says what failed.
+    """
+    missing = _check_places(folder, names)
     journal = scratch / _JOURNAL
     try:
         with journal.open("w", encoding="utf-8") as stream:
+            stream.write("".join(f"*{sub}\n" for sub in missing))
             stream.write("".join(f"{'+' if os.path.lexists(folder / n) else '-'}{n}\n" for n in names))
             stream.flush()
             os.fsync(stream.fileno())
         (scratch / _OLD).mkdir()
+        for sub in _subfolders(names):
+            (scratch / _OLD / sub).mkdir()
     except OSError as exc:
         raise ExportError(folder, "-", f"cannot write in the output folder ({exc.strerror}); nothing was written",
                           "check the disk and the folder, then write again") from None
@@ -231,6 +259,8 @@ def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
     moves += [(scratch / _NEW / n, folder / n, f"move {n} into place") for n in names]
     done = 0
     try:
+        for sub in missing:
+            (folder / sub).mkdir()
         for source, target, _ in moves:
             os.replace(source, target)
             done += 1
@@ -253,10 +283,12 @@ def _restoration(unrestored: list[str], scratch: Path) -> str:
 
 
 def _rollback(scratch: Path, folder: Path) -> list[str]:
-    """Undo an interrupted commit from its journal: every previous file back, every new one out.
+    """Undo an interrupted commit from its journal: every previous file back, every new one out, the
+    subfolders it created removed.
 
-    The journal has a line per file of the set: ``+name`` when a previous file was there, ``-name``
-    when none was. Running it again after a partial undo finishes the undo.
+    The journal has a line ``*sub`` per subfolder the commit creates, then a line per file of the
+    set: ``+name`` when a previous file was there, ``-name`` when none was (a name may be a path
+    into a subfolder, ``Geometry/a.vtp``). Running it again after a partial undo finishes the undo.
 
     Returns
     -------
@@ -272,9 +304,10 @@ def _rollback(scratch: Path, folder: Path) -> list[str]:
         return [_JOURNAL]
     lines = text.split("\n")[:-1]  # a line cut short by a kill has no newline: its file was never moved
     unrestored = []
+    created = [line[1:] for line in lines if line[:1] == "*" and _inside(line[1:])]
     for line in lines:
         had_previous, name = line[:1] == "+", line[1:]
-        if not name or "/" in name or os.sep in name or name in (".", ".."):
+        if line[:1] not in "+-" or not _inside(name):
             continue
         previous, staged, final = scratch / _OLD / name, scratch / _NEW / name, folder / name
         try:
@@ -284,6 +317,17 @@ def _rollback(scratch: Path, folder: Path) -> list[str]:
                 final.unlink(missing_ok=True)
         except OSError:
             unrestored.append(name)
+    for sub in reversed(created):  # children first; one that holds anything else stays
+        try:
+            (folder / sub).rmdir()
+        except OSError:
+            pass
     if not unrestored:
         journal.unlink(missing_ok=True)
     return unrestored
+
+
+def _inside(name: str) -> bool:
+    """Whether a journal's name is a relative path of plain names (it cannot lead out of the folder)."""
+    parts = name.split("/")
+    return bool(name) and all(part not in ("", ".", "..") and os.sep not in part for part in parts)
