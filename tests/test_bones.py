@@ -370,6 +370,28 @@ def test_vtp_reads_opensim_meshes():
     assert vertices[:, 1].min() == pytest.approx(-0.43, abs=0.005)  # metres, +Y along the femur
 
 
+@needs_model
+def test_vtp_written_reads_back_in_gaitexport_and_opensim(tmp_path):
+    """A bone written by vtp_text (Rajagopal's femur) reads back through read_vtp and through Simbody's
+    own VTP reader (OpenSim 4.6's PolygonalMesh): the same 132 points within the 1e-7 m written, the same triangles."""
+    from gaitexport.io.vtp import vtp_text
+
+    vertices, faces = read_vtp(RAJAGOPAL.parent / "Geometry" / "r_femur.vtp")
+    path = tmp_path / "femur.vtp"
+    path.write_text(vtp_text(vertices, faces))
+    again, again_faces = read_vtp(path)
+    assert np.abs(again - vertices).max() <= 0.5e-7 + 1e-12 and np.array_equal(again_faces, faces)
+    assert vtp_text(again, again_faces) == path.read_text()  # what it writes, it writes again the same
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    mesh = opensim.PolygonalMesh()
+    mesh.loadFile(str(path))
+    assert (mesh.getNumVertices(), mesh.getNumFaces()) == (len(vertices), len(faces))
+    read = np.array([[mesh.getVertexPosition(k).get(i) for i in range(3)] for k in range(mesh.getNumVertices())])
+    assert np.abs(read - vertices).max() <= 0.5e-7 + 1e-12
+    corners = np.array([[mesh.getFaceVertex(f, c) for c in range(3)] for f in range(mesh.getNumFaces())])
+    assert np.array_equal(corners, faces)
+
+
 @pytest.mark.parametrize("change, message", [
     ({"fmt": "binary"}, "format 'binary' is not read"),
     ({"n": 5}, "12 numbers for 5 points"),

@@ -1,10 +1,14 @@
-"""OpenSim's bone meshes: VTK XML PolyData (``.vtp``), ASCII format, read with the standard library.
+"""OpenSim's bone meshes: VTK XML PolyData (``.vtp``), ASCII format, read and written with the
+standard library.
 
 The files OpenSim ships hold one ``<Piece>`` with ``<Points>`` (a ``DataArray`` of 3 components)
 and ``<Polys>`` (``connectivity`` and ``offsets`` arrays), in ``format="ascii"``; polygons of more
 than three corners are fanned into triangles. Binary and appended formats, strips and
 document type declarations are refused with one line (a DTD could declare entities). Sizes are
 bounded: the file (:data:`MAX_BYTES`) and the counts it declares (:data:`MAX_POINTS`).
+
+:func:`vtp_text` writes the same form: one ``<Piece>``, its points (``Float64``, metres, at the
+resolution of :data:`gaitexport.units.LENGTH_DECIMALS`) and its triangles as ``Polys``.
 """
 
 from __future__ import annotations
@@ -15,10 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SkeletonError
+from ..units import LENGTH_DECIMALS, quantised
 from .files import read_xml
 from .numbers import parse_numbers
 
-__all__ = ["read_vtp", "MAX_BYTES", "MAX_POINTS"]
+__all__ = ["read_vtp", "vtp_text", "MAX_BYTES", "MAX_POINTS"]
 
 MAX_BYTES = 64 * 1024 * 1024
 """Largest .vtp file read, bytes (a 10^5-vertex bone in ASCII is about 10 MB)."""
@@ -110,3 +115,32 @@ def read_vtp(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise SkeletonError(path, "Polys", f"{len(offsets)} polygons listed for {n_polys} declared, "
                             f"on {n_points} points", _REMEDY)
     return points.reshape(-1, 3), _triangles(path, connectivity, offsets, n_points)
+
+
+def vtp_text(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """A triangle mesh as ASCII VTK XML PolyData, the form :func:`read_vtp` and OpenSim read.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float array
+        Metres (written to :data:`~gaitexport.units.LENGTH_DECIMALS` decimals).
+    faces : (m, 3) int array
+        Triangles, indices into ``vertices``.
+
+    Returns
+    -------
+    str
+        The file's text (the same arrays give the same text).
+    """
+    points = quantised(np.asarray(vertices, dtype=float), LENGTH_DECIMALS)
+    triangles = np.asarray(faces, dtype=np.int64)
+    rows = "\n".join(" ".join(f"{value:.{LENGTH_DECIMALS}f}" for value in point) for point in points)
+    connectivity = "\n".join(" ".join(str(index) for index in face) for face in triangles)
+    offsets = " ".join(str(3 * (k + 1)) for k in range(len(triangles)))
+    return (f'<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">\n<PolyData>\n'
+            f'<Piece NumberOfPoints="{len(points)}" NumberOfVerts="0" NumberOfLines="0" NumberOfStrips="0" '
+            f'NumberOfPolys="{len(triangles)}">\n<Points>\n'
+            f'<DataArray type="Float64" NumberOfComponents="3" format="ascii">\n{rows}\n</DataArray>\n</Points>\n'
+            f'<Polys>\n<DataArray type="Int64" Name="connectivity" format="ascii">\n{connectivity}\n</DataArray>\n'
+            f'<DataArray type="Int64" Name="offsets" format="ascii">\n{offsets}\n</DataArray>\n</Polys>\n'
+            '</Piece>\n</PolyData>\n</VTKFile>\n')
