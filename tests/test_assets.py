@@ -185,9 +185,13 @@ def test_mot_round_trip(assets, lucy_walk):
     for index, dof in enumerate(DOF_NAMES):
         np.testing.assert_allclose(columns[dof], walk.angles[:, index], atol=1e-7)  # read back in radians
     header = assets["lucy.mot"].read_text().splitlines()[:6]
-    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=17", "inDegrees=yes", "endheader"]
+    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=24", "inDegrees=yes", "endheader"]
     for index, name in enumerate(("ankle_angle_r", "ankle_angle_l")):
         np.testing.assert_allclose(columns[name], walk.ankle_angles[:, index], atol=1e-7)
+    for index, name in enumerate(("mtp_angle_r", "mtp_angle_l")):
+        np.testing.assert_allclose(columns[name], walk.toe_angles[:, index], atol=1e-7)
+    for name in ("subtalar_angle_r", "subtalar_angle_l", "lumbar_extension", "lumbar_bending", "lumbar_rotation"):
+        assert np.all(columns[name] == 0.0), name
 
 
 def test_csv_has_units_in_headers(assets, lucy_walk):

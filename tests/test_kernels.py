@@ -38,7 +38,7 @@ def _run(folder: Path, environment: dict[str, str], argv: list[str]) -> dict[str
     core = environment.get("OPENBLAS_CORETYPE")
     if core is not None and f"Core: {core}" not in done.stdout + done.stderr:
         pytest.skip(f"OpenBLAS did not take the {core} kernels here")
-    return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+    return {path.relative_to(folder).as_posix(): path.read_bytes() for path in sorted(folder.rglob("*")) if path.is_file()}
 
 
 KERNELS = (("native", {}), ("nehalem", {"OPENBLAS_CORETYPE": "Nehalem"}), ("haswell", {"OPENBLAS_CORETYPE": "Haswell"}))
@@ -47,7 +47,7 @@ RIG = DATA / "rigs" / "blender_human_metarig.glb"
 
 
 @pytest.mark.parametrize("argv, least", [
-    ([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", FORMATS], 12),
+    ([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", FORMATS], 12 + 9),  # the .osim's 9 meshes
     (["sweep", str(FIXTURES / "lucy.glb"), "--step", "30:40:5", "--spacing", "2,4", "--top", "1", "--jobs", "1"], 3),
     pytest.param([str(RIG), "--step", "60", "--spacing", "10", "--format", "glb,usda,csv"], 3,
                  marks=pytest.mark.skipif(not RIG.exists(), reason=f"the rigged character is not at {RIG}")),

@@ -33,9 +33,10 @@ def lucy(tmp_path_factory):
 
 def test_lucy_end_to_end_report(lucy):
     folder, report = lucy
-    assert {Path(p).name for p in report["outputs"]} == {"lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot",
-                                                         "lucy_walk.osim", "lucy_walk_events.sto",  # with the .mot
-                                                         "lucy_walk_angles.png", "lucy_walk_poulaines.png"}
+    bones = {f"Geometry/lucy_walk_{bone}{side}.vtp" for bone in ("Femur", "Tibia", "Foot", "Toes") for side in "LR"}
+    assert {Path(p).relative_to(folder).as_posix() for p in report["outputs"]} == {
+        "lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot", "lucy_walk.osim", "lucy_walk_events.sto",  # with the .mot
+        "lucy_walk_angles.png", "lucy_walk_poulaines.png", *bones, "Geometry/lucy_walk_Pelvis.vtp"}
     assert all(Path(p).is_file() for p in report["outputs"])
     assert report["ik_max_error_mm"] <= 0.1 and report["reach_margin_cm"] > 0
     assert set(report["chosen"]) == {"x", "y", "z"} and report["database"]["walks"] >= 40
@@ -245,3 +246,16 @@ def test_verbose_prints_the_time_of_each_stage(tmp_path):
     stages = [line.split(": ")[1] for line in err.splitlines() if line.endswith(" s") and line.startswith("gaitexport: ")]
     assert code == 0 and stages == ["target", "database", "walk and assets"]
     assert "wrote    " in out and "replaced" not in out
+
+
+def test_the_report_names_the_models_meshes_in_one_line_and_what_was_replaced(tmp_path):
+    """The .osim's 9 meshes in Geometry/: one line of the report (each in --json), and, written again,
+    reported replaced with the model."""
+    argv = [str(FIXTURES / "man1.json"), "--format", "osim", "-o", str(tmp_path / "m")]
+    code, out, _ = run(argv)
+    lines = [line for line in out.splitlines() if line.startswith(("wrote", "replaced"))]
+    assert code == 0 and lines == [f"wrote    {tmp_path / 'm.osim'}", f"wrote    {tmp_path / 'm_events.sto'}",
+                                   f"wrote    {tmp_path / 'Geometry'}/ (9 meshes of the OpenSim model)"]
+    code, out, _ = run([*argv, "--json"])
+    report = json.loads(out)
+    assert code == 0 and len(report["outputs"]) == 11 and sorted(report["replaced"]) == sorted(report["outputs"])

@@ -22,6 +22,7 @@ from gaitexport.export.osim import EVENT_COLUMNS
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import default_step_spacing
 from gaitexport.pipeline import RunSettings, generate, record_of
+from gaitexport.targets import load_target
 from gaitexport.targets.descriptor import load_descriptor
 from gaitexport.units import MM
 
@@ -37,19 +38,23 @@ TO_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
 def _walk(name: str):
-    target = load_descriptor(FIXTURES / f"{name}.json")
+    target, _ = load_target(FIXTURES / name)
     step, spacing = default_step_spacing(DATABASE, target.skeleton)
     walk = generate(DATABASE, target, Hypotheses(step=step, spacing=spacing), RunSettings(cycles=2))
     return walk, record_of(walk, DATABASE)
 
 
-@pytest.fixture(scope="module", params=["man1", "lucy"])
+@pytest.fixture(scope="module", params=["man1.json", "lucy.glb"])
 def written(request, tmp_path_factory):
-    """A Gait2392-sized (man1) and a Lucy-sized walk, written as osim, mot, c3d."""
+    """A Gait2392-sized walk of a descriptor (man1: generated bones) and a Lucy-sized one measured from
+    her bones (lucy.glb), written as osim, mot, c3d, html, and the usda, glb and csv to compare them with:
+    the walk, its record, and its files by suffix ("events" for the .sto, "all": every path written)."""
     walk, record = _walk(request.param)
-    folder = tmp_path_factory.mktemp(request.param)
-    paths = write_assets(walk, record, folder / request.param, ["osim", "mot", "c3d", "html"])
-    return walk, record, {p.suffix if "_events" not in p.name else "events": p for p in paths}
+    stem = Path(request.param).stem
+    paths = write_assets(walk, record, tmp_path_factory.mktemp(stem) / stem,
+                         ["osim", "mot", "c3d", "html", "usda", "glb", "csv"])
+    named = {p.suffix if "_events" not in p.name else "events": p for p in paths if p.suffix != ".vtp"}
+    return walk, record, {**named, "all": paths}
 
 
 def _world_centres(walk, field: str) -> np.ndarray:
@@ -154,6 +159,188 @@ def test_opensim_opens_the_model_with_the_motion(written):
         assert error < REPLAY_TOLERANCE, f"{joint}: {error / MM:.3f} mm"
 
 
+# --- the model in OpenSim 4.6: its meshes, its coordinates, its feet --------------------------------
+
+FEET_TOLERANCE = 0.01 * MM
+"""Largest distance between a point of the model replayed by OpenSim and the same point in the USD or
+glTF asset (float32 there), metres."""
+FLOOR_TOLERANCE = 1 * MM
+"""Largest height above or below OpenSim's floor (Y = 0) of a foot that stands on it, metres."""
+BOX_CORNER_DEPTH = 3 * MM
+"""Deepest a corner of a generated foot box may go below the floor in the replay: the box is wider than
+the sole line the walk keeps on the ground (36 % of the foot's length), so it dips when the foot rolls."""
+
+
+def _opensim(paths):
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    model = opensim.Model(str(paths[".osim"]))
+    return opensim, model, model.initSystem()
+
+
+def _pose(model, state, body: str) -> tuple[np.ndarray, np.ndarray]:
+    """A body's (3, 3) rotation and (3,) origin in OpenSim's ground."""
+    transform = model.getBodySet().get(body).getTransformInGround(state)
+    rotation = np.array([[transform.R().get(i, j) for j in range(3)] for i in range(3)])
+    return rotation, np.array([transform.p().get(i) for i in range(3)])
+
+
+def _opensim_meshes(opensim, model, state) -> dict[str, list[tuple[Path, np.ndarray]]]:
+    """Body -> its meshes as OpenSim finds them (its own search for the file) and Simbody reads them:
+    (file found, (n, 3) vertices in the body's frame, scaled, metres)."""
+
+    class Found(opensim.DecorativeGeometryImplementation):
+        def implementMeshFileGeometry(self, geometry):
+            self.file, self.scale = geometry.getMeshFile(), geometry.getScaleFactors()
+
+    meshes = {}
+    for body in model.getBodySet():
+        for index in range(body.getPropertyByName("attached_geometry").size()):
+            decorations = opensim.ArrayDecorativeGeometry()
+            body.get_attached_geometry(index).generateDecorations(True, opensim.ModelDisplayHints(), state, decorations)
+            assert decorations.size() == 1, f"OpenSim found no file for a mesh of {body.getName()}"
+            found = Found()
+            decorations.getElt(0).implementGeometry(found)
+            mesh = opensim.PolygonalMesh()
+            mesh.loadFile(found.file)
+            vertices = np.array([[mesh.getVertexPosition(k).get(i) for i in range(3)] for k in range(mesh.getNumVertices())])
+            meshes.setdefault(body.getName(), []).append(
+                (Path(found.file), vertices * np.array([found.scale.get(i) for i in range(3)])))
+    return meshes
+
+
+def _replayed(opensim, model, state, mot: Path):
+    """Each row of the .mot set on the model (OpenSim's TimeSeriesTable, degrees to radians for the
+    rotations), the state realised: yields the row's index."""
+    table = opensim.TimeSeriesTable(str(mot))
+    labels, coordinates = list(table.getColumnLabels()), model.getCoordinateSet()
+    for k in range(table.getNumRows()):
+        row = table.getRowAtIndex(k)
+        for index, label in enumerate(labels):
+            coordinate = coordinates.get(label)
+            rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
+            coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
+        model.realizePosition(state)
+        yield k
+
+
+def _usd_skeleton(path: Path):
+    """The written USD's skeleton as UsdSkel computes it: its query and joint names."""
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(path))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Walk/Skeleton")))
+    return stage, query, [str(name) for name in query.GetJointOrder()]
+
+
+def _usd_bones(stage, query, frame: int) -> dict[str, np.ndarray]:
+    """Bone name -> (n, 3) its points at a frame, skinned by UsdSkel's own skinning transforms (each
+    bone rigidly bound to one joint), metres, internal axes (the stage is Z up)."""
+    from pxr import UsdGeom, UsdSkel
+
+    transforms = np.array([np.array(m) for m in query.ComputeSkinningTransforms(frame)])
+    bones = {}
+    for prim in stage.GetPrimAtPath("/Walk/Bones").GetChildren():
+        joint = UsdSkel.BindingAPI(prim).GetJointIndicesPrimvar().Get()[0]
+        points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(), float)
+        bones[prim.GetName()] = (np.c_[points, np.ones(len(points))] @ transforms[joint])[:, :3]
+    return bones
+
+
+def test_every_mesh_the_model_names_is_beside_it(written):
+    """Each mesh_file of the written .osim is a file of the set written, in Geometry/ beside it; OpenSim's own
+    search finds each there and Simbody's reader reads it as gaitexport's does."""
+    from gaitexport.io.vtp import read_vtp
+
+    walk, _, paths = written
+    folder = paths[".osim"].parent
+    named = [m.findtext("mesh_file") for m in ElementTree.parse(paths[".osim"]).getroot().iter("Mesh")]
+    assert len(named) == 9 == len(set(named))  # pelvis, femora, tibiae, feet, toes
+    assert {folder / "Geometry" / name for name in named} == {p for p in paths["all"] if p.suffix == ".vtp"}
+    opensim, model, state = _opensim(paths)
+    meshes = _opensim_meshes(opensim, model, state)
+    assert sorted(meshes) == sorted(["pelvis", *(f"{b}_{s}" for b in ("femur", "tibia", "calcn", "toes") for s in "rl")])
+    for files in meshes.values():
+        for found, vertices in files:
+            assert found.parent == folder / "Geometry", found
+            assert np.abs(read_vtp(found)[0] - vertices).max() < 1e-9
+
+
+def test_every_unlocked_coordinate_of_the_model_is_a_column_of_the_mot(written):
+    walk, _, paths = written
+    opensim, model, _ = _opensim(paths)
+    coordinates = model.getCoordinateSet()
+    free = {coordinates.get(k).getName() for k in range(coordinates.getSize()) if not coordinates.get(k).get_locked()}
+    columns = list(opensim.TimeSeriesTable(str(paths[".mot"])).getColumnLabels())
+    assert len(free) == 23 and set(columns) == free and len(columns) == len(free)
+
+
+def test_opensim_replays_the_bones_of_the_usd(written):
+    """Every vertex of every bone, at every frame: OpenSim's replay of the .mot against UsdSkel's skinning
+    of the USD written beside it (two readers, two files, the same points)."""
+    walk, _, paths = written
+    opensim, model, state = _opensim(paths)
+    meshes = _opensim_meshes(opensim, model, state)
+    stage, query, _ = _usd_skeleton(paths[".usda"])
+    worst = 0.0
+    for k in _replayed(opensim, model, state, paths[".mot"]):
+        usd = _usd_bones(stage, query, k)
+        for body, files in meshes.items():
+            rotation, origin = _pose(model, state, body)
+            for found, vertices in files:
+                bone = found.stem.rsplit("_", 1)[-1]  # <stem>_<bone>.vtp
+                worst = max(worst, np.abs((vertices @ rotation.T + origin) @ TO_OPENSIM - usd[bone]).max())
+    assert worst < FEET_TOLERANCE, f"{worst / MM:.4f} mm"
+
+
+def test_opensim_bends_the_toes_and_sets_the_heels_on_its_floor_as_the_glb(written):
+    """The heel, ball and toe tip of each foot, placed in OpenSim's calcaneus and toes bodies where the glb
+    has them at the first frame, follow the glb's (gaitexport's reader of the written file) at every frame;
+    where the glb's heel is on the ground (its height under 1 mm), OpenSim's is on its floor (Y = 0)."""
+    from gaitexport.export.gltf import joint_positions
+
+    walk, _, paths = written
+    opensim, model, state = _opensim(paths)
+    _, joints = joint_positions(paths[".glb"])
+    stations, worst, heels = {}, 0.0, {"L": [], "R": []}
+    mtp = read_mot(paths[".mot"])[1]
+    assert max(np.ptp(mtp["mtp_angle_r"]), np.ptp(mtp["mtp_angle_l"])) > np.radians(5)  # the toes do bend
+    for k in _replayed(opensim, model, state, paths[".mot"]):
+        for letter in "LR":
+            for point, body in (("Heel", "calcn"), ("Ball", "calcn"), ("Toe", "toes")):
+                rotation, origin = _pose(model, state, f"{body}_{letter.lower()}")
+                glb = TO_OPENSIM @ joints[f"{point}{letter}"][k]
+                station = stations.setdefault((point, letter), rotation.T @ (glb - origin))
+                placed = rotation @ station + origin
+                worst = max(worst, np.linalg.norm(placed - glb))
+                if point == "Heel" and joints[f"Heel{letter}"][k, 2] < 1 * MM:
+                    heels[letter].append(placed[1])
+    assert worst < FEET_TOLERANCE, f"{worst / MM:.4f} mm"
+    for letter, heights in heels.items():
+        assert len(heights) >= 0.2 * len(walk.time), letter  # each heel is down for a good part of the walk
+        assert np.abs(heights).max() < FLOOR_TOLERANCE, f"{letter}: {np.abs(heights).max() / MM:.3f} mm"
+
+
+def test_the_default_pose_stands_on_opensims_floor(written):
+    """At the model's default pose each foot's lowest vertex (its calcaneus and toes meshes, as OpenSim finds
+    and places them) is on the floor, and over the replay no foot goes more than a box corner's depth below."""
+    walk, _, paths = written
+    opensim, model, state = _opensim(paths)
+    meshes = _opensim_meshes(opensim, model, state)
+
+    def lowest(side: str) -> float:
+        heights = []
+        for body in (f"calcn_{side}", f"toes_{side}"):
+            rotation, origin = _pose(model, state, body)
+            heights += [float((vertices @ rotation.T + origin)[:, 1].min()) for _, vertices in meshes[body]]
+        return min(heights)
+
+    model.realizePosition(state)
+    for side in "rl":
+        assert abs(lowest(side)) < FLOOR_TOLERANCE, f"{side}: {lowest(side) / MM:.2f} mm"
+    deepest = min(min(lowest("r"), lowest("l")) for _ in _replayed(opensim, model, state, paths[".mot"]))
+    assert -BOX_CORNER_DEPTH < deepest < FLOOR_TOLERANCE, f"{deepest / MM:.2f} mm"
+
+
 def test_the_model_is_scaled_to_the_target(written):
     walk, _, paths = written
     skeleton = walk.target.skeleton
@@ -169,7 +356,6 @@ def test_the_model_is_scaled_to_the_target(written):
     assert not list(model.iterfind("ForceSet/objects/*")), "the template carries no muscle"
     defaults = {c.get("name"): float(c.findtext("default_value")) for c in model.iter("Coordinate")}
     assert defaults["knee_angle_r"] == pytest.approx(rest[6], abs=1e-9)
-    assert defaults["pelvis_ty"] == pytest.approx(walk.rest_root()[2], abs=1e-9)
 
 
 def test_events_alternate_and_match_the_double_support(written):
@@ -375,6 +561,38 @@ def test_an_input_model_whose_knee_flexes_positive_gets_the_scaled_gait2392(tmp_
             want = _world_centres(walk, field)[k]
             worst = max(worst, float(np.linalg.norm([position.get(i) - want[i] for i in range(3)])))
     assert worst < REPLAY_TOLERANCE, f"{worst / MM:.3f} mm"
+
+
+def test_an_input_model_is_written_with_the_meshes_found_beside_it_and_no_other(tmp_path):
+    """A user's Gait2392 (OpenSim's own, whose knee flexes negative: written back, not replaced) with one of
+    its 20 meshes beside it: the written model names that one, written again in Geometry/ (found there by
+    OpenSim, read by Simbody as the original), and none of the 19 missing ones (the ground's treadmill too)."""
+    import shutil
+
+    from paths import DATA
+
+    source = DATA / "opensim-models" / "gait2392_millard2012muscle.osim"
+    mesh = DATA / "opensim-models" / "rajagopal" / "Geometry" / "r_femur.vtp"
+    if not (source.is_file() and mesh.is_file()):
+        pytest.skip(f"OpenSim's Gait2392 or Rajagopal's femur mesh is not in {DATA}")
+    (tmp_path / "user" / "Geometry").mkdir(parents=True)
+    model_path = Path(shutil.copy(source, tmp_path / "user" / "gait2392.osim"))
+    shutil.copy(mesh, tmp_path / "user" / "Geometry" / "femur_r.vtp")
+    assert len(list(ElementTree.parse(model_path).getroot().iter("Mesh"))) == 20
+    target, _ = load_target(model_path)
+    walk = generate(DATABASE, target, Hypotheses(step=0.6, spacing=0.1))
+    paths = write_assets(walk, record_of(walk, DATABASE), tmp_path / "out" / "g", ["osim"])
+    assert [p.relative_to(tmp_path / "out").as_posix() for p in paths] == ["g.osim", "g_events.sto", "Geometry/g_femur_r.vtp"]
+    written = ElementTree.parse(paths[0]).getroot()
+    assert not written.findtext("Model/credits").startswith("Scaled")  # the user's model, not the scaled Gait2392
+    assert [(m.findtext("mesh_file"), m.findtext("scale_factors").split()) for m in written.iter("Mesh")] == [
+        ("g_femur_r.vtp", ["1", "1", "1"])]
+    opensim, model, state = _opensim({".osim": paths[0]})
+    (found, vertices), = _opensim_meshes(opensim, model, state)["femur_r"]
+    original = opensim.PolygonalMesh()
+    original.loadFile(str(mesh))
+    expected = np.array([[original.getVertexPosition(k).get(i) for i in range(3)] for k in range(original.getNumVertices())])
+    assert found == paths[2] and np.abs(vertices - expected).max() < 1e-7
 
 
 def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):

@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
@@ -365,8 +366,31 @@ def _print_report(report: dict, out: TextIO) -> None:
           f"stance {m_to_cm(k['stance_shift_m']):+.2f} cm", file=out)
     print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
           file=out)
-    for path in report["outputs"]:
-        print(f"{'replaced' if path in report.get('replaced', ()) else 'wrote   '} {path}", file=out)
+    _print_outputs(report["outputs"], report.get("replaced", []), out)
+
+
+def _existing_outputs(prefix: Path) -> set[Path]:
+    """The files already there that a run of this prefix may replace: ``<prefix>*`` and its meshes in
+    the OpenSim model's folder (``Geometry/<name>*``)."""
+    folder = prefix.parent
+    if not folder.is_dir():
+        return set()
+    return {*folder.glob(f"{prefix.name}*"), *(folder / "Geometry").glob(f"{prefix.name}*")}
+
+
+def _print_outputs(outputs: list[str], replaced: list[str], out: TextIO) -> None:
+    """A line per output, and one per folder of meshes (an OpenSim model's ``Geometry/``): how many, in
+    which folder (``--json`` lists each)."""
+    folders: dict[str, list[str]] = {}
+    for path in outputs:
+        if path.endswith(".vtp"):
+            folders.setdefault(str(Path(path).parent), []).append(path)
+            continue
+        print(f"{'replaced' if path in replaced else 'wrote   '} {path}", file=out)
+    for folder, meshes in folders.items():
+        again = sum(path in replaced for path in meshes)
+        print(f"{'replaced' if again == len(meshes) else 'wrote   '} {folder}{os.sep} ({len(meshes)} meshes of the "
+              f"OpenSim model{f', {again} replaced' if 0 < again < len(meshes) else ''})", file=out)
 
 
 def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -397,7 +421,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
-    existing = {path for path in prefix.parent.glob(f"{prefix.name}*")} if prefix.parent.is_dir() else set()
+    existing = _existing_outputs(prefix)
     done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend,
                                                          loop=args.loop),
                prefix, formats)

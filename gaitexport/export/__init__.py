@@ -85,7 +85,8 @@ FORMATS: dict[str, AssetFormat] = {
     "png": AssetFormat("figures of the angles and the poulaines, 300 dpi", _deferred("plots", "write_png")),
     "svg": AssetFormat("the figures as SVG (vector, text editable)", _deferred("plots", "write_svg")),
     "pdf": AssetFormat("the figures as PDF (vector)", _deferred("plots", "write_pdf")),
-    "osim": AssetFormat("OpenSim model of the target, and the gait events (.sto)", _deferred("osim", "write_osim")),
+    "osim": AssetFormat("OpenSim model of the target, its bones (Geometry/*.vtp), and the gait events (.sto)",
+                        _deferred("osim", "write_osim")),
     "c3d": AssetFormat("C3D virtual markers at the joint centres (mm), and the gait events", _deferred("c3d", "write_c3d")),
     "html": AssetFormat("a page that plays the walk in a browser (self-contained)", _deferred("html", "write_html")),
 }

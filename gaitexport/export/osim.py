@@ -11,19 +11,29 @@ CC BY 3.0; see the NOTICE there), scaled to the target, OpenSim axes (X forward,
 * the knee a hinge of fixed length (Gait2392's knee translates along splines of the knee angle,
   up to 27 mm: the chain's knee does not): the tibia hangs at exactly the femur's length below
   the hip, straight down at zero angles, as in :func:`gaitexport.model.chain.forward_kinematics`;
-* the pelvis joint's child frame at the centre between the hips: ``pelvis_tx/ty/tz`` of the .mot
-  are the chain's root, the pelvis centre, and its rotations turn about it;
-* the default pose the rest stance standing on the ground (the rigs' rest pose).
+* the pelvis joint's child frame where the .mot puts the pelvis: ``pelvis_tx/ty/tz`` of the .mot
+  are Gait2392's pelvis origin (:func:`pelvis_origin`), in proportion to the leg;
+* the ankle and the toes' joint (``mtp``) hinges about the chain's lateral axis (OpenSim's Z), as the
+  walk's foot turns (:func:`gaitexport.method.foot.ankle_rotation`; Gait2392's axes are oblique), the
+  toes' joint at the ball of the walk's foot (:class:`gaitexport.method.foot.Foot`);
+* the default pose the rest stance, the feet flat (the ankles dorsiflexed by the shank's lean) and
+  standing on the ground (OpenSim's floor, Y = 0);
+* the bones: the meshes the model names are written beside it, in ``Geometry/`` (ASCII VTK PolyData,
+  ``<stem>_<bone>.vtp``, in the frame of the body they are attached to, scaled): the target's own
+  where it was measured from bones, else gaitexport's generated shapes, the same as the USD and glTF
+  assets carry (:func:`gaitexport.export.rig.segment_shapes`); the torso, which those have not, has
+  none.
 
 The chain's DOFs are Gait2392's coordinates with the same axes and signs (see
 :mod:`gaitexport.model.chain`), so that the .mot's columns drive the model unchanged: its knee and
-ankle centres are the walk's at every frame. The ankle, subtalar and toe joints stay at 0 (the
-walk has no foot yet), as do the lumbar joint's.
+ankle centres, heels and toes are the walk's at every frame. The subtalar joint and the lumbar
+joint's three coordinates stay at 0 (the walk has neither).
 
 When the target came from an OpenSim model (its source ends with ``.osim``), that model is written
 instead, unchanged but for its pelvis joint's child frame, moved to the centre between its hips
 (the chain's root) — so the .mot plays on the user's own model as far as its joints follow
-Gait2392's conventions.
+Gait2392's conventions — and its meshes: those found beside it (in its folder or its
+``Geometry/``, .vtp) are written again in ``Geometry/``, the references to others removed.
 
 The events (.sto, beside the model, ``<stem>_events.sto``): OpenSim's table header, then one row
 per event (time, s) and four columns ``left_foot_strike``, ``left_foot_off``, ``right_foot_strike``,
@@ -42,18 +52,21 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..errors import ExportError, GaitExportError
+from ..errors import ExportError, GaitExportError, SkeletonError
 from ..io.files import file_sha256, read_xml
 from ..io.osim import MAX_OSIM_BYTES
+from ..io.vtp import read_vtp, vtp_text
 from ..io.writing import atomic_write_bytes, atomic_write_text
 from ..method.motion import Motion
+from ..model.rotations import body_xyz_rotation
 from ..resources import DATA_DIR
-from ..targets.osim import read_osim_model
+from ..targets.osim import mesh_path, read_osim_model
 from .events import KINDS, SIDES, gait_events
-from .rig import joint_local_transforms
+from .rig import joint_local_transforms, segment_shapes
 
 __all__ = ["write_osim", "write_events", "model_document", "TEMPLATE", "GAIT2392_FEMUR", "GAIT2392_TIBIA",
-           "GAIT2392_HIP_SPACING", "GAIT2392_PELVIS_ORIGIN", "EVENT_COLUMNS", "pelvis_origin"]
+           "GAIT2392_HIP_SPACING", "GAIT2392_PELVIS_ORIGIN", "EVENT_COLUMNS", "GEOMETRY", "TO_OPENSIM",
+           "pelvis_origin"]
 
 TEMPLATE = DATA_DIR / "opensim" / "gait2392_skeleton.osim"
 GAIT2392_FEMUR = 0.396
@@ -69,6 +82,15 @@ axes: x forward, z up), per metre of leg (femur + tibia): the hips sit at (-0.07
 on legs of 0.3959 + 0.43 m."""
 EVENT_COLUMNS = tuple(f"{side}_{kind}" for side in SIDES for kind in KINDS)
 """The event columns of the .sto, after ``time``."""
+GEOMETRY = "Geometry"
+"""The folder beside the model that holds its meshes (where OpenSim looks for them)."""
+TO_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+"""Internal axes (x forward, y left, z up) -> OpenSim's (X forward, Y up, Z right)."""
+_BODIES = {"Pelvis": "pelvis", "Hip": "femur", "Knee": "tibia", "Ankle": "calcn", "Ball": "toes"}
+"""A rig joint (:data:`gaitexport.export.rig.JOINTS`, its side letter off) -> the body its bones go on
+(the foot's on the calcaneus, which the subtalar joint, at 0, holds to the talus)."""
+_CENTRES = {"Hip": "hip", "Knee": "knee", "Ankle": "ankle", "Ball": "mtp"}
+"""A rig joint -> the model's joint at its centre (the pelvis's: between the hips)."""
 _REMEDY = "give the model the walk was made from, unchanged, or a target of another kind"
 
 
@@ -99,8 +121,6 @@ def _body_scales(walk: Motion) -> dict[str, np.ndarray]:
 def _scale_bodies(model: ElementTree.Element, scales: dict[str, np.ndarray]) -> None:
     for body in model.iterfind("BodySet/objects/Body"):
         scale = scales[body.get("name")]
-        for mesh in body.iterfind("attached_geometry/Mesh"):
-            mesh.find("scale_factors").text = _numbers(scale)
         body.find("mass_center").text = _numbers(_vector(body, "mass_center") * scale)
         mass = float(body.findtext("mass"))
         ratio = float(np.prod(scale))
@@ -135,6 +155,63 @@ def _hinge_knees(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
                 axis.find("coordinates").text = ""
 
 
+def _hinge_feet(joints: dict[str, ElementTree.Element]) -> None:
+    """The ankles and the toes' joints hinges about OpenSim's Z (the chain's -y: dorsiflexion and the
+    toes' extension positive, as :func:`gaitexport.method.foot.ankle_rotation` turns the walk's feet)."""
+    for side in ("r", "l"):
+        for name in (f"ankle_{side}", f"mtp_{side}"):
+            axes = {axis.get("name"): axis for axis in joints[name].iterfind("SpatialTransform/TransformAxis")}
+            axes["rotation1"].find("axis").text = "0 0 1"
+            axes["rotation2"].find("axis").text = "0 1 0"
+            axes["rotation3"].find("axis").text = "1 0 0"
+
+
+def _offset(frame: ElementTree.Element) -> np.ndarray:
+    """(4, 4) a PhysicalOffsetFrame in its body (OpenSim's body-fixed X-Y-Z orientation)."""
+    matrix = np.eye(4)
+    matrix[:3, :3] = body_xyz_rotation(_vector(frame, "orientation"))
+    matrix[:3, 3] = _vector(frame, "translation")
+    return matrix
+
+
+def _frame_body(frame: ElementTree.Element) -> str:
+    return frame.findtext("socket_parent", "").rsplit("/", 1)[-1]
+
+
+def _zero_poses(joints: dict[str, ElementTree.Element]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Every body's (4, 4) pose in the ground and every joint's (3,) centre there, metres, with all the
+    coordinates at 0 (where each joint of this model is the identity: all its functions vanish there)."""
+    poses, centres, pending = {"ground": np.eye(4)}, {}, list(joints.values())
+    while pending:
+        ready = [j for j in pending if _frame_body(_frame(j, "socket_parent_frame")) in poses]
+        if not ready:  # a body no joint reaches from the ground: none in the template
+            break
+        for joint in ready:
+            parent, child = _frame(joint, "socket_parent_frame"), _frame(joint, "socket_child_frame")
+            placed = poses[_frame_body(parent)] @ _offset(parent)
+            poses[_frame_body(child)] = placed @ np.linalg.inv(_offset(child))
+            centres[joint.get("name")] = placed[:3, 3]
+            pending.remove(joint)
+    return poses, centres
+
+
+def _ball_joints(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
+    """Each toes' joint at the ball of the walk's foot: its frame in the calcaneus where the ball is
+    at zero coordinates (the ankle's centre plus the ball's offset in the foot)."""
+    poses, centres = _zero_poses(joints)
+    for side, s in (("right", "r"), ("left", "l")):
+        ball = centres[f"ankle_{s}"] + TO_OPENSIM @ walk.feet[side].ball
+        calcn = poses[f"calcn_{s}"]
+        _frame(joints[f"mtp_{s}"], "socket_parent_frame").find("translation").text = _numbers(
+            calcn[:3, :3].T @ (ball - calcn[:3, 3]))
+
+
+def _flat_ankle(walk: Motion) -> float:
+    """The ankle angle (radians, dorsiflexion positive) that sets a foot flat in the rest stance: the
+    shank's lean (hip flexion + knee angle, both about the chain's -y) taken back."""
+    return -(walk.target.skeleton.rest_hip + walk.target.skeleton.rest_knee)
+
+
 def _centre_pelvis(joints: dict[str, ElementTree.Element], leg: float) -> None:
     """The pelvis joint's child frame where the .mot puts the pelvis (:func:`gaitexport.export.osim.pelvis_origin`):
     Gait2392's pelvis origin from the centre between the hips, in proportion to the leg, so that the
@@ -146,11 +223,15 @@ def _centre_pelvis(joints: dict[str, ElementTree.Element], leg: float) -> None:
 
 
 def _set_defaults(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
-    """The default pose: the rest stance, the pelvis centre at its rest height (OpenSim's Y up)."""
+    """The default pose: the rest stance, the feet flat (:func:`_flat_ankle`), the pelvis where
+    the .mot would put it for the rest pose standing on the ground (:meth:`Motion.rest_root`, the
+    ankle at its standing height; OpenSim's Y up)."""
     skeleton = walk.target.skeleton
-    values = {"pelvis_ty": walk.rest_root()[2], "pelvis_tx": 0.0, "pelvis_tz": 0.0}
+    origin = walk.rest_root() + GAIT2392_PELVIS_ORIGIN * skeleton.leg_length  # the pelvis does not turn at rest
+    values = {"pelvis_tx": origin[0], "pelvis_ty": origin[2], "pelvis_tz": -origin[1]}
     for side in ("r", "l"):
         values[f"hip_flexion_{side}"], values[f"knee_angle_{side}"] = skeleton.rest_hip, skeleton.rest_knee
+        values[f"ankle_angle_{side}"] = _flat_ankle(walk)
     for joint in joints.values():
         for coordinate in joint.iterfind("coordinates/Coordinate"):
             if coordinate.get("name") in values:
@@ -159,13 +240,77 @@ def _set_defaults(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
 
 def _credit(model: ElementTree.Element, walk: Motion) -> None:
     credits = model.find("credits")
+    measured = sorted(walk.target.bone_meshes)
+    bones = (f"{', '.join(measured)} the target's own, measured from {Path(walk.target.source).name}; the others "
+             if measured else "") + "gaitexport's generated shapes"
     credits.text = (f"Scaled by gaitexport {__version__} to {walk.target.skeleton.name} (femur, tibia, hip spacing), "
-                    "the knee made a hinge of fixed length, the pelvis joint where the .mot puts it, the muscles "
-                    "removed. Gait2392: " + (credits.text or ""))
+                    "the knee made a hinge of fixed length, the ankle and toe joints hinges about the walk's lateral "
+                    "axis, the toes' joint at the ball of its foot, the pelvis joint where the .mot puts it, the "
+                    f"muscles removed; the bones in {GEOMETRY}/ (not Gait2392's): {bones}. Gait2392: "
+                    + (credits.text or ""))
 
 
-def model_document(walk: Motion) -> bytes:
-    """The scaled Gait2392 model of the walk's target, as .osim bytes (see the module docstring)."""
+def _bones(joints: dict[str, ElementTree.Element], walk: Motion, stem: str) -> dict[str, list[tuple[str, str]]]:
+    """The walk's bone shapes (:func:`gaitexport.export.rig.segment_shapes`) in the frames of the model's
+    bodies: body -> [(file name, .vtp text)]. A shape's vertices, in its rig joint's frame (internal
+    axes), sit at that joint's centre in the model at zero coordinates, where the rig's joints and the
+    model's bodies are all unturned."""
+    poses, centres = _zero_poses(joints)
+    bones: dict[str, list[tuple[str, str]]] = {}
+    for name, joint, vertices, faces in segment_shapes(walk):
+        kind, side = joint.rsplit("/", 1)[-1], ""
+        if kind != "Pelvis":
+            kind, side = kind[:-1], f"_{kind[-1].lower()}"
+        centre = (0.5 * (centres["hip_r"] + centres["hip_l"]) if kind == "Pelvis" else centres[_CENTRES[kind] + side])
+        body = _BODIES[kind] + side
+        pose = poses[body]
+        in_body = (centre + vertices @ TO_OPENSIM.T - pose[:3, 3]) @ pose[:3, :3]
+        bones.setdefault(body, []).append((f"{stem}_{name}.vtp", vtp_text(in_body, faces)))
+    return bones
+
+
+def _mesh_references(model: ElementTree.Element, meshes: dict[str, list[tuple[str, np.ndarray]]]) -> None:
+    """The model's meshes made exactly ``meshes[body]`` (file name, (3,) scale factors) on each body: the
+    files written beside the model in :data:`GEOMETRY`, and no other (every other ``Mesh``, wherever
+    it is attached, the ground's and frames' too, is removed). Geometry that is not a mesh file (a
+    sphere, a brick) is kept."""
+    for parent in [element for element in model.iter() if element.find("Mesh") is not None]:
+        for mesh in parent.findall("Mesh"):
+            parent.remove(mesh)
+    for body in model.iterfind("BodySet/objects/Body"):
+        attached = body.find("attached_geometry")
+        if attached is None:
+            attached = ElementTree.SubElement(body, "attached_geometry")
+        for index, (file_name, scale) in enumerate(meshes.get(body.get("name"), [])):
+            mesh = ElementTree.SubElement(attached, "Mesh", name=f"{body.get('name')}_geom_{index + 1}")
+            ElementTree.SubElement(mesh, "socket_frame").text = ".."
+            ElementTree.SubElement(mesh, "scale_factors").text = _numbers(scale)
+            appearance = ElementTree.SubElement(mesh, "Appearance")
+            ElementTree.SubElement(appearance, "opacity").text = "1"
+            ElementTree.SubElement(appearance, "color").text = "1 1 1"
+            ElementTree.SubElement(mesh, "mesh_file").text = file_name
+
+
+def _document(root: ElementTree.Element) -> bytes:
+    return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def model_document(walk: Motion, stem: str) -> tuple[bytes, dict[str, str]]:
+    """The scaled Gait2392 model of the walk's target (see the module docstring).
+
+    Parameters
+    ----------
+    walk : Motion
+    stem : str
+        The model file's stem: its meshes are ``<stem>_<bone>.vtp``.
+
+    Returns
+    -------
+    document : bytes
+        The .osim file.
+    meshes : dict of str to str
+        The .vtp files it names (file name -> text), to be written in :data:`GEOMETRY` beside it.
+    """
     root = ElementTree.fromstring(TEMPLATE.read_bytes())  # the package's own file
     model = root.find("Model")
     scales = _body_scales(walk)
@@ -173,17 +318,22 @@ def model_document(walk: Motion) -> bytes:
     _scale_frames(model, scales)
     joints = {joint.get("name"): joint for joint in model.iterfind("JointSet/objects/*")}
     _hinge_knees(joints, walk)
+    _hinge_feet(joints)
+    _ball_joints(joints, walk)
     _centre_pelvis(joints, walk.target.skeleton.leg_length)
     _set_defaults(joints, walk)
+    bones = _bones(joints, walk, stem)
+    _mesh_references(model, {body: [(name, np.ones(3)) for name, _ in files] for body, files in bones.items()})
     _credit(model, walk)
     model.set("name", re.sub(r"[\\*+\s/]+", "_", walk.target.skeleton.name).strip("_") or "target")
     ElementTree.indent(root, space="\t")
-    return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    return _document(root), {name: text for files in bones.values() for name, text in files}
 
 
-def _input_model(walk: Motion) -> bytes:
+def _input_model(walk: Motion, stem: str) -> tuple[bytes, dict[str, str]]:
     """The target's own .osim, its pelvis joint's child frame moved to where the .mot puts the pelvis
-    (from the centre between its hips, see :func:`_centre_pelvis`).
+    (from the centre between its hips, see :func:`_centre_pelvis`), and the meshes it names that are
+    found beside it (:func:`_own_meshes`), as :func:`model_document` returns them.
 
     Raises
     ------
@@ -196,6 +346,7 @@ def _input_model(walk: Motion) -> bytes:
             raise ExportError(source, "-", "changed since the walk was made (another SHA-256)", _REMEDY)
         posed = read_osim_model(source)
         root = read_xml(source, "an OpenSim model (.osim)", ExportError, MAX_OSIM_BYTES)
+        references, meshes = _own_meshes(posed, stem)
     except GaitExportError as error:
         raise ExportError(source, error.field, error.problem, _REMEDY) from None
     from ..targets.osim import leg_joints
@@ -213,7 +364,28 @@ def _input_model(walk: Motion) -> bytes:
                           "offset frame", "give an OpenSim 4 model whose pelvis joint has a PhysicalOffsetFrame")
     origin = GAIT2392_PELVIS_ORIGIN * walk.target.skeleton.leg_length  # as _centre_pelvis: where the .mot puts it
     frame.find("translation").text = _numbers(in_pelvis + np.array([origin[0], origin[2], -origin[1]]))
-    return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    _mesh_references(root.find("Model"), references)
+    return _document(root), meshes
+
+
+def _own_meshes(posed, stem: str) -> tuple[dict[str, list[tuple[str, np.ndarray]]], dict[str, str]]:
+    """The meshes a user's model names that are found beside it (.vtp, in its folder or its Geometry/:
+    :func:`gaitexport.targets.osim.mesh_path`), read and written again as ``<stem>_<name>.vtp``:
+    body -> [(file name, scale factors)], and file name -> text. The others (missing, of another
+    format, unreadable) are left out."""
+    folder, references, meshes = Path(posed.source).parent, {}, {}
+    for body, files in posed.meshes.items():
+        for mesh_file, scale in files:
+            found = mesh_path(folder, mesh_file)
+            name = f"{stem}_{found.stem}.vtp" if found is not None and found.suffix.lower() == ".vtp" else None
+            if name is not None and name not in meshes:
+                try:
+                    meshes[name] = vtp_text(*read_vtp(found))
+                except SkeletonError:
+                    name = None
+            if name is not None:
+                references.setdefault(body, []).append((name, scale))
+    return references, meshes
 
 
 def _events_table(walk: Motion, name: str) -> str:
@@ -250,13 +422,16 @@ def _chain_signs(source: Path) -> bool:
 
 
 def write_osim(walk: Motion, record: dict[str, Any], path: str | Path) -> list[Path]:
-    """Write the target's OpenSim model (``path``, .osim) and the gait events (``<stem>_events.sto``
-    beside it), atomically; the files written."""
+    """Write the target's OpenSim model (``path``, .osim), the meshes it names (in :data:`GEOMETRY`
+    beside it) and the gait events (``<stem>_events.sto`` beside it), each atomically; the files
+    written: the model, the events, the meshes."""
     path = Path(path)
     from_model = str(walk.target.source).lower().endswith(".osim") and _chain_signs(Path(walk.target.source))
-    document = _input_model(walk) if from_model else model_document(walk)
-    return [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
-
+    document, meshes = _input_model(walk, path.stem) if from_model else model_document(walk, path.stem)
+    written = [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
+    if meshes:
+        (path.parent / GEOMETRY).mkdir(exist_ok=True)
+    return written + [atomic_write_text(path.parent / GEOMETRY / name, text) for name, text in sorted(meshes.items())]
 
 
 def pelvis_origin(walk: Motion) -> np.ndarray:

@@ -37,7 +37,7 @@ from ..io.osim import OsimJoint, read_osim_joints, spatial_transform, transform,
 from ..model.rotations import rotation_about
 from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
 
-__all__ = ["OsimModel", "read_osim_model"]
+__all__ = ["OsimModel", "read_osim_model", "leg_joints", "target_from_osim", "mesh_path"]
 
 _REMEDY = "give an OpenSim 4 model (.osim) with pelvis, femur and tibia bodies joined by hip, knee and ankle joints"
 
@@ -167,7 +167,7 @@ def leg_joints(model: OsimModel, side: str) -> tuple[OsimJoint, OsimJoint, OsimJ
     return hip, knee, ankle
 
 
-def _mesh_path(folder: Path, mesh_file: str) -> Path | None:
+def mesh_path(folder: Path, mesh_file: str) -> Path | None:
     """A mesh file the model names, in its folder or its Geometry/ folder (nowhere else: only its
     name is used, and a link that leads out of the model's folder is not followed)."""
     name = Path(mesh_file.replace("\\", "/")).name
@@ -185,7 +185,7 @@ def _placed_bones(model: OsimModel, bodies: dict[tuple[str, str | None], str]) -
     for (kind, side), body in bodies.items():
         pose = model.body_poses[body]
         for mesh_file, scale in model.meshes.get(body, []):
-            path = _mesh_path(folder, mesh_file)
+            path = mesh_path(folder, mesh_file)
             if path is None or path.suffix.lower() != ".vtp":
                 absent.append(mesh_file)
                 continue
