@@ -31,7 +31,7 @@ from .method.root import in_place, root_trajectory
 from .method.stance import planted_targets, planted_timing
 from .targets.descriptor import descriptor_from_target, target_from_document
 from .targets.target import Target
-from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
+from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, ROUNDOFF, quantised
 
 if TYPE_CHECKING:
     from .database.walks import Database
@@ -101,8 +101,10 @@ class Run:
 
 
 def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
-    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, the last frame closing the last cycle
-    (for a loop, exactly: the frames are ``duration / round(duration x fps)`` apart).
+    """(n_frames,) seconds: ``settings.cycles`` cycles at ``settings.fps``, frame ``k`` at ``k / fps`` and the
+    last the first at or after the end of the last cycle, so that the clip holds every event of each
+    cycle (for a loop, the last frame closes the cycle exactly: the frames are
+    ``duration / round(duration x fps)`` apart).
 
     Raises
     ------
@@ -116,7 +118,7 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
                               f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
     if settings.loop:
         return np.arange(frames_per_cycle + 1) * (duration / frames_per_cycle)
-    return np.arange(frames_per_cycle * settings.cycles + 1) / settings.fps
+    return np.arange(math.ceil(duration * settings.cycles * settings.fps * (1.0 - ROUNDOFF)) + 1) / settings.fps
 
 
 def generate(database: Database, target: Target, hypotheses: Hypotheses,

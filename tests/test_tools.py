@@ -382,13 +382,18 @@ def test_events_alternate_and_match_the_double_support(written):
             assert front == event.side
 
 
-C3D_TOLERANCE_MM = 0.01
-"""Largest difference between a marker read back and the walk's joint centre, millimetres (float32 storage)."""
+def _c3d_tolerance_mm(positions_mm: np.ndarray) -> float:
+    """Largest difference between a marker read back and the walk's, millimetres: the positions kept to
+    1e-7 m (0.5e-4 mm) and stored as float32 millimetres (half a unit in the last place of the largest)."""
+    return 0.5e-4 + float(np.abs(positions_mm).max()) * 2.0**-24 + 1e-9
 
 
 C3D_TIME_TOLERANCE = 1e-5
 """Largest difference between an event time read back and the walk's, seconds (float32 seconds, well
 within a frame)."""
+USD_TOLERANCE_MM = 1e-3
+"""Largest difference between a C3D marker and the same point in the USD (float32 metres there), millimetres."""
+C3D_MARKERS = ["PELVIS", "LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC", "LHEE", "RHEE", "LTOE", "RTOE", "LMT5", "RMT5"]
 
 
 def _read_c3d(path):
@@ -400,11 +405,13 @@ def _read_c3d(path):
         warnings.simplefilter("ignore")  # "No analog data found in file."
         reader = c3d.Reader(handle)
         points = np.array([p[:, :4] for _, p, _ in reader.read_frames()])
-        strings = {name: [s.strip() for s in reader.get(f"EVENT:{name}").string_array] for name in ("LABELS", "CONTEXTS")}
+        strings = {name: [s.strip() for s in reader.get(f"EVENT:{name}").string_array]
+                   for name in ("LABELS", "CONTEXTS", "DESCRIPTIONS")}
         meta = {"rate": reader.point_rate, "units": reader.get("POINT:UNITS").string_value.strip(),
                 "labels": [s.strip() for s in reader.point_labels], "first": reader.first_frame,
                 "times": np.asarray(reader.get("EVENT:TIMES").float_array, float).reshape(-1, 2),
-                "used": reader.get("EVENT:USED").int16_value}
+                "used": reader.get("EVENT:USED").int16_value,
+                "legs": [reader.get(f"PROCESSING:{side}LEGLENGTH").float_value for side in "LR"]}
     return points, strings, meta
 
 
@@ -414,38 +421,75 @@ def _expected_events(walk):
 
 
 def test_c3d_round_trip(written):
-    from gaitexport.export.c3d import MARKERS, marker_positions
+    from gaitexport.export.c3d import marker_positions
 
     walk, _, paths = written
     points, strings, meta = _read_c3d(paths[".c3d"])
     assert meta["rate"] == walk.fps and meta["units"] == "mm" and meta["first"] == 1
-    assert meta["labels"] == list(MARKERS) == ["PELVIS", "LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC"]
-    assert points.shape == (len(walk.time), len(MARKERS), 4) and np.all(points[..., 3] >= 0)
-    assert np.abs(points[..., :3] - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
-    assert np.abs(points[:, 0, :3] - walk.root / MM).max() < C3D_TOLERANCE_MM
-    expected = _expected_events(walk)
-    assert meta["used"] == len(expected) == 4 * walk.cycles
+    assert meta["labels"] == C3D_MARKERS
+    assert points.shape == (len(walk.time), len(C3D_MARKERS), 4) and np.all(points[..., 3] >= 0)
+    expected = marker_positions(walk) / MM
+    assert np.abs(points[..., :3] - expected).max() <= _c3d_tolerance_mm(expected)
+    assert np.abs(points[:, 0, :3] - walk.root / MM).max() <= _c3d_tolerance_mm(expected)
+    events = _expected_events(walk)
+    assert meta["used"] == len(events)
     times = 60 * meta["times"][:, 0] + meta["times"][:, 1]
-    assert list(zip(strings["CONTEXTS"], strings["LABELS"])) == [(side, label) for side, label, _ in expected]
-    assert np.abs(times - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+    assert list(zip(strings["CONTEXTS"], strings["LABELS"])) == [(side, label) for side, label, _ in events]
+    assert np.abs(times - [t for *_, t in events]).max() < C3D_TIME_TOLERANCE
+    assert set(strings["DESCRIPTIONS"]) == {"The instant the heel strikes the ground", "The instant the toe leaves the ground"}
+    skeleton = walk.target.skeleton
+    np.testing.assert_allclose(meta["legs"], [skeleton.leg_left / MM, skeleton.leg_right / MM], atol=1e-3)
 
 
-def test_c3d_reads_in_ezc3d(written):
+def test_c3d_reads_in_ezc3d_with_four_events_per_cycle_and_the_legs(written):
     ezc3d = pytest.importorskip("ezc3d", reason="ezc3d (pip ezc3d) is not installed")
-    from gaitexport.export.c3d import MARKERS, marker_positions
+    from gaitexport.export.c3d import marker_positions
 
-    walk, _, paths = written
+    walk, record, paths = written
     document = ezc3d.c3d(str(paths[".c3d"]))
     parameters = document["parameters"]
-    assert parameters["POINT"]["LABELS"]["value"] == list(MARKERS)
+    assert parameters["POINT"]["LABELS"]["value"] == C3D_MARKERS
     assert parameters["POINT"]["RATE"]["value"][0] == walk.fps
     points = document["data"]["points"][:3].transpose(2, 1, 0)
-    assert np.abs(points - marker_positions(walk) / MM).max() < C3D_TOLERANCE_MM
-    expected = _expected_events(walk)
-    assert parameters["EVENT"]["LABELS"]["value"] == [label for _, label, _ in expected]
-    assert parameters["EVENT"]["CONTEXTS"]["value"] == [side for side, _, _ in expected]
+    expected = marker_positions(walk) / MM
+    assert np.abs(points - expected).max() <= _c3d_tolerance_mm(expected)
+    events = _expected_events(walk)
+    assert parameters["EVENT"]["LABELS"]["value"] == [label for _, label, _ in events]
+    assert parameters["EVENT"]["CONTEXTS"]["value"] == [side for side, _, _ in events]
     times = parameters["EVENT"]["TIMES"]["value"]
-    assert np.abs(60 * times[0] + times[1] - [t for *_, t in expected]).max() < C3D_TIME_TOLERANCE
+    times = 60 * times[0] + times[1]
+    assert np.abs(times - [t for *_, t in events]).max() < C3D_TIME_TOLERANCE
+    duration = record["timing"]["duration_s"]
+    for cycle in range(walk.cycles):  # each cycle of the clip holds its four events, one of each
+        within = [(side, label) for (side, label, _), t in zip(events, times) if cycle * duration <= t < (cycle + 1) * duration]
+        assert sorted(within) == sorted((side, label) for side in ("Left", "Right") for label in ("Foot Strike", "Foot Off"))
+    legs = [parameters["PROCESSING"][f"{side}LegLength"]["value"][0] for side in "LR"]  # Plug-in Gait's names, its case
+    skeleton = walk.target.skeleton
+    np.testing.assert_allclose(legs, [skeleton.leg_left / MM, skeleton.leg_right / MM], atol=1e-3)
+
+
+def test_the_c3d_markers_are_where_the_usd_has_the_joints_and_the_feet(written):
+    """ezc3d's markers against UsdSkel's joints of the USD written beside it: the joint centres and the heels
+    (HEE) at the rig's joints, the toe markers (TOE) at the balls, the fifth metatarsal heads (MT5) half the
+    foot's width (36 % of its length: heel to ball plus ball to tip, in the USD) lateral of the ball."""
+    ezc3d = pytest.importorskip("ezc3d", reason="ezc3d (pip ezc3d) is not installed")
+    walk, _, paths = written
+    document = ezc3d.c3d(str(paths[".c3d"]))
+    markers = dict(zip(document["parameters"]["POINT"]["LABELS"]["value"],
+                       document["data"]["points"][:3].transpose(1, 2, 0) * MM))
+    _, query, names = _usd_skeleton(paths[".usda"])
+    transforms = np.array([[np.array(m) for m in query.ComputeJointSkelTransforms(k)] for k in range(len(walk.time))])
+    joint = {name.rsplit("/", 1)[-1]: transforms[:, index] for index, name in enumerate(names)}  # row vectors: [3, :3] the origin
+    at = {"PELVIS": "Pelvis", **{f"{s}{what}": f"{part}{s}" for s in "LR" for what, part in
+                                (("HJC", "Hip"), ("KJC", "Knee"), ("AJC", "Ankle"), ("HEE", "Heel"), ("TOE", "Ball"))}}
+    worst = max(np.abs(markers[label] - joint[name][:, 3, :3]).max() for label, name in at.items())
+    for side, sign in (("L", 1.0), ("R", -1.0)):
+        heel, ball, toe = (joint[f"{part}{side}"][:, 3, :3] for part in ("Heel", "Ball", "Toe"))
+        length = np.linalg.norm(ball - heel, axis=1) + np.linalg.norm(toe - ball, axis=1)
+        lateral = sign * joint[f"Ball{side}"][:, 1, :3]  # the ball's y axis (left), its lateral side
+        mt5 = ball + (0.5 * 0.36 * length)[:, None] * lateral
+        worst = max(worst, np.abs(markers[f"{side}MT5"] - mt5).max())
+    assert worst < USD_TOLERANCE_MM * MM, f"{worst / MM:.5f} mm"
 
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -87,7 +87,8 @@ FORMATS: dict[str, AssetFormat] = {
     "pdf": AssetFormat("the figures as PDF (vector)", _deferred("plots", "write_pdf")),
     "osim": AssetFormat("OpenSim model of the target, its bones (Geometry/*.vtp), and the gait events (.sto)",
                         _deferred("osim", "write_osim")),
-    "c3d": AssetFormat("C3D virtual markers at the joint centres (mm), and the gait events", _deferred("c3d", "write_c3d")),
+    "c3d": AssetFormat("C3D virtual markers at the joint centres and on the feet (mm), the gait events and the legs",
+                       _deferred("c3d", "write_c3d")),
     "html": AssetFormat("a page that plays the walk in a browser (self-contained)", _deferred("html", "write_html")),
 }
 """Format name (the file extension) -> its writer and record reader. Adding a format: a module in

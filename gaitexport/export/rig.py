@@ -31,7 +31,7 @@ from ..method.motion import Motion
 from ..model.chain import dof_rotations
 
 __all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes",
-           "ground_quad", "world_positions"]
+           "ground_quad", "world_positions", "world_transforms", "FOOT_WIDTH_RATIO"]
 
 JOINTS = [
     "Pelvis",
@@ -40,6 +40,8 @@ JOINTS = [
     "Pelvis/HipR", "Pelvis/HipR/KneeR", "Pelvis/HipR/KneeR/AnkleR",
     "Pelvis/HipR/KneeR/AnkleR/HeelR", "Pelvis/HipR/KneeR/AnkleR/BallR", "Pelvis/HipR/KneeR/AnkleR/BallR/ToeR",
 ]
+FOOT_WIDTH_RATIO = 0.36
+"""A foot's width / its length (Winter 2009, Fig. 4.1: 0.055 / 0.152 of stature): its generated shape's."""
 _SIDE_OFFSET = {"L": 1, "R": 7}
 """Index in :data:`JOINTS` of each side's hip; its knee, ankle, heel, ball and toe follow."""
 
@@ -95,6 +97,12 @@ def rest_world_transforms(walk: Motion) -> np.ndarray:
 def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarray:
     """(n_frames, 13, 3) world positions of the joints from their local transforms ((n, 13, 3) metres,
     (n, 13, 3, 3)), parents before children as in :data:`JOINTS`."""
+    return world_transforms(translations, rotations)[0]
+
+
+def world_transforms(translations: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joints' world positions (n_frames, 13, 3), metres, and orientations (n_frames, 13, 3, 3)
+    from their local transforms (as :func:`world_positions`)."""
     positions = np.empty_like(translations)
     orientations = np.empty_like(rotations)
     for index, joint in enumerate(JOINTS):
@@ -105,7 +113,7 @@ def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarr
         offset = np.einsum("nij,nj->ni", orientations[:, parent], translations[:, index])
         positions[:, index] = positions[:, parent] + offset
         orientations[:, index] = orientations[:, parent] @ rotations[:, index]
-    return positions
+    return positions, orientations
 
 
 def _cylinder(length: float, radius: float, sections: int = 12) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +147,7 @@ def segment_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]
 
 def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
     """A box for the pelvis, cylinders for the femora and tibiae, a box for each foot (heel to ball,
-    sole to ankle, 0.36 of its length wide: Winter's proportions, 0.055 / 0.152 of stature) and one for
+    sole to ankle, :data:`FOOT_WIDTH_RATIO` of its length wide) and one for
     its toes (ball to tip)."""
     skeleton = walk.target.skeleton
     leg = skeleton.leg_length
@@ -151,7 +159,7 @@ def _generated_shapes(walk: Motion) -> list[tuple[str, str, np.ndarray, np.ndarr
         shapes.append((f"Tibia{side}", f"Pelvis/Hip{side}/Knee{side}", *_cylinder(tibia, 0.8 * radius)))
         foot = walk.feet["left" if side == "L" else "right"]
         ankle = f"Pelvis/Hip{side}/Knee{side}/Ankle{side}"
-        width = 0.36 * foot.length
+        width = FOOT_WIDTH_RATIO * foot.length
         vertices, faces = _box(np.array([foot.ball[0] - foot.heel[0], width, foot.height]))
         centre = 0.5 * (foot.heel + foot.ball) + [0.0, 0.0, 0.5 * foot.height]
         shapes.append((f"Foot{side}", ankle, vertices + centre, faces))
