@@ -198,8 +198,9 @@ def test_csv_has_units_in_headers(assets, lucy_walk):
     walk, _ = lucy_walk
     lines = assets["lucy.csv"].read_text().splitlines()
     header = lines[0].split(",")
-    assert header[:2] == ["time_s", "pelvis_tilt_deg"] and "ankle_right_z_m" in header
-    assert {"ankle_angle_r_deg", "ankle_angle_l_deg", "toe_left_z_m", "heel_right_x_m"} <= set(header)
+    assert header[:2] == ["time_s", "pelvis_tilt_deg"] and "ankle_right_world_z_m" in header
+    assert {"ankle_angle_r_deg", "ankle_angle_l_deg", "toe_left_world_z_m", "heel_right_world_x_m"} <= set(header)
+    assert all("_world_" in name for name in header if name.endswith("_m"))  # every position in one frame, named
     assert len(lines) == len(walk.time) + 1
 
 

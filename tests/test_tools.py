@@ -639,6 +639,27 @@ def test_an_input_model_is_written_with_the_meshes_found_beside_it_and_no_other(
     assert found == paths[2] and np.abs(vertices - expected).max() < 1e-7
 
 
+def test_every_position_of_the_csv_is_in_the_world_where_the_usd_has_it(written):
+    """Root, ankles, heels, balls and toe tips: every position column named in the world frame, and each where
+    UsdSkel puts that joint of the USD written beside it (float32 there), at every frame."""
+    walk, _, paths = written
+    header, *rows = paths[".csv"].read_text().splitlines()
+    names = header.split(",")
+    table = np.array([[float(v) for v in row.split(",")] for row in rows])
+    positions = [name for name in names if name.endswith("_m")]
+    assert len(positions) == 27 and all(name.split("_world_")[1] in ("x_m", "y_m", "z_m") for name in positions)
+    _, query, joints = _usd_skeleton(paths[".usda"])
+    usd = np.array([[np.array(m)[3, :3] for m in query.ComputeJointSkelTransforms(k)] for k in range(len(walk.time))])
+    of = {"root": "Pelvis", **{f"{p}_{side}": f"{p.title()}{side[0].upper()}" for p in ("ankle", "heel", "ball", "toe")
+                              for side in ("left", "right")}}
+    worst = 0.0
+    for point, joint in of.items():
+        index = next(k for k, name in enumerate(joints) if name.rsplit("/", 1)[-1] == joint)
+        columns = [names.index(f"{point}_world_{axis}_m") for axis in "xyz"]
+        worst = max(worst, np.abs(table[:, columns] - usd[:, index]).max())
+    assert worst < USD_TOLERANCE_MM * MM, f"{worst / MM:.5f} mm"
+
+
 def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):
     walk = generate(DATABASE, load_descriptor(FIXTURES / "man1.json"), Hypotheses(step=0.65, spacing=0.12))
     record = record_of(walk, DATABASE)

@@ -1,9 +1,10 @@
 """Tables of a walk (.csv): every frame, and one cycle time-normalised.
 
 ``.csv``: time (s), the 11 angles and the two ankle angles (deg), the knee in clinical signs, the
-feet's contacts, the root (m), both ankles relative to the pelvis centre (m), and the heels, balls
-and toe tips in the world (m), internal axes. ``_cycle.csv``: one cycle from the right foot's strike
-at :data:`CYCLE_POINTS` points.
+feet's contacts, and the positions (m) in one frame, the world's (x forward, y left, z up, ground at
+z = 0; named ``_world`` in every position column): the root (the pelvis centre), both ankles, and
+the heels, balls and toe tips. ``_cycle.csv``: one cycle from the right foot's strike at
+:data:`CYCLE_POINTS` points.
 """
 
 from __future__ import annotations
@@ -37,10 +38,24 @@ def _contacts(walk: Motion) -> dict[str, np.ndarray]:
     return columns
 
 
+def _world_positions(walk: Motion) -> dict[str, np.ndarray]:
+    """``<point>_world_<axis>_m``: (n_frames,) the root (the pelvis centre), the ankles, heels, balls and
+    toe tips in the world, metres (the rig's joints, :func:`gaitexport.export.rig.world_positions`)."""
+    positions = world_positions(*joint_local_transforms(walk))
+    points = {"root": "Pelvis", **{f"{point}_{side}": f"{point.title()}{side[0].upper()}" for side in ("left", "right")
+                                  for point in ("ankle", "heel", "ball", "toe")}}
+    columns = {}
+    for name, joint in points.items():
+        index = next(k for k, path in enumerate(JOINTS) if path.rsplit("/", 1)[-1] == joint)
+        for axis, letter in enumerate("xyz"):
+            columns[f"{name}_world_{letter}_m"] = positions[:, index, axis]
+    return columns
+
+
 def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
-    """Write time, angles (the chain's signs, and the knee's in clinical signs), foot contacts, root, ankles,
-    heels and toes as CSV (units and sign conventions in the headers), atomically; the file written."""
-    chain = walk.chain
+    """Write time, angles (the chain's signs, and the knee's in clinical signs), foot contacts, and the root,
+    ankles, heels, balls and toes in the world as CSV (units, frames and sign conventions in the headers),
+    atomically; the file written."""
     columns = {"time_s": walk.time}
     for index, name in enumerate(DOF_NAMES):
         columns[f"{name}_deg"] = np.degrees(walk.angles[:, index])
@@ -49,18 +64,7 @@ def write_csv(walk: Motion, record: dict, path: str | Path) -> list[Path]:
     for side in ("r", "l"):  # clinical (ISB) signs: knee flexion positive, as gait reports plot it
         columns[f"knee_flexion_{side}_clinical_deg"] = -np.degrees(walk.angles[:, DOF_NAMES.index(f"knee_angle_{side}")])
     columns.update(_contacts(walk))
-    for axis, name in enumerate("xyz"):
-        columns[f"root_{name}_m"] = walk.root[:, axis]
-    for side in ("left", "right"):
-        ankle = getattr(chain, f"ankle_{side}")
-        for axis, name in enumerate("xyz"):
-            columns[f"ankle_{side}_{name}_m"] = ankle[:, axis]
-    positions = world_positions(*joint_local_transforms(walk))
-    for side, letter in (("left", "L"), ("right", "R")):
-        for point in ("heel", "ball", "toe"):
-            index = next(k for k, joint in enumerate(JOINTS) if joint.endswith(f"/{point.title()}{letter}"))
-            for axis, name in enumerate("xyz"):
-                columns[f"{point}_{side}_{name}_m"] = positions[:, index, axis]
+    columns.update(_world_positions(walk))
     lines = [",".join(columns)]
     lines += [",".join(format_number(columns[key][k]) for key in columns) for k in range(len(walk.time))]
     return [atomic_write_text(path, "\n".join(lines) + "\n")]
