@@ -558,6 +558,73 @@ def test_two_times_of_the_walk_differ_where_the_legs_are(written, tmp_path):
     assert moved.sum() > 0.3 * min(mask.sum() for mask in masks), int(moved.sum())
 
 
+_MEASURE_HEADER = """<script>
+(function () {
+  function boxes(id) {
+    return Array.from(document.getElementById(id).getClientRects()).map(function (r) { return [r.left, r.top, r.right, r.bottom]; });
+  }
+  function measure() {
+    if (document.body.dataset.status !== "ready") { setTimeout(measure, 20); return; }
+    document.body.dataset.layout = JSON.stringify({width: window.innerWidth, title: boxes("title"), time: boxes("time"),
+      status: boxes("status"), info: boxes("info"), record: boxes("record")});
+  }
+  measure();
+})();
+</script>
+</body>"""
+"""The tests' own probe, added to a copy of the page: the header's boxes in the page once it is ready."""
+LONG_TITLE = "A skeleton with a very long name, " * 12
+"""A title of 408 characters: a few lines at 1280 px, a dozen at 500 px."""
+
+
+def _header_boxes(tmp_path: Path, page: Path, width: int, title: str | None) -> dict:
+    """The header's boxes (left, top, right, bottom, CSS pixels) in headless Chromium at ``width`` px,
+    the page's title or ``title`` instead."""
+    import json
+
+    text = page.read_text()
+    if title is not None:
+        text = re.sub(r'<span id="title">[^<]*</span>', f'<span id="title">{title}</span>', text, count=1)
+    probe = tmp_path / f"probe_{width}_{title is None}.html"
+    probe.write_text(text.replace("</body>", _MEASURE_HEADER, 1))
+    dom, _ = _chromium(tmp_path, probe.as_uri() + "#t=0.1", "--dump-dom", f"--window-size={width},800")
+    match = re.search(r'data-layout="([^"]*)"', dom)
+    assert match, f"no layout measured at {width} px"
+    return json.loads(match[1].replace("&quot;", '"'))
+
+
+def _overlap(a: list[float], b: list[float]) -> float:
+    """The area two boxes (left, top, right, bottom) share, square pixels."""
+    return max(0.0, min(a[2], b[2]) - max(a[0], b[0])) * max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+
+
+@needs_chromium
+@pytest.mark.parametrize("width", [1280, 500])  # 500 px: the narrowest window headless Chromium opens
+@pytest.mark.parametrize("title", [None, LONG_TITLE], ids=["its title", "a long title"])
+def test_the_header_overlaps_nothing_at_any_width(written, tmp_path, width, title):
+    """The title, time and status (the "ready" label) against the record's toggle, measured in the page
+    by the browser (getClientRects, one box per line of a wrapped text): no two share a pixel, and none
+    leaves the window."""
+    _, _, paths = written
+    layout = _header_boxes(tmp_path, paths[".html"], width, title)
+    assert layout["width"] == width and layout["status"] and layout["record"]
+    texts = layout["title"] + layout["time"] + layout["status"]
+    shared = [_overlap(box, record) for box in texts + layout["info"] for record in layout["record"]]
+    assert max(shared) == 0.0, layout
+    assert all(0 <= box[0] and box[2] <= width for box in texts + layout["record"]), layout
+
+
+def test_the_page_carries_the_copyright_and_licence_of_three_js(written):
+    """The MIT licence asks for its notice in every copy: the page inlines three.js, and with it the
+    licence's text (three@0.187.0's own LICENSE file) and its copyright line."""
+    _, _, paths = written
+    text = paths[".html"].read_text()
+    licence = (Path(__file__).resolve().parents[1] / "gaitexport" / "data" / "viewer" / "LICENSE.three.txt").read_text()
+    assert licence.strip() in text and "Copyright \u00a9 2010-2026 three.js authors" in text
+    assert "The above copyright notice and this permission notice shall be included in\nall copies" in text
+    assert text.index("Copyright \u00a9 2010-2026 three.js authors") < text.index("var THREE=")  # at the head of the script
+
+
 def test_the_page_is_self_contained(written):
     _, record, paths = written
     text = paths[".html"].read_text()

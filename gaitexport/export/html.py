@@ -7,6 +7,11 @@ in a loop — bones, poulaines, a ground grid, the camera travelling with the pe
 mouse — and shows the hypothesis record in a collapsible panel. ``#t=<seconds>`` after the file's
 address shows the walk at that time, paused. ``<body data-status>`` becomes ``ready`` once the walk
 is loaded, ``error`` on any error (what the headless-browser test reads).
+
+three.js's copyright and MIT licence (``data/viewer/LICENSE.three.txt``, the package's own file)
+are in the page, in a comment at the head of its script, as the licence asks of every copy. The
+header (the title, the time, the status, the record's toggle) is one row of boxes that wraps, so that
+no box covers another at any title length or window width.
 """
 
 from __future__ import annotations
@@ -24,13 +29,18 @@ from ..resources import DATA_DIR
 __all__ = ["write_html", "page", "VIEWER_DIR"]
 
 VIEWER_DIR = DATA_DIR / "viewer"
+THREE = "three.js r187 (npm three@0.187.0): its core, GLTFLoader and OrbitControls, bundled"
+"""What ``data/viewer/three-viewer.min.js`` is (its NOTICE says how it was built)."""
 _STYLE = """
 html, body { margin: 0; height: 100%; font: 14px system-ui, sans-serif; color: #222; }
 #view { display: block; width: 100%; height: 100%; }
-#hud { position: absolute; top: 8px; left: 8px; right: 8px; pointer-events: none; }
-#hud > * { pointer-events: auto; background: rgba(255, 255, 255, 0.85); padding: 4px 8px; border-radius: 4px; }
+#hud { position: absolute; top: 8px; left: 8px; right: 8px; display: flex; flex-wrap: wrap; align-items: flex-start;
+       gap: 8px; pointer-events: none; }
+#hud > * { pointer-events: auto; background: rgba(255, 255, 255, 0.85); padding: 4px 8px; border-radius: 4px;
+           box-sizing: border-box; }
+#info { flex: 1 1 16em; min-width: 0; overflow-wrap: anywhere; }
 #title { font-weight: 600; }
-#record { position: absolute; right: 8px; top: 8px; max-width: 45%; max-height: 85%; overflow: auto; }
+#record { flex: 0 1 auto; margin-left: auto; max-width: 45%; max-height: calc(100vh - 24px); overflow: auto; }
 #record pre { font-size: 11px; }
 """
 
@@ -58,11 +68,17 @@ def _glb(walk: Motion, record: dict[str, Any]) -> bytes:
     return b"".join(document.save_to_bytes())
 
 
+def _three() -> str:
+    """three.js's bundle, its copyright and licence text in a comment at its head."""
+    licence = (VIEWER_DIR / "LICENSE.three.txt").read_text(encoding="utf-8").strip()
+    return f"/*! {THREE}.\n\n{licence}\n*/\n" + (VIEWER_DIR / "three-viewer.min.js").read_text(encoding="utf-8")
+
+
 def page(walk: Motion, record: dict[str, Any]) -> str:
     """The page's HTML text (see the module docstring)."""
     title = html.escape(_title(walk, record))
     glb = base64.b64encode(_glb(walk, record)).decode("ascii")
-    three = (VIEWER_DIR / "three-viewer.min.js").read_text(encoding="utf-8")
+    three = _three()
     viewer = (VIEWER_DIR / "viewer.js").read_text(encoding="utf-8")
     record_text = html.escape(json.dumps(record, indent=1, sort_keys=True))
     return f"""<!DOCTYPE html>
@@ -77,7 +93,7 @@ def page(walk: Motion, record: dict[str, Any]) -> str:
 </head>
 <body data-status="loading" data-leg="{walk.target.skeleton.leg_length:.6f}">
 <canvas id="view"></canvas>
-<div id="hud"><span id="title">{title}</span> <span id="time"></span> <span id="status">loading</span>
+<div id="hud"><div id="info"><span id="title">{title}</span> <span id="time"></span> <span id="status">loading</span></div>
 <details id="record"><summary>Hypothesis record (JSON)</summary><pre>{record_text}</pre></details></div>
 <script type="application/octet-stream" id="walk-glb">{glb}</script>
 <script>{_script(three)}</script>
