@@ -237,7 +237,8 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
     return build_record(
         target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
-                "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults)},
+                "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults),
+                "given": list(walk.target.given)},
         hypotheses={"step": h.step, "spacing": h.spacing, "stance_height": h.stance_height,
                     "rest_hip": skeleton.rest_hip, "rest_knee": skeleton.rest_knee, "speed": h.speed,
                     "cadence": h.cadence, "froude": h.froude},

@@ -259,3 +259,22 @@ def test_the_report_names_the_models_meshes_in_one_line_and_what_was_replaced(tm
     code, out, _ = run([*argv, "--json"])
     report = json.loads(out)
     assert code == 0 and len(report["outputs"]) == 11 and sorted(report["replaced"]) == sorted(report["outputs"])
+
+
+def test_a_stance_given_is_recorded_and_reported_as_given_not_as_the_default(tmp_path):
+    """man1.json gives no rest stance (the paper's normal one is its default): with --stance 30/-60 the report
+    and the record of both assets say the stance was given, 30 / -60 deg, and no longer call it the default."""
+    code, out, _ = run([str(FIXTURES / "man1.json"), "--stance", "30/-60", "--step", "50", "--format", "usda,glb",
+                        "-o", str(tmp_path / "bent")])
+    assert code == 0
+    assert "         given:   rest_stance = 30 / -60 deg (--stance)" in out.splitlines()
+    assert "rest_stance = the paper's normal stance" not in out and "10 / -22" not in out
+    for asset in ("bent.usda", "bent.glb"):
+        record, _ = read_record(tmp_path / asset)
+        assert record["target"]["given"] == ["rest_stance = 30 / -60 deg (--stance)"], asset
+        assert not [d for d in record["target"]["defaults"] if d.startswith("rest_stance")], asset
+        assert record["hypotheses"]["rest_stance_deg"] == {"hip": 30.0, "knee": -60.0}
+        assert record["target"]["descriptor"]["rest_stance"] == {"hip_deg": 30.0, "knee_deg": -60.0}
+    code, out, _ = run([str(FIXTURES / "man1.json"), "--step", "50", "--format", "usda", "-o", str(tmp_path / "rest")])
+    assert code == 0 and "default: rest_stance = the paper's normal stance, 10 / -22 deg" in out  # without it, as before
+    assert read_record(tmp_path / "rest.usda")[0]["target"]["given"] == []

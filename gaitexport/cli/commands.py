@@ -295,17 +295,21 @@ def _target_of(inputs: list[Path], units: str, joints: Path | None = None):
 
 
 def _with_stance(target, text: str | None):
-    """The target with the rest stance of a ``--stance HIP/KNEE`` option (degrees), if given."""
+    """The target with the rest stance of a ``--stance HIP/KNEE`` option (degrees), if given: said so in its
+    ``given`` fields, and no longer among its ``defaults`` (nor whatever its input gave)."""
     if text is None:
         return target
     hip, _, knee = text.partition("/")
     try:
-        angles = deg_to_rad(float(hip)), deg_to_rad(float(knee))
+        degrees = float(hip), float(knee)
+        angles = deg_to_rad(degrees[0]), deg_to_rad(degrees[1])
         if not all(map(math.isfinite, angles)):
             raise ValueError
     except ValueError:
         raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
-    return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles))
+    defaults = [d for d in target.defaults if not d.startswith("rest_stance")]
+    given = [*target.given, f"rest_stance = {degrees[0]:g} / {degrees[1]:g} deg (--stance)"]
+    return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles), defaults=defaults, given=given)
 
 
 def _metres(centimetres: float | None) -> float | None:
@@ -342,6 +346,8 @@ def _print_report(report: dict, out: TextIO) -> None:
           f"{target['rest_stance_deg']['knee']:.2f} deg", file=out)
     for default in target["defaults"]:
         print(f"         default: {default}", file=out)
+    for given in target["given"]:
+        print(f"         given:   {given}", file=out)
     print(f"database {report['database']['name']} ({report['database']['walks']} walks), id {report['database']['id'][:16]}",
           file=out)
     print(f"walk     step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, stance height "

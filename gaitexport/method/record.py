@@ -53,7 +53,8 @@ def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: d
     Parameters
     ----------
     target : dict
-        ``descriptor`` (the skeleton as a descriptor document), ``source``, ``source_sha256``, ``defaults``.
+        ``descriptor`` (the skeleton as a descriptor document), ``source``, ``source_sha256``, ``defaults``
+        (the fields that took their default), ``given`` (the fields an option set, and which).
     hypotheses : dict
         SI values: ``step``, ``spacing``, ``stance_height`` (m), ``rest_hip``, ``rest_knee`` (rad),
         ``speed`` (m/s), ``cadence`` (steps/min) and ``froude``, the last two possibly None.

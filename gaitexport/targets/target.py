@@ -49,6 +49,9 @@ class Target:
     foot : (float, float) or None
         Left and right foot lengths (heel to toe tip), metres, when given; None for the default
         proportion of the leg (:data:`gaitexport.method.foot.FOOT_LENGTH_RATIO`).
+    given : list of str
+        The fields an option set in place of what the input gave or defaulted to, and where they came
+        from (``rest_stance = 30 / -60 deg (--stance)``): reported, and recorded beside ``defaults``.
     """
 
     skeleton: Skeleton
@@ -60,6 +63,7 @@ class Target:
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
     rig: Any = None
     foot: tuple[float, float] | None = None
+    given: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""
@@ -73,6 +77,7 @@ class Target:
             "source": self.source,
             "source_sha256": self.source_sha256,
             "defaults": list(self.defaults),
+            "given": list(self.given),
             "notes": self.notes,
             "landmarks": {name: (np.asarray(p) / CM).tolist() for name, p in self.landmarks.items()},
         }
