@@ -727,6 +727,77 @@ def test_every_position_of_the_csv_is_in_the_world_where_the_usd_has_it(written)
     assert worst < USD_TOLERANCE_MM * MM, f"{worst / MM:.5f} mm"
 
 
+def _gltf_last_keys(document) -> set[float]:
+    """The last key time (s) of every sampler of a glTF document (pygltflib's), decoded from its buffer."""
+    blob = document.binary_blob()
+    last = set()
+    for animation in document.animations:
+        for sampler in animation.samplers:
+            accessor = document.accessors[sampler.input]
+            view = document.bufferViews[accessor.bufferView]
+            start = view.byteOffset + accessor.byteOffset
+            keys = np.frombuffer(blob[start:start + 4 * accessor.count], dtype="<f4")
+            assert keys[-1] == accessor.max[0], "an accessor's max is not its last key"
+            last.add(float(keys[-1]))
+    return last
+
+
+def _last_times(paths: dict) -> dict[str, float]:
+    """The last time (s) of the animation or table each written format holds, read by others' readers:
+    pxr (the USD's end time code and its attributes' last samples), pygltflib (the glb's and the html's
+    glb: every sampler's last key), OpenSim (the .mot), ezc3d (the C3D's frames at its rate), the CSV's
+    last row; and the .sto's last event."""
+    import base64
+
+    import ezc3d
+    import pygltflib
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(paths[".usda"]))
+    rate = stage.GetTimeCodesPerSecond()
+    samples = {a.GetTimeSamples()[-1] for prim in stage.Traverse() for a in prim.GetAttributes() if a.GetNumTimeSamples()}
+    assert samples == {stage.GetEndTimeCode()}, samples
+    glb = _gltf_last_keys(pygltflib.GLTF2().load_binary(str(paths[".glb"])))
+    embedded = re.search(r'id="walk-glb">([^<]*)<', paths[".html"].read_text())[1]
+    html = _gltf_last_keys(pygltflib.GLTF2.load_from_bytes(base64.b64decode(embedded)))
+    assert len(glb) == 1 and html == glb, (glb, html)
+    opensim = pytest.importorskip("opensim", reason="OpenSim's Python API (pip opensim) is not installed")
+    c3d = ezc3d.c3d(str(paths[".c3d"]))
+    frames = c3d["header"]["points"]["last_frame"] - c3d["header"]["points"]["first_frame"] + 1
+    return {"usd": stage.GetEndTimeCode() / rate, "glb": glb.pop(), "html": html.pop(),
+            "mot": opensim.TimeSeriesTable(str(paths[".mot"])).getIndependentColumn()[-1],
+            "c3d": (frames - 1) / c3d["header"]["points"]["frame_rate"],
+            "csv": float(paths[".csv"].read_text().splitlines()[-1].split(",")[0]),
+            "sto": read_mot(paths["events"])[0][-1]}
+
+
+def _assert_same_last_frame(walk, paths) -> None:
+    last = _last_times(paths)
+    events = last.pop("sto")
+    assert events <= walk.time[-1] + 1e-8, (events, walk.time[-1])  # no event after the last frame
+    for name, time in last.items():  # float32 in the glTF, 1e-8 s in the tables
+        assert time == pytest.approx(walk.time[-1], abs=1e-7), (name, last)
+
+
+def test_every_format_ends_on_the_same_last_frame(written):
+    walk, _, paths = written
+    _assert_same_last_frame(walk, paths)
+
+
+def test_lucys_one_cycle_ends_on_the_same_last_frame_in_every_format_after_its_four_events(tmp_path):
+    """Lucy's one-cycle walk (0.893 s at 24 fps): its glb had a key more than its USD and .mot (the
+    poulaine targets, to the cycle's end at 21.44 frames), and its clip ended (0.875 s) before her left
+    foot came off (0.886 s). Every format now ends on the one last frame, after all four events."""
+    target, _ = load_target(FIXTURES / "lucy.glb")
+    walk = generate(DATABASE, target, Hypotheses(step=0.35, spacing=0.04))
+    written = write_assets(walk, record_of(walk, DATABASE), tmp_path / "lucy", ["usda", "glb", "mot", "csv", "c3d", "html"])
+    paths = {p.suffix if "_events" not in p.name else "events": p for p in written if p.suffix != ".vtp"}
+    _assert_same_last_frame(walk, paths)
+    assert walk.time[-1] >= walk.retargeted.duration and walk.time[-2] < walk.retargeted.duration
+    assert sorted((e.side, e.kind) for e in gait_events(walk)) == sorted(
+        (side, kind) for side in ("left", "right") for kind in ("foot_strike", "foot_off"))
+
+
 def test_the_csv_carries_clinical_knee_flexion_and_the_foot_contacts(tmp_path):
     walk = generate(DATABASE, load_descriptor(FIXTURES / "man1.json"), Hypotheses(step=0.65, spacing=0.12))
     record = record_of(walk, DATABASE)

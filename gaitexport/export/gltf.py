@@ -14,7 +14,8 @@ glTF is +Y up, +Z forward, metres: the internal frame (x forward, y left, z up) 
 * ``Poulaines``: follows the pelvis centre (translation only); children: the two poulaines as
   LINE_STRIP meshes, and two target nodes (``AnkleLeftTarget``, ``AnkleRightTarget``) that
   travel the Hermite loops over the whole animation, the right one half a cycle after the left,
-  by LINEAR samplers (:func:`_linear_keys`).
+  by LINEAR samplers (:func:`_linear_keys`) whose last key is the walk's last frame, as every
+  channel's (every format ends there).
 
 Why LINEAR and not CUBICSPLINE: CUBICSPLINE keys at the characteristic points reproduce the loops
 exactly, but Blender's importer ignores their tangents and interpolates the values linearly: its
@@ -218,8 +219,8 @@ def _linear_keys(loop, duration: float, offset: float, span: float, fps: float) 
     corners = (corners[None, :] + np.arange(int(np.ceil(cycles)) + 1)[:, None]).ravel()
     per_cycle = max(int(np.ceil(duration * fps)), 4)
     while True:
-        uniform = np.linspace(0.0, cycles, int(np.ceil(cycles * per_cycle)) + 1)
-        times = _sorted_distinct((np.r_[uniform, corners[corners < cycles]] * duration).astype(np.float32))
+        uniform = np.linspace(0.0, span, int(np.ceil(cycles * per_cycle)) + 1)  # the last key at span itself
+        times = _sorted_distinct(np.r_[uniform, corners[corners < cycles] * duration].astype(np.float32))
         values = loop.evaluate(np.mod(times / duration + offset, 1.0))
         fraction = np.linspace(0.0, 1.0, _CHECKS_PER_INTERVAL + 1)[1:-1]
         between = (times[:-1, None] + fraction * np.diff(times)[:, None]).ravel()
@@ -248,8 +249,7 @@ def poulaine_nodes(gltf, buffer: AccessorBuffer, walk: Motion) -> tuple[int, lis
         gltf.nodes.append(g.Node(name=f"Ankle{side}Target", translation=gltf_positions(loop.points[0]).tolist()))
         group.children.append(len(gltf.nodes) - 1)
         duration = walk.retargeted.duration
-        times, keys = _linear_keys(loop, duration, 0.0 if side == "Left" else 0.5,
-                                   max(float(walk.time[-1]), duration), walk.fps)
+        times, keys = _linear_keys(loop, duration, 0.0 if side == "Left" else 0.5, float(walk.time[-1]), walk.fps)
         targets.append((len(gltf.nodes) - 1, times, keys))
     return group_index, targets
 
