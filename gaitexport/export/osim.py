@@ -61,6 +61,7 @@ from ..method.motion import Motion
 from ..model.rotations import body_xyz_rotation
 from ..resources import DATA_DIR
 from ..targets.osim import mesh_path, read_osim_model
+from ..units import LENGTH_DECIMALS, quantised
 from .events import KINDS, SIDES, gait_events
 from .rig import joint_local_transforms, segment_shapes
 
@@ -202,8 +203,8 @@ def _ball_joints(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
     for side, s in (("right", "r"), ("left", "l")):
         ball = centres[f"ankle_{s}"] + TO_OPENSIM @ walk.feet[side].ball
         calcn = poses[f"calcn_{s}"]
-        _frame(joints[f"mtp_{s}"], "socket_parent_frame").find("translation").text = _numbers(
-            calcn[:3, :3].T @ (ball - calcn[:3, 3]))
+        in_calcn = quantised(calcn[:3, :3].T @ (ball - calcn[:3, 3]), LENGTH_DECIMALS)  # out of a matrix kernel
+        _frame(joints[f"mtp_{s}"], "socket_parent_frame").find("translation").text = _numbers(in_calcn)
 
 
 def _flat_ankle(walk: Motion) -> float:
