@@ -13,6 +13,7 @@ import pytest
 from gaitexport.cli.main import main
 from gaitexport.export import read_record
 from gaitexport.model.chain import DOF_NAMES
+from gaitexport.targets.target import STANCE_DEFAULT_NOTE
 
 from paths import FIXTURES
 
@@ -33,9 +34,10 @@ def lucy(tmp_path_factory):
 
 def test_lucy_end_to_end_report(lucy):
     folder, report = lucy
-    assert {Path(p).name for p in report["outputs"]} == {"lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot",
-                                                         "lucy_walk.osim", "lucy_walk_events.sto",  # with the .mot
-                                                         "lucy_walk_angles.png", "lucy_walk_poulaines.png"}
+    bones = {f"Geometry/lucy_walk_{bone}{side}.vtp" for bone in ("Femur", "Tibia", "Foot", "Toes") for side in "LR"}
+    assert {Path(p).relative_to(folder).as_posix() for p in report["outputs"]} == {
+        "lucy_walk.usda", "lucy_walk.glb", "lucy_walk.mot", "lucy_walk.osim", "lucy_walk_events.sto",  # with the .mot
+        "lucy_walk_angles.png", "lucy_walk_poulaines.png", *bones, "Geometry/lucy_walk_Pelvis.vtp"}
     assert all(Path(p).is_file() for p in report["outputs"])
     assert report["ik_max_error_mm"] <= 0.1 and report["reach_margin_cm"] > 0
     assert set(report["chosen"]) == {"x", "y", "z"} and report["database"]["walks"] >= 40
@@ -245,3 +247,35 @@ def test_verbose_prints_the_time_of_each_stage(tmp_path):
     stages = [line.split(": ")[1] for line in err.splitlines() if line.endswith(" s") and line.startswith("gaitexport: ")]
     assert code == 0 and stages == ["target", "database", "walk and assets"]
     assert "wrote    " in out and "replaced" not in out
+
+
+def test_the_report_names_the_models_meshes_in_one_line_and_what_was_replaced(tmp_path):
+    """The .osim's 9 meshes in Geometry/: one line of the report (each in --json), and, written again,
+    reported replaced with the model."""
+    argv = [str(FIXTURES / "man1.json"), "--format", "osim", "-o", str(tmp_path / "m")]
+    code, out, _ = run(argv)
+    lines = [line for line in out.splitlines() if line.startswith(("wrote", "replaced"))]
+    assert code == 0 and lines == [f"wrote    {tmp_path / 'm.osim'}", f"wrote    {tmp_path / 'm_events.sto'}",
+                                   f"wrote    {tmp_path / 'Geometry'}/ (9 meshes of the OpenSim model)"]
+    code, out, _ = run([*argv, "--json"])
+    report = json.loads(out)
+    assert code == 0 and len(report["outputs"]) == 11 and sorted(report["replaced"]) == sorted(report["outputs"])
+
+
+def test_a_stance_given_is_recorded_and_reported_as_given_not_as_the_default(tmp_path):
+    """man1.json gives no rest stance (the database's normal one is its default): with --stance 30/-60 the report
+    and the record of both assets say the stance was given, 30 / -60 deg, and no longer call it the default."""
+    code, out, _ = run([str(FIXTURES / "man1.json"), "--stance", "30/-60", "--step", "50", "--format", "usda,glb",
+                        "-o", str(tmp_path / "bent")])
+    assert code == 0
+    assert "         given:   rest_stance = 30 / -60 deg (--stance)" in out.splitlines()
+    assert STANCE_DEFAULT_NOTE not in out and "9.2 / -18.5" not in out
+    for asset in ("bent.usda", "bent.glb"):
+        record, _ = read_record(tmp_path / asset)
+        assert record["target"]["given"] == ["rest_stance = 30 / -60 deg (--stance)"], asset
+        assert not [d for d in record["target"]["defaults"] if d.startswith("rest_stance")], asset
+        assert record["hypotheses"]["rest_stance_deg"] == {"hip": 30.0, "knee": -60.0}
+        assert record["target"]["descriptor"]["rest_stance"] == {"hip_deg": 30.0, "knee_deg": -60.0}
+    code, out, _ = run([str(FIXTURES / "man1.json"), "--step", "50", "--format", "usda", "-o", str(tmp_path / "rest")])
+    assert code == 0 and f"default: {STANCE_DEFAULT_NOTE}" in out  # without it, as before
+    assert read_record(tmp_path / "rest.usda")[0]["target"]["given"] == []

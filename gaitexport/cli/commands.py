@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
@@ -294,17 +295,21 @@ def _target_of(inputs: list[Path], units: str, joints: Path | None = None):
 
 
 def _with_stance(target, text: str | None):
-    """The target with the rest stance of a ``--stance HIP/KNEE`` option (degrees), if given."""
+    """The target with the rest stance of a ``--stance HIP/KNEE`` option (degrees), if given: said so in its
+    ``given`` fields, and no longer among its ``defaults`` (nor whatever its input gave)."""
     if text is None:
         return target
     hip, _, knee = text.partition("/")
     try:
-        angles = deg_to_rad(float(hip)), deg_to_rad(float(knee))
+        degrees = float(hip), float(knee)
+        angles = deg_to_rad(degrees[0]), deg_to_rad(degrees[1])
         if not all(map(math.isfinite, angles)):
             raise ValueError
     except ValueError:
         raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees", "write e.g. --stance 17.14/-31.62") from None
-    return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles))
+    defaults = [d for d in target.defaults if not d.startswith("rest_stance")]
+    given = [*target.given, f"rest_stance = {degrees[0]:g} / {degrees[1]:g} deg (--stance)"]
+    return dataclasses.replace(target, skeleton=target.skeleton.with_rest(*angles), defaults=defaults, given=given)
 
 
 def _metres(centimetres: float | None) -> float | None:
@@ -341,6 +346,8 @@ def _print_report(report: dict, out: TextIO) -> None:
           f"{target['rest_stance_deg']['knee']:.2f} deg", file=out)
     for default in target["defaults"]:
         print(f"         default: {default}", file=out)
+    for given in target["given"]:
+        print(f"         given:   {given}", file=out)
     print(f"database {report['database']['name']} ({report['database']['walks']} walks), id {report['database']['id'][:16]}",
           file=out)
     print(f"walk     step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, stance height "
@@ -365,8 +372,31 @@ def _print_report(report: dict, out: TextIO) -> None:
           f"stance {m_to_cm(k['stance_shift_m']):+.2f} cm", file=out)
     print(f"solved   IK max error {report['ik_max_error_mm']:.4f} mm, reach margin {report['reach_margin_cm']:.2f} cm",
           file=out)
-    for path in report["outputs"]:
-        print(f"{'replaced' if path in report.get('replaced', ()) else 'wrote   '} {path}", file=out)
+    _print_outputs(report["outputs"], report.get("replaced", []), out)
+
+
+def _existing_outputs(prefix: Path) -> set[Path]:
+    """The files already there that a run of this prefix may replace: ``<prefix>*`` and its meshes in
+    the OpenSim model's folder (``Geometry/<name>*``)."""
+    folder = prefix.parent
+    if not folder.is_dir():
+        return set()
+    return {*folder.glob(f"{prefix.name}*"), *(folder / "Geometry").glob(f"{prefix.name}*")}
+
+
+def _print_outputs(outputs: list[str], replaced: list[str], out: TextIO) -> None:
+    """A line per output, and one per folder of meshes (an OpenSim model's ``Geometry/``): how many, in
+    which folder (``--json`` lists each)."""
+    folders: dict[str, list[str]] = {}
+    for path in outputs:
+        if path.endswith(".vtp"):
+            folders.setdefault(str(Path(path).parent), []).append(path)
+            continue
+        print(f"{'replaced' if path in replaced else 'wrote   '} {path}", file=out)
+    for folder, meshes in folders.items():
+        again = sum(path in replaced for path in meshes)
+        print(f"{'replaced' if again == len(meshes) else 'wrote   '} {folder}{os.sep} ({len(meshes)} meshes of the "
+              f"OpenSim model{f', {again} replaced' if 0 < again < len(meshes) else ''})", file=out)
 
 
 def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -397,7 +427,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         stance_height=_metres(args.stance_height),
         speed=args.speed,
     )
-    existing = {path for path in prefix.parent.glob(f"{prefix.name}*")} if prefix.parent.is_dir() else set()
+    existing = _existing_outputs(prefix)
     done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend,
                                                          loop=args.loop),
                prefix, formats)
