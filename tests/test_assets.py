@@ -185,13 +185,24 @@ def test_mot_round_trip(assets, lucy_walk):
     for index, dof in enumerate(DOF_NAMES):
         np.testing.assert_allclose(columns[dof], walk.angles[:, index], atol=1e-7)  # read back in radians
     header = assets["lucy.mot"].read_text().splitlines()[:6]
-    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=24", "inDegrees=yes", "endheader"]
+    assert header[1:] == ["version=1", f"nRows={len(walk.time)}", "nColumns=28", "inDegrees=yes", "endheader"]
     for index, name in enumerate(("ankle_angle_r", "ankle_angle_l")):
         np.testing.assert_allclose(columns[name], walk.ankle_angles[:, index], atol=1e-7)
     for index, name in enumerate(("mtp_angle_r", "mtp_angle_l")):
         np.testing.assert_allclose(columns[name], walk.toe_angles[:, index], atol=1e-7)
     for name in ("subtalar_angle_r", "subtalar_angle_l", "lumbar_extension", "lumbar_bending", "lumbar_rotation"):
         assert np.all(columns[name] == 0.0), name
+    # the foot's turn and tilt against the shank: rebuilt as OpenSim turns the written model's ankle (intrinsic
+    # Z, Y, X, the last two mirrored on the left), the ankle joint's whole rotation of the walk
+    from scipy.spatial.transform import Rotation
+
+    to_opensim = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    for k, (side, sign) in enumerate((("r", 1.0), ("l", -1.0))):
+        euler = np.column_stack([columns[f"ankle_angle_{side}"], sign * columns[f"ankle_adduction_{side}"],
+                                 sign * columns[f"ankle_inversion_{side}"]])
+        rebuilt = to_opensim.T @ Rotation.from_euler("ZYX", euler).as_matrix() @ to_opensim
+        assert np.abs(rebuilt - walk.ankle_rotations[:, k]).max() < 1e-6
+        assert np.ptp(columns[f"ankle_adduction_{side}"]) > np.radians(2)
 
 
 def test_csv_has_units_in_headers(assets, lucy_walk):

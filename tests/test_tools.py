@@ -19,6 +19,7 @@ from gaitexport.database.document import load_database
 from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.osim import EVENT_COLUMNS
+from gaitexport.method.feet import CONTACT_HEIGHT
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import default_step_spacing
 from gaitexport.pipeline import RunSettings, generate, record_of
@@ -271,7 +272,7 @@ def test_every_unlocked_coordinate_of_the_model_is_a_column_of_the_mot(written):
     coordinates = model.getCoordinateSet()
     free = {coordinates.get(k).getName() for k in range(coordinates.getSize()) if not coordinates.get(k).get_locked()}
     columns = list(opensim.TimeSeriesTable(str(paths[".mot"])).getColumnLabels())
-    assert len(free) == 23 and set(columns) == free and len(columns) == len(free)
+    assert len(free) == 27 and set(columns) == free and len(columns) == len(free)
 
 
 def test_opensim_replays_the_bones_of_the_usd(written):
@@ -295,7 +296,7 @@ def test_opensim_replays_the_bones_of_the_usd(written):
 def test_opensim_bends_the_toes_and_sets_the_heels_on_its_floor_as_the_glb(written):
     """The heel, ball and toe tip of each foot, placed in OpenSim's calcaneus and toes bodies where the glb
     has them at the first frame, follow the glb's (gaitexport's reader of the written file) at every frame;
-    where the glb's heel is on the ground (its height under 1 mm), OpenSim's is on its floor (Y = 0)."""
+    where the glb's heel is on the ground (within the walk's contact height), OpenSim's is on its floor (Y = 0)."""
     from gaitexport.export.gltf import joint_positions
 
     walk, _, paths = written
@@ -312,12 +313,14 @@ def test_opensim_bends_the_toes_and_sets_the_heels_on_its_floor_as_the_glb(writt
                 station = stations.setdefault((point, letter), rotation.T @ (glb - origin))
                 placed = rotation @ station + origin
                 worst = max(worst, np.linalg.norm(placed - glb))
-                if point == "Heel" and joints[f"Heel{letter}"][k, 2] < 1 * MM:
+                if point == "Heel" and joints[f"Heel{letter}"][k, 2] <= CONTACT_HEIGHT:
                     heels[letter].append(placed[1])
     assert worst < FEET_TOLERANCE, f"{worst / MM:.4f} mm"
     for letter, heights in heels.items():
-        assert len(heights) >= 0.2 * len(walk.time), letter  # each heel is down for a good part of the walk
-        assert np.abs(heights).max() < FLOOR_TOLERANCE, f"{letter}: {np.abs(heights).max() / MM:.3f} mm"
+        # each heel is on the ground (the walk's contact height) from its strike to its rise, a quarter of the
+        # cycle (Perry: the heel rises at about 30 % of it), and on OpenSim's floor there
+        assert len(heights) >= 0.2 * len(walk.time), letter
+        assert np.max(heights) < CONTACT_HEIGHT + FLOOR_TOLERANCE and np.min(heights) > -FLOOR_TOLERANCE, letter
 
 
 def test_the_default_pose_stands_on_opensims_floor(written):
@@ -370,8 +373,9 @@ def test_events_alternate_and_match_the_record(written):
     for side in ("left", "right"):
         assert len(strikes[side]) == walk.cycles and len(offs[side]) == walk.cycles
         np.testing.assert_allclose(np.diff(strikes[side]), duration, atol=EVENT_RESOLUTION)
-    # Left and right strike half a cycle apart; the double support starts at a strike and ends at a foot off.
-    assert abs(abs(strikes["left"][0] - strikes["right"][0]) - 0.5 * duration) < EVENT_RESOLUTION
+    # Left and right strike about half a cycle apart (each side's events are read from its own foot: Lucy's
+    # are 1 ms from symmetric); the double support starts at a strike and ends at a foot off.
+    assert abs(abs(strikes["left"][0] - strikes["right"][0]) - 0.5 * duration) < 0.01 * duration
     recorded = sorted(e["time_s"] for e in record["metrics"]["events"])
     np.testing.assert_allclose(time, recorded, atol=EVENT_RESOLUTION)  # the record's events are the .sto's
     starts = sorted(a * duration for a, _ in record["metrics"]["double_support"])

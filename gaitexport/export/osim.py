@@ -13,9 +13,11 @@ CC BY 3.0; see the NOTICE there), scaled to the target, OpenSim axes (X forward,
   the hip, straight down at zero angles, as in :func:`gaitexport.model.chain.forward_kinematics`;
 * the pelvis joint's child frame where the .mot puts the pelvis: ``pelvis_tx/ty/tz`` of the .mot
   are Gait2392's pelvis origin (:func:`pelvis_origin`), in proportion to the leg;
-* the ankle and the toes' joint (``mtp``) hinges about the chain's lateral axis (OpenSim's Z), as the
-  walk's foot turns (:func:`gaitexport.method.foot.ankle_rotation`; Gait2392's axes are oblique), the
-  toes' joint at the ball of the walk's foot (:class:`gaitexport.method.foot.Foot`);
+* the ankle turning as the walk's does (:func:`gaitexport.method.feet.ankle_rotations`): its
+  dorsiflexion about the chain's lateral axis (OpenSim's Z; Gait2392's axes are oblique), then the
+  foot's turn and tilt against the shank (:data:`ANKLE_TURNS`, coordinates ``ankle_adduction_r``,
+  ``ankle_inversion_r``...); the toes' joint (``mtp``) a hinge about Z at the ball of the walk's foot
+  (:class:`gaitexport.method.foot.Foot`);
 * the default pose the rest stance, the feet flat (the ankles dorsiflexed by the shank's lean) and
   standing on the ground (OpenSim's floor, Y = 0);
 * the bones: the meshes the model names are written beside it, in ``Geometry/`` (ASCII VTK PolyData,
@@ -43,6 +45,7 @@ per event (time, s) and four columns ``left_foot_strike``, ``left_foot_off``, ``
 
 from __future__ import annotations
 
+import copy
 import io
 import re
 import xml.etree.ElementTree as ElementTree
@@ -67,7 +70,7 @@ from .rig import joint_local_transforms, segment_shapes
 
 __all__ = ["write_osim", "write_events", "model_document", "TEMPLATE", "GAIT2392_FEMUR", "GAIT2392_TIBIA",
            "GAIT2392_HIP_SPACING", "GAIT2392_PELVIS_ORIGIN", "EVENT_COLUMNS", "GEOMETRY", "TO_OPENSIM",
-           "pelvis_origin"]
+           "pelvis_origin", "ANKLE_TURNS", "ankle_coordinates"]
 
 TEMPLATE = DATA_DIR / "opensim" / "gait2392_skeleton.osim"
 GAIT2392_FEMUR = 0.396
@@ -156,15 +159,54 @@ def _hinge_knees(joints: dict[str, ElementTree.Element], walk: Motion) -> None:
                 axis.find("coordinates").text = ""
 
 
+ANKLE_TURNS = ("adduction", "inversion")
+"""The ankle's coordinates besides its dorsiflexion (``ankle_<turn>_r``/``_l``): the foot's turn about
+the shank's long axis (toes in positive) and its tilt about the forward axis (sole inward positive),
+what the walk's ankle holds besides its dorsiflexion to keep a planted foot along the walk while the
+shank turns over it (:func:`gaitexport.method.feet.ankle_rotations`)."""
+
+
+def ankle_coordinates(rotations: np.ndarray, side: str) -> np.ndarray:
+    """(n, 3) the ankle joint's coordinates of this model, radians: dorsiflexion, adduction and
+    inversion, of (n, 3, 3) ankle rotations in the shank's frame (internal axes) of a side ("r"/"l"):
+    OpenSim's intrinsic Z-Y-X angles of the rotation (the ankle's axes Z, then Y and X, both mirrored
+    on the left so that each sign means the same on both feet)."""
+    from scipy.spatial.transform import Rotation
+
+    turned = TO_OPENSIM @ rotations @ TO_OPENSIM.T
+    angles = Rotation.from_matrix(turned).as_euler("ZYX")
+    return angles * (np.array([1.0, 1.0, 1.0]) if side == "r" else np.array([1.0, -1.0, -1.0]))
+
+
+def _coordinate(joint: ElementTree.Element, name: str) -> None:
+    """A free coordinate ``name`` added to a joint (a copy of its first, at 0)."""
+    listed = joint.find("coordinates")
+    added = copy.deepcopy(listed.find("Coordinate"))
+    added.set("name", name)
+    added.find("default_value").text = "0"
+    listed.append(added)
+
+
 def _hinge_feet(joints: dict[str, ElementTree.Element]) -> None:
-    """The ankles and the toes' joints hinges about OpenSim's Z (the chain's -y: dorsiflexion and the
-    toes' extension positive, as :func:`gaitexport.method.foot.ankle_rotation` turns the walk's feet)."""
-    for side in ("r", "l"):
-        for name in (f"ankle_{side}", f"mtp_{side}"):
-            axes = {axis.get("name"): axis for axis in joints[name].iterfind("SpatialTransform/TransformAxis")}
-            axes["rotation1"].find("axis").text = "0 0 1"
-            axes["rotation2"].find("axis").text = "0 1 0"
-            axes["rotation3"].find("axis").text = "1 0 0"
+    """The ankles' rotations about OpenSim's Z (the chain's -y: dorsiflexion positive, as
+    :func:`gaitexport.method.foot.ankle_rotation` turns the walk's feet), then Y and X (:data:`ANKLE_TURNS`,
+    mirrored on the left); the toes' joints hinges about Z (their extension positive)."""
+    for side, sign in (("r", "1"), ("l", "-1")):
+        ankle = {axis.get("name"): axis for axis in joints[f"ankle_{side}"].iterfind("SpatialTransform/TransformAxis")}
+        ankle["rotation1"].find("axis").text = "0 0 1"
+        ankle["rotation2"].find("axis").text = f"0 {sign} 0"
+        ankle["rotation3"].find("axis").text = f"{sign} 0 0"
+        for turn, axis in zip(ANKLE_TURNS, ("rotation2", "rotation3")):
+            name = f"ankle_{turn}_{side}"
+            _coordinate(joints[f"ankle_{side}"], name)
+            ankle[axis].find("coordinates").text = name
+            ankle[axis].remove(ankle[axis].find("Constant"))
+            linear = ElementTree.SubElement(ankle[axis], "LinearFunction", name="function")
+            ElementTree.SubElement(linear, "coefficients").text = " 1 0"
+        toes = {axis.get("name"): axis for axis in joints[f"mtp_{side}"].iterfind("SpatialTransform/TransformAxis")}
+        toes["rotation1"].find("axis").text = "0 0 1"
+        toes["rotation2"].find("axis").text = "0 1 0"
+        toes["rotation3"].find("axis").text = "1 0 0"
 
 
 def _offset(frame: ElementTree.Element) -> np.ndarray:
