@@ -21,11 +21,10 @@ import numpy as np
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .method.choice import DEFAULT_BLEND
 from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, settled_events, timed_by_stride
-from .method.feet import ankle_rotations, feet_metrics, foot_pitch, toe_angles
-from .method.foot import feet_of
+from .method.feet import ankle_rotations, feet_metrics, feet_of, foot_pitch, toe_angles
 from .method.hypotheses import Hypotheses
 from .method.ik import IKResult, IKSettings, solve, solve_many
-from .method.motion import ANKLE_HEIGHT_RATIO, DEFAULT_FPS, Motion
+from .method.motion import DEFAULT_FPS, Motion
 from .method.record import build_record, record_hypotheses
 from .method.retarget import retarget
 from .method.root import in_place, started
@@ -181,7 +180,7 @@ class _Planned(NamedTuple):
 def _planned(database: Database, target: Target, hypotheses: Hypotheses, settings: RunSettings) -> _Planned:
     """Retarget a walk, plant its feet and time it by their stride (raises HypothesisError)."""
     result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
-    feet = feet_of(target, ANKLE_HEIGHT_RATIO * target.skeleton.leg_length)
+    feet = feet_of(target)
     result = settled_events(result, feet, foot_pitch(database, result))
     plan = timed_by_stride(plan_contacts(result, feet, foot_pitch(database, result)))
     time = _frame_times(plan.walk.duration, settings)

@@ -11,11 +11,9 @@ import pytest
 
 from gaitexport.errors import GaitExportError, SolveError
 from gaitexport.method.contacts import plan_contacts, timed_by_stride
-from gaitexport.method.feet import foot_pitch
-from gaitexport.method.foot import feet_of
+from gaitexport.method.feet import feet_of, foot_pitch
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.ik import IKSettings, solve, solve_many
-from gaitexport.method.motion import ANKLE_HEIGHT_RATIO
 from gaitexport.method.retarget import _reach_margin, retarget
 from gaitexport.method.stance import _EVENT_GRID, events_of
 from gaitexport.model.chain import forward_kinematics
@@ -26,7 +24,7 @@ HYPOTHESES = [(step, spacing) for step in (0.2, 0.27, 0.35, 0.42, 0.5) for spaci
 
 def _targets(database, lucy, walk, time):
     """The ankles' targets of a retargeted walk at some instants, its feet planted as the pipeline plants them."""
-    feet = feet_of(lucy, ANKLE_HEIGHT_RATIO * lucy.skeleton.leg_length)
+    feet = feet_of(lucy)
     placement = timed_by_stride(plan_contacts(walk, feet, foot_pitch(database, walk))).at(time)
     return placement.left, placement.right
 

@@ -262,21 +262,39 @@ def test_without_foot_data_the_feet_take_a_textbook_pitch(database, tmp_path):
 
 def test_descriptor_foot_length_is_used_and_recorded(tmp_path, database):
     """A descriptor's foot (cm, per side) sets the feet; the record's descriptor carries it; without it,
-    0.31 of the leg."""
+    0.31 of the leg. A foot_shape sets where the heel and the ball lie about the ankle, and comes back
+    the same from the record's descriptor."""
     import json
 
-    from gaitexport.method.foot import FOOT_LENGTH_RATIO, feet_of
-    from gaitexport.targets.descriptor import descriptor_from_target, load_descriptor
+    from gaitexport.errors import SkeletonError
+    from gaitexport.method.feet import feet_of
+    from gaitexport.model.foot import ANKLE_HEIGHT_RATIO, FOOT_LENGTH_RATIO
+    from gaitexport.targets.descriptor import descriptor_from_target, load_descriptor, target_from_document
 
     document = json.loads((FIXTURES / "man1.json").read_text()) | {"foot": {"left": 26.0, "right": 25.5}}
     path = tmp_path / "man_feet.json"
     path.write_text(json.dumps(document))
     target = load_descriptor(path)
-    feet = feet_of(target, 0.065)
+    feet = feet_of(target)
     assert feet["left"].length == pytest.approx(0.26) and feet["right"].length == pytest.approx(0.255)
+    assert feet["left"].height == pytest.approx(ANKLE_HEIGHT_RATIO * target.skeleton.leg_length)
     assert descriptor_from_target(target)["foot"] == {"left": 26.0, "right": 25.5}
+    assert "foot_shape" not in descriptor_from_target(target)
     plain = load_descriptor(FIXTURES / "man1.json")
-    assert feet_of(plain, 0.065)["left"].length == pytest.approx(FOOT_LENGTH_RATIO * plain.skeleton.leg_left)
+    assert feet_of(plain)["left"].length == pytest.approx(FOOT_LENGTH_RATIO * plain.skeleton.leg_left)
+    shape = {"ankle_height": 7.0, "heel": 5.0, "ball": 14.0, "ball_height": 2.0}
+    path.write_text(json.dumps(document | {"foot_shape": {"left": shape, "right": shape}}))
+    shaped = feet_of(load_descriptor(path))["left"]
+    assert shaped.heel == pytest.approx([-0.05, 0.0, -0.07]) and shaped.ball == pytest.approx([0.14, 0.0, -0.05])
+    assert shaped.toes == pytest.approx([0.07, 0.0, -0.02]) and shaped.sole_ball == pytest.approx([0.14, 0.0, -0.07])
+    again = target_from_document(descriptor_from_target(load_descriptor(path)), "again")
+    for side in ("left", "right"):
+        for point in ("heel", "ball", "toes"):
+            np.testing.assert_allclose(getattr(again.feet[side], point), getattr(feet_of(load_descriptor(path))[side], point),
+                                       atol=1e-9)
+    path.write_text(json.dumps(document | {"foot_shape": {"left": shape | {"ball": 22.0}, "right": shape}}))
+    with pytest.raises(SkeletonError, match="/foot_shape/left/ball"):
+        load_descriptor(path)
 
 
 def test_usd_loop_closes(tmp_path):

@@ -9,7 +9,7 @@ Gait's names (:data:`MARKERS`):
 
 * the joint centres: ``PELVIS`` (the pelvis centre, the root), ``LHJC``/``RHJC`` (hips),
   ``LKJC``/``RKJC`` (knees), ``LAJC``/``RAJC`` (ankles);
-* the feet, from the walk's foot model (:class:`gaitexport.method.foot.Foot`, the rig's joints of
+* the feet, from the walk's foot model (:class:`gaitexport.model.foot.Foot`, the rig's joints of
   :mod:`gaitexport.export.rig`), points of its sole: ``LHEE``/``RHEE`` the heel; ``LTOE``/``RTOE``
   the ball, where Plug-in Gait puts its toe marker (over the second metatarsal head: the metatarsal
   heads are where the walk's toes bend); ``LMT5``/``RMT5`` the fifth metatarsal head, lateral of the

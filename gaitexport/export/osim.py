@@ -17,7 +17,7 @@ CC BY 3.0; see the NOTICE there), scaled to the target, OpenSim axes (X forward,
   dorsiflexion about the chain's lateral axis (OpenSim's Z; Gait2392's axes are oblique), then the
   foot's turn and tilt against the shank (:data:`ANKLE_TURNS`, coordinates ``ankle_adduction_r``,
   ``ankle_inversion_r``...); the toes' joint (``mtp``) a hinge about Z at the ball of the walk's foot
-  (:class:`gaitexport.method.foot.Foot`);
+  (:class:`gaitexport.model.foot.Foot`);
 * the default pose the rest stance, the feet flat (the ankles dorsiflexed by the shank's lean) and
   standing on the ground (OpenSim's floor, Y = 0);
 * the bones: the meshes the model names are written beside it, in ``Geometry/`` (ASCII VTK PolyData,
@@ -189,7 +189,7 @@ def _coordinate(joint: ElementTree.Element, name: str) -> None:
 
 def _hinge_feet(joints: dict[str, ElementTree.Element]) -> None:
     """The ankles' rotations about OpenSim's Z (the chain's -y: dorsiflexion positive, as
-    :func:`gaitexport.method.foot.ankle_rotation` turns the walk's feet), then Y and X (:data:`ANKLE_TURNS`,
+    :func:`gaitexport.method.feet.ankle_rotation` turns the walk's feet), then Y and X (:data:`ANKLE_TURNS`,
     mirrored on the left); the toes' joints hinges about Z (their extension positive)."""
     for side, sign in (("r", "1"), ("l", "-1")):
         ankle = {axis.get("name"): axis for axis in joints[f"ankle_{side}"].iterfind("SpatialTransform/TransformAxis")}

@@ -16,7 +16,7 @@ Local transforms, internal axes (x forward, y left, z up), metres:
 * Ankle: translation (0, 0, -tibia) in the shank, rotation = the ankle joint that gives the planned
   foot (its dorsiflexion about the shank's -y axis, and the foot's small turn and tilt against the
   shank: :func:`gaitexport.method.feet.ankle_rotations`);
-* Heel: the heel's sole point (:class:`gaitexport.method.foot.Foot`) in the ankle's frame, no rotation
+* Heel: the heel's sole point (:class:`gaitexport.model.foot.Foot`) in the ankle's frame, no rotation
   (an end joint); Ball: the ball of the foot in the ankle's frame, rotation = the toes' extension
   (:func:`gaitexport.method.feet.toe_angles`); Toe: the toe tip in the ball's frame (an end joint).
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..method.foot import ankle_rotation
+from ..method.feet import ankle_rotation
 from ..method.motion import Motion
 from ..model.chain import dof_rotations
 

@@ -1,7 +1,7 @@
 """The feet planted at their contact points, the pelvis's path that follows, and the stride.
 
 Each foot is a rigid sole from the heel to the ball, below the ankle, and the toes beyond the ball
-(:class:`gaitexport.method.foot.Foot`). Its orientation in the world is planned: along the walking
+(:class:`gaitexport.model.foot.Foot`). Its orientation in the world is planned: along the walking
 direction, without roll, pitched as the step's donors' feet were (:class:`Pitch`). In stance, from
 its strike to its foot off, it rolls over the ground as Perry's rockers describe:
 
@@ -47,7 +47,7 @@ from .stance import events_of, smoothstep
 
 if TYPE_CHECKING:
     from ..model.chain import Skeleton
-    from .foot import Foot
+    from ..model.foot import Foot
     from .retarget import Retargeted
 
 __all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "settled_events", "timed_by_stride", "roll",
@@ -468,7 +468,7 @@ def _lift(plan: ContactPlan) -> dict[str, float]:
         state = sides[side]
         ankle = pelvis[rows] + state.relative[rows] + _swing_correction(plan, side, state.since[rows])
         turned = axis_rotation(PITCH_AXIS, state.pitch[rows])
-        sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].ball)[:, 2])
+        sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].sole_ball)[:, 2])
         short = _swing_margin(plan, side, state.since[rows]) - sole
         lift[side] = float(max(0.0, np.max(short[fitted] / bump[fitted])))
     return lift

@@ -22,18 +22,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..model.chain import chain_rotations
+from ..model.foot import Foot, default_foot
 from ..model.poulaine import PHASE_SAMPLES
 from ..model.rotations import axis_rotation
 from .contacts import PITCH_AXIS, SIDES, Pitch
 
 if TYPE_CHECKING:
     from ..database.walks import Database
+    from ..targets.target import Target
     from .contacts import ContactPlan, Placement
-    from .foot import Foot
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
+__all__ = ["feet_of", "ankle_rotation", "donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
            "ANKLE_RANGE_DEG", "MID_SWING", "CONTACT_HEIGHT", "TOE_RANGE_DEG"]
 
 ANKLE_RANGE_DEG = (-40.0, 30.0)
@@ -48,6 +49,23 @@ CONTACT_HEIGHT = 0.003
 """A foot point this close to the ground (metres) or closer counts as on it: the threshold at which
 the events are read from the motion and the contact points' drift is measured (a marker-height
 rule, as kinematic event detection uses when no force plate is at hand)."""
+
+
+def feet_of(target: Target) -> dict[str, Foot]:
+    """The target's feet by side: its own (:attr:`~gaitexport.targets.target.Target.feet`: measured from
+    a character, or their lengths given), else the default proportions of its legs
+    (:func:`gaitexport.model.foot.default_foot`)."""
+    if target.feet is not None:
+        return dict(target.feet)
+    skeleton = target.skeleton
+    return {side: default_foot(leg, skeleton.leg_length)
+            for side, leg in (("left", skeleton.leg_left), ("right", skeleton.leg_right))}
+
+
+def ankle_rotation(angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations about the shank's -y axis (the ankle's dorsiflexion; the toes' extension at the
+    ball), positive lifting the toe (OpenSim's sign), for (n,) angles in radians."""
+    return axis_rotation(PITCH_AXIS, angles)
 
 
 def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
@@ -146,11 +164,18 @@ def toe_angles(placement: Placement, plan: ContactPlan) -> np.ndarray:
         k = SIDES.index(side)
         pitch, ball = placement.pitch[:, k], placement.ball_height[:, k]
         margin = np.maximum(placement.margin[:, k], _toe_lift(placement.swing[:, k] * plan.swing_duration))
-        length = plan.feet[side].toes[0]
-        clear = np.arcsin(np.clip((margin - ball) / length, -1.0, 1.0)) - pitch
+        reach, dip = _toe_reach(plan.feet[side])
+        clear = np.arcsin(np.clip((margin - ball) / reach, -1.0, 1.0)) - (pitch + dip)
         bent = np.where(placement.stance[:, k], -pitch, clear)
         columns.append(np.clip(bent, *np.radians(TOE_RANGE_DEG)))
     return np.stack(columns, axis=1)
+
+
+def _toe_reach(foot: Foot) -> tuple[float, float]:
+    """The toe tip's distance from the ball, metres, and the angle below the sole's line at which it lies
+    from it when the toes are straight, radians (0 when the ball is on the sole)."""
+    toes = foot.toes
+    return float(np.hypot(toes[0], toes[2])), float(np.arctan2(toes[2], toes[0]))
 
 
 TOE_LIFT = (100.0, 0.01)
@@ -174,7 +199,8 @@ def toe_clearance(placement: Placement, toes: np.ndarray, feet: dict[str, Foot])
         mid = (placement.swing[:, k] >= MID_SWING[0]) & (placement.swing[:, k] <= MID_SWING[1])
         if mid.any():
             bend = toes[mid, 1 - k]
-            tip = placement.ball_height[mid, k] + feet[side].toes[0] * np.sin(placement.pitch[mid, k] + bend)
+            reach, dip = _toe_reach(feet[side])
+            tip = placement.ball_height[mid, k] + reach * np.sin(placement.pitch[mid, k] + bend + dip)
             lowest.append(float(tip.min()))
     return min(lowest) if lowest else None
 

@@ -2,8 +2,8 @@
 and the root's motion. :mod:`gaitexport.pipeline` makes it.
 
 The root's motion is :mod:`gaitexport.method.root`'s. The ankle's height above the ground when
-standing is 0.079 of the leg (Winter's proportions: 0.039 / 0.491 of stature); the rest pose of the
-rigs is the reference stance, standing at that height.
+standing is the feet's (:class:`gaitexport.model.foot.Foot`: 0.079 of the leg by default, Winter's
+proportions); the rest pose of the rigs is the reference stance, standing at that height.
 """
 
 from __future__ import annotations
@@ -15,19 +15,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..model.chain import ChainPositions, chain_rotations, forward_kinematics
+from ..model.foot import ANKLE_HEIGHT_RATIO
 
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
+    from ..model.foot import Foot
     from ..targets.target import Target
     from .contacts import ContactPlan, Placement
-    from .foot import Foot
     from .hypotheses import Hypotheses
     from .ik import IKResult
     from .retarget import Retargeted
 
-__all__ = ["Motion", "ANKLE_HEIGHT_RATIO", "DEFAULT_FPS"]
-
-ANKLE_HEIGHT_RATIO = 0.079
-"""Ankle height above the ground / leg length (Winter 2009, Fig. 4.1: 0.039 / 0.491 of stature)."""
+__all__ = ["Motion", "DEFAULT_FPS"]
 DEFAULT_FPS = 24.0
 """Frames per second of the assets: what DCC tools play by default (Blender ignores a USD
 stage's own rate)."""
@@ -110,7 +108,10 @@ class Motion:
 
     @property
     def ankle_height(self) -> float:
-        """The ankle's height above the ground when standing, metres."""
+        """The ankle's height above the ground when standing, metres: the feet's (their mean), else
+        :data:`~gaitexport.model.foot.ANKLE_HEIGHT_RATIO` of the leg."""
+        if self.feet:
+            return float(np.mean([foot.height for foot in self.feet.values()]))
         return ANKLE_HEIGHT_RATIO * self.target.skeleton.leg_length
 
     def rest_root(self) -> np.ndarray:

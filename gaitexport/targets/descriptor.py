@@ -31,6 +31,7 @@ from ..io.files import file_sha256, read_json
 from ..io.schema import check_document
 from ..io.writing import atomic_write_text
 from ..model.chain import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
+from ..model.foot import ANKLE_HEIGHT_RATIO, Foot, default_foot
 from ..units import CM
 from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
@@ -127,8 +128,36 @@ def target_from_document(document: dict[str, Any], source: str, sha256: str | No
                         name=document["name"])
     landmarks = {k: scale * np.asarray(v, dtype=float) for k, v in document.get("landmarks", {}).items()}
     notes = document.get("provenance", {}).get("notes", "")
-    foot = tuple(scale * v for v in _sided(document["foot"])) if "foot" in document else None
-    return Target(skeleton, source, sha256, defaults, landmarks, notes, foot=foot)
+    return Target(skeleton, source, sha256, defaults, landmarks, notes, feet=_feet(document, skeleton, scale, source))
+
+
+def _feet(document: dict[str, Any], skeleton: Skeleton, scale: float, source: str) -> dict[str, Foot] | None:
+    """The feet of a descriptor: its ``foot`` lengths, of its ``foot_shape`` when it gives one, else of the
+    default proportions; None when it gives no foot.
+
+    Raises
+    ------
+    SkeletonError
+        A shape whose heel and ball do not fit in the foot's length.
+    """
+    if "foot" not in document:
+        return None
+    lengths = dict(zip(("left", "right"), (scale * v for v in _sided(document["foot"]))))
+    legs = {"left": skeleton.leg_left, "right": skeleton.leg_right}
+    shapes = document.get("foot_shape")
+    if shapes is None:
+        return {side: default_foot(legs[side], skeleton.leg_length, lengths[side]) for side in ("left", "right")}
+    feet = {}
+    for side in ("left", "right"):
+        shape, length = shapes[side], lengths[side]
+        heel, ball = scale * shape["heel"], scale * shape["ball"]
+        if not heel + ball < length:
+            raise SkeletonError(source, f"/foot_shape/{side}/ball", f"the heel and the ball ({(heel + ball) / CM:.2f} cm "
+                                f"from the heel) do not fit in the foot ({length / CM:.2f} cm)",
+                                "give a ball nearer the ankle or a longer foot")
+        feet[side] = Foot(length, scale * shape["ankle_height"], heel / length, (heel + ball) / length,
+                          scale * shape["ball_height"])
+    return feet
 
 
 def load_descriptor(path: str | Path) -> Target:
@@ -163,8 +192,13 @@ def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
         "hip_spacing": length(s.hip_spacing),
         "rest_stance": {"hip_deg": round(math.degrees(s.rest_hip), 6), "knee_deg": round(math.degrees(s.rest_knee), 6)},
     }
-    if target.foot:
-        document["foot"] = {"left": length(target.foot[0]), "right": length(target.foot[1])}
+    if target.feet:
+        document["foot"] = {side: length(target.feet[side].length) for side in ("left", "right")}
+        if not all(foot.is_default_shape() and foot.height == ANKLE_HEIGHT_RATIO * s.leg_length
+                   for foot in target.feet.values()):
+            document["foot_shape"] = {side: {
+                "ankle_height": length(foot.height), "heel": length(-foot.heel[0]), "ball": length(foot.ball[0]),
+                "ball_height": length(foot.ball_height)} for side, foot in sorted(target.feet.items())}
     limits = np.degrees(s.limits)
     changed = {name: [round(float(lo), 6), round(float(hi), 6)] for name, (lo, hi) in zip(DOF_NAMES, limits)
                if not np.allclose([lo, hi], DEFAULT_LIMITS_DEG[name])}

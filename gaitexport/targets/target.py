@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.chain import DEFAULT_REST_DEG, Skeleton
+from ..model.foot import Foot
 from ..units import CM
 
 __all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG", "STANCE_DEFAULT_NOTE"]
@@ -46,9 +47,9 @@ class Target:
     rig : gaitexport.targets.character.Rig or None
         The user's rigged character the target was read from (its file, joints, the legs' mapping
         and bind transforms): the assets then animate that character's own joints.
-    foot : (float, float) or None
-        Left and right foot lengths (heel to toe tip), metres, when given; None for the default
-        proportion of the leg (:data:`gaitexport.method.foot.FOOT_LENGTH_RATIO`).
+    feet : dict of str to Foot, or None
+        The feet by side ("left", "right"), when given (their lengths) or measured (a character's);
+        None for the default proportions of the legs (:func:`gaitexport.model.foot.default_foot`).
     given : list of str
         The fields an option set in place of what the input gave or defaulted to, and where they came
         from (``rest_stance = 30 / -60 deg (--stance)``): reported, and recorded beside ``defaults``.
@@ -62,7 +63,7 @@ class Target:
     notes: str = ""
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
     rig: Any = None
-    foot: tuple[float, float] | None = None
+    feet: dict[str, Foot] | None = None
     given: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
