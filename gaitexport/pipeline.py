@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
+from .method.arms import ARMS, arm_swing
 from .method.choice import DEFAULT_BLEND
 from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, settled_events, timed_by_stride
 from .method.feet import ankle_rotations, feet_metrics, feet_of, foot_pitch, toe_angles
@@ -67,6 +68,9 @@ class RunSettings:
     loop : bool
         One cycle, loopable, in place: its frames span the cycle exactly (the frame rate the nearest
         that does) and the root's travel is removed (:func:`gaitexport.method.root.in_place`).
+    arms : {"swing", "none"}
+        A character's arms: swinging, and its trunk turning against the pelvis
+        (:mod:`gaitexport.method.arms`), or kept as they are in its bind pose.
     """
 
     fps: float = DEFAULT_FPS
@@ -75,6 +79,7 @@ class RunSettings:
     placement: str = "segments"
     solver: IKSettings = field(default_factory=IKSettings)
     loop: bool = False
+    arms: str = "swing"
 
     def check(self) -> None:
         """Raise HypothesisError for a frame rate or a cycle count outside :data:`FPS_RANGE`, :data:`CYCLES_RANGE`."""
@@ -86,6 +91,8 @@ class RunSettings:
                                   "give a number of cycles within it")
         if self.loop and self.cycles != 1:
             raise HypothesisError("-", "cycles", f"a loop is one cycle, not {self.cycles}", "drop --cycles or --loop")
+        if self.arms not in ARMS:
+            raise HypothesisError("-", "arms", f"{self.arms!r} is not one of {', '.join(ARMS)}", "give --arms swing or none")
 
 
 @dataclass(frozen=True)
@@ -211,6 +218,8 @@ def _placed(database: Database, target: Target, settings: RunSettings, planned: 
     walk.toe_angles = quantised(toe_angles(placement, plan), ANGLE_DECIMALS)
     if settings.loop:
         walk.travel = in_place(walk)
+    if target.rig is not None and settings.arms == "swing" and {"trunk", "upper_arm_left", "upper_arm_right"} & set(target.rig.roles):
+        walk.arms = arm_swing(database, plan.walk, walk.time, walk.angles[:, 2])
     return walk
 
 
@@ -263,6 +272,9 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
                  "reach_margin_cm": float(quantised(result.reach_margin, LENGTH_DECIMALS) / CM),
                  "events": [{"time_s": e.time, "side": e.side, "kind": e.kind} for e in events],
                  "double_support": [list(pair) for pair in double_support(events, result.duration)]},
+        character=None if walk.target.rig is None else {
+            **walk.target.character, "arms": "kept as in the bind pose" if walk.arms is None else
+            f"swinging opposite the legs, the trunk turning against the pelvis; from {walk.arms.source}"},
     )
 
 
@@ -280,20 +292,24 @@ def run(database: Database, target: Target, hypotheses: Hypotheses, settings: Ru
 
 def feet_of_animation(walk: Motion, record: dict[str, Any], outputs: list[Path]) -> dict[str, Any]:
     """:func:`gaitexport.method.feet.feet_metrics` of the feet in the glTF asset written (the first of
-    ``outputs``), or, when none was (or it is a user's character), in the one the glTF writer builds in
-    memory: its joints' positions and its feet's meshes, evaluated from its nodes and samplers."""
+    ``outputs``), or, when none was, in the one the glTF writer builds in memory: its joints' positions
+    and its feet's meshes, evaluated from its nodes and samplers. A user's character is read back from
+    its own files (:func:`gaitexport.export.character_figures.character_feet_figures`): its feet's
+    joints and its skinned vertices."""
+    travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
+    swing = {side: walk.placement.swing[:, k] for k, side in enumerate(SIDES)}
+    if walk.target.rig is not None:
+        from .export.character_figures import character_feet_figures
+
+        time, points, lowest = character_feet_figures(walk, record, outputs)
+        return feet_metrics(time, swing, {side: tuple(p + travel for p in parts) for side, parts in points.items()}, lowest)
     from .export.gltf import GLTF_SUFFIXES, animated_positions, build_gltf, lowest_foot_vertex, read_asset
 
-    # a user's character has its own joints (its written file is checked by its own tests): the feet
-    # are then judged on our rig's animation of the same walk, as the glTF writer builds it in memory
-    written = [] if walk.target.rig is not None else outputs
-    animated = next((path for path in written if path.suffix.lower() in GLTF_SUFFIXES), None)
+    animated = next((path for path in outputs if path.suffix.lower() in GLTF_SUFFIXES), None)
     document, blob = read_asset(animated) if animated is not None else build_gltf(walk, record)
     time, positions = animated_positions(document, blob)
-    travel = 0.0 if walk.travel is None else walk.travel  # a loop's feet are judged with the travel put back
     points = {side: tuple(positions[f"{joint}{letter}"] + travel for joint in ("Heel", "Ball", "Toe"))
               for side, letter in (("left", "L"), ("right", "R"))}
-    swing = {side: walk.placement.swing[:, k] for k, side in enumerate(SIDES)}
     return feet_metrics(time, swing, points, lowest_foot_vertex(document, blob))
 
 

@@ -153,7 +153,8 @@ def _names(convention: dict[str, str]) -> dict[str, str]:
 
 BLENDER = {name: name for name in UNREAL}
 MIXAMO = {"thigh.L": "mixamorig:LeftUpLeg", "shin.L": "mixamorig:LeftLeg", "foot.L": "mixamorig:LeftFoot",
-          "thigh.R": "mixamorig:RightUpLeg", "shin.R": "mixamorig:RightLeg", "foot.R": "mixamorig:RightFoot"}
+          "thigh.R": "mixamorig:RightUpLeg", "shin.R": "mixamorig:RightLeg", "foot.R": "mixamorig:RightFoot",
+          "toe.L": "mixamorig:LeftToeBase", "toe.R": "mixamorig:RightToeBase"}
 
 
 # --- reading ------------------------------------------------------------------------------------
@@ -270,11 +271,13 @@ def test_gltf_character_written_back_with_its_ankles_on_the_poulaine(tmp_path, p
     assert np.array_equal(_accessor(after, after.skins[0].inverseBindMatrices),
                           _accessor(before, before.skins[0].inverseBindMatrices))
     assert np.array_equal(_accessor(after, 0), _accessor(before, 0))  # the body's vertices
-    # only the legs and the pelvis move: every other joint keeps its rest transform
+    # the pelvis, legs, feet, toes, trunk and arms move: every other joint keeps its rest transform (the Rigify
+    # names of the arms and toes found beside the Mixamo names of the legs)
     animation = next(a for a in after.animations if a.name == "Walk")
     moved = {after.nodes[c.target.node].name for c in animation.channels if c.target.node in after.skins[0].joints}
     pelvis = "spine" if path == BLENDER_GLB else "mixamorig:Hips"
-    assert moved == {pelvis} | {names[f"{bone}.{s}"] for bone in ("thigh", "shin", "foot") for s in "LR"}
+    legs = {names[f"{bone}.{s}"] for bone in ("thigh", "shin", "foot", "toe") for s in "LR"}
+    assert moved == {pelvis, "spine.001"} | legs | {f"{bone}.{s}" for bone in ("upper_arm", "forearm") for s in "LR"}
     positions = _gltf_leg_positions(after, _names(names), len(walk.time))
     rest = _gltf_worlds(before, None)
     axes = _internal_axes(rest[_node(before, names["thigh.L"])][:3, 3], rest[_node(before, names["thigh.R"])][:3, 3],
@@ -338,10 +341,11 @@ def test_usd_character_written_back_with_its_ankles_on_the_poulaine(tmp_path, su
     axes = _internal_axes(bind[index["hip_left"]][:3, 3], bind[index["hip_right"]][:3, 3], np.array([0, 0, 1.0]))
     assert axes[0] @ [0, -1, 0] > 0.99  # Blender's character faces -Y
     _check_legs(walk, positions, axes)
-    # the upper body rides on the pelvis, rigidly: a hand keeps its place relative to the spine joint
-    hand, spine = joints.index("hand_L"), joints.index("spine")
-    relative = [np.linalg.inv(f[spine]) @ f[hand] for f in frames]
-    assert np.abs(np.array(relative) - np.linalg.inv(bind[spine]) @ bind[hand]).max() < 1e-4
+    # the joints that do not move ride rigidly on those that do: the neck on the trunk, a hand on its forearm
+    for rider, carrier in (("spine_004", "spine_001"), ("hand_L", "forearm_L")):
+        rider, carrier = joints.index(rider), joints.index(carrier)
+        relative = [np.linalg.inv(f[carrier]) @ f[rider] for f in frames]
+        assert np.abs(np.array(relative) - np.linalg.inv(bind[carrier]) @ bind[rider]).max() < 1e-4
     from gaitexport.export import read_record
 
     record, angles = read_record(written)
@@ -366,16 +370,21 @@ def test_blender_imports_the_character_with_the_legs_moving(tmp_path):
         importer(filepath=str(path))
         armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
         scene = bpy.context.scene
-        heads, in_spine = {}, {}
+        heads, in_trunk, in_hips = {}, {}, {}
         names = [b.name for b in armature.pose.bones]
         foot = next(n for n in names if n.startswith("foot") and n.endswith("L"))
         hand = next(n for n in names if n.startswith("hand") and n.endswith("L"))
-        spine = next(n for n in names if n == "spine")
+        spine, trunk, neck = "spine", next(n for n in names if n in ("spine.001", "spine_001")), \
+            next(n for n in names if n in ("spine.004", "spine_004"))
+
+        def held(carrier: str, bone: str, bones=armature.pose.bones) -> np.ndarray:
+            pose = np.array(bones[carrier].matrix)
+            return (np.linalg.inv(pose) @ np.r_[np.array(bones[bone].head), 1.0])[:3]
+
         for frame in (0, 6, 12):
             scene.frame_set(frame)
             heads[frame] = {b.name: np.array(armature.matrix_world @ b.head) for b in armature.pose.bones}
-            # the hand in the frame of the spine bone (the hips): the upper body rides on the pelvis, still
-            spine_pose = np.array(armature.pose.bones[spine].matrix)
-            in_spine[frame] = (np.linalg.inv(spine_pose) @ np.r_[np.array(armature.pose.bones[hand].head), 1.0])[:3]
+            in_trunk[frame], in_hips[frame] = held(trunk, neck), held(spine, hand)
         assert np.linalg.norm((heads[6][foot] - heads[6][spine]) - (heads[0][foot] - heads[0][spine])) > 0.05
-        assert np.linalg.norm(in_spine[6] - in_spine[0]) < 0.002
+        assert np.linalg.norm(in_trunk[6] - in_trunk[0]) < 0.002  # the neck rides on the trunk
+        assert np.linalg.norm(in_hips[6] - in_hips[0]) > 0.02  # the arms swing: the hand moves against the hips

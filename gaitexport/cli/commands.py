@@ -335,6 +335,7 @@ def _report(walk, record: dict, outputs: list[Path], notes: list[str]) -> dict:
         "hypotheses": {**record["hypotheses"], "speed_from": [d["walk"] for d in record["timing"]["speed_donors"]]},
         "timing": record["timing"],
         "notes": notes,
+        **({"character": record["character"]} if "character" in record else {}),
     }
 
 
@@ -348,6 +349,8 @@ def _print_report(report: dict, out: TextIO) -> None:
         print(f"         default: {default}", file=out)
     for given in target["given"]:
         print(f"         given:   {given}", file=out)
+    if "character" in report:
+        _print_character(report["character"], target["notes"], out)
     print(f"database {report['database']['name']} ({report['database']['walks']} walks), id {report['database']['id'][:16]}",
           file=out)
     print(f"walk     step {h['step_cm']:.1f} cm, spacing {h['spacing_cm']:.1f} cm, stance height "
@@ -429,7 +432,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     )
     existing = _existing_outputs(prefix)
     done = run(database, target, hypotheses, RunSettings(fps=args.fps, cycles=args.cycles, blend=args.blend,
-                                                         loop=args.loop),
+                                                         loop=args.loop, arms=args.arms),
                prefix, formats)
     clock.lap("walk and assets")
     warnings = plausibility_warnings(done.walk, database) + _playback_warnings(args.fps, formats)
@@ -445,7 +448,7 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         out.write("\n")
     elif not args.quiet:
         _print_report(report, out)
-        _print_feet(done.feet, out)
+        _print_feet(done.feet, out, character=target.rig is not None)
     return 0
 
 
@@ -477,7 +480,21 @@ def _playback_warnings(fps: float, formats: list[str]) -> list[str]:
             f"the file says, so there the walk runs {BLENDER_FPS / fps:.2f} times its speed (use --fps 24 for Blender)"]
 
 
-def _print_feet(feet: dict, out: TextIO) -> None:
+def _print_character(character: dict, notes: str, out: TextIO) -> None:
+    """What the walk found on a rigged character and did with it."""
+    soles, feet = character["bind_sole_height_cm"], character["feet_cm"]
+    print(f"character {notes}", file=out)
+    print(f"         its soles stand {soles['left']:.2f} / {soles['right']:.2f} cm above the ground in its bind pose: "
+          "the walk puts them on the ground", file=out)
+    for side in ("left", "right"):
+        f = feet[side]
+        print(f"         {side} foot: the ankle {f['ankle_height']:.2f} cm above the sole, the heel {f['heel']:.2f} cm "
+              f"behind it, the ball {f['ball']:.2f} cm ahead ({f['ball_height']:.2f} cm up), the toe tip "
+              f"{f['toe_tip']:.2f} cm ahead", file=out)
+    print(f"         arms: {character['arms']}", file=out)
+
+
+def _print_feet(feet: dict, out: TextIO, character: bool = False) -> None:
     """The feet's figures of the animation written (:func:`gaitexport.pipeline.feet_of_animation`)."""
     for side in ("left", "right"):
         f = feet[side]
@@ -486,7 +503,8 @@ def _print_feet(feet: dict, out: TextIO) -> None:
               f"{f['ball_drift_mm']:.2f} mm, the toe {f['toe_drift_mm']:.2f} mm; toe clearance in swing {clearance}",
               file=out)
     lowest = "no mesh" if feet["lowest_vertex_mm"] is None else f"{round(feet['lowest_vertex_mm'], 2) + 0.0:.2f} mm"
-    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm, lowest vertex of the feet's meshes "
+    meshes = "the character's skinned meshes" if character else "the feet's meshes"
+    print(f"feet     deepest below the ground {feet['max_penetration_mm']:.2f} mm, lowest vertex of {meshes} "
           f"{lowest} from the ground", file=out)
 
 

@@ -21,6 +21,7 @@ from .. import __version__
 from ..capture import READERS
 from ..errors import GaitExportError
 from ..export import DEFAULT_FORMATS, FORMATS
+from ..method.arms import ARMS
 from ..method.choice import DEFAULT_BLEND
 from ..targets import TARGET_READERS
 from . import commands
@@ -98,6 +99,9 @@ def _job_parser() -> _Parser:
     parser.add_argument("--loop", action="store_true", help="one loopable cycle in place (the root's travel removed), for game engines")
     parser.add_argument("--blend", type=int, default=DEFAULT_BLEND,
                         help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
+    parser.add_argument("--arms", choices=ARMS, default=ARMS[0],
+                        help="a rigged character's arms: swing (opposite the legs, the trunk turning against the "
+                             "pelvis; the default) or none (as they are in its bind pose)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     return parser
 
@@ -207,7 +211,7 @@ FIELD_OPTIONS: dict[str, str] = {
     "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
     "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
     "jobs": "--jobs", "top": "--top", "scheduler": "--scheduler", "bvh_unit": "--bvh-unit", "output": "-o",
-    "units": "--units", "up": "--up", "forward": "--forward", "meshes": "--mesh", "joints": "--joints",
+    "units": "--units", "up": "--up", "forward": "--forward", "meshes": "--mesh", "joints": "--joints", "arms": "--arms",
 }
 """The library's field names -> the command line's options: an error about a field that no file holds
 (its source is ``"-"``) is printed under the option that sets it."""

@@ -56,27 +56,26 @@ def _deferred(module: str, function: str) -> Callable[..., Any]:
     return call
 
 
-def _character_or(write: Callable[..., Any], kind: str) -> Callable[..., Any]:
-    """``write``, or, when the walk's target is a rigged character of this ``kind`` ("gltf" or "usd"),
-    the writer of the walk on that character (:mod:`gaitexport.export.character`)."""
+def _character_or(write: Callable[..., Any], character: Callable[..., Any]) -> Callable[..., Any]:
+    """``write``, or ``character`` (the writer of the walk on a user's character in this format:
+    :mod:`gaitexport.export.character_gltf`, :mod:`gaitexport.export.character_usd`) when the walk's target
+    is a rigged character (glTF or UsdSkel)."""
 
     def call(walk: Motion, record: dict[str, Any], path: Path) -> list[Path]:
-        rig = getattr(walk.target, "rig", None)
-        if rig is not None and rig.kind == kind:
-            return _deferred("character", "write_character")(walk, record, path)
-        return write(walk, record, path)
+        return (character if getattr(walk.target, "rig", None) is not None else write)(walk, record, path)
 
     call.__qualname__ = call.__name__ = write.__name__
     return call
 
 
+_USD = _character_or(_deferred("usd", "write_usd"), _deferred("character_usd", "write_character_usd"))
+_GLTF = _character_or(_deferred("gltf", "write_gltf"), _deferred("character_gltf", "write_character_gltf"))
 FORMATS: dict[str, AssetFormat] = {
-    "usda": AssetFormat("UsdSkel, text", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
-    "usdc": AssetFormat("UsdSkel, binary", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
-    "usdz": AssetFormat("UsdSkel, packaged", _character_or(_deferred("usd", "write_usd"), "usd"), _deferred("usd", "read_record")),
-    "glb": AssetFormat("glTF 2.0, binary", _character_or(_deferred("gltf", "write_gltf"), "gltf"), _deferred("gltf", "read_record")),
-    "gltf": AssetFormat("glTF 2.0, one JSON file", _character_or(_deferred("gltf", "write_gltf"), "gltf"),
-                        _deferred("gltf", "read_record")),
+    "usda": AssetFormat("UsdSkel, text", _USD, _deferred("usd", "read_record")),
+    "usdc": AssetFormat("UsdSkel, binary", _USD, _deferred("usd", "read_record")),
+    "usdz": AssetFormat("UsdSkel, packaged", _USD, _deferred("usd", "read_record")),
+    "glb": AssetFormat("glTF 2.0, binary", _GLTF, _deferred("gltf", "read_record")),
+    "gltf": AssetFormat("glTF 2.0, one JSON file", _GLTF, _deferred("gltf", "read_record")),
     "mot": AssetFormat("OpenSim coordinates, degrees, with the model they animate (.osim) and the gait events",
                        _deferred("mot", "write_mot")),
     "csv": AssetFormat("angles, contacts, and the root, ankles, heels and toes in the world, per frame",

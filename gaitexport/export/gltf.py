@@ -64,7 +64,8 @@ from .rig import (
 )
 
 __all__ = ["write_gltf", "read_record", "animated_positions", "joint_positions", "read_asset", "lowest_foot_vertex",
-           "GLTF_SUFFIXES", "TO_GLTF"]
+           "AccessorBuffer", "with_members", "Members", "gltf_positions", "ground_node", "poulaine_nodes", "xmp_packet", "XMP", "GLTF_SUFFIXES",
+           "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
@@ -187,7 +188,8 @@ def _bones(gltf, buffer: AccessorBuffer, walk: Motion, joint_nodes: list[int]) -
     return len(gltf.nodes) - 1
 
 
-def _ground(gltf, buffer: AccessorBuffer, walk: Motion) -> int:
+def ground_node(gltf, buffer: AccessorBuffer, walk: Motion) -> int:
+    """A ``Ground`` node of the ground plane under the walk (:func:`gaitexport.export.rig.ground_quad`, glTF axes)."""
     import pygltflib as g
 
     corners = gltf_positions(ground_quad(walk))
@@ -315,7 +317,7 @@ def build_gltf(walk: Motion, record: dict[str, Any]):
     buffer = AccessorBuffer(gltf)
     joint_nodes = _rig_nodes(gltf, walk, record)
     bones = _bones(gltf, buffer, walk, joint_nodes)
-    ground = _ground(gltf, buffer, walk)
+    ground = ground_node(gltf, buffer, walk)
     group, targets = poulaine_nodes(gltf, buffer, walk)
     _animation(gltf, buffer, walk, joint_nodes, group, targets)
     gltf.scenes.append(g.Scene(name="Walk", nodes=[0, bones, ground, group]))
@@ -346,7 +348,8 @@ def write_gltf(walk: Motion, record: dict[str, Any], path: str | Path) -> list[P
 
 
 def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
-    """The record and joint angles ((n_frames, 11), radians) in the extras of a glTF asset's first node.
+    """The record and joint angles ((n_frames, 11), radians) in the extras of a glTF asset's node that holds
+    them (gaitexport's own: the first; a character's: its skeleton's root).
 
     The file is read by :mod:`gaitexport.io.gltf` (its container and JSON checked; no buffer read).
 
@@ -359,14 +362,17 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
 
     document = load_document(path)
     nodes = document.get("nodes")
-    extras = nodes[0].get("extras") if isinstance(nodes, list) and nodes and isinstance(nodes[0], dict) else None
-    if not isinstance(extras, dict) or not isinstance(extras.get("gaitexport:record"), str):
-        raise InputError(path, "/nodes/0/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
+    nodes = nodes if isinstance(nodes, list) else []
+    holder = next((k for k, node in enumerate(nodes) if isinstance(node, dict) and isinstance(node.get("extras"), dict)
+                   and isinstance(node["extras"].get("gaitexport:record"), str)), None)
+    if holder is None:
+        raise InputError(path, "/nodes/*/extras", "no hypothesis record in the asset", "give an asset made by gaitexport")
+    extras = nodes[holder]["extras"]
     angles = extras.get("gaitexport:joint_angles")
     try:
         angles = np.asarray(angles, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(path, "/nodes/0/extras/gaitexport:joint_angles", "not a table of numbers",
+        raise InputError(path, f"/nodes/{holder}/extras/gaitexport:joint_angles", "not a table of numbers",
                          "give an asset made by gaitexport, unedited") from None
     return parse_json(extras["gaitexport:record"], path, "a hypothesis record", InputError), angles
 
@@ -380,18 +386,18 @@ def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
     return data.reshape(accessor.count, width).astype(float)
 
 
-class _Members(dict):
+class Members(dict):
     """A glTF JSON object read as pygltflib's dataclasses are: a member as an attribute, None when absent."""
 
     __getattr__ = dict.get
 
 
-def _with_members(value: Any) -> Any:
-    """JSON data with each object a :class:`_Members` (nesting bounded by the reader's check)."""
+def with_members(value: Any) -> Any:
+    """JSON data with each object a :class:`Members` (nesting bounded by the reader's check)."""
     if isinstance(value, dict):
-        return _Members({key: _with_members(item) for key, item in value.items()})
+        return Members({key: with_members(item) for key, item in value.items()})
     if isinstance(value, list):
-        return [_with_members(item) for item in value]
+        return [with_members(item) for item in value]
     return value
 
 
@@ -430,7 +436,7 @@ def read_asset(path: Path) -> tuple[Any, bytes]:
     from ..io.gltf import load_document
 
     path = Path(path)
-    gltf = _with_members(load_document(path))
+    gltf = with_members(load_document(path))
     if path.suffix.lower() == ".glb":
         return gltf, _glb_binary(path)
     return gltf, base64.b64decode(gltf.buffers[0].uri.split(",", 1)[1])

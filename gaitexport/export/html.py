@@ -1,7 +1,7 @@
 """A walk to look at in a browser (.html): one self-contained page, no DCC tool, no network.
 
 The page inlines the walk's glb (base64, made by :func:`gaitexport.export.gltf.build_gltf` in
-memory), three.js with its GLTFLoader and OrbitControls (``data/viewer/three-viewer.min.js``,
+memory, or the user's character walking), three.js with its GLTFLoader and OrbitControls (``data/viewer/three-viewer.min.js``,
 MIT; see the NOTICE there) and gaitexport's viewer (``data/viewer/viewer.js``): it plays the walk
 in a loop — bones, poulaines, a ground grid, the camera travelling with the pelvis, orbit with the
 mouse — and shows the hypothesis record in a collapsible panel. ``#t=<seconds>`` after the file's
@@ -57,10 +57,16 @@ def _title(walk: Motion, record: dict[str, Any]) -> str:
 
 
 def _glb(walk: Motion, record: dict[str, Any]) -> bytes:
-    """The walk's .glb, in memory (:func:`gaitexport.export.gltf.build_gltf`, packed as ``write_gltf`` packs it)."""
+    """The walk's .glb, in memory (:func:`gaitexport.export.gltf.build_gltf`, packed as ``write_gltf`` packs it):
+    on the user's character when the target is one (:func:`gaitexport.export.character_gltf.build_character_gltf`)."""
     import pygltflib
 
     from .gltf import build_gltf
+
+    if walk.target.rig is not None:
+        from .character_gltf import build_character_gltf, glb_bytes
+
+        return glb_bytes(*build_character_gltf(walk, record))
 
     document, data = build_gltf(walk, record)
     document.buffers.append(pygltflib.Buffer(byteLength=len(data)))

@@ -47,7 +47,8 @@ from .rig import (
     segment_shapes,
 )
 
-__all__ = ["write_usd", "write_layer", "read_record", "USD_SUFFIXES", "MAX_ASSET_BYTES"]
+__all__ = ["write_usd", "write_layer", "read_record", "usd_matrix", "poulaine_prims", "ground_prim", "record_attributes",
+           "USD_SUFFIXES", "MAX_ASSET_BYTES"]
 
 MAX_ASSET_BYTES = 1 << 30
 """The largest asset whose record is read, bytes."""
@@ -112,7 +113,8 @@ def _bones(stage, walk: Motion, skeleton, world: np.ndarray) -> None:
         binding.CreateGeomBindTransformAttr(usd_matrix(np.eye(4)))
 
 
-def _ground(stage, walk: Motion) -> None:
+def ground_prim(stage, walk: Motion) -> None:
+    """``/Walk/Ground``: the ground plane under the walk (:func:`gaitexport.export.rig.ground_quad`)."""
     from pxr import UsdGeom, Vt
 
     corners = ground_quad(walk)
@@ -199,7 +201,7 @@ def build_stage(walk: Motion, record: dict[str, Any]):
     stage.SetDefaultPrim(root.GetPrim())
     skeleton, world = _skeleton(stage, walk)
     _bones(stage, walk, skeleton, world)
-    _ground(stage, walk)
+    ground_prim(stage, walk)
     poulaine_prims(stage, walk)
     record_attributes(root.GetPrim(), record, walk)
     stage.GetRootLayer().customLayerData = {"gaitexport:record": json.dumps(record, sort_keys=True)}

@@ -18,6 +18,7 @@ import json
 import os
 import re
 import struct
+from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -28,12 +29,14 @@ from ..model.rotations import unit_quaternion_matrix
 from .files import MAX_FILE_BYTES, read_regular_bytes
 from .numbers import finite_array
 
-__all__ = ["scene_meshes", "load_document", "read_skins"]
+__all__ = ["scene_meshes", "load_document", "read_skins", "SkinnedPrimitive", "skinned_primitives"]
 
 MAX_JSON_DEPTH = 64
 """Deepest JSON nesting accepted (a glTF document needs about 6 levels)."""
 
 _FLOAT, _INDEX_TYPES = 5126, {5121: np.uint8, 5123: np.uint16, 5125: np.uint32}
+_JOINT_TYPES = {5121: np.uint8, 5123: np.uint16}
+_WEIGHT_TYPES = {_FLOAT: np.float32, 5121: np.uint8, 5123: np.uint16}
 _GLB_MAGIC, _GLB_JSON, _GLB_BIN = b"glTF", 0x4E4F534A, 0x004E4942
 _REMEDY = "export the scene again as glTF 2.0 (.glb), or give the bones as .obj/.stl/.ply files"
 _ESCAPE = re.compile(rb"\\.", re.DOTALL)
@@ -257,7 +260,7 @@ class _Scene:
         count = _count(self.source, accessor, "count", pointer, 1)
         offset = _count(self.source, accessor, "byteOffset", pointer, 0, 0)
         dtype = np.dtype(allowed[component]).newbyteorder("<")
-        width = {"SCALAR": 1, "VEC3": 3}[kind]
+        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[kind]
         element = dtype.itemsize * width
         view = self.view_bytes(view_index)
         stride = _count(self.source, self.views[view_index], "byteStride", f"/bufferViews/{view_index}", 4, element)
@@ -529,3 +532,118 @@ def read_skins(path: str | Path) -> dict:
         skins.append((joints, ibm))
     return {"document": scene.document, "buffers": scene.buffers, "local": local, "parents": parents, "roots": roots,
             "skins": skins}
+
+
+@dataclass(frozen=True)
+class SkinnedPrimitive:
+    """A triangle primitive of a mesh bound to a skin, as a writer needs it again.
+
+    Attributes
+    ----------
+    node : int
+        The mesh node's index.
+    name : str
+        The mesh node's name (``node<index>`` when it has none).
+    mesh, primitive : int
+        The mesh's index and the primitive's within it.
+    material : int or None
+    points : (n, 3) float array
+        Vertex positions in the skin's bind space (the space of its inverse bind matrices), the
+        scene's unit.
+    triangles : (m, 3) int64 array
+    normals : (n, 3) float array or None
+    uv : (n, 2) float array or None
+        TEXCOORD_0.
+    joints : (n, k) int64 array
+        Each vertex's influences: indices into the skin's joints (k = 4 or 8).
+    weights : (n, k) float array
+        Their weights, each row summing to 1 (a row of zeros stays zero: an unbound vertex).
+    """
+
+    node: int
+    name: str
+    mesh: int
+    primitive: int
+    material: int | None
+    points: np.ndarray
+    triangles: np.ndarray
+    normals: np.ndarray | None
+    uv: np.ndarray | None
+    joints: np.ndarray
+    weights: np.ndarray
+
+
+def _influences(scene: _Scene, attributes: dict, pointer: str, count: int, joint_count: int
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(n, k) joint indices and weights of a primitive's JOINTS_0/WEIGHTS_0 (and _1), checked; None without them."""
+    joints, weights = [], []
+    for set_index in (0, 1):
+        names = (f"JOINTS_{set_index}", f"WEIGHTS_{set_index}")
+        found = [_index(scene.source, attributes, name, f"{pointer}/attributes", scene.accessors, "accessors") for name in names]
+        if found[0] is None or found[1] is None:
+            break
+        joint_values = scene.accessor(found[0], _JOINT_TYPES, "VEC4", f"{pointer}/attributes/{names[0]}")
+        weight_values = scene.accessor(found[1], _WEIGHT_TYPES, "VEC4", f"{pointer}/attributes/{names[1]}").astype(float)
+        if len(joint_values) != count or len(weight_values) != count:
+            raise _fail(scene.source, f"{pointer}/attributes/{names[0]}", f"holds {len(joint_values)} and "
+                        f"{len(weight_values)} elements for {count} vertices")
+        component = scene.accessors[found[1]].get("componentType")
+        if component != _FLOAT:  # normalized unsigned integers
+            weight_values /= float(np.iinfo(_WEIGHT_TYPES[component]).max)
+        if joint_values.max(initial=0) >= joint_count:
+            raise _fail(scene.source, f"/accessors/{found[0]}", f"joint index {int(joint_values.max())} past the "
+                        f"{joint_count} joints of the skin")
+        joints.append(joint_values.astype(np.int64))
+        weights.append(weight_values)
+    if not joints:
+        return None
+    joint_array, weight_array = np.hstack(joints), np.hstack(weights)
+    if not np.isfinite(weight_array).all() or weight_array.min() < 0.0:
+        raise _fail(scene.source, f"{pointer}/attributes/WEIGHTS_0", "holds a negative or non-finite weight")
+    total = weight_array.sum(axis=1, keepdims=True)
+    return joint_array, np.divide(weight_array, total, out=np.zeros_like(weight_array), where=total > 0)
+
+
+def _optional(scene: _Scene, attributes: dict, name: str, kind: str, pointer: str, count: int) -> np.ndarray | None:
+    """A float vertex attribute (NORMAL, TEXCOORD_0) of ``count`` elements, or None when absent or of another form."""
+    index = _index(scene.source, attributes, name, f"{pointer}/attributes", scene.accessors, "accessors")
+    if index is None or scene.accessors[index].get("componentType") != _FLOAT:
+        return None
+    values = scene.accessor(index, {_FLOAT: np.float32}, kind, f"{pointer}/attributes/{name}").astype(float)
+    return values if len(values) == count and np.isfinite(values).all() else None
+
+
+def skinned_primitives(path: str | Path, skin: int) -> list[SkinnedPrimitive]:
+    """The triangle primitives of the meshes bound to skin ``skin`` (nodes with that ``skin``), with their
+    influences (the rules of :func:`scene_meshes`): the primitives without JOINTS_0 and WEIGHTS_0 are left out.
+
+    Raises
+    ------
+    SkeletonError
+        Anything unreadable or out of range, naming the JSON field.
+    """
+    path = Path(path)
+    scene, _, _ = _checked_scene(path)
+    joint_count = len(_skin_joints(scene, skin))
+    found = []
+    for index, node in enumerate(scene.nodes):
+        mesh_index = _index(path, node, "mesh", f"/nodes/{index}", scene.meshes, "meshes")
+        if mesh_index is None or node.get("skin") != skin:
+            continue
+        name = _member(path, node, "name", f"/nodes/{index}", str) or f"node{index}"
+        primitives = _member(path, scene.meshes[mesh_index], "primitives", f"/meshes/{mesh_index}", list, [])
+        for position in range(len(primitives)):
+            read = _primitive(scene, mesh_index, position)
+            if read is None:
+                continue
+            pointer = f"/meshes/{mesh_index}/primitives/{position}"
+            attributes = primitives[position]["attributes"]
+            influences = _influences(scene, attributes, pointer, len(read[0]), joint_count)
+            if influences is None:
+                continue
+            material = primitives[position].get("material")
+            found.append(SkinnedPrimitive(
+                index, name, mesh_index, position, material if isinstance(material, int) else None, *read,
+                _optional(scene, attributes, "NORMAL", "VEC3", pointer, len(read[0])),
+                _optional(scene, attributes, "TEXCOORD_0", "VEC2", pointer, len(read[0])), *influences))
+    return found

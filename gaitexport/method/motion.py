@@ -20,6 +20,7 @@ from ..model.foot import ANKLE_HEIGHT_RATIO
 if TYPE_CHECKING:  # the types of its parts: the stages that make them import this module, not the reverse
     from ..model.foot import Foot
     from ..targets.target import Target
+    from .arms import ArmSwing
     from .contacts import ContactPlan, Placement
     from .hypotheses import Hypotheses
     from .ik import IKResult
@@ -64,6 +65,9 @@ class Motion:
         Toe extension at the ball, right and left (:func:`gaitexport.method.feet.toe_angles`).
     travel : (n_frames, 3) float array, metres, or None
         For a loop (:func:`gaitexport.method.root.in_place`), the root's travel removed from :attr:`root`; None otherwise.
+    arms : ArmSwing or None
+        A character's arms and trunk (:mod:`gaitexport.method.arms`); None for a target without arms to
+        move, or with ``--arms none``.
     """
 
     target: Target
@@ -82,6 +86,7 @@ class Motion:
     ankle_rotations: np.ndarray | None = None
     toe_angles: np.ndarray | None = None
     travel: np.ndarray | None = None
+    arms: ArmSwing | None = None
     derived: dict[str, Any] = field(init=False, default_factory=dict, repr=False, compare=False)
     """What the stages after the inverse kinematics compute once (the chain, the segments' rotations,
     the feet's wanted pitch...), each kept with the angles array (and the other inputs) it came with

@@ -46,7 +46,8 @@ def _clean(value: Any) -> Any:
 
 def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: dict[str, Any],
                  retargeting: dict[str, Any], chosen: dict[str, Any], corrections: dict[str, Any],
-                 timing: dict[str, Any], solver: dict[str, Any], metrics: dict[str, Any]) -> dict[str, Any]:
+                 timing: dict[str, Any], solver: dict[str, Any], metrics: dict[str, Any],
+                 character: dict[str, Any] | None = None) -> dict[str, Any]:
     """The hypothesis record from its parts (see the module docstring), JSON-ready: numpy values made
     plain, floats to 12 significant digits, validated against its schema.
 
@@ -60,6 +61,8 @@ def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: d
         ``speed`` (m/s), ``cadence`` (steps/min) and ``froude``, the last two possibly None.
     database, retargeting, chosen, corrections, timing, solver, metrics : dict
         As the schema names them.
+    character : dict, optional
+        For a rigged character: what was measured on it and what its arms do (the schema's ``character``).
 
     Raises
     ------
@@ -90,6 +93,8 @@ def build_record(target: dict[str, Any], hypotheses: dict[str, Any], database: d
         "metrics": metrics,
         "conventions": CONVENTIONS,
     }
+    if character is not None:
+        record["character"] = character
     record = _clean(record)
     check_record(record, "record")
     return record

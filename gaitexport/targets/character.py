@@ -3,19 +3,23 @@
 The legs are found among the skeleton's joints, in this order:
 
 1. ``--joints FILE``: a JSON map of roles to joint names, ``{"thigh_left": "L_Thigh", ...}``
-   (roles: ``pelvis``, ``thigh_``, ``shin_``, ``foot_``, ``toe_`` + ``left``/``right``; thighs,
-   shins and feet are required);
+   (roles: ``pelvis``, ``thigh_``, ``shin_``, ``foot_``, ``toe_``, ``upper_arm_``, ``forearm_`` +
+   ``left``/``right``; thighs, shins and feet are required);
 2. by name, through the conventions of ``gaitexport/data/rigs.json`` (Blender/Rigify ``thigh.L``,
    Mixamo ``mixamorig:LeftUpLeg``, Unreal ``thigh_l``, VRM ``leftUpperLeg``...);
 3. by topology: the joint with two mirrored chains of three or more joints that reach lowest
    below it; the left one is the one at +X (a glTF character faces +Z, a Z-up USD one -Y).
 
 The pelvis joint is the named one when it is an ancestor of both thighs, else the thighs'
-nearest common ancestor. Joint centres are the joints' origins in the bind pose (glTF: the
+nearest common ancestor. The arms (upper arm and forearm of each side) are found by name or map
+only; the trunk is the joint below the pelvis on the way to the arms (``spine_01``, Rigify's
+``spine.001``, Mixamo's ``Spine``), when the pelvis is above them. Joint centres are the joints' origins in the bind pose (glTF: the
 inverse of the inverse bind matrices, in the scene's space; UsdSkel: ``bindTransforms``, in the
 skeleton's space): femur = thigh to shin, tibia = shin to foot, hip spacing = between the
 thighs. The character's frame: up = the scene's (glTF +Y; the stage's ``upAxis`` in the
-skeleton's space), left = from the right thigh to the left one, forward = left x up. The rest
+skeleton's space), left = from the right thigh to the left one, forward = left x up; the ground
+is the scene's (glTF: y = 0; USD: the stage's up coordinate 0, in the skeleton's space). The feet
+are measured on the rig and its skinned meshes (:func:`gaitexport.targets.skin.character_feet`). The rest
 stance is the bind pose's (the sagittal hip and knee angles, mean of both sides) when its knees
 are bent by :data:`BENT_KNEE_DEG` or more, else the descriptor's default.
 
@@ -30,7 +34,6 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -38,83 +41,27 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, SkeletonError
-from ..io.files import file_sha256, read_json, read_regular_bytes, read_regular_text
-from ..io.sandbox import CHILD_SECONDS, USD_LAYER_IMPORT, run_bounded
+from ..io.files import file_sha256, read_json
 from ..model.chain import Skeleton, sagittal_angles
+from ..model.foot import Foot
 from ..resources import DATA_DIR
-from ..units import SINGULAR
+from ..units import CM, SINGULAR
+from .rig import MAX_JOINTS, SIDES, Rig, open_usd_rig, usd_ground, usd_skeletons, usd_up
 from .target import DEFAULT_REST_DEG, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
-__all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
+__all__ = ["RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none"]
 
 GLTF_RIG_SUFFIXES = (".glb", ".gltf")
 USD_RIG_SUFFIXES = (".usda", ".usdc", ".usd", ".usdz")
 RIG_SUFFIXES = GLTF_RIG_SUFFIXES + USD_RIG_SUFFIXES
-SIDES = ("left", "right")
 PARTS = ("thigh", "shin", "foot", "toe")
-ROLES = ("pelvis",) + tuple(f"{part}_{side}" for side in SIDES for part in PARTS)
+ARM_PARTS = ("upper_arm", "forearm")
+ROLES = ("pelvis", "trunk") + tuple(f"{part}_{side}" for side in SIDES for part in PARTS + ARM_PARTS)
 REQUIRED = tuple(f"{part}_{side}" for side in SIDES for part in PARTS[:3])
 BENT_KNEE_DEG = 5.0
 """A bind pose whose knees are flexed by this much or more gives the rest stance."""
-MAX_JOINTS = 10000
-"""The most joints a skeleton may have."""
-MAX_USD_BYTES = 1 << 30
 _REMEDY = "give --joints FILE, a JSON map of roles to joint names: " \
           '{"thigh_left": ..., "shin_left": ..., "foot_left": ..., "thigh_right": ..., "shin_right": ..., "foot_right": ...}'
-
-
-@dataclass(frozen=True)
-class Rig:
-    """A rigged character, what the writers of :mod:`gaitexport.export.character` need of it.
-
-    Attributes
-    ----------
-    kind : {"gltf", "usd"}
-    source : str
-        The file (re-read, and its SHA-256 checked, when the assets are written).
-    sha256 : str
-    names : tuple of str
-        The joints' names (glTF node names; UsdSkel joint paths' last element).
-    parents : tuple of int
-        Each joint's parent joint (-1 for a root joint).
-    roles : dict of str to int
-        Role (:data:`ROLES`) -> joint index.
-    how : str
-        How the legs were found (a convention's name, ``--joints FILE`` or ``topology``).
-    bind : (n_joints, 4, 4) float array
-        Bind transforms, column-vector convention, in the scene's (glTF) or the skeleton's (USD) space and unit.
-    frame : (3, 3) float array
-        Columns: the character's forward, left and up axes in that space (internal x, y, z).
-    meters_per_unit : float
-    skin : int
-        glTF: the skin's index; USD: unused (0).
-    nodes : tuple of int
-        glTF: each joint's node index; USD: empty.
-    skeleton_path : str
-        USD: the Skeleton prim's path; glTF: empty.
-    """
-
-    kind: str
-    source: str
-    sha256: str
-    names: tuple[str, ...]
-    parents: tuple[int, ...]
-    roles: dict[str, int]
-    how: str
-    bind: np.ndarray
-    frame: np.ndarray
-    meters_per_unit: float = 1.0
-    skin: int = 0
-    nodes: tuple[int, ...] = ()
-    skeleton_path: str = ""
-
-    def position(self, role: str) -> np.ndarray:
-        """(3,) the bind-pose origin of a role's joint, metres, the rig's axes."""
-        return self.bind[self.roles[role]][:3, 3] * self.meters_per_unit
-
-    def pelvis_centre(self) -> np.ndarray:
-        """(3,) the mid-point of the thighs' origins in the bind pose, rig units."""
-        return 0.5 * (self.bind[self.roles["thigh_left"]][:3, 3] + self.bind[self.roles["thigh_right"]][:3, 3])
 
 
 @lru_cache(maxsize=1)
@@ -145,19 +92,44 @@ def _pelvis(parents: tuple[int, ...], roles: dict[str, int], named: list[int]) -
     return common[0] if common else None
 
 
+def _with_trunk(parents: tuple[int, ...], roles: dict[str, int]) -> dict[str, int]:
+    """The roles with the trunk joint (see the module's doc) when both arms are known and the pelvis is
+    above them, and none was given."""
+    arms = [f"upper_arm_{side}" for side in SIDES]
+    if "trunk" in roles or not all(arm in roles for arm in arms):
+        return roles
+    left, right = (_ancestors(parents, roles[arm]) for arm in arms)
+    common = next((joint for joint in left if joint in right), None)
+    if common is None or roles["pelvis"] not in _ancestors(parents, common)[1:]:
+        return roles
+    path = _ancestors(parents, common)
+    return {**roles, "trunk": path[path.index(roles["pelvis"]) - 1]}
+
+
+def _named_roles(names: tuple[str, ...], convention: dict) -> tuple[dict[str, int], dict[str, int]]:
+    """The roles a convention's names find among the joints, and its normalised name -> joint lookup."""
+    lookup: dict[str, int] = {}
+    for index, name in enumerate(names):
+        lookup.setdefault(_normal(name, convention["strip"]), index)
+    roles = {}
+    for role in ROLES[2:]:
+        found = [lookup[_normal(n)] for n in convention.get(role, []) if _normal(n) in lookup]
+        if found:
+            roles[role] = found[0]
+    return roles, lookup
+
+
 def _by_convention(names: tuple[str, ...], parents: tuple[int, ...]) -> tuple[dict[str, int], str] | None:
-    for convention in _conventions():
-        lookup: dict[str, int] = {}
-        for index, name in enumerate(names):
-            lookup.setdefault(_normal(name, convention["strip"]), index)
-        roles = {}
-        for role in ROLES[1:]:
-            found = [lookup[_normal(n)] for n in convention.get(role, []) if _normal(n) in lookup]
-            if found:
-                roles[role] = found[0]
+    """The roles of the first convention whose names find the legs; the roles it misses (toes, arms) by
+    any other convention's names (a rig renamed in part)."""
+    conventions = _conventions()
+    for convention in conventions:
+        roles, lookup = _named_roles(names, convention)
         if all(role in roles for role in REQUIRED):
             pelvis = _pelvis(parents, roles, [lookup[_normal(n)] for n in convention["pelvis"] if _normal(n) in lookup])
             if pelvis is not None:
+                for other in conventions:
+                    roles = {**_named_roles(names, other)[0], **roles}
                 return {"pelvis": pelvis, **roles}, f"{convention['name']} names"
     return None
 
@@ -359,135 +331,9 @@ def _first_with_legs(path: Path, joints: str | Path | None, kind: str,
         except SkeletonError as exc:
             errors.append(exc)
             continue
-        return Rig(kind, str(path), file_sha256(path), names, parents, roles, how, bind,
+        return Rig(kind, str(path), file_sha256(path), names, parents, _with_trunk(parents, roles), how, bind,
                    _frame(bind, roles, up, str(path)), **extra)
     raise errors[0]
-
-
-def _check_self_contained(layer: Any, path: Path) -> None:
-    """Refuse a layer that names other files (sublayers, references, payloads, value clips)."""
-    from pxr import Sdf
-
-    if list(layer.subLayerPaths):
-        raise SkeletonError(path, "subLayers", f"names {list(layer.subLayerPaths)[0][:60]!r}",
-                            "flatten the stage into one file (usdcat --flatten)")
-    outside: list[str] = []
-
-    def visit(spec_path: Any) -> None:
-        if outside or not spec_path.IsPrimPath():
-            return
-        spec = layer.GetPrimAtPath(spec_path)
-        if spec is None:
-            return
-        for arcs in (spec.referenceList, spec.payloadList):
-            for item in list(arcs.GetAddedOrExplicitItems()) + list(arcs.prependedItems) + list(arcs.appendedItems):
-                if item.assetPath:
-                    outside.append(f"{spec_path}: {item.assetPath[:60]!r}")
-        if spec.HasInfo("clips") or spec.HasInfo("clipSets"):
-            outside.append(f"{spec_path}: value clips")
-
-    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
-    if outside:
-        raise SkeletonError(path, "composition", f"names another file ({outside[0]})",
-                            "flatten the stage into one file (usdcat --flatten)")
-
-
-_READ_EVERY_VALUE = USD_LAYER_IMPORT + """
-layer = Sdf.Layer.OpenAsAnonymous(sys.argv[1])
-if layer is None:
-    sys.exit(3)
-def visit(path):
-    if path.IsPropertyPath():
-        spec = layer.GetPropertyAtPath(path)
-        if spec is not None and spec.HasDefaultValue():
-            spec.default
-        for time in layer.ListTimeSamplesForPath(path):
-            layer.QueryTimeSample(path, time)
-layer.Traverse(Sdf.Path.absoluteRootPath, visit)
-"""
-"""What the child process runs on a character's USD layer: the layer parsed and every value read
-(a binary layer reads its values when they are asked for)."""
-
-
-def _probe_usd_layer(path: Path) -> None:
-    """Read the whole layer first in a child process of bounded memory and time
-    (:func:`~gaitexport.io.sandbox.run_bounded`): a damaged layer that makes USD's reader allocate
-    without bound or crash is refused before it is opened here."""
-    done = run_bounded(_READ_EVERY_VALUE, path)
-    if not done.finished:
-        raise SkeletonError(path, "-", f"USD's reader did not finish within {CHILD_SECONDS:g} s",
-                            "export the character again")
-    if not done.ok:
-        raise SkeletonError(path, "-", "not a readable USD layer", "export the character again")
-
-
-def open_usd_rig(path: str | Path):
-    """The root layer of a USD file composed in memory: (stage, layer); nothing else is read, and the
-    layer is read whole in a bounded child process before it is opened here.
-
-    Raises
-    ------
-    SkeletonError
-        Not a regular file of bounded size, not USD, or a layer that names other files.
-    """
-    from pxr import Sdf, Tf, Usd
-
-    path = Path(path)
-    read = read_regular_text if path.suffix.lower() == ".usda" else read_regular_bytes  # text: UTF-8 checked
-    read(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
-    if path.suffix.lower() == ".usdz":
-        raise SkeletonError(path, "-", "a .usdz package is not read as a character", "give its .usdc or .usda layer")
-    _probe_usd_layer(path)
-    try:
-        layer = Sdf.Layer.OpenAsAnonymous(str(path))
-    except (Tf.ErrorException, RuntimeError, UnicodeDecodeError, ValueError):
-        raise SkeletonError(path, "-", "not a readable USD layer", "export the character again") from None
-    if layer is None:
-        raise SkeletonError(path, "-", "not a readable USD layer", "export the character again")
-    _check_self_contained(layer, path)
-    return Usd.Stage.Open(layer), layer
-
-
-def _matrices(values: Any) -> np.ndarray:
-    """USD Matrix4d values (row vectors) -> (n, 4, 4) column-vector matrices."""
-    return np.array([np.array(m, float).T for m in values]).reshape(-1, 4, 4)
-
-
-def usd_skeletons(stage) -> list[tuple[Any, tuple[str, ...], tuple[int, ...], np.ndarray, np.ndarray]]:
-    """Each Skeleton of a stage: (prim, joint paths, parent joints, bind (n, 4, 4), rest (n, 4, 4) local)."""
-    from pxr import UsdSkel
-
-    found = []
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdSkel.Skeleton):
-            continue
-        skeleton = UsdSkel.Skeleton(prim)
-        joints = tuple(str(j) for j in (skeleton.GetJointsAttr().Get() or []))
-        if not joints or len(joints) > MAX_JOINTS:
-            continue
-        topology = UsdSkel.Topology(joints)
-        valid, _ = topology.Validate()
-        bind = _matrices(skeleton.GetBindTransformsAttr().Get() or [])
-        rest = _matrices(skeleton.GetRestTransformsAttr().Get() or [])
-        if not valid or len(bind) != len(joints) or not np.isfinite(bind).all():
-            continue
-        parents = tuple(int(p) for p in topology.GetParentIndices())
-        if np.any(np.abs(np.linalg.det(bind)) < SINGULAR):
-            continue
-        if len(rest) != len(joints) or not np.isfinite(rest).all():
-            rest = np.array([bind[j] if p < 0 else np.linalg.inv(bind[p]) @ bind[j] for j, p in enumerate(parents)])
-        found.append((prim, joints, parents, bind, rest))
-    return found
-
-
-def usd_up(stage, prim) -> np.ndarray:
-    """(3,) the stage's up axis in a prim's local space (its transform at the default time removed), unit."""
-    from pxr import Usd, UsdGeom
-
-    world_up = np.array([0.0, 0.0, 1.0]) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else np.array([0.0, 1.0, 0.0])
-    to_world = np.array(UsdGeom.Imageable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), float).T
-    up = np.linalg.solve(to_world[:3, :3], world_up) if np.isfinite(to_world).all() else world_up
-    return up / np.linalg.norm(up)
 
 
 def _load_usd_rig(path: Path, joints: str | Path | None) -> Rig:
@@ -506,7 +352,7 @@ def _load_usd_rig(path: Path, joints: str | Path | None) -> Rig:
         raise SkeletonError(path, "metersPerUnit", f"is {meters!r}", "give a positive metersPerUnit")
     return _first_with_legs(path, joints, "usd", (
         (tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents, bind, usd_up(stage, prim),
-         {"meters_per_unit": meters, "skeleton_path": str(prim.GetPath())})
+         {"meters_per_unit": meters, "skeleton_path": str(prim.GetPath()), "ground": usd_ground(stage, prim)})
         for prim, joint_paths, parents, bind, _ in skeletons))
 
 
@@ -528,9 +374,41 @@ def _describe(rig: Rig) -> str:
     def pair(part: str) -> str:
         return "/".join(rig.names[rig.roles[f"{part}_{side}"]] for side in SIDES if f"{part}_{side}" in rig.roles)
 
-    plural = {"thigh": "thighs", "shin": "shins", "foot": "feet", "toe": "toes"}
-    parts = [f"pelvis {rig.names[rig.roles['pelvis']]}"] + [f"{plural[part]} {pair(part)}" for part in PARTS if pair(part)]
+    plural = {"thigh": "thighs", "shin": "shins", "foot": "feet", "toe": "toes", "upper_arm": "upper arms",
+              "forearm": "forearms"}
+    parts = [f"pelvis {rig.names[rig.roles['pelvis']]}"] + [f"{plural[part]} {pair(part)}" for part in PARTS + ARM_PARTS
+                                                            if pair(part)]
+    if "trunk" in rig.roles:
+        parts.append(f"trunk {rig.names[rig.roles['trunk']]}")
     return f"rigged character ({rig.kind}, {len(rig.names)} joints), legs by {rig.how}: " + ", ".join(parts)
+
+
+def _what_moves(rig: Rig, lacking: list[str]) -> list[str]:
+    """The warnings of a character whose toes, arms or trunk the walk cannot move, and why."""
+    warnings = [f"{side} foot: no toe joint: the toes keep their bind pose (give toe_{side} in --joints FILE)"
+                for side in SIDES if f"toe_{side}" not in rig.roles]
+    missing = [f"{part}_{side}" for side in SIDES for part in ARM_PARTS if f"{part}_{side}" not in rig.roles]
+    if missing:
+        warnings.append(f"no {', '.join(missing)} joint{'s' if len(missing) > 1 else ''} found by name: the arms keep "
+                        "their bind pose (give them in --joints FILE)")
+    elif "trunk" not in rig.roles:
+        warnings.append("the arms do not hang below the pelvis joint: the trunk does not turn against the pelvis")
+    return warnings + [note for note in lacking if "no toe joint" not in note]
+
+
+def _character_summary(rig: Rig, feet: dict[str, Foot], soles: dict[str, float]) -> dict[str, Any]:
+    """What was measured on a character besides its legs, centimetres (:attr:`Target.character`)."""
+    def cm(value: float) -> float:
+        return round(value / CM, 4)
+
+    return {
+        "joints": len(rig.names), "legs_by": rig.how,
+        "roles": {role: rig.names[joint] for role, joint in sorted(rig.roles.items())},
+        "bind_sole_height_cm": {side: cm(soles[side]) for side in SIDES},
+        "feet_cm": {side: {"ankle_height": cm(foot.height), "heel": cm(-foot.heel[0]), "ball": cm(foot.ball[0]),
+                           "ball_height": cm(foot.ball_height), "toe_tip": cm(foot.ball[0] + foot.toes[0])}
+                    for side, foot in feet.items()},
+    }
 
 
 def rig_target(path: str | Path, joints: str | Path | None = None, name: str = "") -> tuple[Target, list[str]]:
@@ -566,8 +444,14 @@ def rig_target(path: str | Path, joints: str | Path | None = None, name: str = "
         skeleton = skeleton.with_rest(hip, knee)
     landmarks = {f"{joint}_{side}": rig.position(f"{part}_{side}") for side in SIDES
                  for joint, part in zip(("hip", "knee", "ankle"), PARTS)}
+    from .skin import character_feet, read_skin  # deferred: the skin is read only for a character
+
+    legs = {side: lengths[f"femur_{side}"] + lengths[f"tibia_{side}"] for side in SIDES}
+    feet, soles, lacking = character_feet(rig, read_skin(rig), legs)
+    warnings += _what_moves(rig, lacking)
     notes = _describe(rig) + ("" if default else "; rest stance from the bind pose")
-    return Target(skeleton, str(path), rig.sha256, [default] if default else [], landmarks, notes, rig=rig), warnings
+    return Target(skeleton, str(path), rig.sha256, [default] if default else [], landmarks, notes, rig=rig, feet=feet,
+                  character=_character_summary(rig, feet, soles)), warnings
 
 
 def rig_or_none(path: str | Path | None, joints: str | Path | None = None,

@@ -44,12 +44,15 @@ class Target:
     bone_meshes : dict of str to (str, (n, 3) float array, (m, 3) int array)
         Measured bones by asset name (``FemurL``, ``TibiaR``, ``Pelvis``): the joint they are bound
         to and their vertices in that joint's frame at the rest pose (metres), and their faces.
-    rig : gaitexport.targets.character.Rig or None
+    rig : gaitexport.targets.rig.Rig or None
         The user's rigged character the target was read from (its file, joints, the legs' mapping
         and bind transforms): the assets then animate that character's own joints.
     feet : dict of str to Foot, or None
         The feet by side ("left", "right"), when given (their lengths) or measured (a character's);
         None for the default proportions of the legs (:func:`gaitexport.model.foot.default_foot`).
+    character : dict
+        For a rigged character, what was measured on it besides its legs (its roles, its feet, its
+        soles' height above the ground in the bind pose, centimetres): reported; empty otherwise.
     given : list of str
         The fields an option set in place of what the input gave or defaulted to, and where they came
         from (``rest_stance = 30 / -60 deg (--stance)``): reported, and recorded beside ``defaults``.
@@ -64,6 +67,7 @@ class Target:
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
     rig: Any = None
     feet: dict[str, Foot] | None = None
+    character: dict[str, Any] = field(default_factory=dict)
     given: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
@@ -81,6 +85,7 @@ class Target:
             "given": list(self.given),
             "notes": self.notes,
             "landmarks": {name: (np.asarray(p) / CM).tolist() for name, p in self.landmarks.items()},
+            **({"character": self.character} if self.character else {}),
         }
 
 
