@@ -346,7 +346,10 @@ def test_the_main_command_reports_the_character(tmp_path):
     text = out.getvalue()
     assert "its soles stand 10.00 / 10.00 cm above the ground in its bind pose: the walk puts them on the ground" in text
     assert "upper arms upperarm_l/upperarm_r" in text and "trunk spine_01" in text
-    assert "lowest vertex of the character's skinned meshes" in text
+    assert "lowest vertex of the character's skinned meshes" in text and err.getvalue() == ""
+    out, err = io.StringIO(), io.StringIO()
+    assert main([str(CHILD), "-o", str(tmp_path / "model"), "--format", "osim,c3d"], out, err) == 0
+    assert "the .osim (osim) is OpenSim's Gait2392 scaled to the character's legs" in err.getvalue()
 
 
 # --- Blender -----------------------------------------------------------------------------------------

@@ -435,7 +435,8 @@ def walk(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                                                          loop=args.loop, arms=args.arms),
                prefix, formats)
     clock.lap("walk and assets")
-    warnings = plausibility_warnings(done.walk, database) + _playback_warnings(args.fps, formats)
+    warnings = plausibility_warnings(done.walk, database) + _playback_warnings(args.fps, formats) + \
+        _character_warnings(target, formats)
     if not args.json:
         for warning in warnings:
             print(f"gaitexport: warning: {warning}", file=err)
@@ -478,6 +479,15 @@ def _playback_warnings(fps: float, formats: list[str]) -> list[str]:
         return []
     return [f"the USD is written at {fps:g} fps; Blender plays a USD at its scene's {BLENDER_FPS:g} fps whatever "
             f"the file says, so there the walk runs {BLENDER_FPS / fps:.2f} times its speed (use --fps 24 for Blender)"]
+
+
+def _character_warnings(target, formats: list[str]) -> list[str]:
+    """A note when a rigged character's walk is asked in an OpenSim model, which cannot hold the character."""
+    models = [name for name in formats if name in ("osim", "mot")]
+    if target.rig is None or not models:
+        return []
+    return [f"the .osim ({'/'.join(models)}) is OpenSim's Gait2392 scaled to the character's legs: OpenSim holds no "
+            "skinned character (the character walks in the usda/usdc/usdz/glb/gltf/html)"]
 
 
 def _print_character(character: dict, notes: str, out: TextIO) -> None:
