@@ -107,15 +107,38 @@ def read_regular_bytes(path: str | Path, what: str, error: type[InputError] = In
 
     ``longer_ok``: the first ``max_bytes`` bytes of a bigger file instead of an error.
     """
-    handle, _ = open_regular(path, what, error, max_bytes, source, field, longer_ok)
+    handle, size = open_regular(path, what, error, max_bytes, source, field, longer_ok)
     with handle:
-        data = handle.read(max_bytes + 1)
+        data = _read_at_most(handle, size, max_bytes + 1)
     if len(data) > max_bytes:
         if longer_ok:
             return data[:max_bytes]
         raise error(path if source is None else source, field, f"holds more than the {max_bytes} bytes read",
                     f"give {what} of a sensible size")
     return data
+
+
+_BLOCK_BYTES = 16 << 20
+"""The bytes read at once past a file's stated size (16 MiB): a file that grows while it is read, or
+one whose size says 0 (``/proc``)."""
+
+
+def _read_at_most(handle: BinaryIO, size: int, limit: int) -> bytes:
+    """At most ``limit`` bytes of ``handle``, memory in proportion to what is read, never to ``limit``.
+
+    ``handle.read(n)`` reserves ``n`` bytes before it reads (a limit of 4 GiB fails under a 4 GB
+    address-space cap, ``ulimit -v``): the file's stated ``size`` is read first, in one block, then
+    blocks of :data:`_BLOCK_BYTES` until the file ends or ``limit`` is reached.
+    """
+    blocks = [handle.read(min(size, limit))]
+    total = len(blocks[0])
+    while total < limit:
+        block = handle.read(min(_BLOCK_BYTES, limit - total))
+        if not block:
+            break
+        blocks.append(block)
+        total += len(block)
+    return blocks[0] if len(blocks) == 1 else b"".join(blocks)
 
 
 def read_regular_text(path: str | Path, what: str, error: type[InputError] = InputError,
