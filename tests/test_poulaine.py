@@ -77,3 +77,14 @@ def test_average_speed_profile_is_the_mean_of_the_walks():
     fits = average_speed_profile(profiles)
     assert set(fits) == {"chebyshev", "fourier"}
     np.testing.assert_allclose(fits["chebyshev"].samples, profiles.mean(axis=0), atol=1e-15)
+
+
+def test_characteristic_points_only_when_the_ankle_passes_under_the_pelvis():
+    """An ankle always behind the pelvis has its x closest to 0 at point 2 itself: no points (a fit on them
+    would have two equal phases); shifted forward to cross 0, point 3 lies strictly between 2 and 4."""
+    samples = random_loop().evaluate(np.linspace(0, 1, 201))
+    behind = samples - [samples[:, 0].max() + 0.01, 0.0, 0.0]
+    assert characteristic_points(behind) is None
+    crossing = samples - [samples[:, 0].max() - 0.001, 0.0, 0.0]  # x > 0 at point 2 alone
+    p1, p2, p3, p4 = characteristic_points(crossing)
+    assert p2 < p3 < p4 and crossing[p2, 0] > 0 > crossing[p4, 0]

@@ -23,7 +23,13 @@ if TYPE_CHECKING:
     from .labels import LabelMap
     from .trial import Trial
 
-__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes"]
+__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes", "check_bvh_unit",
+           "BVH_UNIT_RANGE"]
+
+BVH_UNIT_RANGE = (1e-6, 1e3)
+"""The metres per BVH unit accepted (``--bvh-unit``): a micrometre to a kilometre. Files use
+millimetres, centimetres, inches, the CMU unit (0.056444 m) or metres."""
+
 
 @dataclass(frozen=True)
 class CaptureFormat:
@@ -70,6 +76,15 @@ class ReadOptions:
     describe: Callable[[Path], dict[str, Any]] = lambda path: {"source": path.name}
 
 
+def check_bvh_unit(unit: float | None) -> None:
+    """Raise InputError (field ``bvh_unit``) for metres per BVH unit outside :data:`BVH_UNIT_RANGE`
+    (not a number, infinite, zero or negative included); None (inferred) passes."""
+    low, high = BVH_UNIT_RANGE
+    if unit is not None and not low <= unit <= high:
+        raise InputError("-", "bvh_unit", f"{unit:g} metres per unit is outside {low:g}-{high:g}",
+                         "give the metres per BVH unit (0.01 for centimetres, 0.056444 for the CMU files)")
+
+
 def capture_suffixes() -> tuple[str, ...]:
     """The suffixes of the capture files a folder is searched for."""
     return tuple(READERS)
@@ -81,10 +96,14 @@ def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]
     Raises
     ------
     InputError
-        An unknown suffix; the readers raise their own errors (one line each) for bad files.
+        An unknown suffix; the readers raise their own errors (one line each) for bad files, and
+        joint centres beyond :data:`~gaitexport.capture.trial.MAX_POSITION_M` are refused.
     """
     entry = READERS.get(path.suffix.lower())
     if entry is None:
         raise InputError(path, "-", f"unknown capture format {path.suffix!r}",
                          f"give {', '.join(READERS)} files")
-    return entry.load().read_trial(path, options)
+    from .trial import check_positions
+
+    trial, provenance = entry.load().read_trial(path, options)
+    return check_positions(trial), provenance

@@ -24,6 +24,7 @@ from ..errors import CaptureError
 from ..io.files import read_regular_text
 from ..io.numbers import parse_numbers
 from ..model.rotations import named_axis_rotations
+from . import check_bvh_unit
 from .labels import LabelMap, resolve
 from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, Trial, skeleton_joints
 
@@ -249,6 +250,7 @@ def bvh_trial(path: str | Path, label_map: LabelMap, unit: float | None = None) 
     Trial
         In the file's axes (the vertical is detected, usually +Y), metres.
     """
+    check_bvh_unit(unit)
     path = Path(path)
     joints, motion, frame_time = read_bvh(path)
     if len(motion) < 4:

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
+from ..errors import CaptureError
 from ..model.chain import DEFAULT_LIMITS_DEG, sagittal_angles
 from ..model.poulaine import characteristic_points
 from ..model.rotations import unit_vector
@@ -60,6 +61,8 @@ MAX_BRIDGE_S = 0.05
 """Longest part (s) missing from an ankle loop that is bridged (see :func:`_loop_cycle_joints`)."""
 TREADMILL_SPEED = 0.15
 """Pelvis travel speed (m/s) under which a trial is taken as treadmill walking."""
+MIN_TREADMILL_SAMPLES = 3
+"""The fewest samples of each ankle seen with the pelvis that give a treadmill's walking direction."""
 
 
 @dataclass
@@ -193,7 +196,12 @@ def _up_axis(trial: Trial) -> np.ndarray:
     if trial.up is not None:
         return unit_vector(np.asarray(trial.up, dtype=float))
     ankles = 0.5 * (trial.joints["ankle_left"] + trial.joints["ankle_right"])
-    mean = np.nanmean(trial.joints["pelvis"] - ankles, axis=0)
+    heights = trial.joints["pelvis"] - ankles
+    heights = heights[np.isfinite(heights).all(axis=1)]
+    if not len(heights):
+        raise CaptureError(trial.source, "ankles", "the pelvis and the ankles are never seen together: no vertical",
+                           "give a trial where the pelvis and both ankles are seen over whole strides")
+    mean = heights.mean(axis=0)
     axis = int(np.argmax(np.abs(mean)))
     up = np.zeros(3)
     up[axis] = np.sign(mean[axis])
@@ -215,11 +223,17 @@ def _forward_axis(trial: Trial, joints: dict[str, np.ndarray], up: np.ndarray) -
         return unit_vector(np.asarray(trial.forward, dtype=float)), treadmill
     if not treadmill:
         return unit_vector(travel), False
-    return _treadmill_axis(joints, up, {side: slice(None) for side in ("left", "right")}), True
+    axis = _treadmill_axis(joints, up, {side: slice(None) for side in ("left", "right")})
+    if axis is None:
+        raise CaptureError(trial.source, "ankles", f"an ankle is seen with the pelvis in fewer than "
+                           f"{MIN_TREADMILL_SAMPLES} frames: no walking direction",
+                           "give a trial where the pelvis and both ankles are seen over whole strides")
+    return axis, True
 
 
-def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[str, slice]) -> np.ndarray:
-    """The walking direction on a treadmill, from the feet.
+def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[str, slice]) -> np.ndarray | None:
+    """The walking direction on a treadmill, from the feet; None when an ankle is seen with the pelvis
+    in fewer than :data:`MIN_TREADMILL_SAMPLES` of the samples.
 
     Per side, the horizontal axis along which the ankle moves most relative to the pelvis over the
     given samples (principal axis); the two sides' axes are averaged, which cancels their mirrored
@@ -231,6 +245,8 @@ def _treadmill_axis(joints: dict[str, np.ndarray], up: np.ndarray, spans: dict[s
     for side in ("left", "right"):
         relative = _horizontal(joints[f"ankle_{side}"][spans[side]] - joints["pelvis"][spans[side]], up)
         relative = relative[np.isfinite(relative).all(axis=1)]
+        if len(relative) < MIN_TREADMILL_SAMPLES:
+            return None
         _, _, principal = np.linalg.svd(relative - relative.mean(axis=0), full_matrices=False)
         axis = unit_vector(_horizontal(principal[0], up))
         axes.append(axis if not axes or axis @ axes[0] > 0 else -axis)
@@ -457,9 +473,11 @@ def extract_cycles(
     forward, treadmill = _forward_axis(trial, filled, up)
     starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
     if treadmill and trial.forward is None and all(len(v) > 1 for v in starts.values()):
-        # Second pass: the walking direction over whole cycles only.
-        forward = _treadmill_axis(filled, up, {side: slice(v[0], v[-1] + 1) for side, v in starts.items()})
-        starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
+        # Second pass: the walking direction over whole cycles only (the first pass's if too few are seen).
+        over_cycles = _treadmill_axis(filled, up, {side: slice(v[0], v[-1] + 1) for side, v in starts.items()})
+        if over_cycles is not None:
+            forward = over_cycles
+            starts = {side: _cycle_starts(trial, filled, side, forward, up) for side in ("left", "right")}
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
     lengths = {side: _segment_lengths(filled, side) for side in ("left", "right")}
@@ -699,7 +717,8 @@ def _make_cycle(
     poulaine = (joints[f"ankle_{side}"][span] - pelvis[span]) @ to_frame.T
     points = characteristic_points(poulaine)
     if points is None:
-        return None, "not a gait cycle: the ankle's forward extremes are out of order"
+        return None, ("not a gait cycle: the ankle's forward extremes are out of order, or it does not pass "
+                      "under the pelvis between them")
     time = np.arange(b - a + 1) / trial.rate
     duration = time[-1]
     p2, p3, p4 = points[1:]

@@ -12,7 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
+from ..errors import CaptureError
+
+__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES", "MAX_POSITION_M",
+           "check_positions"]
 
 MIN_RATE = 1.0
 """Slowest sampling of a capture accepted, samples per second."""
@@ -20,6 +23,9 @@ MAX_RATE = 100_000.0
 """Fastest sampling of a capture accepted, samples per second."""
 MAX_TEXT_BYTES = 256 << 20
 """Largest text capture (BVH, .mot/.sto, .osim, .asf/.amc) read, bytes."""
+MAX_POSITION_M = 1e4
+"""Farthest a joint centre may be from the capture's origin, metres (10 km: a lab or a treadmill is tens
+of metres; beyond, a wrong unit or a damaged file, whose squares would overflow)."""
 
 JOINTS = ("pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")
 """Keys of :attr:`Trial.joints`. ``pelvis`` is the pelvis centre, mid-point of the hip centres."""
@@ -144,3 +150,21 @@ class MarkerTrial:
     anthropometrics: dict[str, float] = field(default_factory=dict)
 
 
+
+
+def check_positions(trial: Trial) -> Trial:
+    """The trial, when each joint centre is unseen (NaN) or within :data:`MAX_POSITION_M` of the origin.
+
+    Raises
+    ------
+    CaptureError
+        Naming the joint and the first frame beyond the bound (an infinite value included).
+    """
+    for name, samples in trial.joints.items():
+        beyond = np.flatnonzero(np.any(np.abs(np.nan_to_num(samples, nan=0.0)) > MAX_POSITION_M, axis=1))
+        if len(beyond):
+            frame = int(beyond[0])
+            raise CaptureError(trial.source, name, f"{np.abs(samples[frame]).max():g} m from the origin at frame "
+                               f"{trial.first_frame + frame}, beyond the {MAX_POSITION_M:g} m accepted",
+                               "check the file's unit (--bvh-unit for BVH) or re-export it")
+    return trial

@@ -68,8 +68,6 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     check_output_form(args.output)  # before the work, not after it
     label_map = load_label_map(args.labels) if args.labels else None
-    if args.bvh_unit is not None and not args.bvh_unit > 0:
-        raise GaitExportError("--bvh-unit", "value", f"{args.bvh_unit} is not positive", "give metres per unit > 0")
     document, reports = build_database(
         args.paths,
         name=args.name or args.output.stem,

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
-from ..capture import ReadOptions, capture_suffixes, read_trial
+from ..capture import ReadOptions, capture_suffixes, check_bvh_unit, read_trial
 from ..capture.foot_pitch import foot_member
 from ..capture.trial import MAX_TEXT_BYTES
 from ..errors import GaitExportError, InputError
@@ -379,7 +379,7 @@ def build_database(
     osim : str or Path, optional
         OpenSim model for .mot files (default: the .osim beside each .mot).
     bvh_unit : float, optional
-        Metres per BVH unit (default: inferred).
+        Metres per BVH unit (default: inferred), within :data:`~gaitexport.capture.BVH_UNIT_RANGE`.
     progress : callable, optional
         Called as ``progress(done, total, path)`` after each file, in file order.
     executor : ProcessExecutor or DaskExecutor, optional
@@ -400,6 +400,7 @@ def build_database(
     kept: list[tuple[Cycle, str, dict[str, Any], dict[str, Any]]] = []
     rejected, reports = [], []
     try:
+        check_bvh_unit(bvh_unit)
         files = capture_files(paths)
         context = _BuildContext(labels, Path(osim) if osim else None, bvh_unit, _build_root(paths))
         reads = list(_gathered(_file_reads(files, context, executor), files, progress))

@@ -158,7 +158,7 @@ def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:
     Read in the loop's order: point 2 is the greatest x of the cycle, point 4 the smallest x after
     point 2 (in crouch gait the highest ankle position, point 1, is also near the most backward
     one, so a minimum over the whole cycle could fall on point 1 itself), point 3 the x closest
-    to 0 between them.
+    to 0 strictly between them (never point 2 or 4 itself: the model's phases increase).
 
     Parameters
     ----------
@@ -166,16 +166,17 @@ def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:
 
     Returns
     -------
-    (4,) int array, or None when the points cannot be ordered 1 < 2 < 3 < 4 < end.
+    (4,) int array, or None when the points cannot be ordered 1 < 2 < 3 < 4 < end, or when the ankle
+    does not pass under the pelvis between points 2 and 4 (x > 0 at point 2, x < 0 at point 4).
     """
     x = poulaine[:, 0]
     if len(x) < 8:
         return None
     p2 = 1 + int(np.argmax(x[1:-2]))
     p4 = p2 + int(np.argmin(x[p2:-1]))
-    if not 0 < p2 < p4 < len(x) - 1:
+    if not (0 < p2 < p4 - 1 < len(x) - 2 and x[p2] > 0.0 > x[p4]):
         return None
-    p3 = p2 + int(np.argmin(np.abs(x[p2 : p4 + 1])))
+    p3 = p2 + 1 + int(np.argmin(np.abs(x[p2 + 1 : p4])))
     return np.array([0, p2, p3, p4])
 
 

@@ -1,0 +1,78 @@
+"""Hostile inputs of issue 29, each fixed at its source: every one ends in success or one line (exit 2),
+without a traceback or a raw warning (``fuzzing.run_cli``: warnings recorded, crashes kept)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitexport.capture.cycles import extract_cycles
+from gaitexport.capture.trial import Trial
+from gaitexport.errors import CaptureError
+
+import walker
+from fuzzing import run_cli
+
+
+def one_line(argv: list[str], seconds: float = 20.0) -> str:
+    """The one error line of ``gaitexport *argv`` (exit 2, no traceback, no warning)."""
+    outcome = run_cli(argv, seconds)
+    assert outcome.problem() is None and outcome.code == 2, (outcome.problem(), outcome.err[-500:])
+    return [line for line in outcome.err.splitlines() if line.startswith("gaitexport: error: ")][0]
+
+
+def test_an_ankle_always_behind_the_pelvis_is_rejected_not_a_traceback(tmp_path):
+    """Both hips extended by 40 deg more: the ankle never passes under the pelvis, its x closest to 0 at
+    point 2 itself (the fit's phases were [0, 0.28, 0.28, 0.92]: ValueError)."""
+    mot = walker.write_mot(tmp_path / "back.mot")
+    lines = mot.read_text().splitlines()
+    names = lines[6].split("\t")
+    rows = [row.split("\t") for row in lines[7:]]
+    for row in rows:
+        for side in "rl":
+            column = names.index(f"hip_flexion_{side}")
+            row[column] = f"{float(row[column]) - 40:.8f}"
+    mot.write_text("\n".join(lines[:7] + ["\t".join(row) for row in rows]) + "\n")
+    outcome = run_cli(["db", "build", str(mot), "--osim", str(walker.write_osim(tmp_path / "walker.osim")),
+                       "-o", str(tmp_path / "db.json")])
+    assert outcome.problem() is None and outcome.code == 2
+    assert outcome.err.count("it does not pass under the pelvis between them") == 2
+    assert not (tmp_path / "db.json").exists()
+
+
+@pytest.mark.parametrize("unit", ["inf", "1e308", "nan", "0", "-1", "1e-300", "2000"])
+def test_a_bvh_unit_outside_a_micrometre_to_a_kilometre_is_one_line(tmp_path, unit):
+    """``--bvh-unit inf`` made every joint infinite: IndexError in the treadmill's walking direction."""
+    bvh = walker.write_bvh(tmp_path / "walker.bvh", walker.walk())
+    line = one_line(["db", "build", str(bvh), "--bvh-unit", unit, "-o", str(tmp_path / "db.json")])
+    assert line.startswith(f"gaitexport: error: --bvh-unit: {float(unit):g} metres per unit is outside 1e-06-1000")
+
+
+def test_joint_centres_beyond_ten_kilometres_are_refused_naming_the_joint(tmp_path):
+    """A kilometre per unit is accepted, and puts the walker's pelvis 300 km from the origin: refused."""
+    bvh = walker.write_bvh(tmp_path / "walker.bvh", walker.walk())
+    outcome = run_cli(["db", "build", str(bvh), "--bvh-unit", "1000", "-o", str(tmp_path / "db.json")])
+    assert outcome.problem() is None and outcome.code == 2
+    assert "walker.bvh: pelvis: 300000 m from the origin at frame 0, beyond the 10000 m accepted" in outcome.err
+
+
+@pytest.mark.parametrize("together, message", [(0, "the pelvis and the ankles are never seen together"),
+                                                (2, "an ankle is seen with the pelvis in fewer than 3 frames")])
+def test_a_treadmill_trial_whose_ankles_are_not_seen_with_the_pelvis_is_one_error(together, message):
+    """The pelvis seen in the first half only, the ankles from ``together`` frames before its end: no
+    vertical (a raw warning: mean of an empty slice) or no walking direction (IndexError) before."""
+    w = walker.walk(speed=0.0)
+    joints = {name: w.pelvis_lab.copy() if name == "pelvis" else w.joint_lab(name)
+              for name in ("pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")}
+    half = len(w.time) // 2
+    joints["pelvis"][half:] = np.nan
+    for side in ("left", "right"):
+        joints[f"ankle_{side}"][: half - together] = np.nan
+    trial = Trial(Path("treadmill.c3d"), "walker", walker.RATE, joints)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(CaptureError, match=f"treadmill.c3d: ankles: {message}"):
+            extract_cycles(trial)
