@@ -12,6 +12,7 @@ import pytest
 from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.trial import Trial
 from gaitexport.errors import CaptureError
+from gaitexport.export.osim import TEMPLATE
 
 import walker
 from fuzzing import run_cli
@@ -76,3 +77,13 @@ def test_a_treadmill_trial_whose_ankles_are_not_seen_with_the_pelvis_is_one_erro
         warnings.simplefilter("error")
         with pytest.raises(CaptureError, match=f"treadmill.c3d: ankles: {message}"):
             extract_cycles(trial)
+
+
+def test_an_osim_target_nested_100000_deep_is_one_line_and_writes_nothing(tmp_path):
+    """Read whole by ElementTree, then a RecursionError while the .osim was written back."""
+    model = TEMPLATE.read_text(encoding="utf-8").replace("<BodySet", "<a>" * 100_000 + "</a>" * 100_000 + "<BodySet", 1)
+    (tmp_path / "deep.osim").write_text(model, encoding="utf-8")
+    line = one_line([str(tmp_path / "deep.osim"), "--format", "osim,mot", "-o", str(tmp_path / "out") + "/"])
+    assert line.endswith("deep.osim: a: elements nested more than 64 deep; give an OpenSim model (.osim) of a "
+                         "sensible structure")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.osim"]

@@ -36,3 +36,40 @@ def test_blocks_past_the_stated_size_up_to_the_limit(tmp_path, monkeypatch, size
 def test_a_proc_file_whose_size_says_zero_is_read_whole():
     status = files.read_regular_text("/proc/self/status", "a file", max_bytes=1 << 20)
     assert status.startswith("Name:") and "VmSize" in status
+
+
+def _nested(depth: int) -> str:
+    return "<model>" + "<a>" * (depth - 1) + "</a>" * (depth - 1) + "</model>"
+
+
+@pytest.mark.parametrize("depth", [files.MAX_XML_DEPTH + 1, 100_000])
+def test_xml_nested_too_deep_is_refused_as_it_is_parsed(tmp_path, depth):
+    """100,000 nested elements parsed whole, then a RecursionError in the writer of a copied .osim."""
+    path = tmp_path / "deep.osim"
+    path.write_text(_nested(depth))
+    with pytest.raises(InputError, match=f"deep.osim: a: elements nested more than {files.MAX_XML_DEPTH} deep"):
+        files.read_xml(path, "an OpenSim model")
+
+
+def test_xml_nested_to_the_bound_is_read(tmp_path):
+    path = tmp_path / "deep.osim"
+    path.write_text(_nested(files.MAX_XML_DEPTH))
+    root = files.read_xml(path, "an OpenSim model")
+    assert root.tag == "model" and len(list(root.iter("a"))) == files.MAX_XML_DEPTH - 1
+
+
+@pytest.mark.parametrize("namespace", files.XINCLUDE_NAMESPACES)
+def test_xinclude_elements_are_refused(tmp_path, namespace):
+    path = tmp_path / "model.osim"
+    path.write_text(f'<Model xmlns:xi="{namespace}"><xi:include href="/etc/passwd" parse="text"/></Model>')
+    with pytest.raises(InputError, match="model.osim: XInclude: an XInclude element names another file"):
+        files.read_xml(path, "an OpenSim model")
+
+
+@pytest.mark.parametrize("text, problem", [("", "no element found"), ("<a><b></a>", "mismatched tag"),
+                                           ("<a></a><b/>", "junk after document element")])
+def test_xml_that_does_not_parse_is_one_error(tmp_path, text, problem):
+    path = tmp_path / "bad.vtp"
+    path.write_text(text)
+    with pytest.raises(InputError, match=f"bad.vtp: not valid XML \\({problem}"):
+        files.read_xml(path, "a VTK file")

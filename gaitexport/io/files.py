@@ -15,7 +15,7 @@ from typing import Any, BinaryIO
 
 from ..errors import InputError
 
-__all__ = ["MAX_FILE_BYTES", "file_sha256", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json", "read_xml"]
+__all__ = ["MAX_FILE_BYTES", "MAX_XML_DEPTH", "XINCLUDE_NAMESPACES", "file_sha256", "open_regular", "read_regular_bytes", "read_regular_text", "read_json", "parse_json", "read_xml"]
 
 
 def read_json(path: str | Path, what: str, error: type[InputError] = InputError, max_bytes: int = 64 << 20) -> Any:
@@ -215,20 +215,54 @@ def parse_json(data: bytes | str, source: str | Path, what: str, error: type[Inp
         raise error(source, "-", "not valid JSON (nested too deep)", f"give {what}") from None
 
 
+MAX_XML_DEPTH = 64
+"""The deepest nesting of XML elements read (OpenSim models nest about 12 deep, VTK files 6): a deeper
+document would overflow the recursion of ElementTree's writer (a copied .osim) and of any walk over it."""
+XINCLUDE_NAMESPACES = ("http://www.w3.org/2001/XInclude", "http://www.w3.org/2003/XInclude")
+"""XInclude's namespaces: an element of theirs asks the reader to fetch another file."""
+_XML_BLOCK = 1 << 20
+
+
 def read_xml(path: str | Path, what: str, error: type[InputError] = InputError,
              max_bytes: int = MAX_FILE_BYTES) -> ElementTree.Element:
     """The root element of an XML file (a regular file, see :func:`open_regular`), refusing document
-    type and entity declarations — and so every entity bomb: OpenSim models and VTK files use none.
+    type and entity declarations — and so every entity bomb: OpenSim models and VTK files use none —,
+    XInclude elements (which name other files: never fetched, nor copied into a file written) and
+    nesting deeper than :data:`MAX_XML_DEPTH` (refused as it is parsed, before it is all built).
 
     Raises
     ------
     InputError (or ``error``)
-        As :func:`read_regular_text`, a declaration, or XML that does not parse.
+        As :func:`read_regular_text`, a declaration, an XInclude element, too deep a nesting, or XML
+        that does not parse.
     """
     text = read_regular_text(path, what, error, max_bytes)
     if "<!DOCTYPE" in text or "<!ENTITY" in text:
         raise error(path, "DOCTYPE", "document type and entity declarations are not allowed", f"give {what}")
+    parser = ElementTree.XMLPullParser(events=("start", "end"))
+    root, depth = None, 0
     try:
-        return ElementTree.fromstring(text)
+        for start in range(0, len(text), _XML_BLOCK):
+            parser.feed(text[start : start + _XML_BLOCK])
+            for event, element in parser.read_events():
+                depth += 1 if event == "start" else -1
+                root = element if root is None else root
+                _check_element(path, what, error, element, depth)
+        parser.close()
     except ElementTree.ParseError as exc:
         raise error(path, "-", f"not valid XML ({exc})", f"give {what}") from None
+    if root is None:
+        raise error(path, "-", "not valid XML (no element found)", f"give {what}")
+    return root
+
+
+def _check_element(path: str | Path, what: str, error: type[InputError], element: ElementTree.Element,
+                   depth: int) -> None:
+    """Raise ``error`` for an XInclude element, or one nested deeper than :data:`MAX_XML_DEPTH`."""
+    namespace = element.tag[1:].partition("}")[0] if element.tag.startswith("{") else ""
+    if namespace in XINCLUDE_NAMESPACES:
+        raise error(path, "XInclude", "an XInclude element names another file to include",
+                    f"give {what} that holds its content itself")
+    if depth > MAX_XML_DEPTH:
+        raise error(path, element.tag[:40], f"elements nested more than {MAX_XML_DEPTH} deep",
+                    f"give {what} of a sensible structure")
