@@ -37,12 +37,15 @@ if TYPE_CHECKING:
     from .database.walks import Database
 
 __all__ = ["RunSettings", "Run", "generate", "generate_many", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
-           "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
+           "MAX_FRAMES", "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
 
 FPS_RANGE = (1.0, 1000.0)
 """Frame rates accepted, frames per second."""
 CYCLES_RANGE = (1, 100)
 """Gait cycles accepted in one walk."""
+MAX_FRAMES = 100_000
+"""The most frames a walk makes (cycles x the cycle's duration x the frame rate): 100 cycles of a
+1 s cycle at 1000 fps. Checked before any frame is made."""
 MIN_FRAMES_PER_CYCLE = 16
 """The fewest frames that sample a cycle: at 16, a frame falls every 6 % of the cycle, about a
 third of the double-support phases and the knee's swing peak."""
@@ -107,13 +110,18 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
     Raises
     ------
     HypothesisError
-        Fewer than :data:`MIN_FRAMES_PER_CYCLE` frames per cycle.
+        Fewer than :data:`MIN_FRAMES_PER_CYCLE` frames per cycle, or more than :data:`MAX_FRAMES` in all.
     """
     frames_per_cycle = int(round(duration * settings.fps))
     if frames_per_cycle < MIN_FRAMES_PER_CYCLE:
         raise HypothesisError("-", "fps", f"at {settings.fps:g} fps the {duration:.3f} s cycle has "
                               f"{frames_per_cycle} frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
                               f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
+    frames = frames_per_cycle * (1 if settings.loop else settings.cycles)
+    if frames > MAX_FRAMES:
+        raise HypothesisError("-", "frames", f"{settings.cycles} cycle(s) of {duration:.3f} s at {settings.fps:g} fps "
+                              f"make {frames} frames, more than the {MAX_FRAMES} a walk makes",
+                              "give fewer --cycles, a lower --fps or a faster --speed")
     if settings.loop:
         return np.arange(frames_per_cycle + 1) * (duration / frames_per_cycle)
     return np.arange(frames_per_cycle * settings.cycles + 1) / settings.fps

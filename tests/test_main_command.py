@@ -154,6 +154,10 @@ def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "too many cycles": ([lucy, "--cycles", "1000", "-o", out], "--cycles: 1000 cycles is outside 1-100"),
         "speed beyond walking": ([lucy, "--speed", "5", "-o", out], "--speed: 5.00 m/s on a 53.8 cm leg is a Froude "
                                  "number of 4.74, beyond walking"),
+        "speed too slow": ([lucy, "--speed", "1e-9", "-o", out], "--speed: 1e-09 m/s is outside 0.01-10"),
+        "speed too fast": ([lucy, "--speed", "1e9", "-o", out], "--speed: 1e+09 m/s is outside 0.01-10"),
+        "too many frames": ([lucy, "--speed", "0.01", "--cycles", "100", "--fps", "1000", "-o", out],
+                            "frames: 100 cycle(s) of 74.624 s at 1000 fps make 7462400 frames, more than the 100000"),
         "knee bent backwards": ([lucy, "--stance", "10/40", "-o", out], "--stance: the knee angle 40 deg is outside"),
         "stance not finite": ([lucy, "--stance", "nan/nan", "-o", out], "--stance: nan/nan: is not HIP/KNEE in degrees"),
         "hip beyond its limit": ([lucy, "--stance", "130/-140", "-o", out], "--stance: the hip angle 130 deg is outside"),
@@ -164,7 +168,8 @@ def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
 CASES = ["missing file", "unreadable mesh", "no bones", "invalid descriptor", "zero step", "negative spacing",
          "unreachable step", "stance too deep", "unwritable folder", "unknown format", "corrupt database",
          "database of another version", "bad stance", "bad number", "fps too low for the cycle", "fps out of range",
-         "fps not a number", "too many cycles", "speed beyond walking", "knee bent backwards", "stance not finite",
+         "fps not a number", "too many cycles", "speed beyond walking", "speed too slow", "speed too fast",
+         "too many frames", "knee bent backwards", "stance not finite",
          "hip beyond its limit", "step too short"]
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from ..errors import HypothesisError
 from ..units import CM, GRAVITY
 
-__all__ = ["Hypotheses", "froude_number", "MIN_STEP_RATIO", "MAX_FROUDE", "RUNNING_FROUDE"]
+__all__ = ["Hypotheses", "froude_number", "MIN_STEP_RATIO", "MAX_FROUDE", "RUNNING_FROUDE", "SPEED_RANGE"]
 
 
 MIN_STEP_RATIO = 0.05
@@ -22,6 +22,9 @@ MAX_FROUDE = 1.0
 its arc over the stance leg (the inverted pendulum's limit; Alexander 1989)."""
 RUNNING_FROUDE = 0.5
 """Above this Froude number humans choose to run (walk-run transition near 0.5; Alexander 1989)."""
+SPEED_RANGE = (0.01, 10.0)
+"""Walking speeds accepted, m/s: a centimetre a second (a 70 cm stride takes 70 s) to ten metres a
+second (beyond any walk: the Froude limit refuses far less on a human's legs)."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,8 @@ class Hypotheses:
     froude: float | None = None
 
     def check(self) -> None:
-        """Raise HypothesisError for values that cannot describe a walk."""
+        """Raise HypothesisError for values that cannot describe a walk: not positive (a spacing may be 0),
+        not finite, or a speed outside :data:`SPEED_RANGE`."""
         for name in ("step", "spacing", "stance_height", "speed", "cadence", "froude"):
             value = getattr(self, name)
             if value is None:
@@ -62,6 +66,10 @@ class Hypotheses:
                 shown = value / CM if unit == " cm" else value
                 raise HypothesisError("-", name, f"{shown:g}{unit} is not a positive value",
                                       f"give a {name.replace('_', ' ')} greater than 0")
+        low, high = SPEED_RANGE
+        if self.speed is not None and not low <= self.speed <= high:
+            raise HypothesisError("-", "speed", f"{self.speed:g} m/s is outside {low:g}-{high:g}",
+                                  "give a walking speed within it")
 
 
 def froude_number(speed: float, leg: float) -> float:
