@@ -24,13 +24,17 @@ the knee, the foot at the ankle; the bones are found by name through the label m
 
 from __future__ import annotations
 
+import math
+from collections import Counter, deque
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import CaptureError
+from ..io.files import read_regular_bytes
 from ..model.rotations import composed_rotations
 from .labels import LabelMap, resolve
 from .trial import Trial, skeleton_joints
@@ -39,7 +43,7 @@ if TYPE_CHECKING:
     from . import ReadOptions
 
 __all__ = ["read_trial", "AsfBone", "AsfSkeleton", "read_asf", "read_amc", "asf_positions", "asf_trial", "skeleton_of",
-           "AMC_RATE", "MAX_FILE_BYTES"]
+           "AMC_RATE", "MAX_FILE_BYTES", "MAX_BONES"]
 
 INCH = 0.0254
 """Metres per inch."""
@@ -47,6 +51,9 @@ AMC_RATE = 120.0
 """Frames per second of the AMC files when the file name does not say (HDM05 names end in ``_120``)."""
 MAX_FILE_BYTES = 256 * 1024 * 1024
 """Largest ASF or AMC file read (the memory the reader may use is a small multiple of it)."""
+MAX_BONES = 1000
+"""The most bones an ASF skeleton may have (the CMU and HDM05 skeletons have 30, a full body with fingers
+about 100); the skeleton is read in time proportional to its bones."""
 _AXES = "XYZ"
 
 
@@ -90,19 +97,17 @@ class AsfSkeleton:
 
     def index(self, name: str) -> int:
         """Index of a bone by name (the root is ``root``)."""
-        return next(k for k, bone in enumerate(self.bones) if bone.name == name)
+        return self._positions[name]
+
+    @cached_property
+    def _positions(self) -> dict[str, int]:
+        return {bone.name: k for k, bone in enumerate(self.bones)}
 
 
 def _read_lines(path: Path, what: str) -> list[str]:
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise CaptureError(path, "-", f"{size} bytes, more than the {MAX_FILE_BYTES} read", f"give {what}")
-        return path.read_bytes().decode("latin-1").splitlines()
-    except FileNotFoundError:
-        raise CaptureError(path, "-", "no such file", "check the path") from None
-    except IsADirectoryError:
-        raise CaptureError(path, "-", "is a folder", f"give {what}") from None
+    """The lines of an ASF or AMC file (Latin-1: the files' comments name Windows folders), read as every
+    input is (:func:`~gaitexport.io.files.read_regular_bytes`: a regular file, never blocking)."""
+    return read_regular_bytes(path, what, CaptureError, MAX_FILE_BYTES).decode("latin-1").splitlines()
 
 
 def _floats(path: Path, number: int, words: list[str], count: int) -> list[float]:
@@ -111,7 +116,7 @@ def _floats(path: Path, number: int, words: list[str], count: int) -> list[float
     except ValueError:
         raise CaptureError(path, f"line {number}", f"non-numeric value in {' '.join(words)!r}",
                            "fix or re-export the file") from None
-    if len(values) != count or not np.all(np.isfinite(values)):
+    if len(values) != count or not all(map(math.isfinite, values)):
         raise CaptureError(path, f"line {number}", f"{len(values)} finite values where {count} are expected",
                            "fix or re-export the file")
     return values
@@ -196,6 +201,9 @@ def _parse_asf(path: Path, lines: list[str]) -> _Parsed:
             if "name" not in bone or bone["name"] in parsed.bones or bone["name"] == "root":
                 raise CaptureError(path, f"line {bone['line']}", "bone without a name or named twice",
                                    "fix the ASF :bonedata")
+            if len(parsed.bones) == MAX_BONES:
+                raise CaptureError(path, f"line {bone['line']}", f"more than {MAX_BONES} bones",
+                                   "give an Acclaim skeleton of a body's bones")
             parsed.bones[bone.pop("name")] = bone
             bone = None
         elif section == ":bonedata" and bone is not None:
@@ -248,14 +256,15 @@ def read_asf(path: str | Path) -> AsfSkeleton:
     scale = np.radians(parsed.root_orientation) if parsed.degrees else np.array(parsed.root_orientation)
     root = AsfBone("root", -1, np.zeros(3), 0.0, composed_rotations(parsed.root_axis, scale[None])[0], parsed.root_order)
     bones = [root]
-    queue = ["root"]
+    placed = {"root": 0}  # name -> index in bones: each lookup once, whatever the number of bones
+    queue = deque(["root"])
     while queue:
-        name = queue.pop(0)
+        name = queue.popleft()
         for child in parsed.children.get(name, []):
-            if child not in parsed.bones or any(b.name == child for b in bones):
+            if child not in parsed.bones or child in placed:
                 raise CaptureError(path, ":hierarchy", f"unknown or repeated bone {child!r}", "fix the ASF :hierarchy")
-            parent = next(k for k, b in enumerate(bones) if b.name == name)
-            bones.append(_bone(path, child, parsed.bones[child], parent, parsed.length_unit, parsed.degrees))
+            placed[child] = len(bones)
+            bones.append(_bone(path, child, parsed.bones[child], placed[name], parsed.length_unit, parsed.degrees))
             queue.append(child)
     position = np.array(parsed.root_position) * parsed.length_unit
     return AsfSkeleton(path, bones, position, parsed.degrees, parsed.length_unit)
@@ -354,11 +363,15 @@ def asf_positions(skeleton: AsfSkeleton, values: np.ndarray, chain: list[int]) -
     -------
     (n_frames, len(chain), 3) float array
         Where each bone of ``chain`` starts, metres, the skeleton's global axes.
+
+    A bone's global rotation and end are kept until its last child in ``chain`` is placed, then
+    dropped: a chain of 20,000 bones holds two at a time, not 20,000 (n_frames, 3, 3) arrays.
     """
     n_frames = len(values)
     starts = np.zeros((n_frames, len(chain), 3))
     ends: dict[int, np.ndarray] = {}
     rotations: dict[int, np.ndarray] = {}
+    children = Counter(skeleton.bones[k].parent for k in chain)
     column = 0
     for slot, k in enumerate(chain):
         bone = skeleton.bones[k]
@@ -380,6 +393,9 @@ def asf_positions(skeleton: AsfSkeleton, values: np.ndarray, chain: list[int]) -
         rotations[k] = rotations[bone.parent] @ local
         starts[:, slot] = ends[bone.parent]
         ends[k] = ends[bone.parent] + bone.length * rotations[k] @ bone.direction
+        children[bone.parent] -= 1
+        if not children[bone.parent]:
+            del rotations[bone.parent], ends[bone.parent]
     return starts
 
 
