@@ -12,7 +12,6 @@ naming the file and the field as a JSON pointer (``/accessors/3/count``).
 
 from __future__ import annotations
 
-import base64
 import binascii
 import json
 import os
@@ -49,14 +48,37 @@ def _unreadable(source: Path, field: str, problem: str) -> SkeletonError:
     return _fail(source, field, f"not a readable mesh: {problem}")
 
 
+_NOT_MARKS = bytes(sorted(set(range(256)) - set(b'"[]{}')))
+"""Every byte but a quote and the brackets: deleted from a block before its marks are counted."""
+_BLOCK = 1 << 24
+"""Bytes of a JSON text scanned at once for its depth (16 MiB): the scan's memory whatever the file's size."""
+
+
+def _json_depth(text: bytes) -> int:
+    """The deepest nesting of arrays and objects in a JSON text, brackets inside strings not counted.
+
+    Scanned in blocks of :data:`_BLOCK` bytes (never cut just after a backslash, so that each escape is
+    whole in its block), the quotes' parity and the depth carried from block to block.
+    """
+    deepest, depth, quotes, start = 0, 0, 0, 0
+    while start < len(text):
+        stop = min(len(text), start + _BLOCK)
+        while stop < len(text) and text[stop - 1] == 0x5C:  # a backslash: its escaped byte in this block
+            stop += 1
+        marks = np.frombuffer(_ESCAPE.sub(b"", text[start:stop]).translate(None, _NOT_MARKS), dtype=np.uint8)
+        outside = (quotes + np.cumsum(marks == ord('"'))) % 2 == 0
+        levels = depth + np.cumsum((((marks == ord("[")) | (marks == ord("{"))) & outside).astype(np.int64)
+                                   - (((marks == ord("]")) | (marks == ord("}"))) & outside))
+        if levels.size:
+            deepest, depth = max(deepest, int(levels.max())), int(levels[-1])
+        quotes += int(np.count_nonzero(marks == ord('"')))
+        start = stop
+    return deepest
+
+
 def _parse_json(source: Path, text: bytes, field: str) -> dict:
     """The glTF JSON document, its nesting depth bounded before it is parsed."""
-    unescaped = np.frombuffer(_ESCAPE.sub(b"", text), dtype=np.uint8)
-    marks = unescaped[np.isin(unescaped, np.frombuffer(b'"[]{}', dtype=np.uint8))]
-    outside = np.cumsum(marks == ord('"')) % 2 == 0
-    opens = np.cumsum(((marks == ord("[")) | (marks == ord("{"))) & outside, dtype=np.int64)
-    closes = np.cumsum(((marks == ord("]")) | (marks == ord("}"))) & outside, dtype=np.int64)
-    deepest = int((opens - closes).max()) if marks.size else 0
+    deepest = _json_depth(text)
     if deepest > MAX_JSON_DEPTH:
         raise _unreadable(source, field, f"the JSON is nested {deepest} deep, more than the {MAX_JSON_DEPTH} allowed")
 
@@ -165,16 +187,32 @@ def relative_file(source: Path, uri: str, pointer: str) -> Path:
     return target
 
 
+_BASE64_BLOCK = 1 << 22
+"""Characters of a data: URI decoded at once (4 Mi, a multiple of 4)."""
+
+
 def _data_uri(source: Path, uri: str, pointer: str, length: int, file_size: int) -> bytes:
-    header, comma, payload = uri.partition(",")
-    if not comma or not header.endswith(";base64"):
+    """The first ``length`` bytes a base64 data: URI holds, all of it checked.
+
+    Decoded in blocks of :data:`_BASE64_BLOCK` characters into ``length`` bytes: the URI is never
+    copied whole (its payload, then its bytes, then the decoded bytes and their first ``length`` made
+    four copies of 300 MB of a 400 MB file), the memory is what is decoded.
+    """
+    comma = uri.find(",")
+    if comma < 0 or not uri[:comma].endswith(";base64"):
         raise _fail(source, pointer, "a data: URI that is not base64")
-    if length > file_size or len(payload) * 3 // 4 < length:
+    if length > file_size or (len(uri) - comma - 1) * 3 // 4 < length:
         raise _fail(source, pointer, f"the data: URI holds fewer than the {length} bytes its byteLength declares")
+    decoded, filled = bytearray(length), 0
     try:
-        return base64.b64decode(payload, validate=True)[:length]
+        for start in range(comma + 1, len(uri), _BASE64_BLOCK):
+            block = binascii.a2b_base64(uri[start : start + _BASE64_BLOCK], strict_mode=True)
+            kept = block[: length - filled]
+            decoded[filled : filled + len(kept)] = kept
+            filled += len(kept)
     except (binascii.Error, ValueError):
         raise _fail(source, pointer, "the data: URI is not valid base64") from None
+    return bytes(decoded[:filled]) if filled < length else bytes(decoded)
 
 
 def _buffers(source: Path, document: dict, binary: bytes | None, file_size: int) -> list[bytes]:
