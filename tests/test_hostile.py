@@ -143,3 +143,34 @@ def test_an_acclaim_skeleton_of_the_most_bones_is_read_in_linear_time_and_memory
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert starts.shape == (200, len(chain), 3) and peak < 2 * starts.nbytes, (peak, starts.nbytes)
+
+
+def _degenerate(markers: dict[str, np.ndarray], kind: str) -> dict[str, np.ndarray]:
+    """Markers all at the first one's place ("same"), all at the origin ("zero"), or the pelvis's at one place."""
+    first = next(iter(markers.values()))
+    return {name: first.copy() if kind == "same" or (kind == "pelvis" and name[1:] in ("ASIS", "PSIS", "ASI", "SACR"))
+            else np.zeros_like(first) if kind == "zero" else values for name, values in markers.items()}
+
+
+@pytest.mark.parametrize("protocol, kind", [("model", "same"), ("model", "zero"), ("anatomical", "same"),
+                                            ("anatomical", "pelvis"), ("plug-in-gait", "zero"),
+                                            ("plug-in-gait", "pelvis")])
+def test_coincident_markers_give_unseen_joint_centres_not_a_warning(tmp_path, protocol, kind):
+    """ASIS at one place, or hip centres: 'invalid value encountered in divide' (capture/joints.py) before.
+    The file's own centres stand (model outputs: no cycle then); the regressed ones are never seen."""
+    from gaitexport.capture.c3d import read_c3d
+    from gaitexport.capture.joints import joint_centres
+    from gaitexport.capture.labels import builtin_maps
+
+    path = walker.write_c3d(tmp_path / "walk.c3d", _degenerate(walker.markers(walker.walk(), protocol), kind),
+                            processing=walker.pig_processing())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        if protocol == "model":
+            assert np.isfinite(joint_centres(read_c3d(path), builtin_maps()).joints["knee_left"]).all()
+        else:
+            with pytest.raises(CaptureError, match="walk.c3d: (hip|knee|ankle)_(left|right): never seen in the trial"):
+                joint_centres(read_c3d(path), builtin_maps())
+    outcome = run_cli(["db", "build", str(path), "-o", str(tmp_path / "db.json")])
+    assert outcome.problem() is None and outcome.code == 2
+    assert ("no complete gait cycle" if protocol == "model" else "never seen in the trial") in outcome.err

@@ -33,6 +33,13 @@ _DISTAL_KEYS = {
 }
 
 
+def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """(n, 3) each row over its length; NaN (a frame unseen) where the length is 0 or unknown: two
+    markers at one place give no direction."""
+    length = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.divide(vectors, length, out=np.full_like(vectors, np.nan), where=length > 0)
+
+
 def harrington_hip_centres(
     asis_left: np.ndarray, asis_right: np.ndarray, mid_psis: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -48,16 +55,17 @@ def harrington_hip_centres(
     hip_left, hip_right : (n_frames, 3) float arrays, metres
         In the same axes. In the pelvis frame (origin mid-ASIS, x anterior, y superior, z right),
         with PW the inter-ASIS width and PD the ASIS-PSIS depth:
-        x = -0.24 PD - 9.9 mm, y = -0.30 PW - 10.9 mm, z = +/-(0.33 PW + 7.3 mm).
+        x = -0.24 PD - 9.9 mm, y = -0.30 PW - 10.9 mm, z = +/-(0.33 PW + 7.3 mm). NaN (unseen) in a
+        frame whose ASIS coincide or whose mid-PSIS lies on their line: no pelvis frame there.
     """
     mid_asis = 0.5 * (asis_left + asis_right)
     right = asis_right - asis_left
     width = np.linalg.norm(right, axis=1, keepdims=True)
-    z_axis = right / width
+    z_axis = _unit_rows(right)
     anterior = mid_asis - mid_psis
     anterior = anterior - np.sum(anterior * z_axis, axis=1, keepdims=True) * z_axis
     depth = np.linalg.norm(anterior, axis=1, keepdims=True)
-    x_axis = anterior / depth
+    x_axis = _unit_rows(anterior)
     y_axis = np.cross(z_axis, x_axis)
     x = -0.24 * depth - 0.0099
     y = -0.30 * width - 0.0109
@@ -157,8 +165,7 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
     """
     marks = _Landmarks(trial, label_map)
     hip_left, hip_right, hip_how = _hips(marks)
-    lateral_axis = hip_left - hip_right
-    lateral_axis = lateral_axis / np.linalg.norm(lateral_axis, axis=1, keepdims=True)
+    lateral_axis = _unit_rows(hip_left - hip_right)
     joints = {"hip_left": hip_left, "hip_right": hip_right}
     methods = {"hip_left": hip_how, "hip_right": hip_how}
     for side, medial_sign in (("left", -1.0), ("right", 1.0)):
