@@ -19,6 +19,7 @@ __all__ = [
     "CM",
     "MM",
     "LENGTH_UNITS",
+    "FILE_UNIT_RANGE",
     "GRAVITY",
     "ROUNDOFF",
     "TINY",
@@ -51,6 +52,11 @@ LENGTH_UNITS: dict[str, float] = {
     "inch": 0.0254,
 }
 """Length unit names (lower case) and their size in metres."""
+
+FILE_UNIT_RANGE = (1e-6, 1e3)
+"""The metres per unit a file may declare or be given (``--bvh-unit``, a USD stage's ``metersPerUnit``,
+an ASF's ``:units length``): a micrometre to a kilometre. Files use millimetres, centimetres, inches,
+the CMU unit (0.056444 m) or metres; beyond, a damaged or hostile value."""
 
 GRAVITY = 9.80665
 """Standard gravity, m/s^2 (for Froude numbers)."""

@@ -87,7 +87,7 @@ def test_json_mutations_end_in_success_or_one_line(sources, tmp_path, kind):
         else:
             case.write_text(json_text(mutated))
         cases.append((f"{kind} json seed {seed}", _command(kind, case)))
-    assert _check(cases) >= (5 if kind == "descriptor" else 0)
+    assert _check(cases) >= (4 if kind == "descriptor" else 0)  # 4 of 60: seed 38's femur of 1e-300 cm is refused
 
 
 def _with_record(source: Path, target: Path, record_text: str) -> Path:

@@ -3,6 +3,7 @@ without a traceback or a raw warning (``fuzzing.run_cli``: warnings recorded, cr
 
 from __future__ import annotations
 
+import json
 import warnings
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from gaitexport.export.osim import TEMPLATE
 
 import walker
 from fuzzing import run_cli
+from paths import DATA, FIXTURES
 
 
 def one_line(argv: list[str], seconds: float = 20.0) -> str:
@@ -174,3 +176,35 @@ def test_coincident_markers_give_unseen_joint_centres_not_a_warning(tmp_path, pr
     outcome = run_cli(["db", "build", str(path), "-o", str(tmp_path / "db.json")])
     assert outcome.problem() is None and outcome.code == 2
     assert ("no complete gait cycle" if protocol == "model" else "never seen in the trial") in outcome.err
+
+
+@pytest.mark.parametrize("member, value, message", [
+    ("joint_limits_deg", {"hip_flexion_r": [-1e308, 1e308]}, "/joint_limits_deg/hip_flexion_r/0: -1e+308 is less than -180"),
+    ("joint_limits_deg", {"knee_angle_l": [-140, 181]}, "/joint_limits_deg/knee_angle_l/1: 181 is more than 180"),
+    ("femur", 1e308, "femur_left: 1e+306 m is outside the 0.0001-1000 m of a segment"),
+    ("tibia", 1e-300, "tibia_left: 1e-302 m is outside the 0.0001-1000 m of a segment"),
+    ("hip_spacing", 200_000, "hip_spacing: 2000 m is outside the 0.0001-1000 m of a segment"),
+    ("foot", 1e308, "foot_left: 1e+306 m is outside the 0.0001-1000 m of a segment")])
+def test_a_descriptor_beyond_physical_bounds_is_one_line(tmp_path, member, value, message):
+    """Joint limits of +/-1e308 deg reached the solver: 'RuntimeWarning' from ik.py, then NaN angles; a femur of
+    1e306 m gave 'cannot convert float NaN to integer', a foot of 1e306 m a JSON encoder's ValueError."""
+    document = json.loads((FIXTURES / "lucy.json").read_text(encoding="utf-8"))
+    document[member] = value
+    (tmp_path / "lucy.json").write_text(json.dumps(document), encoding="utf-8")
+    line = one_line([str(tmp_path / "lucy.json"), "-o", str(tmp_path / "out") + "/"])
+    assert message in line, line
+    assert not (tmp_path / "out").exists()
+
+
+RIG = DATA / "rigs" / "blender_human_metarig.usda"
+
+
+@pytest.mark.skipif(not RIG.is_file(), reason=f"the rigged characters are not at {RIG.parent}")
+@pytest.mark.parametrize("meters", ["1e308", "1e30", "1e-300", "2000"])
+def test_a_usd_stage_of_an_absurd_unit_is_one_line(tmp_path, meters):
+    """metersPerUnit 1e308: numpy's linalg overflow warning, then 'inf m'; 1e30: 25 quadrillion frames asked."""
+    text = RIG.read_text(encoding="utf-8").replace("metersPerUnit = 1\n", f"metersPerUnit = {meters}\n", 1)
+    (tmp_path / "rig.usda").write_text(text, encoding="utf-8")
+    line = one_line([str(tmp_path / "rig.usda"), "-o", str(tmp_path / "out") + "/"])
+    assert line.endswith(f"rig.usda: metersPerUnit: is {float(meters):g}, outside 1e-06-1000; give the stage's "
+                         "metres per unit (0.01 for centimetres)")

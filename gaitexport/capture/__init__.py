@@ -18,17 +18,13 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..units import FILE_UNIT_RANGE
 
 if TYPE_CHECKING:
     from .labels import LabelMap
     from .trial import Trial
 
-__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes", "check_bvh_unit",
-           "BVH_UNIT_RANGE"]
-
-BVH_UNIT_RANGE = (1e-6, 1e3)
-"""The metres per BVH unit accepted (``--bvh-unit``): a micrometre to a kilometre. Files use
-millimetres, centimetres, inches, the CMU unit (0.056444 m) or metres."""
+__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes", "check_bvh_unit"]
 
 
 @dataclass(frozen=True)
@@ -77,9 +73,10 @@ class ReadOptions:
 
 
 def check_bvh_unit(unit: float | None) -> None:
-    """Raise InputError (field ``bvh_unit``) for metres per BVH unit outside :data:`BVH_UNIT_RANGE`
-    (not a number, infinite, zero or negative included); None (inferred) passes."""
-    low, high = BVH_UNIT_RANGE
+    """Raise InputError (field ``bvh_unit``) for metres per BVH unit outside
+    :data:`~gaitexport.units.FILE_UNIT_RANGE` (not a number, infinite, zero or negative included);
+    None (inferred) passes."""
+    low, high = FILE_UNIT_RANGE
     if unit is not None and not low <= unit <= high:
         raise InputError("-", "bvh_unit", f"{unit:g} metres per unit is outside {low:g}-{high:g}",
                          "give the metres per BVH unit (0.01 for centimetres, 0.056444 for the CMU files)")

@@ -36,6 +36,7 @@ import numpy as np
 from ..errors import CaptureError
 from ..io.files import read_regular_bytes
 from ..model.rotations import composed_rotations
+from ..units import FILE_UNIT_RANGE
 from .labels import LabelMap, resolve
 from .trial import Trial, skeleton_joints
 
@@ -149,6 +150,10 @@ def _parse_units(parsed: _Parsed, path: Path, number: int, words: list[str]) -> 
         value = _floats(path, number, words[1:], 1)[0]
         if value <= 0:
             raise CaptureError(path, f"line {number}", "non-positive length unit", "fix the ASF :units")
+        low, high = FILE_UNIT_RANGE
+        if not low <= INCH / value <= high:
+            raise CaptureError(path, f"line {number}", f"length {value:g} is {INCH / value:g} m per unit, outside "
+                               f"{low:g}-{high:g}", "fix the ASF :units (CMU and HDM05 say length 0.45)")
         parsed.length_unit = INCH / value
     elif words[0] == "angle":
         if words[1:] not in (["deg"], ["rad"]):

@@ -379,7 +379,7 @@ def build_database(
     osim : str or Path, optional
         OpenSim model for .mot files (default: the .osim beside each .mot).
     bvh_unit : float, optional
-        Metres per BVH unit (default: inferred), within :data:`~gaitexport.capture.BVH_UNIT_RANGE`.
+        Metres per BVH unit (default: inferred), within :data:`~gaitexport.units.FILE_UNIT_RANGE`.
     progress : callable, optional
         Called as ``progress(done, total, path)`` after each file, in file order.
     executor : ProcessExecutor or DaskExecutor, optional

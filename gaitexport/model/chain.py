@@ -49,6 +49,7 @@ __all__ = [
     "DOF_NAMES",
     "N_DOF",
     "DEFAULT_LIMITS_DEG",
+    "LENGTH_RANGE",
     "Skeleton",
     "ChainPositions",
     "forward_kinematics",
@@ -112,6 +113,12 @@ DEFAULT_LIMITS_DEG: dict[str, tuple[float, float]] = {
 """Default joint limits, degrees (lower, upper) per DOF; overridable per skeleton."""
 
 
+LENGTH_RANGE = (1e-4, 1e3)
+"""The femur, tibia, foot and hip spacing a skeleton may have, metres: a tenth of a millimetre to a
+kilometre (Lucy's femur is 26 cm; bones of millimetres read as metres make a 500 m femur, which is
+measured and warned of); beyond, a unit or a file gone wrong, whose squares and frames overflow."""
+
+
 def _default_limits() -> np.ndarray:
     return np.deg2rad(np.array([DEFAULT_LIMITS_DEG[name] for name in DOF_NAMES]))
 
@@ -153,11 +160,15 @@ class Skeleton:
             "tibia_right": self.tibia_right,
             "hip_spacing": self.hip_spacing,
         }
+        low, high = LENGTH_RANGE
         for key, value in lengths.items():
             if not (math.isfinite(value) and value > 0.0):
                 raise SkeletonError(
                     self.name, key, f"{value!r} m is not a positive length", "give a length > 0"
                 )
+            if not low <= value <= high:
+                raise SkeletonError(self.name, key, f"{value:g} m is outside the {low:g}-{high:g} m of a segment",
+                                    "check the unit of the lengths")
         limits = np.asarray(self.limits, dtype=float)
         if limits.shape != (N_DOF, 2) or not np.all(limits[:, 0] < limits[:, 1]):
             raise SkeletonError(

@@ -42,7 +42,7 @@ from ..io.files import file_sha256, read_json, read_regular_bytes, read_regular_
 from ..io.sandbox import CHILD_SECONDS, run_bounded
 from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
-from ..units import SINGULAR
+from ..units import FILE_UNIT_RANGE, SINGULAR
 from .target import DEFAULT_REST_DEG, Target, TargetOptions, check_alone
 
 __all__ = ["Rig", "RIG_SUFFIXES", "USD_RIG_SUFFIXES", "ROLES", "is_rig", "load_rig", "rig_target", "rig_or_none", "open_usd_rig"]
@@ -504,8 +504,10 @@ def _load_usd_rig(path: Path, joints: str | Path | None) -> Rig:
     if not skeletons:
         raise SkeletonError(path, "Skeleton", "no UsdSkel Skeleton with joints and bindTransforms in the file",
                             "export the character with its armature (UsdSkel)")
-    if not (math.isfinite(meters) and meters > 0):
-        raise SkeletonError(path, "metersPerUnit", f"is {meters!r}", "give a positive metersPerUnit")
+    low, high = FILE_UNIT_RANGE
+    if not low <= meters <= high:
+        raise SkeletonError(path, "metersPerUnit", f"is {meters:g}, outside {low:g}-{high:g}",
+                            "give the stage's metres per unit (0.01 for centimetres)")
     return _first_with_legs(path, joints, "usd", (
         (tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents, bind, usd_up(stage, prim),
          {"meters_per_unit": meters, "skeleton_path": str(prim.GetPath())})

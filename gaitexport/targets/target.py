@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..model.chain import Skeleton
+from ..errors import InputError, SkeletonError
+from ..model.chain import LENGTH_RANGE, Skeleton
 from ..units import CM
 
 __all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
@@ -60,6 +60,13 @@ class Target:
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
     rig: Any = None
     foot: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        low, high = LENGTH_RANGE
+        for side, length in zip(("left", "right"), self.foot or ()):
+            if not low <= length <= high:
+                raise SkeletonError(self.skeleton.name, f"foot_{side}", f"{length:g} m is outside the {low:g}-{high:g} m "
+                                    "of a segment", "check the unit of the lengths")
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""
