@@ -213,7 +213,7 @@ def _short_loops(members, npz):
 
 
 @pytest.mark.parametrize("change, field, words", [
-    (_negative_leg, "/walks/3/parameters/leg_length_m", "-0.5 is not greater than 0"),
+    (_negative_leg, "/walks/3/parameters/leg_length_m", "-0.5 is less than 0.0001"),
     (_nan_poulaine, "/walks/2/measured/poulaine_m", "missing"),
     (_inf_value, "/walks/4/speed_profile", "not a finite number"),
     (_float32, "speed_profile.npy", "not little-endian float64"),

@@ -101,7 +101,7 @@ def test_corrupt_edited_or_foreign_databases_are_refused(captures, tmp_path):
     broken = json.loads(path.read_text())
     broken["walks"][0]["parameters"]["femur_m"] = -3
     (tmp_path / "schema.json").write_text(json.dumps(broken))
-    with pytest.raises(DatabaseError, match=r"/walks/0/parameters/femur_m: -3 is not greater than 0"):
+    with pytest.raises(DatabaseError, match=r"/walks/0/parameters/femur_m: -3 is less than 0.0001"):
         load_database(tmp_path / "schema.json")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -208,3 +209,52 @@ def test_a_usd_stage_of_an_absurd_unit_is_one_line(tmp_path, meters):
     line = one_line([str(tmp_path / "rig.usda"), "-o", str(tmp_path / "out") + "/"])
     assert line.endswith(f"rig.usda: metersPerUnit: is {float(meters):g}, outside 1e-06-1000; give the stage's "
                          "metres per unit (0.01 for centimetres)")
+
+
+def _edit(path: tuple, value) -> Callable[[dict], None]:
+    def edit(document: dict) -> None:
+        parent = document
+        for key in path[:-1]:
+            parent = parent[key]
+        parent[path[-1]] = value(parent[path[-1]]) if callable(value) else value
+    return edit
+
+
+DATABASE_EDITS = {
+    "a leg of 1e308 m": (_edit(("walks", 0, "parameters", "leg_length_m"), 1e308),
+                         "/walks/0/parameters/leg_length_m: 1e+308 is more than 1000"),
+    "a step of 1e308 m": (_edit(("walks", 3, "parameters", "step_m"), 1e308),
+                          "/walks/3/parameters/step_m: 1e+308 is more than 1000"),
+    "a fit RMS of 1e308 m": (_edit(("walks", 0, "fit_rms_m", "x"), 1e308), "/walks/0/fit_rms_m/x: 1e+308 is more than 1000"),
+    "an asymmetry of 1e308": (_edit(("walks", 0, "asymmetry", "femur"), 1e308),  # db info: 'overflow' in commands.py
+                              "/walks/0/asymmetry/femur: 1e+308 is more than 1000"),
+    "duplicate walk ids": (lambda document: document["walks"][1].update(id=document["walks"][0]["id"]),
+                           "/walks/1/id: '{walks[0][id]}' is also the id of walk 0"),
+    "a 3-sample poulaine": (_edit(("walks", 2, "measured", "poulaine_m"), lambda samples: samples[:3]),
+                            "/walks/2/measured/poulaine_m"),
+    "phases out of order": (_edit(("walks", 4, "model", "phases"), lambda phases: [0.0, phases[2], phases[1], phases[3]]),
+                            "/walks/4/model/phases: does not start at 0 and increase"),
+    "times out of order": (_edit(("walks", 5, "measured", "time_s", 7), 0.0),
+                           "/walks/5/measured/time_s: does not start at 0 and increase"),
+}
+
+
+@pytest.mark.parametrize("form", [".json", ".npz"])
+@pytest.mark.parametrize("case", DATABASE_EDITS)
+def test_a_database_edited_within_its_schema_with_its_hash_recomputed_is_refused_on_load(tmp_path, form, case):
+    """Accepted before, each of them (the step of 1e308 m then made the Hermite loop's phases [0, 0, 0, 0]:
+    ValueError); ``db info`` and the main command refuse it in one line naming the walk's member."""
+    from gaitexport.database import columns
+    from gaitexport.database.document import database_bytes
+    from gaitexport.resources import DEFAULT_DATABASE
+
+    edit, message = DATABASE_EDITS[case]
+    document = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
+    edit(document)
+    message = message.format(walks=document["walks"]) if "{" in message else message
+    path = tmp_path / f"edited{form}"
+    path.write_bytes(database_bytes(document) if form == ".json" else columns.file_bytes(document)[0])
+    for argv in (["db", "info", str(path)], [str(FIXTURES / "lucy.json"), "--db", str(path), "-o", str(tmp_path) + "/"]):
+        line = one_line(argv)
+        assert f"edited{form}: {message}" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]

@@ -373,12 +373,13 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
     doubtful = np.flatnonzero(~present)  # absent (all NaN) or with a value not finite
     present[doubtful] = ~np.isnan(flat[doubtful]).all(axis=1)
     problems = [(doubtful[present[doubtful]], "not a finite number")]
+    finite = np.isfinite(flat).all(axis=1)  # a row with a value not finite is that, whatever its bounds
     with np.errstate(invalid="ignore"):
         for bound, (breaks, words) in _BREACH.items():
             if bound in levels[-1]:
                 limit = levels[-1][bound]
                 broken = breaks(flat, limit)
-                rows = np.flatnonzero(present & broken.any(axis=1))
+                rows = np.flatnonzero(finite & broken.any(axis=1))
                 if len(rows):  # the first offending value, as the schema's message names it
                     value = float(flat[rows[0]][broken[rows[0]]][0])
                     problems.append((rows, f"{value!r} {words} {limit!r}"))

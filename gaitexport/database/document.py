@@ -144,14 +144,17 @@ def load_database(path: str | Path | None = None) -> Database:
     Raises
     ------
     DatabaseError
-        Missing, not JSON, another format or version, failing its schema, or whose content does
-        not match its id (corrupt or edited).
+        Missing, not JSON, another format or version, failing its schema (its values within physical
+        bounds: legs and lengths, durations, speeds, 101 samples per cycle), two walks of one id, a
+        model's phases or a cycle's times that do not increase from 0, or whose content does not
+        match its id (corrupt or edited).
     """
     path = Path(path) if path is not None else DEFAULT_DATABASE
     data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
     document, columns = form_of(path).read_file(path, data)
     asp = document["average_speed_profile"]
     walks = WalkList(document["walks"], columns)
+    _check_walks(path, walks)
     if columns:  # the columns form's records are made whole on first use
         document["walks"] = walks.records
     return Database(
@@ -162,3 +165,29 @@ def load_database(path: str | Path | None = None) -> Database:
             asp["basis"], np.asarray(asp["fits"][asp["basis"]]["coefficients"]), np.asarray(asp["samples"])
         ),
     )
+
+
+_INCREASING_FROM_0 = (("model", "phases"), ("measured", "time_s"))
+"""The walk members that start at 0 and increase (the Hermite loop's phases, a cycle's sample times)."""
+
+
+def _check_walks(path: Path, walks: WalkList) -> None:
+    """What the schema cannot say of the walks, in either form: their ids unique (a walk is found by
+    its id), and the members of :data:`_INCREASING_FROM_0` starting at 0 and increasing.
+
+    Raises
+    ------
+    DatabaseError
+        At the JSON path of the first walk at fault.
+    """
+    first: dict[str, int] = {}
+    for k, walk_id in enumerate(walks.member(("id",))):
+        if first.setdefault(walk_id, k) != k:
+            raise DatabaseError(path, f"/walks/{k}/id", f"{walk_id[:60]!r} is also the id of walk {first[walk_id]}",
+                                "rebuild it with 'gaitexport db build' (each walk has its own id)")
+    for key in _INCREASING_FROM_0:
+        values = walks.column(key)
+        bad = np.flatnonzero((values[:, 0] != 0.0) | (np.diff(values, axis=1) <= 0.0).any(axis=1))
+        if len(bad):
+            raise DatabaseError(path, f"/walks/{bad[0]}/{'/'.join(key)}", "does not start at 0 and increase",
+                                "rebuild it with 'gaitexport db build'")
