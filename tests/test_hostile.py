@@ -258,3 +258,22 @@ def test_a_database_edited_within_its_schema_with_its_hash_recomputed_is_refused
         line = one_line(argv)
         assert f"edited{form}: {message}" in line, line
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+
+
+def test_a_written_osim_names_only_the_meshes_written_beside_it(tmp_path):
+    """A model naming /etc/passwd, a parent folder's file, a sub-folder's and a URL as meshes: copied
+    into the written .osim before (never opened); now those meshes are left out, Gait2392's 15 others kept."""
+    import xml.etree.ElementTree as ElementTree
+
+    hostile = ["/etc/passwd", "../../secret.vtp", "Geometry/femur_r.vtp", "https://example.invalid/tibia_r.vtp"]
+    model = TEMPLATE.read_text(encoding="utf-8")
+    for name, reference in zip(["sacrum.vtp", "pelvis.vtp", "femur_r.vtp", "tibia_r.vtp"], hostile):
+        model = model.replace(f"<mesh_file>{name}</mesh_file>", f"<mesh_file>{reference}</mesh_file>", 1)
+    (tmp_path / "model.osim").write_text(model, encoding="utf-8")
+    outcome = run_cli([str(tmp_path / "model.osim"), "--format", "osim", "-q", "-o", str(tmp_path / "out") + "/"])
+    assert outcome.problem() is None and outcome.code == 0
+    written = (tmp_path / "out" / "model_walk.osim").read_text(encoding="utf-8")
+    names = [element.text for element in ElementTree.fromstring(written).iter("mesh_file")]
+    template = [element.text for element in ElementTree.fromstring(TEMPLATE.read_text(encoding="utf-8")).iter("mesh_file")]
+    assert names == [name for name in template if name not in ("sacrum.vtp", "pelvis.vtp", "femur_r.vtp", "tibia_r.vtp")]
+    assert len(names) == 15 and not any(reference in written for reference in ["passwd", "secret", "Geometry/", "https:"])

@@ -23,7 +23,9 @@ walk has no foot yet), as do the lumbar joint's.
 When the target came from an OpenSim model (its source ends with ``.osim``), that model is written
 instead, unchanged but for its pelvis joint's child frame, moved to the centre between its hips
 (the chain's root) — so the .mot plays on the user's own model as far as its joints follow
-Gait2392's conventions.
+Gait2392's conventions — and for its mesh references: only plain file names of the meshes written
+beside the model are kept (:func:`_written_mesh_references`; XInclude elements are refused when the
+model is read).
 
 The events (.sto, beside the model, ``<stem>_events.sto``): OpenSim's table header, then one row
 per event (time, s) and four columns ``left_foot_strike``, ``left_foot_off``, ``right_foot_strike``,
@@ -181,6 +183,30 @@ def model_document(walk: Motion) -> bytes:
     return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
+MESH_TAGS = ("mesh_file", "geometry_file")
+"""The elements that name a bone mesh's file: OpenSim 4's ``Mesh/mesh_file``, OpenSim 3's
+``DisplayGeometry/geometry_file``."""
+
+
+def _template_meshes() -> frozenset[str]:
+    """The file names of the bone meshes the scaled Gait2392 names (``sacrum.vtp`` ... ``hat_ribs.vtp``,
+    19): the meshes written beside the model (OpenSim finds them in its Geometry folder meanwhile)."""
+    root = ElementTree.fromstring(TEMPLATE.read_bytes())  # the package's own file
+    return frozenset(element.text.strip() for tag in MESH_TAGS for element in root.iter(tag) if element.text)
+
+
+def _written_mesh_references(root: ElementTree.Element, written: frozenset[str]) -> None:
+    """Remove from a model to be written every mesh (the element holding a :data:`MESH_TAGS` element)
+    whose file is not one of ``written``: plain file names of the meshes written beside it. A user's
+    model may name any file (``/etc/passwd``, ``../../secret.vtp``, a URL): none of it is copied into an
+    asset, for whoever opens the asset to follow."""
+    parents = {child: parent for parent in root.iter() for child in parent}
+    for element in [e for tag in MESH_TAGS for e in root.iter(tag)]:
+        mesh = parents[element]
+        if (element.text or "").strip() not in written and mesh in parents:
+            parents[mesh].remove(mesh)
+
+
 def _input_model(walk: Motion) -> bytes:
     """The target's own .osim, its pelvis joint's child frame moved to where the .mot puts the pelvis
     (from the centre between its hips, see :func:`_centre_pelvis`).
@@ -213,6 +239,7 @@ def _input_model(walk: Motion) -> bytes:
                           "offset frame", "give an OpenSim 4 model whose pelvis joint has a PhysicalOffsetFrame")
     origin = GAIT2392_PELVIS_ORIGIN * walk.target.skeleton.leg_length  # as _centre_pelvis: where the .mot puts it
     frame.find("translation").text = _numbers(in_pelvis + np.array([origin[0], origin[2], -origin[1]]))
+    _written_mesh_references(root, _template_meshes())
     return ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
