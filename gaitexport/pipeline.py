@@ -30,7 +30,7 @@ from .method.retarget import retarget
 from .method.root import in_place, root_trajectory
 from .method.stance import planted_targets, planted_timing
 from .targets.descriptor import descriptor_from_target, target_from_document
-from .targets.target import Target
+from .targets.target import Target, source_names
 from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, quantised
 
 if TYPE_CHECKING:
@@ -242,7 +242,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     """The hypothesis record of a walk (:func:`gaitexport.method.record.build_record`)."""
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
     return build_record(
-        target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
+        target={"descriptor": descriptor_from_target(walk.target), "source": source_names(walk.target.source),
                 "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults)},
         hypotheses={"step": h.step, "spacing": h.spacing, "stance_height": h.stance_height,
                     "rest_hip": skeleton.rest_hip, "rest_knee": skeleton.rest_knee, "speed": h.speed,

@@ -335,7 +335,7 @@ def test_gltf_xmp_packet_names_the_provenance(assets, lucy_walk):
     packet = packets[document["asset"]["extensions"]["KHR_xmp_json_ld"]["packet"]]
     assert packet["@context"]["dc"] == "http://purl.org/dc/elements/1.1/"
     assert packet["dc:creator"] == {"@list": [f"gaitexport {record['gaitexport']}"]}
-    assert packet["dc:source"] == walk.target.source
+    assert packet["dc:source"] == "lucy.glb"  # its file name, not its path
     assert "step 35.0 cm" in packet["dc:description"]["rdf:_1"]["@value"]
     rights = packet["dc:rights"]["rdf:_1"]["@value"]
     assert packet["xmpRights:UsageTerms"]["rdf:_1"]["@value"] == rights

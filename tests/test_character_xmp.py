@@ -90,7 +90,7 @@ def test_the_character_carries_the_walks_provenance_packet(tmp_path, suffix):
     packet = packets[0]
     assert packet == json.loads(json.dumps(xmp_packet(record)))  # the same packet as gaitexport's own glTF
     assert packet["dc:creator"] == {"@list": [f"gaitexport {record['gaitexport']}"]}
-    assert packet["dc:source"] == str(BLENDER_GLB)
+    assert packet["dc:source"] == BLENDER_GLB.name  # its file name, not its path
     rights = packet["dc:rights"]["rdf:_1"]["@value"]
     licences = record["database"]["licences"]
     assert licences and all(f"{licence} ({len(walks)} walks" in rights for licence, walks in licences.items())

@@ -32,8 +32,8 @@ Animation: LINEAR samplers for every joint's rotation and the root's translation
 walk's frames. A .gltf embeds its buffer as a data URI, so that each asset is one file.
 
 Provenance: an XMP packet (KHR_xmp_json_ld, declared in ``extensionsUsed``, referenced from
-``asset``): dc:title, dc:creator (``gaitexport <version>``), dc:source (the target's source
-file), dc:description (the hypotheses), dc:rights and xmpRights:UsageTerms (the licences of the
+``asset``): dc:title, dc:creator (``gaitexport <version>``), dc:source (the target's input's
+file name, never its folder), dc:description (the hypotheses), dc:rights and xmpRights:UsageTerms (the licences of the
 database walks the walk was made from, as the record names them).
 """
 

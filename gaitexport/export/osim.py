@@ -20,7 +20,8 @@ The chain's DOFs are Gait2392's coordinates with the same axes and signs (see
 ankle centres are the walk's at every frame. The ankle, subtalar and toe joints stay at 0 (the
 walk has no foot yet), as do the lumbar joint's.
 
-When the target came from an OpenSim model (its source ends with ``.osim``), that model is written
+When the target was read from an OpenSim model (:attr:`~gaitexport.targets.target.Target.model`; not
+a target remade from an asset's record, which names its file, never its path), that model is written
 instead, unchanged but for its pelvis joint's child frame, moved to the centre between its hips
 (the chain's root) — so the .mot plays on the user's own model as far as its joints follow
 Gait2392's conventions — and for its mesh references: only plain file names of the meshes written
@@ -216,7 +217,7 @@ def _input_model(walk: Motion) -> bytes:
     ExportError
         The model is gone, changed since the walk was made, or has no pelvis joint with an offset frame.
     """
-    source = Path(walk.target.source)
+    source = walk.target.model
     try:
         if file_sha256(source) != walk.target.source_sha256:
             raise ExportError(source, "-", "changed since the walk was made (another SHA-256)", _REMEDY)
@@ -280,7 +281,7 @@ def write_osim(walk: Motion, record: dict[str, Any], path: str | Path) -> list[P
     """Write the target's OpenSim model (``path``, .osim) and the gait events (``<stem>_events.sto``
     beside it), atomically; the files written."""
     path = Path(path)
-    from_model = str(walk.target.source).lower().endswith(".osim") and _chain_signs(Path(walk.target.source))
+    from_model = walk.target.model is not None and _chain_signs(walk.target.model)
     document = _input_model(walk) if from_model else model_document(walk)
     return [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
 

@@ -1,8 +1,8 @@
 """The hypothesis record embedded in every asset: how it was made, so that it can be reproduced.
 
 The record (``schemas/hypothesis.schema.json``) holds the gaitexport version; the target
-skeleton (its values, its source file and that file's SHA-256); the hypotheses with their units;
-the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
+skeleton (its values, its source file's name, never its folder, and that file's SHA-256); the
+hypotheses with their units; the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
 the timing; the solver settings; and the metrics (IK maximum error, reach margin). It holds no
 timestamp: the same inputs give byte-identical assets.
 

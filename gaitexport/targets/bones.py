@@ -42,7 +42,7 @@ from ..model.chain import Skeleton, sagittal_angles
 from ..resources import DATA_DIR
 from ..units import CM, MM, unit_scale
 from .landmarks import Frame, femur_landmarks, fit_sphere, principal_frame, robust_sphere, tibia_landmarks
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, SOURCES_SEPARATOR, Target, TargetOptions
 
 __all__ = ["Bone", "load_bones", "measure", "fit_sphere", "robust_sphere", "SCENE_SUFFIXES", "MESH_SUFFIXES"]
 
@@ -299,7 +299,7 @@ def load_bones(scene: str | Path | None = None, meshes: dict[str, str | Path] | 
         bones.append(Bone(role, kind, side, vertices * scale, faces, str(mesh_path)))
         if str(mesh_path) not in sources:
             sources.append(str(mesh_path))
-    return bones, ", ".join(sources)
+    return bones, SOURCES_SEPARATOR.join(sources)
 
 
 def _by_kind(bones: list[Bone]) -> dict[tuple[str, str | None], Bone]:
@@ -546,7 +546,7 @@ def measure_files(scene: str | Path | None, meshes: dict[str, str | Path] | None
     rest_scene = None if scene is not None and Path(scene).suffix.lower() == ".vtp" else scene
     bones, source = load_bones(rest_scene, others, units) if rest_scene is not None or others else ([], "")
     bones += _vtp_bones(vtp, units)
-    source = ", ".join([source] * bool(source) + [str(p) for p in vtp.values()])
+    source = SOURCES_SEPARATOR.join([source] * bool(source) + [str(p) for p in vtp.values()])
     gltf = scene is not None and Path(scene).suffix.lower() in SCENE_SUFFIXES
     opensim = bool(vtp) and not others and rest_scene is None
     up_name = up or ("y" if gltf or opensim else "z")

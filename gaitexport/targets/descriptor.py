@@ -32,7 +32,7 @@ from ..io.schema import check_document
 from ..io.writing import atomic_write_text
 from ..model.chain import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from ..units import CM
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions, check_alone
+from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, Target, TargetOptions, check_alone, source_names
 
 __all__ = [
     "load_descriptor",
@@ -148,7 +148,8 @@ def load_descriptor(path: str | Path) -> Target:
 
 
 def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
-    """A descriptor document for a target (lengths in ``units``, angles in degrees)."""
+    """A descriptor document for a target (lengths in ``units``, angles in degrees); its provenance names
+    the target's files, not their folders (:func:`~gaitexport.targets.target.source_names`)."""
     scale = CM if units == "cm" else 1.0
     s = target.skeleton
 
@@ -170,7 +171,7 @@ def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
                if not np.allclose([lo, hi], DEFAULT_LIMITS_DEG[name])}
     if changed:
         document["joint_limits_deg"] = changed
-    provenance = {"source": target.source}
+    provenance = {"source": source_names(target.source)}
     if target.source_sha256:
         provenance["source_sha256"] = target.source_sha256
     if target.notes:

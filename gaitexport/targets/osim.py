@@ -249,7 +249,7 @@ def target_from_osim(path: str | Path, name: str = "") -> tuple[Target, list[str
                 "(an OpenSim model's default pose is not a standing posture)"]
     notes = (f"joint centres of the OpenSim model {model.name} at its default pose (hip in the pelvis, knee at its "
              "default angle, ankle in the tibia)")
-    return Target(skeleton, str(path), model.sha256, defaults, landmarks, notes, meshes), warnings
+    return Target(skeleton, str(path), model.sha256, defaults, landmarks, notes, meshes, model=Path(path)), warnings
 
 
 def read_target(path: Path, options: TargetOptions) -> tuple[Target, list[str]]:

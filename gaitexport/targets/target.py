@@ -15,7 +15,8 @@ from ..errors import InputError, SkeletonError
 from ..model.chain import LENGTH_RANGE, Skeleton
 from ..units import CM
 
-__all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG"]
+__all__ = ["Target", "TargetOptions", "check_alone", "source_names", "SOURCES_SEPARATOR", "HIP_SPACING_RATIO",
+           "DEFAULT_REST_DEG"]
 
 
 HIP_SPACING_RATIO = 0.20
@@ -49,6 +50,10 @@ class Target:
     foot : (float, float) or None
         Left and right foot lengths (heel to toe tip), metres, when given; None for the default
         proportion of the leg (:data:`gaitexport.method.foot.FOOT_LENGTH_RATIO`).
+    model : Path or None
+        The OpenSim model (.osim) the target was read from, written back with the walk
+        (:mod:`gaitexport.export.osim`); None for every other input, and for a target remade from an
+        asset's record (which keeps its file's name, never its path: :func:`source_names`).
     """
 
     skeleton: Skeleton
@@ -60,6 +65,7 @@ class Target:
     bone_meshes: dict[str, tuple[str, np.ndarray, np.ndarray]] = field(default_factory=dict)
     rig: Any = None
     foot: tuple[float, float] | None = None
+    model: Path | None = None
 
     def __post_init__(self) -> None:
         low, high = LENGTH_RANGE
@@ -109,6 +115,17 @@ class TargetOptions:
     forward: str | None = None
     name: str = ""
     joints: Path | None = None
+
+
+SOURCES_SEPARATOR = ", "
+"""Between the files of a target read from several (bone meshes), in :attr:`Target.source`."""
+
+
+def source_names(source: str) -> str:
+    """The file names of a target's source (:attr:`Target.source`: a path, or several joined by
+    :data:`SOURCES_SEPARATOR`), without their folders: what an asset, a record or a written
+    descriptor keeps of where the target came from (a folder, a user's home, stays on the machine)."""
+    return SOURCES_SEPARATOR.join(Path(part).name for part in str(source).split(SOURCES_SEPARATOR))
 
 
 def check_alone(options: TargetOptions, what: str) -> None:
