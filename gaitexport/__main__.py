@@ -1,5 +1,5 @@
 import sys
 
-from .cli.main import entry
+from .cli.program import entry
 
 sys.exit(entry())

@@ -33,7 +33,7 @@ def test_the_main_command_on_lucy_loads_no_scipy(tmp_path):
 
 
 def test_the_program_ends_with_its_codes_and_its_files_whole(tmp_path):
-    """``python -m gaitexport`` (:func:`gaitexport.cli.main.entry`: the last garbage collection skipped at the
+    """``python -m gaitexport`` (:func:`gaitexport.cli.program.entry`: the last garbage collection skipped at the
     end): the assets written whole and exit 0; a missing input one line and exit 2."""
     run = [sys.executable, "-m", "gaitexport", str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "-q"]
     done = subprocess.run([*run, "-o", str(tmp_path / "lucy")], cwd=ROOT, capture_output=True, text=True, timeout=120)

@@ -19,13 +19,23 @@ from typing import TextIO
 from ..errors import GaitExportError
 from ..units import cm_to_m, deg_to_rad, m_to_cm, rad_to_deg
 
-__all__ = ["db_build", "db_info", "measure", "validate", "walk", "sweep", "inspect", "reproduce", "error_line"]
+__all__ = ["db_build", "db_info", "measure", "validate", "walk", "sweep", "inspect", "reproduce", "error_line",
+           "stopped"]
 
 
 def error_line(message: str, stream: TextIO) -> int:
     """Print a user's error as the one line of the command line; the exit code 2."""
     print(f"gaitexport: error: {message}", file=stream)
     return 2
+
+
+def stopped(signum: int, stream: TextIO) -> int:
+    """Print the one line of a run stopped by ``signum`` (nothing was written); its exit code, 130 or 143."""
+    from ..io import signals
+
+    error_line(signals.MESSAGES[signum], stream)
+    signals.forget()
+    return signals.exit_code(signum)
 
 
 PAPER_ASP_ERROR_PCT = 1.36

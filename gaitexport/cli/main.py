@@ -8,11 +8,8 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
-import gc
 import os
-import signal
 import sys
-import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
@@ -21,11 +18,12 @@ from .. import __version__
 from ..capture import READERS
 from ..errors import GaitExportError
 from ..export import DEFAULT_FORMATS, FORMATS
+from ..io import signals
 from ..method.choice import DEFAULT_BLEND
 from ..targets import TARGET_READERS
 from . import commands
 
-__all__ = ["main", "entry"]
+__all__ = ["main"]
 
 
 def _error(message: str, stream: TextIO | None = None) -> int:
@@ -42,10 +40,6 @@ class _Parser(argparse.ArgumentParser):
 
 class _UsageError(Exception):
     pass
-
-
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that the writes in progress clean up."""
 
 
 SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
@@ -197,12 +191,6 @@ _COMMANDS = {("db", "build"): commands.db_build, ("db", "info"): commands.db_inf
              ("sweep", None): commands.sweep}
 
 
-EXIT_INTERRUPTED = 130
-"""Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
-EXIT_TERMINATED = 143
-"""Exit code after SIGTERM (128 + SIGTERM), as shells report it."""
-
-
 FIELD_OPTIONS: dict[str, str] = {
     "step": "--step", "spacing": "--spacing", "stance_height": "--stance-height", "rest_stance": "--stance",
     "speed": "--speed", "fps": "--fps", "cycles": "--cycles", "blend": "--blend", "format": "--format",
@@ -222,55 +210,35 @@ def _message(error: GaitExportError) -> str:
 def _guarded(job: Callable[[], int], err: TextIO) -> int:
     """Run a command: a user's error is one line and exit 2, and so is a third-party module missing
     from this Python (an install without its dependencies); Ctrl-C and SIGTERM one line and exit 130
-    and 143, after the writes in progress were undone; anything else keeps its traceback."""
-    restore_sigterm = _install_sigterm_handler()
+    and 143, after the writes in progress were undone (:mod:`gaitexport.io.signals`: a signal a library
+    swallowed stops the run all the same, before it writes or reports success); anything else keeps its
+    traceback."""
+    restore = signals.install()
     try:
-        return job()
-    except GaitExportError as exc:
+        code = job()
+        if code == 0:
+            signals.raise_received()
+        return code
+    except BaseException as exc:  # dispatched by _failed, which raises again what is not a user's
+        return _failed(exc, err)
+    finally:
+        restore()
+
+
+def _failed(exc: BaseException, err: TextIO) -> int:
+    """The exit code of a command that raised ``exc`` (its one line printed), or ``exc`` raised again."""
+    signum = signals.stopped_by(exc)
+    if signum is not None:
+        return commands.stopped(signum, err)
+    if isinstance(exc, GaitExportError):
         return _error(_message(exc), err)
-    except ModuleNotFoundError as exc:
-        if not exc.name or exc.name.split(".")[0] == __package__.split(".")[0]:
-            raise  # one of ours: a bug, with its traceback
+    if isinstance(exc, ModuleNotFoundError) and exc.name and exc.name.split(".")[0] != __package__.split(".")[0]:
         return _error(f"the Python module {exc.name} is not installed here; reinstall gaitexport with its "
                       "dependencies (pip install gaitexport, or pip install . in its folder)", err)
-    except KeyboardInterrupt:
-        _error("interrupted; nothing was written", err)
-        return EXIT_INTERRUPTED
-    except _Terminated:
-        _error("terminated (SIGTERM); nothing was written", err)
-        return EXIT_TERMINATED
-    except BrokenPipeError:  # the reader of our output went away (| head): stop quietly
+    if isinstance(exc, BrokenPipeError):  # the reader of our output went away (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    finally:
-        restore_sigterm()
-
-
-def _install_sigterm_handler() -> Callable[[], None]:
-    """Make SIGTERM raise :class:`_Terminated` in this process; the function that puts the previous
-    handler back. A worker process forked meanwhile still dies of SIGTERM."""
-    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
-        return lambda: None
-    owner = os.getpid()
-
-    def terminate(signum: int, frame: object) -> None:
-        if os.getpid() != owner:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            os.kill(os.getpid(), signal.SIGTERM)
-        raise _Terminated
-
-    previous = signal.signal(signal.SIGTERM, terminate)
-    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
-
-
-def entry() -> int:
-    """The ``gaitexport`` program (its console script and ``python -m gaitexport``): :func:`main`, after
-    which the process ends without a last garbage collection walking every object the run made
-    (``gc.freeze``: 0.1 s of a sweep's 2.4 s, 0.02 s of the main command's; what is left then is freed
-    as the interpreter ends, and every file the run wrote is closed)."""
-    code = main()
-    gc.freeze()
-    return code
+    raise exc  # a bug (one of our own modules missing included), with its traceback
 
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:

@@ -6,6 +6,9 @@ replaces are first moved into the scratch folder, then the new ones are moved in
 interrupt part-way moves the old ones back, so that the folder holds either the whole new set or
 exactly what it held before.
 
+A signal received meanwhile (:mod:`gaitexport.io.signals`) is raised again before anything is moved
+into place, whatever a library made of it while the files were staged.
+
 Scratch files and folders are named ``.<name>.gaitexport-<pid>-<random>.tmp``. One left behind by a
 killed process (``kill -9``) is swept by the next write in the same folder once its process is gone:
 a scratch folder whose commit was cut short is rolled back from its journal (the set's names, and
@@ -22,6 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import ExportError
+from .signals import raise_received
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_set", "sweep_stale_scratch", "SCRATCH_NAME"]
 
@@ -110,6 +114,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(temporary, 0o666 & ~umask)
+        raise_received()  # a signal a library swallowed: nothing is moved into place
         os.replace(temporary, path)
     except OSError as exc:
         Path(temporary).unlink(missing_ok=True)
@@ -157,6 +162,7 @@ def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> l
         scratch = _make_scratch(folder, name)
         staged = stage(scratch / _NEW)
         names = [path.name for path in staged]
+        raise_received()  # a signal a library swallowed while the set was staged: nothing is committed
         _commit(scratch, folder, names)
     except BaseException:
         if scratch is not None and not os.path.lexists(scratch / _JOURNAL):  # else a restoration failed: kept
