@@ -102,15 +102,19 @@ def test_a_failure_at_any_rename_restores_the_folder_exactly(tmp_path, monkeypat
 
 @pytest.mark.parametrize("k", range(9 + 2, 9 + 3 + 9))
 def test_a_restoration_that_fails_is_finished_by_the_next_sweep(tmp_path, monkeypatch, k):
-    """The k-th rename fails (one of the commit, after at least one done), and so does the first undo."""
+    """The k-th rename fails (one of the commit, after at least one done), and so does the first undo.
+    Up to the first new file moved in (k <= 13), the first undo puts a previous file back: it stays
+    aside, for the next sweep to finish; after (k >= 14), the first undo moves lucy.usda's new file out,
+    which its previous file replaces all the same: the folder is restored at once."""
     fake_writers(monkeypatch)
     folder = prepared(tmp_path / "out")
     replace_failing_at(monkeypatch, k, also_next=True)
-    with pytest.raises(ExportError, match=r"1 previous file\(s\) could not be restored .* next write in this"):
+    left = r"1 previous file\(s\) could not be restored .* next write in this" if k <= 13 else "previous files are restored"
+    with pytest.raises(ExportError, match=left):
         write_assets(None, {}, folder / "lucy", EVERY_FORMAT)
     replace_failing_at(monkeypatch, None)
     monkeypatch.setattr(files, "_alive", lambda pid: False)  # as if the next run, in another process
-    assert len(sweep_stale_scratch(folder)) == 1
+    assert len(sweep_stale_scratch(folder)) == (1 if k <= 13 else 0)
     assert content(folder) == BEFORE
 
 
@@ -302,3 +306,85 @@ def test_messages_have_no_placeholder_and_no_doubled_prefix(tmp_path):
         err = io.StringIO()
         assert main(argv, io.StringIO(), err) == 2
         assert [e for e in err.getvalue().splitlines() if "error" in e] == [line]
+
+
+def _snapshots(monkeypatch, folder: Path) -> list[dict[str, bytes]]:
+    """What a reader of ``folder`` sees after every rename (os.replace and os.rename), recorded as they run."""
+    seen = []
+    for name in ("replace", "rename"):
+        real = getattr(os, name)
+
+        def moved(source, target, real=real):
+            real(source, target)
+            if folder.is_dir():
+                seen.append({p.name: p.read_bytes() for p in folder.iterdir() if not SCRATCH_NAME.fullmatch(p.name)})
+
+        monkeypatch.setattr(os, name, moved)
+    return seen
+
+
+def test_a_reader_never_sees_previous_and_new_files_of_a_set_together(tmp_path, monkeypatch):
+    """Into a folder shared with other files: after each rename of the commit, and of the rollback of a
+    commit cut short at its 4th new file, each of the set's names holds its previous file or nothing, or
+    else its new file or nothing, never both kinds at once (safety.md: what a reader may see)."""
+    fake_writers(monkeypatch)
+    new = {n: f"new {n[4:]}".encode() for n in NEW_NAMES}
+    for fail_at in (None, 9 + 3 + 4):
+        folder = prepared(tmp_path / f"out{fail_at}")
+        real = os.replace
+        calls = [0]
+
+        def replace(source, target, real=real, calls=calls, fail_at=fail_at):
+            calls[0] += 1
+            if calls[0] == fail_at:
+                raise OSError(5, "Input/output error (injected)")
+            return real(source, target)
+
+        monkeypatch.setattr(os, "replace", replace)
+        seen = _snapshots(monkeypatch, folder)
+        try:
+            write_assets(None, {}, folder / "lucy", EVERY_FORMAT)
+        except ExportError:
+            assert fail_at is not None
+        for snapshot in seen:
+            assert snapshot["notes.txt"] == b"mine"
+            ours = {n: data for n, data in snapshot.items() if n != "notes.txt"}
+            previous = all(BEFORE.get(n) == data for n, data in ours.items())
+            assert previous or all(new[n] == data for n, data in ours.items()), sorted(ours)
+        assert content(folder) == ({**new, "notes.txt": b"mine"} if fail_at is None else BEFORE)
+        monkeypatch.undo()
+        fake_writers(monkeypatch)
+
+
+def test_a_new_output_folder_appears_whole_in_one_rename(tmp_path, monkeypatch):
+    """-o made/here/: the set is staged in .made.gaitexport-....tmp beside where made/ goes, which one
+    os.rename moves into place: before it nothing is there, after it the nine files; mode as mkdir's."""
+    fake_writers(monkeypatch)
+    renames = []
+    real = os.rename
+    monkeypatch.setattr(os, "rename", lambda source, target: (renames.append((Path(source), Path(target))),
+                                                              real(source, target))[1])
+    written = write_assets(None, {}, tmp_path / "made" / "here" / "lucy", EVERY_FORMAT)
+    assert [target for _, target in renames] == [tmp_path / "made"]
+    assert SCRATCH_NAME.fullmatch(renames[0][0].name) and renames[0][0].parent == tmp_path
+    assert sorted(p.name for p in written) == sorted(NEW_NAMES) == sorted(os.listdir(tmp_path / "made" / "here"))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "made").stat().st_mode & 0o777 == 0o777 & ~umask
+    assert sorted(os.listdir(tmp_path)) == ["made"]
+
+
+@pytest.mark.parametrize("die_at", [1, 3, 4, 5])
+def test_a_kill_writing_into_a_new_folder_leaves_no_folder_or_the_whole_set(tmp_path, die_at):
+    """A kill -9 at the k-th rename (1-4 stage the four files, 5 is the folder's): before the folder's
+    rename there is no output folder, only a hidden scratch one that the next write there removes."""
+    killer = KILLED_WRITER.replace("os.replace = replace", "os.replace = os.rename = replace")
+    done = subprocess.run([sys.executable, "-c", killer, str(tmp_path / "made"), str(die_at)], cwd=ROOT,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert done.returncode == 9
+    left = os.listdir(tmp_path)
+    assert len(left) == 1 and SCRATCH_NAME.fullmatch(left[0]) and not (tmp_path / "made").exists()
+    code = main([str(FIXTURES / "lucy.glb"), "--step", "35", "--spacing", "4", "--format", "csv", "-q",
+                 "-o", str(tmp_path / "made" / "lucy")], io.StringIO(), io.StringIO())
+    assert code == 0 and sorted(os.listdir(tmp_path)) == ["made"]
+    assert sorted(os.listdir(tmp_path / "made")) == ["lucy.csv"]

@@ -133,11 +133,16 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> list[Path]:
     """Write a set of files into ``folder``, all or none.
 
+    Into a folder this write creates (``folder`` or one of its parents is missing), the whole new
+    folder is staged beside where it goes and moved into place in one rename: a reader, a ``kill -9``
+    at any moment included, sees no folder or the whole set. Into a folder that exists (shared with
+    other files), the set is staged in a scratch folder there and committed with a journal
+    (:func:`_commit`: what a reader may see meanwhile is said there).
+
     Parameters
     ----------
     folder : Path
-        Where the files go; created (with its missing parents) if needed, and removed again if the
-        write fails.
+        Where the files go; created (with its missing parents) if needed.
     name : str
         The set's name, for the scratch folder's name (``.<name>.gaitexport-<pid>-<random>.tmp``).
     stage : callable
@@ -155,7 +160,11 @@ def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> l
         message says which, and whether the previous files were restored).
     """
     folder = Path(folder)
-    created = _create_folders(folder)
+    missing = _missing_folders(folder)
+    if missing:
+        return _write_new_folder(folder, missing[0], stage)
+    if not folder.is_dir():
+        raise ExportError(folder, "-", "is not a folder", "give -o in a folder")
     scratch = None
     try:
         sweep_stale_scratch(folder)
@@ -167,39 +176,50 @@ def write_set(folder: Path, name: str, stage: Callable[[Path], list[Path]]) -> l
     except BaseException:
         if scratch is not None and not os.path.lexists(scratch / _JOURNAL):  # else a restoration failed: kept
             shutil.rmtree(scratch, ignore_errors=True)
-        _remove_folders(created)
         raise
     shutil.rmtree(scratch, ignore_errors=True)
     return [folder / name for name in names]
 
 
-def _create_folders(folder: Path) -> list[Path]:
-    """Create ``folder`` and its missing parents; the ones created, outermost first."""
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and its parents that do not exist, outermost first."""
     missing = []
     current = folder
     while not os.path.lexists(current) and current != current.parent:
         missing.append(current)
         current = current.parent
-    created: list[Path] = []
-    for path in reversed(missing):
-        try:
-            path.mkdir()
-        except OSError as exc:
-            _remove_folders(created)
-            raise ExportError(path, "-", f"cannot create the output folder ({exc.strerror})",
-                              "give -o in a writable folder") from None
-        created.append(path)
-    if not folder.is_dir():
-        raise ExportError(folder, "-", "is not a folder", "give -o in a folder")
-    return created
+    return missing[::-1]
 
 
-def _remove_folders(created: list[Path]) -> None:
-    for path in reversed(created):
-        try:
-            path.rmdir()
-        except OSError:
-            return
+def _write_new_folder(folder: Path, top: Path, stage: Callable[[Path], list[Path]]) -> list[Path]:
+    """Write a set into ``folder``, whose outermost missing folder is ``top``: staged in a scratch
+    folder beside ``top`` (``.<top>.gaitexport-<pid>-<random>.tmp``, swept by the next write there if a
+    kill leaves it), then renamed to ``top`` at once."""
+    parent = top.parent
+    sweep_stale_scratch(parent)
+    try:
+        scratch = Path(tempfile.mkdtemp(dir=parent, **_scratch_affixes(top.name)))
+    except OSError as exc:
+        raise ExportError(top, "-", f"cannot create the output folder ({exc.strerror})",
+                          "give -o in a writable folder") from None
+    try:
+        inside = scratch / folder.relative_to(top)
+        inside.mkdir(parents=True, exist_ok=True)
+        staged = stage(inside)
+        names = [path.name for path in staged]
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(scratch, 0o777 & ~umask)  # as a folder made by mkdir, not mkdtemp's 0o700
+        raise_received()  # a signal a library swallowed while the set was staged: nothing is moved
+        os.rename(scratch, top)
+    except OSError as exc:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise ExportError(top, "-", f"cannot move the output folder into place ({exc.strerror}); nothing was "
+                          "written", "check the disk and the folder, then write again") from None
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
+    return [folder / name for name in names]
 
 
 def _make_scratch(folder: Path, name: str) -> Path:
@@ -216,7 +236,11 @@ def _commit(scratch: Path, folder: Path, names: list[str]) -> None:
     """Move the staged files into ``folder``, the ones they replace into ``scratch/old`` first.
 
     On a failure or an interrupt the previous files are restored (:func:`_rollback`); the error says
-    what failed.
+    what failed. No rename of several files at once exists in a folder shared with other files: while
+    the renames run, and after a ``kill -9`` among them until the next write in the folder rolls them
+    back, a reader sees for each name of the set its previous file or nothing (the previous files are
+    all moved aside before the first new one is moved in), then nothing or its new file; never
+    previous and new files of the set together.
     """
     for name in names:
         if (folder / name).is_dir():
@@ -259,7 +283,8 @@ def _restoration(unrestored: list[str], scratch: Path) -> str:
 
 
 def _rollback(scratch: Path, folder: Path) -> list[str]:
-    """Undo an interrupted commit from its journal: every previous file back, every new one out.
+    """Undo an interrupted commit from its journal: every new file out, then every previous file back
+    (so that a reader never sees previous and new files of the set together).
 
     The journal has a line per file of the set: ``+name`` when a previous file was there, ``-name``
     when none was. Running it again after a partial undo finishes the undo.
@@ -277,19 +302,26 @@ def _rollback(scratch: Path, folder: Path) -> list[str]:
     except (OSError, UnicodeDecodeError):
         return [_JOURNAL]
     lines = text.split("\n")[:-1]  # a line cut short by a kill has no newline: its file was never moved
+    entries = [(line[:1] == "+", line[1:]) for line in lines]
+    entries = [(had, name) for had, name in entries if name and "/" not in name and os.sep not in name
+               and name not in (".", "..")]
     unrestored = []
-    for line in lines:
-        had_previous, name = line[:1] == "+", line[1:]
-        if not name or "/" in name or os.sep in name or name in (".", ".."):
+    for had_previous, name in entries:  # the new files out first: previous and new ones are never there together
+        staged, final = scratch / _NEW / name, folder / name
+        if os.path.lexists(staged) or not os.path.lexists(final):
             continue
-        previous, staged, final = scratch / _OLD / name, scratch / _NEW / name, folder / name
         try:
-            if had_previous and os.path.lexists(previous):
-                os.replace(previous, final)
-            elif not had_previous and not os.path.lexists(staged):  # moved in where there was none
-                final.unlink(missing_ok=True)
+            os.replace(final, staged)
         except OSError:
-            unrestored.append(name)
+            if not had_previous:  # else its previous file replaces it below
+                unrestored.append(name)
+    for had_previous, name in entries:
+        previous, final = scratch / _OLD / name, folder / name
+        if had_previous and os.path.lexists(previous):
+            try:
+                os.replace(previous, final)
+            except OSError:
+                unrestored.append(name)
     if not unrestored:
         journal.unlink(missing_ok=True)
     return unrestored
