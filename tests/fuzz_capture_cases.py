@@ -146,3 +146,30 @@ def run_case(pipeline: Callable[[Path, Path | None], None], path: Path, companio
     except Exception as exc:  # noqa: BLE001 - any other exception is the finding
         return f"{type(exc).__name__}: {exc}"
     return None
+
+
+def chain_asf(folder: Path, bones: int, frames: int = 20) -> Path:
+    """An Acclaim skeleton whose legs hang below a chain of ``bones`` short bones, and its motion: the AMC's path."""
+    chain = [f"b{k}" for k in range(bones)]
+
+    def bone(name: str, direction: str, length: float, dof: bool = True) -> list[str]:
+        return ["begin", f"name {name}", f"direction {direction}", f"length {length}", "axis 0 0 0 XYZ",
+                *(["dof rx ry rz"] if dof else []), "end"]
+
+    lines = [":units", "length 0.45", "angle deg", ":root", "order TX TY TZ RX RY RZ", "axis XYZ", ":bonedata"]
+    for name in chain:
+        lines += bone(name, "0 1 0", 1e-4)
+    for side, x in (("l", 1), ("r", -1)):
+        lines += bone(f"{side}hipjoint", f"{x} -1 0", 2.0, False) + bone(f"{side}femur", "0 -1 0", 7.0)
+        lines += bone(f"{side}tibia", "0 -1 0", 7.0) + bone(f"{side}foot", "0 -0.3 1", 2.0)
+    lines += [":hierarchy", "begin", f"root {chain[0]}", *(f"{a} {b}" for a, b in zip(chain[:-1], chain[1:])),
+              f"{chain[-1]} lhipjoint rhipjoint"]
+    lines += [f"{side}{a} {side}{b}" for side in "lr" for a, b in (("hipjoint", "femur"), ("femur", "tibia"),
+                                                                    ("tibia", "foot"))] + ["end"]
+    (folder / "chain.asf").write_text("\n".join(lines) + "\n")
+    motion = [":DEGREES"]
+    for frame in range(1, frames + 1):
+        motion += [str(frame), f"root 0 17 {frame} 0 0 0", *(f"{name} 0 0 {frame}" for name in chain),
+                   *(f"{side}{b} 1 2 3" for side in "lr" for b in ("femur", "tibia", "foot"))]
+    (folder / "chain_120.amc").write_text("\n".join(motion) + "\n")
+    return folder / "chain_120.amc"

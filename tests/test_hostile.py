@@ -17,6 +17,7 @@ from gaitexport.errors import CaptureError
 from gaitexport.export.osim import TEMPLATE
 
 import walker
+from fuzz_capture_cases import chain_asf
 from fuzzing import run_cli
 from paths import DATA, FIXTURES
 
@@ -90,33 +91,6 @@ def test_an_osim_target_nested_100000_deep_is_one_line_and_writes_nothing(tmp_pa
     assert line.endswith("deep.osim: a: elements nested more than 64 deep; give an OpenSim model (.osim) of a "
                          "sensible structure")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.osim"]
-
-
-def chain_asf(folder: Path, bones: int, frames: int = 20) -> Path:
-    """An Acclaim skeleton whose legs hang below a chain of ``bones`` short bones, and its motion: the AMC's path."""
-    chain = [f"b{k}" for k in range(bones)]
-
-    def bone(name: str, direction: str, length: float, dof: bool = True) -> list[str]:
-        return ["begin", f"name {name}", f"direction {direction}", f"length {length}", "axis 0 0 0 XYZ",
-                *(["dof rx ry rz"] if dof else []), "end"]
-
-    lines = [":units", "length 0.45", "angle deg", ":root", "order TX TY TZ RX RY RZ", "axis XYZ", ":bonedata"]
-    for name in chain:
-        lines += bone(name, "0 1 0", 1e-4)
-    for side, x in (("l", 1), ("r", -1)):
-        lines += bone(f"{side}hipjoint", f"{x} -1 0", 2.0, False) + bone(f"{side}femur", "0 -1 0", 7.0)
-        lines += bone(f"{side}tibia", "0 -1 0", 7.0) + bone(f"{side}foot", "0 -0.3 1", 2.0)
-    lines += [":hierarchy", "begin", f"root {chain[0]}", *(f"{a} {b}" for a, b in zip(chain[:-1], chain[1:])),
-              f"{chain[-1]} lhipjoint rhipjoint"]
-    lines += [f"{side}{a} {side}{b}" for side in "lr" for a, b in (("hipjoint", "femur"), ("femur", "tibia"),
-                                                                    ("tibia", "foot"))] + ["end"]
-    (folder / "chain.asf").write_text("\n".join(lines) + "\n")
-    motion = [":DEGREES"]
-    for frame in range(1, frames + 1):
-        motion += [str(frame), f"root 0 17 {frame} 0 0 0", *(f"{name} 0 0 {frame}" for name in chain),
-                   *(f"{side}{b} 1 2 3" for side in "lr" for b in ("femur", "tibia", "foot"))]
-    (folder / "chain_120.amc").write_text("\n".join(motion) + "\n")
-    return folder / "chain_120.amc"
 
 
 def test_an_acclaim_skeleton_of_20000_bones_is_one_line_at_once(tmp_path):

@@ -93,14 +93,10 @@ def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]
     Raises
     ------
     InputError
-        An unknown suffix; the readers raise their own errors (one line each) for bad files, and
-        joint centres beyond :data:`~gaitexport.capture.trial.MAX_POSITION_M` are refused.
+        An unknown suffix; the readers raise their own errors (one line each) for bad files.
     """
     entry = READERS.get(path.suffix.lower())
     if entry is None:
         raise InputError(path, "-", f"unknown capture format {path.suffix!r}",
                          f"give {', '.join(READERS)} files")
-    from .trial import check_positions
-
-    trial, provenance = entry.load().read_trial(path, options)
-    return check_positions(trial), provenance
+    return entry.load().read_trial(path, options)

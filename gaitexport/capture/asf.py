@@ -224,6 +224,8 @@ def _bone(path: Path, name: str, fields: dict, parent: int, length_unit: float, 
         raise CaptureError(path, f"line {fields['line']}", f"bone {name} has no {', '.join(missing)}",
                            "fix the ASF :bonedata")
     direction = np.array(fields["direction"])
+    largest = float(np.abs(direction).max())
+    direction = direction / largest if largest > 0 else direction  # so that its square cannot overflow
     norm = np.linalg.norm(direction)
     length = fields["length"] * length_unit
     if (norm == 0 and length != 0) or length < 0:

@@ -41,7 +41,7 @@ from ..model.chain import DEFAULT_LIMITS_DEG, sagittal_angles
 from ..model.poulaine import characteristic_points
 from ..model.rotations import unit_vector
 from ..units import MM
-from .trial import Trial
+from .trial import Trial, check_positions
 
 __all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY"]
 
@@ -466,7 +466,14 @@ def extract_cycles(
     -------
     cycles : list of Cycle
     rejections : list of Rejection
+
+    Raises
+    ------
+    CaptureError
+        Joint centres beyond :data:`~gaitexport.capture.trial.MAX_POSITION_M` of the origin, or no
+        vertical or walking direction to be found (the pelvis and the ankles never seen together).
     """
+    check_positions(trial)
     joints, period, openings = _periodic_copy(trial) if trial.periodic else (trial.joints, trial.n_frames, {})
     filled = {name: fill_gaps(samples, int(round(max_gap * trial.rate)))[0] for name, samples in joints.items()}
     up = _up_axis(trial)

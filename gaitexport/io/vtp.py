@@ -35,8 +35,9 @@ def _array(path: Path, array: ElementTree.Element | None, name: str, dtype: type
                             "save the mesh as ASCII VTK XML, or export it as .stl/.ply")
     values = parse_numbers(array.text or "", path, name, SkeletonError, _REMEDY)
     if dtype is int:
-        if np.any(values != np.round(values)) or np.any(values < 0):
-            raise SkeletonError(path, name, "holds a value that is not a non-negative integer", _REMEDY)
+        if np.any(values != np.round(values)) or np.any(values < 0) or np.any(values > 2**53):
+            raise SkeletonError(path, name, "holds a value that is not a non-negative integer (of at most 2^53)",
+                                _REMEDY)
         return values.astype(np.int64)
     return values
 
