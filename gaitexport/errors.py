@@ -10,6 +10,8 @@ Anything that is not a :class:`GaitExportError` is a bug and keeps its traceback
 
 from __future__ import annotations
 
+import re
+
 __all__ = [
     "GaitExportError",
     "InputError",
@@ -20,6 +22,10 @@ __all__ = [
     "ExportError",
     "DatabaseError",
 ]
+
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+"""Characters that end or hide a line on a terminal: C0 and C1 controls, Unicode's line separators."""
 
 
 class GaitExportError(Exception):
@@ -38,10 +44,10 @@ class GaitExportError(Exception):
     """
 
     def __init__(self, source: str, field: str, problem: str, remedy: str) -> None:
-        self.source = str(source)
-        self.field = str(field)
-        self.problem = problem
-        self.remedy = remedy
+        self.source = _printable(str(source))
+        self.field = _printable(str(field))
+        self.problem = _printable(problem)
+        self.remedy = _printable(remedy)
         super().__init__(self.one_line())
 
     def one_line(self) -> str:
@@ -51,6 +57,12 @@ class GaitExportError(Exception):
         """
         places = [part for part in (self.source, self.field) if part not in ("-", "")]
         return ": ".join([*places, f"{self.problem}; {self.remedy}"])
+
+
+def _printable(text: str) -> str:
+    """``text`` with its control characters escaped (a newline as ``\\n``): what a hostile file puts in a
+    message (a JSON key, a label, a file name) cannot break its one line."""
+    return _CONTROL.sub(lambda match: match.group().encode("unicode_escape").decode("ascii"), text)
 
 
 class InputError(GaitExportError):

@@ -251,3 +251,32 @@ def test_a_written_osim_names_only_the_meshes_written_beside_it(tmp_path):
     template = [element.text for element in ElementTree.fromstring(TEMPLATE.read_text(encoding="utf-8")).iter("mesh_file")]
     assert names == [name for name in template if name not in ("sacrum.vtp", "pelvis.vtp", "femur_r.vtp", "tibia_r.vtp")]
     assert len(names) == 15 and not any(reference in written for reference in ["passwd", "secret", "Geometry/", "https:"])
+
+
+def test_a_control_character_in_a_file_cannot_break_the_one_line(tmp_path):
+    """A descriptor with a provenance key of a newline (found by tests/test_properties.py): the schema's
+    message quoted it, on two lines; every error's parts now have their control characters escaped."""
+    document = json.loads((FIXTURES / "lucy.json").read_text(encoding="utf-8"))
+    document["provenance"] = {"\n": None, "\x1b[2J": 1}
+    (tmp_path / "lucy.json").write_text(json.dumps(document), encoding="utf-8")
+    line = one_line([str(tmp_path / "lucy.json"), "-o", str(tmp_path / "out") + "/"])
+    assert "Additional properties are not allowed ('\\n', '\\x1b[2J' were unexpected)" in line, line
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda descriptor: descriptor.pop("femur"), '/target/descriptor: "femur" is a required property'),
+    (lambda descriptor: descriptor.update(femur={"right": 26.0}), "/target/descriptor/femur"),
+    (lambda descriptor: descriptor.update(units=None), "/target/descriptor/units: null is not one of"),
+])
+def test_reproduce_refuses_a_record_whose_descriptor_is_not_a_descriptor(tmp_path, edit, message):
+    """The record's schema took any object as its target's descriptor: reproduce then failed with a
+    KeyError ('femur', 'left', 'units') or a TypeError; now the descriptor is checked as descriptors are."""
+    assert run_cli([str(FIXTURES / "lucy.json"), "--format", "gltf", "-q", "-o", str(tmp_path / "walk")]).code == 0
+    asset = json.loads((tmp_path / "walk.gltf").read_text(encoding="utf-8"))
+    record = json.loads(asset["nodes"][0]["extras"]["gaitexport:record"])
+    edit(record["target"]["descriptor"])
+    asset["nodes"][0]["extras"]["gaitexport:record"] = json.dumps(record)
+    (tmp_path / "walk.gltf").write_text(json.dumps(asset), encoding="utf-8")
+    line = one_line(["reproduce", str(tmp_path / "walk.gltf"), "-o", str(tmp_path / "again") + "/"])
+    assert f"walk.gltf: {message}" in line, line
+    assert not (tmp_path / "again").exists()

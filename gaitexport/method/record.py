@@ -18,6 +18,7 @@ from typing import Any
 from .. import __version__
 from ..errors import InputError
 from ..io.schema import check_document
+from ..resources import load_schema
 from ..units import CM
 
 __all__ = ["build_record", "record_hypotheses", "check_record", "FORMAT", "CONVENTIONS"]
@@ -102,12 +103,26 @@ def record_hypotheses(record: dict[str, Any]) -> dict[str, Any]:
             "speed": h["speed_m_s"], "cadence": h["cadence_steps_min"], "froude": h["froude"]}
 
 
+def _with_descriptor(schema: dict[str, Any]) -> dict[str, Any]:
+    """The record's schema with its target's descriptor checked as a descriptor is
+    (``schemas/skeleton.schema.json``, its definitions beside the record's): ``reproduce`` makes the
+    target from it."""
+    skeleton = load_schema("skeleton")
+    descriptor = {key: value for key, value in skeleton.items() if key not in ("$schema", "$id", "$defs")}
+    target = schema["properties"]["target"]
+    return {**schema, "$defs": {**schema.get("$defs", {}), **skeleton.get("$defs", {})},
+            "properties": {**schema["properties"], "target": {**target, "properties": {
+                **target["properties"], "descriptor": descriptor}}}}
+
+
 def check_record(record: Any, source: str) -> None:
-    """Validate a record against ``schemas/hypothesis.schema.json``.
+    """Validate a record against ``schemas/hypothesis.schema.json``, its target's descriptor against
+    ``schemas/skeleton.schema.json``.
 
     Raises
     ------
     InputError
         The first error, with its JSON path.
     """
-    check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited")
+    check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited",
+                   _with_descriptor)
