@@ -234,7 +234,7 @@ def test_nameless_legs_are_found_by_topology_and_by_a_joint_map(tmp_path):
     joints.write_text(json.dumps({f"{part}_{side}": nameless[f"{bone}.{side[0].upper()}"] for side in ("left", "right")
                                   for part, bone in (("thigh", "thigh"), ("shin", "shin"), ("foot", "foot"))}))
     mapped, _ = rig_target(path, joints)
-    assert mapped.rig.how == f"--joints {joints}"
+    assert mapped.rig.how == f"--joints {joints.name}"  # the map's name, never its folder (it goes into the assets)
     assert all(mapped.rig.roles[r] == target.rig.roles[r] for r in ("thigh_left", "shin_left", "foot_left", "foot_right"))
     assert mapped.rig.names[mapped.rig.roles["pelvis"]] == nameless["spine"]
 

@@ -18,12 +18,14 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError
+from ..units import FILE_UNIT_RANGE
 
 if TYPE_CHECKING:
     from .labels import LabelMap
     from .trial import Trial
 
-__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes"]
+__all__ = ["READERS", "CaptureFormat", "ReadOptions", "read_trial", "capture_suffixes", "check_bvh_unit"]
+
 
 @dataclass(frozen=True)
 class CaptureFormat:
@@ -68,6 +70,16 @@ class ReadOptions:
     osim: Path | None = None
     bvh_unit: float | None = None
     describe: Callable[[Path], dict[str, Any]] = lambda path: {"source": path.name}
+
+
+def check_bvh_unit(unit: float | None) -> None:
+    """Raise InputError (field ``bvh_unit``) for metres per BVH unit outside
+    :data:`~gaitexport.units.FILE_UNIT_RANGE` (not a number, infinite, zero or negative included);
+    None (inferred) passes."""
+    low, high = FILE_UNIT_RANGE
+    if unit is not None and not low <= unit <= high:
+        raise InputError("-", "bvh_unit", f"{unit:g} metres per unit is outside {low:g}-{high:g}",
+                         "give the metres per BVH unit (0.01 for centimetres, 0.056444 for the CMU files)")
 
 
 def capture_suffixes() -> tuple[str, ...]:
