@@ -30,19 +30,22 @@ from .method.record import build_record, record_hypotheses
 from .method.retarget import retarget
 from .method.root import in_place, started
 from .targets.descriptor import descriptor_from_target, target_from_document
-from .targets.target import Target
+from .targets.target import Target, source_names
 from .units import ANGLE_DECIMALS, CM, LENGTH_DECIMALS, MM, ROUNDOFF, quantised
 
 if TYPE_CHECKING:
     from .database.walks import Database
 
 __all__ = ["RunSettings", "Run", "generate", "generate_many", "record_of", "run", "rerun", "feet_of_animation", "FPS_RANGE", "CYCLES_RANGE",
-           "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
+           "MAX_FRAMES", "MIN_FRAMES_PER_CYCLE", "REPRODUCE_TOLERANCE"]
 
 FPS_RANGE = (1.0, 1000.0)
 """Frame rates accepted, frames per second."""
 CYCLES_RANGE = (1, 100)
 """Gait cycles accepted in one walk."""
+MAX_FRAMES = 100_000
+"""The most frames a walk makes (cycles x the cycle's duration x the frame rate): 100 cycles of a
+1 s cycle at 1000 fps. Checked before any frame is made."""
 MIN_FRAMES_PER_CYCLE = 16
 """The fewest frames that sample a cycle: at 16, a frame falls every 6 % of the cycle, about a
 third of the double-support phases and the knee's swing peak."""
@@ -115,13 +118,18 @@ def _frame_times(duration: float, settings: RunSettings) -> np.ndarray:
     Raises
     ------
     HypothesisError
-        Fewer than :data:`MIN_FRAMES_PER_CYCLE` frames per cycle.
+        Fewer than :data:`MIN_FRAMES_PER_CYCLE` frames per cycle, or more than :data:`MAX_FRAMES` in all.
     """
     frames_per_cycle = int(round(duration * settings.fps))
     if frames_per_cycle < MIN_FRAMES_PER_CYCLE:
         raise HypothesisError("-", "fps", f"at {settings.fps:g} fps the {duration:.3f} s cycle has "
                               f"{frames_per_cycle} frames, fewer than the {MIN_FRAMES_PER_CYCLE} that sample it",
                               f"give at least {math.ceil(MIN_FRAMES_PER_CYCLE / duration)} fps")
+    frames = frames_per_cycle * (1 if settings.loop else settings.cycles)
+    if frames > MAX_FRAMES:
+        raise HypothesisError("-", "frames", f"{settings.cycles} cycle(s) of {duration:.3f} s at {settings.fps:g} fps "
+                              f"make {frames} frames, more than the {MAX_FRAMES} a walk makes",
+                              "give fewer --cycles, a lower --fps or a faster --speed")
     if settings.loop:
         return np.arange(frames_per_cycle + 1) * (duration / frames_per_cycle)
     return np.arange(math.ceil(duration * settings.cycles * settings.fps * (1.0 - ROUNDOFF)) + 1) / settings.fps
@@ -253,7 +261,7 @@ def record_of(walk: Motion, database: Database) -> dict[str, Any]:
     h, result, skeleton = walk.hypotheses, walk.retargeted, walk.target.skeleton
     events = gait_events(walk)
     return build_record(
-        target={"descriptor": descriptor_from_target(walk.target), "source": walk.target.source,
+        target={"descriptor": descriptor_from_target(walk.target), "source": source_names(walk.target.source),
                 "source_sha256": walk.target.source_sha256, "defaults": list(walk.target.defaults),
                 "given": list(walk.target.given)},
         hypotheses={"step": h.step, "spacing": h.spacing, "stance_height": h.stance_height,

@@ -20,13 +20,23 @@ from typing import TextIO
 from ..errors import GaitExportError
 from ..units import cm_to_m, deg_to_rad, m_to_cm, rad_to_deg
 
-__all__ = ["db_build", "db_info", "measure", "validate", "walk", "sweep", "inspect", "reproduce", "error_line"]
+__all__ = ["db_build", "db_info", "measure", "validate", "walk", "sweep", "inspect", "reproduce", "error_line",
+           "stopped"]
 
 
 def error_line(message: str, stream: TextIO) -> int:
     """Print a user's error as the one line of the command line; the exit code 2."""
     print(f"gaitexport: error: {message}", file=stream)
     return 2
+
+
+def stopped(signum: int, stream: TextIO) -> int:
+    """Print the one line of a run stopped by ``signum`` (nothing was written); its exit code, 130 or 143."""
+    from ..io import signals
+
+    error_line(signals.MESSAGES[signum], stream)
+    signals.forget()
+    return signals.exit_code(signum)
 
 
 PAPER_ASP_ERROR_PCT = 1.36
@@ -69,8 +79,6 @@ def db_build(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     check_output_form(args.output)  # before the work, not after it
     label_map = load_label_map(args.labels) if args.labels else None
-    if args.bvh_unit is not None and not args.bvh_unit > 0:
-        raise GaitExportError("--bvh-unit", "value", f"{args.bvh_unit} is not positive", "give metres per unit > 0")
     document, reports = build_database(
         args.paths,
         name=args.name or args.output.stem,

@@ -31,11 +31,15 @@ The chain's DOFs are Gait2392's coordinates with the same axes and signs (see
 ankle centres, heels and toes are the walk's at every frame. The subtalar joint and the lumbar
 joint's three coordinates stay at 0 (the walk has neither).
 
-When the target came from an OpenSim model (its source ends with ``.osim``), that model is written
+When the target was read from an OpenSim model (:attr:`~gaitexport.targets.target.Target.model`; not
+a target remade from an asset's record, which names its file, never its path), that model is written
 instead, unchanged but for its pelvis joint's child frame, moved to the centre between its hips
 (the chain's root) — so the .mot plays on the user's own model as far as its joints follow
 Gait2392's conventions — and its meshes: those found beside it (in its folder or its
-``Geometry/``, .vtp) are written again in ``Geometry/``, the references to others removed.
+``Geometry/``, .vtp) are written again in ``Geometry/``, the references to every other file removed
+(OpenSim 4's ``Mesh`` and OpenSim 3's ``DisplayGeometry`` alike: :func:`_mesh_references`), so that no
+file a user's model names (``/etc/passwd``, ``../../secret.vtp``, a URL) is referenced by the asset;
+XInclude elements are refused when the model is read.
 
 The events (.sto, beside the model, ``<stem>_events.sto``): OpenSim's table header, then one row
 per event (time, s) and four columns ``left_foot_strike``, ``left_foot_off``, ``right_foot_strike``,
@@ -315,10 +319,12 @@ def _bones(joints: dict[str, ElementTree.Element], walk: Motion, stem: str) -> d
 def _mesh_references(model: ElementTree.Element, meshes: dict[str, list[tuple[str, np.ndarray]]]) -> None:
     """The model's meshes made exactly ``meshes[body]`` (file name, (3,) scale factors) on each body: the
     files written beside the model in :data:`GEOMETRY`, and no other (every other ``Mesh``, wherever
-    it is attached, the ground's and frames' too, is removed). Geometry that is not a mesh file (a
-    sphere, a brick) is kept."""
-    for parent in [element for element in model.iter() if element.find("Mesh") is not None]:
-        for mesh in parent.findall("Mesh"):
+    it is attached, the ground's and frames' too, is removed, and OpenSim 3's ``DisplayGeometry``,
+    which names its file in ``geometry_file``). Geometry that is not a mesh file (a sphere, a brick) is
+    kept."""
+    for parent in [element for element in model.iter() if element.find("Mesh") is not None
+                   or element.find("DisplayGeometry") is not None]:
+        for mesh in parent.findall("Mesh") + parent.findall("DisplayGeometry"):
             parent.remove(mesh)
     for body in model.iterfind("BodySet/objects/Body"):
         attached = body.find("attached_geometry")
@@ -383,7 +389,7 @@ def _input_model(walk: Motion, stem: str) -> tuple[bytes, dict[str, str]]:
     ExportError
         The model is gone, changed since the walk was made, or has no pelvis joint with an offset frame.
     """
-    source = Path(walk.target.source)
+    source = walk.target.model
     try:
         if file_sha256(source) != walk.target.source_sha256:
             raise ExportError(source, "-", "changed since the walk was made (another SHA-256)", _REMEDY)
@@ -469,7 +475,7 @@ def write_osim(walk: Motion, record: dict[str, Any], path: str | Path) -> list[P
     beside it) and the gait events (``<stem>_events.sto`` beside it), each atomically; the files
     written: the model, the events, the meshes."""
     path = Path(path)
-    from_model = str(walk.target.source).lower().endswith(".osim") and _chain_signs(Path(walk.target.source))
+    from_model = walk.target.model is not None and _chain_signs(walk.target.model)
     document, meshes = _input_model(walk, path.stem) if from_model else model_document(walk, path.stem)
     written = [atomic_write_bytes(path, document), *write_events(walk, record, path.with_name(f"{path.stem}_events.sto"))]
     if meshes:

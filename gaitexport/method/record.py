@@ -1,8 +1,8 @@
 """The hypothesis record embedded in every asset: how it was made, so that it can be reproduced.
 
 The record (``schemas/hypothesis.schema.json``) holds the gaitexport version; the target
-skeleton (its values, its source file and that file's SHA-256); the hypotheses with their units;
-the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
+skeleton (its values, its source file's name, never its folder, and that file's SHA-256); the
+hypotheses with their units; the database (content hash, name, number of walks); the walks chosen per axis; the corrections;
 the timing; the solver settings; and the metrics (IK maximum error, reach margin). It holds no
 timestamp: the same inputs give byte-identical assets.
 
@@ -18,6 +18,7 @@ from typing import Any
 from .. import __version__
 from ..errors import InputError
 from ..io.schema import check_document
+from ..resources import load_schema
 from ..units import CM
 
 __all__ = ["build_record", "record_hypotheses", "check_record", "FORMAT", "CONVENTIONS"]
@@ -108,12 +109,26 @@ def record_hypotheses(record: dict[str, Any]) -> dict[str, Any]:
             "speed": h["speed_m_s"], "cadence": h["cadence_steps_min"], "froude": h["froude"]}
 
 
+def _with_descriptor(schema: dict[str, Any]) -> dict[str, Any]:
+    """The record's schema with its target's descriptor checked as a descriptor is
+    (``schemas/skeleton.schema.json``, its definitions beside the record's): ``reproduce`` makes the
+    target from it."""
+    skeleton = load_schema("skeleton")
+    descriptor = {key: value for key, value in skeleton.items() if key not in ("$schema", "$id", "$defs")}
+    target = schema["properties"]["target"]
+    return {**schema, "$defs": {**schema.get("$defs", {}), **skeleton.get("$defs", {})},
+            "properties": {**schema["properties"], "target": {**target, "properties": {
+                **target["properties"], "descriptor": descriptor}}}}
+
+
 def check_record(record: Any, source: str) -> None:
-    """Validate a record against ``schemas/hypothesis.schema.json``.
+    """Validate a record against ``schemas/hypothesis.schema.json``, its target's descriptor against
+    ``schemas/skeleton.schema.json``.
 
     Raises
     ------
     InputError
         The first error, with its JSON path.
     """
-    check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited")
+    check_document(record, "hypothesis", source, InputError, "give an asset made by gaitexport, unedited",
+                   _with_descriptor)

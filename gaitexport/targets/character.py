@@ -45,7 +45,7 @@ from ..io.files import file_sha256, read_json
 from ..model.chain import Skeleton, sagittal_angles
 from ..model.foot import Foot
 from ..resources import DATA_DIR
-from ..units import CM, SINGULAR
+from ..units import CM, FILE_UNIT_RANGE, SINGULAR
 from .rig import MAX_JOINTS, SIDES, Rig, open_usd_rig, usd_ground, usd_skeletons, usd_up
 from .target import DEFAULT_REST_DEG, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
 
@@ -155,7 +155,7 @@ def _by_map(path: Path, names: tuple[str, ...], parents: tuple[int, ...]) -> tup
     if pelvis is None:
         raise SkeletonError(path, "/thigh_left", "the thighs have no common ancestor joint",
                             "map thighs that hang from one pelvis joint")
-    return {**roles, "pelvis": pelvis}, f"--joints {path}"
+    return {**roles, "pelvis": pelvis}, f"--joints {path.name}"
 
 
 def _lowest_chain(children: list[list[int]], lowest: np.ndarray, joint: int) -> list[int]:
@@ -348,8 +348,10 @@ def _load_usd_rig(path: Path, joints: str | Path | None) -> Rig:
     if not skeletons:
         raise SkeletonError(path, "Skeleton", "no UsdSkel Skeleton with joints and bindTransforms in the file",
                             "export the character with its armature (UsdSkel)")
-    if not (math.isfinite(meters) and meters > 0):
-        raise SkeletonError(path, "metersPerUnit", f"is {meters!r}", "give a positive metersPerUnit")
+    low, high = FILE_UNIT_RANGE
+    if not low <= meters <= high:
+        raise SkeletonError(path, "metersPerUnit", f"is {meters:g}, outside {low:g}-{high:g}",
+                            "give the stage's metres per unit (0.01 for centimetres)")
     return _first_with_legs(path, joints, "usd", (
         (tuple(p.rsplit("/", 1)[-1] for p in joint_paths), parents, bind, usd_up(stage, prim),
          {"meters_per_unit": meters, "skeleton_path": str(prim.GetPath()), "ground": usd_ground(stage, prim)})

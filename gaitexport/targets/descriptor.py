@@ -33,7 +33,15 @@ from ..io.writing import atomic_write_text
 from ..model.chain import DEFAULT_LIMITS_DEG, DOF_NAMES, Skeleton
 from ..model.foot import ANKLE_HEIGHT_RATIO, Foot, default_foot
 from ..units import CM
-from .target import DEFAULT_REST_DEG, HIP_SPACING_RATIO, STANCE_DEFAULT_NOTE, Target, TargetOptions, check_alone
+from .target import (
+    DEFAULT_REST_DEG,
+    HIP_SPACING_RATIO,
+    STANCE_DEFAULT_NOTE,
+    Target,
+    TargetOptions,
+    check_alone,
+    source_names,
+)
 
 __all__ = [
     "load_descriptor",
@@ -177,7 +185,8 @@ def load_descriptor(path: str | Path) -> Target:
 
 
 def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
-    """A descriptor document for a target (lengths in ``units``, angles in degrees)."""
+    """A descriptor document for a target (lengths in ``units``, angles in degrees); its provenance names
+    the target's files, not their folders (:func:`~gaitexport.targets.target.source_names`)."""
     scale = CM if units == "cm" else 1.0
     s = target.skeleton
 
@@ -204,7 +213,7 @@ def descriptor_from_target(target: Target, units: str = "cm") -> dict[str, Any]:
                if not np.allclose([lo, hi], DEFAULT_LIMITS_DEG[name])}
     if changed:
         document["joint_limits_deg"] = changed
-    provenance = {"source": target.source}
+    provenance = {"source": source_names(target.source)}
     if target.source_sha256:
         provenance["source_sha256"] = target.source_sha256
     if target.notes:

@@ -11,12 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..model.chain import DEFAULT_REST_DEG, Skeleton
+from ..errors import InputError, SkeletonError
+from ..model.chain import DEFAULT_REST_DEG, LENGTH_RANGE, Skeleton
 from ..model.foot import Foot
 from ..units import CM
 
-__all__ = ["Target", "TargetOptions", "check_alone", "HIP_SPACING_RATIO", "DEFAULT_REST_DEG", "STANCE_DEFAULT_NOTE"]
+__all__ = ["Target", "TargetOptions", "check_alone", "source_names", "SOURCES_SEPARATOR", "HIP_SPACING_RATIO",
+           "DEFAULT_REST_DEG", "STANCE_DEFAULT_NOTE"]
 
 
 HIP_SPACING_RATIO = 0.20
@@ -56,6 +57,10 @@ class Target:
     given : list of str
         The fields an option set in place of what the input gave or defaulted to, and where they came
         from (``rest_stance = 30 / -60 deg (--stance)``): reported, and recorded beside ``defaults``.
+    model : Path or None
+        The OpenSim model (.osim) the target was read from, written back with the walk
+        (:mod:`gaitexport.export.osim`); None for every other input, and for a target remade from an
+        asset's record (which keeps its file's name, never its path: :func:`source_names`).
     """
 
     skeleton: Skeleton
@@ -69,6 +74,14 @@ class Target:
     feet: dict[str, Foot] | None = None
     character: dict[str, Any] = field(default_factory=dict)
     given: list[str] = field(default_factory=list)
+    model: Path | None = None
+
+    def __post_init__(self) -> None:
+        low, high = LENGTH_RANGE
+        for side, foot in sorted((self.feet or {}).items()):
+            if not low <= foot.length <= high:
+                raise SkeletonError(self.skeleton.name, f"foot_{side}", f"{foot.length:g} m is outside the {low:g}-{high:g} m "
+                                    "of a segment", "check the unit of the lengths")
 
     def summary(self) -> dict[str, Any]:
         """The measured values in the command line's units (the ``measure --json`` form)."""
@@ -113,6 +126,17 @@ class TargetOptions:
     forward: str | None = None
     name: str = ""
     joints: Path | None = None
+
+
+SOURCES_SEPARATOR = ", "
+"""Between the files of a target read from several (bone meshes), in :attr:`Target.source`."""
+
+
+def source_names(source: str) -> str:
+    """The file names of a target's source (:attr:`Target.source`: a path, or several joined by
+    :data:`SOURCES_SEPARATOR`), without their folders: what an asset, a record or a written
+    descriptor keeps of where the target came from (a folder, a user's home, stays on the machine)."""
+    return SOURCES_SEPARATOR.join(Path(part).name for part in str(source).split(SOURCES_SEPARATOR))
 
 
 def check_alone(options: TargetOptions, what: str) -> None:
