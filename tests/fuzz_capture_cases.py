@@ -20,6 +20,7 @@ from gaitexport.capture.cycles import extract_cycles
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
 from gaitexport.capture.mot import mot_trial, read_osim_skeleton
+from gaitexport.capture.trc import read_trc
 from gaitexport.errors import GaitExportError
 
 from fuzzing import time_bound
@@ -113,6 +114,10 @@ TEXT_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
 
 def c3d_pipeline(path: Path, companion: Path | None = None) -> None:
     extract_cycles(joint_centres(read_c3d(path), LABELS))
+
+
+def trc_pipeline(path: Path, companion: Path | None = None) -> None:
+    extract_cycles(joint_centres(read_trc(path), LABELS))
 
 
 def bvh_pipeline(path: Path, companion: Path | None = None) -> None:

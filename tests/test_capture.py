@@ -239,7 +239,7 @@ def test_all_markers_unseen(tmp_path, straight_walk):
 def test_ankle_never_seen_names_the_joint(tmp_path, straight_walk):
     marks = walker.markers(straight_walk, "model")
     marks["RAJC"] = np.full_like(marks["RAJC"], np.nan)
-    with pytest.raises(CaptureError, match=r"ankle_right: never seen in the trial \(file RAJC\)"):
+    with pytest.raises(CaptureError, match=r"ankle_centre_right: cannot locate it: .*; never seen: RAJC;"):
         joint_centres(read_c3d(walker.write_c3d(tmp_path / "blind_ankle.c3d", marks)), LABELS)
 
 

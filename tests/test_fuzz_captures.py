@@ -1,4 +1,4 @@
-"""Hostile and malformed captures (C3D, BVH, .mot, .osim): one-line errors, never another exception.
+"""Hostile and malformed captures (C3D, .trc, BVH, .mot, .osim): one-line errors, never another exception.
 
 A seeded fuzz over real files (../shared/data, skipped when absent) and generated ones (the
 walker), then one regression test per known crash.
@@ -17,6 +17,7 @@ import pytest
 from gaitexport.capture.bvh import bvh_trial, read_bvh
 from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.mot import mot_trial, read_mot, read_osim_skeleton
+from gaitexport.capture.trc import read_trc
 from gaitexport.errors import CaptureError
 
 import fuzz_capture_cases as F
@@ -34,6 +35,7 @@ def generated(tmp_path_factory):
     w = walker.walk()
     return {
         "c3d": walker.write_c3d(folder / "walker.c3d", walker.markers(w, "model")),
+        "trc": walker.write_trc(folder / "walker.trc", walker.markers(w, "anatomical")),
         "bvh": walker.write_bvh(folder / "walker.bvh", w),
         "mot": walker.write_mot(folder / "walker.mot"),
         "osim": walker.write_osim(folder / "walker.osim"),
@@ -58,6 +60,7 @@ def fuzz(source: Path, pipeline, mutations, companion: Path | None, folder: Path
 
 GENERATED = [
     ("c3d", F.c3d_pipeline, F.BINARY_MUTATIONS, None),
+    ("trc", F.trc_pipeline, F.TEXT_MUTATIONS, None),
     ("bvh", F.bvh_pipeline, F.TEXT_MUTATIONS, None),
     ("mot", F.mot_pipeline, F.TEXT_MUTATIONS, "osim"),
     ("osim", F.osim_pipeline, F.TEXT_MUTATIONS, "mot"),
@@ -73,6 +76,7 @@ def test_fuzz_generated_captures(tmp_path, generated, kind, pipeline, mutations,
 REAL_SOURCES = [
     ("gaitalytics/test_small.c3d", F.c3d_pipeline, F.BINARY_MUTATIONS, None),
     ("biomechzoo/HC002D/Straight/HC002D06.c3d", F.c3d_pipeline, F.BINARY_MUTATIONS, None),
+    ("predsim-cp/bcn_cp1/CP4_T0_16_gapFilled.trc", F.trc_pipeline, F.TEXT_MUTATIONS, None),
     ("opensim-models/normal.mot", F.mot_pipeline, F.TEXT_MUTATIONS, "opensim-models/gait2392_millard2012muscle.osim"),
     ("opensim-models/gait2392_millard2012muscle.osim", F.osim_pipeline, F.TEXT_MUTATIONS, "opensim-models/normal.mot"),
 ]
@@ -88,6 +92,7 @@ def test_fuzz_real_captures(tmp_path, source, pipeline, mutations, companion):
 
 READERS = {
     "c3d": read_c3d,
+    "trc": read_trc,
     "bvh": read_bvh,
     "mot": read_mot,
     "osim": read_osim_skeleton,

@@ -1,4 +1,4 @@
-"""A synthetic walker with known angles, lengths and poulaines, written to C3D, BVH and .mot.
+"""A synthetic walker with known angles, lengths and poulaines, written to C3D, .trc, BVH and .mot.
 
 The walker's joint angles are smooth periodic functions of the gait phase driven through the
 chain (:func:`gaitexport.model.chain.forward_kinematics`), so that its poulaine is known exactly.
@@ -218,6 +218,32 @@ def write_c3d(
     with open(path, "wb") as handle, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # c3d warns about files without analog data
         writer.write(handle)
+    return path
+
+
+def write_trc(path: Path, marker_data: dict[str, np.ndarray], units: str = "mm", rate: float = RATE,
+              y_up: bool = True, empty_gaps: bool = False) -> Path:
+    """Write markers (metres, lab frame Z up, NaN = unseen) as an OpenSim .trc file, tab-separated.
+
+    ``y_up``: the lab's (x, y, z) written as (x, z, -y), Y up as OpenSim's own files are;
+    ``empty_gaps``: unseen markers written as empty fields instead of ``NaN``.
+    """
+    scale = {"mm": 1000.0, "cm": 100.0, "m": 1.0}[units]
+    labels = list(marker_data)
+    data = np.stack([marker_data[k] for k in labels], axis=1) * scale
+    if y_up:
+        data = np.stack([data[..., 0], data[..., 2], -data[..., 1]], axis=-1)
+    n = len(data)
+    lines = [f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+             f"{rate:f}\t{rate:f}\t{n}\t{len(labels)}\t{units}\t{rate:f}\t1\t{n}",
+             "Frame#\tTime\t" + "".join(f"{label}\t\t\t" for label in labels),
+             "\t\t" + "\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, len(labels) + 1)), ""]
+    gap = "" if empty_gaps else "NaN"
+    for frame in range(n):
+        values = [gap if not np.isfinite(v) else f"{v:.5f}" for v in data[frame].ravel()]
+        lines.append(f"{frame + 1}\t{frame / rate:g}\t" + "\t".join(values))
+    path.write_text("\n".join(lines) + "\n", encoding="ascii")
     return path
 
 

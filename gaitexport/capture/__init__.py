@@ -44,6 +44,7 @@ READERS: dict[str, CaptureFormat] = {
     ".mot": CaptureFormat("OpenSim joint angles (the chain's 11 coordinates), with the .osim model beside them",
                           "mot"),
     ".amc": CaptureFormat("Acclaim motion (CMU, HDM05), with its .asf skeleton beside it", "asf"),
+    ".trc": CaptureFormat("OpenSim markers (.trc), joint centres as for C3D", "trc"),
 }
 """File suffix (lower case) -> its capture format."""
 
