@@ -201,8 +201,8 @@ def test_user_label_map_adds_a_protocol(tmp_path, straight_walk):
 
 def test_label_map_with_unknown_landmark_names_the_field(tmp_path):
     user = tmp_path / "bad.json"
-    user.write_text('{"landmarks": {"elbow": ["X"]}}')
-    with pytest.raises(InputError, match=r"bad.json: landmarks/elbow: is not a known landmark"):
+    user.write_text('{"landmarks": {"spleen": ["X"]}}')
+    with pytest.raises(InputError, match=r"bad.json: landmarks/spleen: is not a known landmark"):
         load_label_map(user)
 
 

@@ -289,7 +289,7 @@ def test_byte_and_document_mutations_end_in_success_or_one_line(npz, tmp_path):
 
 @pytest.fixture(scope="module")
 def x10(tmp_path_factory) -> Path:
-    """The default database copied ten times (790 walks; ids and subjects made distinct), as columns."""
+    """The default database copied ten times (1,360 walks; ids and subjects made distinct), as columns."""
     document = json.loads(json.dumps(DEFAULT))
     document["walks"] = [{**walk, "id": f"{walk['id']}-{copy}", "subject": f"{walk['subject']}-{copy}"}
                          for copy in range(10) for walk in DEFAULT["walks"]]
@@ -297,13 +297,13 @@ def x10(tmp_path_factory) -> Path:
 
 
 def test_the_header_holds_each_distinct_value_once_and_every_record_is_its_own(x10):
-    """The copies' provenances are stored once each (79), not 790 times; a record made whole is a
+    """The copies' provenances are stored once each (136), not 1,360 times; a record made whole is a
     copy: changing it changes no other walk's record."""
     with zipfile.ZipFile(x10) as archive:
         header = json.loads(archive.read(HEADER))
     tables = header["shared"]["members"]
-    assert len(tables["provenance"]) == len(DEFAULT["walks"]) and len(tables["id"]) == 790
-    assert len(tables["side"]) == 2 and header["shared"]["walks"] == 790
+    assert len(tables["provenance"]) == len(DEFAULT["walks"]) and len(tables["id"]) == 10 * len(DEFAULT["walks"])
+    assert len(tables["side"]) == 2 and header["shared"]["walks"] == 10 * len(DEFAULT["walks"])
     database = load_database(x10)
     first, copy = database.document["walks"][0], database.document["walks"][len(DEFAULT["walks"])]
     first["provenance"]["frames"].append(0)
@@ -318,12 +318,12 @@ def test_the_header_holds_each_distinct_value_once_and_every_record_is_its_own(x
 def test_a_walk_of_the_columns_form_is_built_only_when_used(x10):
     """The main job's retrieval reads every walk's parameters, models and labels from the columns;
     only each axis's nearest walk (its record names its side and values) becomes a walk: here of
-    the default database copied ten times (790 walks), 120 donors blended."""
+    the default database copied ten times (1,360 walks), 120 donors blended."""
     database = load_database(x10)
     assert database.walks.built() == 0
     result = retarget(database, LUCY, Hypotheses(step=0.35, spacing=0.04))
     donors = {d["walk"] for axis in result.chosen.values() for d in axis["donors"]}
-    assert 1 <= database.walks.built() <= 3 and len(donors) == 120 and len(database.walks) == 790
+    assert 1 <= database.walks.built() <= 3 and len(donors) == 120 and len(database.walks) == 10 * len(DEFAULT["walks"])
 
 
 def test_db_info_reads_both_forms_alike(npz):
@@ -343,7 +343,7 @@ def test_db_convert_writes_the_other_form_and_back_to_the_same_bytes(npz, tmp_pa
     for source, output in steps:
         outcome = run_cli(["db", "convert", str(source), "-o", str(output)], seconds=30)
         assert outcome.code == 0, outcome.err
-        assert f"{output}: 79 walks of {source}" in outcome.out
+        assert f"{output}: {len(DEFAULT['walks'])} walks of {source}" in outcome.out
     assert (tmp_path / "d.json").read_bytes() == DEFAULT_DATABASE.read_bytes()
     assert (tmp_path / "e.npz").read_bytes() == (tmp_path / "d.npz").read_bytes() == npz.read_bytes()
 

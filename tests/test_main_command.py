@@ -124,9 +124,9 @@ def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
     invalid.write_text(json.dumps({"name": "x", "units": "cm", "femur": -3, "tibia": 27}))
     corrupt = tmp_path / "corrupt_db.json"
     corrupt.write_text("{\"format\": \"gaitexport-walk-database\", \"version\": 1, ")
-    foreign = tmp_path / "v4_db.json"
+    foreign = tmp_path / "v5_db.json"
     document = json.loads((Path(__file__).resolve().parents[1] / "gaitexport/data/default_database.json").read_text())
-    document["version"] = 4
+    document["version"] = 5
     foreign.write_text(json.dumps(document))
     lucy = str(FIXTURES / "lucy.json")
     out = str(tmp_path / "out" / "walk")
@@ -145,7 +145,7 @@ def bad_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "unknown format": ([lucy, "--step", "35", "--spacing", "4", "--format", "fbx", "-o", out], "--format: unknown format fbx"),
         "corrupt database": ([lucy, "--step", "35", "--spacing", "4", "--db", str(corrupt), "-o", out], "not valid JSON"),
         "database of another version": ([lucy, "--step", "35", "--spacing", "4", "--db", str(foreign), "-o", out],
-                                        "version 4, this gaitexport reads 3"),
+                                        "version 5, this gaitexport reads 4"),
         "bad stance": ([lucy, "--stance", "upright", "-o", out], "--stance: upright: is not HIP/KNEE in degrees"),
         "bad number": ([lucy, "--step", "far"], "argument --step: invalid float value"),
         "fps too low for the cycle": ([lucy, "--fps", "1", "-o", out], "--fps: at 1 fps the 0."),

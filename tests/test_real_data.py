@@ -27,13 +27,13 @@ from paths import DATA
 
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")
 
-# (walks, rejected cycles) per file; None: the file gives no cycle at all (static trials).
+# (walks, rejected cycles) per file (the .mot files without a model beside them are refused: no --osim here).
 EXPECTED = {
     "biomechzoo/HC002D/Straight/HC002D06.c3d": (3, 0),
     "biomechzoo/HC003B/Straight/HC003B08.c3d": (3, 0),
     "biomechzoo/HC021A/Straight/HC21A06.c3d": (1, 0),
-    "biomechzoo/HC030A/Straight/HC030A05.c3d": (1, 0),
-    "biomechzoo/HC030A/Turn/HC030A22.c3d": (2, 5),
+    "biomechzoo/HC030A/Straight/HC030A05.c3d": (0, 1),
+    "biomechzoo/HC030A/Turn/HC030A22.c3d": (1, 6),
     "biomechzoo/HC031A/Straight/HC031A06.c3d": (4, 0),
     "biomechzoo/HC032A/Straight/HC032A03.c3d": (2, 0),
     "biomechzoo/HC033A/Straight/HC033A10.c3d": (3, 0),
@@ -47,16 +47,16 @@ EXPECTED = {
     "gaitalytics/test_small.c3d": (5, 0),
     "gaitalytics/treadmill_events.c3d": (19, 0),
     "hdm05-sneak/HDM_bd_sneak2StepsLStart_001_120.amc": (0, 2),
-    "hdm05-sneak/HDM_bd_sneak2StepsLStart_002_120.amc": (1, 1),
+    "hdm05-sneak/HDM_bd_sneak2StepsLStart_002_120.amc": (0, 2),
     "hdm05-sneak/HDM_bd_sneak2StepsLStart_003_120.amc": (0, 2),
     "hdm05-sneak/HDM_bk_sneak2StepsLStart_004_120.amc": (1, 0),
     "hdm05-sneak/HDM_bk_sneak2StepsLStart_005_120.amc": (0, 1),
     "hdm05-sneak/HDM_bk_sneak2StepsLStart_006_120.AMC": (1, 1),
     "hdm05-sneak/HDM_dg_sneak2StepsLStart_007_120.amc": (0, 2),
-    "hdm05-sneak/HDM_dg_sneak2StepsLStart_008_120.amc": (2, 0),
+    "hdm05-sneak/HDM_dg_sneak2StepsLStart_008_120.amc": (0, 2),
     "hdm05-sneak/HDM_dg_sneak2StepsLStart_009_120.amc": (2, 0),
     "hdm05-sneak/HDM_dg_sneak2StepsLStart_010_120.amc": (1, 1),
-    "hdm05-sneak/HDM_mm_sneak2StepsLStart_011_120.amc": (1, 1),
+    "hdm05-sneak/HDM_mm_sneak2StepsLStart_011_120.amc": (0, 2),
     "hdm05-sneak/HDM_mm_sneak2StepsLStart_012_120.amc": (2, 0),
     "hdm05-sneak/HDM_mm_sneak2StepsLStart_013_120.amc": (0, 2),
     "opensim-core/walking2.c3d": (1, 0),
@@ -66,6 +66,16 @@ EXPECTED = {
     "opensim-models/crouch3.mot": (2, 0),
     "opensim-models/crouch4.mot": (0, 2),
     "opensim-models/normal.mot": (2, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_06_gapFilled.trc": (4, 2),  # the pelvis turned 32 deg from the walking direction
+    "predsim-cp/bcn_cp1/CP4_T0_07_gapFilled.trc": (6, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_09_gapFilled.trc": (6, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_10_gapFilled.trc": (6, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_12_gapFilled.trc": (5, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_13_gapFilled.trc": (4, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_15_gapFilled.trc": (3, 0),
+    "predsim-cp/bcn_cp1/CP4_T0_16_gapFilled.trc": (3, 0),
+    "predsim-cp/bcn_cp2/CP16_T0_08_gapFilled.trc": (3, 6),  # turning 7.4-10.1 deg; point 1 misplaced on a flat swing
+    "predsim-cp/bcn_cp2/CP16_T0_11_gapFilled.trc": (6, 2),
 }
 
 
@@ -133,7 +143,7 @@ def test_unseen_markers_are_missing_not_at_the_origin():
 def test_turning_trial_keeps_only_straight_cycles(everything):
     document, _ = everything
     turning = [r for r in document["rejected"] if r["source"] == "biomechzoo/HC030A/Turn/HC030A22.c3d"]
-    assert len(turning) == 5 and all(r["reason"].startswith("turning:") for r in turning)
+    assert len(turning) == 6 and all(r["reason"].startswith("turning:") for r in turning)
 
 
 def test_anthropometrics_from_processing_reported_beside_measured_lengths():

@@ -140,15 +140,18 @@ def test_self_coherent_validation_beats_the_paper():
 
 
 def test_leave_one_subject_out_validation():
-    """Measured on the default database (79 walks): 2.25 cm overall (x 3.55, y 1.52, z 1.67); normal
-    walks 1.67 cm, intermediate 4.51, the one bent walk 1.91; the nearest walk 3.43 overall. Held
-    against regression at 0.05 cm above what it measures. (The issue's targets, 1.6 overall and 3.0
-    per class, are not met: see the README, "Retargeting and validation".)"""
+    """Measured on the default database (125 walks, 59 not normal): 2.91 cm overall (x 5.16, y 1.91,
+    z 1.66); normal walks 1.74 cm, intermediate 4.24, bent 4.11; the nearest walk 3.78 overall. (On
+    the 79 walks before the KU Leuven children and the stance classes by the knee at mid-stance:
+    2.25, normal 1.67, intermediate 4.51.) Held against regression at 0.05 cm above what it measures.
+    (The issue's targets, 1.6 overall and 3.0 per class, are not met: see the README, "Retargeting
+    and validation".)"""
     table = _validation(leave_one_subject_out=True)
-    assert table["mean_cm"]["mean"] <= 2.30
-    assert table["by_class"]["normal"]["mean_cm"]["mean"] <= 1.72
-    assert table["by_class"]["intermediate"]["mean_cm"]["mean"] <= 4.56
-    assert _validation(leave_one_subject_out=True, blend=1)["mean_cm"]["mean"] <= 3.48
+    assert table["mean_cm"]["mean"] <= 2.96
+    assert table["by_class"]["normal"]["mean_cm"]["mean"] <= 1.79
+    assert table["by_class"]["intermediate"]["mean_cm"]["mean"] <= 4.29
+    assert table["by_class"]["bent"]["mean_cm"]["mean"] <= 4.16
+    assert _validation(leave_one_subject_out=True, blend=1)["mean_cm"]["mean"] <= 3.83
 
 
 def test_default_blend_validates_better_than_the_nearest_walk():

@@ -160,16 +160,17 @@ def test_two_step_clips_give_rotated_ankle_loops() -> None:
     """One swing per foot per clip (bk 004 and 005: none of the left, whose swing peak is cut by the clip
     edge, so 24 loops in all): a cycle is the ankle's one full loop, begun at point 1, kept when the
     part missing is bridged (at most 50 ms) or its opening spread (at most 3.5 cm), and its pelvis
-    path turns by at most 10 deg."""
-    from gaitexport.capture.cycles import MAX_BRIDGE_S, MAX_LOOP_GAP
+    path turns by at most 7 deg (12 loops turn 7.3-16.4 deg, actor bd's all of them)."""
+    from gaitexport.capture.cycles import MAX_BRIDGE_S, MAX_HEADING_CHANGE_DEG, MAX_LOOP_GAP
 
     found, rejected = _sneak_cycles()
-    assert len(found) == 11
-    assert sorted({c.subject for c in found}) == ["HDM_bd", "HDM_bk", "HDM_dg", "HDM_mm"]
-    assert len({c.source for c in found}) == 8
+    assert len(found) == 7
+    assert sorted({c.subject for c in found}) == ["HDM_bk", "HDM_dg", "HDM_mm"]
+    assert len({c.source for c in found}) == 5
     opened = [r for r in rejected if "is open by" in r.reason]
     turning = [r for r in rejected if r.reason.startswith("turning")]
-    assert len(opened) == 5 and len(turning) == 8 and len(found) + len(rejected) == 24
+    assert len(opened) == 5 and len(turning) == 12 and len(found) + len(rejected) == 24
+    assert all("(at most 7 deg for straight walking)" in r.reason for r in turning) and MAX_HEADING_CHANGE_DEG == 7
     for cycle in found:
         # The poulaine ends where it starts (the opening spread over the joined part) and has no jump.
         assert np.linalg.norm(cycle.poulaine[-1] - cycle.poulaine[0]) < 1e-9
@@ -179,34 +180,48 @@ def test_two_step_clips_give_rotated_ankle_loops() -> None:
         hip, knee = np.degrees(cycle.stance_angles)
         # Bent stance at point 3 (paper's conventions: hip flexed, knee negative).
         assert 15 < hip < 40 and -70 < knee < -30
-        assert np.degrees(cycle.heading_change) < 10
+        assert np.degrees(cycle.heading_change) < 7
     assert MAX_LOOP_GAP == 0.035 and MAX_BRIDGE_S == 0.05
-    assert sum(c.filled_gaps > 0 for c in found) == 10  # bridged; one (bk 004 right) spread
+    assert sum(c.filled_gaps > 0 for c in found) == 6  # bridged; one (bk 004 right) spread
     assert all(type(r.frames[0]) is int for r in rejected)
 
 
-@real_data
-def test_a_left_femur_longer_by_15_percent_is_warned_of_and_recorded(tmp_path: Path) -> None:
-    """HDM_mm's femurs (1.5 % apart) made 52 vs 45 cm apart: the cycles say so, the symmetric ones do not."""
-    from gaitexport.capture.cycles import extract_cycles
-
+def _femur_made(tmp_path: Path, ratio: float) -> Path:
+    """HDM_mm's clip 012 with its left femur made ``ratio`` times its right one (in a copy of its ASF)."""
     clip = next(p for p in CLIPS if "_012_" in p.name)
-    symmetric, _ = extract_cycles(asf_trial(clip, builtin_maps()))
-    assert symmetric and all(c.warnings == [] for c in symmetric)
-    assert symmetric[0].asymmetry["femur"] == pytest.approx(0.0152, abs=1e-3)
     text = (SNEAK / "HDM_mm.asf").read_text(encoding="latin-1")
     skeleton = read_asf(SNEAK / "HDM_mm.asf")
     right = skeleton.bones[skeleton.index("rfemur")].length
     block = text[text.index("name lfemur") :]
     old = block[block.index("length") : block.index("\n", block.index("length"))]
-    new_length = right * 52 / 45 / 0.0254 * 0.45
-    (tmp_path / "HDM_mm.asf").write_text(text.replace(old, f"length {new_length:.6f}", 1), encoding="latin-1")
+    (tmp_path / "HDM_mm.asf").write_text(text.replace(old, f"length {right * ratio / 0.0254 * 0.45:.6f}", 1),
+                                         encoding="latin-1")
     (tmp_path / clip.name).write_bytes(clip.read_bytes())
-    found, _ = extract_cycles(asf_trial(tmp_path / clip.name, builtin_maps()))
+    return tmp_path / clip.name
+
+
+@real_data
+def test_a_left_femur_longer_by_16_percent_refuses_the_trial_and_7_percent_is_warned_of(tmp_path: Path) -> None:
+    """HDM_mm's femurs (1.5 % apart) made 52 vs 45 cm apart: no person's (the 28 of the default database
+    differ by at most 4.8 %): the trial is refused with the figure; made 7 % apart, its cycles are kept
+    and say so; the symmetric ones do not."""
+    from gaitexport.capture.cycles import MAX_ASYMMETRY, WARN_ASYMMETRY, extract_cycles
+
+    clip = next(p for p in CLIPS if "_012_" in p.name)
+    symmetric, _ = extract_cycles(asf_trial(clip, builtin_maps()))
+    assert symmetric and all(c.warnings == [] for c in symmetric)
+    assert symmetric[0].asymmetry["femur"] == pytest.approx(0.0152, abs=1e-3)
+    with pytest.raises(CaptureError) as refused:
+        extract_cycles(asf_trial(_femur_made(tmp_path, 52 / 45), builtin_maps()))
+    assert refused.value.field == "left-right asymmetry"
+    assert refused.value.problem.startswith("left and right femurs differ by 16 % (")
+    assert "more than 10 %, twice the worst of 28 persons (4.8 %)" in refused.value.problem
+    assert MAX_ASYMMETRY == 0.10 and WARN_ASYMMETRY == 0.05
+    found, _ = extract_cycles(asf_trial(_femur_made(tmp_path, 1.07), builtin_maps()))
     assert found
     for cycle in found:
-        assert cycle.asymmetry["femur"] == pytest.approx(52 / 45 - 1, abs=2e-3)
-        assert len(cycle.warnings) == 1 and "femurs differ by 16 %" in cycle.warnings[0]
+        assert cycle.asymmetry["femur"] == pytest.approx(0.07, abs=2e-3)
+        assert len(cycle.warnings) == 1 and "femurs differ by 7 %" in cycle.warnings[0]
 
 
 PREDICT = DATA / "predictcpgait"
@@ -251,31 +266,28 @@ def test_predictcpgait_pelvis_axes_of_the_converted_cycles_are_the_mat_files(leg
 
 
 @real_data
-def test_db_build_prints_and_stores_the_asymmetry_warning(tmp_path: Path) -> None:
-    """The 52 vs 45 cm femurs of the test above, through ``db build``: each walk stores its asymmetry and
-    warning, and the build prints the warning once per file."""
+def test_db_build_prints_and_stores_the_asymmetry_warning_and_refuses_the_16_percent(tmp_path: Path) -> None:
+    """The 7 % femurs of the test above, through ``db build``: each walk stores its asymmetry and warning,
+    and the build prints the warning once per file; the 16 % ones are a rejected file, in one line."""
     import io
     import json
 
     from gaitexport.cli.main import main
 
-    clip = next(p for p in CLIPS if "_012_" in p.name)
-    text = (SNEAK / "HDM_mm.asf").read_text(encoding="latin-1")
-    skeleton = read_asf(SNEAK / "HDM_mm.asf")
-    right = skeleton.bones[skeleton.index("rfemur")].length
-    block = text[text.index("name lfemur") :]
-    old = block[block.index("length") : block.index("\n", block.index("length"))]
-    (tmp_path / "HDM_mm.asf").write_text(text.replace(old, f"length {right * 52 / 45 / 0.0254 * 0.45:.6f}", 1),
-                                         encoding="latin-1")
-    (tmp_path / clip.name).write_bytes(clip.read_bytes())
     err = io.StringIO()
-    assert main(["db", "build", str(tmp_path / clip.name), "-o", str(tmp_path / "db.json"), "-q"],
+    assert main(["db", "build", str(_femur_made(tmp_path, 1.07)), "-o", str(tmp_path / "db.json"), "-q"],
                 out=io.StringIO(), err=err) == 0
-    lines = [line for line in err.getvalue().splitlines() if "femurs differ by 16 %" in line]
+    lines = [line for line in err.getvalue().splitlines() if "femurs differ by 7 %" in line]
     assert len(lines) == 1 and "walk(s) kept" in lines[0]
     walks = json.loads((tmp_path / "db.json").read_text())["walks"]
-    assert walks and all(w["asymmetry"]["femur"] == pytest.approx(52 / 45 - 1, abs=2e-3) for w in walks)
+    assert walks and all(w["asymmetry"]["femur"] == pytest.approx(0.07, abs=2e-3) for w in walks)
     assert all(w["provenance"]["licence"] == "CC-BY-SA-3.0" and w["timing"]["how"] == "measured" for w in walks)
+    err = io.StringIO()
+    assert main(["db", "build", str(_femur_made(tmp_path, 52 / 45)), "-o", str(tmp_path / "db16.json")],
+                out=io.StringIO(), err=err) == 2
+    lines = err.getvalue().splitlines()
+    assert any("femurs differ by 16 %" in line for line in lines) and not (tmp_path / "db16.json").exists()
+    assert lines[-1].startswith("gaitexport: error: ") and "no walk could be built from 1 file(s)" in lines[-1]
 
 
 def test_cycle_tables_name_their_person_not_their_cycle() -> None:

@@ -25,15 +25,17 @@ WALKS = {w.id: w for w in DATABASE.walks}
 MAN = load_descriptor(FIXTURES / "man1.json").skeleton
 
 
-def test_non_normal_walks_from_five_persons():
-    """At least 15 walks that are not normal (17: 10 HDM05, 3 predictcpgait, 4 OpenSim tutorial), from
-    at least 5 persons counted without the tutorial cycles (whose persons are unknown)."""
+def test_non_normal_walks_from_nine_subjects():
+    """At least 20 walks that are not normal, from at least 9 subjects (the tutorial's crouch cycles each
+    their own, as the database counts them) and at least 6 persons without them (the KU Leuven children,
+    HDM05's actors, predictcpgait's child)."""
     bent = [w for w in DATABASE.walks if w.record["stance_class"] != "normal"]
-    assert len(bent) >= 15
-    assert len({w.subject for w in bent if not w.source.startswith("opensim-models/")}) >= 5
+    assert len(bent) >= 20
+    assert len({w.subject for w in bent}) >= 9
+    assert len({w.subject for w in bent if not w.source.startswith("opensim-models/")}) >= 6
     assert {w.subject for w in DATABASE.walks if w.source.startswith("predictcpgait/")} == {"cp_child1"}
-    for walk in DATABASE.walks:  # the class is the measured angles', never the source's name
-        assert walk.record["stance_class"] == stance_class(walk.hip, walk.knee)
+    for walk in DATABASE.walks:  # the class is the measured knee's, never the source's name
+        assert walk.record["stance_class"] == stance_class(walk.record["parameters"]["mid_stance_knee_rad"])
 
 
 def test_timing_measured_or_nominal():

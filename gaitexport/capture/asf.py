@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import CaptureError
 from ..model.rotations import composed_rotations
+from .angles import included_angle
 from .labels import LabelMap, resolve
 from .trial import Trial, skeleton_joints
 
@@ -453,6 +454,8 @@ def asf_trial(path: str | Path, label_map: LabelMap, skeleton: str | Path | None
     joints, methods = skeleton_joints(
         {f"{j}_{s}": starts[:, slot[found[f"{j}_centre_{s}"]]] for s in ("left", "right") for j in ("hip", "knee", "ankle")},
         lambda key: f"ASF bone {found[key.replace('_', '_centre_')]} (its start)")
+    points, labels = _other_points(path, bones, found, len(values))
+    signals, sources = _ankle_signals(bones, found, points, joints)
     return Trial(
         source=path,
         subject=asf.stem,
@@ -460,7 +463,57 @@ def asf_trial(path: str | Path, label_map: LabelMap, skeleton: str | Path | None
         joints=joints,
         methods=methods,
         anthropometrics={"asf_length_unit": bones.length_unit},
+        points=points,
+        point_labels=labels,
+        signals=signals,
+        signal_sources=sources,
     )
+
+
+_POINT_BONES = ("toe", "shoulder", "elbow", "wrist")
+"""The sided landmarks whose bones' starts are a skeleton's other points (with ``trunk_top``)."""
+
+
+def _other_points(path: Path, bones: AsfSkeleton, found: dict[str, str], n_frames: int
+                  ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The starts of the bones that give the foot's end, the arms and the trunk's top, by forward
+    kinematics of their own chain; none when the motion does not move them in every frame."""
+    keys = [f"{name}_{side}" for name in _POINT_BONES for side in ("left", "right")] + ["trunk_top"]
+    present = [key for key in keys if key in found]
+    if not present:
+        return {}, {}
+    chain = _chain(bones, [found[key] for key in present])
+    try:
+        values = read_amc(path, bones, [bones.bones[k].name for k in chain if bones.bones[k].dof])
+    except CaptureError:
+        return {}, {}
+    if len(values) != n_frames:
+        return {}, {}
+    starts = asf_positions(bones, values, chain)
+    slot = {bones.bones[k].name: i for i, k in enumerate(chain)}
+    return ({key: starts[:, slot[found[key]]] for key in present},
+            {key: f"ASF bone {found[key]} (its start)" for key in present})
+
+
+def _ankle_signals(bones: AsfSkeleton, found: dict[str, str], points: dict[str, np.ndarray],
+                   joints: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The ankle's dorsiflexion from the tibia and foot bones: the angle between the shank (knee to ankle)
+    and the foot (ankle to the toes' start) at the skeleton's rest pose less the same over the motion
+    (0 at the rest pose, the neutral standing foot; positive toe up)."""
+    signals, sources = {}, {}
+    for side in ("left", "right"):
+        if f"toe_{side}" not in points:
+            continue
+        knee, ankle = bones.index(found[f"knee_centre_{side}"]), bones.index(found[f"ankle_centre_{side}"])
+        shank_rest = bones.bones[knee].direction
+        foot_rest = bones.bones[ankle].direction
+        rest = included_angle(shank_rest[None], foot_rest[None])[0]
+        shank = joints[f"ankle_{side}"] - joints[f"knee_{side}"]
+        foot = points[f"toe_{side}"] - joints[f"ankle_{side}"]
+        signals[f"ankle_{side}"] = rest - included_angle(shank, foot)
+        sources[f"angles_{side}"] = (f"the ASF bones {bones.bones[knee].name} and {bones.bones[ankle].name} "
+                                     f"(forward kinematics of the AMC rotations; 0 at the skeleton's rest pose)")
+    return signals, sources
 
 
 def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:

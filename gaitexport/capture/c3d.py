@@ -236,7 +236,7 @@ def read_c3d(path: str | Path) -> MarkerTrial:
     markers = {}
     for index, label in enumerate(labels):
         markers.setdefault(label, xyz[:, index])
-    return MarkerTrial(path, subject, rate, first_frame, markers, events, anthropometrics)
+    return MarkerTrial(path, subject, rate, first_frame, markers, events, anthropometrics, unit_scale(units))
 
 
 def read_trial(path: Path, options: ReadOptions) -> tuple[Trial, dict[str, Any]]:

@@ -18,13 +18,20 @@ Steps, per trial:
 5. Per cycle: the frame (x along the pelvis's travel over the cycle, z up, y left), the turn
    check (heading change of the pelvis's path over the ground between the cycle's ends, at the
    same phase of the gait; the line of the hips on a treadmill: :func:`_heading_change`), the
-   left-right segment asymmetry (recorded, warned of over 10 %), the facing check (the
+   left-right segment asymmetry (recorded, warned of over 5 %, the trial refused over 10 %:
+   :data:`MAX_ASYMMETRY`), the facing check (the
    paper's x axis is both the direction of travel and the normal of the pelvis's frontal plane:
    the line of the hips may turn from the frame's y axis only within the chain's pelvis rotation
-   limits), the poulaine, the speed, the events and the reference stance.
+   limits), the poulaine, the speed, the events, the reference stance, and the side's sagittal
+   angles from the joint centres and the trial's other points (:mod:`gaitexport.capture.angles`).
+
+A one-stride table (:attr:`Trial.stride_side`: a measured stride of one side from foot strike to foot
+strike, as the predictcpgait tables are) gives that side's one cycle, rotated to start at point 1
+(:func:`_stride_span`).
 
 The file's gait events (``EVENT`` group) are attached to the cycles they fall in; without them,
-foot strike and foot off are estimated at points 2 and 4.
+foot strike and foot off are detected from the heel and toe points as Zeni et al. (2008) do, else
+estimated at points 2 and 4 (:func:`_detected_events`).
 """
 
 from __future__ import annotations
@@ -36,26 +43,64 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import find_peaks
 
+from ..errors import CaptureError
 from ..model.chain import DEFAULT_LIMITS_DEG, sagittal_angles
 from ..model.poulaine import characteristic_points
 from ..model.rotations import unit_vector
 from ..units import MM
+from .angles import centre_angles
 from .trial import Trial
 
-__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "MAX_GAP_S", "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY"]
+__all__ = ["Cycle", "Rejection", "extract_cycles", "fill_gaps", "swing_peaks", "MAX_STRIDE_GAP", "MAX_GAP_S",
+           "MAX_CYCLE_OPENING",
+           "MAX_HEADING_CHANGE_DEG", "MAX_ASYMMETRY", "WARN_ASYMMETRY"]
 
 MAX_GAP_S = 0.1
 """Longest gap filled by interpolation, seconds; cycles touching a longer one are rejected."""
-MAX_HEADING_CHANGE_DEG = 10.0
-"""Largest change of walking direction over a cycle for it to count as straight walking."""
+MAX_HEADING_CHANGE_DEG = 7.0
+"""Largest change of walking direction over a cycle for it to count as straight walking, degrees.
+
+A walk turning by an angle over a cycle has its ankle loop's start rotated by that angle against its
+end, relative to the pelvis: the ankle at point 1 (0.279 m from the pelvis, the median over the 146
+cycles of the default database's captures) moves sideways by the angle times that distance. 7 degrees
+is where that equals the 3.5 cm the database accepts as a loop's opening (:data:`MAX_LOOP_GAP`). The
+captures agree: the cycles turning less than 6 degrees are open sideways by 0.9-1.0 cm (median), those
+turning 6-9 degrees by 2.5 cm. Straight walks turn 1.4 degrees over a cycle (median; at most 7.9, the
+95th percentile 5.0: 57 cycles of the biomechZoo, gaitalytics and OpenSim adults and children), the
+KU Leuven children on their straight walkway 2.0 (at most 11.3), HDM05's sneaking clips 9.5 (0.6-16.4),
+biomechZoo's turning trials 17-48 over the turning cycles. The limit was 10 degrees, a round figure."""
 EDGE_PEAK = 0.01
 """Height (m) by which point 1 of a swing cut by the data's edge must stand above the rest of it."""
 HEADING_WINDOW_S = 0.1
 """Span (s) over which the pelvis's travel gives its direction at a cycle's ends."""
 MAX_ASYMMETRY = 0.10
-"""Relative left-right difference of a segment's length over which the cycles carry a warning."""
+"""Relative left-right difference of a segment's length (femur or tibia, over the shorter side) over
+which a trial is refused: its joint centres are not a person's (a marker swapped between sides or
+segments, a wrong label). The 28 subjects of the default database differ by at most 4.8 % (95th
+percentile 3.5 %, median 0.8 %, over 92 trial segments); a person's leg length discrepancy is
+clinically notable from about 2 cm, 3 % of a leg."""
+WARN_ASYMMETRY = 0.05
+"""Relative left-right difference of a segment's length over which the cycles carry a warning (just
+over the worst of the default database's subjects)."""
 MAX_LOOP_GAP = 0.035
 """Largest opening (m) of an ankle loop spread over it (see :func:`_loop_cycle_joints`)."""
+MAX_STRIDE_GAP = 0.065
+"""Largest opening (m) at foot strike of a one-stride table (:func:`_stride_span`): how far a measured
+stride's ankle, relative to the pelvis, may land from where it started, calibrated on the marker walks
+whose consecutive strides are measured. Between consecutive foot strikes of a side the ankle lands
+1.9 cm (median) from where the stride started, over 60 stride pairs of the default database's marker
+captures: the biomechZoo and gaitalytics walkers 1.1-1.6 (at most 2.6), the KU Leuven children with
+cerebral palsy (the predictcpgait child's population) 2.5 cm, 6.5 at their 90th percentile (the
+percentile :data:`MAX_LOOP_GAP` is set at), 10.8 at worst. The predictcpgait strides open by 2.7-11.7
+cm at foot strike: the two at 11.6 and 11.7 cm are beyond any measured stride, the other five (2.7-5.2) within
+the children's own variation from one stride to the next."""
+MAX_CYCLE_OPENING = 0.15
+"""Largest distance (m) between a cycle's first and last ankle positions relative to the pelvis (the same
+phase: point 1). A swing whose height stays within a few millimetres of its top for a quarter of a second
+(the stiff, dragging swings of some children with cerebral palsy) can put point 1 anywhere in it: bcn_cp2's
+trial 08 has one at frame 387 instead of about 360, which makes two cycles of 1.32 and 0.96 s open by 24.7
+and 25.3 cm. Every other cycle of the default database's captures is open by at most 12.4 cm (median 2.0,
+95th percentile 8.1, over 134 cycles)."""
 MAX_BRIDGE_S = 0.05
 """Longest part (s) missing from an ankle loop that is bridged (see :func:`_loop_cycle_joints`)."""
 TREADMILL_SPEED = 0.15
@@ -114,6 +159,12 @@ class Cycle:
         over the shorter one (0.156 for 52 vs 45 cm).
     warnings : list of str
         What the cycle was kept despite (a left-right asymmetry over :data:`MAX_ASYMMETRY`).
+    samples : (n_samples,) float array
+        The trial's sample each of the cycle's samples is (a periodic table's, modulo its period; a
+        rotated loop's in its order), NaN where a loop was bridged: where the file's own angles are read.
+    centre_angles : dict of str to (n_samples,) float arrays
+        The side's sagittal angles measured from the joint centres and the trial's other points in the
+        cycle's frame (:func:`gaitexport.capture.angles.centre_angles`), radians.
     """
 
     source: Path
@@ -138,6 +189,8 @@ class Cycle:
     anthropometrics: dict[str, float] = field(default_factory=dict)
     asymmetry: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    samples: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    centre_angles: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -247,7 +300,7 @@ def _interpolate_nans(values: np.ndarray) -> np.ndarray:
     return np.interp(index, index[seen], values[seen])
 
 
-def _swing_peaks(x: np.ndarray, z: np.ndarray, rate: float) -> list[int]:
+def swing_peaks(x: np.ndarray, z: np.ndarray, rate: float) -> list[int]:
     """Sample indices of point 1 (highest ankle) of every swing.
 
     A swing runs from a minimum of the ankle's forward coordinate to the next maximum. A swing cut
@@ -288,7 +341,7 @@ def _cycle_starts(
 ) -> list[int]:
     """Samples of point 1 of one side; for a periodic trial, the first complete cycle only."""
     relative = joints[f"ankle_{side}"] - joints["pelvis"]
-    starts = _swing_peaks(relative @ forward, relative @ up, trial.rate)
+    starts = swing_peaks(relative @ forward, relative @ up, trial.rate)
     return starts[:2] if trial.periodic else starts
 
 
@@ -396,7 +449,7 @@ def _events_of(trial: Trial, side: str, t0: float, t1: float) -> tuple[float | N
     return phases.get("foot_strike"), phases.get("foot_off")
 
 
-def _periodic_copy(trial: Trial) -> tuple[dict[str, np.ndarray], int, dict[str, float]]:
+def _periodic_copy(tracked: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], int, dict[str, float]]:
     """The joints of a one-cycle periodic trial laid out three times, so that a whole cycle can start
     anywhere, even on the first sample (which the edge margin of the swing detection excludes),
     the period of that copy in samples, and the opening of each side's ankle (metres).
@@ -413,24 +466,51 @@ def _periodic_copy(trial: Trial) -> tuple[dict[str, np.ndarray], int, dict[str, 
     ankles' openings are returned, and a side whose ankle is open by more than
     :data:`MAX_LOOP_GAP` is rejected by the caller.
     """
-    pelvis = trial.joints["pelvis"]
+    pelvis = tracked["pelvis"]
+    n_frames = len(pelvis)
     travel = pelvis[-1] - pelvis[0]
-    ramp = np.linspace(0.0, 1.0, trial.n_frames)[:, None]
+    ramp = np.linspace(0.0, 1.0, n_frames)[:, None]
     closed, openings = {}, {}
-    for name, samples in trial.joints.items():
+    for name, samples in tracked.items():
         offset = samples - pelvis
         opening = offset[-1] - offset[0]
         closed[name] = samples - ramp * opening
         openings[name] = float(np.linalg.norm(opening))
     joints = {name: np.concatenate([s[:-1] + k * travel for k in range(3)] + [s[:1] + 3 * travel])
               for name, s in closed.items()}
-    return joints, trial.n_frames - 1, {side: openings[f"ankle_{side}"] for side in ("left", "right")}
+    return joints, n_frames - 1, {side: openings[f"ankle_{side}"] for side in ("left", "right")}
 
 
 def _segment_lengths(joints: dict[str, np.ndarray], side: str) -> tuple[float, float]:
     femur = np.linalg.norm(joints[f"hip_{side}"] - joints[f"knee_{side}"], axis=1)
     tibia = np.linalg.norm(joints[f"knee_{side}"] - joints[f"ankle_{side}"], axis=1)
     return float(np.nanmedian(femur)), float(np.nanmedian(tibia))
+
+
+POINT = "point:"
+"""Prefix of a trial's other points (:attr:`Trial.points`) among the tracked positions of a cycle."""
+
+
+@dataclass
+class _Span:
+    """A candidate cycle: the tracked positions it is cut from (gaps filled, and as read), its first and
+    last samples there, its frames in the file, its heading change when already measured (a rotated
+    loop's), the trial's sample of each of its samples (NaN where bridged), and its foot strike when the
+    table's edges give it (a one-stride table's)."""
+
+    filled: dict[str, np.ndarray]
+    raw: dict[str, np.ndarray]
+    a: int
+    b: int
+    frames: tuple[int, int]
+    order: np.ndarray
+    heading: float | None = None
+    strike: float | None = None
+
+
+def _tracked(trial: Trial) -> dict[str, np.ndarray]:
+    """The trial's joints and its other points (prefixed :data:`POINT`), as cycles cut them."""
+    return {**trial.joints, **{POINT + name: samples for name, samples in trial.points.items()}}
 
 
 def extract_cycles(
@@ -450,8 +530,19 @@ def extract_cycles(
     -------
     cycles : list of Cycle
     rejections : list of Rejection
+
+    Raises
+    ------
+    CaptureError
+        A trial whose left and right femurs or tibias differ by more than :data:`MAX_ASYMMETRY`.
     """
-    joints, period, openings = _periodic_copy(trial) if trial.periodic else (trial.joints, trial.n_frames, {})
+    tracked = _tracked(trial)
+    if trial.periodic:
+        joints, period, openings = _periodic_copy(tracked)
+        order = np.r_[np.tile(np.arange(period), 3), 0].astype(float)
+    else:
+        joints, period, openings = tracked, trial.n_frames, {}
+        order = np.arange(trial.n_frames, dtype=float)
     filled = {name: fill_gaps(samples, int(round(max_gap * trial.rate)))[0] for name, samples in joints.items()}
     up = _up_axis(trial)
     forward, treadmill = _forward_axis(trial, filled, up)
@@ -463,70 +554,141 @@ def extract_cycles(
     cycles: list[Cycle] = []
     rejections: list[Rejection] = []
     lengths = {side: _segment_lengths(filled, side) for side in ("left", "right")}
-    asymmetry, warnings = _asymmetry(lengths)
+    asymmetry, warnings, refused = _asymmetry(lengths)
+    if refused is not None:
+        raise CaptureError(trial.source, "left-right asymmetry", *refused)
+    frame = _Frame(up, forward, treadmill)
     for side in ("left", "right"):
-        femur, tibia = lengths[side]
-        spans = [(filled, joints, a, b, (trial.first_frame + a % period, trial.first_frame + b % period), None)
-                 for a, b in zip(starts[side][:-1], starts[side][1:])]
-        if len(starts[side]) == 1 and not trial.periodic and all(len(v) < 2 for v in starts.values()):
-            loop = _loop_cycle_joints(filled, joints, side, forward, starts[side][0], trial.rate)
-            if isinstance(loop, str):
-                frame = trial.first_frame + int(starts[side][0])
-                rejections.append(Rejection(trial.source, loop, side, (frame, frame)))
-            else:
-                frame = trial.first_frame + int(starts[side][0])
-                heading = _heading_change(filled, loop[2], loop[3], up, trial.rate, treadmill)
-                spans.append((loop[0], loop[1], 0, len(loop[0]["pelvis"]) - 1, (frame, frame), heading))
-        for copy, raw, a, b, frames, loop_heading in spans:
-            needed = {name: copy[name] for name in _joints_of(side)}
-            reason = _gap_reason(needed, a, b, trial.rate, trial.first_frame)
-            if reason is None and openings.get(side, 0.0) > MAX_LOOP_GAP:
-                reason = (f"the cycle table does not close: the ankle's last sample is {100 * openings[side]:.1f} cm "
-                          f"from its first (relative to the pelvis; at most {100 * MAX_LOOP_GAP:.1f} cm spread)")
-            heading = loop_heading if loop_heading is not None else (
-                _heading_change(copy, a, b, up, trial.rate, treadmill) if reason is None else 0.0)
-            if reason is None and heading > max_heading_change:
-                reason = (
-                    f"turning: the walking direction changes by {np.degrees(heading):.1f} deg over the "
-                    f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)"
-                )
-            if reason is None:
-                gaps = sum(len(_nan_runs(~np.isfinite(raw[name][a : b + 1]).all(axis=1))) for name in needed)
-                measured = _Measured(frames, femur, tibia, heading, gaps, loop_heading is None and not trial.periodic)
-                cycle, reason = _make_cycle(trial, copy, side, a, b, up, forward, treadmill, measured)
+        spans, refused = _side_spans(trial, filled, joints, side, starts, order, period, frame)
+        rejections.extend(refused)
+        for span in spans:
+            cycle, reason = _judged(trial, span, side, lengths[side], openings, frame, max_heading_change)
             if reason is not None:
-                rejections.append(Rejection(trial.source, reason, side, frames))
+                rejections.append(Rejection(trial.source, reason, side, span.frames))
                 continue
             cycle.asymmetry, cycle.warnings = dict(asymmetry), list(warnings)
             cycles.append(cycle)
     return cycles, rejections
 
 
-def _asymmetry(lengths: dict[str, tuple[float, float]]) -> tuple[dict[str, float], list[str]]:
-    """Relative left-right differences of the femur and tibia (over the shorter side) and a warning for
-    each over :data:`MAX_ASYMMETRY`.
+@dataclass(frozen=True)
+class _Frame:
+    """A trial's vertical, walking direction (overground: refined per cycle) and whether it is on a treadmill."""
+
+    up: np.ndarray
+    forward: np.ndarray
+    treadmill: bool
+
+
+def _side_spans(trial: Trial, filled: dict[str, np.ndarray], joints: dict[str, np.ndarray], side: str,
+                starts: dict[str, list[int]], order: np.ndarray, period: int, frame: _Frame
+                ) -> tuple[list[_Span], list[Rejection]]:
+    """The candidate cycles of one side: from each point 1 to the next; a one-stride table's stride of
+    its side; a clip's one ankle loop around its lone point 1. With the rejections met on the way."""
+    if trial.stride_side is not None:
+        if side != trial.stride_side:
+            return [], []
+        span = _stride_span(trial, filled, joints, side, frame)
+        if isinstance(span, str):
+            return [], [Rejection(trial.source, span, side, (trial.first_frame, trial.first_frame + trial.n_frames - 1))]
+        return [span], []
+    spans = [_Span(filled, joints, a, b, (trial.first_frame + a % period, trial.first_frame + b % period), order)
+             for a, b in zip(starts[side][:-1], starts[side][1:])]
+    if len(starts[side]) == 1 and not trial.periodic and all(len(v) < 2 for v in starts.values()):
+        first = trial.first_frame + int(starts[side][0])
+        loop = _loop_cycle_joints(filled, joints, side, frame.forward, starts[side][0], trial.rate)
+        if isinstance(loop, str):
+            return spans, [Rejection(trial.source, loop, side, (first, first))]
+        copy, raw, a, b, loop_order = loop
+        heading = _heading_change(filled, a, b, frame.up, trial.rate, frame.treadmill)
+        spans.append(_Span(copy, raw, 0, len(copy["pelvis"]) - 1, (first, first), loop_order, heading))
+    return spans, []
+
+
+def _judged(trial: Trial, span: _Span, side: str, lengths: tuple[float, float], openings: dict[str, float],
+            frame: _Frame, max_heading_change: float) -> tuple[Cycle | None, str | None]:
+    """A candidate cycle made a cycle, or why it is rejected (gaps, a table that does not close, a turn...)."""
+    needed = {name: span.filled[name] for name in _joints_of(side)}
+    reason = _gap_reason(needed, span.a, span.b, trial.rate, trial.first_frame)
+    if reason is None and openings.get(side, 0.0) > MAX_LOOP_GAP:
+        reason = (f"the cycle table does not close: the ankle's last sample is {100 * openings[side]:.1f} cm "
+                  f"from its first (relative to the pelvis; at most {100 * MAX_LOOP_GAP:.1f} cm spread)")
+    heading = span.heading if span.heading is not None else (
+        _heading_change(span.filled, span.a, span.b, frame.up, trial.rate, frame.treadmill) if reason is None else 0.0)
+    if reason is None and heading > max_heading_change:
+        reason = (f"turning: the walking direction changes by {np.degrees(heading):.1f} deg over the "
+                  f"cycle (at most {np.degrees(max_heading_change):.0f} deg for straight walking)")
+    if reason is not None:
+        return None, reason
+    gaps = sum(len(_nan_runs(~np.isfinite(span.raw[name][span.a : span.b + 1]).all(axis=1))) for name in needed)
+    contiguous = span.heading is None and not trial.periodic and span.strike is None
+    measured = _Measured(span.frames, *lengths, heading, gaps, contiguous, span.strike)
+    cycle, reason = _make_cycle(trial, span.filled, side, span.a, span.b, frame.up, frame.forward, frame.treadmill,
+                                measured)
+    if cycle is not None:
+        cycle.samples = span.order[span.a : span.b + 1]
+    return cycle, reason
+
+
+def _stride_span(trial: Trial, filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str,
+                 frame: _Frame) -> _Span | str:
+    """The cycle of a one-stride table (:attr:`Trial.stride_side`), or why there is none.
+
+    The table is one measured stride of ``side``, from its foot strike (the first row) to its next
+    (the last): point 1 (the ankle's highest in swing) lies inside it. The cycle runs from point 1 to
+    the table's end, then from its second row to point 1 moved by the pelvis's travel over the
+    stride, this side's knee and ankle taking the opening at foot strike spread over that part
+    (:func:`_spread`); its foot strike is the table's end. The other side is not cut: its cycle would
+    be spliced across the edge from a stride that is not its own. The opening at foot strike (the
+    ankle relative to the pelvis, last row against first) may be at most :data:`MAX_STRIDE_GAP`.
+    """
+    relative = filled[f"ankle_{side}"] - filled["pelvis"]
+    peaks = swing_peaks(relative @ frame.forward, relative @ frame.up, trial.rate)
+    if len(peaks) != 1:
+        return f"a one-stride table whose {side} ankle swings {len(peaks)} times (once expected)"
+    end = trial.n_frames - 1
+    opening = float(np.linalg.norm(relative[end] - relative[0]))
+    if not opening <= MAX_STRIDE_GAP:
+        return (f"the stride does not close at foot strike: the ankle's last sample is {100 * opening:.1f} cm from "
+                f"its first (relative to the pelvis; at most {100 * MAX_STRIDE_GAP:.1f} cm, measured at foot strike)")
+    start = int(peaks[0])
+    copy, copy_raw = _spread(filled, raw, side, start, 0, end)
+    order = np.r_[start : end + 1, 1 : start + 1].astype(float)
+    first = trial.first_frame + start
+    return _Span(copy, copy_raw, 0, len(order) - 1, (first, first), order, strike=(end - start) / (len(order) - 1))
+
+
+def _asymmetry(lengths: dict[str, tuple[float, float]]
+               ) -> tuple[dict[str, float], list[str], tuple[str, str] | None]:
+    """Relative left-right differences of the femur and tibia (over the shorter side), a warning for
+    each over :data:`WARN_ASYMMETRY`, and why the trial is refused and what to do (problem, remedy) when
+    one is over :data:`MAX_ASYMMETRY`.
 
     Parameters
     ----------
     lengths : dict of side to (femur, tibia), metres
     """
-    asymmetry, warnings = {}, []
+    asymmetry, warnings, refused = {}, [], None
     for k, segment in enumerate(("femur", "tibia")):
         left, right = lengths["left"][k], lengths["right"][k]
         shorter = min(left, right)
         asymmetry[segment] = float(abs(left - right) / shorter) if np.isfinite(shorter) and shorter > 0 else 0.0
-        if asymmetry[segment] > MAX_ASYMMETRY:
-            warnings.append(
-                f"left and right {segment}s differ by {100 * asymmetry[segment]:.0f} % ({100 * left:.1f} vs "
-                f"{100 * right:.1f} cm; over {100 * MAX_ASYMMETRY:.0f} %): check the joint centres and the labels"
-            )
-    return asymmetry, warnings
+        figure = (f"left and right {segment}s differ by {100 * asymmetry[segment]:.0f} % ({100 * left:.1f} vs "
+                  f"{100 * right:.1f} cm; leg {100 * (lengths['left'][0] + lengths['left'][1]):.1f} / "
+                  f"{100 * (lengths['right'][0] + lengths['right'][1]):.1f} cm)")
+        if asymmetry[segment] > MAX_ASYMMETRY and refused is None:
+            refused = (f"{figure}: more than {100 * MAX_ASYMMETRY:.0f} %, twice the worst of 28 persons (4.8 %): the "
+                       f"joint centres are not a person's",
+                       "check the labels (a marker swapped between sides or segments) or give the joint centres")
+        elif asymmetry[segment] > WARN_ASYMMETRY:
+            warnings.append(f"{figure}: over {100 * WARN_ASYMMETRY:.0f} %: check the joint centres and the labels")
+    return asymmetry, warnings, refused
 
 
 def _loop_cycle_joints(
     filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str, forward: np.ndarray, start: int,
     rate: float,
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int] | str:
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], int, int, np.ndarray] | str:
     """The joints of one side's only full ankle loop, rotated to run from point 1 to point 1; or why not.
 
     A clip that holds one swing of a foot (the HDM05 two-step clips: one point 1 per side) holds
@@ -555,10 +717,11 @@ def _loop_cycle_joints(
 
     Returns
     -------
-    (filled, raw, a, b)
+    (filled, raw, a, b, order)
         The rotated copies (dicts of str to (n_samples, 3) float arrays, gaps filled and as read,
-        NaN where bridged: the cycle is all of their samples) and the loop's span in the trial's
-        samples (its heading change is measured there).
+        NaN where bridged: the cycle is all of their samples), the loop's span in the trial's
+        samples (its heading change is measured there) and the trial's sample of each of the
+        copies' samples ((n_samples,) float array, NaN where bridged).
     str
         The rejection reason.
     """
@@ -570,9 +733,10 @@ def _loop_cycle_joints(
     step = 0.5 * (np.linalg.norm(relative[b] - relative[b - 1]) + np.linalg.norm(relative[a + 1] - relative[a]))
     missing = int(round(gap / step)) if step > 0 else len(relative)
     if missing <= MAX_BRIDGE_S * rate:
-        return (*_bridged(filled, raw, start, a, b, missing), a, b)
+        first, second = np.arange(start, b + 1), np.arange(a + (missing == 0), start + 1)
+        return (*_bridged(filled, raw, start, a, b, missing), a, b, np.r_[first, np.full(missing, np.nan), second])
     if gap <= MAX_LOOP_GAP:
-        return (*_spread(filled, raw, side, start, a, b), a, b)
+        return (*_spread(filled, raw, side, start, a, b), a, b, np.r_[start : b + 1, a + 1 : start + 1].astype(float))
     return (f"one swing only, and the ankle's loop around it is open by {100 * gap:.1f} cm, "
             f"{1000 * missing / rate:.0f} ms at its speed (at most {100 * MAX_LOOP_GAP:.1f} cm "
             f"or {1000 * MAX_BRIDGE_S:.0f} ms closed)")
@@ -621,7 +785,8 @@ def _spread(filled: dict[str, np.ndarray], raw: dict[str, np.ndarray], side: str
 @dataclass(frozen=True)
 class _Measured:
     """What is known of a cycle before its poulaine: file frames, segment lengths, heading change, gaps,
-    and whether the file's events apply (not to periodic trials nor to rotated ankle loops)."""
+    whether the file's events apply (not to periodic trials nor to rotated ankle loops), and the foot
+    strike's phase when the table's edges give it (a one-stride table)."""
 
     frames: tuple[int, int]
     femur: float
@@ -629,6 +794,7 @@ class _Measured:
     heading: float
     gaps: int
     file_events: bool = True
+    strike: float | None = None
 
 
 def _facing_reason(joints: dict[str, np.ndarray], span: slice, to_frame: np.ndarray) -> str | None:
@@ -672,6 +838,33 @@ def _speed(poulaine: np.ndarray, time: np.ndarray, points: np.ndarray, travel: f
     return float(belt), {"how": "measured", "speed_from": "the belt's speed under the stance foot (points 2 to 4)"}
 
 
+EVENT_WINDOW = 0.15
+"""How far (fraction of the cycle) from points 2 and 4 the heel's and the toe's extremes are looked for."""
+
+
+def _detected_events(in_frame: dict[str, np.ndarray], side: str, points: np.ndarray) -> tuple[float, float]:
+    """Foot strike and foot off (phases of the cycle) for a trial without events.
+
+    With the side's heel and toe points, as Zeni et al. (2008, Gait Posture 27:710) detect them from
+    markers: the foot strikes when the heel is farthest ahead of the pelvis, and leaves the ground when
+    the toe is farthest behind it (each looked for within :data:`EVENT_WINDOW` of the cycle around
+    points 2 and 4, where the ankle turns). Without them, at points 2 and 4 (the ankle's extremes).
+    """
+    n = len(in_frame["pelvis"])
+    phases = []
+    for point, name, sign in ((points[1], f"{POINT}heel_{side}", 1.0), (points[3], f"{POINT}toe_{side}", -1.0)):
+        found = float(point)
+        track = in_frame.get(name)
+        if track is not None:
+            window = np.arange(point - int(EVENT_WINDOW * (n - 1)), point + int(EVENT_WINDOW * (n - 1)) + 1)
+            window = window[(window >= 0) & (window < n)]
+            x = sign * track[window, 0]
+            if np.isfinite(x).all():
+                found = float(window[int(np.argmax(x))])
+        phases.append(found / (n - 1))
+    return phases[0], phases[1]
+
+
 def _make_cycle(
     trial: Trial,
     joints: dict[str, np.ndarray],
@@ -700,16 +893,24 @@ def _make_cycle(
     points = characteristic_points(poulaine)
     if points is None:
         return None, "not a gait cycle: the ankle's forward extremes are out of order"
+    opening = float(np.linalg.norm(poulaine[-1] - poulaine[0]))
+    if opening > MAX_CYCLE_OPENING:
+        return None, (f"not one gait cycle: its ends are {100 * opening:.1f} cm apart (the ankle relative to the "
+                      f"pelvis; at most {100 * MAX_CYCLE_OPENING:.0f} cm): point 1 misplaced on a flat swing")
     time = np.arange(b - a + 1) / trial.rate
     duration = time[-1]
     p2, p3, p4 = points[1:]
     speed, timing = _speed(poulaine, time, points, np.linalg.norm(_horizontal(pelvis[b] - pelvis[a], up)),
                            treadmill, trial.periodic)
     t0 = a / trial.rate
+    in_frame = {name: (samples[span] - pelvis[span]) @ to_frame.T for name, samples in joints.items()
+                if name in _joints_of(side) or name.startswith(POINT)}
     strike, off = _events_of(trial, side, t0, t0 + duration) if measured.file_events else (None, None)
     from_file = strike is not None and off is not None
     if not from_file:
-        strike, off = time[p2] / duration, time[p4] / duration
+        strike, off = _detected_events(in_frame, side, points)
+    if measured.strike is not None:
+        strike = measured.strike
     at_p3 = np.stack([joints[f"{j}_{side}"][a + p3] - pelvis[a + p3] for j in ("hip", "knee", "ankle")])
     cycle = Cycle(
         source=trial.source,
@@ -732,5 +933,6 @@ def _make_cycle(
         filled_gaps=measured.gaps,
         methods=dict(trial.methods),
         anthropometrics=dict(trial.anthropometrics),
+        centre_angles=centre_angles(in_frame, side, float(strike), float(off)),
     )
     return cycle, None

@@ -313,6 +313,49 @@ def _located(marks: _Landmarks) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     return joints, methods
 
 
+_POINTS = ("heel", "toe", "shoulder", "elbow", "wrist")
+"""The sided landmarks kept as a trial's other points (:attr:`Trial.points`), with ``trunk_top``."""
+
+
+def _points(marks: _Landmarks) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The trial's other points (the feet, the arms, the trunk's top) and their labels."""
+    keys = [f"{name}_{side}" for name in _POINTS for side in ("left", "right")] + ["trunk_top"]
+    found = [key for key in keys if marks.has(key)]
+    return {key: marks.get(key) for key in found}, {key: marks.label(key) for key in found}
+
+
+def _model_angle(marks: _Landmarks, key: str) -> np.ndarray | None:
+    """(n_frames,) the first (sagittal) component of a model output angle, radians; None when absent."""
+    if not marks.has(key):
+        return None
+    return np.radians(marks.get(key)[:, 0] / marks.trial.unit)
+
+
+def _signals(marks: _Landmarks) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The sagittal angles of the file's own model outputs (Plug-in Gait's, in degrees, first components):
+    hip ``HipAngles - PelvisAngles`` (flexion relative to the pelvis less its anterior tilt: the thigh
+    against the vertical), knee, ankle, shoulder and elbow as given (:mod:`gaitexport.capture.angles`)."""
+    signals, sources = {}, {}
+    for side in ("left", "right"):
+        hip, pelvis = _model_angle(marks, f"hip_angles_{side}"), _model_angle(marks, f"pelvis_angles_{side}")
+        knee, ankle = _model_angle(marks, f"knee_angles_{side}"), _model_angle(marks, f"ankle_angles_{side}")
+        if hip is not None and pelvis is not None and knee is not None:
+            signals[f"hip_{side}"], signals[f"knee_{side}"] = hip - pelvis, knee
+            names = [marks.label(f"hip_angles_{side}"), marks.label(f"pelvis_angles_{side}"),
+                     marks.label(f"knee_angles_{side}")]
+            text = f"{names[0]} - {names[1]}, {names[2]}"
+            if ankle is not None:
+                signals[f"ankle_{side}"] = ankle
+                text += f", {marks.label(f'ankle_angles_{side}')}"
+            sources[f"angles_{side}"] = f"the file's model outputs ({text}; first components, degrees)"
+        shoulder, elbow = _model_angle(marks, f"shoulder_angles_{side}"), _model_angle(marks, f"elbow_angles_{side}")
+        if shoulder is not None and elbow is not None:
+            signals[f"shoulder_{side}"], signals[f"elbow_{side}"] = shoulder, elbow
+            sources[f"arms_{side}"] = (f"the file's model outputs ({marks.label(f'shoulder_angles_{side}')}, "
+                                       f"{marks.label(f'elbow_angles_{side}')}; first components, degrees)")
+    return signals, sources
+
+
 def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
     """The joint centres of a marker trial.
 
@@ -342,6 +385,8 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
         if not np.isfinite(samples).all(axis=1).any():
             raise CaptureError(trial.source, name, f"never seen in the trial ({methods[name]})",
                                "check the markers it is made from are labelled and visible")
+    points, labels = _points(marks)
+    signals, sources = _signals(marks)
     return Trial(
         source=trial.source,
         subject=trial.subject,
@@ -351,4 +396,8 @@ def joint_centres(trial: MarkerTrial, label_map: LabelMap) -> Trial:
         events=trial.events,
         anthropometrics=trial.anthropometrics,
         first_frame=trial.first_frame,
+        points=points,
+        signals=signals,
+        signal_sources=sources,
+        point_labels=labels,
     )

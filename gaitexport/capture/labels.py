@@ -38,8 +38,17 @@ SIDED_LANDMARKS = (
     "ankle_marker",
     "heel",
     "toe",
+    "shoulder",
+    "elbow",
+    "wrist",
+    "pelvis_angles",
+    "hip_angles",
+    "knee_angles",
+    "ankle_angles",
+    "shoulder_angles",
+    "elbow_angles",
 )
-UNSIDED_LANDMARKS = ("sacrum",)
+UNSIDED_LANDMARKS = ("sacrum", "trunk_top")
 _PLACEHOLDERS = {"left": {"S": "L", "side": "Left"}, "right": {"S": "R", "side": "Right"}}
 
 

@@ -14,8 +14,27 @@ pelvis over the ground, so that its speed is measured (distance travelled over t
 duration); a table without it (the OpenSim tutorial cycles, time-normalised to 1.000 s) keeps the
 pelvis in place, and its timing is nominal (:mod:`gaitexport.capture.cycles`).
 
+What a table holds, from its columns and its motion:
+
+* a table without ``pelvis_tx`` is one time-normalised gait cycle that wraps around (the OpenSim
+  tutorial's cycles): ``periodic``;
+* a table with it whose ankles swing at most once each is one measured stride of one side, from its
+  foot strike to its next (the predictcpgait tables): ``stride_side``, the side the stem names
+  (``_l_cycle1``, ``_r_cycle2``), else the side whose ankle is the farther ahead of the pelvis at the
+  first row (the striking foot); its table need not close (:mod:`gaitexport.capture.cycles`);
+* a table with it and two swings of an ankle or more is an ordinary trial (OpenSim's inverse
+  kinematics of an overground walk, the KU Leuven children's): its cycles run from point 1 to point
+  1 as a marker trial's, its walking direction found from its travel.
+
+The sagittal angles the table gives are kept as the trial's signals (:mod:`gaitexport.capture.angles`):
+hip ``pelvis_tilt + hip_flexion_<s>``, knee ``-knee_angle_<s>``, ankle ``ankle_angle_<s>``; the
+arms' ``arm_flex_<s>`` and ``elbow_flex_<s>`` unless they are constant (a locked coordinate, as in
+the 31-coordinate tables of the KU Leuven children, is not a measurement).
+
 Subject: a file's stem without a trailing ``_<side>_cycle<N>`` or ``_cycle<N>`` (the predictcpgait
-files ``cp_child1_l_cycle1.mot`` ... are the cycles of one child, ``cp_child1``).
+files ``cp_child1_l_cycle1.mot`` ... are the cycles of one child, ``cp_child1``) and without a
+trailing trial number ``_<N>`` (``CP_SMALLL_IK_pre_1.mot`` and ``_2`` are one child's trials,
+``CP_SMALLL_IK_pre``).
 """
 
 from __future__ import annotations
@@ -40,8 +59,11 @@ __all__ = ["read_trial", "read_mot", "read_osim_skeleton", "mot_trial"]
 
 _MAX_SAMPLES = 1_000_000
 """Most samples of a resampled .mot cycle (2.8 hours at 100 Hz)."""
-_CYCLE_SUFFIX = re.compile(r"(_(l|r|left|right))?_cycle\d+$", re.IGNORECASE)
-"""The part of a cycle table's stem that numbers the cycle, not the person."""
+_CYCLE_SUFFIX = re.compile(r"(_(l|r|left|right))?_cycle\d+$|_\d+$", re.IGNORECASE)
+"""The part of a table's stem that numbers the cycle or the trial, not the person."""
+_SIDE_IN_STEM = re.compile(r"_(l|r|left|right)_cycle\d+$", re.IGNORECASE)
+_LOCKED = 1e-9
+"""Range (radians) under which a coordinate is constant: locked in the model, not measured."""
 
 
 def _table(path: Path, lines: list[str], first: int, names: list[str]) -> np.ndarray:
@@ -174,9 +196,49 @@ def _time_steps(path: Path, time: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def subject_of(path: Path) -> str:
-    """The subject of a cycle table: its stem without the cycle's number (``cp_child1_l_cycle1`` ->
-    ``cp_child1``)."""
+    """The subject of a table: its stem without the cycle's or the trial's number (``cp_child1_l_cycle1``
+    -> ``cp_child1``, ``CP_SMALLL_IK_pre_2`` -> ``CP_SMALLL_IK_pre``)."""
     return _CYCLE_SUFFIX.sub("", path.stem) or path.stem
+
+
+def _signals(columns: dict[str, np.ndarray], side: str) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The sagittal angles a table gives for one side (:mod:`gaitexport.capture.angles`' signs) and
+    where they come from."""
+    s = side[0]
+    signals, sources = {}, {}
+    if f"hip_flexion_{s}" in columns and "pelvis_tilt" in columns:
+        signals[f"hip_{side}"] = columns["pelvis_tilt"] + columns[f"hip_flexion_{s}"]
+    if f"knee_angle_{s}" in columns:
+        signals[f"knee_{side}"] = -columns[f"knee_angle_{s}"]
+    if f"ankle_angle_{s}" in columns:
+        signals[f"ankle_{side}"] = columns[f"ankle_angle_{s}"]
+    sources[f"angles_{side}"] = (f"the .mot's coordinates (pelvis_tilt + hip_flexion_{s}, -knee_angle_{s}, "
+                                 f"ankle_angle_{s}; Gait2392's signs)")
+    arms = {f"shoulder_{side}": f"arm_flex_{s}", f"elbow_{side}": f"elbow_flex_{s}"}
+    if all(name in columns and np.ptp(columns[name]) > _LOCKED for name in arms.values()):
+        signals.update((key, columns[name]) for key, name in arms.items())
+        sources[f"arms_{side}"] = f"the .mot's coordinates (arm_flex_{s}, elbow_flex_{s})"
+    return signals, sources
+
+
+def _holds_strides(joints: dict[str, np.ndarray], rate: float) -> bool:
+    """Whether an ankle swings twice or more relative to the pelvis (a trial, not one stride)."""
+    from .cycles import swing_peaks
+
+    for side in ("left", "right"):
+        relative = joints[f"ankle_{side}"] - joints["pelvis"]
+        if len(swing_peaks(relative[:, 0], relative[:, 2], rate)) >= 2:
+            return True
+    return False
+
+
+def _stride_side(path: Path, joints: dict[str, np.ndarray]) -> str:
+    """The side a one-stride table is the stride of: named by the stem, else the ankle ahead at the first row."""
+    named = _SIDE_IN_STEM.search(path.stem)
+    if named:
+        return "left" if named.group(1).lower().startswith("l") else "right"
+    ahead = {side: (joints[f"ankle_{side}"][0] - joints["pelvis"][0])[0] for side in ("left", "right")}
+    return max(ahead, key=ahead.get)
 
 
 def _root_travel(columns: dict[str, np.ndarray], n_rows: int) -> np.ndarray:
@@ -207,9 +269,9 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
     Returns
     -------
     Trial
-        Periodic (one cycle), in the internal axes (x forward, y left, z up), the pelvis centre at
-        the origin at the first sample and moved by the table's ``pelvis_tx`` (forward) and
-        ``pelvis_tz`` (right in OpenSim's axes) when it has them.
+        In the internal axes (x forward, y left, z up), the pelvis centre at the origin at the first
+        sample and moved by the table's ``pelvis_tx`` (forward) and ``pelvis_tz`` (right in OpenSim's
+        axes) when it has them; periodic, one stride of a side, or a trial (the module's docstring).
     """
     mot_path = Path(mot_path)
     time, columns, _ = read_mot(mot_path)
@@ -221,20 +283,28 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
         bad = next(name for k, name in enumerate(DOF_NAMES) if not np.isfinite(angles[:, k]).all())
         raise CaptureError(mot_path, bad, "a value is not finite", "fix or re-export the table")
     steps, rate = _time_steps(mot_path, time)
-    if not np.allclose(steps, 1.0 / rate, rtol=1e-3):
-        uniform = np.arange(time[0], time[-1] + 0.5 / rate, 1.0 / rate)
-        angles = np.stack([np.interp(uniform, time, a) for a in angles.T], axis=1)
     travel = _root_travel(columns, len(time))
     if not np.all(np.isfinite(travel)):
         raise CaptureError(mot_path, "pelvis_tx", "a value is not finite", "fix or re-export the table")
     if not np.allclose(steps, 1.0 / rate, rtol=1e-3):
+        uniform = np.arange(time[0], time[-1] + 0.5 / rate, 1.0 / rate)
+        angles = np.stack([np.interp(uniform, time, a) for a in angles.T], axis=1)
         travel = np.stack([np.interp(uniform, time, t) for t in travel.T], axis=1)
+        columns = {name: np.interp(uniform, time, values) for name, values in columns.items()
+                   if np.isfinite(values).all()}
     chain = forward_kinematics(skeleton, angles)
     joints = {"pelvis": travel.copy()}
     for side in ("left", "right"):
         for joint in ("hip", "knee", "ankle"):
             joints[f"{joint}_{side}"] = getattr(chain, f"{joint}_{side}") + travel
     method = f"forward kinematics of the .mot angles through the chain ({skeleton.name} geometry)"
+    signals, sources = {}, {}
+    for side in ("left", "right"):
+        side_signals, side_sources = _signals(columns, side)
+        signals.update(side_signals)
+        sources.update(side_sources)
+    periodic = "pelvis_tx" not in columns
+    trial_like = not periodic and _holds_strides(joints, rate)
     return Trial(
         source=mot_path,
         subject=subject or subject_of(mot_path),
@@ -242,8 +312,11 @@ def mot_trial(mot_path: str | Path, skeleton: Skeleton, subject: str | None = No
         joints=joints,
         methods={name: method for name in joints},
         up=np.array([0.0, 0.0, 1.0]),
-        forward=np.array([1.0, 0.0, 0.0]),
-        periodic=True,
+        forward=None if trial_like else np.array([1.0, 0.0, 0.0]),
+        periodic=periodic,
+        stride_side=None if periodic or trial_like else _stride_side(mot_path, joints),
+        signals=signals,
+        signal_sources=sources,
     )
 
 

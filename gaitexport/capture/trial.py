@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "MIN_RATE", "MAX_RATE", "MAX_TEXT_BYTES"]
+__all__ = ["Event", "MarkerTrial", "Trial", "JOINTS", "SIGNALS", "ANGLE_JOINTS", "ARM_JOINTS", "MIN_RATE", "MAX_RATE",
+           "MAX_TEXT_BYTES"]
 
 MIN_RATE = 1.0
 """Slowest sampling of a capture accepted, samples per second."""
@@ -23,6 +24,19 @@ MAX_TEXT_BYTES = 256 << 20
 
 JOINTS = ("pelvis", "hip_left", "hip_right", "knee_left", "knee_right", "ankle_left", "ankle_right")
 """Keys of :attr:`Trial.joints`. ``pelvis`` is the pelvis centre, mid-point of the hip centres."""
+SIGNALS = {
+    # joint -> its sagittal angle's sign (docs/database.md, "The walk's angles")
+    "hip": "the thigh against the vertical in the sagittal plane, positive when the knee is ahead of the hip",
+    "knee": "flexion: the shank against the prolongation of the thigh, positive flexed",
+    "ankle": "dorsiflexion: the foot against the shank, positive toe up, 0 at the neutral standing foot",
+    "shoulder": "the upper arm against the trunk's long axis in the sagittal plane, positive forward (flexion)",
+    "elbow": "flexion: the forearm against the prolongation of the upper arm, positive flexed",
+}
+"""The sagittal angles a trial may carry (:attr:`Trial.signals`) and a walk records, with their signs."""
+ANGLE_JOINTS = ("hip", "knee", "ankle")
+"""The leg's joints of a walk's ``angles`` member."""
+ARM_JOINTS = ("shoulder", "elbow")
+"""The arm's joints of a walk's ``arms`` member."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +85,22 @@ class Trial:
         the first instant of the next cycle (OpenSim cycle tables).
     first_frame : int
         Frame number of the first sample in the file's own numbering.
+    stride_side : {"left", "right"} or None
+        Set when the samples are one measured stride of that side, from its foot strike to its next
+        (a time-normalised cycle table that need not close: :mod:`gaitexport.capture.cycles`'s
+        one-stride mode); ``periodic`` is then False.
+    points : dict of str to (n_frames, 3) float arrays
+        Other points of the body the angles are measured from, metres, the file's axes (NaN where
+        unseen): ``heel_<side>``, ``toe_<side>`` (the foot), ``shoulder_<side>``, ``elbow_<side>``,
+        ``wrist_<side>`` and ``trunk_top`` (the arms and the trunk's long axis, with the pelvis
+        centre); any of them may be absent.
+    signals : dict of str to (n_frames,) float arrays
+        Sagittal angles the file itself gives (:data:`SIGNALS` keys ``<joint>_<side>``), radians,
+        in the signs of :data:`SIGNALS`; NaN where unseen.
+    signal_sources : dict of str to str
+        Where the signals of a group come from, keyed ``angles_<side>`` and ``arms_<side>``.
+    point_labels : dict of str to str
+        The file's label of each of :attr:`points` (``heel_left`` -> ``LHEE``).
     """
 
     source: Path
@@ -84,6 +114,11 @@ class Trial:
     forward: np.ndarray | None = None
     periodic: bool = False
     first_frame: int = 0
+    stride_side: str | None = None
+    points: dict[str, np.ndarray] = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    signal_sources: dict[str, str] = field(default_factory=dict)
+    point_labels: dict[str, str] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -133,6 +168,9 @@ class MarkerTrial:
         Times in seconds from the first frame.
     anthropometrics : dict of str to float
         SI values from ``PROCESSING`` (see ``_PROCESSING``).
+    unit : float
+        Metres per unit of the file's points: the model's angles a C3D stores as points (in degrees)
+        are the markers' values divided by it.
     """
 
     source: Path
@@ -142,5 +180,6 @@ class MarkerTrial:
     markers: dict[str, np.ndarray]
     events: list[Event] = field(default_factory=list)
     anthropometrics: dict[str, float] = field(default_factory=dict)
+    unit: float = 1.0
 
 

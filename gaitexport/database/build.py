@@ -22,6 +22,7 @@ import numpy as np
 from .. import __version__
 from ..capture import ReadOptions, capture_suffixes, read_trial
 from ..capture.foot_pitch import foot_member
+from ..capture.members import angles_members
 from ..capture.trial import MAX_TEXT_BYTES
 from ..errors import GaitExportError, InputError
 from ..io.files import file_sha256, read_regular_text
@@ -36,27 +37,56 @@ if TYPE_CHECKING:  # the capture readers (scipy.signal, c3d...) load only when a
 
 __all__ = [
     "STANCE_CLASSES",
+    "MID_STANCE",
     "SourceReport",
     "stance_class",
+    "mid_stance_knee",
     "build_database",
     "timed_profiles",
 ]
 
 STANCE_CLASSES: dict[str, tuple[float, float]] = {
-    # Typical reference-stance angles, degrees (hip, knee): Pronost et al. 2005 §3.1.
-    "normal": (10.0, -22.0),
-    "intermediate": (28.0, -50.0),
-    "bent": (37.0, -80.0),
+    # The knee's least flexion through mid-stance (mid_stance_knee), degrees: [from, to).
+    "normal": (-180.0, 20.0),
+    "intermediate": (20.0, 45.0),
+    "bent": (45.0, 180.0),
 }
+"""The stance classes as clinicians measure them: by the knee's least flexion over :data:`MID_STANCE` of
+the cycle after the side's foot strike (:func:`mid_stance_knee`), degrees.
+
+* ``normal`` below 20: crouch gait is defined by more than 20 degrees of knee flexion throughout
+  mid-stance (docs/conventions.md). The default database's typically developing children walk at
+  -5 to 13 degrees, its adults at 0.5 to 20 (the gaitalytics treadmill walker 16-20);
+* ``bent`` from 45: the widest gap between the persons' medians above 20 degrees (the predictcpgait
+  child 42.7, HDM05 dg 52.9), which keeps the deep crouches (HDM05 dg, the OpenSim tutorial's crouch 1
+  and 2: 51-65 degrees) apart from the mild and moderate ones (the KU Leuven children, the sneaking
+  adults, 16-50); the paper's bent stance is 30 degrees more flexed than its intermediate one;
+* ``intermediate`` between.
+
+The distribution, with the stance height at point 3 beside it, is in docs/database.md ("Stance class")."""
+MID_STANCE = (0.15, 0.45)
+"""The part of the cycle after the foot strike that is mid-stance (single support, from the end of the
+loading response to heel rise), as fractions of the cycle."""
 
 
-def stance_class(hip: float, knee: float) -> str:
-    """The paper's stance class nearest to reference-stance angles (radians).
+def mid_stance_knee(record: dict[str, Any], knee_at_point3: float) -> float:
+    """The knee's least flexion over :data:`MID_STANCE` (radians, flexion positive): from the walk's
+    ``angles`` (101 points from the foot strike), else the knee at point 3 (``-knee_at_point3``, the
+    chain's sign) when the walk has no angles."""
+    angles = record.get("angles")
+    if angles is None:
+        return -float(knee_at_point3)
+    knee = np.asarray(angles["knee_rad"])
+    phases = np.linspace(0.0, 1.0, len(knee))
+    inside = (phases >= MID_STANCE[0] - 1e-12) & (phases <= MID_STANCE[1] + 1e-12)
+    return float(knee[inside].min())
 
-    The distance is Euclidean in (hip, knee) degrees to the typical values of §3.1.
-    """
-    point = np.degrees([hip, knee])
-    return min(STANCE_CLASSES, key=lambda name: float(np.linalg.norm(point - STANCE_CLASSES[name])))
+
+def stance_class(knee: float) -> str:
+    """The stance class of a walk's knee at mid-stance (:func:`mid_stance_knee`, radians): the entry of
+    :data:`STANCE_CLASSES` whose range holds it."""
+    degrees = float(np.degrees(knee))
+    return next(name for name, (low, high) in STANCE_CLASSES.items() if low <= degrees < high)
 
 
 @dataclass
@@ -170,8 +200,9 @@ def _source_name(path: Path, root: Path) -> str:
     return resolved.relative_to(root).as_posix() if resolved.is_relative_to(root) else path.name
 
 
-def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], foot: dict[str, Any]) -> dict[str, Any]:
-    """A walk as stored; ``foot`` is the cycle's :func:`foot_member` (read where its file was)."""
+def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], members: dict[str, Any]) -> dict[str, Any]:
+    """A walk as stored; ``members`` are the cycle's ``foot``, ``angles`` and ``arms`` (:func:`foot_member`,
+    :func:`angles_members`: read where its file was)."""
     loop = fit_loop(cycle.poulaine, cycle.time, cycle.points)
     rms = fit_rms(loop, cycle.poulaine, cycle.time)
     leg = cycle.femur + cycle.tibia
@@ -180,11 +211,12 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], foot: d
     measured = np.stack([np.interp(phases, cycle.time / cycle.duration, axis) for axis in cycle.poulaine.T], axis=1)
     p2, p3, p4 = loop.points[1:]
     stated = cycle.anthropometrics.get(f"leg_length_{cycle.side}")
+    knee_mid = mid_stance_knee(members, knee)
     return {
         "id": walk_id,
         "subject": cycle.subject,
         "side": cycle.side,
-        "stance_class": stance_class(hip, knee),
+        "stance_class": stance_class(knee_mid),
         "timing": dict(cycle.timing),
         "asymmetry": {segment: cycle.asymmetry.get(segment, 0.0) for segment in ("femur", "tibia")},
         "warnings": list(cycle.warnings),
@@ -206,6 +238,7 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], foot: d
             "events_from_file": cycle.events_from_file,
             "treadmill": cycle.treadmill,
             "heading_change_rad": cycle.heading_change,
+            "mid_stance_knee_rad": knee_mid,
         },
         "model": {
             "points": loop.points / leg,
@@ -217,7 +250,7 @@ def _walk_record(cycle: Cycle, walk_id: str, provenance: dict[str, Any], foot: d
         "speed_profile": speed_profile(cycle.poulaine, cycle.time),
         "provenance": {**provenance, "frames": list(cycle.frames), "filled_gaps": cycle.filled_gaps,
                        "joint_centres": cycle.methods},
-        **foot,
+        **members,
     }
 
 
@@ -245,7 +278,8 @@ class _BuildContext:
 
 @dataclass(frozen=True)
 class _FileRead:
-    """What one capture file gave: its cycles, their feet (:func:`foot_member`) and its rejected
+    """What one capture file gave: its cycles, their members read with the file (:func:`foot_member`,
+    :func:`angles_members`) and its rejected
     cycles, or the one-line error that stopped it (``error``, and ``reason`` as a rejection records
     it); the Python warnings raised meanwhile."""
 
@@ -253,7 +287,7 @@ class _FileRead:
     sha256: str
     licence: str
     cycles: list[Cycle]
-    feet: list[dict[str, Any]]
+    members: list[dict[str, Any]]
     rejections: list[Rejection]
     extra: dict[str, Any]
     error: str | None
@@ -301,9 +335,9 @@ def _read_file(path: Path, options: ReadOptions, root: Path) -> _FileRead:
             failure: tuple[str | None, str | None] = (error.one_line(), f"{error.field}: {error.problem}")
         else:
             failure = (None, None)
-        feet = [foot_member(cycle, PHASE_SAMPLES) for cycle in cycles]
+        members = [{**foot_member(cycle, trial, PHASE_SAMPLES), **angles_members(cycle, trial)} for cycle in cycles]
     shown = [(str(w.message), w.category, w.filename, w.lineno) for w in caught]
-    return _FileRead(source, sha, licence, cycles, feet, rejections, extra, *failure, shown)
+    return _FileRead(source, sha, licence, cycles, members, rejections, extra, *failure, shown)
 
 
 def _reissue(caught: list[tuple[str, type[Warning], str, int]], shown: set) -> None:
@@ -413,7 +447,7 @@ def build_database(
         else:
             provenance = {"source": read.source, "sha256": read.sha256, "licence": read.licence, **read.extra}
             kept.extend((cycle, f"{Path(read.source).stem}-{cycle.side[0].upper()}{cycle.frames[0]}", provenance, foot)
-                        for cycle, foot in zip(read.cycles, read.feet))
+                        for cycle, foot in zip(read.cycles, read.members))
             rejected.extend(_rejection_record(read.source, r.reason, r.side, r.frames) for r in read.rejections)
             reports.append(SourceReport(read.source, read.sha256, read.licence, len(read.cycles), len(read.rejections)))
     _subject_lengths([cycle for cycle, *_ in kept])

@@ -161,12 +161,16 @@ def _column_paths(walks: list[dict[str, Any]]) -> dict[tuple[str, ...], tuple[in
     return chosen
 
 
-def _pop(record: dict[str, Any], path: tuple[str, ...]) -> Any:
+def _pop(record: dict[str, Any], path: tuple[str, ...], shape: tuple[int, ...] | None = None) -> Any:
+    """The member at ``path`` taken out of the record (None when absent); with ``shape``, only when it is
+    floats of that shape (anything else stays in the record, to be checked as JSON)."""
     node = record
     for key in path[:-1]:
         node = node.get(key)
         if not isinstance(node, dict):
             return None
+    if shape is not None and _float_shape(node.get(path[-1])) != shape:
+        return None
     return node.pop(path[-1], None)
 
 
@@ -219,7 +223,7 @@ def columns_bytes(content: dict[str, Any], generator: str) -> tuple[bytes, str]:
     for path, shape in paths.items():
         array = np.full((len(walks), *shape), np.nan)
         for row, walk in enumerate(walks):
-            value = _pop(walk, path)
+            value = _pop(walk, path, shape)
             if value is not None:
                 array[row] = value
         blob = _npy(array)

@@ -47,9 +47,11 @@ __all__ = ["FORMAT", "VERSION", "database_bytes", "validate_document", "write_da
 FORMAT = "gaitexport-walk-database"
 
 
-VERSION = 3
-"""Version 3: each walk states its timing (measured or nominal), its left-right asymmetry and its
-warnings. Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed
+VERSION = 4
+"""Version 4: each walk holds its measured sagittal angles (``angles``: hip, knee, ankle; ``arms``:
+shoulder, elbow, where the capture has them) over 101 points from its foot strike, and its knee at
+mid-stance (``parameters.mid_stance_knee_rad``), which its stance class is measured by. Version 3:
+each walk states its timing (measured or nominal), its left-right asymmetry and its warnings. Version 2: canonical content at stated resolutions, hashed as written (version 1 hashed
 floats rounded to 10 significant digits, which the last bits of a kernel could change)."""
 
 
