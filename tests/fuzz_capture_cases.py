@@ -17,11 +17,14 @@ import numpy as np
 from gaitexport.capture.bvh import bvh_trial
 from gaitexport.capture.c3d import read_c3d
 from gaitexport.capture.cycles import extract_cycles
+from gaitexport.capture.foot_pitch import foot_member
 from gaitexport.capture.joints import joint_centres
 from gaitexport.capture.labels import builtin_maps
+from gaitexport.capture.members import angles_members
 from gaitexport.capture.mot import mot_trial, read_osim_skeleton
 from gaitexport.capture.trc import read_trc
 from gaitexport.errors import GaitExportError
+from gaitexport.model.poulaine import PHASE_SAMPLES
 
 from fuzzing import time_bound
 
@@ -112,26 +115,33 @@ TEXT_MUTATIONS: list[Callable[[bytes, np.random.Generator], bytes]] = [
 ]
 
 
+def _walks(trial) -> None:
+    """The cycles of a trial and what the database keeps of each besides (foot, angles, arms), as db build does."""
+    for cycle in extract_cycles(trial)[0]:
+        foot_member(cycle, trial, PHASE_SAMPLES)
+        angles_members(cycle, trial)
+
+
 def c3d_pipeline(path: Path, companion: Path | None = None) -> None:
-    extract_cycles(joint_centres(read_c3d(path), LABELS))
+    _walks(joint_centres(read_c3d(path), LABELS))
 
 
 def trc_pipeline(path: Path, companion: Path | None = None) -> None:
-    extract_cycles(joint_centres(read_trc(path), LABELS))
+    _walks(joint_centres(read_trc(path), LABELS))
 
 
 def bvh_pipeline(path: Path, companion: Path | None = None) -> None:
-    extract_cycles(bvh_trial(path, LABELS))
+    _walks(bvh_trial(path, LABELS))
 
 
 def mot_pipeline(path: Path, companion: Path | None = None) -> None:
     """``companion``: the (valid) .osim model."""
-    extract_cycles(mot_trial(path, read_osim_skeleton(companion)))
+    _walks(mot_trial(path, read_osim_skeleton(companion)))
 
 
 def osim_pipeline(path: Path, companion: Path | None = None) -> None:
     """``companion``: the (valid) .mot cycle."""
-    extract_cycles(mot_trial(companion, read_osim_skeleton(path)))
+    _walks(mot_trial(companion, read_osim_skeleton(path)))
 
 
 def run_case(pipeline: Callable[[Path, Path | None], None], path: Path, companion: Path | None = None,

@@ -61,6 +61,25 @@ def test_numpy_and_zipfile_read_it_and_the_id_is_the_headers_hash(npz):
     assert load_database(npz).id == hashlib.sha256(header).hexdigest() != DEFAULT["id"]
 
 
+def test_the_angles_and_arms_are_columns_with_nan_where_a_walk_has_none(npz):
+    """Each walk's 101-point angle curves are float64 columns (walks x 101); a walk without an ankle or
+    without arms has a row of NaN there, and its record has no such member once read back; the sources
+    are the header's."""
+    with np.load(npz, allow_pickle=False) as arrays:
+        knee, ankle, shoulder = (arrays[name] for name in ("angles.knee_rad", "angles.ankle_rad", "arms.shoulder_rad"))
+    walks = DEFAULT["walks"]
+    assert knee.shape == ankle.shape == shoulder.shape == (len(walks), 101)
+    np.testing.assert_array_equal(knee[3], walks[3]["angles"]["knee_rad"])
+    without_ankle = [k for k, w in enumerate(walks) if "ankle_rad" not in w["angles"]]
+    without_arms = [k for k, w in enumerate(walks) if "arms" not in w]
+    with_arms = [k for k, w in enumerate(walks) if "arms" in w]
+    assert without_arms and with_arms and np.isnan(shoulder[without_arms]).all()
+    assert np.isfinite(shoulder[with_arms]).all() and np.isnan(ankle[without_ankle]).all()
+    again = load_database(npz).document["walks"]
+    assert [("arms" in w) for w in again] == [("arms" in w) for w in walks]
+    assert all(w["angles"]["source"] == v["angles"]["source"] for w, v in zip(again, walks))
+
+
 def test_the_same_walks_give_the_same_bytes(npz, tmp_path):
     again = write_database(json.loads(json.dumps(DEFAULT)), tmp_path / "again.npz")
     assert again.read_bytes() == npz.read_bytes()

@@ -78,6 +78,10 @@ REAL_SOURCES = [
     ("biomechzoo/HC002D/Straight/HC002D06.c3d", F.c3d_pipeline, F.BINARY_MUTATIONS, None),
     ("predsim-cp/bcn_cp1/CP4_T0_16_gapFilled.trc", F.trc_pipeline, F.TEXT_MUTATIONS, None),
     ("opensim-models/normal.mot", F.mot_pipeline, F.TEXT_MUTATIONS, "opensim-models/gait2392_millard2012muscle.osim"),
+    ("predictcpgait/cycles_gait2392/cp_child1_r_cycle4.mot", F.mot_pipeline, F.TEXT_MUTATIONS,
+     "opensim-models/gait2392_millard2012muscle.osim"),
+    ("predsim-cp/smalll_cp/CP_SMALLL_IK_pre_2.mot", F.mot_pipeline, F.TEXT_MUTATIONS,
+     "opensim-models/gait2392_millard2012muscle.osim"),
     ("opensim-models/gait2392_millard2012muscle.osim", F.osim_pipeline, F.TEXT_MUTATIONS, "opensim-models/normal.mot"),
 ]
 

@@ -195,3 +195,28 @@ def test_bcn_knee_centres_how_and_the_pelvis_filled(bcn):
     assert all(t.methods["knee_left"] == "mid-point of LKNE and LMEK" for t, _ in cp2)
     # The ASIS are lost for 30-80 frames at the walkway's ends while the PSIS are seen: filled rigidly.
     assert all("filled as a rigid body" in t.methods["hip_left"] for t, _ in cp1 + cp2)
+
+
+def test_db_build_on_a_bad_trc_is_one_line_and_exit_2(tmp_path, walk):
+    """A .trc whose table holds a word: db build writes nothing, and says so in one line (its warning
+    names the file, line and column); beside a good .trc, the good one is kept."""
+    import io
+
+    from gaitexport.cli.main import main
+
+    good = walker.write_trc(tmp_path / "good.trc", walker.markers(walk, "anatomical"))
+    lines = good.read_text().splitlines()
+    words = lines[12].split("\t")
+    words[5] = "oops"
+    bad = tmp_path / "bad" / "bad.trc"
+    bad.parent.mkdir()
+    bad.write_text("\n".join(lines[:12] + ["\t".join(words)] + lines[13:]))
+    err = io.StringIO()
+    assert main(["db", "build", str(bad), "-o", str(tmp_path / "db.json")], out=io.StringIO(), err=err) == 2
+    assert not (tmp_path / "db.json").exists()
+    assert "bad.trc: line 13, column 6: 'oops' is not a number" in err.getvalue()
+    assert err.getvalue().splitlines()[-1].startswith("gaitexport: error: ")
+    err = io.StringIO()
+    assert main(["db", "build", str(good), str(bad), "-o", str(tmp_path / "db.json"), "-q"],
+                out=io.StringIO(), err=err) == 0
+    assert (tmp_path / "db.json").exists() and "bad.trc" in err.getvalue()
