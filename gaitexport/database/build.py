@@ -56,11 +56,13 @@ the cycle after the side's foot strike (:func:`mid_stance_knee`), degrees.
 
 * ``normal`` below 20: crouch gait is defined by more than 20 degrees of knee flexion throughout
   mid-stance (docs/conventions.md). The default database's typically developing children walk at
-  -5 to 13 degrees, its adults at 0.5 to 20 (the gaitalytics treadmill walker 16-20);
-* ``bent`` from 45: the widest gap between the persons' medians above 20 degrees (the predictcpgait
-  child 42.7, HDM05 dg 52.9), which keeps the deep crouches (HDM05 dg, the OpenSim tutorial's crouch 1
-  and 2: 51-65 degrees) apart from the mild and moderate ones (the KU Leuven children, the sneaking
-  adults, 16-50); the paper's bent stance is 30 degrees more flexed than its intermediate one;
+  -5.3 to 13.4 degrees, its adults at 0.5 to 20.3 (the gaitalytics treadmill walker 16.2-20.3: 2 of
+  its 19 walks are over);
+* ``bent`` from 45: in the widest gap between the subjects' medians above 20 degrees (the
+  predictcpgait child 42.7, the OpenSim tutorial's crouch 2 54.9), which keeps the deep crouches
+  (HDM05 dg, crouch 1 and 2: 52.6-65.0 degrees) apart from the mild and moderate ones (the KU Leuven
+  children, the sneaking adults: 16.2-50.2); the paper's bent stance is 30 degrees more flexed than
+  its intermediate one;
 * ``intermediate`` between.
 
 The distribution, with the stance height at point 3 beside it, is in docs/database.md ("Stance class")."""
