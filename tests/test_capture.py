@@ -201,8 +201,8 @@ def test_user_label_map_adds_a_protocol(tmp_path, straight_walk):
 
 def test_label_map_with_unknown_landmark_names_the_field(tmp_path):
     user = tmp_path / "bad.json"
-    user.write_text('{"landmarks": {"elbow": ["X"]}}')
-    with pytest.raises(InputError, match=r"bad.json: landmarks/elbow: is not a known landmark"):
+    user.write_text('{"landmarks": {"spleen": ["X"]}}')
+    with pytest.raises(InputError, match=r"bad.json: landmarks/spleen: is not a known landmark"):
         load_label_map(user)
 
 
@@ -239,7 +239,7 @@ def test_all_markers_unseen(tmp_path, straight_walk):
 def test_ankle_never_seen_names_the_joint(tmp_path, straight_walk):
     marks = walker.markers(straight_walk, "model")
     marks["RAJC"] = np.full_like(marks["RAJC"], np.nan)
-    with pytest.raises(CaptureError, match=r"ankle_right: never seen in the trial \(file RAJC\)"):
+    with pytest.raises(CaptureError, match=r"ankle_centre_right: cannot locate it: .*; never seen: RAJC;"):
         joint_centres(read_c3d(walker.write_c3d(tmp_path / "blind_ankle.c3d", marks)), LABELS)
 
 
