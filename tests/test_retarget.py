@@ -206,3 +206,72 @@ def test_validation_on_worker_processes_gives_the_same_errors(monkeypatch):
         assert [w.walk for w in there.walks] == [w.walk for w in here.walks]
         np.testing.assert_array_equal([w.rms for w in there.walks], [w.rms for w in here.walks])
         assert [w.speed_generated for w in there.walks] == [w.speed_generated for w in here.walks]
+
+
+def _rebuilt_without_its_subject(walk_id: str, check_reach: bool):
+    """A walk of the default database rebuilt from the other subjects at its own hypotheses, on its own
+    femur and tibia (as ``validate --loso`` rebuilds it)."""
+    from gaitexport.model.speed import fit_profile
+    from gaitexport.studies.validate import _skeleton_of
+
+    pool = DATABASE.pool
+    walk = pool[DATABASE.walks.position(walk_id)]
+    left = pool.rows(np.array([w.subject != walk.subject for w in pool]))
+    profile = fit_profile(left.profile_samples(), DATABASE.speed_profile.basis)
+    hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
+                            cadence=120.0 / walk.duration)
+    return walk, retarget(DATABASE, _skeleton_of(walk), hypotheses, walks=left, speed_profile=profile,
+                          check_reach=check_reach)
+
+
+def test_the_pelvis_drops_about_the_double_supports_as_little_as_brings_the_ankles_within_reach():
+    """HC036A10-L127 (a child whose marker-measured hip-ankle distance reaches 1.030 of its femur + tibia),
+    rebuilt from the others at its own step, is 0.84 cm beyond reach with a level pelvis (its ankles 58 cm
+    below the pelvis, 26 cm ahead and 23 cm behind, on 61.4 cm legs); lowered by 1.13 cm about its double
+    supports it is within reach, the stance height and the step exact, and 1.12 cm would not do."""
+    from gaitexport.method.retarget import DROP_RESOLUTION, MAX_DROP, _dropped
+
+    walk, level = _rebuilt_without_its_subject("HC036A10-L127", check_reach=False)
+    _, lowered = _rebuilt_without_its_subject("HC036A10-L127", check_reach=True)
+    drop = lowered.corrections["pelvis_drop_m"]
+    assert level.reach_margin == pytest.approx(-0.0084, abs=0.0005) and "pelvis_drop_m" not in level.corrections
+    assert drop == pytest.approx(0.0113, abs=0.0002) and drop <= MAX_DROP * walk.leg_length
+    assert drop / DROP_RESOLUTION == pytest.approx(round(drop / DROP_RESOLUTION), abs=1e-9)  # whole steps
+    assert lowered.reach_margin >= 0 > _dropped(level, drop - DROP_RESOLUTION).reach_margin
+    points = lowered.loop_left.points
+    assert -points[2, 2] == pytest.approx(walk.stance_height, abs=1e-9)  # none at point 3: the stance stays
+    low, high = lowered.loop_left.extent(0)
+    assert high - low == pytest.approx(walk.step, abs=1e-9)
+    np.testing.assert_array_equal(lowered.loop_left.points[:, :2], level.loop_left.points[:, :2])
+    raised = lowered.loop_left.evaluate(np.linspace(0, 1, 1001))[:, 2] - level.loop_left.evaluate(np.linspace(0, 1, 1001))[:, 2]
+    assert raised.min() >= -1e-4 and raised.max() == pytest.approx(drop, abs=0.001)  # raised, by the drop at most
+
+
+def test_the_database_s_marker_legs_reach_beyond_their_femur_and_tibia_by_at_most_the_drop_allowed():
+    """The bound of the drop: the default database's walks, measured on markers, put the ankle up to 1.030
+    of their femur + tibia from a level hip (half of 0.2 of the leg from the pelvis centre), the median
+    walk 0.995."""
+    from gaitexport.method.retarget import MAX_DROP
+
+    reach = []
+    for walk in DATABASE.walks:
+        poulaine = walk.poulaine * ([1, -1, 1] if walk.side == "right" else 1)
+        reach.append(np.linalg.norm(poulaine - [0.0, 0.1 * walk.leg_length, 0.0], axis=1).max() / walk.leg_length)
+    assert max(reach) == pytest.approx(1.030, abs=0.001) and max(reach) <= 1.0 + MAX_DROP + 1e-3
+    assert np.median(reach) == pytest.approx(0.995, abs=0.002)
+
+
+def test_a_walk_the_drop_makes_feasible_is_solved_by_the_main_command(lucy):
+    """Lucy's largest step at her stance was 56.0 cm with a level pelvis; lowered (at most 3 % of her
+    leg) it is 62.7 cm, and the main command solves a 62 cm step (drop 1.43 cm) to 0.1 mm."""
+    from gaitexport.pipeline import generate
+
+    with pytest.raises(HypothesisError, match="the largest feasible step with this stance and spacing is 62.7 cm"):
+        retarget(DATABASE, lucy.skeleton, lucy_hypotheses(step=0.95))
+    walk = generate(DATABASE, lucy, lucy_hypotheses(step=0.62))
+    assert walk.retargeted.corrections["pelvis_drop_m"] == pytest.approx(0.0143, abs=0.0002)
+    assert walk.retargeted.reach_margin >= 0 and walk.ik.max_error <= 1e-4
+
+
+def lucy_hypotheses(**kwargs) -> Hypotheses:
+    return Hypotheses(step=kwargs.pop("step"), spacing=0.04, **kwargs)

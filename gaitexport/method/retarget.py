@@ -16,8 +16,11 @@
 4. Space constraint: at every instant of the timed cycle (400 of them), one pelvis orientation
    within its list and rotation limits must put both ankles within 0.999 (femur + tibia) of
    their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
-   reach up to 3 % beyond a fixed hip; both legs share the pelvis); an unreachable hypothesis
-   is an error that names the largest feasible value for this skeleton.
+   reach up to 3 % beyond a fixed hip; both legs share the pelvis). Where it does not, the pelvis
+   is lowered about the double supports, at most :data:`MAX_DROP` of the leg (:func:`_dropped`:
+   the loop raised by ``D sin^2(2 pi (phase - phase_3))``, none at point 3, so that the stance
+   height stays exact), by the least ``D`` that does; a hypothesis that even the deepest drop
+   leaves beyond reach is an error that names the largest feasible value for this skeleton.
 5. Timing, from the walks whose timing is measured only (nominal, time-normalised walks give
    shape, never timing): the cycle's duration is the distance travelled per cycle over the speed,
    the distance per cycle being the step times the stride-per-step ratio of the measured walks
@@ -50,10 +53,17 @@ from .timing import check_froude, timing_of
 if TYPE_CHECKING:  # annotations only
     from ..database.walks import Database, WalkPool
 
-__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION"]
+__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION", "MAX_DROP"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
+MAX_DROP = 0.03
+"""The most the pelvis may be lowered about the double supports to bring both ankles within reach,
+as a fraction of the leg (femur + tibia): a walk's blended loop comes from legs measured on skin
+markers, whose hip-ankle distance exceeds their femur + tibia by up to 3.0 % (the default
+database's children about their strikes), which a rigid leg makes up by lowering the pelvis. Every
+walk of the default database, rebuilt from the others at its own hypotheses and on its own femur
+and tibia, needs at most 1.8 % (``gaitexport validate --loso``: ``drop``)."""
 _ARC_SAMPLES = 1000
 """Chords per segment of the arc-length table (4,000 per cycle)."""
 _ARC_U = np.linspace(0.0, 1.0, _ARC_SAMPLES + 1)
@@ -354,6 +364,58 @@ def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.n
     return float(np.min(np.max(margins, axis=0)))
 
 
+DROP_RESOLUTION = 1e-4
+"""The step, metres, of the drops tried (:func:`_least_drop`): a tenth of a millimetre, so that the
+drop chosen is a whole number of them, the same on any machine."""
+
+
+def _dropped(walk: Retargeted, drop: float) -> Retargeted:
+    """The walk with its pelvis lowered about the double supports by up to ``drop`` (metres): both loops
+    raised by ``drop sin^2(2 pi (phase - phase_3))`` (phase_3: point 3's; none and flat there, so that
+    the stance height stays exact; ``drop`` about the strike and the foot off, a quarter of a cycle
+    away), as the Hermite data of that correction at the four points (values and slopes per cycle: the
+    loop stays C1); its ``corrections`` say how much (``pelvis_drop_m``). The loops' x and y, the
+    phases and the events are the walk's."""
+    loop = walk.loop_left
+    turn = 2.0 * math.pi * (loop.phases - loop.phases[2])
+    points, tangents = loop.points.copy(), loop.tangents.copy()
+    points[:, 2] += drop * np.sin(turn) ** 2
+    tangents[:, 2] += drop * 2.0 * math.pi * np.sin(2.0 * turn)
+    left = HermiteLoop(points, tangents, loop.phases)
+    right = HermiteLoop(points * MIRROR_Y, tangents * MIRROR_Y, loop.phases)
+    return replace(walk, loop_left=left, loop_right=right, corrections={**walk.corrections, "pelvis_drop_m": drop})
+
+
+def _least_drop(walk: Retargeted) -> Retargeted | None:
+    """The walk with the least drop (:func:`_dropped`, a whole number of :data:`DROP_RESOLUTION`, at most
+    :data:`MAX_DROP` of the leg) that puts both ankles within reach at every instant; the walk itself
+    when it needs none; None when even the deepest leaves them beyond it. (Bisection on the drop's
+    steps: the margin rises with the drop.)"""
+    if walk.reach_margin >= 0:
+        return walk
+    high = math.floor(MAX_DROP * walk.skeleton.leg_length / DROP_RESOLUTION)
+    deepest = _dropped(walk, high * DROP_RESOLUTION)
+    if not deepest.reach_margin >= 0:
+        return None
+    low, best = 0, deepest  # low: a number of steps known to fall short
+    while high - low > 1:
+        middle = (low + high) // 2
+        trial = _dropped(walk, middle * DROP_RESOLUTION)
+        if trial.reach_margin >= 0:
+            high, best = middle, trial
+        else:
+            low = middle
+    return best
+
+
+def _deepest_margin(walk: Retargeted) -> float:
+    """The reach margin of a walk with the deepest drop allowed (:data:`MAX_DROP`), metres; its own
+    when it needs none."""
+    if walk.reach_margin >= 0:
+        return walk.reach_margin
+    return _dropped(walk, math.floor(MAX_DROP * walk.skeleton.leg_length / DROP_RESOLUTION) * DROP_RESOLUTION).reach_margin
+
+
 def _root(squared: np.ndarray) -> np.ndarray:
     """Square roots of squared distances, a rounding error below 0 taken as 0."""
     return np.sqrt(np.maximum(squared, 0.0))
@@ -426,7 +488,9 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     placement : {"segments", "cycle"}
         How the ASP places the ankle along the curve (see :meth:`Retargeted.phases_at`).
     check_reach : bool
-        Apply the space constraint (the validation, which compares curves, does not).
+        Apply the space constraint (step 4): the pelvis lowered about the double supports where the
+        ankles would be beyond reach, an error where even :data:`MAX_DROP` of the leg leaves them there.
+        False: the loop as blended and corrected, whatever the reach.
     blend : int
         Walks blended per axis: 1 is the paper's nearest walk; k > 1 a kernel blend of the k nearest
         in the axis's parameter (default :data:`DEFAULT_BLEND`).
@@ -457,9 +521,12 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
+    if check_reach and result.reach_margin < 0:  # before the speed: a step beyond reach is that first
+        lowered = _least_drop(result)
+        if lowered is None:
+            _unreachable(lambda step, height: _deepest_margin(build(step, height)), hypotheses, skeleton)
+        result = lowered
     check_froude(result.speed, skeleton.leg_length)
-    if check_reach and result.reach_margin < 0:
-        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
     return result
 
 
@@ -489,7 +556,7 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
     if step is not None:
         raise HypothesisError(
             "-", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
-            f"({REACH_FRACTION} x (femur + tibia) from the hip)",
+            f"({REACH_FRACTION} x (femur + tibia) from the hip, the pelvis lowered by up to {MAX_DROP:.0%} of the leg)",
             f"the largest feasible step with this stance and spacing is {math.floor(step / CM * 10) / 10:.1f} cm")
     height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
     advice = (f"the highest feasible stance is {math.floor(height / CM * 10) / 10:.1f} cm" if height is not None
