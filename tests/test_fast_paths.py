@@ -150,12 +150,12 @@ def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy)
 
     leg, pool = lucy.skeleton.leg_length, database.pool
     for stance in (stance_height_of(lucy.skeleton), 0.9 * stance_height_of(lucy.skeleton)):
-        plain = _similar_duration(pool.timed, leg, stance, 40)
+        plain = _similar_duration(pool, leg, stance, 0.35, 40)
         for _ in range(2):  # made, then kept
-            timing = default_duration(pool, leg, stance, 40)
+            timing = default_duration(pool, leg, stance, 0.35, 40)
             assert timing == plain
             timing.donors[0]["weight"] = -1.0  # a caller's copy: the kept one is untouched
-    assert default_duration(pool, leg, stance, 40) == plain
+    assert default_duration(pool, leg, stance, 0.35, 40) == plain
 
 
 def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_of_all(database, lucy):

@@ -75,8 +75,8 @@ def test_other_side_mirrored_half_a_cycle_later():
 
 def test_timing_by_speed_cadence_froude_or_dynamic_similarity():
     """Speed = distance per cycle / duration; the distance per cycle is the step times the stride per
-    step of the measured walks nearest in step; by default, the dimensionless duration of the
-    stance-matched measured walks (dynamic similarity). Nominal walks take no part."""
+    step of the measured walks nearest in stance and step; by default, the dimensionless duration of
+    the same walks (dynamic similarity). Nominal walks take no part."""
     timed = DATABASE.pool.timed
     assert 0 < len(timed) < len(DATABASE.walks)
     by_speed = retarget(DATABASE, LUCY, lucy(speed=0.8))
@@ -275,3 +275,25 @@ def test_a_walk_the_drop_makes_feasible_is_solved_by_the_main_command(lucy):
 
 def lucy_hypotheses(**kwargs) -> Hypotheses:
     return Hypotheses(step=kwargs.pop("step"), spacing=0.04, **kwargs)
+
+
+def test_the_speed_donors_are_the_timed_walks_nearest_in_stance_and_step(lucy):
+    """The walks that time a walk are weighted by a kernel of 0.05 leg lengths in stance height and 0.05
+    in step, jointly: by leave-one-subject-out, the default speed of the 72 timed walks is 1.040 of the
+    measured on average (the stance-matched duration and the x axis's stride per step: 1.095). Lucy at
+    a 35 cm step (0.65 of her leg, shorter than every normal walk's) takes short-stepping donors and
+    walks 0.62 m/s (0.67 before); at her default step (44.2 cm) 0.89 m/s, within the 0.6-1.3 m/s
+    published for A.L. 288-1."""
+    from gaitexport.method.timing import SPEED_BANDWIDTHS, speed_donors
+
+    skeleton = lucy.skeleton
+    walk = retarget(DATABASE, skeleton, lucy_hypotheses(step=0.35))
+    timed, indices, weights = speed_donors(DATABASE.pool, 0.35, stance_height_of(skeleton), skeleton.leg_length)
+    scaled = sum(((timed.ratio[name][indices] - value / skeleton.leg_length) / SPEED_BANDWIDTHS[name]) ** 2
+                 for name, value in (("stance_height", stance_height_of(skeleton)), ("step", 0.35)))
+    np.testing.assert_allclose(weights, np.exp(-0.5 * scaled) / np.exp(-0.5 * scaled).sum(), rtol=1e-9)
+    assert [d["walk"] for d in walk.speed_donors] == [timed[k].id for k in indices[np.argsort(-weights, kind="stable")]]
+    assert walk.speed == pytest.approx(0.62, abs=0.005)
+    assert retarget(DATABASE, skeleton, lucy_hypotheses(step=0.442)).speed == pytest.approx(0.89, abs=0.01)
+    loso = validate(DATABASE, leave_one_subject_out=True).speeds()
+    assert loso["walks"] == 72 and loso["mean_ratio"] == pytest.approx(1.040, abs=0.003)

@@ -27,6 +27,7 @@ from ..method.contacts import Placement
 from ..method.feet import contact_events, foot_points, solved_at, toe_angles
 from ..method.motion import Motion
 from ..model.chain import DOF_NAMES
+from ..units import ANGLE_DECIMALS, quantised
 
 __all__ = ["CycleCurves", "sample_cycle", "write_png", "write_svg", "write_pdf", "write_angles", "write_poulaines",
            "CYCLE_SAMPLES", "PNG_DPI"]
@@ -123,6 +124,8 @@ def sample_cycle(walk: Motion, samples: int = CYCLE_SAMPLES) -> CycleCurves:
     start = events[("right", "foot_strike")]
     time = start + duration * np.linspace(-1.0, 1.0, 2 * samples - 1)  # the warm-up cycle, then the cycle
     angles, ankles, _ = solved_at(walk, time)
+    # at the main command's resolution: the solver's last bits follow the processor's kernels, the files must not
+    angles, ankles = quantised(angles, ANGLE_DECIMALS), quantised(ankles, ANGLE_DECIMALS)
     cycle = slice(samples - 1, None)
     percent = {key: 100.0 * (t - start) / duration for key, t in events.items()}
     return CycleCurves(np.linspace(0.0, 100.0, samples), time[cycle], angles[cycle], ankles[cycle], percent)

@@ -17,8 +17,8 @@ if TYPE_CHECKING:
     from ..database.walks import WalkPool
     from .hypotheses import Hypotheses
 
-__all__ = ["ChosenWalks", "DEFAULT_BLEND", "BANDWIDTHS", "PARAMETERS", "axis_choice", "donors_of", "check_blend",
-           "remembered_axis"]
+__all__ = ["ChosenWalks", "DEFAULT_BLEND", "BANDWIDTHS", "PARAMETERS", "axis_choice", "joint_choice", "donors_of",
+           "check_blend", "remembered_axis"]
 
 
 DEFAULT_BLEND = 40
@@ -64,6 +64,38 @@ def _choose(values: np.ndarray, wanted: float, blend: int, bandwidth: float) -> 
     if nearest[0] <= _EXACT * max(abs(wanted), 1.0):
         return order[:1], np.ones(1)
     weights = np.exp(-0.5 * (nearest**2 - nearest[0] ** 2) / bandwidth**2)
+    keep = weights >= _SMALLEST_WEIGHT * weights[0]
+    return order[keep], weights[keep] / weights[keep].sum()
+
+
+def joint_choice(walks: WalkPool, wanted: dict[str, float], leg: float, blend: int,
+                 bandwidths: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and weights of the walks nearest in several parameters at once: the ``blend`` nearest in
+    the sum of their squared distances in bandwidths, weighted by the product of Gaussian kernels,
+    relative to the nearest, as :func:`_choose` weighs one parameter (a walk equal to the hypothesis in
+    every parameter is taken alone; ``blend=1``: the nearest).
+
+    Parameters
+    ----------
+    walks : WalkPool
+    wanted : dict of str to float
+        Per parameter of ``walks.ratio`` (``step``, ``spacing``, ``stance_height``), the hypothesis's
+        value, metres.
+    leg : float
+        The target's femur + tibia, metres.
+    blend : int
+    bandwidths : dict of str to float
+        Per parameter, the kernel's standard deviation, leg lengths.
+    """
+    scaled = sum(((walks.ratio[name] - value / leg) / bandwidths[name]) ** 2 for name, value in wanted.items())
+    exact = np.all([np.abs(walks.ratio[name] - value / leg) <= _EXACT * max(abs(value / leg), 1.0)
+                    for name, value in wanted.items()], axis=0)
+    order = _nearest(scaled, blend)
+    if blend == 1:
+        return order, np.ones(1)
+    if exact[order[0]]:
+        return order[:1], np.ones(1)
+    weights = np.exp(-0.5 * (scaled[order] - scaled[order[0]]))
     keep = weights >= _SMALLEST_WEIGHT * weights[0]
     return order[keep], weights[keep] / weights[keep].sum()
 
