@@ -206,6 +206,30 @@ def test_validation_on_worker_processes_gives_the_same_errors(monkeypatch):
         assert [w.walk for w in there.walks] == [w.walk for w in here.walks]
         np.testing.assert_array_equal([w.rms for w in there.walks], [w.rms for w in here.walks])
         assert [w.speed_generated for w in there.walks] == [w.speed_generated for w in here.walks]
+        assert [(w.duration_ratio, w.refused, w.drop) for w in there.walks] == \
+            [(w.duration_ratio, w.refused, w.drop) for w in here.walks]
+
+
+def test_a_database_tested_against_itself_is_its_leave_one_subject_out_validation(monkeypatch):
+    """``--test`` rebuilds each walk from the reference less its subject's walks: the default database
+    tested against itself is its leave-one-subject-out validation, walk by walk, in this process and on
+    worker processes (each loading nothing: they inherit both databases)."""
+    import dataclasses
+
+    import gaitexport.studies.validate as validation
+    from gaitexport.executors import ProcessExecutor
+
+    loso = validate(DATABASE, leave_one_subject_out=True)
+    fields = [field.name for field in dataclasses.fields(validation.WalkError)]
+
+    def rows(result):
+        return [[np.asarray(getattr(w, name)).tolist() for name in fields] for w in result.walks]
+
+    tested = validate(DATABASE, test=DATABASE)
+    assert tested.mode == "test" and tested.left_out == len(DATABASE.walks) and rows(tested) == rows(loso)
+    monkeypatch.setattr(validation, "PARALLEL_FROM", 1)
+    monkeypatch.setattr(validation, "GROUPS_PER_CHUNK", 4)
+    assert rows(validate(DATABASE, test=DATABASE, executor=ProcessExecutor(2))) == rows(loso)
 
 
 def _rebuilt_without_its_subject(walk_id: str, check_reach: bool):

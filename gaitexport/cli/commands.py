@@ -214,70 +214,131 @@ def _asp_line(document: dict) -> str:
 
 def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from ..database.document import load_database
-    from ..method.choice import BANDWIDTHS
-    from ..studies.validate import PAPER, validate
+    from ..studies.validate import validate
 
     database = load_database(args.db)
+    test = None if args.test is None else load_database(args.test)
     validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo,
-                          executor=_executor(args))
-    table = validation.table()
-    example = validation.example()
-    axes = ("x", "y", "z")
+                          executor=_executor(args), test=test)
     if args.json:
-        json.dump({"mode": validation.mode, "database": database.id, "walks": len(validation.walks),
-                   "mean_cm": table["mean_cm"]["mean"], "per_axis_cm": {a: table["mean_cm"][a] for a in axes},
-                   "sd_cm": table["sd_cm"]["mean"], "sd_per_axis_cm": {a: table["sd_cm"][a] for a in axes},
-                   "example": {"walk": example.walk, "per_axis_cm": dict(zip(axes, m_to_cm(example.rms).tolist())),
-                               "mean_cm": m_to_cm(example.mean)},
-                   "blend": args.blend, "placement": args.placement, "bandwidths_leg": BANDWIDTHS,
-                   "worst_cm": table["worst_cm"]["mean"], "worst_walk": table["worst_walk"],
-                   "by_class": {name: {"mean_cm": c["mean_cm"]["mean"], "sd_cm": c["sd_cm"]["mean"], "walks": c["walks"],
-                                       "worst_cm": c["worst_cm"]["mean"], "worst_walk": c["worst_walk"],
-                                       "per_axis_cm": {a: c["mean_cm"][a] for a in axes},
-                                       "sd_per_axis_cm": {a: c["sd_cm"][a] for a in axes}}
-                                for name, c in table["by_class"].items()},
-                   "speed": validation.speeds(),
-                   "per_walk": [{"walk": w.walk, "subject": w.subject, "stance_class": w.stance_class,
-                                 "per_axis_cm": dict(zip(axes, m_to_cm(w.rms).tolist())), "mean_cm": m_to_cm(w.mean),
-                                 "speed_generated_m_s": w.speed_generated, "speed_measured_m_s": w.speed_measured}
-                                for w in validation.walks]}, out, indent=1)
+        json.dump(_validation_report(validation, database, test, args), out, indent=1)
         out.write("\n")
         return 0
-    print(f"{validation.mode} validation of database {database.name} ({len(validation.walks)} walks; "
-          f"blend {args.blend}, placement {args.placement}); RMS error (cm), paper eq. 2", file=out)
-    header = f"{'':<36} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}"
-    rows = [
-        (f"example walk {example.walk}", [*m_to_cm(example.rms), m_to_cm(example.mean)]),
-        ("  paper's example", [PAPER["example_cm"][k] for k in (*axes, "mean")]),
-        ("mean over the database", [table["mean_cm"][k] for k in (*axes, "mean")]),
-        ("  paper", [PAPER["mean_cm"][k] for k in (*axes, "mean")]),
-        ("SD over the database", [table["sd_cm"][k] for k in (*axes, "mean")]),
-        ("  paper", [PAPER["sd_cm"][k] for k in (*axes, "mean")]),
-    ]
-    for name, c in table["by_class"].items():
-        rows += [(f"{name} ({c['walks']} walks): mean", [c["mean_cm"][k] for k in (*axes, "mean")]),
-                 ("  SD", [c["sd_cm"][k] for k in (*axes, "mean")]),
-                 (f"  worst {c['worst_walk'][:28]}", [c["worst_cm"][k] for k in (*axes, "mean")])]
-    print(header, file=out)
-    for label, values in rows:
-        print(f"{label:<36} " + " ".join(f"{v:7.2f}" for v in values), file=out)
-    _print_validation_walks(validation, out)
+    _print_validation(validation, database, test, args, out)
     return 0
 
 
+_AXES = ("x", "y", "z")
+
+
+def _class_report(c: dict) -> dict:
+    """A validation table's entry (over all walks or one stance class) as the JSON report has it."""
+    return {"mean_cm": c["mean_cm"]["mean"], "sd_cm": c["sd_cm"]["mean"], "walks": c["walks"],
+            "worst_cm": c["worst_cm"]["mean"], "worst_walk": c["worst_walk"],
+            "per_axis_cm": {a: c["mean_cm"][a] for a in _AXES}, "sd_per_axis_cm": {a: c["sd_cm"][a] for a in _AXES},
+            "angles_deg": c["angles_deg"], "angle_walks": c["angle_walks"]}
+
+
+def _walk_report(w) -> dict:
+    """One walk of a validation as the JSON report has it (angles in degrees, null where unknown)."""
+    angles = None if w.angles_rms is None else {joint: None if not math.isfinite(v) else rad_to_deg(v)
+                                                for joint, v in zip(("hip", "knee", "ankle"), w.angles_rms)}
+    return {"walk": w.walk, "subject": w.subject, "stance_class": w.stance_class,
+            "per_axis_cm": dict(zip(_AXES, m_to_cm(w.rms).tolist())), "mean_cm": m_to_cm(w.mean),
+            "speed_generated_m_s": w.speed_generated, "speed_measured_m_s": w.speed_measured,
+            "duration_ratio": w.duration_ratio, "angles_deg": angles, "refused": w.refused,
+            "unplanned": w.unplanned, "pelvis_drop_cm": m_to_cm(w.drop)}
+
+
+def _validation_report(validation, database, test, args: argparse.Namespace) -> dict:
+    """``validate --json``: the figures over all walks, by stance class and per walk."""
+    from ..method.choice import BANDWIDTHS
+
+    table, example = validation.table(), validation.example()
+    return {"mode": validation.mode, "database": database.id, "test": None if test is None else test.id,
+            "reference_walks_left_out": validation.left_out, "walks": len(validation.walks),
+            **{key: value for key, value in _class_report(table).items() if key not in ("walks", "worst_walk")},
+            "example": {"walk": example.walk, "per_axis_cm": dict(zip(_AXES, m_to_cm(example.rms).tolist())),
+                        "mean_cm": m_to_cm(example.mean)},
+            "blend": args.blend, "placement": args.placement, "bandwidths_leg": BANDWIDTHS,
+            "worst_walk": table["worst_walk"], "refused": table["refused"], "unplanned": table["unplanned"],
+            "largest_pelvis_drop_cm": table["largest_drop_cm"],
+            "by_class": {name: _class_report(c) for name, c in table["by_class"].items()},
+            "speed": validation.speeds(), "duration": validation.durations(),
+            "per_walk": [_walk_report(w) for w in validation.walks]}
+
+
+def _print_validation(validation, database, test, args: argparse.Namespace, out: TextIO) -> None:
+    """``validate``'s text: the paper's table with ours beside it, per class, then per walk."""
+    from ..studies.validate import PAPER
+
+    table, example = validation.table(), validation.example()
+    what = f"database {database.name}" if test is None else (
+        f"database {test.name} from database {database.name} ({validation.left_out} of its walks, of subjects in "
+        "both, left out)")
+    print(f"{validation.mode} validation of {what} ({len(validation.walks)} walks; blend {args.blend}, placement "
+          f"{args.placement}); RMS error (cm), paper eq. 2", file=out)
+    print(f"{'':<36} {'x-axis':>7} {'y-axis':>7} {'z-axis':>7} {'mean':>7}", file=out)
+    for label, values in _validation_rows(table, example, PAPER):
+        print(f"{label:<36} " + " ".join(f"{v:7.2f}" for v in values), file=out)
+    _print_validation_walks(validation, out)
+    _print_validation_summary(validation, table, out)
+
+
+def _validation_rows(table: dict, example, paper: dict) -> list[tuple[str, list[float]]]:
+    keys = (*_AXES, "mean")
+    rows = [
+        (f"example walk {example.walk}", [*m_to_cm(example.rms), m_to_cm(example.mean)]),
+        ("  paper's example", [paper["example_cm"][k] for k in keys]),
+        ("mean over the database", [table["mean_cm"][k] for k in keys]),
+        ("  paper", [paper["mean_cm"][k] for k in keys]),
+        ("SD over the database", [table["sd_cm"][k] for k in keys]),
+        ("  paper", [paper["sd_cm"][k] for k in keys]),
+    ]
+    for name, c in table["by_class"].items():
+        rows += [(f"{name} ({c['walks']} walks): mean", [c["mean_cm"][k] for k in keys]),
+                 ("  SD", [c["sd_cm"][k] for k in keys]),
+                 (f"  worst {c['worst_walk'][:28]}", [c["worst_cm"][k] for k in keys])]
+    return rows
+
+
 def _print_validation_walks(validation, out: TextIO) -> None:
-    """Per walk: the RMS per axis, and the default speed generated against the measured one."""
-    speeds = validation.speeds()
+    """Per walk: the RMS per axis, the default speed generated against the measured one, the duration
+    at the measured speed over the measured one, the angles' RMS, and whether the reach check refused it."""
     print(f"\n{'walk':<40} {'stance':<12} {'x':>6} {'y':>6} {'z':>6} {'mean':>6} {'speed generated':>15} "
-          f"{'measured':>8} m/s", file=out)
+          f"{'measured':>8} {'duration ratio':>14} {'hip':>5} {'knee':>5} {'ankle':>5}", file=out)
+    print(f"{'':<40} {'':<12} {'cm':>6} {'cm':>6} {'cm':>6} {'cm':>6} {'m/s':>15} {'m/s':>8} {'':>14} "
+          f"{'deg':>5} {'deg':>5} {'deg':>5}", file=out)
     for w in validation.walks:
         measured = "nominal" if w.speed_measured is None else f"{w.speed_measured:.2f}"
-        print(f"{w.walk[:40]:<40} {w.stance_class:<12} " + " ".join(f"{v:6.2f}" for v in (*m_to_cm(w.rms), m_to_cm(w.mean)))
-              + f" {w.speed_generated:15.2f} {measured:>8}", file=out)
+        ratio = "" if w.duration_ratio is None else f"{w.duration_ratio:.3f}"
+        angles = ["" if w.angles_rms is None or not math.isfinite(v) else f"{rad_to_deg(v):.1f}"
+                  for v in (w.angles_rms if w.angles_rms is not None else (math.nan,) * 3)]
+        row = (f"{w.walk[:40]:<40} {w.stance_class:<12} " + " ".join(f"{v:6.2f}" for v in (*m_to_cm(w.rms), m_to_cm(w.mean)))
+               + f" {w.speed_generated:15.2f} {measured:>8} {ratio:>14} " + " ".join(f"{a:>5}" for a in angles))
+        print(row.rstrip() + ("  refused by the reach check" if w.refused else "")
+              + ("  no single support: the main command refuses it" if w.unplanned else ""), file=out)
+
+
+def _print_validation_summary(validation, table: dict, out: TextIO) -> None:
+    """The speed, duration, angle and reach lines after the walks."""
+    speeds, durations = validation.speeds(), validation.durations()
     if speeds["walks"]:
         print(f"speed over {speeds['walks']} walks with measured timing: generated - measured "
-              f"{speeds['mean_error_m_s']:+.3f} m/s on average (mean absolute {speeds['mean_abs_error_m_s']:.3f}; "
-              f"ratio {speeds['mean_ratio']:.3f})", file=out)
+              f"{speeds['mean_error_m_s']:+.3f} m/s on average (mean absolute {speeds['mean_abs_error_m_s']:.3f}); "
+              f"generated / measured {speeds['mean_ratio']:.3f}, SD {speeds['ratio_sd']:.3f}", file=out)
+    if durations["walks"]:
+        print(f"cycle duration at the measured speed over the measured one, over {durations['walks']} walks: "
+              f"{durations['mean_ratio']:.3f}, SD {durations['ratio_sd']:.3f}", file=out)
+    for name, c in [("all", table), *table["by_class"].items()]:
+        if c["angle_walks"]:
+            joints = ", ".join(f"{joint} {'-' if v is None else f'{v:.1f}'}" for joint, v in c["angles_deg"].items())
+            print(f"angles' RMS against the walks' own (deg), {name} ({c['angle_walks']} walks): {joints}", file=out)
+    print(f"reach check: {table['refused']} of {len(validation.walks)} walks refused at their own hypotheses; "
+          f"the pelvis lowered by at most {table['largest_drop_cm']:.2f} cm about the double supports", file=out)
+    if table["unplanned"]:
+        print(f"contact plan: {table['unplanned']} walks without single support (a foot leaves before the other "
+              "strikes), which the main command refuses", file=out)
 
 
 def _target_of(inputs: list[Path], units: str, joints: Path | None = None):

@@ -150,8 +150,12 @@ def _parser() -> _Parser:
     convert.add_argument("-o", "--output", type=Path, required=True,
                          help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
     convert.add_argument("-q", "--quiet", action="store_true", help="print only errors")
-    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
-    validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
+    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out, "
+                                   "or another database's walks rebuilt from this one)")
+    validate.add_argument("--db", type=Path, help="database file (default: the embedded one); with --test, the reference")
+    validate.add_argument("--test", type=Path, metavar="FILE",
+                          help="rebuild each walk of this database (your own captures, from db build) from --db, "
+                          "without --db's walks of a subject of the same name")
     validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
     validate.add_argument("--lowo", action="store_true", help="rebuild each walk without it (its other cycles stay)")
     validate.add_argument("--blend", type=int, default=DEFAULT_BLEND,

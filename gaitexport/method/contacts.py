@@ -50,8 +50,8 @@ if TYPE_CHECKING:
     from .foot import Foot
     from .retarget import Retargeted
 
-__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "settled_events", "timed_by_stride", "roll",
-           "SWING_CLEARANCE", "PITCH_AXIS"]
+__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "settled_events", "stride_of", "timed_by_stride",
+           "roll", "SWING_CLEARANCE", "PITCH_AXIS"]
 
 SWING_CLEARANCE = 0.015
 """The clearance the swing foot keeps from the ground at mid-swing (x sin^2 of its progress through the
@@ -422,6 +422,14 @@ def _landings(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> tuple[di
     again = right + landed("left", "right", 1)  # the left's next strike, a stride on
     half = 0.5 * right[1]  # the heels either side of the line between them
     return {"left": np.array([0.0, -half, 0.0]), "right": np.array([right[0], half, 0.0])}, float(again[0])
+
+
+def stride_of(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> float:
+    """The stride of :func:`plan_contacts` ``(walk, feet, pitch)`` (:attr:`ContactPlan.stride`, metres)
+    without the rest of its plan: where the feet land alone (the validation's duration at a walk's
+    measured speed). ``walk`` as the main command plans it: its events settled (:func:`settled_events`),
+    ``pitch`` its feet's."""
+    return _landings(walk, feet, pitch)[1]
 
 
 def _mean_offset(plan: ContactPlan) -> float:

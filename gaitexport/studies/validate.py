@@ -11,9 +11,20 @@
   subject's walks rebuilt from the database without that subject (its walks and its speed
   profiles), so the method must interpolate from other people.
 
-Each walk also gets the speed the method would give it by default, from its step, stance and leg
-(:func:`~gaitexport.method.timing.default_duration`: stance-matched dynamic similarity over the pool's
-walks with measured timing), against its measured speed (walks with nominal timing have none).
+* Test (external validation): each walk of another database (a lab's own captures, built with ``db
+  build``) rebuilt from the reference database, without the reference's walks of a subject of the
+  same name (a person in both is rebuilt as one the reference never saw).
+
+Each walk is rebuilt as the main command would make it: the reach check applied (the pelvis lowered
+about the double supports where it must: :func:`~gaitexport.method.retarget.retarget`); a walk the
+check refuses at its own hypotheses is counted (``refused``) and compared as built without it. Each
+walk also gets the speed the method would give it by default, from its step, stance and leg
+(:func:`~gaitexport.method.timing.timing_of` with no speed: dynamic similarity over the pool's walks
+with measured timing), against its measured speed (walks with nominal timing have none); the cycle
+duration its contact plan gives at its measured speed (the stride of the planted feet,
+:func:`~gaitexport.method.contacts.stride_of`, over the speed) against its measured duration; and,
+for a walk whose database holds its own measured sagittal angles (its ``angles`` member), the RMS
+difference of the rebuilt walk's hip, knee and ankle angles from them (:func:`sagittal_angles`).
 """
 
 from __future__ import annotations
@@ -27,17 +38,24 @@ import numpy as np
 from ..database.build import STANCE_CLASSES
 from ..database.document import load_database
 from ..database.walks import Database, Walk, WalkPool
+from ..errors import HypothesisError
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
+from ..method.contacts import SIDES, ContactPlan, plan_contacts, settled_events, stride_of
+from ..method.feet import foot_pitch
+from ..method.foot import feet_of
 from ..method.hypotheses import Hypotheses
-from ..method.retarget import retarget
+from ..method.motion import ANKLE_HEIGHT_RATIO
+from ..method.retarget import Retargeted, retarget
+from ..method.stance import events_of
 from ..method.timing import timing_of
 from ..model.chain import Skeleton
 from ..model.speed import fit_profile
-from ..targets.target import HIP_SPACING_RATIO
+from ..targets.target import HIP_SPACING_RATIO, Target
 from ..units import m_to_cm
 
-__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "PAPER", "MODES"]
+__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "sagittal_angles", "PAPER", "MODES", "JOINTS",
+           "ANGLE_SAMPLES"]
 
 PAPER = {
     "example_cm": {"x": 3.65, "y": 0.70, "z": 1.48, "mean": 1.94},
@@ -45,7 +63,12 @@ PAPER = {
     "sd_cm": {"x": 1.18, "y": 1.12, "z": 0.76, "mean": 0.82},
 }
 """The paper's self-coherent validation tables (§3.5), centimetres."""
-MODES = ("self-coherent", "leave-one-walk-out", "leave-one-subject-out")
+MODES = ("self-coherent", "leave-one-walk-out", "leave-one-subject-out", "test")
+JOINTS = ("hip", "knee", "ankle")
+"""The sagittal angles compared with a walk's own (its ``angles`` member's ``hip_rad``, ``knee_rad``,
+``ankle_rad``): hip flexion, knee flexion and ankle dorsiflexion positive."""
+ANGLE_SAMPLES = 101
+"""Points of a cycle, from its side's foot strike to the next, at which angles are compared."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +85,20 @@ class WalkError:
         The default speed the method gives this walk's skeleton and stance, m/s.
     speed_measured : float or None
         The walk's measured speed, m/s (None: nominal timing).
+    refused : bool
+        The reach check refused the walk at its own hypotheses (it is compared as built without it).
+    drop : float
+        How far the reach check lowered the pelvis about the double supports, metres (0: not at all).
+    duration_ratio : float or None
+        The cycle duration the walk's contact plan gives at its measured speed over its measured
+        duration (None: nominal timing).
+    angles_rms : (3,) float array or None
+        Radians: the RMS difference of the rebuilt hip, knee and ankle angles (:data:`JOINTS`) from the
+        walk's own over :data:`ANGLE_SAMPLES` points from its side's foot strike; NaN for a joint its
+        angles lack; None for a walk without angles, or that cannot be planned.
+    unplanned : bool
+        Its contact plan has no single support (a foot leaves the ground before the other strikes), so
+        that the main command would refuse it (only known of walks with measured timing or angles).
     """
 
     walk: str
@@ -70,6 +107,11 @@ class WalkError:
     rms: np.ndarray
     speed_generated: float
     speed_measured: float | None
+    refused: bool = False
+    drop: float = 0.0
+    duration_ratio: float | None = None
+    angles_rms: np.ndarray | None = None
+    unplanned: bool = False
 
     @property
     def mean(self) -> float:
@@ -78,7 +120,8 @@ class WalkError:
 
 
 def _summary(walks: list[WalkError]) -> dict[str, Any]:
-    """Mean, SD and worst walk over some walks, per axis and of the per-walk mean, centimetres."""
+    """Mean, SD and worst walk over some walks, per axis and of the per-walk mean, centimetres; the
+    angles' RMS per joint (:func:`_angle_summary`)."""
     rms = m_to_cm(np.array([w.rms for w in walks]))
     means = rms.mean(axis=1)
     worst = int(np.argmax(means))
@@ -88,33 +131,67 @@ def _summary(walks: list[WalkError]) -> dict[str, Any]:
         "worst_cm": {"x": rms[:, 0].max(), "y": rms[:, 1].max(), "z": rms[:, 2].max(), "mean": float(means[worst])},
         "worst_walk": walks[worst].walk,
         "walks": len(walks),
+        **_angle_summary(walks),
     }
+
+
+def _angle_summary(walks: list[WalkError]) -> dict[str, Any]:
+    """``angles_deg``: per joint of :data:`JOINTS`, the mean over the walks with that joint's angles of
+    their RMS difference, degrees (None for a joint none has); ``angle_walks``: how many walks have
+    angles."""
+    rows = np.array([w.angles_rms for w in walks if w.angles_rms is not None]).reshape(-1, len(JOINTS))
+    with np.errstate(invalid="ignore"):
+        means = [float(np.degrees(np.nanmean(column))) if np.isfinite(column).any() else None for column in rows.T]
+    return {"angles_deg": dict(zip(JOINTS, means)), "angle_walks": len(rows)}
+
+
+def _ratio_summary(ratios: list[float]) -> dict[str, float]:
+    """``walks``, ``mean_ratio`` and ``ratio_sd`` (the population's) of some ratios (only ``walks``, 0,
+    when there are none)."""
+    if not ratios:
+        return {"walks": 0}
+    values = np.array(ratios)
+    return {"walks": len(values), "mean_ratio": float(values.mean()), "ratio_sd": float(values.std())}
 
 
 @dataclass(frozen=True)
 class Validation:
-    """The validation of a database."""
+    """The validation of a database (in mode ``test``, of another database's walks rebuilt from this
+    one; ``left_out``: the reference's walks left out because their subject is in the test set)."""
 
     mode: str
     walks: list[WalkError]
+    left_out: int = 0
 
     def table(self) -> dict[str, Any]:
         """Over all walks: ``mean_cm``, ``sd_cm``, ``worst_cm`` (per axis and ``mean``), ``worst_walk``,
-        ``walks``; and ``by_class``: the same per stance class that has walks."""
+        ``walks``, ``angles_deg`` and ``angle_walks`` (:func:`_angle_summary`); ``by_class``: the same per
+        stance class that has walks; ``refused``: the walks the reach check refused at their own
+        hypotheses; ``unplanned``: those whose contact plan has no single support;
+        ``largest_drop_cm``: the deepest pelvis drop it applied."""
         table = _summary(self.walks)
         table["by_class"] = {name: _summary(members) for name in STANCE_CLASSES
                              if (members := [w for w in self.walks if w.stance_class == name])}
+        table["refused"] = sum(w.refused for w in self.walks)
+        table["unplanned"] = sum(w.unplanned for w in self.walks)
+        table["largest_drop_cm"] = m_to_cm(max(w.drop for w in self.walks))
         return table
 
     def speeds(self) -> dict[str, float]:
         """Generated against measured speed over the walks with measured timing: ``mean_error_m_s``
-        (generated minus measured), ``mean_abs_error_m_s``, ``mean_ratio`` and ``walks``."""
+        (generated minus measured), ``mean_abs_error_m_s``, ``mean_ratio``, ``ratio_sd`` (generated over
+        measured) and ``walks``."""
         pairs = np.array([(w.speed_generated, w.speed_measured) for w in self.walks if w.speed_measured is not None])
         if not len(pairs):
             return {"walks": 0}
         error = pairs[:, 0] - pairs[:, 1]
-        return {"walks": len(pairs), "mean_error_m_s": float(error.mean()), "mean_abs_error_m_s": float(np.abs(error).mean()),
-                "mean_ratio": float(np.mean(pairs[:, 0] / pairs[:, 1]))}
+        return {"mean_error_m_s": float(error.mean()), "mean_abs_error_m_s": float(np.abs(error).mean()),
+                **_ratio_summary((pairs[:, 0] / pairs[:, 1]).tolist())}
+
+    def durations(self) -> dict[str, float]:
+        """The cycle duration the contact plan gives at the measured speed over the measured one, over
+        the walks with measured timing: ``walks``, ``mean_ratio``, ``ratio_sd``."""
+        return _ratio_summary([w.duration_ratio for w in self.walks if w.duration_ratio is not None])
 
     def example(self) -> WalkError:
         """The paper's example is an intermediate-stance walk: the first of that class, else the first."""
@@ -130,29 +207,98 @@ def _skeleton_of(walk: Walk) -> Skeleton:
 
 def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
            bandwidths: dict[str, float] | None) -> WalkError:
+    """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``, and
+    measured against itself (:class:`WalkError`)."""
     hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
                             cadence=120.0 / walk.duration)
     skeleton = _skeleton_of(walk)
-    # The reach check is a property of a target skeleton; a subject's is known only roughly here
-    # (hip spacing by the default proportion, skin-marker joint centres): curves are compared.
-    result = retarget(database, skeleton, hypotheses, walks=pool, speed_profile=profile,
-                      placement=placement, check_reach=False, blend=blend, bandwidths=bandwidths)
+    options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths}
+    try:
+        result, refused = retarget(database, skeleton, hypotheses, **options), False
+    except HypothesisError:  # the reach's refusal, when it is built without the check (else it raises again)
+        result, refused = retarget(database, skeleton, hypotheses, check_reach=False, **options), True
     # Each measured cycle starts at its own point 1: compare it with its side's loop from point 1.
     loop = result.loop_left if walk.side == "left" else result.loop_right
     reconstructed = loop.evaluate(np.mod(result.phases_at(walk.time), 1.0))
     rms = np.sqrt(np.mean((reconstructed - walk.poulaine) ** 2, axis=0))
     _, speed_by_default, _ = timing_of(pool if pool is not None else database.pool, replace(hypotheses, cadence=None),
                                        skeleton.leg_length, blend)
-    return WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default,
-                     walk.speed if walk.timing == "measured" else None)
+    measured = walk.speed if walk.timing == "measured" else None
+    duration_ratio, angles, plannable = _planned(database, result, walk, measured)
+    return WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default, measured, refused,
+                     result.corrections.get("pelvis_drop_m", 0.0), duration_ratio, angles, not plannable)
 
 
-def _groups(database: Database, mode: str) -> list[np.ndarray] | None:
-    """Rows of the database's pool rebuilt together, each from the pool without them (None: every
-    walk from the whole database, self-coherent)."""
-    pool = database.pool
+def _planned(database: Database, result: Retargeted, walk: Walk,
+             speed: float | None) -> tuple[float | None, np.ndarray | None, bool]:
+    """What a walk's contact plan gives, planned as the main command plans it (its events settled, its
+    feet from its own skeleton, their pitch from the step's donors): the duration ratio at the measured
+    ``speed`` (its stride over the speed, over the measured duration; None without a speed), the RMS of
+    its angles against the walk's own (:func:`_angle_errors`; None without angles, or when it cannot
+    be planned), and whether it can be planned (each foot alone on the ground at times: else the main
+    command refuses it)."""
+    measured = walk.record.get("angles")
+    if speed is None and measured is None:
+        return None, None, True
+    feet = feet_of(Target(result.skeleton, walk.id), ANKLE_HEIGHT_RATIO * result.skeleton.leg_length)
+    settled = settled_events(result, feet, foot_pitch(database, result))
+    pitch = foot_pitch(database, settled)
+    plannable = events_of(settled).stance > 0.5 * settled.duration
+    plan = plan_contacts(settled, feet, pitch) if measured is not None and plannable else None
+    stride = plan.stride if plan is not None else stride_of(settled, feet, pitch)
+    ratio = None if speed is None else stride / speed / walk.duration
+    return ratio, None if plan is None else _angle_errors(plan, walk.side, measured), plannable
+
+
+def _angle_errors(plan: ContactPlan, side: str, measured: dict[str, Any]) -> np.ndarray:
+    """(3,) the RMS difference, radians, of a plan's ``side`` angles (:func:`sagittal_angles`, from that
+    side's foot strike) from a walk's own ``measured`` (its ``angles`` member: ``hip_rad``, ``knee_rad``
+    and, when known, ``ankle_rad``, :data:`ANGLE_SAMPLES` points from its side's foot strike); NaN for
+    a joint it lacks."""
+    generated = sagittal_angles(plan, side)
+    errors = np.full(len(JOINTS), np.nan)
+    for k, joint in enumerate(JOINTS):
+        values = measured.get(f"{joint}_rad")
+        if values is not None:
+            errors[k] = np.sqrt(np.mean((generated[k] - np.asarray(values, dtype=float)) ** 2))
+    return errors
+
+
+def sagittal_angles(plan: ContactPlan, side: str, samples: int = ANGLE_SAMPLES) -> np.ndarray:
+    """(3, samples) a side's sagittal hip flexion, knee flexion and ankle dorsiflexion, radians (clinical
+    signs: flexion and dorsiflexion positive), over ``samples`` points of the cycle from that side's foot
+    strike to the next, of a contact plan: the two-link leg's angles that put its ankle on the plan's
+    target with the pelvis level (the knee from the hip-ankle distance, the hip from that line's pitch
+    and the thigh's angle to it), the ankle the planned foot's pitch against the shank's.
+
+    This is what the inverse kinematics solves up to the pelvis's tilt, list and rotation and the hip's
+    adduction and rotation, which its secondary tasks hold near the rest posture (a cheaper exact path
+    than the solve: no joint's angle depends on the frames before it)."""
+    walk = plan.walk
+    strike, _ = events_of(walk).times(side)
+    placement = plan.at(strike + np.linspace(0.0, 1.0, samples) * walk.duration)
+    skeleton = walk.skeleton
+    k = SIDES.index(side)
+    femur, tibia = (skeleton.femur_left, skeleton.tibia_left) if side == "left" else (skeleton.femur_right, skeleton.tibia_right)
+    hip = np.array([0.0, (0.5 if side == "left" else -0.5) * skeleton.hip_spacing, 0.0])
+    line = (placement.left if side == "left" else placement.right) - hip
+    reach = np.minimum(np.linalg.norm(line, axis=1), femur + tibia)
+    knee = np.pi - np.arccos(np.clip((femur**2 + tibia**2 - reach**2) / (2.0 * femur * tibia), -1.0, 1.0))
+    thigh_to_line = np.arccos(np.clip((femur**2 + reach**2 - tibia**2) / (2.0 * femur * reach), -1.0, 1.0))
+    hip_flexion = np.arctan2(line[:, 0], -line[:, 2]) + thigh_to_line
+    ankle = placement.pitch[:, k] + knee - hip_flexion  # the shank leans forward by knee - hip
+    return np.stack([hip_flexion, knee, ankle])
+
+
+def _groups(database: Database, mode: str, test: Database | None = None) -> list[np.ndarray] | None:
+    """Rows rebuilt together (None: every walk from the whole database, self-coherent): of the database's
+    pool, each group from the pool without it; in mode ``test``, of the test database's pool, a subject's
+    walks each, from the whole reference but its walks of a subject of that name."""
     if mode == "self-coherent":
         return None
+    if mode == "test":
+        return list(test.pool.subjects().values())
+    pool = database.pool
     if mode == "leave-one-walk-out":
         return [np.array([k]) for k in range(len(pool))]
     return list(pool.subjects().values())
@@ -160,43 +306,71 @@ def _groups(database: Database, mode: str) -> list[np.ndarray] | None:
 
 @dataclass(frozen=True)
 class _Settings:
-    """What every worker of a validation receives once: the database (loaded, for local processes,
-    which inherit it when they fork; else its path, which each worker loads) and how to validate."""
+    """What every worker of a validation receives once: the database and the test database (loaded, for
+    local processes, which inherit them when they fork; else their paths, which each worker loads) and
+    how to validate."""
 
     database: Database | str
     mode: str
     placement: str
     blend: int
     bandwidths: dict[str, float] | None
+    test: Database | str | None = None
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
-def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray] | None) -> list[WalkError]:
-    """The errors of the walks of ``groups`` (None: self-coherent, every walk)."""
-    basis = database.speed_profile.basis
+def _without(database: Database, drop: np.ndarray) -> tuple[WalkPool, Any]:
+    """The database's pool without rows ``drop`` (a bool mask of them) and its ASP (the database's own
+    when none is dropped)."""
+    pool = database.pool
+    if not drop.any():
+        return pool, database.speed_profile
+    left = pool.rows(~drop)
+    return left, fit_profile(left.profile_samples(), database.speed_profile.basis)
+
+
+def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray] | None,
+               test: Database | None = None) -> list[WalkError]:
+    """The errors of the walks of ``groups`` (None: self-coherent, every walk; in mode ``test``, rows of
+    ``test``'s pool)."""
+    arguments = settings.placement, settings.blend, settings.bandwidths
     if groups is None:
-        return [_error(database, walk, None, None, settings.placement, settings.blend, settings.bandwidths)
-                for walk in database.walks]
+        return [_error(database, walk, None, None, *arguments) for walk in database.walks]
     errors = []
     pool = database.pool
     for rows in groups:
-        keep = np.ones(len(pool), dtype=bool)
-        keep[rows] = False
-        left = pool.rows(keep)
-        profile = fit_profile(left.profile_samples(), basis)
-        errors.extend(_error(database, pool[k], left, profile, settings.placement, settings.blend, settings.bandwidths)
-                      for k in rows)
+        if test is not None:
+            left, profile = _without(database, _subject_rows(pool, test.pool[rows[0]].subject))
+            errors.extend(_error(database, test.pool[k], left, profile, *arguments) for k in rows)
+            continue
+        drop = np.zeros(len(pool), dtype=bool)
+        drop[rows] = True
+        left, profile = _without(database, drop)
+        errors.extend(_error(database, pool[k], left, profile, *arguments) for k in rows)
     return errors
 
 
+def _subject_rows(pool: WalkPool, subject: str) -> np.ndarray:
+    """(len(pool),) bool: the pool's walks of ``subject``."""
+    drop = np.zeros(len(pool), dtype=bool)
+    drop[pool.subjects().get(subject, np.zeros(0, dtype=int))] = True
+    return drop
+
+
+def _loaded(settings: _Settings) -> tuple[Database, Database | None, _Settings]:
+    database = settings.database if isinstance(settings.database, Database) else load_database(settings.database)
+    test = settings.test if settings.test is None or isinstance(settings.test, Database) else load_database(settings.test)
+    return database, test, settings
+
+
 def _initialize(settings: _Settings) -> None:
-    worker_state(settings, lambda s: (s.database if isinstance(s.database, Database) else load_database(s.database), s))
+    worker_state(settings, _loaded)
 
 
 def _run_groups(start: int, stop: int) -> list[WalkError]:
     """Groups ``start`` to ``stop`` (excluded) of the worker's database."""
-    database, settings = current_state()
-    return _errors_of(database, settings, _groups(database, settings.mode)[start:stop])
+    database, test, settings = current_state()
+    return _errors_of(database, settings, _groups(database, settings.mode, test)[start:stop], test)
 
 
 PARALLEL_FROM = 1000
@@ -207,12 +381,14 @@ GROUPS_PER_CHUNK = 64
 
 def validate(database: Database, leave_one_subject_out: bool = False, placement: str = "segments",
              blend: int = DEFAULT_BLEND, leave_one_walk_out: bool = False,
-             bandwidths: dict[str, float] | None = None, executor: Any = None) -> Validation:
-    """Reconstruct every walk of the database and measure the error.
+             bandwidths: dict[str, float] | None = None, executor: Any = None,
+             test: Database | None = None) -> Validation:
+    """Reconstruct every walk of the database (or of ``test``) and measure the error.
 
     Parameters
     ----------
     database : Database
+        The walks rebuilt, or with ``test`` the reference they are rebuilt from.
     leave_one_subject_out : bool
         Rebuild each subject's walks from the other subjects only.
     placement : {"segments", "cycle"}
@@ -228,15 +404,21 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
         Where the groups of a database of :data:`PARALLEL_FROM` walks or more are rebuilt, in chunks
         of :data:`GROUPS_PER_CHUNK` (local processes inherit the loaded database; a Dask worker
         loads it from its path once); the same errors in the same order as in this process. Closed here.
+    test : Database, optional
+        Another database, each of whose walks is rebuilt from ``database`` without the walks of a
+        subject of the same name (mode ``test``; the two others are then ignored).
     """
     check_blend(blend)
-    mode = MODES[2] if leave_one_subject_out else MODES[1] if leave_one_walk_out else MODES[0]
-    shared = database if isinstance(executor, ProcessExecutor) else str(database.path)
-    settings = _Settings(shared, mode, placement, blend, bandwidths)
-    groups = _groups(database, mode)
+    mode = MODES[3] if test is not None else MODES[2] if leave_one_subject_out else MODES[1] if leave_one_walk_out \
+        else MODES[0]
+    local = isinstance(executor, ProcessExecutor)
+    settings = _Settings(database if local else str(database.path), mode, placement, blend, bandwidths,
+                         None if test is None else test if local else str(test.path))
+    groups = _groups(database, mode, test)
+    rebuilt = test if test is not None else database
     try:
-        if executor is None or groups is None or len(database.walks) < PARALLEL_FROM:
-            errors = _errors_of(database, settings, groups)
+        if executor is None or groups is None or len(rebuilt.walks) < PARALLEL_FROM:
+            errors = _errors_of(database, settings, groups, test)
         else:
             chunks = ((start, min(start + GROUPS_PER_CHUNK, len(groups)))
                       for start in range(0, len(groups), GROUPS_PER_CHUNK))
@@ -244,8 +426,10 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
     finally:
         if executor is not None:
             executor.close()
-    order = {walk_id: k for k, walk_id in enumerate(database.walks.member(("id",)))}
-    return Validation(mode, sorted(errors, key=lambda e: order[e.walk]))
+    order = {walk_id: k for k, walk_id in enumerate(rebuilt.walks.member(("id",)))}
+    left_out = 0 if test is None else sum(len(database.pool.subjects().get(subject, ()))
+                                          for subject in test.pool.subjects())
+    return Validation(mode, sorted(errors, key=lambda e: order[e.walk]), left_out)
 
 
 STANCE_CHECKS_DEG = ((30.0, -60.0), (37.0, -80.0))

@@ -1,0 +1,220 @@
+"""``gaitexport validate``: another database's walks rebuilt from the reference (``--test``), the reach
+check's refusals, the duration the contact plan gives at a walk's measured speed, and the rebuilt walks'
+angles against their own."""
+
+from __future__ import annotations
+
+import functools
+import io
+import json
+
+import numpy as np
+import pytest
+
+from gaitexport.cli.main import main
+from gaitexport.database.document import load_database
+from gaitexport.database.walks import Database, WalkList
+from gaitexport.studies.validate import ANGLE_SAMPLES, JOINTS, validate
+
+from paths import DATA
+
+DATABASE = load_database()
+real_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"the real captures are not at {DATA}")
+
+
+def _json(*argv: str) -> dict:
+    out, err = io.StringIO(), io.StringIO()
+    assert main(["validate", *argv, "--json"], out=out, err=err) == 0, err.getvalue()
+    return json.loads(out.getvalue())
+
+
+@functools.cache
+def _loso() -> dict:
+    return _json("--loso")
+
+
+def _built(tmp_path_factory, name: str, *paths: str):
+    """A database built by ``db build`` from captures under ../shared/data, written once per session."""
+    path = tmp_path_factory.getbasetemp() / f"{name}.json"
+    if not path.exists():
+        err = io.StringIO()
+        assert main(["db", "build", *(str(DATA / p) for p in paths), "-q", "-o", str(path)], out=io.StringIO(),
+                    err=err) == 0, err.getvalue()
+    return path
+
+
+@real_data
+def test_a_subject_built_again_from_its_own_file_is_rebuilt_as_leave_one_subject_out_rebuilds_it(tmp_path_factory):
+    """``--test`` leaves out the reference's walks of a subject of the same name: a database made again
+    from HC002D's own file gives, walk by walk, the figures ``--loso`` gives that subject's walks."""
+    test = _json("--test", str(_built(tmp_path_factory, "hc002d", "biomechzoo/HC002D/Straight")))
+    loso = {w["walk"]: w for w in _loso()["per_walk"]}
+    assert test["mode"] == "test" and test["reference_walks_left_out"] == 3 and test["walks"] == 3
+    for walk in test["per_walk"]:
+        assert walk == loso[walk["walk"]]
+
+
+@real_data
+def test_captures_the_default_database_never_held_rebuilt_from_it(tmp_path_factory):
+    """biomechZoo's turn trials, which the default database does not hold: two straight cycles of HC030A
+    before the turn (the others turn 17-61 deg and are rejected), rebuilt from the default database less
+    HC030A's walk. Measured: 1.59 cm (x 1.79, y 1.28, z 1.69), both walks within reach at their own
+    hypotheses, the speed by default 0.89 of the measured on average (0.93 and 0.86), the duration at the
+    measured speed 1.03."""
+    report = _json("--test", str(_built(tmp_path_factory, "turn", "biomechzoo/HC030A/Turn", "biomechzoo/HC036A/Turn")))
+    assert report["walks"] == 2 and report["reference_walks_left_out"] == 1 and report["refused"] == 0
+    assert {"mean_cm", "per_axis_cm", "by_class", "per_walk", "angles_deg", "speed", "duration"} <= report.keys()
+    assert report["mean_cm"] == pytest.approx(1.59, abs=0.02)
+    assert report["per_axis_cm"] == pytest.approx({"x": 1.79, "y": 1.28, "z": 1.69}, abs=0.02)
+    assert set(report["by_class"]) == {"normal"} and report["by_class"]["normal"]["walks"] == 2
+    for walk in report["per_walk"]:
+        assert walk["speed_measured_m_s"] > 0.8 and walk["speed_generated_m_s"] > 0.7
+        assert walk["duration_ratio"] == pytest.approx(1.03, abs=0.02) and walk["angles_deg"] is None
+    assert report["speed"]["walks"] == 2 and report["speed"]["mean_ratio"] == pytest.approx(0.89, abs=0.01)
+    assert report["duration"]["mean_ratio"] == pytest.approx(1.03, abs=0.02)
+
+
+def test_leave_one_subject_out_refuses_no_walk_at_its_own_hypotheses():
+    """Before the pelvis could drop, the reach check refused 13 of the 79 walks (validation never saw it:
+    it rebuilt them without the check); now none, the deepest drop 1.13 cm (HC036A10-L127)."""
+    report = _loso()
+    assert report["refused"] == 0 and not any(w["refused"] for w in report["per_walk"])
+    assert report["largest_pelvis_drop_cm"] == pytest.approx(1.13, abs=0.02)
+    dropped = [w for w in report["per_walk"] if w["pelvis_drop_cm"] > 0]
+    assert len(dropped) == 13 and max(dropped, key=lambda w: w["pelvis_drop_cm"])["walk"] == "HC036A10-L127"
+
+
+def test_the_duration_the_planted_feet_give_at_the_measured_speed():
+    """The contact plan's stride over each timed walk's measured speed, over its measured duration, the
+    walk rebuilt from the other subjects: 1.037 on average over the 72 timed walks (SD 0.125; the issue's
+    target: within 0.05 of 1). Two of them (SI02's treadmill cycles) are planned without single support."""
+    report = _loso()
+    assert report["duration"]["walks"] == 72
+    assert report["duration"]["mean_ratio"] == pytest.approx(1.037, abs=0.005) and abs(report["duration"]["mean_ratio"] - 1) <= 0.05
+    assert report["duration"]["ratio_sd"] == pytest.approx(0.125, abs=0.01)
+    ratios = [w["duration_ratio"] for w in report["per_walk"] if w["speed_measured_m_s"] is not None]
+    assert np.mean(ratios) == pytest.approx(report["duration"]["mean_ratio"], abs=1e-12)
+    assert all(w["duration_ratio"] is None for w in report["per_walk"] if w["speed_measured_m_s"] is None)
+    assert report["unplanned"] == 2
+
+
+def test_the_speed_by_default_against_the_measured_one():
+    """Generated (dynamic similarity, donors nearest in stance and step) over measured, over the 72 timed
+    walks rebuilt by subject: 1.040 on average, SD 0.296 (the stance-matched duration and the x axis's
+    stride per step gave 1.095, SD 0.304). The SD stays above the issue's 0.15: the sneaking adults of
+    HDM05 walk at half the speed of walkers of their stance and step (their ratios 1.26-2.23; the other
+    61 walks 0.94, SD 0.13)."""
+    report = _loso()
+    speed = report["speed"]
+    assert speed["walks"] == 72
+    assert speed["mean_ratio"] == pytest.approx(1.040, abs=0.005) and abs(speed["mean_ratio"] - 1) <= 0.05
+    assert speed["ratio_sd"] == pytest.approx(0.296, abs=0.01)
+    ratios = {w["walk"]: w["speed_generated_m_s"] / w["speed_measured_m_s"] for w in report["per_walk"]
+              if w["speed_measured_m_s"] is not None}
+    sneaking = [r for walk, r in ratios.items() if walk.startswith("HDM")]
+    others = [r for walk, r in ratios.items() if not walk.startswith("HDM")]
+    assert len(sneaking) == 11 and min(sneaking) == pytest.approx(1.26, abs=0.01) and max(sneaking) == pytest.approx(2.23, abs=0.01)
+    assert np.mean(others) == pytest.approx(0.94, abs=0.01) and np.std(others) == pytest.approx(0.13, abs=0.01)
+
+
+def test_validate_text_names_the_speed_duration_and_reach_figures():
+    out = io.StringIO()
+    assert main(["validate", "--loso"], out=out, err=io.StringIO()) == 0
+    text = out.getvalue()
+    assert "generated / measured 1.040, SD 0.296" in text
+    assert "cycle duration at the measured speed over the measured one, over 72 walks: 1.037, SD 0.125" in text
+    assert "reach check: 0 of 79 walks refused at their own hypotheses" in text
+    header = next(line for line in text.splitlines() if line.startswith("walk "))
+    assert header.split()[-4:] == ["ratio", "hip", "knee", "ankle"]
+
+
+# The angles: a copy of the default database with each walk's own sagittal angles read from its file.
+
+
+def _c3d_angles(record: dict) -> dict | None:
+    """A walk's own Plug-in Gait angles (hip, knee, ankle: the x component of its side's ``HipAngles``,
+    ``KneeAngles``, ``AnkleAngles``; clinical signs), radians, at :data:`ANGLE_SAMPLES` points from its
+    recorded foot strike over one cycle; None when the file has none or the cycle runs past its end."""
+    import ezc3d
+
+    provenance = record["provenance"]
+    c3d = ezc3d.c3d(str(DATA / provenance["source"]))
+    labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+    letter = "L" if record["side"] == "left" else "R"
+    names = {joint: f"{letter}{joint.capitalize()}Angles" for joint in JOINTS}
+    if not set(names.values()) <= set(labels):
+        return None
+    first = c3d["header"]["points"]["first_frame"] + 1  # the walks' frames are the file's frame numbers
+    start, stop = provenance["frames"][0] - first, provenance["frames"][1] - first
+    strike = start + record["parameters"]["foot_strike_phase"] * (stop - start)
+    where = strike + np.linspace(0.0, 1.0, ANGLE_SAMPLES) * (stop - start)
+    points = c3d["data"]["points"]
+    if where[-1] > points.shape[2] - 1:
+        return None
+    angles = {f"{joint}_rad": np.radians(np.interp(where, np.arange(points.shape[2]),
+                                                   points[0, labels.index(name)])).tolist()
+              for joint, name in names.items()}
+    return {**angles, "source": f"{provenance['source']}: {', '.join(names.values())}"}
+
+
+@functools.cache
+def _with_angles() -> Database:
+    """The default database, in memory, with ``angles`` for its walks whose files record their foot
+    strikes and carry Plug-in Gait's angles (biomechZoo's and gaitalytics' C3D: 39 walks, all normal)."""
+    records = [json.loads(json.dumps(record, default=lambda a: a.tolist())) for record in DATABASE.walks.records]
+    for record in records:
+        if record["parameters"]["events_from_file"] and record["provenance"]["source"].endswith(".c3d"):
+            angles = _c3d_angles(record)
+            if angles is not None:
+                record["angles"] = angles
+    return Database(DATABASE.path, {**DATABASE.document, "walks": records}, WalkList(records), DATABASE.speed_profile)
+
+
+@real_data
+def test_the_rebuilt_walks_angles_against_their_own():
+    """Leave-one-subject-out on the 39 walks whose files carry their angles (normal children and adults; 38
+    planned, one of SI02's without single support):
+    RMS hip 10.3, knee 15.6, ankle 9.7 deg (the issue's aim: 5 on normal walks). Its worst are SI02's
+    treadmill cycles whose plan keeps under 0.2 % of the cycle in double support (knee 33-45 deg off).
+    Rebuilt with themselves in the database (self-coherent) they are off by 6.6, 9.8 and 6.8 deg: the
+    generated strike comes up to 0.06 of the cycle after the recorded one, the knee then already bent."""
+    database = _with_angles()
+    assert sum("angles" in record for record in database.walks.records) == 39  # of 43 with recorded events
+    loso = validate(database, leave_one_subject_out=True).table()
+    assert loso["angle_walks"] == 38 and loso["by_class"]["normal"]["angle_walks"] == 38
+    assert loso["angles_deg"] == pytest.approx({"hip": 10.3, "knee": 15.6, "ankle": 9.7}, abs=0.2)
+    assert loso["by_class"]["normal"]["angles_deg"] == loso["angles_deg"]
+    assert loso["by_class"]["intermediate"]["angles_deg"] == dict.fromkeys(JOINTS)  # no walk of theirs has angles
+    self_coherent = validate(database).table()
+    assert self_coherent["angles_deg"] == pytest.approx({"hip": 6.6, "knee": 9.8, "ankle": 6.8}, abs=0.2)
+
+
+@real_data
+def test_the_angles_compared_are_the_same_curves(monkeypatch):
+    """The comparison lines the two curves up: on the walks rebuilt with themselves, each walk's generated
+    hip correlates with its own over the cycle (r at least 0.9) and its knee (at least 0.8, median 0.89)."""
+    from gaitexport.studies import validate as validation
+
+    database = _with_angles()
+    seen = []
+
+    def kept(plan, side, measured):
+        generated = validation.sagittal_angles(plan, side)
+        seen.append([np.corrcoef(generated[k], measured[f"{joint}_rad"])[0, 1] for k, joint in enumerate(JOINTS[:2])])
+        return original(plan, side, measured)
+
+    original = validation._angle_errors
+    monkeypatch.setattr(validation, "_angle_errors", kept)
+    validate(database)
+    correlation = np.array(seen)
+    assert len(correlation) == 37 and correlation[:, 0].min() >= 0.9
+    assert correlation[:, 1].min() >= 0.8 and np.median(correlation[:, 1]) == pytest.approx(0.89, abs=0.01)
+
+
+def test_a_test_database_that_is_not_one_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / "lab.json").write_text("{}", encoding="utf-8")
+    for path, problem in ((tmp_path / "lab.json", "format: not a gaitexport walk database"),
+                          (tmp_path / "none.json", "no such file")):
+        err = io.StringIO()
+        assert main(["validate", "--test", str(path)], out=io.StringIO(), err=err) == 2
+        assert err.getvalue().count("\n") == 1 and f"{path}: {problem}" in err.getvalue()
