@@ -15,8 +15,9 @@ from gaitexport.cli.main import main
 from gaitexport.database.document import load_database
 from gaitexport.executors import ProcessExecutor
 from gaitexport.method.hypotheses import froude_number
+from gaitexport.method.retarget import stance_height_of
 from gaitexport.pipeline import RunSettings, generate_many
-from gaitexport.studies.sweep import COLUMNS, PLOT_BINS, SweepGrid, _Aggregate, run_sweep
+from gaitexport.studies.sweep import COLUMNS, PLOT_BINS, Stance, SweepGrid, _Aggregate, run_sweep
 from gaitexport.targets.descriptor import load_descriptor
 
 from paths import FIXTURES
@@ -161,7 +162,81 @@ def test_the_toe_clearance_is_the_animations(tmp_path):
     rows = [row for row in _rows(tmp_path / "s.csv") if row["feasible"] == "True"]
     assert len(rows) == 6
     for row in rows:
-        hypotheses = GRID.hypotheses(GRID.keys()[(row["step_cm"], row["spacing_cm"])])
+        hypotheses = GRID.hypotheses(GRID.keys(LUCY)[tuple(row[name] for name in COLUMNS[:5])])
         feet = run(DATABASE, LUCY, hypotheses, RunSettings()).feet
         animated = min(feet[side]["toe_clearance_cm"] for side in ("left", "right"))
         assert float(row["toe_clearance_cm"]) == pytest.approx(animated, abs=1e-2)
+
+
+STANCES = SweepGrid((0.30, 0.40), (0.02, 0.04), (Stance(height=0.44), Stance(height=0.50), Stance(rest=(0.35, -0.70))))
+"""Twelve hypotheses: two stance heights and a rest stance (20/-40 deg), each with two steps and two spacings."""
+
+
+def test_a_grid_of_stances_carries_each_row_s_stance_and_is_the_sweeps_of_each_stance(tmp_path, small_chunks):
+    """Stance outermost, then step, then spacing; each row carries its stance (the hypothesis's stance
+    height, or its rest stance's, and the rest stance the inverse kinematics holds near), and is the row
+    a sweep of that one stance writes, byte for byte."""
+    run_sweep(LUCY, STANCES, tmp_path / "all.csv", DATABASE, executor=ProcessExecutor(2))
+    rows = _rows(tmp_path / "all.csv")
+    rest_height = 100 * stance_height_of(LUCY.skeleton.with_rest(0.35, -0.70))
+    assert [(float(r["stance_height_cm"]), float(r["step_cm"]), float(r["spacing_cm"])) for r in rows] == [
+        (h, s, w) for h in (44.0, 50.0, pytest.approx(rest_height, abs=1e-4)) for s in (30, 40) for w in (2, 4)]
+    assert {(r["stance_hip_deg"], r["stance_knee_deg"]) for r in rows[:8]} == {
+        (f"{np.degrees(LUCY.skeleton.rest_hip):.6g}", f"{np.degrees(LUCY.skeleton.rest_knee):.6g}")}
+    for row in rows[8:]:
+        assert float(row["stance_hip_deg"]) == pytest.approx(np.degrees(0.35), abs=1e-4)
+        assert float(row["stance_knee_deg"]) == pytest.approx(np.degrees(-0.70), abs=1e-4)
+    lines = (tmp_path / "all.csv").read_bytes().splitlines(keepends=True)
+    for k, stance in enumerate(STANCES.stances):
+        run_sweep(LUCY, SweepGrid(STANCES.steps, STANCES.spacings, (stance,)), tmp_path / f"{k}.csv", DATABASE,
+                  executor=ProcessExecutor(1))
+        assert (tmp_path / f"{k}.csv").read_bytes().splitlines(keepends=True)[1:] == lines[1 + 4 * k:5 + 4 * k]
+    assert float(rows[4]["speed_m_s"]) != float(rows[0]["speed_m_s"])  # the stances give other walks
+
+
+def test_a_grid_of_stances_resumes_and_runs_on_dask_as_one_stance_does(tmp_path, small_chunks):
+    run_sweep(LUCY, STANCES, tmp_path / "whole.csv", DATABASE, executor=ProcessExecutor(2))
+    whole = (tmp_path / "whole.csv").read_bytes()
+    lines = whole.splitlines(keepends=True)
+    (tmp_path / "gaps.csv").write_bytes(b"".join(lines[:3] + lines[7:10]))  # rows of each stance kept
+    summary = run_sweep(LUCY, STANCES, tmp_path / "gaps.csv", DATABASE, executor=ProcessExecutor(2), resume=True)
+    assert summary.made == 7 and summary.total == 12 and (tmp_path / "gaps.csv").read_bytes() == whole
+    pytest.importorskip("distributed", reason="dask is an optional extra: pip install 'gaitexport[dask]'")
+    from gaitexport.executors import DaskExecutor
+
+    run_sweep(LUCY, STANCES, tmp_path / "dask.csv", DATABASE, executor=DaskExecutor(jobs=2))
+    assert (tmp_path / "dask.csv").read_bytes() == whole
+
+
+def test_the_lucy_sweep_over_stance_heights(tmp_path):
+    """The issue's command: a table whose rows carry each of the five stance heights (100 rows) and a
+    figure of one heat map per stance height, each stance's best starred."""
+    code, out, err = _cli(["--step", "25:45:5", "--spacing", "2:8:2", "--stance-height", "44:52:2", "-o",
+                           str(tmp_path / "s"), "--jobs", "2"])
+    assert code == 0, err
+    rows = _rows(tmp_path / "s.csv")
+    assert len(rows) == 100 and [float(r["stance_height_cm"]) for r in rows[::20]] == [44, 46, 48, 50, 52]
+    assert "100 hypotheses for" in out and "stance height" in out.split("best 1:")[1].splitlines()[0]
+
+
+@pytest.mark.parametrize("text, stances", [
+    ("20/-40", [(20.0, -40.0)]),
+    ("10/-20,20/-40", [(10.0, -20.0), (20.0, -40.0)]),
+    ("10:30:10/-20:-60:-20", [(10.0, -20.0), (20.0, -40.0), (30.0, -60.0)]),
+])
+def test_stance_options_of_the_sweep(tmp_path, text, stances):
+    code, out, err = _cli(["--step", "30", "--spacing", "4", "--stance", text, "-o", str(tmp_path / "s"), "--jobs", "1"])
+    assert code == 0, err
+    rows = _rows(tmp_path / "s.csv")
+    assert [(float(r["stance_hip_deg"]), float(r["stance_knee_deg"])) for r in rows] == stances
+
+
+@pytest.mark.parametrize("option, text, message", [
+    ("--stance", "10:30:10/-20:-80:-10", "pairs 3 hip angles with 7 knee angles"),
+    ("--stance", "10/x", "is not HIP/KNEE in degrees, or a list of them"),
+    ("--stance", "200/-40", "the hip angle 200 deg is outside the chain's limits"),
+    ("--stance-height", "44:x:2", "is not START:STOP:INCREMENT"),
+])
+def test_a_stance_range_that_is_not_one_is_one_line_and_exit_2(tmp_path, option, text, message):
+    code, _, err = _cli(["--step", "30", "--spacing", "4", option, text, "-o", str(tmp_path / "s")])
+    assert code == 2 and message in err and err.count("\n") == 1 and not (tmp_path / "s.csv").exists()

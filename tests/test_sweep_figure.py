@@ -265,3 +265,82 @@ def test_a_blank_for_another_grid_is_not_used(tmp_path):
     path = tmp_path / "other.png"
     sweep_figure.write_sweep_png(_summary("1x7"), _grid("1x7"), [], "synthetic", path, DATABASE, other)
     assert path.read_bytes() == _png("1x7", str(tmp_path))
+
+
+STANCE_GRIDS = {"3x3x5": 5, "7x1x10": 10}
+"""Grids of several stance heights (44 cm upwards, 2 cm apart): 5 drawn each, 10 binned into 6."""
+
+
+@lru_cache(maxsize=None)
+def _stance_grid(key: str) -> SweepGrid:
+    from gaitexport.studies.sweep import Stance
+
+    steps, spacings = (3, 3) if key.startswith("3x3") else (7, 1)
+    return SweepGrid(_values(steps, STEP_CM), _values(spacings, SPACING_CM),
+                     tuple(Stance(height=0.44 + 0.02 * k) for k in range(STANCE_GRIDS[key])))
+
+
+@lru_cache(maxsize=None)
+def _stance_summary(key: str) -> SweepSummary:
+    """Synthetic scores whose internal work is least at a step that grows with the stance (the best of
+    each stance is then at another step); the long steps infeasible."""
+    grid = _stance_grid(key)
+    indices = np.arange(len(grid))
+    stance, step, spacing = np.array([grid.split(int(i)) for i in indices]).T
+    step_cm, spacing_cm = np.array(grid.steps)[step] * 100, np.array(grid.spacings)[spacing] * 100
+    feasible = step_cm <= INFEASIBLE_STEP_CM
+    scores = np.full((len(grid), len(SCORES)), np.nan)
+    fields = {"reach_margin_cm": 10 - step_cm / 5, "limit_margin_deg": 20 - spacing_cm, "froude": step_cm ** 2 / 1e4,
+              "internal_work_j_per_kg_m": 0.1 + ((step_cm - 20 - 5 * stance) / 30) ** 2 + spacing_cm / 50}
+    for name, values in fields.items():
+        scores[feasible, SCORES.index(name)] = values[feasible]
+    aggregate = _Aggregate(grid, best=10)
+    aggregate.add(indices, feasible, scores)
+    return SweepSummary(aggregate.total, aggregate.feasible, aggregate.total, True,
+                        [index for _, index in aggregate.best], aggregate)
+
+
+@lru_cache(maxsize=None)
+def _stance_drawn(key: str):
+    figure = sweep_figure.sweep_figure(_stance_summary(key), _stance_grid(key), [], "synthetic", DATABASE)
+    figure.canvas.draw()
+    return figure, figure.canvas.get_renderer()
+
+
+@pytest.mark.parametrize("key", STANCE_GRIDS)
+def test_a_grid_of_stances_draws_a_heat_map_per_stance_with_its_best_starred(key):
+    figure, renderer = _stance_drawn(key)
+    grid, aggregate = _stance_grid(key), _stance_summary(key).aggregate
+    by_stance = [axis for axis in _heat_map_axes(figure) if axis.get_title()]
+    assert len(by_stance) == min(STANCE_GRIDS[key], sweep_figure.STANCE_PANELS) == aggregate.stance_bins
+    titles = [axis.get_title() for axis in by_stance]
+    if key == "3x3x5":
+        assert titles == [f"stance height {h} cm" for h in (44, 46, 48, 50, 52)]
+    else:  # ten into six, consecutive values together
+        assert titles[0] == "stance height 44 cm to\n46 cm (2 values)" and titles[-1] == "stance height 62 cm"
+    for b, axis in enumerate(by_stance):
+        (star,) = [line for line in axis.get_lines() if line.get_marker() == "*"]
+        _, step, spacing = grid.split(aggregate.best_by_stance[b][1])
+        assert np.allclose(np.ravel(star.get_xydata()), [grid.steps[step] * 100, grid.spacings[spacing] * 100])
+    stars = {tuple(np.ravel(line.get_xydata())) for axis in by_stance for line in axis.get_lines()}
+    assert len(stars) > 1  # the stances' best are at other steps
+    bars = [axis.get_ylabel() for axis in figure.axes if axis.get_label() == "<colorbar>"]
+    assert bars[-1] == "internal work (J/(kg m)), by stance"
+    assert "stance height 44-" in _suptitle(figure) and "over every stance" in _suptitle(figure)
+    boxes = []
+    for number, axis in enumerate(figure.axes):
+        texts = [axis.xaxis.label, axis.yaxis.label, axis.title]
+        boxes += [(number, text.get_window_extent(renderer)) for text in texts if text.get_visible() and text.get_text()]
+        boxes += [(number, box) for which in "xy" for box in _labels(axis, which, renderer)]
+    for (first, one), (second, other) in itertools.combinations(boxes, 2):
+        assert first == second or not one.overlaps(other)
+
+
+def test_the_figure_of_a_grid_of_stances_is_of_one_size_and_the_same_bytes_again(tmp_path):
+    for key in STANCE_GRIDS:
+        path = tmp_path / f"{key}.png"
+        sweep_figure.write_sweep_png(_stance_summary(key), _stance_grid(key), [], "synthetic", path, DATABASE)
+        again = tmp_path / f"{key}-again.png"
+        sweep_figure.write_sweep_png(_stance_summary(key), _stance_grid(key), [], "synthetic", again, DATABASE)
+        data = path.read_bytes()
+        assert _png_size(data) == (1600, 1100) and len(data) < MAX_BYTES and again.read_bytes() == data

@@ -542,13 +542,17 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from ..studies.sweep_figure import preload, write_sweep_png
 
     grid = SweepGrid(tuple(cm_to_m(v) for v in parse_range(args.step, "step")),
-                     tuple(cm_to_m(v) for v in parse_range(args.spacing, "spacing")), _metres(args.stance_height))
+                     tuple(cm_to_m(v) for v in parse_range(args.spacing, "spacing")), _stances(args))
     prefix = output_prefix(args.output, f"{args.inputs[0].stem}_sweep", ["csv", "png", "parquet"])
     check_output(prefix, [])
     _check_jobs(args)
     if not 0 <= args.top <= MAX_TOP:
         raise GaitExportError("-", "top", f"{args.top} is outside 0-{MAX_TOP}", f"give at most {MAX_TOP} assets")
-    target = _target(args, err)
+    target, warnings = _target_of(args.inputs, args.units, args.joints)
+    for warning in warnings:
+        print(f"gaitexport: warning: {warning}", file=err)
+    for stance in grid.stances:  # a stance outside the skeleton's limits is the user's error here, not a row's
+        stance.target(target)
     database = load_database(args.db)  # a bad database is the user's error here, not the workers'
     settings = RunSettings(fps=args.fps)
     settings.check()
@@ -579,14 +583,15 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                                       preloaded[0].blank() if preloaded else None)]
     written += [p for p in [write_parquet(table, prefix.parent / f"{prefix.name}.parquet")] if p]
     for rank, index in enumerate(summary.best[:args.top], start=1):
-        written += run(database, target, grid.hypotheses(index), settings, prefix.parent / f"{prefix.name}_top{rank}",
-                       list(DEFAULT_FORMATS)).outputs
+        written += run(database, grid.stance_of(index).target(target), grid.hypotheses(index), settings,
+                       prefix.parent / f"{prefix.name}_top{rank}", list(DEFAULT_FORMATS)).outputs
     if not args.quiet:
         print(f"{summary.total} hypotheses for {target.skeleton.name}: {summary.feasible} feasible "
               f"({summary.made} made in this run)", file=out)
         for rank, index in enumerate(summary.best[:5], start=1):
             h = grid.hypotheses(index)
-            print(f"  best {rank}: step {m_to_cm(h.step):5.1f} cm, spacing {m_to_cm(h.spacing):4.1f} cm "
+            stance = f", {grid.stance_of(index).label()}" if len(grid.stances) > 1 else ""
+            print(f"  best {rank}: step {m_to_cm(h.step):5.1f} cm, spacing {m_to_cm(h.spacing):4.1f} cm{stance} "
                   f"(least {RANK})", file=out)
         print("\n".join(f"wrote    {path}" for path in written), file=out)
     return 0
@@ -594,6 +599,56 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 MAX_TOP = 1000
 """The most assets ``sweep --top`` writes."""
+
+
+def _stances(args: argparse.Namespace) -> tuple:
+    """The sweep's stances: of ``--stance-height`` (cm, a range or a list), of ``--stance`` (HIP/KNEE pairs,
+    degrees: one, a list, or ranges of as many values), else the target's own."""
+    from ..studies.sweep import Stance, parse_range
+
+    if args.stance_height is not None:
+        return tuple(Stance(height=cm_to_m(v)) for v in parse_range(args.stance_height, "stance_height"))
+    if args.stance is None:
+        return (Stance(),)
+    text = args.stance
+    if ":" in text:
+        hips, _, knees = text.partition("/")
+        hips, knees = _signed_range(hips, text), _signed_range(knees, text)
+        if len(hips) != len(knees):
+            raise GaitExportError("--stance", text, f"pairs {len(hips)} hip angles with {len(knees)} knee angles",
+                                  "give two ranges of as many values, e.g. --stance 10:30:10/-20:-60:-20")
+        pairs = list(zip(hips, knees))
+    else:
+        pairs = [_stance_pair(part, text) for part in text.split(",")]
+    return tuple(Stance(rest=(deg_to_rad(hip), deg_to_rad(knee))) for hip, knee in pairs)
+
+
+def _signed_range(part: str, text: str) -> list[float]:
+    """One side of a ``--stance`` range, START:STOP:INCREMENT in degrees, the increment of either sign
+    (knee angles fall as hip angles rise)."""
+    from ..studies.sweep import parse_range
+
+    fields = part.split(":")
+    try:
+        falling = len(fields) == 3 and float(fields[2]) < 0
+    except ValueError:
+        falling = False
+    if not falling:
+        return parse_range(part, "rest_stance")
+    return [-value for value in parse_range(":".join(str(-float(f)) for f in fields), "rest_stance")]
+
+
+def _stance_pair(part: str, text: str) -> tuple[float, float]:
+    """One HIP/KNEE pair of a ``--stance`` list, degrees."""
+    hip, _, knee = part.partition("/")
+    try:
+        pair = float(hip), float(knee)
+        if not all(map(math.isfinite, pair)):
+            raise ValueError
+    except ValueError:
+        raise GaitExportError("--stance", text, "is not HIP/KNEE in degrees, or a list of them",
+                              "write e.g. --stance 17.14/-31.62 or 10/-20,20/-40") from None
+    return pair
 
 
 def _progress_bar(err: TextIO, quiet: bool):

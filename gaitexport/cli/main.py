@@ -51,13 +51,20 @@ class _Terminated(BaseException):
 SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
 
 
-def _target_options(parser: argparse.ArgumentParser) -> None:
-    """The options the main job and the sweep share: the skeleton, its stance, the database."""
+def _target_options(parser: argparse.ArgumentParser, ranges: bool = False) -> None:
+    """The options the main job and the sweep share: the skeleton, its stance, the database (``ranges``:
+    the sweep's stances, each option a range or a list)."""
     parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
                         help=_inputs_help())
     stance = parser.add_mutually_exclusive_group()
-    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
-    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    if ranges:
+        stance.add_argument("--stance", help="rest stances HIP/KNEE in degrees: one (17.14/-31.62), a list "
+                            "(10/-20,20/-40) or ranges of as many values (10:30:10/-20:-60:-20) (default: the target's)")
+        stance.add_argument("--stance-height", help="pelvis-to-ankle heights at the reference stance, cm: "
+                            "START:STOP:STEP, a list or one value")
+    else:
+        stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
+        stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
     parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
     parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
     parser.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
@@ -164,8 +171,8 @@ def _parser() -> _Parser:
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     _executor_options(validate)
-    sweep = commands.add_parser("sweep", help="score a grid of step x spacing hypotheses, streamed to a table")
-    _target_options(sweep)
+    sweep = commands.add_parser("sweep", help="score a grid of step x spacing (x stance) hypotheses, streamed to a table")
+    _target_options(sweep, ranges=True)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("-o", "--output", help="output prefix for .csv, .png (and .parquet with pyarrow; "

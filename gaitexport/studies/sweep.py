@@ -1,6 +1,7 @@
 """A grid of locomotor hypotheses for one skeleton, scored and streamed to a table.
 
-Each hypothesis (step x spacing) is made like the main command (:func:`gaitexport.pipeline.generate`),
+Each hypothesis (step x spacing x stance: a stance height hypothesis, or a rest stance of the target's
+skeleton) is made like the main command (:func:`gaitexport.pipeline.generate`),
 without writing assets, on an executor (:mod:`gaitexport.executors`: local processes or Dask), in
 chunks of consecutive hypotheses whose inverse kinematics are solved together
 (:func:`gaitexport.pipeline.generate_many`). Its row (:data:`COLUMNS`, units in the names) says whether it
@@ -21,7 +22,7 @@ import math
 import os
 import uuid
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,13 +35,14 @@ from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.feet import toe_clearance
 from ..method.hypotheses import Hypotheses, froude_number
 from ..method.motion import Motion
+from ..method.retarget import stance_height_of
 from ..model.chain import DOF_NAMES
 from ..pipeline import RunSettings, generate_many
 from ..targets.target import Target
-from ..units import MM, ROUNDOFF, m_to_cm
+from ..units import MM, ROUNDOFF, m_to_cm, rad_to_deg
 
-__all__ = ["COLUMNS", "RANK", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "parse_range",
-           "MAX_RANGE_VALUES", "CHUNK", "envelope_of", "best_envelopes"]
+__all__ = ["COLUMNS", "RANK", "Stance", "SweepGrid", "SweepSummary", "run_sweep", "scores_of", "parse_range",
+           "MAX_RANGE_VALUES", "CHUNK", "STANCE_PANELS", "envelope_of", "best_envelopes"]
 
 MAX_RANGE_VALUES = 1_000_000
 """The most values one range of a sweep may hold."""
@@ -59,7 +61,10 @@ SCORES = ("ik_max_error_mm", "reach_margin_cm", "limit_margin_deg", "speed_m_s",
           "internal_work_j_per_kg_m", "toe_clearance_cm")
 """The numeric scores of a row, in table order. ``toe_clearance_cm``: the toe tips' lowest height in
 mid-swing (:func:`gaitexport.method.feet.toe_clearance`), the walk's feet placed as the main command places them."""
-COLUMNS = ("step_cm", "spacing_cm", "feasible", "reason", "chosen_x", "chosen_y", "chosen_z", *SCORES,
+STANCE_COLUMNS = ("stance_height_cm", "stance_hip_deg", "stance_knee_deg")
+"""A row's stance: the stance height of its hypothesis (the target's rest stance's when none is given)
+and the target's rest stance (hip, knee) its inverse kinematics holds near."""
+COLUMNS = ("step_cm", "spacing_cm", *STANCE_COLUMNS, "feasible", "reason", "chosen_x", "chosen_y", "chosen_z", *SCORES,
            "limit_margin_dof", *(f"limit_margin_{name}_deg" for name in DOF_NAMES),
            *(f"range_{name}_deg" for name in DOF_NAMES))
 """The table's columns. Margins are the smallest over the cycle (reach: the ankle from the edge of
@@ -69,6 +74,10 @@ chain's kinetic energy ``q'^T M(q) q' / 2`` (M: the IK's joint-space inertia, Wi
 unit body mass) over the cycle, divided by the distance walked: a cost proxy, joules per kg per m."""
 RANK = "internal_work_j_per_kg_m"
 """Best hypotheses: the feasible ones of least internal work per metre (ties: grid order)."""
+STANCE_PANELS = 6
+"""The most stance values the figure draws a heat map of each (more are binned, consecutively)."""
+_KEY_COLUMNS = 2 + len(STANCE_COLUMNS)
+"""The columns that name a row's hypothesis (step, spacing, stance): a resumed table's rows by them."""
 _SCORE_INDEX = {name: k for k, name in enumerate(SCORES)}
 HEAT_MAPS = ("reach_margin_cm", "limit_margin_deg", "froude", "internal_work_j_per_kg_m")
 ENVELOPE_DOFS = ("hip_flexion_r", "knee_angle_r", "hip_adduction_r", "pelvis_list")
@@ -103,31 +112,88 @@ def parse_range(text: str, field: str) -> list[float]:
 
 
 @dataclass(frozen=True)
+class Stance:
+    """One stance of a sweep: a stance height hypothesis (``height``, metres), or a rest stance of the
+    target's skeleton (``rest``: hip and knee, radians, paper signs), or neither (the target's own)."""
+
+    height: float | None = None
+    rest: tuple[float, float] | None = None
+
+    def target(self, target: Target) -> Target:
+        """The target this stance's hypotheses are made for (raises SkeletonError for a rest stance
+        outside the skeleton's joint limits)."""
+        if self.rest is None:
+            return target
+        return replace(target, skeleton=target.skeleton.with_rest(*self.rest))
+
+    def columns(self, target: Target) -> list[str]:
+        """The row's :data:`STANCE_COLUMNS`, as the table writes them, for hypotheses on ``target``."""
+        skeleton = self.target(target).skeleton
+        height = stance_height_of(skeleton) if self.height is None else self.height
+        return [_number(m_to_cm(height)), _number(rad_to_deg(skeleton.rest_hip)), _number(rad_to_deg(skeleton.rest_knee))]
+
+    def label(self) -> str:
+        """In words, for the figure: ``stance height 44 cm``, ``stance 20/-40 deg``, ``rest stance``."""
+        return " ".join(self.parts())
+
+    def parts(self) -> tuple[str, str]:
+        """The :meth:`label`'s kind and value: ``("stance height", "44 cm")``, ``("stance", "20/-40 deg")``,
+        ``("rest stance", "")``."""
+        if self.height is not None:
+            return "stance height", f"{m_to_cm(self.height):g} cm"
+        if self.rest is not None:
+            return "stance", f"{rad_to_deg(self.rest[0]):g}/{rad_to_deg(self.rest[1]):g} deg"
+        return "rest stance", ""
+
+
+@dataclass(frozen=True)
 class SweepGrid:
-    """The hypotheses of a sweep, metres: every step with every spacing, hypothesis ``i`` being
-    ``(steps[i // len(spacings)], spacings[i % len(spacings)])``."""
+    """The hypotheses of a sweep, metres: every stance with every step with every spacing, hypothesis
+    ``i`` being ``(stances[i // (len(steps) len(spacings))], steps[i // len(spacings) % len(steps)],
+    spacings[i % len(spacings)])`` (one stance: the step x spacing grid as it was)."""
 
     steps: tuple[float, ...]
     spacings: tuple[float, ...]
-    stance_height: float | None = None
+    stances: tuple[Stance, ...] = (Stance(),)
 
     def __len__(self) -> int:
-        return len(self.steps) * len(self.spacings)
+        return len(self.stances) * len(self.steps) * len(self.spacings)
+
+    def split(self, index: int) -> tuple[int, int, int]:
+        """Hypothesis ``index``'s positions in :attr:`stances`, :attr:`steps` and :attr:`spacings`."""
+        stance, rest = divmod(index, len(self.steps) * len(self.spacings))
+        return (stance, *divmod(rest, len(self.spacings)))
 
     def hypotheses(self, index: int) -> Hypotheses:
-        """Hypothesis ``index`` of the grid."""
-        step, spacing = divmod(index, len(self.spacings))
-        return Hypotheses(step=self.steps[step], spacing=self.spacings[spacing], stance_height=self.stance_height)
+        """Hypothesis ``index`` of the grid (its stance height, when its stance is one)."""
+        stance, step, spacing = self.split(index)
+        return Hypotheses(step=self.steps[step], spacing=self.spacings[spacing], stance_height=self.stances[stance].height)
+
+    def stance_of(self, index: int) -> Stance:
+        """Hypothesis ``index``'s stance."""
+        return self.stances[index // (len(self.steps) * len(self.spacings))]
 
     @property
     def plot_bins(self) -> tuple[int, int]:
         """The heat maps' cells (steps, spacings): each axis's values, at most :data:`PLOT_BINS`."""
         return min(len(self.steps), PLOT_BINS), min(len(self.spacings), PLOT_BINS)
 
-    def keys(self) -> dict[tuple[str, str], int]:
-        """(step, spacing) as the table writes them -> grid index (for a table being resumed)."""
+    @property
+    def stance_bins(self) -> int:
+        """The figure's heat maps by stance: one per stance value, at most :data:`STANCE_PANELS`."""
+        return min(len(self.stances), STANCE_PANELS)
+
+    def keys(self, target: Target) -> dict[tuple[str, ...], int]:
+        """A row's :data:`_KEY_COLUMNS` as the table writes them (step, spacing, stance) -> grid index (for
+        a table being resumed), for hypotheses on ``target``."""
         steps, spacings = [_number(m_to_cm(s)) for s in self.steps], [_number(m_to_cm(w)) for w in self.spacings]
-        return {(s, w): i * len(spacings) + j for i, s in enumerate(steps) for j, w in enumerate(spacings)}
+        keys = {}
+        for k, stance in enumerate(self.stances):
+            columns = tuple(stance.columns(target))
+            first = k * len(steps) * len(spacings)
+            keys.update(((s, w, *columns), first + i * len(spacings) + j)
+                        for i, s in enumerate(steps) for j, w in enumerate(spacings))
+        return keys
 
 
 @dataclass(frozen=True)
@@ -142,9 +208,11 @@ class _Context:
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
-def _prepare(context: _Context) -> tuple[Database, _Context]:
+def _prepare(context: _Context) -> tuple[Database, _Context, list[Target], list[list[str]]]:
     database = context.database if isinstance(context.database, Database) else load_database(context.database)
-    return database, context
+    stances = context.grid.stances
+    return database, context, [stance.target(context.target) for stance in stances], \
+        [stance.columns(context.target) for stance in stances]
 
 
 def _initialize(context: _Context) -> None:
@@ -176,9 +244,9 @@ def scores_of(walk: Motion) -> dict[str, Any]:
     return row
 
 
-def _row(hypotheses: Hypotheses, made: Motion | GaitExportError) -> tuple[list[str], bool, list[float]]:
-    """One hypothesis, from its walk or the error that refused it: its table row (text), whether it
-    is feasible, and its :data:`SCORES`."""
+def _row(hypotheses: Hypotheses, stance: list[str], made: Motion | GaitExportError) -> tuple[list[str], bool, list[float]]:
+    """One hypothesis, from its stance's :data:`STANCE_COLUMNS` (text) and its walk or the error that
+    refused it: its table row (text), whether it is feasible, and its :data:`SCORES`."""
     try:
         if isinstance(made, GaitExportError):
             raise made
@@ -189,6 +257,7 @@ def _row(hypotheses: Hypotheses, made: Motion | GaitExportError) -> tuple[list[s
     values = {"step_cm": m_to_cm(hypotheses.step), "spacing_cm": m_to_cm(hypotheses.spacing), "feasible": feasible,
               "reason": reason, **scores}
     text = [_number(v) if isinstance(v, float) else str(v) for v in (values.get(c, math.nan) for c in COLUMNS)]
+    text[2:_KEY_COLUMNS] = stance
     for name in ("chosen_x", "chosen_y", "chosen_z", "limit_margin_dof"):
         text[COLUMNS.index(name)] = str(values.get(name, ""))
     return text, feasible, [float(values.get(name, math.nan)) for name in SCORES]
@@ -218,43 +287,66 @@ class _Chunk:
 
 def _run_chunk(start: int, stop: int) -> _Chunk:
     """Hypotheses ``start`` to ``stop`` (excluded) of the worker's grid."""
-    database, context = current_state()
+    database, context, targets, stances = current_state()
+    grid = context.grid
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     feasible, scores, ranked = [], [], []
-    hypotheses = [context.grid.hypotheses(index) for index in range(start, stop)]
-    for index, hypothesis, made in zip(range(start, stop), hypotheses,
-                                       generate_many(database, context.target, hypotheses, context.settings)):
-        text, ok, values = _row(hypothesis, made)
-        writer.writerow(text)
-        feasible.append(ok)
-        scores.append(values)
-        if ok:
-            ranked.append((values[_SCORE_INDEX[RANK]], index, made))
+    for stance, indices in _by_stance(grid, start, stop):
+        hypotheses = [grid.hypotheses(index) for index in indices]
+        for index, hypothesis, made in zip(indices, hypotheses, generate_many(database, targets[stance], hypotheses,
+                                                                              context.settings)):
+            text, ok, values = _row(hypothesis, stances[stance], made)
+            writer.writerow(text)
+            feasible.append(ok)
+            scores.append(values)
+            if ok:
+                ranked.append((values[_SCORE_INDEX[RANK]], index, made))
     best = heapq.nsmallest(ENVELOPE_OF, ranked, key=lambda entry: entry[:2])
     return _Chunk(np.arange(start, stop), buffer.getvalue(), np.array(feasible), np.array(scores).reshape(-1, len(SCORES)),
                   {index: envelope_of(walk) for _, index, walk in best})
 
 
+def _by_stance(grid: SweepGrid, start: int, stop: int) -> Iterator[tuple[int, range]]:
+    """(stance position, grid indices) of the runs of one stance among indices ``start`` to ``stop``: the
+    hypotheses whose inverse kinematics are solved together (on one target)."""
+    block = len(grid.steps) * len(grid.spacings)
+    while start < stop:
+        end = min(stop, (start // block + 1) * block)
+        yield start // block, range(start, end)
+        start = end
+
+
 class _Aggregate:
     """What the plot and ``--top`` need, of bounded size: per score, the sum and count of the
-    feasible hypotheses in each heat-map cell, the count of all hypotheses per cell, and the grid
-    indices of the best hypotheses (:data:`RANK`)."""
+    feasible hypotheses in each heat-map cell (by stance bin: :attr:`SweepGrid.stance_bins`, then spacing
+    and step), the count of all hypotheses per cell, the grid indices of the best hypotheses
+    (:data:`RANK`), and the best of each stance bin."""
 
     def __init__(self, grid: SweepGrid, best: int) -> None:
         self.shape = (len(grid.steps), len(grid.spacings))
+        self.stances = len(grid.stances)
         self.bins = grid.plot_bins
-        self.sums = np.zeros((len(HEAT_MAPS), self.bins[1] * self.bins[0]))
-        self.counts = np.zeros(self.bins[1] * self.bins[0])
-        self.feasible_counts = np.zeros(self.bins[1] * self.bins[0])
+        self.stance_bins = grid.stance_bins
+        cells = self.stance_bins * self.bins[1] * self.bins[0]
+        self.sums = np.zeros((len(HEAT_MAPS), cells))
+        self.counts = np.zeros(cells)
+        self.feasible_counts = np.zeros(cells)
         self.total = self.feasible = 0
         self.keep = best
         self.best: list[tuple[float, int]] = []
+        self.best_by_stance: dict[int, tuple[float, int]] = {}
         self.envelopes: dict[int, np.ndarray] = {}
 
     def cells(self, indices: np.ndarray) -> np.ndarray:
-        step, spacing = np.divmod(indices, self.shape[1])
-        return (spacing * self.bins[1] // self.shape[1]) * self.bins[0] + step * self.bins[0] // self.shape[0]
+        stance, rest = np.divmod(indices, self.shape[0] * self.shape[1])
+        step, spacing = np.divmod(rest, self.shape[1])
+        plane = (spacing * self.bins[1] // self.shape[1]) * self.bins[0] + step * self.bins[0] // self.shape[0]
+        return self.stance_bin(stance) * (self.bins[1] * self.bins[0]) + plane
+
+    def stance_bin(self, stance: np.ndarray) -> np.ndarray:
+        """The stance bins of (n,) stance positions (consecutive values together)."""
+        return stance * self.stance_bins // self.stances
 
     def add(self, indices: np.ndarray, feasible: np.ndarray, scores: np.ndarray,
             envelopes: dict[int, np.ndarray] | None = None) -> None:
@@ -268,6 +360,9 @@ class _Aggregate:
         ranks = scores[feasible, _SCORE_INDEX[RANK]]
         candidates = list(zip(ranks.tolist(), indices[feasible].tolist()))
         self.best = heapq.nsmallest(self.keep, self.best + candidates)
+        for candidate, stance in zip(candidates, self.stance_bin(indices[feasible] // (self.shape[0] * self.shape[1]))):
+            if candidate < self.best_by_stance.get(int(stance), (math.inf, -1)):
+                self.best_by_stance[int(stance)] = candidate
         drawn = {index for _, index in self.best[:ENVELOPE_OF]}
         self.envelopes = {i: e for i, e in {**self.envelopes, **(envelopes or {})}.items() if i in drawn}
 
@@ -285,16 +380,16 @@ class SweepSummary:
     aggregate: _Aggregate = field(repr=False)
 
 
-def _resumed(path: Path, grid: SweepGrid, aggregate: _Aggregate) -> tuple[np.ndarray, int, int]:
-    """The rows of a table being resumed: (done mask over the grid, the largest index in it, the
-    byte length of its whole rows); its scores go to the aggregate.
+def _resumed(path: Path, grid: SweepGrid, aggregate: _Aggregate, target: Target) -> tuple[np.ndarray, int, int]:
+    """The rows of a table being resumed (of hypotheses on ``target``): (done mask over the grid, the
+    largest index in it, the byte length of its whole rows); its scores go to the aggregate.
 
     Raises
     ------
     InputError
         Another header, a row not of this grid or out of grid order."""
     done = np.zeros(len(grid), dtype=bool)
-    keys, last, length = grid.keys(), -1, 0
+    keys, last, length = grid.keys(target), -1, 0
     with open(path, newline="", encoding="utf-8") as table:
         header = table.readline()
         if header.rstrip("\n").split(",") != list(COLUMNS):
@@ -305,13 +400,13 @@ def _resumed(path: Path, grid: SweepGrid, aggregate: _Aggregate) -> tuple[np.nda
             if not line.endswith("\n"):  # a row cut short by a kill: it is made again
                 break
             row = next(csv.reader([line]))
-            index = keys.get((row[0], row[1]), -1) if len(row) == len(COLUMNS) else -1
+            index = keys.get(tuple(row[:_KEY_COLUMNS]), -1) if len(row) == len(COLUMNS) else -1
             if index <= last:
                 raise InputError(path, f"line {number}", "is not a row of this grid, in grid order",
                                  "resume with the grid that made the table, or give another output")
             done[index], last = True, index
             length += len(line.encode())
-            feasible = row[2] == "True"
+            feasible = row[COLUMNS.index("feasible")] == "True"
             scores = np.array([[float(row[COLUMNS.index(name)] or "nan") for name in SCORES]])
             aggregate.add(np.array([index]), np.array([feasible]), scores)
     return done, last, length
@@ -328,15 +423,14 @@ def _chunks(done: np.ndarray) -> Iterator[tuple[int, int]]:
             yield int(todo[start]), int(todo[stop - 1]) + 1
 
 
-def _index_of(line: str, keys: dict[tuple[str, str], int]) -> int:
-    step, spacing, _ = line.split(",", 2)
-    return keys[(step, spacing)]
+def _index_of(line: str, keys: dict[tuple[str, ...], int]) -> int:
+    return keys[tuple(line.split(",", _KEY_COLUMNS)[:_KEY_COLUMNS])]
 
 
-def _merge_runs(path: Path, boundary: int, grid: SweepGrid) -> None:
+def _merge_runs(path: Path, boundary: int, grid: SweepGrid, target: Target) -> None:
     """A table of two runs of rows each in grid order (those resumed, then those made after
     ``boundary`` bytes) rewritten as one, in grid order, streaming (atomically replaced)."""
-    keys = grid.keys()
+    keys = grid.keys(target)
     scratch = path.with_name(f".{path.name}.merging")
     with open(path, encoding="utf-8", newline="") as old, open(path, encoding="utf-8", newline="") as new, \
             open(scratch, "w", encoding="utf-8", newline="") as merged:
@@ -388,7 +482,7 @@ def run_sweep(target: Target, grid: SweepGrid, table: Path, database: Database |
     aggregate = _Aggregate(grid, best)
     done, last, boundary = np.zeros(len(grid), bool), -1, 0
     if resume and table.exists():
-        done, last, boundary = _resumed(Path(table), grid, aggregate)
+        done, last, boundary = _resumed(Path(table), grid, aggregate, target)
     if started:
         started(int(done.sum()), len(grid) - int(done.sum()))
     context = _Context(database if isinstance(database, Database) or database is None else str(database),
@@ -415,7 +509,7 @@ def run_sweep(target: Target, grid: SweepGrid, table: Path, database: Database |
             executor.close()
             out.flush()
     if first_new is not None and first_new < last:
-        _merge_runs(Path(table), boundary, grid)
+        _merge_runs(Path(table), boundary, grid, target)
     return SweepSummary(aggregate.total, aggregate.feasible, made, finished,
                         [index for _, index in aggregate.best], aggregate)
 
@@ -445,10 +539,12 @@ def best_envelopes(summary: SweepSummary, database: Database, target: Target, gr
                    settings: RunSettings) -> list[np.ndarray]:
     """The :func:`envelope_of` of the sweep's :data:`ENVELOPE_OF` best hypotheses, best first: as
     their chunks sent them, those of rows resumed from a table (which keeps only their scores) made
-    again together."""
+    again together, stance by stance."""
     best = summary.best[:ENVELOPE_OF]
-    kept = summary.aggregate.envelopes
+    kept = dict(summary.aggregate.envelopes)
     missing = [index for index in best if index not in kept]
-    made = generate_many(database, target, [grid.hypotheses(index) for index in missing], settings)
-    envelopes = {**kept, **{index: envelope_of(walk) for index, walk in zip(missing, made)}}
-    return [envelopes[index] for index in best]
+    for stance in sorted({grid.split(index)[0] for index in missing}):
+        indices = [index for index in missing if grid.split(index)[0] == stance]
+        made = generate_many(database, grid.stances[stance].target(target), [grid.hypotheses(i) for i in indices], settings)
+        kept.update((index, envelope_of(walk)) for index, walk in zip(indices, made))
+    return [kept[index] for index in best]

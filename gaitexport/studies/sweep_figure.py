@@ -1,6 +1,9 @@
 """The figure of a sweep (:mod:`gaitexport.studies.sweep`), of one size whatever the grid: a heat map per
 score over the grid's cells in cm (binned into at most :data:`~gaitexport.studies.sweep.PLOT_BINS` cells per
-axis), the best hypothesis starred on each, and the envelopes of the best hypotheses' angles.
+axis), the best hypothesis starred on each, and the envelopes of the best hypotheses' angles. A grid of
+several stances adds a row of small multiples: the ranking score's heat map for each stance value (at
+most :data:`~gaitexport.studies.sweep.STANCE_PANELS`, consecutive values binned beyond), each with its
+stance's best starred, on one colour scale; the figure is then taller (:data:`STANCE_FIGURE_SIZE_IN`).
 
 matplotlib's pieces (a Figure on an Agg canvas; no pyplot) are imported when a figure is drawn, or
 ahead of it by :func:`preload` on a thread of its own while the sweep's workers run (started once
@@ -13,13 +16,13 @@ from __future__ import annotations
 
 import io
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..units import m_to_cm
-from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, SweepGrid, SweepSummary
+from .sweep import ENVELOPE_DOFS, ENVELOPE_SAMPLES, HEAT_MAPS, RANK, STANCE_PANELS, SweepGrid, SweepSummary
 
 __all__ = ["Blank", "Preloaded", "blank_figure", "preload", "score_label", "sweep_figure", "write_sweep_png"]
 
@@ -67,7 +70,10 @@ SINGLE_VALUE_HALF_WIDTH_CM = 0.5
 """Half the width, cm, of the heat maps' cells along an axis of one value (no increment to go by)."""
 FIGURE_SIZE_IN = (16.0, 7.5)
 FIGURE_DPI = 100
-"""The figure's size and resolution: 1600 x 750 pixels whatever the grid."""
+"""The figure's size and resolution: 1600 x 750 pixels whatever the grid (of one stance)."""
+STANCE_FIGURE_SIZE_IN = (16.0, 11.0)
+"""The figure of a grid of several stances: 1600 x 1100 pixels whatever the grid, a row of heat maps by
+stance between the scores' and the envelopes'."""
 TICKS_PER_AXIS = 5
 """The most ticks a heat map's axis or colour bar gets (at least 2): labels never overprint."""
 _UNITS = (("_j_per_kg_m", "J/(kg m)"), ("_m_s", "m/s"), ("_mm", "mm"), ("_cm", "cm"), ("_deg", "deg"), ("_s", "s"))
@@ -77,6 +83,7 @@ _NOT_RUN = {"facecolor": "white", "edgecolor": "0.45", "linewidth": 0.5}
 _BEST = {"marker": "*", "markersize": 13, "markerfacecolor": "white", "markeredgecolor": "black",
          "markeredgewidth": 1.0, "linestyle": "none"}
 _LAYOUT = {"left": 0.04, "right": 0.955, "bottom": 0.075, "top": 0.88, "wspace": 0.85, "hspace": 0.38}
+_STANCE_LAYOUT = {"left": 0.04, "right": 0.955, "bottom": 0.05, "top": 0.915, "wspace": 0.85, "hspace": 0.45}
 """The panels' places (a fixed layout: the figure is the same size whatever the grid, its tick
 labels at most :data:`TICKS_PER_AXIS` short numbers)."""
 COLOUR_LEVELS = 10
@@ -125,16 +132,42 @@ def _range_text(label: str, values_m: tuple[float, ...]) -> str:
 
 def _heat_maps(summary: SweepSummary) -> list[tuple[str, np.ndarray, bool]]:
     """The heat maps: (colour bar label, (y_bins, x_bins) values, NaN where no hypothesis is
-    feasible, or run; whether the colour range is the share's [0, 1])."""
+    feasible, or run; whether the colour range is the share's [0, 1]), over every stance."""
     aggregate = summary.aggregate
-    shape = aggregate.bins[1], aggregate.bins[0]
-    share = np.where(aggregate.counts > 0, aggregate.feasible_counts / np.maximum(aggregate.counts, 1), np.nan)
-    maps = [("feasible share (fraction)", share.reshape(shape), True)]
+    counts, feasible = _planes(aggregate, aggregate.counts).sum(axis=0), _planes(aggregate, aggregate.feasible_counts).sum(axis=0)
+    share = np.where(counts > 0, feasible / np.maximum(counts, 1), np.nan)
+    maps = [("feasible share (fraction)", share, True)]
     with np.errstate(invalid="ignore", divide="ignore"):
         for k, name in enumerate(HEAT_MAPS):
-            mean = np.where(aggregate.feasible_counts > 0, aggregate.sums[k] / aggregate.feasible_counts, np.nan)
-            maps.append((score_label(name), mean.reshape(shape), False))
+            mean = np.where(feasible > 0, _planes(aggregate, aggregate.sums[k]).sum(axis=0) / feasible, np.nan)
+            maps.append((score_label(name), mean, False))
     return maps
+
+
+def _planes(aggregate, values: np.ndarray) -> np.ndarray:
+    """(stance_bins, y_bins, x_bins) of an aggregate's per-cell ``values``."""
+    return values.reshape(aggregate.stance_bins, aggregate.bins[1], aggregate.bins[0])
+
+
+def _stance_maps(summary: SweepSummary) -> list[np.ndarray]:
+    """Per stance bin, the (y_bins, x_bins) mean of the ranking score (:data:`~gaitexport.studies.sweep.RANK`)
+    over its feasible hypotheses, NaN where none is."""
+    aggregate = summary.aggregate
+    feasible = _planes(aggregate, aggregate.feasible_counts)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(feasible > 0, _planes(aggregate, aggregate.sums[HEAT_MAPS.index(RANK)]) / feasible, np.nan)
+    return list(mean)
+
+
+def _stance_titles(grid: SweepGrid) -> list[str]:
+    """The small multiples' titles: each stance's, or a bin's first and last and how many."""
+    bins, count = grid.stance_bins, len(grid.stances)
+    titles = []
+    for b in range(bins):
+        members = [k for k in range(count) if k * bins // count == b]
+        (kind, first), (_, last) = grid.stances[members[0]].parts(), grid.stances[members[-1]].parts()
+        titles.append(f"{kind} {first}" if len(members) == 1 else f"{kind} {first} to\n{last} ({len(members)} values)")
+    return titles
 
 
 def _set_heat_map_axes(axis, edges: tuple[np.ndarray, np.ndarray], places: tuple[np.ndarray, np.ndarray],
@@ -157,19 +190,26 @@ def _draw_heat_map(axis, bar_axis, edges: tuple[np.ndarray, np.ndarray], values:
                    share: bool, label: str) -> None:
     """One heat map's (y_bins, x_bins) ``values`` on its cells' edges (cm), NaN left hatched grey,
     white where no hypothesis was run, a colour bar on ``bar_axis`` labelled with its unit."""
-    from matplotlib import colormaps
     from matplotlib.colorbar import Colorbar
+
+    low, high = (0.0, 1.0) if share else _colour_range(values)
+    bar = Colorbar(bar_axis, _mesh(axis, edges, values, not_run, (low, high)))
+    bar.set_label(label)
+    bar.set_ticks(_round_ticks(low, high))
+
+
+def _mesh(axis, edges: tuple[np.ndarray, np.ndarray], values: np.ndarray, not_run: np.ndarray,
+          limits: tuple[float, float]):
+    """A heat map's cells: white where not run, the values coloured within ``limits`` (NaN left to the
+    hatched grey beneath); the mesh of the values."""
+    from matplotlib import colormaps
 
     x_edges, y_edges = edges
     if not_run.any():
         axis.pcolormesh(x_edges, y_edges, np.ma.masked_where(~not_run, np.zeros(values.shape)), zorder=1,
                         cmap=_single_colour("white"), shading="flat")
-    low, high = (0.0, 1.0) if share else _colour_range(values)
-    mesh = axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(values), cmap=colormaps["viridis"].resampled(COLOUR_LEVELS), vmin=low, vmax=high,
-                           shading="flat", zorder=2)
-    bar = Colorbar(bar_axis, mesh)
-    bar.set_label(label)
-    bar.set_ticks(_round_ticks(low, high))
+    return axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(values), cmap=colormaps["viridis"].resampled(COLOUR_LEVELS),
+                           vmin=limits[0], vmax=limits[1], shading="flat", zorder=2)
 
 
 def _colour_range(values: np.ndarray) -> tuple[float, float]:
@@ -276,7 +316,8 @@ height over its width (matplotlib's ``colorbar(fraction, pad, aspect)``)."""
 class Blank:
     """A sweep figure's blank for a grid binned into ``bins`` (x, y) cells: the Figure (on an Agg
     canvas), its 5 heat maps' Axes (limits, ticks, labels set), their 5 colour bars', the 4
-    envelopes', and the legend's place (figure fraction); :func:`sweep_figure` fills it, once."""
+    envelopes', and the legend's place (figure fraction); for several stances, the small multiples'
+    Axes and their one colour bar's; :func:`sweep_figure` fills it, once."""
 
     grid: SweepGrid
     bins: tuple[int, int]
@@ -285,37 +326,58 @@ class Blank:
     bars: list
     envelopes: list
     legend_place: tuple[float, float]
+    stance_maps: list = field(default_factory=list)
+    stance_bar: object = None
 
 
 def blank_figure(grid: SweepGrid, bins: tuple[int, int]) -> Blank:
     """The figure's blank for ``grid`` binned into ``bins`` (x, y) cells: a fixed layout
-    (:data:`_LAYOUT`, made once and never recomputed as it is drawn), every Axes' limits, ticks and
-    labels that the grid decides (the angles' come with the walks)."""
+    (:data:`_LAYOUT`, or :data:`_STANCE_LAYOUT` for several stances, made once and never recomputed as it
+    is drawn), every Axes' limits, ticks and labels that the grid decides (the angles' come with the
+    walks)."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     x_edges, x_values, x_unit = _axis_of(grid.steps, bins[0])
     y_edges, y_values, y_unit = _axis_of(grid.spacings, bins[1])
+    several = len(grid.stances) > 1
     with matplotlib.rc_context(_RC):
-        figure = Figure(figsize=FIGURE_SIZE_IN, dpi=FIGURE_DPI)
+        figure = Figure(figsize=STANCE_FIGURE_SIZE_IN if several else FIGURE_SIZE_IN, dpi=FIGURE_DPI)
         FigureCanvasAgg(figure)
-        layout = figure.add_gridspec(2, 5, **_LAYOUT)
+        layout = figure.add_gridspec(3 if several else 2, 5, **(_STANCE_LAYOUT if several else _LAYOUT))
         heat_maps, bars = [], []
         for column in range(5):
-            panel = layout[0, column].subgridspec(1, 2, wspace=2 * COLOUR_BAR_PAD / (1 - COLOUR_BAR_PAD), width_ratios=[
-                1 - COLOUR_BAR_FRACTION - COLOUR_BAR_PAD, COLOUR_BAR_FRACTION])
-            heat_maps.append(figure.add_subplot(panel[0]))
+            map_axis, bar = _with_bar(figure, layout[0, column])
+            heat_maps.append(map_axis)
+            bars.append(bar)
             _set_heat_map_axes(heat_maps[-1], (x_edges, y_edges), (x_values, y_values), (x_unit, y_unit))
-            bars.append(figure.add_subplot(panel[1], label="<colorbar>", anchor=(0.0, 0.5), box_aspect=COLOUR_BAR_ASPECT,
-                                           xticks=[]))
-        envelopes = [figure.add_subplot(layout[1, column]) for column in range(len(ENVELOPE_DOFS))]
+        stance_maps, stance_bar = [], None
+        if several:
+            row = layout[1, :].subgridspec(1, STANCE_PANELS + 1, wspace=0.55,
+                                           width_ratios=[1.0] * STANCE_PANELS + [COLOUR_BAR_FRACTION * 2])
+            for panel, title in zip(range(grid.stance_bins), _stance_titles(grid)):
+                stance_maps.append(figure.add_subplot(row[panel]))
+                _set_heat_map_axes(stance_maps[-1], (x_edges, y_edges), (x_values, y_values), (x_unit, y_unit))
+                stance_maps[-1].set_title(title)
+            stance_bar = figure.add_subplot(row[grid.stance_bins], label="<colorbar>", anchor=(0.0, 0.5),
+                                            box_aspect=COLOUR_BAR_ASPECT / 2, xticks=[])  # beside the last map
+        envelopes = [figure.add_subplot(layout[-1, column]) for column in range(len(ENVELOPE_DOFS))]
         _set_envelope_axes(envelopes)
         _fix_x_labels(figure)
-        for axis in bars + envelopes:  # their ticks made here; those the data place are then only moved
+        for axis in bars + envelopes + ([stance_bar] if several else []):  # their ticks made here, then only moved
             axis.yaxis.get_major_ticks(MOST_ROUND_TICKS)
-    legend = layout[1, 4].get_position(figure)
-    return Blank(grid, bins, figure, heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2))
+    legend = layout[-1, 4].get_position(figure)
+    return Blank(grid, bins, figure, heat_maps, bars, envelopes, ((legend.x0 + legend.x1) / 2, (legend.y0 + legend.y1) / 2),
+                 stance_maps, stance_bar)
+
+
+def _with_bar(figure, cell):
+    """A heat map's Axes and its colour bar's, in one cell of the layout."""
+    panel = cell.subgridspec(1, 2, wspace=2 * COLOUR_BAR_PAD / (1 - COLOUR_BAR_PAD), width_ratios=[
+        1 - COLOUR_BAR_FRACTION - COLOUR_BAR_PAD, COLOUR_BAR_FRACTION])
+    return figure.add_subplot(panel[0]), figure.add_subplot(panel[1], label="<colorbar>", anchor=(0.0, 0.5),
+                                                            box_aspect=COLOUR_BAR_ASPECT, xticks=[])
 
 
 _RC = {"font.size": 9, "axes.titlesize": 9, "legend.fontsize": 9, "axes.titley": 1.0, "text.hinting": "none",
@@ -347,10 +409,11 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, envelopes: list[np.ndar
                  blank: Blank | None = None):
     """The sweep's figure (a matplotlib Figure on an Agg canvas, no pyplot), of bounded size whatever
     the grid: a heat map per score on the grid's cells in cm (binned into at most :data:`~gaitexport.studies.sweep.PLOT_BINS`
-    cells per axis, the mean of the feasible hypotheses in each; the share of feasible ones in the
-    first; hatched where none is feasible), the best hypothesis starred on each, and the envelopes
-    (range over the cycle) of the angles of the best hypotheses' walks (``envelopes``: their
-    :func:`gaitexport.studies.sweep.envelope_of`, best first), the best one drawn.
+    cells per axis, the mean of the feasible hypotheses in each, over every stance; the share of feasible
+    ones in the first; hatched where none is feasible), the best hypothesis starred on each, for several
+    stances the ranking score's heat map per stance (:func:`_stance_maps`, each stance's best starred),
+    and the envelopes (range over the cycle) of the angles of the best hypotheses' walks (``envelopes``:
+    their :func:`gaitexport.studies.sweep.envelope_of`, best first), the best one drawn.
     ``name``: the target's; ``database``: the database as the title names it; ``blank``: the
     figure's blank (:func:`blank_figure`) to fill, if it was made for this grid and binning."""
     import matplotlib
@@ -358,24 +421,59 @@ def sweep_figure(summary: SweepSummary, grid: SweepGrid, envelopes: list[np.ndar
     aggregate = summary.aggregate
     if blank is None or (blank.grid, blank.bins) != (grid, aggregate.bins):
         blank = blank_figure(grid, aggregate.bins)
-    x_edges, x_values, _ = _axis_of(grid.steps, aggregate.bins[0])
-    y_edges, y_values, _ = _axis_of(grid.spacings, aggregate.bins[1])
-    not_run = (aggregate.counts == 0).reshape(aggregate.bins[1], aggregate.bins[0])
+    edges = _axis_of(grid.steps, aggregate.bins[0])[0], _axis_of(grid.spacings, aggregate.bins[1])[0]
+    not_run = _planes(aggregate, aggregate.counts).sum(axis=0) == 0
     figure = blank.figure
     with matplotlib.rc_context(_RC):
         for axis, bar, (label, values, share) in zip(blank.heat_maps, blank.bars, _heat_maps(summary)):
-            _draw_heat_map(axis, bar, (x_edges, y_edges), values, not_run, share, label)
+            _draw_heat_map(axis, bar, edges, values, not_run, share, label)
             if summary.best:
-                step, spacing = divmod(summary.best[0], len(grid.spacings))
-                axis.plot([x_values[step]], [y_values[spacing]], zorder=3, clip_on=False, **_BEST)
+                _star(axis, grid, summary.best[0], aggregate.bins)
+        if blank.stance_maps:
+            _draw_stance_maps(blank, summary, grid, edges)
         _draw_envelopes(blank.envelopes, envelopes)
         _legend(figure, blank.legend_place, summary, len(envelopes))
         bins = f"{aggregate.bins[0]} x {aggregate.bins[1]} cells" + (
             ", binned" if aggregate.bins != aggregate.shape else "")
+        stances = f" x {_stance_text(grid)}" if len(grid.stances) > 1 else ""
         figure.suptitle(f"Sweep of {name}: {_range_text('step', grid.steps)} x {_range_text('spacing', grid.spacings)}"
-                        f" = {len(grid):,} hypotheses\nheat maps: {bins}, each the mean of its feasible hypotheses; "
-                        f"database {database}", fontsize=11)
+                        f"{stances} = {len(grid):,} hypotheses\nheat maps: {bins}, each the mean of its feasible "
+                        f"hypotheses{' over every stance' if stances else ''}; database {database}", fontsize=11)
     return figure
+
+
+def _star(axis, grid: SweepGrid, index: int, bins: tuple[int, int]) -> None:
+    """The star of hypothesis ``index`` on a heat map, at its step and spacing."""
+    _, step, spacing = grid.split(index)
+    x_values, y_values = _axis_of(grid.steps, bins[0])[1], _axis_of(grid.spacings, bins[1])[1]
+    axis.plot([x_values[step]], [y_values[spacing]], zorder=3, clip_on=False, **_BEST)
+
+
+def _draw_stance_maps(blank: Blank, summary: SweepSummary, grid: SweepGrid, edges) -> None:
+    """The small multiples: the ranking score's heat map per stance bin, on one colour range and bar,
+    each bin's best starred."""
+    from matplotlib.colorbar import Colorbar
+
+    aggregate = summary.aggregate
+    maps = _stance_maps(summary)
+    low, high = _colour_range(np.array(maps))
+    not_run = _planes(aggregate, aggregate.counts) == 0
+    mesh = None
+    for b, (axis, values) in enumerate(zip(blank.stance_maps, maps)):
+        mesh = _mesh(axis, edges, values, not_run[b], (low, high))
+        if b in aggregate.best_by_stance:
+            _star(axis, grid, aggregate.best_by_stance[b][1], aggregate.bins)
+    bar = Colorbar(blank.stance_bar, mesh)
+    bar.set_label(f"{score_label(RANK)}, by stance")
+    bar.set_ticks(_round_ticks(low, high))
+
+
+def _stance_text(grid: SweepGrid) -> str:
+    """The stance axis as the title names it."""
+    heights = [stance.height for stance in grid.stances if stance.height is not None]
+    if len(heights) == len(grid.stances):
+        return _range_text("stance height", tuple(heights))
+    return f"{len(grid.stances)} stances ({grid.stances[0].label()} to {grid.stances[-1].label()})"
 
 
 def write_sweep_png(summary: SweepSummary, grid: SweepGrid, envelopes: list[np.ndarray], name: str, path: str | Path,
