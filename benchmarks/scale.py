@@ -9,6 +9,8 @@ Prints, one per line::
     db100_main_ratio: N          the main command for Lucy with the database x100 (.npz, the columns form)
                                  / with the default one (its .json figure on the last line)
     db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (7,900 walks, .npz)
+    db100_validate_loso_no_plan_s: N   the same with --no-plan (the curves, speeds and reach check, no
+                                 contact plan: no duration at the measured speed, no angles)
     lucy_cli_s: N                gaitexport fixtures/lucy.glb --step 35 --spacing 4, median of 5
     import_floor_s: N            a process importing only the third-party modules that command loads
     db_build_s: serial N, processes N   the default database rebuilt from ../shared/data (whole
@@ -112,6 +114,7 @@ def main() -> None:
         db100_main_s = wall([*lucy, "--db", str(db100)], 5)  # as many runs as lucy_s: a ratio of medians alike
         db100_json_main_s = wall([*lucy, "--db", str(db100_json)], 3)
         loso_s = wall(["-m", "gaitexport", "validate", "--loso", "--db", str(db100)])
+        loso_no_plan_s = wall(["-m", "gaitexport", "validate", "--loso", "--no-plan", "--db", str(db100)])
         modules = subprocess.run([sys.executable, "-c", _IMPORT_SET, *lucy[2:]], env=ENV, capture_output=True,
                                  text=True, check=True).stdout.split("\n")[-2].split()
         floor_s = wall(["-c", f"import importlib\nfor m in {modules!r}:\n    try: importlib.import_module(m)\n"
@@ -122,6 +125,7 @@ def main() -> None:
     print(f"sweep_hypotheses_per_s: {figures['sweep_hypotheses_per_s']:.0f}")
     print(f"db100_main_ratio: {figures['db100_main_ratio']:.2f}")
     print(f"db100_validate_loso_s: {loso_s:.1f}")
+    print(f"db100_validate_loso_no_plan_s: {loso_no_plan_s:.1f}")
     print(f"lucy_cli_s: {lucy_s:.2f}")
     print(f"import_floor_s: {floor_s:.2f}")
     print(f"db_build_s: serial {builds[0]:.2f}, processes {builds[1]:.2f}" if builds

@@ -197,3 +197,19 @@ def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
             assert np.array_equal(fraction, length / length[-1]) and len(phase) == len(fraction) == 4001
             compared += 1
     assert compared >= 20
+
+
+def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(database, lucy):
+    """The reach check's first test (the level pelvis, one of the orientations the margin tries) never
+    passes a walk whose margin is negative; of 69 walks of Lucy (steps 20-64 cm), 55 are within reach and
+    it passes 43 of them without their margin."""
+    from gaitexport.method.retarget import _within_reach
+
+    passed = 0
+    for step in np.arange(0.20, 0.66, 0.02):
+        for spacing in (0.0, 0.04, 0.10):
+            walk = retarget(database, lucy.skeleton, Hypotheses(step=step, spacing=spacing), check_reach=False)
+            if _within_reach(walk):
+                passed += 1
+                assert walk.reach_margin >= 0
+    assert passed == 43

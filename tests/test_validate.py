@@ -218,3 +218,10 @@ def test_a_test_database_that_is_not_one_is_one_line_and_exit_2(tmp_path):
         err = io.StringIO()
         assert main(["validate", "--test", str(path)], out=io.StringIO(), err=err) == 2
         assert err.getvalue().count("\n") == 1 and f"{path}: {problem}" in err.getvalue()
+
+
+def test_without_the_plan_the_same_curves_speeds_and_reach_and_no_duration():
+    planned, plain = _loso(), _json("--loso", "--no-plan")
+    assert plain["duration"] == {"walks": 0} and all(w["duration_ratio"] is None for w in plain["per_walk"])
+    for key in ("mean_cm", "per_axis_cm", "speed", "refused", "largest_pelvis_drop_cm"):
+        assert plain[key] == planned[key], key

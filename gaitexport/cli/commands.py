@@ -219,7 +219,7 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     database = load_database(args.db)
     test = None if args.test is None else load_database(args.test)
     validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo,
-                          executor=_executor(args), test=test)
+                          executor=_executor(args), test=test, plan=not args.no_plan)
     if args.json:
         json.dump(_validation_report(validation, database, test, args), out, indent=1)
         out.write("\n")

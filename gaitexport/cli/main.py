@@ -169,6 +169,9 @@ def _parser() -> _Parser:
                           help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
+    validate.add_argument("--no-plan", action="store_true",
+                          help="skip the walks' contact plans: no duration at the measured speed nor angles "
+                          "(about 2.5 times faster, for thousands of walks)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     _executor_options(validate)
     sweep = commands.add_parser("sweep", help="score a grid of step x spacing (x stance) hypotheses, streamed to a table")

@@ -35,6 +35,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -142,7 +143,7 @@ class Retargeted:
         if not changes.keys() <= _RETIMED:
             raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
         copy = replace(self, **changes)
-        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times") if key in self.derived)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times", "reach_instants") if key in self.derived)
         if "reach_margin" in self.__dict__:  # the cached property's value
             copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
         return copy
@@ -267,8 +268,23 @@ def _stance_events(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, ph
     record their events."""
     offsets = walks.event_offsets(indices)
     known = np.isfinite(offsets).all(axis=1)
-    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else walks.mean_event_offsets()
+    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else _mean_event_offsets(walks)
     return np.mod(phases[[1, 3]] + mean, 1.0)
+
+
+_MEAN_EVENT_OFFSETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Per database's walks (a :class:`~gaitexport.database.walks.WalkList`), their mean event offsets."""
+
+
+def _mean_event_offsets(walks: WalkPool) -> np.ndarray:
+    """:meth:`WalkPool.mean_event_offsets`, over the database's walks whatever the pool: found once per
+    database (a validation asks it of a pool per subject left out), read-only."""
+    offsets = _MEAN_EVENT_OFFSETS.get(walks.walks)
+    if offsets is None:
+        offsets = walks.mean_event_offsets()
+        offsets.setflags(write=False)
+        _MEAN_EVENT_OFFSETS[walks.walks] = offsets
+    return offsets
 
 
 def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
@@ -328,6 +344,39 @@ def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int)
     return distance
 
 
+def _reach_instants(walk: Retargeted, samples: int = REACH_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """The (samples, 3) left and right ankles, metres, at ``samples`` (even) fractions of the cycle: the
+    right ankle's, half a cycle later, are the left's turned by half of them (kept by the walk for
+    :data:`REACH_SAMPLES`)."""
+    if samples == REACH_SAMPLES and "reach_instants" in walk.derived:
+        return walk.derived["reach_instants"]
+    profile = walk.speed_profile
+    fractions = np.arange(samples) / samples
+    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
+        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
+    left = walk.loop_left.evaluate(phases)
+    instants = left, np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
+    if samples == REACH_SAMPLES:
+        walk.derived["reach_instants"] = instants
+    return instants
+
+
+LEVEL_SLACK = 1e-9
+"""How far within reach, metres, a level pelvis must hold both ankles for a walk to be known within
+reach without its margin (:func:`_within_reach`): more than the margin's rounding."""
+
+
+def _within_reach(walk: Retargeted) -> bool:
+    """Whether the level pelvis (one of the orientations the margin tries) holds both ankles within
+    reach at every instant, by :data:`LEVEL_SLACK`: then the walk's margin is not negative, and need not
+    be found (the validation's check; the main command's record finds it)."""
+    left, right = _reach_instants(walk)
+    hip = np.array([0.0, 0.5 * walk.skeleton.hip_spacing, 0.0])
+    reach = REACH_FRACTION * np.array([walk.skeleton.leg_left, walk.skeleton.leg_right]) - LEVEL_SLACK
+    return bool(np.all(np.einsum("ij,ij->i", left - hip, left - hip) <= reach[0] ** 2)
+                and np.all(np.einsum("ij,ij->i", right + hip, right + hip) <= reach[1] ** 2))
+
+
 def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
     (within its list and rotation limits) for both ankles at once; for that orientation, the
@@ -335,12 +384,7 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     instants are ``samples`` (even) fractions of the cycle: the right ankle's, half a cycle later,
     are the left's turned by half of them."""
     skeleton = walk.skeleton
-    profile = walk.speed_profile
-    fractions = np.arange(samples) / samples
-    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
-        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
-    left = walk.loop_left.evaluate(phases)
-    right = np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
+    left, right = _reach_instants(walk, samples)
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
     return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
 
@@ -369,6 +413,12 @@ DROP_RESOLUTION = 1e-4
 drop chosen is a whole number of them, the same on any machine."""
 
 
+def _drop_data(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
+    """(4,) values and (4,) slopes per cycle of the drop of 1 m at the loop's points (:func:`_dropped`)."""
+    turn = 2.0 * math.pi * (loop.phases - loop.phases[2])
+    return np.sin(turn) ** 2, 2.0 * math.pi * np.sin(2.0 * turn)
+
+
 def _dropped(walk: Retargeted, drop: float) -> Retargeted:
     """The walk with its pelvis lowered about the double supports by up to ``drop`` (metres): both loops
     raised by ``drop sin^2(2 pi (phase - phase_3))`` (phase_3: point 3's; none and flat there, so that
@@ -377,10 +427,10 @@ def _dropped(walk: Retargeted, drop: float) -> Retargeted:
     loop stays C1); its ``corrections`` say how much (``pelvis_drop_m``). The loops' x and y, the
     phases and the events are the walk's."""
     loop = walk.loop_left
-    turn = 2.0 * math.pi * (loop.phases - loop.phases[2])
+    values, slopes = _drop_data(loop)
     points, tangents = loop.points.copy(), loop.tangents.copy()
-    points[:, 2] += drop * np.sin(turn) ** 2
-    tangents[:, 2] += drop * 2.0 * math.pi * np.sin(2.0 * turn)
+    points[:, 2] += drop * values
+    tangents[:, 2] += drop * slopes
     left = HermiteLoop(points, tangents, loop.phases)
     right = HermiteLoop(points * MIRROR_Y, tangents * MIRROR_Y, loop.phases)
     return replace(walk, loop_left=left, loop_right=right, corrections={**walk.corrections, "pelvis_drop_m": drop})
@@ -389,23 +439,71 @@ def _dropped(walk: Retargeted, drop: float) -> Retargeted:
 def _least_drop(walk: Retargeted) -> Retargeted | None:
     """The walk with the least drop (:func:`_dropped`, a whole number of :data:`DROP_RESOLUTION`, at most
     :data:`MAX_DROP` of the leg) that puts both ankles within reach at every instant; the walk itself
-    when it needs none; None when even the deepest leaves them beyond it. (Bisection on the drop's
-    steps: the margin rises with the drop.)"""
+    when it needs none; None when even the deepest leaves them beyond it.
+
+    The drop's step is found first on the walk's own instants (:func:`_drop_guess`: its ankles raised at
+    their phases, which a drop moves only through the loop's arc length), then checked on the dropped
+    walk itself, a step at a time down while it holds and up while it does not: the least step of the
+    dropped walks' margins (which rise with the drop) in two or three of them, not ten."""
     if walk.reach_margin >= 0:
         return walk
     high = math.floor(MAX_DROP * walk.skeleton.leg_length / DROP_RESOLUTION)
-    deepest = _dropped(walk, high * DROP_RESOLUTION)
-    if not deepest.reach_margin >= 0:
+    steps = _drop_guess(walk, high)
+    if steps is None:  # beyond reach at its own instants even the deepest: so it is, unless the phases move
+        deepest = _dropped(walk, high * DROP_RESOLUTION)
+        return (_least_drop_below(walk, high) or deepest) if deepest.reach_margin >= 0 else None
+    trial = _dropped(walk, steps * DROP_RESOLUTION)
+    while not trial.reach_margin >= 0:
+        steps += 1
+        if steps > high:
+            return None
+        trial = _dropped(walk, steps * DROP_RESOLUTION)
+    return _least_drop_below(walk, steps) or trial
+
+
+def _least_drop_below(walk: Retargeted, steps: int) -> Retargeted | None:
+    """The dropped walk of the least step below ``steps`` (whose walk is within reach) that is still
+    within reach, stepping down while it holds; None when the step below ``steps`` is not."""
+    found = None
+    while steps > 1:
+        trial = _dropped(walk, (steps - 1) * DROP_RESOLUTION)
+        if not trial.reach_margin >= 0:
+            break
+        found, steps = trial, steps - 1
+    return found
+
+
+def _drop_guess(walk: Retargeted, high: int) -> int | None:
+    """The least number of :data:`DROP_RESOLUTION` steps, 1 to ``high``, that puts the walk's ankles within
+    reach at its own instants' phases, raised as a drop raises them (:func:`_margin` of them, by
+    bisection); None when ``high`` does not."""
+    left, right = _reach_instants(walk)
+    loop = walk.loop_left
+    values, slopes = _drop_data(loop)
+    phases = np.mod(walk._phases_within(np.arange(REACH_SAMPLES) / REACH_SAMPLES, _uniform_distance(
+        walk.speed_profile.basis, tuple(walk.speed_profile.coefficients.tolist()), REACH_SAMPLES)), 1.0)
+    unit = np.zeros((4, 3))
+    unit_tangents = np.zeros((4, 3))
+    unit[:, 2], unit_tangents[:, 2] = values, slopes
+    rise = HermiteLoop(unit, unit_tangents, loop.phases).evaluate(phases)[:, 2]
+    rise_right = np.concatenate([rise[REACH_SAMPLES // 2:], rise[:REACH_SAMPLES // 2]])
+    hips = _hip_positions(walk.skeleton)
+    reaches = REACH_FRACTION * walk.skeleton.leg_left, REACH_FRACTION * walk.skeleton.leg_right
+
+    def holds(steps: int) -> bool:
+        lift = np.zeros((REACH_SAMPLES, 3))
+        lift[:, 2] = steps * DROP_RESOLUTION * rise
+        lift_right = np.zeros((REACH_SAMPLES, 3))
+        lift_right[:, 2] = steps * DROP_RESOLUTION * rise_right
+        return _margin(*reaches, left + lift, right + lift_right, hips) >= 0
+
+    if not holds(high):
         return None
-    low, best = 0, deepest  # low: a number of steps known to fall short
+    low = 0
     while high - low > 1:
         middle = (low + high) // 2
-        trial = _dropped(walk, middle * DROP_RESOLUTION)
-        if trial.reach_margin >= 0:
-            high, best = middle, trial
-        else:
-            low = middle
-    return best
+        low, high = (low, middle) if holds(middle) else (middle, high)
+    return high
 
 
 def _deepest_margin(walk: Retargeted) -> float:
@@ -521,7 +619,8 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
-    if check_reach and result.reach_margin < 0:  # before the speed: a step beyond reach is that first
+    # before the speed: a step beyond reach is that first
+    if check_reach and not _within_reach(result) and result.reach_margin < 0:
         lowered = _least_drop(result)
         if lowered is None:
             _unreachable(lambda step, height: _deepest_margin(build(step, height)), hypotheses, skeleton)
