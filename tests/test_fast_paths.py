@@ -148,12 +148,12 @@ def test_the_duration_kept_by_the_pool_equals_the_one_made_again(database, lucy)
 
     leg, pool = lucy.skeleton.leg_length, database.pool
     for stance in (stance_height_of(lucy.skeleton), 0.9 * stance_height_of(lucy.skeleton)):
-        plain = _similar_duration(pool.timed, leg, stance, 40)
+        plain = _similar_duration(pool, leg, stance, 0.35, 40)
         for _ in range(2):  # made, then kept
-            timing = default_duration(pool, leg, stance, 40)
+            timing = default_duration(pool, leg, stance, 0.35, 40)
             assert timing == plain
             timing.donors[0]["weight"] = -1.0  # a caller's copy: the kept one is untouched
-    assert default_duration(pool, leg, stance, 40) == plain
+    assert default_duration(pool, leg, stance, 0.35, 40) == plain
 
 
 def test_the_reach_margin_from_the_instants_that_can_hold_it_equals_the_margin_of_all(database, lucy):
@@ -195,3 +195,19 @@ def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
             assert np.array_equal(fraction, length / length[-1]) and len(phase) == len(fraction) == 4001
             compared += 1
     assert compared >= 20
+
+
+def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(database, lucy):
+    """The reach check's first test (the level pelvis, one of the orientations the margin tries) never
+    passes a walk whose margin is negative; of 69 walks of Lucy (steps 20-64 cm), 55 are within reach and
+    it passes 43 of them without their margin."""
+    from gaitexport.method.retarget import _within_reach
+
+    passed = 0
+    for step in np.arange(0.20, 0.66, 0.02):
+        for spacing in (0.0, 0.04, 0.10):
+            walk = retarget(database, lucy.skeleton, Hypotheses(step=step, spacing=spacing), check_reach=False)
+            if _within_reach(walk):
+                passed += 1
+                assert walk.reach_margin >= 0
+    assert passed == 43

@@ -46,13 +46,20 @@ class _UsageError(Exception):
 SUBCOMMANDS = ("db", "measure", "validate", "inspect", "reproduce", "sweep")
 
 
-def _target_options(parser: argparse.ArgumentParser) -> None:
-    """The options the main job and the sweep share: the skeleton, its stance, the database."""
+def _target_options(parser: argparse.ArgumentParser, ranges: bool = False) -> None:
+    """The options the main job and the sweep share: the skeleton, its stance, the database (``ranges``:
+    the sweep's stances, each option a range or a list)."""
     parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
                         help=_inputs_help())
     stance = parser.add_mutually_exclusive_group()
-    stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
-    stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
+    if ranges:
+        stance.add_argument("--stance", help="rest stances HIP/KNEE in degrees: one (17.14/-31.62), a list "
+                            "(10/-20,20/-40) or ranges of as many values (10:30:10/-20:-60:-20) (default: the target's)")
+        stance.add_argument("--stance-height", help="pelvis-to-ankle heights at the reference stance, cm: "
+                            "START:STOP:STEP, a list or one value")
+    else:
+        stance.add_argument("--stance", help="rest stance HIP/KNEE in degrees, e.g. 17.14/-31.62 (default: the target's)")
+        stance.add_argument("--stance-height", type=float, help="pelvis-to-ankle height at the reference stance, cm")
     parser.add_argument("--db", type=Path, help="walk database (default: the embedded one)")
     parser.add_argument("--units", default="m", choices=["m", "cm", "mm"], help="unit of .obj/.stl/.ply bones")
     parser.add_argument("--joints", type=Path, help="a rigged character's joint map (JSON: role -> joint name)")
@@ -148,18 +155,25 @@ def _parser() -> _Parser:
     convert.add_argument("-o", "--output", type=Path, required=True,
                          help="database file to write: .json, or .npz (the columns form, for thousands of walks)")
     convert.add_argument("-q", "--quiet", action="store_true", help="print only errors")
-    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out)")
-    validate.add_argument("--db", type=Path, help="database file (default: the embedded one)")
+    validate = commands.add_parser("validate", help="the paper's self-coherent validation (and leave-one-subject-out, "
+                                   "or another database's walks rebuilt from this one)")
+    validate.add_argument("--db", type=Path, help="database file (default: the embedded one); with --test, the reference")
+    validate.add_argument("--test", type=Path, metavar="FILE",
+                          help="rebuild each walk of this database (your own captures, from db build) from --db, "
+                          "without --db's walks of a subject of the same name")
     validate.add_argument("--loso", action="store_true", help="rebuild each subject's walks without that subject")
     validate.add_argument("--lowo", action="store_true", help="rebuild each walk without it (its other cycles stay)")
     validate.add_argument("--blend", type=int, default=DEFAULT_BLEND,
                           help=f"walks blended per axis (default {DEFAULT_BLEND}; 1: the paper's nearest walk)")
     validate.add_argument("--placement", choices=["segments", "cycle"], default="segments",
                           help="how the average speed profile places the ankle (default segments)")
+    validate.add_argument("--no-plan", action="store_true",
+                          help="skip the walks' contact plans: no duration at the measured speed nor angles "
+                          "(about 2.5 times faster, for thousands of walks)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     _executor_options(validate)
-    sweep = commands.add_parser("sweep", help="score a grid of step x spacing hypotheses, streamed to a table")
-    _target_options(sweep)
+    sweep = commands.add_parser("sweep", help="score a grid of step x spacing (x stance) hypotheses, streamed to a table")
+    _target_options(sweep, ranges=True)
     sweep.add_argument("--step", required=True, help="steps, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("--spacing", required=True, help="spacings, cm: START:STOP:STEP, a list or one value")
     sweep.add_argument("-o", "--output", help="output prefix for .csv, .png (and .parquet with pyarrow; "

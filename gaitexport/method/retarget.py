@@ -16,8 +16,11 @@
 4. Space constraint: at every instant of the timed cycle (400 of them), one pelvis orientation
    within its list and rotation limits must put both ankles within 0.999 (femur + tibia) of
    their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
-   reach up to 3 % beyond a fixed hip; both legs share the pelvis); an unreachable hypothesis
-   is an error that names the largest feasible value for this skeleton.
+   reach up to 3 % beyond a fixed hip; both legs share the pelvis). Where it does not, the pelvis
+   is lowered about the double supports, at most :data:`MAX_DROP` of the leg (:func:`_dropped`:
+   the loop raised by ``D sin^2(2 pi (phase - phase_3))``, none at point 3, so that the stance
+   height stays exact), by the least ``D`` that does; a hypothesis that even the deepest drop
+   leaves beyond reach is an error that names the largest feasible value for this skeleton.
 5. Timing, from the walks whose timing is measured only (nominal, time-normalised walks give
    shape, never timing): the cycle's duration is the distance travelled per cycle over the speed,
    the distance per cycle being the step times the stride-per-step ratio of the measured walks
@@ -32,6 +35,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -50,10 +54,17 @@ from .timing import check_froude, timing_of
 if TYPE_CHECKING:  # annotations only
     from ..database.walks import Database, WalkPool
 
-__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION"]
+__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION", "MAX_DROP"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
+MAX_DROP = 0.03
+"""The most the pelvis may be lowered about the double supports to bring both ankles within reach,
+as a fraction of the leg (femur + tibia): a walk's blended loop comes from legs measured on skin
+markers, whose hip-ankle distance exceeds their femur + tibia by up to 3.0 % (the default
+database's children about their strikes), which a rigid leg makes up by lowering the pelvis. Every
+walk of the default database, rebuilt from the others at its own hypotheses and on its own femur
+and tibia, needs at most 1.8 % (``gaitexport validate --loso``: ``drop``)."""
 _ARC_SAMPLES = 1000
 """Chords per segment of the arc-length table (4,000 per cycle)."""
 _ARC_U = np.linspace(0.0, 1.0, _ARC_SAMPLES + 1)
@@ -132,7 +143,7 @@ class Retargeted:
         if not changes.keys() <= _RETIMED:
             raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
         copy = replace(self, **changes)
-        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times") if key in self.derived)
+        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times", "reach_instants") if key in self.derived)
         if "reach_margin" in self.__dict__:  # the cached property's value
             copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
         return copy
@@ -257,8 +268,23 @@ def _stance_events(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, ph
     record their events."""
     offsets = walks.event_offsets(indices)
     known = np.isfinite(offsets).all(axis=1)
-    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else walks.mean_event_offsets()
+    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else _mean_event_offsets(walks)
     return np.mod(phases[[1, 3]] + mean, 1.0)
+
+
+_MEAN_EVENT_OFFSETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Per database's walks (a :class:`~gaitexport.database.walks.WalkList`), their mean event offsets."""
+
+
+def _mean_event_offsets(walks: WalkPool) -> np.ndarray:
+    """:meth:`WalkPool.mean_event_offsets`, over the database's walks whatever the pool: found once per
+    database (a validation asks it of a pool per subject left out), read-only."""
+    offsets = _MEAN_EVENT_OFFSETS.get(walks.walks)
+    if offsets is None:
+        offsets = walks.mean_event_offsets()
+        offsets.setflags(write=False)
+        _MEAN_EVENT_OFFSETS[walks.walks] = offsets
+    return offsets
 
 
 def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
@@ -318,6 +344,39 @@ def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int)
     return distance
 
 
+def _reach_instants(walk: Retargeted, samples: int = REACH_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """The (samples, 3) left and right ankles, metres, at ``samples`` (even) fractions of the cycle: the
+    right ankle's, half a cycle later, are the left's turned by half of them (kept by the walk for
+    :data:`REACH_SAMPLES`)."""
+    if samples == REACH_SAMPLES and "reach_instants" in walk.derived:
+        return walk.derived["reach_instants"]
+    profile = walk.speed_profile
+    fractions = np.arange(samples) / samples
+    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
+        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
+    left = walk.loop_left.evaluate(phases)
+    instants = left, np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
+    if samples == REACH_SAMPLES:
+        walk.derived["reach_instants"] = instants
+    return instants
+
+
+LEVEL_SLACK = 1e-9
+"""How far within reach, metres, a level pelvis must hold both ankles for a walk to be known within
+reach without its margin (:func:`_within_reach`): more than the margin's rounding."""
+
+
+def _within_reach(walk: Retargeted) -> bool:
+    """Whether the level pelvis (one of the orientations the margin tries) holds both ankles within
+    reach at every instant, by :data:`LEVEL_SLACK`: then the walk's margin is not negative, and need not
+    be found (the validation's check; the main command's record finds it)."""
+    left, right = _reach_instants(walk)
+    hip = np.array([0.0, 0.5 * walk.skeleton.hip_spacing, 0.0])
+    reach = REACH_FRACTION * np.array([walk.skeleton.leg_left, walk.skeleton.leg_right]) - LEVEL_SLACK
+    return bool(np.all(np.einsum("ij,ij->i", left - hip, left - hip) <= reach[0] ** 2)
+                and np.all(np.einsum("ij,ij->i", right + hip, right + hip) <= reach[1] ** 2))
+
+
 def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     """Smallest reach margin over the cycle, metres: at each instant, the best pelvis orientation
     (within its list and rotation limits) for both ankles at once; for that orientation, the
@@ -325,12 +384,7 @@ def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:
     instants are ``samples`` (even) fractions of the cycle: the right ankle's, half a cycle later,
     are the left's turned by half of them."""
     skeleton = walk.skeleton
-    profile = walk.speed_profile
-    fractions = np.arange(samples) / samples
-    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
-        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
-    left = walk.loop_left.evaluate(phases)
-    right = np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
+    left, right = _reach_instants(walk, samples)
     hips = _hip_positions(skeleton)  # left hips; the right hip is opposite, about the pelvis centre
     return _margin(REACH_FRACTION * skeleton.leg_left, REACH_FRACTION * skeleton.leg_right, left, right, hips)
 
@@ -352,6 +406,112 @@ def _margin(reach_left: float, reach_right: float, left: np.ndarray, right: np.n
         return math.nan
     margins = np.minimum(reach_left - _root(squared_left[:, rows]), reach_right - _root(squared_right[:, rows]))
     return float(np.min(np.max(margins, axis=0)))
+
+
+DROP_RESOLUTION = 1e-4
+"""The step, metres, of the drops tried (:func:`_least_drop`): a tenth of a millimetre, so that the
+drop chosen is a whole number of them, the same on any machine."""
+
+
+def _drop_data(loop: HermiteLoop) -> tuple[np.ndarray, np.ndarray]:
+    """(4,) values and (4,) slopes per cycle of the drop of 1 m at the loop's points (:func:`_dropped`)."""
+    turn = 2.0 * math.pi * (loop.phases - loop.phases[2])
+    return np.sin(turn) ** 2, 2.0 * math.pi * np.sin(2.0 * turn)
+
+
+def _dropped(walk: Retargeted, drop: float) -> Retargeted:
+    """The walk with its pelvis lowered about the double supports by up to ``drop`` (metres): both loops
+    raised by ``drop sin^2(2 pi (phase - phase_3))`` (phase_3: point 3's; none and flat there, so that
+    the stance height stays exact; ``drop`` about the strike and the foot off, a quarter of a cycle
+    away), as the Hermite data of that correction at the four points (values and slopes per cycle: the
+    loop stays C1); its ``corrections`` say how much (``pelvis_drop_m``). The loops' x and y, the
+    phases and the events are the walk's."""
+    loop = walk.loop_left
+    values, slopes = _drop_data(loop)
+    points, tangents = loop.points.copy(), loop.tangents.copy()
+    points[:, 2] += drop * values
+    tangents[:, 2] += drop * slopes
+    left = HermiteLoop(points, tangents, loop.phases)
+    right = HermiteLoop(points * MIRROR_Y, tangents * MIRROR_Y, loop.phases)
+    return replace(walk, loop_left=left, loop_right=right, corrections={**walk.corrections, "pelvis_drop_m": drop})
+
+
+def _least_drop(walk: Retargeted) -> Retargeted | None:
+    """The walk with the least drop (:func:`_dropped`, a whole number of :data:`DROP_RESOLUTION`, at most
+    :data:`MAX_DROP` of the leg) that puts both ankles within reach at every instant; the walk itself
+    when it needs none; None when even the deepest leaves them beyond it.
+
+    The drop's step is found first on the walk's own instants (:func:`_drop_guess`: its ankles raised at
+    their phases, which a drop moves only through the loop's arc length), then checked on the dropped
+    walk itself, a step at a time down while it holds and up while it does not: the least step of the
+    dropped walks' margins (which rise with the drop) in two or three of them, not ten."""
+    if walk.reach_margin >= 0:
+        return walk
+    high = math.floor(MAX_DROP * walk.skeleton.leg_length / DROP_RESOLUTION)
+    steps = _drop_guess(walk, high)
+    if steps is None:  # beyond reach at its own instants even the deepest: so it is, unless the phases move
+        deepest = _dropped(walk, high * DROP_RESOLUTION)
+        return (_least_drop_below(walk, high) or deepest) if deepest.reach_margin >= 0 else None
+    trial = _dropped(walk, steps * DROP_RESOLUTION)
+    while not trial.reach_margin >= 0:
+        steps += 1
+        if steps > high:
+            return None
+        trial = _dropped(walk, steps * DROP_RESOLUTION)
+    return _least_drop_below(walk, steps) or trial
+
+
+def _least_drop_below(walk: Retargeted, steps: int) -> Retargeted | None:
+    """The dropped walk of the least step below ``steps`` (whose walk is within reach) that is still
+    within reach, stepping down while it holds; None when the step below ``steps`` is not."""
+    found = None
+    while steps > 1:
+        trial = _dropped(walk, (steps - 1) * DROP_RESOLUTION)
+        if not trial.reach_margin >= 0:
+            break
+        found, steps = trial, steps - 1
+    return found
+
+
+def _drop_guess(walk: Retargeted, high: int) -> int | None:
+    """The least number of :data:`DROP_RESOLUTION` steps, 1 to ``high``, that puts the walk's ankles within
+    reach at its own instants' phases, raised as a drop raises them (:func:`_margin` of them, by
+    bisection); None when ``high`` does not."""
+    left, right = _reach_instants(walk)
+    loop = walk.loop_left
+    values, slopes = _drop_data(loop)
+    phases = np.mod(walk._phases_within(np.arange(REACH_SAMPLES) / REACH_SAMPLES, _uniform_distance(
+        walk.speed_profile.basis, tuple(walk.speed_profile.coefficients.tolist()), REACH_SAMPLES)), 1.0)
+    unit = np.zeros((4, 3))
+    unit_tangents = np.zeros((4, 3))
+    unit[:, 2], unit_tangents[:, 2] = values, slopes
+    rise = HermiteLoop(unit, unit_tangents, loop.phases).evaluate(phases)[:, 2]
+    rise_right = np.concatenate([rise[REACH_SAMPLES // 2:], rise[:REACH_SAMPLES // 2]])
+    hips = _hip_positions(walk.skeleton)
+    reaches = REACH_FRACTION * walk.skeleton.leg_left, REACH_FRACTION * walk.skeleton.leg_right
+
+    def holds(steps: int) -> bool:
+        lift = np.zeros((REACH_SAMPLES, 3))
+        lift[:, 2] = steps * DROP_RESOLUTION * rise
+        lift_right = np.zeros((REACH_SAMPLES, 3))
+        lift_right[:, 2] = steps * DROP_RESOLUTION * rise_right
+        return _margin(*reaches, left + lift, right + lift_right, hips) >= 0
+
+    if not holds(high):
+        return None
+    low = 0
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (low, middle) if holds(middle) else (middle, high)
+    return high
+
+
+def _deepest_margin(walk: Retargeted) -> float:
+    """The reach margin of a walk with the deepest drop allowed (:data:`MAX_DROP`), metres; its own
+    when it needs none."""
+    if walk.reach_margin >= 0:
+        return walk.reach_margin
+    return _dropped(walk, math.floor(MAX_DROP * walk.skeleton.leg_length / DROP_RESOLUTION) * DROP_RESOLUTION).reach_margin
 
 
 def _root(squared: np.ndarray) -> np.ndarray:
@@ -426,7 +586,9 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     placement : {"segments", "cycle"}
         How the ASP places the ankle along the curve (see :meth:`Retargeted.phases_at`).
     check_reach : bool
-        Apply the space constraint (the validation, which compares curves, does not).
+        Apply the space constraint (step 4): the pelvis lowered about the double supports where the
+        ankles would be beyond reach, an error where even :data:`MAX_DROP` of the leg leaves them there.
+        False: the loop as blended and corrected, whatever the reach.
     blend : int
         Walks blended per axis: 1 is the paper's nearest walk; k > 1 a kernel blend of the k nearest
         in the axis's parameter (default :data:`DEFAULT_BLEND`).
@@ -457,9 +619,13 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
         return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
 
     result = build(hypotheses.step, hypotheses.stance_height)
+    # before the speed: a step beyond reach is that first
+    if check_reach and not _within_reach(result) and result.reach_margin < 0:
+        lowered = _least_drop(result)
+        if lowered is None:
+            _unreachable(lambda step, height: _deepest_margin(build(step, height)), hypotheses, skeleton)
+        result = lowered
     check_froude(result.speed, skeleton.leg_length)
-    if check_reach and result.reach_margin < 0:
-        _unreachable(lambda step, height: build(step, height).reach_margin, hypotheses, skeleton)
     return result
 
 
@@ -489,7 +655,7 @@ def _unreachable(margin, hypotheses: Hypotheses, skeleton: Skeleton) -> None:
     if step is not None:
         raise HypothesisError(
             "-", "step", f"{hypotheses.step / CM:.1f} cm takes the ankle beyond the leg's reach "
-            f"({REACH_FRACTION} x (femur + tibia) from the hip)",
+            f"({REACH_FRACTION} x (femur + tibia) from the hip, the pelvis lowered by up to {MAX_DROP:.0%} of the leg)",
             f"the largest feasible step with this stance and spacing is {math.floor(step / CM * 10) / 10:.1f} cm")
     height = _largest_feasible(lambda h: margin(0.01 * leg, h), 0.3 * leg, hypotheses.stance_height)
     advice = (f"the highest feasible stance is {math.floor(height / CM * 10) / 10:.1f} cm" if height is not None
