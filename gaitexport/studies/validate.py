@@ -42,10 +42,8 @@ from ..errors import HypothesisError
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
 from ..method.contacts import SIDES, ContactPlan, plan_contacts, settled_events, stride_of
-from ..method.feet import foot_pitch
-from ..method.foot import feet_of
+from ..method.feet import feet_of, foot_pitch
 from ..method.hypotheses import Hypotheses
-from ..method.motion import ANKLE_HEIGHT_RATIO
 from ..method.retarget import Retargeted, retarget
 from ..method.stance import events_of
 from ..method.timing import timing_of
@@ -240,7 +238,7 @@ def _planned(database: Database, result: Retargeted, walk: Walk,
     measured = walk.record.get("angles")
     if speed is None and measured is None:
         return None, None, True
-    feet = feet_of(Target(result.skeleton, walk.id), ANKLE_HEIGHT_RATIO * result.skeleton.leg_length)
+    feet = feet_of(Target(result.skeleton, walk.id))
     settled = settled_events(result, feet, foot_pitch(database, result))
     pitch = foot_pitch(database, settled)
     plannable = events_of(settled).stance > 0.5 * settled.duration
