@@ -200,7 +200,7 @@ def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
 def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(database, lucy):
     """The reach check's first test (the level pelvis, one of the orientations the margin tries) never
     passes a walk whose margin is negative; of 69 walks of Lucy (steps 20-64 cm), 55 are within reach and
-    it passes 43 of them without their margin."""
+    it passes 44 of them without their margin."""
     from gaitexport.method.retarget import _within_reach
 
     passed = 0
@@ -210,4 +210,4 @@ def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(d
             if _within_reach(walk):
                 passed += 1
                 assert walk.reach_margin >= 0
-    assert passed == 43
+    assert passed == 44

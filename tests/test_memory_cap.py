@@ -40,7 +40,7 @@ def test_the_main_command_runs_under_the_cap(asset):
 def test_db_info_runs_under_the_cap():
     done = _run("db", "info")
     assert (done.returncode, done.stderr) == (0, "")
-    assert "79 walks from" in done.stdout
+    assert "125 walks from" in done.stdout
 
 
 def test_reproduce_runs_under_the_cap(asset, tmp_path):

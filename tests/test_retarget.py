@@ -254,15 +254,15 @@ def _rebuilt_without_its_subject(walk_id: str, check_reach: bool):
 def test_the_pelvis_drops_about_the_double_supports_as_little_as_brings_the_ankles_within_reach():
     """HC036A10-L127 (a child whose marker-measured hip-ankle distance reaches 1.030 of its femur + tibia),
     rebuilt from the others at its own step, is 0.84 cm beyond reach with a level pelvis (its ankles 58 cm
-    below the pelvis, 26 cm ahead and 23 cm behind, on 61.4 cm legs); lowered by 1.13 cm about its double
-    supports it is within reach, the stance height and the step exact, and 1.12 cm would not do."""
+    below the pelvis, 26 cm ahead and 23 cm behind, on 61.4 cm legs); lowered by 1.00 cm about its double
+    supports it is within reach, the stance height and the step exact, and 0.99 cm would not do."""
     from gaitexport.method.retarget import DROP_RESOLUTION, MAX_DROP, _dropped
 
     walk, level = _rebuilt_without_its_subject("HC036A10-L127", check_reach=False)
     _, lowered = _rebuilt_without_its_subject("HC036A10-L127", check_reach=True)
     drop = lowered.corrections["pelvis_drop_m"]
     assert level.reach_margin == pytest.approx(-0.0084, abs=0.0005) and "pelvis_drop_m" not in level.corrections
-    assert drop == pytest.approx(0.0113, abs=0.0002) and drop <= MAX_DROP * walk.leg_length
+    assert drop == pytest.approx(0.0100, abs=0.0002) and drop <= MAX_DROP * walk.leg_length
     assert drop / DROP_RESOLUTION == pytest.approx(round(drop / DROP_RESOLUTION), abs=1e-9)  # whole steps
     assert lowered.reach_margin >= 0 > _dropped(level, drop - DROP_RESOLUTION).reach_margin
     points = lowered.loop_left.points
@@ -277,7 +277,7 @@ def test_the_pelvis_drops_about_the_double_supports_as_little_as_brings_the_ankl
 def test_the_database_s_marker_legs_reach_beyond_their_femur_and_tibia_by_at_most_the_drop_allowed():
     """The bound of the drop: the default database's walks, measured on markers, put the ankle up to 1.030
     of their femur + tibia from a level hip (half of 0.2 of the leg from the pelvis centre), the median
-    walk 0.995."""
+    walk 0.993."""
     from gaitexport.method.retarget import MAX_DROP
 
     reach = []
@@ -285,18 +285,18 @@ def test_the_database_s_marker_legs_reach_beyond_their_femur_and_tibia_by_at_mos
         poulaine = walk.poulaine * ([1, -1, 1] if walk.side == "right" else 1)
         reach.append(np.linalg.norm(poulaine - [0.0, 0.1 * walk.leg_length, 0.0], axis=1).max() / walk.leg_length)
     assert max(reach) == pytest.approx(1.030, abs=0.001) and max(reach) <= 1.0 + MAX_DROP + 1e-3
-    assert np.median(reach) == pytest.approx(0.995, abs=0.002)
+    assert np.median(reach) == pytest.approx(0.993, abs=0.002)
 
 
 def test_a_walk_the_drop_makes_feasible_is_solved_by_the_main_command(lucy):
     """Lucy's largest step at her stance was 56.0 cm with a level pelvis; lowered (at most 3 % of her
-    leg) it is 62.7 cm, and the main command solves a 62 cm step (drop 1.43 cm) to 0.1 mm."""
+    leg) it is 62.9 cm, and the main command solves a 62 cm step (drop 1.40 cm) to 0.1 mm."""
     from gaitexport.pipeline import generate
 
-    with pytest.raises(HypothesisError, match="the largest feasible step with this stance and spacing is 62.7 cm"):
+    with pytest.raises(HypothesisError, match="the largest feasible step with this stance and spacing is 62.9 cm"):
         retarget(DATABASE, lucy.skeleton, lucy_hypotheses(step=0.95))
     walk = generate(DATABASE, lucy, lucy_hypotheses(step=0.62))
-    assert walk.retargeted.corrections["pelvis_drop_m"] == pytest.approx(0.0143, abs=0.0002)
+    assert walk.retargeted.corrections["pelvis_drop_m"] == pytest.approx(0.0140, abs=0.0002)
     assert walk.retargeted.reach_margin >= 0 and walk.ik.max_error <= 1e-4
 
 
@@ -306,10 +306,11 @@ def lucy_hypotheses(**kwargs) -> Hypotheses:
 
 def test_the_speed_donors_are_the_timed_walks_nearest_in_stance_and_step(lucy):
     """The walks that time a walk are weighted by a kernel of 0.05 leg lengths in stance height and 0.05
-    in step, jointly: by leave-one-subject-out, the default speed of the 72 timed walks is 1.040 of the
-    measured on average (the stance-matched duration and the x axis's stride per step: 1.095). Lucy at
-    a 35 cm step (0.65 of her leg, shorter than every normal walk's) takes short-stepping donors and
-    walks 0.62 m/s (0.67 before); at her default step (44.2 cm) 0.89 m/s, within the 0.6-1.3 m/s
+    in step, jointly: by leave-one-subject-out, the default speed of the 118 timed walks is 1.020 of the
+    measured on average (on the 72 of database version 3: 1.040, and 1.095 with the stance-matched
+    duration and the x axis's stride per step). Lucy at a 35 cm step (0.65 of her leg, shorter than every
+    normal walk's) takes short-stepping donors and walks 0.63 m/s (0.67 before); at her default step
+    (44.2 cm) 0.87 m/s, within the 0.6-1.3 m/s
     published for A.L. 288-1."""
     from gaitexport.method.timing import SPEED_BANDWIDTHS, speed_donors
 
@@ -320,7 +321,7 @@ def test_the_speed_donors_are_the_timed_walks_nearest_in_stance_and_step(lucy):
                  for name, value in (("stance_height", stance_height_of(skeleton)), ("step", 0.35)))
     np.testing.assert_allclose(weights, np.exp(-0.5 * scaled) / np.exp(-0.5 * scaled).sum(), rtol=1e-9)
     assert [d["walk"] for d in walk.speed_donors] == [timed[k].id for k in indices[np.argsort(-weights, kind="stable")]]
-    assert walk.speed == pytest.approx(0.62, abs=0.005)
-    assert retarget(DATABASE, skeleton, lucy_hypotheses(step=0.442)).speed == pytest.approx(0.89, abs=0.01)
+    assert walk.speed == pytest.approx(0.629, abs=0.005)
+    assert retarget(DATABASE, skeleton, lucy_hypotheses(step=0.442)).speed == pytest.approx(0.87, abs=0.01)
     loso = validate(DATABASE, leave_one_subject_out=True).speeds()
-    assert loso["walks"] == 72 and loso["mean_ratio"] == pytest.approx(1.040, abs=0.003)
+    assert loso["walks"] == 118 and loso["mean_ratio"] == pytest.approx(1.020, abs=0.003)

@@ -103,7 +103,7 @@ def test_db_info_json_timing_and_classes():
     assert sum(info["stance_classes"].values()) == len(info["walks"]) and info["stance_classes"]["intermediate"] >= 15
     text = io.StringIO()
     assert main(["db", "info"], out=text, err=io.StringIO()) == 0
-    assert "stance classes (measured reference-stance angles): normal" in text.getvalue()
+    assert "stance classes (the knee's least flexion through mid-stance): normal" in text.getvalue()
 
 
 @pytest.mark.parametrize("mode", [[], ["--lowo"], ["--loso"]])

@@ -143,7 +143,7 @@ def _class_line(walks: list[dict]) -> str:
         members = [w for w in walks if w["stance_class"] == name]
         timed = sum(w["timing"]["how"] == "measured" for w in members)
         parts.append(f"{name} {len(members)} ({len({w['subject'] for w in members})} subjects, {timed} timed)")
-    return "stance classes (measured reference-stance angles): " + ", ".join(parts)
+    return "stance classes (the knee's least flexion through mid-stance): " + ", ".join(parts)
 
 
 def _walk_row(walk: dict) -> dict:
