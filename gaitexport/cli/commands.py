@@ -228,7 +228,8 @@ def validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     database = load_database(args.db)
     test = None if args.test is None else load_database(args.test)
     validation = validate(database, args.loso, args.placement, args.blend, leave_one_walk_out=args.lowo,
-                          executor=_executor(args), test=test, plan=not args.no_plan)
+                          executor=_executor(args), test=test, plan=not args.no_plan,
+                          fore_aft=args.fore_aft)
     if args.json:
         json.dump(_validation_report(validation, database, test, args), out, indent=1)
         out.write("\n")
@@ -270,6 +271,7 @@ def _validation_report(validation, database, test, args: argparse.Namespace) -> 
             "example": {"walk": example.walk, "per_axis_cm": dict(zip(_AXES, m_to_cm(example.rms).tolist())),
                         "mean_cm": m_to_cm(example.mean)},
             "blend": args.blend, "placement": args.placement, "bandwidths_leg": BANDWIDTHS,
+            "fore_aft": args.fore_aft,
             "worst_walk": table["worst_walk"], "refused": table["refused"], "unplanned": table["unplanned"],
             "largest_pelvis_drop_cm": table["largest_drop_cm"],
             "by_class": {name: _class_report(c) for name, c in table["by_class"].items()},

@@ -170,6 +170,9 @@ def _parser() -> _Parser:
     validate.add_argument("--no-plan", action="store_true",
                           help="skip the walks' contact plans: no duration at the measured speed nor angles "
                           "(about 2.5 times faster, for thousands of walks)")
+    validate.add_argument("--fore-aft", action="store_true",
+                          help="place each loop fore and aft, and time its point 2, from the speed (a ridge regression "
+                          "fitted over the walks it is rebuilt from; default: as the x walks' blend has them)")
     validate.add_argument("--json", action="store_true", help="print JSON for other tools")
     _executor_options(validate)
     sweep = commands.add_parser("sweep", help="score a grid of step x spacing (x stance) hypotheses, streamed to a table")

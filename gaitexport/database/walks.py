@@ -324,6 +324,11 @@ class WalkPool:
         rows = self.index[positions]
         return self._shared["points"][rows], self._shared["tangents"][rows], self._shared["phases"][rows]
 
+    def all_models(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Left-side templates of every walk of the database, whatever the pool (read them through
+        :attr:`index`): points (N, 4, 3) and tangents (N, 4, 3) over the leg length, phases (N, 4)."""
+        return self._shared["points"], self._shared["tangents"], self._shared["phases"]
+
     @cached_property
     def timed(self) -> WalkPool:
         """The walks whose timing is measured (nominal walks give shape, never timing)."""

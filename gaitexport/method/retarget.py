@@ -13,6 +13,11 @@
 3. Exact corrections: x is scaled so that the step (the curve's x extent, computed exactly from
    the extrema of its cubics) equals the hypothesis; y and z are shifted so that the spacing
    (2 |y| at point 3) and the stance height (-z at point 3) do. Scaling and shifting keep C1.
+   With ``fore_aft=True`` (not the default: see :mod:`~gaitexport.method.foreaft`) the loop's fore-aft
+   place and its point 2's phase come first from the speed (a ridge regression on sqrt(Froude) fitted
+   over the pool): point 2 is put at the predicted phase, and x, once scaled, is shifted so that the middle of
+   its extent is the predicted fraction of the step (the step, spacing and stance stay exact); a loop
+   whose x comes from one walk (``blend=1``, or a walk matched exactly) keeps that walk's.
 4. Space constraint: at every instant of the timed cycle (400 of them), one pelvis orientation
    within its list and rotation limits must put both ankles within 0.999 (femur + tibia) of
    their hips (the pelvis drops and turns toward the swinging leg in real gait: measured walks
@@ -48,7 +53,8 @@ from ..model.poulaine import MIRROR_Y, HermiteLoop, hermite_basis
 from ..model.speed import AverageSpeedProfile
 from ..units import CM
 from .choice import BANDWIDTHS, DEFAULT_BLEND, ChosenWalks, check_blend, remembered_axis
-from .hypotheses import MIN_STEP_RATIO, Hypotheses
+from .foreaft import PHASE_GAP, ForeAftModel, fore_aft_model
+from .hypotheses import MIN_STEP_RATIO, Hypotheses, froude_number
 from .timing import check_froude, timing_of
 
 if TYPE_CHECKING:  # annotations only
@@ -92,7 +98,8 @@ class Retargeted:
         weight), the ``donors`` (walk, subject, stance class, weight; heaviest first, weights
         summing to 1) and ``effective_donors`` (1 / sum of squared weights).
     corrections : dict
-        ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``.
+        ``step_scale``, ``spacing_shift_m``, ``stance_shift_m``; ``fore_aft_shift_m`` (the x shift, metres,
+        with ``fore_aft=True``) and ``pelvis_drop_m`` when made.
     skeleton : Skeleton
         The target it was made for.
     strike_phase, off_phase : float
@@ -248,15 +255,28 @@ def _axis_blend(walks: WalkPool, axis: int, indices: np.ndarray, weights: np.nda
 
 
 def _forward_axis(walks: WalkPool, indices: np.ndarray, weights: np.ndarray,
-                  leg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+                  leg: float, phases: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float,
+                                                                          np.ndarray, float]:
     """What the x axis's donors give the blended loop: x's (4,) points (metres) and (4,)
-    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended),
-    the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`), and the (2,) phases of the left
-    foot's strike and toe off (:func:`_stance_events`)."""
+    tangents (metres per cycle) before the step's scaling, the (4,) phases (the donors' blended, or
+    ``phases``), the curve's x extent (metres, exact: :meth:`HermiteLoop.extent`), the (2,) phases of
+    the left foot's strike and toe off (:func:`_stance_events`), and the middle of the x extent
+    (metres)."""
     points, tangents = _axis_blend(walks, 0, indices, weights, leg)
-    phases = weights @ walks.models(indices)[2]
+    phases = weights @ walks.models(indices)[2] if phases is None else phases
     low, high = HermiteLoop(np.c_[points, np.zeros((4, 2))], np.c_[tangents, np.zeros((4, 2))], phases).extent(0)
-    return points, tangents, phases, high - low, _stance_events(walks, indices, weights, phases)
+    return points, tangents, phases, high - low, _stance_events(walks, indices, weights, phases), 0.5 * (low + high)
+
+
+def _placed_forward(walks: WalkPool, choice: tuple[np.ndarray, np.ndarray], forward: tuple, leg: float,
+                    model: ForeAftModel, froude: float) -> tuple[tuple, float]:
+    """The x axis's :func:`_forward_axis` with point 2 at the phase ``model`` predicts at Froude number
+    ``froude`` (kept :data:`PHASE_GAP` from points 1 and 3), and the predicted middle of the x extent
+    over the step (dimensionless)."""
+    middle, phase = model.predict(froude)
+    phases = np.array(forward[2], dtype=float)
+    phases[1] = min(max(phase, phases[0] + PHASE_GAP), phases[2] - PHASE_GAP)
+    return _forward_axis(walks, *choice, leg, phases), middle
 
 
 def _stance_events(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, phases: np.ndarray) -> np.ndarray:
@@ -287,23 +307,30 @@ def _mean_event_offsets(walks: WalkPool) -> np.ndarray:
     return offsets
 
 
-def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray, float],
                     lateral: tuple[np.ndarray, np.ndarray], vertical: tuple[np.ndarray, np.ndarray],
-                    step: float, spacing: float, height: float) -> tuple[HermiteLoop, dict[str, float]]:
+                    step: float, spacing: float, height: float,
+                    middle: float | None = None) -> tuple[HermiteLoop, dict[str, float]]:
     """The blended loop, corrected (step 3): x (:func:`_forward_axis`) scaled so that its extent is the
     step, y and z (:func:`_axis_blend`) shifted so that the spacing and the stance height at point 3
-    are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``."""
-    forward_points, forward_tangents, phases, extent, _ = forward
+    are the hypothesis's (metres); and the ``step_scale``, ``spacing_shift_m`` and ``stance_shift_m``.
+    With ``middle`` (the fore-aft place: the middle of the x extent over the step, dimensionless), x is
+    then shifted so that it is (``fore_aft_shift_m``); the extent, the step, is kept."""
+    forward_points, forward_tangents, phases, extent, _, blended_middle = forward
     if extent <= 0:
         raise HypothesisError("database", "step", "the chosen x walk has no forward extent", "rebuild the database")
     scale = step / extent
+    fore_aft_shift = 0.0 if middle is None else middle * step - blended_middle * scale
     spacing_shift = 0.5 * spacing - lateral[0][2]
     stance_shift = -height - vertical[0][2]
     points = np.empty((4, 3))
-    points[:, 0], points[:, 1], points[:, 2] = forward_points * scale, lateral[0] + spacing_shift, vertical[0] + stance_shift
+    points[:, 0] = forward_points * scale if middle is None else forward_points * scale + fore_aft_shift
+    points[:, 1], points[:, 2] = lateral[0] + spacing_shift, vertical[0] + stance_shift
     tangents = np.empty((4, 3))
     tangents[:, 0], tangents[:, 1], tangents[:, 2] = forward_tangents * scale, lateral[1], vertical[1]
     corrections = {"step_scale": scale, "spacing_shift_m": spacing_shift, "stance_shift_m": stance_shift}
+    if middle is not None:
+        corrections["fore_aft_shift_m"] = fore_aft_shift
     return HermiteLoop(points, tangents, phases), corrections
 
 
@@ -573,7 +600,7 @@ def _largest_feasible(make, low: float, high: float) -> float | None:
 def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
              walks: WalkPool | None = None, speed_profile: AverageSpeedProfile | None = None,
              placement: str = "segments", check_reach: bool = True, blend: int = DEFAULT_BLEND,
-             bandwidths: dict[str, float] | None = None) -> Retargeted:
+             bandwidths: dict[str, float] | None = None, fore_aft: bool = False) -> Retargeted:
     """A new walk for ``skeleton`` under ``hypotheses``.
 
     Parameters
@@ -595,6 +622,10 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     bandwidths : dict of axis to float, optional
         Kernel bandwidths (leg lengths) replacing :data:`BANDWIDTHS` for some axes (their choice by
         leave-one-subject-out: :func:`gaitexport.studies.validate.bandwidth_search`).
+    fore_aft : bool
+        Place the loop fore and aft and set its point 2's phase from the speed (step 3,
+        :mod:`~gaitexport.method.foreaft`; fitted over ``walks``). False (the default): as the x walks'
+        blend has them.
 
     Raises
     ------
@@ -616,7 +647,8 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
     def build(step: float, height: float) -> Retargeted:
         resolved = hypotheses if (step, height) == (hypotheses.step, hypotheses.stance_height) else replace(
             hypotheses, step=step, stance_height=height)
-        return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})})
+        return _build(walks, skeleton, resolved, profile, placement, blend, {**BANDWIDTHS, **(bandwidths or {})},
+                      fore_aft)
 
     result = build(hypotheses.step, hypotheses.stance_height)
     # before the speed: a step beyond reach is that first
@@ -630,8 +662,9 @@ def retarget(database: Database, skeleton: Skeleton, hypotheses: Hypotheses,
 
 
 def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile: AverageSpeedProfile,
-           placement: str, blend: int, bandwidths: dict[str, float]) -> Retargeted:
-    """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given)."""
+           placement: str, blend: int, bandwidths: dict[str, float], fore_aft: bool = False) -> Retargeted:
+    """Steps 1-3, 5 and 6 of the method for resolved hypotheses (the stance height given); ``fore_aft``:
+    the loop placed fore and aft, and its point 2 timed, from the speed (:func:`_placed_forward`)."""
     leg = skeleton.leg_length
     x_choice, forward = remembered_axis(walks, "x", hypotheses, leg, blend, bandwidths,
                                          lambda indices, weights: _forward_axis(walks, indices, weights, leg))
@@ -641,9 +674,14 @@ def _build(walks: WalkPool, skeleton: Skeleton, hypotheses: Hypotheses, profile:
                                           lambda indices, weights: _axis_blend(walks, 2, indices, weights, leg))
     chosen_index = {"x": x_choice, "y": y_choice, "z": z_choice}
     chosen = ChosenWalks(walks, chosen_index, hypotheses, leg, blend)
-    loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
-                                        hypotheses.stance_height)
     duration, speed, timing = timing_of(walks, hypotheses, leg, blend)
+    # a loop whose x is one walk's (the paper's nearest walk, or a walk matched exactly) keeps its place
+    model = fore_aft_model(walks) if fore_aft and len(x_choice[0]) > 1 else None
+    middle = None
+    if model is not None:
+        forward, middle = _placed_forward(walks, x_choice, forward, leg, model, froude_number(speed, leg))
+    loop, corrections = _corrected_loop(forward, lateral, vertical, hypotheses.step, hypotheses.spacing,
+                                        hypotheses.stance_height, middle)
     right = HermiteLoop(loop.points * MIRROR_Y, loop.tangents * MIRROR_Y, loop.phases)
     return Retargeted(loop, right, duration, speed, replace(hypotheses, speed=speed), chosen, corrections, skeleton,
                       *forward[4].tolist(), timing.how, profile, placement, blend, speed_donors=timing.donors)

@@ -204,13 +204,15 @@ def _skeleton_of(walk: Walk) -> Skeleton:
 
 
 def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
-           bandwidths: dict[str, float] | None, plan: bool = True) -> WalkError:
+           bandwidths: dict[str, float] | None, plan: bool = True, fore_aft: bool = False) -> WalkError:
     """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``, and
-    measured against itself (:class:`WalkError`; ``plan``: with what its contact plan gives)."""
+    measured against itself (:class:`WalkError`; ``plan``: with what its contact plan gives; ``fore_aft``:
+    the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
     hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
                             cadence=120.0 / walk.duration)
     skeleton = _skeleton_of(walk)
-    options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths}
+    options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths,
+               "fore_aft": fore_aft}
     try:
         result, refused = retarget(database, skeleton, hypotheses, **options), False
     except HypothesisError:  # the reach's refusal, when it is built without the check (else it raises again)
@@ -315,6 +317,7 @@ class _Settings:
     bandwidths: dict[str, float] | None
     test: Database | str | None = None
     plan: bool = True
+    fore_aft: bool = False
     token: str = field(default_factory=lambda: uuid.uuid4().hex)
 
 
@@ -332,7 +335,7 @@ def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray]
                test: Database | None = None) -> list[WalkError]:
     """The errors of the walks of ``groups`` (None: self-coherent, every walk; in mode ``test``, rows of
     ``test``'s pool)."""
-    arguments = settings.placement, settings.blend, settings.bandwidths, settings.plan
+    arguments = settings.placement, settings.blend, settings.bandwidths, settings.plan, settings.fore_aft
     if groups is None:
         return [_error(database, walk, None, None, *arguments) for walk in database.walks]
     errors = []
@@ -381,7 +384,7 @@ GROUPS_PER_CHUNK = 64
 def validate(database: Database, leave_one_subject_out: bool = False, placement: str = "segments",
              blend: int = DEFAULT_BLEND, leave_one_walk_out: bool = False,
              bandwidths: dict[str, float] | None = None, executor: Any = None,
-             test: Database | None = None, plan: bool = True) -> Validation:
+             test: Database | None = None, plan: bool = True, fore_aft: bool = False) -> Validation:
     """Reconstruct every walk of the database (or of ``test``) and measure the error.
 
     Parameters
@@ -409,13 +412,16 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
     plan : bool
         Plan each walk's contacts for its duration at its measured speed and its angles (False: the
         curves, speeds and reach only, about 2.5 times faster on a database of timed walks).
+    fore_aft : bool
+        Place each loop fore and aft from the speed (:mod:`~gaitexport.method.foreaft`; in a fold, the
+        model fitted over the pool without the subject). False (the default): as the x walks' blend has it.
     """
     check_blend(blend)
     mode = MODES[3] if test is not None else MODES[2] if leave_one_subject_out else MODES[1] if leave_one_walk_out \
         else MODES[0]
     local = isinstance(executor, ProcessExecutor)
     settings = _Settings(database if local else str(database.path), mode, placement, blend, bandwidths,
-                         None if test is None else test if local else str(test.path), plan)
+                         None if test is None else test if local else str(test.path), plan, fore_aft)
     groups = _groups(database, mode, test)
     rebuilt = test if test is not None else database
     try:
