@@ -386,3 +386,18 @@ def test_blender_sees_the_toes_where_the_toe_clearance_is_measured(tmp_path, dat
         swing = walk.placement.swing[:, k]
         lowest.append(min(h for h, s in zip(seen[side], swing) if MID_SWING[0] <= s <= MID_SWING[1]))
     assert min(lowest) == pytest.approx(toe_clearance(walk.placement, walk.toe_angles, walk.feet), abs=5e-4)
+
+
+def test_settling_the_events_leaves_a_double_support(database):
+    """Lucy at a 30 cm step, 6 cm spacing and a 46 cm stance height takes donors whose double supports
+    settling the events used to close to 0.00003 of the cycle: the pelvis then jumped between the feet,
+    the swing's lift came out at 8.5 m and the inverse kinematics missed by 488 mm. The settled events now
+    keep at least MIN_DOUBLE_SUPPORT of it, and the walk solves to 0.1 mm with its feet planted."""
+    from gaitexport.method.contacts import MIN_DOUBLE_SUPPORT
+    from gaitexport.method.stance import events_of
+
+    target, _ = load_target(FIXTURES / "lucy.glb", TargetOptions())
+    walk = generate(database, target, Hypotheses(step=0.30, spacing=0.06, stance_height=0.46), RunSettings(fps=60))
+    double = events_of(walk.retargeted).stance / walk.retargeted.duration - 0.5
+    assert double >= MIN_DOUBLE_SUPPORT - 1e-9 and walk.ik.max_error <= 1e-4
+    assert max(walk.plan.lift.values()) < 0.05

@@ -91,7 +91,7 @@ def test_leave_one_subject_out_refuses_no_walk_at_its_own_hypotheses():
 def test_the_duration_the_planted_feet_give_at_the_measured_speed():
     """The contact plan's stride over each timed walk's measured speed, over its measured duration, the
     walk rebuilt from the other subjects: 1.013 on average over the 118 timed walks (SD 0.113; the issue's
-    target: within 0.05 of 1). Three of them are planned without single support."""
+    target: within 0.05 of 1), every one planned."""
     report = _loso()
     assert report["duration"]["walks"] == 118
     assert report["duration"]["mean_ratio"] == pytest.approx(1.013, abs=0.005) and abs(report["duration"]["mean_ratio"] - 1) <= 0.05
@@ -99,7 +99,7 @@ def test_the_duration_the_planted_feet_give_at_the_measured_speed():
     ratios = [w["duration_ratio"] for w in report["per_walk"] if w["speed_measured_m_s"] is not None]
     assert np.mean(ratios) == pytest.approx(report["duration"]["mean_ratio"], abs=1e-12)
     assert all(w["duration_ratio"] is None for w in report["per_walk"] if w["speed_measured_m_s"] is None)
-    assert report["unplanned"] == 3
+    assert report["unplanned"] == 0
 
 
 def test_the_speed_by_default_against_the_measured_one():
@@ -179,29 +179,29 @@ def _with_angles() -> Database:
 def test_the_rebuilt_walks_angles_against_their_own():
     """Leave-one-subject-out on the 38 walks whose files carry Plug-in Gait's own angles (children and
     adults, 36 normal, 2 of SI02's treadmill cycles intermediate; all planned): RMS hip 7.2, knee 9.7,
-    ankle 7.4 deg (the issue's aim: 5 on normal walks; normal 7.3, 9.8, 7.5). Rebuilt with themselves in
-    the database (self-coherent) they are off by 8.4, 10.2 and 7.7 deg: the comparison is as much one of
+    ankle 7.5 deg (the issue's aim: 5 on normal walks; normal 7.3, 9.8, 7.5). Rebuilt with themselves in
+    the database (self-coherent) they are off by 6.4, 9.2 and 5.7 deg: the comparison is as much one of
     timing (the generated strike against the recorded one) as of shape."""
     database = _with_angles()
     assert sum("angles" in record for record in database.walks.records) == 38  # of 43 with recorded events
     loso = validate(database, leave_one_subject_out=True).table()
     assert loso["angle_walks"] == 38 and loso["by_class"]["normal"]["angle_walks"] == 36
-    assert loso["angles_deg"] == pytest.approx({"hip": 7.2, "knee": 9.7, "ankle": 7.4}, abs=0.2)
+    assert loso["angles_deg"] == pytest.approx({"hip": 7.2, "knee": 9.7, "ankle": 7.5}, abs=0.2)
     assert loso["by_class"]["normal"]["angles_deg"] == pytest.approx({"hip": 7.3, "knee": 9.8, "ankle": 7.5}, abs=0.2)
     assert loso["by_class"]["bent"]["angles_deg"] == dict.fromkeys(JOINTS)  # no walk of theirs has them
     self_coherent = validate(database).table()
-    assert self_coherent["angles_deg"] == pytest.approx({"hip": 8.4, "knee": 10.2, "ankle": 7.7}, abs=0.2)
+    assert self_coherent["angles_deg"] == pytest.approx({"hip": 6.4, "knee": 9.2, "ankle": 5.7}, abs=0.2)
 
 
 def test_the_rebuilt_walks_angles_against_the_database_s_own():
     """The default database's own angles (database version 4: every walk's, from its file's model outputs
-    or coordinates where it has them, else its joint centres), leave-one-subject-out over the 122 walks
-    planned: hip 9.0, knee 11.6, ankle 11.6 deg; normal 6.6, 10.9, 8.0; intermediate 12.0, 13.3, 14.6;
-    bent 10.4, 9.2, 18.9 (the issue's aim: 5 on normal walks, 8 on the others)."""
+    or coordinates where it has them, else its joint centres), leave-one-subject-out over all 125 walks:
+    hip 8.3, knee 11.6, ankle 10.8 deg; normal 6.6, 10.9, 8.0; intermediate 10.1, 13.2, 12.6; bent 10.0,
+    9.0, 19.0 (the issue's aim: 5 on normal walks, 8 on the others)."""
     loso = _loso()
-    assert sum(w["angles_deg"] is not None for w in loso["per_walk"]) == 122 == loso["angle_walks"]
-    expected = {"all": (9.0, 11.6, 11.6), "normal": (6.6, 10.9, 8.0), "intermediate": (12.0, 13.3, 14.6),
-                "bent": (10.4, 9.2, 18.9)}
+    assert sum(w["angles_deg"] is not None for w in loso["per_walk"]) == 125 == loso["angle_walks"]
+    expected = {"all": (8.3, 11.6, 10.8), "normal": (6.6, 10.9, 8.0), "intermediate": (10.1, 13.2, 12.6),
+                "bent": (10.0, 9.0, 19.0)}
     for name, figures in expected.items():
         measured = loso["angles_deg"] if name == "all" else loso["by_class"][name]["angles_deg"]
         assert measured == pytest.approx(dict(zip(JOINTS, figures)), abs=0.2), name
@@ -210,8 +210,8 @@ def test_the_rebuilt_walks_angles_against_the_database_s_own():
 @real_data
 def test_the_angles_compared_are_the_same_curves(monkeypatch):
     """The comparison lines the two curves up: on the walks rebuilt with themselves, each walk's generated
-    hip correlates with its own over the cycle (r at least 0.9) and its knee (median 0.92), but for one
-    (one of HC036A's right cycles: hip 0.52, knee 0.54)."""
+    hip correlates with its own over the cycle (r at least 0.9) and its knee (at least 0.8, median
+    0.92)."""
     from gaitexport.studies import validate as validation
 
     database = _with_angles()
@@ -226,8 +226,8 @@ def test_the_angles_compared_are_the_same_curves(monkeypatch):
     monkeypatch.setattr(validation, "_angle_errors", kept)
     validate(database)
     correlation = np.array(seen)
-    assert len(correlation) == 37 and np.sort(correlation[:, 0])[1] >= 0.9 and correlation[:, 0].min() > 0.5
-    assert np.sort(correlation[:, 1])[1] >= 0.8 and np.median(correlation[:, 1]) == pytest.approx(0.92, abs=0.01)
+    assert len(correlation) == 38 and correlation[:, 0].min() >= 0.9
+    assert correlation[:, 1].min() >= 0.8 and np.median(correlation[:, 1]) == pytest.approx(0.92, abs=0.01)
 
 
 def test_a_test_database_that_is_not_one_is_one_line_and_exit_2(tmp_path):

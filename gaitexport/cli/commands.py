@@ -328,7 +328,7 @@ def _print_validation_walks(validation, out: TextIO) -> None:
         row = (f"{w.walk[:40]:<40} {w.stance_class:<12} " + " ".join(f"{v:6.2f}" for v in (*m_to_cm(w.rms), m_to_cm(w.mean)))
                + f" {w.speed_generated:15.2f} {measured:>8} {ratio:>14} " + " ".join(f"{a:>5}" for a in angles))
         print(row.rstrip() + ("  refused by the reach check" if w.refused else "")
-              + ("  no single support: the main command refuses it" if w.unplanned else ""), file=out)
+              + ("  no double support: the main command refuses it" if w.unplanned else ""), file=out)
 
 
 def _print_validation_summary(validation, table: dict, out: TextIO) -> None:
@@ -348,7 +348,7 @@ def _print_validation_summary(validation, table: dict, out: TextIO) -> None:
     print(f"reach check: {table['refused']} of {len(validation.walks)} walks refused at their own hypotheses; "
           f"the pelvis lowered by at most {table['largest_drop_cm']:.2f} cm about the double supports", file=out)
     if table["unplanned"]:
-        print(f"contact plan: {table['unplanned']} walks without single support (a foot leaves before the other "
+        print(f"contact plan: {table['unplanned']} walks without double support (a foot leaves before the other "
               "strikes), which the main command refuses", file=out)
 
 

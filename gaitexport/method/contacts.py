@@ -65,6 +65,11 @@ taken (one-sided differences: the stance side of each)."""
 EVENT_SEARCH = 0.06
 """How far from the donors' recorded events a strike (later) or a foot off (earlier) may be moved, fraction
 of the cycle (:func:`settled_events`)."""
+MIN_DOUBLE_SUPPORT = 0.02
+"""The least double support, fraction of the cycle, that settling the events leaves where the donors
+had more (:func:`settled_events`): each foot's load passes to the other over a double support, and
+over a vanishing one the pelvis would jump (a person's lasts about 0.10 of the cycle; 0.02 is 20 ms
+of a one-second cycle, two frames at 120 fps)."""
 _EVENT_CANDIDATES = 31
 PELVIS_DAMPING = 0.85
 """The share of the pelvis's forward surge, over a cycle, that the plan keeps: where the rigid feet's
@@ -365,14 +370,23 @@ def settled_events(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Ret
     :data:`EVENT_SEARCH` of the cycle after the donors' strike and before their foot off, the instant at
     which the two feet's rolling and poulaines put the pelvis at the same forward speed (the landing
     heel then comes to rest without skidding, the leaving toe starts without a jerk). Each foot's
-    (:func:`_implied_speed`) is found at :data:`_EVENT_CANDIDATES` instants of each window."""
+    (:func:`_implied_speed`) is found at :data:`_EVENT_CANDIDATES` instants of each window. Where the two
+    would leave less than :data:`MIN_DOUBLE_SUPPORT` of double support (and the donors had more), the pair
+    of candidates that leaves it with the least sum of the two gaps is taken instead."""
     provisional = ContactPlan(walk, feet, pitch, {side: np.zeros(3) for side in SIDES}, 0.0, {}, {})
-    strike, off = _first_strike(walk, "left"), _first_strike(walk, "left") + _stance_fraction(walk)
+    stance = _stance_fraction(walk)
+    strike, off = _first_strike(walk, "left"), _first_strike(walk, "left") + stance
     windows = np.stack([strike + np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES),
                         off - np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES)])
     speeds = {side: _implied_speed(provisional, side, windows.ravel()).reshape(windows.shape) for side in SIDES}
     gap = np.abs(speeds["left"] - speeds["right"])
-    found = windows[[0, 1], np.argmin(gap, axis=1)]
+    chosen = np.argmin(gap, axis=1)
+    least = min(stance - 0.5, MIN_DOUBLE_SUPPORT)
+    if windows[1, chosen[1]] - windows[0, chosen[0]] - 0.5 < least:
+        allowed = windows[1][None, :] - windows[0][:, None] - 0.5 >= least - 1e-12
+        total = np.where(allowed, gap[0][:, None] + gap[1][None, :], np.inf)
+        chosen = np.array(np.unravel_index(np.argmin(total), total.shape))
+    found = windows[[0, 1], chosen]
     phases = np.mod(walk.phases_at(found * walk.duration), 1.0)
     return replace(walk, strike_phase=float(phases[0]), off_phase=float(phases[1]))
 

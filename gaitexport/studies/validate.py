@@ -95,7 +95,7 @@ class WalkError:
         walk's own over :data:`ANGLE_SAMPLES` points from its side's foot strike; NaN for a joint its
         angles lack; None for a walk without angles, or that cannot be planned.
     unplanned : bool
-        Its contact plan has no single support (a foot leaves the ground before the other strikes), so
+        Its contact plan has no double support (a foot leaves the ground before the other strikes), so
         that the main command would refuse it (only known of walks with measured timing or angles).
     """
 
@@ -165,7 +165,7 @@ class Validation:
         """Over all walks: ``mean_cm``, ``sd_cm``, ``worst_cm`` (per axis and ``mean``), ``worst_walk``,
         ``walks``, ``angles_deg`` and ``angle_walks`` (:func:`_angle_summary`); ``by_class``: the same per
         stance class that has walks; ``refused``: the walks the reach check refused at their own
-        hypotheses; ``unplanned``: those whose contact plan has no single support;
+        hypotheses; ``unplanned``: those whose contact plan has no double support;
         ``largest_drop_cm``: the deepest pelvis drop it applied."""
         table = _summary(self.walks)
         table["by_class"] = {name: _summary(members) for name in STANCE_CLASSES
