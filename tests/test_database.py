@@ -274,3 +274,21 @@ def test_a_database_with_an_overflowing_number_is_refused_by_its_schema(captures
     (tmp_path / "inf.json").write_bytes(data)
     with pytest.raises(DatabaseError, match=r"inf.json: /walks/0/parameters/step_m: "):
         load_database(tmp_path / "inf.json")
+
+
+def test_an_angle_curve_beyond_its_bound_is_refused_naming_its_sample():
+    """The angle curves' samples are bounded by whole numbers of radians (±4: a fractional bound costs a
+    validator some 70 times more per sample, and a walk holds over 600 of them); a sample past it is
+    refused with its JSON pointer."""
+    import copy
+
+    from gaitexport.errors import InputError
+    from gaitexport.io.schema import check_document
+    from gaitexport.resources import DEFAULT_DATABASE
+
+    document = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
+    check_document(document, "database", "default_database.json")
+    edited = copy.deepcopy(document)
+    edited["walks"][3]["angles"]["knee_rad"][50] = 4.5
+    with pytest.raises(InputError, match=r"/walks/3/angles/knee_rad/50: 4\.5 is more than 4"):
+        check_document(edited, "database", "default_database.json")
