@@ -45,7 +45,7 @@ def test_from_the_walkers_joint_centres_and_from_its_foot_strike(tmp_path):
     the sagittal plane: within 1.5 deg RMS (its hip adduction, rotation and pelvis list and rotation tilt the
     thigh out of that plane); the curves start at the foot strike (the file's events)."""
     w = walker.walk()
-    events = [e for side in ("left", "right") for e in _truth_events(w, side)]
+    events = [e for side in ("left", "right") for e in walker.truth_events(w, side)]
     path = walker.write_c3d(tmp_path / "walker.c3d", walker.markers(w, "model"), events=events)
     trial = joint_centres(read_c3d(path), LABELS)
     cycles, _ = extract_cycles(trial)
@@ -63,17 +63,6 @@ def test_from_the_walkers_joint_centres_and_from_its_foot_strike(tmp_path):
         assert rms_deg(found["hip_rad"], truth[0] + truth[1]) < 1.5
         assert rms_deg(found["knee_rad"], -truth[2]) < 1.5
         assert found["knee_rad"][0] == found["knee_rad"][-1]  # 0 and 100 % of the cycle: the same instant
-
-
-def _truth_events(w, side):
-    x = getattr(w.chain, f"ankle_{side}")[:, 0]
-    events = []
-    for k in range(1, len(x) - 1):
-        if x[k] > x[k - 1] and x[k] >= x[k + 1]:
-            events.append((side.title(), "Foot Strike", w.time[k]))
-        if x[k] < x[k - 1] and x[k] <= x[k + 1]:
-            events.append((side.title(), "Foot Off", w.time[k]))
-    return events
 
 
 def test_at_samples_takes_whole_samples_and_interpolates_bridged_ones():

@@ -21,18 +21,6 @@ def cycles_of(path, label_map=LABELS):
     return extract_cycles(joint_centres(read_c3d(path), label_map))
 
 
-def truth_events(w, side):
-    """Foot strike at point 2, foot off at point 4 of the true poulaine: (side, label, time) triples."""
-    x = getattr(w.chain, f"ankle_{side}")[:, 0]
-    events = []
-    for k in range(1, len(x) - 1):
-        if x[k] > x[k - 1] and x[k] >= x[k + 1]:
-            events.append((side.title(), "Foot Strike", w.time[k]))
-        if x[k] < x[k - 1] and x[k] <= x[k + 1]:
-            events.append((side.title(), "Foot Off", w.time[k]))
-    return events
-
-
 @pytest.fixture(scope="module")
 def straight_walk():
     return walker.walk()
@@ -96,7 +84,7 @@ def test_negative_residual_is_missing_not_origin(tmp_path, straight_walk):
 
 def test_events_absolute_times_become_relative(tmp_path, straight_walk):
     w = straight_walk
-    events = truth_events(w, "left") + truth_events(w, "right")
+    events = walker.truth_events(w, "left") + walker.truth_events(w, "right")
     path = walker.write_c3d(tmp_path / "events.c3d", walker.markers(w, "model"), first_frame=351, events=events)
     trial = read_c3d(path)
     assert len(trial.events) == len(events)

@@ -4,7 +4,6 @@ EVENT:CONTEXTS parameter: read and used, on the synthetic walker (known answers)
 from __future__ import annotations
 
 import pytest
-from test_capture import truth_events
 
 from gaitexport.capture.c3d import _side_and_kind, read_c3d
 from gaitexport.capture.cycles import extract_cycles
@@ -38,7 +37,7 @@ def test_side_and_kind_from_label_or_context(label, context, expected):
 def test_events_without_contexts_are_used(tmp_path, style):
     w = walker.walk()
     events = [(side, STYLES[style][(side, label)], time)
-              for side, label, time in truth_events(w, "left") + truth_events(w, "right")]
+              for side, label, time in walker.truth_events(w, "left") + walker.truth_events(w, "right")]
     path = walker.write_c3d(tmp_path / "events.c3d", walker.markers(w, "model"), first_frame=351, events=events,
                             event_contexts=False)
     trial = read_c3d(path)

@@ -123,6 +123,18 @@ def truth_cycle(w: Walk, side: str, start: int, stop: int) -> np.ndarray:
     return getattr(w.chain, f"ankle_{side}")[start : stop + 1]
 
 
+def truth_events(w: Walk, side: str) -> list[tuple[str, str, float]]:
+    """Foot strike at point 2, foot off at point 4 of the true poulaine: (side, label, time) triples."""
+    x = getattr(w.chain, f"ankle_{side}")[:, 0]
+    events = []
+    for k in range(1, len(x) - 1):
+        if x[k] > x[k - 1] and x[k] >= x[k + 1]:
+            events.append((side.title(), "Foot Strike", w.time[k]))
+        if x[k] < x[k - 1] and x[k] <= x[k + 1]:
+            events.append((side.title(), "Foot Off", w.time[k]))
+    return events
+
+
 def markers(w: Walk, protocol: str) -> dict[str, np.ndarray]:
     """Marker trajectories in the lab, metres, for a protocol.
 
