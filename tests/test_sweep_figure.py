@@ -54,14 +54,22 @@ def _summary(key: str) -> SweepSummary:
     indices = np.arange(len(grid))
     step = np.array(grid.steps)[indices // len(grid.spacings)] * 100
     spacing = np.array(grid.spacings)[indices % len(grid.spacings)] * 100
-    feasible = step <= INFEASIBLE_STEP_CM
+    return _scored(grid, step, spacing, step - 30)
+
+
+def _scored(grid: SweepGrid, step_cm: np.ndarray, spacing_cm: np.ndarray, off_best_cm: np.ndarray) -> SweepSummary:
+    """The aggregate of smooth synthetic scores of every hypothesis of ``grid`` (its steps and spacings,
+    and how far its step is from the least internal work), the long steps infeasible, added in chunks
+    as the sweep adds them."""
+    indices = np.arange(len(grid))
+    feasible = step_cm <= INFEASIBLE_STEP_CM
     scores = np.full((len(grid), len(SCORES)), np.nan)
-    fields = {"reach_margin_cm": 10 - step / 5, "limit_margin_deg": 20 - spacing, "froude": step ** 2 / 1e4,
-              "internal_work_j_per_kg_m": 0.1 + ((step - 30) / 30) ** 2 + spacing / 50}
+    fields = {"reach_margin_cm": 10 - step_cm / 5, "limit_margin_deg": 20 - spacing_cm, "froude": step_cm ** 2 / 1e4,
+              "internal_work_j_per_kg_m": 0.1 + (off_best_cm / 30) ** 2 + spacing_cm / 50}
     for name, values in fields.items():
         scores[feasible, SCORES.index(name)] = values[feasible]
     aggregate = _Aggregate(grid, best=10)
-    for start in range(0, len(grid), 4096):  # in chunks, as the sweep adds them
+    for start in range(0, len(grid), 4096):
         part = slice(start, start + 4096)
         aggregate.add(indices[part], feasible[part], scores[part])
     return SweepSummary(aggregate.total, aggregate.feasible, aggregate.total, True,
@@ -288,16 +296,7 @@ def _stance_summary(key: str) -> SweepSummary:
     indices = np.arange(len(grid))
     stance, step, spacing = np.array([grid.split(int(i)) for i in indices]).T
     step_cm, spacing_cm = np.array(grid.steps)[step] * 100, np.array(grid.spacings)[spacing] * 100
-    feasible = step_cm <= INFEASIBLE_STEP_CM
-    scores = np.full((len(grid), len(SCORES)), np.nan)
-    fields = {"reach_margin_cm": 10 - step_cm / 5, "limit_margin_deg": 20 - spacing_cm, "froude": step_cm ** 2 / 1e4,
-              "internal_work_j_per_kg_m": 0.1 + ((step_cm - 20 - 5 * stance) / 30) ** 2 + spacing_cm / 50}
-    for name, values in fields.items():
-        scores[feasible, SCORES.index(name)] = values[feasible]
-    aggregate = _Aggregate(grid, best=10)
-    aggregate.add(indices, feasible, scores)
-    return SweepSummary(aggregate.total, aggregate.feasible, aggregate.total, True,
-                        [index for _, index in aggregate.best], aggregate)
+    return _scored(grid, step_cm, spacing_cm, step_cm - 20 - 5 * stance)
 
 
 @lru_cache(maxsize=None)
