@@ -139,19 +139,10 @@ def test_opensim_opens_the_model_with_the_motion(written):
     walk, _, paths = written
     model = opensim.Model(str(paths[".osim"]))
     state = model.initSystem()
-    table = opensim.TimeSeriesTable(str(paths[".mot"]))
-    labels = list(table.getColumnLabels())
-    assert table.getNumRows() == len(walk.time)
-    coordinates = model.getCoordinateSet()
+    assert opensim.TimeSeriesTable(str(paths[".mot"])).getNumRows() == len(walk.time)
     joints = {"knee_r": "knee_right", "ankle_r": "ankle_right", "knee_l": "knee_left", "ankle_l": "ankle_left"}
     replayed = {joint: np.zeros((len(walk.time), 3)) for joint in joints}
-    for k in range(table.getNumRows()):
-        row = table.getRowAtIndex(k)
-        for index, label in enumerate(labels):
-            coordinate = coordinates.get(label)
-            rotational = coordinate.getMotionType() == opensim.Coordinate.Rotational
-            coordinate.setValue(state, np.radians(row[index]) if rotational else row[index], False)
-        model.realizePosition(state)
+    for k in _replayed(opensim, model, state, paths[".mot"]):
         for joint in joints:
             position = model.getJointSet().get(joint).getChildFrame().getPositionInGround(state)
             replayed[joint][k] = [position.get(i) for i in range(3)]
