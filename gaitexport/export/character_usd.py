@@ -147,19 +147,10 @@ def _joint_paths(rig: Rig) -> list[str]:
 def _scene_rest(rig: Rig) -> np.ndarray:
     """(n_joints, 4, 4) a glTF skin's joints' rest transforms, each relative to its parent joint (the
     root joints' in the scene's space): from the scene's node transforms."""
-    from ..io.gltf import read_skins
+    from ..io.gltf import node_world, read_skins
 
     scene = read_skins(rig.source)
-    local, parents = scene["local"], scene["parents"]
-
-    def world(node: int) -> np.ndarray:
-        matrix = local[node]
-        while parents[node] >= 0:
-            node = parents[node]
-            matrix = local[node] @ matrix
-        return matrix
-
-    worlds = np.array([world(node) for node in rig.nodes])
+    worlds = np.array([node_world(scene["local"], scene["parents"], node) for node in rig.nodes])
     return np.array([worlds[j] if p < 0 else np.linalg.inv(worlds[p]) @ worlds[j] for j, p in enumerate(rig.parents)])
 
 

@@ -28,7 +28,7 @@ from ..model.rotations import unit_quaternion_matrix
 from .files import MAX_FILE_BYTES, read_regular_bytes
 from .numbers import finite_array
 
-__all__ = ["scene_meshes", "load_document", "read_skins", "SkinnedPrimitive", "skinned_primitives"]
+__all__ = ["scene_meshes", "load_document", "read_skins", "node_world", "SkinnedPrimitive", "skinned_primitives"]
 
 MAX_JSON_DEPTH = 64
 """Deepest JSON nesting accepted (a glTF document needs about 6 levels)."""
@@ -530,6 +530,16 @@ def _skin_joints(scene: _Scene, position: int) -> list[int]:
     if len(set(joints)) < len(joints):
         raise _fail(scene.source, f"{pointer}/joints", "names a node twice")
     return joints
+
+
+def node_world(local: np.ndarray, parents: list[int], node: int) -> np.ndarray:
+    """(4, 4) a node's transform in the scene's space: its local transform composed with its ancestors'
+    (``local`` and ``parents`` as :func:`read_skins` gives them)."""
+    matrix = local[node]
+    while parents[node] >= 0:
+        node = parents[node]
+        matrix = local[node] @ matrix
+    return matrix
 
 
 def read_skins(path: str | Path) -> dict:

@@ -249,17 +249,10 @@ def _rest_stance(rig: Rig) -> tuple[float, float, str | None]:
 
 def _gltf_skeleton(path: Path) -> tuple[dict, list[tuple[tuple[str, ...], tuple[int, ...], np.ndarray, list[int]]]]:
     """Each skin of a glTF scene as (joint names, parent joints, bind transforms, joint nodes)."""
-    from ..io.gltf import read_skins
+    from ..io.gltf import node_world, read_skins
 
     scene = read_skins(path)
     nodes, parents_of, local = scene["document"].get("nodes", []), scene["parents"], scene["local"]
-
-    def world(node: int) -> np.ndarray:
-        matrix = local[node]
-        while parents_of[node] >= 0:
-            node = parents_of[node]
-            matrix = local[node] @ matrix
-        return matrix
 
     skins = []
     for position, (joints, inverse_bind) in enumerate(scene["skins"]):
@@ -273,7 +266,7 @@ def _gltf_skeleton(path: Path) -> tuple[dict, list[tuple[tuple[str, ...], tuple[
                 above = parents_of[above]
             parents.append(index.get(above, -1))
         if inverse_bind is None:
-            bind = np.array([world(n) for n in joints])
+            bind = np.array([node_world(local, parents_of, n) for n in joints])
         else:
             with np.errstate(all="ignore"):
                 if np.any(np.abs(np.linalg.det(inverse_bind)) < SINGULAR):
