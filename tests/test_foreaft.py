@@ -9,6 +9,7 @@ import json
 
 import numpy as np
 import pytest
+from loso import rebuilt_without_its_subject
 
 from gaitexport.cli.main import main
 from gaitexport.database.document import load_database
@@ -16,8 +17,7 @@ from gaitexport.database.walks import WalkList, WalkPool
 from gaitexport.method.foreaft import RIDGE_STRENGTHS, fit_fore_aft, fore_aft_model
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget
-from gaitexport.model.speed import fit_profile
-from gaitexport.studies.validate import _skeleton_of, validate
+from gaitexport.studies.validate import own_skeleton, validate
 
 DATABASE = load_database()  # the embedded default: 125 walks of 25 subjects
 
@@ -79,22 +79,12 @@ def test_the_model_over_the_database_places_faster_walks_further_back_and_their_
     assert fore_aft_model(DATABASE.pool) is fore_aft_model(DATABASE.pool)  # fitted once per pool
 
 
-def _rebuilt(walk_id: str, **options):
-    pool = DATABASE.pool
-    walk = pool[DATABASE.walks.position(walk_id)]
-    left = pool.rows(np.array([w.subject != walk.subject for w in pool]))
-    profile = fit_profile(left.profile_samples(), DATABASE.speed_profile.basis)
-    hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
-                            cadence=120.0 / walk.duration)
-    return walk, retarget(DATABASE, _skeleton_of(walk), hypotheses, walks=left, speed_profile=profile, **options)
-
-
 def test_the_placed_loop_keeps_the_step_spacing_and_stance_exact_and_the_reach_check_lowers_it():
     """HC036A10-L127 rebuilt without its subject, placed fore and aft (its loop moved back by 0.56 cm, point
     2 moved in phase): the x extent is the step, 2 |y| and -z at point 3 the spacing and the stance height
     (to 1e-9 m), and the reach check lowers its pelvis by 0.94 cm (1.00 cm as blended) into reach."""
-    walk, placed = _rebuilt("HC036A10-L127", fore_aft=True)
-    _, plain = _rebuilt("HC036A10-L127")
+    walk, placed = rebuilt_without_its_subject(DATABASE, "HC036A10-L127", fore_aft=True)
+    _, plain = rebuilt_without_its_subject(DATABASE, "HC036A10-L127")
     assert placed.corrections["fore_aft_shift_m"] == pytest.approx(-0.0056, abs=0.0002)
     assert "fore_aft_shift_m" not in plain.corrections
     assert placed.loop_left.phases[1] != plain.loop_left.phases[1]
@@ -113,8 +103,8 @@ def test_a_walk_matched_exactly_keeps_its_own_place_so_the_self_coherent_figures
     self-coherent validation is the same with and without the model (0.885 cm)."""
     walk = DATABASE.walks[0]
     hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height)
-    assert "fore_aft_shift_m" not in retarget(DATABASE, _skeleton_of(walk), hypotheses, fore_aft=True).corrections
-    nearest = retarget(DATABASE, _skeleton_of(walk), Hypotheses(step=0.9 * walk.step, spacing=walk.spacing),
+    assert "fore_aft_shift_m" not in retarget(DATABASE, own_skeleton(walk), hypotheses, fore_aft=True).corrections
+    nearest = retarget(DATABASE, own_skeleton(walk), Hypotheses(step=0.9 * walk.step, spacing=walk.spacing),
                        blend=1, fore_aft=True)
     assert "fore_aft_shift_m" not in nearest.corrections
     plain = validate(DATABASE, plan=False).table()["mean_cm"]

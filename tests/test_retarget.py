@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from loso import rebuilt_without_its_subject
 
 from gaitexport.cli.main import main
 from gaitexport.database.document import load_database
@@ -235,22 +236,6 @@ def test_a_database_tested_against_itself_is_its_leave_one_subject_out_validatio
     assert rows(validate(DATABASE, test=DATABASE, executor=ProcessExecutor(2))) == rows(loso)
 
 
-def _rebuilt_without_its_subject(walk_id: str, check_reach: bool):
-    """A walk of the default database rebuilt from the other subjects at its own hypotheses, on its own
-    femur and tibia (as ``validate --loso`` rebuilds it)."""
-    from gaitexport.model.speed import fit_profile
-    from gaitexport.studies.validate import _skeleton_of
-
-    pool = DATABASE.pool
-    walk = pool[DATABASE.walks.position(walk_id)]
-    left = pool.rows(np.array([w.subject != walk.subject for w in pool]))
-    profile = fit_profile(left.profile_samples(), DATABASE.speed_profile.basis)
-    hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
-                            cadence=120.0 / walk.duration)
-    return walk, retarget(DATABASE, _skeleton_of(walk), hypotheses, walks=left, speed_profile=profile,
-                          check_reach=check_reach)
-
-
 def test_the_pelvis_drops_about_the_double_supports_as_little_as_brings_the_ankles_within_reach():
     """HC036A10-L127 (a child whose marker-measured hip-ankle distance reaches 1.030 of its femur + tibia),
     rebuilt from the others at its own step, is 0.84 cm beyond reach with a level pelvis (its ankles 58 cm
@@ -258,8 +243,8 @@ def test_the_pelvis_drops_about_the_double_supports_as_little_as_brings_the_ankl
     supports it is within reach, the stance height and the step exact, and 0.99 cm would not do."""
     from gaitexport.method.retarget import DROP_RESOLUTION, MAX_DROP, _dropped
 
-    walk, level = _rebuilt_without_its_subject("HC036A10-L127", check_reach=False)
-    _, lowered = _rebuilt_without_its_subject("HC036A10-L127", check_reach=True)
+    walk, level = rebuilt_without_its_subject(DATABASE, "HC036A10-L127", check_reach=False)
+    _, lowered = rebuilt_without_its_subject(DATABASE, "HC036A10-L127", check_reach=True)
     drop = lowered.corrections["pelvis_drop_m"]
     assert level.reach_margin == pytest.approx(-0.0084, abs=0.0005) and "pelvis_drop_m" not in level.corrections
     assert drop == pytest.approx(0.0100, abs=0.0002) and drop <= MAX_DROP * walk.leg_length

@@ -52,8 +52,8 @@ from ..model.speed import fit_profile
 from ..targets.target import HIP_SPACING_RATIO, Target
 from ..units import m_to_cm
 
-__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "sagittal_angles", "PAPER", "MODES", "JOINTS",
-           "ANGLE_SAMPLES"]
+__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "sagittal_angles", "own_hypotheses", "own_skeleton",
+           "PAPER", "MODES", "JOINTS", "ANGLE_SAMPLES"]
 
 PAPER = {
     "example_cm": {"x": 3.65, "y": 0.70, "z": 1.48, "mean": 1.94},
@@ -196,7 +196,16 @@ class Validation:
         return next((w for w in self.walks if w.stance_class == "intermediate"), self.walks[0])
 
 
-def _skeleton_of(walk: Walk) -> Skeleton:
+def own_hypotheses(walk: Walk) -> Hypotheses:
+    """A database walk's own hypotheses: its step, spacing, stance height and cadence (SI), as
+    validation rebuilds it."""
+    return Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
+                      cadence=120.0 / walk.duration)
+
+
+def own_skeleton(walk: Walk) -> Skeleton:
+    """A database walk's own skeleton: its femur and tibia, both sides alike, the hip spacing in
+    proportion, its reference stance for the rest posture, named after the walk."""
     parameters = walk.record["parameters"]
     femur, tibia = parameters["femur_m"], parameters["tibia_m"]
     return Skeleton.symmetric(femur, tibia, HIP_SPACING_RATIO * (femur + tibia), rest_hip=walk.hip,
@@ -208,9 +217,7 @@ def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, place
     """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``, and
     measured against itself (:class:`WalkError`; ``plan``: with what its contact plan gives; ``fore_aft``:
     the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
-    hypotheses = Hypotheses(step=walk.step, spacing=walk.spacing, stance_height=walk.stance_height,
-                            cadence=120.0 / walk.duration)
-    skeleton = _skeleton_of(walk)
+    hypotheses, skeleton = own_hypotheses(walk), own_skeleton(walk)
     options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths,
                "fore_aft": fore_aft}
     try:
