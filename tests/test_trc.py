@@ -220,3 +220,25 @@ def test_db_build_on_a_bad_trc_is_one_line_and_exit_2(tmp_path, walk):
     assert main(["db", "build", str(good), str(bad), "-o", str(tmp_path / "db.json"), "-q"],
                 out=io.StringIO(), err=err) == 0
     assert (tmp_path / "db.json").exists() and "bad.trc" in err.getvalue()
+
+
+@pytest.mark.parametrize("units", ["mm", "m"])
+def test_model_angles_stored_as_markers_are_read_in_degrees(tmp_path, anatomical, units):
+    """Plug-in Gait's model outputs (``LHipAngles``...) are degrees stored as marker coordinates, in the
+    file's unit of length: a .trc in millimetres or in metres gives the angles written (the knee as
+    given, the hip less the pelvis's tilt), and the C3D of the same markers the same."""
+    frames = len(anatomical["LASIS"])
+    per_unit = {"mm": 1e-3, "m": 1.0}[units]  # the writers take metres: a raw value of 1 is this
+
+    def angle(degrees: np.ndarray) -> np.ndarray:
+        return np.stack([degrees, np.zeros(frames), np.zeros(frames)], axis=1) * per_unit
+
+    knee, hip, tilt = (30.0 + 25.0 * np.sin(np.linspace(0.0, 12.0, frames)), 20.0 + 15.0 * np.cos(np.linspace(0.0, 12.0, frames)),
+                       np.full(frames, 8.0))
+    marks = {**anatomical, "LKneeAngles": angle(knee), "LHipAngles": angle(hip), "LPelvisAngles": angle(tilt)}
+    trial = joint_centres(read_trc(walker.write_trc(tmp_path / "walk.trc", marks, units=units)), LABELS)
+    np.testing.assert_allclose(np.degrees(trial.signals["knee_left"]), knee, atol=1e-3)
+    np.testing.assert_allclose(np.degrees(trial.signals["hip_left"]), hip - tilt, atol=1e-3)
+    if units == "mm":  # the C3D writer stores millimetres
+        c3d = joint_centres(read_c3d(walker.write_c3d(tmp_path / "walk.c3d", marks, first_frame=1)), LABELS)
+        np.testing.assert_allclose(c3d.signals["knee_left"], trial.signals["knee_left"], atol=1e-6)

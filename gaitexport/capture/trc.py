@@ -181,7 +181,7 @@ def read_trc(path: str | Path) -> MarkerTrial:
     markers: dict[str, np.ndarray] = {}
     for index, name in enumerate(names):
         markers.setdefault(name, xyz[:, index])
-    return MarkerTrial(path, path.stem, rate, first_frame, markers)
+    return MarkerTrial(path, path.stem, rate, first_frame, markers, unit=scale)
 
 
 def _model_beside(path: Path) -> Path | None:
