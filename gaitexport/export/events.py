@@ -42,7 +42,15 @@ class GaitEvent:
 
 
 def gait_events(walk: Motion) -> list[GaitEvent]:
-    """Every foot strike and foot off within the walk's frames, sorted by time (see the module docstring)."""
+    """Every foot strike and foot off within the walk's frames, sorted by time (see the module docstring);
+    found once per walk (the record and each writer of events ask for them)."""
+    found = walk.memo("gait_events", lambda: tuple(_found_events(walk)), walk.root, walk.ankle_rotations,
+                      walk.toe_angles, walk.plan, walk.time)
+    return list(found)
+
+
+def _found_events(walk: Motion) -> list[GaitEvent]:
+    """:func:`gait_events`, found from the written rig's heel, ball and toe points."""
     positions = walk.memo("rig_positions", lambda: world_positions(*joint_local_transforms(walk)),
                           walk.root, walk.ankle_rotations, walk.toe_angles)
     points = {side: tuple(positions[:, JOINTS.index(next(j for j in JOINTS if j.endswith(f"/{part}{side[0].upper()}")))]
