@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["centre_angles", "at_samples", "filled", "sagittal_inclination", "included_angle", "ANGLE_SAMPLES",
+__all__ = ["centre_angles", "at_samples", "filled", "flat_median", "sagittal_inclination", "included_angle", "ANGLE_SAMPLES",
            "FLAT_FOOT", "MAX_UNSEEN"]
 
 ANGLE_SAMPLES = 101
@@ -61,7 +61,7 @@ def _foot_pitch(heel: np.ndarray, toe: np.ndarray) -> np.ndarray:
     return np.arctan2(line[:, 2], np.hypot(line[:, 0], line[:, 1]))
 
 
-def _flat_median(values: np.ndarray, strike: float, off: float) -> float:
+def flat_median(values: np.ndarray, strike: float, off: float) -> float:
     """The median of a cycle's (n,) values over :data:`FLAT_FOOT` of its stance (phases of the cycle)."""
     phases = np.linspace(0.0, 1.0, len(values))
     stance = (off - strike) % 1.0
@@ -103,7 +103,7 @@ def centre_angles(joints: dict[str, np.ndarray], side: str, strike: float, off: 
             pitch = _foot_pitch(heel, toe)
             seen = filled(pitch)
             if seen is not None:
-                found["ankle"] = pitch - _flat_median(seen, strike, off) - tibia
+                found["ankle"] = pitch - flat_median(seen, strike, off) - tibia
         top, shoulder, elbow, wrist = (point(name) for name in ("trunk_top", f"shoulder_{side}", f"elbow_{side}",
                                                                 f"wrist_{side}"))
         if top is not None and shoulder is not None and elbow is not None:

@@ -10,9 +10,9 @@
   the trial's hip signal less its knee's plus its ankle's (:mod:`gaitexport.capture.angles`).
 
 Either at every sample of the cycle (the trial's samples it is made of, :attr:`Cycle.samples`),
-less its median over the flat-foot part of stance (:data:`FLAT_FOOT`), since the markers sit at
+less its median over the flat-foot part of stance (:data:`~gaitexport.capture.angles.FLAT_FOOT`), since the markers sit at
 different heights on the foot and a model's foot frame need not be level at 0. Other formats, and
-cycles where a marker is unseen for more than :data:`MAX_UNSEEN` of the samples, have none.
+cycles where a marker is unseen for more than :data:`~gaitexport.capture.angles.MAX_UNSEEN` of the samples, have none.
 """
 
 from __future__ import annotations
@@ -21,22 +21,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .angles import FLAT_FOOT, MAX_UNSEEN, at_samples
+from .angles import at_samples, filled, flat_median
 
 if TYPE_CHECKING:
     from .cycles import Cycle
     from .trial import Trial
 
-__all__ = ["foot_member", "FLAT_FOOT", "MAX_UNSEEN"]
-
-
-def _interpolated(values: np.ndarray) -> np.ndarray | None:
-    """(n,) values with unseen (NaN) samples interpolated, or None when too many are unseen."""
-    seen = np.isfinite(values)
-    if seen.sum() < max(2, (1.0 - MAX_UNSEEN) * len(values)):
-        return None
-    index = np.arange(len(values))
-    return np.interp(index, index[seen], values[seen])
+__all__ = ["foot_member"]
 
 
 def foot_member(cycle: Cycle, trial: Trial, samples: int) -> dict[str, Any]:
@@ -49,11 +40,8 @@ def foot_member(cycle: Cycle, trial: Trial, samples: int) -> dict[str, Any]:
     if found is None:
         return {}
     pitch, names = found
-    phases = np.linspace(0.0, 1.0, samples)
-    pitch = np.interp(phases, np.linspace(0.0, 1.0, len(pitch)), pitch)
-    stance = (cycle.foot_off - cycle.foot_strike) % 1.0
-    flat = np.mod(cycle.foot_strike + stance * np.linspace(*FLAT_FOOT, 25), 1.0)
-    pitch = pitch - float(np.median(np.interp(flat, phases, pitch)))
+    pitch = np.interp(np.linspace(0.0, 1.0, samples), np.linspace(0.0, 1.0, len(pitch)), pitch)
+    pitch = pitch - flat_median(pitch, cycle.foot_strike, cycle.foot_off)
     return {"foot": {"pitch_rad": pitch.tolist(), "markers": names}}
 
 
@@ -63,7 +51,7 @@ def _signal_pitch(cycle: Cycle, trial: Trial) -> tuple[np.ndarray, list[str]] | 
     if trial.source.suffix.lower() != ".mot" or not all(key in trial.signals for key in keys):
         return None
     hip, knee, ankle = (trial.signals[key] for key in keys)
-    pitch = _interpolated(at_samples(hip - knee + ankle, cycle.samples))
+    pitch = filled(at_samples(hip - knee + ankle, cycle.samples))
     s = cycle.side[0]
     names = [f"ankle_angle_{s} (+ pelvis_tilt, hip_flexion_{s}, knee_angle_{s})"]
     return None if pitch is None or not np.isfinite(pitch).all() else (pitch, names)
@@ -85,5 +73,5 @@ def _marker_pitch(cycle: Cycle, trial: Trial) -> tuple[np.ndarray, list[str]] | 
     up[axis] = np.sign(height[axis])
     line = at_samples(toe - heel, cycle.samples)
     rise = line @ up
-    pitch = _interpolated(np.arctan2(rise, np.linalg.norm(line - np.outer(rise, up), axis=1)))
+    pitch = filled(np.arctan2(rise, np.linalg.norm(line - np.outer(rise, up), axis=1)))
     return None if pitch is None or not np.isfinite(pitch).all() else (pitch, names)
