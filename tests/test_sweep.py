@@ -234,6 +234,8 @@ def test_stance_options_of_the_sweep(tmp_path, text, stances):
 @pytest.mark.parametrize("option, text, message", [
     ("--stance", "10:30:10/-20:-80:-10", "pairs 3 hip angles with 7 knee angles"),
     ("--stance", "10/x", "is not HIP/KNEE in degrees, or a list of them"),
+    ("--stance", "a:30:-10/-20:-60:-20", "a:30:-10 is not START:STOP:INCREMENT"),  # a falling range, not numbers
+    ("--stance", "10:30:10/-20:x:-20", "-20:x:-20 is not START:STOP:INCREMENT"),
     ("--stance", "200/-40", "the hip angle 200 deg is outside the chain's limits"),
     ("--stance-height", "44:x:2", "is not START:STOP:INCREMENT"),
 ])

@@ -681,7 +681,7 @@ def _stances(args: argparse.Namespace) -> tuple:
     text = args.stance
     if ":" in text:
         hips, _, knees = text.partition("/")
-        hips, knees = _signed_range(hips, text), _signed_range(knees, text)
+        hips, knees = _signed_range(hips), _signed_range(knees)
         if len(hips) != len(knees):
             raise GaitExportError("--stance", text, f"pairs {len(hips)} hip angles with {len(knees)} knee angles",
                                   "give two ranges of as many values, e.g. --stance 10:30:10/-20:-60:-20")
@@ -691,19 +691,18 @@ def _stances(args: argparse.Namespace) -> tuple:
     return tuple(Stance(rest=(deg_to_rad(hip), deg_to_rad(knee))) for hip, knee in pairs)
 
 
-def _signed_range(part: str, text: str) -> list[float]:
+def _signed_range(part: str) -> list[float]:
     """One side of a ``--stance`` range, START:STOP:INCREMENT in degrees, the increment of either sign
-    (knee angles fall as hip angles rise)."""
+    (knee angles fall as hip angles rise): a falling range is the rising one of its negated values."""
     from ..studies.sweep import parse_range
 
-    fields = part.split(":")
     try:
-        falling = len(fields) == 3 and float(fields[2]) < 0
+        fields = [float(f) for f in part.split(":")]
     except ValueError:
-        falling = False
-    if not falling:
+        fields = []  # not numbers: parse_range names the range
+    if len(fields) != 3 or not fields[2] < 0:
         return parse_range(part, "rest_stance")
-    return [-value for value in parse_range(":".join(str(-float(f)) for f in fields), "rest_stance")]
+    return [-value for value in parse_range(":".join(str(-f) for f in fields), "rest_stance")]
 
 
 def _stance_pair(part: str, text: str) -> tuple[float, float]:
