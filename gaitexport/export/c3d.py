@@ -40,7 +40,7 @@ from ..io.writing import atomic_write_bytes
 from ..method.motion import Motion
 from ..units import LENGTH_DECIMALS, MM, quantised
 from .events import gait_events
-from .rig import FOOT_WIDTH_RATIO, JOINTS, joint_local_transforms, world_transforms
+from .rig import FOOT_WIDTH_RATIO, JOINTS, walk_world_transforms
 
 __all__ = ["write_c3d", "MARKERS", "EVENT_LABELS", "MT5_LATERAL", "marker_positions"]
 
@@ -69,7 +69,7 @@ _ICON_IDS = {"foot_strike": 1, "foot_off": 2}
 
 def _foot_positions(walk: Motion) -> np.ndarray:
     """(n_frames, len(_FOOT_POINTS), 3) world positions of the feet's markers, metres."""
-    positions, orientations = world_transforms(*joint_local_transforms(walk))
+    positions, orientations = walk_world_transforms(walk)
     columns = []
     for side, point in _FOOT_POINTS.values():
         ball = JOINTS.index(f"Pelvis/Hip{side}/Knee{side}/Ankle{side}/Ball{side}")

@@ -17,7 +17,7 @@ from ..io.numbers import format_number
 from ..io.writing import atomic_write_text
 from ..method.motion import Motion
 from ..model.chain import DOF_NAMES
-from .rig import JOINTS, joint_local_transforms, world_positions
+from .rig import JOINTS, walk_world_transforms
 
 __all__ = ["write_csv", "write_cycle_csv", "CYCLE_POINTS"]
 
@@ -41,7 +41,7 @@ def _contacts(walk: Motion) -> dict[str, np.ndarray]:
 def _world_positions(walk: Motion) -> dict[str, np.ndarray]:
     """``<point>_world_<axis>_m``: (n_frames,) the root (the pelvis centre), the ankles, heels, balls and
     toe tips in the world, metres (the rig's joints, :func:`gaitexport.export.rig.world_positions`)."""
-    positions = world_positions(*joint_local_transforms(walk))
+    positions = walk_world_transforms(walk)[0]
     points = {"root": "Pelvis", **{f"{point}_{side}": f"{point.title()}{side[0].upper()}" for side in ("left", "right")
                                   for point in ("ankle", "heel", "ball", "toe")}}
     columns = {}

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from ..method.feet import contact_events, foot_points, toe_angles
 from ..method.motion import Motion
 from ..units import TIME_DECIMALS, quantised
-from .rig import JOINTS, joint_local_transforms, world_positions
+from .rig import JOINTS, walk_world_transforms
 
 __all__ = ["GaitEvent", "gait_events", "double_support", "SIDES", "KINDS"]
 
@@ -51,8 +51,7 @@ def gait_events(walk: Motion) -> list[GaitEvent]:
 
 def _found_events(walk: Motion) -> list[GaitEvent]:
     """:func:`gait_events`, found from the written rig's heel, ball and toe points."""
-    positions = walk.memo("rig_positions", lambda: world_positions(*joint_local_transforms(walk)),
-                          walk.root, walk.ankle_rotations, walk.toe_angles)
+    positions = walk_world_transforms(walk)[0]
     points = {side: tuple(positions[:, JOINTS.index(next(j for j in JOINTS if j.endswith(f"/{part}{side[0].upper()}")))]
                           for part in ("Heel", "Ball", "Toe")) for side in SIDES}
     def planned(time):  # the feet between two frames, where the plan puts them (the rig's within the IK's tolerance)

@@ -32,7 +32,7 @@ from ..method.motion import Motion
 from ..model.chain import dof_rotations
 
 __all__ = ["JOINTS", "joint_local_transforms", "rest_local_transforms", "rest_world_transforms", "segment_shapes",
-           "ground_quad", "world_positions", "world_transforms", "FOOT_WIDTH_RATIO"]
+           "ground_quad", "world_positions", "world_transforms", "walk_world_transforms", "FOOT_WIDTH_RATIO"]
 
 JOINTS = [
     "Pelvis",
@@ -102,6 +102,14 @@ def world_positions(translations: np.ndarray, rotations: np.ndarray) -> np.ndarr
     """(n_frames, 13, 3) world positions of the joints from their local transforms ((n, 13, 3) metres,
     (n, 13, 3, 3)), parents before children as in :data:`JOINTS`."""
     return world_transforms(translations, rotations)[0]
+
+
+def walk_world_transforms(walk: Motion) -> tuple[np.ndarray, np.ndarray]:
+    """The rig's joints' world positions (n_frames, 13, 3), metres, and orientations (n_frames, 13, 3, 3)
+    over the walk (:func:`world_transforms` of :func:`joint_local_transforms`), computed once per walk
+    for the writers that read them (events, CSV, C3D); not to be changed in place."""
+    return walk.memo("rig_world_transforms", lambda: world_transforms(*joint_local_transforms(walk)),
+                     walk.root, walk.ankle_rotations, walk.toe_angles)
 
 
 def world_transforms(translations: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
