@@ -14,7 +14,6 @@ from gaitexport.export import FORMATS, write_assets
 from gaitexport.export.events import gait_events
 from gaitexport.export.plots import CYCLE_SAMPLES, sample_cycle
 from gaitexport.method.hypotheses import Hypotheses
-from gaitexport.method.stance import in_stance
 from gaitexport.model.chain import DOF_NAMES
 from gaitexport.pipeline import RunSettings, generate, record_of
 from gaitexport.targets.bones import measure_files
@@ -126,6 +125,6 @@ def test_sampled_cycle_is_the_walk_and_smooth(lucy):
 def test_right_stance_of_the_figure_is_the_walk_s(lucy):
     walk, _ = lucy
     curves = sample_cycle(walk)
-    _, right = in_stance(walk.retargeted, curves.time)
+    right = walk.plan.at(curves.time).stance[:, 1]  # where the plan has the right foot on the ground
     in_figure = curves.percent <= curves.events[("right", "foot_off")]
     assert np.mean(right == in_figure) > 0.85  # the gait events vs the poulaine's points 2 and 4

@@ -12,7 +12,7 @@ from gaitexport.database.walks import WalkPool
 from gaitexport.errors import GaitExportError
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget
-from gaitexport.method.stance import events_of, phases_of, times_at
+from gaitexport.method.stance import events_of, times_at
 from gaitexport.model.poulaine import hermite_basis
 
 GRID = [(step, spacing) for step in (0.22, 0.3, 0.38, 0.46) for spacing in (0.0, 0.03, 0.07)]
@@ -68,13 +68,6 @@ def test_a_retimed_walks_events_equal_those_found_again(database, lucy):
         found = times_at(timed, np.array([events.strike, events.off]))
         assert timed.duration != walk.duration
         assert np.abs(np.array([events.strike_time, events.off_time]) - found).max() <= 1e-12 * timed.duration
-
-
-def test_the_phases_of_each_side_are_the_left_loops_half_a_cycle_apart(database, lucy):
-    walk = _walk(database, lucy, 0.35, 0.04)
-    time = np.linspace(0.0, walk.duration, 23)
-    for side, shift in (("left", 0.0), ("right", 0.5 * walk.duration)):
-        assert np.array_equal(phases_of(walk, time, side), walk.phases_at(time + shift))
 
 
 def test_the_right_ankle_is_the_right_loops(database, lucy):

@@ -18,7 +18,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .retarget import Retargeted
 
-__all__ = ["Events", "events_of", "times_at", "in_stance", "stance_of", "phases_of", "smoothstep"]
+__all__ = ["Events", "events_of", "times_at", "smoothstep"]
 
 _EVENT_GRID = 4000
 """Samples of one cycle between which the event times are interpolated (linearly: the left
@@ -95,23 +95,6 @@ def times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
         reached = walk.phases_at(sample).reshape(len(phases), -1)
     sample = sample.reshape(len(phases), -1)
     return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
-
-
-def in_stance(walk: Retargeted, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Whether each foot is in stance at the given times: left and right (n,) bool arrays."""
-    return stance_of(walk, time, "left"), stance_of(walk, time, "right")
-
-
-def stance_of(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
-    """(n,) bool array: a side's foot in stance (from its strike to its foot off) at the given times."""
-    events = events_of(walk)
-    strike, _ = events.times(side)
-    return np.mod(np.asarray(time, float) - strike, walk.duration) <= events.stance
-
-
-def phases_of(walk: Retargeted, time: np.ndarray, side: str) -> np.ndarray:
-    """(n,) phases of the left loop at a side's (n,) instants (the right's half a cycle later)."""
-    return walk.phases_at(np.asarray(time, float) + (0.0 if side == "left" else 0.5 * walk.duration))
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
