@@ -43,8 +43,7 @@ import numpy as np
 
 from ..errors import ExportError
 from ..io.files import file_sha256
-from ..method.contacts import PITCH_AXIS
-from ..method.feet import ankle_rotation
+from ..method.contacts import PITCH_AXIS, pitch_rotation
 from ..method.motion import Motion
 from ..model.chain import dof_rotations
 from ..model.rotations import axis_rotation, matrix_to_quaternion, perpendicular_unit, unit_vector
@@ -136,7 +135,7 @@ def _legs(walk: Motion, rig: Rig, point) -> dict[str, np.ndarray]:
         motions[f"foot_{side}"] = _rigid(_in_rig(rig, foot), ankle, point(walk.root + getattr(chain, f"ankle_{side}")))
         if f"toe_{side}" in rig.roles:
             ball = rig.bind[rig.roles[f"toe_{side}"]][:3, 3]
-            toes = foot @ ankle_rotation(walk.toe_angles[:, _COLUMNS[side]])
+            toes = foot @ pitch_rotation(walk.toe_angles[:, _COLUMNS[side]])
             motions[f"toe_{side}"] = _rigid(_in_rig(rig, toes), ball, _moved(motions[f"foot_{side}"], ball))
     return motions
 

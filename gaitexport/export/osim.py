@@ -193,7 +193,7 @@ def _coordinate(joint: ElementTree.Element, name: str) -> None:
 
 def _hinge_feet(joints: dict[str, ElementTree.Element]) -> None:
     """The ankles' rotations about OpenSim's Z (the chain's -y: dorsiflexion positive, as
-    :func:`gaitexport.method.feet.ankle_rotation` turns the walk's feet), then Y and X (:data:`ANKLE_TURNS`,
+    :func:`gaitexport.method.contacts.pitch_rotation` turns the walk's feet), then Y and X (:data:`ANKLE_TURNS`,
     mirrored on the left); the toes' joints hinges about Z (their extension positive)."""
     for side, sign in (("r", "1"), ("l", "-1")):
         ankle = {axis.get("name"): axis for axis in joints[f"ankle_{side}"].iterfind("SpatialTransform/TransformAxis")}

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..method.feet import ankle_rotation
+from ..method.contacts import pitch_rotation
 from ..method.motion import Motion
 from ..model.chain import dof_rotations
 
@@ -68,7 +68,7 @@ def _local(angles: np.ndarray, ankles: np.ndarray, toes: np.ndarray, root: np.nd
         rotations[:, offset + 2] = ankles[:, column]
         translations[:, offset + 3] = walk.feet[side].heel
         translations[:, offset + 4] = walk.feet[side].ball
-        rotations[:, offset + 4] = ankle_rotation(toes[:, column])
+        rotations[:, offset + 4] = pitch_rotation(toes[:, column])
         translations[:, offset + 5] = walk.feet[side].toes
     return translations, rotations
 

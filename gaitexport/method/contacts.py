@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from .retarget import Retargeted
 
 __all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "settled_events", "stride_of", "timed_by_stride",
-           "roll", "SWING_CLEARANCE", "PITCH_AXIS"]
+           "roll", "pitch_rotation", "SWING_CLEARANCE", "PITCH_AXIS"]
 
 SWING_CLEARANCE = 0.015
 """The clearance the swing foot keeps from the ground at mid-swing (x sin^2 of its progress through the
@@ -140,6 +140,12 @@ class Pitch:
         return pitch
 
 
+def pitch_rotation(angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations about :data:`PITCH_AXIS` (a foot's pitch, the ankle's dorsiflexion, the toes'
+    extension at the ball), positive lifting the toe (OpenSim's sign), for (n,) angles in radians."""
+    return axis_rotation(PITCH_AXIS, angles)
+
+
 def _crossing(phases: np.ndarray, values: np.ndarray) -> float:
     """The phase between two samples at which a linear interpolant of ``values`` reaches 0 (phases
     may wrap past 1)."""
@@ -153,7 +159,7 @@ def roll(foot: Foot, pitch: np.ndarray) -> np.ndarray:
     (radians) of a foot in stance: about the heel while it is toe up, about the ball once it is toe
     down (the ball ``ball - heel`` ahead of the heel, as it lay when the sole was flat); the same at
     pitch 0."""
-    turned = axis_rotation(PITCH_AXIS, pitch)
+    turned = pitch_rotation(pitch)
     on_heel = turned @ -foot.heel
     on_ball = (foot.ball - foot.heel) + turned @ -foot.ball
     return np.where((pitch >= 0.0)[:, None], on_heel, on_ball)
@@ -242,7 +248,7 @@ class ContactPlan:
             correction = _swing_correction(self, side, state.since)
             target[swinging] = state.relative[swinging] + correction[swinging]
             ankle = root + target
-            ball[side] = ankle[:, 2] + (axis_rotation(PITCH_AXIS, state.pitch) @ self.feet[side].ball)[:, 2]
+            ball[side] = ankle[:, 2] + (pitch_rotation(state.pitch) @ self.feet[side].ball)[:, 2]
             margin[side] = np.where(swinging, _swing_margin(self, side, state.since), 0.0)
             swing[side] = np.where(swinging, _swing_progress(self, state.since)[0], np.nan)
             targets[side] = _no_farther(self.walk.skeleton, side, target, state.relative)
@@ -489,7 +495,7 @@ def _lift(plan: ContactPlan) -> dict[str, float]:
         rows = slice(k * _SWING_SAMPLES, (k + 1) * _SWING_SAMPLES)
         state = sides[side]
         ankle = pelvis[rows] + state.relative[rows] + _swing_correction(plan, side, state.since[rows])
-        turned = axis_rotation(PITCH_AXIS, state.pitch[rows])
+        turned = pitch_rotation(state.pitch[rows])
         sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].sole_ball)[:, 2])
         short = _swing_margin(plan, side, state.since[rows]) - sole
         lift[side] = float(max(0.0, np.max(short[fitted] / bump[fitted])))

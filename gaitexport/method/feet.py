@@ -24,8 +24,7 @@ import numpy as np
 from ..model.chain import chain_rotations
 from ..model.foot import Foot, default_foot
 from ..model.poulaine import PHASE_SAMPLES
-from ..model.rotations import axis_rotation
-from .contacts import PITCH_AXIS, SIDES, Pitch
+from .contacts import SIDES, Pitch, pitch_rotation
 
 if TYPE_CHECKING:
     from ..database.walks import Database
@@ -34,7 +33,7 @@ if TYPE_CHECKING:
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["feet_of", "ankle_rotation", "donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
+__all__ = ["feet_of", "donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
            "ANKLE_RANGE_DEG", "MID_SWING", "CONTACT_HEIGHT", "TOE_RANGE_DEG"]
 
 ANKLE_RANGE_DEG = (-40.0, 30.0)
@@ -60,12 +59,6 @@ def feet_of(target: Target) -> dict[str, Foot]:
     skeleton = target.skeleton
     return {side: default_foot(leg, skeleton.leg_length)
             for side, leg in (("left", skeleton.leg_left), ("right", skeleton.leg_right))}
-
-
-def ankle_rotation(angles: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotations about the shank's -y axis (the ankle's dorsiflexion; the toes' extension at the
-    ball), positive lifting the toe (OpenSim's sign), for (n,) angles in radians."""
-    return axis_rotation(PITCH_AXIS, angles)
 
 
 def donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
@@ -149,7 +142,7 @@ def ankle_rotations(shanks: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, 
         Its dorsiflexion: the foot's forward axis against the shank's, about the shank's -y axis
         (positive lifts the toe, OpenSim's ``ankle_angle``).
     """
-    feet = axis_rotation(PITCH_AXIS, pitch)
+    feet = pitch_rotation(pitch)
     local = np.swapaxes(shanks, 1, 2) @ feet
     return local, np.arctan2(local[:, 2, 0], local[:, 0, 0])
 
@@ -212,9 +205,9 @@ def foot_points(placement: Placement, toes: np.ndarray, feet: dict[str, Foot]) -
     points = {}
     for k, side in enumerate(SIDES):
         ankle = placement.root + (placement.left if side == "left" else placement.right)
-        turned = axis_rotation(PITCH_AXIS, placement.pitch[:, k])
+        turned = pitch_rotation(placement.pitch[:, k])
         ball = ankle + turned @ feet[side].ball
-        bent = axis_rotation(PITCH_AXIS, placement.pitch[:, k] + toes[:, 1 - k])
+        bent = pitch_rotation(placement.pitch[:, k] + toes[:, 1 - k])
         points[side] = (ankle + turned @ feet[side].heel, ball, ball + bent @ feet[side].toes)
     return points
 
