@@ -370,8 +370,17 @@ def test_events_alternate_and_match_the_record(written):
     assert abs(abs(strikes["left"][0] - strikes["right"][0]) - 0.5 * duration) < 0.01 * duration
     recorded = sorted(e["time_s"] for e in record["metrics"]["events"])
     np.testing.assert_allclose(time, recorded, atol=EVENT_RESOLUTION)  # the record's events are the .sto's
-    starts = sorted(a * duration for a, _ in record["metrics"]["double_support"])
-    assert max(min(abs(t - s) for t in time) for s in starts) < EVENT_RESOLUTION
+    # Where the record says a double support starts, both feet of the written glb are on the ground (a
+    # contact point within the contact height, at the frame before or after: the feet move between frames).
+    from gaitexport.export.gltf import joint_positions
+
+    glb_time, joints = joint_positions(paths[".glb"])
+    lowest = {letter: np.min([joints[f"{point}{letter}"][:, 2] for point in ("Heel", "Ball", "Toe")], axis=0)
+              for letter in "LR"}
+    for start in (a * duration for a, _ in record["metrics"]["double_support"]):
+        near = np.argsort(np.abs(glb_time - start))[:2]
+        for letter, heights in lowest.items():
+            assert heights[near].min() <= CONTACT_HEIGHT + 1e-4, (letter, start, heights[near])
     # At each strike the striking ankle is in front of the other.
     for event in gait_events(walk):
         left, right = walk.retargeted.ankles_at(np.array([event.time]))
