@@ -47,9 +47,9 @@ MIN_RIGID_FRAMES = 10
 """The fewest frames seeing every pelvis marker that give the pelvis's rigid shape (:func:`rigid_fill`)."""
 _PELVIS = ("asis_left", "asis_right", "psis_left", "psis_right", "sacrum")
 _DISTAL_KEYS = {
-    # joint -> centre, lateral landmarks (the anatomical one first), medial landmark, PROCESSING width
-    "knee": ("knee_centre", ("lateral_epicondyle", "knee_marker"), "medial_epicondyle", "knee_width"),
-    "ankle": ("ankle_centre", ("lateral_malleolus", "ankle_marker"), "medial_malleolus", "ankle_width"),
+    # joint -> centre, lateral landmarks (the anatomical one first), medial landmark
+    "knee": ("knee_centre", ("lateral_epicondyle", "knee_marker"), "medial_epicondyle"),
+    "ankle": ("ankle_centre", ("lateral_malleolus", "ankle_marker"), "medial_malleolus"),
 }
 
 
@@ -252,7 +252,7 @@ def _distal_centre(
     marks: _Landmarks, joint: str, side: str, medial: Callable[[], np.ndarray]
 ) -> tuple[np.ndarray, str]:
     """Knee or ankle centre of one side, and how it was found."""
-    centre_key, lateral_keys, medial_key, _ = _DISTAL_KEYS[joint]
+    centre_key, lateral_keys, medial_key = _DISTAL_KEYS[joint]
     centre, inner = f"{centre_key}_{side}", f"{medial_key}_{side}"
     if marks.has(centre):
         return marks.get(centre), f"file {marks.label(centre)}"

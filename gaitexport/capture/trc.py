@@ -38,19 +38,17 @@ import numpy as np
 from ..errors import CaptureError
 from ..io.files import read_regular_bytes
 from ..units import unit_scale
-from .trial import MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, MarkerTrial
+from .trial import MAX_POSITION_M, MAX_RATE, MAX_TEXT_BYTES, MIN_RATE, MarkerTrial
 
 if TYPE_CHECKING:
     from . import ReadOptions
     from .trial import Trial
 
-__all__ = ["read_trial", "read_trc", "MAX_VALUES", "MAX_COORDINATE_M"]
+__all__ = ["read_trial", "read_trc", "MAX_VALUES"]
 
 MAX_VALUES = 40_000_000
 """Most coordinates read from one file (320 MB as float64: 100 markers for 18 minutes at 120 Hz)."""
 _MAX_MARKERS = 10_000
-MAX_COORDINATE_M = 10_000.0
-"""The largest coordinate accepted, metres (a lab is tens of metres; beyond this a value is corrupt)."""
 _UNSEEN = {"", "nan", "-nan", "+nan"}
 
 
@@ -118,7 +116,7 @@ def _value(path: Path, number: int, column: int, word: str, bound: float) -> flo
         return np.nan
     if abs(value) > bound:
         raise CaptureError(path, f"line {number}, column {column + 1}",
-                           f"{word[:40]!r} is beyond {MAX_COORDINATE_M:g} m", "fix or re-export the file")
+                           f"{word[:40]!r} is beyond {MAX_POSITION_M:g} m", "fix or re-export the file")
     return value
 
 
@@ -141,7 +139,7 @@ def _table(path: Path, lines: list[str], width: int, scale: float) -> tuple[np.n
         if len(values) > width and any(v.strip() for v in values[width:]):
             raise CaptureError(path, f"line {number}", f"{len(values)} values for {width} coordinates",
                                "re-export the file")
-        table[k, : min(width, len(values))] = [_value(path, number, column + 2, word, MAX_COORDINATE_M / scale)
+        table[k, : min(width, len(values))] = [_value(path, number, column + 2, word, MAX_POSITION_M / scale)
                                               for column, word in enumerate(values[:width])]
     first = rows[0][1].split("\t")[0].strip()
     return table, int(first) if first.isdigit() and len(first) < 10 else 1
@@ -173,9 +171,7 @@ def read_trc(path: str | Path) -> MarkerTrial:
     if not lines[4].strip()[:1].upper() == "X":
         raise CaptureError(path, "line 5", "no coordinate names row (X1 Y1 Z1 ...)", "give the .trc's second names row")
     table, first_frame = _table(path, lines, 3 * len(names), scale)
-    with np.errstate(all="ignore"):
-        xyz = table.reshape(len(table), len(names), 3) * scale
-    xyz[~np.isfinite(xyz)] = np.nan
+    xyz = table.reshape(len(table), len(names), 3) * scale  # each value NaN or within MAX_POSITION_M (_value)
     if np.isnan(xyz).all():
         raise CaptureError(path, "data", "no marker is seen in any frame", "check the labelling of the trial")
     markers: dict[str, np.ndarray] = {}
