@@ -27,17 +27,9 @@ from ..method.motion import Motion
 from ..model.rotations import quaternion_to_matrix
 from ..targets.rig import SIDES, Rig
 from .character import placement
+from .gltf import decoded_accessor
 
 __all__ = ["character_feet_figures", "animated_node_worlds"]
-
-
-def _decoded(gltf: Any, blob: bytes, index: int, dtype: Any = np.float32) -> np.ndarray:
-    """An accessor of tightly packed components as a (count, width) float array."""
-    accessor = gltf.accessors[index]
-    view = gltf.bufferViews[accessor.bufferView]
-    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}[accessor.type]
-    data = np.frombuffer(blob, dtype, accessor.count * width, view.byteOffset + (accessor.byteOffset or 0))
-    return data.reshape(accessor.count, width).astype(float)
 
 
 def _local(node: Any) -> np.ndarray:
@@ -58,7 +50,7 @@ def animated_node_worlds(gltf: Any, blob: bytes, animation: int, joints: list[in
     channels = gltf.animations[animation].channels
     samplers = gltf.animations[animation].samplers
     timed = next(c for c in channels if c.target.node in joints)
-    times = _decoded(gltf, blob, samplers[timed.sampler].input)[:, 0]
+    times = decoded_accessor(gltf, blob, samplers[timed.sampler].input)[:, 0]
     n, count = len(times), len(gltf.nodes)
     parts = {k: [np.tile(node.translation or [0.0, 0.0, 0.0], (n, 1)), np.tile(node.rotation or [0.0, 0.0, 0.0, 1.0], (n, 1)),
                  np.tile(node.scale or [1.0, 1.0, 1.0], (n, 1))] for k, node in enumerate(gltf.nodes)}
@@ -67,7 +59,7 @@ def animated_node_worlds(gltf: Any, blob: bytes, animation: int, joints: list[in
         sampler = samplers[channel.sampler]
         if sampler.interpolation != "LINEAR" or channel.target.path not in ("translation", "rotation", "scale"):
             continue
-        keys, values = _decoded(gltf, blob, sampler.input)[:, 0], _decoded(gltf, blob, sampler.output)
+        keys, values = decoded_accessor(gltf, blob, sampler.input)[:, 0], decoded_accessor(gltf, blob, sampler.output)
         at = np.stack([np.interp(times, keys, values[:, k]) for k in range(values.shape[1])], axis=1)
         parts[channel.target.node][("translation", "rotation", "scale").index(channel.target.path)] = at
         animated.add(channel.target.node)
@@ -106,7 +98,7 @@ def _gltf_figures(gltf: Any, blob: bytes, rig: Rig) -> tuple[np.ndarray, np.ndar
     skin = gltf.skins[0]
     animation = next(k for k, a in enumerate(gltf.animations) if a.name == "Walk")
     times, world = animated_node_worlds(gltf, blob, animation, list(skin.joints))
-    inverse = _decoded(gltf, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+    inverse = decoded_accessor(gltf, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
     skinning = world[:, list(skin.joints)] @ inverse[None]
     if rig.kind == "usd":  # a UsdSkel character made a glTF skin: its root node turns its skeleton's space into glTF's
         skinning = np.linalg.inv(world[:, 0])[:, None] @ skinning
@@ -119,10 +111,10 @@ def _gltf_figures(gltf: Any, blob: bytes, rig: Rig) -> tuple[np.ndarray, np.ndar
             attributes = primitive.attributes
             if attributes.JOINTS_0 is None:
                 continue
-            points = _decoded(gltf, blob, attributes.POSITION)
+            points = decoded_accessor(gltf, blob, attributes.POSITION)
             joint_type = {5121: np.uint8, 5123: np.uint16}[gltf.accessors[attributes.JOINTS_0].componentType]
-            joints = _decoded(gltf, blob, attributes.JOINTS_0, joint_type).astype(int)
-            weights = _decoded(gltf, blob, attributes.WEIGHTS_0)
+            joints = decoded_accessor(gltf, blob, attributes.JOINTS_0, joint_type).astype(int)
+            weights = decoded_accessor(gltf, blob, attributes.WEIGHTS_0)
             blended = np.einsum("vk,nvkij->nvij", weights, skinning[:, joints])
             placed = np.einsum("nvij,vj->nvi", blended[:, :, :3, :3], points) + blended[:, :, :3, 3]
             lowest = min(lowest, float((placed @ up).min()))

@@ -64,7 +64,7 @@ from .rig import (
 )
 
 __all__ = ["write_gltf", "read_record", "animated_positions", "joint_positions", "read_asset", "lowest_foot_vertex",
-           "AccessorBuffer", "with_members", "Members", "gltf_positions", "ground_node", "poulaine_nodes", "xmp_packet", "XMP", "GLTF_SUFFIXES",
+           "AccessorBuffer", "decoded_accessor", "with_members", "Members", "gltf_positions", "ground_node", "poulaine_nodes", "xmp_packet", "XMP", "GLTF_SUFFIXES",
            "TO_GLTF"]
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -377,12 +377,14 @@ def read_record(path: Path) -> tuple[dict[str, Any], np.ndarray]:
     return parse_json(extras["gaitexport:record"], path, "a hypothesis record", InputError), angles
 
 
-def _decoded(gltf, blob: bytes, index: int) -> np.ndarray:
-    """An accessor of FLOAT components as an (count, width) float array."""
+def decoded_accessor(gltf: Any, blob: bytes, index: int, dtype: Any = np.float32) -> np.ndarray:
+    """A tightly packed accessor of ``dtype`` components (FLOAT by default; UNSIGNED_SHORT joints...) as a
+    (count, width) float array, MAT4 as 16 columns in the file's column-major order (of a document read by
+    pygltflib or :func:`with_members`, and its binary chunk ``blob``)."""
     accessor = gltf.accessors[index]
     view = gltf.bufferViews[accessor.bufferView]
-    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
-    data = np.frombuffer(blob, np.float32, accessor.count * width, view.byteOffset + (accessor.byteOffset or 0))
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}[accessor.type]
+    data = np.frombuffer(blob, dtype, accessor.count * width, view.byteOffset + (accessor.byteOffset or 0))
     return data.reshape(accessor.count, width).astype(float)
 
 
@@ -460,8 +462,8 @@ def _animated_transforms(gltf: Any, blob: bytes) -> tuple[np.ndarray, dict[int, 
         sampler = animation.samplers[channel.sampler]
         if sampler.interpolation != "LINEAR" or channel.target.node not in joints:
             continue
-        times = _decoded(gltf, blob, sampler.input)[:, 0]
-        tracks[(channel.target.node, channel.target.path)] = _decoded(gltf, blob, sampler.output)
+        times = decoded_accessor(gltf, blob, sampler.input)[:, 0]
+        tracks[(channel.target.node, channel.target.path)] = decoded_accessor(gltf, blob, sampler.output)
     parent = {child: node for node in joints for child in (gltf.nodes[node].children or [])}
     n = len(times)
     world: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -488,14 +490,14 @@ def lowest_foot_vertex(gltf: Any, blob: bytes) -> float | None:
     joint's world transform and inverse bind matrix (rigid binding); None when the skin binds none."""
     times, world = _animated_transforms(gltf, blob)
     skin = gltf.skins[0]
-    inverse = _decoded_matrices(gltf, blob, skin.inverseBindMatrices)
+    inverse = decoded_accessor(gltf, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
     lowest = None
     for mesh in gltf.meshes:
         for primitive in mesh.primitives:
             if primitive.attributes.JOINTS_0 is None:
                 continue
-            vertices = _decoded(gltf, blob, primitive.attributes.POSITION)
-            bound = _decoded_joints(gltf, blob, primitive.attributes.JOINTS_0)[:, 0]
+            vertices = decoded_accessor(gltf, blob, primitive.attributes.POSITION)
+            bound = decoded_accessor(gltf, blob, primitive.attributes.JOINTS_0, np.uint16)[:, 0].astype(int)
             for slot, node in enumerate(skin.joints):
                 if not gltf.nodes[node].name.startswith(_FOOT_JOINTS) or not (bound == slot).any():
                     continue
@@ -504,19 +506,3 @@ def lowest_foot_vertex(gltf: Any, blob: bytes) -> float | None:
                 heights = origin[:, 1, None] + np.einsum("nj,vj->nv", orientation[:, 1, :], local)  # glTF +Y up
                 lowest = float(heights.min()) if lowest is None else min(lowest, float(heights.min()))
     return lowest
-
-
-def _decoded_matrices(gltf: Any, blob: bytes, index: int) -> np.ndarray:
-    """A MAT4 accessor of FLOAT components as (count, 4, 4) float matrices (column-major in the file)."""
-    accessor = gltf.accessors[index]
-    view = gltf.bufferViews[accessor.bufferView]
-    data = np.frombuffer(blob, np.float32, accessor.count * 16, view.byteOffset + (accessor.byteOffset or 0))
-    return data.reshape(accessor.count, 4, 4).transpose(0, 2, 1).astype(float)
-
-
-def _decoded_joints(gltf: Any, blob: bytes, index: int) -> np.ndarray:
-    """A VEC4 accessor of UNSIGNED_SHORT joint indices as a (count, 4) int array."""
-    accessor = gltf.accessors[index]
-    view = gltf.bufferViews[accessor.bufferView]
-    data = np.frombuffer(blob, np.uint16, accessor.count * 4, view.byteOffset + (accessor.byteOffset or 0))
-    return data.reshape(accessor.count, 4).astype(int)
