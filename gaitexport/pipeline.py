@@ -21,8 +21,8 @@ import numpy as np
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .method.arms import ARMS, arm_swing
 from .method.choice import DEFAULT_BLEND
-from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, settled_events, timed_by_stride
-from .method.feet import ankle_rotations, feet_metrics, feet_of, foot_pitch, toe_angles
+from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, timed_by_stride
+from .method.feet import ankle_rotations, feet_metrics, feet_of, settled_with_pitch, toe_angles
 from .method.hypotheses import Hypotheses
 from .method.ik import IKResult, IKSettings, solve, solve_many
 from .method.motion import DEFAULT_FPS, Motion
@@ -196,8 +196,8 @@ def _planned(database: Database, target: Target, hypotheses: Hypotheses, setting
     """Retarget a walk, plant its feet and time it by their stride (raises HypothesisError)."""
     result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
     feet = feet_of(target)
-    result = settled_events(result, feet, foot_pitch(database, result))
-    plan = timed_by_stride(plan_contacts(result, feet, foot_pitch(database, result)))
+    result, pitch = settled_with_pitch(database, result, feet)
+    plan = timed_by_stride(plan_contacts(result, feet, pitch))
     time = _frame_times(plan.walk.duration, settings)
     warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
     return _Planned(plan, time, warm, plan.at(np.r_[time[1:warm + 1] - plan.walk.duration, time]))

@@ -50,7 +50,7 @@ if TYPE_CHECKING:
     from ..model.foot import Foot
     from .retarget import Retargeted
 
-__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "settled_events", "stride_of", "timed_by_stride",
+__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "has_double_support", "settled_events", "stride_of", "timed_by_stride",
            "roll", "pitch_rotation", "SWING_CLEARANCE", "PITCH_AXIS"]
 
 SWING_CLEARANCE = 0.015
@@ -405,6 +405,12 @@ def _implied_speed(plan: ContactPlan, side: str, fraction: np.ndarray) -> np.nda
     return (pelvis[0] - pelvis[1]) / (2.0 * _SLOPE_STEP)
 
 
+def has_double_support(walk: Retargeted) -> bool:
+    """Whether each foot is on the ground more than half the cycle, so that both are at times (a walk,
+    not a run): what :func:`plan_contacts` asks of a walk."""
+    return _stance_fraction(walk) > 0.5
+
+
 def plan_contacts(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> ContactPlan:
     """The contact plan of a retargeted walk (see the module docstring).
 
@@ -413,7 +419,7 @@ def plan_contacts(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Cont
     HypothesisError
         A walk without double support (a foot leaves before the other strikes: a run).
     """
-    if _stance_fraction(walk) <= 0.5:
+    if not has_double_support(walk):
         raise HypothesisError("-", "step", f"each foot is on the ground {_stance_fraction(walk):.0%} of the cycle, "
                               "so that neither is at times: the walks chosen run", "give a shorter step or a bent stance")
     landings, stride = _landings(walk, feet, pitch)

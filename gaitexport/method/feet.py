@@ -24,7 +24,7 @@ import numpy as np
 from ..model.chain import chain_rotations
 from ..model.foot import Foot, default_foot
 from ..model.poulaine import PHASE_SAMPLES
-from .contacts import SIDES, Pitch, pitch_rotation
+from .contacts import SIDES, Pitch, pitch_rotation, settled_events
 
 if TYPE_CHECKING:
     from ..database.walks import Database
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["feet_of", "donor_pitch", "foot_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
+__all__ = ["feet_of", "donor_pitch", "foot_pitch", "settled_with_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
            "ANKLE_RANGE_DEG", "MID_SWING", "CONTACT_HEIGHT", "TOE_RANGE_DEG"]
 
 ANKLE_RANGE_DEG = (-40.0, 30.0)
@@ -122,6 +122,15 @@ def foot_pitch(database: Database, walk: Retargeted) -> Pitch:
     flat in mid-stance (:meth:`gaitexport.method.contacts.Pitch.of`)."""
     samples = donor_pitch(database, walk)
     return Pitch.of(textbook_pitch(walk) if samples is None else samples, walk.strike_phase, walk.off_phase)
+
+
+def settled_with_pitch(database: Database, walk: Retargeted, feet: dict[str, Foot]) -> tuple[Retargeted, Pitch]:
+    """The walk with its events settled where its ``feet`` can take them
+    (:func:`~gaitexport.method.contacts.settled_events`, at its donors' pitch), and its feet's pitch
+    then (:func:`foot_pitch`: the flat part of the stance follows the settled events): how the main
+    command and the validation plan a walk."""
+    settled = settled_events(walk, feet, foot_pitch(database, walk))
+    return settled, foot_pitch(database, settled)
 
 
 def ankle_rotations(shanks: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -41,8 +41,8 @@ from ..database.walks import Database, Walk, WalkPool
 from ..errors import HypothesisError
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
-from ..method.contacts import SIDES, ContactPlan, plan_contacts, settled_events, stride_of
-from ..method.feet import feet_of, foot_pitch
+from ..method.contacts import SIDES, ContactPlan, has_double_support, plan_contacts, stride_of
+from ..method.feet import feet_of, settled_with_pitch
 from ..method.hypotheses import Hypotheses
 from ..method.retarget import Retargeted, retarget
 from ..method.stance import events_of
@@ -248,9 +248,8 @@ def _planned(database: Database, result: Retargeted, walk: Walk,
     if speed is None and measured is None:
         return None, None, True
     feet = feet_of(Target(result.skeleton, walk.id))
-    settled = settled_events(result, feet, foot_pitch(database, result))
-    pitch = foot_pitch(database, settled)
-    plannable = events_of(settled).stance > 0.5 * settled.duration
+    settled, pitch = settled_with_pitch(database, result, feet)
+    plannable = has_double_support(settled)
     plan = plan_contacts(settled, feet, pitch) if measured is not None and plannable else None
     stride = plan.stride if plan is not None else stride_of(settled, feet, pitch)
     ratio = None if speed is None else stride / speed / walk.duration
