@@ -273,11 +273,16 @@ class WalkPool:
         sign = np.where(right[:, None, None], MIRROR_Y, 1.0)
         profiles = walks.column(("speed_profile",)).reshape(len(walks), -1)
         phases = walks.column(("model", "phases")).reshape(-1, 4)
+        offsets = _event_offsets(walks, phases)
+        known = offsets[np.isfinite(offsets).all(axis=1)]
+        mean_offsets = known.mean(axis=0) if len(known) else np.zeros(2)
+        mean_offsets.setflags(write=False)
         return {
             "points": walks.column(("model", "points")).reshape(-1, 4, 3) * sign,
             "tangents": walks.column(("model", "tangents")).reshape(-1, 4, 3) * sign,
             "phases": phases,
-            "event_offsets": _event_offsets(walks, phases),
+            "event_offsets": offsets,
+            "mean_event_offsets": mean_offsets,
             "profiles": profiles,
             "measured": measured,
             "labels": list(zip(walks.member(("id",)), walks.member(("subject",)), walks.member(("stance_class",)))),
@@ -313,10 +318,19 @@ class WalkPool:
 
     def mean_event_offsets(self) -> np.ndarray:
         """(2,) the mean of :meth:`event_offsets` over the database's walks whose files recorded their
-        events; zeros when none did."""
-        known = self._shared["event_offsets"]
-        known = known[np.isfinite(known).all(axis=1)]
-        return known.mean(axis=0) if len(known) else np.zeros(2)
+        events; zeros when none did (found once per database, read-only)."""
+        return self._shared["mean_event_offsets"]
+
+    def database_wide(self, name: str, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """``make()``, an array over every walk of the database whatever this pool (made from
+        :meth:`all_models` and the like; read it through :attr:`index`): made once per database, kept with
+        its shared arrays under ``name``, read-only."""
+        table = self._shared.get(name)
+        if table is None:
+            table = make()
+            table.setflags(write=False)
+            table = self._shared.setdefault(name, table)
+        return table
 
     def models(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Left-side templates of the walks at ``positions`` in this pool: points (k, 4, 3) and

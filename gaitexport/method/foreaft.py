@@ -35,7 +35,6 @@ number): none did better by leave-one-subject-out (``docs/validation.md``).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -107,24 +106,19 @@ def froude_root(walks: WalkPool) -> np.ndarray:
     return np.sqrt(walks.speed**2 / (GRAVITY * walks.leg_length))
 
 
-_TARGETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-"""Per database's walks (a :class:`~gaitexport.database.walks.WalkList`), :func:`walk_targets` of all."""
-
-
 def walk_targets(walks: WalkPool) -> np.ndarray:
     """(n, 2) each walk's own x mid-point over its step (the centre of its model's exact x extent over the
     extent; dimensionless) and the phase of its point 2 (fraction of the cycle): found once per database
     (read-only), the pool's rows taken from it."""
-    table = _TARGETS.get(walks.walks)
-    if table is None:
+    def every_walk() -> np.ndarray:
         points, tangents, phases = walks.all_models()
         table = np.empty((len(points), 2))
         for k in range(len(points)):
             low, high = HermiteLoop(points[k], tangents[k], phases[k]).extent(0)
             table[k] = 0.5 * (low + high) / (high - low), phases[k, 1]
-        table.setflags(write=False)
-        _TARGETS[walks.walks] = table
-    return table[walks.index]
+        return table
+
+    return walks.database_wide("fore_aft_targets", every_walk)[walks.index]
 
 
 def _ridge(features: np.ndarray, targets: np.ndarray, strength: float) -> tuple[float, float, np.ndarray, np.ndarray]:

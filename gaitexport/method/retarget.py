@@ -40,7 +40,6 @@
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -288,23 +287,8 @@ def _stance_events(walks: WalkPool, indices: np.ndarray, weights: np.ndarray, ph
     record their events."""
     offsets = walks.event_offsets(indices)
     known = np.isfinite(offsets).all(axis=1)
-    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else _mean_event_offsets(walks)
+    mean = weights[known] @ offsets[known] / weights[known].sum() if known.any() else walks.mean_event_offsets()
     return np.mod(phases[[1, 3]] + mean, 1.0)
-
-
-_MEAN_EVENT_OFFSETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-"""Per database's walks (a :class:`~gaitexport.database.walks.WalkList`), their mean event offsets."""
-
-
-def _mean_event_offsets(walks: WalkPool) -> np.ndarray:
-    """:meth:`WalkPool.mean_event_offsets`, over the database's walks whatever the pool: found once per
-    database (a validation asks it of a pool per subject left out), read-only."""
-    offsets = _MEAN_EVENT_OFFSETS.get(walks.walks)
-    if offsets is None:
-        offsets = walks.mean_event_offsets()
-        offsets.setflags(write=False)
-        _MEAN_EVENT_OFFSETS[walks.walks] = offsets
-    return offsets
 
 
 def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray, float],
