@@ -8,6 +8,8 @@ skinned meshes, :mod:`gaitexport.targets.skin`'s.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -143,6 +145,14 @@ def _probe_usd_layer(path: Path) -> None:
         raise SkeletonError(path, "-", "not a readable USD layer", "export the character again")
 
 
+@functools.lru_cache(maxsize=16)
+def _probed(path: str, sha256: str) -> None:
+    """:func:`_probe_usd_layer` once per layer's content in a run (a character's layer is opened when it
+    is read, and again by each writer of its formats; the probe is a child process). ``sha256``: of the
+    bytes just read, so that a layer changed in between is probed again; a refusal is not kept."""
+    _probe_usd_layer(Path(path))
+
+
 def open_usd_rig(path: str | Path):
     """The root layer of a USD file composed in memory: (stage, layer); nothing else is read, and the
     layer is read whole in a bounded child process before it is opened here.
@@ -156,10 +166,11 @@ def open_usd_rig(path: str | Path):
 
     path = Path(path)
     read = read_regular_text if path.suffix.lower() == ".usda" else read_regular_bytes  # text: UTF-8 checked
-    read(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
+    content = read(path, "a UsdSkel character (.usda/.usdc)", SkeletonError, MAX_USD_BYTES)
     if path.suffix.lower() == ".usdz":
         raise SkeletonError(path, "-", "a .usdz package is not read as a character", "give its .usdc or .usda layer")
-    _probe_usd_layer(path)
+    data = content.encode("utf-8") if isinstance(content, str) else content
+    _probed(str(path.resolve()), hashlib.sha256(data).hexdigest())
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(path))
     except (Tf.ErrorException, RuntimeError, UnicodeDecodeError, ValueError):
