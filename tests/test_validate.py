@@ -11,10 +11,12 @@ import json
 import numpy as np
 import pytest
 
+from gaitexport.capture.angles import ANGLE_SAMPLES
 from gaitexport.cli.main import main
 from gaitexport.database.document import load_database
 from gaitexport.database.walks import Database, WalkList
-from gaitexport.studies.validate import ANGLE_SAMPLES, JOINTS, validate
+from gaitexport.method.contacts import planned_leg_angles
+from gaitexport.studies.validate import JOINTS, validate
 
 from paths import DATA
 
@@ -218,7 +220,7 @@ def test_the_angles_compared_are_the_same_curves(monkeypatch):
     seen = []
 
     def kept(plan, side, measured):
-        generated = validation.sagittal_angles(plan, side)
+        generated = planned_leg_angles(plan, side, ANGLE_SAMPLES)
         seen.append([np.corrcoef(generated[k], measured[f"{joint}_rad"])[0, 1] for k, joint in enumerate(JOINTS[:2])])
         return original(plan, side, measured)
 

@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from .retarget import Retargeted
 
 __all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "has_double_support", "settled_events", "stride_of", "timed_by_stride",
-           "roll", "pitch_rotation", "SWING_CLEARANCE", "PITCH_AXIS"]
+           "roll", "pitch_rotation", "planned_leg_angles", "SWING_CLEARANCE", "PITCH_AXIS"]
 
 SWING_CLEARANCE = 0.015
 """The clearance the swing foot keeps from the ground at mid-swing (x sin^2 of its progress through the
@@ -519,3 +519,29 @@ def timed_by_stride(plan: ContactPlan) -> ContactPlan:
         timed = walk.retimed(duration=plan.stride / walk.speed,
                              timing=f"{walk.timing}; duration from the stride of the planted feet")
     return replace(plan, walk=timed)
+
+
+def planned_leg_angles(plan: ContactPlan, side: str, samples: int) -> np.ndarray:
+    """(3, samples) a side's sagittal hip flexion, knee flexion and ankle dorsiflexion, radians (clinical
+    signs: flexion and dorsiflexion positive), over ``samples`` points of the cycle from that side's foot
+    strike to the next, of a contact plan: the two-link leg's angles that put its ankle on the plan's
+    target with the pelvis level (the knee from the hip-ankle distance, the hip from that line's pitch
+    and the thigh's angle to it), the ankle the planned foot's pitch against the shank's.
+
+    This is what the inverse kinematics solves up to the pelvis's tilt, list and rotation and the hip's
+    adduction and rotation, which its secondary tasks hold near the rest posture (a cheaper exact path
+    than the solve: no joint's angle depends on the frames before it)."""
+    walk = plan.walk
+    strike, _ = events_of(walk).times(side)
+    placement = plan.at(strike + np.linspace(0.0, 1.0, samples) * walk.duration)
+    skeleton = walk.skeleton
+    k = SIDES.index(side)
+    femur, tibia = (skeleton.femur_left, skeleton.tibia_left) if side == "left" else (skeleton.femur_right, skeleton.tibia_right)
+    hip = np.array([0.0, (0.5 if side == "left" else -0.5) * skeleton.hip_spacing, 0.0])
+    line = (placement.left if side == "left" else placement.right) - hip
+    reach = np.minimum(np.linalg.norm(line, axis=1), femur + tibia)
+    knee = np.pi - np.arccos(np.clip((femur**2 + tibia**2 - reach**2) / (2.0 * femur * tibia), -1.0, 1.0))
+    thigh_to_line = np.arccos(np.clip((femur**2 + reach**2 - tibia**2) / (2.0 * femur * reach), -1.0, 1.0))
+    hip_flexion = np.arctan2(line[:, 0], -line[:, 2]) + thigh_to_line
+    ankle = placement.pitch[:, k] + knee - hip_flexion  # the shank leans forward by knee - hip
+    return np.stack([hip_flexion, knee, ankle])

@@ -24,7 +24,7 @@ with measured timing), against its measured speed (walks with nominal timing hav
 duration its contact plan gives at its measured speed (the stride of the planted feet,
 :func:`~gaitexport.method.contacts.stride_of`, over the speed) against its measured duration; and,
 for a walk whose database holds its own measured sagittal angles (its ``angles`` member), the RMS
-difference of the rebuilt walk's hip, knee and ankle angles from them (:func:`sagittal_angles`).
+difference of the rebuilt walk's hip, knee and ankle angles from them (:func:`~gaitexport.method.contacts.planned_leg_angles`).
 """
 
 from __future__ import annotations
@@ -35,25 +35,25 @@ from typing import Any
 
 import numpy as np
 
+from ..capture.angles import ANGLE_SAMPLES
 from ..database.build import STANCE_CLASSES
 from ..database.document import load_database
 from ..database.walks import Database, Walk, WalkPool
 from ..errors import HypothesisError
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
-from ..method.contacts import SIDES, ContactPlan, has_double_support, plan_contacts, stride_of
+from ..method.contacts import ContactPlan, has_double_support, plan_contacts, planned_leg_angles, stride_of
 from ..method.feet import feet_of, settled_with_pitch
 from ..method.hypotheses import Hypotheses
 from ..method.retarget import Retargeted, retarget
-from ..method.stance import events_of
 from ..method.timing import timing_of
 from ..model.chain import Skeleton
 from ..model.speed import fit_profile
 from ..targets.target import HIP_SPACING_RATIO, Target
 from ..units import m_to_cm
 
-__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "sagittal_angles", "own_hypotheses", "own_skeleton",
-           "PAPER", "MODES", "JOINTS", "ANGLE_SAMPLES"]
+__all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "own_hypotheses", "own_skeleton",
+           "PAPER", "MODES", "JOINTS"]
 
 PAPER = {
     "example_cm": {"x": 3.65, "y": 0.70, "z": 1.48, "mean": 1.94},
@@ -65,8 +65,6 @@ MODES = ("self-coherent", "leave-one-walk-out", "leave-one-subject-out", "test")
 JOINTS = ("hip", "knee", "ankle")
 """The sagittal angles compared with a walk's own (its ``angles`` member's ``hip_rad``, ``knee_rad``,
 ``ankle_rad``): hip flexion, knee flexion and ankle dorsiflexion positive."""
-ANGLE_SAMPLES = 101
-"""Points of a cycle, from its side's foot strike to the next, at which angles are compared."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +90,7 @@ class WalkError:
         duration (None: nominal timing).
     angles_rms : (3,) float array or None
         Radians: the RMS difference of the rebuilt hip, knee and ankle angles (:data:`JOINTS`) from the
-        walk's own over :data:`ANGLE_SAMPLES` points from its side's foot strike; NaN for a joint its
+        walk's own over :data:`~gaitexport.capture.angles.ANGLE_SAMPLES` points from its side's foot strike; NaN for a joint its
         angles lack; None for a walk without angles, or that cannot be planned.
     unplanned : bool
         Its contact plan has no double support (a foot leaves the ground before the other strikes), so
@@ -257,43 +255,17 @@ def _planned(database: Database, result: Retargeted, walk: Walk,
 
 
 def _angle_errors(plan: ContactPlan, side: str, measured: dict[str, Any]) -> np.ndarray:
-    """(3,) the RMS difference, radians, of a plan's ``side`` angles (:func:`sagittal_angles`, from that
+    """(3,) the RMS difference, radians, of a plan's ``side`` angles (:func:`~gaitexport.method.contacts.planned_leg_angles`, from that
     side's foot strike) from a walk's own ``measured`` (its ``angles`` member: ``hip_rad``, ``knee_rad``
-    and, when known, ``ankle_rad``, :data:`ANGLE_SAMPLES` points from its side's foot strike); NaN for
+    and, when known, ``ankle_rad``, :data:`~gaitexport.capture.angles.ANGLE_SAMPLES` points from its side's foot strike); NaN for
     a joint it lacks."""
-    generated = sagittal_angles(plan, side)
+    generated = planned_leg_angles(plan, side, ANGLE_SAMPLES)
     errors = np.full(len(JOINTS), np.nan)
     for k, joint in enumerate(JOINTS):
         values = measured.get(f"{joint}_rad")
         if values is not None:
             errors[k] = np.sqrt(np.mean((generated[k] - np.asarray(values, dtype=float)) ** 2))
     return errors
-
-
-def sagittal_angles(plan: ContactPlan, side: str, samples: int = ANGLE_SAMPLES) -> np.ndarray:
-    """(3, samples) a side's sagittal hip flexion, knee flexion and ankle dorsiflexion, radians (clinical
-    signs: flexion and dorsiflexion positive), over ``samples`` points of the cycle from that side's foot
-    strike to the next, of a contact plan: the two-link leg's angles that put its ankle on the plan's
-    target with the pelvis level (the knee from the hip-ankle distance, the hip from that line's pitch
-    and the thigh's angle to it), the ankle the planned foot's pitch against the shank's.
-
-    This is what the inverse kinematics solves up to the pelvis's tilt, list and rotation and the hip's
-    adduction and rotation, which its secondary tasks hold near the rest posture (a cheaper exact path
-    than the solve: no joint's angle depends on the frames before it)."""
-    walk = plan.walk
-    strike, _ = events_of(walk).times(side)
-    placement = plan.at(strike + np.linspace(0.0, 1.0, samples) * walk.duration)
-    skeleton = walk.skeleton
-    k = SIDES.index(side)
-    femur, tibia = (skeleton.femur_left, skeleton.tibia_left) if side == "left" else (skeleton.femur_right, skeleton.tibia_right)
-    hip = np.array([0.0, (0.5 if side == "left" else -0.5) * skeleton.hip_spacing, 0.0])
-    line = (placement.left if side == "left" else placement.right) - hip
-    reach = np.minimum(np.linalg.norm(line, axis=1), femur + tibia)
-    knee = np.pi - np.arccos(np.clip((femur**2 + tibia**2 - reach**2) / (2.0 * femur * tibia), -1.0, 1.0))
-    thigh_to_line = np.arccos(np.clip((femur**2 + reach**2 - tibia**2) / (2.0 * femur * reach), -1.0, 1.0))
-    hip_flexion = np.arctan2(line[:, 0], -line[:, 2]) + thigh_to_line
-    ankle = placement.pitch[:, k] + knee - hip_flexion  # the shank leans forward by knee - hip
-    return np.stack([hip_flexion, knee, ankle])
 
 
 def _groups(database: Database, mode: str, test: Database | None = None) -> list[np.ndarray] | None:
