@@ -105,7 +105,7 @@ def _in_rig(rig: Rig, rotations: np.ndarray) -> np.ndarray:
     return rig.frame @ rotations @ rig.frame.T
 
 
-def placement(walk: Motion, rig: Rig) -> np.ndarray:
+def placement(rig: Rig) -> np.ndarray:
     """(4, 4) internal frame (metres) -> the rig's space (its unit): where the walk's world lies on the
     character: its ground (z = 0) on the character's, its origin below the character's pelvis centre."""
     scale = rig.meters_per_unit
@@ -202,7 +202,7 @@ def segment_motions(walk: Motion, rig: Rig) -> dict[str, np.ndarray]:
     """The rigid motion (n_frames, 4, 4), the rig's space and unit, of each moving role: the pelvis,
     thighs, shins, feet and toes, and, when the walk swings the arms, the trunk, upper arms and forearms
     (see the module's doc)."""
-    place = placement(walk, rig)
+    place = placement(rig)
 
     def point(internal: np.ndarray) -> np.ndarray:
         return internal @ place[:3, :3].T + place[:3, 3]

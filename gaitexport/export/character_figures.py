@@ -175,7 +175,7 @@ def character_feet_figures(walk: Motion, record: dict[str, Any], outputs: list[P
             made, blob = build_character_gltf(walk, record)
             document = with_members(made)
         times, skinning, lowest = _gltf_figures(document, blob, rig)
-    to_walk = np.linalg.inv(placement(walk, rig))
+    to_walk = np.linalg.inv(placement(rig))
     scale = rig.meters_per_unit
     points = {}
     for side in SIDES:

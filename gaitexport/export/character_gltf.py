@@ -251,7 +251,7 @@ def _own_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, bytes]:
     offset = len(document.get("nodes", []))
     shifted = {node - offset: local for node, local in locals_.items()}  # side indices: shifted back below
     rest_scales = {node - offset: trs(scene["local"][node])[2] for node in locals_}
-    walk_node, channels = _walk_parts(side, buffer, walk, shifted, rest_scales, placement(walk, rig))
+    walk_node, channels = _walk_parts(side, buffer, walk, shifted, rest_scales, placement(rig))
     while len(buffer.data) % 4:
         buffer.data.append(0)
     offsets = _append(document, json.loads(side.to_json()), data, bytes(buffer.data))
@@ -346,7 +346,7 @@ def _converted_gltf(walk: Motion, record: dict[str, Any]) -> tuple[dict, bytes]:
     moving = sorted(joint_worlds(walk, rig))
     rest_scales = {joint + 1: np.linalg.norm(rest[joint][:3, :3], axis=0) for joint in moving}
     walk_node, channels = _walk_parts(gltf, buffer, walk, {joint + 1: locals_[:, joint] for joint in moving},
-                                      rest_scales, to_gltf @ placement(walk, rig))
+                                      rest_scales, to_gltf @ placement(rig))
     gltf.scenes.append(g.Scene(nodes=[0, *meshes, walk_node]))
     gltf.scene = 0
     while len(buffer.data) % 4:

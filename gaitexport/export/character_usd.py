@@ -119,7 +119,7 @@ def _own_stage(walk: Motion, record: dict[str, Any], path: Path):
     _animation(stage, walk, rig, prim, list(joints), rest)
     _timed(stage, walk)
     skeleton_to_world = np.array(UsdGeom.Imageable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), float).T
-    _walk_group(stage, walk, skeleton_to_world @ placement(walk, rig), path)
+    _walk_group(stage, walk, skeleton_to_world @ placement(rig), path)
     if not copy_layer.defaultPrim:
         copy_layer.defaultPrim = rig.skeleton_path.split("/")[1]
     _record(stage, stage.GetPrimAtPath(f"/{copy_layer.defaultPrim}"), record, walk)
@@ -210,7 +210,7 @@ def _converted_stage(walk: Motion, record: dict[str, Any], path: Path):
     UsdSkel.BindingAPI.Apply(skeleton.GetPrim())
     _meshes(stage, rig, skeleton.GetPrim())
     _animation(stage, walk, rig, skeleton.GetPrim(), joints, rest)
-    _walk_group(stage, walk, placement(walk, rig), path)
+    _walk_group(stage, walk, placement(rig), path)
     _record(stage, root.GetPrim(), record, walk)
     return stage
 

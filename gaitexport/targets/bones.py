@@ -423,7 +423,7 @@ def measure(bones: list[Bone], source: str, up: np.ndarray, forward: np.ndarray,
         rest_hip, rest_knee = (math.radians(a) for a in DEFAULT_REST_DEG)
         defaults.append(f"{STANCE_DEFAULT_NOTE} (bones not assembled)")
     skeleton = Skeleton(lengths["left"][0], lengths["right"][0], lengths["left"][1], lengths["right"][1],
-                        hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(",")[0]).stem)
+                        hip_spacing, float(rest_hip), float(rest_knee), name=name or Path(source.split(SOURCES_SEPARATOR)[0]).stem)
     notes.append("measured by gaitexport measure from bone meshes")
     notes += ankles
     meshes = bone_meshes(found, landmarks, sides, up, forward)
