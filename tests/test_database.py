@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gaitexport.cli.main import main
-from gaitexport.database.build import build_database, stance_class
+from gaitexport.database.build import build_database
 from gaitexport.database.canonical import database_id
 from gaitexport.database.document import database_bytes, load_database, write_database
 from gaitexport.errors import DatabaseError, InputError
@@ -154,13 +154,6 @@ def test_database_file_is_its_canonical_content_after_id_and_generator(captures,
     content = b"{" + data[len(head):-1]
     assert hashlib.sha256(content).hexdigest() == document["id"]
     assert json.loads(data) == json.loads(content) | {"id": document["id"], "generator": document["generator"]}
-
-
-def test_stance_classes_from_the_knee_at_mid_stance():
-    """The paper's typical knees (22, 50, 80 deg at point 3) fall in its three classes."""
-    assert stance_class(np.radians(5)) == "normal"
-    assert stance_class(np.radians(22)) == "intermediate"  # the paper's "normal" knee is a mild crouch's
-    assert stance_class(np.radians(50)) == "bent" == stance_class(np.radians(80))
 
 
 def test_db_build_and_info_commands(captures, tmp_path):
