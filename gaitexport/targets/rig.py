@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SkeletonError
+from ..io import sandbox
 from ..io.files import read_regular_bytes, read_regular_text
 from ..io.sandbox import CHILD_SECONDS, USD_LAYER_IMPORT, run_bounded
 from ..units import SINGULAR
@@ -146,10 +147,12 @@ def _probe_usd_layer(path: Path) -> None:
 
 
 @functools.lru_cache(maxsize=16)
-def _probed(path: str, sha256: str) -> None:
-    """:func:`_probe_usd_layer` once per layer's content in a run (a character's layer is opened when it
-    is read, and again by each writer of its formats; the probe is a child process). ``sha256``: of the
-    bytes just read, so that a layer changed in between is probed again; a refusal is not kept."""
+def _probed(path: str, sha256: str, limits: tuple[int, float]) -> None:
+    """:func:`_probe_usd_layer` once per layer's content and the child's limits (a character's layer is
+    opened when it is read, and again by each writer of its formats; the probe is a child process).
+    ``sha256``: of the bytes just read, so that a layer changed in between is probed again; ``limits``:
+    the child's memory and time (:mod:`gaitexport.io.sandbox`), under which the verdict was found; a
+    refusal is not kept."""
     _probe_usd_layer(Path(path))
 
 
@@ -170,7 +173,7 @@ def open_usd_rig(path: str | Path):
     if path.suffix.lower() == ".usdz":
         raise SkeletonError(path, "-", "a .usdz package is not read as a character", "give its .usdc or .usda layer")
     data = content.encode("utf-8") if isinstance(content, str) else content
-    _probed(str(path.resolve()), hashlib.sha256(data).hexdigest())
+    _probed(str(path.resolve()), hashlib.sha256(data).hexdigest(), (sandbox.CHILD_MEMORY_BYTES, sandbox.CHILD_SECONDS))
     try:
         layer = Sdf.Layer.OpenAsAnonymous(str(path))
     except (Tf.ErrorException, RuntimeError, UnicodeDecodeError, ValueError):
