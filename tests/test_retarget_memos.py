@@ -92,5 +92,8 @@ def test_the_asps_integral_equals_its_formula(database):
     w = 2.0 * np.pi * np.arange(1, (len(c) - 1) // 2 + 1)
     angle = np.multiply.outer(phase, w)
     plain = (c[0] * phase + (np.sin(angle) @ (c[1::2] / w) + (1 - np.cos(angle)) @ (c[2::2] / w))) / c[0]
-    assert profile.basis == "fourier" and np.array_equal(profile.distance(phase), plain)
+    # The harmonics by the angle-sum recurrence: ten steps of a few roundings each, on values of order 1.
+    assert profile.basis == "fourier" and np.abs(profile.distance(phase) - plain).max() <= 1e-14
     assert profile.distance(np.array([0.0, 1.0])) == pytest.approx([0.0, 1.0], abs=1e-12)
+    # Phase by phase: the same bits whether asked one at a time or all at once (no matrix product's sums).
+    assert np.array_equal(profile.distance(phase), np.concatenate([profile.distance(phase[k:k + 1]) for k in range(len(phase))]))

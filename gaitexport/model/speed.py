@@ -82,8 +82,16 @@ class AverageSpeedProfile:
             integral, total = self._integral
             return integral(phase) / total
         c0, frequencies, sine, cosine = self._fourier_integral
-        angle = np.multiply.outer(phase, frequencies)
-        return (c0 * phase + (np.sin(angle) @ sine + (1 - np.cos(angle)) @ cosine)) / c0
+        # The harmonics from the first by the angle-sum recurrence, summed phase by phase: one sine and one
+        # cosine per phase (not one per harmonic), and no matrix product, whose sums BLAS orders by the
+        # processor and by how many phases are asked at once (many walks' are: gaitexport.method.contacts).
+        cos_1, sin_1 = np.cos(frequencies[0] * phase), np.sin(frequencies[0] * phase)
+        cos_k, sin_k = cos_1, sin_1
+        total = sine[0] * sin_1 + cosine[0] * (1 - cos_1)
+        for s_k, k_k in zip(sine[1:], cosine[1:]):
+            cos_k, sin_k = cos_k * cos_1 - sin_k * sin_1, sin_k * cos_1 + cos_k * sin_1
+            total += s_k * sin_k + k_k * (1 - cos_k)
+        return (c0 * phase + total) / c0
 
     @cached_property
     def _integral(self) -> tuple[Chebyshev, float]:
