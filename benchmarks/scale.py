@@ -8,7 +8,7 @@ Prints, one per line::
                                  median of 3
     db100_main_ratio: N          the main command for Lucy with the database x100 (.npz, the columns form)
                                  / with the default one (its .json figure on the last line)
-    db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (7,900 walks, .npz)
+    db100_validate_loso_s: N     gaitexport validate --loso on the database x100 (12,500 walks, .npz)
     db100_validate_loso_no_plan_s: N   the same with --no-plan (the curves, speeds and reach check, no
                                  contact plan: no duration at the measured speed, no angles)
     lucy_cli_s: N                gaitexport fixtures/lucy.glb --step 35 --spacing 4, median of 5

@@ -21,8 +21,8 @@ import numpy as np
 from .errors import DatabaseError, GaitExportError, HypothesisError, SolveError
 from .method.arms import ARMS, arm_swing
 from .method.choice import DEFAULT_BLEND
-from .method.contacts import SIDES, ContactPlan, Placement, plan_contacts, timed_by_stride
-from .method.feet import ankle_rotations, feet_metrics, feet_of, settled_with_pitch, toe_angles
+from .method.contacts import SIDES, ContactPlan, Placement, placements, plan_many, timed_by_stride
+from .method.feet import ankle_rotations, feet_metrics, feet_of, settled_with_pitches, toe_angles
 from .method.hypotheses import Hypotheses
 from .method.ik import IKResult, IKSettings, solve, solve_many
 from .method.motion import DEFAULT_FPS, Motion
@@ -147,14 +147,17 @@ def generate(database: Database, target: Target, hypotheses: Hypotheses,
     """
     settings = settings or RunSettings()
     settings.check()
-    planned = _planned(database, target, hypotheses, settings)
+    planned = _planned_many(database, target, [hypotheses], settings)[0]
+    if isinstance(planned, GaitExportError):
+        raise planned
     return _placed(database, target, settings, planned, solve(target.skeleton, planned.placement.left,
                                                                planned.placement.right, settings.solver))
 
 
 def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
                   settings: RunSettings | None = None) -> list[Motion | GaitExportError]:
-    """:func:`generate` of several hypotheses for one target, their inverse kinematics solved together
+    """:func:`generate` of several hypotheses for one target, planned together
+    (:func:`gaitexport.method.contacts.plan_many`) and their inverse kinematics solved together
     (:func:`gaitexport.method.ik.solve_many`: the same angles): per hypothesis, its walk or the error
     :func:`generate` would raise for it."""
     settings = settings or RunSettings()
@@ -162,7 +165,7 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
         settings.check()
     except GaitExportError as error:
         return [error] * len(hypotheses)
-    planned = [_attempt(_planned, database, target, h, settings) for h in hypotheses]
+    planned = _planned_many(database, target, hypotheses, settings)
     ready = [p for p in planned if isinstance(p, _Planned)]
     solved = iter(solve_many(target.skeleton, [(p.placement.left, p.placement.right) for p in ready], settings.solver))
     made: list[Motion | GaitExportError] = []
@@ -173,10 +176,10 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
     return made
 
 
-def _attempt(step: Callable[..., Any], *arguments: Any) -> Any:
-    """``step(*arguments)``, or the GaitExportError it raised."""
+def _attempt(step: Callable[..., Any], *arguments: Any, **options: Any) -> Any:
+    """``step(*arguments, **options)``, or the GaitExportError it raised."""
     try:
-        return step(*arguments)
+        return step(*arguments, **options)
     except GaitExportError as error:
         return error
 
@@ -192,15 +195,42 @@ class _Planned(NamedTuple):
     placement: Placement
 
 
-def _planned(database: Database, target: Target, hypotheses: Hypotheses, settings: RunSettings) -> _Planned:
-    """Retarget a walk, plant its feet and time it by their stride (raises HypothesisError)."""
-    result = retarget(database, target.skeleton, hypotheses, blend=settings.blend, placement=settings.placement)
+def _planned_many(database: Database, target: Target, hypotheses: Sequence[Hypotheses],
+                  settings: RunSettings) -> list[_Planned | GaitExportError]:
+    """Per hypothesis, its walk retargeted, its feet planted and timed by their stride (the walks planned
+    together), or the HypothesisError that refuses it."""
     feet = feet_of(target)
-    result, pitch = settled_with_pitch(database, result, feet)
-    plan = timed_by_stride(plan_contacts(result, feet, pitch))
+    made: list[Any] = [_attempt(retarget, database, target.skeleton, h, blend=settings.blend, placement=settings.placement)
+                       for h in hypotheses]
+    _each_ready(made, lambda walks: list(zip(*settled_with_pitches(database, walks, [feet] * len(walks)))))
+    _each_ready(made, lambda settled: plan_many([walk for walk, _ in settled], [feet] * len(settled),
+                                                [pitch for _, pitch in settled]))
+    _each_ready(made, lambda plans: [_attempt(_timed, timed_by_stride(plan), settings) for plan in plans])
+    _each_ready(made, _at_frames)
+    return made
+
+
+def _each_ready(made: list[Any], step: Callable[[list[Any]], list[Any]]) -> None:
+    """Replace, in place, the entries of ``made`` that are not errors by what ``step`` makes of them all
+    at once (an entry per entry: the next stage's, or its error)."""
+    ready = [k for k, entry in enumerate(made) if not isinstance(entry, GaitExportError)]
+    if ready:
+        for k, entry in zip(ready, step([made[k] for k in ready])):
+            made[k] = entry
+
+
+def _timed(plan: ContactPlan, settings: RunSettings) -> tuple[ContactPlan, np.ndarray, int]:
+    """A timed plan, its frame times and its frames of warm-up (a loop is solved after a cycle of
+    warm-up: see :func:`_closed`) (raises HypothesisError)."""
     time = _frame_times(plan.walk.duration, settings)
-    warm = len(time) - 1 if settings.loop else 0  # a loop is solved after a cycle of warm-up (see _closed)
-    return _Planned(plan, time, warm, plan.at(np.r_[time[1:warm + 1] - plan.walk.duration, time]))
+    return plan, time, len(time) - 1 if settings.loop else 0
+
+
+def _at_frames(timed: list[tuple[ContactPlan, np.ndarray, int]]) -> list[_Planned]:
+    """Timed plans (:func:`_timed`) at their frames, their warm-up's first, all at once."""
+    at = placements([plan for plan, _, _ in timed],
+                    [np.r_[time[1:warm + 1] - plan.walk.duration, time] for plan, time, warm in timed])
+    return [_Planned(plan, time, warm, placement) for (plan, time, warm), placement in zip(timed, at)]
 
 
 def _placed(database: Database, target: Target, settings: RunSettings, planned: _Planned, ik: IKResult) -> Motion:

@@ -211,3 +211,88 @@ def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(d
                 passed += 1
                 assert walk.reach_margin >= 0
     assert passed == 44
+
+
+def test_tables_read_together_equal_numpys_one_by_one():
+    """Searches and interpolation in many tables at once, against numpy's in each: ties, the ends,
+    values beyond them and NaN."""
+    from gaitexport.model.interpolation import count_at_most, interp_rows
+
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        h, m = int(rng.integers(2, 6)), int(rng.integers(2, 40))
+        xp = np.sort(rng.random((h, m)) if trial % 3 else np.round(rng.random((h, m)), 1), axis=1)
+        fp = rng.normal(size=(h, m))
+        rows = rng.integers(0, h, 200)
+        x = rng.random(200) * 1.4 - 0.2
+        x[:20] = xp[rows[:20], rng.integers(0, m, 20)]  # on a knot
+        x[20] = np.nan
+        plain = np.array([np.interp(value, xp[row], fp[row]) for value, row in zip(x, rows)])
+        counted = np.array([np.searchsorted(xp[row], value, side="right") for value, row in zip(x, rows)])
+        assert np.array_equal(interp_rows(x, rows, xp, fp), plain, equal_nan=True)
+        assert np.array_equal(count_at_most(x, rows, xp), counted)
+
+
+def _mixed_walks(database, lucy):
+    """Walks of two skeletons (other feet and legs), both placements and two speed profiles, and their feet."""
+    from gaitexport.model.speed import fit_profile
+    from gaitexport.targets import load_target
+    from gaitexport.targets.target import TargetOptions
+
+    from paths import FIXTURES
+
+    man = load_target(FIXTURES / "man1.json", TargetOptions())[0]
+    chebyshev = fit_profile(database.pool.profile_samples(), "chebyshev")
+    walks, feet = [], []
+    for k, (step, spacing) in enumerate(HYPOTHESES):
+        target = lucy if k % 2 else man
+        options = {"placement": "cycle" if k % 5 == 0 else "segments", "speed_profile": chebyshev if k % 3 == 0 else None}
+        try:
+            walks.append(retarget(database, target.skeleton, Hypotheses(step=1.5 * step if target is man else step,
+                                                                      spacing=spacing), **options))
+        except GaitExportError:
+            continue
+        feet.append(feet_of(target))
+    return walks, feet
+
+
+def test_walks_planned_together_equal_those_planned_one_by_one(database, lucy, monkeypatch):
+    """The contact plans of walks of two skeletons, both placements and two speed profiles, made together
+    (their events, their plans, the plans at their frames, their strides), to the bit as one by one, and
+    in groups; a walk without double support among them is its own error."""
+    from gaitexport.errors import HypothesisError
+    from gaitexport.method import contacts
+    from gaitexport.method.contacts import placements, plan_many, strides_of, stride_of
+    from gaitexport.method.feet import settled_with_pitch, settled_with_pitches
+    from gaitexport.method.stance import events_of, events_of_many
+
+    walks, feet = _mixed_walks(database, lucy)
+    assert len(walks) >= 12 and len({walk.placement for walk in walks}) == len({id(walk.speed_profile) for walk in walks}) == 2
+    alone = [settled_with_pitch(database, replace(walk), walk_feet) for walk, walk_feet in zip(walks, feet)]
+    settled, pitches = settled_with_pitches(database, walks, feet)
+    for (walk, pitch), mine, my_pitch in zip(alone, settled, pitches):
+        assert (mine.strike_phase, mine.off_phase) == (walk.strike_phase, walk.off_phase)
+        assert events_of(mine) == events_of(walk) and np.array_equal(my_pitch.samples, pitch.samples)
+    fresh = [replace(walk) for walk in settled]  # their events found again, together
+    assert events_of_many(fresh) == [events_of(walk) for walk in settled]
+    run = settled[1].with_events(settled[1].strike_phase, (settled[1].strike_phase + 0.4) % 1.0)
+    plans = plan_many([*settled, run], [*feet, feet[1]], [*pitches, pitches[1]])
+    assert isinstance(plans[-1], HypothesisError) and "of the cycle" in str(plans[-1])
+    plans = plans[:-1]
+    times = [np.linspace(-0.3, 1.7, 37 + k) * plan.walk.duration for k, plan in enumerate(plans)]
+    for plan, walk, walk_feet, pitch, time, at in zip(plans, settled, feet, pitches, times, placements(plans, times)):
+        one = plan_many([walk], [walk_feet], [pitch])[0]
+        assert plan.stride == one.stride == stride_of(walk, walk_feet, pitch) and plan.offset == one.offset
+        for side in ("left", "right"):
+            assert np.array_equal(plan.landings[side], one.landings[side]) and np.array_equal(plan.swing[side], one.swing[side])
+            assert plan.lift[side] == one.lift[side]
+        for name, part in zip(at._fields, at):
+            assert np.array_equal(part, getattr(one.at(time), name), equal_nan=True), name
+    assert np.array_equal(strides_of(settled, feet, pitches), [plan.stride for plan in plans])
+    together = placements(plans, times)
+    monkeypatch.setattr(contacts, "BATCH_INSTANTS", 150)  # a few walks per group of frames, a plan alone
+    assert len(contacts._groups([len(time) for time in times])) > 3
+    for grouped, at in zip(placements(plans, times), together):
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(grouped, at))
+    for grouped, plan in zip(plan_many(settled, feet, pitches), plans):
+        assert grouped.stride == plan.stride and grouped.lift == plan.lift

@@ -65,7 +65,7 @@ def test_a_retimed_walks_events_equal_those_found_again(database, lucy):
             continue
         timed = walk.retimed(duration=0.83 * walk.duration)
         events = events_of(timed)
-        found = times_at(timed, np.array([events.strike, events.off]))
+        found = times_at([timed], np.array([[events.strike, events.off]]))[0]
         assert timed.duration != walk.duration
         assert np.abs(np.array([events.strike_time, events.off_time]) - found).max() <= 1e-12 * timed.duration
 

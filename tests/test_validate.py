@@ -219,10 +219,11 @@ def test_the_angles_compared_are_the_same_curves(monkeypatch):
     database = _with_angles()
     seen = []
 
-    def kept(plan, side, measured):
-        generated = planned_leg_angles(plan, side, ANGLE_SAMPLES)
-        seen.append([np.corrcoef(generated[k], measured[f"{joint}_rad"])[0, 1] for k, joint in enumerate(JOINTS[:2])])
-        return original(plan, side, measured)
+    def kept(plans, walks):
+        for plan, walk in zip(plans, walks):
+            generated, measured = planned_leg_angles(plan, walk.side, ANGLE_SAMPLES), walk.record["angles"]
+            seen.append([np.corrcoef(generated[k], measured[f"{joint}_rad"])[0, 1] for k, joint in enumerate(JOINTS[:2])])
+        return original(plans, walks)
 
     original = validation._angle_errors
     monkeypatch.setattr(validation, "_angle_errors", kept)

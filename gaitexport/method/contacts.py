@@ -12,7 +12,7 @@ its strike to its foot off, it rolls over the ground as Perry's rockers describe
 * forefoot rocker: once the heel rises (pitch < 0) the foot turns about its ball, which stays, the
   toes flat on the ground.
 
-The ankle's world path follows from the contact point and the pitch (:func:`roll`). The pelvis is
+The ankle's world path follows from the contact point and the pitch (turned about the heel, or the ball). The pelvis is
 where the stance foot's ankle and the poulaine put it: ``P = A - a`` (``A`` the ankle in the world,
 ``a`` the ankle relative to the pelvis, the retargeted poulaine); in double support, the trailing
 foot's and the leading foot's weighed by a smoothstep over the double support (zero slope at its
@@ -31,27 +31,37 @@ The stride: each landing is where the poulaine brings the heel, so that the pelv
 what the feet's rolling and the poulaine give (:attr:`ContactPlan.stride`). Every position is a
 function of the fraction of the cycle, whatever its duration: the duration is the stride over the
 speed (:func:`timed_by_stride`).
+
+Many walks are planned at once (:func:`plan_many`, :func:`settled_events_many`, :func:`placements`, which
+the sweep's chunks and the validation use): their numbers stacked a row per walk, every instant of every
+walk evaluated in one pass of each array operation, each walk's own tables read through
+:mod:`gaitexport.model.interpolation`. No operation mixes two walks' instants, so that each walk's plan is
+the same to the bit, planned alone or with others (tested); one walk is planned as a batch of one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ..errors import HypothesisError
-from ..model.poulaine import MIRROR_Y
+from ..model.interpolation import interp_rows
+from ..model.poulaine import MIRROR_Y, evaluate_loops
 from ..model.rotations import axis_rotation
-from .stance import events_of, smoothstep
+from .retarget import phases_of
+from .stance import events_of, events_of_many, smoothstep
 
 if TYPE_CHECKING:
     from ..model.chain import Skeleton
     from ..model.foot import Foot
     from .retarget import Retargeted
 
-__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "has_double_support", "settled_events", "stride_of", "timed_by_stride",
-           "roll", "pitch_rotation", "planned_leg_angles", "SWING_CLEARANCE", "PITCH_AXIS"]
+__all__ = ["Pitch", "ContactPlan", "Placement", "plan_contacts", "plan_many", "placements", "has_double_support", "settled_events",
+           "settled_events_many", "stride_of", "strides_of", "timed_by_stride", "pitches_at", "pitch_rotation", "planned_leg_angles",
+           "planned_leg_angles_many", "SWING_CLEARANCE", "PITCH_AXIS", "BATCH_INSTANTS"]
 
 SWING_CLEARANCE = 0.015
 """The clearance the swing foot keeps from the ground at mid-swing (x sin^2 of its progress through the
@@ -88,6 +98,10 @@ RELEASE = 0.2
 goes from the stance's correction to none and back to the landing's (cubic Hermites, value and slope
 matched): where the two feet's rolling and the poulaines disagree, the correction goes as soon as the
 foot is free, so that it never drags the foot through the swing."""
+BATCH_INSTANTS = 50_000
+"""The most instants of one foot at which walks planned together are evaluated in one go (about 1 kB
+each while they are): more walks are planned in groups of at most that many (a walk with more frames
+alone); each walk's plan is the same to the bit, alone or with others."""
 _SWING_SAMPLES = 64
 """Instants of each swing at which the sole's height is checked for the lift."""
 _LIFT_FROM = 0.05
@@ -132,12 +146,21 @@ class Pitch:
 
     def at(self, phase: np.ndarray) -> np.ndarray:
         """(n,) pitch, radians, at (n,) loop phases (any real: the cycle repeats)."""
-        phase = np.mod(phase, 1.0)
-        pitch = np.interp(phase, np.linspace(0.0, 1.0, len(self.samples)), self.samples)
-        if self.flat is not None:
-            start, end = self.flat
-            pitch[np.mod(phase - start, 1.0) <= (end - start) % 1.0] = 0.0
-        return pitch
+        phase = np.asarray(phase, float)
+        return pitches_at((self,), np.zeros(phase.shape, dtype=np.intp), phase)
+
+
+def pitches_at(pitches: Sequence[Pitch], rows: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """(n,) the pitch of ``pitches[rows]`` ((n,) ints) at (n,) loop phases, radians: each one's
+    :meth:`Pitch.at`, for many at once (the same values)."""
+    phase = np.mod(phase, 1.0)
+    samples = np.stack([pitch.samples for pitch in pitches])
+    grid = np.broadcast_to(np.linspace(0.0, 1.0, samples.shape[1]), samples.shape)
+    pitch = interp_rows(phase, rows, grid, samples)
+    flat = np.array([pitch.flat if pitch.flat is not None else (np.nan, np.nan) for pitch in pitches])[rows]
+    start, end = flat[:, 0], flat[:, 1]
+    pitch[np.mod(phase - start, 1.0) <= np.mod(end - start, 1.0)] = 0.0  # never where NaN: no flat part
+    return pitch
 
 
 def pitch_rotation(angles: np.ndarray) -> np.ndarray:
@@ -152,17 +175,6 @@ def _crossing(phases: np.ndarray, values: np.ndarray) -> float:
     span = (phases[1] - phases[0]) % 1.0
     fraction = values[0] / (values[0] - values[1]) if values[0] != values[1] else 0.0
     return float((phases[0] + fraction * span) % 1.0)
-
-
-def roll(foot: Foot, pitch: np.ndarray) -> np.ndarray:
-    """(n, 3) the ankle's place in the world from the heel's contact point, metres, at (n,) pitches
-    (radians) of a foot in stance: about the heel while it is toe up, about the ball once it is toe
-    down (the ball ``ball - heel`` ahead of the heel, as it lay when the sole was flat); the same at
-    pitch 0."""
-    turned = pitch_rotation(pitch)
-    on_heel = turned @ -foot.heel
-    on_ball = (foot.ball - foot.heel) + turned @ -foot.ball
-    return np.where((pitch >= 0.0)[:, None], on_heel, on_ball)
 
 
 class Placement(NamedTuple):
@@ -238,52 +250,7 @@ class ContactPlan:
     def at(self, time: np.ndarray) -> Placement:
         """The planned walk at (n,) times, seconds from the cycle's start (any: the cycles repeat, the
         pelvis travelling a stride each)."""
-        fraction = np.asarray(time, float) / self.walk.duration
-        sides = {side: _side_state(self, side, fraction) for side in SIDES}
-        root = _pelvis(self, sides, fraction)
-        targets, ball, margin, swing = {}, {}, {}, {}
-        for side, state in sides.items():
-            swinging = ~state.stance
-            target = state.ankle_world - root
-            correction = _swing_correction(self, side, state.since)
-            target[swinging] = state.relative[swinging] + correction[swinging]
-            ankle = root + target
-            ball[side] = ankle[:, 2] + (pitch_rotation(state.pitch) @ self.feet[side].ball)[:, 2]
-            margin[side] = np.where(swinging, _swing_margin(self, side, state.since), 0.0)
-            swing[side] = np.where(swinging, _swing_progress(self, state.since)[0], np.nan)
-            targets[side] = _no_farther(self.walk.skeleton, side, target, state.relative)
-        return Placement(root, targets["left"], targets["right"], _columns(sides, "pitch"), _columns(sides, "stance"),
-                         *(np.stack([part["left"], part["right"]], axis=1) for part in (ball, margin, swing)))
-
-
-def _no_farther(skeleton: Skeleton, side: str, target: np.ndarray, relative: np.ndarray) -> np.ndarray:
-    """(n, 3) ankle targets (metres, pelvis-centred) pulled back along their hip's line (the pelvis
-    level) to no farther from it than the poulaine ``relative``, where that is within
-    :data:`REACH_CLEARANCE` of the leg's length: the retargeting holds the poulaine within the leg's
-    reach, the pelvis turning and tilting where it must, and the plan's corrections (a few millimetres
-    as the leg straightens for a strike) must not ask the leg for more."""
-    sign = 1.0 if side == "left" else -1.0
-    hip = np.array([0.0, sign * 0.5 * skeleton.hip_spacing, 0.0])
-    leg = skeleton.leg_left if side == "left" else skeleton.leg_right
-    distance = np.linalg.norm(target - hip, axis=1)
-    allowed = np.maximum(np.linalg.norm(relative - hip, axis=1), (1.0 - REACH_CLEARANCE) * leg)
-    return hip + (target - hip) * np.minimum(1.0, allowed / distance)[:, None]
-
-
-class _SideState(NamedTuple):
-    """One foot at some instants (:func:`_side_state`)."""
-
-    phase: np.ndarray
-    pitch: np.ndarray
-    stance: np.ndarray
-    since: np.ndarray
-    relative: np.ndarray
-    ankle_world: np.ndarray
-    load: np.ndarray
-
-
-def _columns(sides: dict[str, _SideState], name: str) -> np.ndarray:
-    return np.stack([getattr(sides[side], name) for side in SIDES], axis=1)
+        return placements((self,), (np.asarray(time, float),))[0]
 
 
 def _first_strike(plan_walk: Retargeted, side: str) -> float:
@@ -297,78 +264,263 @@ def _stance_fraction(walk: Retargeted) -> float:
     return events_of(walk).stance / walk.duration
 
 
-def _side_state(plan: ContactPlan, side: str, fraction: np.ndarray, landing: np.ndarray | None = None) -> _SideState:
-    """A foot at (n,) fractions of the cycle: its loop phase, pitch, whether it is on the ground, the
-    fraction of the cycle since its last strike, its ankle relative to the pelvis (the poulaine), its
-    ankle in the world while on the ground (from its landing, ``landing`` or the plan's, and its
-    stride), and its load (its share of the pelvis's support)."""
-    walk = plan.walk
-    strike = _first_strike(walk, side)
-    count = np.floor(fraction - strike)
-    since = fraction - strike - count
-    stance = since <= _stance_fraction(walk)
-    phase = np.mod(walk.phases_at(fraction * walk.duration + (0.0 if side == "left" else 0.5 * walk.duration)), 1.0)
-    pitch = plan.pitch.at(phase)
-    relative = walk.loop_left.evaluate(phase) * (1.0 if side == "left" else MIRROR_Y)
-    heel = plan.landings[side] if landing is None else landing
-    ankle = heel + np.outer(count, [plan.stride, 0.0, 0.0]) + roll(plan.feet[side], pitch)
-    return _SideState(phase, pitch, stance, since, relative, ankle, _load(walk, since, stance))
+@dataclass(frozen=True)
+class _Batch:
+    """Walks planned together, one row each: what their plans read, stacked. The plan's own parts
+    (landings and on) are NaN until known.
+
+    Attributes
+    ----------
+    walks : sequence of Retargeted
+    feet : sequence of dict of str to Foot
+    pitches : sequence of Pitch
+    duration, strike, stance : (h,) float arrays
+        The cycle, seconds; the left's first strike and the stance, fractions of the cycle.
+    points : dict of str to dict of str to (h, 3) float array
+        Per side, its feet's ``heel``, ``ball`` and ``sole_ball`` in the foot's frame, metres.
+    hip, leg : dict of str to (h,) float array
+        Per side, the hip's y (metres, the pelvis centred) and the leg's length (metres).
+    landings : dict of str to (h, 3) float array
+        :attr:`ContactPlan.landings`.
+    stride, offset : (h,) float arrays
+        :attr:`ContactPlan.stride`, :attr:`ContactPlan.offset` (NaN: the pelvis undamped).
+    swing : dict of str to (h, 4, 3) float array
+        :attr:`ContactPlan.swing`.
+    lift : dict of str to (h,) float array
+        :attr:`ContactPlan.lift`.
+    """
+
+    walks: Sequence[Retargeted]
+    feet: Sequence[dict[str, Foot]]
+    pitches: Sequence[Pitch]
+    duration: np.ndarray
+    strike: np.ndarray
+    stance: np.ndarray
+    points: dict[str, dict[str, np.ndarray]]
+    hip: dict[str, np.ndarray]
+    leg: dict[str, np.ndarray]
+    landings: dict[str, np.ndarray]
+    stride: np.ndarray
+    offset: np.ndarray
+    swing: dict[str, np.ndarray]
+    lift: dict[str, np.ndarray]
+
+    @classmethod
+    def of(cls, walks: Sequence[Retargeted], feet: Sequence[dict[str, Foot]], pitches: Sequence[Pitch]) -> _Batch:
+        """The walks with their feet and pitch, nothing planned yet."""
+        h = len(walks)
+        events_of_many(walks)  # found at once, before each walk's are read
+        unknown = np.full(h, np.nan)
+        skeletons = [walk.skeleton for walk in walks]
+        spacing = np.array([skeleton.hip_spacing for skeleton in skeletons])
+        return cls(walks, feet, pitches, np.array([walk.duration for walk in walks]),
+                   np.array([_first_strike(walk, "left") for walk in walks]), np.array([_stance_fraction(walk) for walk in walks]),
+                   {side: {name: np.array([getattr(foot[side], name) for foot in feet]) for name in ("heel", "ball", "sole_ball")}
+                    for side in SIDES},
+                   {"left": 0.5 * spacing, "right": -0.5 * spacing},
+                   {"left": np.array([skeleton.leg_left for skeleton in skeletons]),
+                    "right": np.array([skeleton.leg_right for skeleton in skeletons])},
+                   {side: np.full((h, 3), np.nan) for side in SIDES}, unknown, unknown,
+                   {side: np.full((h, 4, 3), np.nan) for side in SIDES}, {side: unknown for side in SIDES})
+
+    @classmethod
+    def of_plans(cls, plans: Sequence[ContactPlan]) -> _Batch:
+        """The plans' walks with all their plans hold."""
+        batch = cls.of([plan.walk for plan in plans], [plan.feet for plan in plans], [plan.pitch for plan in plans])
+        return replace(batch, landings={side: np.array([plan.landings[side] for plan in plans]) for side in SIDES},
+                       stride=np.array([plan.stride for plan in plans]),
+                       offset=np.array([np.nan if plan.offset is None else plan.offset for plan in plans]),
+                       swing={side: np.array([plan.swing[side] for plan in plans]) for side in SIDES},
+                       lift={side: np.array([plan.lift[side] for plan in plans]) for side in SIDES})
+
+    def plan(self, k: int) -> ContactPlan:
+        """Row ``k``'s plan."""
+        return ContactPlan(self.walks[k], self.feet[k], self.pitches[k], {side: self.landings[side][k] for side in SIDES},
+                           float(self.stride[k]), {side: self.swing[side][k] for side in SIDES},
+                           {side: float(self.lift[side][k]) for side in SIDES}, float(self.offset[k]))
 
 
-def _load(walk: Retargeted, since: np.ndarray, stance: np.ndarray) -> np.ndarray:
+class _SideState(NamedTuple):
+    """One foot of walks of a :class:`_Batch` at (n,) instants (:func:`_states`): its loop phase, pitch
+    (radians), whether it is on the ground, the fraction of the cycle since its last strike, the strikes
+    before it (since the first), its ankle relative to the pelvis (the poulaine, (n, 3) metres), its
+    ankle from its heel's contact point as it rolls ((n, 3) metres: about the heel while the foot is toe
+    up, about the ball once it is toe down), its load (its share of the pelvis's support), and its
+    pitch's (n, 3, 3) :func:`pitch_rotation`."""
+
+    phase: np.ndarray
+    pitch: np.ndarray
+    stance: np.ndarray
+    since: np.ndarray
+    count: np.ndarray
+    relative: np.ndarray
+    rolled: np.ndarray
+    load: np.ndarray
+    turned: np.ndarray
+
+    def ankle_world(self, heel: np.ndarray, stride: np.ndarray) -> np.ndarray:
+        """(n, 3) the ankle in the world while the foot is on the ground, metres, its first landing's
+        heel at ``heel`` ((n, 3) metres) and each later one a ``stride`` ((n,) metres) on."""
+        advance = np.zeros_like(heel)
+        advance[:, 0] = self.count * stride
+        return heel + advance + self.rolled
+
+    def rows(self, rows: np.ndarray) -> _SideState:
+        """The state at some of its instants."""
+        return _SideState(*(part[rows] for part in self))
+
+
+def _columns(sides: dict[str, _SideState], name: str) -> np.ndarray:
+    return np.stack([getattr(sides[side], name) for side in SIDES], axis=1)
+
+
+def _turn(turned: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(n, 3) per instant, its (3,) point of a foot ((n, 3) metres) turned by its (n, 3, 3) rotation."""
+    return np.einsum("nij,nj->ni", turned, point)
+
+
+def _states(batch: _Batch, rows: np.ndarray, fraction: np.ndarray) -> dict[str, _SideState]:
+    """Both feet of walks ``rows`` ((n,) ints) of the batch at (n,) fractions of their cycles
+    (:class:`_SideState`), all their phases found together (the right's half a cycle after the left's)."""
+    duration = batch.duration[rows]
+    times = np.concatenate([fraction * duration + (0.0 if side == "left" else 0.5 * duration) for side in SIDES])
+    both = np.concatenate([rows, rows])
+    phases = np.mod(phases_of(batch.walks, both, times), 1.0)
+    pitches = pitches_at(batch.pitches, both, phases)
+    relatives = evaluate_loops([walk.loop_left for walk in batch.walks], both, phases)
+    turned = pitch_rotation(pitches)
+    stance_fraction, n = batch.stance[rows], len(fraction)
+    states = {}
+    for k, side in enumerate(SIDES):
+        part = slice(k * n, (k + 1) * n)
+        strike = batch.strike[rows] + (0.0 if side == "left" else 0.5)
+        count = np.floor(fraction - strike)
+        since = fraction - strike - count
+        stance = since <= stance_fraction
+        relative = relatives[part] * (1.0 if side == "left" else MIRROR_Y)
+        points = {name: value[rows] for name, value in batch.points[side].items()}
+        on_heel = _turn(turned[part], -points["heel"])
+        on_ball = (points["ball"] - points["heel"]) + _turn(turned[part], -points["ball"])
+        rolled = np.where((pitches[part] >= 0.0)[:, None], on_heel, on_ball)
+        states[side] = _SideState(phases[part], pitches[part], stance, since, count, relative, rolled,
+                                  _load(stance_fraction, since, stance), turned[part])
+    return states
+
+
+def _load(stance_fraction: np.ndarray, since: np.ndarray, stance: np.ndarray) -> np.ndarray:
     """(n,) a foot's share of the pelvis's support: rising by a smoothstep over the double support
     after its strike, 1 in single support, falling over the double support before its foot off, 0 in
     swing."""
-    double = _stance_fraction(walk) - 0.5
+    double = stance_fraction - 0.5
     rising = smoothstep(since / double)
-    falling = smoothstep((_stance_fraction(walk) - since) / double)
+    falling = smoothstep((stance_fraction - since) / double)
     return np.where(stance, np.minimum(rising, falling), 0.0)
 
 
-def _pelvis(plan: ContactPlan, sides: dict[str, _SideState], fraction: np.ndarray) -> np.ndarray:
-    """(n, 3) the pelvis centre at (n,) fractions of the cycle where the feet on the ground put it, each
-    by its load; forward, damped toward its mean speed by :data:`PELVIS_DAMPING` once the plan knows
-    its stride and mean offset."""
-    pelvis = sum(state.load[:, None] * (state.ankle_world - state.relative) for state in sides.values())
-    if plan.offset is not None:
-        steady = plan.stride * fraction + plan.offset
-        pelvis[:, 0] = PELVIS_DAMPING * pelvis[:, 0] + (1.0 - PELVIS_DAMPING) * steady
+def _pelvis(batch: _Batch, sides: dict[str, _SideState], rows: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """(n, 3) the pelvis centre at (n,) fractions of the cycles of walks ``rows`` where the feet on the
+    ground put it, each by its load; forward, damped toward its mean speed by :data:`PELVIS_DAMPING`
+    once the plan knows its stride and mean offset."""
+    pelvis = sum(state.load[:, None] * (state.ankle_world(batch.landings[side][rows], batch.stride[rows]) - state.relative)
+                 for side, state in sides.items())
+    offset = batch.offset[rows]
+    steady = batch.stride[rows] * fraction + offset
+    pelvis[:, 0] = np.where(np.isnan(offset), pelvis[:, 0], PELVIS_DAMPING * pelvis[:, 0] + (1.0 - PELVIS_DAMPING) * steady)
     return pelvis
 
 
-def _hermite(start: np.ndarray, end: np.ndarray, length: float, s: np.ndarray) -> np.ndarray:
-    """(n, 3) the cubic Hermite from ``start`` to ``end`` ((value, slope per cycle) pairs, (2, 3)) over
-    ``length`` (a fraction of the cycle), at (n,) fractions s of it in [0, 1]."""
-    s = s[:, None]
+def _no_farther(batch: _Batch, side: str, rows: np.ndarray, target: np.ndarray, relative: np.ndarray) -> np.ndarray:
+    """(n, 3) ankle targets (metres, pelvis-centred) of walks ``rows`` pulled back along their hip's line
+    (the pelvis level) to no farther from it than the poulaine ``relative``, where that is within
+    :data:`REACH_CLEARANCE` of the leg's length: the retargeting holds the poulaine within the leg's
+    reach, the pelvis turning and tilting where it must, and the plan's corrections (a few millimetres
+    as the leg straightens for a strike) must not ask the leg for more."""
+    hip = np.zeros_like(target)
+    hip[:, 1] = batch.hip[side][rows]
+    distance = np.linalg.norm(target - hip, axis=1)
+    allowed = np.maximum(np.linalg.norm(relative - hip, axis=1), (1.0 - REACH_CLEARANCE) * batch.leg[side][rows])
+    return hip + (target - hip) * np.minimum(1.0, allowed / distance)[:, None]
+
+
+def _hermite(start: np.ndarray, end: np.ndarray, length: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(n, 3) the cubic Hermites from ``start`` to ``end`` ((n, 2, 3): value and slope per cycle) over
+    (n,) ``length`` (fractions of the cycle), at (n,) fractions s of them in [0, 1]."""
+    s, length = s[:, None], length[:, None]
     h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-    return h00 * start[0] + h10 * length * start[1] + h01 * end[0] + h11 * length * end[1]
+    return h00 * start[:, 0] + h10 * length * start[:, 1] + h01 * end[:, 0] + h11 * length * end[:, 1]
 
 
-def _swing_progress(plan: ContactPlan, since: np.ndarray) -> tuple[np.ndarray, float]:
+def _swing_progress(stance: np.ndarray, since: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(n,) how far through its swing a foot is at (n,) fractions of the cycle since its strike (0 at its
-    foot off, 1 at its next strike; 0 in stance), and the swing's length (fraction of the cycle)."""
-    stance = _stance_fraction(plan.walk)
+    foot off, 1 at its next strike; 0 in stance), its walk's stance ``stance`` ((n,) fractions of the
+    cycle), and (n,) the swing's length (fraction of the cycle)."""
     length = 1.0 - stance
     return np.clip((since - stance) / length, 0.0, 1.0), length
 
 
-def _swing_correction(plan: ContactPlan, side: str, since: np.ndarray) -> np.ndarray:
-    """(n, 3) a swing foot's correction of its poulaine at (n,) fractions of the cycle since its strike:
-    from the foot off's (value and slope, :attr:`ContactPlan.swing`) to none over the first
-    :data:`RELEASE` of the swing, none, then to the strike's over the last :data:`RELEASE`; and the lift."""
-    s, length = _swing_progress(plan, since)
-    ends, zero = plan.swing[side], np.zeros((2, 3))
-    correction = np.where((s < RELEASE)[:, None], _hermite(ends[:2], zero, RELEASE * length, s / RELEASE), 0.0)
+def _swing_correction(batch: _Batch, side: str, rows: np.ndarray, since: np.ndarray) -> np.ndarray:
+    """(n, 3) a swing foot's correction of its poulaine, walks ``rows``, at (n,) fractions of the cycle
+    since its strike: from the foot off's (value and slope, :attr:`ContactPlan.swing`) to none over the
+    first :data:`RELEASE` of the swing, none, then to the strike's over the last :data:`RELEASE`; and the
+    lift."""
+    s, length = _swing_progress(batch.stance[rows], since)
+    ends, zero = batch.swing[side][rows], np.zeros((len(s), 2, 3))
+    correction = np.where((s < RELEASE)[:, None], _hermite(ends[:, :2], zero, RELEASE * length, s / RELEASE), 0.0)
     landing = s > 1.0 - RELEASE
-    correction[landing] = _hermite(zero, ends[2:], RELEASE * length, (s[landing] - 1.0 + RELEASE) / RELEASE)
-    correction[:, 2] += plan.lift[side] * np.sin(np.pi * s) ** 2
+    correction[landing] = _hermite(zero[landing], ends[landing, 2:], RELEASE * length[landing],
+                                   (s[landing] - 1.0 + RELEASE) / RELEASE)
+    correction[:, 2] += batch.lift[side][rows] * np.sin(np.pi * s) ** 2
     return correction
 
 
-def _swing_margin(plan: ContactPlan, side: str, since: np.ndarray) -> np.ndarray:
-    """(n,) the clearance a swing foot keeps from the ground, metres."""
-    s, _ = _swing_progress(plan, since)
+def _swing_margin(s: np.ndarray) -> np.ndarray:
+    """(n,) the clearance a swing foot keeps from the ground, metres, (n,) of the way through its swing."""
     return SWING_CLEARANCE * np.sin(np.pi * s) ** 2
+
+
+def placements(plans: Sequence[ContactPlan], times: Sequence[np.ndarray]) -> list[Placement]:
+    """Per plan, the planned walk at its (n_k,) times, seconds from the cycle's start (any: the cycles
+    repeat, the pelvis travelling a stride each): each one's :meth:`ContactPlan.at`, all at once (in
+    groups of at most :data:`BATCH_INSTANTS`)."""
+    return [placement for group in _groups([len(time) for time in times])
+            for placement in _placements(plans[group], times[group])]
+
+
+def _groups(sizes: Sequence[int]) -> list[slice]:
+    """Consecutive runs of items whose sizes (instants) sum to at most :data:`BATCH_INSTANTS` (one item
+    at least each)."""
+    groups, start, total = [], 0, 0
+    for k, size in enumerate(sizes):
+        if k > start and total + size > BATCH_INSTANTS:
+            groups.append(slice(start, k))
+            start, total = k, 0
+        total += size
+    return [*groups, slice(start, len(sizes))] if len(sizes) else groups
+
+
+def _placements(plans: Sequence[ContactPlan], times: Sequence[np.ndarray]) -> list[Placement]:
+    """:func:`placements`, all in one go."""
+    batch = _Batch.of_plans(plans)
+    rows = np.concatenate([np.full(len(time), k, dtype=np.intp) for k, time in enumerate(times)])
+    fraction = np.concatenate(times) / batch.duration[rows]
+    sides = _states(batch, rows, fraction)
+    root = _pelvis(batch, sides, rows, fraction)
+    targets, ball, margin, swing = {}, {}, {}, {}
+    for side, state in sides.items():
+        swinging = ~state.stance
+        target = state.ankle_world(batch.landings[side][rows], batch.stride[rows]) - root
+        correction = _swing_correction(batch, side, rows, state.since)
+        target[swinging] = state.relative[swinging] + correction[swinging]
+        ankle = root + target
+        ball[side] = ankle[:, 2] + _turn(state.turned, batch.points[side]["ball"][rows])[:, 2]
+        progress, _ = _swing_progress(batch.stance[rows], state.since)
+        margin[side] = np.where(swinging, _swing_margin(progress), 0.0)
+        swing[side] = np.where(swinging, progress, np.nan)
+        targets[side] = _no_farther(batch, side, rows, target, state.relative)
+    whole = Placement(root, targets["left"], targets["right"], _columns(sides, "pitch"), _columns(sides, "stance"),
+                      *(np.stack([part["left"], part["right"]], axis=1) for part in (ball, margin, swing)))
+    ends = np.cumsum([0, *(len(time) for time in times)])
+    return [Placement(*(part[start:stop] for part in whole)) for start, stop in zip(ends[:-1], ends[1:])]
 
 
 def settled_events(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Retargeted:
@@ -376,33 +528,60 @@ def settled_events(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Ret
     :data:`EVENT_SEARCH` of the cycle after the donors' strike and before their foot off, the instant at
     which the two feet's rolling and poulaines put the pelvis at the same forward speed (the landing
     heel then comes to rest without skidding, the leaving toe starts without a jerk). Each foot's
-    (:func:`_implied_speed`) is found at :data:`_EVENT_CANDIDATES` instants of each window. Where the two
+    (:func:`_implied_speeds`) is found at :data:`_EVENT_CANDIDATES` instants of each window. Where the two
     would leave less than :data:`MIN_DOUBLE_SUPPORT` of double support (and the donors had more), the pair
     of candidates that leaves it with the least sum of the two gaps is taken instead."""
-    provisional = ContactPlan(walk, feet, pitch, {side: np.zeros(3) for side in SIDES}, 0.0, {}, {})
-    stance = _stance_fraction(walk)
-    strike, off = _first_strike(walk, "left"), _first_strike(walk, "left") + stance
-    windows = np.stack([strike + np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES),
-                        off - np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES)])
-    speeds = {side: _implied_speed(provisional, side, windows.ravel()).reshape(windows.shape) for side in SIDES}
-    gap = np.abs(speeds["left"] - speeds["right"])
+    return settled_events_many((walk,), (feet,), (pitch,))[0]
+
+
+def settled_events_many(walks: Sequence[Retargeted], feet: Sequence[dict[str, Foot]],
+                        pitches: Sequence[Pitch]) -> list[Retargeted]:
+    """:func:`settled_events` of each walk (with its feet and pitch), all at once (in groups of at most
+    :data:`BATCH_INSTANTS`)."""
+    return [walk for group in _groups([4 * _EVENT_CANDIDATES] * len(walks))
+            for walk in _settled(walks[group], feet[group], pitches[group])]
+
+
+def _settled(walks: Sequence[Retargeted], feet: Sequence[dict[str, Foot]], pitches: Sequence[Pitch]) -> list[Retargeted]:
+    """:func:`settled_events_many`, all in one go."""
+    batch = _Batch.of(walks, feet, pitches)
+    search = np.linspace(0.0, EVENT_SEARCH, _EVENT_CANDIDATES)
+    strike, off = batch.strike[:, None], batch.strike[:, None] + batch.stance[:, None]
+    windows = np.stack([strike + search, off - search], axis=1)  # (h, 2, candidates)
+    speeds = _implied_speeds(batch, windows.reshape(len(walks), -1))
+    gaps = np.abs(speeds["left"] - speeds["right"]).reshape(windows.shape)
+    found = np.array([windows[k, [0, 1], _chosen(windows[k], gaps[k], batch.stance[k])] for k in range(len(walks))])
+    found *= batch.duration[:, None]
+    phases = np.mod(phases_of(walks, np.repeat(np.arange(len(walks)), 2), found.ravel()), 1.0).reshape(-1, 2)
+    settled = [walk.with_events(float(strike), float(off)) for walk, (strike, off) in zip(walks, phases)]
+    events_of_many(settled, near=found)
+    return settled
+
+
+def _chosen(window: np.ndarray, gap: np.ndarray, stance: float) -> np.ndarray:
+    """(2,) the candidates of a walk's (2, candidates) strike and foot-off windows (fractions of the cycle)
+    taken by :func:`settled_events`, from their (2, candidates) speed gaps."""
     chosen = np.argmin(gap, axis=1)
     least = min(stance - 0.5, MIN_DOUBLE_SUPPORT)
-    if windows[1, chosen[1]] - windows[0, chosen[0]] - 0.5 < least:
-        allowed = windows[1][None, :] - windows[0][:, None] - 0.5 >= least - 1e-12
+    if window[1, chosen[1]] - window[0, chosen[0]] - 0.5 < least:
+        allowed = window[1][None, :] - window[0][:, None] - 0.5 >= least - 1e-12
         total = np.where(allowed, gap[0][:, None] + gap[1][None, :], np.inf)
         chosen = np.array(np.unravel_index(np.argmin(total), total.shape))
-    found = windows[[0, 1], chosen]
-    phases = np.mod(walk.phases_at(found * walk.duration), 1.0)
-    return replace(walk, strike_phase=float(phases[0]), off_phase=float(phases[1]))
+    return chosen
 
 
-def _implied_speed(plan: ContactPlan, side: str, fraction: np.ndarray) -> np.ndarray:
-    """(n,) the pelvis's forward speed, metres per cycle, at (n,) fractions of the cycle, were a foot
-    planted (rolling at its pitch) and its ankle on its poulaine: d/dt of ``roll - a``."""
-    state = _side_state(plan, side, np.concatenate([fraction + _SLOPE_STEP, fraction - _SLOPE_STEP]))
-    pelvis = (roll(plan.feet[side], state.pitch)[:, 0] - state.relative[:, 0]).reshape(2, -1)
-    return (pelvis[0] - pelvis[1]) / (2.0 * _SLOPE_STEP)
+def _implied_speeds(batch: _Batch, fraction: np.ndarray) -> dict[str, np.ndarray]:
+    """Per side, (h, n) the pelvis's forward speed, metres per cycle, at (h, n) fractions of each walk's
+    cycle, were that foot planted (rolling at its pitch) and its ankle on its poulaine: d/dt of the
+    rolled ankle less the poulaine."""
+    h, n = fraction.shape
+    both = np.concatenate([fraction + _SLOPE_STEP, fraction - _SLOPE_STEP], axis=1)
+    states = _states(batch, np.repeat(np.arange(h), 2 * n), both.ravel())
+    speeds = {}
+    for side, state in states.items():
+        pelvis = (state.rolled[:, 0] - state.relative[:, 0]).reshape(h, 2, n)
+        speeds[side] = (pelvis[:, 0] - pelvis[:, 1]) / (2.0 * _SLOPE_STEP)
+    return speeds
 
 
 def has_double_support(walk: Retargeted) -> bool:
@@ -419,35 +598,82 @@ def plan_contacts(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> Cont
     HypothesisError
         A walk without double support (a foot leaves before the other strikes: a run).
     """
-    if not has_double_support(walk):
-        raise HypothesisError("-", "step", f"each foot is on the ground {_stance_fraction(walk):.0%} of the cycle, "
-                              "so that neither is at times: the walks chosen run", "give a shorter step or a bent stance")
-    landings, stride = _landings(walk, feet, pitch)
-    plan = ContactPlan(walk, feet, pitch, landings, stride, {}, {side: 0.0 for side in SIDES})
-    plan = replace(plan, offset=_mean_offset(plan))
-    plan = replace(plan, swing=_swing_ends(plan))
-    return replace(plan, lift=_lift(plan))
+    plan = plan_many((walk,), (feet,), (pitch,))[0]
+    if isinstance(plan, HypothesisError):
+        raise plan
+    return plan
 
 
-def _landings(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> tuple[dict[str, np.ndarray], float]:
-    """Each foot's first heel contact and the stride: each heel lands where the poulaine brings it,
-    the pelvis placed by the other foot alone (single support ends at a strike), laterally centred."""
-    right_strike, left_again = _first_strike(walk, "right"), _first_strike(walk, "left") + 1.0
-    provisional = ContactPlan(walk, feet, pitch, {side: np.zeros(3) for side in SIDES}, 0.0, {}, {})
+def plan_many(walks: Sequence[Retargeted], feet: Sequence[dict[str, Foot]],
+              pitches: Sequence[Pitch]) -> list[ContactPlan | HypothesisError]:
+    """:func:`plan_contacts` of each walk (with its feet and pitch), all at once: its plan, or the error
+    it raises."""
+    made: list[ContactPlan | HypothesisError] = [
+        HypothesisError("-", "step", f"each foot is on the ground {_stance_fraction(walk):.0%} of the cycle, "
+                        "so that neither is at times: the walks chosen run", "give a shorter step or a bent stance")
+        for walk in walks]
+    ready = [k for k, walk in enumerate(walks) if has_double_support(walk)]
+    for group in _groups([_PLAN_INSTANTS] * len(ready)):
+        batch = _planned(_Batch.of([walks[k] for k in ready[group]], [feet[k] for k in ready[group]],
+                                   [pitches[k] for k in ready[group]]))
+        for row, k in enumerate(ready[group]):
+            made[k] = batch.plan(row)
+    return made
 
-    moments = np.array([right_strike, left_again])  # the right lands (the left supporting), then the left
-    states = {side: _side_state(provisional, side, moments) for side in SIDES}
+
+def _planned(batch: _Batch) -> _Batch:
+    """The batch with its walks' plans: where the feet land and the stride, the pelvis's mean offset,
+    the swing's corrections and lift, from both feet at all the instants they need, found at once."""
+    walks = batch.walks
+    parts = [np.array([_landing_moments(walk) for walk in walks]), np.broadcast_to(_CYCLE, (len(walks), len(_CYCLE))),
+             np.array([_end_instants(walk) for walk in walks]), np.array([_swing_instants(walk) for walk in walks])]
+    fraction = np.concatenate(parts, axis=1)
+    states = _states(batch, np.repeat(np.arange(len(walks)), fraction.shape[1]), fraction.ravel())
+    columns = np.cumsum([0, *(part.shape[1] for part in parts)])
+    at_landings, over_cycle, at_ends, over_swings = (
+        _part(states, fraction, start, stop) for start, stop in zip(columns[:-1], columns[1:]))
+    landings, stride = _landings(at_landings[2])
+    batch = replace(batch, landings=landings, stride=stride)
+    batch = replace(batch, offset=_mean_offset(batch, *over_cycle))
+    batch = replace(batch, swing=_swing_ends(batch, *at_ends), lift={side: np.zeros(len(walks)) for side in SIDES})
+    return replace(batch, lift=_lift(batch, *over_swings))
+
+
+def _part(states: dict[str, _SideState], fraction: np.ndarray,
+          start: int, stop: int) -> tuple[np.ndarray, np.ndarray, dict[str, _SideState]]:
+    """Columns ``start`` to ``stop`` of the (h, m) instants at which ``states`` are (flattened row by row):
+    their walks ((h x k,) ints), their fractions of the cycle and both feet there, walk by walk."""
+    h, m = fraction.shape
+    index = (np.arange(h)[:, None] * m + np.arange(start, stop)).ravel()
+    return (np.repeat(np.arange(h), stop - start), fraction[:, start:stop].ravel(),
+            {side: state.rows(index) for side, state in states.items()})
+
+
+def _landing_moments(walk: Retargeted) -> np.ndarray:
+    """(2,) fractions of the cycle: the right's first strike (the left supporting), then the left's next."""
+    return np.array([_first_strike(walk, "right"), _first_strike(walk, "left") + 1.0])
+
+
+def _landings(states: dict[str, _SideState]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Per side, (h, 3) each foot's first heel contact, and (h,) the stride, from both feet of h walks
+    at their :func:`_landing_moments`: each heel lands where the poulaine brings it, the pelvis placed by
+    the other foot alone (single support ends at a strike), laterally centred."""
+    h = len(states["left"].phase) // 2
 
     def landed(side: str, other: str, at: int) -> np.ndarray:
-        """Where ``side``'s heel lands at moment ``at`` from ``other``'s heel at the origin (stride 0)."""
-        support, coming = states[other], states[side]
-        heel = support.ankle_world[at] - support.relative[at] + coming.relative[at] - roll(feet[side], coming.pitch[at:at + 1])[0]
-        return np.array([heel[0], heel[1], 0.0])
+        """(h, 3) where ``side``'s heel lands at moment ``at`` from ``other``'s heel at the origin (stride 0)."""
+        support, coming = states[other].rows(np.arange(h) * 2 + at), states[side].rows(np.arange(h) * 2 + at)
+        heel = support.ankle_world(np.zeros((h, 3)), np.zeros(h)) - support.relative + coming.relative - coming.rolled
+        heel[:, 2] = 0.0
+        return heel
 
     right = landed("right", "left", 0)
     again = right + landed("left", "right", 1)  # the left's next strike, a stride on
-    half = 0.5 * right[1]  # the heels either side of the line between them
-    return {"left": np.array([0.0, -half, 0.0]), "right": np.array([right[0], half, 0.0])}, float(again[0])
+    half = 0.5 * right[:, 1]  # the heels either side of the line between them
+    left = np.zeros((h, 3))
+    left[:, 1] = -half
+    right[:, 1] = half
+    return {"left": left, "right": right}, again[:, 0]
 
 
 def stride_of(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> float:
@@ -455,56 +681,90 @@ def stride_of(walk: Retargeted, feet: dict[str, Foot], pitch: Pitch) -> float:
     without the rest of its plan: where the feet land alone (the validation's duration at a walk's
     measured speed). ``walk`` as the main command plans it: its events settled (:func:`settled_events`),
     ``pitch`` its feet's."""
-    return _landings(walk, feet, pitch)[1]
+    return float(strides_of([walk], [feet], [pitch])[0])
 
 
-def _mean_offset(plan: ContactPlan) -> float:
-    """The undamped pelvis's mean forward place over a cycle less the stride's steady advance, metres."""
-    fraction = np.arange(_SWING_SAMPLES * 4) / (_SWING_SAMPLES * 4)
-    sides = {side: _side_state(plan, side, fraction) for side in SIDES}
-    return float(np.mean(_pelvis(plan, sides, fraction)[:, 0] - plan.stride * fraction))
+def strides_of(walks: Sequence[Retargeted], feet: Sequence[dict[str, Foot]], pitches: Sequence[Pitch]) -> np.ndarray:
+    """(h,) :func:`stride_of` of each walk with its feet and pitch, metres, all at once (in groups of at
+    most :data:`BATCH_INSTANTS`)."""
+    strides = []
+    for group in _groups([2] * len(walks)):
+        moments = np.array([_landing_moments(walk) for walk in walks[group]])
+        batch = _Batch.of(walks[group], feet[group], pitches[group])
+        strides.append(_landings(_states(batch, np.repeat(np.arange(len(moments)), 2), moments.ravel()))[1])
+    return np.concatenate(strides) if strides else np.zeros(0)
 
 
-def _swing_ends(plan: ContactPlan) -> dict[str, np.ndarray]:
-    """Per side, (4, 3) its swing correction at its foot off and at its strike: value and slope per cycle
-    of the stance correction on each side of the swing (:func:`_correction`), both sides' at once."""
+_CYCLE = np.arange(_SWING_SAMPLES * 4) / (_SWING_SAMPLES * 4)
+"""The fractions of the cycle over which the pelvis's mean place is taken (:func:`_mean_offset`)."""
+_PLAN_INSTANTS = 2 + len(_CYCLE) + 8 + 2 * _SWING_SAMPLES
+"""The instants at which :func:`_planned` evaluates a walk's feet."""
+
+
+def _mean_offset(batch: _Batch, rows: np.ndarray, fraction: np.ndarray, sides: dict[str, _SideState]) -> np.ndarray:
+    """(h,) the undamped pelvis's mean forward place over a cycle less the stride's steady advance, metres,
+    from both feet at :data:`_CYCLE`."""
+    ahead = _pelvis(batch, sides, rows, fraction)[:, 0] - batch.stride[rows] * fraction
+    return np.mean(ahead.reshape(len(batch.walks), -1), axis=1)
+
+
+def _end_instants(walk: Retargeted) -> np.ndarray:
+    """(8,) fractions of the cycle, per side: just before and at its foot off, at and just after its
+    next strike, on the stance's side of each."""
     inside = 1e-9  # on the stance's side of the instant, whatever the rounding of the fractions of the cycle
-    instants = {}
+    instants = []
     for side in SIDES:
-        strike = _first_strike(plan.walk, side)
-        off = strike + _stance_fraction(plan.walk)
-        instants[side] = np.array([off - _SLOPE_STEP, off - inside, strike + 1.0 + inside, strike + 1.0 + _SLOPE_STEP])
-    fraction = np.concatenate(list(instants.values()))
-    sides = {side: _side_state(plan, side, fraction) for side in SIDES}
-    pelvis = _pelvis(plan, sides, fraction)
+        strike = _first_strike(walk, side)
+        off = strike + _stance_fraction(walk)
+        instants.append([off - _SLOPE_STEP, off - inside, strike + 1.0 + inside, strike + 1.0 + _SLOPE_STEP])
+    return np.concatenate(instants)
+
+
+def _swing_ends(batch: _Batch, rows: np.ndarray, fraction: np.ndarray, sides: dict[str, _SideState]) -> dict[str, np.ndarray]:
+    """Per side, (h, 4, 3) its swing correction at its foot off and at its strike: value and slope per
+    cycle of the stance correction on each side of the swing, from both feet at the :func:`_end_instants`."""
+    h = len(batch.walks)
+    pelvis = _pelvis(batch, sides, rows, fraction)
     ends = {}
     for k, side in enumerate(SIDES):
-        rows = slice(4 * k, 4 * k + 4)
-        at_off_before, at_off, at_strike, after = sides[side].ankle_world[rows] - pelvis[rows] - sides[side].relative[rows]
-        landing = (after - at_strike) / _SLOPE_STEP - np.array([0.0, 0.0, LANDING_SPEED * plan.walk.duration])
-        ends[side] = np.array([at_off, (at_off - at_off_before) / _SLOPE_STEP, at_strike, landing])
+        state = sides[side]
+        correction = (state.ankle_world(batch.landings[side][rows], batch.stride[rows]) - pelvis - state.relative).reshape(h, 8, 3)
+        at_off_before, at_off, at_strike, after = (correction[:, 4 * k + j] for j in range(4))
+        landing = (after - at_strike) / _SLOPE_STEP
+        landing[:, 2] -= LANDING_SPEED * batch.duration
+        ends[side] = np.stack([at_off, (at_off - at_off_before) / _SLOPE_STEP, at_strike, landing], axis=1)
     return ends
 
 
-def _lift(plan: ContactPlan) -> dict[str, float]:
-    """Per side, how much a swing foot's sole (heel and ball) must be lifted at mid-swing, by a sin^2
-    bump, to keep its margin (:func:`_swing_margin`) over the swing, metres (0 when it does)."""
-    stance = _stance_fraction(plan.walk)
-    s = (np.arange(_SWING_SAMPLES) + 0.5) / _SWING_SAMPLES
-    fraction = np.concatenate([_first_strike(plan.walk, side) + stance + s * (1.0 - stance) for side in SIDES])
-    sides = {other: _side_state(plan, other, fraction) for other in SIDES}
-    pelvis = _pelvis(plan, sides, fraction)
-    bump = np.sin(np.pi * s) ** 2
+_SWING = (np.arange(_SWING_SAMPLES) + 0.5) / _SWING_SAMPLES
+"""How far through its swing a foot is at the instants at which its sole's height is checked (:func:`_lift`)."""
+
+
+def _swing_instants(walk: Retargeted) -> np.ndarray:
+    """(2 x :data:`_SWING_SAMPLES`,) fractions of the cycle: the left's swing at :data:`_SWING`, then the right's."""
+    stance = _stance_fraction(walk)
+    return np.concatenate([_first_strike(walk, side) + stance + _SWING * (1.0 - stance) for side in SIDES])
+
+
+def _lift(batch: _Batch, rows: np.ndarray, fraction: np.ndarray, sides: dict[str, _SideState]) -> dict[str, np.ndarray]:
+    """Per side, (h,) how much a swing foot's sole (heel and ball) must be lifted at mid-swing, by a sin^2
+    bump, to keep its margin (:func:`_swing_margin`) over the swing, metres (0 when it does), from both
+    feet at the :func:`_swing_instants`."""
+    h = len(batch.walks)
+    pelvis = _pelvis(batch, sides, rows, fraction)
+    bump = np.sin(np.pi * _SWING) ** 2
     fitted = bump >= _LIFT_FROM
     lift = {}
     for k, side in enumerate(SIDES):
-        rows = slice(k * _SWING_SAMPLES, (k + 1) * _SWING_SAMPLES)
-        state = sides[side]
-        ankle = pelvis[rows] + state.relative[rows] + _swing_correction(plan, side, state.since[rows])
-        turned = pitch_rotation(state.pitch[rows])
-        sole = ankle[:, 2] + np.minimum((turned @ plan.feet[side].heel)[:, 2], (turned @ plan.feet[side].sole_ball)[:, 2])
-        short = _swing_margin(plan, side, state.since[rows]) - sole
-        lift[side] = float(max(0.0, np.max(short[fitted] / bump[fitted])))
+        mine = (np.arange(h)[:, None] * 2 * _SWING_SAMPLES + k * _SWING_SAMPLES + np.arange(_SWING_SAMPLES)).ravel()
+        state, walk = sides[side].rows(mine), rows[mine]
+        ankle = pelvis[mine] + state.relative + _swing_correction(batch, side, walk, state.since)
+        points = batch.points[side]
+        sole = ankle[:, 2] + np.minimum(_turn(state.turned, points["heel"][walk])[:, 2],
+                                        _turn(state.turned, points["sole_ball"][walk])[:, 2])
+        progress, _ = _swing_progress(batch.stance[walk], state.since)
+        short = (_swing_margin(progress) - sole).reshape(h, _SWING_SAMPLES)
+        lift[side] = np.maximum(0.0, np.max(short[:, fitted] / bump[fitted], axis=1))
     return lift
 
 
@@ -531,10 +791,19 @@ def planned_leg_angles(plan: ContactPlan, side: str, samples: int) -> np.ndarray
     This is what the inverse kinematics solves up to the pelvis's tilt, list and rotation and the hip's
     adduction and rotation, which its secondary tasks hold near the rest posture (a cheaper exact path
     than the solve: no joint's angle depends on the frames before it)."""
-    walk = plan.walk
-    strike, _ = events_of(walk).times(side)
-    placement = plan.at(strike + np.linspace(0.0, 1.0, samples) * walk.duration)
-    skeleton = walk.skeleton
+    return planned_leg_angles_many([plan], [side], samples)[0]
+
+
+def planned_leg_angles_many(plans: Sequence[ContactPlan], sides: Sequence[str], samples: int) -> list[np.ndarray]:
+    """:func:`planned_leg_angles` of each plan and its side, the plans evaluated at once."""
+    times = [events_of(plan.walk).times(side)[0] + np.linspace(0.0, 1.0, samples) * plan.walk.duration
+             for plan, side in zip(plans, sides)]
+    return [_leg_angles(plan.walk.skeleton, side, placement)
+            for plan, side, placement in zip(plans, sides, placements(plans, times))]
+
+
+def _leg_angles(skeleton: Skeleton, side: str, placement: Placement) -> np.ndarray:
+    """(3, n) :func:`planned_leg_angles` of a side of a skeleton from its plan at n instants."""
     k = SIDES.index(side)
     femur, tibia = (skeleton.femur_left, skeleton.tibia_left) if side == "left" else (skeleton.femur_right, skeleton.tibia_right)
     hip = np.array([0.0, (0.5 if side == "left" else -0.5) * skeleton.hip_spacing, 0.0])

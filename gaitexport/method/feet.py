@@ -16,7 +16,7 @@ is up, and bend in swing only as far as keeps their tip :data:`~gaitexport.metho
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,7 +24,7 @@ import numpy as np
 from ..model.chain import chain_rotations
 from ..model.foot import Foot, default_foot
 from ..model.poulaine import PHASE_SAMPLES
-from .contacts import SIDES, Pitch, pitch_rotation, settled_events
+from .contacts import SIDES, Pitch, pitch_rotation, settled_events_many
 
 if TYPE_CHECKING:
     from ..database.walks import Database
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from .motion import Motion
     from .retarget import Retargeted
 
-__all__ = ["feet_of", "donor_pitch", "foot_pitch", "settled_with_pitch", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
+__all__ = ["feet_of", "donor_pitch", "foot_pitch", "settled_with_pitch", "settled_with_pitches", "textbook_pitch", "ankle_rotations", "toe_angles", "toe_clearance", "foot_points", "contact_events", "feet_metrics", "solved_at",
            "ANKLE_RANGE_DEG", "MID_SWING", "CONTACT_HEIGHT", "TOE_RANGE_DEG"]
 
 ANKLE_RANGE_DEG = (-40.0, 30.0)
@@ -86,7 +86,7 @@ def _donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
         record = database.walks.record(database.walks.position(donor["walk"]))
         if "foot" not in record:
             continue
-        warped = np.interp(grid, walk.loop_left.bounds, np.r_[record["model"]["phases"], 1.0])
+        warped = np.interp(grid, walk.loop_left.bounds, np.append(record["model"]["phases"], 1.0))
         total += donor["weight"] * np.interp(warped, grid, record["foot"]["pitch_rad"])
         weight += donor["weight"]
     if weight == 0:
@@ -120,7 +120,11 @@ def textbook_pitch(walk: Retargeted) -> np.ndarray:
 def foot_pitch(database: Database, walk: Retargeted) -> Pitch:
     """The feet's pitch of a retargeted walk: its donors' (:func:`donor_pitch`), else the textbook's,
     flat in mid-stance (:meth:`gaitexport.method.contacts.Pitch.of`)."""
-    samples = donor_pitch(database, walk)
+    return _pitch_of(walk, donor_pitch(database, walk))
+
+
+def _pitch_of(walk: Retargeted, samples: np.ndarray | None) -> Pitch:
+    """:func:`foot_pitch` of a walk whose donors' pitch is ``samples`` (:func:`donor_pitch`)."""
     return Pitch.of(textbook_pitch(walk) if samples is None else samples, walk.strike_phase, walk.off_phase)
 
 
@@ -129,8 +133,16 @@ def settled_with_pitch(database: Database, walk: Retargeted, feet: dict[str, Foo
     (:func:`~gaitexport.method.contacts.settled_events`, at its donors' pitch), and its feet's pitch
     then (:func:`foot_pitch`: the flat part of the stance follows the settled events): how the main
     command and the validation plan a walk."""
-    settled = settled_events(walk, feet, foot_pitch(database, walk))
-    return settled, foot_pitch(database, settled)
+    settled, pitches = settled_with_pitches(database, [walk], [feet])
+    return settled[0], pitches[0]
+
+
+def settled_with_pitches(database: Database, walks: Sequence[Retargeted],
+                         feet: Sequence[dict[str, Foot]]) -> tuple[list[Retargeted], list[Pitch]]:
+    """:func:`settled_with_pitch` of each walk with its feet, their events settled all at once."""
+    donors = [donor_pitch(database, walk) for walk in walks]  # the same once settled: the x donors and the loop's phases
+    settled = settled_events_many(walks, feet, [_pitch_of(walk, samples) for walk, samples in zip(walks, donors)])
+    return settled, [_pitch_of(walk, samples) for walk, samples in zip(settled, donors)]
 
 
 def ankle_rotations(shanks: np.ndarray, pitch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

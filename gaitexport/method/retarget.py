@@ -40,6 +40,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
@@ -48,6 +49,7 @@ import numpy as np
 
 from ..errors import HypothesisError
 from ..model.chain import Skeleton
+from ..model.interpolation import count_at_most, interp_rows
 from ..model.poulaine import MIRROR_Y, HermiteLoop, hermite_basis
 from ..model.speed import AverageSpeedProfile
 from ..units import CM
@@ -59,7 +61,7 @@ from .timing import check_froude, timing_of
 if TYPE_CHECKING:  # annotations only
     from ..database.walks import Database, WalkPool
 
-__all__ = ["Retargeted", "retarget", "stance_height_of", "default_step_spacing", "REACH_FRACTION", "MAX_DROP"]
+__all__ = ["Retargeted", "retarget", "phases_of", "stance_height_of", "default_step_spacing", "REACH_FRACTION", "MAX_DROP"]
 
 REACH_FRACTION = 0.999
 """The ankle must stay within this fraction of femur + tibia from the hip."""
@@ -148,8 +150,16 @@ class Retargeted:
         margin, which samples the cycle at fixed fractions of it) is kept, not computed again."""
         if not changes.keys() <= _RETIMED:
             raise ValueError(f"only {sorted(_RETIMED)} can change in a retimed walk, not {sorted(changes.keys() - _RETIMED)}")
+        return self._copy(changes, ("arc", "segment_ends", "event_times", "reach_instants"))
+
+    def with_events(self, strike_phase: float, off_phase: float) -> Retargeted:
+        """A copy whose feet strike and leave at other loop phases: what depends only on the loops and
+        the fractions of the cycle (as :meth:`retimed` keeps) is kept, the events' times found again."""
+        return self._copy({"strike_phase": strike_phase, "off_phase": off_phase}, ("arc", "segment_ends", "reach_instants"))
+
+    def _copy(self, changes: dict[str, Any], kept: tuple[str, ...]) -> Retargeted:
         copy = replace(self, **changes)
-        copy.derived.update((key, self.derived[key]) for key in ("arc", "segment_ends", "event_times", "reach_instants") if key in self.derived)
+        copy.derived.update((key, self.derived[key]) for key in kept if key in self.derived)
         if "reach_margin" in self.__dict__:  # the cached property's value
             copy.__dict__["reach_margin"] = self.__dict__["reach_margin"]
         return copy
@@ -161,18 +171,8 @@ class Retargeted:
         is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment
         between characteristic points, which the ankle passes at the x walk's phases (so that it
         is at point 2 when that walk was, and so on)."""
-        cycles, within = np.divmod(np.asarray(time, float) / self.duration, 1.0)
-        return cycles + self._phases_within(within, self.speed_profile.distance(within))
-
-    def _phases_within(self, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
-        """(n,) phases of the left loop at (n,) fractions of the cycle in [0, 1), given the ASP's
-        fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
-        phase_grid, distance = self._arc
-        if self.placement == "segments":
-            inner, profile_start, profile_width, arc_start, arc_width = self._segment_ends
-            segment = np.searchsorted(inner, within, side="right")  # 0 to 3 (3 for NaN)
-            covered = arc_start[segment] + (covered - profile_start[segment]) / profile_width[segment] * arc_width[segment]
-        return np.interp(covered, distance, phase_grid)
+        time = np.asarray(time, float)
+        return phases_of((self,), np.zeros(time.shape, dtype=np.intp), time)
 
     @property
     def _arc(self) -> tuple[np.ndarray, np.ndarray]:
@@ -209,6 +209,47 @@ class Retargeted:
 
 
 _RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
+
+
+def phases_of(walks: Sequence[Retargeted], rows: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """(n,) the phases of the left loops of ``walks[rows]`` ((n,) ints) at (n,) times, seconds: each walk's
+    :meth:`Retargeted.phases_at`, for many walks at once (the same values)."""
+    duration = np.array([walk.duration for walk in walks])[rows]
+    cycles, within = np.divmod(time / duration, 1.0)
+    return cycles + _phases_within(walks, rows, within, _distances(walks, rows, within))
+
+
+def _distances(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray) -> np.ndarray:
+    """(n,) the fractions of the path that each walk's ASP covers at (n,) fractions of its cycle (each
+    profile's :meth:`AverageSpeedProfile.distance`, once per profile)."""
+    profiles = {id(walk.speed_profile): walk.speed_profile for walk in walks}
+    if len(profiles) == 1:
+        return walks[0].speed_profile.distance(within)
+    covered, owner = np.empty(len(within)), np.array([id(walk.speed_profile) for walk in walks])[rows]
+    for key, profile in profiles.items():
+        mine = owner == key
+        covered[mine] = profile.distance(within[mine])
+    return covered
+
+
+def _stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """The arrays stacked on a new first axis (one array's as a view)."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
+
+
+def _phases_within(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """(n,) phases of the left loops of ``walks[rows]`` at (n,) fractions of the cycle in [0, 1), given the
+    ASP's fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
+    phase_grid, distance = (_stacked(table) for table in zip(*(walk._arc for walk in walks)))
+    by_segment = np.array([walk.placement == "segments" for walk in walks])
+    if by_segment.any():
+        inner, profile_start, profile_width, arc_start, arc_width = (
+            _stacked(part) for part in zip(*(walk._segment_ends for walk in walks)))
+        segment = rows * 4 + count_at_most(within, rows, inner)  # 0 to 3 in its walk (3 for NaN)
+        place = (arc_start.ravel()[segment] + (covered - profile_start.ravel()[segment]) / profile_width.ravel()[segment]
+                 * arc_width.ravel()[segment])
+        covered = place if by_segment.all() else np.where(by_segment[rows], place, covered)
+    return interp_rows(covered, rows, distance, phase_grid)
 """The fields :meth:`Retargeted.retimed` may change."""
 
 
@@ -355,16 +396,20 @@ def _uniform_distance(basis: str, coefficients: tuple[float, ...], samples: int)
     return distance
 
 
+def _uniform_phases(walk: Retargeted, samples: int) -> np.ndarray:
+    """(samples,) the left loop's phases, in [0, 1), at ``samples`` evenly spaced fractions of the cycle from 0."""
+    profile = walk.speed_profile
+    distance = _uniform_distance(profile.basis, tuple(profile.coefficients.tolist()), samples)
+    return np.mod(_phases_within((walk,), np.zeros(samples, dtype=np.intp), np.arange(samples) / samples, distance), 1.0)
+
+
 def _reach_instants(walk: Retargeted, samples: int = REACH_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
     """The (samples, 3) left and right ankles, metres, at ``samples`` (even) fractions of the cycle: the
     right ankle's, half a cycle later, are the left's turned by half of them (kept by the walk for
     :data:`REACH_SAMPLES`)."""
     if samples == REACH_SAMPLES and "reach_instants" in walk.derived:
         return walk.derived["reach_instants"]
-    profile = walk.speed_profile
-    fractions = np.arange(samples) / samples
-    phases = np.mod(walk._phases_within(fractions, _uniform_distance(
-        profile.basis, tuple(profile.coefficients.tolist()), samples)), 1.0)
+    phases = _uniform_phases(walk, samples)
     left = walk.loop_left.evaluate(phases)
     instants = left, np.concatenate([left[samples // 2:], left[:samples // 2]]) * MIRROR_Y  # the right loop's, as exactly
     if samples == REACH_SAMPLES:
@@ -491,8 +536,7 @@ def _drop_guess(walk: Retargeted, high: int) -> int | None:
     left, right = _reach_instants(walk)
     loop = walk.loop_left
     values, slopes = _drop_data(loop)
-    phases = np.mod(walk._phases_within(np.arange(REACH_SAMPLES) / REACH_SAMPLES, _uniform_distance(
-        walk.speed_profile.basis, tuple(walk.speed_profile.coefficients.tolist()), REACH_SAMPLES)), 1.0)
+    phases = _uniform_phases(walk, REACH_SAMPLES)
     unit = np.zeros((4, 3))
     unit_tangents = np.zeros((4, 3))
     unit[:, 2], unit_tangents[:, 2] = values, slopes

@@ -10,15 +10,19 @@ per walk; the right's are the left's half a cycle later. What the feet do in bet
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..model.interpolation import count_at_most, interp_rows
+from .retarget import phases_of
+
 if TYPE_CHECKING:
     from .retarget import Retargeted
 
-__all__ = ["Events", "events_of", "times_at", "smoothstep"]
+__all__ = ["Events", "events_of", "events_of_many", "times_at", "smoothstep"]
 
 _EVENT_GRID = 4000
 """Samples of one cycle between which the event times are interpolated (linearly: the left
@@ -61,40 +65,74 @@ class Events:
         return (self.off_time - self.strike_time) % self.duration
 
 
-def events_of(walk: Retargeted) -> Events:
+def events_of(walk: Retargeted, near: np.ndarray | None = None) -> Events:
     """The stance events of a retargeted walk (found once per walk, kept in ``walk.derived``; a retimed
     copy's are its original's, scaled to its duration: the instants are the same fractions of the
-    cycle)."""
-    if "events" not in walk.derived:
-        strike, off = walk.strike_phase, walk.off_phase
-        timed = walk.derived.get("event_times")
-        if timed is None:
-            timed = walk.derived["event_times"] = (walk.duration, *times_at(walk, np.array([strike, off])).tolist())
-        duration, strike_time, off_time = timed
-        if duration != walk.duration:
-            strike_time, off_time = strike_time / duration * walk.duration, off_time / duration * walk.duration
-        walk.derived["events"] = Events(strike, off, strike_time, off_time, walk.duration)
-    return walk.derived["events"]
+    cycle). ``near``: (2,) seconds near which the strike and the foot off are sought first
+    (:func:`times_at`)."""
+    return events_of_many([walk], None if near is None else np.asarray(near, float)[None])[0]
 
 
-def times_at(walk: Retargeted, phases: np.ndarray) -> np.ndarray:
-    """(k,) seconds within the cycle at which the left ankle reaches (k,) loop phases in [0, 1)
-    (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly between the
-    samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples. The
-    samples around the fraction of the cycle equal to each phase are tried first (where placement
-    "segments" puts the characteristic points); else a phase's own block of :data:`_EVENT_BLOCK`
-    cells is found on every block's first sample, and only its samples are computed."""
-    grid = np.linspace(0.0, walk.duration, _EVENT_GRID + 1)
-    cells = np.minimum(np.maximum((phases * _EVENT_GRID).astype(int) - 1, 0), _EVENT_GRID - _GUESSED_CELLS)
-    sample = grid[(cells[:, None] + np.arange(_GUESSED_CELLS + 1)).ravel()]
-    reached = walk.phases_at(sample).reshape(len(phases), -1)
-    if not np.all((reached[:, 0] <= phases) & (phases < reached[:, -1])):
-        starts = walk.phases_at(grid[::_EVENT_BLOCK])
-        blocks = np.minimum(np.maximum(np.searchsorted(starts, phases, side="right") - 1, 0), len(starts) - 2)
-        sample = grid[(blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1)).ravel()]
-        reached = walk.phases_at(sample).reshape(len(phases), -1)
-    sample = sample.reshape(len(phases), -1)
-    return np.array([np.interp(phase, r, t) for phase, r, t in zip(phases, reached, sample)])
+def events_of_many(walks: Sequence[Retargeted], near: np.ndarray | None = None) -> list[Events]:
+    """:func:`events_of` of each walk, the times of those not yet known found at once; ``near``: (h, 2)
+    seconds, per walk, near which its strike and foot off are sought first."""
+    unknown = [k for k, walk in enumerate(walks) if "events" not in walk.derived and "event_times" not in walk.derived]
+    if unknown:
+        phases = np.array([[walks[k].strike_phase, walks[k].off_phase] for k in unknown])
+        found = times_at([walks[k] for k in unknown], phases, None if near is None else near[unknown])
+        for k, (strike_time, off_time) in zip(unknown, found.tolist()):
+            walks[k].derived["event_times"] = (walks[k].duration, strike_time, off_time)
+    for walk in walks:
+        if "events" not in walk.derived:
+            duration, strike_time, off_time = walk.derived["event_times"]
+            if duration != walk.duration:
+                strike_time, off_time = strike_time / duration * walk.duration, off_time / duration * walk.duration
+            walk.derived["events"] = Events(walk.strike_phase, walk.off_phase, strike_time, off_time, walk.duration)
+    return [walk.derived["events"] for walk in walks]
+
+
+def times_at(walks: Sequence[Retargeted], phases: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
+    """(h, k) seconds within the cycle at which the left ankle of each of h walks reaches its (h, k)
+    loop phases in [0, 1) (its phase rises from 0 to 1 over the cycle): the phases interpolated linearly
+    between the samples of :data:`_EVENT_GRID` cells that bracket them, the same as over all the samples.
+    The samples around ``near`` ((h, k) seconds, any real: the cycle repeats) are tried first, else
+    around the fraction of the cycle equal to each phase (where placement "segments" puts the
+    characteristic points); then, for a walk where they do not bracket all its phases, a phase's own block
+    of :data:`_EVENT_BLOCK` cells is found on every block's first sample, and only its samples are computed."""
+    h, k = phases.shape
+    duration = np.array([walk.duration for walk in walks])
+    rows, wanted = np.repeat(np.arange(h), k), phases.ravel()
+    guess = wanted if near is None else np.mod(near.ravel() / duration[rows], 1.0)
+    cells = np.minimum(np.maximum((guess * _EVENT_GRID).astype(int) - 1, 0), _EVENT_GRID - _GUESSED_CELLS)
+    sample = _grid(duration[rows], cells[:, None] + np.arange(_GUESSED_CELLS + 1))
+    reached = phases_of(walks, np.repeat(rows, _GUESSED_CELLS + 1), sample.ravel()).reshape(sample.shape)
+    bracketed = np.all(((reached[:, 0] <= wanted) & (wanted < reached[:, -1])).reshape(h, k), axis=1)[rows]
+    times = np.empty(h * k)
+    times[bracketed] = interp_rows(wanted[bracketed], np.arange(bracketed.sum()), reached[bracketed], sample[bracketed])
+    if not bracketed.all():
+        lost = ~bracketed
+        times[lost] = _times_by_block(walks, rows[lost], wanted[lost], duration)
+    return times.reshape(h, k)
+
+
+def _times_by_block(walks: Sequence[Retargeted], rows: np.ndarray, phases: np.ndarray, duration: np.ndarray) -> np.ndarray:
+    """(n,) :func:`times_at` of (n,) phases of walks ``rows``, each interpolated within its own block of
+    the grid, found on every block's first sample."""
+    walk_of = np.flatnonzero(np.bincount(rows))  # the walks, once each (np.unique would import numpy.ma)
+    first = np.arange(0, _EVENT_GRID + 1, _EVENT_BLOCK)
+    starts = phases_of(walks, np.repeat(walk_of, len(first)),
+                       _grid(np.repeat(duration[walk_of], len(first)), np.tile(first, len(walk_of)))).reshape(len(walk_of), -1)
+    blocks = np.minimum(np.maximum(count_at_most(phases, np.searchsorted(walk_of, rows), starts) - 1, 0), len(first) - 2)
+    sample = _grid(duration[rows], blocks[:, None] * _EVENT_BLOCK + np.arange(_EVENT_BLOCK + 1))
+    reached = phases_of(walks, np.repeat(rows, _EVENT_BLOCK + 1), sample.ravel()).reshape(sample.shape)
+    return interp_rows(phases, np.arange(len(phases)), reached, sample)
+
+
+def _grid(duration: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Samples ``index`` (ints) of the grids ``np.linspace(0, duration, _EVENT_GRID + 1)`` of walks of
+    (n,) ``duration`` (seconds; ``index`` (n,) or (n, m)): the same values, without the whole grids."""
+    duration = duration.reshape(-1, *([1] * (index.ndim - 1)))
+    return np.where(index == _EVENT_GRID, duration, index * (duration / _EVENT_GRID) + 0.0)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:

@@ -18,14 +18,16 @@ least-squares best fit to the measured curve (a linear problem, solved exactly w
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from ..units import ROUNDOFF, TINY
+from .interpolation import count_at_most
 
-__all__ = ["HermiteLoop", "hermite_basis", "MIRROR_Y", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
+__all__ = ["HermiteLoop", "evaluate_loops", "hermite_basis", "MIRROR_Y", "fit_loop", "fit_rms", "characteristic_points", "speed_profile", "PHASE_SAMPLES"]
 
 PHASE_SAMPLES = 101
 """Samples of a cycle on the uniform phase grid ``linspace(0, 1, PHASE_SAMPLES)``."""
@@ -132,6 +134,19 @@ class HermiteLoop:
         u = np.concatenate([np.zeros((4, 1)), np.ones((4, 1)), _quadratic_roots(3 * a, 2 * b, c)], axis=1)
         values = ((a[:, None] * u + b[:, None]) * u + c[:, None]) * u + p0[:, None]
         return float(np.nanmin(values)), float(np.nanmax(values))
+
+
+def evaluate_loops(loops: Sequence[HermiteLoop], rows: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """(n, 3) positions, metres, of ``loops[rows]`` ((n,) ints) at (n,) phases: each loop's
+    :meth:`HermiteLoop.evaluate`, for many loops at once (the same values)."""
+    if len(loops) == 1:
+        return loops[0].evaluate(phase)
+    bounds = np.stack([loop.bounds for loop in loops])
+    controls = np.stack([loop.segment_controls() for loop in loops])
+    phase = np.mod(phase, 1.0 + ROUNDOFF)
+    segment = count_at_most(phase, rows, bounds[:, 1:4])  # 0 to 3 (3 for NaN and 1 + ROUNDOFF)
+    u = (phase - bounds[rows, segment]) / (bounds[:, 1:] - bounds[:, :-1])[rows, segment]
+    return np.einsum("nk,nkd->nd", hermite_basis(u), controls[rows, segment])
 
 
 def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

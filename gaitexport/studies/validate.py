@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import uuid
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -42,8 +42,8 @@ from ..database.walks import Database, Walk, WalkPool
 from ..errors import HypothesisError
 from ..executors import ProcessExecutor, current_state, worker_state
 from ..method.choice import DEFAULT_BLEND, check_blend
-from ..method.contacts import ContactPlan, has_double_support, plan_contacts, planned_leg_angles, stride_of
-from ..method.feet import feet_of, settled_with_pitch
+from ..method.contacts import ContactPlan, has_double_support, plan_many, planned_leg_angles_many, strides_of
+from ..method.feet import feet_of, settled_with_pitches
 from ..method.hypotheses import Hypotheses
 from ..method.retarget import Retargeted, retarget
 from ..method.timing import timing_of
@@ -210,11 +210,20 @@ def own_skeleton(walk: Walk) -> Skeleton:
                               rest_knee=walk.knee, name=walk.id)
 
 
-def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
-           bandwidths: dict[str, float] | None, plan: bool = True, fore_aft: bool = False) -> WalkError:
+class _Rebuilt(NamedTuple):
+    """A walk rebuilt (:func:`_rebuilt`): its error without what its plan gives, the retargeted walk, the
+    database's walk."""
+
+    error: WalkError
+    result: Retargeted
+    walk: Walk
+
+
+def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
+             bandwidths: dict[str, float] | None, fore_aft: bool = False) -> _Rebuilt:
     """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``, and
-    measured against itself (:class:`WalkError`; ``plan``: with what its contact plan gives; ``fore_aft``:
-    the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
+    measured against itself (:class:`WalkError`, without what its contact plan gives: :func:`_with_plans`;
+    ``fore_aft``: the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
     hypotheses, skeleton = own_hypotheses(walk), own_skeleton(walk)
     options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths,
                "fore_aft": fore_aft}
@@ -229,43 +238,53 @@ def _error(database: Database, walk: Walk, pool: WalkPool | None, profile, place
     _, speed_by_default, _ = timing_of(pool if pool is not None else database.pool, replace(hypotheses, cadence=None),
                                        skeleton.leg_length, blend)
     measured = walk.speed if walk.timing == "measured" else None
-    duration_ratio, angles, plannable = _planned(database, result, walk, measured) if plan else (None, None, True)
-    return WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default, measured, refused,
-                     result.corrections.get("pelvis_drop_m", 0.0), duration_ratio, angles, not plannable)
+    error = WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default, measured, refused,
+                      result.corrections.get("pelvis_drop_m", 0.0))
+    return _Rebuilt(error, result, walk)
 
 
-def _planned(database: Database, result: Retargeted, walk: Walk,
-             speed: float | None) -> tuple[float | None, np.ndarray | None, bool]:
-    """What a walk's contact plan gives, planned as the main command plans it (its events settled, its
-    feet from its own skeleton, their pitch from the step's donors): the duration ratio at the measured
-    ``speed`` (its stride over the speed, over the measured duration; None without a speed), the RMS of
-    its angles against the walk's own (:func:`_angle_errors`; None without angles, or when it cannot
-    be planned), and whether it can be planned (each foot alone on the ground at times: else the main
-    command refuses it)."""
-    measured = walk.record.get("angles")
-    if speed is None and measured is None:
-        return None, None, True
-    feet = feet_of(Target(result.skeleton, walk.id))
-    settled, pitch = settled_with_pitch(database, result, feet)
-    plannable = has_double_support(settled)
-    plan = plan_contacts(settled, feet, pitch) if measured is not None and plannable else None
-    stride = plan.stride if plan is not None else stride_of(settled, feet, pitch)
-    ratio = None if speed is None else stride / speed / walk.duration
-    return ratio, None if plan is None else _angle_errors(plan, walk.side, measured), plannable
-
-
-def _angle_errors(plan: ContactPlan, side: str, measured: dict[str, Any]) -> np.ndarray:
-    """(3,) the RMS difference, radians, of a plan's ``side`` angles (:func:`~gaitexport.method.contacts.planned_leg_angles`, from that
-    side's foot strike) from a walk's own ``measured`` (its ``angles`` member: ``hip_rad``, ``knee_rad``
-    and, when known, ``ankle_rad``, :data:`~gaitexport.capture.angles.ANGLE_SAMPLES` points from its side's foot strike); NaN for
-    a joint it lacks."""
-    generated = planned_leg_angles(plan, side, ANGLE_SAMPLES)
-    errors = np.full(len(JOINTS), np.nan)
-    for k, joint in enumerate(JOINTS):
-        values = measured.get(f"{joint}_rad")
-        if values is not None:
-            errors[k] = np.sqrt(np.mean((generated[k] - np.asarray(values, dtype=float)) ** 2))
+def _with_plans(database: Database, rebuilt: list[_Rebuilt]) -> list[WalkError]:
+    """The walks' errors with what their contact plans give, planned together as the main command plans a
+    walk (its events settled, its feet from its own skeleton, their pitch from the step's donors): the
+    duration ratio at the measured speed (the stride over the speed, over the measured duration; None
+    without a speed), the RMS of its angles against the walk's own (:func:`_angle_errors`; None without
+    angles, or when it cannot be planned), and whether it can be planned (each foot alone on the ground at
+    times: else the main command refuses it)."""
+    asked = [k for k, item in enumerate(rebuilt) if item.error.speed_measured is not None or "angles" in item.walk.record]
+    if not asked:
+        return [item.error for item in rebuilt]
+    feet = [feet_of(Target(rebuilt[k].result.skeleton, rebuilt[k].walk.id)) for k in asked]
+    settled, pitches = settled_with_pitches(database, [rebuilt[k].result for k in asked], feet)
+    plannable = [has_double_support(walk) for walk in settled]
+    strides = strides_of(settled, feet, pitches)
+    planned = [j for j, k in enumerate(asked) if plannable[j] and "angles" in rebuilt[k].walk.record]
+    plans = plan_many([settled[j] for j in planned], [feet[j] for j in planned], [pitches[j] for j in planned])
+    angles = dict(zip(planned, _angle_errors(plans, [rebuilt[asked[j]].walk for j in planned])))
+    errors = [item.error for item in rebuilt]
+    for j, k in enumerate(asked):
+        error, walk = rebuilt[k].error, rebuilt[k].walk
+        ratio = None if error.speed_measured is None else strides[j] / error.speed_measured / walk.duration
+        errors[k] = replace(error, duration_ratio=None if ratio is None else float(ratio), angles_rms=angles.get(j),
+                            unplanned=not plannable[j])
     return errors
+
+
+def _angle_errors(plans: list[ContactPlan], walks: list[Walk]) -> list[np.ndarray]:
+    """Per plan, (3,) the RMS difference, radians, of its walk's side's angles
+    (:func:`~gaitexport.method.contacts.planned_leg_angles`, from that side's foot strike) from the walk's
+    own (its ``angles`` member: ``hip_rad``, ``knee_rad`` and, when known, ``ankle_rad``,
+    :data:`~gaitexport.capture.angles.ANGLE_SAMPLES` points from its side's foot strike); NaN for a joint
+    it lacks."""
+    every = []
+    for generated, walk in zip(planned_leg_angles_many(plans, [walk.side for walk in walks], ANGLE_SAMPLES), walks):
+        measured = walk.record["angles"]
+        errors = np.full(len(JOINTS), np.nan)
+        for k, joint in enumerate(JOINTS):
+            values = measured.get(f"{joint}_rad")
+            if values is not None:
+                errors[k] = np.sqrt(np.mean((generated[k] - np.asarray(values, dtype=float)) ** 2))
+        every.append(errors)
+    return every
 
 
 def _groups(database: Database, mode: str, test: Database | None = None) -> list[np.ndarray] | None:
@@ -312,22 +331,23 @@ def _without(database: Database, drop: np.ndarray) -> tuple[WalkPool, Any]:
 def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray] | None,
                test: Database | None = None) -> list[WalkError]:
     """The errors of the walks of ``groups`` (None: self-coherent, every walk; in mode ``test``, rows of
-    ``test``'s pool)."""
-    arguments = settings.placement, settings.blend, settings.bandwidths, settings.plan, settings.fore_aft
+    ``test``'s pool), their contact plans made together (unless ``settings.plan`` is False)."""
+    arguments = settings.placement, settings.blend, settings.bandwidths, settings.fore_aft
     if groups is None:
-        return [_error(database, walk, None, None, *arguments) for walk in database.walks]
-    errors = []
-    pool = database.pool
-    for rows in groups:
-        if test is not None:
-            left, profile = _without(database, _subject_rows(pool, test.pool[rows[0]].subject))
-            errors.extend(_error(database, test.pool[k], left, profile, *arguments) for k in rows)
-            continue
-        drop = np.zeros(len(pool), dtype=bool)
-        drop[rows] = True
-        left, profile = _without(database, drop)
-        errors.extend(_error(database, pool[k], left, profile, *arguments) for k in rows)
-    return errors
+        rebuilt = [_rebuilt(database, walk, None, None, *arguments) for walk in database.walks]
+    else:
+        rebuilt = []
+        pool = database.pool
+        for rows in groups:
+            if test is not None:
+                left, profile = _without(database, _subject_rows(pool, test.pool[rows[0]].subject))
+                rebuilt.extend(_rebuilt(database, test.pool[k], left, profile, *arguments) for k in rows)
+                continue
+            drop = np.zeros(len(pool), dtype=bool)
+            drop[rows] = True
+            left, profile = _without(database, drop)
+            rebuilt.extend(_rebuilt(database, pool[k], left, profile, *arguments) for k in rows)
+    return _with_plans(database, rebuilt) if settings.plan else [item.error for item in rebuilt]
 
 
 def _subject_rows(pool: WalkPool, subject: str) -> np.ndarray:
