@@ -23,6 +23,7 @@ import numpy as np
 
 from ..model.chain import chain_rotations
 from ..model.foot import Foot, default_foot
+from ..model.interpolation import interp_rows
 from ..model.poulaine import PHASE_SAMPLES
 from .contacts import SIDES, Pitch, pitch_rotation, settled_events_many
 
@@ -80,15 +81,20 @@ def _donor_pitch(database: Database, walk: Retargeted) -> np.ndarray | None:
     loop's phases)."""
     chosen = walk.chosen["x"]
     donors = chosen.get("blend", [{"walk": chosen["walk"], "weight": 1.0}])
+    records = [(database.walks.record(database.walks.position(donor["walk"])), donor["weight"]) for donor in donors]
+    kept = [(record, weight) for record, weight in records if "foot" in record]
+    if not kept:
+        return None
     grid = np.linspace(0.0, 1.0, PHASE_SAMPLES)
+    rows = np.repeat(np.arange(len(kept)), PHASE_SAMPLES)
+    ends = np.array([np.append(record["model"]["phases"], 1.0) for record, _ in kept])
+    warped = interp_rows(np.tile(grid, len(kept)), rows, np.broadcast_to(walk.loop_left.bounds, ends.shape), ends)
+    pitches = np.array([record["foot"]["pitch_rad"] for record, _ in kept])
+    values = interp_rows(warped, rows, np.broadcast_to(grid, pitches.shape), pitches).reshape(pitches.shape)
     total, weight = np.zeros(PHASE_SAMPLES), 0.0
-    for donor in donors:
-        record = database.walks.record(database.walks.position(donor["walk"]))
-        if "foot" not in record:
-            continue
-        warped = np.interp(grid, walk.loop_left.bounds, np.append(record["model"]["phases"], 1.0))
-        total += donor["weight"] * np.interp(warped, grid, record["foot"]["pitch_rad"])
-        weight += donor["weight"]
+    for (_, donor_weight), value in zip(kept, values):  # summed in the donors' order, as they are weighed
+        total += donor_weight * value
+        weight += donor_weight
     if weight == 0:
         return None
     pitch = total / weight

@@ -221,13 +221,18 @@ def phases_of(walks: Sequence[Retargeted], rows: np.ndarray, time: np.ndarray) -
 
 def _distances(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray) -> np.ndarray:
     """(n,) the fractions of the path that each walk's ASP covers at (n,) fractions of its cycle (each
-    profile's :meth:`AverageSpeedProfile.distance`, once per profile)."""
-    profiles = {id(walk.speed_profile): walk.speed_profile for walk in walks}
-    if len(profiles) == 1:
+    profile's :meth:`AverageSpeedProfile.distance`, once per profile: the validation's folds have each
+    their own)."""
+    keys: dict[int, int] = {}
+    owner = np.array([keys.setdefault(id(walk.speed_profile), len(keys)) for walk in walks])
+    if len(keys) == 1:
         return walks[0].speed_profile.distance(within)
-    covered, owner = np.empty(len(within)), np.array([id(walk.speed_profile) for walk in walks])[rows]
+    profiles = {keys[id(walk.speed_profile)]: walk.speed_profile for walk in walks}
+    order = np.argsort(owner[rows], kind="stable")
+    ends = np.searchsorted(owner[rows][order], np.arange(len(keys) + 1))
+    covered = np.empty(len(within))
     for key, profile in profiles.items():
-        mine = owner == key
+        mine = order[ends[key]:ends[key + 1]]
         covered[mine] = profile.distance(within[mine])
     return covered
 
