@@ -262,7 +262,7 @@ def test_walks_planned_together_equal_those_planned_one_by_one(database, lucy, m
     in groups; a walk without double support among them is its own error."""
     from gaitexport.errors import HypothesisError
     from gaitexport.method import contacts
-    from gaitexport.method.contacts import placements, plan_many, strides_of, stride_of
+    from gaitexport.method.contacts import placements, plan_many, stride_of, strides_of
     from gaitexport.method.feet import settled_with_pitch, settled_with_pitches
     from gaitexport.method.stance import events_of, events_of_many
 

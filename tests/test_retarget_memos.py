@@ -14,6 +14,7 @@ from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget
 from gaitexport.method.stance import events_of, times_at
 from gaitexport.model.poulaine import hermite_basis
+from gaitexport.model.speed import distances, fit_profile
 
 GRID = [(step, spacing) for step in (0.22, 0.3, 0.38, 0.46) for spacing in (0.0, 0.03, 0.07)]
 """A sweep's order: the spacings within each step."""
@@ -97,3 +98,14 @@ def test_the_asps_integral_equals_its_formula(database):
     assert profile.distance(np.array([0.0, 1.0])) == pytest.approx([0.0, 1.0], abs=1e-12)
     # Phase by phase: the same bits whether asked one at a time or all at once (no matrix product's sums).
     assert np.array_equal(profile.distance(phase), np.concatenate([profile.distance(phase[k:k + 1]) for k in range(len(phase))]))
+
+
+def test_many_profiles_distances_asked_together_equal_each_alone(database):
+    """Two Fourier fits and a Chebyshev one (the validation's folds have each their own), phases mixed."""
+    samples = database.speed_profile.samples
+    profiles = [database.speed_profile, fit_profile(samples[::-1], "fourier"), fit_profile(samples, "chebyshev")]
+    phase = np.linspace(0.0, 1.0, 61)
+    owner = np.arange(len(phase)) % 3
+    together = distances(profiles, owner, phase)
+    for k, profile in enumerate(profiles):
+        assert np.array_equal(together[owner == k], profile.distance(phase[owner == k]))

@@ -51,7 +51,7 @@ from ..errors import HypothesisError
 from ..model.chain import Skeleton
 from ..model.interpolation import count_at_most, interp_rows
 from ..model.poulaine import MIRROR_Y, HermiteLoop, hermite_basis
-from ..model.speed import AverageSpeedProfile
+from ..model.speed import AverageSpeedProfile, distances
 from ..units import CM
 from .choice import BANDWIDTHS, DEFAULT_BLEND, ChosenWalks, check_blend, remembered_axis
 from .foreaft import PHASE_GAP, ForeAftModel, fore_aft_model
@@ -209,6 +209,7 @@ class Retargeted:
 
 
 _RETIMED = frozenset({"duration", "speed", "hypotheses", "timing"})
+"""The fields :meth:`Retargeted.retimed` may change."""
 
 
 def phases_of(walks: Sequence[Retargeted], rows: np.ndarray, time: np.ndarray) -> np.ndarray:
@@ -220,21 +221,12 @@ def phases_of(walks: Sequence[Retargeted], rows: np.ndarray, time: np.ndarray) -
 
 
 def _distances(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray) -> np.ndarray:
-    """(n,) the fractions of the path that each walk's ASP covers at (n,) fractions of its cycle (each
-    profile's :meth:`AverageSpeedProfile.distance`, once per profile: the validation's folds have each
-    their own)."""
+    """(n,) the fractions of the path that each walk's ASP covers at (n,) fractions of its cycle
+    (:func:`~gaitexport.model.speed.distances`: the validation's folds have each their own profile)."""
     keys: dict[int, int] = {}
     owner = np.array([keys.setdefault(id(walk.speed_profile), len(keys)) for walk in walks])
-    if len(keys) == 1:
-        return walks[0].speed_profile.distance(within)
-    profiles = {keys[id(walk.speed_profile)]: walk.speed_profile for walk in walks}
-    order = np.argsort(owner[rows], kind="stable")
-    ends = np.searchsorted(owner[rows][order], np.arange(len(keys) + 1))
-    covered = np.empty(len(within))
-    for key, profile in profiles.items():
-        mine = order[ends[key]:ends[key + 1]]
-        covered[mine] = profile.distance(within[mine])
-    return covered
+    profiles = list({id(walk.speed_profile): walk.speed_profile for walk in walks}.values())
+    return distances(profiles, owner[rows], within)
 
 
 def _stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:
@@ -255,7 +247,6 @@ def _phases_within(walks: Sequence[Retargeted], rows: np.ndarray, within: np.nda
                  * arc_width.ravel()[segment])
         covered = place if by_segment.all() else np.where(by_segment[rows], place, covered)
     return interp_rows(covered, rows, distance, phase_grid)
-"""The fields :meth:`Retargeted.retimed` may change."""
 
 
 def stance_height_of(skeleton: Skeleton) -> float:

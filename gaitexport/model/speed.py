@@ -16,13 +16,14 @@ the smaller error for timing.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from numpy.polynomial import Chebyshev
 
-__all__ = ["AverageSpeedProfile", "average_speed_profile", "fit_profile", "BASES", "N_COEFFICIENTS"]
+__all__ = ["AverageSpeedProfile", "average_speed_profile", "fit_profile", "distances", "BASES", "N_COEFFICIENTS"]
 
 N_COEFFICIENTS = 21
 """Coefficients of either representation (order 20, as in the paper)."""
@@ -81,17 +82,7 @@ class AverageSpeedProfile:
         if self.basis == "chebyshev":
             integral, total = self._integral
             return integral(phase) / total
-        c0, frequencies, sine, cosine = self._fourier_integral
-        # The harmonics from the first by the angle-sum recurrence, summed phase by phase: one sine and one
-        # cosine per phase (not one per harmonic), and no matrix product, whose sums BLAS orders by the
-        # processor and by how many phases are asked at once (many walks' are: gaitexport.method.contacts).
-        cos_1, sin_1 = np.cos(frequencies[0] * phase), np.sin(frequencies[0] * phase)
-        cos_k, sin_k = cos_1, sin_1
-        total = sine[0] * sin_1 + cosine[0] * (1 - cos_1)
-        for s_k, k_k in zip(sine[1:], cosine[1:]):
-            cos_k, sin_k = cos_k * cos_1 - sin_k * sin_1, sin_k * cos_1 + cos_k * sin_1
-            total += s_k * sin_k + k_k * (1 - cos_k)
-        return (c0 * phase + total) / c0
+        return _fourier_distance(phase, *self._fourier_integral)
 
     @cached_property
     def _integral(self) -> tuple[Chebyshev, float]:
@@ -106,6 +97,49 @@ class AverageSpeedProfile:
         c = self.coefficients
         frequencies = 2.0 * np.pi * np.arange(1, (len(c) - 1) // 2 + 1)
         return c[0], frequencies, c[1::2] / frequencies, c[2::2] / frequencies
+
+
+def _fourier_distance(phase: np.ndarray, c0, frequencies: np.ndarray, sine, cosine) -> np.ndarray:
+    """(n,) :meth:`AverageSpeedProfile.distance` of a Fourier fit at (n,) phases from its integral's
+    terms (:attr:`AverageSpeedProfile._fourier_integral`): ``c0`` and the (H,) ``sine`` and ``cosine``
+    terms one profile's, or each phase's own ((n,) and (H, n)).
+
+    The harmonics come from the first by the angle-sum recurrence, summed phase by phase: one sine and
+    one cosine per phase (not one per harmonic), and no matrix product, whose sums BLAS orders by the
+    processor and by how many phases are asked at once (many walks' are: :mod:`gaitexport.method.contacts`)."""
+    cos_1, sin_1 = np.cos(frequencies[0] * phase), np.sin(frequencies[0] * phase)
+    cos_k, sin_k = cos_1, sin_1
+    total = sine[0] * sin_1 + cosine[0] * (1 - cos_1)
+    for s_k, k_k in zip(sine[1:], cosine[1:]):
+        cos_k, sin_k = cos_k * cos_1 - sin_k * sin_1, sin_k * cos_1 + cos_k * sin_1
+        total += s_k * sin_k + k_k * (1 - cos_k)
+    return (c0 * phase + total) / c0
+
+
+def distances(profiles: Sequence[AverageSpeedProfile], owner: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """(n,) each of (n,) phases' :meth:`AverageSpeedProfile.distance` by its own profile, ``profiles[owner]``
+    ((n,) ints), all at once: the same values (the Fourier fits' terms read per phase, the Chebyshev fits
+    one by one)."""
+    if len(profiles) == 1:
+        return profiles[0].distance(phase)
+    covered = np.empty(len(phase))
+    fourier = np.array([profile.basis == "fourier" for profile in profiles])
+    mine = fourier[owner]
+    if mine.any():
+        terms = [profile._fourier_integral if profile.basis == "fourier" else None for profile in profiles]
+        frequencies = next(term[1] for term in terms if term is not None)
+        fitted = [term for term in terms if term is not None]
+        if any(len(term[1]) != len(frequencies) for term in fitted):
+            raise ValueError("the Fourier fits asked together must have as many harmonics")
+        place = np.cumsum(fourier) - 1  # each Fourier profile's row among them
+        rows = place[owner[mine]]
+        c0 = np.array([term[0] for term in fitted])[rows]
+        sine, cosine = (np.stack([term[k] for term in fitted])[rows].T for k in (2, 3))
+        covered[mine] = _fourier_distance(phase[mine], c0, frequencies, sine, cosine)
+    for k in np.flatnonzero(~fourier):
+        yours = owner == k
+        covered[yours] = profiles[k].distance(phase[yours])
+    return covered
 
 
 def fit_profile(samples: np.ndarray, basis: str, n_coefficients: int = N_COEFFICIENTS) -> AverageSpeedProfile:
