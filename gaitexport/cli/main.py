@@ -169,7 +169,7 @@ def _parser() -> _Parser:
                           help="how the average speed profile places the ankle (default segments)")
     validate.add_argument("--no-plan", action="store_true",
                           help="skip the walks' contact plans: no duration at the measured speed nor angles "
-                          "(about 2.5 times faster, for thousands of walks)")
+                          "(about 1.7 times faster, for thousands of walks)")
     validate.add_argument("--fore-aft", action="store_true",
                           help="place each loop fore and aft, and time its point 2, from the speed (a ridge regression "
                           "fitted over the walks it is rebuilt from; default: as the x walks' blend has them)")

@@ -409,7 +409,7 @@ def validate(database: Database, leave_one_subject_out: bool = False, placement:
         subject of the same name (mode ``test``; the two others are then ignored).
     plan : bool
         Plan each walk's contacts for its duration at its measured speed and its angles (False: the
-        curves, speeds and reach only, about 2.5 times faster on a database of timed walks).
+        curves, speeds and reach only, about 1.7 times faster on a database of timed walks).
     fore_aft : bool
         Place each loop fore and aft from the speed (:mod:`~gaitexport.method.foreaft`; in a fold, the
         model fitted over the pool without the subject). False (the default): as the x walks' blend has it.
