@@ -223,10 +223,9 @@ def phases_of(walks: Sequence[Retargeted], rows: np.ndarray, time: np.ndarray) -
 def _distances(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray) -> np.ndarray:
     """(n,) the fractions of the path that each walk's ASP covers at (n,) fractions of its cycle
     (:func:`~gaitexport.model.speed.distances`: the validation's folds have each their own profile)."""
-    keys: dict[int, int] = {}
-    owner = np.array([keys.setdefault(id(walk.speed_profile), len(keys)) for walk in walks])
-    profiles = list({id(walk.speed_profile): walk.speed_profile for walk in walks}.values())
-    return distances(profiles, owner[rows], within)
+    profiles: dict[int, tuple[int, AverageSpeedProfile]] = {}  # by identity: each profile's row, and it
+    owner = np.array([profiles.setdefault(id(walk.speed_profile), (len(profiles), walk.speed_profile))[0] for walk in walks])
+    return distances([profile for _, profile in profiles.values()], owner[rows], within)
 
 
 def _stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:

@@ -126,13 +126,11 @@ def distances(profiles: Sequence[AverageSpeedProfile], owner: np.ndarray, phase:
     fourier = np.array([profile.basis == "fourier" for profile in profiles])
     mine = fourier[owner]
     if mine.any():
-        terms = [profile._fourier_integral if profile.basis == "fourier" else None for profile in profiles]
-        frequencies = next(term[1] for term in terms if term is not None)
-        fitted = [term for term in terms if term is not None]
+        fitted = [profile._fourier_integral for profile in profiles if profile.basis == "fourier"]
+        frequencies = fitted[0][1]
         if any(len(term[1]) != len(frequencies) for term in fitted):
             raise ValueError("the Fourier fits asked together must have as many harmonics")
-        place = np.cumsum(fourier) - 1  # each Fourier profile's row among them
-        rows = place[owner[mine]]
+        rows = (np.cumsum(fourier) - 1)[owner[mine]]  # each phase's profile's row among the Fourier fits
         c0 = np.array([term[0] for term in fitted])[rows]
         sine, cosine = (np.stack([term[k] for term in fitted])[rows].T for k in (2, 3))
         covered[mine] = _fourier_distance(phase[mine], c0, frequencies, sine, cosine)

@@ -256,10 +256,12 @@ def _with_plans(database: Database, rebuilt: list[_Rebuilt]) -> list[WalkError]:
     feet = [feet_of(Target(rebuilt[k].result.skeleton, rebuilt[k].walk.id)) for k in asked]
     settled, pitches = settled_with_pitches(database, [rebuilt[k].result for k in asked], feet)
     plannable = [has_double_support(walk) for walk in settled]
-    strides = strides_of(settled, feet, pitches)
     planned = [j for j, k in enumerate(asked) if plannable[j] and "angles" in rebuilt[k].walk.record]
     plans = plan_many([settled[j] for j in planned], [feet[j] for j in planned], [pitches[j] for j in planned])
     angles = dict(zip(planned, _angle_errors(plans, [rebuilt[asked[j]].walk for j in planned])))
+    strides = dict(zip(planned, (plan.stride for plan in plans)))  # the other timed walks' from their landings alone
+    alone = [j for j, k in enumerate(asked) if j not in strides and rebuilt[k].error.speed_measured is not None]
+    strides.update(zip(alone, strides_of([settled[j] for j in alone], [feet[j] for j in alone], [pitches[j] for j in alone])))
     errors = [item.error for item in rebuilt]
     for j, k in enumerate(asked):
         error, walk = rebuilt[k].error, rebuilt[k].walk
