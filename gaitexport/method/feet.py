@@ -256,34 +256,45 @@ def contact_events(time: np.ndarray, points: dict[str, tuple[np.ndarray, ...]],
         instants from the frame before the two of ``time`` that bracket it to the frame after (the one
         nearest the frames' own crossing; else linearly between the two frames).
     """
-    events = []
+    crossings = []  # per crossing: (its side, landing, the frame before and after its two, the frames' instant)
     for side, parts in points.items():
         lowest = _lowest(parts)
         on = lowest <= 0.0
         for k in np.flatnonzero(on[1:] != on[:-1]):
-            instant = _crossing_time(time[k:k + 2], lowest[k:k + 2])
-            if refine is not None:
-                instant = _refined(refine, side, time[max(k - 1, 0)], time[min(k + 2, len(time) - 1)], instant,
-                                   bool(on[k + 1]))
-            events.append((float(instant), side, "foot_strike" if on[k + 1] else "foot_off"))
-    return sorted(events)
+            crossings.append((side, bool(on[k + 1]), time[max(k - 1, 0)], time[min(k + 2, len(time) - 1)],
+                              _crossing_time(time[k:k + 2], lowest[k:k + 2])))
+    instants = [crossing[-1] for crossing in crossings]
+    if refine is not None and crossings:
+        instants = _refined(refine, crossings)
+    return sorted((float(instant), side, "foot_strike" if landing else "foot_off")
+                  for instant, (side, landing, *_) in zip(instants, crossings))
 
 
-def _refined(refine: Callable[[np.ndarray], dict[str, tuple[np.ndarray, ...]]], side: str, start: float, end: float,
-             guess: float, landing: bool) -> float:
-    """The instant in [start, end] at which a foot's lowest point crosses :data:`CONTACT_HEIGHT` the way
-    ``landing`` says, nearest ``guess``: on :data:`_REFINED` instants, then as many within the pair that
-    bracket it (a few nanoseconds); ``guess`` when the points never cross there."""
+def _refined(refine: Callable[[np.ndarray], dict[str, tuple[np.ndarray, ...]]],
+             crossings: list[tuple[str, bool, float, float, float]]) -> list[float]:
+    """Per crossing ``(side, landing, start, end, guess)``, the instant in [start, end] at which its foot's
+    lowest point crosses :data:`CONTACT_HEIGHT` the way ``landing`` says, nearest ``guess``: on
+    :data:`_REFINED` instants, then as many within the pair that bracket it (a few nanoseconds); ``guess``
+    when the points never cross there. Every crossing's instants are asked of ``refine`` at once, each
+    round (its points at an instant do not depend on the other instants asked)."""
+    found = [guess for *_, guess in crossings]
+    windows = {k: (start, end) for k, (_, _, start, end, _) in enumerate(crossings)}
     for _ in range(2):
-        near = np.linspace(start, end, _REFINED)
-        heights = _lowest(refine(near)[side])
-        pairs = [j for j in np.flatnonzero((heights[1:] <= 0.0) != (heights[:-1] <= 0.0))
-                 if (heights[j + 1] <= 0.0) == landing]
-        if not pairs:
-            return guess
-        j = min(pairs, key=lambda j: abs(_crossing_time(near[j:j + 2], heights[j:j + 2]) - guess))
-        guess, start, end = _crossing_time(near[j:j + 2], heights[j:j + 2]), near[j], near[j + 1]
-    return guess
+        if not windows:
+            break
+        near = {k: np.linspace(start, end, _REFINED) for k, (start, end) in windows.items()}
+        feet = refine(np.concatenate(list(near.values())))
+        for slot, (k, instants) in enumerate(near.items()):
+            side, landing = crossings[k][:2]
+            heights = _lowest(tuple(part[slot * _REFINED:(slot + 1) * _REFINED] for part in feet[side]))
+            pairs = [j for j in np.flatnonzero((heights[1:] <= 0.0) != (heights[:-1] <= 0.0))
+                     if (heights[j + 1] <= 0.0) == landing]
+            if not pairs:
+                del windows[k]
+                continue
+            j = min(pairs, key=lambda j: abs(_crossing_time(instants[j:j + 2], heights[j:j + 2]) - found[k]))
+            found[k], windows[k] = _crossing_time(instants[j:j + 2], heights[j:j + 2]), (instants[j], instants[j + 1])
+    return found
 
 
 def _crossing_time(instants: np.ndarray, heights: np.ndarray) -> float:
