@@ -16,7 +16,7 @@ from gaitexport.pipeline import RunSettings, generate
 from gaitexport.targets import load_target
 from gaitexport.targets.target import TargetOptions
 
-from paths import FIXTURES
+from paths import FIXTURES, ROOT
 
 TARGETS = ["lucy.glb", *sorted(p.name for p in FIXTURES.glob("*.json"))]
 DRIFT_MM = 5.0
@@ -108,6 +108,45 @@ def test_the_events_of_every_file_are_where_the_feet_are(written, name):
                 assert min(abs(np.array(written_times) - t)) <= 2.0 / 120.0, (name, key, t, written_times)
     cycles = figures.frames / figures.fps / report["timing"]["duration_s"]
     assert sum(len(v) for v in from_sto.values()) >= 4 * int(cycles)
+
+
+WALK_CHECK = ROOT.parent / "shared" / "tools" / "walk_check.py"
+"""The project's outside reader of a written walk (USD's API, not ours nor tests/walk_figures.py)."""
+
+
+@pytest.mark.skipif(not WALK_CHECK.is_file(), reason=f"the outside reader {WALK_CHECK} is not beside the repository")
+@pytest.mark.parametrize("name", list(WALKS))
+def test_the_outside_reader_sees_the_same_walk(written, name):
+    """``../shared/tools/walk_check.py`` on each written .usda: the issue's limits on its own figures, and
+    our reader's figures (above) the same to the digits it prints (0.01 mm, 0.1 deg/s and m/s^2, 0.001 of
+    the mean speed and of the cycle, 0.1 ms)."""
+    import json
+    import subprocess
+    import sys
+
+    _, figures, prefix = written[name]
+    run = subprocess.run([sys.executable, str(WALK_CHECK), f"{prefix}.usda"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    seen = json.loads(run.stdout.strip().splitlines()[-1])
+    assert seen["min_height_mm"] >= -1.0 and seen["peak_joint_acceleration_m_s2"] <= 250.0
+    assert seen["pelvis_speed_range_over_mean"] <= 0.4
+    assert seen["min_height_mm"] == pytest.approx(figures.lowest() * 1e3, abs=0.006)
+    assert seen["pelvis_speed_range_over_mean"] == pytest.approx(figures.pelvis_speed_range(), abs=6e-4)
+    assert seen["peak_joint_acceleration_m_s2"] == pytest.approx(figures.peak_acceleration(), abs=0.06)
+    for side, letter in (("left", "L"), ("right", "R")):
+        theirs = seen[letter]
+        for part, drift_mm in theirs["contact_drift_mm"].items():
+            assert drift_mm <= DRIFT_MM and drift_mm == pytest.approx(figures.drift(part.title(), side) * 1e3, abs=0.006)
+        assert theirs["ankle_peak_speed_deg_s"] <= 600.0 and theirs["knee_peak_speed_deg_s"] <= 700.0
+        assert theirs["ankle_peak_speed_deg_s"] == pytest.approx(figures.peak_speed(figures.ankle(side)), abs=0.06)
+        assert theirs["knee_peak_speed_deg_s"] == pytest.approx(figures.peak_speed(figures.knee(side)), abs=0.06)
+        assert theirs["knee_peak_after_toe_off"] == pytest.approx(figures.knee_peak_after_toe_off(side), abs=6e-4)
+        if name != "bent":
+            assert 0.06 <= theirs["knee_peak_after_toe_off"] <= 0.20
+        if name == "adult":
+            assert theirs["knee_midstance_min_deg"] <= 15.0
+        np.testing.assert_allclose(theirs["strike_times_s"], figures.strikes(side), atol=6e-5)
+        np.testing.assert_allclose(theirs["off_times_s"], figures.offs(side), atol=6e-5)
 
 
 @pytest.mark.parametrize("name", ["lucy.json", "man1.json", "child.json"])
