@@ -197,10 +197,10 @@ def test_the_arc_table_equals_the_one_of_numpys_norm(database, lucy):
     assert compared >= 20
 
 
-def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(database, lucy):
-    """The reach check's first test (the level pelvis, one of the orientations the margin tries) never
-    passes a walk whose margin is negative; of 69 walks of Lucy (steps 20-64 cm), 55 are within reach and
-    it passes 44 of them without their margin."""
+def test_a_walk_a_few_pelvis_orientations_hold_within_reach_has_a_margin_of_at_least_0(database, lucy):
+    """The reach check's first test (nine of the orientations the margin tries, the level pelvis among
+    them) never passes a walk whose margin is negative; of 69 walks of Lucy (steps 20-64 cm), 54 are
+    within reach and it passes 51 of them without their margin (the level pelvis alone passed 44)."""
     from gaitexport.method.retarget import _within_reach
 
     passed = 0
@@ -210,21 +210,22 @@ def test_a_walk_the_level_pelvis_holds_within_reach_has_a_margin_of_at_least_0(d
             if _within_reach(walk):
                 passed += 1
                 assert walk.reach_margin >= 0
-    assert passed == 44
+    assert passed == 51
 
 
 def test_tables_read_together_equal_numpys_one_by_one():
     """Searches and interpolation in many tables at once, against numpy's in each: ties, the ends,
-    values beyond them and NaN."""
-    from gaitexport.model.interpolation import count_at_most, interp_rows
+    values beyond them and NaN; few values per row (read all at once) and many (row by row)."""
+    from gaitexport.model.interpolation import PER_ROW, count_at_most, interp_rows
 
     rng = np.random.default_rng(7)
     for trial in range(200):
         h, m = int(rng.integers(2, 6)), int(rng.integers(2, 40))
         xp = np.sort(rng.random((h, m)) if trial % 3 else np.round(rng.random((h, m)), 1), axis=1)
         fp = rng.normal(size=(h, m))
-        rows = rng.integers(0, h, 200)
-        x = rng.random(200) * 1.4 - 0.2
+        n = PER_ROW * h + trial % 5 if trial % 2 else 200 - PER_ROW  # many values per row, or few
+        rows = rng.integers(0, h, n)
+        x = rng.random(n) * 1.4 - 0.2
         x[:20] = xp[rows[:20], rng.integers(0, m, 20)]  # on a knot
         x[20] = np.nan
         plain = np.array([np.interp(value, xp[row], fp[row]) for value, row in zip(x, rows)])

@@ -354,7 +354,11 @@ def _corrected_loop(forward: tuple[np.ndarray, np.ndarray, np.ndarray, float, np
     return HermiteLoop(points, tangents, phases), corrections
 
 
-def _hip_positions(skeleton: Skeleton, steps: int = 9) -> np.ndarray:
+_HIP_STEPS = 9
+"""Pelvis lists and rotations, each evenly spaced over its limits, that the reach margin tries."""
+
+
+def _hip_positions(skeleton: Skeleton, steps: int = _HIP_STEPS) -> np.ndarray:
     """Where the pelvis can put the left hip within its list and rotation limits: (steps^2, 3), m.
     (Tilt turns about the line of the hips and does not move them.)"""
     return _hip_grid(skeleton.hip_spacing, tuple(skeleton.limits[1].tolist()), tuple(skeleton.limits[2].tolist()),
@@ -413,19 +417,24 @@ def _reach_instants(walk: Retargeted, samples: int = REACH_SAMPLES) -> tuple[np.
 
 
 LEVEL_SLACK = 1e-9
-"""How far within reach, metres, a level pelvis must hold both ankles for a walk to be known within
-reach without its margin (:func:`_within_reach`): more than the margin's rounding."""
+"""How far within reach, metres, some of the pelvis's orientations must hold both ankles for a walk to be
+known within reach without its margin (:func:`_within_reach`): more than the margin's rounding."""
+_FEW_HIPS = np.ravel_multi_index(np.meshgrid(*[[0, _HIP_STEPS // 2, _HIP_STEPS - 1]] * 2, indexing="ij"),
+                                 (_HIP_STEPS, _HIP_STEPS)).ravel()
+"""The rows of :func:`_hip_positions` that :func:`_within_reach` tries: its grid's corners, the middles of
+its sides and its centre (the level pelvis when the limits are symmetric)."""
 
 
 def _within_reach(walk: Retargeted) -> bool:
-    """Whether the level pelvis (one of the orientations the margin tries) holds both ankles within
-    reach at every instant, by :data:`LEVEL_SLACK`: then the walk's margin is not negative, and need not
-    be found (the validation's check; the main command's record finds it)."""
+    """Whether at every instant one of a few of the pelvis's orientations (:data:`_FEW_HIPS`, among those
+    the margin tries) holds both ankles within reach, by :data:`LEVEL_SLACK`: then the walk's margin is not
+    negative, and need not be found (the validation's check; the main command's record finds it). It costs
+    a ninth of the margin, and holds for every walk of the default database rebuilt from the others."""
     left, right = _reach_instants(walk)
-    hip = np.array([0.0, 0.5 * walk.skeleton.hip_spacing, 0.0])
+    hips = _hip_positions(walk.skeleton)[_FEW_HIPS]  # left hips; the right hip is opposite
     reach = REACH_FRACTION * np.array([walk.skeleton.leg_left, walk.skeleton.leg_right]) - LEVEL_SLACK
-    return bool(np.all(np.einsum("ij,ij->i", left - hip, left - hip) <= reach[0] ** 2)
-                and np.all(np.einsum("ij,ij->i", right + hip, right + hip) <= reach[1] ** 2))
+    held = (_squared_distances(hips, left) <= reach[0] ** 2) & (_squared_distances(-hips, right) <= reach[1] ** 2)
+    return bool(np.all(np.any(held, axis=0)))
 
 
 def _reach_margin(walk: Retargeted, samples: int = REACH_SAMPLES) -> float:

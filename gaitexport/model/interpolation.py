@@ -4,7 +4,7 @@ give in each, the tables stacked.
 Many walks planned together (:mod:`gaitexport.method.contacts`) each read their own tables (the arc
 length along their loop, their feet's pitch, their segments' ends) at their own instants; one call
 over all the instants replaces a call per walk, with the same values to the bit (the same search, the
-same formula; one table is left to numpy itself).
+same formula; one table, or many values per row, are left to numpy itself, row by row).
 """
 
 from __future__ import annotations
@@ -12,6 +12,17 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["count_at_most", "interp_rows"]
+
+PER_ROW = 64
+"""Values per row of a table from which its rows are read one by one by numpy (a search in C per row)
+rather than all at once (a bisection of a dozen array operations per halving, over every value)."""
+
+
+def _by_row(rows: np.ndarray, count: int) -> list[tuple[int, np.ndarray]]:
+    """Per row of ``count`` that (n,) ``rows`` name, the row and the (k,) positions of its values."""
+    order = np.argsort(rows, kind="stable")
+    starts = np.searchsorted(rows[order], np.arange(count + 1))
+    return [(row, order[starts[row]:starts[row + 1]]) for row in np.flatnonzero(np.diff(starts)).tolist()]
 
 
 def count_at_most(values: np.ndarray, rows: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -29,6 +40,11 @@ def count_at_most(values: np.ndarray, rows: np.ndarray, table: np.ndarray) -> np
     m = table.shape[1]
     if table.shape[0] == 1:
         return np.searchsorted(table[0], values, side="right")
+    if len(values) >= PER_ROW * table.shape[0]:
+        counts = np.empty(len(values), dtype=np.intp)
+        for row, mine in _by_row(rows, table.shape[0]):
+            counts[mine] = np.searchsorted(table[row], values[mine], side="right")
+        return counts
     flat, base, last = table.ravel(), rows * m, np.isnan(values)
     low, high = np.zeros(len(values), dtype=np.intp), np.full(len(values), m, dtype=np.intp)
     for _ in range(int(m).bit_length()):  # the range halves each time: m < 2^bit_length
@@ -56,6 +72,11 @@ def interp_rows(x: np.ndarray, rows: np.ndarray, xp: np.ndarray, fp: np.ndarray)
     """
     if xp.shape[0] == 1:
         return np.interp(x, xp[0], fp[0])
+    if len(x) >= PER_ROW * xp.shape[0]:
+        value = np.empty(len(x))
+        for row, mine in _by_row(rows, xp.shape[0]):
+            value[mine] = np.interp(x[mine], xp[row], fp[row])
+        return value
     m = xp.shape[1]
     j = count_at_most(x, rows, xp) - 1
     inner = np.clip(j, 0, m - 2)

@@ -45,9 +45,10 @@ from ..method.choice import DEFAULT_BLEND, check_blend
 from ..method.contacts import ContactPlan, has_double_support, plan_many, planned_leg_angles_many, strides_of
 from ..method.feet import feet_of, settled_with_pitches
 from ..method.hypotheses import Hypotheses
-from ..method.retarget import Retargeted, retarget
+from ..method.retarget import Retargeted, phases_of, retarget
 from ..method.timing import timing_of
 from ..model.chain import Skeleton
+from ..model.poulaine import evaluate_loops
 from ..model.speed import fit_profile
 from ..targets.target import HIP_SPACING_RATIO, Target
 from ..units import m_to_cm
@@ -221,9 +222,10 @@ class _Rebuilt(NamedTuple):
 
 def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
              bandwidths: dict[str, float] | None, fore_aft: bool = False) -> _Rebuilt:
-    """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``, and
-    measured against itself (:class:`WalkError`, without what its contact plan gives: :func:`_with_plans`;
-    ``fore_aft``: the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
+    """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``
+    (:class:`WalkError` without its ``rms``, which :func:`_measured` finds for many walks at once, nor what
+    its contact plan gives: :func:`_with_plans`; ``fore_aft``: the loop placed fore and aft from the speed,
+    the model fitted over ``pool`` only)."""
     hypotheses, skeleton = own_hypotheses(walk), own_skeleton(walk)
     options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths,
                "fore_aft": fore_aft}
@@ -231,16 +233,28 @@ def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, pla
         result, refused = retarget(database, skeleton, hypotheses, **options), False
     except HypothesisError:  # the reach's refusal, when it is built without the check (else it raises again)
         result, refused = retarget(database, skeleton, hypotheses, check_reach=False, **options), True
-    # Each measured cycle starts at its own point 1: compare it with its side's loop from point 1.
-    loop = result.loop_left if walk.side == "left" else result.loop_right
-    reconstructed = loop.evaluate(np.mod(result.phases_at(walk.time), 1.0))
-    rms = np.sqrt(np.mean((reconstructed - walk.poulaine) ** 2, axis=0))
     _, speed_by_default, _ = timing_of(pool if pool is not None else database.pool, replace(hypotheses, cadence=None),
                                        skeleton.leg_length, blend)
     measured = walk.speed if walk.timing == "measured" else None
-    error = WalkError(walk.id, walk.subject, walk.record["stance_class"], rms, speed_by_default, measured, refused,
-                      result.corrections.get("pelvis_drop_m", 0.0))
+    error = WalkError(walk.id, walk.subject, walk.record["stance_class"], np.full(3, np.nan), speed_by_default, measured,
+                      refused, result.corrections.get("pelvis_drop_m", 0.0))
     return _Rebuilt(error, result, walk)
+
+
+def _measured(rebuilt: list[_Rebuilt]) -> list[_Rebuilt]:
+    """The rebuilt walks with their ``rms``: each measured cycle, which starts at its own point 1, against
+    its side's loop from point 1 at the measured times, all walks' at once
+    (:func:`~gaitexport.method.retarget.phases_of`, :func:`~gaitexport.model.poulaine.evaluate_loops`:
+    the same values as walk by walk)."""
+    if not rebuilt:
+        return rebuilt
+    walks = [item.result for item in rebuilt]
+    rows = np.repeat(np.arange(len(rebuilt)), [len(item.walk.time) for item in rebuilt])
+    phases = np.mod(phases_of(walks, rows, np.concatenate([item.walk.time for item in rebuilt])), 1.0)
+    loops = [item.result.loop_left if item.walk.side == "left" else item.result.loop_right for item in rebuilt]
+    reconstructed = np.split(evaluate_loops(loops, rows, phases), np.cumsum([len(item.walk.time) for item in rebuilt])[:-1])
+    return [item._replace(error=replace(item.error, rms=np.sqrt(np.mean((points - item.walk.poulaine) ** 2, axis=0))))
+            for item, points in zip(rebuilt, reconstructed)]
 
 
 def _with_plans(database: Database, rebuilt: list[_Rebuilt]) -> list[WalkError]:
@@ -349,6 +363,7 @@ def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray]
             drop[rows] = True
             left, profile = _without(database, drop)
             rebuilt.extend(_rebuilt(database, pool[k], left, profile, *arguments) for k in rows)
+    rebuilt = _measured(rebuilt)
     return _with_plans(database, rebuilt) if settings.plan else [item.error for item in rebuilt]
 
 
