@@ -241,13 +241,22 @@ def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, pla
     return _Rebuilt(error, result, walk)
 
 
+MEASURED_TOGETHER = 64
+"""Rebuilt walks whose poulaines :func:`_measured` reads at once (what it stacks, their arc-length tables
+and their samples' segments, takes about 0.2 MB a walk while it reads them)."""
+
+
 def _measured(rebuilt: list[_Rebuilt]) -> list[_Rebuilt]:
     """The rebuilt walks with their ``rms``: each measured cycle, which starts at its own point 1, against
-    its side's loop from point 1 at the measured times, all walks' at once
+    its side's loop from point 1 at the measured times, :data:`MEASURED_TOGETHER` walks' at once
     (:func:`~gaitexport.method.retarget.phases_of`, :func:`~gaitexport.model.poulaine.evaluate_loops`:
     the same values as walk by walk)."""
-    if not rebuilt:
-        return rebuilt
+    return [item for start in range(0, len(rebuilt), MEASURED_TOGETHER)
+            for item in _measured_together(rebuilt[start:start + MEASURED_TOGETHER])]
+
+
+def _measured_together(rebuilt: list[_Rebuilt]) -> list[_Rebuilt]:
+    """:func:`_measured` of walks read at once."""
     walks = [item.result for item in rebuilt]
     rows = np.repeat(np.arange(len(rebuilt)), [len(item.walk.time) for item in rebuilt])
     phases = np.mod(phases_of(walks, rows, np.concatenate([item.walk.time for item in rebuilt])), 1.0)
