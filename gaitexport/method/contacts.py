@@ -98,7 +98,7 @@ RELEASE = 0.2
 goes from the stance's correction to none and back to the landing's (cubic Hermites, value and slope
 matched): where the two feet's rolling and the poulaines disagree, the correction goes as soon as the
 foot is free, so that it never drags the foot through the swing."""
-BATCH_INSTANTS = 16_000
+BATCH_INSTANTS = 8_000
 """The most instants of one foot at which walks planned together are evaluated in one go (about 1 kB
 each while they are): more walks are planned in groups of at most that many (a walk with more frames
 alone); each walk's plan is the same to the bit, alone or with others."""
