@@ -88,3 +88,22 @@ def test_characteristic_points_only_when_the_ankle_passes_under_the_pelvis():
     crossing = samples - [samples[:, 0].max() - 0.001, 0.0, 0.0]  # x > 0 at point 2 alone
     p1, p2, p3, p4 = characteristic_points(crossing)
     assert p2 < p3 < p4 and crossing[p2, 0] > 0 > crossing[p4, 0]
+
+
+def test_extent_is_the_range_of_the_curve_sampled_finely():
+    """A loop's exact extent per axis against a million-point sampling of it (the sampling misses an
+    extremum between two samples 1e-6 of a phase apart by a small fraction of 1e-7 m on these loops;
+    leaving out the extrema inside the segments misses them by millimetres), on loops of every shape:
+    extrema inside the segments and at the points, and flat segments (no roots)."""
+    rng = np.random.default_rng(5)
+    phases_fine = np.linspace(0.0, 1.0, 1_000_001)
+    for k in range(20):
+        points, tangents = rng.normal(scale=0.2, size=(4, 3)), rng.normal(scale=0.5, size=(4, 3))
+        if k % 5 == 0:
+            tangents[:, 0], points[:, 0] = 0.0, 0.1  # a flat x: every segment constant
+        loop = HermiteLoop(points, tangents, np.r_[0.0, np.sort(rng.uniform(0.05, 0.95, 3))])
+        sampled = loop.evaluate(phases_fine)
+        for axis in range(3):
+            low, high = loop.extent(axis)
+            assert low <= sampled[:, axis].min() + 1e-12 and high >= sampled[:, axis].max() - 1e-12
+            assert sampled[:, axis].min() - low < 1e-7 and high - sampled[:, axis].max() < 1e-7

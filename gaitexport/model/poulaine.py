@@ -18,6 +18,7 @@ least-squares best fit to the measured curve (a linear problem, solved exactly w
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -127,13 +128,17 @@ class HermiteLoop:
         return self._segment_controls
 
     def extent(self, axis: int) -> tuple[float, float]:
-        """Exact minimum and maximum of one coordinate over the loop (extrema of each cubic), metres."""
-        p0, m0, p1, m1 = self.segment_controls()[:, :, axis].T
-        # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form, per segment; extrema where x'(u) = 0.
-        a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
-        u = np.concatenate([np.zeros((4, 1)), np.ones((4, 1)), _quadratic_roots(3 * a, 2 * b, c)], axis=1)
-        values = ((a[:, None] * u + b[:, None]) * u + c[:, None]) * u + p0[:, None]
-        return float(np.nanmin(values)), float(np.nanmax(values))
+        """Exact minimum and maximum of one coordinate over the loop (extrema of each cubic), metres.
+
+        Each segment's four numbers in plain floats (the same operations, in the same order, as on arrays:
+        the same bits, at a fifth of the cost of numpy's on four segments)."""
+        values = []
+        for p0, m0, p1, m1 in self.segment_controls()[:, :, axis].tolist():
+            # x(u) = a u^3 + b u^2 + c u + p0 in Hermite form; extrema where x'(u) = 0.
+            a, b, c = 2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0
+            values.extend(((a * u + b) * u + c) * u + p0 for u in (0.0, 1.0, *_roots_within(3 * a, 2 * b, c)))
+        finite = [value for value in values if not math.isnan(value)]
+        return (min(finite), max(finite)) if finite else (math.nan, math.nan)
 
 
 def evaluate_loops(loops: Sequence[HermiteLoop], rows: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -149,22 +154,21 @@ def evaluate_loops(loops: Sequence[HermiteLoop], rows: np.ndarray, phase: np.nda
     return np.einsum("nk,nkd->nd", hermite_basis(u), controls[rows, segment])
 
 
-def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Real roots in (0, 1) of ``a u^2 + b u + c`` per row: (n,) coefficients -> (n, 2), NaN where
-    there is none (a double root, where the cubic inflects without an extremum, counts as none).
-    The stable form: ``q = -(b + sign(b) sqrt(b^2 - 4ac)) / 2``, roots ``q / a`` and ``c / q``;
-    linear when ``|a|`` is under :data:`~gaitexport.units.TINY`."""
-    roots = np.full((len(a), 2), np.nan)
-    quadratic, linear = np.abs(a) > TINY, (np.abs(a) <= TINY) & (np.abs(b) > TINY)
-    discriminant = b * b - 4 * a * c
-    real = quadratic & (discriminant > 0)
-    q = -0.5 * (b[real] + np.copysign(np.sqrt(discriminant[real]), b[real]))
-    roots[real, 0] = q / a[real]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        roots[real, 1] = np.where(q != 0, c[real] / np.where(q != 0, q, 1.0), np.nan)
-    roots[linear, 0] = -c[linear] / b[linear]
-    roots[~((roots > 0) & (roots < 1))] = np.nan
-    return roots
+def _roots_within(a: float, b: float, c: float) -> tuple[float, ...]:
+    """Real roots in (0, 1) of ``a u^2 + b u + c`` (a double root, where the cubic inflects without an
+    extremum, counts as none). The stable form: ``q = -(b + sign(b) sqrt(b^2 - 4ac)) / 2``, roots ``q / a``
+    and ``c / q``; linear when ``|a|`` is under :data:`~gaitexport.units.TINY`."""
+    if abs(a) > TINY:
+        discriminant = b * b - 4 * a * c
+        if not discriminant > 0:
+            return ()
+        q = -0.5 * (b + math.copysign(math.sqrt(discriminant), b))
+        roots: tuple[float, ...] = (q / a, c / q) if q != 0 else (q / a,)
+    elif abs(b) > TINY:
+        roots = (-c / b,)
+    else:
+        return ()
+    return tuple(root for root in roots if 0 < root < 1)
 
 
 def characteristic_points(poulaine: np.ndarray) -> np.ndarray | None:
