@@ -429,7 +429,8 @@ def _within_reach(walk: Retargeted) -> bool:
     """Whether at every instant one of a few of the pelvis's orientations (:data:`_FEW_HIPS`, among those
     the margin tries) holds both ankles within reach, by :data:`LEVEL_SLACK`: then the walk's margin is not
     negative, and need not be found (the validation's check; the main command's record finds it). It costs
-    a ninth of the margin, and holds for every walk of the default database rebuilt from the others."""
+    a ninth of the margin; of the default database's 125 walks rebuilt from the other subjects it passes
+    111 (the level pelvis alone 83); 10 of the other 14 have a negative margin."""
     left, right = _reach_instants(walk)
     hips = _hip_positions(walk.skeleton)[_FEW_HIPS]  # left hips; the right hip is opposite
     reach = REACH_FRACTION * np.array([walk.skeleton.leg_left, walk.skeleton.leg_right]) - LEVEL_SLACK
