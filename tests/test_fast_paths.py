@@ -223,7 +223,7 @@ def test_tables_read_together_equal_numpys_one_by_one():
         h, m = int(rng.integers(2, 6)), int(rng.integers(2, 40))
         xp = np.sort(rng.random((h, m)) if trial % 3 else np.round(rng.random((h, m)), 1), axis=1)
         fp = rng.normal(size=(h, m))
-        n = PER_ROW * h + trial % 5 if trial % 2 else 200 - PER_ROW  # many values per row, or few
+        n = PER_ROW * h + trial % 5 if trial % 2 else PER_ROW * h - 1 - trial % 5  # row by row, or all at once
         rows = rng.integers(0, h, n)
         x = rng.random(n) * 1.4 - 0.2
         x[:20] = xp[rows[:20], rng.integers(0, m, 20)]  # on a knot

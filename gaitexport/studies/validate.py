@@ -212,20 +212,20 @@ def own_skeleton(walk: Walk) -> Skeleton:
 
 
 class _Rebuilt(NamedTuple):
-    """A walk rebuilt (:func:`_rebuilt`): its error without what its plan gives, the retargeted walk, the
-    database's walk."""
+    """A walk rebuilt (:func:`_rebuilt`): the retargeted walk, the database's walk, the default speed the
+    method gives its skeleton and stance (m/s), and whether the reach check refused it."""
 
-    error: WalkError
     result: Retargeted
     walk: Walk
+    speed_generated: float
+    refused: bool
 
 
 def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, placement: str, blend: int,
              bandwidths: dict[str, float] | None, fore_aft: bool = False) -> _Rebuilt:
     """One walk rebuilt from ``pool`` (of ``database``; None: all its walks) with its ASP ``profile``
-    (:class:`WalkError` without its ``rms``, which :func:`_measured` finds for many walks at once, nor what
-    its contact plan gives: :func:`_with_plans`; ``fore_aft``: the loop placed fore and aft from the speed,
-    the model fitted over ``pool`` only)."""
+    (its error: :func:`_measured`, for many walks at once; what its contact plan gives: :func:`_with_plans`;
+    ``fore_aft``: the loop placed fore and aft from the speed, the model fitted over ``pool`` only)."""
     hypotheses, skeleton = own_hypotheses(walk), own_skeleton(walk)
     options = {"walks": pool, "speed_profile": profile, "placement": placement, "blend": blend, "bandwidths": bandwidths,
                "fore_aft": fore_aft}
@@ -235,10 +235,7 @@ def _rebuilt(database: Database, walk: Walk, pool: WalkPool | None, profile, pla
         result, refused = retarget(database, skeleton, hypotheses, check_reach=False, **options), True
     _, speed_by_default, _ = timing_of(pool if pool is not None else database.pool, replace(hypotheses, cadence=None),
                                        skeleton.leg_length, blend)
-    measured = walk.speed if walk.timing == "measured" else None
-    error = WalkError(walk.id, walk.subject, walk.record["stance_class"], np.full(3, np.nan), speed_by_default, measured,
-                      refused, result.corrections.get("pelvis_drop_m", 0.0))
-    return _Rebuilt(error, result, walk)
+    return _Rebuilt(result, walk, speed_by_default, refused)
 
 
 MEASURED_TOGETHER = 64
@@ -246,36 +243,41 @@ MEASURED_TOGETHER = 64
 and their samples' segments, takes about 0.2 MB a walk while it reads them)."""
 
 
-def _measured(rebuilt: list[_Rebuilt]) -> list[_Rebuilt]:
-    """The rebuilt walks with their ``rms``: each measured cycle, which starts at its own point 1, against
-    its side's loop from point 1 at the measured times, :data:`MEASURED_TOGETHER` walks' at once
+def _measured(rebuilt: list[_Rebuilt]) -> list[WalkError]:
+    """The rebuilt walks' errors without what their plans give: their ``rms``, each measured cycle (which
+    starts at its own point 1) against its side's loop from point 1 at the measured times, :data:`MEASURED_TOGETHER`
+    walks' at once
     (:func:`~gaitexport.method.retarget.phases_of`, :func:`~gaitexport.model.poulaine.evaluate_loops`:
     the same values as walk by walk)."""
     return [item for start in range(0, len(rebuilt), MEASURED_TOGETHER)
             for item in _measured_together(rebuilt[start:start + MEASURED_TOGETHER])]
 
 
-def _measured_together(rebuilt: list[_Rebuilt]) -> list[_Rebuilt]:
+def _measured_together(rebuilt: list[_Rebuilt]) -> list[WalkError]:
     """:func:`_measured` of walks read at once."""
-    walks = [item.result for item in rebuilt]
-    rows = np.repeat(np.arange(len(rebuilt)), [len(item.walk.time) for item in rebuilt])
-    phases = np.mod(phases_of(walks, rows, np.concatenate([item.walk.time for item in rebuilt])), 1.0)
+    lengths = [len(item.walk.time) for item in rebuilt]
+    rows = np.repeat(np.arange(len(rebuilt)), lengths)
+    phases = np.mod(phases_of([item.result for item in rebuilt], rows, np.concatenate([item.walk.time for item in rebuilt])),
+                    1.0)
     loops = [item.result.loop_left if item.walk.side == "left" else item.result.loop_right for item in rebuilt]
-    reconstructed = np.split(evaluate_loops(loops, rows, phases), np.cumsum([len(item.walk.time) for item in rebuilt])[:-1])
-    return [item._replace(error=replace(item.error, rms=np.sqrt(np.mean((points - item.walk.poulaine) ** 2, axis=0))))
+    reconstructed = np.split(evaluate_loops(loops, rows, phases), np.cumsum(lengths)[:-1])
+    return [WalkError(item.walk.id, item.walk.subject, item.walk.record["stance_class"],
+                      np.sqrt(np.mean((points - item.walk.poulaine) ** 2, axis=0)), item.speed_generated,
+                      item.walk.speed if item.walk.timing == "measured" else None, item.refused,
+                      item.result.corrections.get("pelvis_drop_m", 0.0))
             for item, points in zip(rebuilt, reconstructed)]
 
 
-def _with_plans(database: Database, rebuilt: list[_Rebuilt]) -> list[WalkError]:
-    """The walks' errors with what their contact plans give, planned together as the main command plans a
+def _with_plans(database: Database, rebuilt: list[_Rebuilt], errors: list[WalkError]) -> list[WalkError]:
+    """The walks' ``errors`` (:func:`_measured`) with what their contact plans give, planned together as the main command plans a
     walk (its events settled, its feet from its own skeleton, their pitch from the step's donors): the
     duration ratio at the measured speed (the stride over the speed, over the measured duration; None
     without a speed), the RMS of its angles against the walk's own (:func:`_angle_errors`; None without
     angles, or when it cannot be planned), and whether it can be planned (each foot alone on the ground at
     times: else the main command refuses it)."""
-    asked = [k for k, item in enumerate(rebuilt) if item.error.speed_measured is not None or "angles" in item.walk.record]
+    asked = [k for k, item in enumerate(rebuilt) if errors[k].speed_measured is not None or "angles" in item.walk.record]
     if not asked:
-        return [item.error for item in rebuilt]
+        return errors
     feet = [feet_of(Target(rebuilt[k].result.skeleton, rebuilt[k].walk.id)) for k in asked]
     settled, pitches = settled_with_pitches(database, [rebuilt[k].result for k in asked], feet)
     plannable = [has_double_support(walk) for walk in settled]
@@ -283,11 +285,11 @@ def _with_plans(database: Database, rebuilt: list[_Rebuilt]) -> list[WalkError]:
     plans = plan_many([settled[j] for j in planned], [feet[j] for j in planned], [pitches[j] for j in planned])
     angles = dict(zip(planned, _angle_errors(plans, [rebuilt[asked[j]].walk for j in planned])))
     strides = dict(zip(planned, (plan.stride for plan in plans)))  # the other timed walks' from their landings alone
-    alone = [j for j, k in enumerate(asked) if j not in strides and rebuilt[k].error.speed_measured is not None]
+    alone = [j for j, k in enumerate(asked) if j not in strides and errors[k].speed_measured is not None]
     strides.update(zip(alone, strides_of([settled[j] for j in alone], [feet[j] for j in alone], [pitches[j] for j in alone])))
-    errors = [item.error for item in rebuilt]
+    errors = list(errors)
     for j, k in enumerate(asked):
-        error, walk = rebuilt[k].error, rebuilt[k].walk
+        error, walk = errors[k], rebuilt[k].walk
         ratio = None if error.speed_measured is None else strides[j] / error.speed_measured / walk.duration
         errors[k] = replace(error, duration_ratio=None if ratio is None else float(ratio), angles_rms=angles.get(j),
                             unplanned=not plannable[j])
@@ -372,8 +374,8 @@ def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray]
             drop[rows] = True
             left, profile = _without(database, drop)
             rebuilt.extend(_rebuilt(database, pool[k], left, profile, *arguments) for k in rows)
-    rebuilt = _measured(rebuilt)
-    return _with_plans(database, rebuilt) if settings.plan else [item.error for item in rebuilt]
+    errors = _measured(rebuilt)
+    return _with_plans(database, rebuilt, errors) if settings.plan else errors
 
 
 def _subject_rows(pool: WalkPool, subject: str) -> np.ndarray:
