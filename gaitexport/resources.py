@@ -11,12 +11,19 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PACKAGE_DIR", "DATA_DIR", "schema_path", "load_schema", "DEFAULT_DATABASE"]
+__all__ = ["PACKAGE_DIR", "DATA_DIR", "schema_path", "load_schema", "DEFAULT_DATABASE", "DEFAULT_DATABASE_ID"]
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DATA_DIR = PACKAGE_DIR / "data"
 DEFAULT_DATABASE = DATA_DIR / "default_database.json"
 """The embedded default walk database (built from ../shared/data; see NOTICE)."""
+DEFAULT_DATABASE_ID = "cc97e81ec73f5888058c4d915aa10e48f65095b43ac1a6295dae7e905bc39b8e"
+"""The id of the embedded default database as shipped (the SHA-256 of its canonical content). That
+content is checked against the database schema by the tests (``tests/test_database.py``, which also
+hold this id to the file's); a database whose content hashes to it is that content, and its load skips
+the schema check: the check's library and compiled validator take about 11 MB and 25 ms in each
+process that loads a database (a sweep's main process and its workers). Any other content, the default
+edited included, is checked whole."""
 
 
 def schema_path(name: str) -> Path:

@@ -285,3 +285,28 @@ def test_an_angle_curve_beyond_its_bound_is_refused_naming_its_sample():
     edited["walks"][3]["angles"]["knee_rad"][50] = 4.5
     with pytest.raises(InputError, match=r"/walks/3/angles/knee_rad/50: 4\.5 is more than 4"):
         check_document(edited, "database", "default_database.json")
+
+
+def test_the_shipped_default_is_known_by_its_id_and_only_its_load_skips_the_schema_check(tmp_path):
+    """The embedded default's content passes the schema here, and its id (the hash of that content,
+    recomputed) is the one pinned in the code; a process that loads it never imports the validator
+    (its library and compiled schema hold about 11 MB), while the same file with one angle sample
+    past its bound and its hash recomputed is still checked whole, and refused naming the sample."""
+    import subprocess
+    import sys
+
+    from gaitexport.io.schema import check_document
+    from gaitexport.resources import DEFAULT_DATABASE, DEFAULT_DATABASE_ID
+
+    document = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
+    check_document(document, "database", "default_database.json")
+    assert database_id(document) == document["id"] == DEFAULT_DATABASE_ID
+    document["walks"][3]["angles"]["knee_rad"][50] = 4.5
+    edited = tmp_path / "edited.json"
+    edited.write_bytes(database_bytes(document))
+    script = ("import sys\nfrom gaitexport.database.document import load_database\nfrom gaitexport.errors import DatabaseError\n"
+              "load_database()\nprint('jsonschema_rs' in sys.modules)\n"
+              f"try:\n    load_database({str(edited)!r})\nexcept DatabaseError as error:\n    print(error)\n")
+    lines = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.splitlines()
+    assert lines[0] == "False"
+    assert "edited.json: /walks/3/angles/knee_rad/50: 4.5 is more than 4" in lines[1], lines

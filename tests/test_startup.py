@@ -49,15 +49,17 @@ def test_the_program_ends_with_its_codes_and_its_files_whole(tmp_path):
     assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1 and "none.glb" in missing.stderr
 
 
-def test_a_missing_dependency_is_one_line_and_a_missing_module_of_ours_a_traceback():
+def test_a_missing_dependency_is_one_line_and_a_missing_module_of_ours_a_traceback(tmp_path):
     """An install without jsonschema_rs (a required dependency: None in sys.modules stops its import)
-    ends in one line naming it, exit 2; a missing gaitexport module is a bug and keeps its traceback."""
+    ends in one line naming it, exit 2, when a document must be checked (a skeleton descriptor: the
+    embedded database, known by its id, needs no check); a missing gaitexport module is a bug and keeps
+    its traceback."""
     def run(blocked: str, *arguments: str) -> subprocess.CompletedProcess:
         script = (f"import sys\nsys.modules[{blocked!r}] = None\nfrom gaitexport.cli.main import main\n"
                   f"sys.exit(main({list(arguments)!r}))")
         return subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
-    missing = run("jsonschema_rs", "db", "info")
+    missing = run("jsonschema_rs", str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4", "-o", f"{tmp_path}/")
     assert missing.returncode == 2 and len(missing.stderr.splitlines()) == 1
     assert missing.stderr.startswith("gaitexport: error: the Python module jsonschema_rs is not installed")
     ours = run("gaitexport.studies.sweep", "sweep", str(FIXTURES / "lucy.json"), "--step", "35", "--spacing", "4")

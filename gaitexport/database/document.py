@@ -1,7 +1,8 @@
 """The walk database's document: its canonical content and id, and its files (written and loaded
 through the forms of :data:`gaitexport.database.CONTAINERS`; the JSON form is this module's).
 
-A database is one file, validated against ``schemas/database.schema.json`` on every load: JSON (the
+A database is one file, validated against ``schemas/database.schema.json`` on every load (but the
+shipped default's content, known by its id: :data:`~gaitexport.resources.DEFAULT_DATABASE_ID`): JSON (the
 default's form, below), or for thousands of walks the columns form (``.npz``,
 :mod:`gaitexport.database.columns`: the walks' numbers as arrays, loaded ten times faster), by its
 suffix. Per walk (one gait cycle of one side) it holds the Hermite model normalised by the leg
@@ -35,7 +36,7 @@ from ..io.files import parse_json, read_regular_bytes
 from ..io.schema import check_document
 from ..io.writing import atomic_write_bytes
 from ..model.speed import AverageSpeedProfile
-from ..resources import DEFAULT_DATABASE
+from ..resources import DEFAULT_DATABASE, DEFAULT_DATABASE_ID
 from . import CONTAINERS, form_of
 from .canonical import canonical_bytes
 from .walks import Database, WalkList
@@ -121,9 +122,11 @@ def _parse(path: Path, data: bytes) -> dict[str, Any]:
     if document.get("version") != VERSION:
         raise DatabaseError(path, "version", f"version {document.get('version')!r}, this gaitexport reads {VERSION}",
                             "rebuild the database with this version of gaitexport")
-    validate_document(document, str(path))
     content = b"{" + data[head.end():].rstrip(b"\n") if head else b""
-    if head is None or hashlib.sha256(content).hexdigest() != document["id"]:
+    digest = hashlib.sha256(content).hexdigest() if head else None
+    if digest != DEFAULT_DATABASE_ID:  # the shipped default's content, checked by the tests
+        validate_document(document, str(path))
+    if digest is None or digest != document["id"]:
         raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
                             "rebuild it with 'gaitexport db build'")
     return document
@@ -141,7 +144,9 @@ def check_output_form(path: str | Path) -> None:
 def load_database(path: str | Path | None = None) -> Database:
     """Load and check a database (the embedded default when ``path`` is None).
 
-    The file is checked against its schema on every load, and its bytes against its id.
+    The file is checked against its schema on every load (but the embedded default's content, known
+    by its id, :data:`~gaitexport.resources.DEFAULT_DATABASE_ID`, which the tests check), and its
+    bytes against its id.
 
     Raises
     ------
