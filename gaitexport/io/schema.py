@@ -4,9 +4,9 @@ Every document gaitexport reads — a skeleton descriptor, a walk database, the 
 an asset — is checked on every load, whatever its hash says: a file edited with a recomputed
 hash is still untrusted. The one exception is the embedded default database's content as shipped,
 known by the id pinned in the code (:data:`~gaitexport.resources.DEFAULT_DATABASE_ID`, held to the
-file and the schema by the tests): it is not checked again in every process. The validator is jsonschema-rs (compiled, about 250 times faster than
-the pure-Python ``jsonschema`` on a database: 2 ms for 65 walks), so that the check costs little
-even for databases of thousands of walks.
+file and the schema by the tests): it is not checked again in every process. The validator is
+jsonschema-rs (compiled, about 250 times faster than the pure-Python ``jsonschema`` on a database:
+2 ms for 65 walks), so that the check costs little even for databases of thousands of walks.
 """
 
 from __future__ import annotations

@@ -46,13 +46,13 @@ __all__ = ["COLUMNS", "RANK", "Stance", "SweepGrid", "SweepSummary", "run_sweep"
 
 MAX_RANGE_VALUES = 1_000_000
 """The most values one range of a sweep may hold."""
-CHUNK = 64
+CHUNK = 128
 """Hypotheses per chunk of work, which a worker plans and solves together. The larger the chunk, the
-less each hypothesis costs (on the Lucy grid, in one process: 2.9-3.0 ms of CPU per hypothesis in
-chunks of 64, 2.6-2.7 in chunks of 128, 2.4-2.5 in chunks of 256: the inverse kinematics solved side
+less each hypothesis costs (on the Lucy grid, in one process: 2.6-2.7 ms of CPU per hypothesis in
+chunks of 128, 2.9-3.0 in chunks of 64, 2.4-2.5 in chunks of 256: the inverse kinematics solved side
 by side, the contact plans made together), and the more memory the chunk's walks take while they are
-planned (13 MB at 64, 24 MB at 128, traced): 64 keeps a sweep of a million hypotheses on two workers
-at 210-214 MB (228-230 in chunks of 128), where round 2's sweep was."""
+planned (24 MB at 128, 13 MB at 64, traced; a million-point sweep on two workers 228-230 MB against
+210-214 at 64). 256 would leave a small grid fewer chunks to share among the cores."""
 PLOT_BINS = 60
 """The heat maps' largest number of cells per axis: a larger grid is binned (the mean of each cell)."""
 ENVELOPE_OF = 10
