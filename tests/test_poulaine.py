@@ -93,8 +93,12 @@ def test_characteristic_points_only_when_the_ankle_passes_under_the_pelvis():
 def test_extent_is_the_range_of_the_curve_sampled_finely():
     """A loop's exact extent per axis against a million-point sampling of it (the sampling misses an
     extremum between two samples 1e-6 of a phase apart by a small fraction of 1e-7 m on these loops;
-    leaving out the extrema inside the segments misses them by millimetres), on loops of every shape:
-    extrema inside the segments and at the points, and flat segments (no roots)."""
+    leaving out the extrema inside the segments misses them by millimetres), and against SciPy's own
+    piecewise cubic of the same points and tangents (``CubicHermiteSpline``: its values at the knots and
+    at the roots of its derivative, found by SciPy), on loops of every shape: extrema inside the
+    segments and at the points, and flat segments (no roots)."""
+    from scipy.interpolate import CubicHermiteSpline
+
     rng = np.random.default_rng(5)
     phases_fine = np.linspace(0.0, 1.0, 1_000_001)
     for k in range(20):
@@ -103,7 +107,13 @@ def test_extent_is_the_range_of_the_curve_sampled_finely():
             tangents[:, 0], points[:, 0] = 0.0, 0.1  # a flat x: every segment constant
         loop = HermiteLoop(points, tangents, np.r_[0.0, np.sort(rng.uniform(0.05, 0.95, 3))])
         sampled = loop.evaluate(phases_fine)
+        knots = np.r_[loop.phases, 1.0]
         for axis in range(3):
             low, high = loop.extent(axis)
             assert low <= sampled[:, axis].min() + 1e-12 and high >= sampled[:, axis].max() - 1e-12
             assert sampled[:, axis].min() - low < 1e-7 and high - sampled[:, axis].max() < 1e-7
+            spline = CubicHermiteSpline(knots, np.r_[points[:, axis], points[0, axis]],
+                                        np.r_[tangents[:, axis], tangents[0, axis]])
+            turning = spline.derivative().roots(extrapolate=False)
+            values = spline(np.r_[knots, turning[np.isfinite(turning)]])
+            assert abs(low - values.min()) < 1e-12 and abs(high - values.max()) < 1e-12
