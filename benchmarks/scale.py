@@ -83,15 +83,15 @@ def wall(argv: list[str], runs: int = 1) -> float:
     return statistics.median(times)
 
 
-def database_x100(path: Path) -> Path:
-    """The default database with every walk copied ``COPIES`` times, ids and subjects made distinct."""
+def database_copies(path: Path, copies: int = COPIES) -> Path:
+    """The default database with every walk copied ``copies`` times, ids and subjects made distinct."""
     document = json.loads(DEFAULT_DATABASE.read_text(encoding="utf-8"))
     walks = []
-    for copy in range(COPIES):
+    for copy in range(copies):
         for walk in document["walks"]:
             walks.append({**walk, "id": f"{walk['id']}-c{copy}", "subject": f"{walk['subject']}-c{copy}"})
     document["walks"] = walks
-    document["name"] = f"{document['name']} x{COPIES}"
+    document["name"] = f"{document['name']} x{copies}"
     return write_database(document, path)
 
 
@@ -106,8 +106,8 @@ def db_build_s(scratch: str, jobs: int) -> float:
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
-        db100_json = database_x100(Path(scratch) / "db100.json")
-        db100 = database_x100(Path(scratch) / "db100.npz")  # the columns form, for thousands of walks
+        db100_json = database_copies(Path(scratch) / "db100.json")
+        db100 = database_copies(Path(scratch) / "db100.npz")  # the columns form, for thousands of walks
         lucy = ["-m", "gaitexport", LUCY, "--step", "35", "--spacing", "4", "-q", "-o", f"{scratch}/lucy_walk"]
         sweep_s = wall(["-m", "gaitexport", "sweep", LUCY, *GRID, "-q", "-o", f"{scratch}/sweep"], 3)
         lucy_s = wall(lucy, 5)
