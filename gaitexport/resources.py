@@ -22,8 +22,8 @@ DEFAULT_DATABASE_ID = "cc97e81ec73f5888058c4d915aa10e48f65095b43ac1a6295dae7e905
 content is checked against the database schema by the tests (``tests/test_database.py``, which also
 hold this id to the file's); a database whose content hashes to it is that content, and its load skips
 the schema check: the check's library and compiled validator take about 11 MB and 25 ms in each
-process that loads a database (a sweep's main process and its workers). Any other content, the default
-edited included, is checked whole."""
+process that loads a database (the main command, a sweep, whose local workers inherit what it loaded,
+each Dask worker). Any other content, the default edited included, is checked whole."""
 
 
 def schema_path(name: str) -> Path:

@@ -245,10 +245,9 @@ and their samples' segments, takes about 0.2 MB a walk while it reads them)."""
 
 def _measured(rebuilt: list[_Rebuilt]) -> list[WalkError]:
     """The rebuilt walks' errors without what their plans give: their ``rms``, each measured cycle (which
-    starts at its own point 1) against its side's loop from point 1 at the measured times, :data:`MEASURED_TOGETHER`
-    walks' at once
-    (:func:`~gaitexport.method.retarget.phases_of`, :func:`~gaitexport.model.poulaine.evaluate_loops`:
-    the same values as walk by walk)."""
+    starts at its own point 1) against its side's loop from point 1 at the measured times, read
+    :data:`MEASURED_TOGETHER` walks at a time (:func:`~gaitexport.method.retarget.phases_of`,
+    :func:`~gaitexport.model.poulaine.evaluate_loops`: the same values as walk by walk)."""
     return [item for start in range(0, len(rebuilt), MEASURED_TOGETHER)
             for item in _measured_together(rebuilt[start:start + MEASURED_TOGETHER])]
 
