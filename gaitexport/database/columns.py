@@ -36,11 +36,10 @@ import io
 import json
 import re
 import struct
-import threading
 import zipfile
 import zlib
-from collections import deque
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,9 +110,11 @@ def _levels(node: dict[str, Any], depth: int) -> list[dict[str, Any]] | None:
 
 def _checkable(node: dict[str, Any], shape: tuple[int, ...]) -> bool:
     """Whether a member of this schema and shape is checked exactly by :func:`_check_column`: arrays
-    of numbers nested ``len(shape)`` deep, with no keyword but counts, bounds and types."""
+    of numbers nested ``len(shape)`` deep, each level of at least one item (a row has a minimum and a
+    maximum), with no keyword but counts, bounds and types."""
     levels = _levels(node, len(shape))
-    if levels is None or any(set(level) - _CHECKED_KEYWORDS for level in levels):
+    if levels is None or any(set(level) - _CHECKED_KEYWORDS for level in levels) or any(
+            level.get("minItems", 0) < 1 for level in levels[:-1]):
         return False
     kinds = levels[-1].get("type")
     return "number" in (kinds if isinstance(kinds, list) else [kinds])
@@ -355,15 +356,21 @@ _MAX_NPY_HEADER = 4096
 """The most bytes an NPY header of a column takes (numpy writes 128 for these shapes)."""
 
 
-_BREACH = {"minimum": (np.less, "is less than"), "maximum": (np.greater, "is more than"),
-           "exclusiveMinimum": (np.less_equal, "is not greater than"),
-           "exclusiveMaximum": (np.greater_equal, "is not less than")}
+_BREACH = {"minimum": (np.less, 0, "is less than"), "maximum": (np.greater, 1, "is more than"),
+           "exclusiveMinimum": (np.less_equal, 0, "is not greater than"),
+           "exclusiveMaximum": (np.greater_equal, 1, "is not less than")}
+"""Per bound of the schema: the comparison a value breaks it by, which of a row's extremes (0: its
+minimum, 1: its maximum) breaks it first, and the schema's words."""
 
 
 def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.ndarray:
     """(n_walks,) whether each walk has the member (a row not all NaN), its values checked as the
     schema checks them in JSON (counts, finite, bounds); raises at the first bad walk's JSON path.
-    Whether a walk may lack it is :func:`_merge`'s to say."""
+    Whether a walk may lack it is :func:`_merge`'s to say.
+
+    Each row's minimum and maximum say both whether its values are all finite and whether they
+    break a bound (two reductions over the column, no array of comparisons); only a broken row is
+    compared value by value."""
     node, _ = _leaf(key)
     levels = None if node is None else _levels(node, values.ndim - 1)
     if levels is None or not _checkable(node, values.shape[1:]):
@@ -373,20 +380,19 @@ def _check_column(path: Any, key: tuple[str, ...], values: np.ndarray) -> np.nda
             raise _fail(path, "/".join(key), f"{size} values where the schema allows "
                                              f"{level.get('minItems', 0)} to {level.get('maxItems', 'any')}")
     flat = values.reshape(len(values), -1)
-    present = np.isfinite(flat).all(axis=1)
-    doubtful = np.flatnonzero(~present)  # absent (all NaN) or with a value not finite
+    extremes = flat.min(axis=1), flat.max(axis=1)  # NaN in a row with one, infinite with one
+    finite = np.isfinite(extremes[0]) & np.isfinite(extremes[1])  # a row not finite is that, whatever its bounds
+    doubtful = np.flatnonzero(~finite)  # absent (all NaN) or with a value not finite
+    present = finite.copy()
     present[doubtful] = ~np.isnan(flat[doubtful]).all(axis=1)
     problems = [(doubtful[present[doubtful]], "not a finite number")]
-    finite = np.isfinite(flat).all(axis=1)  # a row with a value not finite is that, whatever its bounds
-    with np.errstate(invalid="ignore"):
-        for bound, (breaks, words) in _BREACH.items():
-            if bound in levels[-1]:
-                limit = levels[-1][bound]
-                broken = breaks(flat, limit)
-                rows = np.flatnonzero(finite & broken.any(axis=1))
-                if len(rows):  # the first offending value, as the schema's message names it
-                    value = float(flat[rows[0]][broken[rows[0]]][0])
-                    problems.append((rows, f"{value!r} {words} {limit!r}"))
+    for bound, (breaks, extreme, words) in _BREACH.items():
+        if bound in levels[-1]:
+            limit = levels[-1][bound]
+            rows = np.flatnonzero(finite & breaks(extremes[extreme], limit))
+            if len(rows):  # the first offending value, as the schema's message names it
+                value = float(flat[rows[0]][breaks(flat[rows[0]], limit)][0])
+                problems.append((rows, f"{value!r} {words} {limit!r}"))
     first = min(((rows[0], words) for rows, words in problems if len(rows)), default=None)
     if first is not None:
         raise _fail(path, f"/walks/{first[0]}/{'/'.join(key)}", first[1])
@@ -554,36 +560,31 @@ def _parents(records: SharedRecords) -> Callable[[tuple[str, ...]], np.ndarray]:
 
 
 class _Hashes:
-    """The SHA-256 of members (views of the file's bytes, no copy), the biggest first, hashed on
-    a second thread while this one reads the header, and by both once the caller asks for them
-    (hashlib lets go of the interpreter's lock: two cores hash at once)."""
+    """The SHA-256 of members (views of the file's bytes, no copy), hashed on two threads in the order
+    given while this one reads the header and checks the members already hashed (hashlib lets go of the
+    interpreter's lock); :meth:`close` drops those not begun (a member refused: the rest are not read)."""
 
-    def __init__(self, members: dict[str, memoryview], names: set[str]) -> None:
-        self._members = members
-        self._waiting = deque(sorted(names, key=lambda name: -len(members[name])))
-        self._found: dict[str, str] = {}
-        self._thread = threading.Thread(target=self._hash_waiting, daemon=True)
-        self._thread.start()
+    def __init__(self, members: dict[str, memoryview], names: Sequence[str]) -> None:
+        self._executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="gaitexport-sha256")
+        self._hashes = {name: self._executor.submit(_sha256, members[name]) for name in names}
 
-    def _hash_waiting(self) -> None:
-        while True:
-            try:
-                name = self._waiting.popleft()
-            except IndexError:
-                return
-            self._found[name] = hashlib.sha256(self._members[name]).hexdigest()
+    def of(self, name: str) -> str:
+        """A member's SHA-256, hexadecimal, once hashed."""
+        return self._hashes[name].result()
 
-    def found(self) -> dict[str, str]:
-        """Member name -> its SHA-256, hexadecimal, of every member named."""
-        self._hash_waiting()
-        self._thread.join()
-        return self._found
+    def close(self) -> None:
+        """Let the threads end once the hashes begun are done, the others not begun."""
+        self._executor.shutdown(wait=False, cancel_futures=True)
+
+
+def _sha256(member: memoryview) -> str:
+    return hashlib.sha256(member).hexdigest()
 
 
 def _checked_member(path: Any, members: dict[str, memoryview], name: str, sha256: Any,
-                    hashes: dict[str, str] | None = None) -> memoryview:
-    """A member, its hash (found in ``hashes``, or now) that the header names."""
-    found = hashes[name] if hashes is not None else hashlib.sha256(members[name]).hexdigest()
+                    hashes: _Hashes | None = None) -> memoryview:
+    """A member, its hash (from ``hashes``, or found now) that the header names."""
+    found = hashes.of(name) if hashes is not None else _sha256(members[name])
     if found != sha256:
         raise _fail(path, name, "does not match its hash in the header (corrupt or edited)")
     return members[name]
@@ -618,7 +619,22 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     expected = {HEADER, ROWS, GENERATOR} | {_member_name(key) for key in keys.values()}
     if set(members) != expected:
         raise _fail(path, "-", f"members {sorted(set(members) ^ expected)[:3]} missing or unexpected")
-    hashes = _Hashes(members, {_member_name(key) for key in keys.values()})
+    order = sorted(columns)  # the order in which they are hashed and checked
+    hashes = _Hashes(members, [_member_name(keys[name]) for name in order])
+    try:
+        header["walks"], checked = _checked_columns(path, header, members, hashes, keys, order)
+    finally:
+        hashes.close()
+    header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
+    header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
+    return header, checked
+
+
+def _checked_columns(path: Any, header: dict[str, Any], members: dict[str, memoryview], hashes: _Hashes,
+                     keys: dict[str, tuple[str, ...]], order: list[str]) -> tuple[SharedRecords, dict]:
+    """The walks' records (from the header's tables and rows) and their columns, each checked against its
+    hash and its schema in ``order`` (:func:`parse_columns`); the header keeps only what is not the walks'."""
+    columns = header["columns"]
     names, tables, count = _tables(path, header)
     rows = _array(path, ROWS, _checked_member(path, members, ROWS, header["shared"]["sha256"]),
                   (count, len(names)), _INDEX)
@@ -626,19 +642,16 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     _check_tables(path, header, records, _WithoutColumns(frozenset(keys.values())))
     for name in ("columns", "shared", "layout"):
         del header[name]
-    header["walks"] = walks = records
-    checked, parents, found = {}, _parents(records), hashes.found()
-    for name, column in sorted(columns.items()):
+    checked, parents = {}, _parents(records)
+    for name in order:
         key = keys[name]
         member = _member_name(key)
-        values = _array(path, member, _checked_member(path, members, member, column["sha256"], found),
-                        (len(walks), *column["shape"]))
+        values = _array(path, member, _checked_member(path, members, member, columns[name]["sha256"], hashes),
+                        (len(records), *columns[name]["shape"]))
         present = _check_column(path, key, values)
         _check_parents(path, key, present, parents(key))
         checked[key] = (values, present)
-    header["id"] = hashlib.sha256(members[HEADER]).hexdigest()
-    header["generator"] = bytes(members[GENERATOR][:200]).decode("utf-8", "replace")
-    return header, checked
+    return records, checked
 
 
 def file_bytes(document: dict[str, Any]) -> tuple[bytes, str]:
