@@ -132,7 +132,8 @@ def distances(profiles: Sequence[AverageSpeedProfile], owner: np.ndarray, phase:
             raise ValueError("the Fourier fits asked together must have as many harmonics")
         rows = (np.cumsum(fourier) - 1)[owner[mine]]  # each phase's profile's row among the Fourier fits
         c0 = np.array([term[0] for term in fitted])[rows]
-        sine, cosine = (np.stack([term[k] for term in fitted])[rows].T for k in (2, 3))
+        # (H, n), each harmonic's row contiguous: the recurrence reads them harmonic by harmonic
+        sine, cosine = (np.stack([term[k] for term in fitted], axis=1)[:, rows] for k in (2, 3))
         covered[mine] = _fourier_distance(phase[mine], c0, frequencies, sine, cosine)
     for k in np.flatnonzero(~fourier):
         yours = owner == k
