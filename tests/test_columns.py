@@ -127,6 +127,24 @@ def _negative_leg(members, npz):
     _replace_column(members, "parameters/leg_length_m", legs)
 
 
+def _phase_beyond_1(members, npz):
+    phases = _column(npz, "parameters/foot_off_phase")
+    phases[5] = 1.25
+    _replace_column(members, "parameters/foot_off_phase", phases)
+
+
+def _last_point_at_1(members, npz):
+    phases = _column(npz, "model/phases")
+    phases[6, 3] = 1.0
+    _replace_column(members, "model/phases", phases)
+
+
+def _minus_inf_in_a_later_walk(members, npz):
+    legs = _column(npz, "parameters/leg_length_m")
+    legs[7], legs[8] = -np.inf, -0.5  # not finite first: a bound is read from finite rows only
+    _replace_column(members, "parameters/leg_length_m", legs)
+
+
 def _nan_poulaine(members, npz):
     values = _column(npz, "measured/poulaine_m")
     values[2] = np.nan
@@ -233,6 +251,9 @@ def _short_loops(members, npz):
 
 @pytest.mark.parametrize("change, field, words", [
     (_negative_leg, "/walks/3/parameters/leg_length_m", "-0.5 is less than 0.0001"),
+    (_phase_beyond_1, "/walks/5/parameters/foot_off_phase", "1.25 is more than 1"),
+    (_last_point_at_1, "/walks/6/model/phases", "1.0 is not less than 1"),
+    (_minus_inf_in_a_later_walk, "/walks/7/parameters/leg_length_m", "not a finite number"),
     (_nan_poulaine, "/walks/2/measured/poulaine_m", "missing"),
     (_inf_value, "/walks/4/speed_profile", "not a finite number"),
     (_float32, "speed_profile.npy", "not little-endian float64"),
