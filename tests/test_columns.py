@@ -279,6 +279,19 @@ def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_pat
     assert outcome.problem() is None and outcome.code == 2 and str(case) in outcome.err
 
 
+def test_no_hashing_thread_outlives_a_load(npz, tmp_path):
+    """The members are hashed on threads while the columns are checked; a load, read whole or refused at
+    a member, ends them all (a sweep's local workers fork after it)."""
+    import threading
+
+    before = threading.active_count()
+    load_database(npz)
+    assert threading.active_count() == before
+    with pytest.raises(DatabaseError):
+        load_database(_rezipped(npz, tmp_path / "flipped.npz", lambda members: _flipped_byte(members, npz)))
+    assert threading.active_count() == before
+
+
 def test_the_tables_are_checked_as_the_walk_schema_says_or_the_schema_is_refused():
     """Each table's values are checked against their member's schema, the required members by
     their rows: so the walk schema may hold nothing else (a keyword there would go unchecked)."""

@@ -562,7 +562,8 @@ def _parents(records: SharedRecords) -> Callable[[tuple[str, ...]], np.ndarray]:
 class _Hashes:
     """The SHA-256 of members (views of the file's bytes, no copy), hashed on two threads in the order
     given while this one reads the header and checks the members already hashed (hashlib lets go of the
-    interpreter's lock); :meth:`close` drops those not begun (a member refused: the rest are not read)."""
+    interpreter's lock); :meth:`close` drops those not begun (a member refused: the rest are not read) and
+    waits for the threads to end, so that no thread outlives the load (a sweep's workers fork after it)."""
 
     def __init__(self, members: dict[str, memoryview], names: Sequence[str]) -> None:
         self._executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="gaitexport-sha256")
@@ -573,8 +574,9 @@ class _Hashes:
         return self._hashes[name].result()
 
     def close(self) -> None:
-        """Let the threads end once the hashes begun are done, the others not begun."""
-        self._executor.shutdown(wait=False, cancel_futures=True)
+        """End the threads once the hashes begun are done (all of them, when every member was checked),
+        the others not begun."""
+        self._executor.shutdown(wait=True, cancel_futures=True)
 
 
 def _sha256(member: memoryview) -> str:
