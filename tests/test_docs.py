@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gaitexport
@@ -87,3 +88,29 @@ def test_every_module_file_the_docs_name_exists():
                                                               ROOT / "benchmarks")):
                 missing.append(f"{page.name}: {name}")
     assert not missing, missing
+
+
+def test_the_angle_study_prints_the_figures_validation_quotes():
+    """``docs/angles_study.py`` measures the shipped code; the figures of validation.md's "Where the angles'
+    error comes from" are what it prints (the knee at the strike, planned, from the loop alone and the
+    walks' own, each walk's own loop, the strikes' and foot offs' settling, point 2, the hip-ankle distance)."""
+    run = subprocess.run([sys.executable, str(DOCS / "angles_study.py")], capture_output=True, text=True, timeout=300,
+                         check=True)
+    lines = run.stdout.splitlines()
+    at_strike = {line.split()[-1] if not line.endswith("alone") else "loop": line.split()[0] for line in lines[2:5]}
+    section = (DOCS / "validation.md").read_text(encoding="utf-8").split("### Where the angles' error comes from")[1]
+    section = " ".join(section.split("\n### ")[0].split())
+    assert f"generated knee is {at_strike['plan']}° at its strike where the walks' own is {at_strike['measured']}°" in section
+    assert f"loop alone (the poulaine, without the plan's corrections) gives {at_strike['loop']}°" in section
+    own = re.search(r"own strike: ([\d.]+) deg", run.stdout).group(1)
+    strike = re.search(r"settled strike after the donors' \(loop phase\): mean ([\d.]+), ([\d.]+) to ([\d.]+), (\d+) of", run.stdout)
+    off = re.search(r"foot off before the donors': mean ([\d.]+), ([\d.]+) to ([\d.]+)", run.stdout)
+    point2 = re.search(r"donors' ([\d.]+), settled ([\d.]+), a walk's own ([\d.]+)", run.stdout)
+    assert f"own fitted loop gives {own}°" in section
+    assert (f"moves each strike {strike[1]} of the loop's phase after the donors' on average ({float(strike[2]):g} to "
+            f"{strike[3]}; {strike[4]} of the 125 walks") in section
+    assert f"each foot off {off[1]} before theirs ({off[2]} to {off[3]})" in section
+    assert f"falls {point2[1]} after point 2 (a walk's own: {point2[3]}), the settled one {point2[2]}" in section
+    generated, own_loop = (np.array(line.split()[:13], dtype=float) for line in lines[-2:])
+    assert f"at most {generated.max():.3f} of the leg" in section and f"and {generated[6]:.3f} at it" in section
+    assert f"at most {own_loop.max():.3f}" in section and f"and {own_loop[6]:.3f} at it" in section
