@@ -633,7 +633,8 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
 
 
 def _checked_columns(path: Any, header: dict[str, Any], members: dict[str, memoryview], hashes: _Hashes,
-                     keys: dict[str, tuple[str, ...]], order: list[str]) -> tuple[SharedRecords, dict]:
+                     keys: dict[str, tuple[str, ...]], order: list[str]
+                     ) -> tuple[SharedRecords, dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]]:
     """The walks' records (from the header's tables and rows) and their columns, each checked against its
     hash and its schema in ``order`` (:func:`parse_columns`); the header keeps only what is not the walks'."""
     columns = header["columns"]

@@ -126,7 +126,7 @@ def _parse(path: Path, data: bytes) -> dict[str, Any]:
     digest = hashlib.sha256(content).hexdigest() if head else None
     if digest != DEFAULT_DATABASE_ID:  # the shipped default's content, checked by the tests
         validate_document(document, str(path))
-    if digest is None or digest != document["id"]:
+    if digest != document["id"]:  # None without a head: never an id
         raise DatabaseError(path, "id", "the content does not match its hash (corrupt or edited)",
                             "rebuild it with 'gaitexport db build'")
     return document
