@@ -127,18 +127,6 @@ def _negative_leg(members, npz):
     _replace_column(members, "parameters/leg_length_m", legs)
 
 
-def _phase_beyond_1(members, npz):
-    phases = _column(npz, "parameters/foot_off_phase")
-    phases[5] = 1.25
-    _replace_column(members, "parameters/foot_off_phase", phases)
-
-
-def _last_point_at_1(members, npz):
-    phases = _column(npz, "model/phases")
-    phases[6, 3] = 1.0
-    _replace_column(members, "model/phases", phases)
-
-
 def _minus_inf_in_a_later_walk(members, npz):
     legs = _column(npz, "parameters/leg_length_m")
     legs[7], legs[8] = -np.inf, -0.5  # not finite first: a bound is read from finite rows only
@@ -251,8 +239,6 @@ def _short_loops(members, npz):
 
 @pytest.mark.parametrize("change, field, words", [
     (_negative_leg, "/walks/3/parameters/leg_length_m", "-0.5 is less than 0.0001"),
-    (_phase_beyond_1, "/walks/5/parameters/foot_off_phase", "1.25 is more than 1"),
-    (_last_point_at_1, "/walks/6/model/phases", "1.0 is not less than 1"),
     (_minus_inf_in_a_later_walk, "/walks/7/parameters/leg_length_m", "not a finite number"),
     (_nan_poulaine, "/walks/2/measured/poulaine_m", "missing"),
     (_inf_value, "/walks/4/speed_profile", "not a finite number"),
@@ -277,6 +263,36 @@ def test_an_edited_or_damaged_file_is_refused_at_its_member_or_path(npz, tmp_pat
     assert field in caught.value.field and words in caught.value.problem, caught.value.one_line()
     outcome = run_cli(["db", "info", str(case)], seconds=20)
     assert outcome.problem() is None and outcome.code == 2 and str(case) in outcome.err
+
+
+@pytest.mark.parametrize("member, walk, index, value, column_words", [
+    (("parameters", "leg_length_m"), 3, None, -0.5, "-0.5 is less than 0.0001"),
+    (("parameters", "foot_off_phase"), 5, None, 1.25, "1.25 is more than 1"),
+    (("model", "phases"), 6, 3, 1.0, "1.0 is not less than 1"),
+])
+def test_a_column_breaks_a_bound_where_the_json_schema_validator_says_so(npz, tmp_path, member, walk, index, value,
+                                                                         column_words):
+    """The columns form's bounds, read from each row's extremes, refuse the walk and member that
+    jsonschema-rs (not ours) refuses in the JSON form holding the same value."""
+    from gaitexport.errors import InputError
+    from gaitexport.io.schema import check_document
+
+    document = json.loads(json.dumps(DEFAULT))
+    parent = document["walks"][walk][member[0]]
+    if index is None:
+        parent[member[1]] = value
+    else:
+        parent[member[1]][index] = value
+    with pytest.raises(InputError) as json_form:
+        check_document(document, "database", "edited.json")
+    where = f"/walks/{walk}/{'/'.join(member)}"
+    assert json_form.value.field == where + ("" if index is None else f"/{index}")
+    columns = _column(npz, "/".join(member))
+    columns[(walk,) if index is None else (walk, index)] = value
+    case = _rezipped(npz, tmp_path / "case.npz", lambda members: _replace_column(members, "/".join(member), columns))
+    with pytest.raises(DatabaseError) as columns_form:
+        load_database(case)
+    assert columns_form.value.field == where and column_words in columns_form.value.problem
 
 
 def test_no_hashing_thread_outlives_a_load(npz, tmp_path):
