@@ -300,12 +300,14 @@ def test_no_hashing_thread_outlives_a_load(npz, tmp_path):
     a member, ends them all (a sweep's local workers fork after it)."""
     import threading
 
-    before = threading.active_count()
+    def hashing() -> list[str]:
+        return [thread.name for thread in threading.enumerate() if thread.name.startswith("gaitexport-sha256")]
+
     load_database(npz)
-    assert threading.active_count() == before
+    assert not hashing()
     with pytest.raises(DatabaseError):
         load_database(_rezipped(npz, tmp_path / "flipped.npz", lambda members: _flipped_byte(members, npz)))
-    assert threading.active_count() == before
+    assert not hashing()
 
 
 def test_the_tables_are_checked_as_the_walk_schema_says_or_the_schema_is_refused():
