@@ -216,7 +216,7 @@ def test_a_walk_a_few_pelvis_orientations_hold_within_reach_has_a_margin_of_at_l
 def test_tables_read_together_equal_numpys_one_by_one():
     """Searches and interpolation in many tables at once, against numpy's in each: ties, the ends,
     values beyond them and NaN; few values per row (read all at once) and many (row by row)."""
-    from gaitexport.model.interpolation import PER_ROW, count_at_most, interp_rows
+    from gaitexport.model.interpolation import PER_ROW, count_at_most, interp_each, interp_rows
 
     rng = np.random.default_rng(7)
     for trial in range(200):
@@ -231,7 +231,26 @@ def test_tables_read_together_equal_numpys_one_by_one():
         plain = np.array([np.interp(value, xp[row], fp[row]) for value, row in zip(x, rows)])
         counted = np.array([np.searchsorted(xp[row], value, side="right") for value, row in zip(x, rows)])
         assert np.array_equal(interp_rows(x, rows, xp, fp), plain, equal_nan=True)
+        assert np.array_equal(interp_each(x, rows, list(xp), list(fp)), plain, equal_nan=True)
         assert np.array_equal(count_at_most(x, rows, xp), counted)
+
+
+def test_tables_read_each_where_it_is_equal_numpys_one_by_one():
+    """Interpolation in tables of their own lengths (never stacked), against numpy's in each: rows
+    with no values, ties, the ends, values beyond them and NaN."""
+    from gaitexport.model.interpolation import interp_each
+
+    rng = np.random.default_rng(11)
+    for trial in range(100):
+        h = int(rng.integers(1, 8))
+        xp = [np.sort(rng.random(int(rng.integers(2, 50)))) for _ in range(h)]
+        fp = [rng.normal(size=len(table)) for table in xp]
+        rows = rng.integers(0, max(1, h - trial % 2), int(rng.integers(1, 300)))  # the last row unread, half the time
+        x = rng.random(len(rows)) * 1.4 - 0.2
+        x[::7] = [xp[row][rng.integers(0, len(xp[row]))] for row in rows[::7]]  # on a knot
+        x[-1] = np.nan
+        plain = np.array([np.interp(value, xp[row], fp[row]) for value, row in zip(x, rows)])
+        assert np.array_equal(interp_each(x, rows, xp, fp), plain, equal_nan=True)
 
 
 def _mixed_walks(database, lucy):

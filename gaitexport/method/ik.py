@@ -1007,7 +1007,8 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
     frames = np.array([len(w) for w in wanted])
     longest = int(frames.max(initial=0))
     # every walk's frames side by side (rows of walks, columns of frames): each frame's bookkeeping one
-    # array operation over the walks; each walk's result its own copy of its frames
+    # array operation over the walks; each walk's result views of its own row (not copies: the walks'
+    # results and the batch's arrays are not both held)
     targets_all = np.zeros((count, longest, 6))
     for b, w in enumerate(wanted):
         targets_all[b, :len(w)] = w
@@ -1045,7 +1046,7 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
                     failed[b], solving[b] = unreachable, False
         angles[rows, frame] = batch.q[rows]
     return [failed[b] if b in failed else _result_or_error(
-        chain, *(part[b, :frames[b]].copy() for part in (angles, error, iterations, damping, inertia)), settings)
+        chain, *(part[b, :frames[b]] for part in (angles, error, iterations, damping, inertia)), settings)
         for b in range(count)]
 
 

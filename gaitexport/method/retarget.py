@@ -49,7 +49,7 @@ import numpy as np
 
 from ..errors import HypothesisError
 from ..model.chain import Skeleton
-from ..model.interpolation import count_at_most, interp_rows
+from ..model.interpolation import count_at_most, interp_each
 from ..model.poulaine import MIRROR_Y, HermiteLoop, hermite_basis
 from ..model.speed import AverageSpeedProfile, distances
 from ..units import CM
@@ -236,7 +236,7 @@ def _stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:
 def _phases_within(walks: Sequence[Retargeted], rows: np.ndarray, within: np.ndarray, covered: np.ndarray) -> np.ndarray:
     """(n,) phases of the left loops of ``walks[rows]`` at (n,) fractions of the cycle in [0, 1), given the
     ASP's fractions of the path covered at them (:meth:`AverageSpeedProfile.distance`)."""
-    phase_grid, distance = (_stacked(table) for table in zip(*(walk._arc for walk in walks)))
+    phase_grid, distance = zip(*(walk._arc for walk in walks))
     by_segment = np.array([walk.placement == "segments" for walk in walks])
     if by_segment.any():
         inner, profile_start, profile_width, arc_start, arc_width = (
@@ -245,7 +245,7 @@ def _phases_within(walks: Sequence[Retargeted], rows: np.ndarray, within: np.nda
         place = (arc_start.ravel()[segment] + (covered - profile_start.ravel()[segment]) / profile_width.ravel()[segment]
                  * arc_width.ravel()[segment])
         covered = place if by_segment.all() else np.where(by_segment[rows], place, covered)
-    return interp_rows(covered, rows, distance, phase_grid)
+    return interp_each(covered, rows, distance, phase_grid)
 
 
 def stance_height_of(skeleton: Skeleton) -> float:

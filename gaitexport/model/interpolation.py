@@ -1,5 +1,5 @@
 """Searches and linear interpolation in many tables at once: what ``np.searchsorted`` and ``np.interp``
-give in each, the tables stacked.
+give in each, the tables stacked (or, for long ones, each read where it is: :func:`interp_each`).
 
 Many walks planned together (:mod:`gaitexport.method.contacts`) each read their own tables (the arc
 length along their loop, their feet's pitch, their segments' ends) at their own instants; one call
@@ -9,9 +9,11 @@ same formula; one table, or many values per row, are left to numpy itself, row b
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-__all__ = ["count_at_most", "interp_rows"]
+__all__ = ["count_at_most", "interp_rows", "interp_each"]
 
 PER_ROW = 64
 """Values per row of a table from which its rows are read one by one by numpy (a search in C per row)
@@ -90,3 +92,22 @@ def interp_rows(x: np.ndarray, rows: np.ndarray, xp: np.ndarray, fp: np.ndarray)
     value = np.where(j < 0, flat_f[base], value)
     value = np.where(j >= m - 1, flat_f[base + m - 1], value)
     return np.where(np.isnan(x), x, value)
+
+
+def interp_each(x: np.ndarray, rows: np.ndarray, xp: Sequence[np.ndarray], fp: Sequence[np.ndarray]) -> np.ndarray:
+    """(n,) ``np.interp(x[i], xp[rows[i]], fp[rows[i]])`` for every i, each row's tables its own arrays,
+    never stacked: for long tables (a loop's arc length, thousands of entries), which a copy into one
+    array would cost more to gather, in time and memory, than the values read from them.
+
+    Parameters
+    ----------
+    x : (n,) float array
+    rows : (n,) int array
+        Each value's row.
+    xp, fp : sequences of (m_row,) float arrays
+        Per row, as ``np.interp`` reads them.
+    """
+    value = np.empty(len(x))
+    for row, mine in _by_row(rows, len(xp)):
+        value[mine] = np.interp(x[mine], xp[row], fp[row])
+    return value
