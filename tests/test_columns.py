@@ -15,6 +15,7 @@ import pytest
 
 from gaitexport.database.columns import GENERATOR, HEADER, columns_bytes
 from gaitexport.database.document import load_database, whole_document, write_database
+from gaitexport.database.walks import held_as_columns
 from gaitexport.errors import DatabaseError
 from gaitexport.method.hypotheses import Hypotheses
 from gaitexport.method.retarget import retarget
@@ -42,6 +43,39 @@ def test_the_columns_hold_the_json_forms_walks_exactly(npz):
                                for path in (DEFAULT_DATABASE, npz))
     np.testing.assert_array_equal(from_columns.loop_left.points, from_json.loop_left.points)
     assert from_columns.chosen == from_json.chosen and from_columns.duration == from_json.duration
+
+
+def test_a_compact_load_holds_the_json_forms_numbers_as_arrays_and_the_same_walks(tmp_path):
+    """The default database loaded ``compact`` (as a sweep's workers hold it): its walks' float members
+    arrays, the same records, the same file written back, the same walk retargeted."""
+    compact = load_database(DEFAULT_DATABASE, compact=True)
+    record = compact.walks.record(3)
+    assert isinstance(record["measured"]["poulaine_m"], np.ndarray) and record["measured"]["poulaine_m"].shape == (101, 3)
+    assert record["id"] == DEFAULT["walks"][3]["id"] and record["timing"] == DEFAULT["walks"][3]["timing"]
+    assert whole_document(compact)["walks"] == DEFAULT["walks"]
+    assert write_database(whole_document(compact), tmp_path / "again.json").read_bytes() == DEFAULT_DATABASE.read_bytes()
+    plain, held = (retarget(database, LUCY, Hypotheses(step=0.35, spacing=0.04)) for database in
+                   (load_database(DEFAULT_DATABASE), compact))
+    np.testing.assert_array_equal(held.loop_left.points, plain.loop_left.points)
+    assert held.chosen == plain.chosen and held.duration == plain.duration
+
+
+def test_only_members_of_floats_of_one_shape_are_held_as_columns():
+    """What :func:`held_as_columns` takes out of the records: floats of one shape in every record that
+    has them (a record without one: NaN and absent); ints, bools, text, nulls, empty lists and members of
+    several shapes stay as written; a whole number among floats becomes a float of its value."""
+    records = [{"a": [1.0, 2.0], "b": {"c": 1.5, "d": True}, "n": [1, 2], "t": "x", "r": [1.0], "e": [], "z": None,
+                "m": [0.5, 2]},
+               {"a": [3.0, 4.0], "b": {"d": False}, "n": [3, 4], "t": "y", "r": [1.0, 2.0], "e": [], "z": 0.5,
+                "m": [1.5, 3.0]}]
+    columns = held_as_columns(records)
+    assert sorted(columns) == [("a",), ("b", "c"), ("m",), ("z",)]
+    np.testing.assert_array_equal(columns[("a",)][0], [[1.0, 2.0], [3.0, 4.0]])
+    np.testing.assert_array_equal(columns[("b", "c")][0], [1.5, np.nan])
+    assert columns[("b", "c")][1].tolist() == [True, False] and columns[("z",)][1].tolist() == [False, True]
+    assert columns[("m",)][0].tolist() == [[0.5, 2.0], [1.5, 3.0]] and not columns[("a",)][0].flags.writeable
+    assert records == [{"b": {"d": True}, "n": [1, 2], "t": "x", "r": [1.0], "e": [], "z": None},
+                       {"b": {"d": False}, "n": [3, 4], "t": "y", "r": [1.0, 2.0], "e": []}]
 
 
 def test_numpy_and_zipfile_read_it_and_the_id_is_the_headers_hash(npz):

@@ -621,7 +621,7 @@ def sweep(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(f"gaitexport: warning: {warning}", file=err)
     for stance in grid.stances:  # a stance outside the skeleton's limits is the user's error here, not a row's
         stance.target(target)
-    database = load_database(args.db)  # a bad database is the user's error here, not the workers'
+    database = load_database(args.db, compact=True)  # a bad database is the user's error here, not the workers'
     settings = RunSettings(fps=args.fps)
     settings.check()
     prefix.parent.mkdir(parents=True, exist_ok=True)

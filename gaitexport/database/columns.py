@@ -26,7 +26,7 @@ distinct value of a table against its member's schema, once; the required member
 and each column against its member's schema (shape, finite, bounds): a bad value is reported at
 its JSON path (``/walks/17/measured/poulaine_m``, a table's at the first walk that has it) as in
 the JSON form. A walk's record is made from the tables when it is used (:class:`SharedRecords`),
-its own copy once made whole (:func:`merged`).
+its own copy once made whole (:meth:`gaitexport.database.walks.WalkList.record`).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from ..io.schema import check_document
 from ..resources import load_schema
 from .canonical import rounded
 
-__all__ = ["columns_bytes", "parse_columns", "merged", "SharedRecords"]
+__all__ = ["columns_bytes", "parse_columns", "SharedRecords"]
 
 HEADER = "header.json"
 ROWS = "rows.npy"
@@ -417,26 +417,6 @@ def _parent(walk: dict[str, Any], key: tuple[str, ...]) -> Any:
     return node
 
 
-def _copied(value: Any) -> Any:
-    """A copy of a JSON value's lists and dicts (its strings and numbers are immutable)."""
-    if isinstance(value, dict):
-        return {key: _copied(item) for key, item in value.items()}
-    if isinstance(value, list):
-        return [_copied(item) for item in value]
-    return value
-
-
-def merged(walk: dict[str, Any], columns: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]], row: int) -> dict[str, Any]:
-    """A walk's whole record: a copy of its header record (whose values the tables share between
-    walks) with its rows of the columns put in (read-only views); the checks of
-    :func:`parse_columns` guarantee every parent is there."""
-    whole = _copied(walk)
-    for key, (values, present) in columns.items():
-        if present[row]:
-            _parent(whole, key)[key[-1]] = values[row]
-    return whole
-
-
 def _parent_required(key: tuple[str, ...]) -> list[str]:
     node, definitions = _walk_schema()
     for part in key[:-1]:
@@ -596,7 +576,7 @@ def parse_columns(path: Any, data: bytes) -> tuple[dict[str, Any], dict[tuple[st
     """The document of a ``.npz`` database's bytes, every member checked against the header's hash
     and the schema, its walks' records without their column members; and the columns: walk member
     path -> (values (n_walks, ...) read-only float array, (n_walks,) bool: which walks have it).
-    :func:`merged` makes a walk's whole record.
+    :meth:`gaitexport.database.walks.WalkList.record` makes a walk's whole record.
 
     Raises
     ------

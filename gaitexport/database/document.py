@@ -39,7 +39,7 @@ from ..model.speed import AverageSpeedProfile
 from ..resources import DEFAULT_DATABASE, DEFAULT_DATABASE_ID
 from . import CONTAINERS, form_of
 from .canonical import canonical_bytes
-from .walks import Database, WalkList
+from .walks import Database, WalkList, held_as_columns
 
 __all__ = ["FORMAT", "VERSION", "database_bytes", "validate_document", "write_database",
            "load_database", "whole_document", "check_output_form", "file_bytes", "read_file"]
@@ -141,8 +141,10 @@ def check_output_form(path: str | Path) -> None:
                             f"name it {' or '.join(CONTAINERS)} (.npz: the columns form, for thousands of walks)")
 
 
-def load_database(path: str | Path | None = None) -> Database:
-    """Load and check a database (the embedded default when ``path`` is None).
+def load_database(path: str | Path | None = None, compact: bool = False) -> Database:
+    """Load and check a database (the embedded default when ``path`` is None); with ``compact``, the
+    JSON form's numbers held as arrays, as the columns form's are (:func:`held_as_columns`: 4 MB less
+    for the default database, for 30 ms more: what a sweep's workers keep all their life).
 
     The file is checked against its schema on every load (but the embedded default's content, known
     by its id, :data:`~gaitexport.resources.DEFAULT_DATABASE_ID`, which the tests check), and its
@@ -160,9 +162,11 @@ def load_database(path: str | Path | None = None) -> Database:
     data = read_regular_bytes(path, "a database built by 'gaitexport db build'", DatabaseError, _MAX_DATABASE_BYTES)
     document, columns = form_of(path).read_file(path, data)
     asp = document["average_speed_profile"]
+    if columns is None and compact:
+        columns = held_as_columns(document["walks"])
     walks = WalkList(document["walks"], columns)
     _check_walks(path, walks)
-    if columns:  # the columns form's records are made whole on first use
+    if columns:  # the records are made whole on first use
         document["walks"] = walks.records
     return Database(
         path=path,

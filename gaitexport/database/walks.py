@@ -16,7 +16,7 @@ import numpy as np
 from ..model.poulaine import MIRROR_Y, HermiteLoop
 from ..model.speed import AverageSpeedProfile
 
-__all__ = ["Walk", "WalkList", "WalkPool", "Database", "Columns"]
+__all__ = ["Walk", "WalkList", "WalkPool", "Database", "Columns", "held_as_columns"]
 
 _MISSING = object()
 """What :meth:`WalkPool.remembered` finds for a key it does not keep."""
@@ -96,6 +96,76 @@ Columns = dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]
 """Walk member path -> (values (n_walks, ...) float array, (n_walks,) bool: which walks have it)."""
 
 
+def held_as_columns(records: list[dict[str, Any]]) -> Columns:
+    """The members of the JSON form's records made of floats, of one shape in every record that has
+    them, taken out of the records (in place) and held as the columns form holds them: 8 bytes a
+    number, where a Python float in a list takes 32 (the default database's 150,000 numbers: 1.2 MB,
+    not 4.8). :class:`WalkList` makes each record whole on use. A number written without a decimal
+    point among a member's floats is then a float of the same value.
+
+    Returns
+    -------
+    Columns
+        Per member path, its (n_walks, ...) read-only float array (NaN where a record lacks it) and
+        which records have it.
+    """
+    columns: Columns = {}
+    for path in sorted({path for record in records for path in _paths(record)}):
+        values = [_found(record, path) for record in records]
+        present = np.array([value is not None for value in values])
+        try:
+            stacked = np.array([value for value in values if value is not None])
+        except ValueError:  # of several shapes
+            continue
+        if stacked.dtype != np.float64 or 0 in stacked.shape:  # ints, bools, text, nulls: as written
+            continue
+        held = np.full((len(records), *stacked.shape[1:]), np.nan)
+        held[present] = stacked
+        held.setflags(write=False)
+        columns[path] = (held, present)
+        for record, there in zip(records, present):
+            if there:
+                del _member(record, path[:-1])[path[-1]]
+    return columns
+
+
+def _paths(record: dict[str, Any], prefix: tuple[str, ...] = ()) -> Iterator[tuple[str, ...]]:
+    """The paths of a record's members that are not objects."""
+    for key, value in record.items():
+        if isinstance(value, dict):
+            yield from _paths(value, (*prefix, key))
+        else:
+            yield (*prefix, key)
+
+
+def _copied(value: Any) -> Any:
+    """A copy of a JSON value's lists and dicts (its strings and numbers are immutable)."""
+    if isinstance(value, dict):
+        return {key: _copied(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_copied(item) for item in value]
+    return value
+
+
+def _merged(record: dict[str, Any], columns: Columns, row: int) -> dict[str, Any]:
+    """A walk's whole record: a copy of its record without its column members (whose values the
+    columns form's tables share between walks) with its rows of the columns put in (read-only views);
+    the checks of the loads guarantee every parent is there."""
+    whole = _copied(record)
+    for key, (values, present) in columns.items():
+        if present[row]:
+            _member(whole, key[:-1])[key[-1]] = values[row]
+    return whole
+
+
+def _found(record: dict[str, Any], key: tuple[str, ...]) -> Any:
+    """The member at ``key``, None where there is none."""
+    node: Any = record
+    for part in key:
+        node = node.get(part) if isinstance(node, dict) else None
+    return node
+
+
 def _member(record: dict[str, Any], key: tuple[str, ...]) -> Any:
     for part in key:
         record = record[part]
@@ -143,9 +213,7 @@ class WalkList(Sequence):
     def record(self, k: int) -> dict[str, Any]:
         """Walk ``k``'s whole record (made on first use: its column rows put in, as read-only views)."""
         if self._whole[k] is None:
-            from .columns import merged
-
-            self._whole[k] = merged(self._records[k], self._columns, k)
+            self._whole[k] = _merged(self._records[k], self._columns, k)
         return self._whole[k]
 
     def column(self, key: tuple[str, ...]) -> np.ndarray:

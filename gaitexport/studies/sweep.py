@@ -211,7 +211,7 @@ class _Context:
 
 
 def _prepare(context: _Context) -> tuple[Database, _Context, list[Target], list[list[str]]]:
-    database = context.database if isinstance(context.database, Database) else load_database(context.database)
+    database = context.database if isinstance(context.database, Database) else load_database(context.database, compact=True)
     stances = context.grid.stances
     return database, context, [stance.target(context.target) for stance in stances], \
         [stance.columns(context.target) for stance in stances]
