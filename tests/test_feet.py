@@ -56,6 +56,17 @@ def test_the_contact_points_stay_where_they_touch_the_ground(written, name):
     assert figures.lowest() >= -1e-3
 
 
+@pytest.mark.parametrize("name", ["lucy", "adult", pytest.param("bent", marks=pytest.mark.xfail(
+    strict=True, reason="known (docs/method.md): the bent walk's heel comes down to 4 mm of the ground still moving "
+                        "forward at 2.2 m/s and travels 23 mm within 5 mm of it"))])
+def test_the_heel_comes_to_rest_before_it_reaches_the_ground(written, name):
+    """Within 5 mm of the ground (a looser rule than the drift's 3 mm: a heel that hovers just above
+    3 mm while it slides, or comes down fast, is seen), the heel travels at most 2 mm."""
+    _, figures, _ = written[name]
+    for side in ("left", "right"):
+        assert figures.drift("Heel", side, height=0.005) <= 2e-3, f"{side}: {figures.drift('Heel', side, 0.005):.4f} m"
+
+
 @pytest.mark.parametrize("name", list(WALKS))
 def test_no_joint_snaps(written, name):
     """Ankle and knee angle speeds at most 600 and 700 deg/s (a person's ankle stays within a few hundred),

@@ -31,10 +31,10 @@ class Figures:
         """(n, 3) world positions of the joint whose name is ``part`` + ``L``/``R`` (or ``Pelvis``)."""
         return self.positions[part + side[:1].upper()]
 
-    def drift(self, part: str, side: str) -> float:
-        """A foot point's largest horizontal travel while within :data:`ON_GROUND` of the ground, metres."""
+    def drift(self, part: str, side: str, height: float = ON_GROUND) -> float:
+        """A foot point's largest horizontal travel while within ``height`` of the ground, metres."""
         point = self.joint(part, side)
-        on = point[:, 2] <= ON_GROUND
+        on = point[:, 2] <= height
         worst, start = 0.0, None
         for k in range(len(on) + 1):
             if k < len(on) and on[k]:
