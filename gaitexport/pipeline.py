@@ -230,6 +230,8 @@ def _at_frames(timed: list[tuple[ContactPlan, np.ndarray, int]]) -> list[_Planne
     """Timed plans (:func:`_timed`) at their frames, their warm-up's first, all at once."""
     at = placements([plan for plan, _, _ in timed],
                     [np.r_[time[1:warm + 1] - plan.walk.duration, time] for plan, time, warm in timed])
+    for plan, _, _ in timed:
+        plan.walk.release_arc_table()
     return [_Planned(plan, time, warm, placement) for (plan, time, warm), placement in zip(timed, at)]
 
 

@@ -59,6 +59,16 @@ def test_a_retimed_walk_keeps_what_does_not_depend_on_its_duration(database, luc
         assert np.abs(timed.phases_at(fractions * timed.duration) - walk.phases_at(fractions * walk.duration)).max() <= 1e-12
 
 
+def test_a_walk_whose_arc_table_was_let_go_gives_the_same_phases(database, lucy):
+    """What a planned walk lets go of (pipeline: once every frame is placed) is made again, the same."""
+    for walk in _walks(database, lucy):
+        times = np.linspace(-0.3, 2.1, 37) * walk.duration
+        before = walk.phases_at(times)
+        walk.release_arc_table()
+        assert "arc" not in walk.derived
+        np.testing.assert_array_equal(walk.phases_at(times), before)
+
+
 def test_a_retimed_walk_refuses_another_loop(database, lucy):
     walk = next(_walks(database, lucy))
     with pytest.raises(ValueError, match="loop_left"):

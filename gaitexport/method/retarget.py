@@ -157,6 +157,12 @@ class Retargeted:
         the fractions of the cycle (as :meth:`retimed` keeps) is kept, the events' times found again."""
         return self._copy({"strike_phase": strike_phase, "off_phase": off_phase}, ("arc", "segment_ends", "reach_instants"))
 
+    def release_arc_table(self) -> None:
+        """Let go of the arc-length table once every frame of the walk is placed (32 kB a walk: a sweep's
+        chunk of 128 walks holds 4 MB less while their inverse kinematics is solved); :meth:`phases_at`
+        makes it again if asked."""
+        self.derived.pop("arc", None)
+
     def _copy(self, changes: dict[str, Any], kept: tuple[str, ...]) -> Retargeted:
         copy = replace(self, **changes)
         copy.derived.update((key, self.derived[key]) for key in kept if key in self.derived)
