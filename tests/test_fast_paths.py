@@ -67,6 +67,14 @@ def test_a_walk_whose_arc_table_was_let_go_gives_the_same_phases(database, lucy)
         walk.release_arc_table()
         assert "arc" not in walk.derived
         np.testing.assert_array_equal(walk.phases_at(times), before)
+        assert walk.phases_at(times[5]) == before[5] and walk.phases_at(times.reshape(1, -1, 1)).shape == (1, 37, 1)
+
+
+def test_a_generated_walk_lets_go_of_its_arc_table_once_its_frames_are_placed(database, lucy):
+    from gaitexport.pipeline import RunSettings, generate
+
+    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04), RunSettings(fps=24))
+    assert "arc" not in walk.retargeted.derived and "reach_instants" in walk.retargeted.derived
 
 
 def test_a_retimed_walk_refuses_another_loop(database, lucy):

@@ -57,8 +57,8 @@ def test_the_contact_points_stay_where_they_touch_the_ground(written, name):
 
 
 @pytest.mark.parametrize("name", ["lucy", "adult", pytest.param("bent", marks=pytest.mark.xfail(
-    strict=True, reason="known (docs/method.md): the bent walk's heel comes down to 4 mm of the ground still moving "
-                        "forward at 2.2 m/s and travels 23 mm within 5 mm of it"))])
+    strict=True, reason="known (docs/method.md): the bent walk's heel comes down within 4 mm of the ground still "
+                        "moving forward at 2.2 m/s and travels 23 mm within 5 mm of it"))])
 def test_the_heel_comes_to_rest_before_it_reaches_the_ground(written, name):
     """Within 5 mm of the ground (a looser rule than the drift's 3 mm: a heel that hovers just above
     3 mm while it slides, or comes down fast, is seen), the heel travels at most 2 mm."""

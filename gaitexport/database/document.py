@@ -142,13 +142,20 @@ def check_output_form(path: str | Path) -> None:
 
 
 def load_database(path: str | Path | None = None, compact: bool = False) -> Database:
-    """Load and check a database (the embedded default when ``path`` is None); with ``compact``, the
-    JSON form's numbers held as arrays, as the columns form's are (:func:`held_as_columns`: 4 MB less
-    for the default database, for 30 ms more: what a sweep's workers keep all their life).
+    """Load and check a database (the embedded default when ``path`` is None).
 
     The file is checked against its schema on every load (but the embedded default's content, known
     by its id, :data:`~gaitexport.resources.DEFAULT_DATABASE_ID`, which the tests check), and its
     bytes against its id.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A ``.json`` or ``.npz`` database file.
+    compact : bool
+        Hold the JSON form's numbers as arrays, as the columns form's are (:func:`held_as_columns`:
+        3.6 MB less for the default database, for 30 ms more: what a sweep's processes keep all
+        their life).
 
     Raises
     ------

@@ -98,10 +98,16 @@ Columns = dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]]
 
 def held_as_columns(records: list[dict[str, Any]]) -> Columns:
     """The members of the JSON form's records made of floats, of one shape in every record that has
-    them, taken out of the records (in place) and held as the columns form holds them: 8 bytes a
-    number, where a Python float in a list takes 32 (the default database's 150,000 numbers: 1.2 MB,
-    not 4.8). :class:`WalkList` makes each record whole on use. A number written without a decimal
-    point among a member's floats is then a float of the same value.
+    them, taken out of the records and held as the columns form holds them: 8 bytes a number, where a
+    Python float in a list takes 32 (the default database's 150,000 numbers: 1.2 MB, not 4.8).
+    :class:`WalkList` makes each record whole on use. A number written without a decimal point (or a
+    boolean, which the schema refuses there) among a member's floats is then a float of its value.
+
+    Parameters
+    ----------
+    records : list of dict
+        The walks' records as parsed (a validated document's ``walks``), changed in place: their
+        column members taken out.
 
     Returns
     -------
@@ -182,9 +188,11 @@ class WalkList(Sequence):
     records : sequence of dict
         The walks' records: whole (the JSON form, a list), or without the members in ``columns``
         (the columns form's tables, :class:`gaitexport.database.columns.SharedRecords`: each record made on
-        use, a member of every walk read with its ``member``).
+        use, a member of every walk read with its ``member``; or the JSON form's records whose floats
+        :func:`held_as_columns` took out).
     columns : Columns, optional
-        The columns form's arrays (:mod:`gaitexport.database.columns`), checked.
+        The columns form's arrays (:mod:`gaitexport.database.columns`), checked, or those of
+        :func:`held_as_columns`.
     """
 
     def __init__(self, records: Sequence[dict[str, Any]], columns: Columns | None = None) -> None:
@@ -445,8 +453,9 @@ class WalkPool:
 
 @dataclass(frozen=True)
 class Database:
-    """A loaded walk database: its ``document`` as read (of the columns form, ``document["walks"]``
-    a sequence that makes each record whole on first use), its walks, its average speed profile."""
+    """A loaded walk database: its ``document`` as read (of the columns form, or of the JSON form
+    loaded ``compact``, ``document["walks"]`` a sequence that makes each record whole on first use),
+    its walks, its average speed profile."""
 
     path: Path
     document: dict[str, Any]

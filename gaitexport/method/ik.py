@@ -996,7 +996,8 @@ def solve_many(skeleton: Skeleton, targets: list[tuple[np.ndarray, np.ndarray]],
     Returns
     -------
     list of IKResult or SolveError
-        Per walk, its result, or the error :func:`solve` would raise.
+        Per walk, its result, or the error :func:`solve` would raise. The results' arrays are views of
+        the batch's: they are all freed with the last of them.
     """
     settings = settings or IKSettings()
     if settings.on_unreachable == "closest" or len(targets) <= 1:

@@ -160,7 +160,7 @@ class Retargeted:
     def release_arc_table(self) -> None:
         """Let go of the arc-length table once every frame of the walk is placed (32 kB a walk: a sweep's
         chunk of 128 walks holds 4 MB less while their inverse kinematics is solved); :meth:`phases_at`
-        makes it again if asked."""
+        makes it again if asked (the main command's events and figures do, once per walk)."""
         self.derived.pop("arc", None)
 
     def _copy(self, changes: dict[str, Any], kept: tuple[str, ...]) -> Retargeted:
@@ -171,7 +171,8 @@ class Retargeted:
         return copy
 
     def phases_at(self, time: np.ndarray) -> np.ndarray:
-        """Phases of the left loop at the given times (s from point 1), by the ASP along the arc.
+        """Phases of the left loop at the given times (s from point 1; an array of any shape, or a
+        float), of their shape, by the ASP along the arc.
 
         ``placement == "cycle"`` (the paper): the fraction of the whole path covered at time ``t``
         is the ASP's integral at ``t / duration``. ``"segments"``: the same within each segment

@@ -102,11 +102,14 @@ def interp_each(x: np.ndarray, rows: np.ndarray, xp: Sequence[np.ndarray], fp: S
     Parameters
     ----------
     x : (n,) float array
+        Of any shape (a float too) when there is one row.
     rows : (n,) int array
         Each value's row.
     xp, fp : sequences of (m_row,) float arrays
         Per row, as ``np.interp`` reads them.
     """
+    if len(xp) == 1:
+        return np.interp(x, xp[0], fp[0])
     value = np.empty(len(x))
     for row, mine in _by_row(rows, len(xp)):
         value[mine] = np.interp(x[mine], xp[row], fp[row])
