@@ -63,19 +63,21 @@ def test_a_compact_load_holds_the_json_forms_numbers_as_arrays_and_the_same_walk
 def test_only_members_of_floats_of_one_shape_are_held_as_columns():
     """What :func:`held_as_columns` takes out of the records: floats of one shape in every record that
     has them (a record without one: NaN and absent); ints, bools, text, nulls, empty lists and members of
-    several shapes stay as written; a whole number among floats becomes a float of its value."""
+    several shapes stay as written, and so does a leaf where other records have an object; a whole number
+    among floats becomes a float of its value."""
     records = [{"a": [1.0, 2.0], "b": {"c": 1.5, "d": True}, "n": [1, 2], "t": "x", "r": [1.0], "e": [], "z": None,
-                "m": [0.5, 2]},
+                "m": [0.5, 2], "q": {"s": 1.0}},
                {"a": [3.0, 4.0], "b": {"d": False}, "n": [3, 4], "t": "y", "r": [1.0, 2.0], "e": [], "z": 0.5,
-                "m": [1.5, 3.0]}]
+                "m": [1.5, 3.0], "q": 2.5}]
     columns = held_as_columns(records)
-    assert sorted(columns) == [("a",), ("b", "c"), ("m",), ("z",)]
+    assert list(columns) == [("a",), ("b", "c"), ("m",), ("q", "s"), ("z",)]  # in the order of their paths
+    assert columns[("q", "s")][1].tolist() == [True, False]
     np.testing.assert_array_equal(columns[("a",)][0], [[1.0, 2.0], [3.0, 4.0]])
     np.testing.assert_array_equal(columns[("b", "c")][0], [1.5, np.nan])
     assert columns[("b", "c")][1].tolist() == [True, False] and columns[("z",)][1].tolist() == [False, True]
     assert columns[("m",)][0].tolist() == [[0.5, 2.0], [1.5, 3.0]] and not columns[("a",)][0].flags.writeable
-    assert records == [{"b": {"d": True}, "n": [1, 2], "t": "x", "r": [1.0], "e": [], "z": None},
-                       {"b": {"d": False}, "n": [3, 4], "t": "y", "r": [1.0, 2.0], "e": []}]
+    assert records == [{"b": {"d": True}, "n": [1, 2], "t": "x", "r": [1.0], "e": [], "z": None, "q": {}},
+                       {"b": {"d": False}, "n": [3, 4], "t": "y", "r": [1.0, 2.0], "e": [], "q": 2.5}]
 
 
 def test_numpy_and_zipfile_read_it_and_the_id_is_the_headers_hash(npz):

@@ -116,8 +116,18 @@ def held_as_columns(records: list[dict[str, Any]]) -> Columns:
         which records have it.
     """
     columns: Columns = {}
-    for path in sorted({path for record in records for path in _paths(record)}):
-        values = [_found(record, path) for record in records]
+    _hold(list(records), (), columns)
+    return columns
+
+
+def _hold(parents: list[dict[str, Any] | None], prefix: tuple[str, ...], columns: Columns) -> None:
+    """:func:`held_as_columns` of the members at ``prefix`` of each record (``parents``: each record's
+    object there, None where it has none), in the order of their paths."""
+    for key in sorted(set().union(*(parent for parent in parents if parent is not None))):
+        values = [None if parent is None else parent.get(key) for parent in parents]
+        if any(isinstance(value, dict) for value in values):  # an object: its members (a leaf beside it stays)
+            _hold([value if isinstance(value, dict) else None for value in values], (*prefix, key), columns)
+            continue
         present = np.array([value is not None for value in values])
         try:
             stacked = np.array([value for value in values if value is not None])
@@ -125,23 +135,13 @@ def held_as_columns(records: list[dict[str, Any]]) -> Columns:
             continue
         if stacked.dtype != np.float64 or 0 in stacked.shape:  # ints, bools, text, nulls: as written
             continue
-        held = np.full((len(records), *stacked.shape[1:]), np.nan)
+        held = np.full((len(parents), *stacked.shape[1:]), np.nan)
         held[present] = stacked
         held.setflags(write=False)
-        columns[path] = (held, present)
-        for record, there in zip(records, present):
+        columns[(*prefix, key)] = (held, present)
+        for parent, there in zip(parents, present):
             if there:
-                del _member(record, path[:-1])[path[-1]]
-    return columns
-
-
-def _paths(record: dict[str, Any], prefix: tuple[str, ...] = ()) -> Iterator[tuple[str, ...]]:
-    """The paths of a record's members that are not objects."""
-    for key, value in record.items():
-        if isinstance(value, dict):
-            yield from _paths(value, (*prefix, key))
-        else:
-            yield (*prefix, key)
+                del parent[key]
 
 
 def _copied(value: Any) -> Any:
@@ -162,14 +162,6 @@ def _merged(record: dict[str, Any], columns: Columns, row: int) -> dict[str, Any
         if present[row]:
             _member(whole, key[:-1])[key[-1]] = values[row]
     return whole
-
-
-def _found(record: dict[str, Any], key: tuple[str, ...]) -> Any:
-    """The member at ``key``, None where there is none."""
-    node: Any = record
-    for part in key:
-        node = node.get(part) if isinstance(node, dict) else None
-    return node
 
 
 def _member(record: dict[str, Any], key: tuple[str, ...]) -> Any:
