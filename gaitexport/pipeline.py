@@ -167,6 +167,8 @@ def generate_many(database: Database, target: Target, hypotheses: Sequence[Hypot
         return [error] * len(hypotheses)
     planned = _planned_many(database, target, hypotheses, settings)
     ready = [p for p in planned if isinstance(p, _Planned)]
+    for p in ready:  # every frame placed: the walks' arc tables are not held while they are all solved
+        p.plan.walk.release_arc_table()
     solved = iter(solve_many(target.skeleton, [(p.placement.left, p.placement.right) for p in ready], settings.solver))
     made: list[Motion | GaitExportError] = []
     for plan in planned:
@@ -230,8 +232,6 @@ def _at_frames(timed: list[tuple[ContactPlan, np.ndarray, int]]) -> list[_Planne
     """Timed plans (:func:`_timed`) at their frames, their warm-up's first, all at once."""
     at = placements([plan for plan, _, _ in timed],
                     [np.r_[time[1:warm + 1] - plan.walk.duration, time] for plan, time, warm in timed])
-    for plan, _, _ in timed:
-        plan.walk.release_arc_table()
     return [_Planned(plan, time, warm, placement) for (plan, time, warm), placement in zip(timed, at)]
 
 

@@ -70,11 +70,16 @@ def test_a_walk_whose_arc_table_was_let_go_gives_the_same_phases(database, lucy)
         assert walk.phases_at(times[5]) == before[5] and walk.phases_at(times.reshape(1, -1, 1)).shape == (1, 37, 1)
 
 
-def test_a_generated_walk_lets_go_of_its_arc_table_once_its_frames_are_placed(database, lucy):
-    from gaitexport.pipeline import RunSettings, generate
+def test_walks_made_together_let_go_of_their_arc_tables_and_one_made_alone_keeps_it(database, lucy):
+    """A sweep's batch holds no arc-length table once its frames are placed; the main command's walk keeps
+    its own for its exports (their events read the plan again)."""
+    from gaitexport.pipeline import RunSettings, generate, generate_many
 
-    walk = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04), RunSettings(fps=24))
-    assert "arc" not in walk.retargeted.derived and "reach_instants" in walk.retargeted.derived
+    made = generate_many(database, lucy, [Hypotheses(step=0.35, spacing=0.04), Hypotheses(step=0.33, spacing=0.03)],
+                         RunSettings(fps=24))
+    assert all("arc" not in walk.retargeted.derived and "reach_instants" in walk.retargeted.derived for walk in made)
+    alone = generate(database, lucy, Hypotheses(step=0.35, spacing=0.04), RunSettings(fps=24))
+    assert "arc" in alone.retargeted.derived
 
 
 def test_a_retimed_walk_refuses_another_loop(database, lucy):

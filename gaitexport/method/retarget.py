@@ -159,8 +159,9 @@ class Retargeted:
 
     def release_arc_table(self) -> None:
         """Let go of the arc-length table once every frame of the walk is placed (32 kB a walk: a sweep's
-        chunk of 128 walks holds 4 MB less while their inverse kinematics is solved); :meth:`phases_at`
-        makes it again if asked (the main command's events and figures do, once per walk)."""
+        chunk of 128 walks, :func:`gaitexport.pipeline.generate_many`, holds 4 MB less while their inverse
+        kinematics is solved); :meth:`phases_at` makes it again if asked. A walk made alone keeps it for
+        its exports' events and figures."""
         self.derived.pop("arc", None)
 
     def _copy(self, changes: dict[str, Any], kept: tuple[str, ...]) -> Retargeted:
