@@ -15,7 +15,7 @@ Prints, one per line::
     import_floor_s: N            a process importing only the third-party modules that command loads
     db_build_s: serial N, processes N   the default database rebuilt from ../shared/data (whole
                                  process, median of 3), in one process / on 2 local processes
-    sweep_1e6_rss_mb, sweep_1e6_table_rows, sweep_1e6_rows_per_s
+    sweep_1e6_rss_mb, sweep_1e6_rss_by_process_mb, sweep_1e6_table_rows, sweep_1e6_rows_per_s
                                  a 1,002,001-point grid's memory at 1e4 and 1e5 rows, then Ctrl-C
                                  (benchmarks/sweep_memory.py)
 

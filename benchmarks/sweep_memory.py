@@ -7,6 +7,8 @@ Prints, one per line::
                                  the resident memory of the sweep's processes (the main one and its
                                  workers, summed from /proc), at two row counts of the 1e6-point grid;
                                  C is the growth between them projected to 1e5 rows
+    sweep_1e6_rss_by_process_mb: M, W1, W2   the same at the first count, per process: the main one,
+                                 then its workers (largest first)
     sweep_1e6_table_rows: N      whole rows in the interrupted table (all of them valid)
     sweep_1e6_rows_per_s: N      rows made per second between the two samples (the sweep's rate once
                                  started, without its start-up and its figure)
@@ -51,15 +53,16 @@ def _tree(pid: int) -> list[int]:
     return found
 
 
-def rss_mb(pid: int) -> float:
-    """Resident memory of ``pid`` and its descendants, MB."""
-    total = 0
+def rss_by_process_mb(pid: int) -> list[float]:
+    """Resident memory of ``pid`` and of each of its descendants, MB (a process gone meanwhile: 0)."""
+    sizes = []
     for member in _tree(pid):
         try:
-            total += int(Path(f"/proc/{member}/statm").read_text().split()[1]) * PAGE_KB
+            sizes.append(int(Path(f"/proc/{member}/statm").read_text().split()[1]) * PAGE_KB / 1024.0)
         except (OSError, IndexError, ValueError):
-            pass
-    return total / 1024.0
+            sizes.append(0.0)
+    return sizes
+
 
 
 def _rows(table: Path) -> int:
@@ -70,11 +73,11 @@ def _rows(table: Path) -> int:
         return 0
 
 
-def _wait_for(process: subprocess.Popen, table: Path, rows: int, deadline: float) -> tuple[int, float, float]:
+def _wait_for(process: subprocess.Popen, table: Path, rows: int, deadline: float) -> tuple[int, list[float], float]:
     while process.poll() is None and time.monotonic() < deadline:
         count = _rows(table)
         if count >= rows:
-            return count, rss_mb(process.pid), time.monotonic()
+            return count, rss_by_process_mb(process.pid), time.monotonic()
         time.sleep(0.2)
     raise SystemExit(f"the sweep stopped or timed out before {rows} rows")
 
@@ -91,8 +94,9 @@ def main(first: int, last: int) -> None:
                                    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         deadline = time.monotonic() + TIMEOUT_S
         try:
-            rows_a, rss_a, time_a = _wait_for(process, table, first, deadline)
+            rows_a, by_process, time_a = _wait_for(process, table, first, deadline)
             rows_b, rss_b, time_b = _wait_for(process, table, last, deadline)
+            rss_a, rss_b = sum(by_process), sum(rss_b)
         finally:
             process.send_signal(signal.SIGINT)
             try:
@@ -110,6 +114,8 @@ def main(first: int, last: int) -> None:
         growth = (rss_b - rss_a) / (rows_b - rows_a) * 1e5
         print(f"sweep_1e6_rss_mb: {rss_a:.0f} at {rows_a} rows, {rss_b:.0f} at {rows_b} rows "
               f"({growth:+.1f} MB per 1e5 rows)")
+        print(f"sweep_1e6_rss_by_process_mb: {by_process[0]:.0f}, "
+              + ", ".join(f"{size:.0f}" for size in sorted(by_process[1:], reverse=True)) + f" at {rows_a} rows")
         print(f"sweep_1e6_table_rows: {whole} (of {len(rows)}; exit {process.returncode})")
         print(f"sweep_1e6_rows_per_s: {(rows_b - rows_a) / (time_b - time_a):.0f} (between the two samples: "
               "the rate once started, without the start-up and the figure)")
