@@ -154,7 +154,7 @@ def load_database(path: str | Path | None = None, compact: bool = False) -> Data
         A ``.json`` or ``.npz`` database file.
     compact : bool
         Hold the JSON form's numbers as arrays, as the columns form's are (:func:`held_as_columns`:
-        3.6 MB less for the default database, for 17 ms more: what a sweep's processes keep all
+        4.0 MB less for the default database, for 11 ms more: what a sweep's processes keep all
         their life).
 
     Raises
