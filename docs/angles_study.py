@@ -1,6 +1,6 @@
 """The figures of docs/validation.md's "Where the angles' error comes from", measured on the shipped code.
 
-    python docs/angles_study.py          # about 15 s
+    python docs/angles_study.py          # about 1 s
 
 Each walk of the default database is rebuilt from the other subjects (leave-one-subject-out, as
 ``gaitexport validate --loso``), its events settled and its contacts planned as the main command plans a
@@ -20,7 +20,7 @@ from gaitexport.method.contacts import plan_many, planned_leg_angles_many
 from gaitexport.method.feet import feet_of, settled_with_pitches
 from gaitexport.method.stance import events_of
 from gaitexport.model.poulaine import HermiteLoop
-from gaitexport.studies import validate as validation
+from gaitexport.studies.validate import rebuilt_walks
 from gaitexport.targets.target import Target
 
 SAMPLES = 101
@@ -42,13 +42,7 @@ def signed(phase: float) -> float:
 
 def rebuilt(database):
     """(database walk, retargeted walk, settled walk, plan) of every walk, rebuilt from the other subjects."""
-    pool, made = database.pool, []
-    for rows in validation._groups(database, "leave-one-subject-out"):
-        drop = np.zeros(len(pool), dtype=bool)
-        drop[rows] = True
-        left, profile = validation._without(database, drop)
-        made += [(pool[k], validation._rebuilt(database, pool[k], left, profile, "segments", validation.DEFAULT_BLEND,
-                                               None).result) for k in rows]
+    made = rebuilt_walks(database, "leave-one-subject-out")
     feet = [feet_of(Target(result.skeleton, walk.id)) for walk, result in made]
     settled, pitches = settled_with_pitches(database, [result for _, result in made], feet)
     plans = plan_many(settled, feet, pitches)

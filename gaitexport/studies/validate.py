@@ -54,7 +54,7 @@ from ..targets.target import HIP_SPACING_RATIO, Target
 from ..units import m_to_cm
 
 __all__ = ["WalkError", "Validation", "validate", "bandwidth_search", "own_hypotheses", "own_skeleton",
-           "PAPER", "MODES", "JOINTS"]
+           "rebuilt_walks", "PAPER", "MODES", "JOINTS"]
 
 PAPER = {
     "example_cm": {"x": 3.65, "y": 0.70, "z": 1.48, "mean": 1.94},
@@ -358,23 +358,37 @@ def _errors_of(database: Database, settings: _Settings, groups: list[np.ndarray]
                test: Database | None = None) -> list[WalkError]:
     """The errors of the walks of ``groups`` (None: self-coherent, every walk; in mode ``test``, rows of
     ``test``'s pool), their contact plans made together (unless ``settings.plan`` is False)."""
-    arguments = settings.placement, settings.blend, settings.bandwidths, settings.fore_aft
-    if groups is None:
-        rebuilt = [_rebuilt(database, walk, None, None, *arguments) for walk in database.walks]
-    else:
-        rebuilt = []
-        pool = database.pool
-        for rows in groups:
-            if test is not None:
-                left, profile = _without(database, _subject_rows(pool, test.pool[rows[0]].subject))
-                rebuilt.extend(_rebuilt(database, test.pool[k], left, profile, *arguments) for k in rows)
-                continue
-            drop = np.zeros(len(pool), dtype=bool)
-            drop[rows] = True
-            left, profile = _without(database, drop)
-            rebuilt.extend(_rebuilt(database, pool[k], left, profile, *arguments) for k in rows)
+    rebuilt = _rebuilt_of(database, settings, groups, test)
     errors = _measured(rebuilt)
     return _with_plans(database, rebuilt, errors) if settings.plan else errors
+
+
+def _rebuilt_of(database: Database, settings: _Settings, groups: list[np.ndarray] | None,
+                test: Database | None = None) -> list[_Rebuilt]:
+    """The walks of ``groups`` rebuilt (:func:`_errors_of`), each from the database without its group."""
+    arguments = settings.placement, settings.blend, settings.bandwidths, settings.fore_aft
+    if groups is None:
+        return [_rebuilt(database, walk, None, None, *arguments) for walk in database.walks]
+    rebuilt = []
+    pool = database.pool
+    for rows in groups:
+        if test is not None:
+            left, profile = _without(database, _subject_rows(pool, test.pool[rows[0]].subject))
+            rebuilt.extend(_rebuilt(database, test.pool[k], left, profile, *arguments) for k in rows)
+            continue
+        drop = np.zeros(len(pool), dtype=bool)
+        drop[rows] = True
+        left, profile = _without(database, drop)
+        rebuilt.extend(_rebuilt(database, pool[k], left, profile, *arguments) for k in rows)
+    return rebuilt
+
+
+def rebuilt_walks(database: Database, mode: str = "leave-one-subject-out") -> list[tuple[Walk, Retargeted]]:
+    """Each walk of the database and the walk :func:`validate` rebuilds of it in ``mode`` (of
+    :data:`MODES` but ``test``), before its contact plan: for studies of where its errors come from
+    (``docs/angles_study.py``)."""
+    settings = _Settings(database, mode, placement="segments", blend=DEFAULT_BLEND, bandwidths=None)
+    return [(entry.walk, entry.result) for entry in _rebuilt_of(database, settings, _groups(database, mode))]
 
 
 def _subject_rows(pool: WalkPool, subject: str) -> np.ndarray:
